@@ -1,0 +1,54 @@
+# Two commands: `make book` and `make test`. Both create .venv from environment.lock if needed.
+SHELL := /bin/bash
+.SHELLFLAGS := -eo pipefail -c
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+FIDELITY ?= full
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+export MPLBACKEND := Agg
+export PYDEVD_DISABLE_FILE_VALIDATION := 1
+
+.PHONY: book test chapter quick-book benchmark env clean lock
+
+env: $(STAMP)
+
+# (Re)create the environment when it is absent or the lock changed.
+$(STAMP): environment.lock pyproject.toml
+	@echo "== creating $(VENV) from environment.lock"
+	rm -rf $(VENV)
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --requirement environment.lock
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --editable .
+	$(PY) -m ipykernel install --sys-prefix --name python3 --display-name "Python 3" >/dev/null
+	$(PY) -m pip check
+	touch $(STAMP)
+
+book: $(STAMP)
+	$(PY) book/_tools/build.py --fidelity $(FIDELITY) --jobs $(JOBS)
+
+quick-book: $(STAMP)
+	$(PY) book/_tools/build.py --fidelity quick --jobs $(JOBS)
+
+# make chapter NAME=solo-flyer PARAMS="gamma_values=[1,5]"
+chapter: $(STAMP)
+	@test -n "$(NAME)" || { echo "usage: make chapter NAME=<chapter> PARAMS=\"name=value ...\""; exit 2; }
+	$(PY) book/_tools/build.py --fidelity $(FIDELITY) --only $(NAME) $(foreach p,$(PARAMS),-p '$(p)')
+
+test: $(STAMP)
+	$(PY) -m pytest -q --durations=15
+
+benchmark: $(STAMP)
+	$(PY) tests/benchmarks/run_benchmarks.py
+
+# Regenerate the lock from the declared dependencies (pyproject.toml), in a scratch venv.
+lock:
+	rm -rf /tmp/ff-lock-venv && $(PYTHON) -m venv /tmp/ff-lock-venv
+	/tmp/ff-lock-venv/bin/pip install --quiet ".[book,test]" setuptools wheel
+	{ echo "# Exact pins for the flapping-formations environment (Python 3.11)."; \
+	  echo "# Regenerate: make lock (see README.md)."; \
+	  /tmp/ff-lock-venv/bin/pip freeze --all --exclude-editable | grep -v -i -E '^(pip|flapping-formations)=='; } > environment.lock
+
+clean:
+	rm -rf _build

@@ -1,0 +1,40 @@
+title: "Flapping strategies for flying formations — an executable paper"
+author: "the flapping-formations team"
+copyright: "2026"
+only_build_toc_files: true
+exclude_patterns: ["_build", "**.ipynb_checkpoints", "*-notebooks"]
+
+execute:
+  execute_notebooks: "off"
+
+parse:
+  myst_enable_extensions:
+    - dollarmath
+    - amsmath
+    - colon_fence
+    - deflist
+    - substitution
+
+html:
+  use_download_button: true
+  use_repository_button: false
+  use_issues_button: false
+  home_page_in_navbar: true
+
+launch_buttons:
+  notebook_interface: ""
+  binderhub_url: ""
+  colab_url: ""
+  thebe: false
+
+latex:
+  latex_documents:
+    targetname: book.tex
+
+sphinx:
+  extra_extensions:
+    - sphinx-mathjax-offline
+  config:
+    html_show_copyright: false
+    nb_merge_streams: true
+    suppress_warnings: ["mystnb.unknown_mime_type", "myst.header"]

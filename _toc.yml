@@ -1,0 +1,10 @@
+format: jb-book
+root: index
+parts:
+  - caption: The model
+    chapters:
+      - file: model
+      - file: solo-flyer
+  - caption: Checking the paper
+    chapters:
+      - file: errata

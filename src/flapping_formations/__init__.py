@@ -1,0 +1,53 @@
+"""flapping-formations: an executable version of "Flapping strategies for flying formations".
+
+Public names are re-exported here and imported lazily, so that ``import
+flapping_formations`` is cheap and a chapter loads only the modules it uses.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "DimensionalParameters": "parameters",
+    "Flapping": "flapping",
+    "Leader": "solo",
+    "solve_leader": "solo",
+    "leader_transient": "solo",
+    "asymptotics": None,
+    "symbolic": None,
+    "errata": None,
+    "figures": None,
+    "SeparationFlapping": "separation",
+    "separation_flapping": "separation",
+    "limit_flapping": "separation",
+    "limit_fourier_sweep": "separation",
+    "parse_signs": "separation",
+    "simulate": "simulate",
+    "SimulationResult": "simulate",
+    "two_flyer_stability": "stability",
+    "perturbed_follower": "stability",
+    "chain_stability": "stability",
+    "stability_criterion": "stability",
+    "equilibrium_spacings": "equilibria",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'flapping_formations' has no attribute {name!r}")
+    mod = _EXPORTS[name]
+    if mod is None:
+        value = importlib.import_module(f"{__name__}.{name}")
+    else:
+        value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_EXPORTS))

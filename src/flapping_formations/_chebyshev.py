@@ -1,0 +1,98 @@
+"""Piecewise Chebyshev representation of a periodic function and its antiderivative."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.polynomial import chebyshev as C
+
+
+@lru_cache(maxsize=8)
+def lobatto(p: int):
+    """Chebyshev-Lobatto nodes on [-1, 1] (ascending), values->coefficients matrix, integration matrix."""
+    x = -np.cos(np.pi * np.arange(p + 1) / p)
+    V = C.chebvander(x, p)                      # V[i, k] = T_k(x_i)
+    to_coef = np.linalg.inv(V)
+    # S[i, m]: integral from -1 to x_i of the interpolant of the unit vector e_m
+    Icoef = C.chebint(to_coef, m=1, lbnd=-1, axis=0)   # (p+2, p+1)
+    S = C.chebvander(x, p + 1) @ Icoef
+    for arr in (x, to_coef, S):
+        arr.setflags(write=False)
+    return x, to_coef, S
+
+
+def clenshaw(coef: np.ndarray, idx: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Evaluate sum_k coef[idx, k] T_k(x) for per-point panel indices ``idx``."""
+    n = coef.shape[1]
+    b1 = np.zeros_like(x)
+    b2 = np.zeros_like(x)
+    x2 = 2 * x
+    for k in range(n - 1, 0, -1):
+        b1, b2 = coef[idx, k] + x2 * b1 - b2, b1
+    return coef[idx, 0] + x * b1 - b2
+
+
+class PiecewiseChebyshev:
+    """A function on [0, 1) as Chebyshev series on panels, with exact antiderivative.
+
+    ``values`` has shape (P, p+1): the function at the Lobatto nodes of each panel.
+    """
+
+    def __init__(self, edges: np.ndarray, values: np.ndarray):
+        edges = np.asarray(edges, dtype=float)
+        values = np.asarray(values, dtype=float)
+        p = values.shape[1] - 1
+        _, to_coef, _ = lobatto(p)
+        self.edges = edges
+        self.h = np.diff(edges)
+        self.coef = values @ to_coef.T                            # (P, p+1)
+        icoef = C.chebint(self.coef, m=1, lbnd=-1, axis=1) * (self.h[:, None] / 2)
+        panel_int = C.chebval(1.0, icoef.T)                        # integral over each panel
+        self.cum = np.concatenate([[0.0], np.cumsum(panel_int)])  # antiderivative at edges
+        icoef[:, 0] += self.cum[:-1]
+        self.icoef = icoef                                         # (P, p+2)
+        self.total = float(self.cum[-1])
+        for arr in (self.edges, self.h, self.coef, self.icoef, self.cum):
+            arr.setflags(write=False)
+
+    def locate(self, tau: np.ndarray):
+        """Panel index and local coordinate in [-1, 1] for points tau in [0, 1]."""
+        idx = np.searchsorted(self.edges, tau, side="right") - 1
+        idx = np.clip(idx, 0, len(self.h) - 1)
+        x = 2 * (tau - self.edges[idx]) / self.h[idx] - 1
+        return idx, x
+
+    def value(self, tau):
+        idx, x = self.locate(tau)
+        return clenshaw(self.coef, idx, x)
+
+    def integral(self, tau):
+        idx, x = self.locate(tau)
+        return clenshaw(self.icoef, idx, x)
+
+    def invert_integral(self, y: np.ndarray) -> np.ndarray:
+        """tau in [0, 1] with integral(tau) = y, for 0 <= y <= total (function must be > 0)."""
+        idx = np.searchsorted(self.cum, y, side="right") - 1
+        idx = np.clip(idx, 0, len(self.h) - 1)
+        lo = np.full(y.shape, -1.0)
+        hi = np.full(y.shape, 1.0)
+        span = self.cum[idx + 1] - self.cum[idx]
+        x = np.clip(2 * (y - self.cum[idx]) / np.where(span > 0, span, 1) - 1, -1, 1)
+        half_h = self.h[idx] / 2
+        for _ in range(60):
+            g = clenshaw(self.icoef, idx, x) - y
+            dg = half_h * clenshaw(self.coef, idx, x)
+            lo = np.where(g < 0, x, lo)
+            hi = np.where(g > 0, x, hi)
+            step = g / dg
+            xn = x - step
+            bad = ~((xn > lo) & (xn < hi)) | ~np.isfinite(xn)
+            xn = np.where(bad, 0.5 * (lo + hi), xn)
+            done = np.abs(xn - x) <= 4e-16 * (1 + np.abs(x))
+            x = xn
+            if np.all(done):
+                break
+        else:  # pragma: no cover - safeguarded Newton always brackets
+            raise RuntimeError("inverse of the antiderivative did not converge")
+        return self.edges[idx] + half_h * (x + 1)

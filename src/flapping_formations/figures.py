@@ -1,0 +1,198 @@
+"""Figure output: one style, one output folder, and provenance attached to every figure.
+
+Each figure of the book is saved as PNG and PDF named after the paper's LaTeX label,
+with its parameters and the source revision in the file metadata, and its plotted
+data beside it as CSV.  The output folder is resolved here and nowhere else: the
+environment variable ``FLAPPING_FORMATIONS_OUTPUT`` if set (the book build sets it),
+otherwise ``_build/figures`` under the current directory.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["output_dir", "revision", "apply_style", "save_figure", "provenance", "COLORS"]
+
+COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2"}
+
+
+def output_dir() -> Path:
+    """Folder receiving figure files (created if needed)."""
+    env = os.environ.get("FLAPPING_FORMATIONS_OUTPUT")
+    path = Path(env) if env else Path.cwd() / "_build" / "figures"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def revision() -> str:
+    """Source revision: ``FLAPPING_FORMATIONS_REVISION`` if set, else ``git describe`` of the package."""
+    env = os.environ.get("FLAPPING_FORMATIONS_REVISION")
+    if env:
+        return env
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=Path(__file__).parent,
+                             capture_output=True, text=True, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def apply_style():
+    """Matplotlib settings for legible figures (sizes in points at the printed width)."""
+    import matplotlib as mpl
+    mpl.rcParams.update({
+        "figure.dpi": 110, "savefig.dpi": 160, "font.size": 11, "axes.titlesize": 11,
+        "axes.labelsize": 11, "legend.fontsize": 9, "xtick.labelsize": 9.5, "ytick.labelsize": 9.5,
+        "lines.linewidth": 1.5, "axes.grid": True, "grid.alpha": 0.25, "figure.constrained_layout.use": True,
+        "mathtext.fontset": "cm",
+    })
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist() if obj.size <= 64 else f"array(shape={obj.shape})"
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, (str, int, float, bool)) or obj is None:
+        return obj
+    return repr(obj)
+
+
+def provenance(functions, params) -> str:
+    """Caption sentence naming the package functions and parameter values behind a figure."""
+    funcs = ", ".join(f"`flapping_formations.{f}`" for f in functions)
+    pars = ", ".join(f"{k} = {_fmt(v)}" for k, v in params.items())
+    return f"Computed with {funcs}; parameters: {pars}; source revision `{revision()}`."
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, (list, tuple, np.ndarray)) and len(v) > 8:
+        arr = np.asarray(v)
+        return f"{len(arr)} values in [{arr.min():g}, {arr.max():g}]"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
+def save_figure(fig, label: str, *, functions, params: dict, data: dict | None = None) -> str:
+    """Save ``fig`` as ``<label>.png`` and ``<label>.pdf`` with metadata, and ``data`` as CSV.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    label : str
+        The paper's LaTeX label of the figure (file stem).
+    functions : list of str
+        Package functions that produced the data (named in metadata and caption).
+    params : dict
+        Parameter values (recorded in metadata and caption).
+    data : dict of str -> 1-D array, optional
+        Columns of plotted data; columns of unequal length are padded with blanks.
+
+    Returns
+    -------
+    str
+        The provenance sentence for the caption.
+    """
+    out = output_dir()
+    meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),
+            "revision": revision()}
+    text = json.dumps(meta, sort_keys=True)
+    fig.savefig(out / f"{label}.png", metadata={"Title": label, "Description": text, "Software": "flapping_formations"})
+    fig.savefig(out / f"{label}.pdf", metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})
+    if data:
+        cols = {k: np.ravel(np.asarray(v)) for k, v in data.items()}
+        n = max(len(v) for v in cols.values())
+        with open(out / f"{label}.csv", "w", newline="") as fh:
+            fh.write(f"# {text}\n")
+            w = csv.writer(fh)
+            w.writerow(list(cols))
+            for i in range(n):
+                w.writerow([repr(float(np.real(v[i]))) if i < len(v) else "" for v in cols.values()])
+    return provenance(functions, params)
+
+
+def schematic():
+    """Figure 1 (modelSchem): the flyer-wake model, drawn (not computed).
+
+    (a) a flyer leaves a wake signal W1(x, t) set by its flapping V1, decaying in time;
+    (b) the follower's thrust depends on V2 - W1(X2, t); (c) a line of N flyers.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Ellipse, FancyArrowPatch
+
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.6), gridspec_kw={"height_ratios": [1.15, 1.15, 0.9]})
+    for ax in axes:
+        ax.set_axis_off()
+        ax.set_xlim(-0.3, 10.3)
+
+    def flyer(ax, x0, color, label=None, v_up=True):
+        ax.add_patch(Ellipse((x0, 0), 0.9, 0.22, color=color, zorder=3))
+        dy = 0.45 if v_up else -0.45
+        ax.add_patch(FancyArrowPatch((x0, 0), (x0, dy), arrowstyle="-|>", mutation_scale=12, color=color, lw=1.5))
+        ax.add_patch(FancyArrowPatch((x0 + 0.5, 0), (x0 + 1.2, 0), arrowstyle="-|>", mutation_scale=12,
+                                     color="0.25", lw=1.3))
+        if label:
+            ax.text(x0 if v_up else x0 - 0.55, -0.42 if v_up else -0.2, label, ha="center" if v_up else "right",
+                    va="top", fontsize=11)
+
+    # (a) wake of one flyer: a flapping signal left behind, decaying with the time since it was made
+    ax = axes[0]
+    ax.set_ylim(-0.8, 1.0)
+    xs = np.linspace(0.2, 7.4, 600)
+    age = (7.6 - xs) / 7.4 * 3.0
+    ax.plot(xs, 0.55 * np.cos(2 * np.pi * (7.6 - xs) / 1.6) * np.exp(-age / 1.4), color=COLORS["in"], lw=1.6)
+    flyer(ax, 8.1, "k", r"$X_1(t)$")
+    ax.text(8.3, 0.55, r"$V_1(t)$", fontsize=11)
+    ax.text(9.0, 0.12, r"$U_1(t)$", fontsize=11)
+    ax.text(3.0, 0.72, r"wake $W_1(x,t)=V_1(t_x)\,e^{-(t-t_x)/\chi}$,  $X_1(t_x)=x$", fontsize=11, ha="center")
+    ax.annotate("", xy=(0.6, -0.55), xytext=(7.2, -0.55),
+                arrowprops=dict(arrowstyle="->", color="0.4"))
+    ax.text(3.9, -0.72, "older wake: more decayed", ha="center", fontsize=9.5, color="0.3")
+    ax.text(-0.2, 0.9, "(a)", fontsize=12, fontweight="bold")
+
+    # (b) one-way interaction: the follower meets the leader's wake at X2
+    ax = axes[1]
+    ax.set_ylim(-0.8, 1.0)
+    xs = np.linspace(0.2, 7.4, 600)
+    ax.plot(xs, 0.5 * np.cos(2 * np.pi * (7.6 - xs) / 1.6) * np.exp(-(7.6 - xs) / 4.0), color=COLORS["in"], lw=1.6)
+    flyer(ax, 8.1, "k", r"$X_1(t)$")
+    flyer(ax, 3.4, COLORS["out"], r"$X_2(t)$", v_up=False)
+    ax.text(3.55, -0.42, r"$V_2(t)$", fontsize=11, color=COLORS["out"])
+    ax.text(5.75, 0.72, r"thrust $\propto\,[V_2(t)-W_1(X_2(t),t)]^2$", fontsize=11, ha="center")
+    ax.text(-0.2, 0.9, "(b)", fontsize=12, fontweight="bold")
+
+    # (c) a line of N flyers with gaps d_n
+    ax = axes[2]
+    ax.set_ylim(-0.9, 0.8)
+    pos = [9.2, 7.5, 5.8, 3.3, 1.3]
+    labels = [r"$n=1$", r"$n=2$", r"$n=3$", r"$n$", r"$N$"]
+    for x0, lab in zip(pos, labels):
+        flyer(ax, x0, "k", lab)
+    ax.text(4.85, 0.0, r"$\cdots$", fontsize=16, ha="center", va="center")
+    for a, b, lab in ((pos[1], pos[0], r"$d_2$"), (pos[2], pos[1], r"$d_3$")):
+        ax.annotate("", xy=(a, 0.5), xytext=(b, 0.5), arrowprops=dict(arrowstyle="<->", color="0.3"))
+        ax.text((a + b) / 2, 0.58, lab, ha="center", fontsize=11)
+    ax.text(5.0, -0.8, r"gap $d_n(t)=X_{n-1}(t)-X_n(t)\geq 0$; flight direction $\rightarrow$", ha="center",
+            fontsize=10.5)
+    ax.text(-0.2, 0.7, "(c)", fontsize=12, fontweight="bold")
+    return fig
+
+
+def caption(label: str, text: str, provenance_sentence: str):
+    """A Markdown caption block for a figure shown in a chapter (IPython display object)."""
+    from IPython.display import Markdown
+    return Markdown(f"**Figure `{label}`.** {text}\n\n<small>{provenance_sentence} "
+                    f"Files: `figures/{label}.png`, `.pdf`, `.csv`.</small>")

@@ -1,0 +1,261 @@
+r"""The solo flyer (the formation's leader) in its periodic steady state.
+
+The leader obeys :math:`\dot X_1 = U_1`, :math:`\dot U_1=\gamma(2V_1^2-U_1^{3/2})` with a
+prescribed unit-period flapping :math:`V_1`.  Its periodic orbit is computed by
+spectral-element collocation (Chebyshev-Lobatto panels, adaptively split until the
+Chebyshev tail is below the requested tolerance), marched over one period and closed
+by Newton's method on :math:`U_1(0)`.  The result is stored as a piecewise Chebyshev
+series whose exact antiderivative gives :math:`X_1`, so that :math:`X_1' = U_1` holds
+identically and :math:`X_1^{-1}` is a safeguarded Newton inversion of a monotone
+polynomial.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ._chebyshev import PiecewiseChebyshev, lobatto
+from ._validate import in_range, positive
+from .flapping import Flapping, as_flapping
+
+__all__ = ["Leader", "solve_leader", "leader_transient"]
+
+_P = 20            # Chebyshev degree per panel
+_MIN_PANEL = 1e-7
+
+
+def _rhs(gamma, flapping, t, u):
+    return gamma * (2 * flapping(t) ** 2 - u * np.sqrt(u))
+
+
+def _solve_panel(gamma, flapping, a, h, ua, guess=None):
+    """Collocation on one panel: node values, d(u_end)/d(u_a), and a success flag."""
+    x, to_coef, S = lobatto(_P)
+    t = a + h * (x + 1) / 2
+    v2 = 2 * flapping(t) ** 2
+    u = np.full(_P + 1, ua) if guess is None else guess.copy()
+    u[0] = ua
+    Sh = (h / 2) * S[1:, :]
+    eye = np.eye(_P)
+    for _ in range(30):
+        if np.any(u <= 0):
+            return None, None, False
+        su = np.sqrt(u)
+        f = gamma * (v2 - u * su)
+        r = u[1:] - ua - Sh @ f
+        fu = -1.5 * gamma * su
+        J = eye - Sh[:, 1:] * fu[1:]
+        du = np.linalg.solve(J, -r)
+        u[1:] += du
+        if np.max(np.abs(du)) <= 1e-15 * np.max(np.abs(u)):
+            break
+    else:
+        return None, None, False
+    if np.any(u <= 0):
+        return None, None, False
+    su = np.sqrt(u)
+    fu = -1.5 * gamma * su
+    J = eye - Sh[:, 1:] * fu[1:]
+    dr_dua = -1 - Sh[:, 0] * fu[0]
+    sens = np.linalg.solve(J, -dr_dua)
+    return u, sens[-1], True
+
+
+def _tail_ok(u, rtol):
+    _, to_coef, _ = lobatto(_P)
+    a = to_coef @ u
+    tail = max(abs(a[-1]), abs(a[-2]), abs(a[-3]))
+    tol = max(rtol * np.min(np.abs(u)), 30 * np.finfo(float).eps * np.max(np.abs(u)))
+    return tail <= tol, tail / max(tol, 1e-300)
+
+
+def _march(gamma, flapping, u0, edges, rtol, adapt):
+    """March the collocation over [0, 1]; returns edges, node values, d u(1)/d u(0)."""
+    out_edges = [0.0]
+    vals = []
+    g = 1.0
+    ua = u0
+    queue = list(zip(edges[:-1], np.diff(edges)))[::-1]
+    while queue:
+        a, h = queue.pop()
+        u, s, ok = _solve_panel(gamma, flapping, a, h, ua)
+        good = ok and (not adapt or _tail_ok(u, rtol)[0])
+        if not good:
+            if h < _MIN_PANEL:
+                raise RuntimeError(f"solo flyer collocation could not resolve the solution near t = {a:.6g} "
+                                   f"(gamma = {gamma:g}); panel width fell below {_MIN_PANEL:g}")
+            queue.append((a + h / 2, h / 2))
+            queue.append((a, h / 2))
+            continue
+        vals.append(u)
+        out_edges.append(a + h)
+        g *= s
+        ua = u[-1]
+    return np.array(out_edges), np.array(vals), g
+
+
+class Leader:
+    r"""A solo flyer in its periodic steady state (immutable).
+
+    All methods are vectorised over their array argument and valid for every real time
+    (the orbit is periodic), negative times included.
+
+    Attributes
+    ----------
+    gamma : float
+        The dimensionless group :math:`\gamma`.
+    flapping : Flapping
+        The prescribed flapping velocity :math:`V_1`.
+    mean_speed : float
+        :math:`\bar U = X_1(t+1)-X_1(t)`.
+    U0 : float
+        :math:`U_1(0)` on the periodic orbit.
+    n_panels : int
+        Number of collocation panels used.
+    """
+
+    __slots__ = ("gamma", "flapping", "_rep", "mean_speed", "U0", "n_panels", "rtol", "_fourier_cache")
+
+    def __init__(self, gamma, flapping, rep: PiecewiseChebyshev, rtol):
+        self.gamma = gamma
+        self.flapping = flapping
+        self._rep = rep
+        self.mean_speed = rep.total
+        self.U0 = float(rep.value(np.array([0.0]))[0])
+        self.n_panels = len(rep.h)
+        self.rtol = rtol
+        self._fourier_cache = {}
+
+    def __setattr__(self, name, value):
+        if hasattr(self, "_fourier_cache") and name != "_fourier_cache":
+            raise AttributeError("Leader is immutable")
+        object.__setattr__(self, name, value)
+
+    def __repr__(self):
+        return f"Leader(gamma={self.gamma:g}, flapping={self.flapping.label!r}, mean_speed={self.mean_speed:.12g})"
+
+    # -- state ------------------------------------------------------------------------
+    def U(self, t):
+        r"""Propulsive speed :math:`U_1(t)`, same shape as ``t``."""
+        t = np.asarray(t, dtype=float)
+        return self._rep.value(t - np.floor(t))
+
+    def dU(self, t):
+        r"""Acceleration :math:`\dot U_1=\gamma(2V_1^2-U_1^{3/2})`, same shape as ``t``."""
+        t = np.asarray(t, dtype=float)
+        return _rhs(self.gamma, self.flapping, t, self.U(t))
+
+    def X(self, t):
+        r"""Position :math:`X_1(t)` with :math:`X_1(0)=0`, same shape as ``t``."""
+        t = np.asarray(t, dtype=float)
+        n = np.floor(t)
+        return n * self.mean_speed + self._rep.integral(t - n)
+
+    def X_inv(self, x):
+        r"""The time :math:`X_1^{-1}(x)` at which the leader is at position ``x``."""
+        x = np.asarray(x, dtype=float)
+        n = np.floor(x / self.mean_speed)
+        y = x - n * self.mean_speed
+        # guard the top end against round-off (y may equal mean_speed)
+        over = y >= self.mean_speed
+        n = np.where(over, n + 1, n)
+        y = np.where(over, y - self.mean_speed, y)
+        y = np.clip(y, 0.0, self.mean_speed)
+        return n + self._rep.invert_integral(y)
+
+    def earlier_time(self, t, d):
+        r""":math:`t_2(t) = X_1^{-1}(X_1(t)-d)`: when the leader was a distance ``d`` behind its position at ``t``.
+
+        ``t`` and ``d`` broadcast against each other; ``d`` must be non-negative.
+        """
+        d = np.asarray(d, dtype=float)
+        if np.any(d < 0) or not np.all(np.isfinite(d)):
+            raise ValueError("d must be finite and non-negative")
+        return self.X_inv(self.X(t) - d)
+
+    def sample(self, n: int):
+        """Uniform samples t_j = j/n, j < n, and U(t_j)."""
+        t = np.arange(n) / n
+        return t, self.U(t)
+
+    def U_fourier(self, k_max: int, *, period: float = 1.0, n_samples: int | None = None):
+        r"""Fourier coefficients :math:`\hat U^k`, k = 0..k_max, of :math:`U_1(t)=\sum_k \hat U^k e^{2\pi i k t/T}`.
+
+        ``period`` T may be 1 or, for a leader with only odd harmonics (whose speed has
+        period 1/2), 0.5 -- the paper's expansion in :math:`e^{4\pi i k t}`.
+        """
+        if period not in (1.0, 0.5):
+            raise ValueError(f"period must be 1.0 or 0.5; got {period!r}")
+        if period == 0.5 and not self.flapping.half_antiperiodic:
+            raise ValueError("period=0.5 needs a flapping velocity with only odd harmonics")
+        n = n_samples or max(4096, 8 * (k_max + 1))
+        t = period * np.arange(n) / n
+        return (np.fft.rfft(self.U(t)) / n)[:k_max + 1]
+
+
+def solve_leader(gamma, flapping=None, *, rtol: float = 1e-13) -> Leader:
+    r"""Solve for the periodic steady state of a solo flyer.
+
+    Parameters
+    ----------
+    gamma : float
+        :math:`\gamma` in [1e-3, 1e4] (validated; the tested range is 1e-2 to 1e3).
+    flapping : Flapping, mapping of Fourier coefficients, callable, or None
+        Leader flapping velocity :math:`V_1(t)` of unit period; None means :math:`\cos 2\pi t`.
+    rtol : float
+        Target relative accuracy of :math:`U_1` (Chebyshev-tail criterion on each panel).
+
+    Returns
+    -------
+    Leader
+    """
+    gamma = in_range("gamma", gamma, 1e-3, 1e4)
+    rtol = in_range("rtol", rtol, 1e-15, 1e-4)
+    flapping = as_flapping(flapping)
+    # a good first guess for U(0): linear response for small gamma, quasi-steady otherwise
+    v0 = float(flapping(np.array([0.0]))[0])
+    u0 = 1.0 if gamma < 3 else max((2 * v0 * v0) ** (2 / 3), 0.05)
+    u0 = max(u0, 0.05)
+    n0 = int(min(256, max(8, 4 * np.sqrt(gamma))))
+    edges = np.linspace(0, 1, n0 + 1)
+    edges, vals, g = _march(gamma, flapping, u0, edges, rtol, adapt=True)
+    for it in range(40):
+        F = vals[-1, -1] - u0
+        du0 = -F / (g - 1)
+        u0 = u0 + du0
+        edges, vals, g = _march(gamma, flapping, u0, edges, rtol, adapt=(it < 3))
+        # |F| at round-off means converged; the closing error is then eps/(1 - g), tiny
+        if abs(du0) <= 1e-15 * abs(u0) or abs(F) <= 4 * np.finfo(float).eps * abs(u0):
+            break
+    else:
+        raise RuntimeError(f"periodic orbit of the solo flyer did not close (gamma = {gamma:g})")
+    # final check of resolution on the converged mesh
+    worst = max(_tail_ok(v, rtol)[1] for v in vals)
+    if worst > 1:
+        edges, vals, g = _march(gamma, flapping, u0, edges, rtol, adapt=True)
+        vals[-1, -1] = u0
+    vals[-1, -1] = vals[0, 0]  # close the orbit exactly (differs from u(1) by < 1e-15)
+    return Leader(gamma, flapping, PiecewiseChebyshev(edges, vals), rtol)
+
+
+def leader_transient(gamma, U0, t_end, flapping=None, *, rtol=1e-11, atol=1e-13, t_eval=None):
+    r"""Integrate the solo flyer from :math:`U_1(0)=U_0` (an initial-value problem, DOP853).
+
+    Returns the ``OdeSolution``-backed result of :func:`scipy.integrate.solve_ivp` with
+    ``y = [X, U]``.  Used to show transients and as an independent check of
+    :func:`solve_leader`.
+    """
+    gamma = in_range("gamma", gamma, 1e-3, 1e4)
+    U0 = positive("U0", U0)
+    t_end = positive("t_end", t_end)
+    flapping = as_flapping(flapping)
+
+    def rhs(t, y):
+        return [y[1], _rhs(gamma, flapping, t, y[1])]
+
+    sol = solve_ivp(rhs, (0.0, t_end), [0.0, U0], method="DOP853", rtol=rtol, atol=atol,
+                    dense_output=True, t_eval=t_eval)
+    if not sol.success:
+        raise RuntimeError(f"solo-flyer transient integration failed: {sol.message}")
+    return sol

@@ -1,0 +1,87 @@
+r"""Symbolic derivations (SymPy): the one place where formulas are derived.
+
+Every asymptotic expansion and closed form used by the numerics, the chapters and the
+errata is derived here from the model equations and turned into a NumPy function once,
+with its arguments in a fixed, documented order.
+
+Submodules, one per part of the paper:
+
+- :mod:`~flapping_formations.symbolic.solo` -- the solo flyer (R, phi, A0, B, C, limits,
+  composite, X1 and t2 to first order) and the non-dimensionalisation (gamma).
+- :mod:`~flapping_formations.symbolic.separation` -- separation-preserving flapping
+  (J_n, Q_n, transfer factors, V_n^(1)).
+- :mod:`~flapping_formations.symbolic.stability` -- the Hill equation, S, chi_crit and the
+  equilibrium-spacing conditions.
+
+Use :func:`numeric` to get the lambdified version of a derived expression.
+"""
+
+from __future__ import annotations
+
+import importlib
+from functools import lru_cache
+
+import sympy as sp
+
+# Common symbols, shared by all submodules (real and positive where the model says so).
+t = sp.Symbol("t", real=True)
+gamma = sp.Symbol("gamma", positive=True)
+d = sp.Symbol("d", positive=True)
+chi = sp.Symbol("chi", positive=True)
+n = sp.Symbol("n", positive=True, integer=True)
+R = sp.Symbol("R", positive=True)
+phi = sp.Symbol("varphi", real=True)
+Cc = sp.Symbol("C", real=True)
+x = sp.Symbol("x", real=True)
+omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
+
+_SUBMODULES = ("solo", "separation", "stability")
+
+
+class Derived:
+    """A derived expression with its argument order and a one-line description."""
+
+    __slots__ = ("name", "expr", "args", "description")
+
+    def __init__(self, name, expr, args, description):
+        self.name = name
+        self.expr = expr
+        self.args = tuple(args)
+        self.description = description
+
+    def __repr__(self):
+        return f"Derived({self.name!r}, args={[str(a) for a in self.args]})"
+
+    def latex(self) -> str:
+        return sp.latex(self.expr)
+
+
+def registry() -> dict[str, Derived]:
+    """All derived expressions, by name (derivations run once and are cached)."""
+    out = {}
+    for mod in _SUBMODULES:
+        try:
+            m = importlib.import_module(f"{__name__}.{mod}")
+        except ModuleNotFoundError as exc:  # a part of the paper not yet derived
+            if exc.name == f"{__name__}.{mod}":
+                continue
+            raise
+        out.update(m.derived())
+    return out
+
+
+def derived(name: str) -> Derived:
+    """The :class:`Derived` record called ``name``."""
+    reg = registry()
+    if name not in reg:
+        raise KeyError(f"no derived expression called {name!r}; known: {sorted(reg)}")
+    return reg[name]
+
+
+@lru_cache(maxsize=None)
+def numeric(name: str):
+    """The NumPy function of derived expression ``name`` (arguments in ``derived(name).args``)."""
+    rec = derived(name)
+    f = sp.lambdify(rec.args, rec.expr, modules="numpy")
+    f.__doc__ = f"{rec.description}\n\nArguments: {', '.join(str(a) for a in rec.args)}"
+    return f

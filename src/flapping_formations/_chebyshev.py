@@ -80,6 +80,7 @@ class PiecewiseChebyshev:
         span = self.cum[idx + 1] - self.cum[idx]
         x = np.clip(2 * (y - self.cum[idx]) / np.where(span > 0, span, 1) - 1, -1, 1)
         half_h = self.h[idx] / 2
+        finishing = False
         for _ in range(60):
             g = clenshaw(self.icoef, idx, x) - y
             dg = half_h * clenshaw(self.coef, idx, x)
@@ -87,12 +88,15 @@ class PiecewiseChebyshev:
             hi = np.where(g > 0, x, hi)
             step = g / dg
             xn = x - step
-            bad = ~((xn > lo) & (xn < hi)) | ~np.isfinite(xn)
+            bad = ~((xn >= lo) & (xn <= hi)) | ~np.isfinite(xn)
             xn = np.where(bad, 0.5 * (lo + hi), xn)
-            done = np.abs(xn - x) <= 4e-16 * (1 + np.abs(x))
+            moved = np.max(np.abs(xn - x))
             x = xn
-            if np.all(done):
+            if finishing:
                 break
+            # Newton converges quadratically: once every update is below 1e-9, one more suffices
+            if moved < 1e-9:
+                finishing = True
         else:  # pragma: no cover - safeguarded Newton always brackets
             raise RuntimeError("inverse of the antiderivative did not converge")
         return self.edges[idx] + half_h * (x + 1)

@@ -1,0 +1,347 @@
+r"""Separation-preserving flapping: the velocities :math:`V_n(t)` that keep every gap equal to ``d``.
+
+If every follower moves exactly like the leader, :math:`X_n(t)=X_1(t)-(n-1)d`, each one
+meets the wake laid at :math:`t_2(t)=X_1^{-1}(X_1(t)-d)` and must flap with
+
+.. math::  V_n(t)=\sigma_nV_1(t)+V_{n-1}(t_2(t))\,e^{-(t-t_2(t))/\chi},\qquad \sigma_n=\pm1,
+
+or explicitly :math:`V_n(t)=\sum_{j=0}^{n-1}\sigma_{n-j}V_1(t_{j+1})e^{-(t-t_{j+1})/\chi}`
+with :math:`t_{j+1}(t)=X_1^{-1}(X_1(t)-jd)`.
+
+Uniformised time
+----------------
+With :math:`\xi=X_1(t)/\bar U` (a reparametrisation of time that advances by one per
+period) the earlier times are pure shifts, :math:`\xi(t_{j+1})=\xi(t)-j\delta`,
+:math:`\delta=d/\bar U`, and writing :math:`t(\xi)=\xi+\psi(\xi)` with :math:`\psi` periodic,
+
+.. math::  V_n(t)=e^{-\psi(\xi)/\chi}\sum_k \hat h_k\,G_n(k)\,e^{2\pi ik\xi},\qquad
+           G_n(k)=\sum_{j=0}^{n-1}\sigma_{n-j}e^{-j\delta(1/\chi+2\pi ik)},
+
+where :math:`\hat h_k` are the Fourier coefficients of :math:`h(\xi)=e^{\psi(\xi)/\chi}V_1(t(\xi))`.
+This is exact for every :math:`\gamma`: the paper's small-:math:`\gamma` transfer factors are
+:math:`G_n` with :math:`\psi\to0` and :math:`\delta\to\tilde d=d/(1+C)`.  The limit
+:math:`n\to\infty` is the fixed point of a linear recursion, here diagonal:
+:math:`G_\infty(k)=1/(1-e^{-\delta(1/\chi+2\pi ik)})` in phase and
+:math:`1/(1+e^{-\delta(1/\chi+2\pi ik)})` for the sign-modified out-of-phase limit
+:math:`\lim(-1)^{n+1}V_n`.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from ._validate import positive, positive_int
+from .solo import Leader
+
+__all__ = ["parse_signs", "SeparationFlapping", "LimitFlapping", "separation_flapping", "limit_flapping",
+           "limit_fourier_sweep", "SpectralLeader"]
+
+
+def parse_signs(signs, n_flyers: int) -> np.ndarray:
+    r"""The sign sequence :math:`\sigma_1,\dots,\sigma_N` as an int array of shape (n_flyers,).
+
+    ``signs`` is ``"in-phase"`` (all +1), ``"out-of-phase"`` (:math:`(-1)^{n+1}`), or an explicit
+    sequence of +1/-1 of length ``n_flyers`` whose first entry (the leader) is +1.
+    """
+    n_flyers = positive_int("n_flyers", n_flyers, minimum=1)
+    if isinstance(signs, str):
+        if signs == "in-phase":
+            return np.ones(n_flyers, dtype=int)
+        if signs == "out-of-phase":
+            return np.array([(-1) ** n for n in range(n_flyers)], dtype=int)
+        raise ValueError(f"signs must be 'in-phase', 'out-of-phase' or a sequence of +1/-1; got {signs!r}")
+    arr = np.asarray(signs)
+    if arr.ndim != 1 or arr.size != n_flyers:
+        raise ValueError(f"signs must have length n_flyers = {n_flyers} (sigma_1 .. sigma_N); got shape {arr.shape}")
+    if not np.all(np.isin(arr, (1, -1))):
+        raise ValueError(f"signs must contain only +1 and -1; got {arr.tolist()}")
+    if arr[0] != 1:
+        raise ValueError("signs[0] is the leader's sigma_1 and must be +1 (the leader flaps with V_1 itself)")
+    return arr.astype(int)
+
+
+def _check_d_chi(d, chi):
+    return positive("d", d), positive("chi", chi)
+
+
+class SeparationFlapping:
+    r"""Separation-preserving flapping of a chain of ``n_flyers`` (leader included), immutable.
+
+    Attributes
+    ----------
+    leader : Leader
+    d, chi : float
+    signs : ndarray of int, shape (n_flyers,)
+    """
+
+    def __init__(self, leader: Leader, d, chi, signs):
+        self.leader = leader
+        self.d, self.chi = _check_d_chi(d, chi)
+        self.signs = np.array(signs, dtype=int)
+        self.signs.setflags(write=False)
+        self.n_flyers = len(self.signs)
+        n = self.n_flyers
+        # L[n-1, j] = sigma_{n-j} for j <= n-1 (lower-triangular Toeplitz in the sign sequence)
+        idx = np.arange(n)[:, None] - np.arange(n)[None, :]
+        self._L = np.where(idx >= 0, self.signs[np.clip(idx, 0, n - 1)], 0).astype(float)
+
+    def __repr__(self):
+        return (f"SeparationFlapping(gamma={self.leader.gamma:g}, d={self.d:g}, chi={self.chi:g}, "
+                f"n_flyers={self.n_flyers})")
+
+    def _wake_terms(self, t):
+        """W[j] = V1(t_{j+1}) exp(-(t - t_{j+1})/chi), shape (N,) + t.shape, and the earlier times."""
+        t = np.asarray(t, dtype=float)
+        j = np.arange(self.n_flyers).reshape((-1,) + (1,) * t.ndim)
+        T = self.leader.X_inv(self.leader.X(t)[None] - j * self.d)
+        T[0] = t
+        W = self.leader.flapping(T) * np.exp(-(t[None] - T) / self.chi)
+        return W, T
+
+    def V(self, t, *, sign_modified: bool = False):
+        r"""Flapping velocities, shape (n_flyers,) + t.shape, row n-1 is :math:`V_n(t)`.
+
+        With ``sign_modified`` row n-1 is multiplied by :math:`\sigma_n` (for out-of-phase
+        signs this is the convergent :math:`(-1)^{n+1}V_n`).
+        """
+        W, _ = self._wake_terms(t)
+        V = np.tensordot(self._L, W, axes=(1, 0))
+        if sign_modified:
+            V = V * self.signs.reshape((-1,) + (1,) * (V.ndim - 1))
+        return V
+
+    def V_recursive(self, t):
+        r"""The same velocities from the recursion :math:`V_n=\sigma_nV_1+V_{n-1}(t_2)e^{-(t-t_2)/\chi}`.
+
+        An independent route (iterated :func:`Leader.earlier_time` instead of
+        :math:`X_1^{-1}(X_1(t)-jd)`), for tests; cost grows like ``n_flyers**2``.
+        """
+        t = np.asarray(t, dtype=float)
+        L, V1 = self.leader, self.leader.flapping
+
+        def rec(n, times):
+            if n == 1:
+                return V1(times)
+            s = L.earlier_time(times, self.d)
+            return self.signs[n - 1] * V1(times) + rec(n - 1, s) * np.exp(-(times - s) / self.chi)
+
+        return np.stack([rec(n, t) for n in range(1, self.n_flyers + 1)])
+
+    def derivative(self, t):
+        r""":math:`\dot V_n(t)`, shape (n_flyers,) + t.shape (exact differentiation of the explicit sum).
+
+        Uses :math:`\mathrm{d}t_{j+1}/\mathrm{d}t=U_1(t)/U_1(t_{j+1})`.
+        """
+        t = np.asarray(t, dtype=float)
+        W, T = self._wake_terms(t)
+        f = self.leader.flapping
+        ratio = self.leader.U(t)[None] / self.leader.U(T)
+        dW = np.exp(-(t[None] - T) / self.chi) * (f.derivative(T) * ratio - f(T) * (1 - ratio) / self.chi)
+        return np.tensordot(self._L, dW, axes=(1, 0))
+
+    def fourier(self, k_max: int, *, n_samples: int | None = None, sign_modified: bool = False):
+        r"""Complex Fourier coefficients :math:`\hat V_n^k`, k = 0..k_max, shape (n_flyers, k_max + 1).
+
+        :math:`V_n(t)=\sum_k\hat V_n^ke^{2\pi ikt}` (so a cosine of amplitude a has
+        :math:`|\hat V^1|=a/2`).  ``n_samples`` defaults to a resolution adapted to
+        :math:`\gamma` (checked: the top quarter of the spectrum must be at round-off).
+        """
+        k_max = positive_int("k_max", k_max, minimum=0)
+        n = n_samples or _default_samples(self.leader, k_max)
+        t = np.arange(n) / n
+        c = np.fft.rfft(self.V(t, sign_modified=sign_modified), axis=-1) / n
+        return c[:, :k_max + 1]
+
+    def rms(self, *, n_samples: int | None = None):
+        r""":math:`\|V_n\|_2=(\int_0^1V_n^2\,dt)^{1/2}` for each flyer, shape (n_flyers,)."""
+        n = n_samples or _default_samples(self.leader, 8)
+        t = np.arange(n) / n
+        return np.sqrt(np.mean(self.V(t) ** 2, axis=-1))
+
+
+def _default_samples(leader: Leader, k_max: int) -> int:
+    base = SpectralLeader.get(leader, 1.0).M
+    return int(max(256, 4 * (k_max + 1), 2 * base))
+
+
+class SpectralLeader:
+    r"""The leader in uniformised time :math:`\xi=X_1/\bar U`, sampled on a uniform :math:`\xi` grid.
+
+    Holds, for one leader and one :math:`\chi`, the FFT of
+    :math:`h(\xi)=e^{\psi/\chi}V_1(t(\xi))` and the data needed for exact limits and
+    Fourier coefficients.  ``M`` is doubled until the top half of every spectrum used is at
+    round-off (at most :math:`2^{18}`).
+    """
+
+    _MAX_M = 2**18
+
+    def __init__(self, leader: Leader, chi: float, tol: float = 1e-15):
+        self.leader = leader
+        self.chi = chi
+        M = 64
+        while True:
+            xi = np.arange(M) / M
+            t = leader.X_inv(leader.mean_speed * xi)
+            psi = t - xi
+            h = np.exp(psi / chi) * leader.flapping(t)
+            hh = np.fft.fft(h) / M
+            jac = leader.mean_speed / leader.U(t)          # dt/dxi
+            q = np.exp(-psi / chi) * jac
+            qq = np.fft.fft(q) / M
+            if (_tail(hh, tol) and _tail(qq, tol)) or M >= self._MAX_M:
+                break
+            M *= 2
+        if M >= self._MAX_M and not (_tail(hh, 1e-10) and _tail(qq, 1e-10)):
+            raise RuntimeError(f"uniformised-time representation not resolved with M = {M} samples "
+                               f"(gamma = {leader.gamma:g}); the leader is too close to stopping")
+        self.M = M
+        self.xi, self.t, self.psi, self.jac = xi, t, psi, jac
+        self.h_hat = hh
+        self.k = np.fft.fftfreq(M, 1 / M)                    # integer wavenumbers in FFT order
+        self.delta_unit = 1 / leader.mean_speed
+
+    @staticmethod
+    @lru_cache(maxsize=64)
+    def _cached(leader, chi):
+        return SpectralLeader(leader, chi)
+
+    @classmethod
+    def get(cls, leader: Leader, chi: float) -> "SpectralLeader":
+        return cls._cached(leader, float(chi))
+
+    def transfer(self, d, n=None, signs="in-phase"):
+        r"""Transfer factors :math:`G(k)`, shape d.shape + (M,), for n flyers (None: the limit)."""
+        d = np.atleast_1d(np.asarray(d, dtype=float))
+        a = 1 / self.chi + 2j * np.pi * self.k                  # (M,)
+        z = np.exp(-(d[:, None] * self.delta_unit) * a[None, :])
+        if n is None:
+            if signs == "in-phase":
+                return 1 / (1 - z)
+            if signs == "out-of-phase":
+                return 1 / (1 + z)
+            raise ValueError("the limit n -> oo is defined for signs 'in-phase' or 'out-of-phase'")
+        sig = parse_signs(signs, n)
+        G = np.zeros_like(z)
+        zj = np.ones_like(z)
+        for j in range(n):
+            G += sig[n - 1 - j] * zj
+            zj = zj * z
+        return G
+
+    def evaluate(self, t, G):
+        r""":math:`e^{-\psi/\chi}\sum_k\hat h_kG(k)e^{2\pi ik\xi(t)}` at times ``t``; G of shape (M,)."""
+        t = np.asarray(t, dtype=float)
+        xi = self.leader.X(t) / self.leader.mean_speed
+        coef = self.h_hat * G
+        out = np.empty(t.shape)
+        flat_xi, flat_t = xi.ravel(), t.ravel()
+        res = out.ravel()
+        step = max(1, 2**22 // self.M)
+        for s in range(0, flat_xi.size, step):
+            ph = np.exp(2j * np.pi * np.outer(flat_xi[s:s + step], self.k))
+            res[s:s + step] = np.real(ph @ coef)
+        return (res * np.exp(-(flat_t - flat_xi) / self.chi)).reshape(t.shape)
+
+    def fourier_matrix(self, k_max: int):
+        r"""B[m, k] with :math:`\hat V^m=\sum_k B_{mk}G(k)` for m = 0..k_max (time-Fourier coefficients)."""
+        M = self.M
+        idx = np.arange(M)
+        rows = []
+        for m in range(k_max + 1):
+            w = np.exp(-self.psi / self.chi - 2j * np.pi * m * self.psi) * self.jac
+            ww = np.fft.fft(w) / M
+            # integral of H w e^{-2 pi i m xi} = sum_k H_k ww[(m - k) mod M]
+            rows.append(self.h_hat * ww[(m - self.k.astype(int)) % M])
+        del idx
+        return np.array(rows)
+
+
+def _tail(c, tol):
+    M = c.size
+    top = np.abs(c[M // 4: 3 * M // 4 + 1])
+    return np.max(top) <= tol * max(np.max(np.abs(c)), 1e-300)
+
+
+class LimitFlapping:
+    r"""The limit :math:`V_\infty(t)` (in phase) or :math:`\lim(-1)^{n+1}V_n(t)` (out of phase), immutable.
+
+    Computed exactly as the fixed point of the (linear) recursion, diagonal in uniformised time.
+    """
+
+    def __init__(self, leader: Leader, d, chi, signs):
+        self.leader = leader
+        self.d, self.chi = _check_d_chi(d, chi)
+        if signs not in ("in-phase", "out-of-phase"):
+            raise ValueError(f"limit_flapping needs signs 'in-phase' or 'out-of-phase'; got {signs!r}")
+        self.signs = signs
+        self._spec = SpectralLeader.get(leader, self.chi)
+        self._G = self._spec.transfer(self.d, None, signs)[0]
+
+    def __repr__(self):
+        return f"LimitFlapping(gamma={self.leader.gamma:g}, d={self.d:g}, chi={self.chi:g}, signs={self.signs!r})"
+
+    def V(self, t):
+        r"""The limiting profile at times ``t`` (same shape as ``t``)."""
+        return self._spec.evaluate(t, self._G)
+
+    def fourier(self, k_max: int):
+        r"""Complex Fourier coefficients :math:`\hat V_\infty^k`, k = 0..k_max, shape (k_max + 1,)."""
+        k_max = positive_int("k_max", k_max, minimum=0)
+        return self._spec.fourier_matrix(k_max) @ self._G
+
+    def residual(self, t):
+        r"""Fixed-point residual :math:`W(t)-V_1(t)\mp W(t_2)e^{-(t-t_2)/\chi}` (a check; ~round-off)."""
+        t = np.asarray(t, dtype=float)
+        s = self.leader.earlier_time(t, self.d)
+        sgn = 1 if self.signs == "in-phase" else -1
+        return self.V(t) - self.leader.flapping(t) - sgn * self.V(s) * np.exp(-(t - s) / self.chi)
+
+
+def separation_flapping(leader: Leader, d, chi, n_flyers, signs="in-phase") -> SeparationFlapping:
+    r"""Separation-preserving flapping :math:`V_1,\dots,V_N` for a chain led by ``leader``.
+
+    Parameters
+    ----------
+    leader : Leader
+        From :func:`flapping_formations.solve_leader`.
+    d : float
+        Gap to keep between neighbours, > 0.
+    chi : float
+        Wake persistence :math:`\chi=\tau f`, > 0.
+    n_flyers : int
+        Number of flyers N including the leader, >= 1.
+    signs : {'in-phase', 'out-of-phase'} or sequence of +1/-1
+        :math:`\sigma_n`; see :func:`parse_signs`.
+
+    Returns
+    -------
+    SeparationFlapping
+        With ``V(t)`` of shape (n_flyers, len(t)) and ``fourier(k_max)`` of shape (n_flyers, k_max+1).
+    """
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    return SeparationFlapping(leader, d, chi, parse_signs(signs, n_flyers))
+
+
+def limit_flapping(leader: Leader, d, chi, signs="in-phase") -> LimitFlapping:
+    r"""The limit of the separation-preserving flapping as :math:`n\to\infty` (see :class:`LimitFlapping`)."""
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    return LimitFlapping(leader, d, chi, signs)
+
+
+def limit_fourier_sweep(leader: Leader, d_values, chi, signs="in-phase", k_max: int = 1, n=None):
+    r"""Fourier coefficients of the limit (or of flyer ``n``) for many gaps at once.
+
+    Returns an array of shape (len(d_values), k_max + 1) with :math:`\hat V^k(d)`.  All the
+    work that does not depend on ``d`` is done once; each gap costs one small matrix product.
+    """
+    d = np.atleast_1d(np.asarray(d_values, dtype=float))
+    if np.any(~np.isfinite(d)) or np.any(d <= 0):
+        raise ValueError("d_values must be finite and positive, allowed range (0, inf)")
+    chi = positive("chi", chi)
+    spec = SpectralLeader.get(leader, chi)
+    G = spec.transfer(d, n, signs)
+    return G @ spec.fourier_matrix(k_max).T

@@ -1,0 +1,100 @@
+import numpy as np
+import pytest
+
+import flapping_formations as ff
+from flapping_formations.separation import SpectralLeader, parse_signs
+
+T = np.arange(512) / 512
+
+
+@pytest.mark.parametrize("gamma", [0.1, 1.0, 10.0])
+@pytest.mark.parametrize("signs", ["in-phase", "out-of-phase", [1, -1, -1, 1, 1, -1, 1, 1]])
+def test_recursion_and_explicit_sum_agree(gamma, signs, leaders):
+    n = 8 if not isinstance(signs, str) else 20
+    S = ff.separation_flapping(leaders(gamma), 0.3, 1.0, n, signs)
+    assert np.max(np.abs(S.V(T) - S.V_recursive(T))) < 1e-12
+
+
+@pytest.mark.parametrize("gamma", [0.1, 1.0, 10.0])
+def test_uniformised_time_route_agrees_with_explicit_sum(gamma, leaders):
+    L = leaders(gamma)
+    S = ff.separation_flapping(L, 0.45, 0.8, 12, "out-of-phase")
+    spec = SpectralLeader.get(L, 0.8)
+    for n in (2, 7, 12):
+        Vn = spec.evaluate(T, spec.transfer(0.45, n, "out-of-phase")[0])
+        assert np.max(np.abs(Vn - S.V(T)[n - 1])) < 1e-12
+
+
+@pytest.mark.parametrize("signs", ["in-phase", "out-of-phase"])
+@pytest.mark.parametrize("gamma", [0.1, 10.0])
+def test_limit_is_fixed_point_and_large_n_limit(gamma, signs, leaders):
+    L = leaders(gamma)
+    lim = ff.limit_flapping(L, 0.3, 1.0, signs)
+    assert np.max(np.abs(lim.residual(T))) < 1e-12
+    far = ff.separation_flapping(L, 0.3, 1.0, 300, signs).V(T, sign_modified=True)[-1]
+    assert np.max(np.abs(lim.V(T) - far)) < 1e-12
+
+
+def test_limit_fourier_matches_fft_of_samples(leaders):
+    L = leaders(1.0)
+    lim = ff.limit_flapping(L, 0.6, 1.0)
+    c_fft = np.fft.rfft(lim.V(T)) / T.size
+    assert np.max(np.abs(lim.fourier(6) - c_fft[:7])) < 1e-13
+    sweep = ff.limit_fourier_sweep(L, [0.3, 0.6, 0.9], 1.0, "in-phase", 6)
+    assert np.max(np.abs(sweep[1] - lim.fourier(6))) < 1e-14
+
+
+def test_small_gamma_limit_tends_to_J_infinity(leaders):
+    """As gamma -> 0 the first Fourier coefficient tends to J_inf/2 with d~ = d/(1+C)."""
+    from flapping_formations import asymptotics as asy
+    d = np.linspace(0.05, 2.0, 40)
+    errs = []
+    gs = [0.01, 0.03, 0.1]
+    for g in gs:
+        c1 = ff.limit_fourier_sweep(leaders(g), d, 1.0, "in-phase", 1)[:, 1]
+        dt = d / (1 + asy.C(g))
+        J = 1 / (1 - np.exp(-dt * (1 + 2j * np.pi)))
+        errs.append(np.max(np.abs(2 * c1 - J)))
+    slope = np.polyfit(np.log(asy.R(gs)), np.log(errs), 1)[0]
+    assert slope == pytest.approx(1.0, abs=0.15)   # the first neglected term is O(R)
+
+
+def test_derivative_matches_finite_difference(leaders):
+    S = ff.separation_flapping(leaders(1.0), 0.3, 1.0, 6, "out-of-phase")
+    h = 1e-5
+    fd = (S.V(T + h) - S.V(T - h)) / (2 * h)
+    assert np.max(np.abs(fd - S.derivative(T))) < 1e-7 * np.max(np.abs(fd))
+
+
+def test_cosine_leader_has_only_odd_harmonics(leaders):
+    c = ff.separation_flapping(leaders(10.0), 0.3, 1.0, 10).fourier(6)
+    assert np.max(np.abs(c[:, 0::2])) < 1e-14
+    assert np.max(np.abs(c[:, 3])) > 1e-3
+
+
+def test_sign_validation():
+    with pytest.raises(ValueError, match="length"):
+        parse_signs([1, 1, -1], 4)
+    with pytest.raises(ValueError, match=r"\+1 and -1"):
+        parse_signs([1, 2, -1], 3)
+    with pytest.raises(ValueError, match="leader"):
+        parse_signs([-1, 1], 2)
+    with pytest.raises(ValueError, match="signs must be"):
+        parse_signs("sideways", 3)
+    assert parse_signs("out-of-phase", 4).tolist() == [1, -1, 1, -1]
+
+
+def test_argument_validation(leaders):
+    L = leaders(1.0)
+    with pytest.raises(ValueError, match="d must"):
+        ff.separation_flapping(L, -0.1, 1.0, 3)
+    with pytest.raises(ValueError, match="chi"):
+        ff.separation_flapping(L, 0.3, 0.0, 3)
+    with pytest.raises(ValueError, match="n_flyers"):
+        ff.separation_flapping(L, 0.3, 1.0, 0)
+    with pytest.raises(ValueError, match="leader must be"):
+        ff.separation_flapping("leader", 0.3, 1.0, 3)
+    with pytest.raises(ValueError, match="in-phase"):
+        ff.limit_flapping(L, 0.3, 1.0, [1, 1])
+    with pytest.raises(ValueError, match="d_values"):
+        ff.limit_fourier_sweep(L, [0.1, -1], 1.0)

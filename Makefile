@@ -10,7 +10,7 @@ JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 export MPLBACKEND := Agg
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: book test chapter quick-book benchmark env clean lock
+.PHONY: book test chapter quick-book benchmark env clean lock browser
 
 env: $(STAMP)
 
@@ -36,8 +36,17 @@ chapter: $(STAMP)
 	@test -n "$(NAME)" || { echo "usage: make chapter NAME=<chapter> PARAMS=\"name=value ...\""; exit 2; }
 	$(PY) book/_tools/build.py --fidelity $(FIDELITY) --only $(NAME) $(foreach p,$(PARAMS),-p '$(p)')
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(PY) -m pytest -q --durations=15
+
+# Headless Chromium for tests/test_browser.py (Debian packages), installed only when absent.
+CHROMIUM ?= /usr/bin/chromium
+browser:
+	@if [ ! -x "$(CHROMIUM)" ] || ! command -v chromedriver >/dev/null; then \
+	  echo "== installing chromium and chromium-driver (apt-get)"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium chromium-driver >/dev/null; \
+	fi
 
 benchmark: $(STAMP)
 	$(PY) tests/benchmarks/run_benchmarks.py

@@ -35,6 +35,19 @@ sphinx:
   extra_extensions:
     - sphinx-mathjax-offline
   config:
+    # Jupyter Book's default extensions without sphinx_thebe (which would put a CDN
+    # script URL, unpkg.com/thebe, on every page); MathJax 3 is served from _static.
+    extensions:
+      - sphinx_togglebutton
+      - sphinx_copybutton
+      - myst_nb
+      - jupyter_book
+      - sphinx_comments
+      - sphinx_external_toc
+      - sphinx.ext.intersphinx
+      - sphinx_design
+      - sphinx_book_theme
+      - sphinx-mathjax-offline
     html_show_copyright: false
     nb_merge_streams: true
     suppress_warnings: ["mystnb.unknown_mime_type", "myst.header"]

@@ -2,11 +2,21 @@
 """Build the book: execute every chapter with papermill, then run Jupyter Book on the results.
 
 Sources (``book/*.md``, jupytext MyST notebooks, never with outputs) are converted to
-``.ipynb`` in ``_build/notebooks``, executed in parallel into ``_build/site`` (a tree
-outside the sources), and ``jupyter-book build`` runs on ``_build/site`` with execution
-off, writing ``_build/html``.  A chapter is re-executed only when the content hash of
-what it depends on changed (its source, its parameters, the lock, and the package
-modules it imported when last run).
+``.ipynb`` in ``_build/site-notebooks``, executed in parallel into ``_build/site`` (a
+tree outside the sources), and ``jupyter-book build`` runs on ``_build/site`` with
+execution off, writing ``_build/html``.
+
+Incremental: a chapter is re-executed only when the content hash of what it depends on
+changed -- the converted notebook (its source plus the cells this script adds), its
+parameters, ``environment.lock``, and the source files of every module under the
+repository that it had imported when it last ran (recorded by a hidden final cell from
+``sys.modules``; the package imports lazily, so a chapter depends only on what it
+uses), plus any files a chapter declares in a ``book_dependencies`` list of globs.
+
+Parallel: chapters run concurrently (``--jobs``, default: number of cores), longest
+first (by the time recorded at the last run), with a line per chapter when it starts
+and finishes.  Long loops inside a chapter that use
+``flapping_formations.figures.progress`` report their progress here, not in the book.
 
 Usage::
 
@@ -14,28 +24,41 @@ Usage::
     python book/_tools/build.py --fidelity quick      # quick mode
     python book/_tools/build.py --only solo-flyer -p gamma=5   # one chapter, other parameters
     python book/_tools/build.py --execute-only --out DIR       # execute into DIR, no HTML
+    python book/_tools/build.py --root DIR            # build another source tree (tests)
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import hashlib
 import json
 import os
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import yaml
 
-ROOT = Path(__file__).resolve().parents[2]
-BOOK = ROOT / "book"
-SRC = ROOT / "src" / "flapping_formations"
-LOCK = ROOT / "environment.lock"
 HOOK = "flapping_formations_modules"  # metadata key written by the dependency-recording cell
+PACKAGE = "flapping_formations"
+
+
+def set_root(root) -> None:
+    """Point the build at a source tree (``book/``, ``src/``, ``environment.lock``, ``_toc.yml``)."""
+    global ROOT, BOOK, SRC, LOCK, TOOLS
+    ROOT = Path(root).resolve()
+    BOOK = ROOT / "book"
+    TOOLS = BOOK / "_tools"
+    SRC = ROOT / "src" / PACKAGE
+    LOCK = ROOT / "environment.lock"
+
+
+set_root(os.environ.get("FLAPPING_BOOK_ROOT") or Path(__file__).resolve().parents[2])
 
 
 def chapters() -> list[str]:
@@ -58,8 +81,8 @@ def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def module_hash(modules: list[str]) -> str:
-    """Hash of the source files of the given package modules (all modules if empty)."""
+def _module_files(modules) -> list[Path]:
+    """Source files of the named package modules (``flapping_formations.x.y``)."""
     files = []
     for mod in sorted(set(modules)):
         rel = mod.split(".")[1:]
@@ -67,45 +90,148 @@ def module_hash(modules: list[str]) -> str:
         for cand in (base.with_suffix(".py"), base / "__init__.py"):
             if cand.exists():
                 files.append(cand)
-    if not modules:
-        files = sorted(SRC.rglob("*.py"))
+    return files
+
+
+def dependency_files(deps) -> list[Path]:
+    """All files a chapter depends on besides its source: recorded modules, files and globs.
+
+    ``deps`` is what the hidden cell recorded at the last run (``None`` if the chapter
+    never ran: then every package file counts, which only matters before the first run).
+    """
+    if not deps:
+        return sorted(SRC.rglob("*.py"))
+    if isinstance(deps, list):  # stamps written by an older build.py: module names only
+        deps = {"modules": deps}
+    files = set(_module_files(deps.get("modules", [])))
+    files.update(ROOT / f for f in deps.get("files", []))
+    for pattern in deps.get("globs", []):
+        files.update(p for p in ROOT.glob(pattern) if p.is_file())
+    return sorted(files)
+
+
+def chapter_hash(nb_bytes: bytes, params: dict, deps) -> str:
+    """Content hash of one chapter run: notebook as converted, parameters, lock, dependencies."""
     h = hashlib.sha256()
-    for f in files:
-        h.update(str(f.relative_to(SRC)).encode())
-        h.update(f.read_bytes())
+    for part in (nb_bytes, json.dumps(params, sort_keys=True).encode(), LOCK.read_bytes()):
+        h.update(_sha(part).encode())
+    for f in dependency_files(deps):
+        h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
+        h.update(_sha(f.read_bytes()).encode() if f.exists() else b"missing")
     return h.hexdigest()
 
 
-def chapter_hash(name: str, params: dict, modules: list[str] | None) -> str:
-    parts = [(BOOK / f"{name}.md").read_bytes(), json.dumps(params, sort_keys=True).encode(),
-             LOCK.read_bytes(), (BOOK / "_tools" / "build.py").read_bytes(),
-             module_hash(modules or []).encode()]
-    return _sha(b"\0".join(parts))
-
-
 DEPENDENCY_CELL = """\
-import json as _json, sys as _sys
+import sys as _sys, pathlib as _pl
 from IPython.display import display as _display
-_display({"application/json": {"%s": sorted(m for m in _sys.modules if m.startswith("flapping_formations"))}}, raw=True)
-""" % HOOK
+_root = _pl.Path(%(root)r)
+_files = set()
+for _m in list(_sys.modules.values()):
+    _f = getattr(_m, "__file__", None)
+    if _f and _f.endswith(".py"):
+        _p = _pl.Path(_f).resolve()
+        if _p.is_relative_to(_root) and not {".venv", "site-packages"} & set(_p.parts):
+            _files.add(str(_p.relative_to(_root)))
+_display({"application/json": {"%(hook)s": {
+    "modules": sorted(_m for _m in _sys.modules if _m == "%(pkg)s" or _m.startswith("%(pkg)s.")),
+    "files": sorted(_files), "globs": list(globals().get("book_dependencies", []))}}}, raw=True)
+"""
 
 
-def convert(name: str, dest: Path) -> Path:
-    """jupytext MyST -> ipynb, with a final hidden cell recording the package modules imported."""
+def parameter_cell(nb):
+    for cell in nb.cells:
+        if cell.cell_type == "code" and "parameters" in cell.metadata.get("tags", []):
+            return cell
+    return None
+
+
+def chapter_parameters(nb) -> list[tuple[str, str, object]]:
+    """(name, source text of the value, literal value or None) of each assignment in the parameters cell."""
+    cell = parameter_cell(nb)
+    if cell is None:
+        return []
+    src = cell.source
+    try:
+        tree = ast.parse(src)
+    except SyntaxError:
+        return []
+    out = []
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
+            text = ast.get_source_segment(src, node.value) or ""
+            try:
+                value = ast.literal_eval(node.value)
+            except ValueError:
+                value = None
+            out.append((node.targets[0].id, text, value))
+    return out
+
+
+def _yaml_value(value) -> str:
+    """A parameter value as one shell word for ``make chapter PARAMS="..."`` (YAML flow syntax)."""
+    if isinstance(value, str):
+        return value if value and value.replace("_", "").isalnum() else json.dumps(value)
+    return json.dumps(value, separators=(",", ":"))
+
+
+def rerun_cell_source(name: str, nb, params: dict) -> str:
+    """Markdown for the 'Re-run this chapter' section appended to every chapter notebook."""
+    rows = []
+    example = None
+    for pname, text, value in chapter_parameters(nb):
+        if pname in params:
+            shown = _yaml_value(params[pname])
+            note = " (set for this build)"
+        else:
+            shown, note = text.strip(), ""
+        rows.append(f"| `{pname}` | `{shown}`{note} |")
+        if example is None and pname != "fidelity" and value is not None and not isinstance(value, bool):
+            example = f"{pname}={_yaml_value(value)}"
+    example = example or "fidelity=quick"
+    table = "\n".join(["| parameter | value used on this page |", "|---|---|", *rows]) if rows else \
+        "This chapter has no parameters."
+    return f"""## Re-running this chapter
+
+This page is the executed notebook `{name}.ipynb`; the download button at the top of the
+page offers it (`.ipynb`) with all outputs. Its parameters (the first cell, tagged
+`parameters`) were:
+
+{table}
+
+To execute it again with other values and rebuild the book, run from the repository root
+(values in YAML syntax, separated by spaces, no spaces inside one value):
+
+```bash
+make chapter NAME={name} PARAMS="{example}"
+```
+
+`FIDELITY=quick make chapter NAME={name}` runs the fast version used by the tests; the
+values used end up in the notebook metadata (`metadata.papermill.parameters`) and in
+the metadata of every figure file. Opening the downloaded notebook in Jupyter and
+editing its first cell works as well.
+"""
+
+
+def convert(name: str, dest: Path, params: dict | None = None) -> Path:
+    """jupytext MyST -> ipynb, plus the 'Re-running' section and a hidden dependency-recording cell."""
     import jupytext
     import nbformat
     nb = jupytext.read(BOOK / f"{name}.md")
-    cell = nbformat.v4.new_code_cell(DEPENDENCY_CELL)
+    if name != chapters()[0] and parameter_cell(nb) is not None:
+        nb.cells.append(nbformat.v4.new_markdown_cell(rerun_cell_source(name, nb, params or {})))
+    cell = nbformat.v4.new_code_cell(DEPENDENCY_CELL % {"root": str(ROOT), "hook": HOOK, "pkg": PACKAGE})
     cell.metadata["tags"] = ["remove-cell"]
     nb.cells.append(cell)
     nb.metadata.setdefault("kernelspec", {"name": "python3", "display_name": "Python 3", "language": "python"})
     nb.metadata["kernelspec"]["name"] = "python3"
+    for i, c in enumerate(nb.cells):  # deterministic ids, so that an unchanged source gives an unchanged hash
+        c["id"] = f"cell-{i}"
     out = dest / f"{name}.ipynb"
     nbformat.write(nb, out)
     return out
 
 
-def recorded_modules(executed: Path) -> list[str] | None:
+def recorded_dependencies(executed: Path):
     import nbformat
     try:
         nb = nbformat.read(executed, as_version=4)
@@ -115,12 +241,25 @@ def recorded_modules(executed: Path) -> list[str] | None:
         for output in cell.get("outputs", []):
             data = output.get("data", {}).get("application/json")
             if isinstance(data, dict) and HOOK in data:
-                return list(data[HOOK])
+                return data[HOOK]
     return None
 
 
-def execute(name: str, src_nb: Path, out_dir: Path, params: dict, timeout: int, env: dict) -> float:
+recorded_modules = recorded_dependencies  # old name
+
+
+_print_lock = threading.Lock()
+
+
+def log(msg: str) -> None:
+    with _print_lock:
+        print(msg, flush=True)
+
+
+def execute(name: str, src_nb: Path, out_dir: Path, params: dict, timeout: int, env: dict,
+            progress_file: Path | None = None) -> float:
     """Execute one notebook with papermill in a subprocess; returns seconds, raises on failure."""
+    log(f"[start]    {name}")
     t0 = time.perf_counter()
     out_nb = out_dir / f"{name}.ipynb"
     cmd = [sys.executable, "-m", "papermill", str(src_nb), str(out_nb), "-k", "python3",
@@ -128,6 +267,10 @@ def execute(name: str, src_nb: Path, out_dir: Path, params: dict, timeout: int, 
            "--log-level", "ERROR"]
     for k, v in params.items():
         cmd += ["-y", json.dumps({k: v})]
+    env = dict(env)
+    if progress_file is not None:
+        progress_file.write_text("")
+        env["FLAPPING_FORMATIONS_PROGRESS"] = str(progress_file)
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if proc.returncode != 0:
         tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-25:])
@@ -148,6 +291,26 @@ def _tag_injected(path: Path):
     nbformat.write(nb, path)
 
 
+def _last_progress_line(path: Path) -> str:
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return ""
+    parts = [p.strip() for p in text.replace("\r", "\n").split("\n") if p.strip()]
+    return parts[-1] if parts else ""
+
+
+def _report_progress(running: dict, stop: threading.Event, every: float):
+    """Print the latest progress-bar line of each running chapter, when it changed."""
+    last = {}
+    while not stop.wait(every):
+        for name, path in list(running.items()):
+            line = _last_progress_line(path)
+            if line and line != last.get(name):
+                last[name] = line
+                log(f"[progress] {name}: {line}")
+
+
 def parse_params(items) -> dict:
     out = {}
     for item in items or []:
@@ -158,14 +321,22 @@ def parse_params(items) -> dict:
     return out
 
 
+def html_dir(site: Path, default_site: Path) -> Path:
+    """Where the HTML goes: ``_build/html`` for the default site, else ``<out>/../_build/html``."""
+    base = ROOT if site.resolve() == default_site.resolve() else site.parent
+    return base / "_build" / "html"
+
+
 def run(args) -> int:
+    if args.root:
+        set_root(args.root)
     names = chapters()
     only = args.only or names
     unknown = [n for n in only if n not in names]
     if unknown:
         raise SystemExit(f"unknown chapter(s) {unknown}; chapters are {names}")
     build = ROOT / "_build"
-    site = Path(args.out) if args.out else build / "site"
+    site = Path(args.out).resolve() if args.out else build / "site"
     nbdir = site.parent / (site.name + "-notebooks")
     fig_dir = site / "figures"
     for p in (site, nbdir, fig_dir):
@@ -173,8 +344,13 @@ def run(args) -> int:
     env = dict(os.environ)
     env["FLAPPING_FORMATIONS_OUTPUT"] = str(fig_dir)
     env["FLAPPING_FORMATIONS_REVISION"] = _revision()
+    env["FLAPPING_BOOK_ROOT"] = str(ROOT)
     env["MPLBACKEND"] = "Agg"
     env["PYTHONWARNINGS"] = "ignore::DeprecationWarning"
+    env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
+    # the chapters import the package and the book helpers from the tree being built
+    env["PYTHONPATH"] = os.pathsep.join([str(SRC.parent), str(TOOLS)] +
+                                        ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
     params_common = {"fidelity": args.fidelity}
     overrides = parse_params(args.param)
@@ -191,39 +367,55 @@ def run(args) -> int:
         params = dict(params_common)
         if args.only:
             params.update(overrides)
+        nb = convert(name, nbdir, params)
+        nb_bytes = nb.read_bytes()
         prev = stamps.get(name, {})
-        h = chapter_hash(name, params, prev.get("modules"))
+        h = chapter_hash(nb_bytes, params, prev.get("deps", prev.get("modules")))
         if not args.force and prev.get("hash") == h and (site / f"{name}.ipynb").exists():
-            print(f"[cached]   {name}", flush=True)
+            log(f"[cached]   {name}")
             continue
-        todo.append((name, params))
+        todo.append((name, nb, nb_bytes, params, prev.get("seconds", 1e9)))
+    todo.sort(key=lambda item: -item[4])  # longest first: best use of the cores
 
     failures = []
     t_all = time.perf_counter()
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        futs = {}
-        for name, params in todo:
-            nb = convert(name, nbdir)
-            print(f"[start]    {name}", flush=True)
-            futs[pool.submit(execute, name, nb, site, params, args.timeout, env)] = (name, params)
-        for fut in as_completed(futs):
-            name, params = futs[fut]
+    running = {}
+    stop = threading.Event()
+    reporter = threading.Thread(target=_report_progress, args=(running, stop, args.progress_every), daemon=True)
+    reporter.start()
+
+    def job(name, nb, params):
+        pfile = nbdir / f"{name}.progress"
+        running[name] = pfile
+        try:
+            return execute(name, nb, site, params, args.timeout, env, pfile)
+        finally:
+            running.pop(name, None)
+
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        futs = {pool.submit(job, name, nb, params): (name, nb_bytes, params)
+                for name, nb, nb_bytes, params, _ in todo}
+        for i, fut in enumerate(as_completed(futs), 1):
+            name, nb_bytes, params = futs[fut]
             try:
                 secs = fut.result()
             except Exception as exc:  # report every failing chapter, then fail
-                print(f"[FAILED]   {name}: {exc}", flush=True)
+                log(f"[FAILED]   {name}: {exc}")
                 failures.append(name)
                 stamps.pop(name, None)
                 continue
-            mods = recorded_modules(site / f"{name}.ipynb")
-            stamps[name] = {"hash": chapter_hash(name, params, mods), "modules": mods, "params": params,
+            deps = recorded_dependencies(site / f"{name}.ipynb")
+            stamps[name] = {"hash": chapter_hash(nb_bytes, params, deps), "deps": deps, "params": params,
                             "seconds": round(secs, 2)}
-            print(f"[finished] {name}  {secs:6.1f} s", flush=True)
+            log(f"[finished] {name}  {secs:6.1f} s  ({i}/{len(todo)})")
+    stop.set()
     stamps_path.write_text(json.dumps(stamps, indent=1, sort_keys=True))
     if todo:
-        print(f"executed {len(todo)} chapter(s) in {time.perf_counter() - t_all:.1f} s", flush=True)
+        log(f"executed {len(todo)} chapter(s) in {time.perf_counter() - t_all:.1f} s on {args.jobs} worker(s)")
+    else:
+        log("no chapter needed re-executing")
+    html = html_dir(site, build / "site")
     if failures:
-        html = build / "html"
         if html.exists() and not args.execute_only:
             shutil.rmtree(html)  # never leave a half-built book looking complete
         print(f"BUILD FAILED: {len(failures)} chapter(s) failed: {', '.join(failures)}", file=sys.stderr)
@@ -235,13 +427,17 @@ def run(args) -> int:
     for extra in BOOK.glob("*.bib"):
         shutil.copy2(extra, site / extra.name)
     t0 = time.perf_counter()
-    cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site), "--path-output", str(ROOT),
-           "-W", "--keep-going", "-q"]
+    cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site),
+           "--path-output", str(html.parents[1]), "-W", "--keep-going", "-q"]
     proc = subprocess.run(cmd, env=env)
     if proc.returncode != 0:
+        if html.exists():
+            shutil.rmtree(html)
         print("BUILD FAILED: jupyter-book reported errors or warnings (see above)", file=sys.stderr)
         return proc.returncode
-    print(f"jupyter-book build {time.perf_counter() - t0:.1f} s -> {build / 'html' / 'index.html'}", flush=True)
+    # the figure files (PNG, PDF, CSV) beside the pages, where the captions say they are
+    shutil.copytree(fig_dir, html / "figures", dirs_exist_ok=True)
+    log(f"jupyter-book build {time.perf_counter() - t0:.1f} s -> {html / 'index.html'}")
     return 0
 
 
@@ -261,9 +457,12 @@ def main(argv=None) -> int:
     ap.add_argument("-p", "--param", action="append", help="chapter parameter override name=value (with --only)")
     ap.add_argument("--force", action="store_true", help="re-execute even if nothing changed")
     ap.add_argument("--execute-only", action="store_true", help="execute notebooks, do not build HTML")
-    ap.add_argument("--out", help="folder for executed notebooks (default _build/site)")
+    ap.add_argument("--out", help="folder for executed notebooks (default _build/site); the HTML then goes "
+                                  "to <out>/../_build/html")
+    ap.add_argument("--root", help="source tree to build (default: this repository, or $FLAPPING_BOOK_ROOT)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--timeout", type=int, default=600, help="per-cell timeout in seconds")
+    ap.add_argument("--progress-every", type=float, default=5.0, help="seconds between progress reports")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     rc = run(args)

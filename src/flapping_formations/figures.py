@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["output_dir", "revision", "apply_style", "save_figure", "provenance", "COLORS"]
+__all__ = ["output_dir", "revision", "apply_style", "save_figure", "provenance", "progress", "COLORS"]
 
 COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2"}
 
@@ -196,3 +196,33 @@ def caption(label: str, text: str, provenance_sentence: str):
     from IPython.display import Markdown
     return Markdown(f"**Figure `{label}`.** {text}\n\n<small>{provenance_sentence} "
                     f"Files: `figures/{label}.png`, `.pdf`, `.csv`.</small>")
+
+
+def progress(iterable, desc: str = "", total: int | None = None):
+    """Iterate over ``iterable`` showing a progress bar (tqdm) outside the book's pages.
+
+    For long parameter sweeps in a chapter: ``for d in figures.progress(d_values, "d sweep"):``.
+    During a book build (``book/_tools/build.py`` sets ``FLAPPING_FORMATIONS_PROGRESS`` to
+    a log file per chapter) the bar goes to that file and the build prints its latest
+    state with the chapter's name; otherwise it goes to standard error.  The bar never
+    becomes an output cell of the executed notebook.
+
+    Parameters
+    ----------
+    iterable : iterable
+        The values to loop over (yielded unchanged).
+    desc : str
+        Short label of the loop, shown before the bar.
+    total : int, optional
+        Number of items, if ``len(iterable)`` is not defined.
+    """
+    import sys
+
+    from tqdm import tqdm
+
+    target = os.environ.get("FLAPPING_FORMATIONS_PROGRESS")
+    if not target:
+        yield from tqdm(iterable, desc=desc, total=total, file=sys.stderr, mininterval=1.0)
+        return
+    with open(target, "a", buffering=1) as fh:
+        yield from tqdm(iterable, desc=desc, total=total, file=fh, mininterval=1.0, ascii=True, ncols=100)

@@ -1,0 +1,151 @@
+"""The incremental build re-executes exactly the chapters whose inputs changed.
+
+Runs ``book/_tools/build.py --root <scratch>`` on a tiny scratch tree (two chapters, a
+two-module stand-in package, a lock), so that the real sources are never touched, and
+changes one input at a time: a module used by one chapter, a chapter source, a
+parameter, the lock, a new module nobody imports.
+"""
+
+import json
+import re
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import nbformat
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILD = ROOT / "book" / "_tools" / "build.py"
+
+HEADER = textwrap.dedent("""\
+    ---
+    jupytext:
+      text_representation:
+        extension: .md
+        format_name: myst
+    kernelspec:
+      display_name: Python 3
+      language: python
+      name: python3
+    ---
+    """)
+
+
+def chapter(title, module, factor):
+    return HEADER + textwrap.dedent(f"""
+        # {title}
+
+        ```{{code-cell}} ipython3
+        :tags: [parameters, remove-cell]
+        fidelity = "full"
+        factor = {factor}
+        ```
+
+        ```{{code-cell}} ipython3
+        from flapping_formations import {module}
+        print("value", {module}.VALUE * factor)
+        ```
+        """)
+
+
+@pytest.fixture(scope="module")
+def tree(tmp_path_factory):
+    root = tmp_path_factory.mktemp("scratch")
+    (root / "book").mkdir()
+    pkg = root / "src" / "flapping_formations"
+    pkg.mkdir(parents=True)
+    (root / "_toc.yml").write_text("format: jb-book\nroot: index\nchapters:\n  - file: alpha\n  - file: beta\n")
+    (root / "environment.lock").write_text("numpy==0.0.1\n")
+    (root / "book" / "index.md").write_text("# Scratch book\n")
+    (root / "book" / "alpha.md").write_text(chapter("Alpha", "a", 2))
+    (root / "book" / "beta.md").write_text(chapter("Beta", "b", 3))
+    (pkg / "__init__.py").write_text('"""Scratch stand-in; imports nothing eagerly."""\n')
+    (pkg / "a.py").write_text("VALUE = 10\n")
+    (pkg / "b.py").write_text("VALUE = 100\n")
+    return root
+
+
+def build(root, *args):
+    """Run the build; returns (sets of executed and cached chapters, stdout, returncode)."""
+    proc = subprocess.run([sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick",
+                           "--execute-only", "--jobs", "2", *args], capture_output=True, text=True, timeout=300)
+    out = proc.stdout + proc.stderr
+    started = set(re.findall(r"^\[start\]\s+(\S+)", out, re.M))
+    cached = set(re.findall(r"^\[cached\]\s+(\S+)", out, re.M))
+    return started, cached, out, proc.returncode
+
+
+def printed_value(root, name):
+    nb = nbformat.read(root / "_build" / "site" / f"{name}.ipynb", as_version=4)
+    text = "".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", []) if o.get("name") == "stdout")
+    return float(re.search(r"value (\S+)", text).group(1))
+
+
+def test_incremental_build(tree):
+    # first build: everything runs; the scratch package (not the installed one) is used
+    started, cached, out, rc = build(tree)
+    assert rc == 0, out
+    assert started == {"alpha", "beta"} and not cached, out
+    assert printed_value(tree, "alpha") == 20 and printed_value(tree, "beta") == 300
+    stamps = json.loads((tree / "_build" / "site" / "_hashes.json").read_text())
+    assert "src/flapping_formations/a.py" in stamps["alpha"]["deps"]["files"]
+    assert "src/flapping_formations/b.py" not in stamps["alpha"]["deps"]["files"]
+    assert stamps["beta"]["deps"]["modules"] == ["flapping_formations", "flapping_formations.b"]
+
+    # nothing changed: nothing runs
+    started, cached, out, rc = build(tree)
+    assert rc == 0 and not started and cached == {"alpha", "beta"}, out
+
+    # a module used by one chapter only, plus a new module that nobody imports
+    (tree / "src" / "flapping_formations" / "a.py").write_text("VALUE = 11\n")
+    (tree / "src" / "flapping_formations" / "unused.py").write_text("VALUE = 0\n")
+    started, cached, out, rc = build(tree)
+    assert rc == 0 and started == {"alpha"} and cached == {"beta"}, out
+    assert printed_value(tree, "alpha") == 22
+
+    # a chapter's source (prose only)
+    src = tree / "book" / "beta.md"
+    src.write_text(src.read_text() + "\nOne more sentence.\n")
+    started, cached, out, rc = build(tree)
+    assert rc == 0 and started == {"beta"} and cached == {"alpha"}, out
+
+    # a parameter: only the chapter asked for; back to the defaults re-runs it again
+    started, cached, out, rc = build(tree, "--only", "alpha", "-p", "factor=5")
+    assert rc == 0 and started == {"alpha"}, out
+    assert printed_value(tree, "alpha") == 55
+    started, cached, out, rc = build(tree)
+    assert rc == 0 and started == {"alpha"} and cached == {"beta"}, out
+    assert printed_value(tree, "alpha") == 22
+
+    # the lock: every chapter
+    (tree / "environment.lock").write_text("numpy==0.0.2\n")
+    started, cached, out, rc = build(tree)
+    assert rc == 0 and started == {"alpha", "beta"} and not cached, out
+
+    # a failing chapter fails the build, names itself, and is not marked as built
+    (tree / "src" / "flapping_formations" / "b.py").write_text("VALUE = 1 / 0\n")
+    started, cached, out, rc = build(tree)
+    assert rc != 0 and started == {"beta"}, out
+    assert "chapter 'beta' failed" in out and "ZeroDivisionError" in out
+    stamps = json.loads((tree / "_build" / "site" / "_hashes.json").read_text())
+    assert "beta" not in stamps and "alpha" in stamps
+
+
+def test_package_import_is_lazy():
+    """A chapter depends only on what it imports: `import flapping_formations` loads no submodule."""
+    code = ("import sys, flapping_formations as ff; from flapping_formations import figures; "
+            "print(sorted(m for m in sys.modules if m.startswith('flapping_formations')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert eval(out) == ["flapping_formations", "flapping_formations.figures"]
+
+
+def test_rerun_section_names_parameters_and_command(tree):
+    sys.path.insert(0, str(BUILD.parent))
+    import build as b
+    import jupytext
+    nb = jupytext.read(tree / "book" / "alpha.md")
+    md = b.rerun_cell_source("alpha", nb, {"fidelity": "quick"})
+    assert "`factor` | `2`" in md and "`fidelity` | `quick` (set for this build)" in md
+    assert 'make chapter NAME=alpha PARAMS="factor=2"' in md

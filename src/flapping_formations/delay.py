@@ -1,0 +1,421 @@
+r"""The delay-differential formulation, solved by the method of steps, and its dense-output tools.
+
+The state of a formation of N flyers is :math:`(X_1..X_N,\,U_1..U_N,\,t_2..t_N)` with
+
+.. math::
+    \dot X_n=U_n,\quad
+    \dot U_n=\gamma\Big(2\big[V_n(t)-V_{n-1}(t_n)e^{-(t-t_n)/\chi}\big]^2-U_n^{3/2}\Big),\quad
+    \dot t_n=\frac{U_n(t)}{U_{n-1}(t_n(t))},
+
+a system with a state-dependent delay :math:`t-t_n(t)`.  While the gap is positive the
+delay is bounded below, :math:`t-t_n\ge d_n/\max U_{n-1}>0`: the wake flyer n meets was
+laid down a finite time ago.  A one-step method whose step is shorter than the current
+smallest delay therefore reads :math:`U_{n-1}(t_n)` only from steps already accepted --
+the *method of steps*.  :func:`method_of_steps` drives SciPy's DOP853 stepper one step at a
+time, caps each step at half the smallest delay, stores every accepted step's
+7th-degree interpolant in a :class:`Track` (the dense history), and stops and restarts
+at every breaking point (where :math:`t_n` crosses a discontinuity time of flyer n-1).
+
+No library in the environment integrates state-dependent delay equations (SciPy has
+none; ``ddeint`` and ``jitcdde`` are not installed and handle constant or
+callback-evaluated delays without breaking-point tracking of this kind), hence this
+small driver around SciPy's well-tested DOP853 stepper.
+
+Also here, shared with the iterative formulation:
+
+* :class:`PeriodicTable` -- rows of unit-period functions held as piecewise Chebyshev
+  series on uniform panels, with a measured (never assumed) interpolation error; a
+  scalar pure-Python path for the right-hand sides of scalar ODEs and a vectorised path.
+* :class:`Track` -- the step-by-step dense output of a DOP853 integration, evaluable per
+  query component, with a safeguarded Newton inversion of a monotone component.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+
+import numpy as np
+from numpy.polynomial import chebyshev as C
+from scipy.integrate import DOP853
+from scipy.optimize import brentq
+
+__all__ = ["PeriodicTable", "Track", "method_of_steps"]
+
+_DEG = 16
+_NODES = np.cos(np.pi * (np.arange(_DEG + 1) + 0.5) / (_DEG + 1))[::-1]   # first-kind nodes, ascending
+_TO_COEF = np.linalg.inv(C.chebvander(_NODES, _DEG))
+
+
+def _clenshaw(coef, x):
+    """sum_k coef[..., k] T_k(x), vectorised (coef has the series on its last axis)."""
+    b1 = np.zeros_like(x)
+    b2 = np.zeros_like(x)
+    x2 = 2 * x
+    for k in range(coef.shape[-1] - 1, 0, -1):
+        b1, b2 = coef[..., k] + x2 * b1 - b2, b1
+    return coef[..., 0] + x * b1 - b2
+
+
+class PeriodicTable:
+    r"""Rows :math:`f_r(t)` of unit-period functions as Chebyshev series on ``M`` uniform panels.
+
+    The panel count doubles until the interpolant matches ``sampler`` at off-node test
+    points to ``tol`` (absolute, relative to the largest value); the attained error is
+    kept in ``error``.  Raises ``RuntimeError`` when 4096 panels do not suffice.
+
+    Parameters
+    ----------
+    sampler : callable
+        ``sampler(t)`` with ``t`` of shape (m,) returns shape (n_rows, m).
+    """
+
+    def __init__(self, sampler, n_rows: int, *, tol: float = 4e-15, m0: int = 16):
+        M = m0
+        while True:
+            tt = (np.arange(M)[:, None] + (_NODES[None, :] + 1) / 2) / M
+            vals = np.asarray(sampler(tt.ravel()), dtype=float).reshape(n_rows, M, _DEG + 1)
+            coef = vals @ _TO_COEF.T                                   # (n_rows, M, DEG+1)
+            self.M, self.coef = M, coef
+            probe = ((np.arange(M)[:, None] + np.array([0.0, 0.137, 0.5, 0.871])[None, :]) / M).ravel()
+            exact = np.asarray(sampler(probe), dtype=float).reshape(n_rows, -1)
+            scale = max(1.0, float(np.max(np.abs(vals))))
+            err = float(np.max(np.abs(self.vector_all(probe) - exact))) / scale
+            if err <= tol:
+                break
+            if M >= 4096:
+                raise RuntimeError(f"periodic table not resolved by {M} panels (error {err:.2e} > {tol:.1e})")
+            M *= 2
+        self.error = err
+        self.n_rows = n_rows
+        self.vmin = np.min(vals, axis=(1, 2)) - 2 * err * scale
+        self.vmax = np.max(vals, axis=(1, 2)) + 2 * err * scale
+        self._lists = [[list(map(float, reversed(c))) for c in coef[r]] for r in range(n_rows)]
+
+    def _locate(self, t):
+        tau = (t - np.floor(t)) * self.M
+        k = np.minimum(tau.astype(int), self.M - 1)
+        return k, 2 * (tau - k) - 1
+
+    def vector_all(self, t):
+        """All rows at times ``t`` (1-D), shape (n_rows, len t)."""
+        t = np.asarray(t, dtype=float)
+        k, x = self._locate(t)
+        return _clenshaw(self.coef[:, k, :], x[None, :])
+
+    def vector(self, rows, t):
+        """Row ``rows[i]`` at time ``t[i]`` (equal-shape 1-D arrays)."""
+        k, x = self._locate(np.asarray(t, dtype=float))
+        return _clenshaw(self.coef[rows, k, :], x)
+
+    def scalar(self, row: int, t: float) -> float:
+        """Row ``row`` at one time, in pure Python (for scalar right-hand sides)."""
+        tau = (t - math.floor(t)) * self.M
+        k = int(tau)
+        if k >= self.M:
+            k = self.M - 1
+        x = 2.0 * (tau - k) - 1.0
+        c = self._lists[row][k]            # coefficients, highest degree first
+        x2 = 2.0 * x
+        b1 = b2 = 0.0
+        for ck in c[:-1]:
+            b1, b2 = ck + x2 * b1 - b2, b1
+        return c[-1] + x * b1 - b2
+
+
+class Track:
+    r"""Dense output of a DOP853 integration, step by step.
+
+    For step ``k`` on :math:`[t_k, t_k+h_k]` and :math:`\theta=(t-t_k)/h_k`, component ``c``
+    is SciPy's DOP853 interpolant
+    :math:`y=y_k+\theta(F_0+(1-\theta)(F_1+\theta(F_2+\dots)))` (nested from the top).
+    Arrays: ``t0`` (K,), ``h`` (K,), ``y0`` (K, n), ``F`` (K, 7, n).  ``t_end`` is the end
+    of the last step.
+    """
+
+    def __init__(self, n_comp: int, capacity: int = 256):
+        self.n = n_comp
+        self.K = 0
+        self.t0 = np.empty(capacity)
+        self.h = np.empty(capacity)
+        self.y0 = np.empty((capacity, n_comp))
+        self.F = np.empty((capacity, 7, n_comp))
+        self.t_end = -np.inf
+        self._py = None
+
+    def append(self, t_old, h, y_old, F):
+        if self.K == len(self.t0):
+            cap = 2 * len(self.t0)
+            for name in ("t0", "h", "y0", "F"):
+                a = getattr(self, name)
+                b = np.empty((cap,) + a.shape[1:])
+                b[:self.K] = a[:self.K]
+                setattr(self, name, b)
+        k = self.K
+        self.t0[k], self.h[k], self.y0[k], self.F[k] = t_old, h, y_old, F
+        self.K += 1
+        self.t_end = t_old + h
+
+    def extend_from_solution(self, ode_solution):
+        """Append every interpolant of a SciPy ``OdeSolution`` produced by DOP853."""
+        for it in ode_solution.interpolants:
+            self.append(it.t_old, it.h, it.y_old, np.asarray(it.F))
+
+    def freeze(self):
+        for name in ("t0", "h", "y0", "F"):
+            a = getattr(self, name)[:self.K].copy()
+            a.setflags(write=False)
+            setattr(self, name, a)
+        return self
+
+    @property
+    def t_start(self):
+        return float(self.t0[0])
+
+    def _poly(self, k, theta, comp):
+        y = np.zeros_like(theta)
+        for i in range(6, -1, -1):
+            y = y + self.F[k, i, comp]
+            y = y * (theta if (6 - i) % 2 == 0 else (1 - theta))
+        return y + self.y0[k, comp]
+
+    def value(self, t, comp):
+        """Component ``comp[i]`` at ``t[i]`` (broadcast 1-D arrays; ``t`` within the track)."""
+        t = np.asarray(t, dtype=float)
+        k = np.clip(np.searchsorted(self.t0[:self.K], t, side="right") - 1, 0, self.K - 1)
+        return self._poly(k, (t - self.t0[k]) / self.h[k], comp)
+
+    def value_all(self, t):
+        """All components at ``t`` (1-D), shape (n, len t)."""
+        t = np.asarray(t, dtype=float)
+        k = np.clip(np.searchsorted(self.t0[:self.K], t, side="right") - 1, 0, self.K - 1)
+        th = ((t - self.t0[k]) / self.h[k])[:, None]
+        y = np.zeros((t.size, self.n))
+        for i in range(6, -1, -1):
+            y += self.F[k, i, :]
+            y *= th if (6 - i) % 2 == 0 else (1 - th)
+        return (y + self.y0[k, :]).T
+
+    def invert(self, x, comp_x: int, comp_dx: int):
+        r"""Times :math:`s` with :math:`y_{c}(s)=x` for a monotone increasing component (vectorised).
+
+        Safeguarded Newton on the step polynomial in :math:`\theta\in[0,1]`, using
+        component ``comp_dx`` (the speed) as the derivative; bisection when a Newton
+        step leaves the bracket.  ``x`` must lie within the track's range.
+        """
+        x = np.asarray(x, dtype=float)
+        xs = self.y0[:self.K, comp_x]
+        k = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, self.K - 1)
+        x_lo = xs[k]
+        x_hi = np.where(k + 1 < self.K, xs[np.minimum(k + 1, self.K - 1)], self.y0[k, comp_x] + self.F[k, 0, comp_x])
+        th = np.clip((x - x_lo) / np.where(x_hi > x_lo, x_hi - x_lo, 1.0), 0.0, 1.0)
+        lo, hi = np.zeros_like(th), np.ones_like(th)
+        h = self.h[k]
+        for _ in range(60):
+            g = self._poly(k, th, comp_x) - x
+            lo = np.where(g <= 0, th, lo)
+            hi = np.where(g >= 0, th, hi)
+            new = th - g / (h * self._poly(k, th, comp_dx))
+            bad = ~((new >= lo) & (new <= hi))
+            new = np.where(bad, 0.5 * (lo + hi), new)
+            tol = 4.5e-16 * (1 + np.abs(self.t0[k]))
+            done = np.all((np.abs(new - th) * h <= tol) | ((hi - lo) * h <= tol)
+                          | (np.abs(g) <= 4.5e-16 * (1 + np.abs(x))))
+            th = new
+            if done:
+                break
+        else:
+            raise RuntimeError("inversion of a flyer's position did not converge")
+        return self.t0[k] + h * th
+
+    # -- scalar pure-Python path ------------------------------------------------------
+    def scalar_setup(self, comp_x: int, comp_dx: int):
+        """Prepare Python lists for :meth:`scalar_value` and :meth:`scalar_invert`."""
+        K = self.K
+        xs = self.y0[:K, comp_x]
+        x_end = float(self.y0[K - 1, comp_x] + self.F[K - 1, 0, comp_x])
+        self._py = dict(
+            t0=self.t0[:K].tolist(), h=self.h[:K].tolist(), xs=xs.tolist() + [x_end],
+            yx=self.y0[:K, comp_x].tolist(), yd=self.y0[:K, comp_dx].tolist(),
+            Fx=self.F[:K, ::-1, comp_x].tolist(), Fd=self.F[:K, ::-1, comp_dx].tolist(), last=[0])
+        return self
+
+    @staticmethod
+    def _spoly(F, y0, th):
+        y = 0.0
+        odd = False
+        for f in F:                     # F reversed: F_6 first
+            y += f
+            y *= (1.0 - th) if odd else th
+            odd = not odd
+        return y + y0
+
+    def scalar_value(self, t: float) -> float:
+        """Component ``comp_x`` of :meth:`scalar_setup` at one time."""
+        p = self._py
+        k = bisect_right(p["t0"], t) - 1
+        k = min(max(k, 0), len(p["t0"]) - 1)
+        return self._spoly(p["Fx"][k], p["yx"][k], (t - p["t0"][k]) / p["h"][k])
+
+    def scalar_invert(self, x: float) -> float:
+        """Scalar version of :meth:`invert` for the components given to :meth:`scalar_setup`."""
+        p = self._py
+        xs = p["xs"]
+        k = p["last"][0]
+        if not (xs[k] <= x < xs[k + 1]):
+            k = min(max(bisect_right(xs, x) - 1, 0), len(p["t0"]) - 1)
+            p["last"][0] = k
+        Fx, yx, Fd, yd, h = p["Fx"][k], p["yx"][k], p["Fd"][k], p["yd"][k], p["h"][k]
+        span = xs[k + 1] - xs[k]
+        th = min(max((x - xs[k]) / span if span > 0 else 0.5, 0.0), 1.0)
+        lo, hi = 0.0, 1.0
+        tol = 4.5e-16 * (1.0 + abs(p["t0"][k])) / h
+        gtol = 4.5e-16 * (1.0 + abs(x))
+        for _ in range(60):
+            g = self._spoly(Fx, yx, th) - x
+            if g <= 0:
+                lo = th
+            if g >= 0:
+                hi = th
+            new = th - g / (h * self._spoly(Fd, yd, th))
+            if not (lo <= new <= hi):
+                new = 0.5 * (lo + hi)
+            # converged in time, or the residual is at the round-off of the position
+            if abs(new - th) <= tol or hi - lo <= tol or abs(g) <= gtol:
+                return p["t0"][k] + h * new
+            th = new
+        raise RuntimeError("inversion of a flyer's position did not converge")
+
+
+def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, max_gap, *,
+                    step_fraction: float = 0.5, collision_gap: float = 1e-10):
+    r"""Integrate the :math:`3N-1` delay equations of a formation from t = 0 (method of steps).
+
+    Parameters are those prepared by :func:`flapping_formations.simulate` (``LT`` the
+    tabulated leader, ``flap`` the prescribed flapping, ``offsets`` :math:`D_n`).  The
+    history for :math:`t\le0` is the leader's periodic orbit for every flyer, so
+    :math:`t_n(0)=X_1^{-1}(-d_n(0))`.  Every step is capped at ``step_fraction`` times the
+    smallest current delay :math:`\min_n(t-t_n)`; a query of the history beyond the last
+    accepted step raises ``RuntimeError`` (it cannot happen while the cap holds).
+
+    A closing gap makes the delay, hence the step, vanish in proportion to the gap; the
+    collision is declared once a gap is below ``collision_gap`` and its time extrapolated
+    linearly, :math:`t_c=t+d_n/(U_n-U_{n-1})` (error :math:`O(d_n^2)`).
+
+    Returns
+    -------
+    dict with keys t_end, first (time, kind, pair), nfev, n_steps, breaks, X, U.
+    """
+    nc = 3 * N - 1
+    hist = Track(nc)
+    up = np.arange(1, N)                    # upstream neighbour (1-based) of followers 2..N
+    comp_U_up = N + up - 1
+    V_up = flap.vector(up)
+    V_all = flap.vector(np.arange(1, N + 1))
+    state = {"overrun": 0.0}
+
+    def rhs(t, y):
+        U = y[N:2 * N]
+        s = y[2 * N:]
+        U_up = LT.U_vec(s)
+        fut = s > 0
+        if fut.any():
+            if s.max() > hist.t_end:
+                state["overrun"] = max(state["overrun"], float(s.max() - hist.t_end))
+            U_up[fut] = hist.value(s[fut], comp_U_up[fut])
+        rel = V_all(np.full(N, t))
+        rel[1:] -= V_up(s) * np.exp((s - t) / chi)
+        dU = gamma * (2 * rel * rel - np.abs(U) ** 1.5)
+        return np.concatenate([U, dU, U[1:] / U_up])
+
+    y0 = np.concatenate([-offsets, [leader.U0], U0, [LT.X_inv(-g) for g in np.diff(offsets)]])
+    breaks = [[]] + [[0.0] for _ in range(N - 1)]     # discontinuity times of each flyer
+    passed = [0] * N                                    # index of the next unpassed upstream break
+    counters = {"nfev": 0}
+    first = (np.inf, None, None)
+
+    def detect(t_old, y_old, t_new, y_new, dense):
+        """Earliest breaking-point crossing / gap event inside the step, or None."""
+        best = None
+        for n in range(2, N + 1):
+            B, j = breaks[n - 2], passed[n - 1]
+            if j < len(B) and y_new[2 * N + n - 2] >= B[j] > y_old[2 * N + n - 2]:
+                b = B[j]
+                tau = brentq(lambda s: dense(s)[2 * N + n - 2] - b, t_old, t_new, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                if best is None or tau < best[0]:
+                    best = (tau, "break", n)
+        g_new = y_new[:N - 1] - y_new[1:N]
+        g_old = y_old[:N - 1] - y_old[1:N]
+        for i in range(N - 1):
+            for kind, level, cross in (("collision", 0.0, g_new[i] <= 0.0),
+                                       ("separation", max_gap, max_gap is not None and g_new[i] >= max_gap)):
+                if cross and (kind == "collision" or g_old[i] < level):
+                    tau = brentq(lambda s: dense(s)[i] - dense(s)[i + 1] - level, t_old, t_new,
+                                 xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                    if best is None or tau < best[0]:
+                        best = (tau, kind, i + 2)
+        return best
+
+    def advance(t0, y0, bound, final_window):
+        solver = DOP853(rhs, t0, y0, bound, rtol=rtol, atol=atol)
+        try:
+            while solver.status == "running":
+                t_old, y_old = solver.t, solver.y.copy()
+                solver.max_step = step_fraction * float(np.min(t_old - y_old[2 * N:]))
+                state["overrun"] = 0.0
+                solver.step()
+                if solver.status == "failed":
+                    raise RuntimeError(f"delay formulation: DOP853 failed at t = {solver.t:.6g}")
+                if state["overrun"] > 0:
+                    raise RuntimeError("delay formulation: a stage read the history "
+                                       f"{state['overrun']:.2e} beyond the last accepted step")
+                dense = solver.dense_output()
+                ev = detect(t_old, y_old, solver.t, solver.y, dense)
+                if ev is not None and ev[0] < final_window:
+                    return ("event", t_old, y_old, ev)
+                hist.append(t_old, solver.t - t_old, y_old, dense.F)
+                g = solver.y[:N - 1] - solver.y[1:N]
+                i = int(np.argmin(g))
+                if g[i] <= collision_gap:
+                    dv = solver.y[N + i + 1] - solver.y[N + i]
+                    return ("floor", solver.t, solver.y.copy(), (solver.t + g[i] / dv if dv > 0 else solver.t,
+                                                                 "collision", i + 2))
+            return ("done", solver.t, solver.y.copy(), None)
+        finally:
+            counters["nfev"] += solver.nfev
+
+    t, y, bound, pending = 0.0, y0, t_end, None
+    while True:
+        window = bound - 1e-9 * (1 + abs(bound)) if pending is not None else np.inf
+        if bound - t <= 1e-13 * (1 + abs(t)):       # the pending event is where we stand
+            kind, ev = "done", None
+        else:
+            kind, t1, y1, ev = advance(t, y, bound, window)
+            if kind == "event":
+                t, y, bound, pending = t1, y1, ev[0], ev
+                continue
+            t, y = t1, y1
+        if kind == "floor":
+            first = (ev[0], ev[1], (ev[2] - 1, ev[2]))
+            break
+        if pending is None:
+            break
+        _, what, n = pending
+        if what == "break":
+            breaks[n - 1].append(t)
+            passed[n - 1] += 1
+        else:
+            first = (t, what, (n - 1, n))
+            break
+        pending, bound = None, t_end
+
+    track = hist.freeze()
+
+    def X(s):
+        return track.value_all(s)[:N]
+
+    def U(s):
+        return track.value_all(s)[N:2 * N]
+
+    return dict(t_end=t, first=first, nfev=counters["nfev"], n_steps=track.K,
+                breaks=tuple(tuple(b) for b in breaks), X=X, U=U)

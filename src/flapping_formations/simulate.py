@@ -1,0 +1,484 @@
+r"""Time-dependent simulation of a formation of N flyers with prescribed flapping.
+
+Flyer :math:`n\ge2` obeys, in the paper's dimensionless variables,
+
+.. math::
+    \dot X_n=U_n,\qquad
+    \dot U_n=\gamma\Big(2\big[V_n(t)-V_{n-1}(t_n)\,e^{-(t-t_n)/\chi}\big]^2-U_n^{3/2}\Big),
+    \qquad X_{n-1}(t_n(t))=X_n(t),
+
+and the leader is the periodic orbit of :func:`~flapping_formations.solve_leader`.  Two
+formulations of the same model are implemented and return the same
+:class:`SimulationResult`:
+
+``"iterative"``
+    flyer after flyer; the earlier time :math:`t_n=X_{n-1}^{-1}(X_n(t))` is found by a
+    safeguarded Newton inversion of the upstream flyer's finished dense output (the
+    leader's own exact representation for flyer 2).  Only :math:`(X_n,U_n)` are
+    integrated, so the inversion is algebraic, not a further differential equation.
+``"delay"``
+    the :math:`3N-1` delay-differential equations in :math:`(X_n,U_n,t_n)`, with
+    :math:`\dot t_n=U_n(t)/U_{n-1}(t_n(t))`, integrated all together by the method of
+    steps (:mod:`flapping_formations.delay`).  The leader is integrated too.
+
+History (t <= 0)
+----------------
+The leader is its periodic orbit for every :math:`t`.  Follower :math:`n` is taken to have
+moved rigidly with the leader, :math:`X_n(t)=X_1(t)-D_n`, :math:`U_n(t)=U_1(t)` for
+:math:`t<0`, where :math:`D_n=d_2(0)+\dots+d_n(0)` is its initial offset; hence
+:math:`t_n(0)=X_1^{-1}(-d_n(0))` is consistent with the positions.  At :math:`t=0` the
+follower switches to its own flapping and (optionally) to a speed ``U0`` different from
+:math:`U_1(0)`: its speed, or its acceleration, jumps there.  The jump reaches flyer
+:math:`n+1` when :math:`t_{n+1}(t)` crosses 0, and so on downstream.  Both formulations
+stop their integrator at every such *breaking point* (where :math:`t_{n}(t)` crosses a
+breaking point of flyer :math:`n-1`) and restart it, so no step straddles a
+discontinuity; the breaking points are reported.  The prescribed flapping velocities are
+evaluated at negative times as given (periodic functions continue into the past).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ._validate import in_range, positive, positive_int
+from .delay import PeriodicTable, Track, method_of_steps
+from .flapping import Flapping
+from .separation import SeparationFlapping
+from .solo import Leader
+
+__all__ = ["simulate", "SimulationResult"]
+
+FORMULATIONS = ("iterative", "delay")
+
+
+# -- prescribed flapping --------------------------------------------------------------
+class _Prescribed:
+    """Flapping velocities V_n, n = 1..N (row n-1), periodic ones tabulated, others called."""
+
+    def __init__(self, leader: Leader, flapping, n_flyers: int):
+        N = n_flyers
+        funcs: list = [None] * N          # callables for non-periodic rows
+        periodic: list = [None] * N       # (kind, object) for tabulated rows
+        periodic[0] = ("flapping", leader.flapping)
+        if isinstance(flapping, SeparationFlapping):
+            if flapping.n_flyers < N:
+                raise ValueError(f"flapping is a SeparationFlapping for {flapping.n_flyers} flyers; "
+                                 f"n_flyers = {N} needs at least {N}")
+            if (flapping.leader.gamma != leader.gamma
+                    or abs(flapping.leader.mean_speed - leader.mean_speed) > 1e-12 * leader.mean_speed):
+                raise ValueError("flapping was computed for a different leader (gamma or mean speed differ); "
+                                 "pass the same Leader to separation_flapping and simulate")
+            for n in range(1, N):
+                periodic[n] = ("separation", n)
+            self.label = f"separation-preserving ({flapping!r})"
+        else:
+            if callable(flapping):
+                seq = [flapping] * (N - 1)
+            elif isinstance(flapping, Sequence) and not isinstance(flapping, str):
+                seq = list(flapping)
+                if len(seq) != N - 1:
+                    raise ValueError(f"flapping must give one callable per follower, i.e. n_flyers - 1 = {N - 1}; "
+                                     f"got {len(seq)}")
+            else:
+                raise ValueError("flapping must be a SeparationFlapping, a callable V(t) or a sequence of "
+                                 f"n_flyers - 1 callables; got {flapping!r}")
+            for n, f in enumerate(seq, start=1):
+                if not callable(f):
+                    raise ValueError(f"flapping[{n - 1}] (flyer {n + 1}) must be callable; got {f!r}")
+                if isinstance(f, Flapping):
+                    periodic[n] = ("flapping", f)
+                else:
+                    funcs[n] = f
+            self.label = "prescribed"
+        rows = [n for n in range(N) if periodic[n] is not None]
+
+        def sampler(t):
+            out = np.empty((len(rows), t.size))
+            sep_rows = [i for i, n in enumerate(rows) if periodic[n][0] == "separation"]
+            if sep_rows:
+                V = flapping.V(t)
+                for i in sep_rows:
+                    out[i] = V[rows[i]]
+            for i, n in enumerate(rows):
+                if periodic[n][0] == "flapping":
+                    out[i] = periodic[n][1](t)
+            return out
+
+        self.table = PeriodicTable(sampler, len(rows))
+        self._table_row = {n: i for i, n in enumerate(rows)}
+        self._funcs = funcs
+        self.N = N
+
+    @property
+    def error(self) -> float:
+        return self.table.error
+
+    def scalar(self, n: int):
+        """A pure-Python function t -> V_n(t) (n = 1..N)."""
+        r = self._table_row.get(n - 1)
+        if r is not None:
+            tab = self.table
+            return lambda t: tab.scalar(r, t)
+        f = self._funcs[n - 1]
+        return lambda t: float(np.asarray(f(np.array([t])), dtype=float).reshape(-1)[0])
+
+    def vector(self, ns):
+        """A function times -> V_{ns[i]}(times[i]) for a fixed integer array ``ns`` (1-based)."""
+        ns = np.asarray(ns, dtype=int)
+        tab_mask = np.array([(n - 1) in self._table_row for n in ns])
+        tab_rows = np.array([self._table_row.get(n - 1, 0) for n in ns])[tab_mask]
+        others = [(i, self._funcs[n - 1]) for i, n in enumerate(ns) if not tab_mask[i]]
+        tab = self.table
+        if not others:
+            return lambda t: tab.vector(tab_rows, t)
+
+        def f(t):
+            out = np.empty(ns.size)
+            out[tab_mask] = tab.vector(tab_rows, t[tab_mask])
+            for i, g in others:
+                out[i] = np.asarray(g(t[i:i + 1]), dtype=float).reshape(-1)[0]
+            return out
+        return f
+
+
+class _LeaderTable:
+    r"""The leader as a table of :math:`P=X_1-\bar Ut` and :math:`U_1` (unit period), with inversion."""
+
+    def __init__(self, leader: Leader):
+        Ub = leader.mean_speed
+        self.Ubar = Ub
+        self.table = PeriodicTable(lambda t: np.stack([leader.X(t) - Ub * t, leader.U(t)]), 2)
+        # the extremes of P between the sampled nodes: widen the bracket generously (it only
+        # has to contain the root; Newton with bisection fallback does the rest)
+        pad = 0.5 * float(self.table.vmax[0] - self.table.vmin[0]) + 1e-3
+        self.pmin, self.pmax = float(self.table.vmin[0]) - pad, float(self.table.vmax[0]) + pad
+
+    def X(self, t: float) -> float:
+        return self.Ubar * t + self.table.scalar(0, t)
+
+    def U(self, t: float) -> float:
+        return self.table.scalar(1, t)
+
+    def U_vec(self, t):
+        return self.table.vector(np.ones(np.shape(t), dtype=int), t)
+
+    def X_inv(self, x: float) -> float:
+        """Safeguarded scalar Newton for X_1(s) = x."""
+        Ub, tab = self.Ubar, self.table
+        lo, hi = (x - self.pmax) / Ub, (x - self.pmin) / Ub
+        s = 0.5 * (lo + hi)
+        for _ in range(60):
+            g = Ub * s + tab.scalar(0, s) - x
+            if g <= 0:
+                lo = s
+            if g >= 0:
+                hi = s
+            new = s - g / tab.scalar(1, s)
+            if not (lo <= new <= hi):
+                new = 0.5 * (lo + hi)
+            tol = 4.5e-16 * (1.0 + abs(s))
+            if abs(new - s) <= tol or hi - lo <= tol or abs(g) <= 4.5e-16 * (1.0 + abs(x)):
+                return new
+            s = new
+        raise RuntimeError("inversion of the leader's position did not converge")
+
+
+# -- the result -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class SimulationResult:
+    r"""The motion of a formation (immutable); the same type for both formulations.
+
+    Attributes
+    ----------
+    formulation : str
+        ``"iterative"`` or ``"delay"``.
+    n_flyers : int
+    t_end : float
+        Time actually reached (the first collision or separation, or the requested end).
+    t_end_requested : float
+    status : str
+        ``"completed"``, ``"collision"`` (a gap reached 0) or ``"separation"`` (a gap reached ``max_gap``).
+    event_time : float or None
+        Time of the first collision or separation.
+    event_pair : tuple of int or None
+        ``(n - 1, n)``: the flyers (1-based) whose gap closed or opened.
+    initial_gaps : ndarray, shape (N-1,)
+    initial_speeds : ndarray, shape (N-1,)
+    nfev : int
+        Right-hand-side evaluations (all flyers), the work measure of the comparisons.
+    n_steps : int
+        Accepted integrator steps (all flyers).
+    breaking_points : tuple of tuple of float
+        For flyer n (entry n-1), the times at which its integration was restarted because
+        a discontinuity arrived (always 0 for a follower).
+    flapping_table_error : float
+        Measured error of the tabulated periodic flapping velocities (relative to max |V|).
+    rtol, atol : float
+    """
+
+    formulation: str
+    n_flyers: int
+    t_end: float
+    t_end_requested: float
+    status: str
+    event_time: float | None
+    event_pair: tuple | None
+    initial_gaps: np.ndarray
+    initial_speeds: np.ndarray
+    nfev: int
+    n_steps: int
+    breaking_points: tuple
+    flapping_table_error: float
+    rtol: float
+    atol: float
+    _X: Callable = field(repr=False, compare=False)
+    _U: Callable = field(repr=False, compare=False)
+    _leader: Leader = field(repr=False, compare=False)
+
+    @property
+    def collided(self) -> bool:
+        return self.status == "collision"
+
+    def _times(self, t):
+        t = np.asarray(t, dtype=float)
+        if t.ndim > 1:
+            raise ValueError(f"t must be a scalar or 1-D array; got shape {t.shape}")
+        t1 = np.atleast_1d(t)
+        if not np.all(np.isfinite(t1)) or np.any(t1 > self.t_end * (1 + 1e-14) + 1e-14):
+            raise ValueError(f"t must be finite and <= t_end = {self.t_end:.17g} (the time reached); "
+                             f"got max {np.max(t1)!r}")
+        return t1
+
+    def _offsets(self):
+        return np.concatenate([[0.0], np.cumsum(self.initial_gaps)])
+
+    def X(self, t):
+        r"""Positions :math:`X_n(t)`, shape (N, len t); for t < 0 the history :math:`X_1(t)-D_n`."""
+        t1 = self._times(t)
+        out = np.empty((self.n_flyers, t1.size))
+        past = t1 < 0
+        if np.any(past):
+            out[:, past] = self._leader.X(t1[past])[None] - self._offsets()[:, None]
+        if np.any(~past):
+            out[:, ~past] = self._X(t1[~past])
+        return out
+
+    def U(self, t):
+        r"""Speeds :math:`U_n(t)`, shape (N, len t); for t < 0 the history :math:`U_1(t)`."""
+        t1 = self._times(t)
+        out = np.empty((self.n_flyers, t1.size))
+        past = t1 < 0
+        if np.any(past):
+            out[:, past] = self._leader.U(t1[past])[None]
+        if np.any(~past):
+            out[:, ~past] = self._U(t1[~past])
+        return out
+
+    def gaps(self, t):
+        r"""Gaps :math:`d_n(t)=X_{n-1}(t)-X_n(t)`, n = 2..N, shape (N-1, len t)."""
+        X = self.X(t)
+        return X[:-1] - X[1:]
+
+
+# -- validation -----------------------------------------------------------------------
+def _per_follower(name, value, n, default):
+    if value is None:
+        value = default
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have length n_flyers - 1 = {n}; got shape {a.shape}")
+    if not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise ValueError(f"{name} must be finite and positive, allowed range (0, inf); got {a.tolist()}")
+    return a
+
+
+# -- the iterative formulation --------------------------------------------------------
+def _iterative(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, max_gap):
+    tracks = [None] * N
+    breaks = [()] + [None] * (N - 1)
+    horizon = [t_end] * N
+    nfev = n_steps = 0
+    first = (np.inf, None, None)           # (time, kind, pair)
+    for n in range(2, N + 1):
+        i = n - 1
+        D_prev, D_n = offsets[i - 1], offsets[i]
+        if n == 2:
+            inv, Xprev = LT.X_inv, LT.X
+        else:
+            tr = tracks[i - 1]
+            x0_prev = -D_prev
+
+            def inv(x, tr=tr, x0_prev=x0_prev, D_prev=D_prev):
+                return LT.X_inv(x + D_prev) if x <= x0_prev else tr.scalar_invert(x)
+            Xprev = tr.scalar_value
+        Vn, Vp = flap.scalar(n), flap.scalar(n - 1)
+
+        def rhs(t, y, inv=inv, Vn=Vn, Vp=Vp):
+            x, u = float(y[0]), float(y[1])
+            s = inv(x)
+            r = Vn(t) - Vp(s) * math.exp((s - t) / chi)
+            return [u, gamma * (2.0 * r * r - abs(u) ** 1.5)]
+
+        def collide(t, y, Xprev=Xprev):
+            return Xprev(t) - float(y[0])
+        collide.terminal, collide.direction = True, -1
+        events = [collide]
+        if max_gap is not None:
+            def separate(t, y, Xprev=Xprev):
+                return Xprev(t) - float(y[0]) - max_gap
+            separate.terminal, separate.direction = True, 1
+            events.append(separate)
+        h_end = horizon[i - 1]
+        targets = [Xprev(b) for b in breaks[i - 1] if 0 <= b < h_end]
+        track = Track(2)
+        t, y = 0.0, np.array([-D_n, U0[i - 1]])
+        my_breaks = [0.0]
+        while t < h_end:
+            ev = list(events)
+            if targets:
+                p = targets[0]
+
+                def brk(t, y, p=p):
+                    return float(y[0]) - p
+                brk.terminal, brk.direction = True, 1
+                ev.append(brk)
+            sol = solve_ivp(rhs, (t, h_end), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True,
+                            events=ev)
+            if sol.status == -1:
+                raise RuntimeError(f"iterative formulation: integration of flyer {n} failed at t = {sol.t[-1]:.6g}: "
+                                   f"{sol.message}")
+            nfev += sol.nfev
+            n_steps += len(sol.sol.interpolants)
+            track.extend_from_solution(sol.sol)
+            if sol.status == 0:
+                break
+            hit = [k for k, te in enumerate(sol.t_events) if te.size]
+            k = hit[0]
+            t, y = float(sol.t_events[k][0]), sol.y_events[k][0].copy()
+            if k < len(events):          # collision or separation: this flyer stops here
+                h_end = t
+                kind = "collision" if k == 0 else "separation"
+                if t < first[0]:
+                    first = (t, kind, (n - 1, n))
+                break
+            my_breaks.append(t)
+            targets.pop(0)
+        horizon[i] = min(h_end, horizon[i - 1])
+        tracks[i] = track.freeze().scalar_setup(0, 1)
+        breaks[i] = tuple(my_breaks)
+
+    t_reached = min(horizon)
+    follower_tracks = tracks[1:]
+
+    def X(t):
+        out = [leader.X(t)] + [tr.value(t, np.zeros(t.shape, dtype=int)) for tr in follower_tracks]
+        return np.stack(out)
+
+    def U(t):
+        out = [leader.U(t)] + [tr.value(t, np.ones(t.shape, dtype=int)) for tr in follower_tracks]
+        return np.stack(out)
+
+    return dict(t_end=t_reached, first=first, nfev=nfev, n_steps=n_steps, breaks=tuple(breaks), X=X, U=U)
+
+
+# -- the public function --------------------------------------------------------------
+def simulate(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=None,
+             formulation: str = "iterative", chi=1.0, rtol: float = 1e-10, atol: float = 1e-12,
+             max_gap=None) -> SimulationResult:
+    r"""Simulate a formation of ``n_flyers`` flyers behind a periodic leader, from t = 0 to ``t_end``.
+
+    Parameters
+    ----------
+    leader : Leader
+        The solved leader (:func:`~flapping_formations.solve_leader`); its periodic orbit is
+        also every follower's history for :math:`t\le0`.
+    flapping : SeparationFlapping, callable, or sequence of callables
+        Prescribed flapping velocities of the followers n = 2..N: a
+        :class:`~flapping_formations.SeparationFlapping` (its rows n >= 2 are used; it
+        must belong to the same leader and have at least ``n_flyers`` rows), a single
+        vectorised callable :math:`V(t)` shared by all followers (e.g.
+        ``Flapping.cosine()``), or ``n_flyers - 1`` callables, one per follower.
+        Unit-period :class:`~flapping_formations.Flapping` objects and separation-preserving
+        velocities are tabulated as piecewise Chebyshev series (measured error in
+        ``flapping_table_error``); other callables are called as given.
+    n_flyers : int
+        N >= 2, leader included.
+    t_end : float
+        Final time (periods), > 0.
+    gaps : float or array of shape (N-1,)
+        Initial gaps :math:`d_n(0)=X_{n-1}(0)-X_n(0)` > 0; follower n starts at
+        :math:`X_n(0)=-(d_2(0)+\dots+d_n(0))`.
+    U0 : float or array of shape (N-1,), optional
+        Initial speeds of the followers; default :math:`U_1(0)`.
+    formulation : {"iterative", "delay"}
+        Iterative ODEs flyer by flyer, or the delay-differential system by the method of steps.
+    chi : float
+        Wake-decay parameter :math:`\chi>0`.
+    rtol, atol : float
+        Tolerances of the DOP853 integrator, rtol in [1e-14, 1e-3], atol in [1e-16, 1e-2].
+    max_gap : float, optional
+        Stop when a gap grows to this value (a flyer left behind); must exceed every initial gap.
+
+    Returns
+    -------
+    SimulationResult
+        Dense ``X(t)``, ``U(t)`` (shape (N, len t)) and ``gaps(t)`` (shape (N-1, len t)) for
+        :math:`t\le` ``t_end`` reached.  The run stops at the first collision (a gap reaching
+        0, located by an event) or separation.
+
+    Notes
+    -----
+    The history convention for :math:`t\le0` and the treatment of the discontinuities it
+    launches at :math:`t=0` are described in the module docstring.
+    """
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader; got {type(leader).__name__}")
+    N = positive_int("n_flyers", n_flyers, minimum=2)
+    t_end = positive("t_end", t_end)
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation must be one of {FORMULATIONS}; got {formulation!r}")
+    chi = positive("chi", chi)
+    rtol = in_range("rtol", rtol, 1e-14, 1e-3)
+    atol = in_range("atol", atol, 1e-16, 1e-2)
+    g0 = _per_follower("gaps", gaps, N - 1, 1.0)
+    u0 = _per_follower("U0", U0, N - 1, leader.U0)
+    if max_gap is not None:
+        max_gap = positive("max_gap", max_gap)
+        if max_gap <= np.max(g0):
+            raise ValueError(f"max_gap must exceed every initial gap (max {np.max(g0):g}); got {max_gap!r}")
+    flap = _Prescribed(leader, flapping, N)
+    LT = _LeaderTable(leader)
+    offsets = np.concatenate([[0.0], np.cumsum(g0)])
+    args = (leader, LT, flap, N, leader.gamma, chi, offsets, u0, t_end, rtol, atol, max_gap)
+    out = _iterative(*args) if formulation == "iterative" else method_of_steps(*args)
+    t_ev, kind, pair = out["first"]
+    status = "completed" if kind is None else kind
+    g0.setflags(write=False)
+    u0.setflags(write=False)
+    return SimulationResult(
+        formulation=formulation, n_flyers=N, t_end=float(out["t_end"]), t_end_requested=t_end, status=status,
+        event_time=None if kind is None else float(t_ev), event_pair=pair, initial_gaps=g0, initial_speeds=u0,
+        nfev=int(out["nfev"]), n_steps=int(out["n_steps"]), breaking_points=out["breaks"],
+        flapping_table_error=max(flap.error, LT.table.error), rtol=rtol, atol=atol,
+        _X=out["X"], _U=out["U"], _leader=leader)
+
+
+# The package exports the function ``simulate`` under the same name as this module.
+# Importing the submodule (``from flapping_formations.simulate import ...``) makes Python
+# bind the *module* to ``flapping_formations.simulate``, shadowing the lazily exported
+# function; making the module callable keeps ``ff.simulate(...)`` working either way.
+class _CallableModule(type(math)):
+    def __call__(self, *args, **kwargs):
+        return simulate(*args, **kwargs)
+
+
+import sys as _sys  # noqa: E402
+
+_sys.modules[__name__].__class__ = _CallableModule

@@ -36,7 +36,8 @@ from ._validate import positive, positive_int
 from .solo import Leader
 
 __all__ = ["parse_signs", "SeparationFlapping", "LimitFlapping", "separation_flapping", "limit_flapping",
-           "limit_fourier_sweep", "SpectralLeader"]
+           "limit_fourier_sweep", "SpectralLeader", "StrategyComparison", "compare_strategies",
+           "ConvergenceInN", "convergence_in_n", "intervals_where"]
 
 
 def parse_signs(signs, n_flyers: int) -> np.ndarray:
@@ -345,3 +346,113 @@ def limit_fourier_sweep(leader: Leader, d_values, chi, signs="in-phase", k_max: 
     spec = SpectralLeader.get(leader, chi)
     G = spec.transfer(d, n, signs)
     return G @ spec.fourier_matrix(k_max).T
+
+
+def intervals_where(x, mask):
+    r"""Maximal intervals of ``x`` (sorted, shape (m,)) on which ``mask`` holds, as a list of (lo, hi).
+
+    End points are interpolated half-way between the last sample inside and the first outside.
+    """
+    x = np.asarray(x, dtype=float)
+    mask = np.asarray(mask, dtype=bool)
+    if x.ndim != 1 or x.shape != mask.shape:
+        raise ValueError(f"x and mask must be 1-D of equal length; got shapes {x.shape} and {mask.shape}")
+    edges = np.diff(mask.astype(int))
+    starts = list(np.nonzero(edges == 1)[0] + 1)
+    stops = list(np.nonzero(edges == -1)[0] + 1)
+    if mask[0]:
+        starts.insert(0, 0)
+    if mask[-1]:
+        stops.append(x.size)
+    mid = lambda i: x[0] if i == 0 else (x[-1] if i == x.size else 0.5 * (x[i - 1] + x[i]))  # noqa: E731
+    return [(float(mid(a)), float(mid(b))) for a, b in zip(starts, stops)]
+
+
+class StrategyComparison:
+    r"""First-harmonic amplitudes :math:`2|\hat V_\infty^1|` of the two strategies over a range of gaps.
+
+    Attributes
+    ----------
+    d : ndarray, shape (m,)
+    amplitude_in, amplitude_out : ndarray, shape (m,)
+        In phase, and sign-modified out of phase.
+    crossings : ndarray
+        Gaps where the two amplitudes are equal (linear interpolation between samples).
+    """
+
+    def __init__(self, d, amp_in, amp_out):
+        self.d, self.amplitude_in, self.amplitude_out = d, amp_in, amp_out
+        diff = amp_in - amp_out
+        i = np.nonzero(np.sign(diff[:-1]) * np.sign(diff[1:]) < 0)[0]
+        self.crossings = d[i] - diff[i] * (d[i + 1] - d[i]) / (diff[i + 1] - diff[i])
+        for a in (self.d, self.amplitude_in, self.amplitude_out, self.crossings):
+            a.setflags(write=False)
+
+    def cheaper(self, signs: str):
+        r"""Intervals of d where ``signs`` ('in-phase' or 'out-of-phase') has the smaller amplitude."""
+        if signs not in ("in-phase", "out-of-phase"):
+            raise ValueError(f"signs must be 'in-phase' or 'out-of-phase'; got {signs!r}")
+        mask = self.amplitude_in < self.amplitude_out
+        return intervals_where(self.d, mask if signs == "in-phase" else ~mask)
+
+    def below_one(self, signs: str):
+        r"""Intervals of d where the amplitude of ``signs`` is below the solo value 1."""
+        if signs not in ("in-phase", "out-of-phase"):
+            raise ValueError(f"signs must be 'in-phase' or 'out-of-phase'; got {signs!r}")
+        amp = self.amplitude_in if signs == "in-phase" else self.amplitude_out
+        return intervals_where(self.d, amp < 1)
+
+
+def compare_strategies(leader: Leader, d_values, chi) -> StrategyComparison:
+    r"""Amplitudes :math:`2|\hat V_\infty^1(d)|` in phase and out of phase (one d-sweep each)."""
+    d = np.sort(np.atleast_1d(np.asarray(d_values, dtype=float)))
+    amp_in = 2 * np.abs(limit_fourier_sweep(leader, d, chi, "in-phase", 1)[:, 1])
+    amp_out = 2 * np.abs(limit_fourier_sweep(leader, d, chi, "out-of-phase", 1)[:, 1])
+    return StrategyComparison(d, amp_in, amp_out)
+
+
+class ConvergenceInN:
+    r"""Distance of flyer n from the limit, :math:`e_n=(\sum_{k\le k_{max}}|\hat V_n^k-\hat V_\infty^k|^2)^{1/2}`.
+
+    Attributes
+    ----------
+    n : ndarray of int, shape (m,)
+    coefficients : ndarray, shape (m, k_max + 1)
+        :math:`\hat V_n^k` (sign-modified for out of phase).
+    limit : ndarray, shape (k_max + 1,)
+    error : ndarray, shape (m,)
+    rate : float
+        Fitted :math:`r` in :math:`e_n\propto e^{-rn}` (least squares on :math:`\log e_n`).
+    predicted_rate : float
+        :math:`\delta/\chi` with :math:`\delta=d/\bar U` (exact per mode in uniformised time).
+    """
+
+    def __init__(self, n, coefficients, limit, rate, predicted_rate):
+        self.n, self.coefficients, self.limit = n, coefficients, limit
+        self.error = np.sqrt(np.sum(np.abs(coefficients - limit[None]) ** 2, axis=1))
+        self.rate, self.predicted_rate = float(rate), float(predicted_rate)
+
+
+def convergence_in_n(leader: Leader, d, chi, n_max: int = 20, signs="in-phase", k_max: int = 5,
+                     fit_from: int = 2) -> ConvergenceInN:
+    r"""Fourier coefficients of flyers n = 1..n_max and the fitted convergence rate towards the limit.
+
+    The fit uses :math:`n\ge` ``fit_from`` and only errors above :math:`10^{-13}` (round-off).
+    """
+    d, chi = _check_d_chi(d, chi)
+    n_max = positive_int("n_max", n_max, minimum=3)
+    k_max = positive_int("k_max", k_max, minimum=1)
+    if signs not in ("in-phase", "out-of-phase"):
+        raise ValueError(f"signs must be 'in-phase' or 'out-of-phase'; got {signs!r}")
+    ns = np.arange(1, n_max + 1)
+    c = np.array([limit_fourier_sweep(leader, [d], chi, signs, k_max, n=int(m))[0] for m in ns])
+    if signs == "out-of-phase":
+        c = c * ((-1.0) ** (ns + 1))[:, None]
+    lim = limit_fourier_sweep(leader, [d], chi, signs, k_max)[0]
+    err = np.sqrt(np.sum(np.abs(c - lim[None]) ** 2, axis=1))
+    use = (ns >= fit_from) & (err > 1e-13 * max(np.max(np.abs(lim)), 1e-300))
+    if use.sum() < 3:
+        raise ValueError(f"too few flyers above round-off to fit a rate (d = {d:g}, chi = {chi:g}); "
+                         f"lower n_max or fit_from")
+    rate = -np.polyfit(ns[use], np.log(err[use]), 1)[0]
+    return ConvergenceInN(ns, c, lim, rate, d / (leader.mean_speed * chi))

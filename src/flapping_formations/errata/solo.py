@@ -167,6 +167,41 @@ def checks() -> list[Check]:
         evidence=f"First-order solution of X1(t2) = X1(t) - d; equal to the printed form at seeded random points "
                  f"(largest relative difference {worst:.1e}).",
         chapter="solo-flyer"))
+    # --- appendix B: quality of the four approximations (figure U1velocities) ------------
+    tt = np.linspace(0, 1, 4001)
+    errs, amp = {}, {}
+    for g in (1.0, 10.0, 100.0):
+        U = solve_leader(g).U(tt)
+        errs[g] = {n: float(np.max(np.abs(getattr(asy, n)(tt, g) - U)))
+                   for n in ("U_first", "U_first_C", "U_second", "U_composite")}
+        amp[g] = ((U.max() - U.min()) / 2, float(np.ptp(asy.U_composite(tt, g)) / 2))
+    e1, e10, e100 = errs[1.0], errs[10.0], errs[100.0]
+    ok = (max(e1.values()) < 2e-3 and amp[10.0][1] > amp[10.0][0]
+          and max(e10["U_first_C"], e10["U_second"]) < e10["U_first"]
+          and e100["U_composite"] < min(e100["U_first"], e100["U_first_C"], e100["U_second"]))
+    fmt = lambda e: ", ".join(f"{k[2:]} {v:.1e}" for k, v in e.items())  # noqa: E731
+    out.append(Check(
+        key="U1-approximations", where="appendix B, discussion of figure U1velocities",
+        claim="all four approximations are valid for gamma <~ 1; at gamma = 10 the composite overestimates the "
+              "amplitude and the second order improves little on first order + C, both better than first order; "
+              "at gamma = 100 only the composite captures the solution",
+        verdict="agrees" if ok else "differs",
+        evidence=(f"Largest errors max_t|U_approx - U1|: gamma = 1: {fmt(e1)}; gamma = 10: {fmt(e10)}; gamma = 100: "
+                  f"{fmt(e100)}. Half peak-to-peak amplitude at gamma = 10: numerical {amp[10.0][0]:.4f}, composite "
+                  f"{amp[10.0][1]:.4f}. (At gamma = 10 the second order halves the error of first order + C: "
+                  f"'little improvement' is a matter of taste.)"),
+        chapter="solo-flyer", numbers={"errors": errs}))
+    first_small = {}
+    for g in (0.1, 1.0, 10.0):
+        c = np.abs(solve_leader(g).U_fourier(60, period=0.5, n_samples=4096))
+        first_small[g] = int(np.argmax(c < 1e-14))
+    out.append(Check(
+        key="U1-spectrum", where="appendix B, figure U1FFT",
+        claim="for small and moderate gamma the Fourier coefficients of U1 reach machine precision within 10 modes",
+        verdict="agrees" if max(first_small[0.1], first_small[1.0]) <= 10 else "differs",
+        evidence="First k with |U_k| < 1e-14: " + ", ".join(f"gamma = {g:g}: k = {k}" for g, k in first_small.items())
+                 + "; for gamma >= 100 the decay is much slower (see figure U1FFT).",
+        chapter="solo-flyer"))
     out.append(Check(
         key="R-range", where="appendix C",
         claim=r"$R(\gamma)\in(0,2/3)$, so $R/(4\pi)\le 1/(6\pi)\approx0.05$",

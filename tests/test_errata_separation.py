@@ -97,3 +97,11 @@ def test_convergence_validation(leaders):
         convergence_in_n(L, -0.3, 1.0, 10)
     with pytest.raises(ValueError, match="too few flyers"):
         convergence_in_n(L, 8.0, 0.2, 10)
+
+
+def test_limit_rms_is_parseval_of_its_fourier_coefficients(leaders):
+    lim = ff.limit_flapping(leaders(10.0), 0.6, 1.0)
+    c = lim.fourier(160)
+    parseval = np.sqrt(abs(c[0]) ** 2 + 2 * np.sum(np.abs(c[1:]) ** 2))
+    assert lim.rms() == pytest.approx(parseval, rel=1e-12)
+    assert ff.compare_strategies is compare_strategies and ff.convergence_in_n is convergence_in_n

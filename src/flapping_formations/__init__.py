@@ -25,6 +25,8 @@ _EXPORTS = {
     "limit_flapping": "separation",
     "limit_fourier_sweep": "separation",
     "parse_signs": "separation",
+    "compare_strategies": "separation",
+    "convergence_in_n": "separation",
     "simulate": "simulate",
     "SimulationResult": "simulate",
     "two_flyer_stability": "stability",

@@ -292,6 +292,11 @@ class LimitFlapping:
         k_max = positive_int("k_max", k_max, minimum=0)
         return self._spec.fourier_matrix(k_max) @ self._G
 
+    def rms(self, *, n_samples: int | None = None) -> float:
+        r""":math:`\|V_\infty\|_2=(\int_0^1V_\infty^2\,dt)^{1/2}` (the leader's cosine has :math:`1/\sqrt2`)."""
+        n = n_samples or _default_samples(self.leader, 8)
+        return float(np.sqrt(np.mean(self.V(np.arange(n) / n) ** 2)))
+
     def residual(self, t):
         r"""Fixed-point residual :math:`W(t)-V_1(t)\mp W(t_2)e^{-(t-t_2)/\chi}` (a check; ~round-off)."""
         t = np.asarray(t, dtype=float)

@@ -292,7 +292,7 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
     # --- figure 4: small-gamma theory ---------------------------------------------------------
     rel = {}
     for g, c in comps.items():
-        dtt = c.d / _leader(g).mean_speed
+        dtt = c.d / (1 + float(asy.C(g)))
         rel[g] = (float(np.max(np.abs(c.amplitude_in / numeric("abs_J_inf")(dtt, 1.0) - 1))),
                   float(np.max(np.abs(c.amplitude_out / numeric("abs_Q_inf")(dtt, 1.0) - 1))))
     out.append(Check(
@@ -300,7 +300,7 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
         claim=r"$|J_\infty|$ and $|Q_\infty|$ approximate the first Fourier amplitude of $V_\infty$ for $\gamma\lesssim1$",
         verdict="agrees" if max(rel[0.1]) < 0.01 and max(rel[1.0]) < 0.05 and max(rel[10.0]) > max(rel[1.0])
         else "differs",
-        evidence="Largest relative error of |J_inf|, |Q_inf| (with d~ = d/Ubar) against the exact 2|V_inf^1| over "
+        evidence="Largest relative error of |J_inf|, |Q_inf| (with d~ = d/(1+C)) against the exact 2|V_inf^1| over "
                  "d in (0, 2], chi = 1: " + "; ".join(f"gamma = {g:g}: {a:.2%} (in), {b:.2%} (out)"
                                                       for g, (a, b) in rel.items()) + ".",
         chapter=_CH_OUT, numbers={f"rel_err_{g:g}": max(v) for g, v in rel.items()}))

@@ -29,11 +29,16 @@ _EXPORTS = {
     "convergence_in_n": "separation",
     "simulate": "simulate",
     "SimulationResult": "simulate",
+    "compare_formulations": "simulate",
+    "formulation_convergence": "simulate",
     "two_flyer_stability": "stability",
     "perturbed_follower": "stability",
     "chain_stability": "stability",
     "stability_criterion": "stability",
     "equilibrium_spacings": "equilibria",
+    "floquet_map": "stability",
+    "goldilocks_zones": "stability",
+    "emergent_orbit": "equilibria",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -1,0 +1,79 @@
+"""Checks of the emergent equilibrium spacings (section connectionEqmDist)."""
+
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from . import Check
+from ..equilibria import emergent_orbit, equilibrium_branches, equilibrium_spacings
+from ..solo import solve_leader
+from ..symbolic import chi
+from ..symbolic import stability as sym
+
+CH = "equilibria"
+
+
+def checks() -> list[Check]:
+    P = sym.printed()
+    E = sym.emergent()
+    D = sym.Delta
+    out = []
+    for phase, key, label in (("in", "condition_in", "transcendentalS"), ("out", "condition_out", "transcendentalSout")):
+        ratio = sp.simplify(E[phase]["condition"] / P[key])
+        sgn = "" if phase == "in" else "-"
+        out.append(Check(
+            key=f"equilibrium-{phase}-phase", where=f"eq. ({label})",
+            claim=rf"$\cos(2\pi d^*)={sgn}\frac12e^{{-d^*/\chi}}$",
+            verdict="agrees" if ratio.is_constant() and ratio != 0 else "differs",
+            evidence=f"Period mean of 2 gamma B^2 minus the solo thrust gamma, with V_2 = {sgn or '+'}cos 2 pi t and a "
+                     f"constant delay Delta: {sp.sstr(E[phase]['interaction'])}; its zeros are those of the printed "
+                     f"condition (ratio {sp.sstr(ratio)}).", chapter=CH))
+    ok = E["in"]["same_as_amplitude"] and E["out"]["same_as_amplitude"]
+    out.append(Check(
+        key="equilibrium-amplitude-one", where="section connectionEqmDist",
+        claim=r"the same conditions follow from $|J_\infty|=1$ and $|Q_\infty|=1$",
+        verdict="agrees" if ok else "differs",
+        evidence="With zeta = exp(-Delta(1/chi + 2 pi i)), |1 - zeta|^2 - 1 and |1 + zeta|^2 - 1 equal the in- and "
+                 "out-of-phase interaction thrust divided by gamma, identically (SymPy). The amplitude formulas use "
+                 "d~ = d/(1+C) where the thrust uses the delay; the two agree at the order kept.", chapter=CH))
+    roots = equilibrium_spacings(1.0, 2.0, "in-phase").d_star
+    near = float(roots[np.argmin(np.abs(roots - 1.227))])
+    out.append(Check(
+        key="equilibrium-d-star", where="figure EmergentEquilibriumDistances",
+        claim=r"$d^*\approx1.227$ at $\chi=1$ (a stable in-phase root)",
+        verdict="agrees" if abs(near - 1.227) < 5e-4 else "differs",
+        evidence=f"Root of cos(2 pi d) = exp(-d)/2 by bracketing and Brent's method: d* = {near:.6f}.",
+        chapter=CH, numbers=dict(d_star=near)))
+    # --- branch stability: S criterion vs restoring slope vs exact periodic orbits -----------------
+    chis = np.geomspace(0.05, 20, 120)
+    agree = 0
+    total = 0
+    for ph in ("in-phase", "out-of-phase"):
+        Dd, Rr, Ss = equilibrium_branches(chis, 3.0, ph, n_grid=1000)
+        m = ~np.isnan(Dd)
+        agree += int(np.sum(Rr[m] == Ss[m]))
+        total += int(np.sum(m))
+    L = solve_leader(0.1)
+    rows, exact_ok = [], True
+    for ph in ("in-phase", "out-of-phase"):
+        sp_ = equilibrium_spacings(1.0, 1.5, ph)
+        for ds, rst in zip(sp_.d_star, sp_.restoring):
+            o = emergent_orbit(L, 1.0, ph, ds)
+            exact_ok &= bool(o.stable == rst)
+            rows.append(f"{ph} d* = {ds:.4f}: averaged slope {'restoring' if rst else 'not restoring'}, exact orbit "
+                        f"at gamma = 0.1 has gap {o.mean_gap:.4f} and max|mu| = {np.max(np.abs(o.multipliers)):.4f}")
+    # with the printed inequality (unstable when S < 0) the labels would be the opposite
+    pr = equilibrium_spacings(1.0, 1.5, "in-phase")
+    out.append(Check(
+        key="equilibrium-branch-stability", where="section connectionEqmDist, figure EmergentEquilibriumDistances(a)",
+        claim="branch stability (solid/dotted) 'based on the stability analysis' of section StabilityMainText",
+        verdict="agrees" if agree == total and exact_ok else "differs",
+        evidence=(f"The S criterion is derived for separation-preserving flapping, not for prescribed cos 2 pi t; the "
+                  f"relevant test is the sign of d/dDelta of the mean interaction thrust, proportional at a root to "
+                  f"2 pi chi sin(4 pi d*) - 1 - cos(4 pi d*). On {total} branch points (chi from 0.05 to 20, d* < 3) "
+                  f"the two labels coincide at {agree}, so the figure is right with the corrected sign of S (with the "
+                  f"printed 'unstable when S < 0' the in-phase root {pr.d_star[2]:.3f} would be unstable). Exact "
+                  f"periodic orbits: " + "; ".join(rows) + "."),
+        chapter=CH))
+    return out

@@ -1,0 +1,156 @@
+"""Stability of separation-preserving flapping: Floquet multipliers, nonlinear runs, small-gamma criterion."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import flapping_formations as ff
+from flapping_formations import stability as st
+from flapping_formations.symbolic import numeric
+
+
+@pytest.mark.parametrize("gamma", [1.0, 10.0])
+def test_floquet_map_matches_dop853(leaders, gamma):
+    """Bulk RK4 monodromies against DOP853 at rtol 1e-12 with t2 from the exact inverse in every call."""
+    L = leaders(gamma)
+    d, chi = (np.array([0.23, 0.71]), np.array([0.4, 2.0])) if gamma == 1 else (np.array([0.71]), np.array([0.8]))
+    m = st.floquet_map(L, d, chi)
+    for i, di in enumerate(d):
+        for j, cj in enumerate(chi):
+            for k, s in enumerate((1, -1)):
+                ref = st.two_flyer_stability(L, di, cj, s, exact_t2=True)
+                assert abs(m[k, i, j] - ref.max_abs) <= 2e-7 * max(1, ref.max_abs)
+
+
+def test_monodromy_determinant_is_liouville(leaders):
+    """det M = exp(-3/2 gamma int sqrt(U1)): an exact identity the integration must reproduce."""
+    r = st.two_flyer_stability(leaders(1.0), 0.37, 1.3, -1)
+    assert r.det_error < 1e-11
+    assert abs(abs(r.multipliers[0] * r.multipliers[1]) - np.exp(-1.5 * np.mean(np.sqrt(leaders(1.0).U(
+        (np.arange(4096) + 0.5) / 4096))))) < 1e-10
+
+
+def test_nonlinear_growth_per_period_matches_largest_multiplier(leaders):
+    L = leaders(1.0)
+    d, s = 0.3, -1
+    mu = st.two_flyer_stability(L, d, 1.0, s)
+    assert mu.verdict == "unstable" and abs(mu.multipliers[0].imag) < 1e-9
+    run = st.perturbed_follower(L, d, 1.0, s, 1e-9, 6.0, n_out=20)
+    dev = np.abs(run.gap[0] - d)
+    k = np.searchsorted(run.t, [3.0, 5.0])
+    growth = (dev[k[1]] / dev[k[0]]) ** 0.5
+    assert growth == pytest.approx(mu.max_abs, rel=2e-3)
+
+
+def test_small_gamma_floquet_reproduces_derived_criterion(leaders):
+    """At gamma = 0.01 the exact Floquet verdict is the sign of S = sigma[cos 2 pi d + 2 pi chi sin 2 pi d]."""
+    L = leaders(0.01)
+    d = np.linspace(0.03, 0.97, 24)
+    chi = np.array([0.3, 1.0, 3.0])
+    m = st.floquet_map(L, d, chi)
+    D, C = np.meshgrid(d, chi, indexing="ij")
+    for k, s in enumerate((1, -1)):
+        S = st.stability_criterion(s, D, C)
+        far = np.abs(S) > 0.2
+        assert np.all((m[k] < 1)[far] == (S > 0)[far])
+    # exchange point on chi = 1 between 0.25 and 0.5 against chi_crit(d) = 1
+    dd = np.linspace(0.4, 0.55, 151)
+    mm = st.floquet_map(L, dd, [1.0], signs=(1,))[0, :, 0]
+    d_switch = dd[np.argmax(mm > 1)]
+    d_theory = dd[np.argmin(np.abs(numeric("chi_crit")(dd) - 1.0))]
+    assert abs(d_switch - d_theory) < 3e-3
+
+
+def test_block_coefficient_tends_to_symbolic_small_gamma_form(leaders):
+    """The exact F(t) approaches the small-gamma hill_F with an error of order R ~ gamma (fitted slope)."""
+    t = np.linspace(0, 1, 97)
+    F0 = numeric("hill_F")(t, 1.0, 0.35, 0.8)
+    errs = []
+    gammas = [0.002, 0.004, 0.008]
+    for g in gammas:
+        L = ff.solve_leader(g)
+        F = st.block_coefficient(L, t, 0.35, 0.8, 1, L.flapping, L.flapping.derivative)
+        errs.append(np.max(np.abs(F - F0)))
+    assert np.polyfit(np.log(gammas), np.log(errs), 1)[0] == pytest.approx(1.0, abs=0.1)
+
+
+def test_lag_spline_matches_exact_earlier_time(leaders, rng):
+    L = leaders(10.0)
+    lag = st._Lag(L, [0.3, 0.9])
+    t = rng.uniform(-2, 5, 200)
+    for i, d in enumerate((0.3, 0.9)):
+        assert np.max(np.abs(t - lag(t)[:, i] - L.earlier_time(t, d))) < 1e-11
+
+
+def _baseline(L, d, chi, sigma, eps, t_end):
+    """Reference: (X2, U2) formulation with X1^{-1} by the leader's own inversion in every call."""
+    sep = ff.separation_flapping(L, d, chi, 2, [1, sigma])
+    f = L.flapping
+
+    def rhs(t, y):
+        s = float(L.X_inv(np.array([y[0]]))[0])
+        B = sep.V(np.array([t]))[1, 0] - f(s) * np.exp(-(t - s) / chi)
+        return [y[1], L.gamma * (2 * B * B - y[1] * np.sqrt(abs(y[1])))]
+
+    def hit(t, y):
+        return L.X(t) - y[0]
+    hit.terminal = True
+    return solve_ivp(rhs, (0, t_end), [-(d + eps), L.U0], method="DOP853", rtol=1e-11, atol=1e-13,
+                     events=hit, dense_output=True)
+
+
+def test_collision_time_and_gap_match_baseline_formulation(leaders):
+    L = leaders(1.0)
+    run = st.perturbed_follower(L, [0.2, 0.2], 1.0, [-1, 1], [-1e-4, 1e-4], 8.0)
+    assert run.outcome[0] == "collides" and run.outcome[1] == "returns"
+    ref = _baseline(L, 0.2, 1.0, -1, -1e-4, 8.0)
+    assert ref.t_events[0].size == 1
+    assert abs(run.event_time[0] - ref.t_events[0][0]) < 1e-7
+    sel = run.t < run.event_time[0] - 0.05
+    gap_ref = L.X(run.t[sel]) - ref.sol(run.t[sel])[0]
+    assert np.max(np.abs(run.gap[0, sel] - gap_ref)) < 1e-8
+    assert np.all(np.isnan(run.gap[0, run.t > run.event_time[0]]))
+
+
+def test_chain_first_block_is_two_flyer_problem(leaders):
+    L = leaders(1.0)
+    ch = st.chain_stability(L, 0.62, 1.0, [1, -1, 1, -1], 4)
+    two = st.two_flyer_stability(L, 0.62, 1.0, -1)
+    assert ch.max_abs[0] == pytest.approx(two.max_abs, rel=1e-7)
+    assert ch.chain_stable == bool(np.all(ch.max_abs < 1))
+    assert ch.margin == pytest.approx(1 - np.max(ch.max_abs))
+    # block_sweep computes the same blocks by another path
+    assert st.block_sweep(L, [0.62], 1.0, "out-of-phase", 4)[0] == pytest.approx(ch.max_abs[2], rel=1e-7)
+
+
+def test_intervals():
+    x = np.arange(8.0)
+    assert st.intervals(x, [0, 1, 1, 0, 1, 0, 0, 1]) == [(1.0, 2.0), (4.0, 4.0), (7.0, 7.0)]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(d=-0.1), "d must be"), (dict(chi=0.0), "chi must be"), (dict(sign=2), "sign must be"),
+    (dict(epsilon=0.5), "epsilon must satisfy"), (dict(t_end=-1.0), "t_end must be"),
+    (dict(gap_max=0.2), "gap_max must exceed"),
+])
+def test_perturbed_follower_validation(leaders, kwargs, match):
+    args = dict(d=0.3, chi=1.0, sign=1, epsilon=1e-4, t_end=1.0)
+    gm = kwargs.pop("gap_max", None)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        st.perturbed_follower(leaders(1.0), args["d"], args["chi"], args["sign"], args["epsilon"], args["t_end"],
+                              gap_max=gm)
+
+
+def test_stability_validation(leaders):
+    L = leaders(1.0)
+    with pytest.raises(ValueError, match="leader must be"):
+        st.two_flyer_stability("L", 0.3, 1.0, 1)
+    with pytest.raises(ValueError, match="sign must be"):
+        st.two_flyer_stability(L, 0.3, 1.0, 0)
+    with pytest.raises(ValueError, match="n_flyers must lie"):
+        st.chain_stability(L, 0.3, 1.0, "in-phase", 1)
+    with pytest.raises(ValueError, match="d_values must be"):
+        st.floquet_map(L, [0.0], [1.0])
+    with pytest.raises(ValueError, match="chi_values must be"):
+        st.floquet_map(L, [0.3], [-1.0])

@@ -12,7 +12,8 @@ delay is bounded below, :math:`t-t_n\ge d_n/\max U_{n-1}>0`: the wake flyer n me
 laid down a finite time ago.  A one-step method whose step is shorter than the current
 smallest delay therefore reads :math:`U_{n-1}(t_n)` only from steps already accepted --
 the *method of steps*.  :func:`method_of_steps` drives SciPy's DOP853 stepper one step at a
-time, caps each step at half the smallest delay, stores every accepted step's
+time, caps each step at half the time in which the earliest :math:`t_n` would reach the
+start of the step, :math:`h\le\tfrac12\min_n(t-t_n)/\dot t_n`, stores every accepted step's
 7th-degree interpolant in a :class:`Track` (the dense history), and stops and restarts
 at every breaking point (where :math:`t_n` crosses a discontinuity time of flyer n-1).
 
@@ -295,8 +296,10 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
     tabulated leader, ``flap`` the prescribed flapping, ``offsets`` :math:`D_n`).  The
     history for :math:`t\le0` is the leader's periodic orbit for every flyer, so
     :math:`t_n(0)=X_1^{-1}(-d_n(0))`.  Every step is capped at ``step_fraction`` times the
-    smallest current delay :math:`\min_n(t-t_n)`; a query of the history beyond the last
+    smallest current delay :math:`\min_n(t-t_n)` divided by :math:`\dot t_n`; a query of the history beyond the last
     accepted step raises ``RuntimeError`` (it cannot happen while the cap holds).
+    The cap is :math:`h\le` ``step_fraction`` :math:`\times\min_n(t-t_n)/\dot t_n`, the
+    time in which :math:`t_n` would reach the start of the step.
 
     A closing gap makes the delay, hence the step, vanish in proportion to the gap; the
     collision is declared once a gap is below ``collision_gap`` and its time extrapolated
@@ -304,7 +307,7 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
 
     Returns
     -------
-    dict with keys t_end, first (time, kind, pair), nfev, n_steps, breaks, X, U.
+    dict with keys t_end, first (time, kind, pair), nfev, n_steps, breaks, X, U, T.
     """
     nc = 3 * N - 1
     hist = Track(nc)
@@ -361,7 +364,8 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
         try:
             while solver.status == "running":
                 t_old, y_old = solver.t, solver.y.copy()
-                solver.max_step = step_fraction * float(np.min(t_old - y_old[2 * N:]))
+                # t_n(t_old + h) ~ t_n(t_old) + h dt_n/dt must stay below t_old
+                solver.max_step = step_fraction * float(np.min((t_old - y_old[2 * N:]) / solver.f[2 * N:]))
                 state["overrun"] = 0.0
                 solver.step()
                 if solver.status == "failed":
@@ -417,5 +421,8 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
     def U(s):
         return track.value_all(s)[N:2 * N]
 
+    def T(s):
+        return track.value_all(s)[2 * N:]
+
     return dict(t_end=t, first=first, nfev=counters["nfev"], n_steps=track.K,
-                breaks=tuple(tuple(b) for b in breaks), X=X, U=U)
+                breaks=tuple(tuple(b) for b in breaks), X=X, U=U, T=T)

@@ -39,6 +39,7 @@ evaluated at negative times as given (periodic functions continue into the past)
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -51,7 +52,8 @@ from .flapping import Flapping
 from .separation import SeparationFlapping
 from .solo import Leader
 
-__all__ = ["simulate", "SimulationResult"]
+__all__ = ["simulate", "SimulationResult", "compare_formulations", "FormulationComparison",
+           "formulation_convergence", "ConvergenceStudy"]
 
 FORMULATIONS = ("iterative", "delay")
 
@@ -210,7 +212,13 @@ class SimulationResult:
     initial_gaps : ndarray, shape (N-1,)
     initial_speeds : ndarray, shape (N-1,)
     nfev : int
-        Right-hand-side evaluations (all flyers), the work measure of the comparisons.
+        Right-hand-side evaluations of the integrator(s); one evaluation of the delay
+        formulation covers all N flyers, one of the iterative formulation one follower.
+    flyer_evaluations : int
+        Single-flyer right-hand-side evaluations (``nfev`` times N for ``"delay"``),
+        the work measure used to compare the formulations.
+    wall_time : float
+        Seconds spent integrating.
     n_steps : int
         Accepted integrator steps (all flyers).
     breaking_points : tuple of tuple of float
@@ -231,6 +239,8 @@ class SimulationResult:
     initial_gaps: np.ndarray
     initial_speeds: np.ndarray
     nfev: int
+    flyer_evaluations: int
+    wall_time: float
     n_steps: int
     breaking_points: tuple
     flapping_table_error: float
@@ -238,6 +248,7 @@ class SimulationResult:
     atol: float
     _X: Callable = field(repr=False, compare=False)
     _U: Callable = field(repr=False, compare=False)
+    _T: Callable = field(repr=False, compare=False)
     _leader: Leader = field(repr=False, compare=False)
 
     @property
@@ -278,6 +289,17 @@ class SimulationResult:
         if np.any(~past):
             out[:, ~past] = self._U(t1[~past])
         return out
+
+    def earlier_times(self, t):
+        r"""The earlier times :math:`t_n(t)`, n = 2..N, with :math:`X_{n-1}(t_n)=X_n(t)`, shape (N-1, len t), t >= 0.
+
+        Integrated as states by ``"delay"``; found by inverting the upstream flyer's dense
+        output by ``"iterative"``.
+        """
+        t1 = self._times(t)
+        if np.any(t1 < 0):
+            raise ValueError("earlier_times needs t >= 0")
+        return self._T(t1)
 
     def gaps(self, t):
         r"""Gaps :math:`d_n(t)=X_{n-1}(t)-X_n(t)`, n = 2..N, shape (N-1, len t)."""
@@ -385,7 +407,18 @@ def _iterative(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, 
         out = [leader.U(t)] + [tr.value(t, np.ones(t.shape, dtype=int)) for tr in follower_tracks]
         return np.stack(out)
 
-    return dict(t_end=t_reached, first=first, nfev=nfev, n_steps=n_steps, breaks=tuple(breaks), X=X, U=U)
+    def T(t):
+        Xs = X(t)
+        out = np.empty((N - 1, t.size))
+        out[0] = leader.X_inv(Xs[1])
+        for n in range(3, N + 1):
+            x = Xs[n - 1]
+            past = x <= -offsets[n - 2]
+            out[n - 2, past] = leader.X_inv(x[past] + offsets[n - 2])
+            out[n - 2, ~past] = tracks[n - 2].invert(x[~past], 0, 1)
+        return out
+
+    return dict(t_end=t_reached, first=first, nfev=nfev, n_steps=n_steps, breaks=tuple(breaks), X=X, U=U, T=T)
 
 
 # -- the public function --------------------------------------------------------------
@@ -457,7 +490,9 @@ def simulate(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=Non
     LT = _LeaderTable(leader)
     offsets = np.concatenate([[0.0], np.cumsum(g0)])
     args = (leader, LT, flap, N, leader.gamma, chi, offsets, u0, t_end, rtol, atol, max_gap)
+    start = time.perf_counter()
     out = _iterative(*args) if formulation == "iterative" else method_of_steps(*args)
+    wall = time.perf_counter() - start
     t_ev, kind, pair = out["first"]
     status = "completed" if kind is None else kind
     g0.setflags(write=False)
@@ -465,10 +500,151 @@ def simulate(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=Non
     return SimulationResult(
         formulation=formulation, n_flyers=N, t_end=float(out["t_end"]), t_end_requested=t_end, status=status,
         event_time=None if kind is None else float(t_ev), event_pair=pair, initial_gaps=g0, initial_speeds=u0,
-        nfev=int(out["nfev"]), n_steps=int(out["n_steps"]), breaking_points=out["breaks"],
+        nfev=int(out["nfev"]), flyer_evaluations=int(out["nfev"]) * (N if formulation == "delay" else 1),
+        wall_time=wall, n_steps=int(out["n_steps"]), breaking_points=out["breaks"],
         flapping_table_error=max(flap.error, LT.table.error), rtol=rtol, atol=atol,
-        _X=out["X"], _U=out["U"], _leader=leader)
+        _X=out["X"], _U=out["U"], _T=out["T"], _leader=leader)
 
+
+
+# -- the two formulations side by side -------------------------------------------------
+def _growth_rate(t, y, lo, hi):
+    """Least-squares slope of log y over the longest run of samples with lo < y < hi (None if < 6)."""
+    ok = (y > lo) & (y < hi)
+    best, start = (0, 0), None
+    for i, flag in enumerate(np.append(ok, False)):
+        if flag and start is None:
+            start = i
+        elif not flag and start is not None:
+            if i - start > best[1] - best[0]:
+                best = (start, i)
+            start = None
+    a, b = best
+    if b - a < 6:
+        return None, None
+    return float(np.polyfit(t[a:b], np.log(y[a:b]), 1)[0]), (float(t[a]), float(t[b - 1]))
+
+
+@dataclass(frozen=True)
+class FormulationComparison:
+    r"""Both formulations run on the same problem (immutable).
+
+    Attributes
+    ----------
+    t : ndarray, shape (M,)
+        Sample times, up to the earlier of the two ``t_end`` reached.
+    iterative, delay : SimulationResult
+    difference : ndarray, shape (N-1, M)
+        :math:`|d_n^{\rm iter}(t)-d_n^{\rm delay}(t)|`.
+    max_difference : ndarray, shape (M,)
+        Largest difference over the gaps.
+    deviation : ndarray, shape (M,) or None
+        :math:`\max_n|d_n(t)-d|` of the iterative run when a target gap ``d`` is known
+        (separation-preserving flapping), else None.
+    growth_rate_difference, growth_rate_deviation : float or None
+        Exponential rates (per period) fitted to ``max_difference`` and ``deviation``
+        where they lie between ``fit_range`` (None when they never grow through it).
+    fit_window_difference, fit_window_deviation : tuple or None
+        The time windows of those fits.
+    """
+
+    t: np.ndarray
+    iterative: SimulationResult
+    delay: SimulationResult
+    difference: np.ndarray
+    max_difference: np.ndarray
+    deviation: np.ndarray | None
+    growth_rate_difference: float | None
+    growth_rate_deviation: float | None
+    fit_window_difference: tuple | None
+    fit_window_deviation: tuple | None
+
+
+def compare_formulations(leader: Leader, flapping, n_flyers: int, t_end, *, gaps, chi=1.0, rtol=1e-12,
+                         atol=None, U0=None, target_gap=None, n_samples: int = 401,
+                         fit_range=(1e-11, 1e-4)) -> FormulationComparison:
+    r"""Run ``simulate`` with both formulations and compare every gap.
+
+    Parameters are those of :func:`simulate` (``atol`` defaults to ``rtol / 100``);
+    ``target_gap`` is the gap the flapping is meant to preserve (for
+    :class:`~flapping_formations.SeparationFlapping`), ``n_samples`` the number of
+    uniform sample times, ``fit_range`` the band of values used for the growth-rate fits.
+    """
+    n_samples = positive_int("n_samples", n_samples, minimum=8)
+    atol = rtol * 1e-2 if atol is None else atol
+    runs = {f: simulate(leader, flapping, n_flyers, t_end, gaps=gaps, U0=U0, chi=chi, rtol=rtol, atol=atol,
+                        formulation=f) for f in FORMULATIONS}
+    T = min(r.t_end for r in runs.values())
+    t = np.linspace(0.0, T, n_samples)
+    g_it = runs["iterative"].gaps(t)
+    diff = np.abs(g_it - runs["delay"].gaps(t))
+    mx = np.max(diff, axis=0)
+    dev = None if target_gap is None else np.max(np.abs(g_it - positive("target_gap", target_gap)), axis=0)
+    lo, hi = fit_range
+    rd, wd = _growth_rate(t, mx, lo, hi)
+    rv, wv = (None, None) if dev is None else _growth_rate(t, dev, lo, hi)
+    for a in (t, diff, mx) + (() if dev is None else (dev,)):
+        a.setflags(write=False)
+    return FormulationComparison(t=t, iterative=runs["iterative"], delay=runs["delay"], difference=diff,
+                                 max_difference=mx, deviation=dev, growth_rate_difference=rd,
+                                 growth_rate_deviation=rv, fit_window_difference=wd, fit_window_deviation=wv)
+
+
+@dataclass(frozen=True)
+class ConvergenceStudy:
+    r"""Error against tolerance and work for both formulations (immutable).
+
+    Attributes
+    ----------
+    rtols : ndarray, shape (K,)
+    error : dict
+        formulation -> ndarray (K,): :math:`\max_{n,t}|d_n(t)-d_n^{\rm ref}(t)|` over the samples.
+    flyer_evaluations, nfev, wall_time : dict
+        formulation -> ndarray (K,) of the work measures.
+    reference : str
+        How the reference gaps were obtained.
+    """
+
+    rtols: np.ndarray
+    error: dict
+    flyer_evaluations: dict
+    nfev: dict
+    wall_time: dict
+    reference: str
+
+
+def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, gaps, rtols, chi=1.0,
+                            target_gap=None, n_samples: int = 201) -> ConvergenceStudy:
+    r"""Gap error of both formulations for each ``rtol`` (``atol = rtol / 100``).
+
+    The reference is the exact gap ``target_gap`` when given (separation-preserving
+    flapping); otherwise each formulation is measured against the *other* one run at
+    ``min(rtols) / 10``, an independent route.
+    """
+    rtols = np.array(sorted(rtols, reverse=True), dtype=float)
+    t = np.linspace(0.0, positive("t_end", t_end), positive_int("n_samples", n_samples, minimum=8))
+    ref = {}
+    if target_gap is None:
+        r_ref = min(rtols) / 10
+        for f in FORMULATIONS:
+            ref[f] = simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=r_ref,
+                              atol=r_ref * 1e-2, formulation=f).gaps(t)
+        reference = f"the other formulation at rtol = {r_ref:.0e}"
+        ref = {"iterative": ref["delay"], "delay": ref["iterative"]}
+    else:
+        ref = {f: np.full((n_flyers - 1, t.size), float(target_gap)) for f in FORMULATIONS}
+        reference = f"the exact gap d = {target_gap:g}"
+    err, work, nfev, wall = ({f: np.empty(rtols.size) for f in FORMULATIONS} for _ in range(4))
+    for f in FORMULATIONS:
+        for i, rt in enumerate(rtols):
+            r = simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=rt, atol=rt * 1e-2,
+                         formulation=f)
+            if r.t_end < t_end:
+                raise RuntimeError(f"convergence study: the {f} run stopped at t = {r.t_end:g} ({r.status})")
+            err[f][i] = np.max(np.abs(r.gaps(t) - ref[f]))
+            work[f][i], nfev[f][i], wall[f][i] = r.flyer_evaluations, r.nfev, r.wall_time
+    return ConvergenceStudy(rtols=rtols, error=err, flyer_evaluations=work, nfev=nfev, wall_time=wall,
+                            reference=reference)
 
 # The package exports the function ``simulate`` under the same name as this module.
 # Importing the submodule (``from flapping_formations.simulate import ...``) makes Python

@@ -1,0 +1,115 @@
+"""The delay-differential formulation (method of steps) cross-checked against the iterative one."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+import flapping_formations as ff
+from flapping_formations.delay import PeriodicTable, Track
+
+
+@pytest.fixture(scope="module")
+def d_star():
+    """In-phase equilibrium of the small-gamma theory: cos(2 pi d) = exp(-d/chi)/2, chi = 1."""
+    return brentq(lambda d: np.cos(2 * np.pi * d) - np.exp(-d) / 2, 1.1, 1.3)
+
+
+def test_track_reproduces_dense_output_and_inverts_it(rng):
+    sol = solve_ivp(lambda t, y: [y[1], -0.3 * np.sin(y[0]) + 0.1], (0, 7), [0.0, 1.0], method="DOP853",
+                    rtol=1e-10, atol=1e-12, dense_output=True)
+    tr = Track(2, capacity=4)               # small capacity: exercises the growth path
+    tr.extend_from_solution(sol.sol)
+    tr.freeze().scalar_setup(0, 1)
+    t = rng.uniform(0, 7, 300)
+    assert np.max(np.abs(tr.value_all(t) - sol.sol(t))) < 1e-14
+    assert np.max(np.abs(tr.value(t, np.ones(t.size, dtype=int)) - sol.sol(t)[1])) < 1e-14
+    x = sol.sol(t)[0]                       # X is increasing (U > 0 here)
+    assert np.max(np.abs(tr.invert(x, 0, 1) - t)) < 1e-12
+    assert max(abs(tr.scalar_invert(float(a)) - b) for a, b in zip(x, t)) < 1e-12
+    assert max(abs(tr.scalar_value(float(b)) - a) for a, b in zip(x, t)) < 1e-14
+
+
+def test_periodic_table_error_is_measured():
+    f = ff.Flapping.two_frequency()
+    tab = PeriodicTable(lambda t: np.stack([f(t), f.derivative(t)]), 2)
+    t = np.linspace(-3, 3, 997)
+    assert tab.error < 4e-15
+    assert np.max(np.abs(tab.vector_all(t)[0] - f(t))) < 1e-14
+    assert max(abs(tab.scalar(1, s) - f.derivative(np.array([s]))[0]) for s in t[::37]) < 1e-13
+    with pytest.raises(RuntimeError, match="not resolved"):
+        PeriodicTable(lambda t: np.stack([np.sign(np.sin(2 * np.pi * t))]), 1)
+
+
+def test_two_flyers_near_equilibrium_agree_over_40_periods(leaders, d_star):
+    c = ff.compare_formulations(leaders(1.315), ff.Flapping.cosine(), 2, 40.0, gaps=d_star, rtol=1e-12)
+    assert c.iterative.status == c.delay.status == "completed"
+    assert np.max(c.max_difference) < 1e-9
+    assert c.growth_rate_difference is None        # stable: nothing grows through the fit band
+
+
+def test_five_flyers_agree_over_20_periods(leaders, d_star):
+    c = ff.compare_formulations(leaders(1.315), ff.Flapping.cosine(), 5, 20.0, gaps=d_star, rtol=1e-12)
+    assert c.t[-1] == 20.0 and c.iterative.status == "completed"
+    assert np.max(c.difference) < 1e-9
+
+
+def test_twenty_flyers_separation_preserving_agree_over_20_periods(leaders):
+    L = leaders(1.0)
+    S = ff.separation_flapping(L, 0.3, 1.0, 20, "in-phase")
+    c = ff.compare_formulations(L, S, 20, 20.0, gaps=0.3, target_gap=0.3, rtol=1e-12, n_samples=201)
+    assert np.max(c.difference) < 1e-9
+    assert np.max(c.deviation) < 1e-9               # and both keep the gap (closed loop, both routes)
+    assert np.max(np.abs(c.delay.gaps(c.t) - 0.3)) < 1e-9
+
+
+def test_unstable_spacing_difference_grows_at_the_instability_rate(leaders):
+    """In phase at d = 0.7 the chain is unstable: round-off-level deviations from d = 0.7 grow
+    exponentially; the difference between the formulations grows at the same fitted rate."""
+    L = leaders(1.0)
+    S = ff.separation_flapping(L, 0.7, 1.0, 5, "in-phase")
+    c = ff.compare_formulations(L, S, 5, 20.0, gaps=0.7, target_gap=0.7, rtol=1e-12)
+    assert c.iterative.status == c.delay.status == "collision"
+    assert c.growth_rate_deviation > 1.0
+    assert c.growth_rate_difference == pytest.approx(c.growth_rate_deviation, rel=0.1)
+    # before the perturbation is amplified the runs agree to the solver's accuracy
+    early = c.t < 2.0
+    assert np.max(c.max_difference[early]) < 1e-10
+
+
+def test_collision_and_breaking_points_agree(leaders):
+    L = leaders(1.0)
+
+    def strong(t):
+        return 2.0 * np.cos(2 * np.pi * t)
+    r = {f: ff.simulate(L, strong, 3, 30.0, gaps=[0.5, 2.0], formulation=f, rtol=1e-12, atol=1e-14)
+         for f in ("iterative", "delay")}
+    assert r["delay"].status == "collision" and r["delay"].event_pair == (1, 2)
+    assert r["delay"].event_time == pytest.approx(r["iterative"].event_time, abs=1e-9)
+    q = {f: ff.simulate(L, ff.Flapping.cosine(), 4, 2.0, gaps=0.6, U0=0.9 * L.U0, formulation=f, rtol=1e-12,
+                        atol=1e-14) for f in ("iterative", "delay")}
+    bi, bd = q["iterative"].breaking_points, q["delay"].breaking_points
+    assert [len(b) for b in bi] == [len(b) for b in bd] == [0, 1, 2, 3]
+    assert max(abs(a - b) for x, y in zip(bi, bd) for a, b in zip(x, y)) < 1e-9
+    t = np.linspace(0, 2, 101)
+    assert np.max(np.abs(q["iterative"].X(t) - q["delay"].X(t))) < 1e-9
+
+
+def test_earlier_times_integrated_equal_earlier_times_inverted(leaders):
+    """t_n from dt_n/dt = U_n/U_{n-1}(t_n) (delay) against X_{n-1}^{-1}(X_n(t)) (iterative)."""
+    L = leaders(1.0)
+    r = {f: ff.simulate(L, ff.Flapping.cosine(), 4, 4.0, gaps=[0.3, 0.5, 0.4], U0=1.02 * L.U0, formulation=f,
+                        rtol=1e-12, atol=1e-14) for f in ("iterative", "delay")}
+    t = np.linspace(0, min(r["iterative"].t_end, r["delay"].t_end), 201)
+    assert t[-1] > 1.5
+    Ti, Td = r["iterative"].earlier_times(t), r["delay"].earlier_times(t)
+    assert np.max(np.abs(Ti - Td)) < 1e-9
+    Umax = np.max(r["delay"].U(np.linspace(-1, t[-1], 2001)))
+    assert np.all(t[None] - Td >= r["delay"].gaps(t) / (1.001 * Umax))     # delay >= gap / max U
+    X = r["delay"].X(t)
+    # where t_n < 0 the upstream flyer is on its history X_1(s) - D_{n-1}
+    assert np.any(Td[2] > 0) and np.any(Td[2] < 0)       # both branches of the history are used
+    D = np.concatenate([[0.0], np.cumsum([0.3, 0.5, 0.4])])
+    for k in range(3):
+        up = np.where(Td[k] < 0, L.X(Td[k]) - D[k], r["delay"].X(np.maximum(Td[k], 0))[k])
+        assert np.max(np.abs(up - X[k + 1])) < 1e-9

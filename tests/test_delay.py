@@ -113,3 +113,24 @@ def test_earlier_times_integrated_equal_earlier_times_inverted(leaders):
     for k in range(3):
         up = np.where(Td[k] < 0, L.X(Td[k]) - D[k], r["delay"].X(np.maximum(Td[k], 0))[k])
         assert np.max(np.abs(up - X[k + 1])) < 1e-9
+
+
+def test_simultaneous_breaking_points_in_a_rigid_formation(leaders):
+    """In the closed loop every t_n crosses 0 at the same instant; each crossing must be tracked."""
+    L = leaders(1.0)
+    S = ff.separation_flapping(L, 0.3, 1.0, 6)
+    r = {f: ff.simulate(L, S, 6, 2.0, gaps=0.3, formulation=f, rtol=1e-9, atol=1e-11) for f in ("iterative", "delay")}
+    bi, bd = r["iterative"].breaking_points, r["delay"].breaking_points
+    assert [len(b) for b in bd] == [len(b) for b in bi] == [0, 1, 2, 3, 4, 5]
+    assert max(abs(a - b) for x, y in zip(bi, bd) for a, b in zip(x, y)) < 1e-8
+
+
+def test_convergence_study_validates_and_falls_with_tolerance(leaders):
+    L = leaders(1.0)
+    S = ff.separation_flapping(L, 0.3, 1.0, 3)
+    st = ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6, 1e-10], target_gap=0.3)
+    for f in ("iterative", "delay"):
+        assert st.error[f][1] < st.error[f][0] / 100 and st.error[f][1] < 1e-9
+        assert st.flyer_evaluations[f][1] > st.flyer_evaluations[f][0]
+    with pytest.raises(ValueError, match="rtols must be non-empty values in"):
+        ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-13])

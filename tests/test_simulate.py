@@ -128,7 +128,7 @@ def test_function_survives_submodule_import():
     (dict(gaps=-0.1), "gaps must be finite and positive"),
     (dict(U0=0.0), "U0 must be finite and positive"),
     (dict(chi=0.0), "chi must be finite and positive"),
-    (dict(rtol=1e-16), "rtol must lie in"),
+    (dict(rtol=1e-14), "rtol must lie in"),
     (dict(max_gap=0.2), "max_gap must exceed every initial gap"),
     (dict(flapping=[np.cos]), "one callable per follower, i.e. n_flyers - 1 = 3"),
     (dict(flapping=3.0), "flapping must be a SeparationFlapping"),

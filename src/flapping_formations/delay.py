@@ -342,9 +342,13 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
         best = None
         for n in range(2, N + 1):
             B, j = breaks[n - 2], passed[n - 1]
-            if j < len(B) and y_new[2 * N + n - 2] >= B[j] > y_old[2 * N + n - 2]:
+            if j < len(B) and y_new[2 * N + n - 2] >= B[j]:
                 b = B[j]
-                tau = brentq(lambda s: dense(s)[2 * N + n - 2] - b, t_old, t_new, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                if y_old[2 * N + n - 2] >= b:      # already reached at the start of the step
+                    tau = t_old
+                else:
+                    tau = brentq(lambda s: dense(s)[2 * N + n - 2] - b, t_old, t_new, xtol=1e-15,
+                                 rtol=4 * np.finfo(float).eps)
                 if best is None or tau < best[0]:
                     best = (tau, "break", n)
         g_new = y_new[:N - 1] - y_new[1:N]
@@ -406,8 +410,13 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
             break
         _, what, n = pending
         if what == "break":
-            breaks[n - 1].append(t)
-            passed[n - 1] += 1
+            # register every follower whose t_n has reached its next upstream breaking point
+            # here: in a rigid formation they all arrive at once
+            for m in range(2, N + 1):
+                B, j = breaks[m - 2], passed[m - 1]
+                if m == n or (j < len(B) and y[2 * N + m - 2] >= B[j] - 1e-10 * (1 + abs(B[j]))):
+                    breaks[m - 1].append(t)
+                    passed[m - 1] += 1
         else:
             first = (t, what, (n - 1, n))
             break

@@ -455,7 +455,7 @@ def simulate(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=Non
     chi : float
         Wake-decay parameter :math:`\chi>0`.
     rtol, atol : float
-        Tolerances of the DOP853 integrator, rtol in [1e-14, 1e-3], atol in [1e-16, 1e-2].
+        Tolerances of the DOP853 integrator, rtol in [1e-13, 1e-3], atol in [1e-16, 1e-2].
     max_gap : float, optional
         Stop when a gap grows to this value (a flyer left behind); must exceed every initial gap.
 
@@ -478,7 +478,7 @@ def simulate(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=Non
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation must be one of {FORMULATIONS}; got {formulation!r}")
     chi = positive("chi", chi)
-    rtol = in_range("rtol", rtol, 1e-14, 1e-3)
+    rtol = in_range("rtol", rtol, 1e-13, 1e-3)
     atol = in_range("atol", atol, 1e-16, 1e-2)
     g0 = _per_follower("gaps", gaps, N - 1, 1.0)
     u0 = _per_follower("U0", U0, N - 1, leader.U0)
@@ -619,13 +619,16 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
 
     The reference is the exact gap ``target_gap`` when given (separation-preserving
     flapping); otherwise each formulation is measured against the *other* one run at
-    ``min(rtols) / 10``, an independent route.
+    ``min(rtols) / 10`` (at least 1e-13), an independent route.
     """
     rtols = np.array(sorted(rtols, reverse=True), dtype=float)
+    if rtols.size == 0 or rtols[-1] < 1e-12 or rtols[0] > 1e-3:
+        raise ValueError(f"rtols must be non-empty values in [1e-12, 1e-3] (the reference runs 10x tighter); "
+                         f"got {rtols.tolist()}")
     t = np.linspace(0.0, positive("t_end", t_end), positive_int("n_samples", n_samples, minimum=8))
     ref = {}
     if target_gap is None:
-        r_ref = min(rtols) / 10
+        r_ref = max(min(rtols) / 10, 1e-13)
         for f in FORMULATIONS:
             ref[f] = simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=r_ref,
                               atol=r_ref * 1e-2, formulation=f).gaps(t)

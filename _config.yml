@@ -50,4 +50,5 @@ sphinx:
       - sphinx-mathjax-offline
     html_show_copyright: false
     nb_merge_streams: true
+    nb_render_markdown_format: myst   # Markdown outputs (tables, {doc} links, math) parsed as MyST
     suppress_warnings: ["mystnb.unknown_mime_type", "myst.header"]

@@ -46,6 +46,8 @@ import yaml
 
 HOOK = "flapping_formations_modules"  # metadata key written by the dependency-recording cell
 PACKAGE = "flapping_formations"
+# How chapters are executed; part of every chapter's hash (bump when execution semantics change).
+EXECUTION = {"version": 2, "MPLBACKEND": "module://matplotlib_inline.backend_inline"}
 
 
 def set_root(root) -> None:
@@ -113,7 +115,8 @@ def dependency_files(deps) -> list[Path]:
 def chapter_hash(nb_bytes: bytes, params: dict, deps) -> str:
     """Content hash of one chapter run: notebook as converted, parameters, lock, dependencies."""
     h = hashlib.sha256()
-    for part in (nb_bytes, json.dumps(params, sort_keys=True).encode(), LOCK.read_bytes()):
+    for part in (nb_bytes, json.dumps(params, sort_keys=True).encode(), LOCK.read_bytes(),
+                 json.dumps(EXECUTION, sort_keys=True).encode()):
         h.update(_sha(part).encode())
     for f in dependency_files(deps):
         h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
@@ -345,7 +348,7 @@ def run(args) -> int:
     env["FLAPPING_FORMATIONS_OUTPUT"] = str(fig_dir)
     env["FLAPPING_FORMATIONS_REVISION"] = _revision()
     env["FLAPPING_BOOK_ROOT"] = str(ROOT)
-    env["MPLBACKEND"] = "Agg"
+    env["MPLBACKEND"] = EXECUTION["MPLBACKEND"]  # inline: plt.show() embeds the figure in the page
     env["PYTHONWARNINGS"] = "ignore::DeprecationWarning"
     env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
     # the chapters import the package and the book helpers from the tree being built
@@ -360,8 +363,10 @@ def run(args) -> int:
     todo = []
     for name in names:
         if not is_notebook(name):
+            (site / f"{name}.ipynb").unlink(missing_ok=True)  # a page that stopped being a notebook
             shutil.copy2(BOOK / f"{name}.md", site / f"{name}.md")
             continue
+        (site / f"{name}.md").unlink(missing_ok=True)  # a page that became a notebook: one file per stem
         if name not in only:
             continue
         params = dict(params_common)
@@ -384,18 +389,23 @@ def run(args) -> int:
     reporter = threading.Thread(target=_report_progress, args=(running, stop, args.progress_every), daemon=True)
     reporter.start()
 
+    done = []
+
     def job(name, nb, params):
         pfile = nbdir / f"{name}.progress"
         running[name] = pfile
         try:
-            return execute(name, nb, site, params, args.timeout, env, pfile)
+            secs = execute(name, nb, site, params, args.timeout, env, pfile)
         finally:
             running.pop(name, None)
+        done.append(name)
+        log(f"[finished] {name}  {secs:6.1f} s  ({len(done)}/{len(todo)})")
+        return secs
 
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         futs = {pool.submit(job, name, nb, params): (name, nb_bytes, params)
                 for name, nb, nb_bytes, params, _ in todo}
-        for i, fut in enumerate(as_completed(futs), 1):
+        for fut in as_completed(futs):
             name, nb_bytes, params = futs[fut]
             try:
                 secs = fut.result()
@@ -407,7 +417,6 @@ def run(args) -> int:
             deps = recorded_dependencies(site / f"{name}.ipynb")
             stamps[name] = {"hash": chapter_hash(nb_bytes, params, deps), "deps": deps, "params": params,
                             "seconds": round(secs, 2)}
-            log(f"[finished] {name}  {secs:6.1f} s  ({i}/{len(todo)})")
     stop.set()
     stamps_path.write_text(json.dumps(stamps, indent=1, sort_keys=True))
     if todo:

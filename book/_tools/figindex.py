@@ -1,0 +1,165 @@
+"""The book's index of paper figures and checked equations, generated from the sources.
+
+Used by the executed root page (``book/index.md``) and by the tests.  It reads
+
+* the paper's figure list (``paper_figures.yml`` beside this file, the labels of
+  ``../shared/FIGURES.md``),
+* the ``figures.save_figure(fig, "<label>", ...)`` calls in the chapter sources listed
+  in ``_toc.yml`` -- so a chapter added to the table of contents appears here without
+  editing anything,
+* the errata checks (``flapping_formations.errata.all_checks()``),
+
+and maps every figure and every check to the chapter that rebuilds or checks it, with
+a status.  Status of a check: ``reproduced`` (verdict *agrees*), ``corrected``
+(*differs*, corrected form given), ``differs`` (*differs*, no corrected form) or
+``notation`` (harmless slip).  Status of a figure: ``not yet rebuilt`` when no chapter
+saves it, else the worst status of the checks that name the figure's label in their
+``where``, ``key`` or ``numbers["figure"]``, else ``reproduced``.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import yaml
+
+TOOLS = Path(__file__).resolve().parent
+BOOK = TOOLS.parent
+ROOT = BOOK.parent
+
+# files the index page depends on besides the package modules it imports (for build.py)
+DEPENDENCIES = ["book/*.md", "book/_tools/paper_figures.yml", "_toc.yml"]
+
+SAVE_FIGURE = re.compile(r"""save_figure\(\s*[\w.\[\]]+\s*,\s*(?:label\s*=\s*)?["']([^"']+)["']""")
+STATUS_ORDER = ("differs", "corrected", "notation", "reproduced")
+ERRATA_SECTION = {"differs": "discrepancies", "corrected": "discrepancies", "notation": "notation-slips",
+                  "reproduced": "confirmed"}
+
+
+def paper_figures() -> list[dict]:
+    """The paper's figures: dicts with ``number``, ``label``, ``title``, in paper order."""
+    return yaml.safe_load((TOOLS / "paper_figures.yml").read_text())
+
+
+def toc_chapters(root: Path = ROOT) -> list[str]:
+    toc = yaml.safe_load((root / "_toc.yml").read_text())
+    names = [toc["root"]]
+    for part in toc.get("parts", [{"chapters": toc.get("chapters", [])}]):
+        for ch in part.get("chapters", []):
+            names.append(ch["file"])
+            names.extend(s["file"] for s in ch.get("sections", []))
+    return names
+
+
+def chapter_title(name: str, root: Path = ROOT) -> str:
+    for line in (root / "book" / f"{name}.md").read_text().splitlines():
+        if line.startswith("# "):
+            return line[2:].strip()
+    return name
+
+
+def figure_labels(root: Path = ROOT) -> dict[str, list[str]]:
+    """Label -> chapters (in table-of-contents order) whose source saves a figure under it."""
+    out: dict[str, list[str]] = {}
+    for name in toc_chapters(root):
+        path = root / "book" / f"{name}.md"
+        if not path.exists():
+            continue
+        for label in SAVE_FIGURE.findall(path.read_text()):
+            out.setdefault(label, [])
+            if name not in out[label]:
+                out[label].append(name)
+    return out
+
+
+def check_status(check) -> str:
+    if check.verdict == "agrees":
+        return "reproduced"
+    if check.verdict == "notation":
+        return "notation"
+    return "corrected" if check.corrected else "differs"
+
+
+def _mentions(check, label: str) -> bool:
+    fig = (check.numbers or {}).get("figure") if isinstance(check.numbers, dict) else None
+    pattern = re.compile(rf"(?<![\w]){re.escape(label)}(?![\w])")
+    return fig == label or bool(pattern.search(check.where)) or bool(pattern.search(check.key))
+
+
+def figure_rows(checks, root: Path = ROOT) -> list[dict]:
+    """One row per paper figure, then one per extra (beyond-the-paper) figure of the book."""
+    labels = figure_labels(root)
+    rows = []
+    for fig in paper_figures():
+        chs = labels.get(fig["label"], [])
+        related = [c for c in checks if _mentions(c, fig["label"])]
+        if not chs:
+            status = "not yet rebuilt"
+        else:
+            statuses = [check_status(c) for c in related]
+            status = next((s for s in STATUS_ORDER if s in statuses), "reproduced")
+        rows.append(dict(fig, chapters=chs, status=status, checks=[c.key for c in related], paper=True))
+    known = {f["label"] for f in paper_figures()}
+    for label, chs in labels.items():
+        if label not in known:
+            rows.append(dict(number=None, label=label, title="beyond the paper", chapters=chs,
+                             status="new", checks=[], paper=False))
+    return rows
+
+
+def _chapter_links(chs, root: Path = ROOT) -> str:
+    return ", ".join(f"{{doc}}`{chapter_title(c, root)} <{c}>`" for c in chs) or "—"
+
+
+def _status_link(status: str, errata: bool) -> str:
+    if status in ERRATA_SECTION and errata:
+        return f'<a href="errata.html#{ERRATA_SECTION[status]}">{status}</a>'
+    return status
+
+
+def figure_table(checks, root: Path = ROOT) -> str:
+    """Markdown table: paper figure -> chapter and status."""
+    chapters = set(toc_chapters(root))
+    errata = "errata" in chapters
+    lines = ["| fig. | paper label: what it shows | rebuilt in | status |", "|---|---|---|---|"]
+    for r in figure_rows(checks, root):
+        if not r["paper"]:
+            continue
+        status = _status_link(r["status"], errata and r["status"] != "reproduced")
+        if r["checks"]:
+            status += "<br><small>checks: " + ", ".join(f"`{k}`" for k in r["checks"]) + "</small>"
+        title = r["title"].replace("|", chr(92) + "|")
+        lines.append(f"| {r['number']} | `{r['label']}`: {title} | {_chapter_links(r['chapters'], root)} "
+                     f"| {status} |")
+    extra = [r for r in figure_rows(checks, root) if not r["paper"]]
+    out = "\n".join(lines)
+    if extra:
+        out += "\n\nFigures beyond the paper: " + "; ".join(
+            f"`{r['label']}` ({_chapter_links(r['chapters'], root)})" for r in extra) + "."
+    return out
+
+
+def check_table(checks, root: Path = ROOT) -> str:
+    """Markdown table: every checked equation or claim -> chapter and status."""
+    chapters = set(toc_chapters(root))
+    errata = "errata" in chapters
+    lines = ["| check | status | shown in | where in the paper |", "|---|---|---|---|"]
+    for c in checks:
+        ch = _chapter_links([c.chapter], root) if c.chapter in chapters else (c.chapter or "—")
+        lines.append(f"| `{c.key}` | {_status_link(check_status(c), errata)} | {ch} | "
+                     f"{c.where.replace('|', chr(92) + '|')} |")
+    return "\n".join(lines)
+
+
+def summary(checks, root: Path = ROOT) -> str:
+    rows = [r for r in figure_rows(checks, root) if r["paper"]]
+    n_rebuilt = sum(r["status"] != "not yet rebuilt" for r in rows)
+    counts = {s: sum(check_status(c) == s for c in checks) for s in STATUS_ORDER}
+    missing = [r["label"] for r in rows if r["status"] == "not yet rebuilt"]
+    text = (f"{n_rebuilt} of the paper's {len(rows)} figures are rebuilt by this book; "
+            f"{len(checks)} printed equations and claims are checked: " +
+            ", ".join(f"{counts[s]} {s}" for s in ("reproduced", "corrected", "differs", "notation")) + ".")
+    if missing:
+        text += " Not yet rebuilt: " + ", ".join(f"`{m}`" for m in missing) + "."
+    return text

@@ -1,0 +1,242 @@
+"""The built book as a product: offline, with provenance, downloadable notebooks, a true index.
+
+Uses the shared quick build (``quick_book`` in conftest.py): executed notebooks,
+figure files and the HTML pages.
+"""
+
+import json
+import re
+import sys
+from pathlib import Path
+from urllib.parse import urlparse
+
+import nbformat
+import pytest
+from bs4 import BeautifulSoup
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "book" / "_tools"))
+import figindex  # noqa: E402
+
+EXTERNAL = re.compile(r"""(?:https?:)?//[^\s"'<>)]+""")
+
+
+def _is_external(url: str) -> bool:
+    p = urlparse(url.strip())
+    return bool(p.scheme in ("http", "https") or (not p.scheme and p.netloc)) and p.hostname not in ("127.0.0.1",
+                                                                                                   "localhost")
+
+
+@pytest.fixture(scope="module")
+def book(quick_book):
+    assert quick_book.proc.returncode == 0, quick_book.log[-4000:]
+    return quick_book
+
+
+@pytest.fixture(scope="module")
+def toc(book):
+    return figindex.toc_chapters(book.root)
+
+
+def _notebook_pages(book, toc):
+    return [n for n in toc if (book.site / f"{n}.ipynb").exists()]
+
+
+def _soup(book, name):
+    return BeautifulSoup((book.html / f"{name}.html").read_text(), "html.parser")
+
+
+def test_every_page_built(book, toc):
+    for name in toc:
+        assert (book.html / f"{name}.html").stat().st_size > 1000, name
+
+
+def test_no_script_or_stylesheet_from_another_host(book):
+    """Offline: every script, stylesheet, image, font and frame comes from the book itself."""
+    bad = []
+    pages = sorted(book.html.glob("*.html"))
+    assert pages
+    for page in pages:
+        soup = BeautifulSoup(page.read_text(), "html.parser")
+        for tag, attr in (("script", "src"), ("link", "href"), ("img", "src"), ("iframe", "src"),
+                          ("source", "src"), ("embed", "src"), ("object", "data")):
+            for el in soup.find_all(tag):
+                url = el.get(attr)
+                if tag == "link" and "stylesheet" not in el.get("rel", []) and "preload" not in el.get("rel", []) \
+                        and "modulepreload" not in el.get("rel", []) and "icon" not in el.get("rel", []):
+                    continue
+                if url and _is_external(url):
+                    bad.append(f"{page.name}: <{tag} {attr}={url}>")
+        for script in soup.find_all("script", src=False):  # inline scripts that would fetch code
+            for url in EXTERNAL.findall(script.get_text()):
+                if _is_external(url):
+                    bad.append(f"{page.name}: inline script references {url}")
+        for style in soup.find_all("style"):
+            bad += [f"{page.name}: inline style references {u}" for u in EXTERNAL.findall(style.get_text())
+                    if _is_external(u)]
+    for css in book.html.joinpath("_static").rglob("*.css"):
+        for m in re.finditer(r"""(?:@import\s+|url\()\s*['"]?((?:https?:)?//[^'")\s]+)""", css.read_text(errors="ignore")):
+            bad.append(f"{css.relative_to(book.html)}: {m.group(1)}")
+    assert not bad, "external resources:\n" + "\n".join(bad[:40])
+
+
+def test_mathjax3_served_locally(book, toc):
+    js = book.html / "_static" / "mathjax" / "tex-chtml.js"
+    assert js.exists()
+    assert re.search(r'VERSION="3\.\d+\.\d+"', js.read_text(errors="ignore")), "expected MathJax 3"
+    assert any((book.html / "_static" / "mathjax" / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff"))
+    for name in toc:
+        srcs = [s.get("src", "").split("?")[0] for s in _soup(book, name).find_all("script")]
+        assert "_static/mathjax/tex-chtml.js" in srcs, (name, srcs)
+
+
+def test_download_button_offers_the_executed_notebook(book, toc):
+    for name in _notebook_pages(book, toc):
+        soup = _soup(book, name)
+        links = [a.get("href") for a in soup.find_all("a") if a.get("href", "").endswith(f"{name}.ipynb")]
+        assert f"_sources/{name}.ipynb" in links, (name, links)
+        nb = nbformat.read(book.html / "_sources" / f"{name}.ipynb", as_version=4)
+        assert nb.metadata["papermill"]["parameters"]["fidelity"] == "quick"
+        assert sum(len(c.get("outputs", [])) for c in nb.cells if c.cell_type == "code") > 0, name
+
+
+def test_each_chapter_says_how_to_rerun_it(book, toc):
+    for name in [n for n in _notebook_pages(book, toc) if n != toc[0]]:
+        soup = _soup(book, name)
+        section = soup.find(id="re-running-this-chapter")
+        assert section is not None, name
+        code = " ".join(pre.get_text() for pre in section.find_all("pre"))
+        assert f'make chapter NAME={name} PARAMS="' in code, (name, code)
+        text = section.get_text(" ")
+        assert "fidelity" in text and "quick" in text and ".ipynb" in text
+
+
+def _saved_labels(book, name):
+    return figindex.SAVE_FIGURE.findall((book.root / "book" / f"{name}.md").read_text())
+
+
+def test_captions_name_functions_and_parameters(book, toc):
+    n = 0
+    for name in toc:
+        text = _soup(book, name).get_text(" ")
+        text = re.sub(r"\s+", " ", text)
+        for label in _saved_labels(book, name):
+            m = re.search(rf"Figure {re.escape(label)} \.(.*?)Files: figures/{re.escape(label)}\.png", text)
+            assert m, f"{name}: no caption for figure {label}"
+            cap = m.group(1)
+            assert "Computed with flapping_formations." in cap and "parameters:" in cap, (label, cap)
+            assert "source revision" in cap, (label, cap)
+            n += 1
+    assert n > 0
+
+
+def test_figure_files_carry_parameters_and_revision(book, toc):
+    """PNG tEXt and PDF Subject hold label, functions, parameters, revision; the CSV holds the data."""
+    from PIL import Image
+    labels = [lab for name in toc for lab in _saved_labels(book, name)]
+    assert labels
+    for label in labels:
+        png = book.site / "figures" / f"{label}.png"
+        meta = json.loads(Image.open(png).info["Description"])
+        assert meta["label"] == label and meta["functions"] and meta["revision"] not in ("", "unknown")
+        assert isinstance(meta["parameters"], dict) and meta["parameters"]
+        pdf = (book.site / "figures" / f"{label}.pdf").read_bytes()
+        m = re.search(rb"/Subject \((.*?)\)\s*/", pdf, re.S)
+        assert m, f"{label}.pdf has no Subject"
+        subject = m.group(1).replace(rb"\(", b"(").replace(rb"\)", b")").replace(rb"\\", b"\\")
+        assert json.loads(subject.decode("latin-1")) == meta
+        # the HTML copy sits where the caption says it is
+        assert (book.html / "figures" / f"{label}.png").exists()
+
+
+def test_figure_data_saved_as_csv(book, toc):
+    import csv
+    missing = []
+    for name in toc:
+        for label in _saved_labels(book, name):
+            f = book.site / "figures" / f"{label}.csv"
+            if label == "modelSchem":  # the schematic is drawn, not computed: no data
+                continue
+            if not f.exists():
+                missing.append(f"{name}: {label}.csv")
+                continue
+            lines = f.read_text().splitlines()
+            assert lines[0].startswith("# {") and json.loads(lines[0][2:])["label"] == label
+            rows = list(csv.reader(lines[1:]))
+            assert len(rows) >= 2 and all(len(r) == len(rows[0]) for r in rows), label
+            float(rows[1][0])
+    assert not missing, "figures without data (pass data={...} to save_figure): " + ", ".join(missing)
+
+
+# ---------------------------------------------------------------- the index page
+
+def test_figure_list_matches_shared_figures_md():
+    shared = [p for p in (ROOT.parent / "shared" / "FIGURES.md", Path("/work/shared/FIGURES.md")) if p.exists()]
+    if not shared:
+        pytest.skip("../shared/FIGURES.md is not present on this machine")
+    rows = re.findall(r"^\|\s*(\d+)\s*\|\s*([A-Za-z_0-9]+)\s*\|", shared[0].read_text(), re.M)
+    assert [(int(n), lab) for n, lab in rows] == [(f["number"], f["label"]) for f in figindex.paper_figures()]
+
+
+@pytest.fixture(scope="module")
+def index_rows(book, toc):
+    soup = _soup(book, toc[0])
+    rows = {}
+    for tr in soup.find_all("tr"):
+        cells = [td.get_text(" ", strip=True) for td in tr.find_all("td")]
+        if len(cells) == 4 and re.fullmatch(r"\d+", cells[0]):
+            rows[cells[1].split(":")[0].strip()] = cells
+    return rows
+
+
+@pytest.mark.parametrize("fig", figindex.paper_figures(), ids=lambda f: f["label"])
+def test_index_maps_paper_figure_to_its_chapter(book, index_rows, fig):
+    label = fig["label"]
+    assert label in index_rows, f"figure {label} missing from the index page"
+    row = index_rows[label]
+    chapters = figindex.figure_labels(book.root).get(label, [])
+    if not chapters:
+        assert row[3].startswith("not yet rebuilt")
+        pytest.skip(f"no chapter rebuilds figure {fig['number']} ({label}) yet")
+    for ch in chapters:
+        assert figindex.chapter_title(ch, book.root) in row[2], (label, row)
+    assert row[3].split()[0] in ("reproduced", "corrected", "differs", "notation"), row
+
+
+def test_index_maps_every_check(book, toc):
+    """Every check on the errata page (rendered independently) is in the index, with chapter and status."""
+    soup = _soup(book, toc[0])
+    rows = {}
+    for tr in soup.find_all("tr"):
+        cells = [td.get_text(" ", strip=True) for td in tr.find_all("td")]
+        if len(cells) == 4 and not re.fullmatch(r"\d+", cells[0]):
+            rows[cells[0]] = cells
+    if "errata" not in toc:
+        pytest.skip("no errata page")
+    errata = re.sub(r"\s+", " ", _soup(book, "errata").get_text(" "))
+    n = int(re.search(r"(\d+) checks:", errata).group(1))
+    assert len(rows) == n, (len(rows), n)
+    for key, (_, status, chapter, where) in rows.items():
+        assert key in errata, key
+        assert status in ("reproduced", "corrected", "differs", "notation"), (key, status)
+    shown = re.findall(r"`([^`]+)` — ", "\n".join(
+        c.get("text/markdown", "") for cell in nbformat.read(book.site / "errata.ipynb", as_version=4).cells
+        for c in [o.get("data", {}) for o in cell.get("outputs", [])]))
+    assert shown, "errata page lists no discrepancies"
+    for key in shown:  # the discrepancies and notation slips of the errata page
+        assert rows[key][1] in ("corrected", "differs", "notation"), rows[key]
+
+
+def test_index_status_rules():
+    """Status from verdicts, independently of the page: a figure named by a differing check differs."""
+    from flapping_formations.errata import Check
+    agree = Check(key="x", where="eq. (1)", claim="", verdict="agrees")
+    fixed = Check(key="y", where="fig. U1FFT, panel (a)", claim="", verdict="differs", corrected="$1$")
+    open_ = Check(key="z", where="", claim="", verdict="differs", numbers={"figure": "U1velocities"})
+    assert [figindex.check_status(c) for c in (agree, fixed, open_)] == ["reproduced", "corrected", "differs"]
+    rows = {r["label"]: r for r in figindex.figure_rows([agree, fixed, open_])}
+    if "U1FFT" in figindex.figure_labels():
+        assert rows["U1FFT"]["status"] == "corrected" and rows["U1FFT"]["checks"] == ["y"]
+    if "U1velocities" in figindex.figure_labels():
+        assert rows["U1velocities"]["status"] == "differs"
+    assert rows["modelSchem"]["checks"] == []

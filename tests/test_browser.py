@@ -1,0 +1,143 @@
+"""Every page of the built book, rendered in headless Chromium with the network cut off.
+
+The pages are served by a local ``http.server`` on 127.0.0.1; Chromium resolves every
+other host name to nothing (``--host-resolver-rules``), so a page that needed a CDN
+would lose its math or styles here.  For each page: MathJax has typeset every math
+node (``mjx-container``, no ``merror``), no raw TeX delimiters are left in the visible
+text, every image has loaded (``naturalWidth > 0``), every resource came from
+127.0.0.1, and the console shows no errors.  Screenshots go to ``_build/screenshots/``.
+
+Needs the Debian packages chromium and chromium-driver (``make browser`` installs
+them; ``make test`` runs it first).
+"""
+
+import functools
+import os
+import http.server
+import re
+import shutil
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "book" / "_tools"))
+import figindex  # noqa: E402
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMEDRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
+SHOTS = ROOT / "_build" / "screenshots"
+PAGES = figindex.toc_chapters(Path(os.environ.get("FLAPPING_BOOK_ROOT") or ROOT))
+
+# raw TeX left in the visible text (outside code): display/inline delimiters, or $ before TeX
+RAW_TEX = re.compile(r"\$\$|\\\(|\\\)|\\\[|\\\]|\$\\[A-Za-z]|\$[A-Za-z_^{]\S*\$|\\frac|\\gamma|\\mathrm")
+
+
+class _Quiet(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+@pytest.fixture(scope="module")
+def server(quick_book):
+    assert quick_book.proc.returncode == 0, quick_book.log[-3000:]
+    handler = functools.partial(_Quiet, directory=str(quick_book.html))
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}"
+    httpd.shutdown()
+    httpd.server_close()
+
+
+@pytest.fixture(scope="module")
+def driver(tmp_path_factory):
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    assert Path(CHROMIUM).exists() and Path(CHROMEDRIVER).exists(), \
+        "headless Chromium missing: run `make browser` (installs the Debian packages chromium, chromium-driver)"
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--disable-dev-shm-usage", "--window-size=1280,1600", "--hide-scrollbars",
+                 f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}",
+                 # offline: every host except the local server resolves to nothing
+                 "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1"):
+        opts.add_argument(flag)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    drv = webdriver.Chrome(options=opts, service=Service(CHROMEDRIVER))
+    drv.set_page_load_timeout(60)
+    drv.set_script_timeout(60)
+    yield drv
+    drv.quit()
+
+
+WAIT_MATHJAX = """
+const done = arguments[arguments.length - 1];
+const finish = () => done(true);
+if (!window.MathJax) { done(false); return; }
+(MathJax.startup && MathJax.startup.promise ? MathJax.startup.promise : Promise.resolve())
+    .then(() => document.fonts ? document.fonts.ready : null).then(finish).catch(e => done(String(e)));
+"""
+
+INSPECT = """
+const main = document.querySelector('main') || document.body;
+const maths = Array.from(main.querySelectorAll('.math'));
+const clone = main.cloneNode(true);
+clone.querySelectorAll('pre, code, script, style, mjx-container, mjx-assistive-mml, .MathJax').forEach(e => e.remove());
+const imgs = Array.from(document.images);
+return {
+  math_nodes: maths.length,
+  untypeset: maths.filter(m => !m.querySelector('mjx-container')).map(m => m.textContent.slice(0, 80)),
+  mjx: document.querySelectorAll('mjx-container').length,
+  merror: Array.from(document.querySelectorAll('mjx-merror')).map(e => e.textContent.slice(0, 80)),
+  text: clone.innerText || clone.textContent,
+  images: imgs.map(i => [i.getAttribute('src'), i.complete, i.naturalWidth]),
+  resources: performance.getEntriesByType('resource').map(r => r.name),
+  height: Math.ceil(document.documentElement.scrollHeight),
+};
+"""
+
+
+def _screenshot(drv, path: Path, height: int):
+    """Full-page PNG: the window is made as tall as the page (headless), then restored."""
+    drv.set_window_size(1280, min(max(height, 800), 16000))
+    drv.execute_script("window.scrollTo(0, 0)")
+    drv.save_screenshot(str(path))
+    drv.set_window_size(1280, 1600)
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_page_renders_offline(server, driver, quick_book, page):
+    if not (quick_book.html / f"{page}.html").exists():
+        pytest.fail(f"{page}.html was not built")
+    driver.get_log("browser")  # drop messages from the previous page
+    driver.get(f"{server}/{page}.html")
+    assert driver.execute_async_script(WAIT_MATHJAX) is True, "MathJax did not load (served locally?)"
+    info = driver.execute_script(INSPECT)
+
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    _screenshot(driver, SHOTS / f"{page}.png", info["height"])
+
+    source = (quick_book.root / "book" / f"{page}.md").read_text()
+    if "$" in source or info["math_nodes"]:
+        assert info["math_nodes"] > 0 and info["mjx"] > 0, f"{page}: no typeset math (mjx-container)"
+    assert not info["untypeset"], f"{page}: math left untypeset: {info['untypeset'][:5]}"
+    assert not info["merror"], f"{page}: TeX errors in MathJax output: {info['merror'][:5]}"
+    raw = [info["text"][max(0, m.start() - 60):m.end() + 20].replace("\n", " ") for m in RAW_TEX.finditer(info["text"])]
+    assert not raw, f"{page}: raw TeX in the visible text: {raw[:5]}"
+
+    broken = [src for src, complete, width in info["images"] if not (complete and width > 0)]
+    assert not broken, f"{page}: images that did not load: {broken}"
+    n_fig = len(figindex.SAVE_FIGURE.findall(source))
+    assert len(info["images"]) >= n_fig, f"{page}: {len(info['images'])} images for {n_fig} saved figures"
+
+    foreign = [r for r in info["resources"] if not r.startswith(server)]
+    assert not foreign, f"{page}: resources from other hosts: {foreign}"
+    errors = [e["message"] for e in driver.get_log("browser") if e["level"] == "SEVERE" and "favicon" not in
+              e["message"] and any(k in e["message"] for k in ("Uncaught", "Failed to load", "net::", "MathJax"))]
+    assert not errors, f"{page}: console errors: {errors[:5]}"

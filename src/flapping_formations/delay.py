@@ -411,10 +411,11 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
         _, what, n = pending
         if what == "break":
             # register every follower whose t_n has reached its next upstream breaking point
-            # here: in a rigid formation they all arrive at once
+            # here (to within the integration tolerance): in a rigid formation they all
+            # arrive at once, and separate restarts a round-off apart would only cost work
             for m in range(2, N + 1):
                 B, j = breaks[m - 2], passed[m - 1]
-                if m == n or (j < len(B) and y[2 * N + m - 2] >= B[j] - 1e-10 * (1 + abs(B[j]))):
+                if m == n or (j < len(B) and y[2 * N + m - 2] >= B[j] - max(1e-10, rtol) * (1 + abs(B[j]))):
                     breaks[m - 1].append(t)
                     passed[m - 1] += 1
         else:

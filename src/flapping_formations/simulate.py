@@ -612,15 +612,43 @@ class ConvergenceStudy:
     wall_time: dict
     reference: str
 
+    def work_to_reach(self, target: float, measure: str = "flyer_evaluations") -> dict:
+        r"""Work each formulation needs for an error <= ``target``, interpolated in log-log.
+
+        Between the last tolerance whose error exceeds ``target`` and the first that meets
+        it, :math:`\log W` is interpolated linearly in :math:`\log(\text{error})`.
+        ``measure`` is ``"flyer_evaluations"``, ``"nfev"`` or ``"wall_time"``.  A
+        formulation that never reaches ``target`` maps to None.
+        """
+        if measure not in ("flyer_evaluations", "nfev", "wall_time"):
+            raise ValueError(f"measure must be 'flyer_evaluations', 'nfev' or 'wall_time'; got {measure!r}")
+        target = positive("target", target)
+        out = {}
+        for f, err in self.error.items():
+            W = getattr(self, measure)[f]
+            ok = np.nonzero(err <= target)[0]
+            if ok.size == 0:
+                out[f] = None
+                continue
+            i = ok[0]
+            if i == 0 or err[i - 1] <= err[i]:
+                out[f] = float(W[i])
+                continue
+            a = (np.log(target) - np.log(err[i - 1])) / (np.log(err[i]) - np.log(err[i - 1]))
+            out[f] = float(np.exp(np.log(W[i - 1]) + a * (np.log(W[i]) - np.log(W[i - 1]))))
+        return out
+
 
 def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, gaps, rtols, chi=1.0,
-                            target_gap=None, n_samples: int = 201) -> ConvergenceStudy:
+                            target_gap=None, n_samples: int = 201, repeat: int = 1) -> ConvergenceStudy:
     r"""Gap error of both formulations for each ``rtol`` (``atol = rtol / 100``).
 
     The reference is the exact gap ``target_gap`` when given (separation-preserving
     flapping); otherwise each formulation is measured against the *other* one run at
-    ``min(rtols) / 10`` (at least 1e-13), an independent route.
+    ``min(rtols) / 10`` (at least 1e-13), an independent route.  Each run is repeated
+    ``repeat`` times and the shortest wall time kept (the machine may be shared).
     """
+    repeat = positive_int("repeat", repeat, minimum=1)
     rtols = np.array(sorted(rtols, reverse=True), dtype=float)
     if rtols.size == 0 or rtols[-1] < 1e-12 or rtols[0] > 1e-3:
         raise ValueError(f"rtols must be non-empty values in [1e-12, 1e-3] (the reference runs 10x tighter); "
@@ -640,12 +668,13 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
     err, work, nfev, wall = ({f: np.empty(rtols.size) for f in FORMULATIONS} for _ in range(4))
     for f in FORMULATIONS:
         for i, rt in enumerate(rtols):
-            r = simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=rt, atol=rt * 1e-2,
-                         formulation=f)
+            runs = [simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=rt, atol=rt * 1e-2,
+                             formulation=f) for _ in range(repeat)]
+            r = runs[0]
             if r.t_end < t_end:
                 raise RuntimeError(f"convergence study: the {f} run stopped at t = {r.t_end:g} ({r.status})")
             err[f][i] = np.max(np.abs(r.gaps(t) - ref[f]))
-            work[f][i], nfev[f][i], wall[f][i] = r.flyer_evaluations, r.nfev, r.wall_time
+            work[f][i], nfev[f][i], wall[f][i] = r.flyer_evaluations, r.nfev, min(q.wall_time for q in runs)
     return ConvergenceStudy(rtols=rtols, error=err, flyer_evaluations=work, nfev=nfev, wall_time=wall,
                             reference=reference)
 

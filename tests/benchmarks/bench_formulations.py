@@ -5,7 +5,7 @@ flapping (gamma = 1, d = 0.3, chi = 1) over 5 periods, error = max |d_n(t) - d|;
 (b) two flyers flapping cos 2 pi t (gamma = 1.315, chi = 1) from the small-gamma in-phase
 equilibrium spacing over 10 periods, error against the other formulation at rtol 1e-13.
 For each target accuracy the cheapest tolerance of each formulation that reaches it is
-used; wall time and single-flyer right-hand-side evaluations are printed side by side.
+used; the shortest wall time of two runs and single-flyer right-hand-side evaluations are printed side by side.
 Run: ``.venv/bin/python tests/benchmarks/bench_formulations.py``.
 """
 
@@ -44,11 +44,11 @@ def main():
     L1 = ff.solve_leader(1.0)
     S = ff.separation_flapping(L1, 0.3, 1.0, 20, "in-phase")
     report("(a) closed loop, N = 20, 5 periods",
-           ff.formulation_convergence(L1, S, 20, 5.0, gaps=0.3, rtols=RTOLS, target_gap=0.3))
+           ff.formulation_convergence(L1, S, 20, 5.0, gaps=0.3, rtols=RTOLS, target_gap=0.3, repeat=2))
     d_star = brentq(lambda d: np.cos(2 * np.pi * d) - np.exp(-d) / 2, 1.1, 1.3)
     L2 = ff.solve_leader(1.315)
     report("(b) two flyers, cos 2 pi t, gamma = 1.315, 10 periods",
-           ff.formulation_convergence(L2, ff.Flapping.cosine(), 2, 10.0, gaps=d_star, rtols=RTOLS))
+           ff.formulation_convergence(L2, ff.Flapping.cosine(), 2, 10.0, gaps=d_star, rtols=RTOLS, repeat=2))
 
 
 if __name__ == "__main__":

@@ -5,16 +5,6 @@ parts:
     chapters:
       - file: model
       - file: solo-flyer
-  - caption: Separation-preserving flapping
-    chapters:
-      - file: in-phase
-      - file: out-of-phase
-      - file: harmonics
-  - caption: Stability and spacing
-    chapters:
-      - file: stability
-      - file: chains
-      - file: equilibria
   - caption: Numerical methods
     chapters:
       - file: formulations

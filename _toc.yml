@@ -8,6 +8,11 @@ parts:
   - caption: Numerical methods
     chapters:
       - file: formulations
+  - caption: Stability and spacing
+    chapters:
+      - file: stability
+      - file: chains
+      - file: equilibria
   - caption: Checking the paper
     chapters:
       - file: errata

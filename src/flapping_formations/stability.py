@@ -46,7 +46,8 @@ from .solo import Leader
 
 __all__ = ["FloquetResult", "ChainStability", "PerturbedRuns", "two_flyer_stability", "chain_stability",
            "floquet_map", "monodromy_rk4", "perturbed_follower", "stability_criterion", "block_coefficient",
-           "follower_runs", "block_sweep", "goldilocks_zones", "Goldilocks", "intervals"]
+           "follower_runs", "block_sweep", "goldilocks_zones", "Goldilocks", "intervals",
+           "select_signs", "SignSelection", "chain_criterion"]
 
 
 def _check_leader(leader):
@@ -641,3 +642,89 @@ def goldilocks_zones(leader: Leader, chi, d_values, n=2, *, n_block: int = 20, n
         mx[signs] = block_sweep(leader, d, chi, signs, 2 if n == 2 else n_block, n_steps=n_steps)
         zones[signs] = intervals(d, (mx[signs] < 1) & (amp[signs] < 1))
     return Goldilocks(gamma=leader.gamma, chi=chi, n=n, d=d, amplitude=amp, max_abs=mx, zones=zones)
+
+
+@dataclass(frozen=True)
+class SignSelection:
+    r"""A chain built flyer by flyer by :func:`select_signs`.
+
+    Attributes
+    ----------
+    signs : ndarray of int, shape (n_flyers,)
+    max_abs : ndarray, shape (n_flyers - 1,)
+        Largest multiplier modulus of each follower's block with the chosen signs.
+    rms : ndarray, shape (n_flyers,)
+        :math:`\|V_n\|_2` with the chosen signs (the leader's is :math:`1/\sqrt2`).
+    all_stable : bool
+        False if some follower had no stable sign (it then took the less unstable one).
+    """
+
+    d: float
+    chi: float
+    signs: np.ndarray
+    max_abs: np.ndarray
+    rms: np.ndarray
+    all_stable: bool
+
+
+def _block_max_abs(leader, d, chi, sig, n_steps):
+    """max |mu| of the last flyer's block for the sign sequence ``sig`` (length n >= 2)."""
+    n = len(sig)
+    sep = separation_flapping(leader, d, chi, n - 1, sig[:-1])
+    tg = np.arange(2 * n_steps + 1) / (2 * n_steps)
+    s = leader.earlier_time(tg, d)
+    F = (-4 * sig[-1] * leader.flapping(tg) * (sep.derivative(s)[-1] + sep.V(s)[-1] / chi)
+         * np.exp(-(tg - s) / chi) / leader.U(s))
+    M = monodromy_rk4(leader.gamma, 1.5 * np.sqrt(leader.U(tg)), lambda k: F[k], n_steps, ())
+    return float(np.max(np.abs(_eig2(M[None])[0])))
+
+
+def select_signs(leader: Leader, d, chi, n_flyers, *, n_steps: int | None = None) -> SignSelection:
+    r"""Choose :math:`\sigma_2,\dots,\sigma_N` one follower at a time: stable first, then cheaper.
+
+    Follower n tries both signs given the signs already chosen upstream; it keeps a sign whose
+    block is Floquet-stable and, if both are, the one with the smaller RMS flapping velocity
+    :math:`\|V_n\|_2`.  If neither is stable it takes the one with the smaller :math:`\max|\mu|`
+    and ``all_stable`` is False.
+    """
+    _check_leader(leader)
+    n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
+    d, chi = positive("d", d), positive("chi", chi)
+    m = _default_steps(leader.gamma) if n_steps is None else positive_int("n_steps", n_steps, minimum=8)
+    sig = [1]
+    mx = []
+    ok = True
+    for _ in range(1, n_flyers):
+        cand = []
+        for s in (1, -1):
+            trial = np.array(sig + [s])
+            mu = _block_max_abs(leader, d, chi, trial, m)
+            rms = float(separation_flapping(leader, d, chi, len(trial), trial).rms()[-1])
+            cand.append((mu >= 1, rms if mu < 1 else mu, s, mu))
+        best = min(cand)
+        ok &= not best[0]
+        sig.append(best[2])
+        mx.append(best[3])
+    sig = np.array(sig, dtype=int)
+    rms = separation_flapping(leader, d, chi, n_flyers, sig).rms()
+    mx = np.array(mx)
+    for a in (sig, rms, mx):
+        a.setflags(write=False)
+    return SignSelection(d=d, chi=chi, signs=sig, max_abs=mx, rms=rms, all_stable=bool(ok))
+
+
+def chain_criterion(leader: Leader, d, chi, signs, n_flyers):
+    r"""Small-:math:`\gamma` chain criterion for every follower, shape (n_flyers - 1,); block n stable iff > 0.
+
+    With the upstream neighbour's first harmonic :math:`V_{n-1}\approx A\cos(2\pi t+\theta)`
+    (:math:`A=2|\hat V^1_{n-1}|`, :math:`\theta=\arg\hat V^1_{n-1}`), the mean stiffness of block n is
+    proportional to :math:`\sigma_nA[\cos(2\pi d-\theta)+2\pi\chi\sin(2\pi d-\theta)]`
+    (``stability_S_chain`` in :mod:`flapping_formations.symbolic.stability`); for n = 2 it is S.
+    """
+    from .symbolic import numeric
+    _check_leader(leader)
+    n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
+    d, chi = positive("d", d), positive("chi", chi)
+    sig = parse_signs(signs, n_flyers)
+    c1 = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1]).fourier(1)[:, 1]
+    return numeric("stability_S_chain")(sig[1:].astype(float), 2 * np.abs(c1), np.angle(c1), d, chi)

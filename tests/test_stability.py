@@ -154,3 +154,39 @@ def test_stability_validation(leaders):
         st.floquet_map(L, [0.0], [1.0])
     with pytest.raises(ValueError, match="chi_values must be"):
         st.floquet_map(L, [0.3], [-1.0])
+
+
+def test_chain_criterion_predicts_blocks_at_small_gamma(leaders):
+    """Small-gamma chain criterion (upstream first harmonic) against exact block multipliers."""
+    L = leaders(0.05)
+    n_ok = n_all = 0
+    for signs in ("in-phase", "out-of-phase"):
+        for d in (0.07, 0.41, 0.63, 0.88, 1.2):
+            S = st.chain_criterion(L, d, 1.0, signs, 6)
+            c = st.chain_stability(L, d, 1.0, signs, 6)
+            far = np.abs(S) > 0.1
+            n_ok += int(np.sum((S > 0)[far] == c.stable[far]))
+            n_all += int(np.sum(far))
+    assert n_all > 30 and n_ok == n_all
+    # for n = 2 the chain criterion is the pair's S
+    assert st.chain_criterion(L, 0.41, 1.0, "in-phase", 2)[0] == pytest.approx(
+        float(st.stability_criterion(1, 0.41, 1.0)), rel=0.05)
+
+
+def test_select_signs_picks_stable_then_cheaper(leaders):
+    L = leaders(1.0)
+    sel = st.select_signs(L, 0.4, 1.0, 5)
+    assert sel.all_stable
+    check = st.chain_stability(L, 0.4, 1.0, sel.signs, 5)
+    assert check.chain_stable and np.allclose(check.max_abs, sel.max_abs, rtol=1e-6)
+    # the uniform in-phase chain is not stable at this gap (flyer 3), so the rule must deviate from it
+    assert not st.chain_stability(L, 0.4, 1.0, "in-phase", 5).chain_stable
+    assert np.any(sel.signs[1:] == -1)
+    # at d = 0.2 only + is stable for each flyer, and it is chosen
+    assert st.select_signs(L, 0.2, 1.0, 3).signs.tolist() == [1, 1, 1]
+    # at gamma = 10, d = 0.45 both signs are stable for flyer 2: the cheaper one is chosen
+    L10 = leaders(10.0)
+    mx = st.floquet_map(L10, [0.45], [1.0])[:, 0, 0]
+    assert np.all(mx < 1)
+    rms = {s: ff.separation_flapping(L10, 0.45, 1.0, 2, [1, s]).rms()[1] for s in (1, -1)}
+    assert st.select_signs(L10, 0.45, 1.0, 2).signs[1] == min(rms, key=rms.get)

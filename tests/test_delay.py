@@ -134,3 +134,31 @@ def test_convergence_study_validates_and_falls_with_tolerance(leaders):
         assert st.flyer_evaluations[f][1] > st.flyer_evaluations[f][0]
     with pytest.raises(ValueError, match="rtols must be non-empty values in"):
         ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-13])
+
+
+def test_separation_event_agrees(leaders):
+    L = leaders(1.0)
+
+    def weak(t):
+        return 0.2 * np.cos(2 * np.pi * t)
+    r = {f: ff.simulate(L, weak, 3, 20.0, gaps=0.5, max_gap=1.5, formulation=f, rtol=1e-12, atol=1e-14)
+         for f in ("iterative", "delay")}
+    assert r["iterative"].status == r["delay"].status == "separation"
+    assert r["iterative"].event_pair == r["delay"].event_pair
+    assert r["delay"].event_time == pytest.approx(r["iterative"].event_time, abs=1e-9)
+    assert r["delay"].gaps(r["delay"].event_time)[r["delay"].event_pair[0] - 1, 0] == pytest.approx(1.5, abs=1e-9)
+
+
+def test_work_to_reach_interpolates_in_log_log():
+    from flapping_formations.simulate import ConvergenceStudy
+    st = ConvergenceStudy(rtols=np.array([1e-6, 1e-8]), error={"iterative": np.array([1e-6, 1e-10]),
+                                                               "delay": np.array([1e-5, 1e-7])},
+                          flyer_evaluations={"iterative": np.array([100.0, 10000.0]), "delay": np.array([1.0, 2.0])},
+                          nfev={"iterative": np.array([1, 2]), "delay": np.array([1, 2])},
+                          wall_time={"iterative": np.array([1.0, 2.0]), "delay": np.array([1.0, 2.0])},
+                          reference="synthetic")
+    w = st.work_to_reach(1e-8)
+    assert w["iterative"] == pytest.approx(1000.0) and w["delay"] is None   # halfway in log error -> halfway in log work
+    assert st.work_to_reach(1e-3)["iterative"] == 100.0
+    with pytest.raises(ValueError, match="measure must be"):
+        st.work_to_reach(1e-8, "steps")

@@ -116,12 +116,14 @@ def test_earlier_times_integrated_equal_earlier_times_inverted(leaders):
 
 
 def test_simultaneous_breaking_points_in_a_rigid_formation(leaders):
-    """In the closed loop every t_n crosses 0 at the same instant; each crossing must be tracked."""
+    """In the closed loop the t_n cross each breaking point at the same instant; each crossing must be tracked."""
     L = leaders(1.0)
-    S = ff.separation_flapping(L, 0.3, 1.0, 6)
-    r = {f: ff.simulate(L, S, 6, 2.0, gaps=0.3, formulation=f, rtol=1e-9, atol=1e-11) for f in ("iterative", "delay")}
+    from flapping_formations.simulate import BREAK_LEVELS
+    S = ff.separation_flapping(L, 0.3, 1.0, 12)
+    r = {f: ff.simulate(L, S, 12, 3.0, gaps=0.3, formulation=f, rtol=1e-9, atol=1e-11) for f in ("iterative", "delay")}
     bi, bd = r["iterative"].breaking_points, r["delay"].breaking_points
-    assert [len(b) for b in bd] == [len(b) for b in bi] == [0, 1, 2, 3, 4, 5]
+    # flyer n carries n - 1 breaking points, up to the BREAK_LEVELS orders that still matter
+    assert [len(b) for b in bd] == [len(b) for b in bi] == [min(n - 1, BREAK_LEVELS) for n in range(1, 13)]
     assert max(abs(a - b) for x, y in zip(bi, bd) for a, b in zip(x, y)) < 1e-8
 
 

@@ -17,10 +17,10 @@ start of the step, :math:`h\le\tfrac12\min_n(t-t_n)/\dot t_n`, stores every acce
 7th-degree interpolant in a :class:`Track` (the dense history), and stops and restarts
 at every breaking point (where :math:`t_n` crosses a discontinuity time of flyer n-1).
 
-No library in the environment integrates state-dependent delay equations (SciPy has
-none; ``ddeint`` and ``jitcdde`` are not installed and handle constant or
-callback-evaluated delays without breaking-point tracking of this kind), hence this
-small driver around SciPy's well-tested DOP853 stepper.
+No package in the environment integrates state-dependent delay equations (SciPy has no
+delay solver; ``ddeint`` targets fixed delays; ``jitcdde`` accepts state-dependent delays
+but is not installed and compiles generated C code at run time), hence this small driver
+around SciPy's well-tested DOP853 stepper.
 
 Also here, shared with the iterative formulation:
 
@@ -289,7 +289,7 @@ class Track:
 
 
 def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, max_gap, *,
-                    step_fraction: float = 0.5, collision_gap: float = 1e-10):
+                    step_fraction: float = 0.5, collision_gap: float = 1e-10, max_break_level: int = 8):
     r"""Integrate the :math:`3N-1` delay equations of a formation from t = 0 (method of steps).
 
     Parameters are those prepared by :func:`flapping_formations.simulate` (``LT`` the
@@ -304,6 +304,9 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
     A closing gap makes the delay, hence the step, vanish in proportion to the gap; the
     collision is declared once a gap is below ``collision_gap`` and its time extrapolated
     linearly, :math:`t_c=t+d_n/(U_n-U_{n-1})` (error :math:`O(d_n^2)`).
+
+    Breaking points are stopped at and handed down the chain up to ``max_break_level``
+    hand-overs (the order of the discontinuity grows by one per hand-over).
 
     Returns
     -------
@@ -333,6 +336,9 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
 
     y0 = np.concatenate([-offsets, [leader.U0], U0, [LT.X_inv(-g) for g in np.diff(offsets)]])
     breaks = [[]] + [[0.0] for _ in range(N - 1)]     # discontinuity times of each flyer
+    levels = [[]] + [[0] for _ in range(N - 1)]       # their orders (hand-overs since t = 0)
+    active = [[]] + [[0.0] for _ in range(N - 1)]     # those still below the integrator's order
+    active_lv = [[]] + [[0] for _ in range(N - 1)]
     passed = [0] * N                                    # index of the next unpassed upstream break
     counters = {"nfev": 0}
     first = (np.inf, None, None)
@@ -341,7 +347,7 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
         """Earliest breaking-point crossing / gap event inside the step, or None."""
         best = None
         for n in range(2, N + 1):
-            B, j = breaks[n - 2], passed[n - 1]
+            B, j = active[n - 2], passed[n - 1]
             if j < len(B) and y_new[2 * N + n - 2] >= B[j]:
                 b = B[j]
                 if y_old[2 * N + n - 2] >= b:      # already reached at the start of the step
@@ -414,9 +420,14 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
             # here (to within the integration tolerance): in a rigid formation they all
             # arrive at once, and separate restarts a round-off apart would only cost work
             for m in range(2, N + 1):
-                B, j = breaks[m - 2], passed[m - 1]
+                B, j = active[m - 2], passed[m - 1]
                 if m == n or (j < len(B) and y[2 * N + m - 2] >= B[j] - max(1e-10, rtol) * (1 + abs(B[j]))):
+                    lv = active_lv[m - 2][j] + 1
                     breaks[m - 1].append(t)
+                    levels[m - 1].append(lv)
+                    if lv + 1 < max_break_level:       # its hand-over downstream still matters
+                        active[m - 1].append(t)
+                        active_lv[m - 1].append(lv)
                     passed[m - 1] += 1
         else:
             first = (t, what, (n - 1, n))

@@ -32,7 +32,9 @@ follower switches to its own flapping and (optionally) to a speed ``U0`` differe
 :math:`n+1` when :math:`t_{n+1}(t)` crosses 0, and so on downstream.  Both formulations
 stop their integrator at every such *breaking point* (where :math:`t_{n}(t)` crosses a
 breaking point of flyer :math:`n-1`) and restart it, so no step straddles a
-discontinuity; the breaking points are reported.  The prescribed flapping velocities are
+discontinuity; the breaking points are reported.  Each hand-over raises the order of
+the discontinuity by one; from ``BREAK_LEVELS`` (8) hand-overs on it lies beyond the
+order of DOP853 and is no longer tracked.  The prescribed flapping velocities are
 evaluated at negative times as given (periodic functions continue into the past).
 """
 
@@ -56,6 +58,11 @@ __all__ = ["simulate", "SimulationResult", "compare_formulations", "FormulationC
            "formulation_convergence", "ConvergenceStudy"]
 
 FORMULATIONS = ("iterative", "delay")
+# A follower's own start (t = 0) is a level-0 breaking point; each hand-over down the chain
+# raises the order of the discontinuity by one.  From level BREAK_LEVELS on, the jump sits in
+# a derivative beyond the order of DOP853 and no longer degrades a step: such points are
+# neither stopped at nor propagated.
+BREAK_LEVELS = 8
 
 
 # -- prescribed flapping --------------------------------------------------------------
@@ -325,6 +332,7 @@ def _per_follower(name, value, n, default):
 def _iterative(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, max_gap):
     tracks = [None] * N
     breaks = [()] + [None] * (N - 1)
+    levels = [()] + [None] * (N - 1)
     horizon = [t_end] * N
     nfev = n_steps = 0
     first = (np.inf, None, None)           # (time, kind, pair)
@@ -358,14 +366,16 @@ def _iterative(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, 
             separate.terminal, separate.direction = True, 1
             events.append(separate)
         h_end = horizon[i - 1]
-        targets = [Xprev(b) for b in breaks[i - 1] if 0 <= b < h_end]
+        # upstream discontinuities still below DOP853's order (see BREAK_LEVELS)
+        targets = [(Xprev(b), lv) for b, lv in zip(breaks[i - 1], levels[i - 1])
+                   if 0 <= b < h_end and lv + 1 < BREAK_LEVELS]
         track = Track(2)
         t, y = 0.0, np.array([-D_n, U0[i - 1]])
-        my_breaks = [0.0]
+        my_breaks, my_levels = [0.0], [0]
         while t < h_end:
             ev = list(events)
             if targets:
-                p = targets[0]
+                p = targets[0][0]
 
                 def brk(t, y, p=p):
                     return float(y[0]) - p
@@ -391,10 +401,11 @@ def _iterative(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, 
                     first = (t, kind, (n - 1, n))
                 break
             my_breaks.append(t)
-            targets.pop(0)
+            my_levels.append(targets.pop(0)[1] + 1)
         horizon[i] = min(h_end, horizon[i - 1])
         tracks[i] = track.freeze().scalar_setup(0, 1)
         breaks[i] = tuple(my_breaks)
+        levels[i] = tuple(my_levels)
 
     t_reached = min(horizon)
     follower_tracks = tracks[1:]
@@ -491,7 +502,10 @@ def simulate(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=Non
     offsets = np.concatenate([[0.0], np.cumsum(g0)])
     args = (leader, LT, flap, N, leader.gamma, chi, offsets, u0, t_end, rtol, atol, max_gap)
     start = time.perf_counter()
-    out = _iterative(*args) if formulation == "iterative" else method_of_steps(*args)
+    if formulation == "iterative":
+        out = _iterative(*args)
+    else:
+        out = method_of_steps(*args, max_break_level=BREAK_LEVELS)
     wall = time.perf_counter() - start
     t_ev, kind, pair = out["first"]
     status = "completed" if kind is None else kind

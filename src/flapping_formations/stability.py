@@ -47,7 +47,7 @@ from .solo import Leader
 __all__ = ["FloquetResult", "ChainStability", "PerturbedRuns", "two_flyer_stability", "chain_stability",
            "floquet_map", "monodromy_rk4", "perturbed_follower", "stability_criterion", "block_coefficient",
            "follower_runs", "block_sweep", "goldilocks_zones", "Goldilocks", "intervals",
-           "select_signs", "SignSelection", "chain_criterion"]
+           "select_signs", "SignSelection", "chain_criterion", "goldilocks_map"]
 
 
 def _check_leader(leader):
@@ -728,3 +728,22 @@ def chain_criterion(leader: Leader, d, chi, signs, n_flyers):
     sig = parse_signs(signs, n_flyers)
     c1 = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1]).fourier(1)[:, 1]
     return numeric("stability_S_chain")(sig[1:].astype(float), 2 * np.abs(c1), np.angle(c1), d, chi)
+
+
+def goldilocks_map(leader: Leader, d_values, chi_values, *, n_steps: int | None = None):
+    r"""Goldilocks regions of the follower of a pair on a (d, chi) grid.
+
+    Returns ``{'in-phase': mask, 'out-of-phase': mask}``, masks of shape (len(d_values), len(chi_values)),
+    true where the two-flyer block is Floquet-stable and the first-harmonic amplitude of
+    :math:`V_2` is below 1.
+    """
+    from .separation import limit_fourier_sweep
+    _check_leader(leader)
+    d = np.atleast_1d(np.asarray(d_values, dtype=float))
+    chi = np.atleast_1d(np.asarray(chi_values, dtype=float))
+    mx = floquet_map(leader, d, chi, n_steps=n_steps)
+    out = {}
+    for k, signs in enumerate(("in-phase", "out-of-phase")):
+        amp = np.stack([2 * np.abs(limit_fourier_sweep(leader, d, c, signs, k_max=1, n=2)[:, 1]) for c in chi], axis=1)
+        out[signs] = (mx[k] < 1) & (amp < 1)
+    return out

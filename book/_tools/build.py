@@ -314,6 +314,22 @@ def _report_progress(running: dict, stop: threading.Event, every: float):
                 log(f"[progress] {name}: {line}")
 
 
+def _write_stamps(path: Path, updates: dict) -> None:
+    """Merge this run's chapter stamps into the file (another build may have written it meanwhile)."""
+    import fcntl
+    with open(path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        stamps = json.loads(path.read_text()) if path.exists() else {}
+        for name, stamp in updates.items():
+            if stamp is None:
+                stamps.pop(name, None)
+            else:
+                stamps[name] = stamp
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(stamps, indent=1, sort_keys=True))
+        tmp.replace(path)
+
+
 def parse_params(items) -> dict:
     out = {}
     for item in items or []:
@@ -334,6 +350,9 @@ def run(args) -> int:
     if args.root:
         set_root(args.root)
     names = chapters()
+    absent = [n for n in names if not (BOOK / f"{n}.md").exists()]
+    if absent:
+        raise SystemExit(f"_toc.yml lists chapter(s) without a source book/<name>.md: {absent}")
     only = args.only or names
     unknown = [n for n in only if n not in names]
     if unknown:
@@ -418,7 +437,7 @@ def run(args) -> int:
             stamps[name] = {"hash": chapter_hash(nb_bytes, params, deps), "deps": deps, "params": params,
                             "seconds": round(secs, 2)}
     stop.set()
-    stamps_path.write_text(json.dumps(stamps, indent=1, sort_keys=True))
+    _write_stamps(stamps_path, {name: stamps.get(name) for name, *_ in todo})
     if todo:
         log(f"executed {len(todo)} chapter(s) in {time.perf_counter() - t_all:.1f} s on {args.jobs} worker(s)")
     else:

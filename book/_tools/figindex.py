@@ -43,13 +43,14 @@ def paper_figures() -> list[dict]:
 
 
 def toc_chapters(root: Path = ROOT) -> list[str]:
+    """Pages of the table of contents that have a source (in order)."""
     toc = yaml.safe_load((root / "_toc.yml").read_text())
     names = [toc["root"]]
     for part in toc.get("parts", [{"chapters": toc.get("chapters", [])}]):
         for ch in part.get("chapters", []):
             names.append(ch["file"])
             names.extend(s["file"] for s in ch.get("sections", []))
-    return names
+    return [n for n in names if (root / "book" / f"{n}.md").exists()]
 
 
 def chapter_title(name: str, root: Path = ROOT) -> str:

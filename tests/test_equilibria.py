@@ -71,7 +71,8 @@ def test_stability_and_equilibria_errata_verdicts():
     keys = [c.key for c in checks]
     assert len(keys) == len(set(keys))
     differs = {c.key for c in checks if c.verdict == "differs"}
-    assert differs == {"hill-forcing", "hill-p0", "hill-p", "criterion-S", "criterion-conclusions", "fig5a-colours"}
+    assert differs == {"hill-forcing", "hill-p0", "hill-p", "criterion-S", "criterion-conclusions", "fig5a-colours",
+                       "equilibrium-phase-lag"}
     for c in checks:
         assert c.evidence and c.chapter in ("stability", "equilibria")
         if c.verdict != "agrees":

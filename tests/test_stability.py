@@ -190,3 +190,14 @@ def test_select_signs_picks_stable_then_cheaper(leaders):
     assert np.all(mx < 1)
     rms = {s: ff.separation_flapping(L10, 0.45, 1.0, 2, [1, s]).rms()[1] for s in (1, -1)}
     assert st.select_signs(L10, 0.45, 1.0, 2).signs[1] == min(rms, key=rms.get)
+
+
+def test_goldilocks_map_matches_zones(leaders):
+    """Map (bulk RK4 over chi) and zones (per-gap blocks built from separation_flapping) agree."""
+    L = leaders(0.1)
+    d = np.linspace(0.05, 1.0, 40)
+    gm = st.goldilocks_map(L, d, [0.5, 1.0])
+    z = st.goldilocks_zones(L, 1.0, d, 2)
+    for s in ("in-phase", "out-of-phase"):
+        assert st.intervals(d, gm[s][:, 1]) == z.zones[s]
+        assert len(z.zones[s]) >= 1

@@ -7,6 +7,7 @@ import sympy as sp
 
 from . import Check
 from ..equilibria import emergent_orbit, equilibrium_branches, equilibrium_spacings
+from ..separation import limit_flapping, separation_flapping
 from ..solo import solve_leader
 from ..symbolic import chi
 from ..symbolic import stability as sym
@@ -76,4 +77,28 @@ def checks() -> list[Check]:
                   f"printed 'unstable when S < 0' the in-phase root {pr.d_star[2]:.3f} would be unstable). Exact "
                   f"periodic orbits: " + "; ".join(rows) + "."),
         chapter=CH))
+    # --- phase lag of V_n at d* (figure EmergentEquilibriumDistances(b)) ---------------------------
+    ds = float(equilibrium_spacings(1.0, 1.5, "in-phase").d_star[2])
+    lags = {}
+    for g in (1.315, 0.02):
+        Lg = solve_leader(g)
+        c = separation_flapping(Lg, ds, 1.0, 10, "in-phase").fourier(1)[:, 1]
+        lags[g] = (np.angle(c[1:] / c[0]), float(np.angle(limit_flapping(Lg, ds, 1.0, "in-phase").fourier(1)[1] / c[0])))
+    z = np.exp(-ds * (1 + 2j * np.pi))
+    arg_J = float(np.angle(1 / (1 - z)))
+    persists = all(abs(v[0][-1]) > 0.5 * abs(v[0][0]) for v in lags.values())
+    out.append(Check(
+        key="equilibrium-phase-lag", where="section connectionEqmDist, figure EmergentEquilibriumDistances(b)",
+        claim="a small phase shift is present for the first few followers, attributed to leader-edge effects and to "
+              "the approximations behind the transcendental conditions",
+        verdict="differs" if persists else "agrees",
+        corrected=r"\text{every follower lags by about }\arg J_\infty(d^*)\approx%.3f\text{ rad; the lag is exact at "
+                  r"small }\gamma\text{ and does not fade down the chain}" % arg_J,
+        evidence=(f"First-harmonic phase of V_n relative to V_1 at d* = {ds:.4f}, chi = 1: at gamma = 1.315, n = 2..10: "
+                  + ", ".join(f"{v:.3f}" for v in lags[1.315][0]) + f" rad (limit {lags[1.315][1]:.3f}); at gamma = "
+                  f"0.02: n = 2: {lags[0.02][0][0]:.3f}, n = 10: {lags[0.02][0][-1]:.3f}, limit {lags[0.02][1]:.3f}. "
+                  f"The small-gamma limit amplitude J_inf = 1/(1 - zeta) has |J_inf| = 1 at d* but arg J_inf = "
+                  f"{arg_J:.4f}: the shift is part of the exact separation-preserving flapping, not an edge effect "
+                  f"or an artefact of the averaging."),
+        chapter=CH, numbers=dict(arg_J=arg_J)))
     return out

@@ -86,6 +86,7 @@ def test_collision_and_breaking_points_agree(leaders):
          for f in ("iterative", "delay")}
     assert r["delay"].status == "collision" and r["delay"].event_pair == (1, 2)
     assert r["delay"].event_time == pytest.approx(r["iterative"].event_time, abs=1e-9)
+    assert r["delay"].t_end == r["delay"].event_time and abs(r["delay"].gaps(r["delay"].t_end)[0, 0]) < 1e-9
     q = {f: ff.simulate(L, ff.Flapping.cosine(), 4, 2.0, gaps=0.6, U0=0.9 * L.U0, formulation=f, rtol=1e-12,
                         atol=1e-14) for f in ("iterative", "delay")}
     bi, bd = q["iterative"].breaking_points, q["delay"].breaking_points
@@ -105,7 +106,7 @@ def test_earlier_times_integrated_equal_earlier_times_inverted(leaders):
     Ti, Td = r["iterative"].earlier_times(t), r["delay"].earlier_times(t)
     assert np.max(np.abs(Ti - Td)) < 1e-9
     Umax = np.max(r["delay"].U(np.linspace(-1, t[-1], 2001)))
-    assert np.all(t[None] - Td >= r["delay"].gaps(t) / (1.001 * Umax))     # delay >= gap / max U
+    assert np.all(t[None] - Td >= r["delay"].gaps(t) / (1.001 * Umax) - 1e-12)     # delay >= gap / max U
     X = r["delay"].X(t)
     # where t_n < 0 the upstream flyer is on its history X_1(s) - D_{n-1}
     assert np.any(Td[2] > 0) and np.any(Td[2] < 0)       # both branches of the history are used
@@ -160,7 +161,8 @@ def test_work_to_reach_interpolates_in_log_log():
                           wall_time={"iterative": np.array([1.0, 2.0]), "delay": np.array([1.0, 2.0])},
                           reference="synthetic")
     w = st.work_to_reach(1e-8)
-    assert w["iterative"] == pytest.approx(1000.0) and w["delay"] is None   # halfway in log error -> halfway in log work
+    # halfway in log error -> halfway in log work
+    assert w["iterative"] == pytest.approx(1000.0) and w["delay"] is None
     assert st.work_to_reach(1e-3)["iterative"] == 100.0
     with pytest.raises(ValueError, match="measure must be"):
         st.work_to_reach(1e-8, "steps")

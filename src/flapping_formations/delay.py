@@ -328,7 +328,8 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
         if fut.any():
             if s.max() > hist.t_end:
                 state["overrun"] = max(state["overrun"], float(s.max() - hist.t_end))
-            U_up[fut] = hist.value(s[fut], comp_U_up[fut])
+            if hist.K:
+                U_up[fut] = hist.value(s[fut], comp_U_up[fut])
         rel = V_all(np.full(N, t))
         rel[1:] -= V_up(s) * np.exp((s - t) / chi)
         dU = gamma * (2 * rel * rel - np.abs(U) ** 1.5)
@@ -410,7 +411,10 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
                 continue
             t, y = t1, y1
         if kind == "floor":
+            # the result ends at the extrapolated collision, a gap/(U_n - U_{n-1}) < 1e-9 ahead;
+            # the last step's interpolant covers that sliver
             first = (ev[0], ev[1], (ev[2] - 1, ev[2]))
+            t = ev[0]
             break
         if pending is None:
             break

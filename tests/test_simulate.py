@@ -149,3 +149,13 @@ def test_validation_of_separation_flapping(L1, leaders):
         ff.simulate(L1, other, 4, 1.0)
     with pytest.raises(ValueError, match="leader must be a Leader"):
         ff.simulate("leader", short, 2, 1.0)
+
+
+def test_growth_rate_fit_on_an_exact_exponential():
+    from flapping_formations.simulate import _growth_rate
+    t = np.linspace(0, 20, 401)
+    y = 1e-14 * np.exp(1.7 * t)
+    rate, window = _growth_rate(t, y, 1e-11, 1e-4)
+    assert rate == pytest.approx(1.7, rel=1e-10)
+    assert 1e-11 < 1e-14 * np.exp(1.7 * window[0]) and 1e-14 * np.exp(1.7 * window[1]) < 1e-4
+    assert _growth_rate(t, np.full(t.size, 1e-13), 1e-11, 1e-4) == (None, None)

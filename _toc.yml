@@ -5,14 +5,14 @@ parts:
     chapters:
       - file: model
       - file: solo-flyer
-  - caption: Numerical methods
-    chapters:
-      - file: formulations
   - caption: Stability and spacing
     chapters:
       - file: stability
       - file: chains
       - file: equilibria
+  - caption: Numerical methods
+    chapters:
+      - file: formulations
   - caption: Checking the paper
     chapters:
       - file: errata

@@ -36,9 +36,10 @@ Delta = sp.Symbol("Delta", positive=True)
 
 
 def _mean(expr):
-    """Period mean over t in [0, 1] of a trigonometric polynomial in t."""
-    e = sp.expand(sp.expand_trig(sp.expand(expr)))
-    return sp.simplify(sp.integrate(e, (t, 0, 1)))
+    """Period mean over t in [0, 1] of a trigonometric polynomial in t (its t-independent Fourier term)."""
+    e = sp.powsimp(sp.expand(sp.powsimp(sp.expand(expr.rewrite((sp.cos, sp.sin), sp.exp)))))
+    m = sp.Add(*[a for a in sp.Add.make_args(e) if not a.has(t)])
+    return sp.simplify(sp.expand_complex(m))
 
 
 @lru_cache(maxsize=None)

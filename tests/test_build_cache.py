@@ -149,3 +149,39 @@ def test_rerun_section_names_parameters_and_command(tree):
     md = b.rerun_cell_source("alpha", nb, {"fidelity": "quick"})
     assert "`factor` | `2`" in md and "`fidelity` | `quick` (set for this build)" in md
     assert 'make chapter NAME=alpha PARAMS="factor=2"' in md
+
+
+def test_progress_bar_goes_to_the_build_log_not_the_book(tmp_path):
+    """figures.progress inside a chapter: the build prints it per chapter; the notebook stays clean."""
+    import shutil
+    root = tmp_path
+    (root / "book").mkdir()
+    pkg = root / "src" / "flapping_formations"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    shutil.copy(ROOT / "src" / "flapping_formations" / "figures.py", pkg / "figures.py")
+    (root / "_toc.yml").write_text("format: jb-book\nroot: index\nchapters:\n  - file: sweep\n")
+    (root / "environment.lock").write_text("numpy==0.0.1\n")
+    (root / "book" / "index.md").write_text("# Scratch\n")
+    (root / "book" / "sweep.md").write_text(HEADER + textwrap.dedent("""
+        # Sweep
+
+        ```{code-cell} ipython3
+        :tags: [parameters]
+        fidelity = "full"
+        ```
+
+        ```{code-cell} ipython3
+        import time
+        from flapping_formations import figures
+        total = sum(x for x in figures.progress(range(4), "d sweep") if time.sleep(0.5) is None)
+        print("total", total)
+        ```
+        """))
+    started, cached, out, rc = build(root, "--progress-every", "0.2")
+    assert rc == 0 and started == {"sweep"}, out
+    assert re.search(r"^\[progress\] sweep: d sweep: +\d+%", out, re.M), out
+    nb = nbformat.read(root / "_build" / "site" / "sweep.ipynb", as_version=4)
+    outputs = [o for c in nb.cells for o in c.get("outputs", [])]
+    assert any("total 6" in o.get("text", "") for o in outputs)
+    assert not any("sweep" in o.get("text", "") for o in outputs if o.get("name") == "stderr")

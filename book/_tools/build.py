@@ -386,10 +386,10 @@ def run(args) -> int:
             shutil.copy2(BOOK / f"{name}.md", site / f"{name}.md")
             continue
         (site / f"{name}.md").unlink(missing_ok=True)  # a page that became a notebook: one file per stem
-        if name not in only:
-            continue
+        if name not in only and (args.execute_only or (site / f"{name}.ipynb").exists()):
+            continue  # not asked for (a chapter never executed is run anyway, so the HTML is complete)
         params = dict(params_common)
-        if args.only:
+        if name in (args.only or []):
             params.update(overrides)
         nb = convert(name, nbdir, params)
         nb_bytes = nb.read_bytes()

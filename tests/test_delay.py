@@ -119,7 +119,7 @@ def test_earlier_times_integrated_equal_earlier_times_inverted(leaders):
 def test_simultaneous_breaking_points_in_a_rigid_formation(leaders):
     """In the closed loop the t_n cross each breaking point at the same instant; each crossing must be tracked."""
     L = leaders(1.0)
-    from flapping_formations.simulate import BREAK_LEVELS
+    from flapping_formations.simulation import BREAK_LEVELS
     S = ff.separation_flapping(L, 0.3, 1.0, 12)
     r = {f: ff.simulate(L, S, 12, 3.0, gaps=0.3, formulation=f, rtol=1e-9, atol=1e-11) for f in ("iterative", "delay")}
     bi, bd = r["iterative"].breaking_points, r["delay"].breaking_points
@@ -153,7 +153,7 @@ def test_separation_event_agrees(leaders):
 
 
 def test_work_to_reach_interpolates_in_log_log():
-    from flapping_formations.simulate import ConvergenceStudy
+    from flapping_formations.simulation import ConvergenceStudy
     st = ConvergenceStudy(rtols=np.array([1e-6, 1e-8]), error={"iterative": np.array([1e-6, 1e-10]),
                                                                "delay": np.array([1e-5, 1e-7])},
                           flyer_evaluations={"iterative": np.array([100.0, 10000.0]), "delay": np.array([1.0, 2.0])},

@@ -114,10 +114,10 @@ def test_result_is_immutable(L1):
 
 
 def test_function_survives_submodule_import():
-    import flapping_formations.simulate as mod
-    assert callable(ff.simulate) and callable(mod)
-    from flapping_formations.simulate import SimulationResult, simulate
-    assert SimulationResult is ff.SimulationResult and callable(simulate)
+    import flapping_formations.simulation as mod
+    from flapping_formations.simulation import SimulationResult, simulate
+    assert ff.simulate is simulate is mod.simulate
+    assert SimulationResult is ff.SimulationResult
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -152,7 +152,7 @@ def test_validation_of_separation_flapping(L1, leaders):
 
 
 def test_growth_rate_fit_on_an_exact_exponential():
-    from flapping_formations.simulate import _growth_rate
+    from flapping_formations.simulation import _growth_rate
     t = np.linspace(0, 20, 401)
     y = 1e-14 * np.exp(1.7 * t)
     rate, window = _growth_rate(t, y, 1e-11, 1e-4)

@@ -292,7 +292,7 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
                     step_fraction: float = 0.5, collision_gap: float = 1e-10, max_break_level: int = 8):
     r"""Integrate the :math:`3N-1` delay equations of a formation from t = 0 (method of steps).
 
-    Parameters are those prepared by :func:`flapping_formations.simulate` (``LT`` the
+    Parameters are those prepared by :func:`flapping_formations.simulation.simulate` (``LT`` the
     tabulated leader, ``flap`` the prescribed flapping, ``offsets`` :math:`D_n`).  The
     history for :math:`t\le0` is the leader's periodic orbit for every flyer, so
     :math:`t_n(0)=X_1^{-1}(-d_n(0))`.  Every step is capped at ``step_fraction`` times the

@@ -691,16 +691,3 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
             work[f][i], nfev[f][i], wall[f][i] = r.flyer_evaluations, r.nfev, min(q.wall_time for q in runs)
     return ConvergenceStudy(rtols=rtols, error=err, flyer_evaluations=work, nfev=nfev, wall_time=wall,
                             reference=reference)
-
-# The package exports the function ``simulate`` under the same name as this module.
-# Importing the submodule (``from flapping_formations.simulate import ...``) makes Python
-# bind the *module* to ``flapping_formations.simulate``, shadowing the lazily exported
-# function; making the module callable keeps ``ff.simulate(...)`` working either way.
-class _CallableModule(type(math)):
-    def __call__(self, *args, **kwargs):
-        return simulate(*args, **kwargs)
-
-
-import sys as _sys  # noqa: E402
-
-_sys.modules[__name__].__class__ = _CallableModule

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 __all__ = ["Check", "all_checks", "VERDICTS"]
 
 VERDICTS = ("agrees", "differs", "notation")
-_SUBMODULES = ("parameters", "solo", "separation", "stability", "equilibria")
+_SUBMODULES = ("parameters", "solo", "separation", "stability", "equilibria", "formulations")
 
 
 @dataclass(frozen=True)

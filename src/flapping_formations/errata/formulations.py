@@ -7,7 +7,7 @@ import numpy as np
 from . import Check
 from ..flapping import Flapping
 from ..separation import separation_flapping
-from ..simulate import compare_formulations, simulate
+from ..simulation import compare_formulations, simulate
 from ..solo import solve_leader
 
 # Transcribed claims (used only here, to be checked).

@@ -81,3 +81,12 @@ def test_stability_and_equilibria_errata_verdicts():
     assert by["criterion-S"].numbers["0.05"]["derived"] == 1.0
     assert by["criterion-S"].numbers["0.05"]["printed"] == 0.0
     assert abs(by["equilibrium-d-star"].numbers["d_star"] - 1.227) < 5e-4
+
+
+def test_simulate_settles_on_the_periodic_orbit(leaders):
+    """The full model (ff.simulate, another formulation) settles on the shooting method's orbit."""
+    L = leaders(1.315)
+    o = eq.emergent_orbit(L, 1.0, "in-phase", 1.2266)
+    res = ff.simulate(L, ff.Flapping.cosine(), 2, 30.0, gaps=1.25, chi=1.0)
+    t = np.linspace(29.0, 30.0, 401)[:-1]
+    assert abs(np.mean(res.gaps(t)[0]) - o.mean_gap) < 1e-7

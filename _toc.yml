@@ -5,6 +5,12 @@ parts:
     chapters:
       - file: model
       - file: solo-flyer
+  - caption: Separation-preserving flapping
+    chapters:
+      - file: in-phase
+      - file: out-of-phase
+      - file: harmonics
+      - file: leader-harmonics
   - caption: Stability and spacing
     chapters:
       - file: stability

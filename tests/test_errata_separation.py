@@ -5,7 +5,6 @@ import pytest
 import sympy as sp
 
 import flapping_formations as ff
-from flapping_formations import asymptotics as asy
 from flapping_formations.errata import separation as es
 from flapping_formations.separation import compare_strategies, convergence_in_n, intervals_where
 from flapping_formations.symbolic import separation as sym

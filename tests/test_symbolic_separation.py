@@ -5,8 +5,7 @@ import pytest
 import sympy as sp
 
 import flapping_formations as ff
-from flapping_formations import asymptotics as asy
-from flapping_formations.symbolic import numeric
+
 from flapping_formations.symbolic import separation as sym
 from flapping_formations.symbolic import solo as sym_solo
 
@@ -27,26 +26,26 @@ def test_leading_order_amplitudes_are_the_geometric_sums(n, rng):
         ref_in = _direct_sum(T, dt, chi, n, "in")
         ref_out = _direct_sum(T, dt, chi, n, "out")
         E = np.exp(2j * np.pi * T)
-        assert np.allclose(numeric("J_n")(dt, chi, n) * E, ref_in, atol=1e-12)
-        assert np.allclose(numeric("Q_n")(dt, chi, n) * E, ref_out, atol=1e-12)
-        assert np.allclose(numeric("V0_n")(T, dt, chi, n), ref_in.real, atol=1e-12)
-        assert np.allclose(numeric("V0_n_out")(T, dt, chi, n), ref_out.real, atol=1e-12)
-        assert numeric("abs_J_n_sq")(dt, chi, n) == pytest.approx(abs(numeric("J_n")(dt, chi, n)) ** 2, rel=1e-12)
+        assert np.allclose(sym.numeric("J_n")(dt, chi, n) * E, ref_in, atol=1e-12)
+        assert np.allclose(sym.numeric("Q_n")(dt, chi, n) * E, ref_out, atol=1e-12)
+        assert np.allclose(sym.numeric("V0_n")(T, dt, chi, n), ref_in.real, atol=1e-12)
+        assert np.allclose(sym.numeric("V0_n_out")(T, dt, chi, n), ref_out.real, atol=1e-12)
+        assert sym.numeric("abs_J_n_sq")(dt, chi, n) == pytest.approx(abs(sym.numeric("J_n")(dt, chi, n)) ** 2, rel=1e-12)
 
 
 def test_limits_are_fixed_points_and_convergence_rate(rng):
     for _ in range(5):
         dt, chi = rng.uniform(0.05, 1.9), rng.uniform(0.2, 5.0)
         z = np.exp(-dt * (1 / chi + 2j * np.pi))
-        J, Q = numeric("J_inf")(dt, chi), numeric("Q_inf")(dt, chi)
+        J, Q = sym.numeric("J_inf")(dt, chi), sym.numeric("Q_inf")(dt, chi)
         assert J == pytest.approx(1 + z * J, abs=1e-13)        # in phase: J = 1 + z J
         assert Q == pytest.approx(1 - z * Q, abs=1e-13)        # sign-modified out of phase
-        assert numeric("abs_J_inf")(dt, chi) == pytest.approx(abs(J), rel=1e-13)
-        assert numeric("abs_Q_inf")(dt, chi) == pytest.approx(abs(Q), rel=1e-13)
+        assert sym.numeric("abs_J_inf")(dt, chi) == pytest.approx(abs(J), rel=1e-13)
+        assert sym.numeric("abs_Q_inf")(dt, chi) == pytest.approx(abs(Q), rel=1e-13)
         for n in (3, 10, 40):
             # |J_n - J_inf| = e^{-n d~/chi}/|1 - z|: exponential in n d~/chi
-            assert abs(numeric("J_n")(dt, chi, n) - J) == pytest.approx(np.exp(-n * dt / chi) / abs(1 - z), rel=1e-9)
-            sm = (-1) ** (n + 1) * numeric("Q_n")(dt, chi, n)
+            assert abs(sym.numeric("J_n")(dt, chi, n) - J) == pytest.approx(np.exp(-n * dt / chi) / abs(1 - z), rel=1e-9)
+            sm = (-1) ** (n + 1) * sym.numeric("Q_n")(dt, chi, n)
             assert abs(sm - Q) == pytest.approx(np.exp(-n * dt / chi) / abs(1 + z), rel=1e-9)
     lo = sym.leading_order()
     z = lo["z"]
@@ -59,23 +58,23 @@ def test_chi_to_infinity_forms(rng):
     for _ in range(4):
         dt, n = rng.uniform(0.05, 0.95), int(rng.integers(1, 15))
         big = 1e9
-        assert np.allclose(numeric("V0_n_chi_inf")(T, dt, n), numeric("V0_n")(T, dt, big, n), atol=1e-7)
-        assert np.allclose(numeric("V0_n_out_chi_inf")(T, dt, n), numeric("V0_n_out")(T, dt, big, n), atol=1e-7)
+        assert np.allclose(sym.numeric("V0_n_chi_inf")(T, dt, n), sym.numeric("V0_n")(T, dt, big, n), atol=1e-7)
+        assert np.allclose(sym.numeric("V0_n_out_chi_inf")(T, dt, n), sym.numeric("V0_n_out")(T, dt, big, n), atol=1e-7)
 
 
 @pytest.mark.parametrize("kk", [1, 2, 3, -2])
 def test_transfer_factor_matches_direct_sum(kk, rng):
     dt, chi, n = rng.uniform(0.05, 1.9), rng.uniform(0.3, 3.0), 7
     E = np.exp(2j * np.pi * kk * T)
-    assert np.allclose(numeric("transfer_factor")(kk, dt, chi, n) * E, _direct_sum(T, dt, chi, n, "in", kk), atol=1e-12)
-    assert np.allclose(numeric("transfer_factor_out")(kk, dt, chi, n) * E, _direct_sum(T, dt, chi, n, "out", kk),
+    assert np.allclose(sym.numeric("transfer_factor")(kk, dt, chi, n) * E, _direct_sum(T, dt, chi, n, "in", kk), atol=1e-12)
+    assert np.allclose(sym.numeric("transfer_factor_out")(kk, dt, chi, n) * E, _direct_sum(T, dt, chi, n, "out", kk),
                        atol=1e-12)
-    far = numeric("transfer_factor")(kk, dt, chi, 400)
-    assert numeric("transfer_factor_inf")(kk, dt, chi) == pytest.approx(far, abs=1e-12)
-    far_out = numeric("transfer_factor_out")(kk, dt, chi, 401)      # (-1)^(n+1) = +1 at n = 401
-    assert numeric("transfer_factor_out_inf")(kk, dt, chi) == pytest.approx(far_out, abs=1e-12)
+    far = sym.numeric("transfer_factor")(kk, dt, chi, 400)
+    assert sym.numeric("transfer_factor_inf")(kk, dt, chi) == pytest.approx(far, abs=1e-12)
+    far_out = sym.numeric("transfer_factor_out")(kk, dt, chi, 401)      # (-1)^(n+1) = +1 at n = 401
+    assert sym.numeric("transfer_factor_out_inf")(kk, dt, chi) == pytest.approx(far_out, abs=1e-12)
     if kk == 1:
-        assert numeric("transfer_factor")(1, dt, chi, n) == pytest.approx(numeric("J_n")(dt, chi, n), abs=1e-13)
+        assert sym.numeric("transfer_factor")(1, dt, chi, n) == pytest.approx(sym.numeric("J_n")(dt, chi, n), abs=1e-13)
 
 
 def _first_order_by_differencing(t, dt, chi, n, C, phi, signs, weight=True, h=1e-6):
@@ -96,25 +95,25 @@ def test_first_order_correction_against_differencing(signs, rng):
     dt, chi, n, C, phi = 0.43, 0.9, 6, -0.01, -1.1
     ref = _first_order_by_differencing(T, dt, chi, n, C, phi, signs)
     name = "V1_n" if signs == "in" else "V1_n_out"
-    assert np.allclose(numeric(name)(T, dt, chi, n, phi, C), ref, atol=1e-8)
+    assert np.allclose(sym.numeric(name)(T, dt, chi, n, phi, C), ref, atol=1e-8)
     if signs == "in":
         ref_inf = _first_order_by_differencing(T, dt, chi, n, C, phi, signs, weight=False)
-        assert np.allclose(numeric("V1_n_chi_inf")(T, dt, n, phi, C), ref_inf, atol=1e-8)
-        far = numeric("V1_n")(T, dt, chi, 300, phi, C)
-        assert np.allclose(numeric("V1_inf")(T, dt, chi, phi, C), far, atol=1e-12)
+        assert np.allclose(sym.numeric("V1_n_chi_inf")(T, dt, n, phi, C), ref_inf, atol=1e-8)
+        far = sym.numeric("V1_n")(T, dt, chi, 300, phi, C)
+        assert np.allclose(sym.numeric("V1_inf")(T, dt, chi, phi, C), far, atol=1e-12)
     else:
-        far = numeric("V1_n_out")(T, dt, chi, 301, phi, C)
-        assert np.allclose(numeric("V1_inf_out")(T, dt, chi, phi, C), far, atol=1e-12)
+        far = sym.numeric("V1_n_out")(T, dt, chi, 301, phi, C)
+        assert np.allclose(sym.numeric("V1_inf_out")(T, dt, chi, phi, C), far, atol=1e-12)
 
 
 def test_first_order_holds_only_harmonics_one_and_three():
     fo = sym.first_order()
     assert fo["harmonics_finite"] == [-3, -1, 1, 3]
     assert fo["harmonics_chi_inf"] == [-3, -1, 1, 3]
-    c = np.fft.rfft(numeric("V1_inf")(np.arange(64) / 64, 0.37, 1.3, -0.4, -0.02)) / 64
+    c = np.fft.rfft(sym.numeric("V1_inf")(np.arange(64) / 64, 0.37, 1.3, -0.4, -0.02)) / 64
     assert np.max(np.abs(np.delete(c, [1, 3]))) < 1e-14
-    assert abs(c[1] - numeric("V1_inf_coef_1")(0.37, 1.3, -0.4, -0.02)) < 1e-14
-    assert abs(c[3] - numeric("V1_inf_coef_3")(0.37, 1.3, -0.4, -0.02)) < 1e-14
+    assert abs(c[1] - sym.numeric("V1_inf_coef_1")(0.37, 1.3, -0.4, -0.02)) < 1e-14
+    assert abs(c[3] - sym.numeric("V1_inf_coef_3")(0.37, 1.3, -0.4, -0.02)) < 1e-14
 
 
 @pytest.mark.parametrize("chi,signs", [(1.0, "in-phase"), (1.0, "out-of-phase"), (1e8, "in-phase")])
@@ -126,14 +125,14 @@ def test_expansion_against_numerics_is_second_order(chi, signs, leaders):
     e0, e1 = [], []
     for g in gs:
         V = ff.separation_flapping(leaders(g), d, chi, n, signs).V(t)[-1]
-        C, R, ph = float(asy.C(g)), float(asy.R(g)), float(asy.phi(g))
+        C, R, ph = float(sym.numeric("C")(g)), float(sym.numeric("R")(g)), float(sym.numeric("phi")(g))
         dt = d / (1 + C)
         if chi > 1e6:
-            V0, V1 = numeric("V0_n_chi_inf")(t, dt, n), numeric("V1_n_chi_inf")(t, dt, n, ph, C)
+            V0, V1 = sym.numeric("V0_n_chi_inf")(t, dt, n), sym.numeric("V1_n_chi_inf")(t, dt, n, ph, C)
         elif signs == "in-phase":
-            V0, V1 = numeric("V0_n")(t, dt, chi, n), numeric("V1_n")(t, dt, chi, n, ph, C)
+            V0, V1 = sym.numeric("V0_n")(t, dt, chi, n), sym.numeric("V1_n")(t, dt, chi, n, ph, C)
         else:
-            V0, V1 = numeric("V0_n_out")(t, dt, chi, n), numeric("V1_n_out")(t, dt, chi, n, ph, C)
+            V0, V1 = sym.numeric("V0_n_out")(t, dt, chi, n), sym.numeric("V1_n_out")(t, dt, chi, n, ph, C)
         e0.append(np.max(np.abs(V - V0)))
         e1.append(np.max(np.abs(V - V0 - R * V1)))
     assert np.polyfit(np.log(gs), np.log(e0), 1)[0] == pytest.approx(1.0, abs=0.05)

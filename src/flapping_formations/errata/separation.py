@@ -14,11 +14,10 @@ import numpy as np
 import sympy as sp
 
 from . import Check
-from .. import asymptotics as asy
 from ..flapping import Flapping
 from ..separation import compare_strategies, convergence_in_n, limit_fourier_sweep, separation_flapping
 from ..solo import solve_leader
-from ..symbolic import Cc, chi, d, n, numeric, phi, t
+from ..symbolic import Cc, chi, d, n, phi, t
 from ..symbolic import separation as sym
 
 dt, k, j = sym.dt, sym.k, sym.j
@@ -133,9 +132,9 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
     g0, d0 = 1.0, 0.6
     L = _leader(g0)
     ns = np.arange(2, 21)
-    C0 = float(asy.C(g0))
+    C0 = float(sym.numeric("C")(g0))
     amp2 = np.array([4 * abs(limit_fourier_sweep(L, [d0], 1.0, "in-phase", 1, n=int(m))[0, 1]) ** 2 for m in ns])
-    fJ = numeric("abs_J_n_sq")
+    fJ = sym.numeric("abs_J_n_sq")
     fP = sp.lambdify((d, dt, chi, n), PRINTED["abs_J_n_sq"])
     e_der = float(np.max(np.abs(amp2 - fJ(d0 / (1 + C0), 1.0, ns))))
     e_pr = float(np.max(np.abs(amp2 - fP(d0, d0 / (1 + C0), 1.0, ns))))
@@ -170,12 +169,12 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
     e_lead, e_first, e_plain = [], [], []
     for g in gs:
         c1 = limit_fourier_sweep(_leader(float(g)), dd, 1.0, "in-phase", 1)[:, 1]
-        C, R, ph = float(asy.C(g)), float(asy.R(g)), float(asy.phi(g))
+        C, R, ph = float(sym.numeric("C")(g)), float(sym.numeric("R")(g)), float(sym.numeric("phi")(g))
         dtt = dd / (1 + C)
-        J = numeric("J_inf")(dtt, 1.0)
+        J = sym.numeric("J_inf")(dtt, 1.0)
         e_lead.append(np.max(np.abs(2 * c1 - J)))
-        e_first.append(np.max(np.abs(c1 - J / 2 - R * numeric("V1_inf_coef_1")(dtt, 1.0, ph, C))))
-        e_plain.append(np.max(np.abs(2 * c1 - numeric("J_inf")(dd, 1.0))))
+        e_first.append(np.max(np.abs(c1 - J / 2 - R * sym.numeric("V1_inf_coef_1")(dtt, 1.0, ph, C))))
+        e_plain.append(np.max(np.abs(2 * c1 - sym.numeric("J_inf")(dd, 1.0))))
     s_lead, s_first = _fit(gs, e_lead), _fit(gs, e_first)
     out.append(Check(
         key="J_inf", where="eq. (J_infinity)",
@@ -197,7 +196,7 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
     for g in (1.0, 10.0):
         for dv in (0.3, 0.6, 0.9):
             c = convergence_in_n(_leader(g), dv, 1.0, 20)
-            rates[(g, dv)] = (c.rate, c.predicted_rate, dv / (1 + float(asy.C(g))))
+            rates[(g, dv)] = (c.rate, c.predicted_rate, dv / (1 + float(sym.numeric("C")(g))))
     worst = max(abs(r / p - 1) for r, p, _ in rates.values())
     txt = "; ".join(f"gamma = {g:g}, d = {dv:g}: fitted {r:.4f}, d/Ubar = {p:.4f}, d/(1+C) = {q:.4f}"
                     for (g, dv), (r, p, q) in rates.items())
@@ -225,9 +224,9 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
     ph_der = (-1) ** (n + 1) * sp.cos(sp.pi * (2 * t - (n - 1) * (dt + sp.Rational(1, 2))))
     w_phase = _max_rel_diff(ph_pr, ph_der, rng)
     gC = 1.0
-    Cg = float(asy.C(gC))
+    Cg = float(sym.numeric("C")(gC))
     f_pr = sp.lambdify((t, d, dt, n), PRINTED["V0_n_out_chi_inf"])
-    f_der = numeric("V0_n_out_chi_inf")
+    f_der = sym.numeric("V0_n_out_chi_inf")
     tt = np.linspace(0, 1, 64, endpoint=False)
     e_num = max(float(np.max(np.abs(f_pr(tt, 0.6, 0.6 / (1 + Cg), m) - f_der(tt, 0.6 / (1 + Cg), m))))
                 for m in (5, 20))
@@ -249,7 +248,7 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
     v1, w1, _ = _verdict(PRINTED["Q_inf"], lo["Q_inf"], rng)
     v2, w2, _ = _verdict(PRINTED["abs_Q_inf_sq"], lo["abs_Q_inf_sq"], rng)
     cq = limit_fourier_sweep(_leader(0.1), dd, 1.0, "out-of-phase", 1)[:, 1]
-    eq = float(np.max(np.abs(2 * cq - numeric("Q_inf")(dd / (1 + float(asy.C(0.1))), 1.0))))
+    eq = float(np.max(np.abs(2 * cq - sym.numeric("Q_inf")(dd / (1 + float(sym.numeric("C")(0.1))), 1.0))))
     out.append(Check(
         key="Q_inf", where="eq. (Q_infinity)",
         claim=r"$(-1)^{n+1}Q_n\to\frac{1}{1+e^{-\tilde d(1/\chi+2\pi i)}}$, "
@@ -292,9 +291,9 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
     # --- figure 4: small-gamma theory ---------------------------------------------------------
     rel = {}
     for g, c in comps.items():
-        dtt = c.d / (1 + float(asy.C(g)))
-        rel[g] = (float(np.max(np.abs(c.amplitude_in / numeric("abs_J_inf")(dtt, 1.0) - 1))),
-                  float(np.max(np.abs(c.amplitude_out / numeric("abs_Q_inf")(dtt, 1.0) - 1))))
+        dtt = c.d / (1 + float(sym.numeric("C")(g)))
+        rel[g] = (float(np.max(np.abs(c.amplitude_in / sym.numeric("abs_J_inf")(dtt, 1.0) - 1))),
+                  float(np.max(np.abs(c.amplitude_out / sym.numeric("abs_Q_inf")(dtt, 1.0) - 1))))
     out.append(Check(
         key="figure4-theory", where="figure (in_phase_out_phase_comparison)",
         claim=r"$|J_\infty|$ and $|Q_\infty|$ approximate the first Fourier amplitude of $V_\infty$ for $\gamma\lesssim1$",
@@ -369,7 +368,7 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
     # --- V_n^(1) ---------------------------------------------------------------------------------
     nn, dv1 = 7, 0.45     # (at d = 0.6, n = 6 the chi -> oo sum cancels almost exactly: avoid it)
     f_sum_pr = sp.lambdify((t, j, dt, phi, Cc), PRINTED["V1_summand_chi_inf"])
-    f_der = numeric("V1_n_chi_inf")
+    f_der = sym.numeric("V1_n_chi_inf")
     tt = np.linspace(0, 1, 48, endpoint=False)
     ratios = []
     for _ in range(5):
@@ -382,9 +381,9 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
     e_der, e_pr = [], []
     for g in gs:
         V = separation_flapping(_leader(float(g)), dv1, 1e8, nn).V(tt)[-1]
-        C, R, ph = float(asy.C(g)), float(asy.R(g)), float(asy.phi(g))
+        C, R, ph = float(sym.numeric("C")(g)), float(sym.numeric("R")(g)), float(sym.numeric("phi")(g))
         dtv = dv1 / (1 + C)
-        V0 = numeric("V0_n_chi_inf")(tt, dtv, nn)
+        V0 = sym.numeric("V0_n_chi_inf")(tt, dtv, nn)
         V1 = f_der(tt, dtv, nn, ph, C)
         e_der.append(np.max(np.abs(V - V0 - R * V1)))
         e_pr.append(np.max(np.abs(V - V0 - R * V1 / (2 * np.pi))))
@@ -423,8 +422,8 @@ def checks() -> list[Check]:  # noqa: C901  (one block per printed claim)
         Lg = _leader(g, "two")
         c = np.abs(limit_fourier_sweep(Lg, d3, 1.0, "in-phase", 2))
         dtt = d3 / Lg.mean_speed
-        th = np.array([np.abs(ck[kk] * numeric("transfer_factor_inf")(kk, dtt, 1.0)) for kk in (1, 2)]).T
-        th_d = np.array([np.abs(ck[kk] * numeric("transfer_factor_inf")(kk, d3, 1.0)) for kk in (1, 2)]).T
+        th = np.array([np.abs(ck[kk] * sym.numeric("transfer_factor_inf")(kk, dtt, 1.0)) for kk in (1, 2)]).T
+        th_d = np.array([np.abs(ck[kk] * sym.numeric("transfer_factor_inf")(kk, d3, 1.0)) for kk in (1, 2)]).T
         errs[g] = (float(np.max(np.abs(c[:, 1:] - th))), float(np.max(np.abs(c[:, 1:] - th_d))),
                    float(np.max(c[:, 1:])))
     good = errs[0.1][0] < 0.01 * errs[0.1][2] and errs[10.0][0] > 5 * errs[1.0][0]

@@ -32,7 +32,7 @@ import sympy as sp
 from . import Cc, Derived, chi, n, phi, t
 from . import solo as _solo
 
-__all__ = ["derived", "leading_order", "first_order", "dt", "k", "j", "geometric_identity"]
+__all__ = ["derived", "numeric", "leading_order", "first_order", "dt", "k", "j", "geometric_identity"]
 
 dt = sp.Symbol("tilde_d", positive=True)       # d~ = d/(1+C) (more generally d / mean speed)
 k = sp.Symbol("k", integer=True)               # Fourier mode of the leader
@@ -243,3 +243,21 @@ def derived() -> dict[str, Derived]:
                 "Complex Fourier coefficient of e^{6 pi i t} in V_inf^(1), in phase"),
     ]
     return {r.name: r for r in recs}
+
+
+@lru_cache(maxsize=None)
+def numeric(name: str):
+    """NumPy function of the derived expression ``name`` of this module or of :mod:`.solo` (e.g. ``"C"``, ``"R"``).
+
+    The same lambdification as :func:`flapping_formations.symbolic.numeric` (arguments in
+    ``derived()[name].args``), without deriving the other parts of the paper first.
+    """
+    recs = dict(_solo.derived())
+    recs.update(derived())
+    if name not in recs:
+        raise KeyError(f"no derived expression called {name!r} in symbolic.separation or symbolic.solo; "
+                       f"known: {sorted(recs)}")
+    rec = recs[name]
+    f = sp.lambdify(rec.args, rec.expr, modules="numpy")
+    f.__doc__ = f"{rec.description}\n\nArguments: {', '.join(str(a) for a in rec.args)}"
+    return f

@@ -279,19 +279,28 @@ def execute(name: str, src_nb: Path, out_dir: Path, params: dict, timeout: int, 
         tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-25:])
         raise RuntimeError(f"chapter '{name}' failed (papermill exit {proc.returncode}); "
                            f"executed notebook with the failing cell: {out_nb}\n{tail}")
-    _tag_injected(out_nb)
-    return time.perf_counter() - t0
+    slowest = _tag_injected(out_nb)
+    return time.perf_counter() - t0, slowest
 
 
-def _tag_injected(path: Path):
-    """Hide papermill's injected-parameters cell (papermill does not copy the tags)."""
+def _tag_injected(path: Path) -> str:
+    """Hide papermill's injected-parameters cell (papermill does not copy the tags).
+
+    Returns a note on the slowest cell (from papermill's per-cell durations).
+    """
     import nbformat
     nb = nbformat.read(path, as_version=4)
-    for cell in nb.cells:
+    slow = (0.0, 0, "")
+    for i, cell in enumerate(nb.cells):
         tags = cell.metadata.get("tags", [])
         if "injected-parameters" in tags and "remove-cell" not in tags:
             cell.metadata["tags"] = tags + ["remove-cell"]
+        dur = cell.metadata.get("papermill", {}).get("duration") or 0.0
+        if cell.cell_type == "code" and dur > slow[0]:
+            first = next((ln for ln in cell.source.splitlines() if ln.strip() and not ln.startswith("#")), "")
+            slow = (dur, i, first.strip()[:50])
     nbformat.write(nb, path)
+    return f"slowest cell #{slow[1]} {slow[0]:.1f} s: {slow[2]}" if slow[0] else ""
 
 
 def _last_progress_line(path: Path) -> str:
@@ -414,11 +423,11 @@ def run(args) -> int:
         pfile = nbdir / f"{name}.progress"
         running[name] = pfile
         try:
-            secs = execute(name, nb, site, params, args.timeout, env, pfile)
+            secs, slowest = execute(name, nb, site, params, args.timeout, env, pfile)
         finally:
             running.pop(name, None)
         done.append(name)
-        log(f"[finished] {name}  {secs:6.1f} s  ({len(done)}/{len(todo)})")
+        log(f"[finished] {name}  {secs:6.1f} s  ({len(done)}/{len(todo)})  [{slowest}]")
         return secs
 
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:

@@ -56,26 +56,34 @@ class Derived:
         return sp.latex(self.expr)
 
 
-def registry() -> dict[str, Derived]:
-    """All derived expressions, by name (derivations run once and are cached)."""
-    out = {}
+def _submodules():
     for mod in _SUBMODULES:
         try:
-            m = importlib.import_module(f"{__name__}.{mod}")
+            yield importlib.import_module(f"{__name__}.{mod}")
         except ModuleNotFoundError as exc:  # a part of the paper not yet derived
-            if exc.name == f"{__name__}.{mod}":
-                continue
-            raise
+            if exc.name != f"{__name__}.{mod}":
+                raise
+
+
+def registry() -> dict[str, Derived]:
+    """All derived expressions, by name (derivations run once per process and are cached)."""
+    out = {}
+    for m in _submodules():
         out.update(m.derived())
     return out
 
 
 def derived(name: str) -> Derived:
-    """The :class:`Derived` record called ``name``."""
-    reg = registry()
-    if name not in reg:
-        raise KeyError(f"no derived expression called {name!r}; known: {sorted(reg)}")
-    return reg[name]
+    """The :class:`Derived` record called ``name``.
+
+    Submodules are derived in order until the name is found, so asking for a solo-flyer
+    formula never pays for the (slower) stability derivations.
+    """
+    for m in _submodules():
+        recs = m.derived()
+        if name in recs:
+            return recs[name]
+    raise KeyError(f"no derived expression called {name!r}; known: {sorted(registry())}")
 
 
 @lru_cache(maxsize=None)

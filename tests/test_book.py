@@ -130,6 +130,27 @@ def test_captions_name_functions_and_parameters(book, toc):
     assert n > 0
 
 
+def _pdf_string(pdf: bytes, key: bytes):
+    """The literal string value of an entry of the PDF Info dictionary (balanced parentheses, escapes)."""
+    i = pdf.find(key + b" (")
+    if i < 0:
+        return None
+    i += len(key) + 2
+    out, depth = bytearray(), 1
+    while i < len(pdf):
+        ch = pdf[i:i + 1]
+        if ch == b"\\":
+            out += pdf[i + 1:i + 2]
+            i += 2
+            continue
+        depth += {b"(": 1, b")": -1}.get(ch, 0)
+        if depth == 0:
+            return out.decode("latin-1")
+        out += ch
+        i += 1
+    return None
+
+
 def test_figure_files_carry_parameters_and_revision(book, toc):
     """PNG tEXt and PDF Subject hold label, functions, parameters, revision; the CSV holds the data."""
     from PIL import Image
@@ -141,10 +162,9 @@ def test_figure_files_carry_parameters_and_revision(book, toc):
         assert meta["label"] == label and meta["functions"] and meta["revision"] not in ("", "unknown")
         assert isinstance(meta["parameters"], dict) and meta["parameters"]
         pdf = (book.site / "figures" / f"{label}.pdf").read_bytes()
-        m = re.search(rb"/Subject \((.*?)\)\s*/", pdf, re.S)
-        assert m, f"{label}.pdf has no Subject"
-        subject = m.group(1).replace(rb"\(", b"(").replace(rb"\)", b")").replace(rb"\\", b"\\")
-        assert json.loads(subject.decode("latin-1")) == meta
+        subject = _pdf_string(pdf, b"/Subject")
+        assert subject is not None, f"{label}.pdf has no Subject"
+        assert json.loads(subject) == meta
         # the HTML copy sits where the caption says it is
         assert (book.html / "figures" / f"{label}.png").exists()
 

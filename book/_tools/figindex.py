@@ -28,13 +28,50 @@ TOOLS = Path(__file__).resolve().parent
 BOOK = TOOLS.parent
 ROOT = BOOK.parent
 
-# files the index page depends on besides the package modules it imports (for build.py)
-DEPENDENCIES = ["book/*.md", "book/_tools/paper_figures.yml", "_toc.yml"]
+# files the index page depends on besides the modules it imports (read by build.py); the whole
+# package, because cached_checks() may answer without importing the errata modules
+DEPENDENCIES = ["book/*.md", "book/_tools/paper_figures.yml", "_toc.yml", "src/flapping_formations/**/*.py",
+                "environment.lock"]
 
 SAVE_FIGURE = re.compile(r"""save_figure\(\s*[\w.\[\]]+\s*,\s*(?:label\s*=\s*)?["']([^"']+)["']""")
 STATUS_ORDER = ("differs", "corrected", "notation", "reproduced")
 ERRATA_SECTION = {"differs": "discrepancies", "corrected": "discrepancies", "notation": "notation-slips",
                   "reproduced": "confirmed"}
+
+
+def cached_checks(root: Path = ROOT):
+    """``flapping_formations.errata.all_checks()``, computed once per content of the package.
+
+    The result is pickled under ``_build/cache/`` keyed by a hash of every package source
+    file and the lock; pages that need the checks (this index, the errata) share it, and
+    a second caller waits for the first (file lock) instead of computing them again.
+    """
+    import fcntl
+    import hashlib
+    import pickle
+
+    h = hashlib.sha256()
+    for f in sorted((root / "src" / "flapping_formations").rglob("*.py")) + [root / "environment.lock"]:
+        h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes())
+    cache = root / "_build" / "cache"
+    cache.mkdir(parents=True, exist_ok=True)
+    path = cache / f"checks-{h.hexdigest()[:20]}.pkl"
+    with open(cache / "checks.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if path.exists():
+            try:
+                return pickle.loads(path.read_bytes())
+            except Exception:  # a cache from another version: recompute
+                pass
+        from flapping_formations.errata import all_checks
+        checks = all_checks()
+        tmp = path.with_suffix(".tmp")
+        tmp.write_bytes(pickle.dumps(checks))
+        tmp.replace(path)
+        for old in cache.glob("checks-*.pkl"):
+            if old != path:
+                old.unlink(missing_ok=True)
+        return checks
 
 
 def paper_figures() -> list[dict]:

@@ -35,6 +35,10 @@ PAGES = figindex.toc_chapters(Path(os.environ.get("FLAPPING_BOOK_ROOT") or ROOT)
 RAW_TEX = re.compile(r"\$\$|\\\(|\\\)|\\\[|\\\]|\$\\[A-Za-z]|\$[A-Za-z_^{]\S*\$|\\frac|\\gamma|\\mathrm")
 
 
+# a Markdown table that did not render (e.g. a "|" inside $...$ in a cell splits it): its rule row shows
+RAW_TABLE = re.compile(r"\|\s*(?:-{3,}|—+|–+)\s*\|")
+
+
 class _Quiet(http.server.SimpleHTTPRequestHandler):
     def log_message(self, *args):
         pass
@@ -130,6 +134,9 @@ def test_page_renders_offline(server, driver, quick_book, page):
     assert not info["merror"], f"{page}: TeX errors in MathJax output: {info['merror'][:5]}"
     raw = [info["text"][max(0, m.start() - 60):m.end() + 20].replace("\n", " ") for m in RAW_TEX.finditer(info["text"])]
     assert not raw, f"{page}: raw TeX in the visible text: {raw[:5]}"
+    tables = [info["text"][max(0, m.start() - 120):m.end()].replace("\n", " ") for m in RAW_TABLE.finditer(info["text"])]
+    assert not tables, (f"{page}: Markdown table shown as text (escape '|' inside math as \\| or use \\lvert "
+                        f"\\rvert): {tables[:3]}")
 
     broken = [src for src, complete, width in info["images"] if not (complete and width > 0)]
     assert not broken, f"{page}: images that did not load: {broken}"

@@ -2,7 +2,6 @@
 
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -17,12 +16,9 @@ NOTEBOOKS = [n for n in build.chapters() if build.is_notebook(n)]
 
 
 @pytest.fixture(scope="session")
-def executed(tmp_path_factory):
-    out = tmp_path_factory.mktemp("book") / "site"
-    proc = subprocess.run([sys.executable, str(ROOT / "book" / "_tools" / "build.py"), "--fidelity", "quick",
-                           "--execute-only", "--force", "--out", str(out)], capture_output=True, text=True)
-    print(proc.stdout[-4000:], proc.stderr[-4000:])
-    return out, proc
+def executed(quick_book):
+    """The shared quick-fidelity build (tests/conftest.py): every chapter executed by papermill."""
+    return quick_book.site, quick_book.proc
 
 
 def test_build_succeeded(executed):

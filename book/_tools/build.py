@@ -376,6 +376,8 @@ def run(args) -> int:
     env["FLAPPING_FORMATIONS_OUTPUT"] = str(fig_dir)
     env["FLAPPING_FORMATIONS_REVISION"] = _revision()
     env["FLAPPING_BOOK_ROOT"] = str(ROOT)
+    # SymPy derivations run once per source version and are shared by the chapters
+    env["FLAPPING_FORMATIONS_SYMBOLIC_CACHE"] = str(site.parent / "cache" / "symbolic")
     env["MPLBACKEND"] = EXECUTION["MPLBACKEND"]  # inline: plt.show() embeds the figure in the page
     env["PYTHONWARNINGS"] = "ignore::DeprecationWarning"
     env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"

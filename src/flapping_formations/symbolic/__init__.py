@@ -18,8 +18,13 @@ Use :func:`numeric` to get the lambdified version of a derived expression.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import importlib
+import os
+import pickle
 from functools import lru_cache
+from pathlib import Path
 
 import sympy as sp
 
@@ -36,6 +41,52 @@ x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
 _SUBMODULES = ("solo", "separation", "stability")
+CACHE_ENV = "FLAPPING_FORMATIONS_SYMBOLIC_CACHE"
+
+
+@lru_cache(maxsize=1)
+def _source_key() -> str:
+    h = hashlib.sha256(sp.__version__.encode())
+    for f in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:20]
+
+
+def derivation(func):
+    """Cache a zero-argument derivation: in memory always, and on disk when asked.
+
+    When the environment variable ``FLAPPING_FORMATIONS_SYMBOLIC_CACHE`` names a folder
+    (the book build sets it), the result is pickled there, keyed by the SymPy version and a
+    hash of every file of this package, so each derivation runs once per source version
+    across all chapters.  The test suite does not set it: CI always derives afresh.
+    """
+    @functools.wraps(func)
+    def wrapper():
+        if wrapper.cache:
+            return wrapper.cache[0]
+        folder = os.environ.get(CACHE_ENV)
+        path = Path(folder) / f"{func.__module__}.{func.__qualname__}-{_source_key()}.pkl" if folder else None
+        if path is not None and path.exists():
+            try:
+                wrapper.cache.append(pickle.loads(path.read_bytes()))
+                return wrapper.cache[0]
+            except Exception:  # unreadable cache entry: derive again
+                pass
+        value = func()
+        wrapper.cache.append(value)
+        if path is not None:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_suffix(f".{os.getpid()}.tmp")
+                tmp.write_bytes(pickle.dumps(value))
+                tmp.replace(path)
+            except Exception:  # caching is an optimisation only
+                pass
+        return value
+
+    wrapper.cache = []
+    wrapper.cache_clear = wrapper.cache.clear
+    return wrapper
 
 
 class Derived:

@@ -29,7 +29,7 @@ from functools import lru_cache
 
 import sympy as sp
 
-from . import Cc, Derived, chi, n, phi, t
+from . import Cc, Derived, chi, derivation, n, phi, t
 from . import solo as _solo
 
 __all__ = ["derived", "numeric", "leading_order", "first_order", "dt", "k", "j", "geometric_identity"]
@@ -70,7 +70,7 @@ def _abs2_ratio(num_a, num_th, den_a, den_th):
     return sp.powsimp(f(num_a, num_th) / f(den_a, den_th))
 
 
-@lru_cache(maxsize=None)
+@derivation
 def leading_order() -> dict:
     """Leading-order (t_{j+1} = t - j d~) amplitudes, limits and transfer factors (SymPy objects)."""
     ichi = sp.Symbol("iota", nonnegative=True)       # 1/chi; chi -> oo is iota -> 0
@@ -156,7 +156,7 @@ def _drop_n_powers(expr):
     return expr.replace(lambda e: e.is_Pow and e.exp.has(n) and e.base.has(_E), lambda e: sp.S.Zero)
 
 
-@lru_cache(maxsize=None)
+@derivation
 def first_order() -> dict:
     r"""First-order correction :math:`V_n^{(1)}` (finite :math:`\chi` and :math:`\chi\to\infty`)."""
     kin = _solo.kinematics()
@@ -202,7 +202,7 @@ def _real_signal(coefs):
     return coefs.get(0, sp.S.Zero) + 2 * sp.re(pos, evaluate=False)
 
 
-@lru_cache(maxsize=None)
+@derivation
 def derived() -> dict[str, Derived]:
     lo = leading_order()
     fo = first_order()

@@ -13,16 +13,15 @@ Non-dimensionalisation
 
 from __future__ import annotations
 
-from functools import lru_cache
 
 import sympy as sp
 
-from . import Cc, Derived, R, d, gamma, omega, phi, t, x
+from . import Cc, Derived, R, d, derivation, gamma, omega, phi, t, x
 
 __all__ = ["derived", "expansion", "dimensional"]
 
 
-@lru_cache(maxsize=None)
+@derivation
 def expansion() -> dict:
     """Second-order periodic expansion of the solo flyer's speed (a dict of SymPy objects)."""
     a, z = sp.symbols("a z")
@@ -69,7 +68,7 @@ def expansion() -> dict:
     )
 
 
-@lru_cache(maxsize=None)
+@derivation
 def quasi_steady() -> dict:
     r"""Large-:math:`\gamma` expansion :math:`U=U_0+U_1/\gamma`."""
     eps = sp.Symbol("epsilon", positive=True)        # 1/gamma
@@ -88,7 +87,7 @@ def quasi_steady() -> dict:
                 max_U0=sp.Integer(2) ** sp.Rational(2, 3))
 
 
-@lru_cache(maxsize=None)
+@derivation
 def composite() -> dict:
     r"""The composite :math:`U=(1+\tfrac32 R\cos(4\pi t+\varphi))^{2/3}` and its two limits."""
     e = expansion()
@@ -102,7 +101,7 @@ def composite() -> dict:
                 U_gamma=Uc.subs({R: e["R"], phi: e["phi"]}))
 
 
-@lru_cache(maxsize=None)
+@derivation
 def kinematics() -> dict:
     r""":math:`X_1`, :math:`X_1^{-1}` and :math:`t_2` to first order in :math:`R` (C kept in :math:`1+C`)."""
     s = sp.Symbol("s", real=True)
@@ -128,7 +127,7 @@ def kinematics() -> dict:
     return dict(X=X, X_inv=X_inv, t2=t2, t2_first=t21)
 
 
-@lru_cache(maxsize=None)
+@derivation
 def dimensional() -> dict:
     r"""Match :math:`M\dot U=\rho C_T c s V^2/2-C_D s\sqrt{\rho\mu c}U^{3/2}/2` to :math:`\gamma(2\tilde V^2-\tilde U^{3/2})`."""
     rho, mu, M, c, s, A, f, CT, CD, Us = sp.symbols("rho mu M c s A f C_T C_D U_star", positive=True)
@@ -144,7 +143,7 @@ def dimensional() -> dict:
     return dict(U_star=sp.simplify(U_star), gamma=g, Re_f=Re_f, M_star=M_star, Wo=Wo, symbols=symbols)
 
 
-@lru_cache(maxsize=None)
+@derivation
 def derived() -> dict[str, Derived]:
     e = expansion()
     q = quasi_steady()

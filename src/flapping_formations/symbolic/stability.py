@@ -20,11 +20,10 @@ Emergent spacing
 
 from __future__ import annotations
 
-from functools import lru_cache
 
 import sympy as sp
 
-from . import Derived, chi, d, gamma, t
+from . import Derived, chi, d, derivation, gamma, t
 
 __all__ = ["derived", "linearisation", "hill", "emergent", "printed"]
 
@@ -42,7 +41,7 @@ def _mean(expr):
     return sp.simplify(sp.expand_complex(m))
 
 
-@lru_cache(maxsize=None)
+@derivation
 def linearisation() -> dict:
     r"""Thrust derivative :math:`\partial(2B^2)/\partial X_n` about the constant-gap state, general functions."""
     V1, Vup, Xinv, U1 = (sp.Function(n) for n in ("V_1", "V_up", "X_up_inv", "U_1"))
@@ -61,7 +60,7 @@ def linearisation() -> dict:
     return dict(F=F, lead_form=lead, agrees_with_lead=sp.simplify(F - lead) == 0, s=sS)
 
 
-@lru_cache(maxsize=None)
+@derivation
 def hill() -> dict:
     r"""Small-:math:`\gamma` reduction: :math:`F(t)`, :math:`p_0`, :math:`p(t)`, S, :math:`\chi_{crit}`, chain form."""
     s = t - d + xp                                   # X1^{-1}(X2) with X1 = t and X2 = t - d + x
@@ -88,7 +87,7 @@ def hill() -> dict:
                 mean_p_osc=_mean(p_osc))
 
 
-@lru_cache(maxsize=None)
+@derivation
 def emergent() -> dict:
     r"""Period-averaged thrust for prescribed :math:`V_1=\cos2\pi t`, :math:`V_2=\pm\cos2\pi t`, delay :math:`\Delta`."""
     z = sp.exp(-Delta / chi)
@@ -112,7 +111,7 @@ def emergent() -> dict:
     return out
 
 
-@lru_cache(maxsize=None)
+@derivation
 def printed() -> dict:
     """The paper's printed forms of appendix (AppStability) and section (StabilityMainText), to be checked."""
     pref = 2 * gamma * sp.exp(-d / chi) / chi

@@ -25,7 +25,6 @@ First order in :math:`R`
 
 from __future__ import annotations
 
-from functools import lru_cache
 
 import sympy as sp
 
@@ -245,19 +244,5 @@ def derived() -> dict[str, Derived]:
     return {r.name: r for r in recs}
 
 
-@lru_cache(maxsize=None)
-def numeric(name: str):
-    """NumPy function of the derived expression ``name`` of this module or of :mod:`.solo` (e.g. ``"C"``, ``"R"``).
-
-    The same lambdification as :func:`flapping_formations.symbolic.numeric` (arguments in
-    ``derived()[name].args``), without deriving the other parts of the paper first.
-    """
-    recs = dict(_solo.derived())
-    recs.update(derived())
-    if name not in recs:
-        raise KeyError(f"no derived expression called {name!r} in symbolic.separation or symbolic.solo; "
-                       f"known: {sorted(recs)}")
-    rec = recs[name]
-    f = sp.lambdify(rec.args, rec.expr, modules="numpy")
-    f.__doc__ = f"{rec.description}\n\nArguments: {', '.join(str(a) for a in rec.args)}"
-    return f
+# The shared lambdification (derives solo, then this module, as needed), re-exported for callers.
+from . import numeric  # noqa: E402,F401

@@ -65,18 +65,24 @@ def derivation(func):
         if wrapper.cache:
             return wrapper.cache[0]
         folder = os.environ.get(CACHE_ENV)
-        path = Path(folder) / f"{func.__module__}.{func.__qualname__}-{_source_key()}.pkl" if folder else None
-        if path is not None and path.exists():
+        if not folder:
+            wrapper.cache.append(func())
+            return wrapper.cache[0]
+        import fcntl
+        path = Path(folder) / f"{func.__module__}.{func.__qualname__}-{_source_key()}.pkl"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # one process derives, concurrent chapters wait for it instead of deriving the same thing
+        with open(path.with_suffix(".lock"), "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if path.exists():
+                try:
+                    wrapper.cache.append(pickle.loads(path.read_bytes()))
+                    return wrapper.cache[0]
+                except Exception:  # unreadable cache entry: derive again
+                    pass
+            value = func()
+            wrapper.cache.append(value)
             try:
-                wrapper.cache.append(pickle.loads(path.read_bytes()))
-                return wrapper.cache[0]
-            except Exception:  # unreadable cache entry: derive again
-                pass
-        value = func()
-        wrapper.cache.append(value)
-        if path is not None:
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
                 tmp = path.with_suffix(f".{os.getpid()}.tmp")
                 tmp.write_bytes(pickle.dumps(value))
                 tmp.replace(path)

@@ -44,6 +44,8 @@ from pathlib import Path
 
 import yaml
 
+from figindex import toc_pages  # beside this file: one parser of _toc.yml
+
 HOOK = "flapping_formations_modules"  # metadata key written by the dependency-recording cell
 PACKAGE = "flapping_formations"
 # How chapters are executed; part of every chapter's hash (bump when execution semantics change).
@@ -65,13 +67,7 @@ set_root(os.environ.get("FLAPPING_BOOK_ROOT") or Path(__file__).resolve().parent
 
 def chapters() -> list[str]:
     """Chapter names in table-of-contents order."""
-    toc = yaml.safe_load((ROOT / "_toc.yml").read_text())
-    names = [toc["root"]]
-    for part in toc.get("parts", [{"chapters": toc.get("chapters", [])}]):
-        for ch in part.get("chapters", []):
-            names.append(ch["file"])
-            names.extend(s["file"] for s in ch.get("sections", []))
-    return names
+    return toc_pages(ROOT)
 
 
 def is_notebook(name: str) -> bool:

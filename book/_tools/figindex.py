@@ -79,14 +79,20 @@ def paper_figures() -> list[dict]:
     return yaml.safe_load((TOOLS / "paper_figures.yml").read_text())
 
 
-def toc_chapters(root: Path = ROOT) -> list[str]:
-    """Pages of the table of contents that have a source (in order)."""
+def toc_pages(root: Path = ROOT) -> list[str]:
+    """Every page named in ``_toc.yml`` (root page first, then parts, chapters, sections)."""
     toc = yaml.safe_load((root / "_toc.yml").read_text())
     names = [toc["root"]]
     for part in toc.get("parts", [{"chapters": toc.get("chapters", [])}]):
         for ch in part.get("chapters", []):
             names.append(ch["file"])
             names.extend(s["file"] for s in ch.get("sections", []))
+    return names
+
+
+def toc_chapters(root: Path = ROOT) -> list[str]:
+    """Pages of the table of contents that have a source (in order)."""
+    names = toc_pages(root)
     return [n for n in names if (root / "book" / f"{n}.md").exists()]
 
 

@@ -248,14 +248,12 @@ class SpectralLeader:
     def fourier_matrix(self, k_max: int):
         r"""B[m, k] with :math:`\hat V^m=\sum_k B_{mk}G(k)` for m = 0..k_max (time-Fourier coefficients)."""
         M = self.M
-        idx = np.arange(M)
         rows = []
         for m in range(k_max + 1):
             w = np.exp(-self.psi / self.chi - 2j * np.pi * m * self.psi) * self.jac
             ww = np.fft.fft(w) / M
             # integral of H w e^{-2 pi i m xi} = sum_k H_k ww[(m - k) mod M]
             rows.append(self.h_hat * ww[(m - self.k.astype(int)) % M])
-        del idx
         return np.array(rows)
 
 

@@ -275,27 +275,24 @@ class SimulationResult:
     def _offsets(self):
         return np.concatenate([[0.0], np.cumsum(self.initial_gaps)])
 
-    def X(self, t):
-        r"""Positions :math:`X_n(t)`, shape (N, len t); for t < 0 the history :math:`X_1(t)-D_n`."""
+    def _with_history(self, t, history, solved):
+        """Evaluate ``solved`` for t >= 0 and the rigid-translation ``history`` for t < 0."""
         t1 = self._times(t)
         out = np.empty((self.n_flyers, t1.size))
         past = t1 < 0
         if np.any(past):
-            out[:, past] = self._leader.X(t1[past])[None] - self._offsets()[:, None]
+            out[:, past] = history(t1[past])
         if np.any(~past):
-            out[:, ~past] = self._X(t1[~past])
+            out[:, ~past] = solved(t1[~past])
         return out
+
+    def X(self, t):
+        r"""Positions :math:`X_n(t)`, shape (N, len t); for t < 0 the history :math:`X_1(t)-D_n`."""
+        return self._with_history(t, lambda s: self._leader.X(s)[None] - self._offsets()[:, None], self._X)
 
     def U(self, t):
         r"""Speeds :math:`U_n(t)`, shape (N, len t); for t < 0 the history :math:`U_1(t)`."""
-        t1 = self._times(t)
-        out = np.empty((self.n_flyers, t1.size))
-        past = t1 < 0
-        if np.any(past):
-            out[:, past] = self._leader.U(t1[past])[None]
-        if np.any(~past):
-            out[:, ~past] = self._U(t1[~past])
-        return out
+        return self._with_history(t, lambda s: self._leader.U(s)[None], self._U)
 
     def earlier_times(self, t):
         r"""The earlier times :math:`t_n(t)`, n = 2..N, with :math:`X_{n-1}(t_n)=X_n(t)`, shape (N-1, len t), t >= 0.

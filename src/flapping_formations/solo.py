@@ -216,7 +216,6 @@ def solve_leader(gamma, flapping=None, *, rtol: float = 1e-13) -> Leader:
     # a good first guess for U(0): linear response for small gamma, quasi-steady otherwise
     v0 = float(flapping(np.array([0.0]))[0])
     u0 = 1.0 if gamma < 3 else max((2 * v0 * v0) ** (2 / 3), 0.05)
-    u0 = max(u0, 0.05)
     n0 = int(min(256, max(8, 4 * np.sqrt(gamma))))
     edges = np.linspace(0, 1, n0 + 1)
     edges, vals, g = _march(gamma, flapping, u0, edges, rtol, adapt=True)
@@ -234,7 +233,6 @@ def solve_leader(gamma, flapping=None, *, rtol: float = 1e-13) -> Leader:
     worst = max(_tail_ok(v, rtol)[1] for v in vals)
     if worst > 1:
         edges, vals, g = _march(gamma, flapping, u0, edges, rtol, adapt=True)
-        vals[-1, -1] = u0
     vals[-1, -1] = vals[0, 0]  # close the orbit exactly (differs from u(1) by < 1e-15)
     return Leader(gamma, flapping, PiecewiseChebyshev(edges, vals), rtol)
 

@@ -255,26 +255,47 @@ def log(msg: str) -> None:
         print(msg, flush=True)
 
 
+def _papermill_worker(src_nb: str, out_nb: str, params: dict, timeout: int, env: dict, cwd: str) -> None:
+    """Run papermill on one notebook in this (long-lived) worker process; errors become RuntimeError."""
+    os.environ.clear()
+    os.environ.update(env)
+    import papermill
+    try:
+        papermill.execute_notebook(src_nb, out_nb, parameters=params, kernel_name="python3", cwd=cwd,
+                                   execution_timeout=timeout, progress_bar=False, log_output=False)
+    except Exception as exc:  # papermill's exception types do not always survive pickling
+        lines = [f"{type(exc).__name__}: {exc}"]
+        raise RuntimeError("\n".join("\n".join(lines).strip().splitlines()[-25:])) from None
+
+
+_WORKERS = None
+
+
+def _workers(n: int):
+    """A pool of ``n`` worker processes that run papermill (imported once per worker, not per chapter)."""
+    global _WORKERS
+    if _WORKERS is None:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        _WORKERS = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+    return _WORKERS
+
+
 def execute(name: str, src_nb: Path, out_dir: Path, params: dict, timeout: int, env: dict,
-            progress_file: Path | None = None) -> float:
-    """Execute one notebook with papermill in a subprocess; returns seconds, raises on failure."""
+            progress_file: Path | None = None, jobs: int = 1) -> float:
+    """Execute one notebook with papermill in a worker process; returns seconds, raises on failure."""
     log(f"[start]    {name}")
     t0 = time.perf_counter()
     out_nb = out_dir / f"{name}.ipynb"
-    cmd = [sys.executable, "-m", "papermill", str(src_nb), str(out_nb), "-k", "python3",
-           "--cwd", str(out_dir), "--execution-timeout", str(timeout), "--no-progress-bar",
-           "--log-level", "ERROR"]
-    for k, v in params.items():
-        cmd += ["-y", json.dumps({k: v})]
     env = dict(env)
     if progress_file is not None:
         progress_file.write_text("")
         env["FLAPPING_FORMATIONS_PROGRESS"] = str(progress_file)
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
-    if proc.returncode != 0:
-        tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-25:])
-        raise RuntimeError(f"chapter '{name}' failed (papermill exit {proc.returncode}); "
-                           f"executed notebook with the failing cell: {out_nb}\n{tail}")
+    try:
+        _workers(jobs).submit(_papermill_worker, str(src_nb), str(out_nb), params, timeout, env,
+                              str(out_dir)).result()
+    except RuntimeError as exc:
+        raise RuntimeError(f"chapter '{name}' failed; executed notebook with the failing cell: {out_nb}\n{exc}")
     slowest = _tag_injected(out_nb)
     return time.perf_counter() - t0, slowest
 
@@ -335,6 +356,51 @@ def _write_stamps(path: Path, updates: dict) -> None:
         tmp.replace(path)
 
 
+def start_kernel_server(env: dict, base: Path):
+    """Start the kernel fork server (``kernel_forkserver.py``) and its ``python3`` kernelspec.
+
+    The server imports NumPy, SciPy, Matplotlib, SymPy and ipykernel while the notebooks are
+    converted; each chapter's kernel is then a fork of it (a fresh process per chapter).
+    Returns ``None`` where that is not available (no ``os.pidfd_open``): kernels then start
+    the ordinary way.
+    """
+    if not hasattr(os, "pidfd_open") or not hasattr(os, "fork"):
+        return None
+    import tempfile
+    sockdir = Path(tempfile.mkdtemp(prefix="ff-kernels-"))  # short path: UNIX sockets allow ~100 bytes
+    sock = sockdir / "server.sock"
+    proc = subprocess.Popen([sys.executable, str(TOOLS / "kernel_forkserver.py"), "serve", str(sock)], env=env,
+                            stdin=subprocess.DEVNULL)
+    return {"proc": proc, "socket": sock, "dir": sockdir, "jupyter": base / "jupyter"}
+
+
+def wait_kernel_server(server: dict, env: dict, timeout: float = 60.0) -> None:
+    """Wait until the server listens, then point the ``python3`` kernelspec at it (via ``JUPYTER_PATH``)."""
+    sys.path.insert(0, str(TOOLS))
+    import kernel_forkserver
+    t0 = time.perf_counter()
+    while not server["socket"].exists():
+        if server["proc"].poll() is not None or time.perf_counter() - t0 > timeout:
+            log("[kernels]  fork server unavailable: kernels start the ordinary way")
+            return
+        time.sleep(0.05)
+    kernel_forkserver.kernelspec(server["jupyter"], str(server["socket"]))
+    env["JUPYTER_PATH"] = os.pathsep.join([str(server["jupyter"])] +
+                                          ([env["JUPYTER_PATH"]] if env.get("JUPYTER_PATH") else []))
+    log(f"[kernels]  fork server ready in {time.perf_counter() - t0:.1f} s (pid {server['proc'].pid})")
+
+
+def stop_kernel_server(server) -> None:
+    if server is None:
+        return
+    server["proc"].terminate()
+    try:
+        server["proc"].wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        server["proc"].kill()
+    shutil.rmtree(server["dir"], ignore_errors=True)
+
+
 def parse_params(items) -> dict:
     out = {}
     for item in items or []:
@@ -373,6 +439,7 @@ def run(args) -> int:
     env["FLAPPING_FORMATIONS_REVISION"] = _revision()
     env["FLAPPING_BOOK_ROOT"] = str(ROOT)
     # SymPy derivations run once per source version and are shared by the chapters
+    env["FLAPPING_BOOK_CACHE"] = str(site.parent / "cache")  # the errata checks, shared by index and errata
     env["FLAPPING_FORMATIONS_SYMBOLIC_CACHE"] = str(site.parent / "cache" / "symbolic")
     env["MPLBACKEND"] = EXECUTION["MPLBACKEND"]  # inline: plt.show() embeds the figure in the page
     env["PYTHONWARNINGS"] = "ignore::DeprecationWarning"
@@ -382,6 +449,7 @@ def run(args) -> int:
                                         ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
     params_common = {"fidelity": args.fidelity}
+    server = start_kernel_server(env, site.parent) if args.kernel_server else None
     overrides = parse_params(args.param)
     stamps_path = site / "_hashes.json"
     stamps = json.loads(stamps_path.read_text()) if stamps_path.exists() else {}
@@ -409,6 +477,8 @@ def run(args) -> int:
     todo.sort(key=lambda item: -item[4])  # longest first: best use of the cores
 
     failures = []
+    if server is not None and todo:
+        wait_kernel_server(server, env)
     t_all = time.perf_counter()
     running = {}
     stop = threading.Event()
@@ -421,7 +491,7 @@ def run(args) -> int:
         pfile = nbdir / f"{name}.progress"
         running[name] = pfile
         try:
-            secs, slowest = execute(name, nb, site, params, args.timeout, env, pfile)
+            secs, slowest = execute(name, nb, site, params, args.timeout, env, pfile, max(1, args.jobs))
         finally:
             running.pop(name, None)
         done.append(name)
@@ -444,6 +514,11 @@ def run(args) -> int:
             stamps[name] = {"hash": chapter_hash(nb_bytes, params, deps), "deps": deps, "params": params,
                             "seconds": round(secs, 2)}
     stop.set()
+    global _WORKERS
+    if _WORKERS is not None:
+        _WORKERS.shutdown()
+        _WORKERS = None
+    stop_kernel_server(server)
     _write_stamps(stamps_path, {name: stamps.get(name) for name, *_ in todo})
     if todo:
         log(f"executed {len(todo)} chapter(s) in {time.perf_counter() - t_all:.1f} s on {args.jobs} worker(s)")
@@ -496,6 +571,8 @@ def main(argv=None) -> int:
                                   "to <out>/../_build/html")
     ap.add_argument("--root", help="source tree to build (default: this repository, or $FLAPPING_BOOK_ROOT)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--no-kernel-server", dest="kernel_server", action="store_false",
+                    help="start every kernel the ordinary way instead of forking it from a pre-imported server")
     ap.add_argument("--timeout", type=int, default=600, help="per-cell timeout in seconds")
     ap.add_argument("--progress-every", type=float, default=5.0, help="seconds between progress reports")
     args = ap.parse_args(argv)

@@ -19,6 +19,7 @@ saves it, else the worst status of the checks that name the figure's label in th
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -42,9 +43,10 @@ ERRATA_SECTION = {"differs": "discrepancies", "corrected": "discrepancies", "not
 def cached_checks(root: Path = ROOT):
     """``flapping_formations.errata.all_checks()``, computed once per content of the package.
 
-    The result is pickled under ``_build/cache/`` keyed by a hash of every package source
-    file and the lock; pages that need the checks (this index, the errata) share it, and
-    a second caller waits for the first (file lock) instead of computing them again.
+    The result is pickled keyed by a hash of every package source file and the lock, in
+    ``$FLAPPING_BOOK_CACHE`` (the build sets it to ``cache/`` beside the executed notebooks)
+    or else ``_build/cache/``; pages that need the checks (this index, the errata) share
+    it, and a second caller waits for the first (file lock) instead of computing them again.
     """
     import fcntl
     import hashlib
@@ -53,7 +55,7 @@ def cached_checks(root: Path = ROOT):
     h = hashlib.sha256()
     for f in sorted((root / "src" / "flapping_formations").rglob("*.py")) + [root / "environment.lock"]:
         h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes())
-    cache = root / "_build" / "cache"
+    cache = Path(os.environ["FLAPPING_BOOK_CACHE"]) if os.environ.get("FLAPPING_BOOK_CACHE") else root / "_build" / "cache"
     cache.mkdir(parents=True, exist_ok=True)
     path = cache / f"checks-{h.hexdigest()[:20]}.pkl"
     with open(cache / "checks.lock", "w") as lock:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["output_dir", "revision", "apply_style", "save_figure", "provenance", "progress", "COLORS"]
+__all__ = ["output_dir", "revision", "apply_style", "save_figure", "show", "provenance", "progress", "COLORS"]
 
 COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2"}
 
@@ -110,8 +110,16 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
     meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),
             "revision": revision()}
     text = json.dumps(meta, sort_keys=True)
+    # Lay the figure out once and freeze it: otherwise every savefig runs the constrained
+    # layout twice (a dry-run draw, then the real one), for the PNG and again for the PDF.
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+    engine = fig.get_layout_engine()
+    if engine is not None and not isinstance(engine, PlaceHolderLayoutEngine):
+        engine.execute(fig)
+        fig.set_layout_engine("none")
     fig.savefig(out / f"{label}.png", metadata={"Title": label, "Description": text, "Software": "flapping_formations"})
     fig.savefig(out / f"{label}.pdf", metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})
+    fig._flapping_formations_png = out / f"{label}.png"
     if data:
         cols = {k: np.ravel(np.asarray(v)) for k, v in data.items()}
         n = max(len(v) for v in cols.values())
@@ -122,6 +130,24 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
             for i in range(n):
                 w.writerow([repr(float(np.real(v[i]))) if i < len(v) else "" for v in cols.values()])
     return provenance(functions, params)
+
+
+def show(fig):
+    """Show a figure saved by :func:`save_figure` in a notebook, then close it.
+
+    The notebook gets the saved PNG itself (the file that carries the metadata), at the
+    on-screen size of ``figure.dpi``, instead of a second rendering of the figure.  A figure
+    that was not saved is shown with ``matplotlib.pyplot.show``.
+    """
+    import matplotlib as mpl
+    import matplotlib.pyplot as plt
+    png = getattr(fig, "_flapping_formations_png", None)
+    if png is None or not Path(png).exists():
+        plt.show()
+        return
+    from IPython.display import Image, display
+    display(Image(filename=str(png), width=int(round(fig.get_figwidth() * mpl.rcParams["figure.dpi"]))))
+    plt.close(fig)
 
 
 def schematic():

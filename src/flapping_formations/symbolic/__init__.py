@@ -21,6 +21,8 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib
+import inspect
+import json
 import os
 import pickle
 from functools import lru_cache
@@ -143,10 +145,51 @@ def derived(name: str) -> Derived:
     raise KeyError(f"no derived expression called {name!r}; known: {sorted(registry())}")
 
 
-@lru_cache(maxsize=None)
-def numeric(name: str):
-    """The NumPy function of derived expression ``name`` (arguments in ``derived(name).args``)."""
+@lru_cache(maxsize=1)
+def _numpy_namespace() -> dict:
+    """The globals lambdify gives a ``modules="numpy"`` function (the same for every expression)."""
+    return dict(sp.lambdify([], 0, modules="numpy").__globals__)
+
+
+def _lambdified(name: str):
     rec = derived(name)
     f = sp.lambdify(rec.args, rec.expr, modules="numpy")
-    f.__doc__ = f"{rec.description}\n\nArguments: {', '.join(str(a) for a in rec.args)}"
+    return f, [str(a) for a in rec.args], rec.description
+
+
+@lru_cache(maxsize=None)
+def numeric(name: str):
+    """The NumPy function of derived expression ``name`` (arguments in ``derived(name).args``).
+
+    With the disk cache on (see :func:`derivation`) the generated source of the function is
+    kept too, so a later process compiles it again without rebuilding any SymPy expression
+    (unpickling SymPy trees re-runs their assumption queries, which costs more than deriving
+    the small ones).  Only functions whose code refers to nothing but lambdify's standard
+    NumPy namespace are kept that way.
+    """
+    folder = os.environ.get(CACHE_ENV)
+    path = Path(folder) / f"numeric.{name}-{_source_key()}.py" if folder else None
+    if path is not None and path.exists():
+        try:
+            text = path.read_text()
+            head, src = text.split("\n", 1)
+            meta = json.loads(head[2:])
+            namespace = dict(_numpy_namespace())
+            exec(compile(src, f"<flapping_formations.symbolic.numeric {name}>", "exec"), namespace)
+            f = namespace[meta["function"]]
+            args, description = meta["args"], meta["description"]
+        except Exception:  # unreadable entry: lambdify again
+            f, args, description = _lambdified(name)
+    else:
+        f, args, description = _lambdified(name)
+        if path is not None and all(n in _numpy_namespace() for n in f.__code__.co_names):
+            try:
+                meta = {"function": f.__name__, "args": args, "description": description}
+                tmp = path.with_suffix(f".{os.getpid()}.tmp")
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp.write_text("# " + json.dumps(meta) + "\n" + inspect.getsource(f))
+                tmp.replace(path)
+            except Exception:  # caching is an optimisation only
+                pass
+    f.__doc__ = f"{description}\n\nArguments: {', '.join(args)}"
     return f

@@ -185,3 +185,59 @@ def test_progress_bar_goes_to_the_build_log_not_the_book(tmp_path):
     outputs = [o for c in nb.cells for o in c.get("outputs", [])]
     assert any("total 6" in o.get("text", "") for o in outputs)
     assert not any("sweep" in o.get("text", "") for o in outputs if o.get("name") == "stderr")
+
+
+def test_kernels_are_forked_fresh_per_chapter_with_the_chapter_environment(tmp_path):
+    """Each chapter gets its own kernel process, forked from the pre-imported server (or not)."""
+    root = tmp_path
+    (root / "book").mkdir()
+    (root / "src" / "flapping_formations").mkdir(parents=True)
+    (root / "src" / "flapping_formations" / "__init__.py").write_text("")
+    (root / "environment.lock").write_text("numpy==0.0.1\n")
+    (root / "book" / "index.md").write_text("# Scratch\n")
+    probe = HEADER + textwrap.dedent("""
+        # Probe
+
+        ```{code-cell} ipython3
+        :tags: [parameters]
+        fidelity = "full"
+        ```
+
+        ```{code-cell} ipython3
+        import json, os, sys
+        print("probe", json.dumps({"pid": os.getpid(), "ppid": os.getppid(), "cwd": os.getcwd(),
+                                   "sympy_preloaded": "sympy" in sys.modules,
+                                   "output": os.environ.get("FLAPPING_FORMATIONS_OUTPUT"),
+                                   "progress": os.environ.get("FLAPPING_FORMATIONS_PROGRESS")}))
+        ```
+        """)
+    names = ["one", "two", "three"]
+    (root / "_toc.yml").write_text("format: jb-book\nroot: index\nchapters:\n" + "".join(f"  - file: {n}\n" for n in names))
+    for n in names:
+        (root / "book" / f"{n}.md").write_text(probe.replace("# Probe", f"# Probe {n}"))
+
+    def probes():
+        found = {}
+        for n in names:
+            nb = nbformat.read(root / "_build" / "site" / f"{n}.ipynb", as_version=4)
+            text = "".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", []))
+            found[n] = json.loads(re.search(r"probe (\{.*\})", text).group(1))
+        return found
+
+    started, _, out, rc = build(root, "--force")
+    assert rc == 0 and started == set(names), out
+    assert "fork server ready" in out, out
+    p = probes()
+    assert len({v["pid"] for v in p.values()}) == 3                      # a fresh process per chapter
+    assert len({v["ppid"] for v in p.values()}) == 1                     # all forked by the one server
+    assert all(v["sympy_preloaded"] for v in p.values())
+    site = str((root / "_build" / "site").resolve())
+    assert all(v["cwd"] == site for v in p.values())
+    assert all(v["output"] == site + "/figures" for v in p.values())
+    assert all(v["progress"].endswith(f"{n}.progress") for n, v in p.items())   # per-chapter variable
+
+    started, _, out, rc = build(root, "--force", "--no-kernel-server")
+    assert rc == 0 and started == set(names) and "fork server" not in out, out
+    q = probes()
+    assert not any(v["sympy_preloaded"] for v in q.values())
+    assert all(v["cwd"] == site for v in q.values())

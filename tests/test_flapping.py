@@ -61,3 +61,16 @@ def test_two_sided_array_and_fourier_roundtrip():
     g = Flapping.from_callable(lambda t: np.cos(2 * np.pi * t) / np.sqrt(2) + np.sin(6 * np.pi * t) / np.sqrt(2))
     c = g.fourier(4)
     assert np.allclose(np.abs(c), [0, 1 / (2 * np.sqrt(2)), 0, 1 / (2 * np.sqrt(2)), 0], atol=1e-14)
+
+
+def test_scalar_path_matches_vectorised(rng):
+    """The pure-Python (V, V') used by scalar ODE right-hand sides equals the array route."""
+    cases = [Flapping.cosine(), Flapping.two_frequency(),
+             Flapping.from_fourier({1: 0.3 - 0.2j, 3: 0.1j, 2: np.sqrt(0.5 - 2 * (0.13 + 0.01)) / np.sqrt(2)}),
+             Flapping.from_callable(lambda t: np.cos(2 * np.pi * t), derivative=lambda t: -2 * np.pi * np.sin(2 * np.pi * t))]
+    for f in cases:
+        for t in rng.uniform(-4, 4, 40):
+            v, dv = f.scalar(t)
+            assert isinstance(v, float) and isinstance(dv, float)
+            assert abs(v - f(np.array([t]))[0]) < 1e-14
+            assert abs(dv - f.derivative(np.array([t]))[0]) < 1e-12

@@ -136,3 +136,14 @@ def test_fourier_of_speed_half_period(leaders):
     assert 2 * abs(c[1]) == pytest.approx(float(asy.R(1.0)), rel=2e-3)   # first-order amplitude
     with pytest.raises(ValueError, match="odd harmonics"):
         solve_leader(1.0, Flapping.two_frequency()).U_fourier(3, period=0.5)
+
+
+@pytest.mark.parametrize("gamma", [0.1, 10.0])
+def test_scalar_speed_matches_vectorised(gamma, leaders, rng):
+    """Leader.U_scalar (pure-Python Clenshaw on the same panels) equals Leader.U, panel edges included."""
+    L = leaders(gamma)
+    edges = np.asarray(L._rep.edges)
+    t = np.concatenate([rng.uniform(-5, 5, 300), edges, edges[1:-1] - 1e-15, [0.0, 1.0, -1.0]])
+    got = np.array([L.U_scalar(x) for x in t])
+    assert np.max(np.abs(got - L.U(t))) < 1e-14
+    assert isinstance(L.U_scalar(0.3), float)

@@ -255,17 +255,36 @@ def log(msg: str) -> None:
         print(msg, flush=True)
 
 
-def _papermill_worker(src_nb: str, out_nb: str, params: dict, timeout: int, env: dict, cwd: str) -> None:
-    """Run papermill on one notebook in this (long-lived) worker process; errors become RuntimeError."""
+def _papermill_worker(src_nb: str, out_nb: str, params: dict, timeout: int, env: dict, cwd: str,
+                      log_path: str) -> None:
+    """Run papermill on one notebook in this (long-lived) worker process; errors become RuntimeError.
+
+    The process-level output of papermill and of the kernel it starts (which inherits this
+    process's standard streams) goes to ``log_path``, as it went to a captured pipe when
+    each chapter ran in its own papermill process; a failure quotes its end.
+    """
     os.environ.clear()
     os.environ.update(env)
     import papermill
-    try:
-        papermill.execute_notebook(src_nb, out_nb, parameters=params, kernel_name="python3", cwd=cwd,
-                                   execution_timeout=timeout, progress_bar=False, log_output=False)
-    except Exception as exc:  # papermill's exception types do not always survive pickling
-        lines = [f"{type(exc).__name__}: {exc}"]
-        raise RuntimeError("\n".join("\n".join(lines).strip().splitlines()[-25:])) from None
+    saved = [os.dup(1), os.dup(2)]
+    with open(log_path, "w") as log_file:
+        os.dup2(log_file.fileno(), 1)
+        os.dup2(log_file.fileno(), 2)
+        try:
+            papermill.execute_notebook(src_nb, out_nb, parameters=params, kernel_name="python3", cwd=cwd,
+                                       execution_timeout=timeout, progress_bar=False, log_output=False)
+            error = None
+        except Exception as exc:  # papermill's exception types do not always survive pickling
+            error = f"{type(exc).__name__}: {exc}"
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+    if error is not None:
+        raise RuntimeError("\n".join(error.strip().splitlines()[-25:]))
 
 
 _WORKERS = None
@@ -292,8 +311,9 @@ def execute(name: str, src_nb: Path, out_dir: Path, params: dict, timeout: int, 
         progress_file.write_text("")
         env["FLAPPING_FORMATIONS_PROGRESS"] = str(progress_file)
     try:
+        log_path = (progress_file or out_nb).with_suffix(".log")
         _workers(jobs).submit(_papermill_worker, str(src_nb), str(out_nb), params, timeout, env,
-                              str(out_dir)).result()
+                              str(out_dir), str(log_path)).result()
     except RuntimeError as exc:
         raise RuntimeError(f"chapter '{name}' failed; executed notebook with the failing cell: {out_nb}\n{exc}")
     slowest = _tag_injected(out_nb)
@@ -369,14 +389,14 @@ def start_kernel_server(env: dict, base: Path):
     import tempfile
     sockdir = Path(tempfile.mkdtemp(prefix="ff-kernels-"))  # short path: UNIX sockets allow ~100 bytes
     sock = sockdir / "server.sock"
-    proc = subprocess.Popen([sys.executable, str(TOOLS / "kernel_forkserver.py"), "serve", str(sock)], env=env,
-                            stdin=subprocess.DEVNULL)
+    script = Path(__file__).resolve().parent / "kernel_forkserver.py"   # the build's own tools, whatever --root is
+    proc = subprocess.Popen([sys.executable, str(script), "serve", str(sock)], env=env, stdin=subprocess.DEVNULL)
     return {"proc": proc, "socket": sock, "dir": sockdir, "jupyter": base / "jupyter"}
 
 
 def wait_kernel_server(server: dict, env: dict, timeout: float = 60.0) -> None:
     """Wait until the server listens, then point the ``python3`` kernelspec at it (via ``JUPYTER_PATH``)."""
-    sys.path.insert(0, str(TOOLS))
+    sys.path.insert(0, str(Path(__file__).resolve().parent))   # the build's own tools, whatever --root is
     import kernel_forkserver
     t0 = time.perf_counter()
     while not server["socket"].exists():

@@ -34,7 +34,9 @@ import sys
 PRELOAD = ("numpy", "scipy.integrate", "scipy.optimize", "scipy.linalg", "scipy.fft", "scipy.special",
            "matplotlib", "matplotlib.pyplot", "matplotlib.backends.backend_agg", "matplotlib.backends.backend_pdf",
            "sympy", "IPython", "ipykernel.kernelapp", "ipykernel.ipkernel", "matplotlib_inline.backend_inline",
-           "yaml", "PIL.Image")
+           "yaml", "PIL.Image", "ipykernel.debugger", "IPython.core.debugger", "IPython.core.completerlib",
+           "IPython.extensions.storemagic", "sqlite3", "psutil", "tornado.gen", "tornado.locks", "tornado.queues",
+           "tornado.platform.asyncio")
 
 
 def _recv_fds(sock, msglen, maxfds):
@@ -72,8 +74,17 @@ def _child(conn, request, fds):
             select.select([pidfd], [], [])
             os._exit(1)
         threading.Thread(target=watch, daemon=True, name="client-watch").start()
+    argv = list(request["argv"][1:])
+    # settings that ipykernel and Matplotlib read from the environment at import time (in the
+    # server, before this request existed) are applied again from the request's environment
+    if os.environ.get("JPY_PARENT_PID"):
+        argv.append(f"--IPKernelApp.parent_handle={int(os.environ['JPY_PARENT_PID'])}")
+    if os.environ.get("MPLBACKEND") and "matplotlib" in sys.modules:
+        sys.modules["matplotlib"].rcParams["backend"] = os.environ["MPLBACKEND"]
+    if sys.path and sys.path[0] == os.path.dirname(os.path.abspath(__file__)):
+        del sys.path[0]  # this script's folder, not a kernel's path entry
     from ipykernel import kernelapp
-    kernelapp.launch_new_instance(argv=request["argv"][1:])
+    kernelapp.launch_new_instance(argv=argv)
     os._exit(0)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 from functools import lru_cache
 
 import numpy as np
@@ -24,13 +25,13 @@ def lobatto(p: int):
 
 def clenshaw(coef: np.ndarray, idx: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Evaluate sum_k coef[idx, k] T_k(x) for per-point panel indices ``idx``."""
-    n = coef.shape[1]
+    c = coef[idx]                      # gather each point's coefficients once (not once per degree)
     b1 = np.zeros_like(x)
     b2 = np.zeros_like(x)
     x2 = 2 * x
-    for k in range(n - 1, 0, -1):
-        b1, b2 = coef[idx, k] + x2 * b1 - b2, b1
-    return coef[idx, 0] + x * b1 - b2
+    for k in range(coef.shape[1] - 1, 0, -1):
+        b1, b2 = c[..., k] + x2 * b1 - b2, b1
+    return c[..., 0] + x * b1 - b2
 
 
 class PiecewiseChebyshev:
@@ -55,6 +56,10 @@ class PiecewiseChebyshev:
         self.total = float(self.cum[-1])
         for arr in (self.edges, self.h, self.coef, self.icoef, self.cum):
             arr.setflags(write=False)
+        # plain-Python copies for scalar evaluation inside scalar ODE right-hand sides
+        self._edges_list = self.edges.tolist()
+        self._h_list = self.h.tolist()
+        self._coef_lists = [row[::-1].tolist() for row in self.coef]   # highest degree first
 
     def locate(self, tau: np.ndarray):
         """Panel index and local coordinate in [-1, 1] for points tau in [0, 1]."""
@@ -66,6 +71,21 @@ class PiecewiseChebyshev:
     def value(self, tau):
         idx, x = self.locate(tau)
         return clenshaw(self.coef, idx, x)
+
+    def scalar_value(self, tau: float) -> float:
+        """:meth:`value` at one point ``tau`` in [0, 1], in pure Python (no array overhead)."""
+        idx = bisect.bisect_right(self._edges_list, tau) - 1
+        if idx < 0:
+            idx = 0
+        elif idx >= len(self._h_list):
+            idx = len(self._h_list) - 1
+        x = 2.0 * (tau - self._edges_list[idx]) / self._h_list[idx] - 1.0
+        c = self._coef_lists[idx]
+        x2 = 2.0 * x
+        b1 = b2 = 0.0
+        for ck in c[:-1]:
+            b1, b2 = ck + x2 * b1 - b2, b1
+        return c[-1] + x * b1 - b2
 
     def integral(self, tau):
         idx, x = self.locate(tau)

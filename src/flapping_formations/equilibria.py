@@ -25,6 +25,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
@@ -163,27 +165,31 @@ class EmergentOrbit:
     residual: float
 
 
-def _orbit_period(leader, chi, sg, s0, U0, t_eval=None):
+def _orbit_period(leader, chi, sg, s0, U0, dense=False):
+    """One period of the follower with its variational matrix (scalar RHS in plain Python floats)."""
     g, f = leader.gamma, leader.flapping
+    U_s = leader.U_scalar
+    fs = f.scalar
 
     def rhs(t, y):
-        s, u, a, b, c, e = y                     # state and the variational matrix [[a, c], [b, e]]
-        U1s = leader.U(s)
-        ex = np.exp(-(t - s) / chi)
-        B = sg * f(t) - f(s) * ex
-        dB = -(f.derivative(s) + f(s) / chi) * ex
-        j11 = -u * leader.dU(s) / U1s**2
+        s, u, a, b, c, e = y.tolist()        # state and the variational matrix [[a, c], [b, e]]
+        U1s = U_s(s)
+        Vs, dVs = fs(s)
+        Vt = fs(t)[0]
+        ex = math.exp(-(t - s) / chi)
+        B = sg * Vt - Vs * ex
+        dB = -(dVs + Vs / chi) * ex
+        dU1s = g * (2 * Vs * Vs - U1s * math.sqrt(U1s))
+        j11 = -u * dU1s / (U1s * U1s)
         j12 = 1 / U1s
         j21 = 4 * g * B * dB
-        j22 = -1.5 * g * np.sqrt(abs(u))
-        return [u / U1s, g * (2 * B * B - u * np.sqrt(abs(u))),
-                j11 * a + j12 * b, j21 * a + j22 * b, j11 * c + j12 * e, j21 * c + j22 * e]
+        ru = math.sqrt(abs(u))
+        j22 = -1.5 * g * ru
+        return np.array([u / U1s, g * (2 * B * B - u * ru),
+                         j11 * a + j12 * b, j21 * a + j22 * b, j11 * c + j12 * e, j21 * c + j22 * e])
 
-    def vrhs(t, y):
-        return np.array([float(np.asarray(v).ravel()[0]) if np.ndim(v) else float(v) for v in rhs(t, y)])
-
-    sol = solve_ivp(vrhs, (0.0, 1.0), [s0, U0, 1.0, 0.0, 0.0, 1.0], method="DOP853", rtol=1e-12, atol=1e-14,
-                    t_eval=t_eval)
+    sol = solve_ivp(rhs, (0.0, 1.0), [s0, U0, 1.0, 0.0, 0.0, 1.0], method="DOP853", rtol=1e-12, atol=1e-14,
+                    dense_output=dense)
     if not sol.success:
         raise RuntimeError(f"emergent-orbit integration failed: {sol.message}")
     return sol
@@ -214,7 +220,7 @@ def emergent_orbit(leader: Leader, chi, phase="in-phase", d_guess=None, *, tol: 
     d_guess = positive("d_guess", d_guess)
     z = np.array([float(leader.X_inv(-d_guess)), leader.U0])
     for _ in range(40):
-        sol = _orbit_period(leader, chi, sg, z[0], z[1])
+        sol = _orbit_period(leader, chi, sg, z[0], z[1], dense=True)
         y = sol.y[:, -1]
         r = np.array([y[0] - z[0] - 1.0, y[1] - z[1]])
         M = np.array([[y[2], y[4]], [y[3], y[5]]])
@@ -226,15 +232,15 @@ def emergent_orbit(leader: Leader, chi, phase="in-phase", d_guess=None, *, tol: 
         raise RuntimeError(f"emergent periodic orbit not found from d_guess = {d_guess:g} (residual "
                            f"{np.max(np.abs(r)):.2e}); try a guess closer to a root of the averaged condition")
     tt = np.linspace(0.0, 1.0, n_out + 1)
-    sol = _orbit_period(leader, chi, sg, z[0], z[1], t_eval=tt)
-    gap = leader.X(tt) - leader.X(sol.y[0])
+    s_t = sol.sol(tt)[0]                     # the converged run (the loop stops before updating z)
+    gap = leader.X(tt) - leader.X(s_t)
     mu = _eig2(M[None])[0]
     w = np.full(tt.size, 1.0 / n_out)
     w[[0, -1]] *= 0.5
     for a in (mu, tt, gap):
         a.setflags(write=False)
     return EmergentOrbit(gamma=leader.gamma, chi=chi, phase=phase, mean_gap=float(w @ gap),
-                         delay_mean=float(w @ (tt - sol.y[0])), multipliers=mu,
+                         delay_mean=float(w @ (tt - s_t)), multipliers=mu,
                          stable=bool(np.max(np.abs(mu)) < 1), s0=float(z[0]), U0=float(z[1]), t=tt, gap=gap,
                          residual=float(np.max(np.abs(r))))
 

@@ -10,6 +10,7 @@ silently ignored.
 
 from __future__ import annotations
 
+import math
 from typing import Callable, Mapping
 
 import numpy as np
@@ -35,7 +36,7 @@ class Flapping:
         A short human-readable description, used in captions.
     """
 
-    __slots__ = ("_k", "_c", "_func", "_dfunc", "mean_square", "scale", "label", "_probe")
+    __slots__ = ("_k", "_c", "_func", "_dfunc", "mean_square", "scale", "label", "_probe", "_scalar_terms")
 
     def __init__(self, *, k=None, c=None, func=None, dfunc=None, label="", normalize="check"):
         if normalize not in ("check", True, False):
@@ -47,6 +48,7 @@ class Flapping:
         self.label = label
         self.scale = 1.0
         self._probe = None
+        self._scalar_terms = None
         ms = self._mean_square()
         if not np.isfinite(ms) or ms <= 0:
             raise ValueError(f"flapping velocity must be non-zero with finite mean square; got {ms!r}")
@@ -163,6 +165,22 @@ class Flapping:
             ph = 2 * np.pi * k * t
             out += 2 * (c.real * np.cos(ph) - c.imag * np.sin(ph))
         return self.scale * out
+
+    def scalar(self, t: float) -> tuple[float, float]:
+        """(V(t), V'(t)) at one time, as Python floats (for scalar ODE right-hand sides)."""
+        t = float(t)
+        if self._c is None:
+            ta = np.array([t])
+            return float(self(ta)[0]), float(self.derivative(ta)[0])
+        if self._scalar_terms is None:
+            self._scalar_terms = [(2 * math.pi * int(k), float(c.real), float(c.imag))
+                                  for k, c in zip(self._k, self._c)]
+        v = dv = 0.0
+        for w, cr, ci in self._scalar_terms:
+            cs, sn = math.cos(w * t), math.sin(w * t)
+            v += cr * cs - ci * sn
+            dv -= w * (cr * sn + ci * cs)
+        return 2 * self.scale * v, 2 * self.scale * dv
 
     def derivative(self, t):
         """V'(t), vectorised over ``t``."""

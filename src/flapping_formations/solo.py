@@ -12,6 +12,8 @@ polynomial.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -140,6 +142,11 @@ class Leader:
         r"""Propulsive speed :math:`U_1(t)`, same shape as ``t``."""
         t = np.asarray(t, dtype=float)
         return self._rep.value(t - np.floor(t))
+
+    def U_scalar(self, t: float) -> float:
+        """:meth:`U` at one time, as a Python float (for scalar ODE right-hand sides)."""
+        t = float(t)
+        return self._rep.scalar_value(t - math.floor(t))
 
     def dU(self, t):
         r"""Acceleration :math:`\dot U_1=\gamma(2V_1^2-U_1^{3/2})`, same shape as ``t``."""

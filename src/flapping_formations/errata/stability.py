@@ -138,13 +138,13 @@ def checks() -> list[Check]:
         L = solve_leader(g)
         mx = floquet_map(L, dvals, [1.0])[:, :, 0]
         fl_in, fl_out = mx[0] < 1, mx[1] < 1
-        runs = perturbed_follower(L, np.repeat(dvals, 2), 1.0, np.tile([1, -1], 9), 1e-4, 10.0)
+        runs = perturbed_follower(L, np.repeat(dvals, 2), 1.0, np.tile([1, -1], 9), 1e-4, 10.0, rtol=1e-8)
         ret = np.array([o == "returns" for o in runs.outcome]).reshape(9, 2)
         claim_in = dvals < 0.45
         good &= bool(np.all(fl_in == claim_in) and np.all(fl_out == ~claim_in) and np.all(ret[:, 0] == claim_in)
                      and np.all(ret[:, 1] == ~claim_in))
         notes.append(f"gamma = {g:g}: in phase Floquet-stable at d = {dvals[fl_in].tolist()}, out of phase at "
-                     f"{dvals[fl_out].tolist()}; nonlinear runs (epsilon = 1e-4, t <= 10) return to d for "
+                     f"{dvals[fl_out].tolist()}; nonlinear runs (epsilon = 1e-4, t <= 10, rtol = 1e-8) return to d for "
                      f"in phase at {dvals[ret[:, 0]].tolist()} and out of phase at {dvals[ret[:, 1]].tolist()}")
     out.append(Check(
         key="appendix-d-sweep", where="appendix AppStability, figure numerical_stability",

@@ -78,7 +78,7 @@ def derivation(func):
             fcntl.flock(lock, fcntl.LOCK_EX)
             if path.exists():
                 try:
-                    wrapper.cache.append(pickle.loads(path.read_bytes()))
+                    wrapper.cache.append(_load(path.read_bytes()))
                     return wrapper.cache[0]
                 except Exception:  # unreadable cache entry: derive again
                     pass
@@ -95,6 +95,23 @@ def derivation(func):
     wrapper.cache = []
     wrapper.cache_clear = wrapper.cache.clear
     return wrapper
+
+
+def _load(data: bytes):
+    """Unpickle derived SymPy objects exactly as they were derived.
+
+    A pickled expression is rebuilt by calling its constructors, which normally evaluate
+    again: that re-runs assumption queries (slow) and can rewrite the expression (for
+    example ``re(a + b)`` split into parts), so the cached and the freshly derived forms
+    would differ.  Rebuilding with evaluation off gives back the derived trees unchanged;
+    the constructor cache filled meanwhile holds unevaluated results, so it is cleared.
+    """
+    from sympy.core.cache import clear_cache
+    try:
+        with sp.evaluate(False):
+            return pickle.loads(data)
+    finally:
+        clear_cache()
 
 
 class Derived:

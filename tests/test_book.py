@@ -130,29 +130,8 @@ def test_captions_name_functions_and_parameters(book, toc):
     assert n > 0
 
 
-def _pdf_string(pdf: bytes, key: bytes):
-    """The literal string value of an entry of the PDF Info dictionary (balanced parentheses, escapes)."""
-    i = pdf.find(key + b" (")
-    if i < 0:
-        return None
-    i += len(key) + 2
-    out, depth = bytearray(), 1
-    while i < len(pdf):
-        ch = pdf[i:i + 1]
-        if ch == b"\\":
-            out += pdf[i + 1:i + 2]
-            i += 2
-            continue
-        depth += {b"(": 1, b")": -1}.get(ch, 0)
-        if depth == 0:
-            return out.decode("latin-1")
-        out += ch
-        i += 1
-    return None
-
-
 def test_figure_files_carry_parameters_and_revision(book, toc):
-    """PNG tEXt and PDF Subject hold label, functions, parameters, revision; the CSV holds the data."""
+    """PNG tEXt holds label, functions, parameters, revision (the PDF Subject: see test_figures)."""
     from PIL import Image
     labels = [lab for name in toc for lab in _saved_labels(book, name)]
     assert labels
@@ -161,10 +140,8 @@ def test_figure_files_carry_parameters_and_revision(book, toc):
         meta = json.loads(Image.open(png).info["Description"])
         assert meta["label"] == label and meta["functions"] and meta["revision"] not in ("", "unknown")
         assert isinstance(meta["parameters"], dict) and meta["parameters"]
-        pdf = (book.site / "figures" / f"{label}.pdf").read_bytes()
-        subject = _pdf_string(pdf, b"/Subject")
-        assert subject is not None, f"{label}.pdf has no Subject"
-        assert json.loads(subject) == meta
+        # the quick book (built here) writes no PDF copies; test_figures checks save_figure's PDFs
+        assert not (book.site / "figures" / f"{label}.pdf").exists(), label
         # the HTML copy sits where the caption says it is
         assert (book.html / "figures" / f"{label}.png").exists()
 

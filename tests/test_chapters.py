@@ -36,9 +36,8 @@ def test_chapter_executed_with_figures(executed, name):
             assert o.get("output_type") != "error", (name, o.get("ename"), o.get("evalue"))
     labels = re.findall(r'save_figure\(\s*fig\s*,\s*"([^"]+)"', (ROOT / "book" / f"{name}.md").read_text())
     for label in labels:
-        for ext in ("png", "pdf"):
-            f = out / "figures" / f"{label}.{ext}"
-            assert f.exists() and f.stat().st_size > 1000, f
+        f = out / "figures" / f"{label}.png"     # quick fidelity: PNG (and CSV), no PDF copy
+        assert f.exists() and f.stat().st_size > 1000, f
 
 
 def test_figure_metadata_carries_parameters(executed):

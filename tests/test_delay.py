@@ -175,3 +175,18 @@ def test_errata_checks_of_the_formulations():
     assert all(c.verdict == "agrees" and c.chapter == "formulations" for c in checks.values())
     assert checks["formulations_equivalent"].numbers["max_gap_difference"] < 1e-9
     assert checks["formulations_tn_equation"].numbers["max_tn_difference"] < 1e-9
+
+
+def test_periodic_table_small_vectors_are_bit_identical_to_the_array_route(rng):
+    """vector() evaluates a few points in pure Python: same recurrence, same floating-point result."""
+    from flapping_formations import delay
+    f = ff.Flapping.two_frequency()
+    tab = PeriodicTable(lambda t: np.stack([f(t), f.derivative(t), 2 * f(t)]), 3)
+    for m in (1, 3, delay._SMALL, delay._SMALL + 1, 40):
+        rows = rng.integers(0, 3, m)
+        t = rng.uniform(-3, 3, m)
+        got = tab.vector(rows, t)
+        k, x = tab._locate(t)
+        ref = delay._clenshaw(tab.coef[rows, k, :], x)      # the array route, always
+        assert got.shape == (m,) and np.array_equal(got, ref), m
+        assert np.max(np.abs(got - np.stack([f(t), f.derivative(t), 2 * f(t)])[rows, np.arange(m)])) < 1e-11

@@ -376,6 +376,29 @@ def _write_stamps(path: Path, updates: dict) -> None:
         tmp.replace(path)
 
 
+def schedule(todo: list) -> list:
+    """Order the chapters to run: longest first, for the best use of the cores.
+
+    Durations come from the previous run (the stamps).  A chapter never run before is
+    estimated from its source length, except for pages that share the errata checks
+    (``cached_checks``, computed once by whichever asks first): the first such page goes
+    first (it computes them, the longest job of a build), the others last (they would only
+    wait for it while holding a worker).
+    """
+    first_checks = next((item[0] for item in todo if item[4] is None
+                         and "cached_checks(" in (BOOK / f"{item[0]}.md").read_text()), None)
+
+    def expected(item):
+        name, *_, seconds = item
+        if seconds is not None:
+            return seconds
+        text = (BOOK / f"{name}.md").read_text()
+        if "cached_checks(" in text:
+            return float("inf") if name == first_checks else 0.0
+        return len(text) / 2000.0
+    return sorted(todo, key=lambda item: -expected(item))
+
+
 def start_kernel_server(env: dict, base: Path):
     """Start the kernel fork server (``kernel_forkserver.py``) and its ``python3`` kernelspec.
 
@@ -457,6 +480,8 @@ def run(args) -> int:
     env = dict(os.environ)
     env["FLAPPING_FORMATIONS_OUTPUT"] = str(fig_dir)
     env["FLAPPING_FORMATIONS_REVISION"] = _revision()
+    # every figure as PNG (shown on the page) and CSV; the PDF copies only in the published book
+    env["FLAPPING_FORMATIONS_FIGURE_FORMATS"] = "png" if args.fidelity == "quick" else "png,pdf"
     env["FLAPPING_BOOK_ROOT"] = str(ROOT)
     # SymPy derivations run once per source version and are shared by the chapters
     env["FLAPPING_BOOK_CACHE"] = str(site.parent / "cache")  # the errata checks, shared by index and errata
@@ -493,8 +518,8 @@ def run(args) -> int:
         if not args.force and prev.get("hash") == h and (site / f"{name}.ipynb").exists():
             log(f"[cached]   {name}")
             continue
-        todo.append((name, nb, nb_bytes, params, prev.get("seconds", 1e9)))
-    todo.sort(key=lambda item: -item[4])  # longest first: best use of the cores
+        todo.append((name, nb, nb_bytes, params, prev.get("seconds")))
+    todo = schedule(todo)
 
     failures = []
     if server is not None and todo:
@@ -590,7 +615,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="folder for executed notebooks (default _build/site); the HTML then goes "
                                   "to <out>/../_build/html")
     ap.add_argument("--root", help="source tree to build (default: this repository, or $FLAPPING_BOOK_ROOT)")
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--jobs", type=int, default=(os.cpu_count() or 2) + 1,
+                    help="chapters executed at once (default: cores + 1, which hides kernel start-up latency)")
     ap.add_argument("--no-kernel-server", dest="kernel_server", action="store_false",
                     help="start every kernel the ordinary way instead of forking it from a pre-imported server")
     ap.add_argument("--timeout", type=int, default=600, help="per-cell timeout in seconds")

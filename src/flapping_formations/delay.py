@@ -48,6 +48,9 @@ _NODES = np.cos(np.pi * (np.arange(_DEG + 1) + 0.5) / (_DEG + 1))[::-1]   # firs
 _TO_COEF = np.linalg.inv(C.chebvander(_NODES, _DEG))
 
 
+_SMALL = 12        # PeriodicTable.vector evaluates up to this many points in pure Python
+
+
 def _clenshaw(coef, x):
     """sum_k coef[..., k] T_k(x), vectorised (coef has the series on its last axis)."""
     b1 = np.zeros_like(x)
@@ -106,7 +109,12 @@ class PeriodicTable:
 
     def vector(self, rows, t):
         """Row ``rows[i]`` at time ``t[i]`` (equal-shape 1-D arrays)."""
-        k, x = self._locate(np.asarray(t, dtype=float))
+        t = np.asarray(t, dtype=float)
+        if t.ndim == 1 and t.size <= _SMALL:
+            # a few points (one per flyer): the same recurrence in plain Python is faster than
+            # ~50 NumPy calls on tiny arrays, and gives bit-identical results
+            return np.array([self.scalar(int(r), x) for r, x in zip(rows, t.tolist())])
+        k, x = self._locate(t)
         return _clenshaw(self.coef[rows, k, :], x)
 
     def scalar(self, row: int, t: float) -> float:

@@ -1,8 +1,8 @@
 """Figure output: one style, one output folder, and provenance attached to every figure.
 
-Each figure of the book is saved as PNG and PDF named after the paper's LaTeX label,
-with its parameters and the source revision in the file metadata, and its plotted
-data beside it as CSV.  The output folder is resolved here and nowhere else: the
+Each figure of the book is saved as PNG (and PDF, see :func:`figure_formats`) named
+after the paper's LaTeX label, with its parameters and the source revision in the file
+metadata, and its plotted data beside it as CSV.  The output folder is resolved here and nowhere else: the
 environment variable ``FLAPPING_FORMATIONS_OUTPUT`` if set (the book build sets it),
 otherwise ``_build/figures`` under the current directory.
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["output_dir", "revision", "apply_style", "save_figure", "show", "provenance", "progress", "COLORS"]
+__all__ = ["output_dir", "revision", "apply_style", "figure_formats", "save_figure", "show", "provenance", "progress", "COLORS"]
 
 COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2"}
 
@@ -86,8 +86,26 @@ def _fmt(v):
     return str(v)
 
 
-def save_figure(fig, label: str, *, functions, params: dict, data: dict | None = None) -> str:
-    """Save ``fig`` as ``<label>.png`` and ``<label>.pdf`` with metadata, and ``data`` as CSV.
+FORMATS_ENV = "FLAPPING_FORMATIONS_FIGURE_FORMATS"
+
+
+def figure_formats() -> tuple[str, ...]:
+    """File formats :func:`save_figure` writes: ``$FLAPPING_FORMATIONS_FIGURE_FORMATS`` or ``png,pdf``.
+
+    PNG is always among them (the notebook shows it); the book build drops the PDF at quick
+    fidelity, where the book is a check of the pages rather than a publication.
+    """
+    raw = os.environ.get(FORMATS_ENV, "png,pdf")
+    fmts = tuple(dict.fromkeys(f.strip().lower() for f in raw.split(",") if f.strip()))
+    if "png" not in fmts or any(f not in ("png", "pdf") for f in fmts):
+        raise ValueError(f"{FORMATS_ENV} must be 'png' or 'png,pdf' (comma-separated formats, png required); "
+                         f"got {raw!r}")
+    return fmts
+
+
+def save_figure(fig, label: str, *, functions, params: dict, data: dict | None = None,
+                formats: tuple[str, ...] | None = None) -> str:
+    """Save ``fig`` as ``<label>.png`` (and ``<label>.pdf``) with metadata, and ``data`` as CSV.
 
     Parameters
     ----------
@@ -100,25 +118,45 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
         Parameter values (recorded in metadata and caption).
     data : dict of str -> 1-D array, optional
         Columns of plotted data; columns of unequal length are padded with blanks.
+    formats : tuple of str, optional
+        ``("png",)`` or ``("png", "pdf")``; default :func:`figure_formats`.
 
     Returns
     -------
     str
         The provenance sentence for the caption.
     """
+    if formats is None:
+        formats = figure_formats()
+    elif "png" not in formats or any(f not in ("png", "pdf") for f in formats):
+        raise ValueError(f"formats must be ('png',) or ('png', 'pdf'); got {formats!r}")
     out = output_dir()
     meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),
             "revision": revision()}
     text = json.dumps(meta, sort_keys=True)
     # Lay the figure out once and freeze it: otherwise every savefig runs the constrained
     # layout twice (a dry-run draw, then the real one), for the PNG and again for the PDF.
+    # The layout is computed at the PNG's resolution, so the PNG is exactly what a plain
+    # savefig would write (text extents, hence margins, depend slightly on the dpi).
+    import matplotlib as mpl
     from matplotlib.layout_engine import PlaceHolderLayoutEngine
     engine = fig.get_layout_engine()
     if engine is not None and not isinstance(engine, PlaceHolderLayoutEngine):
-        engine.execute(fig)
+        save_dpi = mpl.rcParams["savefig.dpi"]
+        screen_dpi = fig.dpi
+        if save_dpi != "figure":
+            fig.dpi = float(save_dpi)
+        try:
+            engine.execute(fig)
+        finally:
+            fig.dpi = screen_dpi
         fig.set_layout_engine("none")
     fig.savefig(out / f"{label}.png", metadata={"Title": label, "Description": text, "Software": "flapping_formations"})
-    fig.savefig(out / f"{label}.pdf", metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})
+    pdf = out / f"{label}.pdf"
+    if "pdf" in formats:
+        fig.savefig(pdf, metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})
+    else:
+        pdf.unlink(missing_ok=True)  # never leave a PDF of an earlier run beside a newer PNG
     fig._flapping_formations_png = out / f"{label}.png"
     if data:
         cols = {k: np.ravel(np.asarray(v)) for k, v in data.items()}
@@ -220,8 +258,9 @@ def schematic():
 def caption(label: str, text: str, provenance_sentence: str):
     """A Markdown caption block for a figure shown in a chapter (IPython display object)."""
     from IPython.display import Markdown
-    return Markdown(f"**Figure `{label}`.** {text}\n\n<small>{provenance_sentence} "
-                    f"Files: `figures/{label}.png`, `.pdf`, `.csv`.</small>")
+    present = [ext for ext in ("png", "pdf", "csv") if (output_dir() / f"{label}.{ext}").exists()] or ["png"]
+    files = f"`figures/{label}.{present[0]}`" + "".join(f", `.{ext}`" for ext in present[1:])
+    return Markdown(f"**Figure `{label}`.** {text}\n\n<small>{provenance_sentence} Files: {files}.</small>")
 
 
 def progress(iterable, desc: str = "", total: int | None = None):

@@ -232,17 +232,28 @@ class SpectralLeader:
         return G
 
     def evaluate(self, t, G):
-        r""":math:`e^{-\psi/\chi}\sum_k\hat h_kG(k)e^{2\pi ik\xi(t)}` at times ``t``; G of shape (M,)."""
+        r""":math:`e^{-\psi/\chi}\sum_k\hat h_kG(k)e^{2\pi ik\xi(t)}` at times ``t``; G of shape (M,).
+
+        Only the real part is wanted, and :math:`\mathrm{Re}(c_ke^{ik\theta})+\mathrm{Re}(c_{-k}e^{-ik\theta})
+        =\mathrm{Re}((c_k+\bar c_{-k})e^{ik\theta})` exactly, so each pair of modes is summed
+        once, with real cosines and sines (half the work of the two-sided complex sum).
+        """
         t = np.asarray(t, dtype=float)
         xi = self.leader.X(t) / self.leader.mean_speed
         coef = self.h_hat * G
-        out = np.empty(t.shape)
+        M = self.M
+        kpos = np.arange(1, (M + 1) // 2)                     # k = 1 .. ceil(M/2) - 1, paired with -k
+        b = coef[1:kpos.size + 1] + np.conj(coef[M - kpos])
         flat_xi, flat_t = xi.ravel(), t.ravel()
-        res = out.ravel()
-        step = max(1, 2**22 // self.M)
+        res = np.empty(flat_xi.size)
+        step = max(1, 2**22 // M)
         for s in range(0, flat_xi.size, step):
-            ph = np.exp(2j * np.pi * np.outer(flat_xi[s:s + step], self.k))
-            res[s:s + step] = np.real(ph @ coef)
+            x = flat_xi[s:s + step]
+            th = (2 * np.pi) * np.outer(x, kpos)
+            r = coef[0].real + np.cos(th) @ b.real - np.sin(th) @ b.imag
+            if M % 2 == 0:                                    # the unpaired mode k = -M/2
+                r += np.real(coef[M // 2] * np.exp(-1j * np.pi * M * x))
+            res[s:s + step] = r
         return (res * np.exp(-(flat_t - flat_xi) / self.chi)).reshape(t.shape)
 
     def fourier_matrix(self, k_max: int):

@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 FIDELITY ?= full
-JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+JOBS ?=                # chapters executed at once; empty: build.py's default (cores + 1)
 export MPLBACKEND := Agg
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
@@ -26,10 +26,10 @@ $(STAMP): environment.lock pyproject.toml
 	touch $(STAMP)
 
 book: $(STAMP)
-	$(PY) book/_tools/build.py --fidelity $(FIDELITY) --jobs $(JOBS)
+	$(PY) book/_tools/build.py --fidelity $(FIDELITY) $(if $(JOBS),--jobs $(JOBS))
 
 quick-book: $(STAMP)
-	$(PY) book/_tools/build.py --fidelity quick --jobs $(JOBS)
+	$(PY) book/_tools/build.py --fidelity quick $(if $(JOBS),--jobs $(JOBS))
 
 # make chapter NAME=solo-flyer PARAMS="gamma_values=[1,5]"
 chapter: $(STAMP)

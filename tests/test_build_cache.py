@@ -207,6 +207,9 @@ def test_kernels_are_forked_fresh_per_chapter_with_the_chapter_environment(tmp_p
         import json, os, sys
         print("probe", json.dumps({"pid": os.getpid(), "ppid": os.getppid(), "cwd": os.getcwd(),
                                    "sympy_preloaded": "sympy" in sys.modules,
+                                   "user_names": sorted(k for k in globals() if not k.startswith("_")),
+                                   "app": [getattr(__import__("ipykernel.kernelapp").kernelapp.IPKernelApp.instance(), a)
+                                           for a in ("module_to_run", "code_to_run", "file_to_run", "extra_args")],
                                    "output": os.environ.get("FLAPPING_FORMATIONS_OUTPUT"),
                                    "progress": os.environ.get("FLAPPING_FORMATIONS_PROGRESS")}))
         ```
@@ -240,4 +243,7 @@ def test_kernels_are_forked_fresh_per_chapter_with_the_chapter_environment(tmp_p
     assert rc == 0 and started == set(names) and "fork server" not in out, out
     q = probes()
     assert not any(v["sympy_preloaded"] for v in q.values())
+    # the forked kernel was told and given what an ordinary kernel is (no module run at start-up)
+    assert all(p[n]["user_names"] == q[n]["user_names"] and p[n]["app"] == q[n]["app"] for n in names), (p, q)
+    assert q["one"]["app"] == ["", "", "", []]
     assert all(v["cwd"] == site for v in q.values())

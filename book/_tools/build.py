@@ -296,7 +296,13 @@ def _workers(n: int):
     if _WORKERS is None:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
-        _WORKERS = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+        # forked from a clean server process that imported papermill once (not from this
+        # multi-threaded process, and without one fresh interpreter per worker)
+        ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods()
+                                          else "spawn")
+        if ctx.get_start_method() == "forkserver":
+            ctx.set_forkserver_preload(["papermill", "nbclient", "jupyter_client"])
+        _WORKERS = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
     return _WORKERS
 
 

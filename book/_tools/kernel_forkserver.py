@@ -36,7 +36,8 @@ PRELOAD = ("numpy", "scipy.integrate", "scipy.optimize", "scipy.linalg", "scipy.
            "sympy", "IPython", "ipykernel.kernelapp", "ipykernel.ipkernel", "matplotlib_inline.backend_inline",
            "yaml", "PIL.Image", "ipykernel.debugger", "IPython.core.debugger", "IPython.core.completerlib",
            "IPython.extensions.storemagic", "sqlite3", "psutil", "tornado.gen", "tornado.locks", "tornado.queues",
-           "tornado.platform.asyncio")
+           "tornado.platform.asyncio", "IPython.core.ultratb", "IPython.core.oinspect", "IPython.core.logger",
+           "stack_data", "pygments.lexers", "pygments.formatters", "faulthandler", "runpy")
 
 
 def _recv_fds(sock, msglen, maxfds):
@@ -60,7 +61,7 @@ def _child(conn, request, fds):
     os.environ.clear()
     os.environ.update(request["env"])
     os.chdir(request["cwd"])
-    sys.argv = request["argv"]
+    sys.argv = [sys.executable, "-m", "ipykernel_launcher"] + request["kernel_args"]   # as a normal kernel sees it
     conn.sendall(json.dumps({"pid": os.getpid()}).encode() + b"\n")
     conn.close()
     try:  # leave with the client process (jupyter_client kills the client to kill the kernel)
@@ -74,7 +75,7 @@ def _child(conn, request, fds):
             select.select([pidfd], [], [])
             os._exit(1)
         threading.Thread(target=watch, daemon=True, name="client-watch").start()
-    argv = list(request["argv"][1:])
+    argv = list(request["kernel_args"])     # the kernel's own options (-f CONNECTION_FILE ...), nothing else
     # settings that ipykernel and Matplotlib read from the environment at import time (in the
     # server, before this request existed) are applied again from the request's environment
     if os.environ.get("JPY_PARENT_PID"):
@@ -135,7 +136,7 @@ def serve(path: str) -> None:
 
 
 def kernel(path: str, argv: list[str]) -> int:
-    request = {"argv": [sys.executable, "-m", "ipykernel_launcher"] + argv, "env": dict(os.environ),
+    request = {"kernel_args": list(argv), "env": dict(os.environ),
                "cwd": os.getcwd(), "client_pid": os.getpid()}
     try:
         sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)

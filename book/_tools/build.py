@@ -125,9 +125,10 @@ import sys as _sys, pathlib as _pl
 from IPython.display import display as _display
 _root = _pl.Path(%(root)r)
 _files = set()
+_env = tuple({_sys.prefix, _sys.base_prefix, _sys.exec_prefix})   # the interpreter's own modules: never sources
 for _m in list(_sys.modules.values()):
     _f = getattr(_m, "__file__", None)
-    if _f and _f.endswith(".py"):
+    if _f and _f.endswith(".py") and not _f.startswith(_env):
         _p = _pl.Path(_f).resolve()
         if _p.is_relative_to(_root) and not {".venv", "site-packages"} & set(_p.parts):
             _files.add(str(_p.relative_to(_root)))

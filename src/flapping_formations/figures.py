@@ -151,7 +151,9 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
         finally:
             fig.dpi = screen_dpi
         fig.set_layout_engine("none")
-    fig.savefig(out / f"{label}.png", metadata={"Title": label, "Description": text, "Software": "flapping_formations"})
+    # zlib level 3: a few per cent larger files than the default 6, written in about half the time
+    fig.savefig(out / f"{label}.png", metadata={"Title": label, "Description": text, "Software": "flapping_formations"},
+                pil_kwargs={"compress_level": 3})
     pdf = out / f"{label}.pdf"
     if "pdf" in formats:
         fig.savefig(pdf, metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})

@@ -97,6 +97,19 @@ def derivation(func):
     return wrapper
 
 
+def is_zero(expr) -> bool:
+    """True when ``expr`` simplifies to zero.
+
+    Expanding (trigonometric functions included) is tried first: it is an equivalence
+    transformation, so a zero there is a proof, at a fraction of the cost of ``simplify``,
+    which decides every other case exactly as before.
+    """
+    expr = sp.sympify(expr)
+    if sp.expand(sp.expand_trig(expr)) == 0:
+        return True
+    return sp.simplify(expr) == 0
+
+
 def _load(data: bytes):
     """Unpickle derived SymPy objects exactly as they were derived.
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from . import Cc, Derived, R, d, derivation, gamma, omega, phi, t, x
+from . import Cc, Derived, R, d, derivation, gamma, is_zero, omega, phi, t, x
 
 __all__ = ["derived", "expansion", "dimensional"]
 
@@ -27,8 +27,7 @@ def expansion() -> dict:
     a, z = sp.symbols("a z")
     # 2 V^2 with V = cos(2 pi t): the forcing at frequency omega = 4 pi
     V = sp.cos(2 * sp.pi * t)
-    forcing_identity = sp.simplify(2 * V**2 - (1 + sp.cos(omega * t)))
-    assert forcing_identity == 0
+    assert is_zero(2 * V**2 - (1 + sp.cos(omega * t)))
     two_V2 = 1 + a * (z + 1 / z) / 2
     # unknown Fourier coefficients of u1 (modes -1..1) and u2 (modes -2..2)
     c1 = {k: sp.Symbol(f"u1_{k}".replace("-", "m")) for k in (-1, 0, 1)}
@@ -64,7 +63,8 @@ def expansion() -> dict:
         U_first=first,
         U_first_C=first + Cval,
         U_second=1 + Cval + real_mode(A0, 1) + real_mode(B, 2),
-        U_first_check=sp.simplify(1 + real_mode(A0, 1) - first),
+        U_first_check=(sp.Integer(0) if is_zero(1 + real_mode(A0, 1) - first)
+                       else sp.simplify(1 + real_mode(A0, 1) - first)),
     )
 
 
@@ -83,7 +83,7 @@ def quasi_steady() -> dict:
     U1 = sp.solve(sp.expand(balance).coeff(eps, 1), U1s)[0]
     U0_cos = (1 + sp.cos(omega * t)) ** sp.Rational(2, 3)
     return dict(U0=U0, U0_cos4=U0_cos, U1=sp.simplify(U1),
-                same_form=sp.simplify(sp.expand_trig(U0**3 - U0_cos**3)) == 0,
+                same_form=is_zero(sp.expand_trig(U0**3 - U0_cos**3)),
                 max_U0=sp.Integer(2) ** sp.Rational(2, 3))
 
 

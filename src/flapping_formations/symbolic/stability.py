@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from . import Derived, chi, d, derivation, gamma, t
+from . import Derived, chi, d, derivation, gamma, is_zero, t
 
 __all__ = ["derived", "linearisation", "hill", "emergent", "printed"]
 
@@ -57,7 +57,7 @@ def linearisation() -> dict:
     F = sp.simplify(base)
     lead = -4 * sigma * V1(t) * (sp.Subs(sp.Derivative(Vup(sp.Symbol("y")), sp.Symbol("y")), sp.Symbol("y"), sS).doit()
                                  + Vup(sS) / chi) * sp.exp(-(t - sS) / chi) / U1(sS)
-    return dict(F=F, lead_form=lead, agrees_with_lead=sp.simplify(F - lead) == 0, s=sS)
+    return dict(F=F, lead_form=lead, agrees_with_lead=is_zero(F - lead), s=sS)
 
 
 @derivation
@@ -82,7 +82,7 @@ def hill() -> dict:
     p0_chain = sp.factor(_mean(-gamma * Fc))
     S_chain = sp.simplify(p0_chain * chi / (2 * gamma * sp.exp(-d / chi)))
     return dict(F=F, p_total=p_total, p0=p0, p_osc=p_osc, p_osc_form=p_osc_form,
-                p_osc_form_ok=sp.simplify(sp.expand_trig(p_osc - p_osc_form)) == 0,
+                p_osc_form_ok=is_zero(sp.expand_trig(p_osc - p_osc_form)),
                 S=S, chi_crit=chi_crit, p0_chain=p0_chain, S_chain=S_chain,
                 mean_p_osc=_mean(p_osc))
 
@@ -107,7 +107,7 @@ def emergent() -> dict:
         amp_eq = (1 + zeta_abs2 - 2 * sgn * re_zeta) - 1   # |1 -/+ zeta|^2 - 1 (1/|J|^2 - 1 up to sign)
         out[phase] = dict(interaction=interaction, condition=condition, slope=sp.simplify(slope),
                           slope_at_root=slope_root, amplitude_equation=sp.simplify(amp_eq),
-                          same_as_amplitude=sp.simplify(amp_eq - interaction / gamma) == 0)
+                          same_as_amplitude=is_zero(amp_eq - interaction / gamma))
     return out
 
 

@@ -112,10 +112,12 @@ class PiecewiseChebyshev:
             xn = np.where(bad, 0.5 * (lo + hi), xn)
             moved = np.max(np.abs(xn - x))
             x = xn
-            if finishing:
-                break
-            # Newton converges quadratically: once every update is below 1e-9, one more suffices
+            # Newton converges quadratically: a step of size delta leaves an error ~ C delta^2
+            # with C = |F''/2F'| (tens at most), so once every update is below 1e-9 the iterate
+            # is at round-off; if some points took a bisection step (no such guarantee), one more
             if moved < 1e-9:
+                if finishing or not np.any(bad):
+                    break
                 finishing = True
         else:  # pragma: no cover - safeguarded Newton always brackets
             raise RuntimeError("inverse of the antiderivative did not converge")

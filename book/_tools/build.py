@@ -288,27 +288,23 @@ def _papermill_worker(src_nb: str, out_nb: str, params: dict, timeout: int, env:
         raise RuntimeError("\n".join(error.strip().splitlines()[-25:]))
 
 
-_WORKERS = None
+def papermill_workers(n: int):
+    """A pool of ``n`` worker processes that run papermill (imported once, not once per chapter).
 
-
-def _workers(n: int):
-    """A pool of ``n`` worker processes that run papermill (imported once per worker, not per chapter)."""
-    global _WORKERS
-    if _WORKERS is None:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-        # forked from a clean server process that imported papermill once (not from this
-        # multi-threaded process, and without one fresh interpreter per worker)
-        ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods()
-                                          else "spawn")
-        if ctx.get_start_method() == "forkserver":
-            ctx.set_forkserver_preload(["papermill", "nbclient", "jupyter_client"])
-        _WORKERS = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
-    return _WORKERS
+    The workers are forked from a clean multiprocessing server that imported papermill (not
+    from this multi-threaded process, and without one fresh interpreter per worker).
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods()
+                                      else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["papermill", "nbclient", "jupyter_client"])
+    return ProcessPoolExecutor(max_workers=n, mp_context=ctx)
 
 
 def execute(name: str, src_nb: Path, out_dir: Path, params: dict, timeout: int, env: dict,
-            progress_file: Path | None = None, jobs: int = 1) -> float:
+            progress_file: Path | None, workers) -> float:
     """Execute one notebook with papermill in a worker process; returns seconds, raises on failure."""
     log(f"[start]    {name}")
     t0 = time.perf_counter()
@@ -319,7 +315,7 @@ def execute(name: str, src_nb: Path, out_dir: Path, params: dict, timeout: int, 
         env["FLAPPING_FORMATIONS_PROGRESS"] = str(progress_file)
     try:
         log_path = (progress_file or out_nb).with_suffix(".log")
-        _workers(jobs).submit(_papermill_worker, str(src_nb), str(out_nb), params, timeout, env,
+        workers.submit(_papermill_worker, str(src_nb), str(out_nb), params, timeout, env,
                               str(out_dir), str(log_path)).result()
     except RuntimeError as exc:
         raise RuntimeError(f"chapter '{name}' failed; executed notebook with the failing cell: {out_nb}\n{exc}")
@@ -392,17 +388,16 @@ def schedule(todo: list) -> list:
     first (it computes them, the longest job of a build), the others last (they would only
     wait for it while holding a worker).
     """
-    first_checks = next((item[0] for item in todo if item[4] is None
-                         and "cached_checks(" in (BOOK / f"{item[0]}.md").read_text()), None)
+    texts = {item[0]: (BOOK / f"{item[0]}.md").read_text() for item in todo if item[4] is None}
+    first_checks = next((name for name, text in texts.items() if "cached_checks(" in text), None)
 
     def expected(item):
         name, *_, seconds = item
         if seconds is not None:
             return seconds
-        text = (BOOK / f"{name}.md").read_text()
-        if "cached_checks(" in text:
+        if "cached_checks(" in texts[name]:
             return float("inf") if name == first_checks else 0.0
-        return len(text) / 2000.0
+        return len(texts[name]) / 2000.0
     return sorted(todo, key=lambda item: -expected(item))
 
 
@@ -543,13 +538,14 @@ def run(args) -> int:
         pfile = nbdir / f"{name}.progress"
         running[name] = pfile
         try:
-            secs, slowest = execute(name, nb, site, params, args.timeout, env, pfile, max(1, args.jobs))
+            secs, slowest = execute(name, nb, site, params, args.timeout, env, pfile, workers)
         finally:
             running.pop(name, None)
         done.append(name)
         log(f"[finished] {name}  {secs:6.1f} s  ({len(done)}/{len(todo)})  [{slowest}]")
         return secs
 
+    workers = papermill_workers(max(1, args.jobs))   # processes start on the first submission
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         futs = {pool.submit(job, name, nb, params): (name, nb_bytes, params)
                 for name, nb, nb_bytes, params, _ in todo}
@@ -566,10 +562,7 @@ def run(args) -> int:
             stamps[name] = {"hash": chapter_hash(nb_bytes, params, deps), "deps": deps, "params": params,
                             "seconds": round(secs, 2)}
     stop.set()
-    global _WORKERS
-    if _WORKERS is not None:
-        _WORKERS.shutdown()
-        _WORKERS = None
+    workers.shutdown()
     stop_kernel_server(server)
     _write_stamps(stamps_path, {name: stamps.get(name) for name, *_ in todo})
     if todo:

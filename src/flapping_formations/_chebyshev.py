@@ -34,6 +34,15 @@ def clenshaw(coef: np.ndarray, idx: np.ndarray, x: np.ndarray) -> np.ndarray:
     return c[..., 0] + x * b1 - b2
 
 
+def clenshaw_scalar(c_desc, x: float) -> float:
+    """sum_k c_k T_k(x) at one point in pure Python; ``c_desc`` lists the coefficients highest degree first."""
+    x2 = 2.0 * x
+    b1 = b2 = 0.0
+    for ck in c_desc[:-1]:
+        b1, b2 = ck + x2 * b1 - b2, b1
+    return c_desc[-1] + x * b1 - b2
+
+
 class PiecewiseChebyshev:
     """A function on [0, 1) as Chebyshev series on panels, with exact antiderivative.
 
@@ -80,12 +89,7 @@ class PiecewiseChebyshev:
         elif idx >= len(self._h_list):
             idx = len(self._h_list) - 1
         x = 2.0 * (tau - self._edges_list[idx]) / self._h_list[idx] - 1.0
-        c = self._coef_lists[idx]
-        x2 = 2.0 * x
-        b1 = b2 = 0.0
-        for ck in c[:-1]:
-            b1, b2 = ck + x2 * b1 - b2, b1
-        return c[-1] + x * b1 - b2
+        return clenshaw_scalar(self._coef_lists[idx], x)
 
     def integral(self, tau):
         idx, x = self.locate(tau)

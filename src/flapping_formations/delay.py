@@ -41,6 +41,8 @@ from numpy.polynomial import chebyshev as C
 from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
+from ._chebyshev import clenshaw_scalar
+
 __all__ = ["PeriodicTable", "Track", "method_of_steps"]
 
 _DEG = 16
@@ -124,12 +126,7 @@ class PeriodicTable:
         if k >= self.M:
             k = self.M - 1
         x = 2.0 * (tau - k) - 1.0
-        c = self._lists[row][k]            # coefficients, highest degree first
-        x2 = 2.0 * x
-        b1 = b2 = 0.0
-        for ck in c[:-1]:
-            b1, b2 = ck + x2 * b1 - b2, b1
-        return c[-1] + x * b1 - b2
+        return clenshaw_scalar(self._lists[row][k], x)    # coefficients listed highest degree first
 
 
 class Track:

@@ -23,9 +23,8 @@ mean gap is the true equilibrium spacing, which differs from :math:`d^*` by term
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp

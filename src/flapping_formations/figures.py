@@ -2,9 +2,9 @@
 
 Each figure of the book is saved as PNG (and PDF, see :func:`figure_formats`) named
 after the paper's LaTeX label, with its parameters and the source revision in the file
-metadata, and its plotted data beside it as CSV.  The output folder is resolved here and nowhere else: the
-environment variable ``FLAPPING_FORMATIONS_OUTPUT`` if set (the book build sets it),
-otherwise ``_build/figures`` under the current directory.
+metadata, and its plotted data beside it as CSV.  The output folder is resolved here and
+nowhere else: the environment variable ``FLAPPING_FORMATIONS_OUTPUT`` if set (the book
+build sets it), otherwise ``_build/figures`` under the current directory.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["output_dir", "revision", "apply_style", "figure_formats", "save_figure", "show", "provenance", "progress", "COLORS"]
+__all__ = ["output_dir", "revision", "apply_style", "figure_formats", "save_figure", "show", "provenance",
+           "progress", "COLORS"]
 
 COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2"}
 
@@ -97,10 +98,14 @@ def figure_formats() -> tuple[str, ...]:
     """
     raw = os.environ.get(FORMATS_ENV, "png,pdf")
     fmts = tuple(dict.fromkeys(f.strip().lower() for f in raw.split(",") if f.strip()))
-    if "png" not in fmts or any(f not in ("png", "pdf") for f in fmts):
+    if not _valid_formats(fmts):
         raise ValueError(f"{FORMATS_ENV} must be 'png' or 'png,pdf' (comma-separated formats, png required); "
                          f"got {raw!r}")
     return fmts
+
+
+def _valid_formats(fmts) -> bool:
+    return "png" in fmts and all(f in ("png", "pdf") for f in fmts)
 
 
 def save_figure(fig, label: str, *, functions, params: dict, data: dict | None = None,
@@ -128,7 +133,7 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
     """
     if formats is None:
         formats = figure_formats()
-    elif "png" not in formats or any(f not in ("png", "pdf") for f in formats):
+    elif not _valid_formats(formats):
         raise ValueError(f"formats must be ('png',) or ('png', 'pdf'); got {formats!r}")
     out = output_dir()
     meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),

@@ -31,6 +31,9 @@ latex:
   latex_documents:
     targetname: book.tex
 
+bibtex_bibfiles:
+  - references.bib
+
 sphinx:
   extra_extensions:
     - sphinx-mathjax-offline
@@ -48,7 +51,35 @@ sphinx:
       - sphinx_design
       - sphinx_book_theme
       - sphinx-mathjax-offline
+      - sphinx_multitoc_numbering       # one numbering of sections and figures across the parts
+      - sphinx.ext.autodoc              # the API reference page, from the docstrings
+      - sphinx.ext.napoleon
+      - sphinxcontrib.bibtex            # the paper's references (book/references.bib, from its source)
+      - paperrefs                       # book/_tools/paperrefs.py: the paper's own numbers
     html_show_copyright: false
+    # Figures (Figure 1, 2, ...) and display equations numbered through the whole book
+    numfig: true
+    numfig_secnum_depth: 0
+    numfig_format: {figure: "Figure %s", table: "Table %s", code-block: "Listing %s", section: "Section %s"}
+    math_number_all: true
+    math_eqref_format: "({number})"
+    nitpicky: true                      # every internal reference must resolve (the build runs with -W)
+    # ... internal ones: the type words of docstrings ("ndarray, shape (n, m)") are not references
+    nitpick_ignore_regex:
+      - ["py:class", "(?!flapping_formations\\.).*"]
+      - ["py:.*", "(numpy|np|scipy|sympy|sp|matplotlib|mpl|plt|IPython|tqdm)\\..*"]
+    autodoc_typehints: none
+    autodoc_member_order: bysource
+    napoleon_use_param: false
+    napoleon_use_rtype: false
+    napoleon_preprocess_types: false
+    bibtex_default_style: unsrt
+    bibtex_reference_style: label
+    # publish()'s figures are Markdown (a figure directive) with an HTML fallback for Jupyter:
+    # the book takes the Markdown
+    nb_mime_priority_overrides:
+      - ["html", "text/markdown", 25]
+      - ["latex", "text/markdown", 25]
     nb_merge_streams: true
     nb_render_markdown_format: myst   # Markdown outputs (tables, {doc} links, math) parsed as MyST
     suppress_warnings: ["mystnb.unknown_mime_type", "myst.header"]

@@ -2,23 +2,33 @@ format: jb-book
 root: index
 parts:
   - caption: The model
+    numbered: true
     chapters:
       - file: model
       - file: solo-flyer
   - caption: Separation-preserving flapping
+    numbered: true
     chapters:
       - file: in-phase
       - file: out-of-phase
       - file: harmonics
       - file: leader-harmonics
   - caption: Stability and spacing
+    numbered: true
     chapters:
       - file: stability
       - file: chains
       - file: equilibria
   - caption: Numerical methods
+    numbered: true
     chapters:
       - file: formulations
   - caption: Checking the paper
+    numbered: true
     chapters:
       - file: errata
+  - caption: Reference
+    chapters:
+      - file: api
+      - file: references
+      - file: execution

@@ -7,6 +7,13 @@ node (``mjx-container``, no ``merror``), no raw TeX delimiters are left in the v
 text, every image has loaded (``naturalWidth > 0``), every resource came from
 127.0.0.1, and the console shows no errors.  Screenshots go to ``_build/screenshots/``.
 
+Nothing may be cut off or unreadable: no element of the article overflows its box (clipped
+or scrolled math, tables, equations wider than the column), the prose shows no ASCII math
+(``pi*rho``, ``**``, ``Abs(``) and no e-notation numbers (``1e+03``), and every figure's
+smallest text is at least 9 CSS px as displayed at the column width (its smallest font size
+in points, recorded in the PNG by ``figures.save_figure``, times the PNG's pixels per point,
+times displayed width over pixel width).
+
 Needs the Debian packages chromium and chromium-driver (``make browser`` installs
 them; ``make test`` runs it first).
 """
@@ -37,6 +44,13 @@ RAW_TEX = re.compile(r"\$\$|\\\(|\\\)|\\\[|\\\]|\$\\[A-Za-z]|\$[A-Za-z_^{]\S*\$|
 
 # a Markdown table that did not render (e.g. a "|" inside $...$ in a cell splits it): its rule row shows
 RAW_TABLE = re.compile(r"\|\s*(?:-{3,}|—+|–+)\s*\|")
+
+# computer notation instead of mathematics in the prose (outside code and typeset math)
+ASCII_MATH = re.compile(r"\w\*\*?[\w(]|\)\*\*|\b(?:Abs|sqrt|exp|cos|sin|log)\(|\w\^[\w({]|"
+                        r"\b(?:rho|mu|gamma|chi|sigma|tau|pi|beta|epsilon)\b")
+# a number in e-notation (1e+03, 2.5e-07) in the prose
+E_NOTATION = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?[eE][-+]?\d+\b")
+MIN_FIGURE_TEXT_PX = 9.0
 
 
 class _Quiet(http.server.SimpleHTTPRequestHandler):
@@ -94,7 +108,27 @@ const maths = Array.from(main.querySelectorAll('.math'));
 const clone = main.cloneNode(true);
 clone.querySelectorAll('pre, code, script, style, mjx-container, mjx-assistive-mml, .MathJax').forEach(e => e.remove());
 const imgs = Array.from(document.images);
+// elements whose content is wider than their box (clipped, or hidden behind a scroll bar), or
+// that stick out of the article's column; code listings (pre) scroll by design and are skipped
+const article = document.querySelector('article') || main;
+const right = article.getBoundingClientRect().right + 1;
+const overflowing = [];
+for (const el of article.querySelectorAll('*')) {
+  if (el.closest('pre, .cell_input, .highlight, mjx-assistive-mml, script, style')) continue;
+  const r = el.getBoundingClientRect();
+  if (r.width === 0 && r.height === 0) continue;
+  const cs = getComputedStyle(el);
+  const clips = cs.overflowX !== 'visible';
+  if ((clips && el.scrollWidth > el.clientWidth + 1) || r.right > right) {
+    overflowing.push(el.tagName.toLowerCase() + (el.className && el.className.baseVal === undefined ?
+      '.' + String(el.className).trim().split(/\\s+/).join('.') : '') + ': ' +
+      (el.textContent || '').trim().slice(0, 70) + ` [${el.scrollWidth}>${el.clientWidth}, right ${Math.round(r.right)}>${Math.round(right)}]`);
+  }
+}
 return {
+  overflowing: overflowing,
+  figures: Array.from(article.querySelectorAll('figure img')).map(i => [i.getAttribute('src'), i.naturalWidth,
+                                                                       i.getBoundingClientRect().width]),
   math_nodes: maths.length,
   untypeset: maths.filter(m => !m.querySelector('mjx-container')).map(m => m.textContent.slice(0, 80)),
   mjx: document.querySelectorAll('mjx-container').length,
@@ -113,6 +147,53 @@ def _screenshot(drv, path: Path, height: int):
     drv.execute_script("window.scrollTo(0, 0)")
     drv.save_screenshot(str(path))
     drv.set_window_size(1280, 1600)
+
+
+def _figure_text_px(page: Path, figures):
+    """(src, smallest text in CSS px as displayed) for each figure image carrying figure metadata."""
+    import json
+
+    from PIL import Image
+    out = []
+    for src, natural, shown in figures:
+        path = (page.parent / src).resolve()
+        if not path.exists() or not natural:
+            continue
+        info = Image.open(path).info
+        meta = json.loads(info.get("Description", "{}") or "{}")
+        if "min_font_pt" not in meta:
+            continue
+        px_per_pt = natural / (meta["width_in"] * 72.0)   # PNG pixels per point
+        out.append((src, meta["min_font_pt"] * px_per_pt * shown / natural))
+    return out
+
+
+def test_figure_text_rule_measures_displayed_size(tmp_path):
+    """The legibility rule from known numbers: 9.5 pt at 160 dpi in a 10-inch figure shown 800 px wide."""
+    import json
+
+    from PIL import Image
+    Image.new("RGB", (1600, 100)).save(tmp_path / "f.png", pnginfo=_pnginfo(json.dumps(
+        {"min_font_pt": 9.5, "width_in": 10.0})))
+    ((_, px),) = _figure_text_px(tmp_path / "page.html", [["f.png", 1600, 800.0]])
+    assert px == pytest.approx(9.5 / 72 * 160 * 0.5)   # 10.56 px: legible; at 600 px wide it is 7.9 px
+    ((_, px),) = _figure_text_px(tmp_path / "page.html", [["f.png", 1600, 600.0]])
+    assert px < MIN_FIGURE_TEXT_PX
+
+
+def _pnginfo(text):
+    from PIL.PngImagePlugin import PngInfo
+    info = PngInfo()
+    info.add_text("Description", text)
+    return info
+
+
+def test_prose_rules_catch_ascii_math_and_e_notation():
+    assert ASCII_MATH.search("the group pi*rho*A*f*c/mu") and ASCII_MATH.search("Abs(cos(2*pi*t))**(2/3)")
+    assert ASCII_MATH.search("density in g/cm^3") and ASCII_MATH.search("with rho the density")
+    assert not ASCII_MATH.search("the gap d = 0.6, flyer n = 2; 3 × 4; a *stressed* word")
+    assert E_NOTATION.search("error 1e+03 here") and E_NOTATION.search("at 2.5e-07.")
+    assert not E_NOTATION.search("figure 5e, version 3.2, 10^3, 1e") and not E_NOTATION.search("hash a1e3b")
 
 
 @pytest.mark.parametrize("page", PAGES)
@@ -137,6 +218,18 @@ def test_page_renders_offline(server, driver, quick_book, page):
     tables = [info["text"][max(0, m.start() - 120):m.end()].replace("\n", " ") for m in RAW_TABLE.finditer(info["text"])]
     assert not tables, (f"{page}: Markdown table shown as text (escape '|' inside math as \\| or use \\lvert "
                         f"\\rvert): {tables[:3]}")
+
+    assert not info["overflowing"], f"{page}: content wider than its box (cut off or scrolled): " \
+        f"{info['overflowing'][:6]}"
+    ascii_math = [info["text"][max(0, m.start() - 50):m.end() + 20].replace("\n", " ")
+                  for m in ASCII_MATH.finditer(info["text"])]
+    assert not ascii_math, f"{page}: ASCII math in the prose (write it as $...$): {ascii_math[:5]}"
+    e_numbers = [info["text"][max(0, m.start() - 50):m.end() + 10].replace("\n", " ")
+                 for m in E_NOTATION.finditer(info["text"])]
+    assert not e_numbers, f"{page}: numbers in e-notation in the prose (write 10^k): {e_numbers[:5]}"
+    small = [f"{src}: {px:.1f} px" for src, px in _figure_text_px(quick_book.html / page, info["figures"])
+             if px < MIN_FIGURE_TEXT_PX]
+    assert not small, f"{page}: figure text below {MIN_FIGURE_TEXT_PX} CSS px at the column width: {small}"
 
     broken = [src for src, complete, width in info["images"] if not (complete and width > 0)]
     assert not broken, f"{page}: images that did not load: {broken}"

@@ -57,25 +57,96 @@ def test_png_and_pdf_carry_the_same_metadata(out):
     prov = figures.save_figure(fig, "demo", functions=["solve_leader"], params=params,
                                data={"t": t, "V": np.cos(2 * np.pi * t)})
     meta = json.loads(Image.open(out / "demo.png").info["Description"])
-    assert meta == {"label": "demo", "functions": ["solve_leader"], "revision": "abc1234",
-                    "parameters": {"gamma": 1.0, "d": [0.3, 0.6], "note": "a (b) c"}}
+    assert meta["min_font_pt"] == pytest.approx(9.5) and meta.pop("width_in") == 4.0  # tick labels, apply_style()
+    meta_rest = {k: v for k, v in meta.items() if k != "min_font_pt"}
+    assert meta_rest == {"label": "demo", "functions": ["solve_leader"], "revision": "abc1234",
+                         "parameters": {"gamma": 1.0, "d": [0.3, 0.6], "note": "a (b) c"}}
+    meta["width_in"] = 4.0
     subject = _pdf_string((out / "demo.pdf").read_bytes(), b"/Subject")
     assert subject is not None and json.loads(subject) == meta
     assert (out / "demo.csv").read_text().startswith("# " + json.dumps(meta, sort_keys=True))
     assert "flapping_formations.solve_leader" in prov and "gamma = 1" in prov and "abc1234" in prov
-    cap = figures.caption("demo", "Text.", prov).data
-    assert "`figures/demo.png`, `.pdf`, `.csv`" in cap
     plt.close(fig)
 
 
-def test_png_only_removes_a_stale_pdf_and_says_so_in_the_caption(out, monkeypatch):
+def _published(monkeypatch, fig, label, caption, **kw):
+    """The Markdown that publish() displays (captured from IPython's display)."""
+    shown = []
+    monkeypatch.setattr("IPython.display.display", lambda obj: shown.append(obj))
+    assert figures.publish(fig, label, caption, **kw) is None
+    assert len(shown) == 1
+    return shown[0]._repr_mimebundle_()
+
+
+def test_publish_makes_a_numbered_figure_linking_functions_and_files(out, monkeypatch):
+    import flapping_formations as ff
+    from flapping_formations import asymptotics, stability
+    monkeypatch.chdir(out.parent)
+    fig, t = _figure()
+    bundle = _published(monkeypatch, fig, "demo", "A $\\gamma$ caption.",
+                        functions=[ff.solve_leader, ff.Leader.U_fourier, stability.block_sweep, asymptotics],
+                        params={"gamma": 1.0}, data={"t": t})
+    md = bundle["text/markdown"]
+    rel = f"{out.name}/demo"
+    assert md.startswith(f"::::{{figure}} {rel}.png\n:name: demo\n") and md.rstrip().endswith("::::")
+    assert "A $\\gamma$ caption." in md
+    for shown, target in (("solve_leader", "flapping_formations.solo.solve_leader"),
+                          ("Leader.U_fourier", "flapping_formations.solo.Leader.U_fourier"),
+                          ("stability.block_sweep", "flapping_formations.stability.block_sweep"),
+                          ("asymptotics", "flapping_formations.asymptotics")):
+        assert f"{{py:obj}}`flapping_formations.{shown} <{target}>`" in md
+    assert f"{{download}}`PNG <{rel}.png>`, {{download}}`PDF <{rel}.pdf>`, {{download}}`CSV <{rel}.csv>`" in md
+    assert "image/png" not in bundle and f'src="{rel}.png"' in bundle["text/html"]
+    assert not plt.fignum_exists(fig.number)
+    meta = json.loads(Image.open(out / "demo.png").info["Description"])
+    assert meta["functions"] == ["solve_leader", "Leader.U_fourier", "stability.block_sweep", "asymptotics"]
+
+
+def test_publish_png_only_lists_the_files_written(out, monkeypatch):
     (out / "demo.pdf").write_bytes(b"%PDF- stale")
     monkeypatch.setenv(figures.FORMATS_ENV, "png")
+    import flapping_formations as ff
     fig, _ = _figure()
-    prov = figures.save_figure(fig, "demo", functions=["f"], params={"a": 1})
+    md = _published(monkeypatch, fig, "demo", "T.", functions=[ff.simulate], params={"a": 1})["text/markdown"]
     assert (out / "demo.png").exists() and not (out / "demo.pdf").exists()
-    assert "Files: `figures/demo.png`." in figures.caption("demo", "T.", prov).data
+    assert "PNG <" in md and "PDF <" not in md and "CSV <" not in md
+
+
+@pytest.mark.parametrize("functions", [["solve_leader"], "solve_leader", [np.sin], [print], []])
+def test_publish_refuses_names_and_foreign_functions(out, monkeypatch, functions):
+    fig, _ = _figure()
+    with pytest.raises(ValueError, match="functions must"):
+        _published(monkeypatch, fig, "demo", "T.", functions=functions, params={"a": 1})
     plt.close(fig)
+
+
+def test_every_public_name_resolves_from_the_package():
+    """Every function and class of every public module: the caption name, looked up as
+    ``flapping_formations.<name>``, is the object itself."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import flapping_formations as ff
+    n = 0
+    for info in pkgutil.walk_packages(ff.__path__, ff.__name__ + "."):
+        if any(part.startswith("_") for part in info.name.split(".")):
+            continue
+        mod = importlib.import_module(info.name)
+        for name, obj in vars(mod).items():
+            if name.startswith("_") or not (inspect.isfunction(obj) or inspect.isclass(obj)) \
+                    or obj.__module__ != mod.__name__:
+                continue
+            targets = [obj] + [m for k, m in vars(obj).items() if inspect.isclass(obj) and not k.startswith("_")
+                               and inspect.isfunction(m)]
+            for target in targets:
+                found = ff
+                for part in figures.public_name(target).split("."):
+                    found = getattr(found, part) if hasattr(found, part) else \
+                        importlib.import_module(f"{found.__name__}.{part}")
+                assert getattr(found, "__func__", found) is target, figures.public_name(target)
+                n += 1
+    assert n > 50
 
 
 def test_saving_freezes_the_layout_without_moving_anything(out):

@@ -533,6 +533,7 @@ def run(args) -> int:
     reporter.start()
 
     done = []
+    executed = {}
 
     def job(name, nb, params):
         pfile = nbdir / f"{name}.progress"
@@ -561,6 +562,7 @@ def run(args) -> int:
             deps = recorded_dependencies(site / f"{name}.ipynb")
             stamps[name] = {"hash": chapter_hash(nb_bytes, params, deps), "deps": deps, "params": params,
                             "seconds": round(secs, 2)}
+            executed[name] = secs
     stop.set()
     workers.shutdown()
     stop_kernel_server(server)
@@ -581,6 +583,11 @@ def run(args) -> int:
         shutil.copy2(ROOT / f, site / f)
     for extra in BOOK.glob("*.bib"):
         shutil.copy2(extra, site / extra.name)
+    if (BOOK / "_static").is_dir():  # the book's stylesheet
+        shutil.copytree(BOOK / "_static", site / "_static", dirs_exist_ok=True)
+    import report  # beside this file: the execution report page's data
+    report.write(site, LOCK, [n for n in names if is_notebook(n)], executed, stamps, fidelity=args.fidelity,
+                 jobs=args.jobs, seconds=time.perf_counter() - t_all, revision=env["FLAPPING_FORMATIONS_REVISION"])
     t0 = time.perf_counter()
     cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site),
            "--path-output", str(html.parents[1]), "-W", "--keep-going", "-q"]

@@ -34,7 +34,7 @@ ROOT = BOOK.parent
 DEPENDENCIES = ["book/*.md", "book/_tools/paper_figures.yml", "_toc.yml", "src/flapping_formations/**/*.py",
                 "environment.lock"]
 
-SAVE_FIGURE = re.compile(r"""save_figure\(\s*[\w.\[\]]+\s*,\s*(?:label\s*=\s*)?["']([^"']+)["']""")
+SAVE_FIGURE = re.compile(r"""(?:save_figure|publish)\(\s*[\w.\[\]]+\s*,\s*(?:label\s*=\s*)?["']([^"']+)["']""")
 STATUS_ORDER = ("differs", "corrected", "notation", "reproduced")
 ERRATA_SECTION = {"differs": "discrepancies", "corrected": "discrepancies", "notation": "notation-slips",
                   "reproduced": "confirmed"}
@@ -209,3 +209,17 @@ def summary(checks, root: Path = ROOT) -> str:
     if missing:
         text += " Not yet rebuilt: " + ", ".join(f"`{m}`" for m in missing) + "."
     return text
+
+
+def gallery(root: Path = ROOT) -> str:
+    """MyST grid of every figure of the book, in reading order: a thumbnail linking to the figure.
+
+    The thumbnails (``figures/thumbs/<label>.png``) are made from the saved PNGs when the
+    pages are built (``paperrefs.make_thumbnails``); the link text is the figure's number.
+    """
+    cards = []
+    for label in figure_labels(root):
+        cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:img-top: figures/thumbs/{label}.png\n"
+                     f":img-alt: thumbnail of figure {label}\n:class-body: gallery-caption\n\n"
+                     f"{{numref}}`{label}`\n:::")
+    return "::::{grid} 2 3 4 4\n:gutter: 2\n\n" + "\n\n".join(cards) + "\n::::\n"

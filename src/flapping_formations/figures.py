@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["output_dir", "revision", "apply_style", "figure_formats", "save_figure", "show", "provenance",
-           "progress", "COLORS"]
+__all__ = ["output_dir", "revision", "apply_style", "figure_formats", "save_figure", "provenance",
+           "publish", "PublishedFigure", "public_name", "documented_name", "min_font_size", "schematic", "progress", "COLORS"]
 
 COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2"}
 
@@ -136,9 +136,6 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
     elif not _valid_formats(formats):
         raise ValueError(f"formats must be ('png',) or ('png', 'pdf'); got {formats!r}")
     out = output_dir()
-    meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),
-            "revision": revision()}
-    text = json.dumps(meta, sort_keys=True)
     # Lay the figure out once and freeze it: otherwise every savefig runs the constrained
     # layout twice (a dry-run draw, then the real one), for the PNG and again for the PDF.
     # The layout is computed at the PNG's resolution, so the PNG is exactly what a plain
@@ -156,6 +153,11 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
         finally:
             fig.dpi = screen_dpi
         fig.set_layout_engine("none")
+    else:
+        fig.draw_without_rendering()  # tick labels get their text (and the font check its sizes) on a draw
+    meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),
+            "revision": revision(), "min_font_pt": min_font_size(fig), "width_in": float(fig.get_figwidth())}
+    text = json.dumps(meta, sort_keys=True)
     # zlib level 3: a few per cent larger files than the default 6, written in about half the time
     fig.savefig(out / f"{label}.png", metadata={"Title": label, "Description": text, "Software": "flapping_formations"},
                 pil_kwargs={"compress_level": 3})
@@ -164,7 +166,6 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
         fig.savefig(pdf, metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})
     else:
         pdf.unlink(missing_ok=True)  # never leave a PDF of an earlier run beside a newer PNG
-    fig._flapping_formations_png = out / f"{label}.png"
     if data:
         cols = {k: np.ravel(np.asarray(v)) for k, v in data.items()}
         n = max(len(v) for v in cols.values())
@@ -175,24 +176,6 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
             for i in range(n):
                 w.writerow([repr(float(np.real(v[i]))) if i < len(v) else "" for v in cols.values()])
     return provenance(functions, params)
-
-
-def show(fig):
-    """Show a figure saved by :func:`save_figure` in a notebook, then close it.
-
-    The notebook gets the saved PNG itself (the file that carries the metadata), at the
-    on-screen size of ``figure.dpi``, instead of a second rendering of the figure.  A figure
-    that was not saved is shown with ``matplotlib.pyplot.show``.
-    """
-    import matplotlib as mpl
-    import matplotlib.pyplot as plt
-    png = getattr(fig, "_flapping_formations_png", None)
-    if png is None or not Path(png).exists():
-        plt.show()
-        return
-    from IPython.display import Image, display
-    display(Image(filename=str(png), width=int(round(fig.get_figwidth() * mpl.rcParams["figure.dpi"]))))
-    plt.close(fig)
 
 
 def schematic():
@@ -262,12 +245,122 @@ def schematic():
     return fig
 
 
-def caption(label: str, text: str, provenance_sentence: str):
-    """A Markdown caption block for a figure shown in a chapter (IPython display object)."""
-    from IPython.display import Markdown
-    present = [ext for ext in ("png", "pdf", "csv") if (output_dir() / f"{label}.{ext}").exists()] or ["png"]
-    files = f"`figures/{label}.{present[0]}`" + "".join(f", `.{ext}`" for ext in present[1:])
-    return Markdown(f"**Figure `{label}`.** {text}\n\n<small>{provenance_sentence} Files: {files}.</small>")
+def min_font_size(fig) -> float:
+    """Smallest font size (points) of the visible, non-empty text of ``fig`` (tick labels included)."""
+    from matplotlib.text import Text
+    sizes = [t.get_fontsize() for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip()
+             and t.get_figure() is not None]
+    return float(min(sizes)) if sizes else float("nan")
+
+
+def public_name(obj) -> str:
+    """The name a caption prints for ``obj`` (a function, class, method or module of the package).
+
+    ``flapping_formations.<name>`` for what the package exports at its top level (``solve_leader``,
+    ``Leader.U_fourier``), else the dotted path below the package (``stability.block_sweep``,
+    ``asymptotics.U_first``).  Raises ``ValueError`` for anything outside the package.
+    """
+    import importlib
+    import inspect
+    import flapping_formations as pkg
+
+    if inspect.ismodule(obj):
+        mod, qual = obj.__name__, ""
+    else:
+        func = getattr(obj, "__func__", obj)
+        mod, qual = getattr(func, "__module__", None), getattr(func, "__qualname__", None)
+    if not mod or not (mod == pkg.__name__ or mod.startswith(pkg.__name__ + ".")) or "<" in (qual or ""):
+        raise ValueError(f"functions must be functions, classes or modules of {pkg.__name__}; got {obj!r}")
+    head = qual.split(".")[0] if qual else ""
+    if head and head in pkg.__all__ and getattr(pkg, head) is importlib.import_module(mod).__dict__.get(head):
+        return qual
+    rel = mod[len(pkg.__name__) + 1:]
+    if not qual:
+        return rel
+    return f"{rel}.{qual}" if rel else qual
+
+
+def documented_name(obj) -> str:
+    """Where the API reference documents ``obj``: its defining module and qualified name."""
+    import inspect
+    if inspect.ismodule(obj):
+        return obj.__name__
+    func = getattr(obj, "__func__", obj)
+    return f"{func.__module__}.{func.__qualname__}"
+
+
+class PublishedFigure:
+    """What :func:`publish` displays: a numbered figure element with its caption and files.
+
+    In the book (myst-nb renders the Markdown as MyST) it is a ``{figure}`` directive named after
+    the label; in Jupyter the HTML form shows the same image and caption text.
+    """
+
+    def __init__(self, label: str, png: Path, caption: str, names, targets, params: dict, files):
+        self.label, self.png, self.caption, self.params, self.files = label, png, caption, dict(params), list(files)
+        self.names, self.targets = list(names), list(targets)
+
+    def _relpath(self, path: Path) -> str:
+        return os.path.relpath(path, Path.cwd()).replace(os.sep, "/")
+
+    def markdown(self) -> str:
+        funcs = ", ".join(f"{{py:obj}}`flapping_formations.{n} <{t}>`" for n, t in zip(self.names, self.targets))
+        pars = ", ".join(f"{k} = {_fmt(v)}" for k, v in self.params.items())
+        files = ", ".join(f"{{download}}`{p.suffix[1:].upper()} <{self._relpath(p)}>`" for p in self.files)
+        caption = " ".join(self.caption.split())
+        return (f"::::{{figure}} {self._relpath(self.png)}\n:name: {self.label}\n:alt: Figure {self.label}\n\n"
+                f"{caption}\n\n"
+                f"Computed with {funcs}; parameters: {pars}; source revision `{revision()}`. Files: {files}.\n"
+                f"::::\n")
+
+    def _repr_mimebundle_(self, include=None, exclude=None):
+        import html
+        img = f'<img src="{html.escape(self._relpath(self.png))}" style="max-width:100%">'
+        return {"text/markdown": self.markdown(),
+                "text/html": f"<figure>{img}<figcaption>{html.escape(self.caption)}</figcaption></figure>",
+                "text/plain": f"Figure {self.label}"}
+
+    def __repr__(self):
+        return f"PublishedFigure({self.label!r}, files={[p.name for p in self.files]})"
+
+
+def publish(fig, label: str, caption: str, *, functions, params: dict, data: dict | None = None,
+            formats: tuple[str, ...] | None = None) -> None:
+    """Save, show and caption one figure of the book: the one call a chapter makes per figure.
+
+    Saves ``fig`` with :func:`save_figure` (PNG, PDF, CSV with provenance metadata), closes it
+    and displays a :class:`PublishedFigure`: in the book a numbered figure named ``label``
+    (referenced as ``{numref}`label```), whose caption is ``caption`` followed by the
+    provenance sentence -- the package callables in ``functions`` linked to the API
+    reference under their public names (:func:`public_name`), the parameters, the source
+    revision -- and links to the saved files.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    label : str
+        The paper's LaTeX label for a figure of the paper, else a new name (file stem, figure name).
+    caption : str
+        Caption text (MyST Markdown; ``$...$`` math).
+    functions : sequence of callables or modules of ``flapping_formations``
+        What computed the data; strings are rejected, so every name printed resolves.
+    params, data, formats
+        As for :func:`save_figure`.
+    """
+    import matplotlib.pyplot as plt
+    from IPython.display import display
+
+    if isinstance(functions, (str, bytes)) or any(isinstance(f, str) for f in functions):
+        raise ValueError(f"functions must be the package's callables or modules, not names; got {functions!r}")
+    names = [public_name(f) for f in functions]
+    if not names:
+        raise ValueError("functions must name at least one package function that computed the figure")
+    save_figure(fig, label, functions=names, params=params, data=data, formats=formats)
+    out = output_dir()
+    files = [out / f"{label}.{ext}" for ext in ("png", "pdf", "csv") if (out / f"{label}.{ext}").exists()]
+    plt.close(fig)
+    display(PublishedFigure(label, out / f"{label}.png", caption, names, [documented_name(f) for f in functions],
+                            params, files))
 
 
 def progress(iterable, desc: str = "", total: int | None = None):

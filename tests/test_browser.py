@@ -97,7 +97,7 @@ def driver(tmp_path_factory):
 WAIT_MATHJAX = """
 const done = arguments[arguments.length - 1];
 const finish = () => done(true);
-if (!window.MathJax) { done(false); return; }
+if (!window.MathJax) { done(document.querySelector('.math') ? false : true); return; }  // no math: no MathJax
 (MathJax.startup && MathJax.startup.promise ? MathJax.startup.promise : Promise.resolve())
     .then(() => document.fonts ? document.fonts.ready : null).then(finish).catch(e => done(String(e)));
 """
@@ -106,7 +106,7 @@ INSPECT = """
 const main = document.querySelector('main') || document.body;
 const maths = Array.from(main.querySelectorAll('.math'));
 const clone = main.cloneNode(true);
-clone.querySelectorAll('pre, code, script, style, mjx-container, mjx-assistive-mml, .MathJax').forEach(e => e.remove());
+clone.querySelectorAll('pre, code, script, style, mjx-container, mjx-assistive-mml, .MathJax, dt.sig').forEach(e => e.remove());
 const imgs = Array.from(document.images);
 // elements whose content is wider than their box (clipped, or hidden behind a scroll bar), or
 // that stick out of the article's column; code listings (pre) scroll by design and are skipped
@@ -115,6 +115,7 @@ const right = article.getBoundingClientRect().right + 1;
 const overflowing = [];
 for (const el of article.querySelectorAll('*')) {
   if (el.closest('pre, .cell_input, .highlight, mjx-assistive-mml, script, style')) continue;
+  if (el.parentElement && el.parentElement.closest('mjx-container')) continue;  // MathJax's own layout boxes
   const r = el.getBoundingClientRect();
   if (r.width === 0 && r.height === 0) continue;
   const cs = getComputedStyle(el);

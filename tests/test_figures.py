@@ -120,6 +120,38 @@ def test_publish_refuses_names_and_foreign_functions(out, monkeypatch, functions
     plt.close(fig)
 
 
+@pytest.mark.parametrize("x, digits, text", [
+    (0.01, 3, "0.01"), (9430.4, 4, "9430"), (12345.6, 4, "$1.235\\times10^{4}$"), (1.5e-7, 2, "$1.5\\times10^{-7}$"),
+    (-2.5e-4, 2, "$-2.5\\times10^{-4}$"), (1e-10, 2, "$10^{-10}$"), (0.0, 3, "0"), (99.99, 3, "100"),
+    (0.00123, 3, "0.00123"), (3.0, 2, "3")])
+def test_number_never_prints_e_notation(x, digits, text):
+    assert figures.number(x, digits) == text
+    assert "e" not in figures.number(x, digits).replace("times", "")
+
+
+@pytest.mark.parametrize("bad, match", [((float("nan"), 3), "x must be"), ((1.0, 0), "digits must")])
+def test_number_refuses_bad_input(bad, match):
+    with pytest.raises(ValueError, match=match):
+        figures.number(*bad)
+
+
+def test_equation_breaks_long_sums_only_at_top_level_signs():
+    import sympy as sp
+    x, y = sp.symbols("x y")
+    long = sum(sp.sin(k * x) * sp.exp(-k * y) / (k + 1) for k in range(1, 9))
+    short = figures.equation("V", x + 1).data
+    assert short == "V = x + 1"
+    tex = figures.equation("V", long, width=60).data
+    assert tex.startswith(r"\begin{aligned} V ={} & ") and tex.count(r"\\") >= 1
+    lines = tex[len(r"\begin{aligned}"):-len(r"\end{aligned}")].split(r"\\")
+    assert all(figures._visual_length(line) <= 60 + 8 for line in lines)
+    # every term printed once, in order, joined by its sign
+    body = "".join(line.split("&", 1)[1].replace(r"\quad", "").strip() for line in lines)
+    assert body == "+".join(sp.latex(t) for t in long.as_ordered_terms())
+    with pytest.raises(ValueError, match="width"):
+        figures.equation("V", long, width=3)
+
+
 def test_every_public_name_resolves_from_the_package():
     """Every function and class of every public module: the caption name, looked up as
     ``flapping_formations.<name>``, is the object itself."""

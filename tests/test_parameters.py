@@ -49,4 +49,4 @@ def test_d0_needs_initial_gap():
 def test_table_rows_are_finite():
     rows = DimensionalParameters(initial_gap=10.0).table()
     assert all(np.isfinite(r[2]) for r in rows)
-    assert {r[0] for r in rows} >= {"gamma", "chi", "Re_f", "Wo", "M*", "U*", "d0"}
+    assert {r[0] for r in rows} >= {r"\gamma", r"\chi", r"\mathrm{Re}_f", r"\mathrm{Wo}", "M^*", "U^*", "d_0"}

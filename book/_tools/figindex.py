@@ -219,7 +219,7 @@ def gallery(root: Path = ROOT) -> str:
     """
     cards = []
     for label in figure_labels(root):
-        cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:img-top: figures/thumbs/{label}.png\n"
+        cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:link-alt: figure {label}\n:img-top: figures/thumbs/{label}.png\n"
                      f":img-alt: thumbnail of figure {label}\n:class-body: gallery-caption\n\n"
                      f"{{numref}}`{label}`\n:::")
     return "::::{grid} 2 3 4 4\n:gutter: 2\n\n" + "\n\n".join(cards) + "\n::::\n"

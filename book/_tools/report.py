@@ -60,5 +60,6 @@ def environment(data: dict) -> list[tuple[str, str]]:
             ("platform", data["platform"]), ("CPU count", str(data["cpu_count"])),
             ("chapters run at once", str(data["jobs"])),
             ("execution wall time (s)", f"{data['execution_seconds']:.1f}"),
-            ("environment.lock SHA-256", data["lock_sha256"]), ("source revision", data["revision"]),
+            ("environment.lock SHA-256 (first 16 hex digits)", data["lock_sha256"][:16]),
+            ("source revision", data["revision"]),
             ("built", data["date"])]

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["output_dir", "revision", "apply_style", "figure_formats", "save_figure", "provenance",
-           "publish", "PublishedFigure", "public_name", "documented_name", "min_font_size", "schematic", "progress", "COLORS"]
+           "publish", "PublishedFigure", "number", "equation", "public_name", "documented_name", "min_font_size", "schematic", "progress", "COLORS"]
 
 COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2"}
 
@@ -76,9 +76,78 @@ def provenance(functions, params) -> str:
     return f"Computed with {funcs}; parameters: {pars}; source revision `{revision()}`."
 
 
+def number(x, digits: int = 3) -> str:
+    r"""``x`` to ``digits`` significant digits for prose and tables, never in e-notation.
+
+    Plain decimals for :math:`10^{-3}\le|x|<10^{\text{digits}}` (``0.01``, ``9430``), else
+    MyST math ``$1.2\times10^{-7}$``; trailing zeros dropped.
+    """
+    import math
+    x = float(x)
+    if not math.isfinite(x):
+        raise ValueError(f"x must be a finite number; got {x!r}")
+    if digits < 1:
+        raise ValueError(f"digits must be >= 1; got {digits!r}")
+    if x == 0:
+        return "0"
+    exp = math.floor(math.log10(abs(x)))
+    mant = round(x / 10 ** exp, digits - 1)
+    if abs(mant) >= 10:       # rounding carried into the next decade
+        mant, exp = mant / 10, exp + 1
+    if -3 <= exp < digits:
+        text = f"{round(x, digits - 1 - exp):.{max(digits - 1 - exp, 0)}f}"
+        return text.rstrip("0").rstrip(".") if "." in text else text
+    m = f"{mant:.{digits - 1}f}".rstrip("0").rstrip(".")
+    return f"${m}\\times10^{{{exp}}}$" if m not in ("1", "-1") else f"${'-' if m == '-1' else ''}10^{{{exp}}}$"
+
+
+def _visual_length(tex: str) -> int:
+    """Rough printed width of a LaTeX string, in characters (a command counts as one glyph)."""
+    import re
+    tex = re.sub(r"\\(left|right|Big|big|Bigg|bigg)\b", "", tex)
+    tex = re.sub(r"\\(quad|qquad)\b", "   ", tex)
+    tex = re.sub(r"\\[A-Za-z]+", "x", tex)
+    return len(re.sub(r"[{}^_\\ ]", "", tex))
+
+
+def equation(lhs: str, expr, *, latex=None, width: int = 60, before: str = "", after: str = ""):
+    r"""A display equation ``lhs = before expr after`` that fits the page column.
+
+    MathJax does not break long formulas, so a SymPy sum whose LaTeX would print wider than
+    about ``width`` characters is broken after its top-level ``+``/``-`` signs into aligned
+    lines.  ``latex`` prints one term (default :func:`sympy.latex`); ``before``/``after`` wrap
+    the right-hand side (use ``\Big[``/``\Big]`` rather than ``\left``/``ight``, which cannot
+    span lines).  Returns an :class:`IPython.display.Math`.
+    """
+    import sympy as sp
+    from IPython.display import Math
+
+    if width < 10:
+        raise ValueError(f"width must be at least 10 characters; got {width!r}")
+    latex = latex or sp.latex
+    whole = latex(expr)
+    terms = sp.Add.make_args(expr) if isinstance(expr, sp.Add) else ()
+    if _visual_length(lhs + before + whole + after) <= width or len(terms) < 2:
+        return Math(f"{lhs} = {before}{whole}{after}")
+    pieces = []
+    for i, term in enumerate(sp.Add(*terms, evaluate=False).as_ordered_terms()):
+        neg = term.could_extract_minus_sign()
+        body = latex(-term if neg else term)
+        pieces.append(("-" if neg else ("+" if i else "")) + body)
+    lines, current = [], before
+    for piece in pieces:
+        if current.strip() and _visual_length(current + piece) > width - 4:
+            lines.append(current)
+            current = ""
+        current += piece
+    lines.append(current + after)
+    body = r" \\ &\quad ".join(lines)
+    return Math(rf"\begin{{aligned}} {lhs} ={{}} & {body} \end{{aligned}}")
+
+
 def _fmt(v):
     if isinstance(v, float):
-        return f"{v:g}"
+        return number(v, 6) if v != int(v) or abs(v) >= 1e6 else f"{v:g}"
     if isinstance(v, (list, tuple, np.ndarray)) and len(v) > 8:
         arr = np.asarray(v)
         return f"{len(arr)} values in [{arr.min():g}, {arr.max():g}]"
@@ -305,7 +374,7 @@ class PublishedFigure:
 
     def markdown(self) -> str:
         funcs = ", ".join(f"{{py:obj}}`flapping_formations.{n} <{t}>`" for n, t in zip(self.names, self.targets))
-        pars = ", ".join(f"{k} = {_fmt(v)}" for k, v in self.params.items())
+        pars = ", ".join(f"`{k}` = {_fmt(v)}" for k, v in self.params.items())
         files = ", ".join(f"{{download}}`{p.suffix[1:].upper()} <{self._relpath(p)}>`" for p in self.files)
         caption = " ".join(self.caption.split())
         return (f"::::{{figure}} {self._relpath(self.png)}\n:name: {self.label}\n:alt: Figure {self.label}\n\n"

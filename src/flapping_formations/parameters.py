@@ -22,9 +22,9 @@ class DimensionalParameters:
     Parameters
     ----------
     rho : float
-        Fluid density :math:`\rho` [g cm^-3].
+        Fluid density :math:`\rho` in :math:`\mathrm{g\,cm^{-3}}`.
     mu : float
-        Dynamic viscosity :math:`\mu` [g cm^-1 s^-1].
+        Dynamic viscosity :math:`\mu` in :math:`\mathrm{g\,cm^{-1}\,s^{-1}}`.
     mass : float
         Flyer mass :math:`M` [g].
     chord, span : float
@@ -68,12 +68,12 @@ class DimensionalParameters:
     # -- derived dimensional quantities -------------------------------------------------
     @property
     def nu(self) -> float:
-        r"""Kinematic viscosity :math:`\nu = \mu/\rho` [cm^2 s^-1]."""
+        r"""Kinematic viscosity :math:`\nu = \mu/\rho` in :math:`\mathrm{cm^2\,s^{-1}}`."""
         return self.mu / self.rho
 
     @property
     def U_star(self) -> float:
-        r"""Speed scale :math:`U^* = (\pi^2 C_T A^2 f^2 \sqrt{\rho c/\mu}/(2C_D))^{2/3}` [cm s^-1].
+        r"""Speed scale :math:`U^* = (\pi^2 C_T A^2 f^2 \sqrt{\rho c/\mu}/(2C_D))^{2/3}` in :math:`\mathrm{cm\,s^{-1}}`.
 
         It is the speed at which the period-averaged thrust of a solo flyer flapping with
         :math:`V=\pi A f\cos 2\pi f t` balances the drag.
@@ -133,27 +133,31 @@ class DimensionalParameters:
         return positive("gap_cm", gap_cm) * self.frequency / self.U_star
 
     def table(self) -> list[tuple[str, str, float, str]]:
-        """Rows ``(symbol, meaning, value, unit)`` of the dimensional and dimensionless table."""
+        r"""Rows ``(symbol, meaning, value, unit)`` of the dimensional and dimensionless table.
+
+        Symbols, formulas in the meanings and units are LaTeX math (``\rho``, ``\mathrm{g\,cm^{-3}}``),
+        to be shown between dollar signs; a dimensionless quantity has the unit ``"1"``.
+        """
         rows = [
-            ("rho", "fluid density", self.rho, "g/cm^3"),
-            ("mu", "dynamic viscosity", self.mu, "g/(cm s)"),
-            ("nu", "kinematic viscosity mu/rho", self.nu, "cm^2/s"),
-            ("M", "flyer mass", self.mass, "g"),
-            ("c", "chord", self.chord, "cm"),
-            ("s", "span", self.span, "cm"),
-            ("A", "peak-to-peak amplitude", self.amplitude, "cm"),
-            ("f", "flapping frequency", self.frequency, "Hz"),
-            ("tau", "wake decay time", self.tau, "s"),
-            ("U*", "speed scale", self.U_star, "cm/s"),
-            ("C_T", "thrust coefficient", self.C_T, "-"),
-            ("C_D", "drag coefficient", self.C_D, "-"),
-            ("chi", "tau f", self.chi, "-"),
-            ("M*", "M/(rho c^2 s)", self.M_star, "-"),
-            ("Re_f", "rho A f c/mu", self.Re_f, "-"),
-            ("Wo", "c (2 pi f/nu)^(1/2)", self.Wo, "-"),
-            ("gamma", "from its definition", self.gamma, "-"),
-            ("gamma", "from Re_f, Wo, M*", self.gamma_from_groups, "-"),
+            (r"\rho", "fluid density", self.rho, r"\mathrm{g\,cm^{-3}}"),
+            (r"\mu", "dynamic viscosity", self.mu, r"\mathrm{g\,cm^{-1}\,s^{-1}}"),
+            (r"\nu", r"kinematic viscosity $\mu/\rho$", self.nu, r"\mathrm{cm^2\,s^{-1}}"),
+            ("M", "flyer mass", self.mass, r"\mathrm{g}"),
+            ("c", "chord", self.chord, r"\mathrm{cm}"),
+            ("s", "span", self.span, r"\mathrm{cm}"),
+            ("A", "peak-to-peak amplitude", self.amplitude, r"\mathrm{cm}"),
+            ("f", "flapping frequency", self.frequency, r"\mathrm{Hz}"),
+            (r"\tau", "wake decay time", self.tau, r"\mathrm{s}"),
+            ("U^*", "speed scale", self.U_star, r"\mathrm{cm\,s^{-1}}"),
+            ("C_T", "thrust coefficient", self.C_T, "1"),
+            ("C_D", "drag coefficient", self.C_D, "1"),
+            (r"\chi", r"$\tau f$", self.chi, "1"),
+            ("M^*", r"$M/(\rho c^2 s)$", self.M_star, "1"),
+            (r"\mathrm{Re}_f", r"$\rho A f c/\mu$", self.Re_f, "1"),
+            (r"\mathrm{Wo}", r"$c\,(2\pi f/\nu)^{1/2}$", self.Wo, "1"),
+            (r"\gamma", "from its definition", self.gamma, "1"),
+            (r"\gamma", r"from $\mathrm{Re}_f$, $\mathrm{Wo}$, $M^*$", self.gamma_from_groups, "1"),
         ]
         if self.initial_gap is not None:
-            rows.append(("d0", "d(0) f/U*", self.d0, "-"))
+            rows.append((r"d_0", r"$d(0)\,f/U^*$", self.d0, "1"))
         return rows

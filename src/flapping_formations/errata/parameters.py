@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import sympy as sp
 
-from . import Check
+from .registry import Finding, claim
 from ..parameters import DimensionalParameters
 from ..symbolic import solo as sym
 
@@ -20,6 +21,8 @@ PRINTED_TABLE = {
     "gamma": (1.3, 2),
     "U_star": (68.0, 2),   # quoted in the text: U* ~ 68 cm/s
 }
+SYMBOLIC = "SymPy: the dimensional momentum balance brought to the form gamma(2V^2 - U^(3/2))"
+TABLE = "arithmetic from the table's dimensional values (parameters.DimensionalParameters)"
 
 
 def _rounds_to(value: float, printed: float, sig: int) -> bool:
@@ -29,62 +32,92 @@ def _rounds_to(value: float, printed: float, sig: int) -> bool:
     return round(value, digits) == round(printed, digits)
 
 
-def checks() -> list[Check]:
-    out = []
+@lru_cache(maxsize=1)
+def _computed() -> dict:
+    p = DimensionalParameters()
+    return dict(chi=p.chi, M_star=p.M_star, Re_f=p.Re_f, Wo=p.Wo, gamma=p.gamma, U_star=p.U_star)
+
+
+def _printed_gamma(s):
+    return (s["s"] * (s["C_T"] * s["mu"] / s["f"]) ** sp.Rational(1, 3)
+            * (sp.pi * s["C_D"] * s["A"] * s["rho"] * s["c"]) ** sp.Rational(2, 3) / (2 ** sp.Rational(4, 3) * s["M"]))
+
+
+@claim("gamma-definition", where="eq. (dimensionlessGroups)", chapter="model", route=SYMBOLIC,
+       claim=r"$\gamma = s(C_T\mu/f)^{1/3}(\pi C_D A\rho c)^{2/3}/(2^{4/3}M)$")
+def gamma_definition() -> Finding:
+    dim = sym.dimensional()
+    ratio = sp.simplify(dim["gamma"] / _printed_gamma(dim["symbols"]))
+    ok = ratio == 1
+    return Finding("agrees" if ok else "substantive error",
+                   why="the printed group is the coefficient the derivation gives" if ok else
+                   "gamma sets every dimensionless result",
+                   corrected="" if ok else sp.latex(dim["gamma"]),
+                   evidence=f"Matching the dimensional momentum balance to the form gamma(2V^2 - U^(3/2)) gives the "
+                            f"printed gamma; SymPy ratio derived/printed = {sp.sstr(ratio)}.")
+
+
+@claim("gamma-groups", where="sec. Non-dimensionalisation; appendix table", chapter="model", route=SYMBOLIC,
+       claim=r"$\gamma=(C_D^2C_T)^{1/3}\mathrm{Re}_f^{2/3}(\pi^5/2)^{1/3}/(\mathrm{Wo}^2M^*)$ with "
+             r"$\mathrm{Re}_f=\rho Afc/\mu$")
+def gamma_groups() -> Finding:
     dim = sym.dimensional()
     s = dim["symbols"]
-    # gamma as printed in eq. (dimensionlessGroups)
-    printed_gamma = (s["s"] * (s["C_T"] * s["mu"] / s["f"]) ** sp.Rational(1, 3)
-                     * (sp.pi * s["C_D"] * s["A"] * s["rho"] * s["c"]) ** sp.Rational(2, 3)
-                     / (2 ** sp.Rational(4, 3) * s["M"]))
-    ratio = sp.simplify(dim["gamma"] / printed_gamma)
-    out.append(Check(
-        key="gamma-definition", where="eq. (dimensionlessGroups)",
-        claim=r"$\gamma = s(C_T\mu/f)^{1/3}(\pi C_D A\rho c)^{2/3}/(2^{4/3}M)$",
-        verdict="agrees" if ratio == 1 else "differs",
-        corrected="" if ratio == 1 else sp.latex(dim["gamma"]),
-        evidence=f"Matching the dimensional momentum balance to the form gamma(2V^2 - U^(3/2)) gives the "
-                 f"printed gamma; SymPy ratio derived/printed = {sp.sstr(ratio)}.",
-        chapter="model"))
-    # gamma from Re_f, Wo, M*
     groups = ((s["C_D"] ** 2 * s["C_T"]) ** sp.Rational(1, 3) * dim["Re_f"] ** sp.Rational(2, 3)
               / (dim["Wo"] ** 2 * dim["M_star"]) * (sp.pi**5 / 2) ** sp.Rational(1, 3))
-    ratio2 = sp.simplify(dim["gamma"] / groups)
-    out.append(Check(
-        key="gamma-groups", where="sec. Non-dimensionalisation; appendix table",
-        claim=r"$\gamma=(C_D^2C_T)^{1/3}\mathrm{Re}_f^{2/3}(\pi^5/2)^{1/3}/(\mathrm{Wo}^2M^*)$ with "
-              r"$\mathrm{Re}_f=\rho Afc/\mu$",
-        verdict="agrees" if ratio2 == 1 else "differs",
-        evidence=f"SymPy ratio of the definition to the grouped form = {sp.sstr(ratio2)}.",
-        chapter="model"))
-    # the table's numbers
-    p = DimensionalParameters()
-    computed = dict(chi=p.chi, M_star=p.M_star, Re_f=p.Re_f, Wo=p.Wo, gamma=p.gamma, U_star=p.U_star)
-    for name, (printed, sig) in PRINTED_TABLE.items():
-        value = computed[name]
+    ratio = sp.simplify(dim["gamma"] / groups)
+    ok = ratio == 1
+    return Finding("agrees" if ok else "substantive error",
+                   why="the grouped form is the definition rewritten" if ok else "the grouped form is not gamma",
+                   evidence=f"SymPy ratio of the definition to the grouped form = {sp.sstr(ratio)}.")
+
+
+def _table_claim(name: str, printed: float, sig: int):
+    @claim(f"table-{name}", where="appendix table (tab:ParameterValues)", chapter="model", route=TABLE,
+           claim=f"{name} = {printed:g}")
+    def check() -> Finding:
+        p = DimensionalParameters()
+        value = _computed()[name]
         ok = _rounds_to(value, printed, sig)
-        extra = ""
-        if name == "Re_f" and not ok:
+        ev = (f"Computed from the dimensional values: {value:.6g} (printed {printed:g} to {sig} significant "
+              f"figures).")
+        if ok:
+            return Finding("agrees", why="the printed value is the computed one to the digits printed", evidence=ev,
+                           numbers={"computed": value, "printed": printed})
+        extra, why, severity = "", "", "substantive error"
+        if name == "Re_f":
             alt = math.pi * value
+            g_alt = p.gamma_from_groups * math.pi ** (2 / 3)
+            # does the table's gamma inherit the printed Re_f?  Then it would be g_alt, not p.gamma.
+            inherits = _rounds_to(g_alt, *PRINTED_TABLE["gamma"]) and not _rounds_to(p.gamma, *PRINTED_TABLE["gamma"])
+            severity = "substantive error" if inherits else "typo"
+            why = ("the printed Re_f is pi times its printed definition, but the table's gamma = 1.3 is computed with "
+                   "the definition, so nothing downstream uses the printed number")
             extra = (f" The printed value matches pi*rho*A*f*c/mu = {alt:.1f} (the flapping speed pi A f as "
                      f"velocity scale), not the printed definition rho*A*f*c/mu = {value:.1f}; gamma computed "
-                     f"from Re_f = {alt:.0f} with the printed formula would be "
-                     f"{p.gamma_from_groups * math.pi ** (2 / 3):.3f} instead of {p.gamma:.3f}.")
-        out.append(Check(
-            key=f"table-{name}", where="appendix table (tab:ParameterValues)",
-            claim=f"{name} = {printed:g}", verdict="agrees" if ok else "differs",
-            corrected="" if ok else f"{value:.4g}",
-            evidence=f"Computed from the dimensional values: {value:.6g} (printed {printed:g} to {sig} "
-                     f"significant figures).{extra}",
-            chapter="model", numbers={"computed": value, "printed": printed}))
-    # the table's typical forward speed range versus U*
-    out.append(Check(
-        key="table-speed-range", where="appendix table, row U_n(t)",
-        claim=r"typical forward speed $U_n$: 15--30 cm/s",
-        verdict="agrees" if 15 <= p.U_star <= 30 else "differs",
-        corrected=f"U* = {p.U_star:.1f} cm/s for the E values",
-        evidence=f"With the table's E values the solo flyer's mean speed is U* times the dimensionless mean "
-                 f"speed (close to 1), i.e. about {p.U_star:.0f} cm/s, outside the quoted 15-30 cm/s range "
-                 f"(the text itself quotes U* ~ 68 cm/s).",
-        chapter="model", numbers={"U_star": p.U_star}))
-    return out
+                     f"from Re_f = {alt:.0f} with the printed formula would be {g_alt:.3f} instead of "
+                     f"{p.gamma:.3f} (printed 1.3).")
+        return Finding(severity, why=why or "a table value that no computation reproduces", corrected=f"{value:.4g}",
+                       evidence=ev + extra, numbers={"computed": value, "printed": printed})
+    return check
+
+
+for _name, (_printed, _sig) in PRINTED_TABLE.items():
+    _table_claim(_name, _printed, _sig)
+
+
+@claim("table-speed-range", where="appendix table, row U_n(t)", chapter="model", route=TABLE,
+       claim=r"typical forward speed $U_n$: 15--30 cm/s")
+def table_speed_range() -> Finding:
+    U_star = _computed()["U_star"]
+    ok = 15 <= U_star <= 30
+    quoted = _rounds_to(U_star, *PRINTED_TABLE["U_star"])
+    ev = (f"With the table's E values the solo flyer's mean speed is U* times the dimensionless mean speed (close "
+          f"to 1), i.e. about {U_star:.0f} cm/s, outside the quoted 15-30 cm/s range (the text itself quotes "
+          f"U* ~ 68 cm/s).")
+    if ok:
+        return Finding("agrees", why="U* lies in the quoted range", evidence=ev, numbers={"U_star": U_star})
+    return Finding("typo" if quoted else "substantive error",
+                   why="the range contradicts the table's own E values, but the text's U* ~ 68 cm/s is right and "
+                       "no dimensionless result uses the range",
+                   corrected=f"U* = {U_star:.1f} cm/s for the E values", evidence=ev, numbers={"U_star": U_star})

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import sympy as sp
 
-from . import Check
+from .compare import is_zero
+from .registry import Finding, claim
 from .. import asymptotics as asy
 from ..solo import solve_leader
 from ..symbolic import Cc, R, d, gamma, omega, phi, t, x
@@ -23,151 +26,182 @@ PRINTED = {
     "t2": t - d / (1 + Cc) + R / (2 * sp.pi * (1 + Cc)) * sp.cos(4 * sp.pi * t + phi - 2 * sp.pi * d / (1 + Cc))
           * sp.sin(2 * sp.pi * d / (1 + Cc)),
 }
+CH = "solo-flyer"
+EXPANSION = "SymPy: order-by-order periodic solution of the solo flyer's ODE, against the numerical leader"
+KINEMATICS = "SymPy: first-order integration and inversion of X_1, against the numerical inverse"
+NUMERICS = "numerics: periodic leader solved by collocation (solve_leader), against the asymptotic forms"
+G_NUM = 0.1
 
 
-def _same(a, b, symbols, rng, n=12) -> tuple[bool, float]:
-    """Equality of two expressions: symbolic when cheap, else at seeded random points.
-
-    Returns (equal, largest relative difference at the random points).
-    """
-    diff = a - b
-    if diff.has(sp.sin, sp.cos, sp.tan):
-        if sp.cancel(sp.expand_trig(sp.expand(diff))) == 0:
-            return True, 0.0
-    elif sp.simplify(diff) == 0:
-        return True, 0.0
-    f = sp.lambdify(symbols, diff, "numpy")
-    g = sp.lambdify(symbols, b, "numpy")
-    worst = 0.0
-    for _ in range(n):
-        vals = [rng.uniform(0.05, 2.0) for _ in symbols]
-        worst = max(worst, abs(complex(f(*vals))) / max(abs(complex(g(*vals))), 1e-300))
-    return worst < 1e-12, worst
+def _same(printed, derived):
+    return is_zero(printed - derived, relative_to=derived, rng=np.random.default_rng(20261214), points=12)
 
 
-def _leader_amplitude(gamma_value):
-    """Numerical (R, phi, mean speed) of the leader from its e^{4 pi i t} Fourier mode."""
-    L = solve_leader(gamma_value)
+@lru_cache(maxsize=1)
+def _leader_amplitude():
+    """Numerical (R, phi, mean speed) of the leader at gamma = 0.1 from its e^{4 pi i t} Fourier mode."""
+    L = solve_leader(G_NUM)
     c = L.U_fourier(1, period=0.5)
     return 2 * abs(c[1]), float(np.angle(c[1])), L.mean_speed
 
 
-def checks() -> list[Check]:
-    rng = np.random.default_rng(20261214)
+@claim("R", where="eq. (SingleFlyerFirstOrderVelocity)", chapter=CH, route=EXPANSION,
+       claim=r"$R(\gamma)=\frac{2}{3}\frac{\gamma}{\sqrt{\gamma^2+16\pi^2/9}}$")
+def amplitude_R() -> Finding:
     e = sym.expansion()
-    k = sym.kinematics()
-    q = sym.quasi_steady()
-    comp = sym.composite()
-    out = []
-
-    # --- R(gamma) -------------------------------------------------------------------
-    same, worst = _same(e["R"], PRINTED["R"], (gamma,), rng)
-    g_num = 0.1
-    R_num, phi_num, Ubar = _leader_amplitude(g_num)
-    R_der = float(asy.R(g_num))
-    R_pr = float(sp.lambdify(gamma, PRINTED["R"])(g_num))
+    z = _same(PRINTED["R"], e["R"])
+    R_num, _, Ubar = _leader_amplitude()
+    R_der = float(asy.R(G_NUM))
+    R_pr = float(sp.lambdify(gamma, PRINTED["R"])(G_NUM))
     C_num = Ubar - 1
-    out.append(Check(
-        key="R", where="eq. (SingleFlyerFirstOrderVelocity)",
-        claim=r"$R(\gamma)=\frac{2}{3}\frac{\gamma}{\sqrt{\gamma^2+16\pi^2/9}}$",
-        verdict="agrees" if same else "differs",
-        corrected=r"R(\gamma)=2|A_0|=\frac{2}{3}\frac{\gamma}{\sqrt{\gamma^2+64\pi^2/9}}"
-                  r"=\frac{2\gamma}{\sqrt{9\gamma^2+64\pi^2}}",
-        evidence=(f"Solving w' + (3 gamma/2) w = gamma cos(4 pi t) gives R = 2|A0| with omega = 4 pi; the printed "
-                  f"16 pi^2/9 corresponds to omega = 2 pi and contradicts the printed A0 and phi (largest relative "
-                  f"difference at random points {worst:.2f}). At gamma = {g_num}: numerical amplitude of the "
-                  f"4 pi mode of U1 = {R_num:.10f}, derived R = {R_der:.10f}, printed R = {R_pr:.10f}. "
-                  f"Mean speed - 1 = {C_num:.4e}; -R^2/8 with the derived R = {-R_der**2 / 8:.4e}, with the "
-                  f"printed R = {-R_pr**2 / 8:.4e}."),
-        chapter="solo-flyer", numbers=dict(R_num=R_num, R_derived=R_der, R_printed=R_pr)))
+    ev = (f"Solving w' + (3 gamma/2) w = gamma cos(4 pi t) gives R = 2|A0| with omega = 4 pi; the printed "
+          f"16 pi^2/9 corresponds to omega = 2 pi and contradicts the printed A0 and phi (largest relative "
+          f"difference at random points {z.worst:.2f}). At gamma = {G_NUM}: numerical amplitude of the "
+          f"4 pi mode of U1 = {R_num:.10f}, derived R = {R_der:.10f}, printed R = {R_pr:.10f}. "
+          f"Mean speed - 1 = {C_num:.4e}; -R^2/8 with the derived R = {-R_der**2 / 8:.4e}, with the "
+          f"printed R = {-R_pr**2 / 8:.4e}.")
+    nums = dict(R_num=R_num, R_derived=R_der, R_printed=R_pr)
+    if z:
+        return Finding("agrees", why="the printed amplitude is the derived one", evidence=ev, numbers=nums)
+    # the paper's own A0 (checked separately) gives R = 2|A0|: if it is the derived R, the printed R is a slip
+    # that its A0, phi and figures do not share
+    own = is_zero(2 * sp.Abs(PRINTED["A0"]) - e["R"], relative_to=e["R"])
+    return Finding("typo" if own else "substantive error",
+                   why="the printed R has omega = 2 pi under the root, but the paper's own A0 (and its phi) have "
+                       "omega = 4 pi and give R = 2|A0| = the derived R" if own else
+                   "the printed R and the printed A0 agree with each other but not with the derivation",
+                   corrected=r"R(\gamma)=2|A_0|=\frac{2}{3}\frac{\gamma}{\sqrt{\gamma^2+64\pi^2/9}}"
+                             r"=\frac{2\gamma}{\sqrt{9\gamma^2+64\pi^2}}",
+                   evidence=ev + f" 2|A0| with the printed A0 minus the derived R: zero by {own.route}.", numbers=nums)
 
-    # --- phi, A0, B, C ----------------------------------------------------------------
-    same, worst = _same(e["phi"], PRINTED["phi"], (gamma,), rng)
-    out.append(Check(
-        key="phi", where="eq. (SingleFlyerFirstOrderVelocity)",
-        claim=r"$\varphi(\gamma)=-\tan^{-1}\left(\frac{8\pi}{3\gamma}\right)$",
-        verdict="agrees" if same else "differs",
-        evidence=f"arg(A0) from the derivation; numerical phase of the 4 pi mode at gamma = {g_num}: "
-                 f"{phi_num:.10f}, formula {float(asy.phi(g_num)):.10f}.",
-        chapter="solo-flyer"))
-    for name, label in (("A0", r"$A_0=\frac{\gamma/2}{3\gamma/2+i\omega}$"),
-                        ("B", r"$B=-\frac{3\gamma}{8}\frac{A_0^2}{3\gamma/2+2i\omega}$")):
-        same, worst = _same(e[name], PRINTED[name], (gamma,), rng)
-        out.append(Check(key=name, where="eq. (A0BandC)", claim=label,
-                         verdict="agrees" if same else "differs",
-                         evidence="Order-by-order periodic solution of the expanded ODE in SymPy; "
-                                  f"difference with the printed form simplifies to 0: {same}.",
-                         chapter="solo-flyer"))
+
+@claim("phi", where="eq. (SingleFlyerFirstOrderVelocity)", chapter=CH, route=EXPANSION,
+       claim=r"$\varphi(\gamma)=-\tan^{-1}\left(\frac{8\pi}{3\gamma}\right)$")
+def phase_phi() -> Finding:
+    z = _same(PRINTED["phi"], sym.expansion()["phi"])
+    _, phi_num, _ = _leader_amplitude()
+    return Finding("agrees" if z else "substantive error", why="arg A0 is the printed phase" if z else
+                   "the printed phase is not arg A0",
+                   evidence=f"arg(A0) from the derivation (zero difference by {z.route}); numerical phase of the "
+                            f"4 pi mode at gamma = {G_NUM}: {phi_num:.10f}, formula {float(asy.phi(G_NUM)):.10f}.")
+
+
+def _coefficient_claim(name, label):
+    @claim(name, where="eq. (A0BandC)", chapter=CH, route=EXPANSION, claim=label)
+    def check() -> Finding:
+        z = _same(PRINTED[name], sym.expansion()[name])
+        return Finding("agrees" if z else "substantive error",
+                       why="the order-by-order solution gives the printed coefficient" if z else
+                       "the printed coefficient is not the periodic solution's",
+                       evidence=f"Order-by-order periodic solution of the expanded ODE in SymPy; difference with the "
+                                f"printed form is zero by {z.route} (largest relative size {z.worst:.1e}).")
+    return check
+
+
+_coefficient_claim("A0", r"$A_0=\frac{\gamma/2}{3\gamma/2+i\omega}$")
+_coefficient_claim("B", r"$B=-\frac{3\gamma}{8}\frac{A_0^2}{3\gamma/2+2i\omega}$")
+
+
+@claim("C", where="eq. (A0BandC)", chapter=CH, route=EXPANSION, claim=r"$C=-\frac12|A_0|^2=-\frac{R^2}{8}$")
+def mean_speed_C() -> Finding:
+    e = sym.expansion()
     C_abs = sp.simplify(e["C"] + sp.Rational(1, 2) * sp.expand(e["A0"] * sp.conjugate(e["A0"])))
     C_R = sp.simplify(e["C"] + e["R"] ** 2 / 8)
-    out.append(Check(
-        key="C", where="eq. (A0BandC)", claim=r"$C=-\frac12|A_0|^2=-\frac{R^2}{8}$",
-        verdict="agrees" if C_abs == 0 and C_R == 0 else "differs",
-        evidence=(f"Both relations hold with the derived R (C + |A0|^2/2 = {C_abs}, C + R^2/8 = {C_R}); "
-                  f"with the printed R, -R^2/8 is {R_pr**2 / R_der**2:.2f} times too large. Numerically at "
-                  f"gamma = {g_num}: mean speed - 1 = {C_num:.6e}, C = {float(asy.C(g_num)):.6e}."),
-        chapter="solo-flyer"))
+    ok = C_abs == 0 and C_R == 0
+    _, _, Ubar = _leader_amplitude()
+    R_der = float(asy.R(G_NUM))
+    R_pr = float(sp.lambdify(gamma, PRINTED["R"])(G_NUM))
+    return Finding("agrees" if ok else "substantive error",
+                   why="both relations hold with the derived R" if ok else "the mean-speed offset is not -R^2/8",
+                   evidence=(f"Both relations hold with the derived R (C + |A0|^2/2 = {C_abs}, C + R^2/8 = {C_R}); "
+                             f"with the printed R, -R^2/8 is {R_pr**2 / R_der**2:.2f} times too large. Numerically at "
+                             f"gamma = {G_NUM}: mean speed - 1 = {Ubar - 1:.6e}, C = {float(asy.C(G_NUM)):.6e}."))
 
-    # --- large gamma ------------------------------------------------------------------
-    Lbig = solve_leader(1000.0)
-    umax = float(np.max(Lbig.U(np.linspace(0, 0.5, 20001))))
-    out.append(Check(
-        key="quasi-steady", where="eq. (LeadingOrderVelocityLargeGamma)",
-        claim=r"$U_1\approx(2\cos^2 2\pi t)^{2/3}=(1+\cos4\pi t)^{2/3}$, $\max U_1=2^{2/3}\approx1.59$",
-        verdict="agrees" if q["same_form"] else "differs",
-        evidence=(f"Thrust-drag balance 2V^2 = U^(3/2) solved in SymPy; the two printed forms are identical. "
-                  f"The O(1/gamma) correction U_1 = {sp.sstr(q['U1'])} vanishes at the maximum (t = 0), so "
-                  f"max U1 approaches 2^(2/3) like gamma^-2: at gamma = 1000 the numerical maximum is "
-                  f"{umax:.7f} against 2^(2/3) = {2 ** (2 / 3):.7f}."),
-        chapter="solo-flyer", numbers=dict(umax_1000=umax)))
-    ok = sp.simplify(comp["small_R"] - e["U_first"].subs({e["R"]: R, e["phi"]: phi})) == 0 or \
-        sp.simplify(comp["small_R"] - (1 + R * sp.cos(omega * t + phi))) == 0
-    ok_large = sp.simplify(comp["large_gamma"] - q["U0_cos4"]) == 0
-    out.append(Check(
-        key="composite", where="eq. (CombinedApproximation)",
-        claim=r"$U_1=(1+\frac32R\cos(4\pi t+\varphi))^{2/3}$ recovers both limits; $R\to2/3$, $\varphi\to0$",
-        verdict="agrees" if ok and ok_large and comp["R_inf"] == sp.Rational(2, 3) and comp["phi_inf"] == 0
-        else "differs",
-        evidence=f"Series in R: {sp.sstr(comp['small_R'])} + O(R^2); limits gamma -> oo: R -> {comp['R_inf']}, "
-                 f"phi -> {comp['phi_inf']}, giving {sp.sstr(comp['large_gamma'])}.",
-        chapter="solo-flyer"))
 
-    # --- kinematics -------------------------------------------------------------------
-    same, worst = _same(k["X"], PRINTED["X1"], (t, Cc, R, phi), rng)
-    out.append(Check(key="X1", where="eq. (X1firstorder)",
-                     claim=r"$X_1(t)=(1+C)t+\frac{R}{4\pi}[\sin(4\pi t+\varphi)-\sin\varphi]$",
-                     verdict="agrees" if same else "differs",
-                     evidence="Integral of 1 + C + R cos(4 pi t + phi) from 0 to t.", chapter="solo-flyer"))
-    same, worst = _same(k["X_inv"], PRINTED["X1_inv"], (x, Cc, R, phi), rng)
+@claim("quasi-steady", where="eq. (LeadingOrderVelocityLargeGamma)", chapter=CH,
+       route="SymPy: thrust-drag balance at large gamma, against the numerical leader at gamma = 1000",
+       claim=r"$U_1\approx(2\cos^2 2\pi t)^{2/3}=(1+\cos4\pi t)^{2/3}$, $\max U_1=2^{2/3}\approx1.59$")
+def quasi_steady() -> Finding:
+    q = sym.quasi_steady()
+    umax = float(np.max(solve_leader(1000.0).U(np.linspace(0, 0.5, 20001))))
+    ok = q["same_form"] and abs(umax - 2 ** (2 / 3)) < 1e-3
+    return Finding("agrees" if ok else "substantive error",
+                   why="the balance 2V^2 = U^(3/2) gives the printed speed and its maximum" if ok else
+                   "the large-gamma speed is not the printed one",
+                   evidence=(f"Thrust-drag balance 2V^2 = U^(3/2) solved in SymPy; the two printed forms are identical. "
+                             f"The O(1/gamma) correction U_1 = {sp.sstr(q['U1'])} vanishes at the maximum (t = 0), so "
+                             f"max U1 approaches 2^(2/3) like gamma^-2: at gamma = 1000 the numerical maximum is "
+                             f"{umax:.7f} against 2^(2/3) = {2 ** (2 / 3):.7f}."), numbers=dict(umax_1000=umax))
+
+
+@claim("composite", where="eq. (CombinedApproximation)", chapter=CH,
+       route="SymPy: series of the composite in R and its gamma -> oo limit",
+       claim=r"$U_1=(1+\frac32R\cos(4\pi t+\varphi))^{2/3}$ recovers both limits; $R\to2/3$, $\varphi\to0$")
+def composite() -> Finding:
+    q, comp = sym.quasi_steady(), sym.composite()
+    ok = is_zero(comp["small_R"] - (1 + R * sp.cos(omega * t + phi)))
+    ok_large = is_zero(comp["large_gamma"] - q["U0_cos4"])
+    good = bool(ok) and bool(ok_large) and comp["R_inf"] == sp.Rational(2, 3) and comp["phi_inf"] == 0
+    return Finding("agrees" if good else "substantive error",
+                   why="the composite's two limits are the first-order and the quasi-steady speeds" if good else
+                   "the composite does not reduce to one of its limits",
+                   evidence=f"Series in R: {sp.sstr(comp['small_R'])} + O(R^2); limits gamma -> oo: R -> "
+                            f"{comp['R_inf']}, phi -> {comp['phi_inf']}, giving {sp.sstr(comp['large_gamma'])}.")
+
+
+@claim("X1", where="eq. (X1firstorder)", chapter=CH, route=KINEMATICS,
+       claim=r"$X_1(t)=(1+C)t+\frac{R}{4\pi}[\sin(4\pi t+\varphi)-\sin\varphi]$")
+def position_X1() -> Finding:
+    z = _same(PRINTED["X1"], sym.kinematics()["X"])
+    return Finding("agrees" if z else "substantive error", why="it is the integral of the first-order speed" if z
+                   else "the printed position is not the integral of the speed",
+                   evidence=f"Integral of 1 + C + R cos(4 pi t + phi) from 0 to t; zero difference by {z.route}.")
+
+
+@claim("X1-inverse", where="appendix E (stability), expansion of X_1^{-1}(x)", chapter=CH, route=KINEMATICS,
+       claim=r"$X_1^{-1}(x)=\frac{x}{1+C}-\frac{R}{2\pi(1+C)}\left[\sin\left(\frac{4\pi x}{1+C}+\varphi\right)"
+             r"-\sin\varphi\right]$")
+def inverse_X1() -> Finding:
+    k = sym.kinematics()
+    z = _same(PRINTED["X1_inv"], k["X_inv"])
     gam = 0.5
     xs = np.linspace(0.1, 2.0, 50)
-    L = solve_leader(gam)
-    exact = L.X_inv(xs)
+    exact = solve_leader(gam).X_inv(xs)
     err_der = float(np.max(np.abs(asy.X1_inv_first(xs, gam) - exact)))
     f_pr = sp.lambdify((x, Cc, R, phi), PRINTED["X1_inv"])
     err_pr = float(np.max(np.abs(f_pr(xs, float(asy.C(gam)), float(asy.R(gam)), float(asy.phi(gam))) - exact)))
-    out.append(Check(
-        key="X1-inverse", where="appendix E (stability), expansion of X_1^{-1}(x)",
-        claim=r"$X_1^{-1}(x)=\frac{x}{1+C}-\frac{R}{2\pi(1+C)}\left[\sin\left(\frac{4\pi x}{1+C}+\varphi\right)"
-              r"-\sin\varphi\right]$",
-        verdict="agrees" if same else "differs",
-        corrected=r"X_1^{-1}(x)=\frac{x}{1+C}-\frac{R}{4\pi(1+C)}\left[\sin\left(\frac{4\pi x}{1+C}+\varphi\right)"
-                  r"-\sin\varphi\right]+O(R^2)",
-        evidence=(f"Inverting X1 to first order in R gives the prefactor R/(4 pi (1+C)), half the printed one "
-                  f"(the printed t_2 expansion, which follows from the same inversion, is correct). Against the "
-                  f"numerical inverse at gamma = {gam}: max error {err_der:.2e} with the derived prefactor, "
-                  f"{err_pr:.2e} with the printed one."),
-        chapter="solo-flyer", numbers=dict(err_derived=err_der, err_printed=err_pr)))
-    same, worst = _same(k["t2"], PRINTED["t2"], (t, d, Cc, R, phi), rng)
-    out.append(Check(
-        key="t2", where="eq. (t_2_first_order)",
-        claim=r"$t_2=t-\frac{d}{1+C}+\frac{R}{2\pi(1+C)}\cos\left(4\pi t+\varphi-\frac{2\pi d}{1+C}\right)"
-              r"\sin\frac{2\pi d}{1+C}$",
-        verdict="agrees" if same else "differs",
-        evidence=f"First-order solution of X1(t2) = X1(t) - d; equal to the printed form at seeded random points "
-                 f"(largest relative difference {worst:.1e}).",
-        chapter="solo-flyer"))
-    # --- appendix B: quality of the four approximations (figure U1velocities) ------------
+    ev = (f"Inverting X1 to first order in R gives the prefactor R/(4 pi (1+C)), half the printed one. Against the "
+          f"numerical inverse at gamma = {gam}: max error {err_der:.2e} with the derived prefactor, {err_pr:.2e} with "
+          f"the printed one.")
+    nums = dict(err_derived=err_der, err_printed=err_pr)
+    if z:
+        return Finding("agrees", why="the printed inverse is the derived one", evidence=ev, numbers=nums)
+    # the printed t_2 = X1^{-1}(X1(t) - d), the only use of the inverse, follows from the same inversion
+    t2_ok = _same(PRINTED["t2"], k["t2"])
+    return Finding("typo" if t2_ok else "substantive error",
+                   why="the printed prefactor is twice the derived one, but the printed t_2, the inverse's only "
+                       "use, is right" if t2_ok else "the wrong inverse carries into t_2",
+                   corrected=r"X_1^{-1}(x)=\frac{x}{1+C}-\frac{R}{4\pi(1+C)}\left[\sin\left(\frac{4\pi x}{1+C}+"
+                             r"\varphi\right)-\sin\varphi\right]+O(R^2)",
+                   evidence=ev + f" Printed t_2 minus derived t_2: zero by {t2_ok.route}.", numbers=nums)
+
+
+@claim("t2", where="eq. (t_2_first_order)", chapter=CH, route=KINEMATICS,
+       claim=r"$t_2=t-\frac{d}{1+C}+\frac{R}{2\pi(1+C)}\cos\left(4\pi t+\varphi-\frac{2\pi d}{1+C}\right)"
+             r"\sin\frac{2\pi d}{1+C}$")
+def earlier_time_t2() -> Finding:
+    z = _same(PRINTED["t2"], sym.kinematics()["t2"])
+    return Finding("agrees" if z else "substantive error", why="it solves X1(t2) = X1(t) - d to first order" if z
+                   else "the printed t_2 does not solve X1(t2) = X1(t) - d",
+                   evidence=f"First-order solution of X1(t2) = X1(t) - d; equal to the printed form by {z.route} "
+                            f"(largest relative difference {z.worst:.1e}).")
+
+
+@claim("U1-approximations", where="appendix B, discussion of figure U1velocities", chapter=CH, route=NUMERICS,
+       claim="all four approximations are valid for gamma <~ 1; at gamma = 10 the composite overestimates the "
+             "amplitude and the second order improves little on first order + C, both better than first order; "
+             "at gamma = 100 only the composite captures the solution")
+def approximations_U1() -> Finding:
     tt = np.linspace(0, 1, 4001)
     errs, amp = {}, {}
     for g in (1.0, 10.0, 100.0):
@@ -180,32 +214,37 @@ def checks() -> list[Check]:
           and max(e10["U_first_C"], e10["U_second"]) < e10["U_first"]
           and e100["U_composite"] < min(e100["U_first"], e100["U_first_C"], e100["U_second"]))
     fmt = lambda e: ", ".join(f"{k[2:]} {v:.1e}" for k, v in e.items())  # noqa: E731
-    out.append(Check(
-        key="U1-approximations", where="appendix B, discussion of figure U1velocities",
-        claim="all four approximations are valid for gamma <~ 1; at gamma = 10 the composite overestimates the "
-              "amplitude and the second order improves little on first order + C, both better than first order; "
-              "at gamma = 100 only the composite captures the solution",
-        verdict="agrees" if ok else "differs",
-        evidence=(f"Largest errors max_t|U_approx - U1|: gamma = 1: {fmt(e1)}; gamma = 10: {fmt(e10)}; gamma = 100: "
-                  f"{fmt(e100)}. Half peak-to-peak amplitude at gamma = 10: numerical {amp[10.0][0]:.4f}, composite "
-                  f"{amp[10.0][1]:.4f}. (At gamma = 10 the second order halves the error of first order + C: "
-                  f"'little improvement' is a matter of taste.)"),
-        chapter="solo-flyer", numbers={"errors": errs}))
+    return Finding("agrees" if ok else "substantive error",
+                   why="the measured errors order the approximations as the text says" if ok else
+                   "the measured errors contradict the stated ordering",
+                   evidence=(f"Largest errors max_t|U_approx - U1|: gamma = 1: {fmt(e1)}; gamma = 10: {fmt(e10)}; "
+                             f"gamma = 100: {fmt(e100)}. Half peak-to-peak amplitude at gamma = 10: numerical "
+                             f"{amp[10.0][0]:.4f}, composite {amp[10.0][1]:.4f}. (At gamma = 10 the second order halves "
+                             f"the error of first order + C: 'little improvement' is a matter of taste.)"),
+                   numbers={"errors": errs})
+
+
+@claim("U1-spectrum", where="appendix B, figure U1FFT", chapter=CH, route=NUMERICS,
+       claim="for small and moderate gamma the Fourier coefficients of U1 reach machine precision within 10 modes")
+def spectrum_U1() -> Finding:
     first_small = {}
     for g in (0.1, 1.0, 10.0):
         c = np.abs(solve_leader(g).U_fourier(60, period=0.5, n_samples=4096))
         first_small[g] = int(np.argmax(c < 1e-14))
-    out.append(Check(
-        key="U1-spectrum", where="appendix B, figure U1FFT",
-        claim="for small and moderate gamma the Fourier coefficients of U1 reach machine precision within 10 modes",
-        verdict="agrees" if max(first_small[0.1], first_small[1.0]) <= 10 else "differs",
-        evidence="First k with |U_k| < 1e-14: " + ", ".join(f"gamma = {g:g}: k = {k}" for g, k in first_small.items())
-                 + "; for gamma >= 100 the decay is much slower (see figure U1FFT).",
-        chapter="solo-flyer"))
-    out.append(Check(
-        key="R-range", where="appendix C",
-        claim=r"$R(\gamma)\in(0,2/3)$, so $R/(4\pi)\le 1/(6\pi)\approx0.05$",
-        verdict="agrees" if sp.limit(e["R"], gamma, sp.oo) == sp.Rational(2, 3)
-        and sp.simplify(sp.diff(e["R"], gamma)).is_positive is not False else "differs",
-        evidence="The derived R increases monotonically from 0 to its limit 2/3.", chapter="solo-flyer"))
-    return out
+    ok = max(first_small[0.1], first_small[1.0]) <= 10
+    return Finding("agrees" if ok else "imprecise wording",
+                   why="the spectra reach 1e-14 within 10 modes at gamma = 0.1 and 1" if ok else
+                   "more than 10 modes are needed",
+                   evidence="First k with |U_k| < 1e-14: " + ", ".join(f"gamma = {g:g}: k = {k}"
+                                                                      for g, k in first_small.items())
+                            + "; for gamma >= 100 the decay is much slower (see figure U1FFT).")
+
+
+@claim("R-range", where="appendix C", chapter=CH, route="SymPy: limit and derivative of the derived R(gamma)",
+       claim=r"$R(\gamma)\in(0,2/3)$, so $R/(4\pi)\le 1/(6\pi)\approx0.05$")
+def range_R() -> Finding:
+    e = sym.expansion()
+    ok = (sp.limit(e["R"], gamma, sp.oo) == sp.Rational(2, 3)
+          and sp.simplify(sp.diff(e["R"], gamma)).is_positive is not False)
+    return Finding("agrees" if ok else "substantive error", why="R increases from 0 to 2/3" if ok else
+                   "R leaves (0, 2/3)", evidence="The derived R increases monotonically from 0 to its limit 2/3.")

@@ -97,17 +97,21 @@ def derivation(func):
     return wrapper
 
 
-def is_zero(expr) -> bool:
-    """True when ``expr`` simplifies to zero.
+def is_zero(expr, *, simplify: bool = True) -> bool:
+    """True when ``expr`` is proved to be zero symbolically.
 
     Expanding (trigonometric functions included) is tried first: it is an equivalence
     transformation, so a zero there is a proof, at a fraction of the cost of ``simplify``,
-    which decides every other case exactly as before.
+    which decides the remaining cases.  With ``simplify=False`` the cheap second route is
+    exponentials written out and rational functions cancelled, and False means only "not
+    proved" (the errata's :func:`~flapping_formations.errata.compare.is_zero` then samples).
     """
     expr = sp.sympify(expr)
     if sp.expand(sp.expand_trig(expr)) == 0:
         return True
-    return sp.simplify(expr) == 0
+    if simplify:
+        return sp.simplify(expr) == 0
+    return sp.cancel(sp.expand(sp.expand(expr.rewrite(sp.exp)), power_exp=True)) == 0
 
 
 def _load(data: bytes):

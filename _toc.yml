@@ -22,3 +22,4 @@ parts:
   - caption: Checking the paper
     chapters:
       - file: errata
+      - file: reproduction

@@ -17,6 +17,7 @@ from bs4 import BeautifulSoup
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "book" / "_tools"))
 import figindex  # noqa: E402
+from flapping_formations.errata import SEVERITIES  # noqa: E402
 
 EXTERNAL = re.compile(r"""(?:https?:)?//[^\s"'<>)]+""")
 
@@ -197,7 +198,7 @@ def test_index_maps_paper_figure_to_its_chapter(book, index_rows, fig):
         pytest.skip(f"no chapter rebuilds figure {fig['number']} ({label}) yet")
     for ch in chapters:
         assert figindex.chapter_title(ch, book.root) in row[2], (label, row)
-    assert row[3].split()[0] in ("reproduced", "corrected", "differs", "notation"), row
+    assert row[3].split()[0] in ("reproduced", "corrected", "differs"), row
 
 
 def test_index_maps_every_check(book, toc):
@@ -215,22 +216,23 @@ def test_index_maps_every_check(book, toc):
     assert len(rows) == n, (len(rows), n)
     for key, (_, status, chapter, where) in rows.items():
         assert key in errata, key
-        assert status in ("reproduced", "corrected", "differs", "notation"), (key, status)
+        assert status in SEVERITIES, (key, status)
     shown = re.findall(r"`([^`]+)` — ", "\n".join(
         c.get("text/markdown", "") for cell in nbformat.read(book.site / "errata.ipynb", as_version=4).cells
         for c in [o.get("data", {}) for o in cell.get("outputs", [])]))
     assert shown, "errata page lists no discrepancies"
-    for key in shown:  # the discrepancies and notation slips of the errata page
-        assert rows[key][1] in ("corrected", "differs", "notation"), rows[key]
+    for key in shown:  # the entries of the errata page's sections
+        assert rows[key][1] in SEVERITIES, rows[key]
 
 
 def test_index_status_rules():
-    """Status from verdicts, independently of the page: a figure named by a differing check differs."""
+    """Status from verdicts, independently of the page: a figure named by a substantive error differs."""
     from flapping_formations.errata import Check
     agree = Check(key="x", where="eq. (1)", claim="", verdict="agrees")
-    fixed = Check(key="y", where="fig. U1FFT, panel (a)", claim="", verdict="differs", corrected="$1$")
-    open_ = Check(key="z", where="", claim="", verdict="differs", numbers={"figure": "U1velocities"})
-    assert [figindex.check_status(c) for c in (agree, fixed, open_)] == ["reproduced", "corrected", "differs"]
+    fixed = Check(key="y", where="fig. U1FFT, panel (a)", claim="", verdict="typo", corrected="$1$")
+    open_ = Check(key="z", where="", claim="", verdict="substantive error", numbers={"figure": "U1velocities"})
+    assert [figindex.report_status(c) for c in (agree, fixed, open_)] == ["reproduced", "corrected", "differs"]
+    assert [figindex.check_status(c) for c in (agree, fixed, open_)] == ["agrees", "typo", "substantive error"]
     rows = {r["label"]: r for r in figindex.figure_rows([agree, fixed, open_])}
     if "U1FFT" in figindex.figure_labels():
         assert rows["U1FFT"]["status"] == "corrected" and rows["U1FFT"]["checks"] == ["y"]

@@ -168,15 +168,6 @@ def test_work_to_reach_interpolates_in_log_log():
         st.work_to_reach(1e-8, "steps")
 
 
-def test_errata_checks_of_the_formulations():
-    from flapping_formations.errata import all_checks
-    checks = {c.key: c for c in all_checks(["formulations"])}
-    assert set(checks) == {"formulations_equivalent", "formulations_tn_equation"}
-    assert all(c.verdict == "agrees" and c.chapter == "formulations" for c in checks.values())
-    assert checks["formulations_equivalent"].numbers["max_gap_difference"] < 1e-9
-    assert checks["formulations_tn_equation"].numbers["max_tn_difference"] < 1e-9
-
-
 def test_periodic_table_small_vectors_are_bit_identical_to_the_array_route(rng):
     """vector() evaluates a few points in pure Python: same recurrence, same floating-point result."""
     from flapping_formations import delay

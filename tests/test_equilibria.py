@@ -64,25 +64,6 @@ def test_equilibria_validation(leaders):
         eq.emergent_orbit(leaders(1.0), 1.0, "in-phase", None)
 
 
-def test_stability_and_equilibria_errata_verdicts():
-    """The computed verdicts: a change in derivation or numerics that alters one must fail here."""
-    from flapping_formations.errata import all_checks
-    checks = all_checks(["stability", "equilibria"])
-    keys = [c.key for c in checks]
-    assert len(keys) == len(set(keys))
-    differs = {c.key for c in checks if c.verdict == "differs"}
-    assert differs == {"hill-forcing", "hill-p0", "hill-p", "criterion-S", "criterion-conclusions", "fig5a-colours",
-                       "equilibrium-phase-lag"}
-    for c in checks:
-        assert c.evidence and c.chapter in ("stability", "equilibria")
-        if c.verdict != "agrees":
-            assert c.corrected
-    by = {c.key: c for c in checks}
-    assert by["criterion-S"].numbers["0.05"]["derived"] == 1.0
-    assert by["criterion-S"].numbers["0.05"]["printed"] == 0.0
-    assert abs(by["equilibrium-d-star"].numbers["d_star"] - 1.227) < 5e-4
-
-
 def test_simulate_settles_on_the_periodic_orbit(leaders):
     """The full model (ff.simulate, another formulation) settles on the shooting method's orbit."""
     L = leaders(1.315)

@@ -10,11 +10,15 @@ Used by the executed root page (``book/index.md``) and by the tests.  It reads
 * the errata checks (``flapping_formations.errata.all_checks()``),
 
 and maps every figure and every check to the chapter that rebuilds or checks it, with
-a status.  Status of a check: ``reproduced`` (verdict *agrees*), ``corrected``
-(*differs*, corrected form given), ``differs`` (*differs*, no corrected form) or
-``notation`` (harmless slip).  Status of a figure: ``not yet rebuilt`` when no chapter
-saves it, else the worst status of the checks that name the figure's label in their
-``where``, ``key`` or ``numbers["figure"]``, else ``reproduced``.
+a status, in the one vocabulary of :mod:`flapping_formations.errata.registry`.  A check
+carries its severity (``agrees``, ``substantive error``, ``typo``, ``imprecise wording``,
+``notation``) and the reproduction report's word for it (``reproduced``, ``corrected``,
+``differs``; see ``REPORT`` there).  A figure is ``not yet rebuilt`` when no chapter saves
+it, else the report word of the worst check that names the figure's label in its
+``where``, ``key`` or ``numbers["figure"]`` (``differs`` before ``corrected`` before
+``reproduced``), else ``reproduced``; a figure beyond the paper is ``extended``.
+:func:`verdict_counts` is the one sentence of counts that the index, the errata and the
+reproduction report print.
 """
 
 from __future__ import annotations
@@ -35,9 +39,18 @@ DEPENDENCIES = ["book/*.md", "book/_tools/paper_figures.yml", "_toc.yml", "src/f
                 "environment.lock"]
 
 SAVE_FIGURE = re.compile(r"""save_figure\(\s*[\w.\[\]]+\s*,\s*(?:label\s*=\s*)?["']([^"']+)["']""")
-STATUS_ORDER = ("differs", "corrected", "notation", "reproduced")
-ERRATA_SECTION = {"differs": "discrepancies", "corrected": "discrepancies", "notation": "notation-slips",
-                  "reproduced": "confirmed"}
+from flapping_formations.errata.registry import REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING  # noqa: E402
+
+STATUS_ORDER = ("differs", "corrected", "reproduced")       # worst first: a figure takes its worst check's word
+# the errata page's section (heading id) for each severity, in the order of the page
+ERRATA_SECTION = {"substantive error": "substantive-errors", "typo": "typos-that-do-not-propagate",
+                  "imprecise wording": "imprecise-wording", "notation": "notation-slips", "agrees": "confirmed"}
+REPORT_MEANING = {
+    "reproduced": "the book gets what the paper prints",
+    "corrected": "the paper's result stands; the book states the right form of a slip in its text",
+    "differs": "the book's result differs from the printed one",
+    "extended": "a figure beyond the paper",
+}
 
 
 def cached_checks(root: Path = ROOT):
@@ -120,11 +133,46 @@ def figure_labels(root: Path = ROOT) -> dict[str, list[str]]:
 
 
 def check_status(check) -> str:
-    if check.verdict == "agrees":
-        return "reproduced"
-    if check.verdict == "notation":
-        return "notation"
-    return "corrected" if check.corrected else "differs"
+    """The check's severity (one of ``SEVERITIES``)."""
+    return check.verdict
+
+
+def report_status(check) -> str:
+    """The reproduction report's word for a check (``REPORT`` of its severity)."""
+    return REPORT[check.verdict]
+
+
+def anchor(check) -> str:
+    """HTML id of the check's entry on the errata page."""
+    return "check-" + re.sub(r"[^A-Za-z0-9_-]", "-", check.key)
+
+
+def errata_link(check, text=None) -> str:
+    return f'<a href="errata.html#{anchor(check)}">{text or check.key}</a>'
+
+
+def severity_legend() -> str:
+    """Markdown list: each severity, its meaning and the report word it maps to."""
+    return "\n".join(f"- **{s}** ({SEVERITY_MEANING[s]}): *{REPORT[s]}* in the reproduction report"
+                      for s in SEVERITIES)
+
+
+def report_legend() -> str:
+    """Markdown list: each report word, its meaning and the severities it collects."""
+    out = []
+    for r in REPORT_STATUSES:
+        sev = [s for s in SEVERITIES if REPORT[s] == r]
+        out.append(f"- **{r}**: {REPORT_MEANING[r]}" + (f" (checks: {', '.join(sev)})" if sev else
+                                                         " (figures only)"))
+    return "\n".join(out)
+
+
+def verdict_counts(checks) -> str:
+    """The one sentence of counts printed by the index, the errata and the reproduction report."""
+    sev = {s: sum(c.verdict == s for c in checks) for s in SEVERITIES}
+    rep = {r: sum(report_status(c) == r for c in checks) for r in STATUS_ORDER[::-1]}
+    return (f"{len(checks)} checks: " + ", ".join(f"{sev[s]} {s}" for s in SEVERITIES)
+            + "; in the reproduction report's words " + ", ".join(f"{rep[r]} {r}" for r in rep) + ".")
 
 
 def _mentions(check, label: str) -> bool:
@@ -143,14 +191,14 @@ def figure_rows(checks, root: Path = ROOT) -> list[dict]:
         if not chs:
             status = "not yet rebuilt"
         else:
-            statuses = [check_status(c) for c in related]
+            statuses = [report_status(c) for c in related]
             status = next((s for s in STATUS_ORDER if s in statuses), "reproduced")
         rows.append(dict(fig, chapters=chs, status=status, checks=[c.key for c in related], paper=True))
     known = {f["label"] for f in paper_figures()}
     for label, chs in labels.items():
         if label not in known:
             rows.append(dict(number=None, label=label, title="beyond the paper", chapters=chs,
-                             status="new", checks=[], paper=False))
+                             status="extended", checks=[], paper=False))
     return rows
 
 
@@ -172,9 +220,11 @@ def figure_table(checks, root: Path = ROOT) -> str:
     for r in figure_rows(checks, root):
         if not r["paper"]:
             continue
-        status = _status_link(r["status"], errata and r["status"] != "reproduced")
+        status = r["status"]
         if r["checks"]:
-            status += "<br><small>checks: " + ", ".join(f"`{k}`" for k in r["checks"]) + "</small>"
+            by = {c.key: c for c in checks}
+            status += "<br><small>checks: " + ", ".join(
+                errata_link(by[k]) if errata else f"`{k}`" for k in r["checks"]) + "</small>"
         title = r["title"].replace("|", chr(92) + "|")
         lines.append(f"| {r['number']} | `{r['label']}`: {title} | {_chapter_links(r['chapters'], root)} "
                      f"| {status} |")
@@ -193,19 +243,46 @@ def check_table(checks, root: Path = ROOT) -> str:
     lines = ["| check | status | shown in | where in the paper |", "|---|---|---|---|"]
     for c in checks:
         ch = _chapter_links([c.chapter], root) if c.chapter in chapters else (c.chapter or "—")
-        lines.append(f"| `{c.key}` | {_status_link(check_status(c), errata)} | {ch} | "
+        key = errata_link(c) if errata else f"`{c.key}`"
+        lines.append(f"| {key} | {_status_link(check_status(c), errata)} | {ch} | "
                      f"{c.where.replace('|', chr(92) + '|')} |")
     return "\n".join(lines)
 
 
 def summary(checks, root: Path = ROOT) -> str:
-    rows = [r for r in figure_rows(checks, root) if r["paper"]]
-    n_rebuilt = sum(r["status"] != "not yet rebuilt" for r in rows)
-    counts = {s: sum(check_status(c) == s for c in checks) for s in STATUS_ORDER}
-    missing = [r["label"] for r in rows if r["status"] == "not yet rebuilt"]
-    text = (f"{n_rebuilt} of the paper's {len(rows)} figures are rebuilt by this book; "
-            f"{len(checks)} printed equations and claims are checked: " +
-            ", ".join(f"{counts[s]} {s}" for s in ("reproduced", "corrected", "differs", "notation")) + ".")
+    rows = figure_rows(checks, root)
+    paper = [r for r in rows if r["paper"]]
+    n_rebuilt = sum(r["status"] != "not yet rebuilt" for r in paper)
+    figs = {s: sum(r["status"] == s for r in rows) for s in REPORT_STATUSES}
+    missing = [r["label"] for r in paper if r["status"] == "not yet rebuilt"]
+    text = (f"{n_rebuilt} of the paper's {len(paper)} figures are rebuilt by this book "
+            f"({', '.join(f'{figs[s]} {s}' for s in REPORT_STATUSES)}); {verdict_counts(checks)}")
     if missing:
         text += " Not yet rebuilt: " + ", ".join(f"`{m}`" for m in missing) + "."
     return text
+
+
+def report_figure_table(checks, root: Path = ROOT) -> str:
+    """Markdown table of the reproduction report: every figure (the paper's, then the book's own) and its word."""
+    chapters = set(toc_chapters(root))
+    by = {c.key: c for c in checks}
+    lines = ["| figure | what it shows | rebuilt in | status | decided by |", "|---|---|---|---|---|"]
+    for r in figure_rows(checks, root):
+        name = f"paper Fig. {r['number']} (`{r['label']}`)" if r["paper"] else f"`{r['label']}`"
+        links = ", ".join(errata_link(by[k]) if "errata" in chapters else f"`{k}`" for k in r["checks"]) or "—"
+        title = r["title"].replace("|", chr(92) + "|")
+        lines.append(f"| {name} | {title} | {_chapter_links(r['chapters'], root)} | {r['status']} | {links} |")
+    return "\n".join(lines)
+
+
+def report_claim_table(checks, root: Path = ROOT) -> str:
+    """Markdown table of the reproduction report: every checked claim, its word, its severity and why."""
+    chapters = set(toc_chapters(root))
+    errata = "errata" in chapters
+    lines = ["| claim | status | severity | why | shown in |", "|---|---|---|---|---|"]
+    for c in checks:
+        ch = _chapter_links([c.chapter], root) if c.chapter in chapters else (c.chapter or "—")
+        key = errata_link(c) if errata else f"`{c.key}`"
+        why = c.why.replace("|", chr(92) + "|")
+        lines.append(f"| {key} | {report_status(c)} | {c.verdict} | {why} | {ch} |")
+    return "\n".join(lines)

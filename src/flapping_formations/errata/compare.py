@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
+from sympy.core.function import AppliedUndef
 
 from ..symbolic import is_zero as _proved_zero
 
@@ -82,6 +83,9 @@ def is_zero(expr, *, relative_to=None, subs=None, rng=None, points: int = 16, sy
     scale = sp.sympify(1 if relative_to is None else relative_to).subs(subs or {})
     if symbolic and _proved_zero(expr, simplify=False):
         return ZeroTest(True, "symbolic", 0.0)
+    if (expr.atoms(AppliedUndef) | scale.atoms(AppliedUndef)):
+        raise ValueError(f"expr must be free of undefined functions to be sampled (not proved zero symbolically): "
+                         f"{sorted(map(str, expr.atoms(AppliedUndef)))}; substitute symbols for their values")
     rng = np.random.default_rng(20261214) if rng is None else rng
     syms = sorted(expr.free_symbols | scale.free_symbols, key=str)
     fe, fs = sp.lambdify(syms, expr, "numpy"), sp.lambdify(syms, scale, "numpy")

@@ -2,54 +2,119 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import sympy as sp
 
-from . import Check
+from .compare import is_zero
+from .registry import Finding, claim
 from ..equilibria import emergent_orbit, equilibrium_branches, equilibrium_spacings
 from ..separation import limit_flapping, separation_flapping
 from ..solo import solve_leader
-from ..symbolic import chi
+from ..symbolic import chi, gamma, t
 from ..symbolic import stability as sym
 
 CH = "equilibria"
+D = sym.Delta
+AVERAGED = "SymPy: period mean of the follower's thrust 2 gamma B^2 for prescribed cos 2 pi t flapping"
+STEP_TOL = 1e-3      # neighbour-to-neighbour phase steps below this count as gone
+FEW = 10             # "the first few followers": the steps must be gone by this flyer
 
 
-def checks() -> list[Check]:
-    P = sym.printed()
-    E = sym.emergent()
-    D = sym.Delta
-    out = []
-    for phase, key, label in (("in", "condition_in", "transcendentalS"), ("out", "condition_out", "transcendentalSout")):
+@lru_cache(maxsize=1)
+def _d_star() -> float:
+    """The in-phase root near 1.227 at chi = 1 (third root of cos 2 pi d = e^{-d}/2)."""
+    return float(equilibrium_spacings(1.0, 1.5, "in-phase").d_star[2])
+
+
+def _condition_claim(phase, key, label):
+    sgn = "" if phase == "in" else "-"
+
+    @claim(f"equilibrium-{phase}-phase", where=f"eq. ({label})", chapter=CH, route=AVERAGED,
+           claim=rf"$\cos(2\pi d^*)={sgn}\frac12e^{{-d^*/\chi}}$")
+    def check() -> Finding:
+        E, P = sym.emergent(), sym.printed()
         ratio = sp.simplify(E[phase]["condition"] / P[key])
-        sgn = "" if phase == "in" else "-"
-        out.append(Check(
-            key=f"equilibrium-{phase}-phase", where=f"eq. ({label})",
-            claim=rf"$\cos(2\pi d^*)={sgn}\frac12e^{{-d^*/\chi}}$",
-            verdict="agrees" if ratio.is_constant() and ratio != 0 else "differs",
-            evidence=f"Period mean of 2 gamma B^2 minus the solo thrust gamma, with V_2 = {sgn or '+'}cos 2 pi t and a "
-                     f"constant delay Delta: {sp.sstr(E[phase]['interaction'])}; its zeros are those of the printed "
-                     f"condition (ratio {sp.sstr(ratio)}).", chapter=CH))
+        ok = bool(ratio.is_constant()) and ratio != 0
+        return Finding("agrees" if ok else "substantive error",
+                       why="its zeros are those of the mean interaction thrust" if ok else
+                       "its zeros are not those of the mean interaction thrust",
+                       evidence=f"Period mean of 2 gamma B^2 minus the solo thrust gamma, with V_2 = {sgn or '+'}cos "
+                                f"2 pi t and a constant delay Delta: {sp.sstr(E[phase]['interaction'])}; its zeros are "
+                                f"those of the printed condition (ratio {sp.sstr(ratio)}).")
+    return check
+
+
+_condition_claim("in", "condition_in", "transcendentalS")
+_condition_claim("out", "condition_out", "transcendentalSout")
+
+
+@claim("B2-thrust", where="eq. (B2stableDist)", chapter=CH,
+       route="SymPy: the printed B_2 and its printed expansion against the model's B_n = V_n - V_{n-1}(s)e^{-(t-s)/chi} "
+             "with a constant delay",
+       claim=r"$B_2=2\gamma\left(V_2(t)-V_1(t-\Delta t)e^{-\Delta t/\chi}\right)^2=2\gamma\big(\tfrac12+\dots\big)$")
+def thrust_B2() -> Finding:
+    cos = sp.cos
+    z = sp.exp(-D / chi)
+    V = lambda s: cos(2 * sp.pi * s)  # noqa: E731   (V_1 = V_2 = cos 2 pi t, as the section prescribes)
+    model_B = V(t) - V(t - D) * z                     # the model's B_2 (effective flapping velocity)
+    printed = 2 * gamma * (V(t) - V(t - D) * z) ** 2  # first line of eq. (B2stableDist)
+    expansion = 2 * gamma * (sp.Rational(1, 2) + z**2 / 2 - cos(2 * sp.pi * D) * z + cos(4 * sp.pi * t) / 2
+                             + cos(4 * sp.pi * (t - D)) * z**2 / 2 - cos(4 * sp.pi * (t - D / 2)) * z)
+    is_velocity = is_zero(printed - model_B)
+    is_thrust = is_zero(printed - 2 * gamma * model_B**2)
+    expansion_ok = is_zero(expansion - 2 * gamma * model_B**2)
+    ev = (f"The printed B_2 equals the model's B_2 = V_2 - V_1(t - Delta)e^(-Delta/chi): {bool(is_velocity)}; it "
+          f"equals the thrust per unit mass 2 gamma B_2^2 of eq. (undotopen): {bool(is_thrust)} (by "
+          f"{is_thrust.route}); the printed expansion equals 2 gamma B_2^2: {bool(expansion_ok)} (by "
+          f"{expansion_ok.route}), so the mean thrust and the transcendental conditions built on it are right.")
+    nums = dict(is_velocity=bool(is_velocity), is_thrust=bool(is_thrust), expansion_ok=bool(expansion_ok))
+    if is_velocity:
+        return Finding("agrees", why="the symbol means what it means elsewhere", evidence=ev, numbers=nums)
+    if is_thrust and expansion_ok:
+        return Finding("notation", why="here B_2 names the thrust 2 gamma B_2^2, elsewhere B_n is the effective "
+                                       "flapping velocity; every formula that follows is right",
+                       corrected=r"2\gamma B_2^2=2\gamma\left(V_2(t)-V_1(t-\Delta t)e^{-\Delta t/\chi}\right)^2",
+                       evidence=ev, numbers=nums)
+    return Finding("substantive error", why="the printed thrust or its expansion is not the model's", evidence=ev,
+                   numbers=nums)
+
+
+@claim("equilibrium-amplitude-one", where="section connectionEqmDist", chapter=CH, route=AVERAGED,
+       claim=r"the same conditions follow from $|J_\infty|=1$ and $|Q_\infty|=1$")
+def amplitude_one() -> Finding:
+    E = sym.emergent()
     ok = E["in"]["same_as_amplitude"] and E["out"]["same_as_amplitude"]
-    out.append(Check(
-        key="equilibrium-amplitude-one", where="section connectionEqmDist",
-        claim=r"the same conditions follow from $|J_\infty|=1$ and $|Q_\infty|=1$",
-        verdict="agrees" if ok else "differs",
-        evidence="With zeta = exp(-Delta(1/chi + 2 pi i)), |1 - zeta|^2 - 1 and |1 + zeta|^2 - 1 equal the in- and "
-                 "out-of-phase interaction thrust divided by gamma, identically (SymPy). The amplitude formulas use "
-                 "d~ = d/(1+C) where the thrust uses the delay; the two agree at the order kept.", chapter=CH))
+    return Finding("agrees" if ok else "substantive error",
+                   why="|1 -+ zeta|^2 - 1 is the mean interaction thrust over gamma, identically" if ok else
+                   "the amplitude condition and the thrust condition differ",
+                   evidence="With zeta = exp(-Delta(1/chi + 2 pi i)), |1 - zeta|^2 - 1 and |1 + zeta|^2 - 1 equal the "
+                            "in- and out-of-phase interaction thrust divided by gamma, identically (SymPy). The "
+                            "amplitude formulas use d~ = d/(1+C) where the thrust uses the delay; the two agree at the "
+                            "order kept.")
+
+
+@claim("equilibrium-d-star", where="figure EmergentEquilibriumDistances", chapter=CH,
+       route="bracketing and Brent's method on the derived condition (equilibrium_spacings)",
+       claim=r"$d^*\approx1.227$ at $\chi=1$ (a stable in-phase root)")
+def d_star() -> Finding:
     roots = equilibrium_spacings(1.0, 2.0, "in-phase").d_star
     near = float(roots[np.argmin(np.abs(roots - 1.227))])
-    out.append(Check(
-        key="equilibrium-d-star", where="figure EmergentEquilibriumDistances",
-        claim=r"$d^*\approx1.227$ at $\chi=1$ (a stable in-phase root)",
-        verdict="agrees" if abs(near - 1.227) < 5e-4 else "differs",
-        evidence=f"Root of cos(2 pi d) = exp(-d)/2 by bracketing and Brent's method: d* = {near:.6f}.",
-        chapter=CH, numbers=dict(d_star=near)))
-    # --- branch stability: S criterion vs restoring slope vs exact periodic orbits -----------------
+    ok = abs(near - 1.227) < 5e-4
+    return Finding("agrees" if ok else "substantive error", why="the root rounds to the printed 1.227" if ok else
+                   "no root is at 1.227",
+                   evidence=f"Root of cos(2 pi d) = exp(-d)/2 by bracketing and Brent's method: d* = {near:.6f}.",
+                   numbers=dict(d_star=near))
+
+
+@claim("equilibrium-branch-stability", where="section connectionEqmDist, figure EmergentEquilibriumDistances(a)",
+       chapter=CH, route="sign of the restoring slope of the mean thrust on 120 chi values; exact periodic orbits "
+                         "by Newton shooting with Floquet multipliers (emergent_orbit)",
+       claim="branch stability (solid/dotted) 'based on the stability analysis' of section StabilityMainText")
+def branch_stability() -> Finding:
     chis = np.geomspace(0.05, 20, 120)
-    agree = 0
-    total = 0
+    agree = total = 0
     for ph in ("in-phase", "out-of-phase"):
         Dd, Rr, Ss = equilibrium_branches(chis, 3.0, ph, n_grid=1000)
         m = ~np.isnan(Dd)
@@ -64,41 +129,74 @@ def checks() -> list[Check]:
             exact_ok &= bool(o.stable == rst)
             rows.append(f"{ph} d* = {ds:.4f}: averaged slope {'restoring' if rst else 'not restoring'}, exact orbit "
                         f"at gamma = 0.1 has gap {o.mean_gap:.4f} and max|mu| = {np.max(np.abs(o.multipliers)):.4f}")
-    # with the printed inequality (unstable when S < 0) the labels would be the opposite
     pr = equilibrium_spacings(1.0, 1.5, "in-phase")
-    out.append(Check(
-        key="equilibrium-branch-stability", where="section connectionEqmDist, figure EmergentEquilibriumDistances(a)",
-        claim="branch stability (solid/dotted) 'based on the stability analysis' of section StabilityMainText",
-        verdict="agrees" if agree == total and exact_ok else "differs",
+    ok = agree == total and exact_ok
+    return Finding(
+        "agrees" if ok else "substantive error",
+        why="the S labels coincide with the restoring slope and with the exact orbits' multipliers" if ok else
+        "the labels disagree with the exact orbits",
         evidence=(f"The S criterion is derived for separation-preserving flapping, not for prescribed cos 2 pi t; the "
                   f"relevant test is the sign of d/dDelta of the mean interaction thrust, proportional at a root to "
                   f"2 pi chi sin(4 pi d*) - 1 - cos(4 pi d*). On {total} branch points (chi from 0.05 to 20, d* < 3) "
                   f"the two labels coincide at {agree}, so the figure is right with the corrected sign of S (with the "
                   f"printed 'unstable when S < 0' the in-phase root {pr.d_star[2]:.3f} would be unstable). Exact "
-                  f"periodic orbits: " + "; ".join(rows) + "."),
-        chapter=CH))
-    # --- phase lag of V_n at d* (figure EmergentEquilibriumDistances(b)) ---------------------------
-    ds = float(equilibrium_spacings(1.0, 1.5, "in-phase").d_star[2])
-    lags = {}
-    for g in (1.315, 0.02):
-        Lg = solve_leader(g)
-        c = separation_flapping(Lg, ds, 1.0, 10, "in-phase").fourier(1)[:, 1]
-        lags[g] = (np.angle(c[1:] / c[0]), float(np.angle(limit_flapping(Lg, ds, 1.0, "in-phase").fourier(1)[1] / c[0])))
-    z = np.exp(-ds * (1 + 2j * np.pi))
-    arg_J = float(np.angle(1 / (1 - z)))
-    persists = all(abs(v[0][-1]) > 0.5 * abs(v[0][0]) for v in lags.values())
-    out.append(Check(
-        key="equilibrium-phase-lag", where="section connectionEqmDist, figure EmergentEquilibriumDistances(b)",
-        claim="a small phase shift is present for the first few followers, attributed to leader-edge effects and to "
-              "the approximations behind the transcendental conditions",
-        verdict="differs" if persists else "agrees",
-        corrected=r"\text{every follower lags by about }\arg J_\infty(d^*)\approx%.3f\text{ rad; the lag is exact at "
-                  r"small }\gamma\text{ and does not fade down the chain}" % arg_J,
-        evidence=(f"First-harmonic phase of V_n relative to V_1 at d* = {ds:.4f}, chi = 1: at gamma = 1.315, n = 2..10: "
-                  + ", ".join(f"{v:.3f}" for v in lags[1.315][0]) + f" rad (limit {lags[1.315][1]:.3f}); at gamma = "
-                  f"0.02: n = 2: {lags[0.02][0][0]:.3f}, n = 10: {lags[0.02][0][-1]:.3f}, limit {lags[0.02][1]:.3f}. "
-                  f"The small-gamma limit amplitude J_inf = 1/(1 - zeta) has |J_inf| = 1 at d* but arg J_inf = "
-                  f"{arg_J:.4f}: the shift is part of the exact separation-preserving flapping, not an edge effect "
-                  f"or an artefact of the averaging."),
-        chapter=CH, numbers=dict(arg_J=arg_J)))
-    return out
+                  f"periodic orbits: " + "; ".join(rows) + "."))
+
+
+def phase_lag_frames(gamma_value: float = 1.315, n_flyers: int = 40, chi_value: float = 1.0) -> dict:
+    """First-harmonic phases of the in-phase V_n at the gap d* in the two frames.
+
+    Returns ``d_star``, ``leader`` (phase of V_n relative to V_1, n = 2..N), ``neighbour`` (relative to V_{n-1}),
+    ``limit`` (of the n -> oo limit relative to V_1) and ``arg_J`` (the small-gamma limit arg J_inf).
+    """
+    ds = _d_star()
+    L = solve_leader(gamma_value)
+    c = separation_flapping(L, ds, chi_value, n_flyers, "in-phase").fourier(1)[:, 1]
+    lim = limit_flapping(L, ds, chi_value, "in-phase").fourier(1)[1]
+    zeta = np.exp(-ds * (1 / chi_value + 2j * np.pi))
+    return dict(d_star=ds, leader=np.angle(c[1:] / c[0]), neighbour=np.angle(c[1:] / c[:-1]),
+                limit=float(np.angle(lim / c[0])), arg_J=float(np.angle(1 / (1 - zeta))),
+                abs_one_minus_zeta=float(abs(1 - zeta)))
+
+
+@claim("equilibrium-phase-lag", where="section connectionEqmDist, figure EmergentEquilibriumDistances(b)",
+       chapter=CH, route="exact separation-preserving orbits of 40 flyers at d* (separation_flapping, limit_flapping): "
+                         "first-harmonic phases relative to the leader and to the upstream neighbour",
+       claim="while V_n for large n matches the leader's flapping in amplitude, a small phase shift is present for "
+             "the first few followers, attributed to leader-edge effects and to the approximations behind the "
+             "transcendental conditions")
+def phase_lag() -> Finding:
+    fr = {g: phase_lag_frames(g) for g in (1.315, 0.02)}
+    a = fr[1.315]
+    big = np.nonzero(np.abs(a["neighbour"]) >= STEP_TOL)[0]
+    gone_from = int(big[-1]) + 3 if big.size else 2            # first flyer n after which every step is < STEP_TOL
+    steps_fade = gone_from <= FEW
+    offset = float(a["leader"][-1])
+    persists = abs(offset) > 0.1
+    set_by_leader = abs(offset - a["limit"]) < 1e-3 and abs(fr[0.02]["leader"][-1] - fr[0.02]["arg_J"]) < 0.02
+    ev = (f"At d* = {a['d_star']:.6f}, chi = 1, gamma = 1.315 (40 flyers). Relative to the leader the first-harmonic "
+          f"phase of V_n is " + ", ".join(f"{v:.3f}" for v in a["leader"][:5]) + f", ... , {offset:.4f} rad at n = 40 "
+          f"(n -> oo limit {a['limit']:.4f}): every follower lags by about the same amount, and the lag does not fade. "
+          f"Relative to the upstream neighbour the steps are " + ", ".join(f"{v:+.4f}" for v in a["neighbour"][:5])
+          + f" rad for n = 2..6 and below {STEP_TOL:g} from n = {gone_from} on: neighbour to neighbour the shift is "
+          f"confined to the first few followers, and deep in the chain neighbours flap identically, as the "
+          f"equilibrium picture requires (|1 - zeta| = {a['abs_one_minus_zeta']:.6f} at d*, zeta = "
+          f"e^(-d*(1/chi + 2 pi i))). The common offset is set by the leader, which has no upstream wake (B_1 = V_1): "
+          f"V_inf = V_1/(1 - zeta) at small gamma, arg J_inf = {a['arg_J']:.4f}; at gamma = 0.02 the lag at n = 40 is "
+          f"{fr[0.02]['leader'][-1]:.4f}, so the remaining {abs(offset - a['arg_J']):.3f} rad at gamma = 1.315 is a "
+          f"finite-gamma effect, which the transcendental condition cannot see: it matches only the mean thrust, not "
+          f"the thrust at every instant.")
+    nums = dict(arg_J=a["arg_J"], offset=offset, limit=a["limit"], gone_from=gone_from,
+                neighbour=[float(v) for v in a["neighbour"]], leader=[float(v) for v in a["leader"]])
+    if steps_fade and not persists:
+        return Finding("agrees", why="the shift fades in both frames", evidence=ev, numbers=nums)
+    if steps_fade and set_by_leader:
+        return Finding(
+            "imprecise wording",
+            why="'a phase shift for the first few followers' is true neighbour to neighbour, but relative to the "
+                "leader every follower lags by about arg J_inf, an offset set by the leader edge as the paper says",
+            corrected=(f"neighbour to neighbour the phase steps fade within the first {gone_from} flyers; relative "
+                       f"to the leader every follower lags by about $\\arg J_\\infty(d^*)\\approx{a['arg_J']:.2f}$ rad"),
+            evidence=ev, numbers=nums)
+    return Finding("substantive error", why="the neighbour-to-neighbour phase steps do not fade down the chain",
+                   evidence=ev, numbers=nums)

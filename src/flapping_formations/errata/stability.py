@@ -7,17 +7,17 @@ from functools import lru_cache
 import numpy as np
 import sympy as sp
 
-from . import Check
+from .compare import is_zero
+from .registry import Finding, claim
 from ..solo import solve_leader
 from ..stability import floquet_map, goldilocks_zones, perturbed_follower
 from ..symbolic import chi, d, gamma, t
 from ..symbolic import stability as sym
 
 CH = "stability"
-
-
-def _zero(expr) -> bool:
-    return sp.simplify(sp.expand_trig(sp.expand(expr))) == 0
+sigma = sym.sigma
+LINEARISE = "SymPy: thrust derivative of the model about the constant-gap state, against the printed form"
+FLOQUET = "Floquet multipliers of the exact linearisation (floquet_map) on a (d, chi) grid"
 
 
 @lru_cache(maxsize=None)
@@ -25,64 +25,13 @@ def _floquet_sets():
     """Floquet verdicts at gamma = 0.05, 1, 10 on a (d, chi) grid avoiding the exchange curve."""
     dd = np.linspace(0.02, 0.98, 25)
     cc = np.array([0.2, 0.5, 1.0, 2.0, 5.0])
-    out = {}
-    for g in (0.05, 1.0, 10.0):
-        m = floquet_map(solve_leader(g), dd, cc)
-        out[g] = m
-    return dd, cc, out
+    return dd, cc, {g: floquet_map(solve_leader(g), dd, cc) for g in (0.05, 1.0, 10.0)}
 
 
-def checks() -> list[Check]:
-    P = sym.printed()
-    h = sym.hill()
-    lin = sym.linearisation()
-    sigma = sym.sigma
-    out = []
-
-    # --- first-order (any gamma) problem ------------------------------------------------
-    out.append(Check(
-        key="stability-first-order", where="appendix AppStability, first-order problem",
-        claim=r"$\frac1\gamma\dot U_2^{(1)}=-4\sigma_2e^{-(t-t_2)/\chi}[V_1'(t_2)+V_1(t_2)/\chi]V_1(t)X_2^{(1)}"
-              r"(X_1^{-1})'(X_1(t)-d)-\frac32\sqrt{U_1}U_2^{(1)}$",
-        verdict="agrees" if lin["agrees_with_lead"] else "differs",
-        evidence=f"Differentiating 2B^2 with respect to X_2 with undefined functions V_1, X_1^(-1) gives "
-                 f"{sp.sstr(lin['F'])}; (X_1^(-1))'(X_1(t)-d) = 1/U_1(t_2), so this is the printed term.",
-        chapter=CH))
-
-    # --- leading-order Hill equation -----------------------------------------------------
-    dF = sp.simplify(sp.expand_trig(P["F"] - h["F"]))
-    vals = {t: 0.1, d: 0.3, chi: 1.0, sigma: 1}
-    out.append(Check(
-        key="hill-forcing", where="appendix AppStability, leading order in R",
-        claim=r"$\frac1\gamma\dot U_2^{(1)}=-\sigma\frac4\chi e^{-d/\chi}\cos(2\pi t)[2\pi\chi\sin(2\pi(t-d))"
-              r"+\cos(2\pi(t-d))]X_2^{(1)}-\frac32U_2^{(1)}$",
-        verdict="agrees" if _zero(P["F"] - h["F"]) else "differs",
-        corrected=r"\frac1\gamma\dot U_2^{(1)}=-\sigma\frac4\chi e^{-d/\chi}\cos(2\pi t)[\cos(2\pi(t-d))"
-                  r"-2\pi\chi\sin(2\pi(t-d))]X_2^{(1)}-\frac32U_2^{(1)}",
-        evidence=f"With U_1 = 1, t_2 = t - d, s = t - d + x, d(2B^2)/dx at x = 0 is {sp.sstr(h['F'])}: "
-                 f"d/ds of cos(2 pi s) brings -2 pi sin. Printed minus derived at (t, d, chi, sigma) = "
-                 f"(0.1, 0.3, 1, 1): {float(dF.subs(vals)):.4f}.", chapter=CH))
-    ok0 = _zero(P["p0"] - h["p0"])
-    opp0 = _zero(P["p0"] + h["p0"])
-    out.append(Check(
-        key="hill-p0", where="appendix AppStability, Hill equation",
-        claim=r"$p_0=-\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(2\pi\chi\sin2\pi d+\cos2\pi d)$",
-        verdict="agrees" if ok0 else "differs",
-        corrected=r"p_0=+\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(2\pi\chi\sin2\pi d+\cos2\pi d)",
-        evidence=f"Period mean of -gamma F(t) derived in SymPy: {sp.sstr(h['p0'])}; printed + derived = 0: {opp0} "
-                 f"(the printed p0 has the opposite sign; note it does not follow from the printed forcing "
-                 f"either, whose mean has -2 pi chi sin).", chapter=CH))
-    okp = _zero(P["p_osc"] - h["p_osc_form"])
-    oppp = _zero(P["p_osc"] + h["p_osc_form"])
-    out.append(Check(
-        key="hill-p", where="appendix AppStability, Hill equation",
-        claim=r"$p(t)=-\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(2\pi\chi\sin(2\pi(d-2t))+\cos(2\pi(2t-d)))$",
-        verdict="agrees" if okp else "differs",
-        corrected=r"p(t)=\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(\cos(2\pi(2t-d))-2\pi\chi\sin(2\pi(2t-d)))",
-        evidence=f"Zero-mean part of -gamma F(t) (mean of p: {h['mean_p_osc']}); printed + derived = 0: {oppp}.",
-        chapter=CH))
-
-    # --- the criterion, against Floquet multipliers ------------------------------------------
+@lru_cache(maxsize=1)
+def _criterion_rows():
+    """Per gamma: fraction of grid points where the derived / printed rule matches Floquet, and where one sign is stable."""
+    h, P = sym.hill(), sym.printed()
     dd, cc, F = _floquet_sets()
     D, Cg = np.meshgrid(dd, cc, indexing="ij")
     Sd = sp.lambdify((sigma, d, chi), h["S"])
@@ -90,47 +39,211 @@ def checks() -> list[Check]:
     rows = {}
     for g, m in F.items():
         st_in, st_out = m[0] < 1, m[1] < 1
-        der_in = Sd(1, D, Cg) > 0                        # derived: stable iff S > 0
-        pr_in = ~(Sp(1, D, Cg) < 0)                      # printed: unstable iff S < 0
-        rows[g] = dict(derived=float(np.mean(der_in == st_in)), printed=float(np.mean(pr_in == st_in)),
+        rows[g] = dict(derived=float(np.mean((Sd(1, D, Cg) > 0) == st_in)),       # derived: stable iff S > 0
+                       printed=float(np.mean((~(Sp(1, D, Cg) < 0)) == st_in)),    # printed: unstable iff S < 0
                        exactly_one=float(np.mean(st_in != st_out)))
-    small = rows[0.05]
-    ev = "; ".join(f"gamma = {g:g}: derived rule matches Floquet at {100 * r['derived']:.0f}% of points, printed "
-                   f"rule at {100 * r['printed']:.0f}%" for g, r in rows.items())
-    out.append(Check(
-        key="criterion-S", where="eq. (signofS_stability)",
-        claim=r"unstable when $S(\sigma_2,d,\chi)=-\sigma_2[\cos(2\pi d)+2\pi\chi\sin(2\pi d)]<0$",
-        verdict="agrees" if small["printed"] > 0.99 else "differs",
-        corrected=r"\text{stable iff }\sigma_2[\cos(2\pi d)+2\pi\chi\sin(2\pi d)]>0"
-                  r"\ (\text{the printed inequality selects the unstable sign})",
-        evidence=f"Floquet multipliers of the exact linearisation on a 25 x 5 (d, chi) grid: {ev}.",
-        chapter=CH, numbers={str(g): r for g, r in rows.items()}))
-    out.append(Check(
-        key="criterion-conclusions", where="section conclusions",
-        claim=r"$-\sigma_2[\cos(2\pi d)+2\pi\chi\sin(2\pi d)]>0$ selects the stable sign",
-        verdict="agrees" if small["printed"] > 0.99 else "differs",
-        corrected=r"\sigma_2[\cos(2\pi d)+2\pi\chi\sin(2\pi d)]>0",
-        evidence=f"Same test as criterion-S: at gamma = 0.05 this inequality picks the Floquet-stable sign at "
-                 f"{100 * small['printed']:.0f}% of the grid points, its negation at {100 * small['derived']:.0f}%.",
-        chapter=CH))
-    cr = sp.simplify(h["chi_crit"] - P["chi_crit"])
-    out.append(Check(
-        key="chi-crit", where="appendix AppStability and section StabilityMainText",
-        claim=r"$\chi_\mathrm{crit}(d)=-\frac{1}{2\pi}\cot(2\pi d)$", verdict="agrees" if cr == 0 else "differs",
-        evidence="The zero set of S does not depend on its overall sign; solving S = 0 for chi gives "
-                 f"{sp.sstr(h['chi_crit'])}.", chapter=CH))
-    out.append(Check(
-        key="exactly-one-stable", where="section StabilityMainText",
-        claim="only one of the two sign choices is stable for any given $(d,\\chi)$",
-        verdict="agrees" if small["exactly_one"] > 0.99 else "differs",
-        evidence="Stated for gamma <~ 1 from the small-gamma criterion. Fraction of grid points with exactly one "
-                 "Floquet-stable sign: " + ", ".join(
-            f"{100 * r['exactly_one']:.0f}% at gamma = {g:g}" for g, r in rows.items())
-            + "; at finite gamma the exchange curves of the two signs separate slightly, leaving thin bands near "
-              "chi_crit where both signs are unstable (or both stable).",
-        chapter=CH))
+    return rows
 
-    # --- appendix statement at d = 0.1..0.9 (chi = 1) -------------------------------------------
+
+def _period_mean(expr):
+    """Period mean over t of a trigonometric polynomial of degree < 32, as a function of its other symbols (exact)."""
+    syms = sorted(expr.free_symbols - {t}, key=str)
+    f = sp.lambdify([t] + syms, expr, "numpy")
+    tt = np.arange(64) / 64
+    return syms, lambda *a: float(np.mean(f(tt, *a)))
+
+
+@claim("stability-first-order", where="appendix AppStability, first-order problem", chapter=CH, route=LINEARISE,
+       claim=r"$\frac1\gamma\dot U_2^{(1)}=-4\sigma_2e^{-(t-t_2)/\chi}[V_1'(t_2)+V_1(t_2)/\chi]V_1(t)X_2^{(1)}"
+             r"(X_1^{-1})'(X_1(t)-d)-\frac32\sqrt{U_1}U_2^{(1)}$")
+def first_order_problem() -> Finding:
+    lin = sym.linearisation()
+    ok = lin["agrees_with_lead"]
+    return Finding("agrees" if ok else "substantive error",
+                   why="the derivative of 2B^2 with respect to X_2 is the printed coefficient" if ok else
+                   "the printed coefficient is not the derivative",
+                   evidence=f"Differentiating 2B^2 with respect to X_2 with undefined functions V_1, X_1^(-1) gives "
+                            f"{sp.sstr(lin['F'])}; (X_1^(-1))'(X_1(t)-d) = 1/U_1(t_2), so this is the printed term.")
+
+
+@claim("V2-main-text", where="section StabilityMainText, the follower's flapping V_2", chapter=CH,
+       route="SymPy: the constraint U_2 = U_1 (B_2^2 = B_1^2) solved for V_2 with undefined V_1, against the main "
+             "text's and the appendix's printed V_2",
+       claim=r"$V_2(t)=\sigma_2V_1(t)+V_1\bigl(X_1^{-1}(X_1(t)-d)\bigr)$")
+def main_text_V2() -> Finding:
+    s = sp.Symbol("t_2", real=True)                 # t_2 = X_1^{-1}(X_1(t) - d), the wake's emission time
+    v_t, v_s = sp.symbols("V_1(t) V_1(t_2)", real=True)   # the leader's flapping at t and at t_2
+    V2 = sp.Symbol("V_2", real=True)
+    decay = sp.exp(-(t - s) / chi)
+    B2 = V2 - v_s * decay                           # the model's B_2 at the constant gap
+    roots = sp.solve(sp.Eq(B2**2, v_t**2), V2)      # equal speeds need equal thrust: B_2^2 = B_1^2 = V_1^2
+    derived = sigma * v_t + v_s * decay
+    both = len(roots) == 2 and all(any(is_zero(r - derived.subs(sigma, sg)) for r in roots) for sg in (1, -1))
+    main = sigma * v_t + v_s                        # printed in section StabilityMainText
+    appendix = sigma * v_t + v_s * decay            # printed in eq. (flapping_velocity_follower)
+    z_main, z_app = is_zero(main - derived), is_zero(appendix - derived)
+    only_factor = is_zero(main - derived - v_s * (1 - decay))
+    limit = is_zero(main - derived.subs(chi, sp.oo))
+    # what the appendix's analysis is built on: at the base state B_2 = sigma V_1(t) (the printed first-order
+    # problem's coefficient -4 sigma V_1(t) ...); with the main text's V_2 it would not be
+    base_main = is_zero(B2.subs(V2, main) - sigma * v_t)
+    base_app = is_zero(B2.subs(V2, appendix) - sigma * v_t)
+    lin_ok = sym.linearisation()["agrees_with_lead"]
+    ev = (f"Solving B_2^2 = V_1^2 for V_2 gives the two roots sigma V_1(t) + V_1(t_2) e^{{-(t-t_2)/chi}}, sigma = "
+          f"+-1 ({both}). The main text's form minus the derived one is zero: {bool(z_main)}; it is exactly "
+          f"V_1(t_2)(1 - e^{{-(t-t_2)/chi}}) missing: {bool(only_factor)}, i.e. the main text's form is the "
+          f"chi -> oo limit ({bool(limit)}). The appendix's eq. (flapping_velocity_follower) equals the derived form: "
+          f"{bool(z_app)}. With it the base-state thrust is B_2 = sigma V_1(t) ({bool(base_app)}; with the main "
+          f"text's form: {bool(base_main)}), which is what the printed first-order problem uses (that check agrees: "
+          f"{lin_ok}).")
+    if z_main:
+        return Finding("agrees", why="the main text's V_2 is the separation-preserving flapping", evidence=ev)
+    propagates = not (z_app and base_app and lin_ok)
+    return Finding("substantive error" if propagates else "typo",
+                   why="the main text's V_2 lacks the wake decay factor e^{-(t-t_2)/chi}, which the appendix's "
+                       "equation and the whole stability analysis carry" if not propagates else
+                   "the analysis inherits the missing decay factor",
+                   corrected=r"V_2(t)=\sigma_2V_1(t)+V_1(t_2)e^{-(t-t_2)/\chi},\quad t_2=X_1^{-1}(X_1(t)-d)",
+                   evidence=ev, numbers=dict(main_agrees=bool(z_main), appendix_agrees=bool(z_app),
+                                             only_decay_factor=bool(only_factor)))
+
+
+@claim("hill-forcing", where="appendix AppStability, leading order in R", chapter=CH,
+       route=LINEARISE + "; period means by 64-point sums (exact for these trigonometric polynomials)",
+       claim=r"$\frac1\gamma\dot U_2^{(1)}=-\sigma\frac4\chi e^{-d/\chi}\cos(2\pi t)[2\pi\chi\sin(2\pi(t-d))"
+             r"+\cos(2\pi(t-d))]X_2^{(1)}-\frac32U_2^{(1)}$")
+def hill_forcing() -> Finding:
+    P, h = sym.printed(), sym.hill()
+    z = is_zero(P["F"] - h["F"], relative_to=h["F"])
+    dF = float((P["F"] - h["F"]).subs({t: 0.1, d: 0.3, chi: 1.0, sigma: 1}))
+    ev = (f"With U_1 = 1, t_2 = t - d, s = t - d + x, d(2B^2)/dx at x = 0 is {sp.sstr(h['F'])}: d/ds of cos(2 pi s) "
+          f"brings -2 pi sin. Printed minus derived at (t, d, chi, sigma) = (0.1, 0.3, 1, 1): {dF:.4f}.")
+    if z:
+        return Finding("agrees", why="the printed forcing is the derived one", evidence=ev)
+    # does the printed p0 (the criterion's source) follow from this forcing?  Compare period means at random points.
+    syms, mean_pr = _period_mean(-gamma * P["F"])
+    f_p0 = sp.lambdify(syms, P["p0"])
+    rng = np.random.default_rng(20261214)
+    pts = [dict(sigma=rng.choice([-1, 1]), gamma=rng.uniform(0.1, 2), d=rng.uniform(0.05, 0.95),
+                chi=rng.uniform(0.2, 5)) for _ in range(8)]
+    rel = max(abs(mean_pr(*[p[str(s)] for s in syms]) - f_p0(*[p[str(s)] for s in syms]))
+              / abs(f_p0(*[p[str(s)] for s in syms])) for p in pts)
+    follows = rel < 1e-10
+    return Finding("substantive error" if follows else "typo",
+                   why="the sign of the 2 pi chi sin term is wrong, but the printed p0 (and so S and chi_crit) does "
+                       "not follow from this line: its bracket cos + 2 pi chi sin is the derived one" if not follows
+                   else "the printed p0 inherits the wrong sign",
+                   corrected=r"\frac1\gamma\dot U_2^{(1)}=-\sigma\frac4\chi e^{-d/\chi}\cos(2\pi t)[\cos(2\pi(t-d))"
+                             r"-2\pi\chi\sin(2\pi(t-d))]X_2^{(1)}-\frac32U_2^{(1)}",
+                   evidence=ev + f" Period mean of -gamma times the printed forcing against the printed p0: largest "
+                                 f"relative difference {rel:.2f} at 8 random (sigma, gamma, d, chi).",
+                   numbers=dict(mean_vs_p0=rel))
+
+
+@claim("hill-p0", where="appendix AppStability, Hill equation", chapter=CH, route=LINEARISE + "; " + FLOQUET,
+       claim=r"$p_0=-\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(2\pi\chi\sin2\pi d+\cos2\pi d)$")
+def hill_p0() -> Finding:
+    P, h = sym.printed(), sym.hill()
+    z = is_zero(P["p0"] - h["p0"], relative_to=h["p0"])
+    opp = is_zero(P["p0"] + h["p0"])
+    # the printed S is the printed p0 without its positive factor: the criterion inherits p0's sign
+    inherits = is_zero(P["p0"] * chi / (2 * gamma * sp.exp(-d / chi)) - P["S"])
+    rows = _criterion_rows()
+    ev = (f"Period mean of -gamma F(t) derived in SymPy: {sp.sstr(h['p0'])}; printed + derived = 0: {bool(opp)} "
+          f"(the printed p0 has the opposite sign; note it does not follow from the printed forcing either, whose "
+          f"mean has -2 pi chi sin). The printed S is this p0 over 2 gamma e^(-d/chi)/chi: {bool(inherits)}; the rule "
+          f"it gives matches Floquet at {100 * rows[0.05]['printed']:.0f}% of the grid at gamma = 0.05.")
+    if z:
+        return Finding("agrees", why="the printed p0 is the derived mean stiffness", evidence=ev)
+    return Finding("substantive error" if inherits else "typo",
+                   why="the sign of p0 decides stability, and the printed criterion S inherits the wrong sign"
+                   if inherits else "the wrong sign does not reach the criterion",
+                   corrected=r"p_0=+\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(2\pi\chi\sin2\pi d+\cos2\pi d)",
+                   evidence=ev)
+
+
+@claim("hill-p", where="appendix AppStability, Hill equation", chapter=CH,
+       route=LINEARISE + "; a time shift leaves Floquet multipliers unchanged",
+       claim=r"$p(t)=-\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(2\pi\chi\sin(2\pi(d-2t))+\cos(2\pi(2t-d)))$")
+def hill_p() -> Finding:
+    P, h = sym.printed(), sym.hill()
+    z = is_zero(P["p_osc"] - h["p_osc_form"], relative_to=h["p_osc_form"])
+    opp = is_zero(P["p_osc"] + h["p_osc_form"])
+    shifted = is_zero(P["p_osc"] - h["p_osc_form"].subs(t, t + sp.Rational(1, 4)))
+    ev = (f"Zero-mean part of -gamma F(t) (mean of p: {h['mean_p_osc']}); printed + derived = 0: {bool(opp)}. The "
+          f"printed p(t) is the derived one a quarter period later, p(t + 1/4): {bool(shifted)}; the stiffness has "
+          f"period 1/2, so this is a shift of the time origin, which leaves the Floquet multipliers of "
+          f"x'' + (3/2) gamma x' + (p0 + p(t)) x = 0 unchanged.")
+    if z:
+        return Finding("agrees", why="the printed p(t) is the derived one", evidence=ev)
+    return Finding("typo" if shifted else "substantive error",
+                   why="the printed sign of p(t) is wrong, but a sign change of p(t) is a quarter-period shift of "
+                       "time and changes no stability result" if shifted else "the oscillating stiffness is wrong",
+                   corrected=r"p(t)=\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(\cos(2\pi(2t-d))-2\pi\chi\sin(2\pi(2t-d)))",
+                   evidence=ev)
+
+
+@claim("criterion-S", where="eq. (signofS_stability)", chapter=CH, route=FLOQUET,
+       claim=r"unstable when $S(\sigma_2,d,\chi)=-\sigma_2[\cos(2\pi d)+2\pi\chi\sin(2\pi d)]<0$")
+def criterion_S() -> Finding:
+    rows = _criterion_rows()
+    ok = rows[0.05]["printed"] > 0.99
+    ev = f"Floquet multipliers of the exact linearisation on a 25 x 5 (d, chi) grid: " + "; ".join(
+        f"gamma = {g:g}: derived rule matches Floquet at {100 * r['derived']:.0f}% of points, printed rule at "
+        f"{100 * r['printed']:.0f}%" for g, r in rows.items()) + "."
+    return Finding("agrees" if ok else "substantive error",
+                   why="the printed rule picks the Floquet-stable sign" if ok else
+                   "the printed inequality selects the unstable sign wherever it is applied",
+                   corrected="" if ok else r"stable iff $\sigma_2[\cos(2\pi d)+2\pi\chi\sin(2\pi d)]>0$ (the printed "
+                                           r"inequality selects the unstable sign)",
+                   evidence=ev, numbers={str(g): r for g, r in rows.items()})
+
+
+@claim("criterion-conclusions", where="section conclusions", chapter=CH, route=FLOQUET,
+       claim=r"$-\sigma_2[\cos(2\pi d)+2\pi\chi\sin(2\pi d)]>0$ selects the stable sign")
+def criterion_conclusions() -> Finding:
+    small = _criterion_rows()[0.05]
+    ok = small["printed"] > 0.99
+    return Finding("agrees" if ok else "substantive error",
+                   why="it picks the Floquet-stable sign" if ok else
+                   "the conclusions restate the reversed criterion as the rule a flyer should follow",
+                   corrected="" if ok else r"\sigma_2[\cos(2\pi d)+2\pi\chi\sin(2\pi d)]>0",
+                   evidence=f"Same test as criterion-S: at gamma = 0.05 this inequality picks the Floquet-stable sign "
+                            f"at {100 * small['printed']:.0f}% of the grid points, its negation at "
+                            f"{100 * small['derived']:.0f}%.")
+
+
+@claim("chi-crit", where="appendix AppStability and section StabilityMainText", chapter=CH,
+       route="SymPy: zero set of the derived S", claim=r"$\chi_\mathrm{crit}(d)=-\frac{1}{2\pi}\cot(2\pi d)$")
+def chi_crit() -> Finding:
+    h, P = sym.hill(), sym.printed()
+    z = is_zero(h["chi_crit"] - P["chi_crit"])
+    return Finding("agrees" if z else "substantive error",
+                   why="the zero set of S does not depend on its overall sign" if z else "the exchange curve is wrong",
+                   evidence="The zero set of S does not depend on its overall sign; solving S = 0 for chi gives "
+                            f"{sp.sstr(h['chi_crit'])}.")
+
+
+@claim("exactly-one-stable", where="section StabilityMainText", chapter=CH, route=FLOQUET,
+       claim="only one of the two sign choices is stable for any given $(d,\\chi)$")
+def exactly_one_stable() -> Finding:
+    rows = _criterion_rows()
+    ok = rows[0.05]["exactly_one"] > 0.99
+    return Finding(
+        "agrees" if ok else "imprecise wording",
+        why="at small gamma, where it is stated, exactly one sign is Floquet-stable at every grid point" if ok else
+        "both or neither sign is stable on part of the grid",
+        evidence="Stated for gamma <~ 1 from the small-gamma criterion. Fraction of grid points with exactly one "
+                 "Floquet-stable sign: " + ", ".join(f"{100 * r['exactly_one']:.0f}% at gamma = {g:g}"
+                                                     for g, r in rows.items())
+                 + "; at finite gamma the exchange curves of the two signs separate slightly, leaving thin bands near "
+                   "chi_crit where both signs are unstable (or both stable).")
+
+
+@claim("appendix-d-sweep", where="appendix AppStability, figure numerical_stability", chapter=CH,
+       route=FLOQUET + " and perturbed nonlinear runs (perturbed_follower)",
+       claim=r"in phase stable for $d=0.1,\dots,0.4$, out of phase for $d=0.5,\dots,0.9$ ($\chi=1$, $\gamma=1,10$)")
+def appendix_d_sweep() -> Finding:
     dvals = np.round(np.arange(1, 10) / 10, 10)
     good = True
     notes = []
@@ -146,34 +259,58 @@ def checks() -> list[Check]:
         notes.append(f"gamma = {g:g}: in phase Floquet-stable at d = {dvals[fl_in].tolist()}, out of phase at "
                      f"{dvals[fl_out].tolist()}; nonlinear runs (epsilon = 1e-4, t <= 10, rtol = 1e-8) return to d for "
                      f"in phase at {dvals[ret[:, 0]].tolist()} and out of phase at {dvals[ret[:, 1]].tolist()}")
-    out.append(Check(
-        key="appendix-d-sweep", where="appendix AppStability, figure numerical_stability",
-        claim=r"in phase stable for $d=0.1,\dots,0.4$, out of phase for $d=0.5,\dots,0.9$ ($\chi=1$, $\gamma=1,10$)",
-        verdict="agrees" if good else "differs",
-        evidence="; ".join(notes) + ". This agrees with the derived sign of S and contradicts the printed inequality.",
-        chapter=CH))
-    # --- caption of figure 5(a) -------------------------------------------------------------
-    blue = Sp(1, D, Cg) > 0                             # caption: S / sigma_2 > 0 is blue = in phase stable
+    return Finding("agrees" if good else "substantive error",
+                   why="Floquet multipliers and nonlinear runs give the stated signs at every d" if good else
+                   "the computed stable signs differ from the stated ones",
+                   evidence="; ".join(notes) + ". This agrees with the derived sign of S and contradicts the printed "
+                                               "inequality.")
+
+
+@claim("fig5a-colours", where="caption of figure StabilityDiagram (a)", chapter=CH, route=FLOQUET,
+       claim=r"blue where $S/\sigma_2>0$ (in phase stable), red where $S/\sigma_2<0$ (out of phase stable)")
+def fig5a_colours() -> Finding:
+    P = sym.printed()
+    dd, cc, F = _floquet_sets()
+    D, Cg = np.meshgrid(dd, cc, indexing="ij")
+    blue = sp.lambdify((sigma, d, chi), P["S"])(1, D, Cg) > 0   # caption: S / sigma_2 > 0 is blue = in phase stable
     frac = float(np.mean(blue == (F[0.05][0] < 1)))
-    out.append(Check(
-        key="fig5a-colours", where="caption of figure StabilityDiagram (a)",
-        claim=r"blue where $S/\sigma_2>0$ (in phase stable), red where $S/\sigma_2<0$ (out of phase stable)",
-        verdict="agrees" if frac > 0.99 else "differs",
-        corrected=r"\text{in phase is stable where }\cos2\pi d+2\pi\chi\sin2\pi d>0\text{, i.e. where the printed }"
-                  r"S/\sigma_2<0",
-        evidence=f"With the printed S, S/sigma_2 = -[cos 2 pi d + 2 pi chi sin 2 pi d]; its positive region "
-                 f"coincides with the Floquet-stable in-phase region at {100 * frac:.0f}% of the grid points at "
-                 f"gamma = 0.05 (the colours are right only if S/sigma_2 means the bracket without the minus).",
-        chapter=CH))
-    # --- perturbation sign ------------------------------------------------------------------
-    out.append(Check(
-        key="perturbation-sign", where="section StabilityMainText",
-        claim=r"$X_2(0)=-d+\epsilon$ described as a follower 'at distance $d+\epsilon$'",
-        verdict="notation",
-        corrected=r"X_2(0)=-(d+\epsilon)\text{ for a gap }d+\epsilon",
-        evidence="X_1(0) = 0, so X_2(0) = -d + epsilon is a gap d - epsilon; since both signs of epsilon are run, "
-                 "the figure is unaffected. The book uses gap(0) = d + epsilon.", chapter=CH))
-    # --- goldilocks troughs ---------------------------------------------------------------------
+    ok = frac > 0.99
+    return Finding(
+        "agrees" if ok else "substantive error",
+        why="the caption's rule marks the Floquet-stable regions" if ok else
+        "with the printed S the caption's rule marks in phase stable exactly where it is unstable",
+        corrected="" if ok else r"in phase is stable where $\cos2\pi d+2\pi\chi\sin2\pi d>0$, i.e. where the "
+                                r"printed $S/\sigma_2<0$",
+        evidence=f"With the printed S, S/sigma_2 = -[cos 2 pi d + 2 pi chi sin 2 pi d]; its positive region coincides "
+                 f"with the Floquet-stable in-phase region at {100 * frac:.0f}% of the grid points at gamma = 0.05 "
+                 f"(the colours are right only if S/sigma_2 means the bracket without the minus).")
+
+
+@claim("perturbation-sign", where="section StabilityMainText", chapter=CH,
+       route="SymPy: the gap X_1(0) - X_2(0) of the printed initial condition; symmetry of the runs under "
+             "epsilon -> -epsilon",
+       claim=r"$X_2(0)=-d+\epsilon$ described as a follower 'at distance $d+\epsilon$'")
+def perturbation_sign() -> Finding:
+    eps = sp.Symbol("epsilon", real=True)
+    gap = 0 - (-d + eps)                                  # X_1(0) = 0
+    as_described = is_zero(gap - (d + eps))
+    mirrored = is_zero(gap.subs(eps, -eps) - (d + eps))   # the runs use epsilon = +-1e-4: a relabelling
+    ev = (f"X_1(0) = 0, so X_2(0) = -d + epsilon is a gap {sp.sstr(gap)}; a gap d + epsilon: {bool(as_described)}. "
+          f"With epsilon -> -epsilon it is ({bool(mirrored)}), and since both signs of epsilon are run, the figure "
+          f"is unaffected. The book uses gap(0) = d + epsilon.")
+    if as_described:
+        return Finding("agrees", why="the initial condition is the described gap", evidence=ev)
+    return Finding("notation" if mirrored else "substantive error",
+                   why="epsilon enters with the opposite sign to the words, a relabelling since both signs are run"
+                   if mirrored else "the initial condition is not the described one",
+                   corrected=r"$X_2(0)=-(d+\epsilon)$ for a gap $d+\epsilon$", evidence=ev)
+
+
+@claim("goldilocks-troughs", where="section StabilityMainText", chapter=CH,
+       route="Floquet stability and amplitudes J_2, Q_2 over 100 gaps (goldilocks_zones)",
+       claim="the troughs of the amplitude curves lie close to the stability boundary, typically at the right "
+             "edge of the goldilocks zones")
+def goldilocks_troughs() -> Finding:
     L = solve_leader(0.1)
     dg = np.linspace(0.01, 1.0, 100)
     z = goldilocks_zones(L, 1.0, dg, 2)
@@ -190,11 +327,8 @@ def checks() -> list[Check]:
         close &= abs(dist) <= 0.1 * (iv[1] - iv[0]) + 0.01
         msgs.append(f"{s}: zone ({iv[0]:.3f}, {iv[1]:.3f}), amplitude trough at d = {trough:.3f} "
                     f"({'beyond' if dist > 0 else 'inside'} the right edge by {abs(dist):.3f})")
-    out.append(Check(
-        key="goldilocks-troughs", where="section StabilityMainText",
-        claim="the troughs of the amplitude curves lie close to the stability boundary, typically at the right "
-              "edge of the goldilocks zones",
-        verdict="agrees" if close else "differs",
-        evidence="J_2, Q_2 at gamma = 0.1, chi = 1 (Floquet stability, amplitude < 1): " + "; ".join(msgs) + ".",
-        chapter=CH))
-    return out
+    return Finding("agrees" if close else "imprecise wording",
+                   why="each trough lies within a tenth of the zone's width of its right edge" if close else
+                   "the troughs are not at the right edges",
+                   evidence="J_2, Q_2 at gamma = 0.1, chi = 1 (Floquet stability, amplitude < 1): " + "; ".join(msgs)
+                            + ".")

@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "book" / "_tools"))
 import figindex  # noqa: E402
 
 COUNTS = re.compile(r"(\d+) checks: (\d+) agrees, (\d+) substantive error, (\d+) typo, (\d+) imprecise wording, "
-                    r"(\d+) notation; in the reproduction report's words (\d+) reproduced, (\d+) corrected, "
+                    r"(\d+) notation; reproduction report: (\d+) reproduced, (\d+) corrected, "
                     r"(\d+) differs\.")
 PAGES = ("index", "errata", "reproduction")
 

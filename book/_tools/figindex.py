@@ -172,7 +172,7 @@ def verdict_counts(checks) -> str:
     sev = {s: sum(c.verdict == s for c in checks) for s in SEVERITIES}
     rep = {r: sum(report_status(c) == r for c in checks) for r in STATUS_ORDER[::-1]}
     return (f"{len(checks)} checks: " + ", ".join(f"{sev[s]} {s}" for s in SEVERITIES)
-            + "; in the reproduction report's words " + ", ".join(f"{rep[r]} {r}" for r in rep) + ".")
+            + "; reproduction report: " + ", ".join(f"{rep[r]} {r}" for r in rep) + ".")
 
 
 def _mentions(check, label: str) -> bool:

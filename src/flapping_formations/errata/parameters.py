@@ -7,6 +7,7 @@ from functools import lru_cache
 
 import sympy as sp
 
+from .compare import is_zero
 from .registry import Finding, claim
 from ..parameters import DimensionalParameters
 from ..symbolic import solo as sym
@@ -47,8 +48,9 @@ def _printed_gamma(s):
        claim=r"$\gamma = s(C_T\mu/f)^{1/3}(\pi C_D A\rho c)^{2/3}/(2^{4/3}M)$")
 def gamma_definition() -> Finding:
     dim = sym.dimensional()
-    ratio = sp.simplify(dim["gamma"] / _printed_gamma(dim["symbols"]))
-    ok = ratio == 1
+    printed = _printed_gamma(dim["symbols"])
+    ratio = sp.simplify(dim["gamma"] / printed)
+    ok = bool(is_zero(printed - dim["gamma"], relative_to=dim["gamma"]))
     return Finding("agrees" if ok else "substantive error",
                    why="the printed group is the coefficient the derivation gives" if ok else
                    "gamma sets every dimensionless result",
@@ -66,7 +68,7 @@ def gamma_groups() -> Finding:
     groups = ((s["C_D"] ** 2 * s["C_T"]) ** sp.Rational(1, 3) * dim["Re_f"] ** sp.Rational(2, 3)
               / (dim["Wo"] ** 2 * dim["M_star"]) * (sp.pi**5 / 2) ** sp.Rational(1, 3))
     ratio = sp.simplify(dim["gamma"] / groups)
-    ok = ratio == 1
+    ok = bool(is_zero(groups - dim["gamma"], relative_to=dim["gamma"]))
     return Finding("agrees" if ok else "substantive error",
                    why="the grouped form is the definition rewritten" if ok else "the grouped form is not gamma",
                    evidence=f"SymPy ratio of the definition to the grouped form = {sp.sstr(ratio)}.")

@@ -105,15 +105,16 @@ _coefficient_claim("B", r"$B=-\frac{3\gamma}{8}\frac{A_0^2}{3\gamma/2+2i\omega}$
 @claim("C", where="eq. (A0BandC)", chapter=CH, route=EXPANSION, claim=r"$C=-\frac12|A_0|^2=-\frac{R^2}{8}$")
 def mean_speed_C() -> Finding:
     e = sym.expansion()
-    C_abs = sp.simplify(e["C"] + sp.Rational(1, 2) * sp.expand(e["A0"] * sp.conjugate(e["A0"])))
-    C_R = sp.simplify(e["C"] + e["R"] ** 2 / 8)
-    ok = C_abs == 0 and C_R == 0
+    C_abs = is_zero(e["C"] + sp.Rational(1, 2) * sp.expand(e["A0"] * sp.conjugate(e["A0"])), relative_to=e["C"])
+    C_R = is_zero(e["C"] + e["R"] ** 2 / 8, relative_to=e["C"])
+    ok = bool(C_abs) and bool(C_R)
     _, _, Ubar = _leader_amplitude()
     R_der = float(asy.R(G_NUM))
     R_pr = float(sp.lambdify(gamma, PRINTED["R"])(G_NUM))
     return Finding("agrees" if ok else "substantive error",
                    why="both relations hold with the derived R" if ok else "the mean-speed offset is not -R^2/8",
-                   evidence=(f"Both relations hold with the derived R (C + |A0|^2/2 = {C_abs}, C + R^2/8 = {C_R}); "
+                   evidence=(f"Both relations hold with the derived R (C + |A0|^2/2 = 0: {bool(C_abs)} by {C_abs.route}, "
+                             f"C + R^2/8 = 0: {bool(C_R)} by {C_R.route}); "
                              f"with the printed R, -R^2/8 is {R_pr**2 / R_der**2:.2f} times too large. Numerically at "
                              f"gamma = {G_NUM}: mean speed - 1 = {Ubar - 1:.6e}, C = {float(asy.C(G_NUM)):.6e}."))
 

@@ -147,6 +147,12 @@ def anchor(check) -> str:
     return "check-" + re.sub(r"[^A-Za-z0-9_-]", "-", check.key)
 
 
+def plain(text: str) -> str:
+    """Plain text with optional $math$ for Markdown: SymPy's * and _ kept literal outside the math."""
+    parts = text.split("$")
+    return "$".join(p if i % 2 else p.replace("*", r"\*").replace("_", r"\_") for i, p in enumerate(parts))
+
+
 def errata_link(check, text=None) -> str:
     return f'<a href="errata.html#{anchor(check)}">{text or check.key}</a>'
 
@@ -283,6 +289,6 @@ def report_claim_table(checks, root: Path = ROOT) -> str:
     for c in checks:
         ch = _chapter_links([c.chapter], root) if c.chapter in chapters else (c.chapter or "—")
         key = errata_link(c) if errata else f"`{c.key}`"
-        why = c.why.replace("|", chr(92) + "|")
+        why = plain(c.why).replace("|", chr(92) + "|")
         lines.append(f"| {key} | {report_status(c)} | {c.verdict} | {why} | {ch} |")
     return "\n".join(lines)

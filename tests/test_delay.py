@@ -43,14 +43,14 @@ def test_periodic_table_error_is_measured():
 
 def test_two_flyers_near_equilibrium_agree_over_40_periods(leaders, d_star):
     c = ff.compare_formulations(leaders(1.315), ff.Flapping.cosine(), 2, 40.0, gaps=d_star, rtol=1e-12)
-    assert c.iterative.status == c.delay.status == "completed"
+    assert c.iterative.outcome == c.delay.outcome == "completed"
     assert np.max(c.max_difference) < 1e-9
     assert c.growth_rate_difference is None        # stable: nothing grows through the fit band
 
 
 def test_five_flyers_agree_over_20_periods(leaders, d_star):
     c = ff.compare_formulations(leaders(1.315), ff.Flapping.cosine(), 5, 20.0, gaps=d_star, rtol=1e-12)
-    assert c.t[-1] == 20.0 and c.iterative.status == "completed"
+    assert c.t[-1] == 20.0 and c.iterative.outcome == "completed"
     assert np.max(c.difference) < 1e-9
 
 
@@ -69,7 +69,7 @@ def test_unstable_spacing_difference_grows_at_the_instability_rate(leaders):
     L = leaders(1.0)
     S = ff.separation_flapping(L, 0.7, 1.0, 5, "in-phase")
     c = ff.compare_formulations(L, S, 5, 20.0, gaps=0.7, target_gap=0.7, rtol=1e-12)
-    assert c.iterative.status == c.delay.status == "collision"
+    assert c.iterative.outcome == c.delay.outcome == "collision"
     assert c.growth_rate_deviation > 1.0
     assert c.growth_rate_difference == pytest.approx(c.growth_rate_deviation, rel=0.1)
     # before the perturbation is amplified the runs agree to the solver's accuracy
@@ -84,7 +84,7 @@ def test_collision_and_breaking_points_agree(leaders):
         return 2.0 * np.cos(2 * np.pi * t)
     r = {f: ff.simulate(L, strong, 3, 30.0, gaps=[0.5, 2.0], formulation=f, rtol=1e-12, atol=1e-14)
          for f in ("iterative", "delay")}
-    assert r["delay"].status == "collision" and r["delay"].event_pair == (1, 2)
+    assert r["delay"].outcome == "collision" and r["delay"].event_pair == (1, 2)
     assert r["delay"].event_time == pytest.approx(r["iterative"].event_time, abs=1e-9)
     assert r["delay"].t_end == r["delay"].event_time and abs(r["delay"].gaps(r["delay"].t_end)[0, 0]) < 1e-9
     q = {f: ff.simulate(L, ff.Flapping.cosine(), 4, 2.0, gaps=0.6, U0=0.9 * L.U0, formulation=f, rtol=1e-12,
@@ -144,9 +144,9 @@ def test_separation_event_agrees(leaders):
 
     def weak(t):
         return 0.2 * np.cos(2 * np.pi * t)
-    r = {f: ff.simulate(L, weak, 3, 20.0, gaps=0.5, max_gap=1.5, formulation=f, rtol=1e-12, atol=1e-14)
+    r = {f: ff.simulate(L, weak, 3, 20.0, gaps=0.5, d_break=1.5, formulation=f, rtol=1e-12, atol=1e-14)
          for f in ("iterative", "delay")}
-    assert r["iterative"].status == r["delay"].status == "separation"
+    assert r["iterative"].outcome == r["delay"].outcome == "separation"
     assert r["iterative"].event_pair == r["delay"].event_pair
     assert r["delay"].event_time == pytest.approx(r["iterative"].event_time, abs=1e-9)
     assert r["delay"].gaps(r["delay"].event_time)[r["delay"].event_pair[0] - 1, 0] == pytest.approx(1.5, abs=1e-9)

@@ -35,7 +35,7 @@ def test_closed_loop_separation_flapping_keeps_every_gap(L1, sep20):
     errs = {}
     for rtol in (1e-8, 1e-11):
         r = ff.simulate(L1, sep20, 20, 5.0, gaps=0.3, rtol=rtol, atol=rtol * 1e-2)
-        assert r.status == "completed" and r.t_end == 5.0
+        assert r.outcome == "completed" and r.t_end == 5.0
         errs[rtol] = np.max(np.abs(r.gaps(t) - 0.3))
         # speeds equal the leader's: the follower motions are rigid translates
         assert np.max(np.abs(r.U(t) - L1.U(t)[None])) < 1e3 * rtol
@@ -60,7 +60,7 @@ def test_collision_is_located_by_an_event(L1):
     def strong(t):
         return 2.0 * np.cos(2 * np.pi * t)
     r = ff.simulate(L1, strong, 3, 30.0, gaps=[0.5, 2.0], rtol=1e-12, atol=1e-14)
-    assert r.status == "collision" and r.collided
+    assert r.outcome == "collision" and r.collided
     assert r.event_pair == (1, 2)
     assert r.t_end == r.event_time < 30.0
     assert abs(r.gaps(r.event_time)[0, 0]) < 1e-10
@@ -73,11 +73,11 @@ def test_collision_is_located_by_an_event(L1):
         r.X(r.t_end + 1.0)
 
 
-def test_separation_event_with_max_gap(L1):
+def test_separation_event_with_d_break(L1):
     def weak(t):
         return 0.2 * np.cos(2 * np.pi * t)       # too weak to hold on (0.5 rides the wake at d = 0.275)
-    r = ff.simulate(L1, weak, 2, 40.0, gaps=0.5, max_gap=1.5)
-    assert r.status == "separation" and r.event_pair == (1, 2)
+    r = ff.simulate(L1, weak, 2, 40.0, gaps=0.5, d_break=1.5)
+    assert r.outcome == "separation" and r.event_pair == (1, 2)
     assert r.gaps(r.event_time)[0, 0] == pytest.approx(1.5, abs=1e-9)
 
 
@@ -129,7 +129,7 @@ def test_function_survives_submodule_import():
     (dict(U0=0.0), "U0 must be finite and positive"),
     (dict(chi=0.0), "chi must be finite and positive"),
     (dict(rtol=1e-14), "rtol must lie in"),
-    (dict(max_gap=0.2), "max_gap must exceed every initial gap"),
+    (dict(d_break=0.2), "d_break must exceed every initial gap"),
     (dict(flapping=[np.cos]), "one callable per follower, i.e. n_flyers - 1 = 3"),
     (dict(flapping=3.0), "flapping must be a SeparationFlapping"),
 ])

@@ -42,6 +42,7 @@ from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
 from ._chebyshev import clenshaw_scalar
+from .formation import Outcome, Problem, RawRun
 
 __all__ = ["PeriodicTable", "Track", "method_of_steps"]
 
@@ -293,36 +294,42 @@ class Track:
         raise RuntimeError("inversion of a flyer's position did not converge")
 
 
-def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, max_gap, *,
-                    step_fraction: float = 0.5, collision_gap: float = 1e-10, max_break_level: int = 8):
-    r"""Integrate the :math:`3N-1` delay equations of a formation from t = 0 (method of steps).
+def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_gap: float = 1e-10,
+                    max_break_level: int = 8) -> RawRun:
+    r"""Integrate the delay equations of a formation (:class:`~flapping_formations.formation.Problem`) from t = 0.
 
-    Parameters are those prepared by :func:`flapping_formations.simulation.simulate` (``LT`` the
-    tabulated leader, ``flap`` the prescribed flapping, ``offsets`` :math:`D_n`).  The
-    history for :math:`t\le0` is the leader's periodic orbit for every flyer, so
-    :math:`t_n(0)=X_1^{-1}(-d_n(0))`.  Every step is capped at ``step_fraction`` times the
-    smallest current delay :math:`\min_n(t-t_n)` divided by :math:`\dot t_n`; a query of the history beyond the last
+    The state is :math:`(X_1..X_N, U_1..U_N, t_f)` with one earlier time :math:`t_f` per flyer
+    that reads a wake (:math:`3N-1` equations for a line, :math:`3N` for a ring).  The history
+    for :math:`t\le0` is the leader's periodic orbit for every flyer, so
+    :math:`t_f(0)=X_1^{-1}(-d_f(0))` with :math:`d_f` the gap ahead of flyer f.  Every step is
+    capped at ``step_fraction`` times :math:`\min_f(t-t_f)/\dot t_f`, the time in which
+    :math:`t_f` would reach the start of the step; a query of the history beyond the last
     accepted step raises ``RuntimeError`` (it cannot happen while the cap holds).
-    The cap is :math:`h\le` ``step_fraction`` :math:`\times\min_n(t-t_n)/\dot t_n`, the
-    time in which :math:`t_n` would reach the start of the step.
 
     A closing gap makes the delay, hence the step, vanish in proportion to the gap; the
     collision is declared once a gap is below ``collision_gap`` and its time extrapolated
-    linearly, :math:`t_c=t+d_n/(U_n-U_{n-1})` (error :math:`O(d_n^2)`).
+    linearly, :math:`t_c=t+d_f/(U_f-U_{up})` (error :math:`O(d_f^2)`).
 
-    Breaking points are stopped at and handed down the chain up to ``max_break_level``
-    hand-overs (the order of the discontinuity grows by one per hand-over).
+    Breaking points are stopped at and handed down the chain (around a ring) up to
+    ``max_break_level`` hand-overs (the order of the discontinuity grows by one per hand-over).
 
     Returns
     -------
-    dict with keys t_end, first (time, kind, pair), nfev, n_steps, breaks, X, U, T.
+    RawRun
     """
-    nc = 3 * N - 1
+    pb = problem
+    N, LT, model, kernel = pb.n_flyers, pb.leader_table, pb.model, pb.kernel
+    fol = pb.formation.followers(N)          # 0-based followers
+    up = pb.formation.upstream(N)            # 0-based upstream flyer of each
+    shift = pb.shift
+    nf = fol.size
+    nc = 2 * N + nf
+    gammas = pb.gammas
+    rtol, atol, t_end, d_break = pb.rtol, pb.atol, pb.t_end, pb.d_break
     hist = Track(nc)
-    up = np.arange(1, N)                    # upstream neighbour (1-based) of followers 2..N
-    comp_U_up = N + up - 1
-    V_up = flap.vector(up)
-    V_all = flap.vector(np.arange(1, N + 1))
+    comp_U_up = N + up
+    V_up = pb.flapping.vector(up + 1)
+    V_all = pb.flapping.vector(np.arange(1, N + 1))
     state = {"overrun": 0.0}
 
     def rhs(t, y):
@@ -336,43 +343,52 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
             if hist.K:
                 U_up[fut] = hist.value(s[fut], comp_U_up[fut])
         rel = V_all(np.full(N, t))
-        rel[1:] -= V_up(s) * np.exp((s - t) / chi)
-        dU = gamma * (2 * rel * rel - np.abs(U) ** 1.5)
-        return np.concatenate([U, dU, U[1:] / U_up])
+        rel[fol] -= V_up(s) * kernel(t - s)
+        dU = model.acceleration(gammas, rel, U)
+        return np.concatenate([U, dU, U[fol] / U_up])
 
-    y0 = np.concatenate([-offsets, [leader.U0], U0, [LT.X_inv(-g) for g in np.diff(offsets)]])
-    breaks = [[]] + [[0.0] for _ in range(N - 1)]     # discontinuity times of each flyer
-    levels = [[]] + [[0] for _ in range(N - 1)]       # their orders (hand-overs since t = 0)
-    active = [[]] + [[0.0] for _ in range(N - 1)]     # those still below the integrator's order
-    active_lv = [[]] + [[0] for _ in range(N - 1)]
-    passed = [0] * N                                    # index of the next unpassed upstream break
+    def gaps_of(y):
+        return y[up] + shift - y[fol]
+
+    y0 = np.concatenate([-pb.offsets, [pb.leader.U0] if not pb.formation.closed else [], pb.U0,
+                         [LT.X_inv(-g) for g in pb.gap_ahead]])
+    breaks = [[] for _ in range(N)]          # discontinuity times of each flyer
+    levels = [[] for _ in range(N)]          # their orders (hand-overs since t = 0)
+    active = [[] for _ in range(N)]          # those still below the integrator's order
+    active_lv = [[] for _ in range(N)]
+    for f in fol:
+        breaks[f], levels[f], active[f], active_lv[f] = [0.0], [0], [0.0], [0]
+    passed = [0] * N                         # index of the next unpassed upstream break
     counters = {"nfev": 0}
-    first = (np.inf, None, None)
+    first = None
 
     def detect(t_old, y_old, t_new, y_new, dense):
         """Earliest breaking-point crossing / gap event inside the step, or None."""
         best = None
-        for n in range(2, N + 1):
-            B, j = active[n - 2], passed[n - 1]
-            if j < len(B) and y_new[2 * N + n - 2] >= B[j]:
-                b = B[j]
-                if y_old[2 * N + n - 2] >= b:      # already reached at the start of the step
+        for j in range(nf):
+            f, u = fol[j], up[j]
+            B, k = active[u], passed[f]
+            c = 2 * N + j
+            if k < len(B) and y_new[c] >= B[k]:
+                b = B[k]
+                if y_old[c] >= b:      # already reached at the start of the step
                     tau = t_old
                 else:
-                    tau = brentq(lambda s: dense(s)[2 * N + n - 2] - b, t_old, t_new, xtol=1e-15,
+                    tau = brentq(lambda s: dense(s)[c] - b, t_old, t_new, xtol=1e-15,
                                  rtol=4 * np.finfo(float).eps)
                 if best is None or tau < best[0]:
-                    best = (tau, "break", n)
-        g_new = y_new[:N - 1] - y_new[1:N]
-        g_old = y_old[:N - 1] - y_old[1:N]
-        for i in range(N - 1):
-            for kind, level, cross in (("collision", 0.0, g_new[i] <= 0.0),
-                                       ("separation", max_gap, max_gap is not None and g_new[i] >= max_gap)):
-                if cross and (kind == "collision" or g_old[i] < level):
-                    tau = brentq(lambda s: dense(s)[i] - dense(s)[i + 1] - level, t_old, t_new,
+                    best = (tau, "break", j)
+        g_new = gaps_of(y_new)
+        g_old = gaps_of(y_old)
+        for j in range(nf):
+            f, u, sh = fol[j], up[j], shift[j]
+            for kind, level, cross in ((Outcome.COLLISION, 0.0, g_new[j] <= 0.0),
+                                       (Outcome.SEPARATION, d_break, d_break is not None and g_new[j] >= d_break)):
+                if cross and (kind is Outcome.COLLISION or g_old[j] < level):
+                    tau = brentq(lambda s: dense(s)[u] + sh - dense(s)[f] - level, t_old, t_new,
                                  xtol=1e-15, rtol=4 * np.finfo(float).eps)
                     if best is None or tau < best[0]:
-                        best = (tau, kind, i + 2)
+                        best = (tau, kind, j)
         return best
 
     def advance(t0, y0, bound, final_window):
@@ -380,7 +396,7 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
         try:
             while solver.status == "running":
                 t_old, y_old = solver.t, solver.y.copy()
-                # t_n(t_old + h) ~ t_n(t_old) + h dt_n/dt must stay below t_old
+                # t_f(t_old + h) ~ t_f(t_old) + h dt_f/dt must stay below t_old
                 solver.max_step = step_fraction * float(np.min((t_old - y_old[2 * N:]) / solver.f[2 * N:]))
                 state["overrun"] = 0.0
                 solver.step()
@@ -394,15 +410,18 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
                 if ev is not None and ev[0] < final_window:
                     return ("event", t_old, y_old, ev)
                 hist.append(t_old, solver.t - t_old, y_old, dense.F)
-                g = solver.y[:N - 1] - solver.y[1:N]
-                i = int(np.argmin(g))
-                if g[i] <= collision_gap:
-                    dv = solver.y[N + i + 1] - solver.y[N + i]
-                    return ("floor", solver.t, solver.y.copy(), (solver.t + g[i] / dv if dv > 0 else solver.t,
-                                                                 "collision", i + 2))
+                g = gaps_of(solver.y)
+                j = int(np.argmin(g))
+                if g[j] <= collision_gap:
+                    dv = solver.y[N + fol[j]] - solver.y[N + up[j]]
+                    return ("floor", solver.t, solver.y.copy(), (solver.t + g[j] / dv if dv > 0 else solver.t,
+                                                                 Outcome.COLLISION, j))
             return ("done", solver.t, solver.y.copy(), None)
         finally:
             counters["nfev"] += solver.nfev
+
+    def pair(j):
+        return (int(up[j]) + 1, int(fol[j]) + 1)
 
     t, y, bound, pending = 0.0, y0, t_end, None
     while True:
@@ -416,30 +435,31 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
                 continue
             t, y = t1, y1
         if kind == "floor":
-            # the result ends at the extrapolated collision, a gap/(U_n - U_{n-1}) < 1e-9 ahead;
+            # the result ends at the extrapolated collision, a gap/(U_f - U_up) < 1e-9 ahead;
             # the last step's interpolant covers that sliver
-            first = (ev[0], ev[1], (ev[2] - 1, ev[2]))
+            first = (ev[0], ev[1], pair(ev[2]))
             t = ev[0]
             break
         if pending is None:
             break
-        _, what, n = pending
+        _, what, jn = pending
         if what == "break":
-            # register every follower whose t_n has reached its next upstream breaking point
+            # register every follower whose t_f has reached its next upstream breaking point
             # here (to within the integration tolerance): in a rigid formation they all
             # arrive at once, and separate restarts a round-off apart would only cost work
-            for m in range(2, N + 1):
-                B, j = active[m - 2], passed[m - 1]
-                if m == n or (j < len(B) and y[2 * N + m - 2] >= B[j] - max(1e-10, rtol) * (1 + abs(B[j]))):
-                    lv = active_lv[m - 2][j] + 1
-                    breaks[m - 1].append(t)
-                    levels[m - 1].append(lv)
+            for j in range(nf):
+                f, u = fol[j], up[j]
+                B, k = active[u], passed[f]
+                if j == jn or (k < len(B) and y[2 * N + j] >= B[k] - max(1e-10, rtol) * (1 + abs(B[k]))):
+                    lv = active_lv[u][k] + 1
+                    breaks[f].append(t)
+                    levels[f].append(lv)
                     if lv + 1 < max_break_level:       # its hand-over downstream still matters
-                        active[m - 1].append(t)
-                        active_lv[m - 1].append(lv)
-                    passed[m - 1] += 1
+                        active[f].append(t)
+                        active_lv[f].append(lv)
+                    passed[f] += 1
         else:
-            first = (t, what, (n - 1, n))
+            first = (t, what, pair(jn))
             break
         pending, bound = None, t_end
 
@@ -454,5 +474,5 @@ def method_of_steps(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, a
     def T(s):
         return track.value_all(s)[2 * N:]
 
-    return dict(t_end=t, first=first, nfev=counters["nfev"], n_steps=track.K,
-                breaks=tuple(tuple(b) for b in breaks), X=X, U=U, T=T)
+    return RawRun(t_end=t, event=first, nfev=counters["nfev"], n_steps=track.K,
+                  breaks=tuple(tuple(b) for b in breaks), X=X, U=U, T=T)

@@ -51,6 +51,8 @@ from scipy.integrate import solve_ivp
 from ._validate import in_range, positive, positive_int
 from .delay import PeriodicTable, Track, method_of_steps
 from .flapping import Flapping
+from .formation import Formation, Outcome, Problem, RawRun, as_formation
+from .model import Model
 from .separation import SeparationFlapping
 from .solo import Leader
 
@@ -69,11 +71,16 @@ BREAK_LEVELS = 8
 class _Prescribed:
     """Flapping velocities V_n, n = 1..N (row n-1), periodic ones tabulated, others called."""
 
-    def __init__(self, leader: Leader, flapping, n_flyers: int):
+    def __init__(self, leader: Leader, flapping, n_flyers: int, closed: bool = False):
         N = n_flyers
         funcs: list = [None] * N          # callables for non-periodic rows
         periodic: list = [None] * N       # (kind, object) for tabulated rows
-        periodic[0] = ("flapping", leader.flapping)
+        first = 0 if closed else 1        # a ring's flyer 1 flaps as prescribed; a line's is the leader
+        if not closed:
+            periodic[0] = ("flapping", leader.flapping)
+        if isinstance(flapping, SeparationFlapping) and closed:
+            raise ValueError("flapping: a SeparationFlapping belongs to an open line behind a leader; a ring "
+                             "needs one callable for all flyers or n_flyers callables")
         if isinstance(flapping, SeparationFlapping):
             if flapping.n_flyers < N:
                 raise ValueError(f"flapping is a SeparationFlapping for {flapping.n_flyers} flyers; "
@@ -86,19 +93,21 @@ class _Prescribed:
                 periodic[n] = ("separation", n)
             self.label = f"separation-preserving ({flapping!r})"
         else:
+            n_seq = N - first
+            what = "n_flyers" if closed else "n_flyers - 1"
             if callable(flapping):
-                seq = [flapping] * (N - 1)
+                seq = [flapping] * n_seq
             elif isinstance(flapping, Sequence) and not isinstance(flapping, str):
                 seq = list(flapping)
-                if len(seq) != N - 1:
-                    raise ValueError(f"flapping must give one callable per follower, i.e. n_flyers - 1 = {N - 1}; "
+                if len(seq) != n_seq:
+                    raise ValueError(f"flapping must give one callable per follower, i.e. {what} = {n_seq}; "
                                      f"got {len(seq)}")
             else:
                 raise ValueError("flapping must be a SeparationFlapping, a callable V(t) or a sequence of "
-                                 f"n_flyers - 1 callables; got {flapping!r}")
-            for n, f in enumerate(seq, start=1):
+                                 f"{what} callables; got {flapping!r}")
+            for n, f in enumerate(seq, start=first):
                 if not callable(f):
-                    raise ValueError(f"flapping[{n - 1}] (flyer {n + 1}) must be callable; got {f!r}")
+                    raise ValueError(f"flapping[{n - first}] (flyer {n + 1}) must be callable; got {f!r}")
                 if isinstance(f, Flapping):
                     periodic[n] = ("flapping", f)
                 else:
@@ -118,14 +127,14 @@ class _Prescribed:
                     out[i] = periodic[n][1](t)
             return out
 
-        self.table = PeriodicTable(sampler, len(rows))
+        self.table = PeriodicTable(sampler, len(rows)) if rows else None
         self._table_row = {n: i for i, n in enumerate(rows)}
         self._funcs = funcs
         self.N = N
 
     @property
     def error(self) -> float:
-        return self.table.error
+        return 0.0 if self.table is None else self.table.error
 
     def scalar(self, n: int):
         """A pure-Python function t -> V_n(t) (n = 1..N)."""
@@ -198,26 +207,34 @@ class _LeaderTable:
 
 
 # -- the result -----------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class SimulationResult:
-    r"""The motion of a formation (immutable); the same type for both formulations.
+    r"""The motion of a formation (immutable); the same type for both formulations and both formations.
 
     Attributes
     ----------
     formulation : str
         ``"iterative"`` or ``"delay"``.
+    formation : Formation
+        :data:`~flapping_formations.formation.LINE` or :data:`~flapping_formations.formation.RING`.
     n_flyers : int
     t_end : float
         Time actually reached (the first collision or separation, or the requested end).
     t_end_requested : float
-    status : str
-        ``"completed"``, ``"collision"`` (a gap reached 0) or ``"separation"`` (a gap reached ``max_gap``).
+    outcome : Outcome
+        ``Outcome.COMPLETED``, ``Outcome.COLLISION`` (a gap reached 0) or ``Outcome.SEPARATION``
+        (a gap reached ``d_break``).
     event_time : float or None
         Time of the first collision or separation.
     event_pair : tuple of int or None
-        ``(n - 1, n)``: the flyers (1-based) whose gap closed or opened.
-    initial_gaps : ndarray, shape (N-1,)
-    initial_speeds : ndarray, shape (N-1,)
+        ``(m, n)``: the flyers (1-based; m ahead of n) whose gap closed or opened.
+    initial_gaps : ndarray, shape (n_gaps,)
+        :math:`d_2(0)..d_N(0)`, and for a ring the closing gap :math:`d_1(0)` last.
+    initial_speeds : ndarray
+        Initial speeds of the flyers that read a wake (N - 1 for a line, N for a ring).
+    circumference : float or None
+        A ring's :math:`C`.
+    model : Model
     nfev : int
         Right-hand-side evaluations of the integrator(s); one evaluation of the delay
         formulation covers all N flyers, one of the iterative formulation one follower.
@@ -237,14 +254,17 @@ class SimulationResult:
     """
 
     formulation: str
+    formation: Formation
     n_flyers: int
     t_end: float
     t_end_requested: float
-    status: str
+    outcome: Outcome
     event_time: float | None
     event_pair: tuple | None
     initial_gaps: np.ndarray
     initial_speeds: np.ndarray
+    circumference: float | None
+    model: Model
     nfev: int
     flyer_evaluations: int
     wall_time: float
@@ -253,14 +273,20 @@ class SimulationResult:
     flapping_table_error: float
     rtol: float
     atol: float
-    _X: Callable = field(repr=False, compare=False)
-    _U: Callable = field(repr=False, compare=False)
-    _T: Callable = field(repr=False, compare=False)
-    _leader: Leader = field(repr=False, compare=False)
+    _offsets: np.ndarray = field(compare=False)
+    _X: Callable = field(compare=False)
+    _U: Callable = field(compare=False)
+    _T: Callable = field(compare=False)
+    _leader: Leader = field(compare=False)
+
+    def __repr__(self):
+        ev = "" if self.event_time is None else f" at t = {self.event_time:.6g} between flyers {self.event_pair}"
+        return (f"SimulationResult({self.formulation}, {self.formation!r}, n_flyers={self.n_flyers}, "
+                f"t_end={self.t_end:.6g}, outcome={self.outcome.value}{ev}, {self.model!r})")
 
     @property
     def collided(self) -> bool:
-        return self.status == "collision"
+        return self.outcome is Outcome.COLLISION
 
     def _times(self, t):
         t = np.asarray(t, dtype=float)
@@ -271,9 +297,6 @@ class SimulationResult:
             raise ValueError(f"t must be finite and <= t_end = {self.t_end:.17g} (the time reached); "
                              f"got max {np.max(t1)!r}")
         return t1
-
-    def _offsets(self):
-        return np.concatenate([[0.0], np.cumsum(self.initial_gaps)])
 
     def _with_history(self, t, history, solved):
         """Evaluate ``solved`` for t >= 0 and the rigid-translation ``history`` for t < 0."""
@@ -288,17 +311,18 @@ class SimulationResult:
 
     def X(self, t):
         r"""Positions :math:`X_n(t)`, shape (N, len t); for t < 0 the history :math:`X_1(t)-D_n`."""
-        return self._with_history(t, lambda s: self._leader.X(s)[None] - self._offsets()[:, None], self._X)
+        return self._with_history(t, lambda s: self._leader.X(s)[None] - self._offsets[:, None], self._X)
 
     def U(self, t):
         r"""Speeds :math:`U_n(t)`, shape (N, len t); for t < 0 the history :math:`U_1(t)`."""
         return self._with_history(t, lambda s: self._leader.U(s)[None], self._U)
 
     def earlier_times(self, t):
-        r"""The earlier times :math:`t_n(t)`, n = 2..N, with :math:`X_{n-1}(t_n)=X_n(t)`, shape (N-1, len t), t >= 0.
+        r"""The earlier times of the flyers that read a wake, shape (n_followers, len t), t >= 0.
 
-        Integrated as states by ``"delay"``; found by inverting the upstream flyer's dense
-        output by ``"iterative"``.
+        For a line :math:`t_n(t)`, n = 2..N, with :math:`X_{n-1}(t_n)=X_n(t)`; a ring adds flyer 1's
+        (:math:`X_N(t_1)+C=X_1(t)`) first.  Integrated as states by ``"delay"``; found by
+        inverting the upstream flyer's dense output by ``"iterative"``.
         """
         t1 = self._times(t)
         if np.any(t1 < 0):
@@ -306,33 +330,40 @@ class SimulationResult:
         return self._T(t1)
 
     def gaps(self, t):
-        r"""Gaps :math:`d_n(t)=X_{n-1}(t)-X_n(t)`, n = 2..N, shape (N-1, len t)."""
+        r"""Gaps :math:`d_n(t)=X_{n-1}(t)-X_n(t)`, n = 2..N, shape (n_gaps, len t); a ring's closing gap :math:`X_N+C-X_1` last."""
         X = self.X(t)
-        return X[:-1] - X[1:]
+        g = X[:-1] - X[1:]
+        if self.formation.closed:
+            g = np.concatenate([g, (X[-1] + self.circumference - X[0])[None]])
+        return g
 
 
 # -- validation -----------------------------------------------------------------------
-def _per_follower(name, value, n, default):
+def _per_flyer(name, value, n, default, what):
     if value is None:
         value = default
     a = np.asarray(value, dtype=float)
     if a.ndim == 0:
         a = np.full(n, float(a))
     if a.shape != (n,):
-        raise ValueError(f"{name} must be a scalar or have length n_flyers - 1 = {n}; got shape {a.shape}")
+        raise ValueError(f"{name} must be a scalar or have length {what} = {n}; got shape {a.shape}")
     if not np.all(np.isfinite(a)) or np.any(a <= 0):
         raise ValueError(f"{name} must be finite and positive, allowed range (0, inf); got {a.tolist()}")
     return a
 
 
 # -- the iterative formulation --------------------------------------------------------
-def _iterative(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, max_gap):
+def _iterative(problem: Problem) -> RawRun:
+    pb = problem
+    leader, LT, flap, N = pb.leader, pb.leader_table, pb.flapping, pb.n_flyers
+    offsets, U0, t_end, rtol, atol, d_break = pb.offsets, pb.U0, pb.t_end, pb.rtol, pb.atol, pb.d_break
+    model, kernel = pb.model, pb.kernel
     tracks = [None] * N
     breaks = [()] + [None] * (N - 1)
     levels = [()] + [None] * (N - 1)
     horizon = [t_end] * N
     nfev = n_steps = 0
-    first = (np.inf, None, None)           # (time, kind, pair)
+    first = (np.inf, None, None)           # (time, outcome, pair)
     for n in range(2, N + 1):
         i = n - 1
         D_prev, D_n = offsets[i - 1], offsets[i]
@@ -346,20 +377,20 @@ def _iterative(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, 
                 return LT.X_inv(x + D_prev) if x <= x0_prev else tr.scalar_invert(x)
             Xprev = tr.scalar_value
         Vn, Vp = flap.scalar(n), flap.scalar(n - 1)
+        acc = model.scalar_follower(pb.gammas[i], kernel)
 
-        def rhs(t, y, inv=inv, Vn=Vn, Vp=Vp):
+        def rhs(t, y, inv=inv, Vn=Vn, Vp=Vp, acc=acc):
             x, u = float(y[0]), float(y[1])
             s = inv(x)
-            r = Vn(t) - Vp(s) * math.exp((s - t) / chi)
-            return [u, gamma * (2.0 * r * r - abs(u) ** 1.5)]
+            return [u, acc(u, Vn(t), Vp(s), t - s)]
 
         def collide(t, y, Xprev=Xprev):
             return Xprev(t) - float(y[0])
         collide.terminal, collide.direction = True, -1
         events = [collide]
-        if max_gap is not None:
+        if d_break is not None:
             def separate(t, y, Xprev=Xprev):
-                return Xprev(t) - float(y[0]) - max_gap
+                return Xprev(t) - float(y[0]) - d_break
             separate.terminal, separate.direction = True, 1
             events.append(separate)
         h_end = horizon[i - 1]
@@ -393,7 +424,7 @@ def _iterative(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, 
             t, y = float(sol.t_events[k][0]), sol.y_events[k][0].copy()
             if k < len(events):          # collision or separation: this flyer stops here
                 h_end = t
-                kind = "collision" if k == 0 else "separation"
+                kind = Outcome.COLLISION if k == 0 else Outcome.SEPARATION
                 if t < first[0]:
                     first = (t, kind, (n - 1, n))
                 break
@@ -426,51 +457,60 @@ def _iterative(leader, LT, flap, N, gamma, chi, offsets, U0, t_end, rtol, atol, 
             out[n - 2, ~past] = tracks[n - 2].invert(x[~past], 0, 1)
         return out
 
-    return dict(t_end=t_reached, first=first, nfev=nfev, n_steps=n_steps, breaks=tuple(breaks), X=X, U=U, T=T)
+    return RawRun(t_end=t_reached, event=None if first[1] is None else first, nfev=nfev, n_steps=n_steps,
+                  breaks=tuple(breaks), X=X, U=U, T=T)
 
 
 # -- the public function --------------------------------------------------------------
-def simulate(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=None,
-             formulation: str = "iterative", chi=1.0, rtol: float = 1e-10, atol: float = 1e-12,
-             max_gap=None) -> SimulationResult:
-    r"""Simulate a formation of ``n_flyers`` flyers behind a periodic leader, from t = 0 to ``t_end``.
+def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, *, gaps=None, U0=None,
+             formulation: str | None = None, formation="line", chi=None, rtol: float = 1e-10,
+             atol: float = 1e-12, d_break=None) -> SimulationResult:
+    r"""Simulate a formation of ``n_flyers`` flyers of ``leader.model``, from t = 0 to ``t_end``.
 
     Parameters
     ----------
     leader : Leader
-        The solved leader (:func:`~flapping_formations.solve_leader`); its periodic orbit is
-        also every follower's history for :math:`t\le0`.
+        The solved leader (:func:`~flapping_formations.solve_leader`).  Its model (per-flyer
+        :math:`\gamma`, drag exponent :math:`\beta`, wake kernel) governs every flyer; its periodic
+        orbit is every flyer's history for :math:`t\le0` and, in a line, the leader's motion.
     flapping : SeparationFlapping, callable, or sequence of callables
-        Prescribed flapping velocities of the followers n = 2..N: a
-        :class:`~flapping_formations.SeparationFlapping` (its rows n >= 2 are used; it
-        must belong to the same leader and have at least ``n_flyers`` rows), a single
-        vectorised callable :math:`V(t)` shared by all followers (e.g.
-        ``Flapping.cosine()``), or ``n_flyers - 1`` callables, one per follower.
-        Unit-period :class:`~flapping_formations.Flapping` objects and separation-preserving
-        velocities are tabulated as piecewise Chebyshev series (measured error in
-        ``flapping_table_error``); other callables are called as given.
+        Prescribed flapping velocities of the flyers that read a wake (n = 2..N in a line, all
+        N in a ring): a :class:`~flapping_formations.SeparationFlapping` (line only; its rows
+        n >= 2 are used; it must belong to the same leader and have at least ``n_flyers``
+        rows; its ``d`` and ``chi`` are the defaults of ``gaps`` and ``chi``), a single
+        vectorised callable :math:`V(t)` shared by all (e.g. ``Flapping.cosine()``), or one
+        callable per follower.  Unit-period :class:`~flapping_formations.Flapping` objects and
+        separation-preserving velocities are tabulated as piecewise Chebyshev series (measured
+        error in ``flapping_table_error``); other callables are called as given.
     n_flyers : int
-        N >= 2, leader included.
+        N >= 2 (leader included); default the rows of a ``SeparationFlapping`` or the length of
+        a per-flyer :math:`\gamma`.
     t_end : float
-        Final time (periods), > 0.
-    gaps : float or array of shape (N-1,)
-        Initial gaps :math:`d_n(0)=X_{n-1}(0)-X_n(0)` > 0; follower n starts at
-        :math:`X_n(0)=-(d_2(0)+\dots+d_n(0))`.
-    U0 : float or array of shape (N-1,), optional
-        Initial speeds of the followers; default :math:`U_1(0)`.
-    formulation : {"iterative", "delay"}
+        Final time (periods), > 0 (required).
+    gaps : float or array of shape (n_gaps,)
+        Initial gaps :math:`d_n(0)=X_{n-1}(0)-X_n(0)` > 0, n = 2..N (a ring: then its closing gap
+        :math:`d_1(0)`, N values); follower n starts at :math:`X_n(0)=-(d_2(0)+\dots+d_n(0))`.
+        Default: the ``d`` of a ``SeparationFlapping``, else 1.
+    U0 : float or array of shape (n_followers,), optional
+        Initial speeds of the flyers that read a wake; default :math:`U_1(0)`.
+    formulation : {"iterative", "delay"}, optional
         Iterative ODEs flyer by flyer, or the delay-differential system by the method of steps.
-    chi : float
-        Wake-decay parameter :math:`\chi>0`.
+        Default: iterative for a line, delay for a ring (the only one that can couple a ring).
+    formation : {"line", "ring"} or Formation
+        An open line behind the leader, or a closed ring (:mod:`flapping_formations.formation`).
+    chi : float, optional
+        Time scale :math:`\chi>0` of the wake kernel; default the ``chi`` of a
+        ``SeparationFlapping`` (a different value raises), else 1.
     rtol, atol : float
         Tolerances of the DOP853 integrator, rtol in [1e-13, 1e-3], atol in [1e-16, 1e-2].
-    max_gap : float, optional
-        Stop when a gap grows to this value (a flyer left behind); must exceed every initial gap.
+    d_break : float, optional
+        Break-up gap: stop with ``Outcome.SEPARATION`` when a gap grows to this value (a flyer
+        left behind); must exceed every initial gap.
 
     Returns
     -------
     SimulationResult
-        Dense ``X(t)``, ``U(t)`` (shape (N, len t)) and ``gaps(t)`` (shape (N-1, len t)) for
+        Dense ``X(t)``, ``U(t)`` (shape (N, len t)) and ``gaps(t)`` (shape (n_gaps, len t)) for
         :math:`t\le` ``t_end`` reached.  The run stops at the first collision (a gap reaching
         0, located by an event) or separation.
 
@@ -481,40 +521,67 @@ def simulate(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=Non
     """
     if not isinstance(leader, Leader):
         raise ValueError(f"leader must be a Leader from solve_leader; got {type(leader).__name__}")
+    geo = as_formation(formation)
+    model = leader.model
+    sep = flapping if isinstance(flapping, SeparationFlapping) else None
+    if n_flyers is None:
+        n_flyers = sep.n_flyers if sep is not None else model.n_flyers
+        if n_flyers is None:
+            raise ValueError("n_flyers is required (an integer >= 2) unless the flapping is a SeparationFlapping "
+                             "or the model has one gamma per flyer")
     N = positive_int("n_flyers", n_flyers, minimum=2)
+    gam = model.gammas(N)
+    if t_end is None:
+        raise ValueError("t_end is required: the final time, a positive number of periods")
     t_end = positive("t_end", t_end)
+    if formulation is None:
+        formulation = "delay" if geo.closed else "iterative"
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation must be one of {FORMULATIONS}; got {formulation!r}")
-    chi = positive("chi", chi)
+    if geo.closed and formulation != "delay":
+        raise ValueError("formulation must be 'delay' for a ring: every flyer reads the wake of the one ahead, "
+                         "so no flyer can be integrated before the others (the iterative formulation needs a line)")
+    if sep is not None:
+        if chi is not None and positive("chi", chi) != sep.chi:
+            raise ValueError(f"chi = {chi!r} contradicts the SeparationFlapping's chi = {sep.chi:g} (its "
+                             "velocities preserve the gaps only for that wake); omit chi or pass the same value")
+        chi = sep.chi
+        gaps = sep.d if gaps is None else gaps
+    chi = positive("chi", 1.0 if chi is None else chi)
     rtol = in_range("rtol", rtol, 1e-13, 1e-3)
     atol = in_range("atol", atol, 1e-16, 1e-2)
-    g0 = _per_follower("gaps", gaps, N - 1, 1.0)
-    u0 = _per_follower("U0", U0, N - 1, leader.U0)
-    if max_gap is not None:
-        max_gap = positive("max_gap", max_gap)
-        if max_gap <= np.max(g0):
-            raise ValueError(f"max_gap must exceed every initial gap (max {np.max(g0):g}); got {max_gap!r}")
-    flap = _Prescribed(leader, flapping, N)
+    n_gaps = geo.n_gaps(N)
+    n_fol = geo.followers(N).size
+    g0 = _per_flyer("gaps", 1.0 if gaps is None else gaps, n_gaps, 1.0, "n_flyers" if geo.closed else "n_flyers - 1")
+    u0 = _per_flyer("U0", U0, n_fol, leader.U0, "n_flyers" if geo.closed else "n_flyers - 1")
+    if d_break is not None:
+        d_break = positive("d_break", d_break)
+        if d_break <= np.max(g0):
+            raise ValueError(f"d_break must exceed every initial gap (max {np.max(g0):g}); got {d_break!r}")
+    flap = _Prescribed(leader, flapping, N, closed=geo.closed)
     LT = _LeaderTable(leader)
-    offsets = np.concatenate([[0.0], np.cumsum(g0)])
-    args = (leader, LT, flap, N, leader.gamma, chi, offsets, u0, t_end, rtol, atol, max_gap)
+    offsets = np.concatenate([[0.0], np.cumsum(g0[:N - 1])])
+    C = float(np.sum(g0)) if geo.closed else None
+    for a in (g0, u0, offsets):
+        a.setflags(write=False)
+    problem = Problem(leader=leader, leader_table=LT, flapping=flap, formation=geo, n_flyers=N, gammas=gam,
+                      kernel=model.kernel(chi), offsets=offsets, gaps=g0, circumference=C, U0=u0, t_end=t_end,
+                      rtol=rtol, atol=atol, d_break=d_break)
     start = time.perf_counter()
     if formulation == "iterative":
-        out = _iterative(*args)
+        run = _iterative(problem)
     else:
-        out = method_of_steps(*args, max_break_level=BREAK_LEVELS)
+        run = method_of_steps(problem, max_break_level=BREAK_LEVELS)
     wall = time.perf_counter() - start
-    t_ev, kind, pair = out["first"]
-    status = "completed" if kind is None else kind
-    g0.setflags(write=False)
-    u0.setflags(write=False)
+    t_ev, outcome, pair = run.event if run.event is not None else (None, Outcome.COMPLETED, None)
     return SimulationResult(
-        formulation=formulation, n_flyers=N, t_end=float(out["t_end"]), t_end_requested=t_end, status=status,
-        event_time=None if kind is None else float(t_ev), event_pair=pair, initial_gaps=g0, initial_speeds=u0,
-        nfev=int(out["nfev"]), flyer_evaluations=int(out["nfev"]) * (N if formulation == "delay" else 1),
-        wall_time=wall, n_steps=int(out["n_steps"]), breaking_points=out["breaks"],
+        formulation=formulation, formation=geo, n_flyers=N, t_end=float(run.t_end), t_end_requested=t_end,
+        outcome=outcome, event_time=None if t_ev is None else float(t_ev), event_pair=pair, initial_gaps=g0,
+        initial_speeds=u0, circumference=C, model=model,
+        nfev=int(run.nfev), flyer_evaluations=int(run.nfev) * (N if formulation == "delay" else 1),
+        wall_time=wall, n_steps=int(run.n_steps), breaking_points=run.breaks,
         flapping_table_error=max(flap.error, LT.table.error), rtol=rtol, atol=atol,
-        _X=out["X"], _U=out["U"], _T=out["T"], _leader=leader)
+        _offsets=offsets, _X=run.X, _U=run.U, _T=run.T, _leader=leader)
 
 
 
@@ -683,7 +750,7 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
                              formulation=f) for _ in range(repeat)]
             r = runs[0]
             if r.t_end < t_end:
-                raise RuntimeError(f"convergence study: the {f} run stopped at t = {r.t_end:g} ({r.status})")
+                raise RuntimeError(f"convergence study: the {f} run stopped at t = {r.t_end:g} ({r.outcome.value})")
             err[f][i] = np.max(np.abs(r.gaps(t) - ref[f]))
             work[f][i], nfev[f][i], wall[f][i] = r.flyer_evaluations, r.nfev, min(q.wall_time for q in runs)
     return ConvergenceStudy(rtols=rtols, error=err, flyer_evaluations=work, nfev=nfev, wall_time=wall,

@@ -1,6 +1,7 @@
 r"""The solo flyer (the formation's leader) in its periodic steady state.
 
-The leader obeys :math:`\dot X_1 = U_1`, :math:`\dot U_1=\gamma(2V_1^2-U_1^{3/2})` with a
+The leader obeys :math:`\dot X_1 = U_1`, :math:`\dot U_1=\gamma_1(T(V_1)-D(U_1))` (the laws of
+:class:`~flapping_formations.model.Model`; the paper's :math:`2V_1^2-U_1^{3/2}`) with a
 prescribed unit-period flapping :math:`V_1`.  Its periodic orbit is computed by
 spectral-element collocation (Chebyshev-Lobatto panels, adaptively split until the
 Chebyshev tail is below the requested tolerance), marched over one period and closed
@@ -20,6 +21,7 @@ from scipy.integrate import solve_ivp
 from ._chebyshev import PiecewiseChebyshev, lobatto
 from ._validate import in_range, positive
 from .flapping import Flapping, as_flapping
+from .model import GAMMA_RANGE, Model
 
 __all__ = ["Leader", "solve_leader", "leader_transient"]
 
@@ -27,15 +29,11 @@ _P = 20            # Chebyshev degree per panel
 _MIN_PANEL = 1e-7
 
 
-def _rhs(gamma, flapping, t, u):
-    return gamma * (2 * flapping(t) ** 2 - u * np.sqrt(u))
-
-
-def _solve_panel(gamma, flapping, a, h, ua, guess=None):
+def _solve_panel(model, gamma, flapping, a, h, ua, guess=None):
     """Collocation on one panel: node values, d(u_end)/d(u_a), and a success flag."""
     x, to_coef, S = lobatto(_P)
     t = a + h * (x + 1) / 2
-    v2 = 2 * flapping(t) ** 2
+    v2 = model.thrust(flapping(t))
     u = np.full(_P + 1, ua) if guess is None else guess.copy()
     u[0] = ua
     Sh = (h / 2) * S[1:, :]
@@ -43,10 +41,9 @@ def _solve_panel(gamma, flapping, a, h, ua, guess=None):
     for _ in range(30):
         if np.any(u <= 0):
             return None, None, False
-        su = np.sqrt(u)
-        f = gamma * (v2 - u * su)
+        f = gamma * (v2 - model.drag(u))
         r = u[1:] - ua - Sh @ f
-        fu = -1.5 * gamma * su
+        fu = -gamma * model.drag_slope(u)
         J = eye - Sh[:, 1:] * fu[1:]
         du = np.linalg.solve(J, -r)
         u[1:] += du
@@ -56,8 +53,7 @@ def _solve_panel(gamma, flapping, a, h, ua, guess=None):
         return None, None, False
     if np.any(u <= 0):
         return None, None, False
-    su = np.sqrt(u)
-    fu = -1.5 * gamma * su
+    fu = -gamma * model.drag_slope(u)
     J = eye - Sh[:, 1:] * fu[1:]
     dr_dua = -1 - Sh[:, 0] * fu[0]
     sens = np.linalg.solve(J, -dr_dua)
@@ -72,7 +68,7 @@ def _tail_ok(u, rtol):
     return tail <= tol, tail / max(tol, 1e-300)
 
 
-def _march(gamma, flapping, u0, edges, rtol, adapt):
+def _march(model, gamma, flapping, u0, edges, rtol, adapt):
     """March the collocation over [0, 1]; returns edges, node values, d u(1)/d u(0)."""
     out_edges = [0.0]
     vals = []
@@ -81,7 +77,7 @@ def _march(gamma, flapping, u0, edges, rtol, adapt):
     queue = list(zip(edges[:-1], np.diff(edges)))[::-1]
     while queue:
         a, h = queue.pop()
-        u, s, ok = _solve_panel(gamma, flapping, a, h, ua)
+        u, s, ok = _solve_panel(model, gamma, flapping, a, h, ua)
         good = ok and (not adapt or _tail_ok(u, rtol)[0])
         if not good:
             if h < _MIN_PANEL:
@@ -105,8 +101,11 @@ class Leader:
 
     Attributes
     ----------
+    model : Model
+        The flyer-wake model the orbit solves (its :math:`\gamma_1`, drag law); the same model
+        governs the followers of any formation this leader leads.
     gamma : float
-        The dimensionless group :math:`\gamma`.
+        The leader's :math:`\gamma_1` (``model.leader_gamma``).
     flapping : Flapping
         The prescribed flapping velocity :math:`V_1`.
     mean_speed : float
@@ -117,10 +116,11 @@ class Leader:
         Number of collocation panels used.
     """
 
-    __slots__ = ("gamma", "flapping", "_rep", "mean_speed", "U0", "n_panels", "rtol", "_fourier_cache")
+    __slots__ = ("model", "gamma", "flapping", "_rep", "mean_speed", "U0", "n_panels", "rtol", "_fourier_cache")
 
-    def __init__(self, gamma, flapping, rep: PiecewiseChebyshev, rtol):
-        self.gamma = gamma
+    def __init__(self, model: Model, flapping, rep: PiecewiseChebyshev, rtol):
+        self.model = model
+        self.gamma = model.leader_gamma
         self.flapping = flapping
         self._rep = rep
         self.mean_speed = rep.total
@@ -135,7 +135,9 @@ class Leader:
         object.__setattr__(self, name, value)
 
     def __repr__(self):
-        return f"Leader(gamma={self.gamma:g}, flapping={self.flapping.label!r}, mean_speed={self.mean_speed:.12g})"
+        beta = "" if self.model.beta == 1.5 else f", beta={self.model.beta:g}"
+        return (f"Leader(gamma={self.gamma:g}{beta}, flapping={self.flapping.label!r}, "
+                f"mean_speed={self.mean_speed:.12g})")
 
     # -- state ------------------------------------------------------------------------
     def U(self, t):
@@ -149,9 +151,9 @@ class Leader:
         return self._rep.scalar_value(t - math.floor(t))
 
     def dU(self, t):
-        r"""Acceleration :math:`\dot U_1=\gamma(2V_1^2-U_1^{3/2})`, same shape as ``t``."""
+        r"""Acceleration :math:`\dot U_1=\gamma_1(T(V_1)-D(U_1))`, same shape as ``t``."""
         t = np.asarray(t, dtype=float)
-        return _rhs(self.gamma, self.flapping, t, self.U(t))
+        return self.model.leader_rhs(self.gamma, self.flapping(t), self.U(t))
 
     def X(self, t):
         r"""Position :math:`X_1(t)` with :math:`X_1(0)=0`, same shape as ``t``."""
@@ -201,36 +203,53 @@ class Leader:
         return (np.fft.rfft(self.U(t)) / n)[:k_max + 1]
 
 
-def solve_leader(gamma, flapping=None, *, rtol: float = 1e-13) -> Leader:
+def _leader_model(gamma, beta) -> Model:
+    """The model of ``solve_leader``/``leader_transient``: a Model, or a gamma (scalar or per flyer) and beta."""
+    if isinstance(gamma, Model):
+        if beta is not None and float(beta) != gamma.beta:
+            raise ValueError(f"beta = {beta!r} contradicts the model's beta = {gamma.beta:g}; pass one of them")
+        return gamma
+    if isinstance(gamma, bool) or gamma is None:
+        raise ValueError(f"gamma must be a Model, a float in [{GAMMA_RANGE[0]:g}, {GAMMA_RANGE[1]:g}] or one "
+                         f"float per flyer; got {gamma!r}")
+    return Model(gamma=gamma) if beta is None else Model(gamma=gamma, beta=beta)
+
+
+def solve_leader(gamma, flapping=None, *, beta=None, rtol: float = 1e-13) -> Leader:
     r"""Solve for the periodic steady state of a solo flyer.
 
     Parameters
     ----------
-    gamma : float
-        :math:`\gamma` in [1e-3, 1e4] (validated; the tested range is 1e-2 to 1e3).
+    gamma : float, sequence of float, or Model
+        :math:`\gamma` in [1e-3, 1e4] (validated; the tested range is 1e-2 to 1e3), one value per
+        flyer (the leader's is the first), or a :class:`~flapping_formations.model.Model`.
     flapping : Flapping, mapping of Fourier coefficients, callable, or None
         Leader flapping velocity :math:`V_1(t)` of unit period; None means :math:`\cos 2\pi t`.
+    beta : float, optional
+        Drag exponent :math:`\beta` in [1, 4] (default 3/2, the paper); must agree with a given Model.
     rtol : float
         Target relative accuracy of :math:`U_1` (Chebyshev-tail criterion on each panel).
 
     Returns
     -------
     Leader
+        Carrying the model (``leader.model``), which every formation behind it uses.
     """
-    gamma = in_range("gamma", gamma, 1e-3, 1e4)
+    model = _leader_model(gamma, beta)
+    gamma = model.leader_gamma
     rtol = in_range("rtol", rtol, 1e-15, 1e-4)
     flapping = as_flapping(flapping)
     # a good first guess for U(0): linear response for small gamma, quasi-steady otherwise
     v0 = float(flapping(np.array([0.0]))[0])
-    u0 = 1.0 if gamma < 3 else max((2 * v0 * v0) ** (2 / 3), 0.05)
+    u0 = 1.0 if gamma < 3 else max(float(model.thrust(v0)) ** (1 / model.beta), 0.05)
     n0 = int(min(256, max(8, 4 * np.sqrt(gamma))))
     edges = np.linspace(0, 1, n0 + 1)
-    edges, vals, g = _march(gamma, flapping, u0, edges, rtol, adapt=True)
+    edges, vals, g = _march(model, gamma, flapping, u0, edges, rtol, adapt=True)
     for it in range(40):
         F = vals[-1, -1] - u0
         du0 = -F / (g - 1)
         u0 = u0 + du0
-        edges, vals, g = _march(gamma, flapping, u0, edges, rtol, adapt=(it < 3))
+        edges, vals, g = _march(model, gamma, flapping, u0, edges, rtol, adapt=(it < 3))
         # |F| at round-off means converged; the closing error is then eps/(1 - g), tiny
         if abs(du0) <= 1e-15 * abs(u0) or abs(F) <= 4 * np.finfo(float).eps * abs(u0):
             break
@@ -239,25 +258,26 @@ def solve_leader(gamma, flapping=None, *, rtol: float = 1e-13) -> Leader:
     # final check of resolution on the converged mesh
     worst = max(_tail_ok(v, rtol)[1] for v in vals)
     if worst > 1:
-        edges, vals, g = _march(gamma, flapping, u0, edges, rtol, adapt=True)
+        edges, vals, g = _march(model, gamma, flapping, u0, edges, rtol, adapt=True)
     vals[-1, -1] = vals[0, 0]  # close the orbit exactly (differs from u(1) by < 1e-15)
-    return Leader(gamma, flapping, PiecewiseChebyshev(edges, vals), rtol)
+    return Leader(model, flapping, PiecewiseChebyshev(edges, vals), rtol)
 
 
-def leader_transient(gamma, U0, t_end, flapping=None, *, rtol=1e-11, atol=1e-13, t_eval=None):
+def leader_transient(gamma, U0, t_end, flapping=None, *, beta=None, rtol=1e-11, atol=1e-13, t_eval=None):
     r"""Integrate the solo flyer from :math:`U_1(0)=U_0` (an initial-value problem, DOP853).
 
-    Returns the ``OdeSolution``-backed result of :func:`scipy.integrate.solve_ivp` with
-    ``y = [X, U]``.  Used to show transients and as an independent check of
-    :func:`solve_leader`.
+    ``gamma`` and ``beta`` are as for :func:`solve_leader` (a Model is accepted).  Returns the
+    ``OdeSolution``-backed result of :func:`scipy.integrate.solve_ivp` with ``y = [X, U]``.  Used
+    to show transients and as an independent check of :func:`solve_leader`.
     """
-    gamma = in_range("gamma", gamma, 1e-3, 1e4)
+    model = _leader_model(gamma, beta)
+    gamma = model.leader_gamma
     U0 = positive("U0", U0)
     t_end = positive("t_end", t_end)
     flapping = as_flapping(flapping)
 
     def rhs(t, y):
-        return [y[1], _rhs(gamma, flapping, t, y[1])]
+        return [y[1], model.leader_rhs(gamma, flapping(t), y[1])]
 
     sol = solve_ivp(rhs, (0.0, t_end), [0.0, U0], method="DOP853", rtol=rtol, atol=atol,
                     dense_output=True, t_eval=t_eval)

@@ -1,0 +1,172 @@
+r"""Geometry as data: who reads whose wake, and the typed problem/run exchanged by the formulations.
+
+Two formations of the same :class:`~flapping_formations.model.Model`:
+
+``LINE``
+    An open line led by a flyer on its periodic orbit (the paper): flyer :math:`n\ge2` reads
+    the wake of flyer :math:`n-1`; the leader reads none.  Gaps :math:`d_n=X_{n-1}-X_n`,
+    n = 2..N (N - 1 of them).
+``RING``
+    A closed ring of N flyers on a circuit of circumference :math:`C`: every flyer reads the
+    wake of the one ahead, flyer 1 that of flyer N one lap ahead, i.e. where
+    :math:`X_N(s)+C=X_1(t)`.  Gaps :math:`d_2..d_N` as for the line plus the closing gap
+    :math:`d_1=X_N+C-X_1`; :math:`C=d_1+d_2+\dots+d_N` is conserved exactly.  The ring has no
+    leader: the solved leader passed to ``simulate`` only supplies the model and the
+    history (every flyer moved rigidly with its periodic orbit for :math:`t\le0`).
+
+:class:`Problem` is what :func:`~flapping_formations.simulate` prepares and both formulations
+consume; :class:`RawRun` is what they return (``simulate`` wraps it in a
+:class:`~flapping_formations.SimulationResult`).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["Formation", "LINE", "RING", "as_formation", "Outcome", "Problem", "RawRun"]
+
+
+class Outcome(str, enum.Enum):
+    """How a run ended: ``COMPLETED`` (reached ``t_end``), ``COLLISION`` (a gap closed), ``SEPARATION`` (a gap reached ``d_break``)."""
+
+    COMPLETED = "completed"
+    COLLISION = "collision"
+    SEPARATION = "separation"
+
+    def __str__(self):
+        return self.value
+
+
+@dataclass(frozen=True)
+class Formation:
+    r"""Who reads whose wake (see the module docstring).  Use :data:`LINE` or :data:`RING`."""
+
+    kind: str
+
+    def __post_init__(self):
+        if self.kind not in ("line", "ring"):
+            raise ValueError(f"formation must be 'line' or 'ring'; got {self.kind!r}")
+
+    def __repr__(self):
+        return self.kind.upper()
+
+    @property
+    def closed(self) -> bool:
+        return self.kind == "ring"
+
+    def followers(self, n_flyers: int) -> np.ndarray:
+        """0-based indices of the flyers that read a wake, in order."""
+        return np.arange(0 if self.closed else 1, n_flyers)
+
+    def upstream(self, n_flyers: int) -> np.ndarray:
+        """0-based index of the flyer whose wake each follower reads."""
+        return (self.followers(n_flyers) - 1) % n_flyers
+
+    def n_gaps(self, n_flyers: int) -> int:
+        """Number of gaps: N - 1 for a line, N for a ring."""
+        return n_flyers if self.closed else n_flyers - 1
+
+
+LINE = Formation("line")
+RING = Formation("ring")
+
+
+def as_formation(formation) -> Formation:
+    """``'line'``, ``'ring'`` or a :class:`Formation`."""
+    if isinstance(formation, Formation):
+        return formation
+    if formation in ("line", "ring"):
+        return Formation(formation)
+    raise ValueError(f"formation must be 'line' or 'ring'; got {formation!r}")
+
+
+@dataclass(frozen=True, repr=False)
+class Problem:
+    r"""A formation run as prepared by ``simulate`` (immutable).
+
+    Attributes
+    ----------
+    leader : Leader
+        Supplies the model and, for :math:`t\le0`, every flyer's history.
+    leader_table : object
+        The leader's tabulated :math:`X_1, U_1` with a scalar inverse (``X``, ``U``, ``U_vec``, ``X_inv``).
+    flapping : object
+        The prescribed flapping (``scalar(n)``, ``vector(ns)``: flyer numbers 1-based).
+    formation : Formation
+    n_flyers : int
+    gammas : ndarray, shape (N,)
+    kernel : WakeKernel
+    offsets : ndarray, shape (N,)
+        :math:`D_n`: flyer n starts at :math:`X_n(0)=-D_n` (:math:`D_1=0`).
+    gaps : ndarray, shape (n_gaps,)
+        Initial gaps (the ring's closing gap last).
+    circumference : float or None
+        :math:`C` of a ring.
+    U0 : ndarray, shape (n_followers,)
+        Initial speeds of the flyers that read a wake.
+    t_end, rtol, atol : float
+    d_break : float or None
+        Break-up gap (``Outcome.SEPARATION`` when a gap reaches it).
+    """
+
+    leader: object
+    leader_table: object
+    flapping: object
+    formation: Formation
+    n_flyers: int
+    gammas: np.ndarray
+    kernel: object
+    offsets: np.ndarray
+    gaps: np.ndarray
+    circumference: float | None
+    U0: np.ndarray
+    t_end: float
+    rtol: float
+    atol: float
+    d_break: float | None
+
+    def __repr__(self):
+        return (f"Problem({self.formation!r}, n_flyers={self.n_flyers}, t_end={self.t_end:g}, "
+                f"model={self.leader.model!r}, kernel={self.kernel!r})")
+
+    @property
+    def model(self):
+        return self.leader.model
+
+    @property
+    def gap_ahead(self) -> np.ndarray:
+        """Initial gap in front of each follower, shape (n_followers,)."""
+        fol = self.formation.followers(self.n_flyers)
+        return self.gaps[(fol - 1) % self.gaps.size]
+
+    @property
+    def shift(self) -> np.ndarray:
+        r"""Position added to the upstream flyer's :math:`X` for each follower (:math:`C` for a ring's flyer 1, else 0)."""
+        fol = self.formation.followers(self.n_flyers)
+        return np.where(fol == 0, self.circumference or 0.0, 0.0)
+
+
+@dataclass(frozen=True, repr=False)
+class RawRun:
+    r"""What a formulation returns (immutable).
+
+    ``X(t)``, ``U(t)`` have shape (N, len t) and ``T(t)`` (the earlier times of the followers)
+    (n_followers, len t), for :math:`0\le t\le` ``t_end``; ``event`` is ``(time, Outcome, (m, n))``
+    for the first collision/separation between flyers m (ahead) and n (1-based), or None.
+    """
+
+    t_end: float
+    event: tuple | None
+    nfev: int
+    n_steps: int
+    breaks: tuple
+    X: Callable
+    U: Callable
+    T: Callable
+
+    def __repr__(self):
+        return f"RawRun(t_end={self.t_end:g}, event={self.event!r}, nfev={self.nfev})"

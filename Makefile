@@ -6,7 +6,14 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 FIDELITY ?= full
-JOBS ?=                # chapters executed at once; empty: build.py's default (cores + 1)
+# JOBS: chapters executed at once; empty: build.py's default (cores + 1)
+JOBS ?=
+# NAME, PARAMS, FIDELITY and JOBS reach build.py as environment variables, never pasted into a shell
+# command line (a value may hold quotes, spaces or shell syntax; build.py reads and checks it).
+# $(value ...): make does not expand "$(...)" inside them either.
+override NAME := $(value NAME)
+override PARAMS := $(value PARAMS)
+export FIDELITY JOBS NAME PARAMS
 export MPLBACKEND := Agg
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
@@ -26,15 +33,15 @@ $(STAMP): environment.lock pyproject.toml
 	touch $(STAMP)
 
 book: $(STAMP)
-	$(PY) book/_tools/build.py --fidelity $(FIDELITY) $(if $(JOBS),--jobs $(JOBS))
+	$(PY) book/_tools/build.py --fidelity "$$FIDELITY" $${JOBS:+--jobs "$$JOBS"}
 
 quick-book: $(STAMP)
-	$(PY) book/_tools/build.py --fidelity quick $(if $(JOBS),--jobs $(JOBS))
+	$(PY) book/_tools/build.py --fidelity quick $${JOBS:+--jobs "$$JOBS"}
 
-# make chapter NAME=solo-flyer PARAMS="gamma_values=[1,5]"
+# make chapter NAME=solo-flyer PARAMS="gamma_speed=[1, 5] k_max=20"
 chapter: $(STAMP)
-	@test -n "$(NAME)" || { echo "usage: make chapter NAME=<chapter> PARAMS=\"name=value ...\""; exit 2; }
-	$(PY) book/_tools/build.py --fidelity $(FIDELITY) --only $(NAME) $(foreach p,$(PARAMS),-p '$(p)')
+	@test -n "$$NAME" || { echo 'usage: make chapter NAME=<chapter> PARAMS="name=value ..."'; exit 2; }
+	$(PY) book/_tools/build.py --fidelity "$$FIDELITY" $${JOBS:+--jobs "$$JOBS"} --only "$$NAME" --params-env PARAMS
 
 test: $(STAMP) browser
 	$(PY) -m pytest -q --durations=15

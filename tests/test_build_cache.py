@@ -124,13 +124,21 @@ def test_incremental_build(tree):
     started, cached, out, rc = build(tree)
     assert rc == 0 and started == {"alpha", "beta"} and not cached, out
 
-    # a failing chapter fails the build, names itself, and is not marked as built
+    # a failing chapter fails the build, names itself, and keeps its previous good page and stamp
+    before = (tree / "_build" / "site" / "beta.ipynb").read_bytes()
+    stamp_before = json.loads((tree / "_build" / "site" / "_hashes.json").read_text())["beta"]
     (tree / "src" / "flapping_formations" / "b.py").write_text("VALUE = 1 / 0\n")
     started, cached, out, rc = build(tree)
     assert rc != 0 and started == {"beta"}, out
     assert "chapter 'beta' failed" in out and "ZeroDivisionError" in out
     stamps = json.loads((tree / "_build" / "site" / "_hashes.json").read_text())
-    assert "beta" not in stamps and "alpha" in stamps
+    assert stamps["beta"] == stamp_before and "alpha" in stamps
+    assert (tree / "_build" / "site" / "beta.ipynb").read_bytes() == before
+    assert (tree / "_build" / "failed" / "beta.ipynb").exists()      # the failed run, for reading the error
+    # ... and runs again once fixed
+    (tree / "src" / "flapping_formations" / "b.py").write_text("VALUE = 100\n")
+    started, cached, out, rc = build(tree)
+    assert rc == 0 and started == {"beta"}, out
 
 
 def test_package_import_is_lazy():
@@ -187,8 +195,8 @@ def test_progress_bar_goes_to_the_build_log_not_the_book(tmp_path):
     assert not any("sweep" in o.get("text", "") for o in outputs if o.get("name") == "stderr")
 
 
-def test_kernels_are_forked_fresh_per_chapter_with_the_chapter_environment(tmp_path):
-    """Each chapter gets its own kernel process, forked from the pre-imported server (or not)."""
+def test_each_chapter_runs_in_a_fresh_kernel_in_its_own_staging_folder(tmp_path):
+    """A fresh kernel process per chapter; working directory, figure folder and progress file its own."""
     root = tmp_path
     (root / "book").mkdir()
     (root / "src" / "flapping_formations").mkdir(parents=True)
@@ -205,11 +213,7 @@ def test_kernels_are_forked_fresh_per_chapter_with_the_chapter_environment(tmp_p
 
         ```{code-cell} ipython3
         import json, os, sys
-        print("probe", json.dumps({"pid": os.getpid(), "ppid": os.getppid(), "cwd": os.getcwd(),
-                                   "sympy_preloaded": "sympy" in sys.modules,
-                                   "user_names": sorted(k for k in globals() if not k.startswith("_")),
-                                   "app": [getattr(__import__("ipykernel.kernelapp").kernelapp.IPKernelApp.instance(), a)
-                                           for a in ("module_to_run", "code_to_run", "file_to_run", "extra_args")],
+        print("probe", json.dumps({"pid": os.getpid(), "cwd": os.getcwd(),
                                    "output": os.environ.get("FLAPPING_FORMATIONS_OUTPUT"),
                                    "progress": os.environ.get("FLAPPING_FORMATIONS_PROGRESS")}))
         ```
@@ -218,32 +222,17 @@ def test_kernels_are_forked_fresh_per_chapter_with_the_chapter_environment(tmp_p
     (root / "_toc.yml").write_text("format: jb-book\nroot: index\nchapters:\n" + "".join(f"  - file: {n}\n" for n in names))
     for n in names:
         (root / "book" / f"{n}.md").write_text(probe.replace("# Probe", f"# Probe {n}"))
-
-    def probes():
-        found = {}
-        for n in names:
-            nb = nbformat.read(root / "_build" / "site" / f"{n}.ipynb", as_version=4)
-            text = "".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", []))
-            found[n] = json.loads(re.search(r"probe (\{.*\})", text).group(1))
-        return found
-
     started, _, out, rc = build(root, "--force")
     assert rc == 0 and started == set(names), out
-    assert "fork server ready" in out, out
-    p = probes()
-    assert len({v["pid"] for v in p.values()}) == 3                      # a fresh process per chapter
-    assert len({v["ppid"] for v in p.values()}) == 1                     # all forked by the one server
-    assert all(v["sympy_preloaded"] for v in p.values())
-    site = str((root / "_build" / "site").resolve())
-    assert all(v["cwd"] == site for v in p.values())
-    assert all(v["output"] == site + "/figures" for v in p.values())
-    assert all(v["progress"].endswith(f"{n}.progress") for n, v in p.items())   # per-chapter variable
-
-    started, _, out, rc = build(root, "--force", "--no-kernel-server")
-    assert rc == 0 and started == set(names) and "fork server" not in out, out
-    q = probes()
-    assert not any(v["sympy_preloaded"] for v in q.values())
-    # the forked kernel was told and given what an ordinary kernel is (no module run at start-up)
-    assert all(p[n]["user_names"] == q[n]["user_names"] and p[n]["app"] == q[n]["app"] for n in names), (p, q)
-    assert q["one"]["app"] == ["", "", "", []]
-    assert all(v["cwd"] == site for v in q.values())
+    found = {}
+    for n in names:
+        nb = nbformat.read(root / "_build" / "site" / f"{n}.ipynb", as_version=4)
+        text = "".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", []))
+        found[n] = json.loads(re.search(r"probe (\{.*\})", text).group(1))
+    assert len({v["pid"] for v in found.values()}) == 3                      # a fresh process per chapter
+    staging = (root / "_build" / "site-staging").resolve()
+    for n, v in found.items():
+        assert v["cwd"] == str(staging / n)
+        assert v["output"] == str(staging / n / "figures")
+        assert v["progress"] == str(staging / n / "progress.txt")
+    assert not staging.exists()                                              # removed after the build

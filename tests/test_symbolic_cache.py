@@ -1,4 +1,5 @@
-"""The disk cache of the symbolic derivations (used by book builds) gives back what was derived.
+"""The verified disk cache of derived artifacts (used by book builds) gives back what was derived,
+and never uses an entry that does not verify (``flapping_formations._cache``).
 
 Each case runs in fresh interpreters: one derives with an empty cache folder (and writes
 it), a second one reads the folder.  The reference is the first process's own,
@@ -7,7 +8,6 @@ freshly derived objects.
 
 import json
 import os
-import pickle
 import subprocess
 import sys
 import textwrap
@@ -46,7 +46,7 @@ DUMP = textwrap.dedent("""
 
 
 def _run(cache, code=DUMP):
-    env = dict(os.environ, FLAPPING_FORMATIONS_SYMBOLIC_CACHE=str(cache))
+    env = dict(os.environ, FLAPPING_FORMATIONS_CACHE=str(cache))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout) if proc.stdout.strip() else None
@@ -54,8 +54,7 @@ def _run(cache, code=DUMP):
 
 def test_cached_derivations_and_functions_equal_the_fresh_ones(tmp_path):
     cold = _run(tmp_path)                     # derives, lambdifies, writes the cache
-    assert any(p.suffix == ".pkl" for p in tmp_path.iterdir())
-    assert any(p.name.startswith("numeric.") for p in tmp_path.iterdir())
+    assert list((tmp_path / "refs" / "symbolic").iterdir()) and list((tmp_path / "refs" / "numeric").iterdir())
     warm = _run(tmp_path)                     # reads it
     # the same expression trees, node for node (srepr), not merely equal values
     assert warm["forms"] == cold["forms"]
@@ -67,12 +66,51 @@ def test_cached_derivations_and_functions_equal_the_fresh_ones(tmp_path):
     assert not any(v[2].startswith("<flapping_formations.symbolic.numeric") for v in cold["values"].values())
 
 
-def test_cache_entries_are_read_from_disk_and_bad_ones_rederived(tmp_path):
-    _run(tmp_path, "from flapping_formations.symbolic import solo; solo.kinematics()")
-    (entry,) = [p for p in tmp_path.glob("*solo.kinematics-*.pkl")]
-    entry.write_bytes(pickle.dumps({"marker": 1}))
-    code = "import json; from flapping_formations.symbolic import solo; print(json.dumps(sorted(solo.kinematics())))"
-    assert _run(tmp_path, code) == ["marker"]          # read from disk, not derived
-    entry.write_bytes(b"not a pickle")
-    keys = _run(tmp_path, code)                          # unreadable: derived again
-    assert "marker" not in keys and len(keys) > 1
+def test_tampered_entries_are_never_used(tmp_path):
+    """Every stored entry edited (code injected into the lambdified source, pickles altered): none is used."""
+    cold = _run(tmp_path)
+    marker = tmp_path / "executed"
+    for obj in (tmp_path / "objects").iterdir():
+        data = obj.read_bytes()
+        head, payload = data.split(b"\n", 1)
+        if json.loads(head)["kind"] == "numeric":
+            meta = json.loads(payload)
+            meta["source"] = f"open({str(marker)!r}, 'w').close()\n" + meta["source"]
+            payload = json.dumps(meta).encode()
+        else:
+            payload = payload[:-1] + bytes([payload[-1] ^ 1])
+        obj.write_bytes(head + b"\n" + payload)
+    warm = _run(tmp_path)
+    assert not marker.exists(), "an unverified cache file was executed"
+    assert warm["forms"] == cold["forms"]
+    assert not any(v[2].startswith("<flapping_formations.symbolic.numeric") for v in warm["values"].values())
+
+
+def test_cache_verification_unit(tmp_path, monkeypatch):
+    from flapping_formations import _cache
+    monkeypatch.setenv("FLAPPING_FORMATIONS_CACHE", str(tmp_path))
+    src = tmp_path / "source.py"
+    src.write_text("x = 1\n")
+    k1, k2 = _cache.key("one", [src]), _cache.key("two", [src])
+    assert k1 != k2 and src.resolve() in _cache.used_files()
+    calls = []
+    value = _cache.cached("test", k1, lambda: calls.append(1) or b"payload-1", bytes, bytes)
+    assert value == b"payload-1" and _cache.load("test", k1) == b"payload-1"
+    assert _cache.cached("test", k1, lambda: calls.append(1) or b"other", bytes, bytes) == b"payload-1"
+    assert len(calls) == 1                                       # read, not computed again
+    _cache.store("test", k2, b"payload-2")
+    ref1, ref2 = tmp_path / "refs" / "test" / k1, tmp_path / "refs" / "test" / k2
+    # a reference pointing at another key's (valid) entry: the header does not match
+    ref1.write_text(ref2.read_text())
+    assert _cache.load("test", k1) is None
+    # an entry whose bytes no longer hash to its name
+    obj2 = tmp_path / "objects" / ref2.read_text()
+    obj2.write_bytes(obj2.read_bytes() + b"x")
+    assert _cache.load("test", k2) is None and not obj2.exists()   # discarded
+    ref1.write_text("../../../etc/passwd")                          # a malformed reference
+    assert _cache.load("test", k1) is None
+    # the source changed: another key
+    src.write_text("x = 2\n")
+    assert _cache.key("one", [src]) != k1
+    monkeypatch.delenv("FLAPPING_FORMATIONS_CACHE")
+    assert _cache.cached("test", k1, lambda: b"fresh", bytes, bytes) == b"fresh"     # cache off: computed

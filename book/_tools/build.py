@@ -2,27 +2,49 @@
 """Build the book: execute every chapter with papermill, then run Jupyter Book on the results.
 
 Sources (``book/*.md``, jupytext MyST notebooks, never with outputs) are converted to
-``.ipynb`` in ``_build/site-notebooks``, executed in parallel into ``_build/site`` (a
-tree outside the sources), and ``jupyter-book build`` runs on ``_build/site`` with
-execution off, writing ``_build/html``.
+``.ipynb`` in ``_build/site-notebooks``, executed in parallel, and ``jupyter-book build``
+runs on ``_build/site`` (a tree outside the sources) with execution off, writing
+``_build/html``.
+
+Honest: each chapter executes in its own staging folder (``_build/site-staging/<name>``:
+the executed notebook, its figure files, its working directory).  Only a chapter that
+finished is moved into ``_build/site``, and only then is its stamp written: the hash of
+what was executed (converted notebook, parameters, lock, the files it imported) and the
+SHA-256 of every file it produced.  A page whose notebook or figure files are missing or
+differ from its stamp runs again; an unreadable stamp file means every chapter runs
+again.  An interrupted or failed run leaves the previous good page (or none).
+
+Parameters: ``-p name=value`` (or ``--params "a=1 b=[1, 2]"``, or ``--params-env VAR``
+to read that text from an environment variable, which is how ``make chapter PARAMS=...``
+passes them, never through a shell command line) are checked against the chapter's
+parameters cell before anything runs: an unknown name or a value of the wrong type
+fails, listing the chapter's parameters with their types.  Each chapter declares the
+values of its quick version in a ``quick_parameters`` dict in that cell; at
+``--fidelity quick`` the build merges them in before papermill injects the parameters,
+and explicit ``-p`` values go on top, so the notebook records what ran.
+
+One build per build folder (a file lock; a second build waits).  Ctrl-C (or SIGTERM)
+stops the build: no new chapter starts, every process it started is ended, the staging
+folders are removed, and it exits with status 130.
 
 Incremental: a chapter is re-executed only when the content hash of what it depends on
 changed -- the converted notebook (its source plus the cells this script adds), its
 parameters, ``environment.lock``, and the source files of every module under the
 repository that it had imported when it last ran (recorded by a hidden final cell from
-``sys.modules``; the package imports lazily, so a chapter depends only on what it
-uses), plus any files a chapter declares in a ``book_dependencies`` list of globs.
+``sys.modules``, plus the files that keys of the package's disk cache were computed from;
+the package imports lazily, so a chapter depends only on what it uses), plus any files a
+chapter declares in a ``book_dependencies`` list of globs.
 
-Parallel: chapters run concurrently (``--jobs``, default: number of cores), longest
-first (by the time recorded at the last run), with a line per chapter when it starts
-and finishes.  Long loops inside a chapter that use
-``flapping_formations.figures.progress`` report their progress here, not in the book.
+Parallel: chapters run concurrently (``--jobs``, default: number of cores + 1), longest
+first (by the time recorded at the last run), with a line per chapter when it starts and
+finishes.  Long loops inside a chapter that use ``flapping_formations.figures.progress``
+report their progress here, not in the book.
 
 Usage::
 
     python book/_tools/build.py                       # execute what changed, build HTML
     python book/_tools/build.py --fidelity quick      # quick mode
-    python book/_tools/build.py --only solo-flyer -p gamma=5   # one chapter, other parameters
+    python book/_tools/build.py --only solo-flyer -p gamma_speed="[1, 5]"   # one chapter, other parameters
     python book/_tools/build.py --execute-only --out DIR       # execute into DIR, no HTML
     python book/_tools/build.py --root DIR            # build another source tree (tests)
 """
@@ -31,15 +53,17 @@ from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
 import hashlib
 import json
 import os
+import re
 import shutil
+import signal
 import subprocess
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import yaml
@@ -48,8 +72,14 @@ from figindex import toc_pages  # beside this file: one parser of _toc.yml
 
 HOOK = "flapping_formations_modules"  # metadata key written by the dependency-recording cell
 PACKAGE = "flapping_formations"
+QUICK = "quick_parameters"            # the parameters cell's dict of quick-fidelity values
 # How chapters are executed; part of every chapter's hash (bump when execution semantics change).
-EXECUTION = {"version": 2, "MPLBACKEND": "module://matplotlib_inline.backend_inline"}
+EXECUTION = {"version": 3, "MPLBACKEND": "module://matplotlib_inline.backend_inline"}
+INTERRUPTED = 130
+
+
+class ParameterError(ValueError):
+    """A chapter parameter that does not exist, or a value of the wrong type."""
 
 
 def set_root(root) -> None:
@@ -79,11 +109,20 @@ def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def _file_sha(path: Path) -> str | None:
+    try:
+        return _sha(path.read_bytes())
+    except OSError:
+        return None
+
+
+# ------------------------------------------------------------------ dependencies and hashes
+
 def _module_files(modules) -> list[Path]:
     """Source files of the named package modules (``flapping_formations.x.y``)."""
     files = []
     for mod in sorted(set(modules)):
-        rel = mod.split(".")[1:]
+        rel = str(mod).split(".")[1:]
         base = SRC.joinpath(*rel) if rel else SRC
         for cand in (base.with_suffix(".py"), base / "__init__.py"):
             if cand.exists():
@@ -91,16 +130,20 @@ def _module_files(modules) -> list[Path]:
     return files
 
 
+def _valid_deps(deps) -> bool:
+    return isinstance(deps, dict) and all(
+        isinstance(deps.get(k, []), list) and all(isinstance(x, str) for x in deps.get(k, []))
+        for k in ("modules", "files", "globs"))
+
+
 def dependency_files(deps) -> list[Path]:
     """All files a chapter depends on besides its source: recorded modules, files and globs.
 
-    ``deps`` is what the hidden cell recorded at the last run (``None`` if the chapter
-    never ran: then every package file counts, which only matters before the first run).
+    ``deps`` is what the hidden cell recorded at the last run (``None``, or anything
+    malformed, if the chapter never ran properly: then every package file counts).
     """
-    if not deps:
+    if not _valid_deps(deps) or not deps:
         return sorted(SRC.rglob("*.py"))
-    if isinstance(deps, list):  # stamps written by an older build.py: module names only
-        deps = {"modules": deps}
     files = set(_module_files(deps.get("modules", [])))
     files.update(ROOT / f for f in deps.get("files", []))
     for pattern in deps.get("globs", []):
@@ -116,7 +159,7 @@ def chapter_hash(nb_bytes: bytes, params: dict, deps) -> str:
         h.update(_sha(part).encode())
     for f in dependency_files(deps):
         h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
-        h.update(_sha(f.read_bytes()).encode() if f.exists() else b"missing")
+        h.update((_file_sha(f) or "missing").encode())
     return h.hexdigest()
 
 
@@ -126,9 +169,11 @@ from IPython.display import display as _display
 _root = _pl.Path(%(root)r)
 _files = set()
 _env = tuple({_sys.prefix, _sys.base_prefix, _sys.exec_prefix})   # the interpreter's own modules: never sources
-for _m in list(_sys.modules.values()):
-    _f = getattr(_m, "__file__", None)
-    if _f and _f.endswith(".py") and not _f.startswith(_env):
+_paths = [getattr(_m, "__file__", None) for _m in list(_sys.modules.values())]
+_cache = _sys.modules.get("%(pkg)s._cache")   # files that disk-cache keys were computed from
+_paths += [str(_p) for _p in (_cache.used_files() if _cache else [])]
+for _f in _paths:
+    if _f and _f.endswith((".py", ".lock")) and not _f.startswith(_env):
         _p = _pl.Path(_f).resolve()
         if _p.is_relative_to(_root) and not {".venv", "site-packages"} & set(_p.parts):
             _files.add(str(_p.relative_to(_root)))
@@ -138,6 +183,8 @@ _display({"application/json": {"%(hook)s": {
 """
 
 
+# ------------------------------------------------------------------ parameters
+
 def parameter_cell(nb):
     for cell in nb.cells:
         if cell.cell_type == "code" and "parameters" in cell.metadata.get("tags", []):
@@ -145,8 +192,8 @@ def parameter_cell(nb):
     return None
 
 
-def chapter_parameters(nb) -> list[tuple[str, str, object]]:
-    """(name, source text of the value, literal value or None) of each assignment in the parameters cell."""
+def _assignments(nb) -> list[tuple[str, str, object, bool]]:
+    """(name, source text of the value, literal value or None, is literal) per assignment of the parameters cell."""
     cell = parameter_cell(nb)
     if cell is None:
         return []
@@ -160,36 +207,162 @@ def chapter_parameters(nb) -> list[tuple[str, str, object]]:
         if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
             text = ast.get_source_segment(src, node.value) or ""
             try:
-                value = ast.literal_eval(node.value)
+                value, literal = ast.literal_eval(node.value), True
             except ValueError:
-                value = None
-            out.append((node.targets[0].id, text, value))
+                value, literal = None, False
+            out.append((node.targets[0].id, text, value, literal))
     return out
 
 
-def _yaml_value(value) -> str:
-    """A parameter value as one shell word for ``make chapter PARAMS="..."`` (YAML flow syntax)."""
+def chapter_parameters(nb) -> list[tuple[str, str, object]]:
+    """(name, source text of the value, literal value or None) of each parameter (not ``quick_parameters``)."""
+    return [(n, text, value) for n, text, value, _ in _assignments(nb) if n != QUICK]
+
+
+def quick_values(nb) -> dict:
+    """The chapter's declared quick-fidelity values (``quick_parameters = {...}`` in its parameters cell)."""
+    for n, text, value, literal in _assignments(nb):
+        if n == QUICK:
+            if not literal or not isinstance(value, dict):
+                raise ParameterError(f"{QUICK} must be a dict literal of parameter values; got {text}")
+            return value
+    return {}
+
+
+def _kind(value):
+    """The type a parameter declared with ``value`` accepts: a name, or ('list', element kind)."""
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "int"
+    if isinstance(value, float):
+        return "float"
     if isinstance(value, str):
-        return value if value and value.replace("_", "").isalnum() else json.dumps(value)
-    return json.dumps(value, separators=(",", ":"))
+        return "str"
+    if isinstance(value, (list, tuple)):
+        kinds = {_kind(v) for v in value}
+        if kinds == {"int", "float"}:
+            kinds = {"float"}
+        return ("list", kinds.pop() if len(kinds) == 1 else "any")
+    if isinstance(value, dict):
+        return "dict"
+    return "any"
+
+
+def _kind_name(kind) -> str:
+    if isinstance(kind, tuple):
+        return "list" if kind[1] == "any" else f"list of {_kind_name(kind[1])}"
+    return kind
+
+
+def _coerce(kind, value):
+    """``value`` as a value of ``kind`` (an int is a float), or ``ParameterError``."""
+    if kind == "any":
+        return value
+    if isinstance(kind, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ParameterError(f"expected a {_kind_name(kind)}")
+        return [_coerce(kind[1], v) for v in value]
+    if kind == "float" and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    ok = {"bool": bool, "int": int, "str": str, "dict": dict}.get(kind)
+    if ok is not None and isinstance(value, ok) and not (kind == "int" and isinstance(value, bool)):
+        return value
+    raise ParameterError(f"expected {'an' if kind == 'int' else 'a'} {_kind_name(kind)}")
+
+
+def parameter_table(nb) -> str:
+    rows = [f"  {n}: {_kind_name(_kind(v)) if v is not None else 'any'} = {text}"
+            for n, text, v in chapter_parameters(nb)]
+    return "\n".join(rows) if rows else "  (none)"
+
+
+def check_parameters(name: str, nb, values: dict, source: str) -> dict:
+    """``values`` checked against the chapter's parameters cell and coerced to the declared types."""
+    declared = {n: v for n, _, v in chapter_parameters(nb)}
+    out = {}
+    for key, value in values.items():
+        if key not in declared:
+            raise ParameterError(f"{source}: chapter '{name}' has no parameter {key!r}. Its parameters "
+                                 f"(name: type = default):\n{parameter_table(nb)}")
+        default = declared[key]
+        try:
+            out[key] = _coerce(_kind(default) if default is not None else "any", value)
+        except ParameterError as exc:
+            raise ParameterError(f"{source}: parameter {key!r} of chapter '{name}': {exc}, got {value!r} "
+                                 f"({type(value).__name__}). Its parameters (name: type = default):\n"
+                                 f"{parameter_table(nb)}") from None
+    return out
+
+
+def _parse_value(text: str):
+    """A parameter value: a Python literal (as in the parameters cell), else YAML (``true``, bare words)."""
+    text = text.strip()
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        pass
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"cannot read the value {text!r}: {exc}") from None
+
+
+NAME_EQUALS = re.compile(r"(?:^|\s+)([A-Za-z_]\w*)=")
+
+
+def parse_params_text(text: str) -> dict:
+    """``"a=1 b=[1, 2] c=text"`` -> dict; a value runs until the next ``name=``, so it may hold spaces."""
+    text = text.strip()
+    if not text:
+        return {}
+    marks = list(NAME_EQUALS.finditer(text))
+    if not marks or marks[0].start() != 0:
+        raise ParameterError(f"parameters must look like name=value ...; got {text!r}")
+    out = {}
+    for m, nxt in zip(marks, marks[1:] + [None]):
+        out[m.group(1)] = _parse_value(text[m.end():nxt.start() if nxt else len(text)])
+    return out
+
+
+def parse_params(items) -> dict:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ParameterError(f"parameter {item!r} must look like name=value")
+        k, v = item.split("=", 1)
+        out[k.strip()] = _parse_value(v)
+    return out
+
+
+def _shown_value(value) -> str:
+    """A parameter value as it would be written in ``make chapter PARAMS="..."``."""
+    if isinstance(value, str):
+        return value if value and value.replace("_", "").isalnum() else repr(value)
+    return json.dumps(value, separators=(", ", ": "))
 
 
 def rerun_cell_source(name: str, nb, params: dict) -> str:
-    """Markdown for the 'Re-run this chapter' section appended to every chapter notebook."""
+    """Markdown for the 'Re-running this chapter' section appended to every chapter notebook."""
     rows = []
     example = None
     for pname, text, value in chapter_parameters(nb):
         if pname in params:
-            shown = _yaml_value(params[pname])
+            shown = _shown_value(params[pname])
             note = " (set for this build)"
         else:
             shown, note = text.strip(), ""
         rows.append(f"| `{pname}` | `{shown}`{note} |")
         if example is None and pname != "fidelity" and value is not None and not isinstance(value, bool):
-            example = f"{pname}={_yaml_value(value)}"
+            example = f"{pname}={_shown_value(value)}"
     example = example or "fidelity=quick"
     table = "\n".join(["| parameter | value used on this page |", "|---|---|", *rows]) if rows else \
         "This chapter has no parameters."
+    quick = quick_values(nb)
+    quick_note = ("The quick version (`FIDELITY=quick`) runs with the values of the cell's "
+                  f"`{QUICK}` dict instead of the defaults: " +
+                  ", ".join(f"`{k}={_shown_value(v)}`" for k, v in quick.items()) + ".") if quick else \
+        "The quick version (`FIDELITY=quick`) runs with the same values."
     return f"""## Re-running this chapter
 
 This page is the executed notebook `{name}.ipynb`; the download button at the top of the
@@ -198,25 +371,34 @@ page offers it (`.ipynb`) with all outputs. Its parameters (the first cell, tagg
 
 {table}
 
+{quick_note}
+
 To execute it again with other values and rebuild the book, run from the repository root
-(values in YAML syntax, separated by spaces, no spaces inside one value):
+(values as Python literals, separated by spaces):
 
 ```bash
 make chapter NAME={name} PARAMS="{example}"
 ```
 
-`FIDELITY=quick make chapter NAME={name}` runs the fast version used by the tests; the
-values used end up in the notebook metadata (`metadata.papermill.parameters`) and in
-the metadata of every figure file. Opening the downloaded notebook in Jupyter and
-editing its first cell works as well.
+`FIDELITY=quick make chapter NAME={name}` runs the quick version used by the tests; values
+given in `PARAMS` take precedence over it. A misspelt name or a value of the wrong type
+stops the build before anything runs. The values used end up in the notebook metadata
+(`metadata.papermill.parameters`) and in the metadata of every figure file. Opening the
+downloaded notebook in Jupyter and editing its first cell works as well.
 """
 
 
-def convert(name: str, dest: Path, params: dict | None = None) -> Path:
-    """jupytext MyST -> ipynb, plus the 'Re-running' section and a hidden dependency-recording cell."""
+# ------------------------------------------------------------------ conversion
+
+def read_source(name: str):
     import jupytext
+    return jupytext.read(BOOK / f"{name}.md")
+
+
+def convert(name: str, dest: Path, params: dict | None = None, nb=None) -> Path:
+    """jupytext MyST -> ipynb, plus the 'Re-running' section and a hidden dependency-recording cell."""
     import nbformat
-    nb = jupytext.read(BOOK / f"{name}.md")
+    nb = read_source(name) if nb is None else nb
     if name != chapters()[0] and parameter_cell(nb) is not None:
         nb.cells.append(nbformat.v4.new_markdown_cell(rerun_cell_source(name, nb, params or {})))
     cell = nbformat.v4.new_code_cell(DEPENDENCY_CELL % {"root": str(ROOT), "hook": HOOK, "pkg": PACKAGE})
@@ -227,7 +409,9 @@ def convert(name: str, dest: Path, params: dict | None = None) -> Path:
     for i, c in enumerate(nb.cells):  # deterministic ids, so that an unchanged source gives an unchanged hash
         c["id"] = f"cell-{i}"
     out = dest / f"{name}.ipynb"
-    nbformat.write(nb, out)
+    tmp = dest / f".{name}.ipynb.tmp"
+    nbformat.write(nb, tmp)
+    tmp.replace(out)
     return out
 
 
@@ -245,8 +429,7 @@ def recorded_dependencies(executed: Path):
     return None
 
 
-recorded_modules = recorded_dependencies  # old name
-
+# ------------------------------------------------------------------ logging and progress
 
 _print_lock = threading.Lock()
 
@@ -256,13 +439,34 @@ def log(msg: str) -> None:
         print(msg, flush=True)
 
 
+def _last_progress_line(path: Path) -> str:
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return ""
+    parts = [p.strip() for p in text.replace("\r", "\n").split("\n") if p.strip()]
+    return parts[-1] if parts else ""
+
+
+def _report_progress(running: dict, stop: threading.Event, every: float):
+    """Print the latest progress-bar line of each running chapter, when it changed."""
+    last = {}
+    while not stop.wait(every):
+        for name, path in list(running.items()):
+            line = _last_progress_line(path)
+            if line and line != last.get(name):
+                last[name] = line
+                log(f"[progress] {name}: {line}")
+
+
+# ------------------------------------------------------------------ execution
+
 def _papermill_worker(src_nb: str, out_nb: str, params: dict, timeout: int, env: dict, cwd: str,
                       log_path: str) -> None:
-    """Run papermill on one notebook in this (long-lived) worker process; errors become RuntimeError.
+    """Run papermill on one notebook in a (long-lived) worker process; errors become RuntimeError.
 
-    The process-level output of papermill and of the kernel it starts (which inherits this
-    process's standard streams) goes to ``log_path``, as it went to a captured pipe when
-    each chapter ran in its own papermill process; a failure quotes its end.
+    The process-level output of papermill and of the kernel it starts goes to ``log_path``;
+    a failure quotes its end.
     """
     os.environ.clear()
     os.environ.update(env)
@@ -288,6 +492,11 @@ def _papermill_worker(src_nb: str, out_nb: str, params: dict, timeout: int, env:
         raise RuntimeError("\n".join(error.strip().splitlines()[-25:]))
 
 
+def _worker_init() -> None:
+    """Workers leave Ctrl-C to the build, which ends them (and their kernels) itself."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def papermill_workers(n: int):
     """A pool of ``n`` worker processes that run papermill (imported once, not once per chapter).
 
@@ -300,27 +509,7 @@ def papermill_workers(n: int):
                                       else "spawn")
     if ctx.get_start_method() == "forkserver":
         ctx.set_forkserver_preload(["papermill", "nbclient", "jupyter_client"])
-    return ProcessPoolExecutor(max_workers=n, mp_context=ctx)
-
-
-def execute(name: str, src_nb: Path, out_dir: Path, params: dict, timeout: int, env: dict,
-            progress_file: Path | None, workers) -> float:
-    """Execute one notebook with papermill in a worker process; returns seconds, raises on failure."""
-    log(f"[start]    {name}")
-    t0 = time.perf_counter()
-    out_nb = out_dir / f"{name}.ipynb"
-    env = dict(env)
-    if progress_file is not None:
-        progress_file.write_text("")
-        env["FLAPPING_FORMATIONS_PROGRESS"] = str(progress_file)
-    try:
-        log_path = (progress_file or out_nb).with_suffix(".log")
-        workers.submit(_papermill_worker, str(src_nb), str(out_nb), params, timeout, env,
-                              str(out_dir), str(log_path)).result()
-    except RuntimeError as exc:
-        raise RuntimeError(f"chapter '{name}' failed; executed notebook with the failing cell: {out_nb}\n{exc}")
-    slowest = _tag_injected(out_nb)
-    return time.perf_counter() - t0, slowest
+    return ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init)
 
 
 def _tag_injected(path: Path) -> str:
@@ -343,42 +532,6 @@ def _tag_injected(path: Path) -> str:
     return f"slowest cell #{slow[1]} {slow[0]:.1f} s: {slow[2]}" if slow[0] else ""
 
 
-def _last_progress_line(path: Path) -> str:
-    try:
-        text = path.read_text(errors="replace")
-    except OSError:
-        return ""
-    parts = [p.strip() for p in text.replace("\r", "\n").split("\n") if p.strip()]
-    return parts[-1] if parts else ""
-
-
-def _report_progress(running: dict, stop: threading.Event, every: float):
-    """Print the latest progress-bar line of each running chapter, when it changed."""
-    last = {}
-    while not stop.wait(every):
-        for name, path in list(running.items()):
-            line = _last_progress_line(path)
-            if line and line != last.get(name):
-                last[name] = line
-                log(f"[progress] {name}: {line}")
-
-
-def _write_stamps(path: Path, updates: dict) -> None:
-    """Merge this run's chapter stamps into the file (another build may have written it meanwhile)."""
-    import fcntl
-    with open(path.with_suffix(".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        stamps = json.loads(path.read_text()) if path.exists() else {}
-        for name, stamp in updates.items():
-            if stamp is None:
-                stamps.pop(name, None)
-            else:
-                stamps[name] = stamp
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(stamps, indent=1, sort_keys=True))
-        tmp.replace(path)
-
-
 def schedule(todo: list) -> list:
     """Order the chapters to run: longest first, for the best use of the cores.
 
@@ -388,78 +541,207 @@ def schedule(todo: list) -> list:
     first (it computes them, the longest job of a build), the others last (they would only
     wait for it while holding a worker).
     """
-    texts = {item[0]: (BOOK / f"{item[0]}.md").read_text() for item in todo if item[4] is None}
+    texts = {job.name: (BOOK / f"{job.name}.md").read_text() for job in todo if job.seconds is None}
     first_checks = next((name for name, text in texts.items() if "cached_checks(" in text), None)
 
-    def expected(item):
-        name, *_, seconds = item
-        if seconds is not None:
-            return seconds
-        if "cached_checks(" in texts[name]:
-            return float("inf") if name == first_checks else 0.0
-        return len(texts[name]) / 2000.0
-    return sorted(todo, key=lambda item: -expected(item))
+    def expected(job):
+        if job.seconds is not None:
+            return job.seconds
+        if "cached_checks(" in texts[job.name]:
+            return float("inf") if job.name == first_checks else 0.0
+        return len(texts[job.name]) / 2000.0
+    return sorted(todo, key=lambda job: -expected(job))
 
 
-def start_kernel_server(env: dict, base: Path):
-    """Start the kernel fork server (``kernel_forkserver.py``) and its ``python3`` kernelspec.
+class Job:
+    """One chapter to execute: its converted notebook, parameters and staging folder."""
 
-    The server imports NumPy, SciPy, Matplotlib, SymPy and ipykernel while the notebooks are
-    converted; each chapter's kernel is then a fork of it (a fresh process per chapter).
-    Returns ``None`` where that is not available (no ``os.pidfd_open``): kernels then start
-    the ordinary way.
-    """
-    if not hasattr(os, "pidfd_open") or not hasattr(os, "fork"):
-        return None
-    import tempfile
-    sockdir = Path(tempfile.mkdtemp(prefix="ff-kernels-"))  # short path: UNIX sockets allow ~100 bytes
-    sock = sockdir / "server.sock"
-    script = Path(__file__).resolve().parent / "kernel_forkserver.py"   # the build's own tools, whatever --root is
-    proc = subprocess.Popen([sys.executable, str(script), "serve", str(sock)], env=env, stdin=subprocess.DEVNULL)
-    return {"proc": proc, "socket": sock, "dir": sockdir, "jupyter": base / "jupyter"}
+    def __init__(self, name, nb_path, nb_bytes, params, seconds, staging):
+        self.name, self.nb_path, self.nb_bytes, self.params = name, nb_path, nb_bytes, params
+        self.seconds, self.staging = seconds, staging
+        self.started = None
 
 
-def wait_kernel_server(server: dict, env: dict, timeout: float = 60.0) -> None:
-    """Wait until the server listens, then point the ``python3`` kernelspec at it (via ``JUPYTER_PATH``)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))   # the build's own tools, whatever --root is
-    import kernel_forkserver
-    t0 = time.perf_counter()
-    while not server["socket"].exists():
-        if server["proc"].poll() is not None or time.perf_counter() - t0 > timeout:
-            log("[kernels]  fork server unavailable: kernels start the ordinary way")
-            return
-        time.sleep(0.05)
-    kernel_forkserver.kernelspec(server["jupyter"], str(server["socket"]))
-    env["JUPYTER_PATH"] = os.pathsep.join([str(server["jupyter"])] +
-                                          ([env["JUPYTER_PATH"]] if env.get("JUPYTER_PATH") else []))
-    log(f"[kernels]  fork server ready in {time.perf_counter() - t0:.1f} s (pid {server['proc'].pid})")
+# ------------------------------------------------------------------ stamps
 
-
-def stop_kernel_server(server) -> None:
-    if server is None:
-        return
-    server["proc"].terminate()
+def read_stamps(path: Path) -> dict:
+    """The stamps file; unreadable or malformed (entries too) counts as absent: those chapters run again."""
     try:
-        server["proc"].wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        server["proc"].kill()
-    shutil.rmtree(server["dir"], ignore_errors=True)
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        return {}
+    except (OSError, ValueError) as exc:
+        log(f"[stamps]   {path} is unreadable ({type(exc).__name__}): every chapter runs again")
+        return {}
+    if not isinstance(data, dict):
+        log(f"[stamps]   {path} is not a stamp file: every chapter runs again")
+        return {}
+    good = {}
+    for name, stamp in data.items():
+        if (isinstance(stamp, dict) and isinstance(stamp.get("hash"), str) and isinstance(stamp.get("outputs"), dict)
+                and all(isinstance(k, str) and isinstance(v, str) for k, v in stamp["outputs"].items())):
+            good[name] = stamp
+    return good
 
 
-def parse_params(items) -> dict:
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise SystemExit(f"parameter {item!r} must look like name=value")
-        k, v = item.split("=", 1)
-        out[k.strip()] = yaml.safe_load(v)
+def write_stamps(path: Path, stamps: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(stamps, indent=1, sort_keys=True))
+    tmp.replace(path)
+
+
+def stale_reason(site: Path, stamp: dict | None, h: str) -> str | None:
+    """Why the chapter's page cannot be reused (``None``: it can)."""
+    if not stamp:
+        return "never built"
+    if stamp.get("hash") != h:
+        return "inputs changed"
+    for rel, sha in stamp["outputs"].items():
+        actual = _file_sha(site / rel)
+        if actual is None:
+            return f"{rel} is missing"
+        if actual != sha:
+            return f"{rel} was modified"
+    return None
+
+
+# ------------------------------------------------------------------ processes, signals, lock
+
+def _children_map() -> dict[int, list[int]]:
+    out: dict[int, list[int]] = {}
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z":   # zombies are already dead
+            out.setdefault(int(fields[1]), []).append(int(d))
     return out
 
+
+def descendants(pid: int | None = None) -> list[int]:
+    """Every living process below ``pid`` (default: this one), from ``/proc`` (empty elsewhere)."""
+    if not os.path.isdir("/proc"):
+        return []
+    children = _children_map()
+    out, stack = [], [pid or os.getpid()]
+    while stack:
+        for c in children.get(stack.pop(), []):
+            out.append(c)
+            stack.append(c)
+    return out
+
+
+def end_descendants(grace: float = 3.0) -> None:
+    """SIGTERM every process this build started (workers, kernels, ...), SIGKILL what is left after ``grace``."""
+    deadline = time.monotonic() + grace
+    sig = signal.SIGTERM
+    while True:
+        pids = descendants()
+        if not pids:
+            return
+        for p in pids:
+            try:
+                os.kill(p, sig)
+            except ProcessLookupError:
+                pass
+        time.sleep(0.1)
+        if time.monotonic() > deadline:
+            if sig == signal.SIGKILL and time.monotonic() > deadline + grace:
+                return
+            sig = signal.SIGKILL
+
+
+def _raise_interrupt(signum, _frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+@contextlib.contextmanager
+def deferred_signals():
+    """Hold Ctrl-C and SIGTERM while a finished chapter is moved into place (they arrive after)."""
+    sigs = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextlib.contextmanager
+def build_lock(site: Path):
+    """One build per build folder: a second one waits (and says so)."""
+    import fcntl
+    path = site.parent / f".{site.name}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "?"
+            log(f"[lock]     another build (pid {holder}) is using {site}; waiting for it to finish")
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        fh.seek(0)
+        fh.truncate()
+        fh.write(str(os.getpid()))
+        fh.flush()
+        yield
+
+
+# ------------------------------------------------------------------ the build
 
 def html_dir(site: Path, default_site: Path) -> Path:
     """Where the HTML goes: ``_build/html`` for the default site, else ``<out>/../_build/html``."""
     base = ROOT if site.resolve() == default_site.resolve() else site.parent
     return base / "_build" / "html"
+
+
+def _environment(args, site: Path) -> dict:
+    env = dict(os.environ)
+    env["FLAPPING_FORMATIONS_REVISION"] = _revision()
+    # every figure as PNG (shown on the page) and CSV; the PDF copies only in the published book
+    env["FLAPPING_FORMATIONS_FIGURE_FORMATS"] = "png" if args.fidelity == "quick" else "png,pdf"
+    env["FLAPPING_BOOK_ROOT"] = str(ROOT)
+    # derived artifacts (SymPy derivations, lambdified code, errata checks), shared by the chapters
+    env["FLAPPING_FORMATIONS_CACHE"] = str(site.parent / "cache")
+    env["MPLBACKEND"] = EXECUTION["MPLBACKEND"]  # inline: plt.show() embeds the figure in the page
+    env["PYTHONWARNINGS"] = "ignore::DeprecationWarning"
+    env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
+    # the chapters import the package and the book helpers from the tree being built
+    env["PYTHONPATH"] = os.pathsep.join([str(SRC.parent), str(TOOLS)] +
+                                        ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
+    return env
+
+
+def plan(args, names: list[str]) -> dict:
+    """Read, check and parametrise every chapter to consider, before anything runs (errors: ParameterError)."""
+    only = args.only or names
+    overrides = parse_params(args.param)
+    if args.params:
+        overrides.update(parse_params_text(args.params))
+    if args.params_env:
+        overrides.update(parse_params_text(os.environ.get(args.params_env, "")))
+    if overrides and not args.only:
+        raise ParameterError("parameters (-p, PARAMS) need the chapter(s) they are for: --only NAME "
+                             "(make chapter NAME=... PARAMS=...)")
+    if "fidelity" in overrides:
+        raise ParameterError("fidelity is chosen with --fidelity (FIDELITY=quick|full), not as a parameter")
+    out = {}
+    for name in names:
+        if not is_notebook(name):
+            continue
+        nb = read_source(name)
+        params = {"fidelity": args.fidelity}
+        if args.fidelity == "quick":
+            params.update(check_parameters(name, nb, quick_values(nb), f"{QUICK} of book/{name}.md"))
+        if name in (args.only or []):
+            params.update(check_parameters(name, nb, overrides, "PARAMS"))
+        out[name] = (nb, params, name in only)
+    return out
 
 
 def run(args) -> int:
@@ -469,37 +751,31 @@ def run(args) -> int:
     absent = [n for n in names if not (BOOK / f"{n}.md").exists()]
     if absent:
         raise SystemExit(f"_toc.yml lists chapter(s) without a source book/<name>.md: {absent}")
-    only = args.only or names
-    unknown = [n for n in only if n not in names]
+    unknown = [n for n in (args.only or []) if n not in names]
     if unknown:
         raise SystemExit(f"unknown chapter(s) {unknown}; chapters are {names}")
+    try:
+        planned = plan(args, names)
+    except ParameterError as exc:
+        print(f"BUILD STOPPED before running anything: {exc}", file=sys.stderr)
+        return 2
     build = ROOT / "_build"
     site = Path(args.out).resolve() if args.out else build / "site"
+    site.mkdir(parents=True, exist_ok=True)
+    with build_lock(site):
+        return _run_locked(args, names, planned, site, build)
+
+
+def _run_locked(args, names, planned, site: Path, build: Path) -> int:
     nbdir = site.parent / (site.name + "-notebooks")
+    staging_root = site.parent / (site.name + "-staging")
     fig_dir = site / "figures"
-    for p in (site, nbdir, fig_dir):
+    shutil.rmtree(staging_root, ignore_errors=True)   # left by a build that was killed
+    for p in (nbdir, fig_dir, staging_root):
         p.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ)
-    env["FLAPPING_FORMATIONS_OUTPUT"] = str(fig_dir)
-    env["FLAPPING_FORMATIONS_REVISION"] = _revision()
-    # every figure as PNG (shown on the page) and CSV; the PDF copies only in the published book
-    env["FLAPPING_FORMATIONS_FIGURE_FORMATS"] = "png" if args.fidelity == "quick" else "png,pdf"
-    env["FLAPPING_BOOK_ROOT"] = str(ROOT)
-    # SymPy derivations run once per source version and are shared by the chapters
-    env["FLAPPING_BOOK_CACHE"] = str(site.parent / "cache")  # the errata checks, shared by index and errata
-    env["FLAPPING_FORMATIONS_SYMBOLIC_CACHE"] = str(site.parent / "cache" / "symbolic")
-    env["MPLBACKEND"] = EXECUTION["MPLBACKEND"]  # inline: plt.show() embeds the figure in the page
-    env["PYTHONWARNINGS"] = "ignore::DeprecationWarning"
-    env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
-    # the chapters import the package and the book helpers from the tree being built
-    env["PYTHONPATH"] = os.pathsep.join([str(SRC.parent), str(TOOLS)] +
-                                        ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
-    env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
-    params_common = {"fidelity": args.fidelity}
-    server = start_kernel_server(env, site.parent) if args.kernel_server else None
-    overrides = parse_params(args.param)
+    env = _environment(args, site)
     stamps_path = site / "_hashes.json"
-    stamps = json.loads(stamps_path.read_text()) if stamps_path.exists() else {}
+    stamps = read_stamps(stamps_path)
 
     todo = []
     for name in names:
@@ -508,63 +784,45 @@ def run(args) -> int:
             shutil.copy2(BOOK / f"{name}.md", site / f"{name}.md")
             continue
         (site / f"{name}.md").unlink(missing_ok=True)  # a page that became a notebook: one file per stem
-        if name not in only and (args.execute_only or (site / f"{name}.ipynb").exists()):
-            continue  # not asked for (a chapter never executed is run anyway, so the HTML is complete)
-        params = dict(params_common)
-        if name in (args.only or []):
-            params.update(overrides)
-        nb = convert(name, nbdir, params)
-        nb_bytes = nb.read_bytes()
-        prev = stamps.get(name, {})
-        h = chapter_hash(nb_bytes, params, prev.get("deps", prev.get("modules")))
-        if not args.force and prev.get("hash") == h and (site / f"{name}.ipynb").exists():
+        nb, params, asked = planned[name]
+        if not asked and args.execute_only:
+            continue  # not asked for; with HTML every page is checked (and re-run if stale): none is published stale
+        nb_path = convert(name, nbdir, params, nb)
+        nb_bytes = nb_path.read_bytes()
+        prev = stamps.get(name)
+        h = chapter_hash(nb_bytes, params, (prev or {}).get("deps"))
+        reason = "forced" if args.force else stale_reason(site, prev, h)
+        if reason is None:
             log(f"[cached]   {name}")
             continue
-        todo.append((name, nb, nb_bytes, params, prev.get("seconds")))
+        if prev:
+            log(f"[stale]    {name}: {reason}")
+        todo.append(Job(name, nb_path, nb_bytes, params, (prev or {}).get("seconds"), staging_root / name))
     todo = schedule(todo)
 
-    failures = []
-    if server is not None and todo:
-        wait_kernel_server(server, env)
-    t_all = time.perf_counter()
-    running = {}
+    running: dict = {}
     stop = threading.Event()
     reporter = threading.Thread(target=_report_progress, args=(running, stop, args.progress_every), daemon=True)
     reporter.start()
-
-    done = []
-
-    def job(name, nb, params):
-        pfile = nbdir / f"{name}.progress"
-        running[name] = pfile
-        try:
-            secs, slowest = execute(name, nb, site, params, args.timeout, env, pfile, workers)
-        finally:
-            running.pop(name, None)
-        done.append(name)
-        log(f"[finished] {name}  {secs:6.1f} s  ({len(done)}/{len(todo)})  [{slowest}]")
-        return secs
-
-    workers = papermill_workers(max(1, args.jobs))   # processes start on the first submission
-    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        futs = {pool.submit(job, name, nb, params): (name, nb_bytes, params)
-                for name, nb, nb_bytes, params, _ in todo}
-        for fut in as_completed(futs):
-            name, nb_bytes, params = futs[fut]
-            try:
-                secs = fut.result()
-            except Exception as exc:  # report every failing chapter, then fail
-                log(f"[FAILED]   {name}: {exc}")
-                failures.append(name)
-                stamps.pop(name, None)
-                continue
-            deps = recorded_dependencies(site / f"{name}.ipynb")
-            stamps[name] = {"hash": chapter_hash(nb_bytes, params, deps), "deps": deps, "params": params,
-                            "seconds": round(secs, 2)}
-    stop.set()
-    workers.shutdown()
-    stop_kernel_server(server)
-    _write_stamps(stamps_path, {name: stamps.get(name) for name, *_ in todo})
+    failures = []
+    t_all = time.perf_counter()
+    workers = papermill_workers(max(1, args.jobs)) if todo else None
+    try:
+        _execute_all(args, todo, site, env, stamps, stamps_path, running, failures, workers)
+    except KeyboardInterrupt as exc:
+        stop.set()
+        what = f" ({exc})" if str(exc) else ""
+        log(f"[interrupted]{what} stopping: {len(running)} running chapter(s) abandoned, none started after")
+        end_descendants()
+        shutil.rmtree(staging_root, ignore_errors=True)
+        print("BUILD INTERRUPTED: finished chapters are kept, the others keep their previous page (if any)",
+              file=sys.stderr, flush=True)
+        return INTERRUPTED
+    finally:
+        stop.set()
+    if workers is not None:
+        workers.shutdown()
+    shutil.rmtree(staging_root, ignore_errors=True)
     if todo:
         log(f"executed {len(todo)} chapter(s) in {time.perf_counter() - t_all:.1f} s on {args.jobs} worker(s)")
     else:
@@ -577,6 +835,102 @@ def run(args) -> int:
         return 1
     if args.execute_only:
         return 0
+    return _build_html(site, html, stamps, env)
+
+
+def _execute_all(args, todo, site, env, stamps, stamps_path, running, failures, workers) -> None:
+    """Run the jobs, at most ``args.jobs`` at once, committing each as it finishes (main thread only)."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+    pending = list(todo)
+    in_flight = {}
+    done = 0
+    while pending or in_flight:
+        while pending and len(in_flight) < max(1, args.jobs):
+            job = pending.pop(0)
+            in_flight[_submit(job, args, env, running, workers)] = job
+        finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+        for fut in finished:
+            job = in_flight.pop(fut)
+            running.pop(job.name, None)
+            done += 1
+            try:
+                fut.result()
+                slowest = _tag_injected(job.staging / f"{job.name}.ipynb")
+                _commit(job, site, stamps, stamps_path, {j.name for j in pending} | {j.name for j in in_flight.values()})
+            except Exception as exc:  # report every failing chapter, then fail
+                msg = str(exc)
+                if isinstance(exc, RuntimeError) and not msg.startswith("chapter"):
+                    msg = (f"chapter '{job.name}' failed (the previous page, if any, is kept; the failed run is "
+                           f"{site.parent / 'failed' / (job.name + '.ipynb')})\n{msg}")
+                    _keep_failed(job, site)
+                log(f"[FAILED]   {job.name}: {msg}")
+                failures.append(job.name)
+                continue
+            secs = time.perf_counter() - job.started
+            log(f"[finished] {job.name}  {secs:6.1f} s  ({done}/{len(todo)})  [{slowest}]")
+
+
+def _submit(job, args, env, running, workers):
+    log(f"[start]    {job.name}")
+    job.started = time.perf_counter()
+    job.t_wall = time.time()
+    shutil.rmtree(job.staging, ignore_errors=True)
+    (job.staging / "figures").mkdir(parents=True)
+    progress = job.staging / "progress.txt"
+    progress.write_text("")
+    running[job.name] = progress
+    jenv = dict(env, FLAPPING_FORMATIONS_OUTPUT=str(job.staging / "figures"),
+                FLAPPING_FORMATIONS_PROGRESS=str(progress))
+    return workers.submit(_papermill_worker, str(job.nb_path), str(job.staging / f"{job.name}.ipynb"), job.params,
+                          args.timeout, jenv, str(job.staging), str(job.staging / "papermill.log"))
+
+
+def _keep_failed(job, site: Path) -> None:
+    """The executed notebook of a failed chapter, for reading the error (never part of the book)."""
+    src = job.staging / f"{job.name}.ipynb"
+    if src.exists():
+        dest = site.parent / "failed"
+        dest.mkdir(exist_ok=True)
+        shutil.copy2(src, dest / src.name)
+
+
+def _commit(job, site: Path, stamps: dict, stamps_path: Path, still_running: set) -> None:
+    """Move a finished chapter's notebook and figures into the site, then write its stamp."""
+    deps = recorded_dependencies(job.staging / f"{job.name}.ipynb")
+    changed = [f for f in dependency_files(deps) if f.exists() and f.stat().st_mtime > job.t_wall]
+    if LOCK.stat().st_mtime > job.t_wall:
+        changed.append(LOCK)
+    if changed:
+        raise RuntimeError(f"chapter '{job.name}': {', '.join(str(f.relative_to(ROOT)) for f in changed[:3])} "
+                           "changed while it ran; its result is discarded (run the build again)")
+    figures = sorted(p for p in (job.staging / "figures").iterdir() if p.is_file())
+    owners = {rel: other for other, st in stamps.items() if other != job.name and other not in still_running
+              for rel in st["outputs"]}
+    clash = [f"figures/{p.name}" for p in figures if f"figures/{p.name}" in owners]
+    if clash:
+        raise RuntimeError(f"chapter '{job.name}' writes {clash[0]}, which chapter '{owners[clash[0]]}' writes too; "
+                           "every figure label belongs to one chapter")
+    outputs = {f"figures/{p.name}": _file_sha(p) for p in figures}
+    outputs[f"{job.name}.ipynb"] = _file_sha(job.staging / f"{job.name}.ipynb")
+    with deferred_signals():
+        old = stamps.get(job.name, {}).get("outputs", {})
+        for rel in old:
+            if rel not in outputs:
+                (site / rel).unlink(missing_ok=True)   # a figure this chapter no longer makes
+        for p in figures:
+            os.replace(p, site / "figures" / p.name)
+        os.replace(job.staging / f"{job.name}.ipynb", site / f"{job.name}.ipynb")
+        stamps[job.name] = {"hash": chapter_hash(job.nb_bytes, job.params, deps), "deps": deps,
+                            "params": job.params, "seconds": round(time.perf_counter() - job.started, 2),
+                            "outputs": outputs}
+        write_stamps(stamps_path, stamps)
+
+
+def _build_html(site: Path, html: Path, stamps: dict, env: dict) -> int:
+    owned = {rel for st in stamps.values() for rel in st["outputs"]}
+    for p in (site / "figures").iterdir():   # figures of no current chapter (an older version of the book)
+        if p.is_file() and f"figures/{p.name}" not in owned:
+            p.unlink()
     for f in ("_config.yml", "_toc.yml"):
         shutil.copy2(ROOT / f, site / f)
     for extra in BOOK.glob("*.bib"):
@@ -590,8 +944,9 @@ def run(args) -> int:
             shutil.rmtree(html)
         print("BUILD FAILED: jupyter-book reported errors or warnings (see above)", file=sys.stderr)
         return proc.returncode
-    # the figure files (PNG, PDF, CSV) beside the pages, where the captions say they are
-    shutil.copytree(fig_dir, html / "figures", dirs_exist_ok=True)
+    # the figure files (PNG, PDF, CSV) beside the pages, where the captions say they are: exactly the current ones
+    shutil.rmtree(html / "figures", ignore_errors=True)
+    shutil.copytree(site / "figures", html / "figures")
     log(f"jupyter-book build {time.perf_counter() - t0:.1f} s -> {html / 'index.html'}")
     return 0
 
@@ -610,6 +965,9 @@ def main(argv=None) -> int:
     ap.add_argument("--fidelity", choices=("quick", "full"), default="full")
     ap.add_argument("--only", nargs="*", help="chapters to (re-)execute")
     ap.add_argument("-p", "--param", action="append", help="chapter parameter override name=value (with --only)")
+    ap.add_argument("--params", help='parameter overrides in one string: "a=1 b=[1, 2]" (with --only)')
+    ap.add_argument("--params-env", metavar="VAR", help="read that string from environment variable VAR "
+                                                          "(make chapter PARAMS=...)")
     ap.add_argument("--force", action="store_true", help="re-execute even if nothing changed")
     ap.add_argument("--execute-only", action="store_true", help="execute notebooks, do not build HTML")
     ap.add_argument("--out", help="folder for executed notebooks (default _build/site); the HTML then goes "
@@ -617,14 +975,20 @@ def main(argv=None) -> int:
     ap.add_argument("--root", help="source tree to build (default: this repository, or $FLAPPING_BOOK_ROOT)")
     ap.add_argument("--jobs", type=int, default=(os.cpu_count() or 2) + 1,
                     help="chapters executed at once (default: cores + 1, which hides kernel start-up latency)")
-    ap.add_argument("--no-kernel-server", dest="kernel_server", action="store_false",
-                    help="start every kernel the ordinary way instead of forking it from a pre-imported server")
     ap.add_argument("--timeout", type=int, default=600, help="per-cell timeout in seconds")
     ap.add_argument("--progress-every", type=float, default=5.0, help="seconds between progress reports")
     args = ap.parse_args(argv)
+    for s in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, _raise_interrupt)
     t0 = time.perf_counter()
-    rc = run(args)
+    try:
+        rc = run(args)
+    except KeyboardInterrupt:   # before any chapter started (e.g. waiting for the lock)
+        end_descendants()
+        rc = INTERRUPTED
     print(f"total {time.perf_counter() - t0:.1f} s", flush=True)
+    if rc == INTERRUPTED:
+        os._exit(rc)   # no waiting for the worker pool's threads at exit: its processes are gone
     return rc
 
 

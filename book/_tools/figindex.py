@@ -19,7 +19,6 @@ saves it, else the worst status of the checks that name the figure's label in th
 
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 
@@ -43,37 +42,22 @@ ERRATA_SECTION = {"differs": "discrepancies", "corrected": "discrepancies", "not
 def cached_checks(root: Path = ROOT):
     """``flapping_formations.errata.all_checks()``, computed once per content of the package.
 
-    The result is pickled keyed by a hash of every package source file and the lock, in
-    ``$FLAPPING_BOOK_CACHE`` (the build sets it to ``cache/`` beside the executed notebooks)
-    or else ``_build/cache/``; pages that need the checks (this index, the errata) share
-    it, and a second caller waits for the first (file lock) instead of computing them again.
+    Kept in the package's verified disk cache (``flapping_formations._cache``, on in book
+    builds) keyed by every package source file and the lock, so the pages that need the
+    checks (this index, the errata) share them; a second caller waits for the first
+    instead of computing them again.  Without the cache they are computed afresh.
     """
-    import fcntl
-    import hashlib
     import pickle
 
-    h = hashlib.sha256()
-    for f in sorted((root / "src" / "flapping_formations").rglob("*.py")) + [root / "environment.lock"]:
-        h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes())
-    cache = Path(os.environ["FLAPPING_BOOK_CACHE"]) if os.environ.get("FLAPPING_BOOK_CACHE") else root / "_build" / "cache"
-    cache.mkdir(parents=True, exist_ok=True)
-    path = cache / f"checks-{h.hexdigest()[:20]}.pkl"
-    with open(cache / "checks.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if path.exists():
-            try:
-                return pickle.loads(path.read_bytes())
-            except Exception:  # a cache from another version: recompute
-                pass
+    from flapping_formations import _cache
+
+    files = sorted((root / "src" / "flapping_formations").rglob("*.py")) + [root / "environment.lock"]
+
+    def compute():
         from flapping_formations.errata import all_checks
-        checks = all_checks()
-        tmp = path.with_suffix(".tmp")
-        tmp.write_bytes(pickle.dumps(checks))
-        tmp.replace(path)
-        for old in cache.glob("checks-*.pkl"):
-            if old != path:
-                old.unlink(missing_ok=True)
-        return checks
+        return all_checks()
+
+    return _cache.cached("errata", _cache.key("errata.all_checks", files), compute, pickle.dumps, pickle.loads)
 
 
 def paper_figures() -> list[dict]:

@@ -19,11 +19,9 @@ Use :func:`numeric` to get the lambdified version of a derived expression.
 from __future__ import annotations
 
 import functools
-import hashlib
 import importlib
 import inspect
 import json
-import os
 import pickle
 from functools import lru_cache
 from pathlib import Path
@@ -43,54 +41,37 @@ x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
 _SUBMODULES = ("solo", "separation", "stability")
-CACHE_ENV = "FLAPPING_FORMATIONS_SYMBOLIC_CACHE"
 
 
-@lru_cache(maxsize=1)
-def _source_key() -> str:
-    h = hashlib.sha256(sp.__version__.encode())
-    for f in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(f.name.encode() + b"\0" + f.read_bytes())
-    return h.hexdigest()[:20]
+@lru_cache(maxsize=None)
+def _source_key(name: str) -> str:
+    """Cache key of artifact ``name``: the SymPy version and every file of this package."""
+    from .. import _cache
+    return _cache.key(name, Path(__file__).parent.glob("*.py"), sp.__version__)
+
+
+def _pickled(value):
+    try:
+        return pickle.dumps(value)
+    except Exception:  # not picklable: kept in memory only
+        return None
 
 
 def derivation(func):
     """Cache a zero-argument derivation: in memory always, and on disk when asked.
 
-    When the environment variable ``FLAPPING_FORMATIONS_SYMBOLIC_CACHE`` names a folder
-    (the book build sets it), the result is pickled there, keyed by the SymPy version and a
-    hash of every file of this package, so each derivation runs once per source version
-    across all chapters.  The test suite does not set it: CI always derives afresh.
+    With the disk cache on (:mod:`flapping_formations._cache`; the book build turns it on)
+    the result is stored keyed by the SymPy version and every file of this package, so each
+    derivation runs once per source version across all chapters; entries are verified
+    before they are unpickled.  The test suite leaves it off: CI always derives afresh.
     """
     @functools.wraps(func)
     def wrapper():
-        if wrapper.cache:
-            return wrapper.cache[0]
-        folder = os.environ.get(CACHE_ENV)
-        if not folder:
-            wrapper.cache.append(func())
-            return wrapper.cache[0]
-        import fcntl
-        path = Path(folder) / f"{func.__module__}.{func.__qualname__}-{_source_key()}.pkl"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        # one process derives, concurrent chapters wait for it instead of deriving the same thing
-        with open(path.with_suffix(".lock"), "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            if path.exists():
-                try:
-                    wrapper.cache.append(_load(path.read_bytes()))
-                    return wrapper.cache[0]
-                except Exception:  # unreadable cache entry: derive again
-                    pass
-            value = func()
-            wrapper.cache.append(value)
-            try:
-                tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                tmp.write_bytes(pickle.dumps(value))
-                tmp.replace(path)
-            except Exception:  # caching is an optimisation only
-                pass
-        return value
+        if not wrapper.cache:
+            from .. import _cache
+            wrapper.cache.append(_cache.cached("symbolic", _source_key(f"{func.__module__}.{func.__qualname__}"),
+                                               func, _pickled, _load))
+        return wrapper.cache[0]
 
     wrapper.cache = []
     wrapper.cache_clear = wrapper.cache.clear
@@ -192,34 +173,27 @@ def numeric(name: str):
     """The NumPy function of derived expression ``name`` (arguments in ``derived(name).args``).
 
     With the disk cache on (see :func:`derivation`) the generated source of the function is
-    kept too, so a later process compiles it again without rebuilding any SymPy expression
-    (unpickling SymPy trees re-runs their assumption queries, which costs more than deriving
-    the small ones).  Only functions whose code refers to nothing but lambdify's standard
-    NumPy namespace are kept that way.
+    kept too (verified before it is compiled), so a later process compiles it again without
+    rebuilding any SymPy expression (unpickling SymPy trees re-runs their assumption
+    queries, which costs more than deriving the small ones).  Only functions whose code
+    refers to nothing but lambdify's standard NumPy namespace are kept that way.
     """
-    folder = os.environ.get(CACHE_ENV)
-    path = Path(folder) / f"numeric.{name}-{_source_key()}.py" if folder else None
-    if path is not None and path.exists():
-        try:
-            text = path.read_text()
-            head, src = text.split("\n", 1)
-            meta = json.loads(head[2:])
-            namespace = dict(_numpy_namespace())
-            exec(compile(src, f"<flapping_formations.symbolic.numeric {name}>", "exec"), namespace)
-            f = namespace[meta["function"]]
-            args, description = meta["args"], meta["description"]
-        except Exception:  # unreadable entry: lambdify again
-            f, args, description = _lambdified(name)
-    else:
-        f, args, description = _lambdified(name)
-        if path is not None and all(n in _numpy_namespace() for n in f.__code__.co_names):
-            try:
-                meta = {"function": f.__name__, "args": args, "description": description}
-                tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp.write_text("# " + json.dumps(meta) + "\n" + inspect.getsource(f))
-                tmp.replace(path)
-            except Exception:  # caching is an optimisation only
-                pass
+    from .. import _cache
+
+    def encode(result):
+        f, args, description = result
+        if not all(n in _numpy_namespace() for n in f.__code__.co_names):
+            return None
+        return json.dumps({"function": f.__name__, "args": args, "description": description,
+                           "source": inspect.getsource(f)}).encode()
+
+    def decode(payload):
+        meta = json.loads(payload)
+        namespace = dict(_numpy_namespace())
+        exec(compile(meta["source"], f"<flapping_formations.symbolic.numeric {name}>", "exec"), namespace)
+        return namespace[meta["function"]], meta["args"], meta["description"]
+
+    f, args, description = _cache.cached("numeric", _source_key(f"numeric.{name}"),
+                                         lambda: _lambdified(name), encode, decode)
     f.__doc__ = f"{description}\n\nArguments: {', '.join(args)}"
     return f

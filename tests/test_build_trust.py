@@ -1,0 +1,367 @@
+"""The build never publishes a stale or half-run page (issue 10, items 1-7; issue 14, item 8).
+
+Each test builds a tiny scratch book (``book/_tools/build.py --root <scratch>``) whose
+chapters sleep, print their parameters and save a figure, and then does what a careless
+user does: interrupts it, corrupts its stamps, runs two builds at once, passes a quote
+through ``make chapter PARAMS=...``, mistypes a parameter, deletes a figure.
+"""
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import nbformat
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILD = ROOT / "book" / "_tools" / "build.py"
+sys.path.insert(0, str(BUILD.parent))
+import build as buildpy  # noqa: E402
+
+HEADER = textwrap.dedent("""\
+    ---
+    jupytext:
+      text_representation:
+        extension: .md
+        format_name: myst
+    kernelspec:
+      display_name: Python 3
+      language: python
+      name: python3
+    ---
+    """)
+
+
+def chapter(title, *, sleep=0.0, quick=None, label=None, extra=""):
+    """A scratch chapter: parameters (one of each type), an optional sleep, an optional figure."""
+    quick_line = f"quick_parameters = {quick!r}\n" if quick is not None else ""
+    fig = ""
+    if label:
+        fig = textwrap.dedent(f"""
+            ```{{code-cell}} ipython3
+            import os, pathlib
+            out = pathlib.Path(os.environ["FLAPPING_FORMATIONS_OUTPUT"])
+            (out / "{label}.csv").write_text(f"t_end,{{t_end}}\\n")
+            ```
+            """)
+    return HEADER + textwrap.dedent(f"""
+        # {title}
+
+        ```{{code-cell}} ipython3
+        :tags: [parameters, remove-cell]
+        fidelity = "full"
+        t_end = 10.0
+        n_grid = 200
+        label = "plain"
+        sleep = {sleep}
+        gammas = [1.0, 10.0]
+        """) + quick_line + textwrap.dedent("""\
+        ```
+
+        ```{code-cell} ipython3
+        import json, os, time
+        with open(os.path.join(os.environ["FLAPPING_BOOK_ROOT"], "pids.txt"), "a") as fh:
+            fh.write(f"{os.getpid()}\\n")
+        time.sleep(sleep)
+        print("params", json.dumps({"t_end": t_end, "n_grid": n_grid, "label": label, "gammas": gammas}))
+        ```
+        """) + fig + extra
+
+
+def make_tree(root: Path, chapters: dict) -> Path:
+    (root / "book").mkdir(parents=True)
+    (root / "src" / "flapping_formations").mkdir(parents=True)
+    (root / "src" / "flapping_formations" / "__init__.py").write_text("")
+    (root / "environment.lock").write_text("numpy==0.0.1\n")
+    (root / "book" / "index.md").write_text("# Scratch\n")
+    (root / "_config.yml").write_text('title: Scratch\nexecute:\n  execute_notebooks: "off"\n'
+                                      'only_build_toc_files: true\nexclude_patterns: ["_build", "*-notebooks"]\n')
+    (root / "_toc.yml").write_text("format: jb-book\nroot: index\nchapters:\n" +
+                                   "".join(f"  - file: {n}\n" for n in chapters))
+    for name, text in chapters.items():
+        (root / "book" / f"{name}.md").write_text(text)
+    return root
+
+
+def cmd(root, *args):
+    return [sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick", "--execute-only",
+            "--jobs", "1", *args]
+
+
+def env_for(root, **extra):
+    return dict(os.environ, FLAPPING_BOOK_ROOT=str(root), **extra)
+
+
+def build(root, *args, **env):
+    proc = subprocess.run(cmd(root, *args), capture_output=True, text=True, timeout=300, env=env_for(root, **env))
+    out = proc.stdout + proc.stderr
+    return proc.returncode, out, set(re.findall(r"^\[start\]\s+(\S+)", out, re.M))
+
+
+def site(root):
+    return root / "_build" / "site"
+
+
+def printed(root, name):
+    nb = nbformat.read(site(root) / f"{name}.ipynb", as_version=4)
+    text = "".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", []) if o.get("name") == "stdout")
+    return json.loads(re.search(r"params (\{.*\})", text).group(1)), nb
+
+
+def processes_of(root) -> list[int]:
+    """Living processes whose environment names this scratch tree (everything a build started)."""
+    marker = f"FLAPPING_BOOK_ROOT={root}".encode()
+    found = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit() or int(d) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{d}/environ", "rb") as fh:
+                environ = fh.read().split(b"\0")
+            with open(f"/proc/{d}/stat") as fh:
+                state = fh.read().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if marker in environ and state != "Z":
+            found.append(int(d))
+    return found
+
+
+# ---------------------------------------------------------------- item 1 and 2: interrupts
+
+@pytest.mark.parametrize("how", ["process group SIGINT (Ctrl-C)", "SIGTERM to the build"])
+def test_interrupt_keeps_the_good_page_and_leaves_no_process(tmp_path, how):
+    root = make_tree(tmp_path / "tree", {"slow": chapter("Slow", label="slowfig"), "later": chapter("Later")})
+    rc, out, _ = build(root)
+    assert rc == 0, out
+    good = (site(root) / "slow.ipynb").read_bytes()
+    good_fig = (site(root) / "figures" / "slowfig.csv").read_bytes()
+    stamps = (site(root) / "_hashes.json").read_bytes()
+
+    # a long run with other parameters, interrupted while the chapter executes
+    (root / "pids.txt").unlink()
+    proc = subprocess.Popen(cmd(root, "--only", "slow", "later", "-p", "sleep=120", "-p", "t_end=3"),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env_for(root),
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not (root / "pids.txt").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert (root / "pids.txt").exists(), "the chapter never started"
+    time.sleep(0.5)
+    if how.startswith("process group"):
+        os.killpg(proc.pid, signal.SIGINT)   # what the terminal does on Ctrl-C
+    else:
+        os.kill(proc.pid, signal.SIGTERM)
+    out, _ = proc.communicate(timeout=60)    # promptly (a hang here fails the test), not after the 120 s sleep
+    assert proc.returncode == 130, out
+    assert "[interrupted]" in out and "BUILD INTERRUPTED" in out, out
+    assert "[start]    later" not in out, out            # no new chapter started
+    time.sleep(0.5)
+    assert processes_of(root) == [], (processes_of(root), out)   # no kernel, worker or server left behind
+    # the previous good page, figure and stamps, untouched; no staging left
+    assert (site(root) / "slow.ipynb").read_bytes() == good
+    assert (site(root) / "figures" / "slowfig.csv").read_bytes() == good_fig
+    assert (site(root) / "_hashes.json").read_bytes() == stamps
+    assert not (root / "_build" / "site-staging").exists()
+    # the next plain build finds it current: nothing half-run is published as cached
+    rc, out, started = build(root)
+    assert rc == 0 and not started, out
+    assert printed(root, "slow")[0]["t_end"] == 10.0
+
+
+def test_interrupt_of_a_first_run_leaves_no_page(tmp_path):
+    root = make_tree(tmp_path / "tree", {"slow": chapter("Slow", sleep=120)})
+    proc = subprocess.Popen(cmd(root), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env_for(root), start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not (root / "pids.txt").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out
+    assert not (site(root) / "slow.ipynb").exists()
+    assert "slow" not in json.loads((site(root) / "_hashes.json").read_text()) \
+        if (site(root) / "_hashes.json").exists() else True
+    time.sleep(0.5)
+    assert processes_of(root) == []
+
+
+# ---------------------------------------------------------------- corrupt state
+
+@pytest.mark.parametrize("content", ["{not json", "[1, 2]", '{"a": 3}', '{"a": {"hash": 1}}', "\x00\xff"])
+def test_corrupt_stamps_rebuild(tmp_path, content):
+    root = make_tree(tmp_path / "tree", {"a": chapter("A")})
+    assert build(root)[0] == 0
+    (site(root) / "_hashes.json").write_text(content, errors="surrogateescape")
+    rc, out, started = build(root)
+    assert rc == 0 and started == {"a"}, out
+    assert json.loads((site(root) / "_hashes.json").read_text())["a"]["outputs"]
+    rc, out, started = build(root)
+    assert rc == 0 and not started, out
+
+
+def test_missing_or_modified_outputs_rerun_and_html_has_no_stale_figure(tmp_path):
+    root = make_tree(tmp_path / "tree", {"a": chapter("A", label="afig"), "b": chapter("B", label="bfig")})
+    rc, out, started = build(root)
+    assert rc == 0 and started == {"a", "b"}, out
+    fig = site(root) / "figures" / "afig.csv"
+
+    fig.unlink()                                           # a deleted figure
+    rc, out, started = build(root)
+    assert rc == 0 and started == {"a"} and "figures/afig.csv is missing" in out, out
+    assert fig.exists()
+
+    fig.write_text("edited\n")                             # a modified figure
+    rc, out, started = build(root)
+    assert rc == 0 and started == {"a"} and "was modified" in out, out
+    assert fig.read_text().startswith("t_end")
+
+    nbfile = site(root) / "b.ipynb"                        # a modified executed notebook
+    nbfile.write_text(nbfile.read_text().replace("params", "forged"))
+    rc, out, started = build(root)
+    assert rc == 0 and started == {"b"}, out
+    nbfile.unlink()                                        # a missing one
+    rc, out, started = build(root)
+    assert rc == 0 and started == {"b"}, out
+
+    # a chapter stops making a figure: its file goes, in the site and in the HTML
+    src = root / "book" / "a.md"
+    src.write_text(chapter("A"))
+    rc, out, started = build(root)
+    assert rc == 0 and started == {"a"} and not fig.exists(), out
+    html_build = subprocess.run([sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick"],
+                                capture_output=True, text=True, timeout=600, env=env_for(root))
+    assert html_build.returncode == 0, html_build.stdout[-3000:] + html_build.stderr[-3000:]
+    html = root / "_build" / "html"
+    assert (html / "figures" / "bfig.csv").exists() and not (html / "figures" / "afig.csv").exists()
+    (site(root) / "figures" / "bfig.csv").unlink()        # deleted after a complete build: re-run, re-copied
+    (html / "figures" / "stale.csv").write_text("old\n")
+    html_build = subprocess.run([sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick"],
+                                capture_output=True, text=True, timeout=600, env=env_for(root))
+    assert html_build.returncode == 0 and "[start]    b" in html_build.stdout, html_build.stdout[-3000:]
+    assert (html / "figures" / "bfig.csv").exists() and not (html / "figures" / "stale.csv").exists()
+
+
+# ---------------------------------------------------------------- item 4: two builds at once
+
+def test_two_builds_at_once_take_turns(tmp_path):
+    root = make_tree(tmp_path / "tree", {"a": chapter("A", sleep=2.0), "b": chapter("B", sleep=2.0)})
+    procs = [subprocess.Popen(cmd(root, "--jobs", "2"), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True, env=env_for(root)) for _ in range(2)]
+    outs = [p.communicate(timeout=300)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert sum("another build" in o and "waiting" in o for o in outs) == 1, outs
+    # the second one found the first one's pages current: each chapter ran exactly once
+    starts = sum(len(re.findall(r"^\[start\]", o, re.M)) for o in outs)
+    assert starts == 2, outs
+    stamps = json.loads((site(root) / "_hashes.json").read_text())
+    assert set(stamps) == {"a", "b"}
+    for n in ("a", "b"):
+        nbformat.read(site(root) / f"{n}.ipynb", as_version=4)   # valid JSON notebooks
+
+
+# ---------------------------------------------------------------- items 3 and 5: parameters
+
+def make(root, *args, **env):
+    """The real Makefile's recipe, pointed at the scratch tree."""
+    proc = subprocess.run(["make", "--no-print-directory", "-C", str(ROOT), *args], capture_output=True, text=True,
+                          timeout=300, env=env_for(root, **env))
+    return proc.returncode, proc.stdout + proc.stderr
+
+
+@pytest.fixture(scope="module")
+def param_tree(tmp_path_factory):
+    root = make_tree(tmp_path_factory.mktemp("params"), {"a": chapter("A", quick={"t_end": 6.0, "n_grid": 16})})
+    if not (ROOT / ".venv" / "bin" / "python").exists():
+        pytest.skip("make needs the project's .venv")
+    return root
+
+
+def test_unknown_parameter_fails_before_running_listing_the_parameters(param_tree):
+    rc, out = make(param_tree, "chapter", "NAME=a", "PARAMS=no_such_param=5", FIDELITY="quick")
+    assert rc != 0
+    assert "has no parameter 'no_such_param'" in out and "[start]" not in out, out
+    for line in ("t_end: float = 10.0", "n_grid: int = 200", "label: str = \"plain\"", "gammas: list of float"):
+        assert line in out, out
+    assert "quick_parameters" not in out.split("Its parameters")[1]
+
+
+@pytest.mark.parametrize("value, why", [("n_grid=2.5", "expected an int"), ("t_end=fast", "expected a float"),
+                                        ("gammas=3", "expected a list of float"), ("label=[1]", "expected a str"),
+                                        ("n_grid=True", "expected an int")])
+def test_wrong_type_fails_before_running(param_tree, value, why):
+    rc, out = make(param_tree, "chapter", "NAME=a", f"PARAMS={value}", FIDELITY="quick")
+    assert rc != 0 and why in out and "[start]" not in out and "Its parameters" in out, out
+
+
+def test_quotes_and_shell_syntax_reach_the_chapter_as_text(param_tree, tmp_path):
+    marker = tmp_path / "pwned"
+    nasty = f"it's'; touch {marker}; echo '$(shell touch {marker})`touch {marker}`"
+    rc, out = make(param_tree, "chapter", "NAME=a", f"PARAMS=label={nasty!r} gammas=[1, 2, 3]", FIDELITY="quick")
+    assert rc == 0, out
+    assert not marker.exists(), "a parameter value was run as shell code"
+    params, nb = printed(param_tree, "a")
+    assert params["label"] == nasty and params["gammas"] == [1.0, 2.0, 3.0]
+    assert nb.metadata["papermill"]["parameters"]["label"] == nasty
+
+
+def test_quick_values_are_declared_and_explicit_params_win(param_tree):
+    # FIDELITY=quick ... PARAMS="t_end=20" runs with 20 (and the quick grid), and says so
+    rc, out = make(param_tree, "chapter", "NAME=a", "PARAMS=t_end=20", FIDELITY="quick")
+    assert rc == 0, out
+    params, nb = printed(param_tree, "a")
+    assert params["t_end"] == 20.0 and params["n_grid"] == 16
+    recorded = nb.metadata["papermill"]["parameters"]
+    assert recorded == {"fidelity": "quick", "t_end": 20.0, "n_grid": 16}
+    rerun = next(c.source for c in nb.cells if c.cell_type == "markdown" and "Re-running" in c.source)
+    assert "| `t_end` | `20.0` (set for this build) |" in rerun and "| `n_grid` | `16` (set for this build) |" in rerun
+    # quick alone: the declared quick values; full: the defaults
+    rc, out = make(param_tree, "chapter", "NAME=a", FIDELITY="quick")
+    assert rc == 0 and printed(param_tree, "a")[0]["t_end"] == 6.0, out
+    rc, out, _ = build(param_tree, "--fidelity", "full", "--only", "a")
+    assert rc == 0 and printed(param_tree, "a")[0]["t_end"] == 10.0, out
+
+
+def test_bad_quick_values_are_a_chapter_error(tmp_path):
+    root = make_tree(tmp_path / "tree", {"a": chapter("A", quick={"t_ned": 6.0})})
+    rc, out, started = build(root)
+    assert rc == 2 and not started and "quick_parameters of book/a.md" in out and "'t_ned'" in out, out
+
+
+def test_params_text_parsing():
+    assert buildpy.parse_params_text("a=1 b=[1, 10] c=x d=1e-4 e='it''s' f=true") == \
+        {"a": 1, "b": [1, 10], "c": "x", "d": 1e-4, "e": "its", "f": True}
+    with pytest.raises(buildpy.ParameterError, match="name=value"):
+        buildpy.parse_params_text("[1, 10]")
+
+
+# ---------------------------------------------------------------- the real chapters (issue 14, item 8)
+
+NOTEBOOKS = [n for n in buildpy.chapters() if buildpy.is_notebook(n)]
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_chapters_declare_their_quick_version(name):
+    """No chapter branches on the fidelity; its quick values are declared, and valid parameters."""
+    text = (ROOT / "book" / f"{name}.md").read_text()
+    assert not re.search(r"fidelity\s*==|\bif quick\b|\bquick\s*=\s*fidelity|if quick else", text), name
+    nb = buildpy.read_source(name)
+    buildpy.check_parameters(name, nb, buildpy.quick_values(nb), "quick_parameters")
+
+
+def test_stability_quick_with_t_end_20_runs_with_20():
+    args = buildpy.argparse.Namespace(only=["stability"], param=[], params="t_end=20", params_env=None,
+                                      fidelity="quick")
+    nb, params, asked = buildpy.plan(args, buildpy.chapters())["stability"]
+    quick = buildpy.quick_values(nb)
+    assert "t_end" in quick and quick["t_end"] != 20
+    assert params["t_end"] == 20.0 and asked
+    assert all(params[k] == v for k, v in quick.items() if k != "t_end")
+    assert "| `t_end` | `20.0` (set for this build) |" in buildpy.rerun_cell_source("stability", nb, params)

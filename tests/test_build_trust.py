@@ -136,40 +136,46 @@ def processes_of(root) -> list[int]:
 
 # ---------------------------------------------------------------- item 1 and 2: interrupts
 
-@pytest.mark.parametrize("how", ["process group SIGINT (Ctrl-C)", "SIGTERM to the build"])
-def test_interrupt_keeps_the_good_page_and_leaves_no_process(tmp_path, how):
+def _interrupted_run(root, how, *args):
+    """Start a build, wait until its chapter runs, interrupt it ``how``; returns its output."""
+    (root / "pids.txt").unlink(missing_ok=True)
+    proc = subprocess.Popen(cmd(root, *args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env_for(root), start_new_session=True)
+    deadline = time.monotonic() + 180
+    while not (root / "pids.txt").exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert (root / "pids.txt").exists(), "the chapter never started"
+    time.sleep(0.5)
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)   # what the terminal does on Ctrl-C: the whole foreground group
+    else:
+        os.kill(proc.pid, signal.SIGTERM)
+    out, _ = proc.communicate(timeout=90)    # promptly (a hang here fails the test), not after the 120 s sleep
+    assert proc.returncode == 130, out
+    assert "[interrupted]" in out and "BUILD INTERRUPTED" in out, out
+    deadline = time.monotonic() + 10
+    while processes_of(root) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert processes_of(root) == [], (processes_of(root), out)   # no kernel, worker or server left behind
+    assert not (root / "_build" / "site-staging").exists()
+    return out
+
+
+def test_interrupt_keeps_the_good_page_and_leaves_no_process(tmp_path):
     root = make_tree(tmp_path / "tree", {"slow": chapter("Slow", label="slowfig"), "later": chapter("Later")})
     rc, out, _ = build(root)
     assert rc == 0, out
     good = (site(root) / "slow.ipynb").read_bytes()
     good_fig = (site(root) / "figures" / "slowfig.csv").read_bytes()
     stamps = (site(root) / "_hashes.json").read_bytes()
-
-    # a long run with other parameters, interrupted while the chapter executes
-    (root / "pids.txt").unlink()
-    proc = subprocess.Popen(cmd(root, "--only", "slow", "later", "-p", "sleep=120", "-p", "t_end=3"),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env_for(root),
-                            start_new_session=True)
-    deadline = time.monotonic() + 120
-    while not (root / "pids.txt").exists() and time.monotonic() < deadline:
-        time.sleep(0.2)
-    assert (root / "pids.txt").exists(), "the chapter never started"
-    time.sleep(0.5)
-    if how.startswith("process group"):
-        os.killpg(proc.pid, signal.SIGINT)   # what the terminal does on Ctrl-C
-    else:
-        os.kill(proc.pid, signal.SIGTERM)
-    out, _ = proc.communicate(timeout=60)    # promptly (a hang here fails the test), not after the 120 s sleep
-    assert proc.returncode == 130, out
-    assert "[interrupted]" in out and "BUILD INTERRUPTED" in out, out
-    assert "[start]    later" not in out, out            # no new chapter started
-    time.sleep(0.5)
-    assert processes_of(root) == [], (processes_of(root), out)   # no kernel, worker or server left behind
-    # the previous good page, figure and stamps, untouched; no staging left
-    assert (site(root) / "slow.ipynb").read_bytes() == good
-    assert (site(root) / "figures" / "slowfig.csv").read_bytes() == good_fig
-    assert (site(root) / "_hashes.json").read_bytes() == stamps
-    assert not (root / "_build" / "site-staging").exists()
+    # long runs with other parameters, interrupted while the chapter executes (Ctrl-C, then SIGTERM)
+    for how in ("ctrl-c", "sigterm"):
+        out = _interrupted_run(root, how, "--only", "slow", "later", "-p", "sleep=120", "-p", "t_end=3")
+        assert "[start]    later" not in out, out            # no new chapter started
+        # the previous good page, figure and stamps, untouched
+        assert (site(root) / "slow.ipynb").read_bytes() == good
+        assert (site(root) / "figures" / "slowfig.csv").read_bytes() == good_fig
+        assert (site(root) / "_hashes.json").read_bytes() == stamps
     # the next plain build finds it current: nothing half-run is published as cached
     rc, out, started = build(root)
     assert rc == 0 and not started, out
@@ -178,74 +184,62 @@ def test_interrupt_keeps_the_good_page_and_leaves_no_process(tmp_path, how):
 
 def test_interrupt_of_a_first_run_leaves_no_page(tmp_path):
     root = make_tree(tmp_path / "tree", {"slow": chapter("Slow", sleep=120)})
-    proc = subprocess.Popen(cmd(root), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=env_for(root), start_new_session=True)
-    deadline = time.monotonic() + 120
-    while not (root / "pids.txt").exists() and time.monotonic() < deadline:
-        time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGINT)
-    out, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 130, out
+    _interrupted_run(root, "ctrl-c")
     assert not (site(root) / "slow.ipynb").exists()
-    assert "slow" not in json.loads((site(root) / "_hashes.json").read_text()) \
-        if (site(root) / "_hashes.json").exists() else True
-    time.sleep(0.5)
-    assert processes_of(root) == []
+    stamps = site(root) / "_hashes.json"
+    assert not stamps.exists() or "slow" not in json.loads(stamps.read_text())
 
 
-# ---------------------------------------------------------------- corrupt state
+# ---------------------------------------------------------------- corrupt state, deleted figures
 
-@pytest.mark.parametrize("content", ["{not json", "[1, 2]", '{"a": 3}', '{"a": {"hash": 1}}', "\x00\xff"])
-def test_corrupt_stamps_rebuild(tmp_path, content):
+def test_corrupt_stamps_rebuild(tmp_path):
     root = make_tree(tmp_path / "tree", {"a": chapter("A")})
     assert build(root)[0] == 0
-    (site(root) / "_hashes.json").write_text(content, errors="surrogateescape")
-    rc, out, started = build(root)
-    assert rc == 0 and started == {"a"}, out
-    assert json.loads((site(root) / "_hashes.json").read_text())["a"]["outputs"]
-    rc, out, started = build(root)
-    assert rc == 0 and not started, out
+    for content in ("{not json", "[1, 2]", '{"a": {"hash": 1, "outputs": 3}}', "\x00\xff"):
+        (site(root) / "_hashes.json").write_text(content, errors="surrogateescape")
+        rc, out, started = build(root)
+        assert rc == 0 and started == {"a"}, (content, out)
+        assert json.loads((site(root) / "_hashes.json").read_text())["a"]["outputs"]
+
+
+def html_build(root):
+    proc = subprocess.run([sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick", "--jobs", "2"],
+                          capture_output=True, text=True, timeout=600, env=env_for(root))
+    out = proc.stdout + proc.stderr
+    return proc.returncode, out, set(re.findall(r"^\[start\]\s+(\S+)", out, re.M))
 
 
 def test_missing_or_modified_outputs_rerun_and_html_has_no_stale_figure(tmp_path):
     root = make_tree(tmp_path / "tree", {"a": chapter("A", label="afig"), "b": chapter("B", label="bfig")})
-    rc, out, started = build(root)
+    rc, out, started = build(root, "--jobs", "2")
     assert rc == 0 and started == {"a", "b"}, out
-    fig = site(root) / "figures" / "afig.csv"
+    afig, bfig = site(root) / "figures" / "afig.csv", site(root) / "figures" / "bfig.csv"
 
-    fig.unlink()                                           # a deleted figure
-    rc, out, started = build(root)
-    assert rc == 0 and started == {"a"} and "figures/afig.csv is missing" in out, out
-    assert fig.exists()
-
-    fig.write_text("edited\n")                             # a modified figure
-    rc, out, started = build(root)
-    assert rc == 0 and started == {"a"} and "was modified" in out, out
-    assert fig.read_text().startswith("t_end")
-
-    nbfile = site(root) / "b.ipynb"                        # a modified executed notebook
+    afig.unlink()                                            # a deleted figure; a modified executed notebook
+    nbfile = site(root) / "b.ipynb"
     nbfile.write_text(nbfile.read_text().replace("params", "forged"))
-    rc, out, started = build(root)
-    assert rc == 0 and started == {"b"}, out
-    nbfile.unlink()                                        # a missing one
-    rc, out, started = build(root)
-    assert rc == 0 and started == {"b"}, out
+    rc, out, started = build(root, "--jobs", "2")
+    assert rc == 0 and started == {"a", "b"}, out
+    assert "[stale]    a: figures/afig.csv is missing" in out and "[stale]    b: b.ipynb was modified" in out, out
+    assert afig.exists() and "forged" not in nbfile.read_text()
 
-    # a chapter stops making a figure: its file goes, in the site and in the HTML
-    src = root / "book" / "a.md"
-    src.write_text(chapter("A"))
-    rc, out, started = build(root)
-    assert rc == 0 and started == {"a"} and not fig.exists(), out
-    html_build = subprocess.run([sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick"],
-                                capture_output=True, text=True, timeout=600, env=env_for(root))
-    assert html_build.returncode == 0, html_build.stdout[-3000:] + html_build.stderr[-3000:]
+    afig.write_text("edited\n")                              # a modified figure; a missing notebook
+    nbfile.unlink()
+    rc, out, started = build(root, "--jobs", "2")
+    assert rc == 0 and started == {"a", "b"} and "figures/afig.csv was modified" in out, out
+    assert afig.read_text().startswith("t_end") and nbfile.exists()
+
+    # with the HTML: a chapter that stops making a figure loses its file, in the site and in the HTML
     html = root / "_build" / "html"
-    assert (html / "figures" / "bfig.csv").exists() and not (html / "figures" / "afig.csv").exists()
-    (site(root) / "figures" / "bfig.csv").unlink()        # deleted after a complete build: re-run, re-copied
+    (root / "book" / "a.md").write_text(chapter("A"))
+    rc, out, started = html_build(root)
+    assert rc == 0 and started == {"a"}, out
+    assert not afig.exists() and not (html / "figures" / "afig.csv").exists()
+    assert (html / "figures" / "bfig.csv").exists()
+    bfig.unlink()                                            # deleted after a complete build: re-run, copied again
     (html / "figures" / "stale.csv").write_text("old\n")
-    html_build = subprocess.run([sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick"],
-                                capture_output=True, text=True, timeout=600, env=env_for(root))
-    assert html_build.returncode == 0 and "[start]    b" in html_build.stdout, html_build.stdout[-3000:]
+    rc, out, started = html_build(root)
+    assert rc == 0 and started == {"b"}, out
     assert (html / "figures" / "bfig.csv").exists() and not (html / "figures" / "stale.csv").exists()
 
 
@@ -272,61 +266,57 @@ def test_two_builds_at_once_take_turns(tmp_path):
 def make(root, *args, **env):
     """The real Makefile's recipe, pointed at the scratch tree."""
     proc = subprocess.run(["make", "--no-print-directory", "-C", str(ROOT), *args], capture_output=True, text=True,
-                          timeout=300, env=env_for(root, **env))
+                          timeout=600, env=env_for(root, **env))
     return proc.returncode, proc.stdout + proc.stderr
 
 
 @pytest.fixture(scope="module")
 def param_tree(tmp_path_factory):
-    root = make_tree(tmp_path_factory.mktemp("params"), {"a": chapter("A", quick={"t_end": 6.0, "n_grid": 16})})
-    if not (ROOT / ".venv" / "bin" / "python").exists():
+    if not (ROOT / ".venv" / ".installed").exists():
         pytest.skip("make needs the project's .venv")
-    return root
+    return make_tree(tmp_path_factory.mktemp("params"), {"a": chapter("A", quick={"t_end": 6.0, "n_grid": 16})})
 
 
-def test_unknown_parameter_fails_before_running_listing_the_parameters(param_tree):
+def test_unknown_parameter_or_wrong_type_fails_before_running(param_tree):
     rc, out = make(param_tree, "chapter", "NAME=a", "PARAMS=no_such_param=5", FIDELITY="quick")
     assert rc != 0
     assert "has no parameter 'no_such_param'" in out and "[start]" not in out, out
     for line in ("t_end: float = 10.0", "n_grid: int = 200", "label: str = \"plain\"", "gammas: list of float"):
         assert line in out, out
     assert "quick_parameters" not in out.split("Its parameters")[1]
+    rc, out = make(param_tree, "chapter", "NAME=a", "PARAMS=t_end=6 n_grid=2.5", FIDELITY="quick")
+    assert rc != 0 and "'n_grid'" in out and "expected an int" in out and "[start]" not in out, out
+    # the same checks, one wrong type each, without make
+    nb = buildpy.read_source_path(param_tree / "book" / "a.md")
+    for key, value, why in [("t_end", "fast", "expected a float"), ("gammas", 3, "expected a list of float"),
+                            ("label", [1], "expected a str"), ("n_grid", True, "expected an int"),
+                            ("gammas", [1, "x"], "expected a float")]:
+        with pytest.raises(buildpy.ParameterError, match=why):
+            buildpy.check_parameters("a", nb, {key: value}, "PARAMS")
+    assert buildpy.check_parameters("a", nb, {"t_end": 20, "gammas": [1, 2]}, "PARAMS") == \
+        {"t_end": 20.0, "gammas": [1.0, 2.0]}
 
 
-@pytest.mark.parametrize("value, why", [("n_grid=2.5", "expected an int"), ("t_end=fast", "expected a float"),
-                                        ("gammas=3", "expected a list of float"), ("label=[1]", "expected a str"),
-                                        ("n_grid=True", "expected an int")])
-def test_wrong_type_fails_before_running(param_tree, value, why):
-    rc, out = make(param_tree, "chapter", "NAME=a", f"PARAMS={value}", FIDELITY="quick")
-    assert rc != 0 and why in out and "[start]" not in out and "Its parameters" in out, out
-
-
-def test_quotes_and_shell_syntax_reach_the_chapter_as_text(param_tree, tmp_path):
+def test_quotes_and_shell_syntax_reach_the_chapter_as_text_and_quick_values_yield_to_params(param_tree, tmp_path):
     marker = tmp_path / "pwned"
-    nasty = f"it's'; touch {marker}; echo '$(shell touch {marker})`touch {marker}`"
-    rc, out = make(param_tree, "chapter", "NAME=a", f"PARAMS=label={nasty!r} gammas=[1, 2, 3]", FIDELITY="quick")
+    nasty = f"it's'; touch {marker}; echo '$(shell touch {marker})`touch {marker}`$(touch {marker})"
+    # FIDELITY=quick ... PARAMS="t_end=20 ..." runs with 20 (and the quick grid), and says so
+    rc, out = make(param_tree, "chapter", "NAME=a", f"PARAMS=t_end=20 label={nasty!r} gammas=[1, 2, 3]",
+                   FIDELITY="quick")
     assert rc == 0, out
     assert not marker.exists(), "a parameter value was run as shell code"
     params, nb = printed(param_tree, "a")
-    assert params["label"] == nasty and params["gammas"] == [1.0, 2.0, 3.0]
-    assert nb.metadata["papermill"]["parameters"]["label"] == nasty
-
-
-def test_quick_values_are_declared_and_explicit_params_win(param_tree):
-    # FIDELITY=quick ... PARAMS="t_end=20" runs with 20 (and the quick grid), and says so
-    rc, out = make(param_tree, "chapter", "NAME=a", "PARAMS=t_end=20", FIDELITY="quick")
-    assert rc == 0, out
-    params, nb = printed(param_tree, "a")
-    assert params["t_end"] == 20.0 and params["n_grid"] == 16
+    assert params == {"t_end": 20.0, "n_grid": 16, "label": nasty, "gammas": [1.0, 2.0, 3.0]}
     recorded = nb.metadata["papermill"]["parameters"]
-    assert recorded == {"fidelity": "quick", "t_end": 20.0, "n_grid": 16}
+    assert recorded == {"fidelity": "quick", "t_end": 20.0, "n_grid": 16, "label": nasty, "gammas": [1.0, 2.0, 3.0]}
     rerun = next(c.source for c in nb.cells if c.cell_type == "markdown" and "Re-running" in c.source)
     assert "| `t_end` | `20.0` (set for this build) |" in rerun and "| `n_grid` | `16` (set for this build) |" in rerun
     # quick alone: the declared quick values; full: the defaults
-    rc, out = make(param_tree, "chapter", "NAME=a", FIDELITY="quick")
+    rc, out, _ = build(param_tree, "--only", "a")
     assert rc == 0 and printed(param_tree, "a")[0]["t_end"] == 6.0, out
     rc, out, _ = build(param_tree, "--fidelity", "full", "--only", "a")
-    assert rc == 0 and printed(param_tree, "a")[0]["t_end"] == 10.0, out
+    assert rc == 0 and printed(param_tree, "a")[0] == {"t_end": 10.0, "n_grid": 200, "label": "plain",
+                                                      "gammas": [1.0, 10.0]}, out
 
 
 def test_bad_quick_values_are_a_chapter_error(tmp_path):

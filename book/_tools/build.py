@@ -391,8 +391,12 @@ downloaded notebook in Jupyter and editing its first cell works as well.
 # ------------------------------------------------------------------ conversion
 
 def read_source(name: str):
+    return read_source_path(BOOK / f"{name}.md")
+
+
+def read_source_path(path: Path):
     import jupytext
-    return jupytext.read(BOOK / f"{name}.md")
+    return jupytext.read(path)
 
 
 def convert(name: str, dest: Path, params: dict | None = None, nb=None) -> Path:

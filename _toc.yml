@@ -27,6 +27,7 @@ parts:
     numbered: true
     chapters:
       - file: errata
+      - file: reproduction
   - caption: Reference
     chapters:
       - file: api

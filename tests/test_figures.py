@@ -57,7 +57,7 @@ def test_png_and_pdf_carry_the_same_metadata(out):
     prov = figures.save_figure(fig, "demo", functions=["solve_leader"], params=params,
                                data={"t": t, "V": np.cos(2 * np.pi * t)})
     meta = json.loads(Image.open(out / "demo.png").info["Description"])
-    assert meta["min_font_pt"] == pytest.approx(9.5) and meta.pop("width_in") == 4.0  # tick labels, apply_style()
+    assert meta["min_font_pt"] == pytest.approx(10.5) and meta.pop("width_in") == 4.0  # tick labels, apply_style()
     meta_rest = {k: v for k, v in meta.items() if k != "min_font_pt"}
     assert meta_rest == {"label": "demo", "functions": ["solve_leader"], "revision": "abc1234",
                          "parameters": {"gamma": 1.0, "d": [0.3, 0.6], "note": "a (b) c"}}
@@ -205,3 +205,33 @@ def test_bad_formats_are_refused_with_the_allowed_values(out, monkeypatch, bad):
     with pytest.raises(ValueError, match="formats must be"):
         figures.save_figure(fig, "x", functions=["f"], params={}, formats=("pdf",))
     plt.close(fig)
+
+
+def test_perturbed_gaps_fits_the_column_and_keeps_every_run(monkeypatch, out):
+    """Figure numerical_stability's layout: blocks of 3 panels per gamma, at most 10 inches wide,
+    every run's gap in the data; bad input named."""
+    from types import SimpleNamespace
+
+    from flapping_formations import plots
+    t = np.linspace(0, 1, 5)
+    d = np.repeat([0.1, 0.2, 0.3, 0.4], 4)
+
+    def runs(scale):
+        return SimpleNamespace(t=t, d=d, sigma=np.tile([1, 1, -1, -1], 4), epsilon=np.tile([1e-4, -1e-4], 8),
+                               gap=scale * np.outer(d, np.ones_like(t)))
+    plot = plots.perturbed_gaps({1.0: runs(1.0), 10.0: runs(2.0)})
+    fig = plot.figure
+    assert fig.get_figwidth() <= plots.PAGE_WIDTH_IN
+    visible = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(visible) == 8 and len(fig.axes) == 12          # 2 gammas x 2 rows x 3 columns, 4 unused
+    assert len(plot.data) == 1 + 2 * 16 and figures.min_font_size(fig) >= 9
+    with pytest.raises(ValueError, match="share their separations"):
+        bad = runs(1.0)
+        bad.d = d + 0.01
+        plots.perturbed_gaps({1.0: runs(1.0), 10.0: bad})
+    with pytest.raises(ValueError, match="ncols"):
+        plots.perturbed_gaps({1.0: runs(1.0)}, ncols=0)
+    with pytest.raises(ValueError, match="at least one"):
+        plots.perturbed_gaps({})
+    with pytest.raises(ValueError, match="data must not be given"):
+        figures.publish(plot, "x", "T.", functions=[plots.perturbed_gaps], params={}, data={"a": [1]})

@@ -20,6 +20,7 @@ _EXPORTS = {
     "symbolic": None,
     "errata": None,
     "figures": None,
+    "plots": None,
     "SeparationFlapping": "separation",
     "separation_flapping": "separation",
     "limit_flapping": "separation",

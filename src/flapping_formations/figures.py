@@ -45,11 +45,15 @@ def revision() -> str:
 
 
 def apply_style():
-    """Matplotlib settings for legible figures (sizes in points at the printed width)."""
+    """Matplotlib settings for legible figures (sizes in points at the printed width).
+
+    The smallest text is 10.5 pt: in a figure 11 inches wide shown at the book's column
+    width (about 750 CSS px) it is 10 CSS px, above the 9 px the browser test requires.
+    """
     import matplotlib as mpl
     mpl.rcParams.update({
-        "figure.dpi": 110, "savefig.dpi": 160, "font.size": 11, "axes.titlesize": 11,
-        "axes.labelsize": 11, "legend.fontsize": 9, "xtick.labelsize": 9.5, "ytick.labelsize": 9.5,
+        "figure.dpi": 110, "savefig.dpi": 160, "font.size": 12, "axes.titlesize": 11.5,
+        "axes.labelsize": 12, "legend.fontsize": 10.5, "xtick.labelsize": 10.5, "ytick.labelsize": 10.5,
         "lines.linewidth": 1.5, "axes.grid": True, "grid.alpha": 0.25, "figure.constrained_layout.use": True,
         "mathtext.fontset": "cm",
     })
@@ -116,7 +120,8 @@ def equation(lhs: str, expr, *, latex=None, width: int = 60, before: str = "", a
     MathJax does not break long formulas, so a SymPy sum whose LaTeX would print wider than
     about ``width`` characters is broken after its top-level ``+``/``-`` signs into aligned
     lines.  ``latex`` prints one term (default :func:`sympy.latex`); ``before``/``after`` wrap
-    the right-hand side (use ``\Big[``/``\Big]`` rather than ``\left``/``ight``, which cannot
+    the right-hand side (use ``\Big[``/``\Big]`` rather than ``\left``/``
+ight``, which cannot
     span lines).  Returns an :class:`IPython.display.Math`.
     """
     import sympy as sp
@@ -283,7 +288,7 @@ def schematic():
     ax.text(3.0, 0.72, r"wake $W_1(x,t)=V_1(t_x)\,e^{-(t-t_x)/\chi}$,  $X_1(t_x)=x$", fontsize=11, ha="center")
     ax.annotate("", xy=(0.6, -0.55), xytext=(7.2, -0.55),
                 arrowprops=dict(arrowstyle="->", color="0.4"))
-    ax.text(3.9, -0.72, "older wake: more decayed", ha="center", fontsize=9.5, color="0.3")
+    ax.text(3.9, -0.72, "older wake: more decayed", ha="center", fontsize=10.5, color="0.3")
     ax.text(-0.2, 0.9, "(a)", fontsize=12, fontweight="bold")
 
     # (b) one-way interaction: the follower meets the leader's wake at X2
@@ -406,7 +411,8 @@ def publish(fig, label: str, caption: str, *, functions, params: dict, data: dic
 
     Parameters
     ----------
-    fig : matplotlib.figure.Figure
+    fig : matplotlib.figure.Figure or flapping_formations.plots.Plot
+        A plot of :mod:`flapping_formations.plots` brings its data (then ``data`` is not given).
     label : str
         The paper's LaTeX label for a figure of the paper, else a new name (file stem, figure name).
     caption : str
@@ -419,6 +425,11 @@ def publish(fig, label: str, caption: str, *, functions, params: dict, data: dic
     import matplotlib.pyplot as plt
     from IPython.display import display
 
+    from .plots import Plot
+    if isinstance(fig, Plot):
+        if data is not None:
+            raise ValueError("data must not be given with a Plot: the Plot carries the data it shows")
+        fig, data = fig.figure, fig.data
     if isinstance(functions, (str, bytes)) or any(isinstance(f, str) for f in functions):
         raise ValueError(f"functions must be the package's callables or modules, not names; got {functions!r}")
     names = [public_name(f) for f in functions]

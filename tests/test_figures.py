@@ -158,6 +158,7 @@ def test_every_public_name_resolves_from_the_package():
     import importlib
     import inspect
     import pkgutil
+    import pydoc
 
     import flapping_formations as ff
     n = 0
@@ -172,10 +173,7 @@ def test_every_public_name_resolves_from_the_package():
             targets = [obj] + [m for k, m in vars(obj).items() if inspect.isclass(obj) and not k.startswith("_")
                                and inspect.isfunction(m)]
             for target in targets:
-                found = ff
-                for part in figures.public_name(target).split("."):
-                    found = getattr(found, part) if hasattr(found, part) else \
-                        importlib.import_module(f"{found.__name__}.{part}")
+                found = pydoc.locate(f"flapping_formations.{figures.public_name(target)}")   # import path, then attributes
                 assert getattr(found, "__func__", found) is target, figures.public_name(target)
                 n += 1
     assert n > 50

@@ -331,8 +331,9 @@ def public_name(obj) -> str:
     """The name a caption prints for ``obj`` (a function, class, method or module of the package).
 
     ``flapping_formations.<name>`` for what the package exports at its top level (``solve_leader``,
-    ``Leader.U_fourier``), else the dotted path below the package (``stability.block_sweep``,
-    ``asymptotics.U_first``).  Raises ``ValueError`` for anything outside the package.
+    ``Leader.U_fourier``), else the shortest dotted path that re-exports it (``errata.Finding``) or
+    its module's path (``stability.block_sweep``, ``asymptotics.U_first``).  Raises ``ValueError``
+    for anything outside the package.
     """
     import importlib
     import inspect
@@ -346,8 +347,16 @@ def public_name(obj) -> str:
     if not mod or not (mod == pkg.__name__ or mod.startswith(pkg.__name__ + ".")) or "<" in (qual or ""):
         raise ValueError(f"functions must be functions, classes or modules of {pkg.__name__}; got {obj!r}")
     head = qual.split(".")[0] if qual else ""
-    if head and head in pkg.__all__ and getattr(pkg, head) is importlib.import_module(mod).__dict__.get(head):
-        return qual
+    own = importlib.import_module(mod).__dict__.get(head) if head else None
+    parts = mod.split(".")
+    for i in range(1, len(parts)):   # the shortest path that re-exports it: the package, then subpackages
+        parent = ".".join(parts[:i])
+        pmod = importlib.import_module(parent)
+        exported = getattr(pmod, head, None) if parent == pkg.__name__ and head in pkg.__all__ else \
+            pmod.__dict__.get(head)
+        if own is not None and exported is own:
+            rel = parent[len(pkg.__name__) + 1:]
+            return f"{rel}.{qual}" if rel else qual
     rel = mod[len(pkg.__name__) + 1:]
     if not qual:
         return rel

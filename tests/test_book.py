@@ -89,6 +89,11 @@ def test_mathjax3_served_locally(book, toc):
     for name in toc:
         srcs = [s.get("src", "").split("?")[0] for s in _soup(book, name).find_all("script")]
         assert "_static/mathjax/tex-chtml.js" in srcs, (name, srcs)
+    # only the component the pages load (and what it fetches) is shipped
+    mj = book.html / "_static" / "mathjax"
+    assert sorted(p.name for p in mj.glob("*.js")) == ["tex-chtml.js"]
+    assert not (mj / "sre").exists() and not (mj / "output" / "svg").exists()
+    assert sum(f.stat().st_size for f in mj.rglob("*") if f.is_file()) < 4e6
 
 
 def test_download_button_offers_the_executed_notebook(book, toc):
@@ -116,19 +121,42 @@ def _saved_labels(book, name):
     return figindex.SAVE_FIGURE.findall((book.root / "book" / f"{name}.md").read_text())
 
 
-def test_captions_name_functions_and_parameters(book, toc):
-    n = 0
+def test_figures_are_numbered_and_link_code_and_data(book, toc):
+    """Every figure a chapter publishes is a numbered figure element ("Figure k", k = 1, 2, ... in
+    reading order; "(paper Fig. N)" first when it rebuilds one of the paper's, N from the LaTeX
+    source), whose caption links each function to the API page and each file to its download;
+    the code that made it is on the page behind a toggle (hide-input), not removed."""
+    import paper
+    from docutils.nodes import make_id
+    paper_numbers = {k[len("fig:"):]: v for k, v in paper.numbering().figures.items()}
+    api = _soup(book, "api")
+    api_ids = {t["id"] for t in api.find_all(id=True)}
+    k = 0
     for name in toc:
-        text = _soup(book, name).get_text(" ")
-        text = re.sub(r"\s+", " ", text)
+        soup = _soup(book, name)
         for label in _saved_labels(book, name):
-            m = re.search(rf"Figure {re.escape(label)} \.(.*?)Files: figures/{re.escape(label)}\.png", text)
-            assert m, f"{name}: no caption for figure {label}"
-            cap = m.group(1)
-            assert "Computed with flapping_formations." in cap and "parameters:" in cap, (label, cap)
-            assert "source revision" in cap, (label, cap)
-            n += 1
-    assert n > 0
+            k += 1
+            fig = soup.find(id=make_id(label))
+            assert fig is not None and fig.name == "figure", (name, label)
+            cap = fig.find("figcaption")
+            assert cap.find(class_="caption-number").get_text(strip=True) == f"Figure {k}", (label, k)
+            text = re.sub(r"\s+", " ", cap.get_text(" "))
+            if label in paper_numbers:
+                assert f"(paper Fig. {paper_numbers[label]})" in text, (label, text[:120])
+            funcs = [a for a in cap.find_all("a") if "api.html#" in a.get("href", "")]
+            assert funcs, f"{label}: caption links no function to the API page"
+            for a in funcs:
+                assert a["href"].split("#", 1)[1] in api_ids, (label, a["href"])
+                assert a.get_text(strip=True).startswith("flapping_formations."), (label, a.get_text())
+            downloads = {a.get_text(strip=True): a["href"] for a in cap.find_all("a", class_="download")}
+            assert "PNG" in downloads and (label == "modelSchem" or "CSV" in downloads), (label, downloads)
+            for href in downloads.values():
+                assert (book.html / href).exists(), (label, href)
+            assert "parameters:" in text and "source revision" in text, (label, text[:200])
+            cell = fig.find_parent(class_="cell")
+            assert cell is not None and "tag_hide-input" in cell.get("class", []), (name, label)
+            assert cell.find(class_="cell_input") is not None and "figures.publish(" in cell.get_text(), label
+    assert k == len([lab for n in toc for lab in _saved_labels(book, n)]) and k > 14
 
 
 def test_figure_files_carry_parameters_and_revision(book, toc):

@@ -181,7 +181,29 @@ def resolve_reexports(app, env, node, contnode):
     return None
 
 
+# MathJax 3 as sphinx-mathjax-offline copies it (24 MB) holds every combined component; the pages
+# load tex-chtml.js, which fetches only TeX extensions (autoload), the CHTML fonts and, from its
+# menu, the accessibility and menu modules.  Everything else is removed from the built site.
+MATHJAX_KEEP = ("tex-chtml.js", "input/tex/", "output/chtml/fonts/", "a11y/", "ui/")
+
+
+def prune_mathjax(app, exc):
+    from pathlib import Path
+    if exc is not None or app.builder.format != "html":
+        return
+    root = Path(app.outdir) / "_static" / "mathjax"
+    if not root.is_dir():
+        return
+    for f in sorted(root.rglob("*"), reverse=True):
+        rel = f.relative_to(root).as_posix()
+        if f.is_file() and not rel.startswith(MATHJAX_KEEP):
+            f.unlink()
+        elif f.is_dir() and not any(f.iterdir()):
+            f.rmdir()
+
+
 def setup(app):
+    app.connect("build-finished", prune_mathjax)
     app.connect("missing-reference", resolve_reexports)
     app.add_role("paper", paper_role)
     app.add_transform(PaperFigureCaptions)

@@ -135,10 +135,10 @@ def test_incremental_build(tree):
     assert stamps["beta"] == stamp_before and "alpha" in stamps
     assert (tree / "_build" / "site" / "beta.ipynb").read_bytes() == before
     assert (tree / "_build" / "failed" / "beta.ipynb").exists()      # the failed run, for reading the error
-    # ... and runs again once fixed
-    (tree / "src" / "flapping_formations" / "b.py").write_text("VALUE = 100\n")
+    # ... and runs again once fixed (to a new value; back to the old one, the kept page is current)
+    (tree / "src" / "flapping_formations" / "b.py").write_text("VALUE = 101\n")
     started, cached, out, rc = build(tree)
-    assert rc == 0 and started == {"beta"}, out
+    assert rc == 0 and started == {"beta"} and printed_value(tree, "beta") == 303, out
 
 
 def test_package_import_is_lazy():

@@ -66,10 +66,26 @@ def test_cached_derivations_and_functions_equal_the_fresh_ones(tmp_path):
     assert not any(v[2].startswith("<flapping_formations.symbolic.numeric") for v in cold["values"].values())
 
 
+SMALL = textwrap.dedent("""
+    import json, sys
+    import sympy as sp
+    from flapping_formations import symbolic
+    from flapping_formations.symbolic import solo
+    forms = sp.srepr(solo.kinematics()["t2"])
+    name = sorted(solo.derived())[0]
+    rec = symbolic.derived(name)
+    f = symbolic.numeric(name)
+    x = [2 if a.is_integer else 0.7 for a in rec.args]
+    json.dump({"forms": forms, "value": complex(f(*x)).real, "origin": f.__code__.co_filename}, sys.stdout)
+""")
+
+
 def test_tampered_entries_are_never_used(tmp_path):
     """Every stored entry edited (code injected into the lambdified source, pickles altered): none is used."""
-    cold = _run(tmp_path)
+    cold = _run(tmp_path, SMALL)
+    assert _run(tmp_path, SMALL)["origin"].startswith("<flapping_formations.symbolic.numeric")   # read when sound
     marker = tmp_path / "executed"
+    n_numeric = 0
     for obj in (tmp_path / "objects").iterdir():
         data = obj.read_bytes()
         head, payload = data.split(b"\n", 1)
@@ -77,13 +93,15 @@ def test_tampered_entries_are_never_used(tmp_path):
             meta = json.loads(payload)
             meta["source"] = f"open({str(marker)!r}, 'w').close()\n" + meta["source"]
             payload = json.dumps(meta).encode()
+            n_numeric += 1
         else:
             payload = payload[:-1] + bytes([payload[-1] ^ 1])
         obj.write_bytes(head + b"\n" + payload)
-    warm = _run(tmp_path)
+    assert n_numeric >= 1
+    warm = _run(tmp_path, SMALL)
     assert not marker.exists(), "an unverified cache file was executed"
-    assert warm["forms"] == cold["forms"]
-    assert not any(v[2].startswith("<flapping_formations.symbolic.numeric") for v in warm["values"].values())
+    assert warm["forms"] == cold["forms"] and warm["value"] == cold["value"]
+    assert not warm["origin"].startswith("<flapping_formations.symbolic.numeric")   # lambdified afresh
 
 
 def test_cache_verification_unit(tmp_path, monkeypatch):

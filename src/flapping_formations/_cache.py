@@ -79,9 +79,12 @@ def load(kind: str, k: str) -> bytes | None:
         data = (root / "objects" / digest).read_bytes()
     except (OSError, ValueError):
         return None
-    head = _header(kind, k)
-    if hashlib.sha256(data).hexdigest() != digest or not data.startswith(head):
+    if hashlib.sha256(data).hexdigest() != digest:   # damaged entry
         _discard(ref, root / "objects" / digest)
+        return None
+    head = _header(kind, k)
+    if not data.startswith(head):                     # a sound entry, but for another key
+        _discard(ref)
         return None
     return data[len(head):]
 

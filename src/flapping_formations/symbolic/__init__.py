@@ -42,7 +42,7 @@ Cc = sp.Symbol("C", real=True)
 x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
-_SUBMODULES = ("solo", "separation", "stability")
+_SUBMODULES = ("solo", "separation", "stability", "chains")
 CACHE_ENV = "FLAPPING_FORMATIONS_SYMBOLIC_CACHE"
 
 

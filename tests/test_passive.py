@@ -64,6 +64,21 @@ def test_harmonic_transfer_constant_coefficients():
     assert abs(numeric("chain_peak_gain")(k, c) - np.max(numeric("chain_gain")(np.linspace(0.01, 6, 200001), k, c))) < 1e-8
 
 
+def test_derived_stiffness_matches_model_linearisation(lattice):
+    # SymPy's k(t) against the model layer's Floquet block coefficient F: k = -gamma F
+    from flapping_formations import passive as p
+    k, c, lag = p._orbit_coefficients(lattice, 3)
+    M = lattice.steps_per_period
+    tg = np.arange(M) / M
+    s = tg - lag
+    m = lattice.leader.model
+    up = np.full(M, 1)
+    B = lattice.flapping(np.full(M, 2), tg) - lattice.flapping(up, s) * np.exp(-lag)
+    F = m.block_coefficient(B, lattice.flapping(up, s), lattice.flapping.derivative(up, s), lag,
+                            lattice.speed(up, s), m.kernel(1.0))
+    assert np.max(np.abs(k + lattice.gamma * F)) < 1e-10 * np.max(np.abs(k))
+
+
 def test_wave_transfer_translation_neutral(lattice):
     wt = pv.wave_transfer(lattice, 4, omega=np.linspace(0.1, np.pi, 30))
     assert wt.translation_check < 1e-12 and wt.rho_max > 1 and wt.k_mean > 0

@@ -6,7 +6,7 @@ delay form of the model (the paper's eq. for :math:`(X_n,U_n,t_n)`),
 
 .. math::
     \dot X_n=U_n,\qquad
-    \dot U_n=\gamma\big(2B_n^2-U_n^{3/2}\big),\quad
+    \dot U_n=\gamma_n\big(T(B_n)-D(U_n)\big),\quad
     B_n=V_n(t)-V_{n-1}(t_n)e^{-(t-t_n)/\chi},\qquad
     \dot t_n=\frac{U_n(t)}{U_{n-1}(t_n)},
 
@@ -130,6 +130,8 @@ class Lattice:
         Closing error of each shooting.
     kind : str
         ``"passive"`` or ``"separation"``.
+    gammas : ndarray, shape (N,)
+        :math:`\gamma_n` of every flyer (from the leader's model).
     """
 
     gamma: float
@@ -146,6 +148,7 @@ class Lattice:
     multipliers: np.ndarray
     residual: np.ndarray
     kind: str
+    gammas: np.ndarray
     flapping: object = field(repr=False)
     leader: Leader = field(repr=False)
 
@@ -171,16 +174,17 @@ class Lattice:
         return np.max(np.abs(self.multipliers[1:]), axis=1)
 
 
-def _rk4_period(gamma, chi, M, a_own, a_up, up, tau0, U0):
+def _rk4_period(accel, M, a_own, a_up, up, tau0, U0):
     """One period of a follower in (tau, U) behind the periodic upstream table ``up``, in plain floats.
 
-    ``up = (P, U, dU, Ubar)`` as Python lists on the grid k/M.  Returns node lists of tau, U, dU
-    (length M + 1) and the end state.
+    ``accel(U, V_n, V_up, lag)`` is the model's scalar follower acceleration
+    (:meth:`flapping_formations.model.Model.scalar_follower`); ``up = (P, U, dU, Ubar)`` as
+    Python lists on the grid k/M.  Returns node lists of tau, U, dU (length M + 1).
     """
     h = 1.0 / M
     Pl, Ul, dUl, Ub = up
     twopi = 2 * math.pi
-    exp, cos, floor, sqrt = math.exp, math.cos, math.floor, math.sqrt
+    cos, floor = math.cos, math.floor
 
     def rhs(t, tau, U):
         x = (tau - floor(tau)) * M
@@ -193,8 +197,7 @@ def _rk4_period(gamma, chi, M, a_own, a_up, up, tau0, U0):
         f3 = f2 * f
         Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
                + (f3 - f2) * h * dUl[j1])
-        B = a_own * cos(twopi * t) - a_up * cos(twopi * tau) * exp(-(t - tau) / chi)
-        return U / Uup, gamma * (2 * B * B - U * sqrt(abs(U)))
+        return U / Uup, accel(U, a_own * cos(twopi * t), a_up * cos(twopi * tau), t - tau)
 
     tau, U = float(tau0), float(U0)
     T, Us, dUs = [0.0] * (M + 1), [0.0] * (M + 1), [0.0] * (M + 1)
@@ -233,12 +236,13 @@ def _leader_rows(leader, M):
     return leader.X(tg) - leader.mean_speed * tg, leader.U(tg), leader.dU(tg)
 
 
-def _averaged_spacing(chi, sign):
+def _averaged_spacing(model, chi, sign):
     """Smallest delay whose period-mean interaction thrust vanishes with a restoring slope (numerical)."""
     t = (np.arange(256) + 0.5) / 256
     D = np.linspace(1e-3, 3.0, 3000)
-    B = sign * np.cos(2 * np.pi * t)[None] - np.cos(2 * np.pi * (t[None] - D[:, None])) * np.exp(-D[:, None] / chi)
-    f = np.mean(2 * B * B, axis=1) - 1.0          # mean thrust minus the solo flyer's
+    B = sign * np.cos(2 * np.pi * t)[None] - np.cos(2 * np.pi * (t[None] - D[:, None])) * model.kernel(chi)(D)[:, None]
+    solo = np.mean(model.thrust(np.cos(2 * np.pi * t)))
+    f = np.mean(model.thrust(B), axis=1) - solo   # mean thrust minus the solo flyer's
     idx = np.flatnonzero((f[:-1] > 0) & (f[1:] <= 0) | (f[:-1] < 0) & (f[1:] >= 0))
     for i in idx:
         if f[i + 1] > f[i]:                        # more thrust when further back: restoring
@@ -282,9 +286,12 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
         raise ValueError(f"amplitudes must be N = {N} values +1 or -1; got {amplitudes!r}")
     flap = _Cosines(a)
     if d_guess is None:
-        d_guess = _averaged_spacing(chi, a[1] * a[0])
+        d_guess = _averaged_spacing(leader.model, chi, a[1] * a[0])
     d_guess = positive("d_guess", d_guess)
     g, Ub = leader.gamma, leader.mean_speed
+    model = leader.model
+    gam = model.gammas(N)                  # per-flyer gamma if the model has one
+    kernel = model.kernel(chi)
     P, U, dU = (np.zeros((N, M)) for _ in range(3))
     lag, gap = np.zeros((N, M)), np.zeros((N, M))
     mult = np.zeros((N, 2), complex)
@@ -301,15 +308,16 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
             res[n], mult[n] = res[n - 1], mult[n - 1]
             continue
         up = (P[n - 1].tolist(), U[n - 1].tolist(), dU[n - 1].tolist(), Ub)
+        accel = model.scalar_follower(float(gam[n]), kernel)
         z = guess.copy()
         J = None
         for it in range(30):
-            base = _rk4_period(g, chi, M, a[n], a[n - 1], up, z[0], z[1])
+            base = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1])
             r = np.array([base[0][M] - z[0] - 1.0, base[1][M] - z[1]])
             if np.max(np.abs(r)) < tol and J is not None:
                 break
-            p1 = _rk4_period(g, chi, M, a[n], a[n - 1], up, z[0] + eps, z[1])
-            p2 = _rk4_period(g, chi, M, a[n], a[n - 1], up, z[0], z[1] + eps)
+            p1 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0] + eps, z[1])
+            p2 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1] + eps)
             J = np.array([[p1[0][M] - eps - base[0][M], p2[0][M] - base[0][M]],
                           [p1[1][M] - base[1][M], p2[1][M] - eps - base[1][M]]]) / eps
             if np.max(np.abs(r)) < tol:
@@ -329,9 +337,9 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
             converged_at = n
         guess = np.array([tau[0], Un[0]])
     mean_gap = gap.mean(axis=1)
-    for arr in (P, U, dU, lag, gap, mean_gap, mult, res):
+    for arr in (P, U, dU, lag, gap, mean_gap, mult, res, gam):
         arr.setflags(write=False)
-    return Lattice(g, chi, N, M, Ub, P, U, dU, lag, gap, mean_gap, mult, res, "passive", flap, leader)
+    return Lattice(g, chi, N, M, Ub, P, U, dU, lag, gap, mean_gap, mult, res, "passive", gam, flap, leader)
 
 
 def separation_lattice(leader: Leader, d, chi, n_flyers, signs="in-phase", *, steps_per_period: int = 200,
@@ -363,9 +371,10 @@ def separation_lattice(leader: Leader, d, chi, n_flyers, signs="in-phase", *, st
     mult = np.zeros((N, 2), complex)
     mult[1:] = cs.multipliers
     out = [P, U, dU, lag, gap, gap.mean(axis=1), mult, np.zeros(N)]
-    for arr in out:
+    gam = leader.model.gammas(N)
+    for arr in out + [gam]:
         arr.setflags(write=False)
-    return Lattice(leader.gamma, chi, N, M, leader.mean_speed, *out, "separation", flap, leader)
+    return Lattice(leader.gamma, chi, N, M, leader.mean_speed, *out, "separation", gam, flap, leader)
 
 
 # --------------------------------------------------------------------------------------------
@@ -461,7 +470,7 @@ class _Stack:
                 up.append(base + n - 1)
                 c_own.append(c[n])
                 c_up.append(c[n - 1])
-                g.append(L.gamma)
+                g.append(L.gammas[n])
                 chi.append(L.chi)
                 gl.append(L.gap[n])
                 mg.append(L.mean_gap[n])
@@ -470,6 +479,11 @@ class _Stack:
             base += N
         self.fol, self.up = np.array(fol), np.array(up)
         self.g, self.chi = np.array(g), np.array(chi)
+        models = {(type(L.leader.model), L.leader.model.beta, L.leader.model.wake) for L, *_ in runs}
+        if len(models) != 1:
+            raise ValueError("all lattices of a stacked run must share the model's drag exponent and wake kernel")
+        self.model = runs[0][0].leader.model
+        self.kernel = self.model.kernel(self.chi)
         self.own = _FourierRows.__new__(_FourierRows)
         self.own.c, self.own.k = np.array(c_own), np.arange(kmax)
         self.upf = _FourierRows.__new__(_FourierRows)
@@ -515,8 +529,7 @@ class _Stack:
     def rhs(self, t, U, tau, col):
         idx, f = self._index(tau, col)
         Uup = _hermite(self.Uf[idx], self.Uf[idx + 1], self.dUf[idx], self.dUf[idx + 1], self.h, f)
-        B = self.V_own(t) - self.V_up(tau) * np.exp((tau - t) / self.chi)
-        return self.g * (2 * B * B - U * np.sqrt(np.abs(U))), U / Uup
+        return self.model.follower_rhs(self.g, U, self.V_own(t), self.V_up(tau), t - tau, self.kernel), U / Uup
 
 
 def _integrate(runs, M, t_end, history, samples_per_period, gap_limits):
@@ -738,8 +751,13 @@ def _orbit_coefficients(L: Lattice, n: int):
     Vu = L.flapping(rows_up, s)
     dVu = L.flapping.derivative(rows_up, s)
     Uu = L.speed(rows_up, s)
-    k = numeric("chain_stiffness")(L.gamma, L.chi, Vn, Vu, dVu, Uu, lag)
-    c = 1.5 * L.gamma * np.sqrt(L.U[i])
+    from .model import ExponentialWake
+    model = L.leader.model
+    if model.wake is not ExponentialWake or model.beta != 1.5:
+        raise ValueError("the derived stiffness assumes the paper's exponential wake and drag exponent 3/2; "
+                         f"got wake {model.wake.__name__}, beta = {model.beta:g}")
+    k = numeric("chain_stiffness")(float(L.gammas[i]), L.chi, Vn, Vu, dVu, Uu, lag)
+    c = float(L.gammas[i]) * model.drag_slope(L.U[i])
     return k, c, lag
 
 
@@ -809,3 +827,42 @@ def wave_transfer(lattice: Lattice, n: int, omega=None, *, n_harmonics: int = 12
                         gain_averaged=gain, rho=rho, peak_gain_averaged=gpk, peak_frequency_averaged=wpk,
                         rho_max=float(rho[i]), rho_max_frequency=float(om[i]),
                         translation_check=float(np.min(np.abs(ev0 - 1))))
+
+
+def linear_peaks(transfer: WaveTransfer, epsilon, n_flyers: int, t_max, *, dt: float = 0.05):
+    r"""Peak gap deviation of every follower predicted by the averaged linear theory.
+
+    The first gap starts ``epsilon`` wider (everyone behind moved with its flyer); the Laplace
+    transforms of the first two gap deviations (``chain_D2``, ``chain_D3``) and the transfer
+    ``chain_H`` (all derived in :mod:`flapping_formations.symbolic.chains`) give
+    :math:`\delta d_n=H^{n-3}\delta d_3`, inverted numerically on a Bromwich line
+    :math:`\operatorname{Re}s=a` by FFT over a window of twice ``t_max``.
+
+    Returns (peak, peak_time), each of shape (n_flyers - 1,), for n = 2..N.
+    """
+    from .symbolic import numeric
+    N = positive_int("n_flyers", n_flyers, minimum=2)
+    t_max = positive("t_max", t_max)
+    dt = positive("dt", dt)
+    T = 2.0 * t_max
+    n = int(2 ** math.ceil(math.log2(T / dt)))
+    a = 3.0 / T
+    omega = 2 * np.pi * np.fft.fftfreq(n, d=T / n)
+    s = a + 1j * omega
+    k, c, D = transfer.k_mean, transfer.c_mean, transfer.delay_mean
+    H = numeric("chain_H")(s, k, c, D)
+    D2 = numeric("chain_D2")(s, k, c, epsilon)
+    D3 = numeric("chain_D3")(s, k, c, D, epsilon)
+    t = np.arange(n) * (T / n)
+    keep = t <= t_max
+    peaks, times = np.zeros(N - 1), np.zeros(N - 1)
+    spec = D2
+    for i in range(N - 1):
+        if i == 1:
+            spec = D3
+        elif i > 1:
+            spec = spec * H
+        x = np.real(np.fft.ifft(spec)) * (n / T) * np.exp(a * t)
+        j = int(np.argmax(np.abs(x[keep])))
+        peaks[i], times[i] = abs(x[keep][j]), t[keep][j]
+    return peaks, times

@@ -25,3 +25,4 @@ parts:
   - caption: Checking the paper
     chapters:
       - file: errata
+      - file: reproduction

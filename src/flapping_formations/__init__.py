@@ -39,6 +39,12 @@ _EXPORTS = {
     "floquet_map": "stability",
     "goldilocks_zones": "stability",
     "emergent_orbit": "equilibria",
+    "passive": None,
+    "passive_lattice": "passive",
+    "separation_lattice": "passive",
+    "chain_run": "passive",
+    "chain_runs": "passive",
+    "wave_transfer": "passive",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -839,6 +839,10 @@ def _run_locked(args, names, planned, site: Path, build: Path) -> int:
         return 1
     if args.execute_only:
         return 0
+    import report  # beside this file: the data of the execution report page
+    report.write(site, LOCK, [n for n in names if is_notebook(n)], {j.name: stamps[j.name]["seconds"] for j in todo},
+                 stamps, fidelity=args.fidelity, jobs=args.jobs, seconds=time.perf_counter() - t_all,
+                 revision=env.get("FLAPPING_FORMATIONS_REVISION", "unknown"))
     return _build_html(site, html, stamps, env)
 
 
@@ -939,6 +943,8 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict) -> int:
         shutil.copy2(ROOT / f, site / f)
     for extra in BOOK.glob("*.bib"):
         shutil.copy2(extra, site / extra.name)
+    if (BOOK / "_static").is_dir():  # the book's stylesheet
+        shutil.copytree(BOOK / "_static", site / "_static", dirs_exist_ok=True)
     t0 = time.perf_counter()
     cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site),
            "--path-output", str(html.parents[1]), "-W", "--keep-going", "-q"]

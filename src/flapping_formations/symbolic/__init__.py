@@ -12,6 +12,8 @@ Submodules, one per part of the paper:
   (J_n, Q_n, transfer factors, V_n^(1)).
 - :mod:`~flapping_formations.symbolic.stability` -- the Hill equation, S, chi_crit and the
   equilibrium-spacing conditions.
+- :mod:`~flapping_formations.symbolic.chains` -- waves along a chain: the follower's stiffness
+  about its orbit and the averaged flyer-to-flyer transfer (beyond the paper).
 
 Use :func:`numeric` to get the lambdified version of a derived expression.
 """
@@ -40,7 +42,7 @@ Cc = sp.Symbol("C", real=True)
 x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
-_SUBMODULES = ("solo", "separation", "stability")
+_SUBMODULES = ("solo", "separation", "stability", "chains")
 
 
 @lru_cache(maxsize=None)

@@ -78,7 +78,7 @@ def pytest_collection_modifyitems(config, items):
     """Deselect the PDF checks (tests/test_pdf.py) unless asked for with ``-m pdf`` (``make pdf`` does)."""
     if "pdf" in (config.getoption("markexpr") or ""):
         return
-    keep = [item for item in items if "pdf" not in item.keywords]
+    keep = [item for item in items if item.get_closest_marker("pdf") is None]
     if len(keep) != len(items):
-        config.hook.pytest_deselected(items=[item for item in items if "pdf" in item.keywords])
+        config.hook.pytest_deselected(items=[item for item in items if item.get_closest_marker("pdf") is not None])
         items[:] = keep

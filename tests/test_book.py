@@ -17,6 +17,7 @@ from bs4 import BeautifulSoup
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "book" / "_tools"))
 import figindex  # noqa: E402
+from flapping_formations import figures as figures_module  # noqa: E402
 from flapping_formations.errata import SEVERITIES  # noqa: E402
 
 EXTERNAL = re.compile(r"""(?:https?:)?//[^\s"'<>)]+""")
@@ -149,7 +150,8 @@ def test_figures_are_numbered_and_link_code_and_data(book, toc):
                 assert a["href"].split("#", 1)[1] in api_ids, (label, a["href"])
                 assert a.get_text(strip=True).startswith("flapping_formations."), (label, a.get_text())
             downloads = {a.get_text(strip=True): a["href"] for a in cap.find_all("a", class_="download")}
-            assert "PNG" in downloads and (label == "modelSchem" or "CSV" in downloads), (label, downloads)
+            assert "PNG" in downloads and (label == "modelSchem" or {"CSV", "CSV.GZ"} & set(downloads)), \
+                (label, downloads)
             for href in downloads.values():
                 assert (book.html / href).exists(), (label, href)
             assert "parameters:" in text and "source revision" in text, (label, text[:200])
@@ -181,12 +183,19 @@ def test_figure_data_saved_as_csv(book, toc):
     for name in toc:
         for label in _saved_labels(book, name):
             f = book.site / "figures" / f"{label}.csv"
+            gz = f.with_name(f"{label}.csv.gz")
             if label == "modelSchem":  # the schematic is drawn, not computed: no data
                 continue
-            if not f.exists():
+            if not f.exists() and not gz.exists():
                 missing.append(f"{name}: {label}.csv")
                 continue
-            lines = f.read_text().splitlines()
+            if gz.exists():   # large data ships compressed (figures.CSV_GZIP_BYTES), every value kept
+                import gzip
+                text = gzip.decompress(gz.read_bytes()).decode()
+                assert len(text) > figures_module.CSV_GZIP_BYTES and not f.exists(), label
+            else:
+                text = f.read_text()
+            lines = text.splitlines()
             assert lines[0].startswith("# {") and json.loads(lines[0][2:])["label"] == label
             rows = list(csv.reader(lines[1:]))
             assert len(rows) >= 2 and all(len(r) == len(rows[0]) for r in rows), label

@@ -233,3 +233,22 @@ def test_perturbed_gaps_fits_the_column_and_keeps_every_run(monkeypatch, out):
         plots.perturbed_gaps({})
     with pytest.raises(ValueError, match="data must not be given"):
         figures.publish(plot, "x", "T.", functions=[plots.perturbed_gaps], params={}, data={"a": [1]})
+
+
+def test_large_data_is_written_compressed_and_complete(out, monkeypatch):
+    import gzip
+
+    import flapping_formations as ff
+    monkeypatch.setattr(figures, "CSV_GZIP_BYTES", 2000)
+    fig, t = _figure()
+    big = np.linspace(0, 1, 400)
+    shown = []
+    monkeypatch.setattr("IPython.display.display", lambda obj: shown.append(obj))
+    figures.publish(fig, "big", "T.", functions=[ff.simulate], params={"a": 1}, data={"x": big, "y": big ** 2})
+    assert not (out / "big.csv").exists()
+    rows = gzip.decompress((out / "big.csv.gz").read_bytes()).decode().splitlines()
+    assert rows[1] == "x,y" and len(rows) == 2 + 400 and float(rows[-1].split(",")[1]) == 1.0
+    assert "{download}`CSV.GZ <" in shown[0]._repr_mimebundle_()["text/markdown"]
+    fig2, _ = _figure()
+    figures.publish(fig2, "big", "T.", functions=[ff.simulate], params={"a": 1}, data={"x": [1.0, 2.0]})
+    assert (out / "big.csv").exists() and not (out / "big.csv.gz").exists()   # no stale copy of an older run

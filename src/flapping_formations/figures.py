@@ -162,6 +162,7 @@ def _fmt(v):
 
 
 FORMATS_ENV = "FLAPPING_FORMATIONS_FIGURE_FORMATS"
+CSV_GZIP_BYTES = 1_000_000   # a figure's data larger than this is written as <label>.csv.gz
 
 
 def figure_formats() -> tuple[str, ...]:
@@ -240,15 +241,24 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
         fig.savefig(pdf, metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})
     else:
         pdf.unlink(missing_ok=True)  # never leave a PDF of an earlier run beside a newer PNG
+    for stale in (out / f"{label}.csv", out / f"{label}.csv.gz"):
+        stale.unlink(missing_ok=True)   # never leave the data of an earlier run beside a newer figure
     if data:
+        import gzip
+        import io
         cols = {k: np.ravel(np.asarray(v)) for k, v in data.items()}
         n = max(len(v) for v in cols.values())
-        with open(out / f"{label}.csv", "w", newline="") as fh:
-            fh.write(f"# {text}\n")
-            w = csv.writer(fh)
-            w.writerow(list(cols))
-            for i in range(n):
-                w.writerow([repr(float(np.real(v[i]))) if i < len(v) else "" for v in cols.values()])
+        buf = io.StringIO(newline="")
+        buf.write(f"# {text}\n")
+        w = csv.writer(buf)
+        w.writerow(list(cols))
+        for i in range(n):
+            w.writerow([repr(float(np.real(v[i]))) if i < len(v) else "" for v in cols.values()])
+        raw = buf.getvalue().encode()
+        if len(raw) > CSV_GZIP_BYTES:   # large tables ship compressed (every value kept); mtime 0: reproducible
+            (out / f"{label}.csv.gz").write_bytes(gzip.compress(raw, compresslevel=9, mtime=0))
+        else:
+            (out / f"{label}.csv").write_bytes(raw)
     return provenance(functions, params)
 
 
@@ -389,7 +399,7 @@ class PublishedFigure:
     def markdown(self) -> str:
         funcs = ", ".join(f"{{py:obj}}`flapping_formations.{n} <{t}>`" for n, t in zip(self.names, self.targets))
         pars = ", ".join(f"`{k}` = {_fmt(v)}" for k, v in self.params.items())
-        files = ", ".join(f"{{download}}`{p.suffix[1:].upper()} <{self._relpath(p)}>`" for p in self.files)
+        files = ", ".join(f"{{download}}`{p.name.split('.', 1)[1].upper()} <{self._relpath(p)}>`" for p in self.files)
         caption = " ".join(self.caption.split())
         return (f"::::{{figure}} {self._relpath(self.png)}\n:name: {self.label}\n:alt: Figure {self.label}\n\n"
                 f"{caption}\n\n"
@@ -446,7 +456,7 @@ def publish(fig, label: str, caption: str, *, functions, params: dict, data: dic
         raise ValueError("functions must name at least one package function that computed the figure")
     save_figure(fig, label, functions=names, params=params, data=data, formats=formats)
     out = output_dir()
-    files = [out / f"{label}.{ext}" for ext in ("png", "pdf", "csv") if (out / f"{label}.{ext}").exists()]
+    files = [out / f"{label}.{ext}" for ext in ("png", "pdf", "csv", "csv.gz") if (out / f"{label}.{ext}").exists()]
     plt.close(fig)
     display(PublishedFigure(label, out / f"{label}.png", caption, names, [documented_name(f) for f in functions],
                             params, files))

@@ -87,3 +87,13 @@ def test_api_page_documents_every_public_module():
               if not any(p.startswith("_") for p in m.name.split("."))
               and not (m.name.startswith(ff.__name__ + ".errata.") and m.name.rsplit(".", 1)[1] != "registry")}
     assert public <= listed, sorted(public - listed)
+
+
+def test_label_names_in_prose_become_the_papers_numbers():
+    n = paper.numbering(SAMPLE)
+    assert paper.cite_labels("eq. (suba) and figure (two)", n) == "eq. (4a) and Fig. 2"
+    assert paper.cite_labels("appendix app, section one", n) == "Appendix A, Sec. I"
+    assert paper.cite_labels("see eq:b; the a priori estimate", n) == "see eq. (2); the a priori estimate"
+    assert paper.cite_labels("section 4.1, equation (unknown)", n) == "section 4.1, equation (unknown)"
+    real = paper.default_numbering()
+    assert paper.cite_labels("eq. (SingleFlyerFirstOrderVelocity)") == f"eq. ({real.equations['eq:SingleFlyerFirstOrderVelocity']})"

@@ -52,6 +52,12 @@ REPORT_MEANING = {
 }
 
 
+def paper_cite(text: str) -> str:
+    """``text`` with the paper's label names replaced by the paper's numbers (``paper.cite_labels``)."""
+    import paper   # beside this file: the paper's numbering from its LaTeX source
+    return paper.cite_labels(text)
+
+
 def cached_checks(root: Path = ROOT):
     """``flapping_formations.errata.all_checks()``, computed once per content of the package.
 
@@ -235,7 +241,7 @@ def check_table(checks, root: Path = ROOT) -> str:
         ch = _chapter_links([c.chapter], root) if c.chapter in chapters else (c.chapter or "—")
         key = errata_link(c) if errata else f"`{c.key}`"
         lines.append(f"| {key} | {_status_link(check_status(c), errata)} | {ch} | "
-                     f"{c.where.replace('|', chr(92) + '|')} |")
+                     f"{paper_cite(c.where).replace('|', chr(92) + '|')} |")
     return "\n".join(lines)
 
 
@@ -290,3 +296,41 @@ def report_claim_table(checks, root: Path = ROOT) -> str:
         why = plain(c.why).replace("|", chr(92) + "|")
         lines.append(f"| {key} | {report_status(c)} | {c.verdict} | {why} | {ch} |")
     return "\n".join(lines)
+
+
+def prose_math(tex: str) -> str:
+    r"""MyST prose for a TeX statement that mixes formulas and words (``\text{...}``).
+
+    MathJax cannot break a formula across lines, so one long ``$...$`` would run out of the
+    column; the statement is split at its top-level ``\text{...}`` pieces into formulas and
+    plain words: ``a<b\text{ for }d>0`` becomes ``$a<b$ for $d>0$``.
+    """
+    out, math, i, depth = [], [], 0, 0
+
+    def flush():
+        chunk = re.sub(r"^(?:\\[ ,;:!]|\\q?quad\b|\s)+|(?:\\[ ,;:!]|\\q?quad\b|\s)+$", "", "".join(math))
+        math.clear()
+        if chunk:
+            out.append(f"${chunk}$")
+
+    while i < len(tex):
+        if depth == 0 and tex.startswith("\\text{", i):
+            j, d = i + len("\\text{"), 1
+            while j < len(tex) and d:
+                d += {"{": 1, "}": -1}.get(tex[j], 0)
+                j += 1
+            flush()
+            out.append(tex[i + len("\\text{"):j - 1])
+            i = j
+            continue
+        ch = tex[i]
+        if ch == "\\" and i + 1 < len(tex):
+            math.append(tex[i:i + 2])
+            i += 2
+            continue
+        depth += {"{": 1, "}": -1}.get(ch, 0)
+        math.append(ch)
+        i += 1
+    flush()
+    text = " ".join(piece.strip() for piece in out if piece.strip())
+    return " ".join(text.split())

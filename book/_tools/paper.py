@@ -245,3 +245,29 @@ def references_bib(tex: str | None = None) -> str:
     """The contents of ``book/references.bib``: the paper's own entry, then its bibliography."""
     return ("% Generated from " + SOURCE + " by book/_tools/paper.py (references_bib); do not edit.\n\n"
             + paper_entry(tex) + "\n" + bibtex(tex))
+
+
+_KIND_WORDS = {"eq": r"(?:eqs?\.|equations?)", "fig": r"(?:figures?|figs?\.)", "sec": r"(?:sections?|secs?\.|appendix|§)",
+               "tab": r"(?:tables?)"}
+
+
+def cite_labels(text: str, numbering: Numbering | None = None) -> str:
+    """Replace the paper's LaTeX label names in ``text`` by the numbers the paper prints.
+
+    ``eq. (SingleFlyerFirstOrderVelocity)`` -> ``eq. (15)``, ``figure (in_phase_out_phase_comparison)``
+    or ``figure U1FFT`` -> ``Fig. 10``, ``appendix AppStability`` or ``section StabilityMainText``
+    -> ``Appendix E`` / ``Sec. V C``, ``(tab:ParameterValues)`` -> ``(Table I)``.  Names that
+    are not labels of the paper are left alone.
+    """
+    n = numbering or default_numbering()
+    for kind, table in (("eq", n.equations), ("fig", n.figures), ("sec", n.sections), ("tab", n.tables)):
+        names = sorted((lab.split(":", 1)[1] for lab in table), key=len, reverse=True)
+        if not names:
+            continue
+        alt = "|".join(map(re.escape, names))
+        # a kind word, then the name bare or in parentheses: "eq. (odeU)", "figure U1FFT", "appendix AppStability"
+        text = re.sub(rf"\b{_KIND_WORDS[kind]}\s*\(?(?:{kind}:)?({alt})\)?(?![\w])",
+                      lambda m: n.cite(f"{kind}:{m.group(1)}"), text, flags=re.I)
+        # a bare prefixed label anywhere: "(tab:ParameterValues)", "eq:odeU"
+        text = re.sub(rf"(?<![\w:]){kind}:({alt})(?![\w])", lambda m: n.cite(f"{kind}:{m.group(1)}"), text)
+    return text

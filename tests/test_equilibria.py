@@ -35,7 +35,8 @@ def test_periodic_orbit_matches_long_relaxation(leaders):
     L = leaders(1.315)
     o = eq.emergent_orbit(L, 1.0, "in-phase", 1.2266)
     assert o.stable and o.residual < 1e-10
-    t, gap, pm = eq.emergent_relaxation(L, 1.0, "in-phase", 1.25, 40.0)
+    rel = eq.emergent_relaxation(L, 1.0, "in-phase", 1.25, 40.0)
+    t, gap, pm = rel.t, rel.gap, rel.period_mean_gap
     assert abs(pm[-1] - o.mean_gap) < 1e-7
 
 

@@ -187,3 +187,28 @@ def test_another_kernel_runs_through_simulate():
     np.testing.assert_allclose(runs["iterative"].gaps(t), runs["delay"].gaps(t), rtol=0, atol=1e-8)
     expo = ff.simulate(ff.solve_leader(1.0), ff.Flapping.cosine(), 3, 2.0, gaps=0.7, chi=0.8)
     assert np.max(np.abs(expo.gaps(t) - runs["iterative"].gaps(t))) > 1e-4
+
+
+def test_beta_two_end_to_end():
+    """beta = 2 through the whole pipeline: leader -> V_n -> closed loop -> Floquet vs a nonlinear run."""
+    from flapping_formations import floquet, perturbed
+    L = ff.solve_leader(Model(gamma=1.0, beta=2.0))
+    # the leader's speed averages to ~1 (quasi-steady U^2 = 2 V^2) and is not the beta = 3/2 orbit
+    assert abs(L.mean_speed - 1) < 0.01 and abs(L.mean_speed - ff.solve_leader(1.0).mean_speed) > 1e-4
+    sep = ff.separation_flapping(L, 0.3, 1.0, 4, "in-phase")
+    run = ff.simulate(L, sep, t_end=3.0, rtol=1e-11, atol=1e-13)
+    t = np.linspace(0.0, 3.0, 121)
+    assert run.outcome is ff.Outcome.COMPLETED and run.model.beta == 2.0
+    assert np.max(np.abs(run.gaps(t) - 0.3)) <= 1e-9
+    # Floquet multiplier of an unstable pair against the growth per period of a nonlinear run
+    d, s = 0.3, -1
+    mu = floquet.two_flyer_stability(L, d, 1.0, s)
+    assert mu.verdict == "unstable" and abs(mu.multipliers[0].imag) < 1e-9 and mu.det_error < 1e-11
+    pr = perturbed.perturbed_follower(L, d, 1.0, s, 1e-9, 6.0, n_out=20)
+    dev = np.abs(pr.gap[0] - d)
+    k = np.searchsorted(pr.t, [3.0, 5.0])
+    assert (dev[k[1]] / dev[k[0]]) ** 0.5 == pytest.approx(mu.max_abs, rel=2e-3)
+    # the bulk map agrees with the single-point integration, and differs from the beta = 3/2 map
+    fm = floquet.floquet_map(L, [d], [1.0])
+    assert fm.of(s)[0, 0] == pytest.approx(mu.max_abs, rel=1e-6)
+    assert abs(floquet.floquet_map(ff.solve_leader(1.0), [d], [1.0]).of(s)[0, 0] - mu.max_abs) > 1e-3

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations.separation import SpectralLeader, parse_signs
+from flapping_formations.separation import SpectralLeader
+from flapping_formations.signs import parse_signs
 
 T = np.arange(512) / 512
 

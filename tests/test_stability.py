@@ -5,7 +5,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import flapping_formations as ff
-from flapping_formations import stability as st
+from flapping_formations import floquet, perturbed, strategies
+from flapping_formations.formation import Outcome
+from flapping_formations.separation import intervals_where
+from flapping_formations.solo import LagSpline
 from flapping_formations.symbolic import numeric
 
 
@@ -14,17 +17,17 @@ def test_floquet_map_matches_dop853(leaders, gamma):
     """Bulk RK4 monodromies against DOP853 at rtol 1e-12 with t2 from the exact inverse in every call."""
     L = leaders(gamma)
     d, chi = (np.array([0.23, 0.71]), np.array([0.4, 2.0])) if gamma == 1 else (np.array([0.71]), np.array([0.8]))
-    m = st.floquet_map(L, d, chi)
+    m = floquet.floquet_map(L, d, chi).max_abs
     for i, di in enumerate(d):
         for j, cj in enumerate(chi):
             for k, s in enumerate((1, -1)):
-                ref = st.two_flyer_stability(L, di, cj, s, exact_t2=True)
+                ref = floquet.two_flyer_stability(L, di, cj, s, exact_t2=True)
                 assert abs(m[k, i, j] - ref.max_abs) <= 2e-7 * max(1, ref.max_abs)
 
 
 def test_monodromy_determinant_is_liouville(leaders):
     """det M = exp(-3/2 gamma int sqrt(U1)): an exact identity the integration must reproduce."""
-    r = st.two_flyer_stability(leaders(1.0), 0.37, 1.3, -1)
+    r = floquet.two_flyer_stability(leaders(1.0), 0.37, 1.3, -1)
     assert r.det_error < 1e-11
     assert abs(abs(r.multipliers[0] * r.multipliers[1]) - np.exp(-1.5 * np.mean(np.sqrt(leaders(1.0).U(
         (np.arange(4096) + 0.5) / 4096))))) < 1e-10
@@ -33,9 +36,9 @@ def test_monodromy_determinant_is_liouville(leaders):
 def test_nonlinear_growth_per_period_matches_largest_multiplier(leaders):
     L = leaders(1.0)
     d, s = 0.3, -1
-    mu = st.two_flyer_stability(L, d, 1.0, s)
+    mu = floquet.two_flyer_stability(L, d, 1.0, s)
     assert mu.verdict == "unstable" and abs(mu.multipliers[0].imag) < 1e-9
-    run = st.perturbed_follower(L, d, 1.0, s, 1e-9, 6.0, n_out=20)
+    run = perturbed.perturbed_follower(L, d, 1.0, s, 1e-9, 6.0, n_out=20)
     dev = np.abs(run.gap[0] - d)
     k = np.searchsorted(run.t, [3.0, 5.0])
     growth = (dev[k[1]] / dev[k[0]]) ** 0.5
@@ -47,15 +50,15 @@ def test_small_gamma_floquet_reproduces_derived_criterion(leaders):
     L = leaders(0.01)
     d = np.linspace(0.03, 0.97, 24)
     chi = np.array([0.3, 1.0, 3.0])
-    m = st.floquet_map(L, d, chi)
+    m = floquet.floquet_map(L, d, chi).max_abs
     D, C = np.meshgrid(d, chi, indexing="ij")
     for k, s in enumerate((1, -1)):
-        S = st.stability_criterion(s, D, C)
+        S = floquet.stability_criterion(s, D, C)
         far = np.abs(S) > 0.2
         assert np.all((m[k] < 1)[far] == (S > 0)[far])
     # exchange point on chi = 1 between 0.25 and 0.5 against chi_crit(d) = 1
     dd = np.linspace(0.4, 0.55, 151)
-    mm = st.floquet_map(L, dd, [1.0], signs=(1,))[0, :, 0]
+    mm = floquet.floquet_map(L, dd, [1.0], signs=(1,)).max_abs[0, :, 0]
     d_switch = dd[np.argmax(mm > 1)]
     d_theory = dd[np.argmin(np.abs(numeric("chi_crit")(dd) - 1.0))]
     assert abs(d_switch - d_theory) < 3e-3
@@ -69,14 +72,14 @@ def test_block_coefficient_tends_to_symbolic_small_gamma_form(leaders):
     gammas = [0.002, 0.004, 0.008]
     for g in gammas:
         L = ff.solve_leader(g)
-        F = st.block_coefficient(L, t, 0.35, 0.8, 1, L.flapping, L.flapping.derivative)
+        F = floquet.block_coefficient(L, t, 0.35, 0.8, 1, L.flapping, L.flapping.derivative)
         errs.append(np.max(np.abs(F - F0)))
     assert np.polyfit(np.log(gammas), np.log(errs), 1)[0] == pytest.approx(1.0, abs=0.1)
 
 
 def test_lag_spline_matches_exact_earlier_time(leaders, rng):
     L = leaders(10.0)
-    lag = st._Lag(L, [0.3, 0.9])
+    lag = LagSpline(L, [0.3, 0.9])
     t = rng.uniform(-2, 5, 200)
     for i, d in enumerate((0.3, 0.9)):
         assert np.max(np.abs(t - lag(t)[:, i] - L.earlier_time(t, d))) < 1e-11
@@ -101,8 +104,8 @@ def _baseline(L, d, chi, sigma, eps, t_end):
 
 def test_collision_time_and_gap_match_baseline_formulation(leaders):
     L = leaders(1.0)
-    run = st.perturbed_follower(L, [0.2, 0.2], 1.0, [-1, 1], [-1e-4, 1e-4], 8.0)
-    assert run.outcome[0] == "collides" and run.outcome[1] == "returns"
+    run = perturbed.perturbed_follower(L, [0.2, 0.2], 1.0, [-1, 1], [-1e-4, 1e-4], 8.0)
+    assert run.outcome[0] is Outcome.COLLISION and run.outcome[1] is Outcome.COMPLETED and run.trend[1] == "returns"
     ref = _baseline(L, 0.2, 1.0, -1, -1e-4, 8.0)
     assert ref.t_events[0].size == 1
     assert abs(run.event_time[0] - ref.t_events[0][0]) < 1e-7
@@ -114,46 +117,49 @@ def test_collision_time_and_gap_match_baseline_formulation(leaders):
 
 def test_chain_first_block_is_two_flyer_problem(leaders):
     L = leaders(1.0)
-    ch = st.chain_stability(L, 0.62, 1.0, [1, -1, 1, -1], 4)
-    two = st.two_flyer_stability(L, 0.62, 1.0, -1)
+    ch = floquet.chain_stability(L, 0.62, 1.0, 4, [1, -1, 1, -1])
+    two = floquet.two_flyer_stability(L, 0.62, 1.0, -1)
     assert ch.max_abs[0] == pytest.approx(two.max_abs, rel=1e-7)
     assert ch.chain_stable == bool(np.all(ch.max_abs < 1))
     assert ch.margin == pytest.approx(1 - np.max(ch.max_abs))
     # block_sweep computes the same blocks by another path
-    assert st.block_sweep(L, [0.62], 1.0, "out-of-phase", 4)[0] == pytest.approx(ch.max_abs[2], rel=1e-7)
+    assert floquet.block_sweep(L, [0.62], 1.0, 4, "out-of-phase")[0] == pytest.approx(ch.max_abs[2], rel=1e-7)
 
 
-def test_intervals():
+def test_intervals_with_sample_endpoints():
     x = np.arange(8.0)
-    assert st.intervals(x, [0, 1, 1, 0, 1, 0, 0, 1]) == [(1.0, 2.0), (4.0, 4.0), (7.0, 7.0)]
+    mask = np.array([0, 1, 1, 0, 1, 0, 0, 1], bool)
+    assert intervals_where(x, mask, endpoints="samples") == [(1.0, 2.0), (4.0, 4.0), (7.0, 7.0)]
+    assert intervals_where(x, mask) == [(0.5, 2.5), (3.5, 4.5), (6.5, 7.0)]
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(d=-0.1), "d must be"), (dict(chi=0.0), "chi must be"), (dict(sign=2), "sign must be"),
+    (dict(d=-0.1), "d must be"), (dict(chi=0.0), "chi must be"), (dict(sigma=2), "sigma must be"),
+    (dict(sigma=1.7), "sigma must be"), (dict(epsilon=0.0), "epsilon must satisfy"),
     (dict(epsilon=0.5), "epsilon must satisfy"), (dict(t_end=-1.0), "t_end must be"),
-    (dict(gap_max=0.2), "gap_max must exceed"),
+    (dict(d_break=0.2), "d_break must exceed"),
 ])
 def test_perturbed_follower_validation(leaders, kwargs, match):
-    args = dict(d=0.3, chi=1.0, sign=1, epsilon=1e-4, t_end=1.0)
-    gm = kwargs.pop("gap_max", None)
+    args = dict(d=0.3, chi=1.0, sigma=1, epsilon=1e-4, t_end=1.0)
+    gm = kwargs.pop("d_break", None)
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
-        st.perturbed_follower(leaders(1.0), args["d"], args["chi"], args["sign"], args["epsilon"], args["t_end"],
-                              gap_max=gm)
+        perturbed.perturbed_follower(leaders(1.0), args["d"], args["chi"], args["sigma"], args["epsilon"],
+                                     args["t_end"], d_break=gm)
 
 
 def test_stability_validation(leaders):
     L = leaders(1.0)
     with pytest.raises(ValueError, match="leader must be"):
-        st.two_flyer_stability("L", 0.3, 1.0, 1)
-    with pytest.raises(ValueError, match="sign must be"):
-        st.two_flyer_stability(L, 0.3, 1.0, 0)
+        floquet.two_flyer_stability("L", 0.3, 1.0, 1)
+    with pytest.raises(ValueError, match="sigma must be"):
+        floquet.two_flyer_stability(L, 0.3, 1.0, 0)
     with pytest.raises(ValueError, match="n_flyers must lie"):
-        st.chain_stability(L, 0.3, 1.0, "in-phase", 1)
+        floquet.chain_stability(L, 0.3, 1.0, 1, "in-phase")
     with pytest.raises(ValueError, match="d_values must be"):
-        st.floquet_map(L, [0.0], [1.0])
+        floquet.floquet_map(L, [0.0], [1.0])
     with pytest.raises(ValueError, match="chi_values must be"):
-        st.floquet_map(L, [0.3], [-1.0])
+        floquet.floquet_map(L, [0.3], [-1.0])
 
 
 def test_chain_criterion_predicts_blocks_at_small_gamma(leaders):
@@ -162,42 +168,42 @@ def test_chain_criterion_predicts_blocks_at_small_gamma(leaders):
     n_ok = n_all = 0
     for signs in ("in-phase", "out-of-phase"):
         for d in (0.07, 0.41, 0.63, 0.88, 1.2):
-            S = st.chain_criterion(L, d, 1.0, signs, 6)
-            c = st.chain_stability(L, d, 1.0, signs, 6)
+            S = floquet.chain_criterion(L, d, 1.0, 6, signs)
+            c = floquet.chain_stability(L, d, 1.0, 6, signs)
             far = np.abs(S) > 0.1
             n_ok += int(np.sum((S > 0)[far] == c.stable[far]))
             n_all += int(np.sum(far))
     assert n_all > 30 and n_ok == n_all
     # for n = 2 the chain criterion is the pair's S
-    assert st.chain_criterion(L, 0.41, 1.0, "in-phase", 2)[0] == pytest.approx(
-        float(st.stability_criterion(1, 0.41, 1.0)), rel=0.05)
+    assert floquet.chain_criterion(L, 0.41, 1.0, 2, "in-phase")[0] == pytest.approx(
+        float(floquet.stability_criterion(1, 0.41, 1.0)), rel=0.05)
 
 
 def test_select_signs_picks_stable_then_cheaper(leaders):
     L = leaders(1.0)
-    sel = st.select_signs(L, 0.4, 1.0, 5)
+    sel = strategies.select_signs(L, 0.4, 1.0, 5)
     assert sel.all_stable
-    check = st.chain_stability(L, 0.4, 1.0, sel.signs, 5)
+    check = floquet.chain_stability(L, 0.4, 1.0, 5, sel.signs)
     assert check.chain_stable and np.allclose(check.max_abs, sel.max_abs, rtol=1e-6)
     # the uniform in-phase chain is not stable at this gap (flyer 3), so the rule must deviate from it
-    assert not st.chain_stability(L, 0.4, 1.0, "in-phase", 5).chain_stable
+    assert not floquet.chain_stability(L, 0.4, 1.0, 5, "in-phase").chain_stable
     assert np.any(sel.signs[1:] == -1)
     # at d = 0.2 only + is stable for each flyer, and it is chosen
-    assert st.select_signs(L, 0.2, 1.0, 3).signs.tolist() == [1, 1, 1]
+    assert strategies.select_signs(L, 0.2, 1.0, 3).signs.tolist() == [1, 1, 1]
     # at gamma = 10, d = 0.45 both signs are stable for flyer 2: the cheaper one is chosen
     L10 = leaders(10.0)
-    mx = st.floquet_map(L10, [0.45], [1.0])[:, 0, 0]
+    mx = floquet.floquet_map(L10, [0.45], [1.0]).max_abs[:, 0, 0]
     assert np.all(mx < 1)
     rms = {s: ff.separation_flapping(L10, 0.45, 1.0, 2, [1, s]).rms()[1] for s in (1, -1)}
-    assert st.select_signs(L10, 0.45, 1.0, 2).signs[1] == min(rms, key=rms.get)
+    assert strategies.select_signs(L10, 0.45, 1.0, 2).signs[1] == min(rms, key=rms.get)
 
 
 def test_goldilocks_map_matches_zones(leaders):
     """Map (bulk RK4 over chi) and zones (per-gap blocks built from separation_flapping) agree."""
     L = leaders(0.1)
     d = np.linspace(0.05, 1.0, 40)
-    gm = st.goldilocks_map(L, d, [0.5, 1.0])
-    z = st.goldilocks_zones(L, 1.0, d, 2)
+    gm = strategies.goldilocks_map(L, d, [0.5, 1.0])
+    z = strategies.goldilocks_zones(L, d, 1.0, 2)
     for s in ("in-phase", "out-of-phase"):
-        assert st.intervals(d, gm[s][:, 1]) == z.zones[s]
+        assert intervals_where(d, gm[s][:, 1], endpoints="samples") == z.zones[s]
         assert len(z.zones[s]) >= 1

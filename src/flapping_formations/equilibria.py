@@ -23,30 +23,28 @@ mean gap is the true equilibrium spacing, which differs from :math:`d^*` by term
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from ._validate import positive, positive_int
+from ._validate import in_range, positive, positive_int
+from .floquet import check_leader, floquet_multipliers
+from .perturbed import follower_runs
+from .signs import STRATEGIES, parse_sigma
 from .solo import Leader
-from .stability import _eig2, follower_runs
 
-__all__ = ["EquilibriumSpacings", "equilibrium_spacings", "equilibrium_branches", "EmergentOrbit",
-           "emergent_orbit", "emergent_relaxation"]
+__all__ = ["EquilibriumSpacings", "equilibrium_spacings", "EquilibriumBranches", "equilibrium_branches",
+           "EmergentOrbit", "emergent_orbit", "Relaxation", "emergent_relaxation"]
 
-_PHASES = {"in-phase": 1, "out-of-phase": -1}
-
-
-def _phase(phase):
-    if phase not in _PHASES:
+def _phase(phase) -> int:
+    if not (isinstance(phase, str) and phase in STRATEGIES):
         raise ValueError(f"phase must be 'in-phase' or 'out-of-phase'; got {phase!r}")
-    return _PHASES[phase]
+    return parse_sigma(phase, "phase")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class EquilibriumSpacings:
     r"""Roots of the averaged equilibrium condition for one :math:`\chi` and phase.
 
@@ -69,6 +67,10 @@ class EquilibriumSpacings:
     slope: np.ndarray
     restoring: np.ndarray
     S_stable: np.ndarray
+
+    def __repr__(self):
+        roots = ", ".join(f"{x:.6g}{'' if r else ' (not restoring)'}" for x, r in zip(self.d_star, self.restoring))
+        return f"EquilibriumSpacings(chi={self.chi:g}, {self.phase}, d_star=[{roots}])"
 
 
 def _condition(phase):
@@ -95,9 +97,14 @@ def equilibrium_spacings(chi, d_max, phase="in-phase", *, n_grid: int = 4000) ->
     EquilibriumSpacings
     """
     from .symbolic import numeric
-    chi, d_max = positive("chi", chi), positive("d_max", d_max)
+    chi, d_max = in_range("chi", chi, 1e-2, 1e4), positive("d_max", d_max)
+    if d_max / chi > 600:
+        raise ValueError(f"d_max / chi must be <= 600 (e^(d/chi) overflows beyond); got d_max = {d_max:g}, "
+                         f"chi = {chi:g}: lower d_max (roots beyond a few chi are at cos(2 pi d) = 0 anyway)")
     sg = _phase(phase)
     n_grid = positive_int("n_grid", n_grid, minimum=10)
+    if d_max * n_grid > 1e7:
+        raise ValueError(f"d_max * n_grid must be <= 1e7 samples (memory); got {d_max:g} * {n_grid}")
     cond = _condition(sg)
     dd = np.linspace(1e-9, d_max, int(n_grid * d_max) + 2)
     c = cond(dd, chi)
@@ -106,6 +113,8 @@ def equilibrium_spacings(chi, d_max, phase="in-phase", *, n_grid: int = 4000) ->
     slope_f = numeric("emergent_slope_in" if sg == 1 else "emergent_slope_out")
     slope = slope_f(roots, 1.0, chi) if roots.size else np.zeros(0)
     S = numeric("stability_S")(float(sg), roots, chi) if roots.size else np.zeros(0)
+    if not (np.all(np.isfinite(slope)) and np.all(np.isfinite(S))):   # pragma: no cover - guarded above
+        raise RuntimeError(f"equilibrium slopes are not finite at chi = {chi:g}, d_max = {d_max:g}")
     out = [np.asarray(a) for a in (roots, slope, slope > 0, S > 0)]
     for a in out:
         a.setflags(write=False)
@@ -113,13 +122,33 @@ def equilibrium_spacings(chi, d_max, phase="in-phase", *, n_grid: int = 4000) ->
                                S_stable=out[3])
 
 
-def equilibrium_branches(chi_values, d_max, phase="in-phase", *, n_grid: int = 2000):
-    r"""Roots :math:`d^*(\chi)` for many :math:`\chi`, as branches.
+@dataclass(frozen=True, repr=False)
+class EquilibriumBranches:
+    r"""Roots :math:`d^*(\chi)` of :func:`equilibrium_spacings` for many :math:`\chi`, as branches.
 
-    Returns (d_star, restoring, S_stable), each of shape (len(chi_values), n_branches), padded with
-    NaN / False where a branch has no root below ``d_max``; branch j is the j-th root from below.
+    Attributes
+    ----------
+    chi : ndarray, shape (n_chi,)
+    phase : str
+    d_star, restoring, S_stable : ndarray, shape (n_chi, n_branches)
+        Branch j is the j-th root from below, padded with NaN / False where it has no root below ``d_max``.
     """
+
+    chi: np.ndarray
+    phase: str
+    d_star: np.ndarray
+    restoring: np.ndarray
+    S_stable: np.ndarray
+
+    def __repr__(self):
+        return f"EquilibriumBranches({self.phase}, {self.chi.size} chi, {self.d_star.shape[1]} branches)"
+
+
+def equilibrium_branches(chi_values, d_max, phase="in-phase", *, n_grid: int = 2000) -> EquilibriumBranches:
+    r"""Roots :math:`d^*(\chi)` for many :math:`\chi`, as branches (see :class:`EquilibriumBranches`)."""
     chi = np.atleast_1d(np.asarray(chi_values, dtype=float))
+    if chi.size == 0:
+        raise ValueError("chi_values must be a non-empty array of positive values")
     res = [equilibrium_spacings(c, d_max, phase, n_grid=n_grid) for c in chi]
     nb = max(r.d_star.size for r in res)
     D = np.full((chi.size, nb), np.nan)
@@ -128,10 +157,12 @@ def equilibrium_branches(chi_values, d_max, phase="in-phase", *, n_grid: int = 2
     for i, r in enumerate(res):
         k = r.d_star.size
         D[i, :k], Rs[i, :k], Ss[i, :k] = r.d_star, r.restoring, r.S_stable
-    return D, Rs, Ss
+    for a in (chi, D, Rs, Ss):
+        a.setflags(write=False)
+    return EquilibriumBranches(chi=chi, phase=phase, d_star=D, restoring=Rs, S_stable=Ss)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class EmergentOrbit:
     r"""The follower's periodic orbit with prescribed flapping :math:`\pm V_1(t)` behind the leader.
 
@@ -163,29 +194,34 @@ class EmergentOrbit:
     gap: np.ndarray
     residual: float
 
+    def __repr__(self):
+        return (f"EmergentOrbit(gamma={self.gamma:g}, chi={self.chi:g}, {self.phase}, mean_gap={self.mean_gap:.8g}, "
+                f"{'stable' if self.stable else 'unstable'})")
+
 
 def _orbit_period(leader, chi, sg, s0, U0, dense=False):
     """One period of the follower with its variational matrix (scalar RHS in plain Python floats)."""
-    g, f = leader.gamma, leader.flapping
+    f, model = leader.flapping, leader.model
     U_s = leader.U_scalar
     fs = f.scalar
+    lead = model.scalar_acceleration(leader.gamma)          # the leader's dU_1/dt at s
+    jac = model.scalar_jacobian(model.gamma_of(2))          # the follower's acceleration and its slopes
+    K = model.kernel(chi).scalar_with_derivative
 
     def rhs(t, y):
         s, u, a, b, c, e = y.tolist()        # state and the variational matrix [[a, c], [b, e]]
         U1s = U_s(s)
         Vs, dVs = fs(s)
         Vt = fs(t)[0]
-        ex = math.exp(-(t - s) / chi)
-        B = sg * Vt - Vs * ex
-        dB = -(dVs + Vs / chi) * ex
-        dU1s = g * (2 * Vs * Vs - U1s * math.sqrt(U1s))
-        j11 = -u * dU1s / (U1s * U1s)
+        k, dk = K(t - s)
+        B = sg * Vt - Vs * k
+        dB = -(dVs * k - Vs * dk)            # dB/ds
+        acc, acc_B, acc_u = jac(B, u)
+        j11 = -u * lead(Vs, U1s) / (U1s * U1s)
         j12 = 1 / U1s
-        j21 = 4 * g * B * dB
-        ru = math.sqrt(abs(u))
-        j22 = -1.5 * g * ru
-        return np.array([u / U1s, g * (2 * B * B - u * ru),
-                         j11 * a + j12 * b, j21 * a + j22 * b, j11 * c + j12 * e, j21 * c + j22 * e])
+        j21 = acc_B * dB
+        return np.array([u / U1s, acc,
+                         j11 * a + j12 * b, j21 * a + acc_u * b, j11 * c + j12 * e, j21 * c + acc_u * e])
 
     sol = solve_ivp(rhs, (0.0, 1.0), [s0, U0, 1.0, 0.0, 0.0, 1.0], method="DOP853", rtol=1e-12, atol=1e-14,
                     dense_output=dense)
@@ -212,11 +248,12 @@ def emergent_orbit(leader: Leader, chi, phase="in-phase", d_guess=None, *, tol: 
     -------
     EmergentOrbit
     """
-    if not isinstance(leader, Leader):
-        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    check_leader(leader)
     chi = positive("chi", chi)
     sg = _phase(phase)
     d_guess = positive("d_guess", d_guess)
+    tol = in_range("tol", tol, 1e-14, 1e-3)
+    n_out = positive_int("n_out", n_out, minimum=2)
     z = np.array([float(leader.X_inv(-d_guess)), leader.U0])
     for _ in range(40):
         sol = _orbit_period(leader, chi, sg, z[0], z[1], dense=True)
@@ -233,7 +270,7 @@ def emergent_orbit(leader: Leader, chi, phase="in-phase", d_guess=None, *, tol: 
     tt = np.linspace(0.0, 1.0, n_out + 1)
     s_t = sol.sol(tt)[0]                     # the converged run (the loop stops before updating z)
     gap = leader.X(tt) - leader.X(s_t)
-    mu = _eig2(M[None])[0]
+    mu = floquet_multipliers(M[None])[0]
     w = np.full(tt.size, 1.0 / n_out)
     w[[0, -1]] *= 0.5
     for a in (mu, tt, gap):
@@ -244,23 +281,41 @@ def emergent_orbit(leader: Leader, chi, phase="in-phase", d_guess=None, *, tol: 
                          residual=float(np.max(np.abs(r))))
 
 
-def emergent_relaxation(leader: Leader, chi, phase, d0, t_end, *, n_out: int = 20):
+@dataclass(frozen=True, repr=False)
+class Relaxation:
+    r"""A follower with prescribed flapping released at a gap: the gap ``gap`` at times ``t``
+    (NaN after a collision or break-up) and its mean over each whole period, ``period_mean_gap``."""
+
+    t: np.ndarray
+    gap: np.ndarray
+    period_mean_gap: np.ndarray
+
+    def __repr__(self):
+        last = self.period_mean_gap[-1] if self.period_mean_gap.size else float("nan")
+        return f"Relaxation(t_end={self.t[-1]:g}, last period-mean gap {last:.6g})"
+
+
+def emergent_relaxation(leader: Leader, chi, phase, d0, t_end, *, n_out: int = 20) -> Relaxation:
     r"""Two flyers with prescribed flapping (:math:`V_2=\pm V_1`), follower released at gap ``d0``.
 
-    An initial-value problem (same integrator as :func:`flapping_formations.perturbed_follower`).
-    Returns (t, gap, period_mean_gap) with the gap sampled ``n_out`` times per unit time and its mean
-    over each whole period.
+    An initial-value problem (same integrator as :func:`flapping_formations.perturbed_follower`),
+    the gap sampled ``n_out`` times per unit time; see :class:`Relaxation`.
     """
+    check_leader(leader)
     chi = positive("chi", chi)
     sg = _phase(phase)
     d0, t_end = positive("d0", d0), positive("t_end", t_end)
+    n_out = positive_int("n_out", n_out, minimum=2)
     f = leader.flapping
     t_eval = np.linspace(0, t_end, int(round(n_out * t_end)) + 1)
-    S, U, te, kind = follower_runs(leader, lambda t, idx: sg * f(t) * np.ones(len(idx)),
-                                   np.array([leader.X_inv(-d0)]), np.array([leader.U0]), t_end, chi=chi,
-                                   gap_max=np.array([d0 + 5.0]), t_eval=t_eval)
+    runs = follower_runs(leader, lambda t, idx: sg * f(t) * np.ones(len(idx)),
+                         np.array([leader.X_inv(-d0)]), np.array([leader.U0]), t_end, chi=chi,
+                         d_break=np.array([d0 + 5.0]), t_eval=t_eval)
+    S = runs.s
     gap = leader.X(t_eval) - leader.X(np.nan_to_num(S[0]))
     gap[np.isnan(S[0])] = np.nan
     n_per = int(np.floor(t_end))
     pm = np.array([np.mean(gap[k * n_out:(k + 1) * n_out]) for k in range(n_per)])
-    return t_eval, gap, pm
+    for a in (t_eval, gap, pm):
+        a.setflags(write=False)
+    return Relaxation(t=t_eval, gap=gap, period_mean_gap=pm)

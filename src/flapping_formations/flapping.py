@@ -18,6 +18,7 @@ import numpy as np
 __all__ = ["Flapping", "as_flapping"]
 
 _NORMALISE_TOL = 1e-10
+_K_MAX = 256        # largest wavenumber accepted from a Fourier series
 _N_PROBE = 4096
 
 
@@ -89,13 +90,27 @@ class Flapping:
             'check' raises unless :math:`\sum|c_k|^2=1/2`; True rescales; False accepts.
         """
         if isinstance(coefficients, Mapping):
-            items = {int(k): complex(v) for k, v in coefficients.items()}
+            items = {}
+            for k, v in coefficients.items():
+                try:
+                    kf, cv = float(k), complex(v)
+                except (TypeError, ValueError):
+                    raise ValueError(f"coefficients must map integer wavenumbers to complex numbers; got {k!r}: {v!r}"
+                                     ) from None
+                if not kf.is_integer() or abs(kf) > _K_MAX:
+                    raise ValueError(f"coefficients: wavenumbers must be integers with |k| <= {_K_MAX} (the tables "
+                                     f"resolve the flapping with a few thousand samples per period); got k = {k!r}")
+                if not (math.isfinite(cv.real) and math.isfinite(cv.imag)):
+                    raise ValueError(f"coefficients: c_k must be finite; got c_{int(kf)} = {v!r}")
+                items[int(kf)] = cv
         else:
             arr = np.asarray(coefficients, dtype=complex)
             if arr.ndim != 1 or arr.size % 2 != 1:
                 raise ValueError("coefficients array must be one-dimensional of odd length 2K+1 (k = -K..K); "
                                  f"got shape {arr.shape}")
             K = arr.size // 2
+            if K > _K_MAX or not np.all(np.isfinite(arr)):
+                raise ValueError(f"coefficients array must be finite with K <= {_K_MAX}; got K = {K}")
             items = {k: arr[k + K] for k in range(-K, K + 1)}
         c0 = items.pop(0, 0.0)
         if abs(c0) > 1e-12:

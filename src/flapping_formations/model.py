@@ -31,7 +31,8 @@ Public API
 ``WakeKernel``
     Base class of wake kernels :math:`K(\text{lag})` with parameter ``chi``: implement
     ``__call__(lag)`` (vectorised), ``derivative(lag)`` (:math:`dK/d\,\text{lag}`) and
-    ``scalar(lag)`` (plain float); a new kernel is one new subclass.
+    ``scalar(lag)`` (plain float); ``with_derivative(lag)`` and ``scalar_with_derivative(lag)``
+    return both; a new kernel is one new subclass.
 ``ExponentialWake(chi)``
     :math:`K=e^{-\text{lag}/\chi}`; ``chi`` a positive float or array (broadcasts, for maps).
 ``Model(gamma=1.0, beta=1.5, wake=ExponentialWake)``
@@ -44,7 +45,9 @@ Public API
     ``kernel(chi)``.
 
     Laws (vectorised, and ``*_scalar`` plain-float fast paths): ``thrust(B)``,
-    ``thrust_slope(B)`` (:math:`T'`), ``drag(U)``, ``drag_slope(U)`` (:math:`D'`).
+    ``thrust_slope(B)`` (:math:`T'`), ``drag(U)``, ``drag_slope(U)`` (:math:`D'`); SymPy forms for
+    the derivations: ``thrust_expr(B)``, ``drag_expr(U)`` (U > 0) and ``ExponentialWake.expr(lag, chi)``.
+    ``PAPER`` is the paper's model, ``Model()``.
 
     Right-hand sides: ``leader_rhs(gamma, V, U)`` = :math:`\gamma(T(V)-D(U))`;
     ``follower_rhs(gamma, U, V_n, V_up, lag, kernel)`` (vectorised; ``gamma`` broadcasts);
@@ -56,7 +59,8 @@ Public API
     Linearisation about a state in which flyer n moves exactly like its upstream flyer
     (the separation-preserving base state): ``block_coefficient(B, V_up, dV_up, lag, U_up,
     kernel)`` is :math:`F=\partial T(B)/\partial X_n
-    =-T'(B)\,[V_{up}'(s)K-V_{up}(s)K'](t-s)/U_{up}(s)`, and ``damping(U)`` is :math:`c=D'(U)`,
+    =-T'(B)\,[V_{up}'(s)K-V_{up}(s)K'](t-s)/U_{up}(s)` (the product of ``block_gain(B, U_up)``
+    and ``wake_slope(V_up, dV_up, lag, kernel)``), and ``damping(U)`` is :math:`c=D'(U)`,
     so that :math:`\dot x=u,\ \dot u=\gamma(Fx-cu)`; ``liouville(gamma, U_samples)`` is
     :math:`\exp(-\gamma\int_0^1 c\,dt)`, the determinant of the monodromy.
 """
@@ -71,7 +75,7 @@ import numpy as np
 
 from ._validate import in_range
 
-__all__ = ["WakeKernel", "ExponentialWake", "Model", "as_model", "GAMMA_RANGE", "BETA_RANGE"]
+__all__ = ["WakeKernel", "ExponentialWake", "Model", "PAPER", "as_model", "GAMMA_RANGE", "BETA_RANGE"]
 
 GAMMA_RANGE = (1e-3, 1e4)
 BETA_RANGE = (1.0, 4.0)
@@ -103,6 +107,14 @@ class WakeKernel:
     def scalar(self, lag: float) -> float:   # pragma: no cover - abstract
         raise NotImplementedError
 
+    def with_derivative(self, lag):
+        """``(K(lag), K'(lag))`` together (a subclass may share work between them)."""
+        return self(lag), self.derivative(lag)
+
+    def scalar_with_derivative(self, lag: float):
+        """``(K(lag), K'(lag))`` at one lag as Python floats."""
+        return self.scalar(lag), float(self.derivative(np.array([lag]))[0])
+
     def __repr__(self):
         chi = f"{self.chi:g}" if isinstance(self.chi, float) else f"array{np.shape(self.chi)}"
         return f"{type(self).__name__}(chi={chi})"
@@ -121,6 +133,20 @@ class ExponentialWake(WakeKernel):
 
     def scalar(self, lag: float) -> float:
         return math.exp(-lag / self.chi)
+
+    def with_derivative(self, lag):
+        K = self(lag)
+        return K, -K / self.chi
+
+    def scalar_with_derivative(self, lag: float):
+        K = math.exp(-lag / self.chi)
+        return K, -K / self.chi
+
+    @staticmethod
+    def expr(lag, chi):
+        """The kernel as a SymPy expression (for the symbolic derivations)."""
+        import sympy as sp
+        return sp.exp(-lag / chi)
 
 
 # -- the model ----------------------------------------------------------------------------
@@ -255,6 +281,17 @@ class Model:
             return 1.5 * math.sqrt(abs(U))
         return self.beta * abs(U) ** (self.beta - 1.0)
 
+    # -- SymPy forms (the symbolic derivations take the laws from here) ---------------------------
+    @staticmethod
+    def thrust_expr(B):
+        """:math:`T(B)=2B^2` for a SymPy ``B``."""
+        return 2 * B**2
+
+    def drag_expr(self, U):
+        r""":math:`D(U)=U^\beta` for a SymPy ``U`` > 0 (:math:`\beta` as an exact rational)."""
+        import sympy as sp
+        return U ** sp.nsimplify(self.beta)
+
     # -- right-hand sides ------------------------------------------------------------------------
     def acceleration(self, gamma, B, U):
         r""":math:`\gamma(T(B)-D(U))`, vectorised (``gamma`` scalar or broadcasting)."""
@@ -289,6 +326,11 @@ class Model:
         r"""A fast ``f(B, U) -> (a, da/dB, da/dU)`` with :math:`a=\gamma(T(B)-D(U))`."""
         drag, g = self._drag_scalar, float(gamma)
         slope = self.drag_slope_scalar
+        if self.beta == _PAPER_BETA:
+            def f(B, U, _sqrt=math.sqrt):
+                r = _sqrt(abs(U))
+                return g * (2.0 * B * B - U * r), 4.0 * g * B, -1.5 * g * r
+            return f
 
         def f(B, U):
             return g * (2.0 * B * B - drag(U)), 4.0 * g * B, -g * slope(U)
@@ -303,7 +345,17 @@ class Model:
         :math:`F=-T'(B)\,[V_{up}'(s)K(t-s)-V_{up}(s)K'(t-s)]/U_{up}(s)`.  ``B`` is the base
         state's relative flapping (:math:`\sigma_nV_1(t)` for separation-preserving flapping).
         """
-        return -self.thrust_slope(B) * (dV_up * kernel(lag) - V_up * kernel.derivative(lag)) / U_up
+        return self.block_gain(B, U_up) * self.wake_slope(V_up, dV_up, lag, kernel)
+
+    def block_gain(self, B, U_up):
+        r"""The factor :math:`-T'(B)/U_{up}(s)` of :meth:`block_coefficient` (independent of the wake)."""
+        return -self.thrust_slope(B) / U_up
+
+    @staticmethod
+    def wake_slope(V_up, dV_up, lag, kernel: WakeKernel):
+        r""":math:`\partial W/\partial s=V_{up}'(s)K(t-s)-V_{up}(s)K'(t-s)`, the factor of :meth:`block_coefficient` that holds the wake."""
+        K, dK = kernel.with_derivative(lag)
+        return dV_up * K - V_up * dK
 
     def damping(self, U):
         r"""Damping :math:`c=D'(U)` of a follower's block (:math:`\dot u=\gamma(Fx-cu)`)."""
@@ -312,6 +364,9 @@ class Model:
     def liouville(self, gamma: float, U_samples) -> float:
         r""":math:`\det M=\exp(-\gamma\int_0^1 D'(U(t))\,dt)` from uniform midpoint samples of U over one period."""
         return float(np.exp(-gamma * np.mean(self.damping(U_samples))))
+
+
+PAPER = Model()
 
 
 def as_model(model) -> Model:

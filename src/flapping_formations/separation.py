@@ -28,43 +28,42 @@ This is exact for every :math:`\gamma`: the paper's small-:math:`\gamma` transfe
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
 
-from ._validate import positive, positive_int
+from ._validate import in_range, positive, positive_int
+from .model import ExponentialWake
+from .signs import parse_signs
 from .solo import Leader
 
-__all__ = ["parse_signs", "SeparationFlapping", "LimitFlapping", "separation_flapping", "limit_flapping",
+__all__ = ["SeparationFlapping", "LimitFlapping", "separation_flapping", "limit_flapping",
            "limit_fourier_sweep", "SpectralLeader", "StrategyComparison", "compare_strategies",
            "ConvergenceInN", "convergence_in_n", "intervals_where"]
 
 
-def parse_signs(signs, n_flyers: int) -> np.ndarray:
-    r"""The sign sequence :math:`\sigma_1,\dots,\sigma_N` as an int array of shape (n_flyers,).
+CHI_RANGE = (1e-2, 1e4)   # beyond: exp(+-psi/chi) overflows, or the zero mode loses ~chi * eps of accuracy
 
-    ``signs`` is ``"in-phase"`` (all +1), ``"out-of-phase"`` (:math:`(-1)^{n+1}`), or an explicit
-    sequence of +1/-1 of length ``n_flyers`` whose first entry (the leader) is +1.
-    """
-    n_flyers = positive_int("n_flyers", n_flyers, minimum=1)
-    if isinstance(signs, str):
-        if signs == "in-phase":
-            return np.ones(n_flyers, dtype=int)
-        if signs == "out-of-phase":
-            return np.array([(-1) ** n for n in range(n_flyers)], dtype=int)
-        raise ValueError(f"signs must be 'in-phase', 'out-of-phase' or a sequence of +1/-1; got {signs!r}")
-    arr = np.asarray(signs)
-    if arr.ndim != 1 or arr.size != n_flyers:
-        raise ValueError(f"signs must have length n_flyers = {n_flyers} (sigma_1 .. sigma_N); got shape {arr.shape}")
-    if not np.all(np.isin(arr, (1, -1))):
-        raise ValueError(f"signs must contain only +1 and -1; got {arr.tolist()}")
-    if arr[0] != 1:
-        raise ValueError("signs[0] is the leader's sigma_1 and must be +1 (the leader flaps with V_1 itself)")
-    return arr.astype(int)
+
+def _chi(chi) -> float:
+    return in_range("chi", chi, *CHI_RANGE)
 
 
 def _check_d_chi(d, chi):
-    return positive("d", d), positive("chi", chi)
+    return positive("d", d), _chi(chi)
+
+
+def _check_model(leader: Leader) -> None:
+    """Separation-preserving flapping needs one gamma for every flyer and the exponential wake."""
+    model = leader.model
+    if not model.uniform:
+        raise ValueError(f"separation-preserving flapping V_n = sigma_n V_1 + wake needs one gamma for every flyer "
+                         f"(followers then repeat the leader's motion); the leader's model has gamma = "
+                         f"{list(model.gamma)}")
+    if model.wake is not ExponentialWake:
+        raise ValueError(f"separation-preserving flapping is computed in uniformised time for the exponential wake "
+                         f"kernel only; the leader's model has wake = {model.wake.__name__}")
 
 
 class SeparationFlapping:
@@ -78,8 +77,10 @@ class SeparationFlapping:
     """
 
     def __init__(self, leader: Leader, d, chi, signs):
+        _check_model(leader)
         self.leader = leader
         self.d, self.chi = _check_d_chi(d, chi)
+        self.kernel = leader.model.kernel(self.chi)
         self.signs = np.array(signs, dtype=int)
         self.signs.setflags(write=False)
         self.n_flyers = len(self.signs)
@@ -98,7 +99,7 @@ class SeparationFlapping:
         j = np.arange(self.n_flyers).reshape((-1,) + (1,) * t.ndim)
         T = self.leader.X_inv(self.leader.X(t)[None] - j * self.d)
         T[0] = t
-        W = self.leader.flapping(T) * np.exp(-(t[None] - T) / self.chi)
+        W = self.leader.flapping(T) * self.kernel(t[None] - T)
         return W, T
 
     def V(self, t, *, sign_modified: bool = False):
@@ -126,7 +127,7 @@ class SeparationFlapping:
             if n == 1:
                 return V1(times)
             s = L.earlier_time(times, self.d)
-            return self.signs[n - 1] * V1(times) + rec(n - 1, s) * np.exp(-(times - s) / self.chi)
+            return self.signs[n - 1] * V1(times) + rec(n - 1, s) * self.kernel(times - s)
 
         return np.stack([rec(n, t) for n in range(1, self.n_flyers + 1)])
 
@@ -139,7 +140,8 @@ class SeparationFlapping:
         W, T = self._wake_terms(t)
         f = self.leader.flapping
         ratio = self.leader.U(t)[None] / self.leader.U(T)
-        dW = np.exp(-(t[None] - T) / self.chi) * (f.derivative(T) * ratio - f(T) * (1 - ratio) / self.chi)
+        K, dK = self.kernel.with_derivative(t[None] - T)     # d/dt of V1(T) K(t - T), dT/dt = ratio
+        dW = f.derivative(T) * ratio * K + f(T) * (1 - ratio) * dK
         return np.tensordot(self._L, dW, axes=(1, 0))
 
     def fourier(self, k_max: int, *, n_samples: int | None = None, sign_modified: bool = False):
@@ -179,8 +181,10 @@ class SpectralLeader:
     _MAX_M = 2**18
 
     def __init__(self, leader: Leader, chi: float, tol: float = 1e-15):
+        _check_model(leader)
         self.leader = leader
         self.chi = chi
+        self.kernel = kernel = ExponentialWake(chi)
         M = 64
         while True:
             xi = np.arange(M) / M
@@ -189,7 +193,7 @@ class SpectralLeader:
             h = np.exp(psi / chi) * leader.flapping(t)
             hh = np.fft.fft(h) / M
             jac = leader.mean_speed / leader.U(t)          # dt/dxi
-            q = np.exp(-psi / chi) * jac
+            q = kernel(psi) * jac
             qq = np.fft.fft(q) / M
             if (_tail(hh, tol) and _tail(qq, tol)) or M >= self._MAX_M:
                 break
@@ -254,14 +258,14 @@ class SpectralLeader:
             if M % 2 == 0:                                    # the unpaired mode k = -M/2
                 r += np.real(coef[M // 2] * np.exp(-1j * np.pi * M * x))
             res[s:s + step] = r
-        return (res * np.exp(-(flat_t - flat_xi) / self.chi)).reshape(t.shape)
+        return (res * self.kernel(flat_t - flat_xi)).reshape(t.shape)
 
     def fourier_matrix(self, k_max: int):
         r"""B[m, k] with :math:`\hat V^m=\sum_k B_{mk}G(k)` for m = 0..k_max (time-Fourier coefficients)."""
         M = self.M
         rows = []
         for m in range(k_max + 1):
-            w = np.exp(-self.psi / self.chi - 2j * np.pi * m * self.psi) * self.jac
+            w = self.kernel(self.psi) * np.exp(-2j * np.pi * m * self.psi) * self.jac
             ww = np.fft.fft(w) / M
             # integral of H w e^{-2 pi i m xi} = sum_k H_k ww[(m - k) mod M]
             rows.append(self.h_hat * ww[(m - self.k.astype(int)) % M])
@@ -286,6 +290,8 @@ class LimitFlapping:
         if signs not in ("in-phase", "out-of-phase"):
             raise ValueError(f"limit_flapping needs signs 'in-phase' or 'out-of-phase'; got {signs!r}")
         self.signs = signs
+        _check_model(leader)
+        self._kernel = leader.model.kernel(self.chi)
         self._spec = SpectralLeader.get(leader, self.chi)
         self._G = self._spec.transfer(self.d, None, signs)[0]
 
@@ -311,7 +317,7 @@ class LimitFlapping:
         t = np.asarray(t, dtype=float)
         s = self.leader.earlier_time(t, self.d)
         sgn = 1 if self.signs == "in-phase" else -1
-        return self.V(t) - self.leader.flapping(t) - sgn * self.V(s) * np.exp(-(t - s) / self.chi)
+        return self.V(t) - self.leader.flapping(t) - sgn * self.V(s) * self._kernel(t - s)
 
 
 def separation_flapping(leader: Leader, d, chi, n_flyers, signs="in-phase") -> SeparationFlapping:
@@ -354,23 +360,28 @@ def limit_fourier_sweep(leader: Leader, d_values, chi, signs="in-phase", k_max: 
     work that does not depend on ``d`` is done once; each gap costs one small matrix product.
     """
     d = np.atleast_1d(np.asarray(d_values, dtype=float))
-    if np.any(~np.isfinite(d)) or np.any(d <= 0):
-        raise ValueError("d_values must be finite and positive, allowed range (0, inf)")
-    chi = positive("chi", chi)
+    if d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0):
+        raise ValueError(f"d_values must be a non-empty array of finite positive gaps, allowed range (0, inf); "
+                         f"got {d_values!r}")
+    chi = _chi(chi)
+    k_max = positive_int("k_max", k_max, minimum=0, maximum=4096)
     spec = SpectralLeader.get(leader, chi)
     G = spec.transfer(d, n, signs)
     return G @ spec.fourier_matrix(k_max).T
 
 
-def intervals_where(x, mask):
+def intervals_where(x, mask, *, endpoints: str = "midpoints"):
     r"""Maximal intervals of ``x`` (sorted, shape (m,)) on which ``mask`` holds, as a list of (lo, hi).
 
-    End points are interpolated half-way between the last sample inside and the first outside.
+    ``endpoints='midpoints'``: each end is half-way between the last sample inside and the first
+    outside (the ends of ``x`` stay).  ``endpoints='samples'``: the first and last samples inside.
     """
     x = np.asarray(x, dtype=float)
     mask = np.asarray(mask, dtype=bool)
     if x.ndim != 1 or x.shape != mask.shape:
         raise ValueError(f"x and mask must be 1-D of equal length; got shapes {x.shape} and {mask.shape}")
+    if endpoints not in ("midpoints", "samples"):
+        raise ValueError(f"endpoints must be 'midpoints' or 'samples'; got {endpoints!r}")
     edges = np.diff(mask.astype(int))
     starts = list(np.nonzero(edges == 1)[0] + 1)
     stops = list(np.nonzero(edges == -1)[0] + 1)
@@ -378,10 +389,13 @@ def intervals_where(x, mask):
         starts.insert(0, 0)
     if mask[-1]:
         stops.append(x.size)
+    if endpoints == "samples":
+        return [(float(x[a]), float(x[b - 1])) for a, b in zip(starts, stops)]
     mid = lambda i: x[0] if i == 0 else (x[-1] if i == x.size else 0.5 * (x[i - 1] + x[i]))  # noqa: E731
     return [(float(mid(a)), float(mid(b))) for a, b in zip(starts, stops)]
 
 
+@dataclass(frozen=True, repr=False)
 class StrategyComparison:
     r"""First-harmonic amplitudes :math:`2|\hat V_\infty^1|` of the two strategies over a range of gaps.
 
@@ -394,13 +408,21 @@ class StrategyComparison:
         Gaps where the two amplitudes are equal (linear interpolation between samples).
     """
 
-    def __init__(self, d, amp_in, amp_out):
-        self.d, self.amplitude_in, self.amplitude_out = d, amp_in, amp_out
-        diff = amp_in - amp_out
+    d: np.ndarray
+    amplitude_in: np.ndarray
+    amplitude_out: np.ndarray
+    crossings: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        d, diff = self.d, self.amplitude_in - self.amplitude_out
         i = np.nonzero(np.sign(diff[:-1]) * np.sign(diff[1:]) < 0)[0]
-        self.crossings = d[i] - diff[i] * (d[i + 1] - d[i]) / (diff[i + 1] - diff[i])
+        object.__setattr__(self, "crossings", d[i] - diff[i] * (d[i + 1] - d[i]) / (diff[i + 1] - diff[i]))
         for a in (self.d, self.amplitude_in, self.amplitude_out, self.crossings):
             a.setflags(write=False)
+
+    def __repr__(self):
+        return (f"StrategyComparison(d in [{self.d[0]:g}, {self.d[-1]:g}], crossings "
+                f"[{', '.join(f'{c:.4g}' for c in self.crossings)}])")
 
     def cheaper(self, signs: str):
         r"""Intervals of d where ``signs`` ('in-phase' or 'out-of-phase') has the smaller amplitude."""
@@ -425,6 +447,7 @@ def compare_strategies(leader: Leader, d_values, chi) -> StrategyComparison:
     return StrategyComparison(d, amp_in, amp_out)
 
 
+@dataclass(frozen=True, repr=False)
 class ConvergenceInN:
     r"""Distance of flyer n from the limit, :math:`e_n=(\sum_{k\le k_{max}}|\hat V_n^k-\hat V_\infty^k|^2)^{1/2}`.
 
@@ -441,10 +464,15 @@ class ConvergenceInN:
         :math:`\delta/\chi` with :math:`\delta=d/\bar U` (exact per mode in uniformised time).
     """
 
-    def __init__(self, n, coefficients, limit, rate, predicted_rate):
-        self.n, self.coefficients, self.limit = n, coefficients, limit
-        self.error = np.sqrt(np.sum(np.abs(coefficients - limit[None]) ** 2, axis=1))
-        self.rate, self.predicted_rate = float(rate), float(predicted_rate)
+    n: np.ndarray
+    coefficients: np.ndarray
+    limit: np.ndarray
+    error: np.ndarray
+    rate: float
+    predicted_rate: float
+
+    def __repr__(self):
+        return f"ConvergenceInN(n = 1..{self.n[-1]}, rate={self.rate:.6g}, predicted_rate={self.predicted_rate:.6g})"
 
 
 def convergence_in_n(leader: Leader, d, chi, n_max: int = 20, signs="in-phase", k_max: int = 5,
@@ -469,4 +497,5 @@ def convergence_in_n(leader: Leader, d, chi, n_max: int = 20, signs="in-phase", 
         raise ValueError(f"too few flyers above round-off to fit a rate (d = {d:g}, chi = {chi:g}); "
                          f"lower n_max or fit_from")
     rate = -np.polyfit(ns[use], np.log(err[use]), 1)[0]
-    return ConvergenceInN(ns, c, lim, rate, d / (leader.mean_speed * chi))
+    return ConvergenceInN(n=ns, coefficients=c, limit=lim, error=err, rate=float(rate),
+                          predicted_rate=float(d / (leader.mean_speed * chi)))

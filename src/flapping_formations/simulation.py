@@ -603,7 +603,7 @@ def _growth_rate(t, y, lo, hi):
     return float(np.polyfit(t[a:b], np.log(y[a:b]), 1)[0]), (float(t[a]), float(t[b - 1]))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class FormulationComparison:
     r"""Both formulations run on the same problem (immutable).
 
@@ -637,6 +637,11 @@ class FormulationComparison:
     fit_window_difference: tuple | None
     fit_window_deviation: tuple | None
 
+    def __repr__(self):
+        return (f"FormulationComparison(n_flyers={self.iterative.n_flyers}, t_end={self.t[-1]:g}, "
+                f"max difference {float(np.max(self.max_difference)):.2e}, outcomes "
+                f"{self.iterative.outcome.value}/{self.delay.outcome.value})")
+
 
 def compare_formulations(leader: Leader, flapping, n_flyers: int, t_end, *, gaps, chi=1.0, rtol=1e-12,
                          atol=None, U0=None, target_gap=None, n_samples: int = 401,
@@ -668,7 +673,7 @@ def compare_formulations(leader: Leader, flapping, n_flyers: int, t_end, *, gaps
                                  growth_rate_deviation=rv, fit_window_difference=wd, fit_window_deviation=wv)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class ConvergenceStudy:
     r"""Error against tolerance and work for both formulations (immutable).
 
@@ -689,6 +694,9 @@ class ConvergenceStudy:
     nfev: dict
     wall_time: dict
     reference: str
+
+    def __repr__(self):
+        return f"ConvergenceStudy({self.rtols.size} tolerances {self.rtols.max():.0e}..{self.rtols.min():.0e}, vs {self.reference})"
 
     def work_to_reach(self, target: float, measure: str = "flyer_evaluations") -> dict:
         r"""Work each formulation needs for an error <= ``target``, interpolated in log-log.

@@ -17,13 +17,14 @@ import math
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
 
 from ._chebyshev import PiecewiseChebyshev, lobatto
 from ._validate import in_range, positive
 from .flapping import Flapping, as_flapping
 from .model import GAMMA_RANGE, Model
 
-__all__ = ["Leader", "solve_leader", "leader_transient"]
+__all__ = ["Leader", "LagSpline", "solve_leader", "leader_transient"]
 
 _P = 20            # Chebyshev degree per panel
 _MIN_PANEL = 1e-7
@@ -284,3 +285,22 @@ def leader_transient(gamma, U0, t_end, flapping=None, *, beta=None, rtol=1e-11, 
     if not sol.success:
         raise RuntimeError(f"solo-flyer transient integration failed: {sol.message}")
     return sol
+
+
+class LagSpline:
+    r"""Periodic cubic spline of the lag :math:`\psi(t)=t-t_2(t)` behind ``leader`` for several gaps.
+
+    Built from exact values of :meth:`Leader.earlier_time` at ``n`` uniform nodes per period;
+    ``lag(t)`` has shape ``t.shape + (len(d_values),)``.  A fast replacement for
+    ``earlier_time`` inside right-hand sides (error below 1e-12 for the default ``n`` at
+    moderate :math:`\gamma`).
+    """
+
+    def __init__(self, leader: Leader, d_values, n: int = 8192):
+        tg = np.arange(n + 1) / n
+        psi = tg[None, :] - leader.earlier_time(tg[None, :], np.asarray(d_values, dtype=float)[:, None])
+        psi[:, -1] = psi[:, 0]
+        self.spline = CubicSpline(tg, psi.T, bc_type="periodic")
+
+    def __call__(self, t):
+        return self.spline(t - np.floor(t))

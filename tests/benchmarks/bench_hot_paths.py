@@ -23,9 +23,9 @@ from scipy.integrate import solve_ivp
 
 import flapping_formations as ff
 from flapping_formations import delay
-from flapping_formations.equilibria import _phase
+from flapping_formations.signs import parse_sigma
 from flapping_formations.separation import SpectralLeader
-from flapping_formations.stability import _eig2
+from flapping_formations.floquet import floquet_multipliers
 
 
 def best(f, repeat=5):
@@ -45,7 +45,7 @@ def baseline_evaluate(spec, t, G):
 
 
 def baseline_orbit(L, chi, phase, d_guess, tol=1e-11, n_out=200):
-    g, f, sg = L.gamma, L.flapping, _phase(phase)
+    g, f, sg = L.gamma, L.flapping, parse_sigma(phase)
 
     def rhs(t, y):
         s, u, a, b, c, e = y
@@ -72,7 +72,7 @@ def baseline_orbit(L, chi, phase, d_guess, tol=1e-11, n_out=200):
         z = z + np.linalg.solve(M - np.eye(2), -r)
     tt = np.linspace(0.0, 1.0, n_out + 1)
     gap = L.X(tt) - L.X(period(*z, t_eval=tt).y[0])
-    return gap, _eig2(M[None])[0]
+    return gap, floquet_multipliers(M[None])[0]
 
 
 def main():

@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 import flapping_formations as ff
-from flapping_formations import stability as st
+from flapping_formations import floquet, perturbed
 
 
 def x_inv(L, x):
@@ -71,7 +71,7 @@ def main():
     leaders = {g: ff.solve_leader(g) for g in (1.0, 10.0)}
     # ---- figure numerical_stability ------------------------------------------------------------
     t0 = time.perf_counter()
-    runs = {g: st.perturbed_follower(L, D, 1.0, SG, EP, 10.0) for g, L in leaders.items()}
+    runs = {g: perturbed.perturbed_follower(L, D, 1.0, SG, EP, 10.0) for g, L in leaders.items()}
     t_fast = time.perf_counter() - t0
     sub = [0, 3, 10, 17, 22, 30]                      # a subset of gamma = 1 runs for the baseline
     L = leaders[1.0]
@@ -95,7 +95,7 @@ def main():
         d = np.linspace(0.005, 0.995, 200)
         chi = np.geomspace(0.05, 10.0, 200)
         t0 = time.perf_counter()
-        m = st.floquet_map(L, d, chi)
+        m = floquet.floquet_map(L, d, chi).max_abs
         t_map = time.perf_counter() - t0
         rng = np.random.default_rng(1)
         pts = [(rng.integers(200), rng.integers(200), rng.integers(2)) for _ in range(8)]

@@ -51,7 +51,8 @@ def checks() -> list[Check]:
     agree = 0
     total = 0
     for ph in ("in-phase", "out-of-phase"):
-        Dd, Rr, Ss = equilibrium_branches(chis, 3.0, ph, n_grid=1000)
+        br = equilibrium_branches(chis, 3.0, ph, n_grid=1000)
+        Dd, Rr, Ss = br.d_star, br.restoring, br.S_stable
         m = ~np.isnan(Dd)
         agree += int(np.sum(Rr[m] == Ss[m]))
         total += int(np.sum(m))

@@ -9,7 +9,9 @@ import sympy as sp
 
 from . import Check
 from ..solo import solve_leader
-from ..stability import floquet_map, goldilocks_zones, perturbed_follower
+from ..floquet import floquet_map
+from ..perturbed import perturbed_follower
+from ..strategies import goldilocks_zones
 from ..symbolic import chi, d, gamma, t
 from ..symbolic import stability as sym
 
@@ -27,7 +29,7 @@ def _floquet_sets():
     cc = np.array([0.2, 0.5, 1.0, 2.0, 5.0])
     out = {}
     for g in (0.05, 1.0, 10.0):
-        m = floquet_map(solve_leader(g), dd, cc)
+        m = floquet_map(solve_leader(g), dd, cc).max_abs
         out[g] = m
     return dd, cc, out
 
@@ -136,10 +138,10 @@ def checks() -> list[Check]:
     notes = []
     for g in (1.0, 10.0):
         L = solve_leader(g)
-        mx = floquet_map(L, dvals, [1.0])[:, :, 0]
+        mx = floquet_map(L, dvals, [1.0]).max_abs[:, :, 0]
         fl_in, fl_out = mx[0] < 1, mx[1] < 1
         runs = perturbed_follower(L, np.repeat(dvals, 2), 1.0, np.tile([1, -1], 9), 1e-4, 10.0, rtol=1e-8)
-        ret = np.array([o == "returns" for o in runs.outcome]).reshape(9, 2)
+        ret = np.array([tr == "returns" for tr in runs.trend]).reshape(9, 2)
         claim_in = dvals < 0.45
         good &= bool(np.all(fl_in == claim_in) and np.all(fl_out == ~claim_in) and np.all(ret[:, 0] == claim_in)
                      and np.all(ret[:, 1] == ~claim_in))
@@ -176,7 +178,7 @@ def checks() -> list[Check]:
     # --- goldilocks troughs ---------------------------------------------------------------------
     L = solve_leader(0.1)
     dg = np.linspace(0.01, 1.0, 100)
-    z = goldilocks_zones(L, 1.0, dg, 2)
+    z = goldilocks_zones(L, dg, 1.0, 2)
     msgs, close = [], True
     for s, window in (("in-phase", (0.0, 0.75)), ("out-of-phase", (0.5, 1.0))):
         sel = (dg > window[0]) & (dg < window[1])

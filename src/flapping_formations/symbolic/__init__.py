@@ -49,7 +49,8 @@ CACHE_ENV = "FLAPPING_FORMATIONS_SYMBOLIC_CACHE"
 @lru_cache(maxsize=1)
 def _source_key() -> str:
     h = hashlib.sha256(sp.__version__.encode())
-    for f in sorted(Path(__file__).parent.glob("*.py")):
+    # the derivations take the model's laws from model.py, so its source is part of the key
+    for f in sorted(Path(__file__).parent.glob("*.py")) + [Path(__file__).parent.parent / "model.py"]:
         h.update(f.name.encode() + b"\0" + f.read_bytes())
     return h.hexdigest()[:20]
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from ..model import ExponentialWake
 from . import Cc, Derived, chi, derivation, n, phi, t
 from . import solo as _solo
 
@@ -166,7 +167,7 @@ def first_order() -> dict:
     V1 = lambda s: sp.cos(2 * sp.pi * s)              # noqa: E731
     sig = {"in-phase": sp.S.One, "out-of-phase": (-1) ** (n - j + 1)}
     summand = {
-        "finite": sp.diff(V1(t_j) * sp.exp(-(t - t_j) / chi), R).subs(R, 0),
+        "finite": sp.diff(V1(t_j) * ExponentialWake.expr(t - t_j, chi), R).subs(R, 0),
         "chi_inf": sp.diff(V1(t_j), R).subs(R, 0),
     }
     out = dict(tau1=tau1, summand=summand)

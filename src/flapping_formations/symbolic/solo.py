@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from ..model import PAPER
 from . import Cc, Derived, R, d, derivation, gamma, is_zero, omega, phi, t, x
 
 __all__ = ["derived", "expansion", "dimensional"]
@@ -27,7 +28,7 @@ def expansion() -> dict:
     a, z = sp.symbols("a z")
     # 2 V^2 with V = cos(2 pi t): the forcing at frequency omega = 4 pi
     V = sp.cos(2 * sp.pi * t)
-    assert is_zero(2 * V**2 - (1 + sp.cos(omega * t)))
+    assert is_zero(PAPER.thrust_expr(V) - (1 + sp.cos(omega * t)))
     two_V2 = 1 + a * (z + 1 / z) / 2
     # unknown Fourier coefficients of u1 (modes -1..1) and u2 (modes -2..2)
     c1 = {k: sp.Symbol(f"u1_{k}".replace("-", "m")) for k in (-1, 0, 1)}
@@ -39,7 +40,7 @@ def expansion() -> dict:
     def ddt(expr):  # d/dt acting on a Laurent polynomial in z = exp(i omega t)
         return sp.expand(sp.I * omega * z * sp.diff(expr, z))
 
-    drag = sp.series(U ** sp.Rational(3, 2), a, 0, 3).removeO()
+    drag = sp.series(PAPER.drag_expr(U), a, 0, 3).removeO()
     residual = sp.expand((ddt(U) - gamma * (two_V2 - drag)) * z**4)
     sol = {}
     for order, unknowns in ((1, c1), (2, c2)):
@@ -74,12 +75,12 @@ def quasi_steady() -> dict:
     eps = sp.Symbol("epsilon", positive=True)        # 1/gamma
     U0s, U1s = sp.symbols("U0 U1", positive=True)
     V = sp.cos(2 * sp.pi * t)
-    U0 = sp.solve(sp.Eq(2 * V**2, U0s ** sp.Rational(3, 2)), U0s)
+    U0 = sp.solve(sp.Eq(PAPER.thrust_expr(V), PAPER.drag_expr(U0s)), U0s)
     U0 = [s for s in U0 if s.is_real is not False][0]
     U0 = sp.simplify(U0)
     # order gamma^0 of  eps dU/dt = 2V^2 - U^(3/2)  with U = U0 + eps U1
     U = U0 + eps * U1s
-    balance = sp.series(eps * sp.diff(U0, t) - (2 * V**2 - U ** sp.Rational(3, 2)), eps, 0, 2).removeO()
+    balance = sp.series(eps * sp.diff(U0, t) - (PAPER.thrust_expr(V) - PAPER.drag_expr(U)), eps, 0, 2).removeO()
     U1 = sp.solve(sp.expand(balance).coeff(eps, 1), U1s)[0]
     U0_cos = (1 + sp.cos(omega * t)) ** sp.Rational(2, 3)
     return dict(U0=U0, U0_cos4=U0_cos, U1=sp.simplify(U1),
@@ -132,7 +133,7 @@ def dimensional() -> dict:
     r"""Match :math:`M\dot U=\rho C_T c s V^2/2-C_D s\sqrt{\rho\mu c}U^{3/2}/2` to :math:`\gamma(2\tilde V^2-\tilde U^{3/2})`."""
     rho, mu, M, c, s, A, f, CT, CD, Us = sp.symbols("rho mu M c s A f C_T C_D U_star", positive=True)
     thrust = rho * CT * c * s * (sp.pi * A * f) ** 2 / (2 * M)           # coefficient of tilde V^2
-    drag = CD * s * sp.sqrt(rho * mu * c) * Us ** sp.Rational(3, 2) / (2 * M)  # coefficient of tilde U^(3/2)
+    drag = CD * s * sp.sqrt(rho * mu * c) * PAPER.drag_expr(Us) / (2 * M)  # coefficient of tilde U^(3/2)
     # f U* dU~/dt~ = thrust V~^2 - drag U~^(3/2)  ==  f U* gamma (2 V~^2 - U~^(3/2))
     U_star = sp.solve(sp.Eq(thrust, 2 * drag), Us)[0]
     g = sp.simplify((drag / (f * Us)).subs(Us, U_star))

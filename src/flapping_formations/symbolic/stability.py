@@ -23,7 +23,10 @@ from __future__ import annotations
 
 import sympy as sp
 
+from ..model import PAPER, ExponentialWake
 from . import Derived, chi, d, derivation, gamma, is_zero, t
+
+K = ExponentialWake.expr           # the model's wake kernel, K(lag, chi)
 
 __all__ = ["derived", "linearisation", "hill", "emergent", "printed"]
 
@@ -48,15 +51,15 @@ def linearisation() -> dict:
     Xn = sp.Symbol("X_n", real=True)
     s = Xinv(Xn)
     Vn = sp.Symbol("V_n", real=True)
-    B = Vn - Vup(s) * sp.exp(-(t - s) / chi)
-    dthrust = sp.diff(2 * B**2, Xn)
+    B = Vn - Vup(s) * K(t - s, chi)
+    dthrust = sp.diff(PAPER.thrust_expr(B), Xn)
     # base state: V_n = sigma V1(t) + Vup(s) e^{-(t-s)/chi}; X_inv' = 1/U1(s)
-    base = dthrust.subs(Vn, sigma * V1(t) + Vup(s) * sp.exp(-(t - s) / chi))
+    base = dthrust.subs(Vn, sigma * V1(t) + Vup(s) * K(t - s, chi))
     sS = sp.Symbol("s", real=True)
     base = base.subs(sp.Derivative(Xinv(Xn), Xn), 1 / U1(s)).subs(Xinv(Xn), sS).doit()
     F = sp.simplify(base)
     lead = -4 * sigma * V1(t) * (sp.Subs(sp.Derivative(Vup(sp.Symbol("y")), sp.Symbol("y")), sp.Symbol("y"), sS).doit()
-                                 + Vup(sS) / chi) * sp.exp(-(t - sS) / chi) / U1(sS)
+                                 + Vup(sS) / chi) * K(t - sS, chi) / U1(sS)
     return dict(F=F, lead_form=lead, agrees_with_lead=is_zero(F - lead), s=sS)
 
 
@@ -65,8 +68,8 @@ def hill() -> dict:
     r"""Small-:math:`\gamma` reduction: :math:`F(t)`, :math:`p_0`, :math:`p(t)`, S, :math:`\chi_{crit}`, chain form."""
     s = t - d + xp                                   # X1^{-1}(X2) with X1 = t and X2 = t - d + x
     V1 = lambda y: sp.cos(2 * sp.pi * y)             # noqa: E731
-    B = sigma * V1(t) + V1(t - d) * sp.exp(-d / chi) - V1(s) * sp.exp(-(t - s) / chi)
-    F = sp.simplify(sp.diff(2 * B**2, xp).subs(xp, 0))
+    B = sigma * V1(t) + V1(t - d) * K(d, chi) - V1(s) * K(t - s, chi)
+    F = sp.simplify(sp.diff(PAPER.thrust_expr(B), xp).subs(xp, 0))
     p_total = -gamma * F                             # x'' + 3/2 gamma x' - gamma F x = 0
     p0 = sp.factor(_mean(p_total))
     p_osc = sp.simplify(sp.expand_trig(p_total - p0))
@@ -77,8 +80,8 @@ def hill() -> dict:
                                                                - 2 * sp.pi * chi * sp.sin(2 * sp.pi * (2 * t - d)))
     # chain block with an upstream flyer flapping A cos(2 pi t + theta) (and V_n built from it)
     Vup = lambda y: A * sp.cos(2 * sp.pi * y + theta)  # noqa: E731
-    Bc = sigma * V1(t) + Vup(t - d) * sp.exp(-d / chi) - Vup(s) * sp.exp(-(t - s) / chi)
-    Fc = sp.diff(2 * Bc**2, xp).subs(xp, 0)
+    Bc = sigma * V1(t) + Vup(t - d) * K(d, chi) - Vup(s) * K(t - s, chi)
+    Fc = sp.diff(PAPER.thrust_expr(Bc), xp).subs(xp, 0)
     p0_chain = sp.factor(_mean(-gamma * Fc))
     S_chain = sp.simplify(p0_chain * chi / (2 * gamma * sp.exp(-d / chi)))
     return dict(F=F, p_total=p_total, p0=p0, p_osc=p_osc, p_osc_form=p_osc_form,

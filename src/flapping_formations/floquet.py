@@ -1,0 +1,476 @@
+r"""Floquet analysis of separation-preserving flapping: a follower's linear block and its multipliers.
+
+Linearisation
+-------------
+Follower :math:`n` flaps with its separation-preserving :math:`V_n` and is displaced by
+:math:`x` from the constant-gap state :math:`X_n=X_1-(n-1)d` (upstream flyers unperturbed).
+The model (:class:`~flapping_formations.model.Model`) gives the block
+
+.. math::  \dot x=u,\qquad \dot u=\gamma\big(F_n(t)\,x-c(t)\,u\big),\qquad
+           F_n=-T'(\sigma_nV_1(t))\,\frac{V_{n-1}'(t_2)K(t-t_2)-V_{n-1}(t_2)K'(t-t_2)}{U_1(t_2)},
+           \quad c=D'(U_1(t)),
+
+which for the paper's laws is :math:`F_n=-\frac{4\sigma_nV_1(t)}{U_1(t_2)}[V_{n-1}'(t_2)+V_{n-1}(t_2)/\chi]e^{-(t-t_2)/\chi}`,
+:math:`c=\tfrac32\sqrt{U_1}` (derived in :mod:`flapping_formations.symbolic.stability`).  The
+coefficients have period 1; the Floquet multipliers are the eigenvalues of the monodromy
+matrix over one period and the constant-gap state is stable when both lie inside the unit
+circle.  For a chain the linearisation is block lower-triangular (flyer :math:`n` feels
+:math:`x_{n-1}` only through a forcing term), so the chain is stable iff every follower's own
+block is.
+
+Monodromies in bulk
+-------------------
+:func:`floquet_map` integrates thousands of monodromies at once with classical RK4 on a
+fixed grid, after evaluating :math:`t_2` on the grid once; :func:`two_flyer_stability`
+uses DOP853 at tight tolerance for a single point (the tests compare the two).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ._validate import in_range, positive, positive_int
+from .separation import separation_flapping
+from .signs import parse_sigma, parse_signs
+from .solo import LagSpline, Leader
+
+__all__ = ["FloquetResult", "ChainStability", "FloquetMap", "two_flyer_stability", "chain_stability",
+           "floquet_map", "monodromy_rk4", "stability_criterion", "block_coefficient", "block_sweep",
+           "chain_criterion", "floquet_multipliers", "check_leader", "default_steps", "last_block_max_abs"]
+
+
+def check_leader(leader) -> Leader:
+    """``leader`` if it is a :class:`~flapping_formations.Leader`, else ``ValueError``."""
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    return leader
+
+
+def _positive_array(name, values):
+    a = np.atleast_1d(np.asarray(values, dtype=float))
+    if a.size == 0 or np.any(~np.isfinite(a)) or np.any(a <= 0):
+        raise ValueError(f"{name} must be a non-empty array of finite positive values, allowed range (0, inf); "
+                         f"got {values!r}")
+    return a
+
+
+# --------------------------------------------------------------------------------------------
+# linearisation
+# --------------------------------------------------------------------------------------------
+def _grid_block(leader, t, d, chi, sigma, V_up, dV_up):
+    """F_n(t) on the array ``t`` for upstream values V_up(s), dV_up(s) given as callables of s = t_2(t)."""
+    s = leader.earlier_time(t, d)
+    model = leader.model
+    return model.block_coefficient(sigma * leader.flapping(t), V_up(s), dV_up(s), t - s, leader.U(s),
+                                   model.kernel(chi))
+
+
+def block_coefficient(leader: Leader, t, d, chi, sigma, V_up, dV_up):
+    r"""The coefficient :math:`F_n(t)` of a follower's block, shape of ``t``.
+
+    ``V_up`` and ``dV_up`` evaluate the upstream neighbour's :math:`V_{n-1}` and :math:`V'_{n-1}`.
+    """
+    check_leader(leader)
+    return _grid_block(leader, np.asarray(t, dtype=float), positive("d", d), positive("chi", chi),
+                       parse_sigma(sigma), V_up, dV_up)
+
+
+def stability_criterion(sigma, d, chi):
+    r"""Small-:math:`\gamma` criterion :math:`S=\sigma[\cos2\pi d+2\pi\chi\sin2\pi d]`; stable iff S > 0.
+
+    Derived (not transcribed) in :mod:`flapping_formations.symbolic.stability`; broadcasts.
+    """
+    from .symbolic import numeric
+    return numeric("stability_S")(np.asarray(sigma, dtype=float), np.asarray(d, dtype=float),
+                                  np.asarray(chi, dtype=float))
+
+
+def monodromy_rk4(gamma, c_damp, F_at, n_steps, batch_shape):
+    r"""Monodromy matrices of :math:`\dot x=u,\ \dot u=\gamma(F x-c\,u)` over [0, 1] by fixed-step RK4.
+
+    Parameters
+    ----------
+    gamma : float
+    c_damp : ndarray, shape (2 n_steps + 1,)
+        :math:`c=D'(U_1)` on the half-step grid :math:`t_k=k/(2n)`.
+    F_at : callable
+        ``F_at(k)`` returns :math:`F(t_k)` broadcastable to ``batch_shape``.
+    n_steps : int
+    batch_shape : tuple
+
+    Returns
+    -------
+    ndarray, shape batch_shape + (2, 2)
+    """
+    h = 1.0 / n_steps
+    x = np.zeros((2,) + batch_shape)
+    u = np.zeros((2,) + batch_shape)
+    x[0] = 1.0
+    u[1] = 1.0
+    Fk = F_at(0)
+    for j in range(n_steps):
+        k0 = 2 * j
+        Fm, F1 = F_at(k0 + 1), F_at(k0 + 2)
+        c0, cm, c1 = c_damp[k0], c_damp[k0 + 1], c_damp[k0 + 2]
+        a1x, a1u = u, gamma * (Fk * x - c0 * u)
+        x2, u2 = x + 0.5 * h * a1x, u + 0.5 * h * a1u
+        a2x, a2u = u2, gamma * (Fm * x2 - cm * u2)
+        x3, u3 = x + 0.5 * h * a2x, u + 0.5 * h * a2u
+        a3x, a3u = u3, gamma * (Fm * x3 - cm * u3)
+        x4, u4 = x + h * a3x, u + h * a3u
+        a4x, a4u = u4, gamma * (F1 * x4 - c1 * u4)
+        x = x + h / 6 * (a1x + 2 * a2x + 2 * a3x + a4x)
+        u = u + h / 6 * (a1u + 2 * a2u + 2 * a3u + a4u)
+        Fk = F1
+    M = np.empty(batch_shape + (2, 2))
+    M[..., 0, 0], M[..., 0, 1] = x[0], x[1]
+    M[..., 1, 0], M[..., 1, 1] = u[0], u[1]
+    return M
+
+
+def floquet_multipliers(M):
+    """Eigenvalues of 2 x 2 matrices (closed form), shape M.shape[:-2] + (2,), larger modulus first."""
+    tr = M[..., 0, 0] + M[..., 1, 1]
+    det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
+    disc = np.sqrt((tr / 2) ** 2 - det + 0j)
+    mu = np.stack([tr / 2 + disc, tr / 2 - disc], axis=-1)
+    order = np.argsort(-np.abs(mu), axis=-1)
+    return np.take_along_axis(mu, order, axis=-1)
+
+
+def _finite(a, what):
+    if not np.all(np.isfinite(a)):
+        raise RuntimeError(f"{what}: a Floquet multiplier is not finite (the monodromy overflowed); pass a larger "
+                           "n_steps or check the leader (gamma) and the gaps")
+    return a
+
+
+def default_steps(gamma):
+    """RK4 steps per period used by the bulk monodromies at this :math:`\\gamma`."""
+    return int(max(200, min(4000, 40 * gamma)))
+
+
+def _steps(leader, n_steps):
+    """RK4 steps: the default, raised where needed so that h gamma max D'(U_1) <= 1/2 (RK4 is then stable)."""
+    c_max = float(np.max(leader.model.damping(leader.U(np.linspace(0.0, 1.0, 257)))))
+    need = int(np.ceil(2 * leader.gamma * c_max))
+    if n_steps is None:
+        return max(default_steps(leader.gamma), need)
+    n = positive_int("n_steps", n_steps, minimum=8, maximum=10**6)
+    if n < need:
+        raise ValueError(f"n_steps must be >= {need} at gamma = {leader.gamma:g} (RK4 with h gamma max D'(U) > 1/2 "
+                         f"is inaccurate or unstable); got {n_steps!r}")
+    return n
+
+
+def _damping_grid(leader, tg):
+    return leader.model.damping(leader.U(tg))
+
+
+@dataclass(frozen=True, repr=False)
+class FloquetResult:
+    r"""Floquet multipliers of one follower's block.
+
+    Attributes
+    ----------
+    d, chi : float
+    sigma : int
+    multipliers : ndarray of complex, shape (2,)
+        Eigenvalues of the monodromy over one period, larger modulus first.
+    max_abs : float
+        :math:`\max|\mu|`; the state is linearly stable iff it is < 1.
+    stable : bool
+    verdict : str
+        ``'stable'`` or ``'unstable'``.
+    monodromy : ndarray, shape (2, 2)
+    det_error : float
+        :math:`|\det M-e^{-\gamma\int_0^1D'(U_1)}|` (Liouville), an accuracy check.
+    """
+
+    d: float
+    chi: float
+    sigma: int
+    multipliers: np.ndarray
+    max_abs: float
+    stable: bool
+    verdict: str
+    monodromy: np.ndarray
+    det_error: float
+
+    def __repr__(self):
+        return (f"FloquetResult(d={self.d:g}, chi={self.chi:g}, sigma={self.sigma:+d}, max_abs={self.max_abs:.6g}, "
+                f"{self.verdict})")
+
+
+def _liouville(leader):
+    t = (np.arange(4096) + 0.5) / 4096
+    return leader.model.liouville(leader.gamma, leader.U(t))
+
+
+def _result(d, chi, sigma, M, liouville):
+    mu = floquet_multipliers(M)
+    m = float(np.max(np.abs(mu)))
+    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    M = M.copy()
+    M.setflags(write=False)
+    mu.setflags(write=False)
+    return FloquetResult(d=d, chi=chi, sigma=sigma, multipliers=mu, max_abs=m, stable=m < 1,
+                         verdict="stable" if m < 1 else "unstable", monodromy=M,
+                         det_error=float(abs(det - liouville)))
+
+
+def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, exact_t2: bool = False
+                        ) -> FloquetResult:
+    r"""Floquet multipliers of the follower of a two-flyer formation (DOP853 at tolerance ``rtol``).
+
+    Parameters
+    ----------
+    leader : Leader
+    d : float
+        Gap, > 0.
+    chi : float
+        Wake persistence, > 0.
+    sigma : {+1, -1, '+', '-', 'in-phase', 'out-of-phase'}
+        :math:`\sigma_2`.
+    rtol : float
+        Relative tolerance of DOP853 (absolute tolerance ``rtol * 1e-2``).
+    exact_t2 : bool
+        Evaluate :math:`t_2` by :meth:`Leader.earlier_time` at every right-hand-side call (slow)
+        instead of a periodic cubic spline through 8192 exact values (:class:`~flapping_formations.solo.LagSpline`).
+
+    Returns
+    -------
+    FloquetResult
+    """
+    check_leader(leader)
+    d, chi = positive("d", d), positive("chi", chi)
+    sigma = parse_sigma(sigma)
+    rtol = in_range("rtol", rtol, 1e-14, 1e-4)
+    g, f, model = leader.gamma, leader.flapping, leader.model
+    kernel = model.kernel(chi)
+    lag = None if exact_t2 else LagSpline(leader, [d])
+
+    def rhs(t, y):
+        tt = np.array([t])
+        s = leader.earlier_time(tt, d) if exact_t2 else tt - lag(tt)[0]
+        F = model.block_coefficient(sigma * f(tt), f(s), f.derivative(s), tt - s, leader.U(s), kernel)[0]
+        c = model.damping(leader.U(tt))[0]
+        x, u = y.reshape(2, 2)
+        return np.concatenate([u, g * (F * x - c * u)])
+
+    sol = solve_ivp(rhs, (0.0, 1.0), [1.0, 0.0, 0.0, 1.0], method="DOP853", rtol=rtol, atol=rtol * 1e-2)
+    if not sol.success:
+        raise RuntimeError(f"monodromy integration failed (d = {d:g}, chi = {chi:g}): {sol.message}")
+    x, u = sol.y[:, -1].reshape(2, 2)
+    M = np.array([[x[0], x[1]], [u[0], u[1]]])
+    return _result(d, chi, sigma, M, _liouville(leader))
+
+
+@dataclass(frozen=True, repr=False)
+class FloquetMap:
+    r"""Largest Floquet multiplier modulus of the two-flyer block on a (sigma, d, chi) grid.
+
+    Attributes
+    ----------
+    sigma : ndarray of int, shape (n_sigma,)
+    d : ndarray, shape (n_d,)
+    chi : ndarray, shape (n_chi,)
+    max_abs : ndarray, shape (n_sigma, n_d, n_chi)
+    n_steps : int
+        RK4 steps per period.
+    """
+
+    sigma: np.ndarray
+    d: np.ndarray
+    chi: np.ndarray
+    max_abs: np.ndarray
+    n_steps: int
+
+    def __repr__(self):
+        return (f"FloquetMap(sigma={self.sigma.tolist()}, {self.d.size} d x {self.chi.size} chi, "
+                f"stable fraction {float(np.mean(self.max_abs < 1)):.3f})")
+
+    def of(self, sigma) -> np.ndarray:
+        """``max_abs`` for one sign, shape (n_d, n_chi)."""
+        s = parse_sigma(sigma)
+        hit = np.flatnonzero(self.sigma == s)
+        if hit.size == 0:
+            raise ValueError(f"sigma = {s:+d} is not in this map (signs {self.sigma.tolist()})")
+        return self.max_abs[hit[0]]
+
+
+def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps: int | None = None) -> FloquetMap:
+    r"""Largest Floquet multiplier modulus of the two-flyer block on a (sign, d, chi) grid.
+
+    All monodromies are integrated together by :func:`monodromy_rk4`; :math:`t_2` is evaluated
+    once on the half-step grid for every ``d``.  ``signs`` lists the values of :math:`\sigma_2`.
+
+    Returns
+    -------
+    FloquetMap
+    """
+    check_leader(leader)
+    d = _positive_array("d_values", d_values)
+    chi = _positive_array("chi_values", chi_values)
+    sig = np.array([parse_sigma(s, "signs") for s in signs], dtype=int)
+    n = _steps(leader, n_steps)
+    model = leader.model
+    tg = np.arange(2 * n + 1) / (2 * n)
+    s = leader.earlier_time(tg[None, :], d[:, None])                  # (n_d, 2n+1)
+    f = leader.flapping
+    gain = model.block_gain(sig[:, None, None] * f(tg)[None, None, :], leader.U(s)[None])   # (n_sig, n_d, 2n+1)
+    V, dV, lag = f(s), f.derivative(s), tg[None, :] - s
+    kernel = model.kernel(chi[None, :])
+
+    def F_at(k):
+        w = model.wake_slope(V[:, k, None], dV[:, k, None], lag[:, k, None], kernel)       # (n_d, n_chi)
+        return gain[:, :, k, None] * w[None]
+
+    M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), F_at, n, (len(sig), len(d), len(chi)))
+    mx = _finite(np.max(np.abs(floquet_multipliers(M)), axis=-1), "floquet_map")
+    for a in (sig, d, chi, mx):
+        a.setflags(write=False)
+    return FloquetMap(sigma=sig, d=d, chi=chi, max_abs=mx, n_steps=n)
+
+
+@dataclass(frozen=True, repr=False)
+class ChainStability:
+    r"""Floquet multipliers of every follower's block in a chain.
+
+    Attributes
+    ----------
+    d, chi : float
+    signs : ndarray of int, shape (n_flyers,)
+    multipliers : ndarray of complex, shape (n_flyers - 1, 2)
+        Row n-2 belongs to flyer n (n = 2..N), larger modulus first.
+    max_abs : ndarray, shape (n_flyers - 1,)
+    stable : ndarray of bool, shape (n_flyers - 1,)
+    chain_stable : bool
+        Every block stable.
+    margin : float
+        :math:`1-\max_n\max|\mu_n|` (positive when the chain is stable).
+    rk4_error : float
+        Largest change of a multiplier between ``n_steps`` and ``2 n_steps`` (an error estimate).
+    """
+
+    d: float
+    chi: float
+    signs: np.ndarray
+    multipliers: np.ndarray
+    max_abs: np.ndarray
+    stable: np.ndarray
+    chain_stable: bool
+    margin: float
+    rk4_error: float
+
+    def __repr__(self):
+        return (f"ChainStability(d={self.d:g}, chi={self.chi:g}, n_flyers={self.signs.size}, "
+                f"chain_stable={self.chain_stable}, margin={self.margin:.4g})")
+
+
+def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_steps: int | None = None,
+                    tol: float = 1e-6) -> ChainStability:
+    r"""Every follower's Floquet multipliers in a chain with separation-preserving flapping.
+
+    Block n uses the upstream neighbour's :math:`V_{n-1}` (from
+    :func:`flapping_formations.separation_flapping`).  The blocks are integrated together by
+    RK4 with ``n_steps`` and ``2 n_steps`` steps; if the multipliers differ by more than ``tol``
+    the step count is doubled (up to 16000), else a ``RuntimeError`` says so.
+
+    Parameters
+    ----------
+    leader : Leader
+    d, chi : float
+    n_flyers : int
+        N >= 2, the leader included.
+    signs : {'in-phase', 'out-of-phase'} or sequence of +1/-1 of length n_flyers
+    tol : float
+        In (0, 1): accepted change of the multipliers when the RK4 step is halved.
+
+    Returns
+    -------
+    ChainStability
+    """
+    check_leader(leader)
+    n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
+    d, chi = positive("d", d), positive("chi", chi)
+    tol = in_range("tol", tol, 1e-14, 0.5)
+    sig = parse_signs(signs, n_flyers)
+    sep = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1])
+    n = _steps(leader, n_steps)
+
+    def monodromies(n):
+        tg = np.arange(2 * n + 1) / (2 * n)
+        F = _grid_block(leader, tg, d, chi, sig[1:, None], sep.V, sep.derivative)   # (N-1, 2n+1)
+        return monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[:, k], n, (n_flyers - 1,))
+
+    while True:
+        mu_a = floquet_multipliers(monodromies(n))
+        mu_b = floquet_multipliers(monodromies(2 * n))
+        err = float(np.max(np.abs(np.abs(mu_a) - np.abs(mu_b))))
+        if err <= tol:
+            break
+        n *= 2
+        if n > 16000:
+            raise RuntimeError(f"chain monodromies not converged (change {err:.2e} > tol = {tol:g} at "
+                               f"{n} RK4 steps); the leader may be too close to stopping")
+    m = np.max(np.abs(mu_b), axis=-1)
+    _finite(m, "chain_stability")
+    for arr in (mu_b, m):
+        arr.setflags(write=False)
+    st = m < 1
+    st.setflags(write=False)
+    return ChainStability(d=d, chi=chi, signs=sig, multipliers=mu_b, max_abs=m, stable=st,
+                          chain_stable=bool(np.all(st)), margin=float(1 - np.max(m)), rk4_error=err)
+
+
+def last_block_max_abs(leader: Leader, d, chi, signs, n_steps: int) -> float:
+    r""":math:`\max|\mu|` of the last flyer's block for the sign sequence ``signs`` (length n >= 2)."""
+    sig = np.asarray(signs, dtype=int)
+    sep = separation_flapping(leader, d, chi, len(sig) - 1, sig[:-1])
+    tg = np.arange(2 * n_steps + 1) / (2 * n_steps)
+    F = _grid_block(leader, tg, d, chi, sig[-1], lambda s: sep.V(s)[-1], lambda s: sep.derivative(s)[-1])
+    M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[k], n_steps, ())
+    return float(np.max(np.abs(floquet_multipliers(M[None])[0])))
+
+
+def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_steps: int | None = None):
+    r"""Largest Floquet multiplier modulus of follower ``n``'s block for many gaps, shape (len(d_values),).
+
+    Block n involves the upstream :math:`V_{n-1}` of a chain with sign sequence ``signs``
+    (``'in-phase'`` or ``'out-of-phase'``); n = 2 is the two-flyer problem, a large n approaches
+    the block of a flyer deep in the chain (upstream :math:`V_\infty`).
+    """
+    check_leader(leader)
+    n = positive_int("n", n, minimum=2)
+    chi = positive("chi", chi)
+    d = _positive_array("d_values", d_values)
+    sig = parse_signs(signs, n)
+    m = _steps(leader, n_steps)
+    tg = np.arange(2 * m + 1) / (2 * m)
+    F = np.empty((d.size, tg.size))
+    for i, di in enumerate(d):
+        sep = separation_flapping(leader, di, chi, n - 1, sig[:-1])
+        F[i] = _grid_block(leader, tg, di, chi, sig[-1], lambda s: sep.V(s)[-1], lambda s: sep.derivative(s)[-1])
+    M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[:, k], m, (d.size,))
+    return _finite(np.max(np.abs(floquet_multipliers(M)), axis=-1), "block_sweep")
+
+
+def chain_criterion(leader: Leader, d, chi, n_flyers, signs="in-phase"):
+    r"""Small-:math:`\gamma` chain criterion for every follower, shape (n_flyers - 1,); block n stable iff > 0.
+
+    With the upstream neighbour's first harmonic :math:`V_{n-1}\approx A\cos(2\pi t+\theta)`
+    (:math:`A=2|\hat V^1_{n-1}|`, :math:`\theta=\arg\hat V^1_{n-1}`), the mean stiffness of block n is
+    proportional to :math:`\sigma_nA[\cos(2\pi d-\theta)+2\pi\chi\sin(2\pi d-\theta)]`
+    (``stability_S_chain`` in :mod:`flapping_formations.symbolic.stability`); for n = 2 it is S.
+    """
+    from .symbolic import numeric
+    check_leader(leader)
+    n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
+    d, chi = positive("d", d), positive("chi", chi)
+    sig = parse_signs(signs, n_flyers)
+    c1 = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1]).fourier(1)[:, 1]
+    return numeric("stability_S_chain")(sig[1:].astype(float), 2 * np.abs(c1), np.angle(c1), d, chi)

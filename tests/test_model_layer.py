@@ -17,7 +17,7 @@ PKG = Path(flapping_formations.__file__).parent
 PATTERNS = {
     "drag exponent 3/2": re.compile(r"\*\* *\(?1\.5|\*\* *(sp\.)?Rational\(3, *2\)|1\.5 \* (\w+ \* )?(np|math)\.sqrt"),
     "drag law": re.compile(r"([A-Za-z_]\w*) \* (np|math)\.sqrt\(((np\.)?abs\()?\1\)?\)|abs\(\w+\) *\*\*"),
-    "thrust law 2B^2": re.compile(r"(?<![\w.])2(\.0)? \* (\w+) \* \2\b|(?<![\w.])2(\.0)? \* \w+ ?\*\* ?2\b"),
+    "thrust law 2B^2": re.compile(r"(?<![\w.*])2(\.0)? \* (\w+) \* \2\b|(?<![\w.*] )(?<![\w.*])2(\.0)? \* \w+ ?\*\* ?2\b"),
     "wake kernel": re.compile(r"exp\(\s*-\s*[\w.(),= \[\]:]*?/ *(self\.)?chi\b|exp\(\(\w+ - \w+\) */ *chi"),
 }
 
@@ -38,14 +38,15 @@ def code_lines(path):
     return ["".join(chars) for chars in out]
 
 
-# the symbolic closed forms (results such as S = sigma e^{-d/chi}[...]) legitimately contain e^{-d/chi};
+# the symbolic closed forms and the errata's printed forms (results such as S = sigma e^{-d/chi}[...])
+# legitimately contain e^{-d/chi};
 # their kernel *definitions* come from model.py like everybody else's
 NUMERIC_ONLY = {"wake kernel"}
 
 
 def hits(path):
     found = []
-    symbolic = "symbolic" in path.relative_to(PKG).parts
+    symbolic = {"symbolic", "errata"} & set(path.relative_to(PKG).parts)
     for i, line in enumerate(code_lines(path), start=1):
         for what, pat in PATTERNS.items():
             if symbolic and what in NUMERIC_ONLY:

@@ -20,6 +20,7 @@ _EXPORTS = {
     "symbolic": None,
     "errata": None,
     "figures": None,
+    "plots": None,
     "SeparationFlapping": "separation",
     "separation_flapping": "separation",
     "limit_flapping": "separation",
@@ -55,6 +56,12 @@ _EXPORTS = {
     "goldilocks_map": "strategies",
     "select_signs": "strategies",
     "emergent_orbit": "equilibria",
+    "passive": None,
+    "passive_lattice": "passive",
+    "separation_lattice": "passive",
+    "chain_run": "passive",
+    "chain_runs": "passive",
+    "wave_transfer": "passive",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -12,6 +12,8 @@ Submodules, one per part of the paper:
   (J_n, Q_n, transfer factors, V_n^(1)).
 - :mod:`~flapping_formations.symbolic.stability` -- the Hill equation, S, chi_crit and the
   equilibrium-spacing conditions.
+- :mod:`~flapping_formations.symbolic.chains` -- waves along a chain: the follower's stiffness
+  about its orbit and the averaged flyer-to-flyer transfer (beyond the paper).
 
 Use :func:`numeric` to get the lambdified version of a derived expression.
 """
@@ -19,11 +21,9 @@ Use :func:`numeric` to get the lambdified version of a derived expression.
 from __future__ import annotations
 
 import functools
-import hashlib
 import importlib
 import inspect
 import json
-import os
 import pickle
 from functools import lru_cache
 from pathlib import Path
@@ -42,73 +42,61 @@ Cc = sp.Symbol("C", real=True)
 x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
-_SUBMODULES = ("solo", "separation", "stability")
-CACHE_ENV = "FLAPPING_FORMATIONS_SYMBOLIC_CACHE"
+_SUBMODULES = ("solo", "separation", "stability", "chains")
 
 
-@lru_cache(maxsize=1)
-def _source_key() -> str:
-    h = hashlib.sha256(sp.__version__.encode())
+@lru_cache(maxsize=None)
+def _source_key(name: str) -> str:
+    """Cache key of artifact ``name``: the SymPy version and every file of this package."""
+    from .. import _cache
     # the derivations take the model's laws from model.py, so its source is part of the key
-    for f in sorted(Path(__file__).parent.glob("*.py")) + [Path(__file__).parent.parent / "model.py"]:
-        h.update(f.name.encode() + b"\0" + f.read_bytes())
-    return h.hexdigest()[:20]
+    files = list(Path(__file__).parent.glob("*.py")) + [Path(__file__).parent.parent / "model.py"]
+    return _cache.key(name, files, sp.__version__)
+
+
+def _pickled(value):
+    try:
+        return pickle.dumps(value)
+    except Exception:  # not picklable: kept in memory only
+        return None
 
 
 def derivation(func):
     """Cache a zero-argument derivation: in memory always, and on disk when asked.
 
-    When the environment variable ``FLAPPING_FORMATIONS_SYMBOLIC_CACHE`` names a folder
-    (the book build sets it), the result is pickled there, keyed by the SymPy version and a
-    hash of every file of this package, so each derivation runs once per source version
-    across all chapters.  The test suite does not set it: CI always derives afresh.
+    With the disk cache on (:mod:`flapping_formations._cache`; the book build turns it on)
+    the result is stored keyed by the SymPy version and every file of this package, so each
+    derivation runs once per source version across all chapters; entries are verified
+    before they are unpickled.  The test suite leaves it off: CI always derives afresh.
     """
     @functools.wraps(func)
     def wrapper():
-        if wrapper.cache:
-            return wrapper.cache[0]
-        folder = os.environ.get(CACHE_ENV)
-        if not folder:
-            wrapper.cache.append(func())
-            return wrapper.cache[0]
-        import fcntl
-        path = Path(folder) / f"{func.__module__}.{func.__qualname__}-{_source_key()}.pkl"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        # one process derives, concurrent chapters wait for it instead of deriving the same thing
-        with open(path.with_suffix(".lock"), "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            if path.exists():
-                try:
-                    wrapper.cache.append(_load(path.read_bytes()))
-                    return wrapper.cache[0]
-                except Exception:  # unreadable cache entry: derive again
-                    pass
-            value = func()
-            wrapper.cache.append(value)
-            try:
-                tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                tmp.write_bytes(pickle.dumps(value))
-                tmp.replace(path)
-            except Exception:  # caching is an optimisation only
-                pass
-        return value
+        if not wrapper.cache:
+            from .. import _cache
+            wrapper.cache.append(_cache.cached("symbolic", _source_key(f"{func.__module__}.{func.__qualname__}"),
+                                               func, _pickled, _load))
+        return wrapper.cache[0]
 
     wrapper.cache = []
     wrapper.cache_clear = wrapper.cache.clear
     return wrapper
 
 
-def is_zero(expr) -> bool:
-    """True when ``expr`` simplifies to zero.
+def is_zero(expr, *, simplify: bool = True) -> bool:
+    """True when ``expr`` is proved to be zero symbolically.
 
     Expanding (trigonometric functions included) is tried first: it is an equivalence
     transformation, so a zero there is a proof, at a fraction of the cost of ``simplify``,
-    which decides every other case exactly as before.
+    which decides the remaining cases.  With ``simplify=False`` the cheap second route is
+    exponentials written out and rational functions cancelled, and False means only "not
+    proved" (the errata's :func:`~flapping_formations.errata.compare.is_zero` then samples).
     """
     expr = sp.sympify(expr)
     if sp.expand(sp.expand_trig(expr)) == 0:
         return True
-    return sp.simplify(expr) == 0
+    if simplify:
+        return sp.simplify(expr) == 0
+    return sp.cancel(sp.expand(sp.expand(expr.rewrite(sp.exp)), power_exp=True)) == 0
 
 
 def _load(data: bytes):
@@ -193,34 +181,27 @@ def numeric(name: str):
     """The NumPy function of derived expression ``name`` (arguments in ``derived(name).args``).
 
     With the disk cache on (see :func:`derivation`) the generated source of the function is
-    kept too, so a later process compiles it again without rebuilding any SymPy expression
-    (unpickling SymPy trees re-runs their assumption queries, which costs more than deriving
-    the small ones).  Only functions whose code refers to nothing but lambdify's standard
-    NumPy namespace are kept that way.
+    kept too (verified before it is compiled), so a later process compiles it again without
+    rebuilding any SymPy expression (unpickling SymPy trees re-runs their assumption
+    queries, which costs more than deriving the small ones).  Only functions whose code
+    refers to nothing but lambdify's standard NumPy namespace are kept that way.
     """
-    folder = os.environ.get(CACHE_ENV)
-    path = Path(folder) / f"numeric.{name}-{_source_key()}.py" if folder else None
-    if path is not None and path.exists():
-        try:
-            text = path.read_text()
-            head, src = text.split("\n", 1)
-            meta = json.loads(head[2:])
-            namespace = dict(_numpy_namespace())
-            exec(compile(src, f"<flapping_formations.symbolic.numeric {name}>", "exec"), namespace)
-            f = namespace[meta["function"]]
-            args, description = meta["args"], meta["description"]
-        except Exception:  # unreadable entry: lambdify again
-            f, args, description = _lambdified(name)
-    else:
-        f, args, description = _lambdified(name)
-        if path is not None and all(n in _numpy_namespace() for n in f.__code__.co_names):
-            try:
-                meta = {"function": f.__name__, "args": args, "description": description}
-                tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp.write_text("# " + json.dumps(meta) + "\n" + inspect.getsource(f))
-                tmp.replace(path)
-            except Exception:  # caching is an optimisation only
-                pass
+    from .. import _cache
+
+    def encode(result):
+        f, args, description = result
+        if not all(n in _numpy_namespace() for n in f.__code__.co_names):
+            return None
+        return json.dumps({"function": f.__name__, "args": args, "description": description,
+                           "source": inspect.getsource(f)}).encode()
+
+    def decode(payload):
+        meta = json.loads(payload)
+        namespace = dict(_numpy_namespace())
+        exec(compile(meta["source"], f"<flapping_formations.symbolic.numeric {name}>", "exec"), namespace)
+        return namespace[meta["function"]], meta["args"], meta["description"]
+
+    f, args, description = _cache.cached("numeric", _source_key(f"numeric.{name}"),
+                                         lambda: _lambdified(name), encode, decode)
     f.__doc__ = f"{description}\n\nArguments: {', '.join(args)}"
     return f

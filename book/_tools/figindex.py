@@ -131,10 +131,69 @@ def anchor(check) -> str:
     return "check-" + re.sub(r"[^A-Za-z0-9_-]", "-", check.key)
 
 
+_GREEK = "Delta|gamma|sigma|epsilon|varphi|omega|theta|zeta|iota|beta|rho|chi|tau|phi|mu|pi"
+_GREEK_RE = re.compile(rf"(?<![A-Za-z\\])({_GREEK})(?![A-Za-z])")
+_FUNC_RE = re.compile(r"(?<![A-Za-z\\])(exp|cosh|sinh|tanh|cos|sin|cot|log|arg|sqrt|Abs)\(")
+_E_NUM = re.compile(r"(?<![\w.])([-+]?\d+(?:\.\d+)?)[eE]([-+]?\d+)\b")
+_CODE = re.compile(r"[a-z][a-z0-9]*(?:_[a-z0-9]+)+(?:\(\))?")
+_MATHY = re.compile(rf"[*^~|]|(?<![A-Za-z\\])(?:{_GREEK})(?![A-Za-z])|(?<![A-Za-z])(?:exp|cosh|sinh|tanh|cos|sin|cot|log|"
+                    rf"sqrt|Abs)\(|(?<![\w.])\d+(?:\.\d+)?[eE][-+]?\d+\b|[A-Za-z]_\w|\boo\b")
+
+
+def _to_tex(tok: str) -> str:
+    """One token of ASCII mathematics (SymPy's sstr, or the evidence's shorthand) as TeX."""
+    t = tok.replace("**", "^")
+    t = re.sub(r"\^\(([^()]*)\)", r"^{(\1)}", t)
+    t = re.sub(r"(\w)\*(?![\w(])", r"\1^*", t)          # d*, U*: a starred symbol
+    t = t.replace("*", r"\,")
+    t = _E_NUM.sub(lambda m: rf"{m.group(1)}\times10^{{{int(m.group(2))}}}", t)
+    t = re.sub(r"(\w)~", r"\\tilde{\1}", t)
+    t = re.sub(r"_inf\b", r"_\\infty", t)
+    t = re.sub(r"\boo\b", r"\\infty", t)
+    t = _FUNC_RE.sub(lambda m: (r"\operatorname{%s}(" % m.group(1)) if m.group(1) in ("sqrt", "Abs")
+                     else "\\" + m.group(1) + "(", t)
+    t = _GREEK_RE.sub(lambda m: "\\" + ("varphi" if m.group(1) == "phi" else m.group(1)) + " ", t)
+    t = re.sub(r"_([A-Za-z]{2,})", r"_{\\mathrm{\1}}", t)
+    return t.replace("|", r"\vert ").replace("%", r"\%").replace("#", r"\#")
+
+
+def _mathy(core: str) -> bool:
+    if _CODE.fullmatch(core) and not _GREEK_RE.match(core) and max(map(len, core.split("_"))) >= 4:
+        return False
+    return bool(_MATHY.search(core))
+
+
+def _prose_part(text: str) -> str:
+    """Text without $math$: tokens of ASCII mathematics become inline math, code names become code."""
+    out, pieces = [], re.split(r"(\s+)", text)
+    i = 0
+    while i < len(pieces):
+        tok = pieces[i]
+        m = re.fullmatch(r"([(\"']*)(.*?)([),.;:\"']*)", tok, re.S)
+        lead, core, trail = m.groups() if m else ("", tok, "")
+        if core and _CODE.fullmatch(core) and not _GREEK_RE.match(core) and max(map(len, core.split("_"))) >= 4:
+            out.append(f"{lead}`{core}`{trail}")
+        elif core and _mathy(core):
+            span = core
+            # keep braces balanced inside one math span: absorb the following tokens until they close
+            while span.count("{") > span.count("}") and i + 2 < len(pieces):
+                span += pieces[i + 1] + pieces[i + 2]
+                i += 2
+                m2 = re.fullmatch(r"(.*?)([),.;:\"']*)", span, re.S)
+                span, trail = m2.groups()
+            out.append(f"{lead}${_to_tex(span)}${trail}")
+        else:
+            out.append(tok.replace("*", r"\*").replace("_", r"\_"))
+        i += 1
+    return "".join(out)
+
+
 def plain(text: str) -> str:
-    """Plain text with optional $math$ for Markdown: SymPy's * and _ kept literal outside the math."""
+    """Plain text with optional $math$ for Markdown, its ASCII mathematics typeset (the prose shows no ``pi*rho``,
+    no ``gamma``, no ``1e-03``): Greek names, products, powers, functions and e-notation become inline math,
+    package names become code."""
     parts = text.split("$")
-    return "$".join(p if i % 2 else p.replace("*", r"\*").replace("_", r"\_") for i, p in enumerate(parts))
+    return "".join(f"${p}$" if i % 2 else _prose_part(p) for i, p in enumerate(parts))
 
 
 def errata_link(check, text=None) -> str:
@@ -215,7 +274,7 @@ def figure_table(checks, root: Path = ROOT) -> str:
             by = {c.key: c for c in checks}
             status += "<br><small>checks: " + ", ".join(
                 errata_link(by[k]) if errata else f"`{k}`" for k in r["checks"]) + "</small>"
-        title = r["title"].replace("|", chr(92) + "|")
+        title = plain(r["title"]).replace("|", chr(92) + "|")
         lines.append(f"| {r['number']} | `{r['label']}`: {title} | {_chapter_links(r['chapters'], root)} "
                      f"| {status} |")
     extra = [r for r in figure_rows(checks, root) if not r["paper"]]
@@ -235,7 +294,7 @@ def check_table(checks, root: Path = ROOT) -> str:
         ch = _chapter_links([c.chapter], root) if c.chapter in chapters else (c.chapter or "—")
         key = errata_link(c) if errata else f"`{c.key}`"
         lines.append(f"| {key} | {_status_link(check_status(c), errata)} | {ch} | "
-                     f"{c.where.replace('|', chr(92) + '|')} |")
+                     f"{plain(c.where).replace('|', chr(92) + '|')} |")
     return "\n".join(lines)
 
 
@@ -274,7 +333,7 @@ def report_figure_table(checks, root: Path = ROOT) -> str:
     for r in figure_rows(checks, root):
         name = f"paper Fig. {r['number']} (`{r['label']}`)" if r["paper"] else f"`{r['label']}`"
         links = ", ".join(errata_link(by[k]) if "errata" in chapters else f"`{k}`" for k in r["checks"]) or "—"
-        title = r["title"].replace("|", chr(92) + "|")
+        title = plain(r["title"]).replace("|", chr(92) + "|")
         lines.append(f"| {name} | {title} | {_chapter_links(r['chapters'], root)} | {r['status']} | {links} |")
     return "\n".join(lines)
 

@@ -12,6 +12,8 @@ Submodules, one per part of the paper:
   (J_n, Q_n, transfer factors, V_n^(1)).
 - :mod:`~flapping_formations.symbolic.stability` -- the Hill equation, S, chi_crit and the
   equilibrium-spacing conditions.
+- :mod:`~flapping_formations.symbolic.drag` -- beyond the paper: the solo flyer and the pair's
+  stability for a general drag law :math:`U^\beta` (names prefixed ``drag_``).
 
 Use :func:`numeric` to get the lambdified version of a derived expression.
 """
@@ -42,7 +44,7 @@ Cc = sp.Symbol("C", real=True)
 x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
-_SUBMODULES = ("solo", "separation", "stability")
+_SUBMODULES = ("solo", "separation", "stability", "drag")
 CACHE_ENV = "FLAPPING_FORMATIONS_SYMBOLIC_CACHE"
 
 

@@ -79,3 +79,15 @@ def test_averaged_criterion_is_beta_free_through_first_order():
     assert a["beta_enters_at_second"]
     # the Kapitza term is sigma^2 <q^2>/omega^2 >= 0 and the same for both signs
     assert sp.simplify(a["kapitza"].subs(sym.sigma, 1) - a["kapitza"].subs(sym.sigma, -1)) == 0
+
+
+def test_riccati_substitution_for_quadratic_drag():
+    r = sym.riccati()
+    assert r["reduces"]
+
+
+def test_fourth_order_mean():
+    """C4 vanishes for linear drag; the direct order-by-order solve reproduces C at second order."""
+    m, e = sym.mean_fourth_order(), sym.expansion()
+    assert m["C4"].subs(b, 1) == 0
+    assert sp.simplify(m["C2"] - e["C"]) == 0

@@ -86,6 +86,34 @@ def expansion() -> dict:
 
 
 @derivation
+def mean_fourth_order() -> dict:
+    r"""The next mean-speed term :math:`C_4` (order :math:`a^4`): the error of :math:`1+C`.
+
+    Each order :math:`k` solves :math:`(im\omega+\beta\gamma)u_{k,m}=\gamma(f_{k,m}-N_{k,m})`, with
+    :math:`f` the forcing and :math:`N_k` the order-:math:`a^k` part of the drag's nonlinear terms
+    :math:`\sum_{j\ge2}\binom{\beta}{j}w^j`.  Only the harmonics that reach the order-4 mean are
+    kept (order k has harmonics of the parity of k; :math:`u_{3,\pm3}` meets no :math:`u_{1,\mp3}`).
+    """
+    a, z = sp.symbols("a z")
+    keep = {1: (-1, 1), 2: (-2, 0, 2), 3: (-1, 1), 4: (0,)}
+    u = {(k, m): sp.Symbol(f"u{k}_{m}".replace("-", "m")) for k, ms in keep.items() for m in ms}
+    w = sum(a**k * c * z**m for (k, m), c in u.items() if k < 4)
+    nonlinear = sp.expand(sum(sp.expand_func(sp.binomial(beta, j)) * w**j for j in range(2, 5)))
+    forcing = {(1, 1): sp.Rational(1, 2), (1, -1): sp.Rational(1, 2)}
+    vals = {}
+    for k, ms in keep.items():
+        Nk = nonlinear.coeff(a, k)
+        for m in ms:
+            rhs = gamma * (forcing.get((k, m), 0) - sp.expand(Nk.coeff(z, m)).subs(vals))
+            vals[u[(k, m)]] = sp.together(rhs / (sp.I * m * omega + gamma * beta))
+    C4 = sp.factor(sp.simplify(vals[u[(4, 0)]]))
+    small = sp.factor(sp.limit(C4 / gamma**4, gamma, 0))
+    R_small = sp.limit(expansion()["R"] / gamma, gamma, 0)          # R = gamma/omega + O(gamma^3)
+    return dict(C4=C4, C2=sp.factor(sp.simplify(vals[u[(2, 0)]])), small_gamma=small,
+                in_R4=sp.factor(small / R_small**4))
+
+
+@derivation
 def quasi_steady() -> dict:
     r"""Large-:math:`\gamma` limit: :math:`U_0^\beta=2V^2`, i.e. :math:`U_0=(1+\cos\omega t)^{1/\beta}`."""
     U0 = (1 + sp.cos(omega * t)) ** (1 / beta)
@@ -116,6 +144,22 @@ def kinematics() -> dict:
     k = generic()
     sub = {R: e["R"], phi: e["phi"], Cc: e["C"]}
     return dict(X=k["X"].subs(sub), X_inv=k["X_inv"].subs(sub), t2=k["t2"].subs(sub), generic=k)
+
+
+@derivation
+def riccati() -> dict:
+    r"""Quadratic drag: :math:`U=\dot y/(\gamma y)` turns :math:`\dot U=\gamma(T(t)-U^2)` into :math:`\ddot y=\gamma^2T(t)y`.
+
+    Over one period :math:`\int_0^1U\,dt=\ln(y(1)/y(0))/\gamma`; on the attracting periodic orbit
+    :math:`y` is the Floquet solution of the growing multiplier :math:`\lambda`, so the mean speed
+    is :math:`\ln\lambda/\gamma`: an independent route to the leader's mean speed for
+    :math:`\beta=2`.
+    """
+    y, T = sp.Function("y"), sp.Function("T")
+    U = sp.diff(y(t), t) / (gamma * y(t))
+    riccati_residual = sp.diff(U, t) - gamma * (T(t) - U**2)
+    linear = sp.diff(y(t), t, 2) - gamma**2 * T(t) * y(t)
+    return dict(U=U, linear=linear, reduces=is_zero(sp.simplify(riccati_residual - linear / (gamma * y(t)))))
 
 
 @derivation
@@ -217,6 +261,8 @@ def derived() -> dict[str, Derived]:
         Derived("drag_A0", e["A0"], (gamma, beta), "Complex amplitude A0 of exp(i omega t), drag U^beta"),
         Derived("drag_B", e["B"], (gamma, beta), "Complex amplitude B of exp(2 i omega t), drag U^beta"),
         Derived("drag_C", e["C"], (gamma, beta), "Second-order mean-speed correction C(gamma, beta)"),
+        Derived("drag_C4", mean_fourth_order()["C4"], (gamma, beta),
+                "Fourth-order mean-speed term C4(gamma, beta): U_mean = 1 + C + C4 + O(a^6)"),
         Derived("drag_U_first", e["U_first"], (t, gamma, beta), "U1 to first order, drag U^beta"),
         Derived("drag_U_first_C", e["U_first_C"], (t, gamma, beta), "U1 to first order plus C, drag U^beta"),
         Derived("drag_U_second", e["U_second"], (t, gamma, beta), "U1 to second order, drag U^beta"),

@@ -1,0 +1,66 @@
+"""The general drag law: the solo flyer's numerics against independent routes and the derived asymptotics."""
+
+import numpy as np
+import pytest
+
+import flapping_formations as ff
+from flapping_formations import drag_law as dl
+
+
+def test_quadratic_drag_mean_speed_three_routes():
+    """beta = 2, gamma = 1: collocation orbit, Riccati monodromy and a long DOP853 run agree to 1e-10."""
+    L = ff.solve_leader(1.0, beta=2.0)
+    ric = dl.riccati_mean_speed(1.0)
+    sol = ff.leader_transient(1.0, 1.0, 30.0, beta=2.0, rtol=1e-13, atol=1e-15)
+    X29, X30 = sol.sol([29.0, 30.0])[0]
+    assert abs(L.mean_speed - ric) < 1e-10
+    assert abs(L.mean_speed - (X30 - X29)) < 1e-10
+    # 1 + C is within O(R^4) of it: the residual is the fourth-order term to a few per cent
+    R, C, C4 = float(dl.R(1.0, 2.0)), float(dl.C(1.0, 2.0)), float(ff.symbolic.numeric("drag_C4")(1.0, 2.0))
+    assert abs(L.mean_speed - 1 - C) < 0.05 * R**4
+    assert abs(L.mean_speed - 1 - C - C4) < 0.05 * abs(C4)
+
+
+@pytest.mark.parametrize("gamma", [0.1, 1.0, 10.0])
+def test_linear_drag_mean_speed_is_exactly_the_mean_thrust(gamma):
+    L = ff.solve_leader(gamma, beta=1.0)
+    assert abs(L.mean_speed - 1.0) < 2e-14
+    t = np.linspace(0, 1, 101)
+    assert np.max(np.abs(dl.U_first(t, gamma, 1.0) - L.U(t))) < 1e-12     # first order is exact
+
+
+def test_mean_speed_error_orders():
+    """|U_mean - 1 - C| ~ gamma^4 and |U_mean - 1 - C - C4| ~ gamma^6 (fitted, beta = 3/2)."""
+    gs = np.geomspace(0.1, 0.8, 5)
+    r2, r4 = [], []
+    for g in gs:
+        L = ff.solve_leader(g, beta=1.5)
+        c, c4 = float(dl.C(g, 1.5)), float(ff.symbolic.numeric("drag_C4")(g, 1.5))
+        r2.append(abs(L.mean_speed - 1 - c))
+        r4.append(abs(L.mean_speed - 1 - c - c4))
+    assert np.polyfit(np.log(gs), np.log(r2), 1)[0] == pytest.approx(4.0, abs=0.1)
+    assert np.polyfit(np.log(gs), np.log(r4), 1)[0] == pytest.approx(6.0, abs=0.25)
+
+
+def test_error_orders_fit():
+    e = dl.error_orders(2.0, np.geomspace(0.03, 0.3, 5))
+    for k, p in {"first order": 2, "first order + C": 3, "second order": 4, "mean speed": 4}.items():
+        assert e.slopes[k] == pytest.approx(p, abs=0.1), k
+    lin = dl.error_orders(1.0, [0.1, 0.3])
+    assert all(v is None for v in lin.slopes.values())
+
+
+def test_pair_multiplier_modulus_special_cases():
+    L1 = ff.solve_leader(0.7, beta=1.0)
+    assert dl.pair_multiplier_modulus(L1) == pytest.approx(np.exp(-0.35), rel=1e-14)
+    L2 = ff.solve_leader(0.7, beta=2.0)
+    assert dl.pair_multiplier_modulus(L2) == pytest.approx(np.exp(-0.7 * L2.mean_speed), rel=1e-13)
+
+
+def test_validation():
+    with pytest.raises(ValueError, match="beta"):
+        dl.R(1.0, 0.5)
+    with pytest.raises(ValueError, match="gamma"):
+        dl.C(-1.0, 2.0)
+    with pytest.raises(ValueError, match="gammas"):
+        dl.error_orders(2.0, [0.1])

@@ -16,6 +16,9 @@ parts:
       - file: stability
       - file: chains
       - file: equilibria
+  - caption: Beyond the paper
+    chapters:
+      - file: drag-law
   - caption: Numerical methods
     chapters:
       - file: formulations

@@ -28,7 +28,7 @@ from .symbolic import numeric
 
 __all__ = ["R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_composite", "U_quasi_steady",
            "t2_first", "ErrorOrders", "error_orders", "riccati_mean_speed", "pair_multiplier_modulus",
-           "APPROXIMATIONS"]
+           "APPROXIMATIONS", "unit_amplitude_gaps"]
 
 
 def _g(gamma):
@@ -210,3 +210,27 @@ def pair_multiplier_modulus(leader, *, n_samples: int = 4096) -> float:
     model = leader.model
     m_beta = float(np.mean(leader.U(t) ** (model.beta - 1)))
     return float(numeric("drag_mu_abs")(leader.gamma, model.beta, m_beta))
+
+
+def unit_amplitude_gaps(leader, chi, signs, d_values, *, n=None) -> np.ndarray:
+    r"""Gaps where the first-harmonic amplitude :math:`2|\hat V^1|` of :math:`V_\infty` (or of flyer ``n``) equals 1.
+
+    These are the candidate equilibrium spacings :math:`d^*` (neutral interaction thrust, where
+    :math:`|J_\infty|=1` or :math:`|Q_\infty|=1` at small :math:`\gamma`).  Sign changes of
+    :math:`2|\hat V^1|-1` on the sorted grid ``d_values`` are refined by Brent's method.
+    Returns the sorted roots, shape (m,) (empty if the amplitude never crosses 1 on the grid).
+    """
+    from scipy.optimize import brentq
+    from .separation import limit_fourier_sweep
+    chi = positive("chi", chi)
+    d = np.sort(np.atleast_1d(np.asarray(d_values, dtype=float)))
+    if d.size < 2 or np.any(~np.isfinite(d)) or np.any(d <= 0):
+        raise ValueError(f"d_values must hold at least two finite positive gaps; got {d_values!r}")
+
+    def excess(dd):
+        return 2 * np.abs(limit_fourier_sweep(leader, dd, chi, signs, k_max=1, n=n)[:, 1]) - 1
+
+    f = excess(d)
+    roots = [brentq(lambda x: float(excess([x])[0]), d[i], d[i + 1], xtol=1e-12)
+             for i in np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)]
+    return np.array(roots)

@@ -20,6 +20,7 @@ _EXPORTS = {
     "symbolic": None,
     "errata": None,
     "figures": None,
+    "plots": None,
     "SeparationFlapping": "separation",
     "separation_flapping": "separation",
     "limit_flapping": "separation",
@@ -39,6 +40,12 @@ _EXPORTS = {
     "floquet_map": "stability",
     "goldilocks_zones": "stability",
     "emergent_orbit": "equilibria",
+    "passive": None,
+    "passive_lattice": "passive",
+    "separation_lattice": "passive",
+    "chain_run": "passive",
+    "chain_runs": "passive",
+    "wave_transfer": "passive",
 }
 
 __all__ = sorted(_EXPORTS)

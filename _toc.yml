@@ -21,6 +21,7 @@ parts:
       - file: equilibria
   - caption: Beyond the paper
     chapters:
+      - file: drag-law
       - file: passive-chains
   - caption: Numerical methods
     numbered: true

@@ -14,6 +14,8 @@ Submodules, one per part of the paper:
   equilibrium-spacing conditions.
 - :mod:`~flapping_formations.symbolic.chains` -- waves along a chain: the follower's stiffness
   about its orbit and the averaged flyer-to-flyer transfer (beyond the paper).
+- :mod:`~flapping_formations.symbolic.drag` -- beyond the paper: the solo flyer and the pair's
+  stability for a general drag law :math:`U^\beta` (names prefixed ``drag_``).
 
 Use :func:`numeric` to get the lambdified version of a derived expression.
 """
@@ -42,7 +44,7 @@ Cc = sp.Symbol("C", real=True)
 x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
-_SUBMODULES = ("solo", "separation", "stability", "chains")
+_SUBMODULES = ("solo", "separation", "stability", "chains", "drag")
 
 
 @lru_cache(maxsize=None)

@@ -1,0 +1,78 @@
+"""Batched integration of many chains against one run at a time, side by side.
+
+256 passive chains (every follower flaps like the leader, cos 2 pi t) of N = 20 flyers over
+40 periods, gamma = 1.315, chi = 1, each member with its own initial gaps (seeded, uniform in
+[0.5, 1.5]), break-up at a gap of 4.  The batched path integrates all members in one call of
+``simulate_batch``; the serial path calls ``simulate`` (iterative formulation, the package's
+one-run path) once per member.  Both at rtol = 1e-10, atol = 1e-12.
+
+The serial path takes seconds per member; by default it is timed on ``--serial`` members
+(16) spread over the ensemble and its total for all members is their mean times the ensemble
+size (printed as such); ``--serial 256`` runs every member.  Outcomes, event times and every
+sampled gap of the serially run members are compared with their batched counterparts.
+
+    .venv/bin/python tests/benchmarks/bench_batch.py [--members 256] [--serial 16]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import flapping_formations as ff
+from flapping_formations.batch import Outcome, simulate_batch
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--members", type=int, default=256)
+    ap.add_argument("--flyers", type=int, default=20)
+    ap.add_argument("--periods", type=float, default=40.0)
+    ap.add_argument("--serial", type=int, default=16, help="members run one at a time (spread evenly)")
+    ap.add_argument("--seed", type=int, default=2026)
+    args = ap.parse_args()
+    B, N, T = args.members, args.flyers, args.periods
+    L = ff.solve_leader(gamma=1.315)
+    flap = ff.Flapping.cosine()
+    rng = np.random.default_rng(args.seed)
+    gaps = rng.uniform(0.5, 1.5, size=(B, N - 1))
+    t_eval = np.linspace(0.0, T, int(20 * T) + 1)
+    max_gap = 4.0
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    batch = simulate_batch(L, flap, N, T, gaps=gaps, chi=1.0, max_gap=max_gap, t_eval=t_eval)
+    t_batch, c_batch = time.perf_counter() - t0, time.process_time() - c0
+
+    pick = np.unique(np.linspace(0, B - 1, min(args.serial, B)).round().astype(int))
+    t_serial, c_serial, worst_gap, worst_event, same = [], [], 0.0, 0.0, 0
+    for b in pick:
+        t0, c0 = time.perf_counter(), time.process_time()
+        r = ff.simulate(L, flap, N, T, gaps=gaps[b], chi=1.0, max_gap=max_gap)
+        t_serial.append(time.perf_counter() - t0)
+        c_serial.append(time.process_time() - c0)
+        kind = {"completed": Outcome.COMPLETED, "collision": Outcome.COLLISION,
+                "separation": Outcome.SEPARATION}[r.status]
+        same += int(kind == batch.status[b] and (r.event_pair is None or r.event_pair[1] == batch.event_flyer[b]))
+        t_cmp = t_eval[t_eval <= min(r.t_end, batch.t_end[b])]
+        worst_gap = max(worst_gap, float(np.max(np.abs(r.gaps(t_cmp) - batch.gaps[b][:, :t_cmp.size]))))
+        if r.event_time is not None:
+            worst_event = max(worst_event, abs(r.event_time - batch.event_time[b]))
+    per_run, per_run_cpu = float(np.mean(t_serial)), float(np.mean(c_serial))
+    serial_total, serial_cpu = per_run * B, per_run_cpu * B
+    counts = {o.name.lower(): int(np.sum(batch.status == o)) for o in Outcome}
+    print(f"{B} chains of N = {N} over {T:g} periods (gamma 1.315, chi 1, gaps U(0.5, 1.5), rtol 1e-10)")
+    print(f"outcomes (batched): {counts}")
+    print("(wall time, and CPU time of this process: the machine is shared, CPU time is the fairer measure)")
+    print(f"batched  : {t_batch:8.2f} s wall, {c_batch:8.2f} s CPU  ({batch.n_iterations} iterations, max steps "
+          f"per member {int(batch.n_steps.max())}, {batch.member_evaluations} member-evaluations)")
+    print(f"serial   : {per_run:8.2f} s wall, {per_run_cpu:8.2f} s CPU per run (mean of {len(pick)} runs) -> "
+          f"{serial_total:8.1f} s wall, {serial_cpu:8.1f} s CPU for {B}" + ("" if len(pick) == B else " (extrapolated)"))
+    print(f"ratio    : {serial_total / t_batch:8.1f} x wall, {serial_cpu / c_batch:8.1f} x CPU")
+    print(f"agreement on the {len(pick)} serial members: same outcome {same}/{len(pick)}, "
+          f"max |gap difference| {worst_gap:.2e}, max |event time difference| {worst_event:.2e}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,88 @@
+"""Batched runs against the serial path (one run at a time, the iterative formulation)."""
+
+import numpy as np
+import pytest
+
+import flapping_formations as ff
+from flapping_formations.batch import Outcome, simulate_batch
+
+STATUS = {"completed": Outcome.COMPLETED, "collision": Outcome.COLLISION, "separation": Outcome.SEPARATION}
+
+
+@pytest.fixture(scope="module")
+def leader():
+    return ff.solve_leader(gamma=1.315)
+
+
+def _compare(leader, batch, b, flap, N, T, **kw):
+    r = ff.simulate(leader, flap, N, T, rtol=batch.rtol, atol=batch.atol, **kw)
+    assert STATUS[r.status] == batch.status[b], (b, r.status, batch.outcome_names()[b])
+    t = batch.t[batch.t <= min(r.t_end, batch.t_end[b])]
+    diff = float(np.max(np.abs(r.gaps(t) - batch.gaps[b][:, :t.size])))
+    if r.event_time is not None:
+        assert batch.event_flyer[b] == r.event_pair[1]
+        assert abs(batch.event_time[b] - r.event_time) < 1e-8
+    else:
+        assert np.isnan(batch.event_time[b]) and batch.t_end[b] == T
+        assert np.all(np.isfinite(batch.gaps[b]))
+    return diff
+
+
+def test_members_match_serial_runs(leader):
+    # passive chains (cosine flapping) with different gaps, speeds and wake decay: completed runs,
+    # a collision with the leader, a collision further down the chain and a break-up
+    N, T = 4, 6.0
+    flap = ff.Flapping.cosine()
+    gaps = np.array([[0.9, 1.1, 1.0], [0.6, 0.6, 0.6], [0.3, 1.0, 1.0], [1.0, 0.25, 1.0], [1.2, 1.3, 1.4]])
+    U0 = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.6, 1.0, 1.0], [1.0, 1.0, 1.7], [0.5, 1.0, 1.0]]) \
+        * leader.U0
+    chi = np.array([1.0, 0.7, 1.0, 1.3, 1.0])
+    gmax = 1.9
+    batch = simulate_batch(leader, flap, N, T, gaps=gaps, U0=U0, chi=chi, max_gap=gmax)
+    names = batch.outcome_names()
+    assert names.count("collision") >= 2 and "separation" in names and "completed" in names
+    assert set(batch.event_flyer[batch.status == Outcome.COLLISION]) >= {2, 4}
+    worst = max(_compare(leader, batch, b, flap, N, T, gaps=gaps[b], U0=U0[b], chi=chi[b], max_gap=gmax)
+                for b in range(gaps.shape[0]))
+    assert worst < 1e-8
+    # rows after a member's end are not results
+    ended = batch.status != Outcome.COMPLETED
+    assert np.all(np.isnan(batch.gaps[ended][..., -1]))
+
+
+def test_member_alone_equals_member_in_batch(leader):
+    flap = ff.Flapping.cosine()
+    gaps = np.array([[0.7, 0.8], [1.1, 0.9], [0.95, 1.05]])
+    full = simulate_batch(leader, flap, 3, 4.0, gaps=gaps)
+    alone = simulate_batch(leader, flap, 3, 4.0, gaps=gaps[1])
+    assert alone.n_members == 1
+    # each member keeps its own steps: the same steps alone or in company
+    assert alone.n_steps[0] == full.n_steps[1]
+    np.testing.assert_allclose(alone.gaps[0], full.gaps[1], rtol=0, atol=1e-13)
+
+
+def test_separation_preserving_member_keeps_its_gap(leader):
+    # an independent route: a SeparationFlapping keeps every gap at d exactly
+    d, chi, N = 0.6, 1.0, 5
+    sep = ff.separation_flapping(leader, d=d, chi=chi, n_flyers=N, signs="in-phase")
+    res = simulate_batch(leader, sep, N, 3.0, gaps=d, chi=chi, n_members=2)
+    assert np.all(res.status == Outcome.COMPLETED)
+    assert np.max(np.abs(res.gaps - d)) < 1e-8
+
+
+def test_bad_inputs(leader):
+    flap = ff.Flapping.cosine()
+    with pytest.raises(ValueError, match="gaps"):
+        simulate_batch(leader, flap, 3, 1.0, gaps=np.ones((2, 3)))
+    with pytest.raises(ValueError, match="gaps must be finite and positive"):
+        simulate_batch(leader, flap, 3, 1.0, gaps=[-1.0, 1.0])
+    with pytest.raises(ValueError, match="n_members"):
+        simulate_batch(leader, flap, 3, 1.0, gaps=np.ones((2, 2)), n_members=3)
+    with pytest.raises(ValueError, match="flapping"):
+        simulate_batch(leader, np.cos, 3, 1.0)
+    with pytest.raises(ValueError, match="max_gap"):
+        simulate_batch(leader, flap, 3, 1.0, gaps=1.0, max_gap=0.5)
+    with pytest.raises(ValueError, match="rtol"):
+        simulate_batch(leader, flap, 3, 1.0, rtol=1.0)
+    with pytest.raises(ValueError, match="t_eval"):
+        simulate_batch(leader, flap, 3, 1.0, t_eval=[0.0, 2.0])

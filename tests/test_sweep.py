@@ -1,0 +1,146 @@
+"""The sweep API: labelled results, seeds, cache, local processes and a real Dask LocalCluster."""
+
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flapping_formations.sweep import load_sweep, sweep
+
+
+def point(a, b, seed=None, kill_dir=None, kill_once=(), kill_always=()):
+    """A toy point function; it kills its own process for the listed values of ``a``."""
+    if kill_dir is not None and a in kill_always:
+        os._exit(3)
+    if kill_dir is not None and a in kill_once:
+        marker = Path(kill_dir) / f"killed-{a}"
+        if not marker.exists():
+            marker.write_text("x")
+            os._exit(3)
+    r = np.random.default_rng(seed).normal() if seed is not None else 0.0
+    return {"y": a * 10 + b, "v": np.array([a, b, a * b], dtype=float), "r": r}
+
+
+def batched_point(a, b, scale=1.0):
+    """The same as ``point`` but for a whole chunk at once."""
+    return {"y": (a * 10 + b) * scale, "n": np.full(a.size, a.size)}
+
+
+GRID = {"a": [0, 1, 2, 3], "b": [0.5, 1.5, 2.5]}
+
+
+def _expected_y():
+    a, b = np.meshgrid(GRID["a"], GRID["b"], indexing="ij")
+    return a * 10 + b
+
+
+def test_grid_labels_and_local_processes_identical():
+    serial = sweep(point, GRID, workers=1)
+    assert serial.dims == ("a", "b") and serial.shape == (4, 3)
+    np.testing.assert_array_equal(serial["y"], _expected_y())
+    assert serial["v"].shape == (4, 3, 3)
+    assert serial.sel(a=2, b=1.5)["y"] == 21.5
+    pool = sweep(point, GRID, workers=2, chunk_size=2)
+    np.testing.assert_array_equal(pool["y"], serial["y"])
+    np.testing.assert_array_equal(pool["v"], serial["v"])
+    assert pool.complete and serial.complete
+
+
+def test_ensemble_seeds_do_not_depend_on_chunking():
+    e1 = sweep(point, {"a": [1, 2]}, ensemble=5, seed=7, fixed={"b": 0.0}, workers=1, chunk_size=3)
+    e2 = sweep(point, {"a": [1, 2]}, ensemble=5, seed=7, fixed={"b": 0.0}, workers=1, chunk_size=1)
+    assert e1.dims == ("a", "member") and e1.shape == (2, 5)
+    np.testing.assert_array_equal(e1["r"], e2["r"])
+    # common random numbers across the grid, distinct streams across members
+    np.testing.assert_array_equal(e1["r"][0], e1["r"][1])
+    assert np.unique(e1["r"][0]).size == 5
+    e3 = sweep(point, {"a": [1, 2]}, ensemble=5, seed=8, fixed={"b": 0.0}, workers=1)
+    assert not np.any(e3["r"] == e1["r"])
+
+
+def test_batched_function_gets_chunks():
+    r = sweep(batched_point, GRID, batched=True, chunk_size=5, workers=1, fixed={"scale": 2.0})
+    np.testing.assert_array_equal(r["y"], 2 * _expected_y())
+    assert sorted(set(r["n"].ravel().tolist())) == [2, 5]        # chunks of 5, 5 and 2 points
+
+
+def test_cache_reuses_unchanged_inputs(tmp_path):
+    r1 = sweep(point, GRID, workers=1, cache_dir=tmp_path)
+    assert not r1.from_cache
+    assert (tmp_path / f"{r1.key}.npz").exists() and (tmp_path / f"{r1.key}.json").exists()
+    r2 = sweep(point, GRID, workers=1, cache_dir=tmp_path)
+    assert r2.from_cache and r2.key == r1.key and r2.revision == r1.revision
+    np.testing.assert_array_equal(r2["v"], r1["v"])
+    loaded = load_sweep(tmp_path, r1.key)
+    assert loaded.dims == r1.dims and loaded.fixed == {}
+    r3 = sweep(point, GRID, workers=1, cache_dir=tmp_path, fixed={"seed": 3})
+    assert r3.key != r1.key and not r3.from_cache
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError, match="module-level"):
+        sweep(lambda a: {"y": a}, {"a": [1]})
+    with pytest.raises(ValueError, match="grid"):
+        sweep(point, {"a": []})
+    with pytest.raises(ValueError, match="both swept and fixed"):
+        sweep(point, GRID, fixed={"a": 1})
+    with pytest.raises(ValueError, match="ensemble"):
+        sweep(point, GRID, ensemble=0)
+
+
+def test_local_worker_killed_is_retried(tmp_path):
+    r = sweep(point, GRID, workers=2, chunk_size=3, fixed={"kill_dir": str(tmp_path), "kill_once": [2]})
+    assert r.complete
+    np.testing.assert_array_equal(r["y"], _expected_y())
+    assert (tmp_path / "killed-2").exists()
+
+
+# -- a real Dask cluster -------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def cluster():
+    cloudpickle = pytest.importorskip("cloudpickle")
+    import dask
+    from distributed import Client, LocalCluster
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])      # the workers cannot import this file
+    # one task at a time per worker (a dying worker takes only its own task with it), and a task
+    # that killed two workers is given up
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1,
+                          "distributed.scheduler.worker-saturation": 1.0,
+                          "distributed.worker.daemon": False}):
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                          silence_logs=40) as lc, \
+                Client(lc) as client:
+            yield client
+
+
+def test_dask_identical_to_local(cluster):
+    local = sweep(point, GRID, ensemble=2, seed=1, workers=2, chunk_size=4)
+    dist = sweep(point, GRID, ensemble=2, seed=1, client=cluster, chunk_size=4)
+    for k in local.fields:
+        np.testing.assert_array_equal(dist[k], local[k])
+    assert dist.key == local.key and dist.complete
+    by_address = sweep(point, GRID, ensemble=2, seed=1, scheduler=cluster.scheduler.address, chunk_size=4)
+    np.testing.assert_array_equal(by_address["r"], local["r"])
+
+
+def test_dask_worker_killed_mid_sweep(cluster, tmp_path):
+    # a worker dies while computing a = 1: Dask reruns that chunk elsewhere, nothing lost or doubled
+    r = sweep(point, GRID, client=cluster, chunk_size=3,
+              fixed={"kill_dir": str(tmp_path), "kill_once": [1]}, cache_dir=tmp_path / "cache")
+    assert (tmp_path / "killed-1").exists()
+    assert r.complete
+    np.testing.assert_array_equal(r["y"], _expected_y())
+    # a point that kills every worker it runs on: the sweep finishes and names the missing points
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        r = sweep(point, GRID, client=cluster, chunk_size=3, retries=0,
+                  fixed={"kill_dir": str(tmp_path), "kill_always": [3]})
+    assert not r.complete
+    assert r.missing_points() == [{"a": 3, "b": 0.5}, {"a": 3, "b": 1.5}, {"a": 3, "b": 2.5}]
+    assert np.all(np.isnan(r["y"][3]))
+    np.testing.assert_array_equal(r["y"][:3], _expected_y()[:3])
+    assert any("missing" in str(x.message) for x in w)

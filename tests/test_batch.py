@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations.batch import Outcome, simulate_batch
+from flapping_formations.batch import OUTCOMES, simulate_batch
+from flapping_formations.formation import Outcome
 
-STATUS = {"completed": Outcome.COMPLETED, "collision": Outcome.COLLISION, "separation": Outcome.SEPARATION}
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +16,7 @@ def leader():
 
 def _compare(leader, batch, b, flap, N, T, **kw):
     r = ff.simulate(leader, flap, N, T, rtol=batch.rtol, atol=batch.atol, **kw)
-    assert STATUS[r.status] == batch.status[b], (b, r.status, batch.outcome_names()[b])
+    assert r.outcome == batch.outcomes[b], (b, r.outcome, batch.outcomes[b])
     t = batch.t[batch.t <= min(r.t_end, batch.t_end[b])]
     diff = float(np.max(np.abs(r.gaps(t) - batch.gaps[b][:, :t.size])))
     if r.event_time is not None:
@@ -31,22 +31,22 @@ def _compare(leader, batch, b, flap, N, T, **kw):
 def test_members_match_serial_runs(leader):
     # passive chains (cosine flapping) with different gaps, speeds and wake decay: completed runs,
     # a collision with the leader, a collision further down the chain and a break-up
-    N, T = 4, 6.0
+    N, T = 4, 4.0
     flap = ff.Flapping.cosine()
-    gaps = np.array([[0.9, 1.1, 1.0], [0.6, 0.6, 0.6], [0.3, 1.0, 1.0], [1.0, 0.25, 1.0], [1.2, 1.3, 1.4]])
-    U0 = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.6, 1.0, 1.0], [1.0, 1.0, 1.7], [0.5, 1.0, 1.0]]) \
+    gaps = np.array([[0.9, 1.1, 1.0], [0.6, 0.6, 0.6], [0.08, 1.0, 1.0], [1.0, 0.25, 1.0], [1.2, 1.3, 1.4]])
+    U0 = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [2.0, 1.0, 1.0], [1.0, 1.0, 1.7], [0.2, 1.0, 1.0]]) \
         * leader.U0
     chi = np.array([1.0, 0.7, 1.0, 1.3, 1.0])
-    gmax = 1.9
-    batch = simulate_batch(leader, flap, N, T, gaps=gaps, U0=U0, chi=chi, max_gap=gmax)
-    names = batch.outcome_names()
-    assert names.count("collision") >= 2 and "separation" in names and "completed" in names
-    assert set(batch.event_flyer[batch.status == Outcome.COLLISION]) >= {2, 4}
-    worst = max(_compare(leader, batch, b, flap, N, T, gaps=gaps[b], U0=U0[b], chi=chi[b], max_gap=gmax)
+    gmax = np.array([3.0, 3.0, 3.0, 3.0, 1.5])
+    batch = simulate_batch(leader, flap, N, T, gaps=gaps, U0=U0, chi=chi, d_break=gmax)
+    assert batch.outcomes == (Outcome.COMPLETED, Outcome.COLLISION, Outcome.COLLISION, Outcome.COLLISION,
+                              Outcome.SEPARATION)
+    assert batch.event_flyer.tolist() == [0, 4, 2, 3, 2]
+    worst = max(_compare(leader, batch, b, flap, N, T, gaps=gaps[b], U0=U0[b], chi=chi[b], d_break=gmax[b])
                 for b in range(gaps.shape[0]))
     assert worst < 1e-8
     # rows after a member's end are not results
-    ended = batch.status != Outcome.COMPLETED
+    ended = np.array([o != Outcome.COMPLETED for o in batch.outcomes])
     assert np.all(np.isnan(batch.gaps[ended][..., -1]))
 
 
@@ -66,7 +66,7 @@ def test_separation_preserving_member_keeps_its_gap(leader):
     d, chi, N = 0.6, 1.0, 5
     sep = ff.separation_flapping(leader, d=d, chi=chi, n_flyers=N, signs="in-phase")
     res = simulate_batch(leader, sep, N, 3.0, gaps=d, chi=chi, n_members=2)
-    assert np.all(res.status == Outcome.COMPLETED)
+    assert all(o == Outcome.COMPLETED for o in res.outcomes)
     assert np.max(np.abs(res.gaps - d)) < 1e-8
 
 
@@ -80,8 +80,8 @@ def test_bad_inputs(leader):
         simulate_batch(leader, flap, 3, 1.0, gaps=np.ones((2, 2)), n_members=3)
     with pytest.raises(ValueError, match="flapping"):
         simulate_batch(leader, np.cos, 3, 1.0)
-    with pytest.raises(ValueError, match="max_gap"):
-        simulate_batch(leader, flap, 3, 1.0, gaps=1.0, max_gap=0.5)
+    with pytest.raises(ValueError, match="d_break"):
+        simulate_batch(leader, flap, 3, 1.0, gaps=1.0, d_break=0.5)
     with pytest.raises(ValueError, match="rtol"):
         simulate_batch(leader, flap, 3, 1.0, rtol=1.0)
     with pytest.raises(ValueError, match="t_eval"):

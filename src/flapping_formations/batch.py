@@ -33,7 +33,7 @@ that of a few NumPy operations on arrays of size B x 3(N-1).
 * **Events, per member.**  Collision (a gap reaches 0; located in the step's dense output
   by bisection, or, for n >= 3, where the capped steps shrink with the gap, declared at
   ``collision_gap`` and extrapolated linearly as in the serial delay formulation) and
-  break-up (a gap reaches ``max_gap``).  The member stops there; the others go on.
+  break-up (a gap reaches ``d_break``).  The member stops there; the others go on.
 * **Breaking points** (the discontinuities launched at t = 0) are not stopped at: the
   member's own error control shortens its steps around them, which costs it a few
   rejected steps and nobody else anything.
@@ -45,7 +45,6 @@ compared side by side in ``tests/benchmarks/bench_batch.py``.
 
 from __future__ import annotations
 
-import enum
 import time
 from dataclasses import dataclass
 
@@ -54,12 +53,12 @@ from scipy.integrate._ivp import dop853_coefficients as _dc
 
 from ._validate import in_range, positive, positive_int
 from .flapping import Flapping
-from .model import as_model
+from .formation import Outcome
 from .separation import SeparationFlapping
 from .simulation import _LeaderTable, _Prescribed      # the serial path's tabulations, shared
 from .solo import Leader
 
-__all__ = ["Outcome", "BatchResult", "simulate_batch"]
+__all__ = ["OUTCOMES", "BatchResult", "simulate_batch"]
 
 # SciPy's DOP853 tableau (scipy/integrate/_ivp/rk.py, class DOP853), used unchanged
 _NS = _dc.N_STAGES
@@ -73,12 +72,9 @@ _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
 _ERR_EXP = -1.0 / 8.0          # -1 / (error estimator order + 1)
 
 
-class Outcome(enum.IntEnum):
-    """How a member's run ended."""
-
-    COMPLETED = 0
-    COLLISION = 1
-    SEPARATION = 2
+# a member's outcome is stored as its index in OUTCOMES (arrays of small ints)
+OUTCOMES = (Outcome.COMPLETED, Outcome.COLLISION, Outcome.SEPARATION)
+_COMPLETED, _COLLISION, _SEPARATION = range(3)
 
 
 @dataclass(frozen=True)
@@ -94,7 +90,8 @@ class BatchResult:
     U : ndarray, shape (B, N-1, n_t)
         Follower speeds :math:`U_n(t)`, n = 2..N (NaN after the end).
     status : ndarray of int, shape (B,)
-        :class:`Outcome` codes.
+        Outcome codes: ``OUTCOMES[status[b]]`` is member b's
+        :class:`~flapping_formations.formation.Outcome`.
     event_time : ndarray, shape (B,)
         Time of the collision or break-up (NaN for completed members).
     event_flyer : ndarray of int, shape (B,)
@@ -102,7 +99,7 @@ class BatchResult:
     t_end : ndarray, shape (B,)
         Time each member reached.
     initial_gaps, initial_speeds : ndarray, shape (B, N-1)
-    chi, max_gap : ndarray, shape (B,)
+    chi, d_break : ndarray, shape (B,)
     n_steps, n_rejected : ndarray of int, shape (B,)
         Accepted and rejected steps per member.
     n_iterations : int
@@ -123,7 +120,7 @@ class BatchResult:
     initial_gaps: np.ndarray
     initial_speeds: np.ndarray
     chi: np.ndarray
-    max_gap: np.ndarray
+    d_break: np.ndarray
     n_steps: np.ndarray
     n_rejected: np.ndarray
     n_iterations: int
@@ -140,9 +137,10 @@ class BatchResult:
     def n_flyers(self) -> int:
         return int(self.gaps.shape[1]) + 1
 
-    def outcome_names(self) -> tuple:
-        """The members' outcomes as lower-case names ('completed', 'collision', 'separation')."""
-        return tuple(Outcome(int(s)).name.lower() for s in self.status)
+    @property
+    def outcomes(self) -> tuple:
+        """The members' :class:`~flapping_formations.formation.Outcome` (equal to 'completed', ...)."""
+        return tuple(OUTCOMES[int(s)] for s in self.status)
 
 
 # -- inputs ---------------------------------------------------------------------------
@@ -343,15 +341,16 @@ def _dense_eval(F, y_old, th):
 
 # -- the batched integrator ------------------------------------------------------------
 def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=None, chi=1.0,
-                   max_gap=None, n_members: int | None = None, t_eval=None, rtol: float = 1e-10,
-                   atol: float = 1e-12, model=None, collision_gap: float = 1e-7,
+                   d_break=None, n_members: int | None = None, t_eval=None, rtol: float = 1e-10,
+                   atol: float = 1e-12, collision_gap: float = 1e-7,
                    step_fraction: float = 0.5) -> BatchResult:
     r"""Integrate B independent runs of one formation together (see the module docstring).
 
     Parameters
     ----------
     leader : Leader
-        The common leader (its periodic orbit is flyer 1 of every member).
+        The common leader (its periodic orbit is flyer 1 of every member); every flyer obeys
+        ``leader.model`` (per-flyer gamma, drag exponent, wake kernel).
     flapping : Flapping, sequence of N-1 Flapping, or SeparationFlapping
         The followers' prescribed flapping, common to all members.
     n_flyers : int
@@ -363,16 +362,14 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
         one value per follower (shape (N-1,)), one per member (shape (B,)) or shape (B, N-1).
     chi : float or array of shape (B,)
         Wake decay :math:`\chi` per member.
-    max_gap : float or array of shape (B,), optional
-        Break-up bound: a member stops when one of its gaps reaches it (default: never).
+    d_break : float or array of shape (B,), optional
+        Break-up gap: a member stops when one of its gaps reaches it (default: never).
     n_members : int, optional
         B, when no argument has a member axis (all members then start alike).
     t_eval : array, optional
         Sample times in [0, t_end] (default 20 per period).
     rtol, atol : float
         DOP853 tolerances per member, rtol in [1e-13, 1e-3], atol in [1e-16, 1e-2].
-    model : Model, optional
-        The flyer-wake model (default: the paper's laws with the leader's gamma).
     collision_gap : float
         For n >= 3 a collision is declared once the gap is below this value (see the module docstring).
 
@@ -389,14 +386,14 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
     atol = in_range("atol", atol, 1e-16, 1e-2)
     collision_gap = positive("collision_gap", collision_gap)
     step_fraction = in_range("step_fraction", step_fraction, 1e-3, 0.9)
-    shapes = [np.shape(v) for v in (gaps, U0, chi, max_gap) if v is not None]
+    shapes = [np.shape(v) for v in (gaps, U0, chi, d_break) if v is not None]
     B = None
     for name, v in (("gaps", gaps), ("U0", U0)):
         sh = np.shape(v)
         if len(sh) == 2 or (len(sh) == 1 and sh[0] != M):
             B = sh[0]
             break
-    for v in (chi, max_gap):
+    for v in (chi, d_break):
         if v is not None and np.ndim(v) == 1:
             B = np.shape(v)[0] if B is None else B
     if n_members is not None:
@@ -409,19 +406,19 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
     g0 = _members("gaps", gaps, B, M, 1.0)
     u0 = _members("U0", U0, B, M, leader.U0)
     chi_b = _per_member("chi", chi, B)
-    if max_gap is None:
+    if d_break is None:
         gmax = np.full(B, np.inf)
     else:
-        gmax = _per_member("max_gap", max_gap, B)
+        gmax = _per_member("d_break", d_break, B)
         if np.any(gmax <= np.max(g0, axis=1)):
-            raise ValueError("max_gap must exceed every initial gap of its member")
+            raise ValueError(f"d_break must exceed every initial gap of its member; got {d_break!r}")
     if t_eval is None:
         t_eval = np.linspace(0.0, t_end, int(round(20 * t_end)) + 1)
     t_eval = np.asarray(t_eval, dtype=float)
     if t_eval.ndim != 1 or t_eval.size == 0 or np.any(np.diff(t_eval) <= 0) or t_eval[0] < 0 \
             or t_eval[-1] > t_end:
         raise ValueError(f"t_eval must be increasing times in [0, t_end = {t_end:g}]")
-    mdl = as_model(leader.gamma if model is None else model)
+    mdl = leader.model
     gam = mdl.gammas(N)[1:]                          # followers' gamma, shape (M,)
     flap = _Flappings(leader, flapping, N)
     hist = _History(B, max(M - 1, 1), t_end)
@@ -576,7 +573,7 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
         Fd[2] = 2 * dY - hk * (Kc[_NS] + Kc[0])
         Fd[3:] = hk[None] * np.tensordot(_D, Kc, axes=1)
         n_acc[acc] += 1
-        # events: collision (gap <= 0), the floor for n >= 3, break-up (gap >= max_gap)
+        # events: collision (gap <= 0), the floor for n >= 3, break-up (gap >= d_break)
         X1 = X_leader(tn)
         up = np.concatenate([X1[:, None], yn[:, 0, :-1]], axis=1)
         gap = up - yn[:, 0]
@@ -585,8 +582,8 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
         k_ev = np.zeros(acc.size, dtype=np.int8)
         cross_c = gap <= 0
         cross_s = gap >= gmax[acc][:, None]
-        for kind, cross, level in ((Outcome.COLLISION, cross_c, np.zeros(acc.size)),
-                                   (Outcome.SEPARATION, cross_s, gmax[acc])):
+        for kind, cross, level in ((_COLLISION, cross_c, np.zeros(acc.size)),
+                                   (_SEPARATION, cross_s, gmax[acc])):
             if not cross.any():
                 continue
             i, c = np.nonzero(cross)
@@ -598,7 +595,7 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
                 Xu = np.where(c == 0, X_leader(tm),
                               _dense_eval(Fd[:, i, 0, np.maximum(c - 1, 0)], yo[i, 0, np.maximum(c - 1, 0)], mid))
                 g = Xu - Xn - level[i]
-                inside = (g > 0) if kind == Outcome.COLLISION else (g < 0)
+                inside = (g > 0) if kind == _COLLISION else (g < 0)
                 lo, hi = np.where(inside, mid, lo), np.where(inside, hi, mid)
             te = to[i] + hi * ho[i]
             for j in np.argsort(-te):                # keep each member's earliest crossing
@@ -613,7 +610,7 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
                 dv = yn[i, 1, c + 1] - yn[i, 1, c]
                 te = tn[i] + gap[i, c + 1] / dv if dv > 0 else tn[i]
                 if te < t_ev[i]:
-                    t_ev[i], n_ev[i], k_ev[i] = te, c + 3, Outcome.COLLISION
+                    t_ev[i], n_ev[i], k_ev[i] = te, c + 3, _COLLISION
         ended = np.isfinite(t_ev)
         samples(acc, to, ho, Fd, yo, np.where(ended, np.minimum(t_ev, tn), tn))
         t[acc] = np.where(ended, np.minimum(t_ev, tn), tn)
@@ -637,6 +634,6 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
     for arr in (t_eval, gaps_out, US, status, ev_t, ev_n, t_reached, g0, u0, chi_b, gmax, n_acc, n_rej):
         arr.setflags(write=False)
     return BatchResult(t=t_eval, gaps=gaps_out, U=US, status=status, event_time=ev_t, event_flyer=ev_n,
-                       t_end=t_reached, initial_gaps=g0, initial_speeds=u0, chi=chi_b, max_gap=gmax,
+                       t_end=t_reached, initial_gaps=g0, initial_speeds=u0, chi=chi_b, d_break=gmax,
                        n_steps=n_acc, n_rejected=n_rej, n_iterations=iterations,
                        member_evaluations=counters["evals"], wall_time=wall, rtol=rtol, atol=atol)

@@ -429,7 +429,7 @@ def sweep(function: Callable, grid: dict | None = None, *, ensemble: int | None 
                 from distributed import Client
                 own = cl = Client(scheduler)
             gen = _run_dask(tasks, cl, key, retries)
-        elif workers == 1 or len(tasks) == 1:
+        elif workers == 1:
             gen = _run_serial(tasks)
         else:
             gen = _run_local(tasks, workers, retries)

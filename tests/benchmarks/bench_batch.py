@@ -22,7 +22,8 @@ import time
 import numpy as np
 
 import flapping_formations as ff
-from flapping_formations.batch import Outcome, simulate_batch
+from flapping_formations.batch import OUTCOMES, simulate_batch
+from flapping_formations.formation import Outcome
 
 
 def main():
@@ -42,26 +43,35 @@ def main():
     max_gap = 4.0
 
     t0, c0 = time.perf_counter(), time.process_time()
-    batch = simulate_batch(L, flap, N, T, gaps=gaps, chi=1.0, max_gap=max_gap, t_eval=t_eval)
+    batch = simulate_batch(L, flap, N, T, gaps=gaps, chi=1.0, d_break=max_gap, t_eval=t_eval)
     t_batch, c_batch = time.perf_counter() - t0, time.process_time() - c0
 
     pick = np.unique(np.linspace(0, B - 1, min(args.serial, B)).round().astype(int))
     t_serial, c_serial, worst_gap, worst_event, same = [], [], 0.0, 0.0, 0
     for b in pick:
         t0, c0 = time.perf_counter(), time.process_time()
-        r = ff.simulate(L, flap, N, T, gaps=gaps[b], chi=1.0, max_gap=max_gap)
+        r = ff.simulate(L, flap, N, T, gaps=gaps[b], chi=1.0, d_break=max_gap)
         t_serial.append(time.perf_counter() - t0)
         c_serial.append(time.process_time() - c0)
-        kind = {"completed": Outcome.COMPLETED, "collision": Outcome.COLLISION,
-                "separation": Outcome.SEPARATION}[r.status]
-        same += int(kind == batch.status[b] and (r.event_pair is None or r.event_pair[1] == batch.event_flyer[b]))
+        same += int(r.outcome == batch.outcomes[b] and (r.event_pair is None or r.event_pair[1] == batch.event_flyer[b]))
         t_cmp = t_eval[t_eval <= min(r.t_end, batch.t_end[b])]
-        worst_gap = max(worst_gap, float(np.max(np.abs(r.gaps(t_cmp) - batch.gaps[b][:, :t_cmp.size]))))
+        dg = np.abs(r.gaps(t_cmp) - batch.gaps[b][:, :t_cmp.size])
+        j = np.unravel_index(np.argmax(dg), dg.shape)
+        print(f"  member {b}: {r.outcome}, max |gap difference| {dg.max():.2e} (d_{j[0] + 2} at t = "
+              f"{t_cmp[j[1]]:.2f}), {t_serial[-1]:.1f} s wall", flush=True)
+        if b == pick[0]:
+            # the serial path against itself at a 10x tighter tolerance: how much the dynamics
+            # amplify integration errors of this size
+            r2 = ff.simulate(L, flap, N, T, gaps=gaps[b], chi=1.0, d_break=max_gap, rtol=1e-11, atol=1e-13)
+            t2 = t_eval[t_eval <= min(r.t_end, r2.t_end)]
+            self_diff = float(np.max(np.abs(r.gaps(t2) - r2.gaps(t2))))
+            self_b = b
+        worst_gap = max(worst_gap, float(dg.max()))
         if r.event_time is not None:
             worst_event = max(worst_event, abs(r.event_time - batch.event_time[b]))
     per_run, per_run_cpu = float(np.mean(t_serial)), float(np.mean(c_serial))
     serial_total, serial_cpu = per_run * B, per_run_cpu * B
-    counts = {o.name.lower(): int(np.sum(batch.status == o)) for o in Outcome}
+    counts = {str(o): int(np.sum(batch.status == i)) for i, o in enumerate(OUTCOMES)}
     print(f"{B} chains of N = {N} over {T:g} periods (gamma 1.315, chi 1, gaps U(0.5, 1.5), rtol 1e-10)")
     print(f"outcomes (batched): {counts}")
     print("(wall time, and CPU time of this process: the machine is shared, CPU time is the fairer measure)")
@@ -70,6 +80,7 @@ def main():
     print(f"serial   : {per_run:8.2f} s wall, {per_run_cpu:8.2f} s CPU per run (mean of {len(pick)} runs) -> "
           f"{serial_total:8.1f} s wall, {serial_cpu:8.1f} s CPU for {B}" + ("" if len(pick) == B else " (extrapolated)"))
     print(f"ratio    : {serial_total / t_batch:8.1f} x wall, {serial_cpu / c_batch:8.1f} x CPU")
+    print(f"serial at rtol 1e-10 against serial at 1e-11 (member {self_b}): max |gap difference| {self_diff:.2e}")
     print(f"agreement on the {len(pick)} serial members: same outcome {same}/{len(pick)}, "
           f"max |gap difference| {worst_gap:.2e}, max |event time difference| {worst_event:.2e}")
 

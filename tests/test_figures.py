@@ -80,11 +80,11 @@ def _published(monkeypatch, fig, label, caption, **kw):
 
 def test_publish_makes_a_numbered_figure_linking_functions_and_files(out, monkeypatch):
     import flapping_formations as ff
-    from flapping_formations import asymptotics, stability
+    from flapping_formations import asymptotics, floquet
     monkeypatch.chdir(out.parent)
     fig, t = _figure()
     bundle = _published(monkeypatch, fig, "demo", "A $\\gamma$ caption.",
-                        functions=[ff.solve_leader, ff.Leader.U_fourier, stability.block_sweep, asymptotics],
+                        functions=[ff.solve_leader, ff.Leader.U_fourier, floquet.block_sweep, asymptotics],
                         params={"gamma": 1.0}, data={"t": t})
     md = bundle["text/markdown"]
     rel = f"{out.name}/demo"
@@ -92,14 +92,14 @@ def test_publish_makes_a_numbered_figure_linking_functions_and_files(out, monkey
     assert "A $\\gamma$ caption." in md
     for shown, target in (("solve_leader", "flapping_formations.solo.solve_leader"),
                           ("Leader.U_fourier", "flapping_formations.solo.Leader.U_fourier"),
-                          ("stability.block_sweep", "flapping_formations.stability.block_sweep"),
+                          ("floquet.block_sweep", "flapping_formations.floquet.block_sweep"),
                           ("asymptotics", "flapping_formations.asymptotics")):
         assert f"{{py:obj}}`flapping_formations.{shown} <{target}>`" in md
     assert f"{{download}}`PNG <{rel}.png>`, {{download}}`PDF <{rel}.pdf>`, {{download}}`CSV <{rel}.csv>`" in md
     assert "image/png" not in bundle and f'src="{rel}.png"' in bundle["text/html"]
     assert not plt.fignum_exists(fig.number)
     meta = json.loads(Image.open(out / "demo.png").info["Description"])
-    assert meta["functions"] == ["solve_leader", "Leader.U_fourier", "stability.block_sweep", "asymptotics"]
+    assert meta["functions"] == ["solve_leader", "Leader.U_fourier", "floquet.block_sweep", "asymptotics"]
 
 
 def test_publish_png_only_lists_the_files_written(out, monkeypatch):

@@ -17,7 +17,7 @@ export FIDELITY JOBS NAME PARAMS
 export MPLBACKEND := Agg
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: book test chapter quick-book benchmark env clean lock browser pdf latex
+.PHONY: book test chapter quick-book benchmark env clean lock browser
 
 env: $(STAMP)
 
@@ -53,23 +53,6 @@ browser:
 	  echo "== installing chromium and chromium-driver (apt-get)"; \
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium chromium-driver >/dev/null; \
-	fi
-
-# PDF of the whole book (XeLaTeX) from the same executed notebooks as the HTML, then its check
-# (tests/test_pdf.py, deselected from `make test` because a LaTeX run takes minutes).
-pdf: $(STAMP) latex
-	$(PY) book/_tools/build.py --fidelity "$$FIDELITY" $${JOBS:+--jobs "$$JOBS"}
-	$(PY) book/_tools/pdf.py
-	$(PY) -m pytest -q -m pdf tests/test_pdf.py
-
-# XeLaTeX, latexmk, fonts and poppler-utils (pdfinfo, pdftotext) for `make pdf` (Debian packages), only when absent.
-latex:
-	@if ! command -v xelatex >/dev/null || ! command -v latexmk >/dev/null || ! command -v pdfinfo >/dev/null; then \
-	  echo "== installing XeLaTeX, latexmk and poppler-utils (apt-get)"; \
-	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends \
-	    texlive-xetex texlive-latex-extra texlive-fonts-recommended texlive-plain-generic lmodern latexmk \
-	    fonts-freefont-otf poppler-utils >/dev/null; \
 	fi
 
 benchmark: $(STAMP)

@@ -69,16 +69,3 @@ def quick_book():
     print(log[-6000:])
     return SimpleNamespace(root=root, site=site, html=base / "_build" / "html", proc=proc, log=log)
 
-
-def pytest_configure(config):
-    config.addinivalue_line("markers", "pdf: checks the PDF that `make pdf` builds (deselected unless -m pdf)")
-
-
-def pytest_collection_modifyitems(config, items):
-    """Deselect the PDF checks (tests/test_pdf.py) unless asked for with ``-m pdf`` (``make pdf`` does)."""
-    if "pdf" in (config.getoption("markexpr") or ""):
-        return
-    keep = [item for item in items if item.get_closest_marker("pdf") is None]
-    if len(keep) != len(items):
-        config.hook.pytest_deselected(items=[item for item in items if item.get_closest_marker("pdf") is not None])
-        items[:] = keep

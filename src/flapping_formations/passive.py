@@ -352,7 +352,7 @@ def separation_lattice(leader: Leader, d, chi, n_flyers, signs="in-phase", *, st
     ``multipliers`` are those of :func:`flapping_formations.chain_stability`.
     """
     from .separation import separation_flapping
-    from .stability import chain_stability
+    from .floquet import chain_stability
     _check_leader(leader)
     N = positive_int("n_flyers", n_flyers, minimum=2)
     M = positive_int("steps_per_period", steps_per_period, minimum=40)
@@ -367,7 +367,7 @@ def separation_lattice(leader: Leader, d, chi, n_flyers, signs="in-phase", *, st
     dU = np.repeat(dU0[None], N, axis=0)
     lag = np.where(n > 0, (tg - leader.earlier_time(tg, d))[None], 0.0)
     gap = np.where(n > 0, d, 0.0) * np.ones((1, M))
-    cs = chain_stability(leader, d, chi, sep.signs, N)
+    cs = chain_stability(leader, d, chi, N, sep.signs)
     mult = np.zeros((N, 2), complex)
     mult[1:] = cs.multipliers
     out = [P, U, dU, lag, gap, gap.mean(axis=1), mult, np.zeros(N)]

@@ -34,7 +34,7 @@ def perturbed_gaps(runs: dict, *, ncols: int = 3) -> Plot:
 
     Parameters
     ----------
-    runs : dict of float -> flapping_formations.stability.PerturbedRuns
+    runs : dict of float -> flapping_formations.perturbed.PerturbedRuns
         Runs of :func:`flapping_formations.perturbed_follower` by the leader's ``gamma``, each with
         the same separations ``d`` (both signs, both signs of ``epsilon`` per ``d``).
     ncols : int

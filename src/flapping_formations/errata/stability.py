@@ -10,7 +10,9 @@ import sympy as sp
 from .compare import is_zero
 from .registry import Finding, claim
 from ..solo import solve_leader
-from ..stability import floquet_map, goldilocks_zones, perturbed_follower
+from ..floquet import floquet_map
+from ..perturbed import perturbed_follower
+from ..strategies import goldilocks_zones
 from ..symbolic import chi, d, gamma, t
 from ..symbolic import stability as sym
 
@@ -25,7 +27,7 @@ def _floquet_sets():
     """Floquet verdicts at gamma = 0.05, 1, 10 on a (d, chi) grid avoiding the exchange curve."""
     dd = np.linspace(0.02, 0.98, 25)
     cc = np.array([0.2, 0.5, 1.0, 2.0, 5.0])
-    return dd, cc, {g: floquet_map(solve_leader(g), dd, cc) for g in (0.05, 1.0, 10.0)}
+    return dd, cc, {g: floquet_map(solve_leader(g), dd, cc).max_abs for g in (0.05, 1.0, 10.0)}
 
 
 @lru_cache(maxsize=1)
@@ -249,10 +251,10 @@ def appendix_d_sweep() -> Finding:
     notes = []
     for g in (1.0, 10.0):
         L = solve_leader(g)
-        mx = floquet_map(L, dvals, [1.0])[:, :, 0]
+        mx = floquet_map(L, dvals, [1.0]).max_abs[:, :, 0]
         fl_in, fl_out = mx[0] < 1, mx[1] < 1
         runs = perturbed_follower(L, np.repeat(dvals, 2), 1.0, np.tile([1, -1], 9), 1e-4, 10.0, rtol=1e-8)
-        ret = np.array([o == "returns" for o in runs.outcome]).reshape(9, 2)
+        ret = np.array([tr == "returns" for tr in runs.trend]).reshape(9, 2)
         claim_in = dvals < 0.45
         good &= bool(np.all(fl_in == claim_in) and np.all(fl_out == ~claim_in) and np.all(ret[:, 0] == claim_in)
                      and np.all(ret[:, 1] == ~claim_in))
@@ -313,7 +315,7 @@ def perturbation_sign() -> Finding:
 def goldilocks_troughs() -> Finding:
     L = solve_leader(0.1)
     dg = np.linspace(0.01, 1.0, 100)
-    z = goldilocks_zones(L, 1.0, dg, 2)
+    z = goldilocks_zones(L, dg, 1.0, 2)
     msgs, close = [], True
     for s, window in (("in-phase", (0.0, 0.75)), ("out-of-phase", (0.5, 1.0))):
         sel = (dg > window[0]) & (dg < window[1])

@@ -51,7 +51,9 @@ _SUBMODULES = ("solo", "separation", "stability", "chains", "drag")
 def _source_key(name: str) -> str:
     """Cache key of artifact ``name``: the SymPy version and every file of this package."""
     from .. import _cache
-    return _cache.key(name, Path(__file__).parent.glob("*.py"), sp.__version__)
+    # the derivations take the model's laws from model.py, so its source is part of the key
+    files = list(Path(__file__).parent.glob("*.py")) + [Path(__file__).parent.parent / "model.py"]
+    return _cache.key(name, files, sp.__version__)
 
 
 def _pickled(value):

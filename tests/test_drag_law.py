@@ -64,3 +64,15 @@ def test_validation():
         dl.C(-1.0, 2.0)
     with pytest.raises(ValueError, match="gammas"):
         dl.error_orders(2.0, [0.1])
+
+
+@pytest.mark.parametrize("beta", [1.0, 2.0])
+def test_pair_multiplier_modulus_matches_floquet(beta):
+    """The stable sign's complex pair (d = 0.3 in phase, d = 0.6 out of phase) has the closed-form modulus."""
+    L = ff.solve_leader(1.0, beta=beta)
+    closed = dl.pair_multiplier_modulus(L)
+    for d, sigma in ((0.3, 1), (0.6, -1)):
+        r = ff.two_flyer_stability(L, d, 1.0, sigma)
+        assert r.stable and abs(r.multipliers[0].imag) > 1e-6
+        assert abs(abs(r.multipliers[0]) - closed) < 1e-9
+    assert not ff.two_flyer_stability(L, 0.3, 1.0, -1).stable

@@ -22,7 +22,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import flapping_formations as ff
-from flapping_formations import delay
+from flapping_formations import delay, equilibria  # noqa: F401  (ff.equilibria below)
 from flapping_formations.signs import parse_sigma
 from flapping_formations.separation import SpectralLeader
 from flapping_formations.floquet import floquet_multipliers

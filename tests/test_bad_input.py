@@ -51,7 +51,7 @@ CASES = [
     # separation-preserving flapping
     ("separation leader", lambda L, S: ff.separation_flapping("L", 0.3, 1.0, 3), r"leader must be a Leader"),
     ("separation d", lambda L, S: ff.separation_flapping(L, 0.0, 1.0, 3), r"d must be finite and positive"),
-    ("separation chi", lambda L, S: ff.separation_flapping(L, 0.3, NAN, 3), r"chi must lie in \[0.01, 10000\]"),
+    ("separation chi", lambda L, S: ff.separation_flapping(L, 0.3, NAN, 3), r"chi must be finite and positive"),
     ("separation n_flyers", lambda L, S: ff.separation_flapping(L, 0.3, 1.0, 0), r"n_flyers must lie in \[1, inf\]"),
     ("separation unequal gamma", lambda L, S: ff.separation_flapping(ff.solve_leader([1.0, 2.0]), 0.3, 1.0, 2),
      r"needs one gamma for every flyer"),

@@ -79,7 +79,8 @@ class SeparationFlapping:
     def __init__(self, leader: Leader, d, chi, signs):
         _check_model(leader)
         self.leader = leader
-        self.d, self.chi = _check_d_chi(d, chi)
+        # the explicit sum holds for every chi > 0 (the spectral limits need CHI_RANGE)
+        self.d, self.chi = positive("d", d), positive("chi", chi)
         self.kernel = leader.model.kernel(self.chi)
         self.signs = np.array(signs, dtype=int)
         self.signs.setflags(write=False)

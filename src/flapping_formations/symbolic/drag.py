@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from ..model import PAPER
 from . import Cc, Derived, R, d, derivation, chi, gamma, is_zero, omega, phi, t, x
 
 __all__ = ["derived", "expansion", "quasi_steady", "composite", "kinematics", "linearisation", "averaged",
@@ -44,7 +45,7 @@ def expansion() -> dict:
     r"""Second-order periodic expansion of :math:`\dot U=\gamma(2V^2-U^\beta)` (a dict of SymPy objects)."""
     a, z = sp.symbols("a z")
     V = sp.cos(2 * sp.pi * t)
-    assert is_zero(2 * V**2 - (1 + sp.cos(omega * t)))
+    assert is_zero(PAPER.thrust_expr(V) - (1 + sp.cos(omega * t)))
     two_V2 = 1 + a * (z + 1 / z) / 2
     orders = {1: (-1, 0, 1), 2: (-2, -1, 0, 1, 2)}
     coef = {o: {k: sp.Symbol(f"u{o}_{k}".replace("-", "m")) for k in ks} for o, ks in orders.items()}
@@ -118,7 +119,7 @@ def quasi_steady() -> dict:
     r"""Large-:math:`\gamma` limit: :math:`U_0^\beta=2V^2`, i.e. :math:`U_0=(1+\cos\omega t)^{1/\beta}`."""
     U0 = (1 + sp.cos(omega * t)) ** (1 / beta)
     V = sp.cos(2 * sp.pi * t)
-    balance = sp.simplify(sp.expand_trig(U0**beta - 2 * V**2))
+    balance = sp.simplify(sp.expand_trig(U0**beta - PAPER.thrust_expr(V)))
     return dict(U0=U0, balance=balance, max_U0=sp.Integer(2) ** (1 / beta))
 
 

@@ -80,11 +80,11 @@ def _published(monkeypatch, fig, label, caption, **kw):
 
 def test_publish_makes_a_numbered_figure_linking_functions_and_files(out, monkeypatch):
     import flapping_formations as ff
-    from flapping_formations import asymptotics, stability
+    from flapping_formations import asymptotics, floquet
     monkeypatch.chdir(out.parent)
     fig, t = _figure()
     bundle = _published(monkeypatch, fig, "demo", "A $\\gamma$ caption.",
-                        functions=[ff.solve_leader, ff.Leader.U_fourier, stability.block_sweep, asymptotics],
+                        functions=[ff.solve_leader, ff.Leader.U_fourier, floquet.block_sweep, asymptotics],
                         params={"gamma": 1.0}, data={"t": t})
     md = bundle["text/markdown"]
     rel = f"{out.name}/demo"
@@ -92,14 +92,14 @@ def test_publish_makes_a_numbered_figure_linking_functions_and_files(out, monkey
     assert "A $\\gamma$ caption." in md
     for shown, target in (("solve_leader", "flapping_formations.solo.solve_leader"),
                           ("Leader.U_fourier", "flapping_formations.solo.Leader.U_fourier"),
-                          ("stability.block_sweep", "flapping_formations.stability.block_sweep"),
+                          ("floquet.block_sweep", "flapping_formations.floquet.block_sweep"),
                           ("asymptotics", "flapping_formations.asymptotics")):
         assert f"{{py:obj}}`flapping_formations.{shown} <{target}>`" in md
     assert f"{{download}}`PNG <{rel}.png>`, {{download}}`PDF <{rel}.pdf>`, {{download}}`CSV <{rel}.csv>`" in md
     assert "image/png" not in bundle and f'src="{rel}.png"' in bundle["text/html"]
     assert not plt.fignum_exists(fig.number)
     meta = json.loads(Image.open(out / "demo.png").info["Description"])
-    assert meta["functions"] == ["solve_leader", "Leader.U_fourier", "stability.block_sweep", "asymptotics"]
+    assert meta["functions"] == ["solve_leader", "Leader.U_fourier", "floquet.block_sweep", "asymptotics"]
 
 
 def test_publish_png_only_lists_the_files_written(out, monkeypatch):
@@ -158,6 +158,7 @@ def test_every_public_name_resolves_from_the_package():
     import importlib
     import inspect
     import pkgutil
+    import pydoc
 
     import flapping_formations as ff
     n = 0
@@ -172,10 +173,7 @@ def test_every_public_name_resolves_from_the_package():
             targets = [obj] + [m for k, m in vars(obj).items() if inspect.isclass(obj) and not k.startswith("_")
                                and inspect.isfunction(m)]
             for target in targets:
-                found = ff
-                for part in figures.public_name(target).split("."):
-                    found = getattr(found, part) if hasattr(found, part) else \
-                        importlib.import_module(f"{found.__name__}.{part}")
+                found = pydoc.locate(f"flapping_formations.{figures.public_name(target)}")   # import path, then attributes
                 assert getattr(found, "__func__", found) is target, figures.public_name(target)
                 n += 1
     assert n > 50
@@ -235,3 +233,22 @@ def test_perturbed_gaps_fits_the_column_and_keeps_every_run(monkeypatch, out):
         plots.perturbed_gaps({})
     with pytest.raises(ValueError, match="data must not be given"):
         figures.publish(plot, "x", "T.", functions=[plots.perturbed_gaps], params={}, data={"a": [1]})
+
+
+def test_large_data_is_written_compressed_and_complete(out, monkeypatch):
+    import gzip
+
+    import flapping_formations as ff
+    monkeypatch.setattr(figures, "CSV_GZIP_BYTES", 2000)
+    fig, t = _figure()
+    big = np.linspace(0, 1, 400)
+    shown = []
+    monkeypatch.setattr("IPython.display.display", lambda obj: shown.append(obj))
+    figures.publish(fig, "big", "T.", functions=[ff.simulate], params={"a": 1}, data={"x": big, "y": big ** 2})
+    assert not (out / "big.csv").exists()
+    rows = gzip.decompress((out / "big.csv.gz").read_bytes()).decode().splitlines()
+    assert rows[1] == "x,y" and len(rows) == 2 + 400 and float(rows[-1].split(",")[1]) == 1.0
+    assert "{download}`CSV.GZ <" in shown[0]._repr_mimebundle_()["text/markdown"]
+    fig2, _ = _figure()
+    figures.publish(fig2, "big", "T.", functions=[ff.simulate], params={"a": 1}, data={"x": [1.0, 2.0]})
+    assert (out / "big.csv").exists() and not (out / "big.csv.gz").exists()   # no stale copy of an older run

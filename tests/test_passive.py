@@ -95,3 +95,14 @@ def test_validation(leader, lattice):
         pv.harmonic_transfer(np.ones(8), np.ones(8), np.ones(8), 0.0, n_harmonics=4)
     with pytest.raises(ValueError, match="perturbed"):
         pv.chain_run(lattice, 0.0, 1.0, perturbed=9)
+
+
+def test_separation_chain_holds_its_gap(leader):
+    # the constant-gap state is exact: an unperturbed run keeps every gap at d to the truncation
+    # of V_n to 24 harmonics and the RK4 error (independent of the lattice bookkeeping)
+    sl = pv.separation_lattice(leader, 0.3, 1.0, 4, "in-phase", steps_per_period=100)
+    r = pv.chain_run(sl, 0.0, 3.0)
+    assert r.event is None and np.max(r.peak) < 1e-7
+    tg = np.linspace(0, 1, 7)
+    V = ff.separation_flapping(leader, 0.3, 1.0, 4, "in-phase").V(tg)
+    assert np.max(np.abs(sl.flapping(np.repeat(np.arange(4), 7), np.tile(tg, 4)).reshape(4, 7) - V)) < 1e-9

@@ -84,9 +84,17 @@ class _FourierRows:
         self.c = c
         self.k = np.arange(c.shape[1])
 
+    def _powers(self, t):
+        """e^{2 pi i k t}, k = 0..K-1, by repeated products of e^{2 pi i t} (one exponential per time)."""
+        z = np.exp(2j * np.pi * np.asarray(t, dtype=float))
+        Z = np.empty(z.shape + (self.k.size,), complex)
+        Z[..., 0] = 1.0
+        for j in range(1, self.k.size):
+            Z[..., j] = Z[..., j - 1] * z
+        return Z
+
     def __call__(self, rows, t):
-        z = np.exp(2j * np.pi * np.multiply.outer(t, self.k))
-        return np.real(np.sum(self.c[rows] * z, axis=-1))
+        return np.real(np.sum(self.c[rows] * self._powers(t), axis=-1))
 
     def derivative(self, rows, t):
         z = np.exp(2j * np.pi * np.multiply.outer(t, self.k)) * (2j * np.pi * self.k)
@@ -504,7 +512,7 @@ class _Stack:
     def V_own(self, t):
         if self.cos_only:
             return self.a_own[0] * math.cos(2 * math.pi * t) + self.a_own[1] * math.sin(2 * math.pi * t)
-        return self.own(self.rows, np.full(self.R, t))
+        return np.real(self.own.c @ self.own._powers(t))
 
     def V_up(self, s):
         if self.cos_only:

@@ -57,25 +57,128 @@ def test_png_and_pdf_carry_the_same_metadata(out):
     prov = figures.save_figure(fig, "demo", functions=["solve_leader"], params=params,
                                data={"t": t, "V": np.cos(2 * np.pi * t)})
     meta = json.loads(Image.open(out / "demo.png").info["Description"])
-    assert meta == {"label": "demo", "functions": ["solve_leader"], "revision": "abc1234",
-                    "parameters": {"gamma": 1.0, "d": [0.3, 0.6], "note": "a (b) c"}}
+    assert meta["min_font_pt"] == pytest.approx(10.5) and meta.pop("width_in") == 4.0  # tick labels, apply_style()
+    meta_rest = {k: v for k, v in meta.items() if k != "min_font_pt"}
+    assert meta_rest == {"label": "demo", "functions": ["solve_leader"], "revision": "abc1234",
+                         "parameters": {"gamma": 1.0, "d": [0.3, 0.6], "note": "a (b) c"}}
+    meta["width_in"] = 4.0
     subject = _pdf_string((out / "demo.pdf").read_bytes(), b"/Subject")
     assert subject is not None and json.loads(subject) == meta
     assert (out / "demo.csv").read_text().startswith("# " + json.dumps(meta, sort_keys=True))
     assert "flapping_formations.solve_leader" in prov and "gamma = 1" in prov and "abc1234" in prov
-    cap = figures.caption("demo", "Text.", prov).data
-    assert "`figures/demo.png`, `.pdf`, `.csv`" in cap
     plt.close(fig)
 
 
-def test_png_only_removes_a_stale_pdf_and_says_so_in_the_caption(out, monkeypatch):
+def _published(monkeypatch, fig, label, caption, **kw):
+    """The Markdown that publish() displays (captured from IPython's display)."""
+    shown = []
+    monkeypatch.setattr("IPython.display.display", lambda obj: shown.append(obj))
+    assert figures.publish(fig, label, caption, **kw) is None
+    assert len(shown) == 1
+    return shown[0]._repr_mimebundle_()
+
+
+def test_publish_makes_a_numbered_figure_linking_functions_and_files(out, monkeypatch):
+    import flapping_formations as ff
+    from flapping_formations import asymptotics, stability
+    monkeypatch.chdir(out.parent)
+    fig, t = _figure()
+    bundle = _published(monkeypatch, fig, "demo", "A $\\gamma$ caption.",
+                        functions=[ff.solve_leader, ff.Leader.U_fourier, stability.block_sweep, asymptotics],
+                        params={"gamma": 1.0}, data={"t": t})
+    md = bundle["text/markdown"]
+    rel = f"{out.name}/demo"
+    assert md.startswith(f"::::{{figure}} {rel}.png\n:name: demo\n") and md.rstrip().endswith("::::")
+    assert "A $\\gamma$ caption." in md
+    for shown, target in (("solve_leader", "flapping_formations.solo.solve_leader"),
+                          ("Leader.U_fourier", "flapping_formations.solo.Leader.U_fourier"),
+                          ("stability.block_sweep", "flapping_formations.stability.block_sweep"),
+                          ("asymptotics", "flapping_formations.asymptotics")):
+        assert f"{{py:obj}}`flapping_formations.{shown} <{target}>`" in md
+    assert f"{{download}}`PNG <{rel}.png>`, {{download}}`PDF <{rel}.pdf>`, {{download}}`CSV <{rel}.csv>`" in md
+    assert "image/png" not in bundle and f'src="{rel}.png"' in bundle["text/html"]
+    assert not plt.fignum_exists(fig.number)
+    meta = json.loads(Image.open(out / "demo.png").info["Description"])
+    assert meta["functions"] == ["solve_leader", "Leader.U_fourier", "stability.block_sweep", "asymptotics"]
+
+
+def test_publish_png_only_lists_the_files_written(out, monkeypatch):
     (out / "demo.pdf").write_bytes(b"%PDF- stale")
     monkeypatch.setenv(figures.FORMATS_ENV, "png")
+    import flapping_formations as ff
     fig, _ = _figure()
-    prov = figures.save_figure(fig, "demo", functions=["f"], params={"a": 1})
+    md = _published(monkeypatch, fig, "demo", "T.", functions=[ff.simulate], params={"a": 1})["text/markdown"]
     assert (out / "demo.png").exists() and not (out / "demo.pdf").exists()
-    assert "Files: `figures/demo.png`." in figures.caption("demo", "T.", prov).data
+    assert "PNG <" in md and "PDF <" not in md and "CSV <" not in md
+
+
+@pytest.mark.parametrize("functions", [["solve_leader"], "solve_leader", [np.sin], [print], []])
+def test_publish_refuses_names_and_foreign_functions(out, monkeypatch, functions):
+    fig, _ = _figure()
+    with pytest.raises(ValueError, match="functions must"):
+        _published(monkeypatch, fig, "demo", "T.", functions=functions, params={"a": 1})
     plt.close(fig)
+
+
+@pytest.mark.parametrize("x, digits, text", [
+    (0.01, 3, "0.01"), (9430.4, 4, "9430"), (12345.6, 4, "$1.235\\times10^{4}$"), (1.5e-7, 2, "$1.5\\times10^{-7}$"),
+    (-2.5e-4, 2, "$-2.5\\times10^{-4}$"), (1e-10, 2, "$10^{-10}$"), (0.0, 3, "0"), (99.99, 3, "100"),
+    (0.00123, 3, "0.00123"), (3.0, 2, "3")])
+def test_number_never_prints_e_notation(x, digits, text):
+    assert figures.number(x, digits) == text
+    assert "e" not in figures.number(x, digits).replace("times", "")
+
+
+@pytest.mark.parametrize("bad, match", [((float("nan"), 3), "x must be"), ((1.0, 0), "digits must")])
+def test_number_refuses_bad_input(bad, match):
+    with pytest.raises(ValueError, match=match):
+        figures.number(*bad)
+
+
+def test_equation_breaks_long_sums_only_at_top_level_signs():
+    import sympy as sp
+    x, y = sp.symbols("x y")
+    long = sum(sp.sin(k * x) * sp.exp(-k * y) / (k + 1) for k in range(1, 9))
+    short = figures.equation("V", x + 1).data
+    assert short == "V = x + 1"
+    tex = figures.equation("V", long, width=60).data
+    assert tex.startswith(r"\begin{aligned} V ={} & ") and tex.count(r"\\") >= 1
+    lines = tex[len(r"\begin{aligned}"):-len(r"\end{aligned}")].split(r"\\")
+    assert all(figures._visual_length(line) <= 60 + 8 for line in lines)
+    # every term printed once, in order, joined by its sign
+    body = "".join(line.split("&", 1)[1].replace(r"\quad", "").strip() for line in lines)
+    assert body == "+".join(sp.latex(t) for t in long.as_ordered_terms())
+    with pytest.raises(ValueError, match="width"):
+        figures.equation("V", long, width=3)
+
+
+def test_every_public_name_resolves_from_the_package():
+    """Every function and class of every public module: the caption name, looked up as
+    ``flapping_formations.<name>``, is the object itself."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import flapping_formations as ff
+    n = 0
+    for info in pkgutil.walk_packages(ff.__path__, ff.__name__ + "."):
+        if any(part.startswith("_") for part in info.name.split(".")):
+            continue
+        mod = importlib.import_module(info.name)
+        for name, obj in vars(mod).items():
+            if name.startswith("_") or not (inspect.isfunction(obj) or inspect.isclass(obj)) \
+                    or obj.__module__ != mod.__name__:
+                continue
+            targets = [obj] + [m for k, m in vars(obj).items() if inspect.isclass(obj) and not k.startswith("_")
+                               and inspect.isfunction(m)]
+            for target in targets:
+                found = ff
+                for part in figures.public_name(target).split("."):
+                    found = getattr(found, part) if hasattr(found, part) else \
+                        importlib.import_module(f"{found.__name__}.{part}")
+                assert getattr(found, "__func__", found) is target, figures.public_name(target)
+                n += 1
+    assert n > 50
 
 
 def test_saving_freezes_the_layout_without_moving_anything(out):
@@ -102,3 +205,33 @@ def test_bad_formats_are_refused_with_the_allowed_values(out, monkeypatch, bad):
     with pytest.raises(ValueError, match="formats must be"):
         figures.save_figure(fig, "x", functions=["f"], params={}, formats=("pdf",))
     plt.close(fig)
+
+
+def test_perturbed_gaps_fits_the_column_and_keeps_every_run(monkeypatch, out):
+    """Figure numerical_stability's layout: blocks of 3 panels per gamma, at most 10 inches wide,
+    every run's gap in the data; bad input named."""
+    from types import SimpleNamespace
+
+    from flapping_formations import plots
+    t = np.linspace(0, 1, 5)
+    d = np.repeat([0.1, 0.2, 0.3, 0.4], 4)
+
+    def runs(scale):
+        return SimpleNamespace(t=t, d=d, sigma=np.tile([1, 1, -1, -1], 4), epsilon=np.tile([1e-4, -1e-4], 8),
+                               gap=scale * np.outer(d, np.ones_like(t)))
+    plot = plots.perturbed_gaps({1.0: runs(1.0), 10.0: runs(2.0)})
+    fig = plot.figure
+    assert fig.get_figwidth() <= plots.PAGE_WIDTH_IN
+    visible = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(visible) == 8 and len(fig.axes) == 12          # 2 gammas x 2 rows x 3 columns, 4 unused
+    assert len(plot.data) == 1 + 2 * 16 and figures.min_font_size(fig) >= 9
+    with pytest.raises(ValueError, match="share their separations"):
+        bad = runs(1.0)
+        bad.d = d + 0.01
+        plots.perturbed_gaps({1.0: runs(1.0), 10.0: bad})
+    with pytest.raises(ValueError, match="ncols"):
+        plots.perturbed_gaps({1.0: runs(1.0)}, ncols=0)
+    with pytest.raises(ValueError, match="at least one"):
+        plots.perturbed_gaps({})
+    with pytest.raises(ValueError, match="data must not be given"):
+        figures.publish(plot, "x", "T.", functions=[plots.perturbed_gaps], params={}, data={"a": [1]})

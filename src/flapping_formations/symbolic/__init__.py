@@ -14,6 +14,8 @@ Submodules, one per part of the paper:
   equilibrium-spacing conditions.
 - :mod:`~flapping_formations.symbolic.chains` -- waves along a chain: the follower's stiffness
   about its orbit and the averaged flyer-to-flyer transfer (beyond the paper).
+- :mod:`~flapping_formations.symbolic.drag` -- beyond the paper: the solo flyer and the pair's
+  stability for a general drag law :math:`U^\beta` (names prefixed ``drag_``).
 
 Use :func:`numeric` to get the lambdified version of a derived expression.
 """
@@ -42,14 +44,16 @@ Cc = sp.Symbol("C", real=True)
 x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
-_SUBMODULES = ("solo", "separation", "stability", "chains")
+_SUBMODULES = ("solo", "separation", "stability", "chains", "drag")
 
 
 @lru_cache(maxsize=None)
 def _source_key(name: str) -> str:
     """Cache key of artifact ``name``: the SymPy version and every file of this package."""
     from .. import _cache
-    return _cache.key(name, Path(__file__).parent.glob("*.py"), sp.__version__)
+    # the derivations take the model's laws from model.py, so its source is part of the key
+    files = list(Path(__file__).parent.glob("*.py")) + [Path(__file__).parent.parent / "model.py"]
+    return _cache.key(name, files, sp.__version__)
 
 
 def _pickled(value):

@@ -1,0 +1,89 @@
+"""The paper's own numbering and bibliography, read from its LaTeX source (book/_tools/paper.py)."""
+
+import re
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "book" / "_tools"))
+import paper  # noqa: E402
+
+# A small source whose numbers follow from the LaTeX rules by hand: (1); align rows (2), -, (3);
+# subequations (4) with rows (4a), (4b); a starred display; a figure; appendix A with (A1), (A2a).
+SAMPLE = r"""
+\begin{document}
+\section{One}\label{sec:one}
+\begin{equation}\label{eq:a} x \end{equation}
+% \begin{equation}\label{eq:commented} y \end{equation}
+\begin{align}
+ a &= b \label{eq:b}\\
+ c &= \begin{cases} 1 \\ 2 \end{cases} \nonumber\\
+ e &= f \label{eq:c}
+\end{align}
+\begin{subequations}\label{eq:sub}
+\begin{align}
+ g &= h, \label{eq:suba}\\
+ i &= j \label{eq:subb}
+\end{align}
+\end{subequations}
+\begin{align*} k \end{align*}
+\begin{figure}\caption{c}\label{fig:one}\end{figure}
+\subsection{Two}\label{sec:two}
+\begin{comment}\begin{equation}\label{eq:hidden}\end{equation}\end{comment}
+\appendix
+\section{App}\label{sec:app}
+\begin{equation}\label{eq:app} z \end{equation}
+\begin{subequations}\begin{align} p \label{eq:appsub} \end{align}\end{subequations}
+\begin{figure}\label{fig:two}\end{figure}
+\bibliography{x}
+@article{k1, title={T}}
+\end{document}
+"""
+
+
+def test_numbering_follows_the_latex_rules():
+    n = paper.numbering(SAMPLE)
+    assert n.equations == {"eq:a": "1", "eq:b": "2", "eq:c": "3", "eq:sub": "4", "eq:suba": "4a", "eq:subb": "4b",
+                           "eq:app": "A1", "eq:appsub": "A2a"}
+    assert n.figures == {"fig:one": "1", "fig:two": "2"}
+    assert n.sections == {"sec:one": "I", "sec:two": "I A", "sec:app": "A"}
+    assert n.cite("eq:suba") == "eq. (4a)" and n.cite("fig:two") == "Fig. 2" and n.cite("sec:app") == "Appendix A"
+    with pytest.raises(KeyError, match="eq:hidden"):
+        n.number("eq:hidden")
+    assert paper.bibtex(SAMPLE).strip() == "@article{k1, title={T}}"
+
+
+def test_paper_figure_list_is_the_source_order():
+    """book/_tools/paper_figures.yml (the index's list) numbers each figure as the LaTeX source does."""
+    listed = {f["label"]: str(f["number"]) for f in yaml.safe_load((ROOT / "book/_tools/paper_figures.yml").read_text())}
+    computed = {k[len("fig:"):]: v for k, v in paper.numbering().figures.items()}
+    assert listed == computed
+
+
+def test_every_equation_label_of_the_paper_is_numbered():
+    tex = paper._body(paper._strip(paper.source()))
+    labels = set(re.findall(r"\\label\{(eq:[^}]+)\}", tex))
+    assert labels == set(paper.numbering().equations)
+
+
+def test_references_bib_is_the_papers_bibliography():
+    assert (ROOT / "book" / "references.bib").read_text() == paper.references_bib()
+    from pybtex.database import parse_string
+    entries = parse_string(paper.references_bib(), "bibtex").entries
+    assert set(paper.citation_keys()) <= set(entries)
+    assert paper.PAPER_KEY in entries and len(entries) > 40
+
+
+def test_api_page_documents_every_public_module():
+    import pkgutil
+
+    import flapping_formations as ff
+    api = (ROOT / "book" / "api.md").read_text()
+    listed = set(re.findall(r"automodule:: (\S+)", api))
+    public = {m.name for m in pkgutil.walk_packages(ff.__path__, ff.__name__ + ".")
+              if not any(p.startswith("_") for p in m.name.split("."))
+              and not (m.name.startswith(ff.__name__ + ".errata.") and m.name.rsplit(".", 1)[1] != "registry")}
+    assert public <= listed, sorted(public - listed)

@@ -21,7 +21,8 @@ def _compare(leader, batch, b, flap, N, T, **kw):
     diff = float(np.max(np.abs(r.gaps(t) - batch.gaps[b][:, :t.size])))
     if r.event_time is not None:
         assert batch.event_flyer[b] == r.event_pair[1]
-        assert abs(batch.event_time[b] - r.event_time) < 1e-8
+        # a gap error of ~1e-9 moves the collision by it over the closing speed (~0.1 here)
+        assert abs(batch.event_time[b] - r.event_time) < 5e-8
     else:
         assert np.isnan(batch.event_time[b]) and batch.t_end[b] == T
         assert np.all(np.isfinite(batch.gaps[b]))
@@ -56,9 +57,10 @@ def test_member_alone_equals_member_in_batch(leader):
     full = simulate_batch(leader, flap, 3, 4.0, gaps=gaps)
     alone = simulate_batch(leader, flap, 3, 4.0, gaps=gaps[1])
     assert alone.n_members == 1
-    # each member keeps its own steps: the same steps alone or in company
+    # each member keeps its own steps: the same steps alone or in company; the values differ only
+    # by the summation order of the stage sums over differently sized arrays (far below rtol)
     assert alone.n_steps[0] == full.n_steps[1]
-    np.testing.assert_allclose(alone.gaps[0], full.gaps[1], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(alone.gaps[0], full.gaps[1], rtol=0, atol=1e-11)
 
 
 def test_separation_preserving_member_keeps_its_gap(leader):

@@ -342,7 +342,7 @@ def _dense_eval(F, y_old, th):
 # -- the batched integrator ------------------------------------------------------------
 def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=None, chi=1.0,
                    d_break=None, n_members: int | None = None, t_eval=None, rtol: float = 1e-10,
-                   atol: float = 1e-12, collision_gap: float = 1e-7,
+                   atol: float = 1e-12, collision_gap: float = 1e-9,
                    step_fraction: float = 0.5) -> BatchResult:
     r"""Integrate B independent runs of one formation together (see the module docstring).
 

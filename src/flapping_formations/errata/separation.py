@@ -449,7 +449,7 @@ def odd_modes_grow() -> Finding:
 
 @claim("V1_n", where="appendix G, first-order correction", chapter=_CH_H,
        route="closed-form sum of the derived V_n^(1) against the printed summand at random points; fitted order of "
-             "the error against orbits at chi = 1e8",
+             "the error against orbits at chi = 10^4",
        claim=r"$V_n^{(1)}=-\frac{1}{2\pi(1+C)}\sum_{j=0}^{n-1}\sigma_{n-j}\sin(2\pi j\tilde d)"
              r"\cos(4\pi t+\varphi-2\pi j\tilde d)\sin(2\pi(t-j\tilde d))$ ($\chi\to\infty$)")
 def first_order_V1() -> Finding:
@@ -467,12 +467,13 @@ def first_order_V1() -> Finding:
     constant = max(ratios) - min(ratios) < 1e-9 * abs(np.mean(ratios))     # a dropped constant factor
     gs = np.array([0.01, 0.02, 0.04])
     e_der, e_pr = [], []
+    chi_big = 1e4          # the largest wake memory the solver accepts; finite-chi forms of V^(0), V^(1)
     for g in gs:
-        V = separation_flapping(_leader(float(g)), dv1, 1e8, nn).V(tt)[-1]
+        V = separation_flapping(_leader(float(g)), dv1, chi_big, nn).V(tt)[-1]
         C, R, ph = _C(g), float(sym.numeric("R")(g)), float(sym.numeric("phi")(g))
         dtv = dv1 / (1 + C)
-        V0 = sym.numeric("V0_n_chi_inf")(tt, dtv, nn)
-        V1 = f_der(tt, dtv, nn, ph, C)
+        V0 = sym.numeric("V0_n")(tt, dtv, chi_big, nn)
+        V1 = sym.numeric("V1_n")(tt, dtv, chi_big, nn, ph, C)
         e_der.append(np.max(np.abs(V - V0 - R * V1)))
         e_pr.append(np.max(np.abs(V - V0 - R * V1 / (2 * np.pi))))
     s_der, s_pr = _fit(gs, e_der), _fit(gs, e_pr)
@@ -494,7 +495,7 @@ def first_order_V1() -> Finding:
         evidence=(f"The middle expression dV_1/ds t_(j+1)^(1) is right, but dV_1/ds = -2 pi sin(2 pi s) brings a factor "
                   f"2 pi that the printed prefactor lacks: derived/printed = {np.mean(ratios):.10f} (2 pi = "
                   f"{2 * np.pi:.10f}) at seeded random points, the same at every point: {constant}. Against numerics "
-                  f"with chi = 1e8 (n = {nn}, d = {dv1}): max |V_n - V_n^(0) - R V_n^(1)| = {e_der[0]:.1e}, "
+                  f"with chi = 10^4 (n = {nn}, d = {dv1}, the finite-chi forms of V_n^(0), V_n^(1)): max |V_n - V_n^(0) - R V_n^(1)| = {e_der[0]:.1e}, "
                   f"{e_der[1]:.1e}, {e_der[2]:.1e} at gamma = 0.01, 0.02, 0.04 with the derived prefactor (slope "
                   f"{s_der:.2f}, O(R^2)), and {e_pr[0]:.1e}, {e_pr[1]:.1e}, {e_pr[2]:.1e} with the printed one (slope "
                   f"{s_pr:.2f}, O(R)). At finite chi the weight e^{{-(t-t_(j+1))/chi}} is perturbed too and adds "

@@ -16,7 +16,12 @@ def test_lambdified_matches_subs(name, rng):
     rec = symbolic.derived(name)
     f = symbolic.numeric(name)
     for _ in range(5):
-        vals = {a: rng.uniform(0.1, 2.0) for a in rec.args}
+        for _try in range(200):     # a point inside the expression's domain of real values
+            vals = {a: rng.uniform(0.1, 2.0) for a in rec.args}
+            if rec.domain is None or bool(rec.domain.subs(vals)):
+                break
+        else:
+            raise AssertionError(f"{name}: no sample point inside its domain {rec.domain}")
         ref = complex(rec.expr.subs(vals).evalf(30))
         got = complex(f(*[vals[a] for a in rec.args]))
         assert abs(got - ref) <= 1e-12 * max(1.0, abs(ref)), (name, vals)

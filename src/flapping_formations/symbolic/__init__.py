@@ -119,15 +119,18 @@ def _load(data: bytes):
 
 
 class Derived:
-    """A derived expression with its argument order and a one-line description."""
+    """A derived expression with its argument order, a one-line description and, where the
+    expression is real only on part of its arguments' range, that part (``domain``, a SymPy
+    relation such as ``2*k > c**2``; ``None`` for everywhere)."""
 
-    __slots__ = ("name", "expr", "args", "description")
+    __slots__ = ("name", "expr", "args", "description", "domain")
 
-    def __init__(self, name, expr, args, description):
+    def __init__(self, name, expr, args, description, domain=None):
         self.name = name
         self.expr = expr
         self.args = tuple(args)
         self.description = description
+        self.domain = domain
 
     def __repr__(self):
         return f"Derived({self.name!r}, args={[str(a) for a in self.args]})"

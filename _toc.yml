@@ -20,6 +20,7 @@ parts:
       - file: chains
       - file: equilibria
   - caption: Beyond the paper
+    numbered: true
     chapters:
       - file: drag-law
       - file: passive-chains

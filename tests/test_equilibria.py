@@ -57,7 +57,7 @@ def test_orbit_stability_matches_averaged_slope(leaders):
 def test_equilibria_validation(leaders):
     with pytest.raises(ValueError, match="phase must be"):
         eq.equilibrium_spacings(1.0, 2.0, "sideways")
-    with pytest.raises(ValueError, match="chi must be"):
+    with pytest.raises(ValueError, match="chi must lie in"):
         eq.equilibrium_spacings(0.0, 2.0)
     with pytest.raises(ValueError, match="d_max must be"):
         eq.equilibrium_spacings(1.0, -2.0)

@@ -38,7 +38,10 @@ DUMP = textwrap.dedent("""
     for name in sorted(symbolic.registry()):
         f = symbolic.numeric(name)
         rec = symbolic.derived(name)
-        x = [int(rng.integers(1, 6)) if a.is_integer else rng.uniform(0.1, 2.0) for a in rec.args]
+        for _try in range(200):     # a point inside the expression's domain of real values
+            x = [int(rng.integers(1, 6)) if a.is_integer else rng.uniform(0.1, 2.0) for a in rec.args]
+            if rec.domain is None or bool(rec.domain.subs(dict(zip(rec.args, x)))):
+                break
         values[name] = [complex(f(*x)).real, complex(f(*x)).imag, f.__code__.co_filename]
     out["values"] = values
     json.dump(out, sys.stdout)

@@ -9,7 +9,7 @@ asymptotic forms are the lambdified derivations of :mod:`flapping_formations.sym
   fitted orders in :math:`\gamma`;
 - :func:`riccati_mean_speed`: the mean speed for :math:`\beta=2` by an independent route, the
   growing Floquet multiplier of :math:`\ddot y=\gamma^2T(V_1)y` (Riccati substitution
-  :math:`U=\dot y/(\gamma y)`, derived in :func:`flapping_formations.symbolic.drag.riccati`);
+  :math:`U=\dot y/(\gamma y)`, derived in ``flapping_formations.symbolic.drag.riccati``);
 - :func:`pair_multiplier_modulus`: the closed form
   :math:`|\mu|=\exp(-\tfrac{\gamma}{2}\langle D'(U_1)\rangle)=\exp(-\tfrac{\beta\gamma}{2}\langle U_1^{\beta-1}\rangle)`
   of a complex pair of Floquet multipliers of the pair (Liouville).

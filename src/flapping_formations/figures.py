@@ -120,8 +120,7 @@ def equation(lhs: str, expr, *, latex=None, width: int = 60, before: str = "", a
     MathJax does not break long formulas, so a SymPy sum whose LaTeX would print wider than
     about ``width`` characters is broken after its top-level ``+``/``-`` signs into aligned
     lines.  ``latex`` prints one term (default :func:`sympy.latex`); ``before``/``after`` wrap
-    the right-hand side (use ``\Big[``/``\Big]`` rather than ``\left``/``
-ight``, which cannot
+    the right-hand side (use ``\Big[``/``\Big]`` rather than ``\left``/``\right``, which cannot
     span lines).  Returns an :class:`IPython.display.Math`.
     """
     import sympy as sp

@@ -43,7 +43,7 @@ class Outcome(str, enum.Enum):
 
 @dataclass(frozen=True)
 class Formation:
-    r"""Who reads whose wake (see the module docstring).  Use :data:`LINE` or :data:`RING`."""
+    r"""Who reads whose wake (see the module docstring).  Use ``LINE`` or ``RING``."""
 
     kind: str
 

@@ -86,7 +86,7 @@ _PAPER_BETA = 1.5
 class WakeKernel:
     r"""A wake kernel :math:`K(\text{lag})`: the fraction of the upstream flapping still felt a time ``lag`` later.
 
-    Subclasses implement :meth:`__call__`, :meth:`derivative` and :meth:`scalar`.  ``chi`` is
+    Subclasses implement ``__call__``, ``derivative`` and ``scalar``.  ``chi`` is
     the kernel's time scale (a positive float, or an array that broadcasts against ``lag``).
     """
 

@@ -56,7 +56,8 @@ import numpy as np
 from ._validate import in_range, positive, positive_int
 from .solo import Leader
 
-__all__ = ["Lattice", "passive_lattice", "separation_lattice", "ChainRun", "chain_run", "chain_runs"]
+__all__ = ["Lattice", "passive_lattice", "separation_lattice", "ChainRun", "chain_run", "chain_runs",
+           "WaveTransfer", "harmonic_transfer", "wave_transfer", "linear_peaks"]
 
 
 # --------------------------------------------------------------------------------------------

@@ -130,8 +130,8 @@ class PerturbedRuns:
     outcome : tuple of Outcome
         ``COLLISION``, ``SEPARATION`` (the gap reached ``d_break``: cohesion lost) or ``COMPLETED``.
     trend : tuple of str or None
-        For completed runs: ``'returns'`` (the deviation from d decayed below half of |epsilon|
-        by t_end), ``'settles'`` (a new gap: the deviation exceeds 10 |epsilon| and its period
+        For completed runs: ``'returns'`` (the deviation from d decayed below half of abs(epsilon)
+        by t_end), ``'settles'`` (a new gap: the deviation exceeds 10 abs(epsilon) and its period
         mean changed by < 1e-3 over the last two periods) or ``'grows'`` (neither); None for a
         run that ended.
     event_time : ndarray, shape (n_runs,)
@@ -177,7 +177,7 @@ def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break
     chi : float
     sigma : a single sign (see :func:`~flapping_formations.signs.parse_sigma`), or an array of them
     epsilon : float or array
-        Initial gap error, 0 < |epsilon| < d.
+        Initial gap error, 0 < abs(epsilon) < d.
     t_end : float
         Final time, > 0.
     d_break : float or array, optional

@@ -216,7 +216,7 @@ class SimulationResult:
     formulation : str
         ``"iterative"`` or ``"delay"``.
     formation : Formation
-        :data:`~flapping_formations.formation.LINE` or :data:`~flapping_formations.formation.RING`.
+        ``flapping_formations.formation.LINE`` or ``flapping_formations.formation.RING``.
     n_flyers : int
     t_end : float
         Time actually reached (the first collision or separation, or the requested end).
@@ -249,7 +249,7 @@ class SimulationResult:
         For flyer n (entry n-1), the times at which its integration was restarted because
         a discontinuity arrived (always 0 for a follower).
     flapping_table_error : float
-        Measured error of the tabulated periodic flapping velocities (relative to max |V|).
+        Measured error of the tabulated periodic flapping velocities (relative to max abs(V)).
     rtol, atol : float
     """
 

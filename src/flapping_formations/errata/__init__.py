@@ -5,8 +5,8 @@ of the paper (``parameters``, ``solo``, ``separation``, ``stability``, ``equilib
 ``formulations``).  Each is registered with its key, where the paper states it and the chapter
 that shows it, and can be run alone (:func:`run`); :func:`all_checks` runs them all.  Verdicts
 are *computed* (symbolic comparison with the derived form through the one zero test
-:func:`~.compare.is_zero`, numerical comparison with the solvers) on the severity scale
-:data:`SEVERITIES`, never written in by hand.  The printed forms here are transcriptions of
+``compare.is_zero``, numerical comparison with the solvers) on the severity scale
+``SEVERITIES``, never written in by hand.  The printed forms here are transcriptions of
 the paper's claims, kept only to be checked; no numerics use them.
 """
 

@@ -63,8 +63,8 @@ def is_zero(expr, *, relative_to=None, subs=None, rng=None, points: int = 16, sy
     First a symbolic proof by cheap equivalence transformations
     (:func:`flapping_formations.symbolic.is_zero` without ``simplify``); failing that (or with
     ``symbolic=False``, for expressions too large to expand), the largest value of
-    :math:`|{\rm expr}|/|{\rm relative\_to}|` at ``points`` seeded random points (:func:`sample`), zero when
-    below :data:`TOL`.
+    :math:`|{\rm expr}|/|{\rm relative\_to}|` at ``points`` seeded random points (``sample``), zero when
+    below ``TOL``.
 
     Parameters
     ----------

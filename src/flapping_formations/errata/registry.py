@@ -3,7 +3,7 @@ r"""The registry of checked claims: one small function per printed formula or st
 A claim is registered with :func:`claim`, which records its key, where the paper states it
 (section, equation or figure), the chapter that shows it, the printed statement and the
 independent route that decides it.  The registered function computes the evidence and
-returns a :class:`Finding`: a severity on the scale :data:`SEVERITIES`, one sentence of why,
+returns a :class:`Finding`: a severity on the scale ``SEVERITIES``, one sentence of why,
 the evidence with numbers, and the corrected form when the printed one is wrong.  Every
 verdict is computed; nothing here is written in by hand except the printed claims, which
 are transcriptions kept only to be checked.
@@ -23,7 +23,7 @@ Severities (the one vocabulary of the book's index, errata and reproduction repo
     a symbol that stands for something else than it does elsewhere (e.g. ``d`` for
     :math:`\tilde d` at the order kept); no formula or result changes.
 
-The reproduction report (ReScience style) maps them onto its words with :data:`REPORT`:
+The reproduction report (ReScience style) maps them onto its words with ``REPORT``:
 ``agrees`` is *reproduced*; a typo, an imprecise wording or a notation slip is *corrected*
 (the book states the right form and the paper's result stands); a substantive error
 *differs* (the reproduction gets a different result than the printed one).  Figures beyond
@@ -83,7 +83,7 @@ class Check:
     claim : str
         The printed formula or statement (LaTeX allowed, inside ``$...$``).
     verdict : str
-        One of :data:`SEVERITIES`.
+        One of ``SEVERITIES``.
     why : str
         One sentence: why this severity.
     route : str
@@ -115,7 +115,7 @@ class Check:
 
     @property
     def report(self) -> str:
-        """The reproduction report's word for this check (see :data:`REPORT`)."""
+        """The reproduction report's word for this check (see ``REPORT``)."""
         return REPORT[self.verdict]
 
 

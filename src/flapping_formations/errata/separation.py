@@ -2,7 +2,7 @@ r"""Checks of the separation-preserving flapping (sections 4.1-4.2, appendices F
 
 Each printed formula is compared with the SymPy derivation of
 :mod:`flapping_formations.symbolic.separation` (symbolically where cheap, otherwise at seeded
-random points, through :func:`~flapping_formations.errata.compare.is_zero`) and, where it is a
+random points, through ``flapping_formations.errata.compare.is_zero``) and, where it is a
 statement about numbers, with the periodic-orbit numerics of
 :mod:`flapping_formations.separation`.  Verdicts are computed from these comparisons.
 """

@@ -66,7 +66,7 @@ def _pickled(value):
 def derivation(func):
     """Cache a zero-argument derivation: in memory always, and on disk when asked.
 
-    With the disk cache on (:mod:`flapping_formations._cache`; the book build turns it on)
+    With the disk cache on (``flapping_formations._cache``; the book build turns it on)
     the result is stored keyed by the SymPy version and every file of this package, so each
     derivation runs once per source version across all chapters; entries are verified
     before they are unpickled.  The test suite leaves it off: CI always derives afresh.
@@ -91,7 +91,7 @@ def is_zero(expr, *, simplify: bool = True) -> bool:
     transformation, so a zero there is a proof, at a fraction of the cost of ``simplify``,
     which decides the remaining cases.  With ``simplify=False`` the cheap second route is
     exponentials written out and rational functions cancelled, and False means only "not
-    proved" (the errata's :func:`~flapping_formations.errata.compare.is_zero` then samples).
+    proved" (the errata's ``flapping_formations.errata.compare.is_zero`` then samples).
     """
     expr = sp.sympify(expr)
     if sp.expand(sp.expand_trig(expr)) == 0:

@@ -15,7 +15,7 @@ Quasi-steady limit and composite
     :math:`(1+\beta R\cos(\omega t+\varphi))^{1/\beta}` has both limits (checked here).
 Kinematics
     :math:`X_1`, :math:`X_1^{-1}` and :math:`t_2` to first order in :math:`R` are the forms of
-    :func:`~flapping_formations.symbolic.solo.kinematics` (derived there for symbols :math:`R,\varphi,C`)
+    ``flapping_formations.symbolic.solo.kinematics`` (derived there for symbols :math:`R,\varphi,C`)
     with the :math:`\beta`-dependent :math:`R,\varphi,C` substituted.
 Stability of the pair
     Differentiating :math:`\gamma(2B^2-U_2^\beta)` about the constant-gap state gives

@@ -87,9 +87,15 @@ def test_mathjax3_served_locally(book, toc):
     assert js.exists()
     assert re.search(r'VERSION="3\.\d+\.\d+"', js.read_text(errors="ignore")), "expected MathJax 3"
     assert any((book.html / "_static" / "mathjax" / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff"))
+    with_math = 0
     for name in toc:
-        srcs = [s.get("src", "").split("?")[0] for s in _soup(book, name).find_all("script")]
+        soup = _soup(book, name)
+        if not soup.select(".math, div.math, span.math"):
+            continue                    # Sphinx loads MathJax only on pages that carry math
+        with_math += 1
+        srcs = [s.get("src", "").split("?")[0] for s in soup.find_all("script")]
         assert "_static/mathjax/tex-chtml.js" in srcs, (name, srcs)
+    assert with_math >= len(toc) - 3, f"only {with_math} of {len(toc)} pages carry math"
     # only the component the pages load (and what it fetches) is shipped
     mj = book.html / "_static" / "mathjax"
     assert sorted(p.name for p in mj.glob("*.js")) == ["tex-chtml.js"]

@@ -69,3 +69,11 @@ def quick_book():
     print(log[-6000:])
     return SimpleNamespace(root=root, site=site, html=base / "_build" / "html", proc=proc, log=log)
 
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``make test`` runs ``-n 2 --dist loadgroup``), every test that reads
+    the quick book runs on one worker, so the book is built once, not once per worker."""
+    for item in items:
+        if "quick_book" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("quick_book"))

@@ -166,14 +166,18 @@ def test_interrupt_keeps_the_good_page_and_leaves_no_process(tmp_path):
     rc, out, _ = build(root)
     assert rc == 0, out
     good = (site(root) / "slow.ipynb").read_bytes()
+    good_later = (site(root) / "later.ipynb").read_bytes()
     good_fig = (site(root) / "figures" / "slowfig.csv").read_bytes()
     stamps = (site(root) / "_hashes.json").read_bytes()
     # long runs with other parameters, interrupted while the chapter executes (Ctrl-C, then SIGTERM)
     for how in ("ctrl-c", "sigterm"):
         out = _interrupted_run(root, how, "--only", "slow", "later", "-p", "sleep=120", "-p", "t_end=3")
-        assert "[start]    later" not in out, out            # no new chapter started
-        # the previous good page, figure and stamps, untouched
+        # the build orders chapters longest first, so either may be the one running; once it
+        # is interrupted, no other chapter starts
+        assert len(re.findall(r"^\[start\]", out, re.M)) == 1, out
+        # the previous good pages, figure and stamps, untouched
         assert (site(root) / "slow.ipynb").read_bytes() == good
+        assert (site(root) / "later.ipynb").read_bytes() == good_later
         assert (site(root) / "figures" / "slowfig.csv").read_bytes() == good_fig
         assert (site(root) / "_hashes.json").read_bytes() == stamps
     # the next plain build finds it current: nothing half-run is published as cached

@@ -252,3 +252,30 @@ def test_large_data_is_written_compressed_and_complete(out, monkeypatch):
     fig2, _ = _figure()
     figures.publish(fig2, "big", "T.", functions=[ff.simulate], params={"a": 1}, data={"x": [1.0, 2.0]})
     assert (out / "big.csv").exists() and not (out / "big.csv.gz").exists()   # no stale copy of an older run
+
+
+def test_wide_figures_get_type_legible_at_the_column_width(out):
+    """A 13-inch figure with 7-8 pt text: every text object, tick labels included (they are
+    re-created on each draw), is shown at >= 9 CSS px in the book's column after saving; a
+    narrow figure keeps its sizes."""
+    from matplotlib.text import Text
+    figures.apply_style()
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3))
+    for ax in axes:
+        ax.plot([0, 1], [0, 1], label="line")
+        ax.legend(fontsize=7)
+        ax.tick_params(labelsize=8)
+        ax.set_title("title", fontsize=8)
+    figures.save_figure(fig, "wide", functions=["f"], params={}, formats=("png",))
+    fig.savefig(out / "again.png")                      # a later draw keeps the sizes
+    texts = [t for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip()]
+    assert len(texts) > 20
+    shown = [t.get_fontsize() * figures.COLUMN_PX / (72 * 13) for t in texts]
+    assert min(shown) >= figures.MIN_TEXT_PX
+    meta = json.loads(Image.open(out / "wide.png").info["Description"])
+    assert meta["min_font_pt"] * figures.COLUMN_PX / (72 * meta["width_in"]) >= figures.MIN_TEXT_PX
+    plt.close(fig)
+    fig, _ = _figure()                                  # 4 inches: 10.5 pt is legible, untouched
+    figures.save_figure(fig, "narrow", functions=["f"], params={}, formats=("png",))
+    assert figures.min_font_size(fig) == pytest.approx(10.5)
+    plt.close(fig)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["output_dir", "revision", "apply_style", "figure_formats", "save_figure", "provenance",
-           "publish", "PublishedFigure", "number", "equation", "public_name", "documented_name", "min_font_size", "schematic", "progress", "COLORS"]
+           "publish", "PublishedFigure", "number", "equation", "public_name", "documented_name", "min_font_size", "legible_fonts", "schematic", "progress", "COLORS"]
 
 COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2"}
 
@@ -47,8 +47,9 @@ def revision() -> str:
 def apply_style():
     """Matplotlib settings for legible figures (sizes in points at the printed width).
 
-    The smallest text is 10.5 pt: in a figure 11 inches wide shown at the book's column
-    width (about 750 CSS px) it is 10 CSS px, above the 9 px the browser test requires.
+    The smallest text is 10.5 pt: in a figure up to 10.9 inches wide shown at the book's column
+    width (:data:`COLUMN_PX`) it is at least 9 CSS px, the size the browser test requires;
+    :func:`save_figure` raises the type of wider figures (:func:`legible_fonts`).
     """
     import matplotlib as mpl
     mpl.rcParams.update({
@@ -210,6 +211,7 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
     elif not _valid_formats(formats):
         raise ValueError(f"formats must be ('png',) or ('png', 'pdf'); got {formats!r}")
     out = output_dir()
+    legible_fonts(fig)
     # Lay the figure out once and freeze it: otherwise every savefig runs the constrained
     # layout twice (a dry-run draw, then the real one), for the PNG and again for the PDF.
     # The layout is computed at the PNG's resolution, so the PNG is exactly what a plain
@@ -326,6 +328,32 @@ def schematic():
             fontsize=10.5)
     ax.text(-0.2, 0.7, "(c)", fontsize=12, fontweight="bold")
     return fig
+
+
+COLUMN_PX = 676.0        # width of a figure in the book's column (CSS px, desktop window of 1280 px)
+MIN_TEXT_PX = 9.0        # smallest legible text as displayed there (checked by tests/test_browser.py)
+
+
+def legible_fonts(fig) -> float:
+    """Raise every font of ``fig`` below the legible size to it; returns that size in points.
+
+    A figure ``W`` inches wide is shown :data:`COLUMN_PX` CSS px wide, so ``s`` points of its
+    text appear as ``s * COLUMN_PX / (72 W)`` px; text must reach :data:`MIN_TEXT_PX` there.
+    :func:`save_figure` calls this before the layout, so a wide figure gets larger type (and
+    the constrained layout makes room for it) instead of illegible labels.
+    """
+    from matplotlib.text import Text
+    need = MIN_TEXT_PX * 72.0 * float(fig.get_figwidth()) / COLUMN_PX * 1.005
+    fig.draw_without_rendering()          # tick labels exist only after a draw
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            labels = axis.get_ticklabels(which="both")
+            if labels and min(t.get_fontsize() for t in labels) < need:
+                axis.set_tick_params(which="both", labelsize=need)
+    for t in fig.findobj(Text):
+        if t.get_fontsize() < need:
+            t.set_fontsize(need)
+    return need
 
 
 def min_font_size(fig) -> float:

@@ -52,3 +52,31 @@ def test_small_chi_equilibria_have_finite_alternating_slopes():
     r = equilibria.equilibrium_spacings(0.01, 2.0)
     assert np.all(np.isfinite(r.slope)) and r.d_star.size >= 4
     assert r.restoring[:4].tolist() in ([True, False, True, False], [False, True, False, True])
+
+
+@pytest.mark.parametrize("wrong", [
+    lambda t: 2 * np.pi * np.sin(2 * np.pi * t),            # sign flipped
+    lambda t: -np.pi * np.sin(2 * np.pi * t),                # factor 2 missing
+    lambda t: -4 * np.pi * np.sin(4 * np.pi * t),            # derivative of another harmonic
+    lambda t: -2 * np.pi * np.sin(2 * np.pi * t) * (1 + 1e-4),   # 0.01 % off
+])
+def test_a_wrong_user_derivative_is_refused(wrong):
+    with pytest.raises(ValueError, match="derivative does not match func"):
+        ff.Flapping.from_callable(lambda t: np.cos(2 * np.pi * t), derivative=wrong)
+
+
+def test_a_right_user_derivative_is_accepted_and_used():
+    """A sharp smooth flapping (harmonics up to ~30) with its exact derivative passes; the
+    derivative used is the one given, and agrees with the spectral one."""
+    a = 0.9
+    f = lambda t: np.sin(2 * np.pi * t) / (1 - a * np.cos(2 * np.pi * t))          # noqa: E731
+    df = lambda t: 2 * np.pi * (np.cos(2 * np.pi * t) - a) / (1 - a * np.cos(2 * np.pi * t)) ** 2   # noqa: E731
+    calls = []
+    given = ff.Flapping.from_callable(f, derivative=lambda t: (calls.append(1), df(t))[1], normalize=False)
+    spectral = ff.Flapping.from_callable(f, normalize=False)
+    t = np.linspace(0, 1, 97)
+    calls.clear()
+    assert np.allclose(given.derivative(t), spectral.derivative(t), rtol=0, atol=1e-8 * np.max(np.abs(df(t))))
+    assert calls
+    with pytest.raises(ValueError, match="derivative must be callable"):
+        ff.Flapping.from_callable(f, derivative=3.0, normalize=False)

@@ -22,6 +22,30 @@ _K_MAX = 256        # largest wavenumber accepted from a Fourier series
 _N_PROBE = 4096
 
 
+
+_N_CHECK = 256   # sub-intervals of the period on which a user's derivative is checked
+
+
+def _check_derivative(func, derivative, v_max: float) -> None:
+    """Refuse ``derivative`` unless its integral over each sub-interval is ``func``'s change."""
+    if not callable(derivative):
+        raise ValueError(f"derivative must be callable (V'(t)); got {derivative!r}")
+    x, w = np.polynomial.legendre.leggauss(8)
+    edges = np.arange(_N_CHECK + 1) / _N_CHECK
+    h = 1.0 / _N_CHECK
+    nodes = edges[:-1, None] + 0.5 * h * (x[None, :] + 1.0)
+    dv = np.asarray(derivative(nodes.ravel()), dtype=float)
+    if dv.shape != (nodes.size,) or not np.all(np.isfinite(dv)):
+        raise ValueError("derivative must map an array of times to a finite real array of the same shape")
+    integral = 0.5 * h * (dv.reshape(nodes.shape) @ w)
+    change = np.diff(np.asarray(func(edges), dtype=float))
+    err = float(np.max(np.abs(integral - change)))
+    tol = 1e-6 * max(v_max, 1e-300)
+    if err > tol:
+        raise ValueError(f"derivative does not match func: its integral over a 1/{_N_CHECK} sub-interval differs "
+                         f"from func's change by up to {err:.3g} (allowed {tol:.1g}, 1e-6 max|V|); pass the "
+                         "derivative of func, or omit it to differentiate func spectrally")
+
 class Flapping:
     r"""A real, zero-mean, unit-period flapping velocity.
 
@@ -137,7 +161,11 @@ class Flapping:
 
         ``derivative`` (optional) gives :math:`V'(t)`; without it the derivative is obtained
         spectrally, which requires the callable's Fourier series to be resolved by
-        4096 samples (checked when the derivative is first needed).
+        4096 samples (checked when the derivative is first needed).  A given ``derivative``
+        is checked against ``func``: its integral over each of 256 sub-intervals of the
+        period (8-point Gauss-Legendre) must equal the change of ``func`` across it, to
+        :math:`10^{-6}\\max|V|` (a wrong sign or factor, or the derivative of another
+        function, is refused instead of silently changing every Floquet verdict).
         """
         if not callable(func):
             raise ValueError(f"func must be callable; got {func!r}")
@@ -151,6 +179,8 @@ class Flapping:
         mean = v.mean()
         if abs(mean) > 1e-10 * max(1.0, np.max(np.abs(v))):
             raise ValueError(f"func must have zero mean over a period (c_0 = 0); its mean is {mean:.3g}")
+        if derivative is not None:
+            _check_derivative(func, derivative, np.max(np.abs(v)))
         return cls(func=func, dfunc=derivative, label=label, normalize=normalize)
 
     # -- evaluation -------------------------------------------------------------------

@@ -160,6 +160,9 @@ class PerturbedRuns:
         return f"PerturbedRuns({self.d.size} runs to t = {self.t[-1]:g}: {counts})"
 
 
+MAX_SAMPLES = 5e7   # perturbed_follower's output bound (gap samples over all runs, ~400 MB)
+
+
 def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break=None, n_out: int = 50,
                        rtol: float = 1e-10) -> PerturbedRuns:
     r"""Nonlinear two-flyer runs: the follower flaps with its separation-preserving :math:`V_2` but starts at gap d + epsilon.
@@ -198,6 +201,9 @@ def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break
     d_a, s_a, e_a = np.broadcast_arrays(np.atleast_1d(np.asarray(d, float)), s_list,
                                         np.atleast_1d(np.asarray(epsilon, float)))
     d_a, s_a, e_a = d_a.ravel().copy(), s_a.ravel().copy(), e_a.ravel().copy()
+    if n_out * t_end * d_a.size > MAX_SAMPLES:
+        raise ValueError(f"n_out * t_end * (number of runs) must be <= {MAX_SAMPLES:g} stored gap samples (memory); "
+                         f"got n_out = {n_out}, t_end = {t_end:g}, {d_a.size} runs: lower t_end or n_out")
     if np.any(~np.isfinite(d_a)) or np.any(d_a <= 0):
         raise ValueError(f"d must be finite and positive, allowed range (0, inf); got {d}")
     if np.any(~np.isfinite(e_a)) or np.any(np.abs(e_a) >= d_a) or np.any(e_a == 0):

@@ -339,6 +339,10 @@ class SimulationResult:
 
 
 # -- validation -----------------------------------------------------------------------
+MAX_FLYER_PERIODS = 2e5   # simulate's work bound: t_end * n_flyers
+MIN_GAP = 1e-6            # smallest initial gap simulate accepts
+
+
 def _per_flyer(name, value, n, default, what):
     if value is None:
         value = default
@@ -534,6 +538,10 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
     if t_end is None:
         raise ValueError("t_end is required: the final time, a positive number of periods")
     t_end = positive("t_end", t_end)
+    if t_end * N > MAX_FLYER_PERIODS:
+        raise ValueError(f"t_end * n_flyers must be <= {MAX_FLYER_PERIODS:g} flyer-periods (the run keeps a dense "
+                         f"solution of every flyer, whose work and memory grow with it); got t_end = {t_end:g} "
+                         f"with n_flyers = {N}. For long ensembles of short runs use simulate_batch")
     if formulation is None:
         formulation = "delay" if geo.closed else "iterative"
     if formulation not in FORMULATIONS:
@@ -553,6 +561,9 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
     n_gaps = geo.n_gaps(N)
     n_fol = geo.followers(N).size
     g0 = _per_flyer("gaps", 1.0 if gaps is None else gaps, n_gaps, 1.0, "n_flyers" if geo.closed else "n_flyers - 1")
+    if np.min(g0) < MIN_GAP:
+        raise ValueError(f"gaps must be >= {MIN_GAP:g} (a smaller gap is a collision at the model's resolution: the "
+                         f"wake read is younger than the integrator's smallest step); got min {np.min(g0):g}")
     u0 = _per_flyer("U0", U0, n_fol, leader.U0, "n_flyers" if geo.closed else "n_flyers - 1")
     if d_break is not None:
         d_break = positive("d_break", d_break)

@@ -106,7 +106,9 @@ INSPECT = """
 const main = document.querySelector('main') || document.body;
 const maths = Array.from(main.querySelectorAll('.math'));
 const clone = main.cloneNode(true);
-clone.querySelectorAll('pre, code, script, style, mjx-container, mjx-assistive-mml, .MathJax, dt.sig').forEach(e => e.remove());
+// code, typeset math, signatures, and the parameter names of docstring field lists (identifiers, not prose)
+clone.querySelectorAll('pre, code, script, style, mjx-container, mjx-assistive-mml, .MathJax, dt.sig, ' +
+                       'dl.field-list li > p > strong:first-child, dl.field-list dd > p > strong:first-child').forEach(e => e.remove());
 const imgs = Array.from(document.images);
 // elements whose content is wider than their box (clipped, or hidden behind a scroll bar), or
 // that stick out of the article's column; code listings (pre) scroll by design and are skipped
@@ -198,22 +200,7 @@ def test_prose_rules_catch_ascii_math_and_e_notation():
 
 
 # Layout faults measured on the quick book of 2026-12-16 and not yet mended (see the README).
-KNOWN_LAYOUT_FAULTS: dict[str, set[str]] = {
-    "solo-flyer": {"figure-text", "overflow"},
-    "in-phase": {"figure-text"},
-    "out-of-phase": {"figure-text"},
-    "harmonics": {"figure-text", "overflow"},
-    "leader-harmonics": {"figure-text"},
-    "stability": {"figure-text"},
-    "chains": {"figure-text", "overflow"},
-    "equilibria": {"e-notation", "figure-text"},
-    "drag-law": {"figure-text", "overflow"},
-    "passive-chains": {"e-notation", "figure-text"},
-    "formulations": {"figure-text", "overflow"},
-    "errata": {"overflow"},
-    "reproduction": {"overflow"},
-    "api": {"ascii-math", "e-notation"},
-}
+KNOWN_LAYOUT_FAULTS: dict[str, set[str]] = {}
 
 
 @pytest.mark.parametrize("page", PAGES)

@@ -199,7 +199,20 @@ def plain(text: str) -> str:
     no ``gamma``, no ``1e-03``): Greek names, products, powers, functions and e-notation become inline math,
     package names become code."""
     parts = text.split("$")
-    return "".join(f"${p}$" if i % 2 else _prose_part(p) for i, p in enumerate(parts))
+    return "".join(_inline_or_display(p) if i % 2 else _prose_part(p) for i, p in enumerate(parts))
+
+
+LONG_INLINE = 60   # visible characters of an inline formula beyond which it is set on its own line
+
+
+def _inline_or_display(tex: str) -> str:
+    """``$tex$``, or a display formula when it is too long for a line (MathJax does not break
+    inline math, so a long ``$...$`` would run out of the column)."""
+    visible = re.sub(r"\\[A-Za-z]+", "x", tex)          # a command prints about one glyph
+    visible = re.sub(r"[{}^_\s]", "", visible)
+    if len(visible) > LONG_INLINE and "|" not in tex:
+        return f"\n\n$${tex}$$\n\n"
+    return f"${tex}$"
 
 
 def errata_link(check, text=None) -> str:
@@ -337,7 +350,8 @@ def report_figure_table(checks, root: Path = ROOT) -> str:
     by = {c.key: c for c in checks}
     lines = ["| figure | what it shows | rebuilt in | status | decided by |", "|---|---|---|---|---|"]
     for r in figure_rows(checks, root):
-        name = f"paper Fig. {r['number']} (`{r['label']}`)" if r["paper"] else f"`{r['label']}`"
+        # a link to the figure in the book (its number for the book's own figures): no long code label
+        name = f"{{ref}}`paper Fig. {r['number']} <{r['label']}>`" if r["paper"] else f"{{numref}}`{r['label']}`"
         links = ", ".join(errata_link(by[k]) if "errata" in chapters else f"`{k}`" for k in r["checks"]) or "—"
         title = plain(r["title"]).replace("|", chr(92) + "|")
         lines.append(f"| {name} | {title} | {_chapter_links(r['chapters'], root)} | {r['status']} | {links} |")
@@ -370,7 +384,7 @@ def prose_math(tex: str) -> str:
         chunk = re.sub(r"^(?:\\[ ,;:!]|\\q?quad\b|\s)+|(?:\\[ ,;:!]|\\q?quad\b|\s)+$", "", "".join(math))
         math.clear()
         if chunk:
-            out.append(f"${chunk}$")
+            out.append(_inline_or_display(chunk))
 
     while i < len(tex):
         if depth == 0 and tex.startswith("\\text{", i):

@@ -350,7 +350,7 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
     ----------
     leader : Leader
         The common leader (its periodic orbit is flyer 1 of every member); every flyer obeys
-        ``leader.model`` (per-flyer gamma, drag exponent, wake kernel).
+        ``leader.model`` (per-flyer :math:`\gamma`, drag exponent, wake kernel).
     flapping : Flapping, sequence of N-1 Flapping, or SeparationFlapping
         The followers' prescribed flapping, common to all members.
     n_flyers : int
@@ -369,7 +369,7 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
     t_eval : array, optional
         Sample times in [0, t_end] (default 20 per period).
     rtol, atol : float
-        DOP853 tolerances per member, rtol in [1e-13, 1e-3], atol in [1e-16, 1e-2].
+        DOP853 tolerances per member, :math:`\mathrm{rtol}\in[10^{-13},10^{-3}]`, :math:`\mathrm{atol}\in[10^{-16},10^{-2}]`.
     collision_gap : float
         For n >= 3 a collision is declared once the gap is below this value (see the module docstring).
 

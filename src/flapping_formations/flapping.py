@@ -109,7 +109,7 @@ class Flapping:
             A mapping over integer wavenumbers (both signs, or positive only, in which case
             :math:`c_{-k}=c_k^*` is implied), or a two-sided array ordered
             :math:`k=-K,\dots,K`.  :math:`c_0` must vanish and :math:`c_{-k}=c_k^*`
-            must hold to 1e-12.
+            must hold to :math:`10^{-12}`.
         normalize : {'check', True, False}
             'check' raises unless :math:`\sum|c_k|^2=1/2`; True rescales; False accepts.
         """

@@ -271,7 +271,7 @@ def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, e
 
 @dataclass(frozen=True, repr=False)
 class FloquetMap:
-    r"""Largest Floquet multiplier modulus of the two-flyer block on a (sigma, d, chi) grid.
+    r"""Largest Floquet multiplier modulus of the two-flyer block on a :math:`(\sigma,d,\chi)` grid.
 
     Attributes
     ----------
@@ -303,7 +303,7 @@ class FloquetMap:
 
 
 def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps: int | None = None) -> FloquetMap:
-    r"""Largest Floquet multiplier modulus of the two-flyer block on a (sign, d, chi) grid.
+    r"""Largest Floquet multiplier modulus of the two-flyer block on a (sign, :math:`d`, :math:`\chi`) grid.
 
     All monodromies are integrated together by :func:`monodromy_rk4`; :math:`t_2` is evaluated
     once on the half-step grid for every ``d``.  ``signs`` lists the values of :math:`\sigma_2`.

@@ -41,7 +41,7 @@ Public API
     analyses sweep it).  ``as_model(x)`` coerces a float, a sequence or a Model.
 
     Per flyer: ``gammas(n_flyers)`` (shape (N,)), ``gamma_of(n)`` (1-based), ``leader_gamma``,
-    ``n_flyers`` (None when ``gamma`` is a scalar), ``uniform`` (one gamma for all),
+    ``n_flyers`` (None when ``gamma`` is a scalar), ``uniform`` (one :math:`\gamma` for all),
     ``kernel(chi)``.
 
     Laws (vectorised, and ``*_scalar`` plain-float fast paths): ``thrust(B)``,
@@ -157,7 +157,7 @@ class Model:
     Parameters
     ----------
     gamma : float or sequence of float
-        :math:`\gamma` in [1e-3, 1e4]: one value for every flyer, or one per flyer (leader first).
+        :math:`\gamma\in[10^{-3},10^4]`: one value for every flyer, or one per flyer (leader first).
     beta : float
         Drag exponent :math:`\beta` in [1, 4], :math:`D(U)=|U|^{\beta-1}U` (the paper: 3/2).
     wake : type

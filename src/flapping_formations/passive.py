@@ -806,7 +806,7 @@ def wave_transfer(lattice: Lattice, n: int, omega=None, *, n_harmonics: int = 12
     n : int
         Follower (2 <= n <= N) whose lattice orbit gives the periodic coefficients.
     omega : array, optional
-        Frequencies; default 400 values in (0, pi] (the Floquet zone: a wave at
+        Frequencies; default 400 values in :math:`(0,\pi]` (the Floquet zone: a wave at
         :math:`\omega+2\pi` is the same wave).
     n_harmonics : int
         Harmonics kept on each side in the harmonic transfer matrix.

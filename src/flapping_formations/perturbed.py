@@ -130,9 +130,9 @@ class PerturbedRuns:
     outcome : tuple of Outcome
         ``COLLISION``, ``SEPARATION`` (the gap reached ``d_break``: cohesion lost) or ``COMPLETED``.
     trend : tuple of str or None
-        For completed runs: ``'returns'`` (the deviation from d decayed below half of abs(epsilon)
-        by t_end), ``'settles'`` (a new gap: the deviation exceeds 10 abs(epsilon) and its period
-        mean changed by < 1e-3 over the last two periods) or ``'grows'`` (neither); None for a
+        For completed runs: ``'returns'`` (the deviation from d decayed below half of :math:`|\epsilon|`
+        by t_end), ``'settles'`` (a new gap: the deviation exceeds :math:`10|\epsilon|` and its period
+        mean changed by less than :math:`10^{-3}` over the last two periods) or ``'grows'`` (neither); None for a
         run that ended.
     event_time : ndarray, shape (n_runs,)
         Collision or break-up time from the integrator's event location (NaN otherwise).
@@ -165,7 +165,7 @@ MAX_SAMPLES = 5e7   # perturbed_follower's output bound (gap samples over all ru
 
 def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break=None, n_out: int = 50,
                        rtol: float = 1e-10) -> PerturbedRuns:
-    r"""Nonlinear two-flyer runs: the follower flaps with its separation-preserving :math:`V_2` but starts at gap d + epsilon.
+    r"""Nonlinear two-flyer runs: the follower flaps with its separation-preserving :math:`V_2` but starts at gap :math:`d+\epsilon`.
 
     .. math::  V_2(t)=\sigma_2V_1(t)+V_1(t_2)K(t-t_2),\qquad X_2(0)=-(d+\epsilon),\quad U_2(0)=U_1(0).
 
@@ -180,7 +180,7 @@ def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break
     chi : float
     sigma : a single sign (see :func:`~flapping_formations.signs.parse_sigma`), or an array of them
     epsilon : float or array
-        Initial gap error, 0 < abs(epsilon) < d.
+        Initial gap error, :math:`0<|\epsilon|<d`.
     t_end : float
         Final time, > 0.
     d_break : float or array, optional

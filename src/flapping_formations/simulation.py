@@ -506,7 +506,7 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
         Time scale :math:`\chi>0` of the wake kernel; default the ``chi`` of a
         ``SeparationFlapping`` (a different value raises), else 1.
     rtol, atol : float
-        Tolerances of the DOP853 integrator, rtol in [1e-13, 1e-3], atol in [1e-16, 1e-2].
+        Tolerances of the DOP853 integrator, :math:`\mathrm{rtol}\in[10^{-13},10^{-3}]`, :math:`\mathrm{atol}\in[10^{-16},10^{-2}]`.
     d_break : float, optional
         Break-up gap: stop with ``Outcome.SEPARATION`` when a gap grows to this value (a flyer
         left behind); must exceed every initial gap.
@@ -742,7 +742,7 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
 
     The reference is the exact gap ``target_gap`` when given (separation-preserving
     flapping); otherwise each formulation is measured against the *other* one run at
-    ``min(rtols) / 10`` (at least 1e-13), an independent route.  Each run is repeated
+    ``min(rtols) / 10`` (at least :math:`10^{-13}`), an independent route.  Each run is repeated
     ``repeat`` times and the shortest wall time kept (the machine may be shared).
     """
     repeat = positive_int("repeat", repeat, minimum=1)

@@ -222,7 +222,7 @@ def solve_leader(gamma, flapping=None, *, beta=None, rtol: float = 1e-13) -> Lea
     Parameters
     ----------
     gamma : float, sequence of float, or Model
-        :math:`\gamma` in [1e-3, 1e4] (validated; the tested range is 1e-2 to 1e3), one value per
+        :math:`\gamma\in[10^{-3},10^4]` (validated; the tested range is :math:`10^{-2}` to :math:`10^3`), one value per
         flyer (the leader's is the first), or a :class:`~flapping_formations.model.Model`.
     flapping : Flapping, mapping of Fourier coefficients, callable, or None
         Leader flapping velocity :math:`V_1(t)` of unit period; None means :math:`\cos 2\pi t`.
@@ -292,7 +292,7 @@ class LagSpline:
 
     Built from exact values of :meth:`Leader.earlier_time` at ``n`` uniform nodes per period;
     ``lag(t)`` has shape ``t.shape + (len(d_values),)``.  A fast replacement for
-    ``earlier_time`` inside right-hand sides (error below 1e-12 for the default ``n`` at
+    ``earlier_time`` inside right-hand sides (error below :math:`10^{-12}` for the default ``n`` at
     moderate :math:`\gamma`).
     """
 

@@ -84,7 +84,7 @@ def goldilocks_zones(leader: Leader, d_values, chi, n=2, *, n_block: int = 20, n
 
 @dataclass(frozen=True, repr=False)
 class GoldilocksMap:
-    r"""Goldilocks regions of the follower of a pair on a (d, chi) grid.
+    r"""Goldilocks regions of the follower of a pair on a :math:`(d,\chi)` grid.
 
     Attributes
     ----------
@@ -108,7 +108,7 @@ class GoldilocksMap:
 
 
 def goldilocks_map(leader: Leader, d_values, chi_values, *, n_steps: int | None = None) -> GoldilocksMap:
-    r"""Goldilocks regions of the follower of a pair on a (d, chi) grid (see :class:`GoldilocksMap`)."""
+    r"""Goldilocks regions of the follower of a pair on a :math:`(d,\chi)` grid (see :class:`GoldilocksMap`)."""
     check_leader(leader)
     d = _d_array(d_values)
     fm = floquet_map(leader, d, chi_values, n_steps=n_steps)

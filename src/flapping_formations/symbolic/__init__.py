@@ -7,9 +7,9 @@ with its arguments in a fixed, documented order.
 Submodules, one per part of the paper:
 
 - :mod:`~flapping_formations.symbolic.solo` -- the solo flyer (R, phi, A0, B, C, limits,
-  composite, X1 and t2 to first order) and the non-dimensionalisation (gamma).
+  composite, X1 and t2 to first order) and the non-dimensionalisation (:math:`\gamma`).
 - :mod:`~flapping_formations.symbolic.separation` -- separation-preserving flapping
-  (J_n, Q_n, transfer factors, V_n^(1)).
+  (:math:`J_n`, :math:`Q_n`, transfer factors, :math:`V_n^{(1)}`).
 - :mod:`~flapping_formations.symbolic.stability` -- the Hill equation, S, chi_crit and the
   equilibrium-spacing conditions.
 - :mod:`~flapping_formations.symbolic.chains` -- waves along a chain: the follower's stiffness

@@ -97,3 +97,24 @@ def test_label_names_in_prose_become_the_papers_numbers():
     assert paper.cite_labels("section 4.1, equation (unknown)", n) == "section 4.1, equation (unknown)"
     real = paper.default_numbering()
     assert paper.cite_labels("eq. (SingleFlyerFirstOrderVelocity)") == f"eq. ({real.equations['eq:SingleFlyerFirstOrderVelocity']})"
+
+
+@pytest.mark.parametrize("text, tex", [
+    ("At d* = 0.3 the", "At $d^*$ = 0.3 the"),                       # the star of d* survives
+    ("cos(4*pi*d*) here", r"$\cos(4\,\pi \,d^*)$ here"),               # the closing parenthesis too
+    ("gaps d*(chi) and 2.5e-07", r"gaps $d^*(\chi )$ and $2.5\times10^{-7}$"),
+    ("x*(y+1)", r"$x\,(y+1)$"),                                        # a product stays a product
+    ("a long $" + "x+" * 40 + "y$ formula", None),                     # too long to stay inline
+])
+def test_plain_typesets_ascii_mathematics(text, tex):
+    """figindex.plain: ASCII mathematics of the errata evidence as TeX; MathJax (and LaTeX) parse
+    each span, so every span must be balanced, and a long formula becomes a display."""
+    import figindex
+    out = figindex.plain(text)
+    if tex is None:
+        assert "\n\n$$" in out and out.count("$$") == 2
+    else:
+        assert out == tex
+    for span in re.findall(r"\$([^$]+)\$", out):
+        assert span.count("(") == span.count(")") and span.count("{") == span.count("}")
+        assert not re.search(r"\^\\,", span)

@@ -150,8 +150,9 @@ def _to_tex(tok: str) -> str:
     """One token of ASCII mathematics (SymPy's sstr, or the evidence's shorthand) as TeX."""
     t = tok.replace("**", "^")
     t = re.sub(r"\^\(([^()]*)\)", r"^{(\1)}", t)
-    t = re.sub(r"(\w)\*(?![\w(])", r"\1^*", t)          # d*, U*: a starred symbol
-    t = t.replace("*", r"\,")
+    t = re.sub(r"(?<![\w*])([dU])\*(?=\()", r"\1^*", t)   # d*(chi): the paper's starred d*, U* as a function
+    t = re.sub(r"(\w)\*(?![\w(*])", r"\1^*", t)          # d*, U*: a starred symbol
+    t = re.sub(r"(?<!\^)\*", r"\\,", t)                 # a product (not the star of d^*)
     t = _E_NUM.sub(lambda m: rf"{m.group(1)}\times10^{{{int(m.group(2))}}}", t)
     t = re.sub(r"(\w)~", r"\\tilde{\1}", t)
     t = re.sub(r"_inf\b", r"_\\infty", t)
@@ -187,6 +188,11 @@ def _prose_part(text: str) -> str:
                 i += 2
                 m2 = re.fullmatch(r"(.*?)([),.;:\"']*)", span, re.S)
                 span, trail = m2.groups()
+            # closing parentheses the span opened belong to it, not to the prose: cos(4*pi*d*)
+            while trail.startswith(")") and span.count("(") > span.count(")"):
+                span, trail = span + ")", trail[1:]
+            while lead.endswith("(") and lead.count("(") and span.count(")") > span.count("("):
+                span, lead = "(" + span, lead[:-1]
             out.append(f"{lead}${_to_tex(span)}${trail}")
         else:
             out.append(tok.replace("*", r"\*").replace("_", r"\_"))

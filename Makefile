@@ -17,7 +17,7 @@ export FIDELITY JOBS NAME PARAMS
 export MPLBACKEND := Agg
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: book test chapter quick-book benchmark env clean lock browser
+.PHONY: book test chapter quick-book benchmark env clean lock browser pdf latex
 
 env: $(STAMP)
 
@@ -53,6 +53,19 @@ browser:
 	  echo "== installing chromium and chromium-driver (apt-get)"; \
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium chromium-driver >/dev/null; \
+	fi
+
+# The whole book as one PDF (XeLaTeX), from the executed notebooks of `make book`: _build/book.pdf.
+# TeX (Debian: texlive-xetex, texlive-latex-extra, latexmk, fonts-freefont-otf) is installed only when absent.
+pdf: $(STAMP) latex
+	$(PY) book/_tools/build.py --fidelity "$$FIDELITY" $${JOBS:+--jobs "$$JOBS"} --pdf
+
+latex:
+	@if ! command -v xelatex >/dev/null || ! command -v latexmk >/dev/null || ! fc-list | grep -q FreeSerif; then \
+	  echo "== installing XeLaTeX (apt-get)"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends \
+	    texlive-xetex texlive-latex-extra texlive-fonts-recommended latexmk fonts-freefont-otf poppler-utils >/dev/null; \
 	fi
 
 benchmark: $(STAMP)

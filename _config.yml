@@ -28,6 +28,11 @@ launch_buttons:
   thebe: false
 
 latex:
+  # make pdf: XeLaTeX (the pages carry Unicode: Greek letters, dashes) through Sphinx's own LaTeX
+  # writer; sphinx-jupyterbook-latex's class needs bbm.sty, which Debian ships only in the large
+  # texlive-fonts-extra
+  latex_engine: xelatex
+  use_jupyterbook_latex: false
   latex_documents:
     targetname: book.tex
 

@@ -359,3 +359,16 @@ def test_stability_quick_with_t_end_20_runs_with_20():
     assert params["t_end"] == 20.0 and asked
     assert all(params[k] == v for k, v in quick.items() if k != "t_end")
     assert "| `t_end` | `20.0` (set for this build) |" in buildpy.rerun_cell_source("stability", nb, params)
+
+
+def test_pdf_figure_check_names_every_saved_figure_missing_from_the_tex():
+    """make pdf fails unless book.tex includes every figure a chapter saved (Sphinx writes
+    \\includegraphics[...]{{label}.png}); thumbnails and data files are not figures."""
+    stamps = {"a": {"outputs": ["figures/one.png", "figures/one.csv", "figures/thumbs/one.png"]},
+              "b": {"outputs": ["figures/two.png", "figures/three.png"]}}
+    tex = (r"\sphinxincludegraphics[width=0.9\linewidth]{{one}.png}" "\n" r"\includegraphics{{two}.png}" "\n"
+           r"\includegraphics[scale=0.5]{three.png}")
+    # sphinxincludegraphics is Sphinx's wrapper: it names the file too
+    assert buildpy.pdf_missing_figures(tex, stamps) == []
+    assert buildpy.pdf_missing_figures(tex.replace("{{two}.png}", "{{other}.png}"), stamps) == ["two"]
+    assert buildpy.pdf_missing_figures("", stamps) == ["one", "three", "two"]

@@ -843,7 +843,10 @@ def _run_locked(args, names, planned, site: Path, build: Path) -> int:
     report.write(site, LOCK, [n for n in names if is_notebook(n)], {j.name: stamps[j.name]["seconds"] for j in todo},
                  stamps, fidelity=args.fidelity, jobs=args.jobs, seconds=time.perf_counter() - t_all,
                  revision=env.get("FLAPPING_FORMATIONS_REVISION", "unknown"))
-    return _build_html(site, html, stamps, env)
+    rc = _build_html(site, html, stamps, env)
+    if rc == 0 and args.pdf:
+        rc = _build_pdf(site, stamps, env)
+    return rc
 
 
 def _execute_all(args, todo, site, env, stamps, stamps_path, running, failures, workers) -> None:
@@ -961,6 +964,42 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict) -> int:
     return 0
 
 
+def pdf_missing_figures(tex: str, stamps: dict) -> list[str]:
+    """Figures the chapters saved (``figures/<label>.png`` in their stamps) that ``tex`` does not include."""
+    included = set(re.findall(r"\\(?:sphinx)?includegraphics(?:\[[^\]]*\])?\{\{?([^}.]+)", tex))
+    saved = {Path(rel).stem for st in stamps.values() for rel in st["outputs"]
+             if rel.startswith("figures/") and rel.endswith(".png") and rel.count("/") == 1}
+    return sorted(saved - included)
+
+
+def _build_pdf(site: Path, stamps: dict, env: dict) -> int:
+    """``make pdf``: the whole book as one PDF (XeLaTeX), from the same executed notebooks as the HTML."""
+    out = site.parent / "pdf"
+    t0 = time.perf_counter()
+    cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site), "--builder", "pdflatex",
+           "--path-output", str(out), "-q"]
+    proc = subprocess.run(cmd, env=env)
+    latex = out / "_build" / "latex"
+    pdf = latex / "book.pdf"
+    if proc.returncode != 0 or not pdf.exists():
+        print(f"PDF FAILED: jupyter-book/latexmk exit {proc.returncode} (the LaTeX log: {latex / 'book.log'})",
+              file=sys.stderr)
+        return proc.returncode or 1
+    missing = pdf_missing_figures((latex / "book.tex").read_text(), stamps)
+    if missing:
+        print(f"PDF FAILED: {len(missing)} saved figure(s) not in the PDF: {', '.join(missing)}", file=sys.stderr)
+        return 1
+    target = site.parent / "book.pdf"
+    shutil.copy2(pdf, target)
+    info = subprocess.run(["pdfinfo", str(target)], capture_output=True, text=True) if shutil.which("pdfinfo") else None
+    found = re.search(r"^Pages:\s+(\d+)", info.stdout, re.M) if info else None
+    pages = found.group(1) if found else "?"
+    n_fig = len({Path(rel).stem for st in stamps.values() for rel in st["outputs"] if rel.endswith(".png")})
+    log(f"PDF {time.perf_counter() - t0:.1f} s -> {target} ({target.stat().st_size / 1e6:.1f} MB, {pages} pages, "
+        f"all {n_fig} figures)")
+    return 0
+
+
 def _revision() -> str:
     try:
         out = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True,
@@ -980,6 +1019,8 @@ def main(argv=None) -> int:
                                                           "(make chapter PARAMS=...)")
     ap.add_argument("--force", action="store_true", help="re-execute even if nothing changed")
     ap.add_argument("--execute-only", action="store_true", help="execute notebooks, do not build HTML")
+    ap.add_argument("--pdf", action="store_true", help="also build the whole book as one PDF (XeLaTeX): "
+                    "_build/book.pdf")
     ap.add_argument("--out", help="folder for executed notebooks (default _build/site); the HTML then goes "
                                   "to <out>/../_build/html")
     ap.add_argument("--root", help="source tree to build (default: this repository, or $FLAPPING_BOOK_ROOT)")

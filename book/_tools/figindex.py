@@ -347,7 +347,8 @@ def gallery(root: Path = ROOT) -> str:
         cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:link-alt: figure {label}\n:img-top: figures/thumbs/{label}.png\n"
                      f":img-alt: thumbnail of figure {label}\n:class-body: gallery-caption\n\n"
                      f"{{numref}}`{label}`\n:::")
-    return "::::{grid} 2 3 4 4\n:gutter: 2\n\n" + "\n\n".join(cards) + "\n::::\n"
+    # the gallery is a web page's table of figures; the PDF has its numbered figures and no thumbnails
+    return ("`````{only} html\n::::{grid} 2 3 4 4\n:gutter: 2\n\n" + "\n\n".join(cards) + "\n::::\n`````\n")
 
 
 def report_figure_table(checks, root: Path = ROOT) -> str:

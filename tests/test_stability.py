@@ -204,6 +204,23 @@ def test_goldilocks_map_matches_zones(leaders):
     d = np.linspace(0.05, 1.0, 40)
     gm = strategies.goldilocks_map(L, d, [0.5, 1.0])
     z = strategies.goldilocks_zones(L, d, 1.0, 2)
+    h = d[1] - d[0]
     for s in ("in-phase", "out-of-phase"):
-        assert intervals_where(d, gm[s][:, 1], endpoints="samples") == z.zones[s]
-        assert len(z.zones[s]) >= 1
+        samples = intervals_where(d, gm[s][:, 1], endpoints="samples")
+        assert len(z.zones[s]) == len(samples) >= 1
+        for (lo, hi), (a, b) in zip(z.zones[s], samples):
+            # each end at the interpolated crossing: beyond the last sample inside, short of the first outside
+            assert (lo == a == d[0] or a - h < lo < a) and (hi == b == d[-1] or b < hi < b + h)
+
+
+def test_goldilocks_zone_ends_converge_with_the_grid(leaders):
+    """The interpolated ends of a 40-gap grid agree with a 4x finer grid far better than the
+    coarse spacing (linear interpolation of the criteria: error O(h^2))."""
+    L = leaders(1.0)
+    coarse = strategies.goldilocks_zones(L, np.linspace(0.05, 0.95, 31), 1.0, 2).zones
+    fine = strategies.goldilocks_zones(L, np.linspace(0.05, 0.95, 121), 1.0, 2).zones
+    h = 0.9 / 30
+    for s in coarse:
+        assert len(coarse[s]) == len(fine[s]) >= 1
+        ends = np.array(coarse[s]) - np.array(fine[s])
+        assert np.max(np.abs(ends)) < h / 5, (s, coarse[s], fine[s])

@@ -316,11 +316,11 @@ def schematic():
     # (c) a line of N flyers with gaps d_n
     ax = axes[2]
     ax.set_ylim(-0.9, 0.8)
-    pos = [9.2, 7.5, 5.8, 3.3, 1.3]
+    pos = [8.9, 7.2, 5.5, 3.1, 1.1]          # the leader's forward arrow ends at 10.1, inside the axes
     labels = [r"$n=1$", r"$n=2$", r"$n=3$", r"$n$", r"$N$"]
     for x0, lab in zip(pos, labels):
         flyer(ax, x0, "k", lab)
-    ax.text(4.85, 0.0, r"$\cdots$", fontsize=16, ha="center", va="center")
+    ax.text(4.6, 0.0, r"$\cdots$", fontsize=16, ha="center", va="center")
     for a, b, lab in ((pos[1], pos[0], r"$d_2$"), (pos[2], pos[1], r"$d_3$")):
         ax.annotate("", xy=(a, 0.5), xytext=(b, 0.5), arrowprops=dict(arrowstyle="<->", color="0.3"))
         ax.text((a + b) / 2, 0.58, lab, ha="center", fontsize=11)

@@ -20,6 +20,27 @@ from .solo import Leader
 __all__ = ["Goldilocks", "goldilocks_zones", "GoldilocksMap", "goldilocks_map", "SignSelection", "select_signs"]
 
 
+def _crossing_zones(d, excess) -> list[tuple[float, float]]:
+    """Intervals where every criterion in ``excess`` (arrays over ``d``) is negative, each end at
+    the crossing of the criterion that turns positive there, located by linear interpolation
+    between the two samples that bracket it (the grid's ends stay ends).  A zone caught by a
+    single sample gets its true, positive width instead of (d_i, d_i)."""
+    g = np.vstack(excess)
+    inside = np.all(g < 0, axis=0)
+    out = []
+    for a, b in intervals_where(np.arange(d.size, dtype=float), inside, endpoints="samples"):
+        a, b = int(a), int(b)
+
+        def cross(i, j):   # i outside, j inside: where the blocking criteria reach zero between d_i and d_j
+            xs = [d[i] + (d[j] - d[i]) * g[k, i] / (g[k, i] - g[k, j]) for k in range(g.shape[0]) if g[k, i] >= 0]
+            return max(xs) if j > i else min(xs)
+
+        lo = float(d[0]) if a == 0 else float(cross(a - 1, a))
+        hi = float(d[-1]) if b == d.size - 1 else float(cross(b + 1, b))
+        out.append((lo, hi))
+    return out
+
+
 def _d_array(values):
     d = np.atleast_1d(np.asarray(values, dtype=float))
     if d.ndim != 1 or d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0):
@@ -44,7 +65,9 @@ class Goldilocks:
     max_abs : dict
         Largest Floquet multiplier modulus of the block, shape (n_d,).
     zones : dict
-        Lists of (d_start, d_end) intervals (grid samples at both ends).
+        Lists of (d_start, d_end) intervals; each end where the criterion that ends the zone
+        (:math:`\max|\mu|=1` or amplitude 1) crosses, by linear interpolation between the
+        bracketing grid samples (the grid's first and last gap stay ends).
     """
 
     gamma: float
@@ -78,7 +101,7 @@ def goldilocks_zones(leader: Leader, d_values, chi, n=2, *, n_block: int = 20, n
     for signs in STRATEGIES:
         amp[signs] = 2 * np.abs(limit_fourier_sweep(leader, d, chi, signs, k_max=1, n=n)[:, 1])
         mx[signs] = block_sweep(leader, d, chi, 2 if n == 2 else n_block, signs, n_steps=n_steps)
-        zones[signs] = intervals_where(d, (mx[signs] < 1) & (amp[signs] < 1), endpoints="samples")
+        zones[signs] = _crossing_zones(d, [mx[signs] - 1.0, amp[signs] - 1.0])
     return Goldilocks(gamma=leader.gamma, chi=chi, n=n, d=d, amplitude=amp, max_abs=mx, zones=zones)
 
 

@@ -61,7 +61,14 @@ sphinx:
       - sphinx.ext.napoleon
       - sphinxcontrib.bibtex            # the paper's references (book/references.bib, from its source)
       - paperrefs                       # book/_tools/paperrefs.py: the paper's own numbers
+      - sphinx_tippy                    # hover previews of references (figures, equations, sections)
     html_show_copyright: false
+    # hover previews, served from _static/vendor (no CDN) and with no lookups on the network
+    tippy_js: ["vendor/popper.min.js", "vendor/tippy-bundle.umd.min.js"]
+    tippy_enable_wikitips: false
+    tippy_enable_doitips: false
+    tippy_enable_mathjax: true
+    tippy_skip_anchor_classes: ["headerlink", "sd-stretched-link", "reference external"]
     # Figures (Figure 1, 2, ...) and display equations numbered through the whole book
     numfig: true
     numfig_secnum_depth: 0

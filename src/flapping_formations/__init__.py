@@ -62,6 +62,12 @@ _EXPORTS = {
     "chain_run": "passive",
     "chain_runs": "passive",
     "wave_transfer": "passive",
+    "fleets": None,
+    "FleetFlapping": "fleets",
+    "fleet_flapping": "fleets",
+    "fleet_ensemble": "fleets",
+    "FleetEnsemble": "fleets",
+    "wilson_interval": "fleets",
 }
 
 __all__ = sorted(_EXPORTS)

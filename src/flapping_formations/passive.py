@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validate import in_range, positive, positive_int
+from .model import GAMMA_RANGE
 from .solo import Leader
 
 __all__ = ["Lattice", "passive_lattice", "separation_lattice", "ChainRun", "chain_run", "chain_runs",
@@ -438,7 +439,7 @@ def _coefficients(flap, rows):
 class _Stack:
     """Several chains integrated together: follower rows, each reading one upstream history row."""
 
-    def __init__(self, runs, M, t_end, history):
+    def __init__(self, runs, M, t_end, history, fleet=None):
         self.M = M
         self.h = 1.0 / M
         self.n_steps = int(math.ceil(t_end * M - 1e-9))
@@ -474,12 +475,16 @@ class _Stack:
                 self.dUh[base + 1:base + N, past] = self.dUh[base, past][None]
             c = _coefficients(L.flapping, np.arange(N))
             c = np.pad(c, ((0, 0), (0, kmax - c.shape[1])))
+            gam_q = L.gammas
+            if fleet is not None:                    # the run's own masses and amplitudes (followers)
+                gam_q = np.concatenate([L.gammas[:1], fleet[q][0]])
+                c = c * np.concatenate([[1.0], fleet[q][1]])[:, None]
             for n in range(1, N):
                 fol.append(base + n)
                 up.append(base + n - 1)
                 c_own.append(c[n])
                 c_up.append(c[n - 1])
-                g.append(L.gammas[n])
+                g.append(gam_q[n])
                 chi.append(L.chi)
                 gl.append(L.gap[n])
                 mg.append(L.mean_gap[n])
@@ -541,8 +546,8 @@ class _Stack:
         return self.model.follower_rhs(self.g, U, self.V_own(t), self.V_up(tau), t - tau, self.kernel), U / Uup
 
 
-def _integrate(runs, M, t_end, history, samples_per_period, gap_limits):
-    S = _Stack(runs, M, t_end, history)
+def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=None):
+    S = _Stack(runs, M, t_end, history, fleet)
     h, nh = S.h, S.n_hist
     lo, hi = gap_limits
     x0 = S.Xh[S.fol, nh]
@@ -677,11 +682,17 @@ def chain_run(lattice: Lattice, epsilon, t_end, *, n_flyers=None, perturbed: int
 
 
 def chain_runs(cases, t_end, *, n_flyers=None, perturbed: int = 2, samples_per_period: int = 10,
-               history: str = "lattice", gap_limits=(0.0, 2.0)) -> list:
+               history: str = "lattice", gap_limits=(0.0, 2.0), gammas=None, amplitudes=None) -> list:
     r"""Several runs of :func:`chain_run` integrated together (one vectorised RK4 over all their flyers).
 
     ``cases`` is a sequence of ``(lattice, epsilon)`` pairs; the lattices must share
     ``steps_per_period``.  Returns a list of :class:`ChainRun`, in order.
+
+    Fleets of unequal flyers: ``gammas`` and ``amplitudes`` (optional, one array of shape (N-1,)
+    per case, followers 2..N) give each run's followers their own :math:`\gamma_n` and scale
+    their flapping, :math:`V_n\to a_nV_n`.  The run still starts on the lattice (computed for
+    the lattice's own flyers), so the differences act from :math:`t=0` on; the deviations are
+    measured from that lattice.
     """
     t_end = positive("t_end", t_end)
     if history not in ("lattice", "rigid"):
@@ -696,7 +707,30 @@ def chain_runs(cases, t_end, *, n_flyers=None, perturbed: int = 2, samples_per_p
     Ms = {r[0].steps_per_period for r in runs}
     if len(Ms) != 1:
         raise ValueError(f"all lattices must have the same steps_per_period; got {sorted(Ms)}")
-    return _integrate(runs, Ms.pop(), t_end, history, sp_, (lo, hi))
+    fleet = None
+    if gammas is not None or amplitudes is not None:
+        fleet = [(_fleet_row("gammas", None if gammas is None else gammas, q, N, L.gammas[1:N], GAMMA_RANGE),
+                  _fleet_row("amplitudes", None if amplitudes is None else amplitudes, q, N, np.ones(N - 1), None))
+                 for q, (L, e, N, p) in enumerate(runs)]
+    return _integrate(runs, Ms.pop(), t_end, history, sp_, (lo, hi), fleet)
+
+
+def _fleet_row(name, values, q, N, default, bounds):
+    """Case ``q``'s row of a per-case, per-follower argument of :func:`chain_runs` (shape (N-1,))."""
+    if values is None:
+        return np.asarray(default, dtype=float)
+    try:
+        row = np.asarray(values[q], dtype=float)
+    except (IndexError, TypeError, ValueError):
+        raise ValueError(f"{name} must hold one array per case (shape (n_flyers - 1,) = ({N - 1},)); "
+                         f"case {q} has none") from None
+    if row.shape != (N - 1,) or not np.all(np.isfinite(row)):
+        raise ValueError(f"{name}[{q}] must be {N - 1} finite values (followers 2..{N}); got {values[q]!r}")
+    if bounds is not None and (np.any(row < bounds[0]) or np.any(row > bounds[1])):
+        raise ValueError(f"{name}[{q}] must lie in [{bounds[0]:g}, {bounds[1]:g}]; got {row.tolist()}")
+    if bounds is None and np.any(row == 0):
+        raise ValueError(f"{name}[{q}] must be non-zero (a flyer that does not flap has no lattice); got {row.tolist()}")
+    return row
 
 
 # --------------------------------------------------------------------------------------------

@@ -58,9 +58,9 @@ def _check_model(leader: Leader) -> None:
     """Separation-preserving flapping needs one gamma for every flyer and the exponential wake."""
     model = leader.model
     if not model.uniform:
-        raise ValueError(f"separation-preserving flapping V_n = sigma_n V_1 + wake needs one gamma for every flyer "
-                         f"(followers then repeat the leader's motion); the leader's model has gamma = "
-                         f"{list(model.gamma)}")
+        raise ValueError(f"separation-preserving flapping V_n = sigma_n V_1 + wake (and its limit n -> oo) needs one "
+                         f"gamma for every flyer; the leader's model has gamma = {list(model.gamma)} (for unequal "
+                         f"flyers use separation_flapping / fleets.fleet_flapping, finite chains only)")
     if model.wake is not ExponentialWake:
         raise ValueError(f"separation-preserving flapping is computed in uniformised time for the exponential wake "
                          f"kernel only; the leader's model has wake = {model.wake.__name__}")
@@ -341,9 +341,15 @@ def separation_flapping(leader: Leader, d, chi, n_flyers, signs="in-phase") -> S
     -------
     SeparationFlapping
         With ``V(t)`` of shape (n_flyers, len(t)) and ``fourier(k_max)`` of shape (n_flyers, k_max+1).
+        When the leader's model gives the flyers unequal :math:`\gamma_n`, a
+        :class:`~flapping_formations.fleets.FleetFlapping` (each follower's relative flapping from
+        its own :math:`\gamma_n`; it raises when a follower is heavier than the leader).
     """
     if not isinstance(leader, Leader):
         raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    if not leader.model.uniform:                  # flyers of unequal mass: their own relative flapping
+        from .fleets import FleetFlapping
+        return FleetFlapping(leader, d, chi, parse_signs(signs, n_flyers))
     return SeparationFlapping(leader, d, chi, parse_signs(signs, n_flyers))
 
 

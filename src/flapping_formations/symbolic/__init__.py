@@ -16,6 +16,8 @@ Submodules, one per part of the paper:
   about its orbit and the averaged flyer-to-flyer transfer (beyond the paper).
 - :mod:`~flapping_formations.symbolic.drag` -- beyond the paper: the solo flyer and the pair's
   stability for a general drag law :math:`U^\beta` (names prefixed ``drag_``).
+- :mod:`~flapping_formations.symbolic.fleets` -- beyond the paper: separation-preserving flapping of
+  flyers of unequal mass and its existence bound (names prefixed ``fleet_``).
 
 Use :func:`numeric` to get the lambdified version of a derived expression.
 """
@@ -44,7 +46,8 @@ Cc = sp.Symbol("C", real=True)
 x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
-_SUBMODULES = ("solo", "separation", "stability", "chains", "drag")
+# fleets first: its derivations are tiny, and derived(name) derives the submodules in order until it finds name
+_SUBMODULES = ("fleets", "solo", "separation", "stability", "chains", "drag")
 
 
 @lru_cache(maxsize=None)

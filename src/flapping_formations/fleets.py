@@ -1,0 +1,470 @@
+r"""Fleets of unequal flyers: per-flyer mass (:math:`\gamma_n\propto1/\text{mass}_n`) and flapping amplitude.
+
+Beyond the paper, whose flyers are identical.  The model is :class:`~flapping_formations.model.Model`
+with one :math:`\gamma` per flyer (``Model(gamma=[g1, g2, ...])``); every integrator of the package
+already reads :math:`\gamma_n` from it.  This module adds what changes when the flyers differ.
+
+Separation-preserving flapping
+------------------------------
+If every flyer moves exactly like the leader, :math:`U_n(t)=U_1(t)`, the gaps stay at ``d``.
+Follower :math:`n` must then have :math:`\dot U_n=\dot U_1`, i.e.
+:math:`\gamma_n(T(B_n)-D(U_1))=\gamma_1(T(V_1)-D(U_1))` for its relative flapping
+:math:`B_n=V_n(t)-V_{n-1}(t_2)K(t-t_2)`.  Solved (``symbolic.fleets``, ``fleet_B2``), with
+:math:`r_n=\gamma_1/\gamma_n`,
+
+.. math:: B_n^2=q_n(t)=r_nV_1^2+(1-r_n)\,D(U_1)/2 ,
+
+and :math:`V_n=B_n+V_{n-1}(t_2)K(t-t_2)`, or explicitly
+:math:`V_n(t)=\sum_{j=0}^{n-1}B_{n-j}(t_{j+1})K(t-t_{j+1})` with the paper's earlier times
+:math:`t_{j+1}=X_1^{-1}(X_1(t)-jd)`.  The drag law enters only when the masses differ.
+
+Existence
+    :math:`q_n\ge0` at every instant, i.e. :math:`\gamma_n\ge\gamma_1\max_t(1-T(V_1)/D(U_1))`
+    (``fleet_gamma_min``).  A zero-mean flapping :math:`V_1` vanishes somewhere, where the bound
+    is :math:`\gamma_1`: **no follower may be heavier than the leader**.  Between followers
+    the order is free (the bound refers to the leader only).
+Branch
+    :math:`T` depends on :math:`B_n^2` only, so the sign of :math:`B_n` is a choice.  For a flyer as
+    heavy as the leader (:math:`r_n=1`) the package takes the paper's :math:`B_n=\sigma_nV_1`.
+    For a lighter one :math:`q_n\ge(1-r_n)\min D/2>0`, so the only continuous choices are
+    :math:`B_n=\sigma_n\sqrt{q_n}`, a relative flapping that never reverses (one-signed):
+    following the sign of :math:`V_1` instead would make :math:`V_n` jump wherever :math:`V_1=0`.
+    So :math:`\sigma_n` keeps its meaning as a sign, but "in phase" and "out of phase" describe
+    only the flyers of the leader's mass.
+Mean thrust
+    On the leader's periodic orbit :math:`\langle D(U_1)\rangle=\langle T(V_1)\rangle`, hence
+    :math:`\langle T(B_n)\rangle=\langle T(V_1)\rangle` for every :math:`\gamma_n` (symbolic and
+    numeric check).
+
+Passive fleets
+--------------
+:func:`fleet_runs` starts a passive chain (every follower flaps :math:`a_n\cos2\pi t`) on the
+lattice of equal flyers (:func:`~flapping_formations.passive_lattice`) and gives its followers
+their own :math:`\gamma_n` and :math:`a_n` (:func:`~flapping_formations.chain_runs`, all members
+in one vectorised integration).  :func:`fleet_ensemble` does it for seeded ensembles over a
+spread :math:`\sigma` (``"lognormal"``: :math:`\gamma_n=\bar\gamma e^{\sigma z_n}`, ``"uniform"``:
+:math:`\bar\gamma(1+\sqrt3\sigma u_n)`, :math:`z_n` standard normal, :math:`u_n` uniform on
+[-1, 1]) through :func:`flapping_formations.sweep.sweep` (members seeded by ``SeedSequence``,
+cached by content) and reports the fraction of chains that stay cohesive with Wilson intervals
+(:func:`wilson_interval`) and the growth of the peak gap deviation down the chain.
+
+Public API
+----------
+``FleetFlapping``, ``fleet_flapping(leader, d, chi, n_flyers=None, signs='in-phase')``,
+``gamma_bound(leader)``, ``draw(distribution, sigma, n, rng)``, ``fleet_runs(lattice, values, t_end, vary=...)``,
+``fleet_ensemble(...)`` -> ``FleetEnsemble``, ``wilson_interval(k, n, z=1.96)``, ``DISTRIBUTIONS``, ``VARY``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ._validate import in_range, positive, positive_int
+from .model import GAMMA_RANGE
+from .separation import SeparationFlapping
+from .signs import parse_signs
+from .solo import Leader
+
+__all__ = ["FleetFlapping", "fleet_flapping", "gamma_bound", "draw", "fleet_runs", "FleetEnsemble",
+           "fleet_ensemble", "wilson_interval", "DISTRIBUTIONS", "VARY"]
+
+DISTRIBUTIONS = ("lognormal", "uniform")
+VARY = ("gamma", "amplitude")
+
+
+# -- existence ------------------------------------------------------------------------------
+def _zeros(f, n: int = 2048):
+    """Zeros of the unit-period function ``f`` in [0, 1): sign changes on a grid, refined by brentq."""
+    t = np.arange(n + 1) / n
+    v = f(t)
+    out = [float(t[i]) for i in np.flatnonzero(v[:-1] == 0)]
+    for i in np.flatnonzero(v[:-1] * v[1:] < 0):
+        out.append(brentq(lambda s: float(f(np.array([s]))[0]), t[i], t[i + 1], xtol=1e-15, rtol=1e-15))
+    return np.array(out)
+
+
+@lru_cache(maxsize=32)
+def _bound(leader: Leader) -> float:
+    from .symbolic import numeric
+    g_min = numeric("fleet_gamma_min")
+    t = np.concatenate([np.arange(4096) / 4096, _zeros(leader.flapping)])
+    V, U = leader.flapping(t), leader.U(t)
+    return float(np.max(g_min(V, leader.model.drag(U), leader.gamma)))
+
+
+def gamma_bound(leader: Leader) -> float:
+    r"""Smallest :math:`\gamma_n` for which a follower can move like ``leader``: :math:`\gamma_1\max_t(1-T(V_1)/D(U_1))`.
+
+    Evaluated on a grid and at the zeros of :math:`V_1` (located to round-off), where a
+    zero-mean flapping makes it :math:`\gamma_1` itself.
+    """
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    return _bound(leader)
+
+
+# -- separation-preserving flapping of an unequal chain ---------------------------------------
+class FleetFlapping(SeparationFlapping):
+    r"""Separation-preserving flapping of a chain whose flyers have their own :math:`\gamma_n` (immutable).
+
+    A :class:`~flapping_formations.SeparationFlapping` (``simulate`` and ``simulate_batch``
+    accept it): ``V(t)`` has shape (n_flyers,) + t.shape.  The masses are those of
+    ``leader.model``.
+
+    Attributes
+    ----------
+    gammas : ndarray, shape (n_flyers,)
+    ratio : ndarray, shape (n_flyers,)
+        :math:`r_n=\gamma_1/\gamma_n` (<= 1 for every flyer of an existing fleet).
+    one_signed : ndarray of bool, shape (n_flyers,)
+        True where :math:`B_n=\sigma_n\sqrt{q_n}` (lighter than the leader), False where
+        :math:`B_n=\sigma_nV_1` (the leader's mass).
+    q_min : ndarray, shape (n_flyers,)
+        :math:`\min_tq_n` on the check grid.
+    """
+
+    def __init__(self, leader: Leader, d, chi, signs):
+        from .symbolic import numeric
+        if not isinstance(leader, Leader):
+            raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+        self.leader = leader
+        self.d, self.chi = positive("d", d), positive("chi", chi)
+        self.kernel = leader.model.kernel(self.chi)
+        self.signs = np.array(signs, dtype=int)
+        self.signs.setflags(write=False)
+        self.n_flyers = N = len(self.signs)
+        self.gammas = leader.model.gammas(N)
+        self.ratio = self.gammas[0] / self.gammas
+        g_min = gamma_bound(leader)
+        bad = np.flatnonzero(self.gammas < g_min)
+        if bad.size:
+            n = int(bad[0]) + 1
+            raise ValueError(
+                f"gamma[{n - 1}] = {self.gammas[n - 1]:g} (flyer {n}) is below {g_min:.12g}, the smallest gamma "
+                f"for which a follower can move exactly like the leader (gamma_1 * max_t(1 - T(V_1)/D(U_1)), "
+                f"= gamma_1 = {self.gammas[0]:g} for a flapping that passes through zero): a follower heavier than "
+                f"the leader has no real separation-preserving flapping; allowed range [{g_min:.12g}, "
+                f"{GAMMA_RANGE[1]:g}]")
+        self.one_signed = self.ratio != 1.0
+        self._B2 = numeric("fleet_B2")
+        tq = np.concatenate([np.arange(1024) / 1024, _zeros(leader.flapping)])
+        self.q_min = np.array([float(np.min(self._q(m, tq))) for m in range(N)])
+        for a in (self.gammas, self.ratio, self.one_signed, self.q_min):
+            a.setflags(write=False)
+
+    def __repr__(self):
+        g = ", ".join(f"{v:g}" for v in self.gammas)
+        return f"FleetFlapping(gamma=[{g}], d={self.d:g}, chi={self.chi:g}, n_flyers={self.n_flyers})"
+
+    # -- the relative flapping of each flyer ------------------------------------------------
+    def _q(self, m, T):
+        r""":math:`q_m(T)=B_m^2` (row m, 0-based) at times T."""
+        L = self.leader
+        return self._B2(L.flapping(T), L.model.drag(L.U(T)), self.gammas[0], self.gammas[m])
+
+    def relative(self, t):
+        r""":math:`B_n(t)` of every flyer, shape (n_flyers,) + t.shape (row 0 is :math:`V_1`)."""
+        t = np.asarray(t, dtype=float)
+        return np.stack([self._B(m, t) for m in range(self.n_flyers)])
+
+    def _B(self, m, T):
+        if not self.one_signed[m]:
+            return self.signs[m] * self.leader.flapping(T)
+        return self.signs[m] * np.sqrt(self._q(m, T))
+
+    def _dB(self, m, T):
+        r""":math:`dB_m/dT`: :math:`\sigma V_1'`, or :math:`\sigma(r V_1V_1'+(1-r)D'(U_1)\dot U_1/4)/\sqrt{q}`."""
+        L, f = self.leader, self.leader.flapping
+        if not self.one_signed[m]:
+            return self.signs[m] * f.derivative(T)
+        r = self.ratio[m]
+        dq = 2 * r * f(T) * f.derivative(T) + (1 - r) * L.model.drag_slope(L.U(T)) * L.dU(T) / 2
+        return self.signs[m] * dq / (2 * np.sqrt(self._q(m, T)))
+
+    def _times(self, t):
+        t = np.asarray(t, dtype=float)
+        j = np.arange(self.n_flyers).reshape((-1,) + (1,) * t.ndim)
+        T = self.leader.X_inv(self.leader.X(t)[None] - j * self.d)
+        T[0] = t
+        return t, T
+
+    def V(self, t, *, sign_modified: bool = False):
+        r""":math:`V_n(t)=\sum_{j<n}B_{n-j}(t_{j+1})K(t-t_{j+1})`, shape (n_flyers,) + t.shape."""
+        t, T = self._times(t)
+        N = self.n_flyers
+        V = np.zeros((N,) + t.shape)
+        for j in range(N):                   # wake laid j gaps ahead: flyers n - 1 >= j receive B_{n-j}(t_{j+1})
+            K = self.kernel(t - T[j])
+            for m in range(N - j):
+                V[m + j] += self._B(m, T[j]) * K
+        if sign_modified:
+            V = V * self.signs.reshape((-1,) + (1,) * (V.ndim - 1))
+        return V
+
+    def V_recursive(self, t):
+        r"""The same velocities from :math:`V_n=B_n(t)+V_{n-1}(t_2)K(t-t_2)` with iterated earlier times (for tests)."""
+        t = np.asarray(t, dtype=float)
+        L = self.leader
+
+        def rec(n, times):
+            if n == 1:
+                return L.flapping(times)
+            s = L.earlier_time(times, self.d)
+            return self._B(n - 1, times) + rec(n - 1, s) * self.kernel(times - s)
+
+        return np.stack([rec(n, t) for n in range(1, self.n_flyers + 1)])
+
+    def derivative(self, t):
+        r""":math:`\dot V_n(t)`, shape (n_flyers,) + t.shape, with :math:`dt_{j+1}/dt=U_1(t)/U_1(t_{j+1})`."""
+        t, T = self._times(t)
+        N = self.n_flyers
+        ratio = self.leader.U(t)[None] / self.leader.U(T)
+        dV = np.zeros((N,) + t.shape)
+        for j in range(N):
+            K, dK = self.kernel.with_derivative(t - T[j])
+            for m in range(N - j):
+                dV[m + j] += self._dB(m, T[j]) * ratio[j] * K + self._B(m, T[j]) * (1 - ratio[j]) * dK
+        return dV
+
+    def fourier(self, k_max: int, *, n_samples: int | None = None, sign_modified: bool = False):
+        r"""Complex Fourier coefficients :math:`\hat V_n^k`, k = 0..k_max, shape (n_flyers, k_max + 1)."""
+        k_max = positive_int("k_max", k_max, minimum=0)
+        return super().fourier(k_max, n_samples=n_samples or max(4096, 4 * (k_max + 1)),
+                               sign_modified=sign_modified)
+
+    def rms(self, *, n_samples: int | None = None):
+        r""":math:`\|V_n\|_2` of every flyer, shape (n_flyers,)."""
+        return super().rms(n_samples=n_samples or 4096)
+
+    def mean_thrust(self, *, n_samples: int = 4096):
+        r"""Period mean of :math:`T(B_n)` per flyer (equal to the leader's :math:`\langle T(V_1)\rangle` for every mass)."""
+        t = np.arange(n_samples) / n_samples
+        return np.mean(self.leader.model.thrust(self.relative(t)), axis=-1)
+
+
+def fleet_flapping(leader: Leader, d, chi, n_flyers=None, signs="in-phase") -> FleetFlapping:
+    r"""Separation-preserving flapping for the fleet of ``leader.model`` (one :math:`\gamma` per flyer).
+
+    Parameters
+    ----------
+    leader : Leader
+        Solved with ``Model(gamma=[g1, ..., gN])`` (any per-flyer or scalar :math:`\gamma`).
+    d, chi : float
+        Gap to keep and wake persistence, > 0.
+    n_flyers : int, optional
+        Default: the length of the model's per-flyer :math:`\gamma`.
+    signs : {'in-phase', 'out-of-phase'} or sequence of +1/-1
+        :math:`\sigma_n` (see the module docstring for its meaning when the masses differ).
+
+    Raises
+    ------
+    ValueError
+        When a follower is heavier than :func:`gamma_bound` allows (no real flapping).
+    """
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    if n_flyers is None:
+        n_flyers = leader.model.n_flyers
+        if n_flyers is None:
+            raise ValueError("n_flyers is required (an integer >= 1) when the model has one gamma for all flyers")
+    return FleetFlapping(leader, d, chi, parse_signs(signs, n_flyers))
+
+
+# -- passive fleets ------------------------------------------------------------------------------
+def draw(distribution: str, sigma, n: int, rng) -> np.ndarray:
+    r"""Relative factors of ``n`` flyers with spread :math:`\sigma`: :math:`e^{\sigma z}` or :math:`1+\sqrt3\sigma u`."""
+    if distribution not in DISTRIBUTIONS:
+        raise ValueError(f"distribution must be one of {DISTRIBUTIONS}; got {distribution!r}")
+    sigma = in_range("sigma", sigma, 0.0, 2.0 if distribution == "lognormal" else 1 / np.sqrt(3) - 1e-9)
+    if distribution == "lognormal":
+        return np.exp(sigma * rng.standard_normal(n))
+    return 1 + np.sqrt(3) * sigma * rng.uniform(-1.0, 1.0, n)
+
+
+def fleet_runs(lattice, values, t_end, *, vary: str = "gamma", steps: int | None = None):
+    r"""Passive chains started on ``lattice`` whose followers have factors ``values`` (shape (B, N-1)).
+
+    ``vary='gamma'``: :math:`\gamma_n=\gamma_n^{\rm lat}\cdot` value; ``'amplitude'``: :math:`V_n=`
+    value :math:`\cdot\cos2\pi t`.  All B chains are integrated together
+    (:func:`~flapping_formations.chain_runs`, lattice history, no other perturbation).
+    Returns the list of :class:`~flapping_formations.passive.ChainRun`.
+    """
+    from .passive import Lattice, chain_runs
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be a Lattice from passive_lattice(); got {type(lattice).__name__}")
+    if vary not in VARY:
+        raise ValueError(f"vary must be one of {VARY}; got {vary!r}")
+    v = np.asarray(values, dtype=float)
+    N = lattice.n_flyers
+    if v.ndim != 2 or v.shape[1] != N - 1 or v.shape[0] < 1:
+        raise ValueError(f"values must have shape (n_chains, n_flyers - 1 = {N - 1}); got shape {v.shape}")
+    if not np.all(np.isfinite(v)) or np.any(v <= 0):
+        raise ValueError("values must be finite and positive (factors of gamma or of the amplitude)")
+    cases = [(lattice, 0.0)] * v.shape[0]
+    if vary == "gamma":
+        return chain_runs(cases, t_end, gammas=list(v * lattice.gammas[1:][None]))
+    return chain_runs(cases, t_end, amplitudes=list(v))
+
+
+@lru_cache(maxsize=8)
+def _lattice(gamma_mean, chi, n_flyers, steps):
+    from .passive import passive_lattice
+    from .solo import solve_leader
+    return passive_lattice(solve_leader(gamma_mean), chi, n_flyers, steps_per_period=steps)
+
+
+def _ensemble_chunk(sigma, seed, *, gamma_mean, chi, n_flyers, t_end, steps, distribution, vary):
+    """Point function of :func:`fleet_ensemble` (batched: one chunk of members, arrays ``sigma``, ``seed``)."""
+    L = _lattice(gamma_mean, chi, n_flyers, steps)
+    vals = np.array([draw(distribution, s, n_flyers - 1, np.random.default_rng(int(sd)))
+                     for s, sd in zip(np.atleast_1d(sigma), np.atleast_1d(seed))])
+    runs = fleet_runs(L, vals, t_end, vary=vary)
+    return {"values": vals,
+            "cohesive": np.array([r.event is None for r in runs]),
+            "event_flyer": np.array([0 if r.event is None else r.event[1] for r in runs]),
+            "collision": np.array([r.event is not None and r.event[2] == "collision" for r in runs]),
+            "event_time": np.array([np.nan if r.event is None else r.event[0] for r in runs]),
+            "peak": np.array([r.peak for r in runs])}
+
+
+def wilson_interval(k, n, z: float = 1.96):
+    r"""Wilson score interval of a binomial proportion :math:`k/n` (arrays broadcast): ``(low, high)``."""
+    k, n = np.asarray(k, dtype=float), np.asarray(n, dtype=float)
+    if np.any(n < 1) or np.any(k < 0) or np.any(k > n):
+        raise ValueError(f"need 0 <= k <= n and n >= 1; got k = {k!r}, n = {n!r}")
+    z = positive("z", z)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return np.clip(mid - half, 0, 1), np.clip(mid + half, 0, 1)
+
+
+@dataclass(frozen=True, repr=False)
+class FleetEnsemble:
+    r"""Seeded ensembles of passive fleets over a spread :math:`\sigma` (immutable).
+
+    Attributes
+    ----------
+    sigma : ndarray, shape (S,)
+    values : ndarray, shape (S, B, N-1)
+        Drawn factors of the followers' :math:`\gamma_n` (or amplitudes).
+    cohesive : ndarray of bool, shape (S, B)
+        No gap closed or doubled within ``t_end``.
+    collision : ndarray of bool, shape (S, B)
+        The first failure was a collision (else a break-up, where not cohesive).
+    event_flyer : ndarray of int, shape (S, B)
+        Follower whose gap failed first (0 if cohesive).
+    peak : ndarray, shape (S, B, N-1)
+        :math:`\max_t|d_n-d_n^{\rm lat}|`, n = 2..N (NaN behind a failed flyer).
+    fraction, low, high : ndarray, shape (S,)
+        Cohesive fraction and its 95 % Wilson interval.
+    growth, growth_low, growth_high : ndarray, shape (S,)
+        Peak-deviation growth factor per flyer, :math:`e^{s}` with :math:`s` the mean over
+        cohesive members of the least-squares slope of :math:`\ln` peak against n, and its
+        95 % interval (:math:`\pm1.96` standard errors; NaN with fewer than 3 cohesive members
+        or when the deviations are at round-off).
+    parameters : dict
+    """
+
+    sigma: np.ndarray
+    values: np.ndarray
+    cohesive: np.ndarray
+    collision: np.ndarray
+    event_flyer: np.ndarray
+    peak: np.ndarray
+    fraction: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    growth: np.ndarray
+    growth_low: np.ndarray
+    growth_high: np.ndarray
+    parameters: dict
+
+    def __repr__(self):
+        return (f"FleetEnsemble(sigma={self.sigma.tolist()}, members={self.cohesive.shape[1]}, "
+                f"cohesive={np.round(self.fraction, 3).tolist()})")
+
+    @property
+    def n_members(self) -> int:
+        return int(self.cohesive.shape[1])
+
+
+def _growth(peak, cohesive):
+    S, B, M = peak.shape
+    n = np.arange(2, M + 2)
+    g, lo, hi = (np.full(S, np.nan) for _ in range(3))
+    for i in range(S):
+        P = peak[i][cohesive[i]]
+        if P.shape[0] < 3 or np.median(P) < 1e-11:
+            continue
+        slopes = np.polyfit(n, np.log(P).T, 1)[0]
+        m, se = float(np.mean(slopes)), float(np.std(slopes, ddof=1) / np.sqrt(slopes.size))
+        g[i], lo[i], hi[i] = np.exp(m), np.exp(m - 1.96 * se), np.exp(m + 1.96 * se)
+    return g, lo, hi
+
+
+def fleet_ensemble(sigmas, n_members: int, seed: int, *, gamma_mean: float = 1.315, chi: float = 1.0,
+                   n_flyers: int = 10, t_end: float = 40.0, steps: int = 100, distribution: str = "lognormal",
+                   vary: str = "gamma", cache_dir=None) -> FleetEnsemble:
+    r"""Ensembles of passive fleets: for each spread :math:`\sigma`, ``n_members`` seeded chains.
+
+    Parameters
+    ----------
+    sigmas : sequence of float
+        Spreads :math:`\sigma\ge0` of the followers' factors (see :func:`draw`).
+    n_members : int
+        Chains per spread (member m has the same random numbers at every :math:`\sigma`:
+        common random numbers, so the curves are smooth in :math:`\sigma`).
+    seed : int
+        Root seed (``numpy.random.SeedSequence``); the same seed gives the same numbers.
+    gamma_mean, chi : float
+        :math:`\bar\gamma` of the leader and of the lattice the chains start on, and :math:`\chi`.
+    n_flyers : int
+        N >= 3, leader included.
+    t_end : float
+        Horizon (periods) over which a chain must stay cohesive.
+    steps : int
+        RK4 steps per period (runs and lattice).
+    distribution : {'lognormal', 'uniform'}
+    vary : {'gamma', 'amplitude'}
+        Spread the followers' :math:`\gamma_n` or their flapping amplitudes :math:`a_n`.
+    cache_dir : path, optional
+        Passed to :func:`~flapping_formations.sweep.sweep` (default: ``<cache>/sweeps`` when the
+        package's disk cache is on, else no cache).
+    """
+    from . import _cache
+    from .sweep import sweep
+    sig = np.atleast_1d(np.asarray(sigmas, dtype=float))
+    if sig.ndim != 1 or sig.size == 0:
+        raise ValueError(f"sigmas must be a non-empty 1-D sequence; got {sigmas!r}")
+    for s in sig:
+        in_range("sigmas[i]", s, 0.0, 2.0)
+    B = positive_int("n_members", n_members)
+    N = positive_int("n_flyers", n_flyers, minimum=3)
+    if distribution not in DISTRIBUTIONS:
+        raise ValueError(f"distribution must be one of {DISTRIBUTIONS}; got {distribution!r}")
+    if vary not in VARY:
+        raise ValueError(f"vary must be one of {VARY}; got {vary!r}")
+    fixed = {"gamma_mean": in_range("gamma_mean", gamma_mean, *GAMMA_RANGE), "chi": positive("chi", chi),
+             "n_flyers": N, "t_end": positive("t_end", t_end), "steps": positive_int("steps", steps, minimum=40),
+             "distribution": distribution, "vary": vary}
+    if cache_dir is None and _cache.folder() is not None:
+        cache_dir = _cache.folder() / "sweeps"
+    res = sweep(_ensemble_chunk, {"sigma": sig.tolist()}, ensemble=B, seed=int(seed), fixed=fixed, batched=True,
+                chunk_size=B, workers=1, cache_dir=cache_dir, label=f"fleet ensemble ({vary})")
+    coh = np.asarray(res["cohesive"], dtype=bool)
+    k = coh.sum(axis=1)
+    lo, hi = wilson_interval(k, B)
+    peak = np.asarray(res["peak"], dtype=float)
+    g, glo, ghi = _growth(peak, coh)
+    out = dict(sigma=sig, values=np.asarray(res["values"]), cohesive=coh,
+               collision=np.asarray(res["collision"], dtype=bool), event_flyer=np.asarray(res["event_flyer"], dtype=int),
+               peak=peak, fraction=k / B, low=lo, high=hi, growth=g, growth_low=glo, growth_high=ghi)
+    for a in out.values():
+        a.setflags(write=False)
+    return FleetEnsemble(**out, parameters=dict(fixed, seed=int(seed), n_members=B))

@@ -1,0 +1,124 @@
+"""Fleets of unequal flyers: separation-preserving flapping per mass, its existence bound, passive ensembles."""
+
+import numpy as np
+import pytest
+
+import flapping_formations as ff
+from flapping_formations import fleets
+from flapping_formations.model import Model
+from flapping_formations.symbolic import fleets as sym
+
+
+@pytest.fixture(scope="module")
+def unequal():
+    L = ff.solve_leader([1.0, 1.3, 1.1])
+    return L, ff.separation_flapping(L, 0.4, 1.0, 3)
+
+
+def test_closed_loop_keeps_every_gap(unequal):
+    L, F = unequal
+    assert isinstance(F, fleets.FleetFlapping) and F.one_signed.tolist() == [False, True, True]
+    run = ff.simulate(L, F, 3, 4.0, rtol=1e-12, atol=1e-14)
+    t = np.linspace(0, 4.0, 801)
+    assert run.outcome == "completed"
+    assert np.max(np.abs(run.gaps(t) - 0.4)) <= 1e-9
+    # the speeds are the leader's: every flyer moves exactly like it
+    assert np.max(np.abs(run.U(t)[1:] - L.U(t)[None])) <= 1e-9
+
+
+def test_explicit_sum_equals_recursion_and_derivative(unequal):
+    L, F = unequal
+    t = np.linspace(-0.3, 1.7, 23)
+    assert np.max(np.abs(F.V(t) - F.V_recursive(t))) < 1e-13
+    h = 1e-5
+    fd = (F.V(t + h) - F.V(t - h)) / (2 * h)
+    assert np.max(np.abs(fd - F.derivative(t))) < 1e-7
+
+
+def test_equal_gamma_reduces_to_the_paper(unequal):
+    L1 = ff.solve_leader(1.0)
+    Lm = ff.solve_leader(Model(gamma=[1.0] * 5))
+    t = np.linspace(0, 1, 17)
+    for signs in ("in-phase", "out-of-phase"):
+        S = ff.separation_flapping(L1, 0.35, 1.0, 5, signs)
+        F = fleets.FleetFlapping(Lm, 0.35, 1.0, S.signs)      # the fleet route, forced on equal flyers
+        assert not F.one_signed.any()
+        assert np.max(np.abs(F.V(t) - S.V(t))) < 1e-14
+        assert np.max(np.abs(F.derivative(t) - S.derivative(t))) < 1e-13
+
+
+def test_mean_thrust_is_the_leaders_for_every_mass(unequal):
+    L, F = unequal
+    t = np.arange(4096) / 4096
+    leader_thrust = np.mean(L.model.thrust(L.flapping(t)))
+    assert np.max(np.abs(F.mean_thrust() - leader_thrust)) < 1e-10
+    # and the follower's equation holds with the leader's acceleration
+    B = F.relative(t)
+    for n in (1, 2):
+        acc = F.gammas[n] * (L.model.thrust(B[n]) - L.model.drag(L.U(t)))
+        assert np.max(np.abs(acc - L.dU(t))) < 1e-10
+
+
+def test_symbolic_identities():
+    f = sym.follower()
+    assert f["telescopes"] and f["mean_thrust_is_mass_free"]
+    assert (f["B2"].subs(sym.gn, sym.g1) - sym.V ** 2).expand() == 0      # equal masses: B^2 = V_1^2
+    assert (f["gamma_min"].subs(sym.V, 0) - sym.g1) == 0                 # where V_1 = 0 the bound is gamma_1
+
+
+def test_existence_boundary():
+    L = ff.solve_leader(1.0)
+    assert fleets.gamma_bound(L) == 1.0
+    t = np.linspace(0, 1, 200001)                                         # brute force, independent of the zeros
+    assert abs(np.max(1 - L.model.thrust(L.flapping(t)) / L.model.drag(L.U(t))) - 1.0) < 1e-8
+    with pytest.raises(ValueError, match=r"heavier than the leader"):
+        ff.separation_flapping(ff.solve_leader([1.0, 1.0 - 1e-9]), 0.3, 1.0, 2)
+    F = ff.separation_flapping(ff.solve_leader([1.0, 1.0 + 1e-6]), 0.3, 1.0, 2)
+    assert 0 < F.q_min[1] < 1e-6
+    # heavier than its upstream neighbour is allowed as long as it is not heavier than the leader
+    F = ff.separation_flapping(ff.solve_leader([1.0, 2.0, 1.2]), 0.3, 1.0, 3)
+    assert np.all(F.q_min[1:] > 0)
+
+
+def test_ensemble_reproducible_and_exact_at_zero_spread():
+    kw = dict(n_flyers=4, t_end=3.0, steps=60)
+    a = fleets.fleet_ensemble([0.0, 0.3], 3, 5, **kw)
+    b = fleets.fleet_ensemble([0.0, 0.3], 3, 5, **kw)
+    c = fleets.fleet_ensemble([0.0, 0.3], 3, 6, **kw)
+    assert np.array_equal(a.values, b.values) and np.array_equal(a.peak, b.peak, equal_nan=True)
+    assert not np.array_equal(a.values[1], c.values[1])
+    assert np.all(a.values[0] == 1.0)                                       # sigma = 0: equal flyers
+    assert np.max(a.peak[0]) < 1e-12                                        # ... stay on their lattice
+    assert np.nanmin(a.peak[1]) > 1e-6
+    assert a.fraction.shape == (2,) and np.all(a.low <= a.fraction) and np.all(a.fraction <= a.high)
+
+
+def test_amplitude_factors():
+    L = fleets._lattice(1.315, 1.0, 3, 60)
+    same, other = fleets.fleet_runs(L, [[1.0, 1.0], [1.02, 1.0]], 2.0, vary="amplitude")
+    assert np.max(same.peak) < 1e-12 and other.peak[0] > 1e-5
+
+
+def test_wilson_interval_textbook_values():
+    lo, hi = fleets.wilson_interval([0, 5], [10, 10])
+    assert np.allclose(lo, [0.0, 0.2366], atol=1e-4) and np.allclose(hi, [0.2775, 0.7634], atol=1e-4)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: fleets.wilson_interval(11, 10), r"need 0 <= k <= n"),
+    (lambda: fleets.draw("normal", 0.1, 3, np.random.default_rng(0)), r"distribution must be one of"),
+    (lambda: fleets.draw("lognormal", -0.1, 3, np.random.default_rng(0)), r"sigma must lie in \[0, 2\]"),
+    (lambda: fleets.fleet_ensemble([0.1], 2, 0, n_flyers=2), r"n_flyers must lie in \[3, inf\]"),
+    (lambda: fleets.fleet_ensemble([0.1], 2, 0, vary="mass"), r"vary must be one of"),
+    (lambda: fleets.fleet_flapping(ff.solve_leader(1.0), 0.3, 1.0), r"n_flyers is required"),
+    (lambda: fleets.fleet_flapping("L", 0.3, 1.0, 3), r"leader must be a Leader"),
+    (lambda: fleets.fleet_runs(fleets._lattice(1.315, 1.0, 3, 60), [[1.0]], 1.0), r"values must have shape"),
+    (lambda: fleets.fleet_runs(fleets._lattice(1.315, 1.0, 3, 60), [[1.0, -1.0]], 1.0), r"finite and positive"),
+    (lambda: ff.chain_runs([(fleets._lattice(1.315, 1.0, 3, 60), 0.0)], 1.0, gammas=[[1.0, 1e5]]),
+     r"gammas\[0\] must lie in \[0.001, 10000\]"),
+    (lambda: ff.chain_runs([(fleets._lattice(1.315, 1.0, 3, 60), 0.0)], 1.0, amplitudes=[[1.0, 0.0]]),
+     r"amplitudes\[0\] must be non-zero"),
+])
+def test_bad_input(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()

@@ -23,6 +23,7 @@ parts:
     numbered: true
     chapters:
       - file: drag-law
+      - file: unequal-flyers
       - file: passive-chains
   - caption: Numerical methods
     numbered: true

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Plot", "perturbed_gaps"]
+__all__ = ["Plot", "perturbed_gaps", "fleet_flapping", "fleet_cohesion"]
 
 PAGE_WIDTH_IN = 10.0   # widest figure legible at the column width (see the module docstring)
 
@@ -90,4 +90,110 @@ def perturbed_gaps(runs: dict, *, ncols: int = 3) -> Plot:
                Line2D([], [], color=red, label=r"$\sigma_2=-1$, $\epsilon>0$"),
                Line2D([], [], color=red, ls="--", label=r"$\sigma_2=-1$, $\epsilon<0$")]
     fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=10)
+    return Plot(fig, data)
+
+
+def fleet_flapping(unequal, equal, gap_error=None) -> Plot:
+    r"""Separation-preserving flapping of an unequal chain beside the equal chain (figure ``fleet_flapping``).
+
+    Parameters
+    ----------
+    unequal, equal : flapping_formations.fleets.FleetFlapping, flapping_formations.SeparationFlapping
+        The same gap, wake and signs; ``unequal`` with its own :math:`\gamma_n`.
+    gap_error : (t, error), optional
+        Times and :math:`\max_n|d_n(t)-d|` of a closed-loop run with ``unequal``: a third panel.
+
+    Returns
+    -------
+    Plot
+        (a) the relative flapping :math:`B_n(t)` of every flyer, (b) :math:`V_n(t)` (solid: unequal,
+        dashed: equal), (c) the closed-loop gap error.
+    """
+    import matplotlib.pyplot as plt
+
+    if unequal.n_flyers != equal.n_flyers:
+        raise ValueError(f"unequal and equal must have the same n_flyers; got {unequal.n_flyers} and {equal.n_flyers}")
+    t = np.linspace(0, 1, 600)
+    n_pan = 2 if gap_error is None else 3
+    fig, axes = plt.subplots(1, n_pan, figsize=(PAGE_WIDTH_IN * 0.98, 3.7))
+    cmap = plt.get_cmap("viridis")
+    N = unequal.n_flyers
+    B = unequal.relative(t)
+    Vu, Ve = unequal.V(t), equal.V(t)
+    data = {"t": t}
+    for n in range(N):
+        col = cmap(0.85 * n / max(1, N - 1))
+        lab = f"$n={n + 1}$, $\\gamma_n={unequal.gammas[n]:g}$"
+        axes[0].plot(t, B[n], color=col, lw=1.8, label=lab)
+        axes[1].plot(t, Vu[n], color=col, lw=1.8)
+        axes[1].plot(t, Ve[n], "--", color=col, lw=1.1)
+        data[f"B_{n + 1}"], data[f"V_{n + 1}_unequal"], data[f"V_{n + 1}_equal"] = B[n], Vu[n], Ve[n]
+    axes[0].axhline(0, color="0.6", lw=0.6)
+    axes[0].set_title("(a) relative flapping $B_n$", fontsize=11)
+    axes[0].legend(fontsize=9.5, loc="lower left")
+    axes[1].set_title("(b) $V_n$: unequal (solid), equal (dashed)", fontsize=11)
+    for ax in axes[:2]:
+        ax.set_xlabel("$t$")
+    if gap_error is not None:
+        te, err = (np.asarray(a, dtype=float) for a in gap_error)
+        axes[2].semilogy(te, np.maximum(err, 1e-17), color="k", lw=1.0)
+        axes[2].set_xlabel("$t$")
+        axes[2].set_title(r"(c) closed loop: $\max_n|d_n-d|$", fontsize=11)
+        data["t_run"], data["gap_error"] = te, err
+    fig.tight_layout()
+    return Plot(fig, data)
+
+
+def fleet_cohesion(ensemble, *, rho=None) -> Plot:
+    r"""Cohesive fraction against the spread, and peak gap deviation down the chain (figure ``fleet_cohesion``).
+
+    Parameters
+    ----------
+    ensemble : flapping_formations.fleets.FleetEnsemble
+    rho : float, optional
+        Growth factor per flyer of the equal chain's lattice (:func:`flapping_formations.wave_transfer`),
+        drawn as a reference slope in (b).
+
+    Returns
+    -------
+    Plot
+        (a) fraction of cohesive chains with 95 % Wilson intervals; (b) median (line) and
+        interquartile range (band) of :math:`\max_t|d_n-d_n^{\rm lat}|` over the cohesive members, per flyer.
+    """
+    import matplotlib.pyplot as plt
+
+    from matplotlib.ticker import MaxNLocator
+
+    E = ensemble
+    fig, axes = plt.subplots(1, 2, figsize=(PAGE_WIDTH_IN * 0.98, 4.0))
+    s = E.sigma
+    axes[0].errorbar(s, E.fraction, yerr=[E.fraction - E.low, E.high - E.fraction], fmt="o-", color="k",
+                     capsize=4, lw=1.4, ms=5)
+    axes[0].set_ylim(-0.03, 1.05)
+    axes[0].set_xlabel(r"spread $\sigma$ of $\ln\gamma_n$" if E.parameters.get("vary") == "gamma"
+                       else r"spread $\sigma$ of $\ln a_n$")
+    axes[0].set_ylabel("cohesive fraction")
+    axes[0].set_title(f"(a) {E.n_members} chains per $\\sigma$, {E.parameters['t_end']:g} periods", fontsize=11)
+    data = {"sigma": s, "fraction": E.fraction, "wilson_low": E.low, "wilson_high": E.high}
+    cmap = plt.get_cmap("plasma")
+    n = np.arange(2, E.peak.shape[2] + 2)
+    data["n"] = n
+    shown = [i for i in range(s.size) if s[i] > 0 and E.cohesive[i].sum() >= 3]
+    for k, i in enumerate(shown):
+        P = E.peak[i][E.cohesive[i]]
+        q1, med, q3 = np.percentile(P, [25, 50, 75], axis=0)
+        col = cmap(0.8 * k / max(1, len(shown) - 1))
+        axes[1].semilogy(n, med, "o-", color=col, lw=1.6, ms=4, label=f"$\\sigma={s[i]:g}$")
+        axes[1].fill_between(n, q1, q3, color=col, alpha=0.2, lw=0)
+        data[f"median_sigma{s[i]:g}"], data[f"q1_sigma{s[i]:g}"], data[f"q3_sigma{s[i]:g}"] = med, q1, q3
+    if rho is not None and shown:
+        i = shown[0]
+        m0 = np.median(E.peak[i][E.cohesive[i]][:, 0])
+        axes[1].semilogy(n, m0 * rho ** (n - 2), ":", color="0.3", lw=1.4, label=f"$\\rho_{{\\max}}^{{n-2}}$ ({rho:.3f})")
+    axes[1].set_xlabel("flyer $n$")
+    axes[1].xaxis.set_major_locator(MaxNLocator(integer=True))
+    axes[1].set_ylabel(r"$\max_t|d_n-d_n^{\rm lat}|$")
+    axes[1].set_title("(b) peak gap deviation, cohesive chains", fontsize=11)
+    axes[1].legend(fontsize=9.5)
+    fig.tight_layout()
     return Plot(fig, data)

@@ -140,7 +140,6 @@ def fleet_flapping(unequal, equal, gap_error=None) -> Plot:
         axes[2].set_xlabel("$t$")
         axes[2].set_title(r"(c) closed loop: $\max_n|d_n-d|$", fontsize=11)
         data["t_run"], data["gap_error"] = te, err
-    fig.tight_layout()
     return Plot(fig, data)
 
 
@@ -195,5 +194,4 @@ def fleet_cohesion(ensemble, *, rho=None) -> Plot:
     axes[1].set_ylabel(r"$\max_t|d_n-d_n^{\rm lat}|$")
     axes[1].set_title("(b) peak gap deviation, cohesive chains", fontsize=11)
     axes[1].legend(fontsize=9.5)
-    fig.tight_layout()
     return Plot(fig, data)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Plot", "perturbed_gaps", "fleet_flapping", "fleet_cohesion"]
+__all__ = ["Plot", "perturbed_gaps", "fleet_flapping", "fleet_cohesion", "stability_maps"]
 
 PAGE_WIDTH_IN = 10.0   # widest figure legible at the column width (see the module docstring)
 
@@ -194,4 +194,64 @@ def fleet_cohesion(ensemble, *, rho=None) -> Plot:
     axes[1].set_ylabel(r"$\max_t|d_n-d_n^{\rm lat}|$")
     axes[1].set_title("(b) peak gap deviation, cohesive chains", fontsize=11)
     axes[1].legend(fontsize=9.5)
+    return Plot(fig, data)
+
+
+def stability_maps(maps: dict) -> Plot:
+    r"""Which sign of the pair is stable, and the Goldilocks zones, on (d, chi) maps (figure ``drag_stability_maps``).
+
+    Parameters
+    ----------
+    maps : dict of (gamma, beta) -> (FloquetMap, GoldilocksMap)
+        From :func:`flapping_formations.floquet_map` and :func:`flapping_formations.goldilocks_map` on the
+        same grid; one row of panels per ``gamma``, one column per ``beta``.
+
+    Returns
+    -------
+    Plot
+        Colours: only in phase stable (blue), only out of phase (red), both (purple), neither (white);
+        lines: boundaries of the Goldilocks zones (blue in phase, red out of phase).
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from .figures import COLORS
+
+    if not maps:
+        raise ValueError("maps must hold at least one (gamma, beta) -> (FloquetMap, GoldilocksMap) entry")
+    gammas = sorted({g for g, b in maps})
+    betas = sorted({b for g, b in maps})
+    fig, axes = plt.subplots(len(gammas), len(betas), figsize=(PAGE_WIDTH_IN * 0.98, 2.9 * len(gammas) + 1.0),
+                             sharex=True, sharey=True, squeeze=False, layout="constrained")
+    cmap = ListedColormap(["white", "#9dbbe8", "#eba3a0", "#a98bc9"])
+    data = {}
+    for i, g in enumerate(gammas):
+        for j, b in enumerate(betas):
+            ax = axes[i, j]
+            if (g, b) not in maps:
+                ax.set_visible(False)
+                continue
+            fm, gm = maps[g, b]
+            stable_in, stable_out = fm.of(1) < 1, fm.of(-1) < 1
+            cat = stable_in.astype(int) + 2 * stable_out.astype(int)
+            ax.pcolormesh(fm.d, fm.chi, cat.T, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest", rasterized=True)
+            for signs, col in (("in-phase", COLORS["in"]), ("out-of-phase", COLORS["out"])):
+                m = gm[signs].astype(float)
+                if 0 < m.mean() < 1:
+                    ax.contour(fm.d, fm.chi, m.T, levels=[0.5], colors=[col], linewidths=1.6)
+                data[f"goldilocks_{signs}_gamma{g:g}_beta{b:g}"] = gm[signs].astype(int).ravel()
+            ax.set_yscale("log")
+            ax.set_title(f"$\\gamma={g:g}$, $\\beta={b:g}$", fontsize=11)
+            if i == len(gammas) - 1:
+                ax.set_xlabel("$d$")
+            if j == 0:
+                ax.set_ylabel(r"$\chi$")
+            data[f"stable_gamma{g:g}_beta{b:g}"] = cat.ravel()
+    first = maps[gammas[0], betas[0]][0]
+    dd, cc = np.meshgrid(first.d, first.chi, indexing="ij")
+    data["d"], data["chi"] = dd.ravel(), cc.ravel()
+    handles = [Patch(facecolor=cmap(1), label="in phase stable"), Patch(facecolor=cmap(2), label="out of phase stable"),
+               Patch(facecolor=cmap(3), label="both stable"), Patch(facecolor="white", edgecolor="0.5", label="neither")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=10)
     return Plot(fig, data)

@@ -341,7 +341,8 @@ def wilson_interval(k, n, z: float = 1.96):
     den = 1 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return np.clip(mid - half, 0, 1), np.clip(mid + half, 0, 1)
+    # the interval contains k/n exactly; keep it so where round-off puts an end a few ulps inside
+    return np.clip(np.minimum(mid - half, p), 0, 1), np.clip(np.maximum(mid + half, p), 0, 1)
 
 
 @dataclass(frozen=True, repr=False)

@@ -166,7 +166,7 @@ def fleet_cohesion(ensemble, *, rho=None) -> Plot:
     E = ensemble
     fig, axes = plt.subplots(1, 2, figsize=(PAGE_WIDTH_IN * 0.98, 4.0))
     s = E.sigma
-    axes[0].errorbar(s, E.fraction, yerr=[E.fraction - E.low, E.high - E.fraction], fmt="o-", color="k",
+    axes[0].errorbar(s, E.fraction, yerr=[np.maximum(E.fraction - E.low, 0), np.maximum(E.high - E.fraction, 0)], fmt="o-", color="k",
                      capsize=4, lw=1.4, ms=5)
     axes[0].set_ylim(-0.03, 1.05)
     axes[0].set_xlabel(r"spread $\sigma$ of $\ln\gamma_n$" if E.parameters.get("vary") == "gamma"

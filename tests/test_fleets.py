@@ -102,6 +102,10 @@ def test_amplitude_factors():
 def test_wilson_interval_textbook_values():
     lo, hi = fleets.wilson_interval([0, 5], [10, 10])
     assert np.allclose(lo, [0.0, 0.2366], atol=1e-4) and np.allclose(hi, [0.2775, 0.7634], atol=1e-4)
+    for n in (12, 48):                                   # the interval always contains k/n, also at k = 0 and k = n
+        k = np.arange(n + 1)
+        lo, hi = fleets.wilson_interval(k, n)
+        assert np.all(lo <= k / n) and np.all(k / n <= hi)
 
 
 @pytest.mark.parametrize("call, match", [

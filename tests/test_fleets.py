@@ -110,6 +110,8 @@ def test_wilson_interval_textbook_values():
 
 @pytest.mark.parametrize("call, match", [
     (lambda: fleets.wilson_interval(11, 10), r"need 0 <= k <= n"),
+    (lambda: ff.chain_stability(ff.solve_leader([1.0, 1.2, 1.3]), 0.3, 1.0, 3), r"chain_stability linearises .* equal"),
+    (lambda: ff.floquet_map(ff.solve_leader([1.0, 1.2]), [0.3], [1.0]), r"floquet_map linearises .* equal flyers"),
     (lambda: fleets.draw("normal", 0.1, 3, np.random.default_rng(0)), r"distribution must be one of"),
     (lambda: fleets.draw("lognormal", -0.1, 3, np.random.default_rng(0)), r"sigma must lie in \[0, 2\]"),
     (lambda: fleets.fleet_ensemble([0.1], 2, 0, n_flyers=2), r"n_flyers must lie in \[3, inf\]"),

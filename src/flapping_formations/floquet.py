@@ -49,6 +49,14 @@ def check_leader(leader) -> Leader:
     return leader
 
 
+def _equal_flyers(leader: Leader, what: str) -> None:
+    """The blocks linearise about B_n = sigma_n V_1 with the leader's gamma: refuse a fleet of unequal flyers."""
+    if not leader.model.uniform:
+        raise ValueError(f"{what} linearises about the separation-preserving state of equal flyers (B_n = sigma_n V_1, "
+                         f"the leader's gamma in every block); the leader's model has gamma = {list(leader.model.gamma)}. "
+                         f"Unequal flyers: flapping_formations.fleets (separation-preserving flapping and simulation)")
+
+
 def _positive_array(name, values):
     a = np.atleast_1d(np.asarray(values, dtype=float))
     if a.size == 0 or np.any(~np.isfinite(a)) or np.any(a <= 0):
@@ -246,6 +254,7 @@ def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, e
     FloquetResult
     """
     check_leader(leader)
+    _equal_flyers(leader, "two_flyer_stability")
     d, chi = positive("d", d), positive("chi", chi)
     sigma = parse_sigma(sigma)
     rtol = in_range("rtol", rtol, 1e-14, 1e-4)
@@ -313,6 +322,7 @@ def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps:
     FloquetMap
     """
     check_leader(leader)
+    _equal_flyers(leader, "floquet_map")
     d = _positive_array("d_values", d_values)
     chi = _positive_array("chi_values", chi_values)
     sig = np.array([parse_sigma(s, "signs") for s in signs], dtype=int)
@@ -395,6 +405,7 @@ def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_ste
     ChainStability
     """
     check_leader(leader)
+    _equal_flyers(leader, "chain_stability")
     n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
     d, chi = positive("d", d), positive("chi", chi)
     tol = in_range("tol", tol, 1e-14, 0.5)
@@ -429,6 +440,7 @@ def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_ste
 
 def last_block_max_abs(leader: Leader, d, chi, signs, n_steps: int) -> float:
     r""":math:`\max|\mu|` of the last flyer's block for the sign sequence ``signs`` (length n >= 2)."""
+    _equal_flyers(leader, "last_block_max_abs")
     sig = np.asarray(signs, dtype=int)
     sep = separation_flapping(leader, d, chi, len(sig) - 1, sig[:-1])
     tg = np.arange(2 * n_steps + 1) / (2 * n_steps)
@@ -445,6 +457,7 @@ def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_st
     the block of a flyer deep in the chain (upstream :math:`V_\infty`).
     """
     check_leader(leader)
+    _equal_flyers(leader, "block_sweep")
     n = positive_int("n", n, minimum=2)
     chi = positive("chi", chi)
     d = _positive_array("d_values", d_values)
@@ -469,6 +482,7 @@ def chain_criterion(leader: Leader, d, chi, n_flyers, signs="in-phase"):
     """
     from .symbolic import numeric
     check_leader(leader)
+    _equal_flyers(leader, "chain_criterion")
     n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
     d, chi = positive("d", d), positive("chi", chi)
     sig = parse_signs(signs, n_flyers)

@@ -48,8 +48,8 @@ spread :math:`\sigma` (``"lognormal"``: :math:`\gamma_n=\bar\gamma e^{\sigma z_n
 cached by content) and reports the fraction of chains that stay cohesive with Wilson intervals
 (:func:`wilson_interval`) and the growth of the peak gap deviation down the chain.
 
-Public API
-----------
+Names
+-----
 ``FleetFlapping``, ``fleet_flapping(leader, d, chi, n_flyers=None, signs='in-phase')``,
 ``gamma_bound(leader)``, ``draw(distribution, sigma, n, rng)``, ``fleet_runs(lattice, values, t_end, vary=...)``,
 ``fleet_ensemble(...)`` -> ``FleetEnsemble``, ``wilson_interval(k, n, z=1.96)``, ``DISTRIBUTIONS``, ``VARY``.

@@ -202,9 +202,10 @@ def stability_maps(maps: dict) -> Plot:
 
     Parameters
     ----------
-    maps : dict of (gamma, beta) -> (FloquetMap, GoldilocksMap)
-        From :func:`flapping_formations.floquet_map` and :func:`flapping_formations.goldilocks_map` on the
-        same grid; one row of panels per ``gamma``, one column per ``beta``.
+    maps : dict
+        Keys :math:`(\gamma,\beta)`, values the pair (FloquetMap, GoldilocksMap) from
+        :func:`flapping_formations.floquet_map` and :func:`flapping_formations.goldilocks_map` on the
+        same grid; one row of panels per :math:`\gamma`, one column per :math:`\beta`.
 
     Returns
     -------

@@ -150,8 +150,9 @@ def _to_tex(tok: str) -> str:
     """One token of ASCII mathematics (SymPy's sstr, or the evidence's shorthand) as TeX."""
     t = tok.replace("**", "^")
     t = re.sub(r"\^\(([^()]*)\)", r"^{(\1)}", t)
-    t = re.sub(r"(\w)\*(?![\w(])", r"\1^*", t)          # d*, U*: a starred symbol
-    t = t.replace("*", r"\,")
+    t = re.sub(r"(?<![\w*])([dU])\*(?=\()", r"\1^*", t)   # d*(chi): the paper's starred d*, U* as a function
+    t = re.sub(r"(\w)\*(?![\w(*])", r"\1^*", t)          # d*, U*: a starred symbol
+    t = re.sub(r"(?<!\^)\*", r"\\,", t)                 # a product (not the star of d^*)
     t = _E_NUM.sub(lambda m: rf"{m.group(1)}\times10^{{{int(m.group(2))}}}", t)
     t = re.sub(r"(\w)~", r"\\tilde{\1}", t)
     t = re.sub(r"_inf\b", r"_\\infty", t)
@@ -187,6 +188,11 @@ def _prose_part(text: str) -> str:
                 i += 2
                 m2 = re.fullmatch(r"(.*?)([),.;:\"']*)", span, re.S)
                 span, trail = m2.groups()
+            # closing parentheses the span opened belong to it, not to the prose: cos(4*pi*d*)
+            while trail.startswith(")") and span.count("(") > span.count(")"):
+                span, trail = span + ")", trail[1:]
+            while lead.endswith("(") and lead.count("(") and span.count(")") > span.count("("):
+                span, lead = "(" + span, lead[:-1]
             out.append(f"{lead}${_to_tex(span)}${trail}")
         else:
             out.append(tok.replace("*", r"\*").replace("_", r"\_"))
@@ -199,7 +205,20 @@ def plain(text: str) -> str:
     no ``gamma``, no ``1e-03``): Greek names, products, powers, functions and e-notation become inline math,
     package names become code."""
     parts = text.split("$")
-    return "".join(f"${p}$" if i % 2 else _prose_part(p) for i, p in enumerate(parts))
+    return "".join(_inline_or_display(p) if i % 2 else _prose_part(p) for i, p in enumerate(parts))
+
+
+LONG_INLINE = 60   # visible characters of an inline formula beyond which it is set on its own line
+
+
+def _inline_or_display(tex: str) -> str:
+    """``$tex$``, or a display formula when it is too long for a line (MathJax does not break
+    inline math, so a long ``$...$`` would run out of the column)."""
+    visible = re.sub(r"\\[A-Za-z]+", "x", tex)          # a command prints about one glyph
+    visible = re.sub(r"[{}^_\s]", "", visible)
+    if len(visible) > LONG_INLINE and "|" not in tex:
+        return f"\n\n$${tex}$$\n\n"
+    return f"${tex}$"
 
 
 def errata_link(check, text=None) -> str:
@@ -328,7 +347,8 @@ def gallery(root: Path = ROOT) -> str:
         cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:link-alt: figure {label}\n:img-top: figures/thumbs/{label}.png\n"
                      f":img-alt: thumbnail of figure {label}\n:class-body: gallery-caption\n\n"
                      f"{{numref}}`{label}`\n:::")
-    return "::::{grid} 2 3 4 4\n:gutter: 2\n\n" + "\n\n".join(cards) + "\n::::\n"
+    # the gallery is a web page's table of figures; the PDF has its numbered figures and no thumbnails
+    return ("`````{only} html\n::::{grid} 2 3 4 4\n:gutter: 2\n\n" + "\n\n".join(cards) + "\n::::\n`````\n")
 
 
 def report_figure_table(checks, root: Path = ROOT) -> str:
@@ -337,7 +357,8 @@ def report_figure_table(checks, root: Path = ROOT) -> str:
     by = {c.key: c for c in checks}
     lines = ["| figure | what it shows | rebuilt in | status | decided by |", "|---|---|---|---|---|"]
     for r in figure_rows(checks, root):
-        name = f"paper Fig. {r['number']} (`{r['label']}`)" if r["paper"] else f"`{r['label']}`"
+        # a link to the figure in the book (its number for the book's own figures): no long code label
+        name = f"{{ref}}`paper Fig. {r['number']} <{r['label']}>`" if r["paper"] else f"{{numref}}`{r['label']}`"
         links = ", ".join(errata_link(by[k]) if "errata" in chapters else f"`{k}`" for k in r["checks"]) or "—"
         title = plain(r["title"]).replace("|", chr(92) + "|")
         lines.append(f"| {name} | {title} | {_chapter_links(r['chapters'], root)} | {r['status']} | {links} |")
@@ -370,7 +391,7 @@ def prose_math(tex: str) -> str:
         chunk = re.sub(r"^(?:\\[ ,;:!]|\\q?quad\b|\s)+|(?:\\[ ,;:!]|\\q?quad\b|\s)+$", "", "".join(math))
         math.clear()
         if chunk:
-            out.append(f"${chunk}$")
+            out.append(_inline_or_display(chunk))
 
     while i < len(tex):
         if depth == 0 and tex.startswith("\\text{", i):

@@ -62,6 +62,13 @@ _EXPORTS = {
     "chain_run": "passive",
     "chain_runs": "passive",
     "wave_transfer": "passive",
+    "robustness": None,
+    "delayed_stability": "robustness",
+    "delay_map": "robustness",
+    "delayed_runs": "robustness",
+    "FlappingNoise": "robustness",
+    "noise_outcomes": "robustness",
+    "wilson_interval": "robustness",
 }
 
 __all__ = sorted(_EXPORTS)

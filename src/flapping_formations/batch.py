@@ -343,7 +343,7 @@ def _dense_eval(F, y_old, th):
 def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, U0=None, chi=1.0,
                    d_break=None, n_members: int | None = None, t_eval=None, rtol: float = 1e-10,
                    atol: float = 1e-12, collision_gap: float = 1e-9,
-                   step_fraction: float = 0.5) -> BatchResult:
+                   step_fraction: float = 0.5, noise=None) -> BatchResult:
     r"""Integrate B independent runs of one formation together (see the module docstring).
 
     Parameters
@@ -372,6 +372,12 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
         DOP853 tolerances per member, rtol in [1e-13, 1e-3], atol in [1e-16, 1e-2].
     collision_gap : float
         For n >= 3 a collision is declared once the gap is below this value (see the module docstring).
+    noise : optional
+        A perturbation added to the followers' flapping, member by member: an object with
+        ``noise(times, members, followers)`` returning the perturbation of follower
+        ``followers[j]`` (0 = flyer 2) of member ``members[i]`` at ``times[i, j]``, shape (A, k)
+        (:class:`flapping_formations.robustness.FlappingNoise`).  It is felt both in the
+        follower's own flapping and, at the earlier time, in the wake it leaves behind.
 
     Returns
     -------
@@ -403,6 +409,14 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
                              f"shapes {shapes}")
         B = nb
     B = 1 if B is None else B
+    if noise is not None:
+        if not callable(noise):
+            raise ValueError(f"noise must be callable as noise(times, members, followers) (e.g. a FlappingNoise); "
+                             f"got {type(noise).__name__}")
+        nb, nf = getattr(noise, "n_members", B), getattr(noise, "n_followers", M)
+        if nb != B or nf < M:
+            raise ValueError(f"noise has {nb} members and {nf} followers; this batch needs {B} members and "
+                             f"{M} followers (n_flyers - 1)")
     g0 = _members("gaps", gaps, B, M, 1.0)
     u0 = _members("U0", U0, B, M, leader.U0)
     chi_b = _per_member("chi", chi, B)
@@ -454,6 +468,11 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
             Uup[fut] = hist.value(mem[bi], ci - 1, S[fut])
         Vn = flap.V_self(t, M)
         Vup = flap.V_up(S)
+        if noise is not None:
+            Vn = Vn + noise(np.broadcast_to(t[:, None], (A, M)), mem, np.arange(M))
+            if M > 1:
+                Vup = Vup.copy()
+                Vup[:, 1:] += noise(S[:, 1:], mem, np.arange(M - 1))
         dU = mdl.follower_rhs(gam[None, :], U, Vn, Vup, t[:, None] - S, kernel(mem))
         return np.stack([U, dU, U / Uup], axis=1)
 

@@ -1,0 +1,131 @@
+"""Response delay, actuator lag and noise (flapping_formations.robustness)."""
+
+import numpy as np
+import pytest
+
+import flapping_formations as ff
+from flapping_formations import floquet, robustness as rb
+
+
+@pytest.fixture(scope="module")
+def leader():
+    return ff.solve_leader(1.0)
+
+
+@pytest.mark.parametrize("d, sigma", [(0.3, -1), (0.7, -1)])
+def test_no_delay_is_the_paper_block(leader, d, sigma):
+    ref = ff.two_flyer_stability(leader, d, 1.0, sigma)
+    r = rb.delayed_stability(leader, d, 1.0, sigma, n_steps=400)
+    assert r.size == 2
+    assert np.max(np.abs(np.sort_complex(r.multipliers[:2]) - np.sort_complex(ref.multipliers))) < 1e-8 * max(
+        1.0, ref.max_abs)
+
+
+@pytest.mark.parametrize("d, sigma", [(0.3, 1)])
+def test_small_delay_and_lag_approach_the_paper(leader, d, sigma):
+    ref = ff.two_flyer_stability(leader, d, 1.0, sigma).max_abs
+    # the change is first order in tau (tau_a): halving it halves the change
+    e_tau = [abs(rb.delayed_stability(leader, d, 1.0, sigma, tau=t).max_abs - ref) for t in (4e-3, 2e-3)]
+    e_lag = [abs(rb.delayed_stability(leader, d, 1.0, sigma, tau_a=t).max_abs - ref) for t in (4e-3, 2e-3)]
+    for e in (e_tau, e_lag):
+        assert 0 < e[1] < e[0] < 0.05
+        assert 1.6 < e[0] / e[1] < 2.4
+
+
+def test_discretisation_converges_at_fourth_order(leader):
+    ref = rb.delayed_stability(leader, 0.3, 1.0, 1, tau=0.05, n_steps=1600).multipliers[0]
+    ns = np.array([100, 200, 400])
+    err = [abs(rb.delayed_stability(leader, 0.3, 1.0, 1, tau=0.05, n_steps=int(n)).multipliers[0] - ref) for n in ns]
+    slope = np.polyfit(np.log(ns), np.log(err), 1)[0]
+    assert -4.5 < slope < -3.5
+    assert err[-1] < 1e-9
+
+
+@pytest.mark.parametrize("d, sigma, tau, tau_a, eps", [(0.3, 1, 0.25, 0.0, 1e-9), (0.7, -1, 0.1, 0.05, 1e-6)])
+def test_nonlinear_growth_matches_leading_multiplier(leader, d, sigma, tau, tau_a, eps):
+    lin = rb.delayed_stability(leader, d, 1.0, sigma, tau=tau, tau_a=tau_a, n_steps=100)
+    runs = rb.delayed_runs(leader, d, 1.0, sigma, [eps], 8, tau=tau, tau_a=tau_a, n_steps=100)
+    assert np.all(np.abs(runs.growth - np.log(lin.max_abs)) < 5e-3)
+    assert (runs.growth[0] < 0) == lin.stable
+
+
+def test_delay_map_at_zero_delay_is_the_floquet_map(leader):
+    d, chi = np.array([0.2, 0.45, 0.7, 0.9]), np.array([0.5, 2.0])
+    m = rb.delay_map(leader, d, chi, [0.0, 0.1, 0.2], n_steps=200)
+    ref = ff.floquet_map(leader, d, chi, n_steps=200)
+    assert np.allclose(m.max_abs[:, 0], ref.max_abs, rtol=1e-9, atol=0)
+    # the largest delay: where a sign is stable at tau = 0 it is positive, and the sign attaining it
+    # is still stable just below it
+    stable0 = np.any(ref.max_abs < 1, axis=0)
+    assert np.all((m.tau_max > 0) == stable0)
+    assert np.all(m.tau_max <= 0.2)
+
+
+def test_noise_process_statistics():
+    n = rb.FlappingNoise(0.3, np.arange(400), 1, 40.0, correlation_time=0.5, spacing=0.125)
+    knots = np.arange(1, 300) * 0.125
+    x = n(np.broadcast_to(knots, (400, knots.size)), np.arange(400), np.zeros(knots.size, dtype=int))
+    assert abs(np.std(x) / 0.3 - 1) < 0.05
+    # spline of an AR(1) sequence: the correlation of knot values one knot apart (independent sum)
+    rho = np.exp(-0.125 / 0.5)
+    w = np.array([1, 4, 1]) / 6
+    cov = lambda lag: sum(w[i] * w[k] * rho ** abs(i - k + lag) for i in range(3) for k in range(3))  # noqa: E731
+    r1 = np.mean(x[:, 1:] * x[:, :-1]) / np.mean(x * x)
+    assert abs(r1 - cov(1) / cov(0)) < 0.03
+    assert np.all(n(np.full((3, 1), -1.0), np.arange(3), np.array([0])) == 0)
+
+
+def test_wilson_interval_closed_forms():
+    z = 1.96
+    lo, hi = rb.wilson_interval(0, 10)
+    assert lo == 0 and abs(hi - z * z / (10 + z * z)) < 1e-12
+    lo, hi = rb.wilson_interval(10, 10)
+    assert hi == 1 and abs(lo - 10 / (10 + z * z)) < 1e-12
+    lo, hi = rb.wilson_interval(50, 100)
+    assert abs((lo + hi) / 2 - 0.5) < 1e-12
+
+
+def test_ensembles_are_reproducible(tmp_path):
+    kw = dict(n_members=4, t_end=3.0, rtol=1e-6, cache_dir=None)
+    a = rb.noise_outcomes("passive", [0.3], seed=3, **kw)
+    b = rb.noise_outcomes("passive", [0.3], seed=3, **kw)
+    c = rb.noise_outcomes("passive", [0.3], seed=4, **kw)
+    assert np.array_equal(a.event_time, b.event_time) and np.array_equal(a.final_error, b.final_error)
+    assert not np.allclose(a.final_error, c.final_error, rtol=1e-3, atol=0)
+    assert np.all((a.ci_loss[:, 0] <= a.p_loss) & (a.p_loss <= a.ci_loss[:, 1]))
+    # the cache returns the same numbers
+    d1 = rb.noise_outcomes("passive", [0.3], seed=3, **{**kw, "cache_dir": tmp_path})
+    d2 = rb.noise_outcomes("passive", [0.3], seed=3, **{**kw, "cache_dir": tmp_path})
+    assert d2.from_cache and not d1.from_cache and np.array_equal(d2.final_error, a.final_error)
+
+
+def test_zero_noise_is_no_noise(leader):
+    from flapping_formations.batch import simulate_batch
+    kw = dict(gaps=[0.2, 0.19], chi=1.0, n_members=2, t_eval=np.linspace(0, 1, 5), rtol=1e-6)
+    a = simulate_batch(leader, leader.flapping, 3, 1.0, **kw)
+    b = simulate_batch(leader, leader.flapping, 3, 1.0, noise=rb.FlappingNoise(0.0, [1, 2], 2, 1.0), **kw)
+    c = simulate_batch(leader, leader.flapping, 3, 1.0, noise=rb.FlappingNoise(0.05, [1, 2], 2, 1.0), **kw)
+    assert np.array_equal(a.gaps, b.gaps)
+    assert np.all(np.isfinite(c.gaps)) and not np.allclose(a.gaps[:, :, -1], c.gaps[:, :, -1], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau=-0.1), "tau must be 0 or lie in"),
+    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau=1e-5), "tau must be 0 or lie in"),
+    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau_a=50.0), "tau_a must be 0 or lie in"),
+    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau=0.01, n_steps=50), "n_steps must be >= 1/tau"),
+    (lambda L: rb.delayed_stability(L, -0.3, 1.0, 1), "d must be"),
+    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 0), "sigma"),
+    (lambda L: rb.delay_map(L, [0.3], [1.0], [0.1, 0.2]), "tau_values must be increasing, start at 0"),
+    (lambda L: rb.delayed_runs(L, 0.3, 1.0, 1, 0.2, 8), "epsilon must be nonzero"),
+    (lambda L: rb.noise_outcomes("sideways", [0.1], d=0.3), "kind must be one of"),
+    (lambda L: rb.noise_outcomes("in-phase", [-0.1], d=0.3), "eta_values must be"),
+    (lambda L: rb.noise_outcomes("passive", [0.1], d=0.3), "d must be None"),
+    (lambda L: rb.FlappingNoise(0.1, [1], 1, 10.0, correlation_time=0.0), "correlation_time must lie in"),
+    (lambda L: rb.wilson_interval(3, 2), "successes must lie in"),
+    (lambda L: __import__("flapping_formations.batch").batch.simulate_batch(
+        L, L.flapping, 2, 1.0, n_members=3, noise=rb.FlappingNoise(0.1, [1, 2], 1, 1.0)), "noise has 2 members"),
+])
+def test_bad_input(leader, call, match):
+    with pytest.raises(ValueError, match=match):
+        call(leader)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Plot", "perturbed_gaps"]
+__all__ = ["Plot", "perturbed_gaps", "delay_regions", "noise_curves"]
 
 PAGE_WIDTH_IN = 10.0   # widest figure legible at the column width (see the module docstring)
 
@@ -90,4 +90,106 @@ def perturbed_gaps(runs: dict, *, ncols: int = 3) -> Plot:
                Line2D([], [], color=red, label=r"$\sigma_2=-1$, $\epsilon>0$"),
                Line2D([], [], color=red, ls="--", label=r"$\sigma_2=-1$, $\epsilon<0$")]
     fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=10)
+    return Plot(fig, data)
+
+
+def delay_regions(dmap, tau_indices) -> Plot:
+    """Stable signs on the (d, chi) grid of a :class:`~flapping_formations.robustness.DelayMap` at a few delays, and the largest delay.
+
+    Parameters
+    ----------
+    dmap : DelayMap
+    tau_indices : sequence of int
+        Indices into ``dmap.tau`` of the delays drawn (one panel each, 1 to 3 of them).
+
+    Returns
+    -------
+    Plot
+        Panels: blue where only :math:`\\sigma=+1` is stable, red only :math:`-1`, purple both, white
+        neither; last panel ``tau_max`` (hatched where censored: stable up to the largest delay scanned).
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    from .figures import COLORS
+
+    idx = [int(i) for i in tau_indices]
+    if not 1 <= len(idx) <= 3 or any(not 0 <= i < dmap.tau.size for i in idx):
+        raise ValueError(f"tau_indices must hold 1 to 3 indices in [0, {dmap.tau.size - 1}]; got {tau_indices!r}")
+    n = len(idx) + 1
+    fig, axes = plt.subplots(1, n, figsize=(PAGE_WIDTH_IN * 0.98, 3.4), sharey=True, layout="constrained")
+    cmap = ListedColormap(["white", COLORS["in"], COLORS["out"], "#8e5bb5"])
+    D, C = np.meshgrid(dmap.d, dmap.chi, indexing="ij")
+    data = {"d": D.ravel(), "chi": C.ravel()}
+    for ax, i in zip(axes, idx):
+        plus, minus = dmap.stable(1, i), dmap.stable(-1, i)
+        code = np.where(plus & minus, 3, np.where(plus, 1, np.where(minus, 2, 0)))
+        ax.pcolormesh(dmap.d, dmap.chi, code.T, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest")
+        ax.set_title(f"$\\tau={dmap.tau[i]:g}$", fontsize=11)
+        ax.set_xlabel("$d$")
+        data[f"stable_plus_tau{dmap.tau[i]:g}"] = plus.ravel()
+        data[f"stable_minus_tau{dmap.tau[i]:g}"] = minus.ravel()
+    ax = axes[-1]
+    pm = ax.pcolormesh(dmap.d, dmap.chi, dmap.tau_max.T, cmap="viridis", shading="nearest", vmin=0,
+                       vmax=float(dmap.tau[-1]))
+    if np.any(dmap.censored):
+        ax.contourf(dmap.d, dmap.chi, dmap.censored.T.astype(float), levels=[0.5, 1.5], colors="none",
+                    hatches=["///"])
+    ax.set_title(r"largest delay $\tau_{\max}$", fontsize=11)
+    ax.set_xlabel("$d$")
+    fig.colorbar(pm, ax=ax, shrink=0.9)
+    data["tau_max"] = dmap.tau_max.ravel()
+    data["best_sign"] = dmap.best_sign.ravel()
+    for a in axes:
+        a.set_yscale("log")
+    axes[0].set_ylabel(r"$\chi$")
+    from matplotlib.patches import Patch
+    fig.legend(handles=[Patch(color=COLORS["in"], label=r"$\sigma_2=+1$ stable"),
+                        Patch(color=COLORS["out"], label=r"$\sigma_2=-1$ stable"),
+                        Patch(color="#8e5bb5", label="both"), Patch(facecolor="white", edgecolor="0.5", label="neither")],
+               loc="outside lower center", ncol=4, fontsize=10)
+    return Plot(fig, data)
+
+
+def noise_curves(outcomes) -> Plot:
+    """Probability of losing the formation within the horizon against the noise level, with 95 % Wilson intervals.
+
+    Parameters
+    ----------
+    outcomes : sequence of :class:`~flapping_formations.robustness.NoiseOutcomes`
+
+    Returns
+    -------
+    Plot
+        Left: collision or break-up; right: the two separately (collision filled, break-up open).
+    """
+    import matplotlib.pyplot as plt
+
+    from .figures import COLORS
+
+    outcomes = list(outcomes)
+    if not outcomes:
+        raise ValueError("outcomes must hold at least one NoiseOutcomes; got none")
+    colors = {"in-phase": COLORS["in"], "out-of-phase": COLORS["out"], "passive": "0.25"}
+    fig, axes = plt.subplots(1, 2, figsize=(PAGE_WIDTH_IN * 0.95, 3.6), sharey=True, layout="constrained")
+    data = {}
+    for o in outcomes:
+        c = colors.get(o.kind, "0.5")
+        lab = f"{o.kind}, $N={o.n_flyers}$, $d={o.d:.3g}$"
+        err = np.abs(o.ci_loss - o.p_loss[:, None]).T
+        axes[0].errorbar(o.eta, o.p_loss, yerr=err, color=c, marker="o", ms=4, capsize=3, lw=1.4, label=lab)
+        for p, ci, mk, fill in ((o.p_collision, o.ci_collision, "o", c), (o.p_breakup, o.ci_breakup, "s", "white")):
+            axes[1].errorbar(o.eta, p, yerr=np.abs(ci - p[:, None]).T, color=c, marker=mk, mfc=fill, ms=5,
+                             capsize=3, lw=1.0, ls="-" if mk == "o" else ":")
+        key = f"{o.kind}_N{o.n_flyers}"
+        data.update({f"{key}_eta": o.eta, f"{key}_p_loss": o.p_loss, f"{key}_ci_lo": o.ci_loss[:, 0],
+                     f"{key}_ci_hi": o.ci_loss[:, 1], f"{key}_p_collision": o.p_collision,
+                     f"{key}_p_breakup": o.p_breakup})
+    axes[0].set_ylabel("probability within the horizon")
+    axes[0].set_title("collision or break-up", fontsize=11)
+    axes[1].set_title("collision (filled, solid) / break-up (open, dotted)", fontsize=11)
+    for a in axes:
+        a.set_xlabel(r"noise level $\eta$")
+        a.set_ylim(-0.03, 1.03)
+    axes[0].legend(fontsize=9.5, loc="upper left")
     return Plot(fig, data)

@@ -424,13 +424,18 @@ def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_
     tau_a = _delay("tau_a", tau_a, TAU_A_RANGE)
     n = _n_steps(leader, float(tau[1]), n_steps, tau_a)
     sig = np.array([1, -1])
-    mx = np.empty((2, tau.size, d.size, chi.size))
-    for i, t in enumerate(progress(tau, label)):
-        M = _monodromy_operators(leader, d[None, :, None], chi[None, None, :], sig[:, None, None], float(t),
-                                 tau_a, n)
-        mx[:, i] = np.max(np.abs(np.linalg.eigvals(M)), axis=-1)
-    if not np.all(np.isfinite(mx)):
-        raise RuntimeError("delay_map: a multiplier is not finite; pass a larger n_steps")
+
+    def compute():
+        mx = np.empty((2, tau.size, d.size, chi.size))
+        for i, t in enumerate(progress(tau, label)):
+            M = _monodromy_operators(leader, d[None, :, None], chi[None, None, :], sig[:, None, None], float(t),
+                                     tau_a, n)
+            mx[:, i] = np.max(np.abs(np.linalg.eigvals(M)), axis=-1)
+        if not np.all(np.isfinite(mx)):
+            raise RuntimeError("delay_map: a multiplier is not finite; pass a larger n_steps")
+        return mx
+
+    mx = _cached_array("delay_map", compute, leader, d, chi, tau, tau_a, n)
     tm = np.empty((2, d.size, chi.size))
     cs = np.empty((2, d.size, chi.size), dtype=bool)
     for j in range(2):
@@ -443,6 +448,32 @@ def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_
         a.setflags(write=False)
     return DelayMap(d=d, chi=chi, tau=tau, tau_a=tau_a, max_abs=mx, tau_max=tau_max, censored=cens,
                     best_sign=best_sign, n_steps=n)
+
+
+def _cached_array(name, compute, leader, *inputs):
+    """``compute()`` (an array), stored in the package's content-addressed cache when it is on.
+
+    The key hashes the package's source, the NumPy version, the leader (its model, flapping
+    and sampled orbit) and ``inputs``.
+    """
+    import io
+    from pathlib import Path
+
+    from . import _cache
+    if _cache.folder() is None:
+        return compute()
+    files = sorted(Path(__file__).resolve().parent.glob("*.py"))
+    orbit = leader.U(np.linspace(0.0, 1.0, 65)).tobytes().hex()
+    k = _cache.key(f"robustness.{name}", files, np.__version__, repr(leader.model), repr(leader.flapping), orbit,
+                   *[np.asarray(a, dtype=float).tobytes().hex() for a in inputs])
+
+    def encode(a):
+        buf = io.BytesIO()
+        np.save(buf, a, allow_pickle=False)
+        return buf.getvalue()
+
+    return _cache.cached(f"robustness-{name}", k, compute, encode,
+                         lambda b: np.load(io.BytesIO(b), allow_pickle=False))
 
 
 # --------------------------------------------------------------------------------------------

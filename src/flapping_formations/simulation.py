@@ -339,6 +339,10 @@ class SimulationResult:
 
 
 # -- validation -----------------------------------------------------------------------
+MAX_FLYER_PERIODS = 2e5   # simulate's work bound: t_end * n_flyers
+MIN_GAP = 1e-6            # smallest initial gap simulate accepts
+
+
 def _per_flyer(name, value, n, default, what):
     if value is None:
         value = default
@@ -502,7 +506,7 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
         Time scale :math:`\chi>0` of the wake kernel; default the ``chi`` of a
         ``SeparationFlapping`` (a different value raises), else 1.
     rtol, atol : float
-        Tolerances of the DOP853 integrator, rtol in [1e-13, 1e-3], atol in [1e-16, 1e-2].
+        Tolerances of the DOP853 integrator, :math:`\mathrm{rtol}\in[10^{-13},10^{-3}]`, :math:`\mathrm{atol}\in[10^{-16},10^{-2}]`.
     d_break : float, optional
         Break-up gap: stop with ``Outcome.SEPARATION`` when a gap grows to this value (a flyer
         left behind); must exceed every initial gap.
@@ -534,6 +538,10 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
     if t_end is None:
         raise ValueError("t_end is required: the final time, a positive number of periods")
     t_end = positive("t_end", t_end)
+    if t_end * N > MAX_FLYER_PERIODS:
+        raise ValueError(f"t_end * n_flyers must be <= {MAX_FLYER_PERIODS:g} flyer-periods (the run keeps a dense "
+                         f"solution of every flyer, whose work and memory grow with it); got t_end = {t_end:g} "
+                         f"with n_flyers = {N}. For long ensembles of short runs use simulate_batch")
     if formulation is None:
         formulation = "delay" if geo.closed else "iterative"
     if formulation not in FORMULATIONS:
@@ -553,6 +561,9 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
     n_gaps = geo.n_gaps(N)
     n_fol = geo.followers(N).size
     g0 = _per_flyer("gaps", 1.0 if gaps is None else gaps, n_gaps, 1.0, "n_flyers" if geo.closed else "n_flyers - 1")
+    if np.min(g0) < MIN_GAP:
+        raise ValueError(f"gaps must be >= {MIN_GAP:g} (a smaller gap is a collision at the model's resolution: the "
+                         f"wake read is younger than the integrator's smallest step); got min {np.min(g0):g}")
     u0 = _per_flyer("U0", U0, n_fol, leader.U0, "n_flyers" if geo.closed else "n_flyers - 1")
     if d_break is not None:
         d_break = positive("d_break", d_break)
@@ -731,7 +742,7 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
 
     The reference is the exact gap ``target_gap`` when given (separation-preserving
     flapping); otherwise each formulation is measured against the *other* one run at
-    ``min(rtols) / 10`` (at least 1e-13), an independent route.  Each run is repeated
+    ``min(rtols) / 10`` (at least :math:`10^{-13}`), an independent route.  Each run is repeated
     ``repeat`` times and the shortest wall time kept (the machine may be shared).
     """
     repeat = positive_int("repeat", repeat, minimum=1)

@@ -94,7 +94,7 @@ def perturbed_gaps(runs: dict, *, ncols: int = 3) -> Plot:
 
 
 def delay_regions(dmap, tau_indices) -> Plot:
-    """Stable signs on the (d, chi) grid of a :class:`~flapping_formations.robustness.DelayMap` at a few delays, and the largest delay.
+    """Stable signs on the :math:`(d,\\chi)` grid of a :class:`~flapping_formations.robustness.DelayMap` at a few delays, and the largest delay.
 
     Parameters
     ----------

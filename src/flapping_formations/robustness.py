@@ -337,7 +337,7 @@ def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_st
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True, repr=False)
 class DelayMap:
-    r"""Stability of both signs on a (d, chi) grid for several delays, and the largest tolerable delay.
+    r"""Stability of both signs on a :math:`(d,\chi)` grid for several delays, and the largest tolerable delay.
 
     Attributes
     ----------
@@ -347,9 +347,9 @@ class DelayMap:
     max_abs : ndarray, shape (2, n_tau, n_d, n_chi)
         :math:`\max|\mu|` for :math:`\sigma=+1` (row 0) and :math:`-1` (row 1).
     tau_max : ndarray, shape (n_d, n_chi)
-        Largest delay up to which some sign stays stable: for each sign stable at tau = 0, the
+        Largest delay up to which some sign stays stable: for each sign stable at :math:`\tau=0`, the
         first delay at which it loses stability (:math:`\log\max|\mu|` interpolated linearly
-        between grid delays), maximised over the signs; 0 where no sign is stable at tau = 0.
+        between grid delays), maximised over the signs; 0 where no sign is stable at :math:`\tau=0`.
     censored : ndarray of bool, shape (n_d, n_chi)
         A sign stays stable up to the largest delay scanned (``tau_max`` is then ``tau[-1]``, a
         lower bound).
@@ -399,10 +399,10 @@ def _first_loss(tau, mx):
 
 def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_steps: int | None = None,
               label: str = "delay map") -> DelayMap:
-    r"""Stability of :math:`\sigma=\pm1` with delay on a (d, chi) grid, and the largest delay with a stable sign.
+    r"""Stability of :math:`\sigma=\pm1` with delay on a :math:`(d,\chi)` grid, and the largest delay with a stable sign.
 
     ``tau_values`` must be increasing, start at 0 and lie in ``TAU_RANGE`` otherwise; all
-    (sign, d, chi) points of one delay are integrated together.  Progress is shown per delay.
+    points :math:`(\sigma,d,\chi)` of one delay are integrated together.  Progress is shown per delay.
 
     Returns
     -------
@@ -489,7 +489,7 @@ class DelayedRuns:
         Grid times (every step).
     gap : ndarray, shape (n_runs, n_t)
         :math:`X_1(t)-X_2(t)`; NaN after the period at which a deviation from the unperturbed run
-        (integrated alongside by the same scheme) first exceeded 1e-3 (the runs stop there).
+        (integrated alongside by the same scheme) first exceeded :math:`10^{-3}` (the runs stop there).
     epsilon : ndarray, shape (n_runs,)
         Initial gap errors.
     d, chi, tau, tau_a : float
@@ -521,6 +521,8 @@ def growth_rate(t, deviation, *, skip: float = 0.5) -> np.ndarray:
     obeys :math:`x_{j+2}=a\,x_{j+1}+b\,x_j` (the same a, b at every phase); a, b are fitted by least
     squares over the periods after the first ``skip`` fraction, and the result is
     :math:`\log\max|z|` over the roots of :math:`z^2=az+b` (a complex pair or two real multipliers).
+    When one real multiplier dominates (:math:`x_{j+1}=\mu x_j` fits to :math:`10^{-4}`) that order-1 fit
+    is used instead.
     ``t`` are uniform grid times with an integer number of samples per period.
     """
     t = np.asarray(t, dtype=float)
@@ -559,7 +561,7 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
 
     with :math:`B(t,s)=V_2(t)-V_1(s)K(t-s)` and the compensated :math:`V_2` of the module
     docstring (:math:`b=B` when :math:`\tau_a=0`).  ``epsilon`` is a float or array (one run each),
-    0 < abs(epsilon) < d/2.
+    :math:`0<|\epsilon|<d/2`.
     """
     check_leader(leader)
     d, chi = positive("d", d), positive("chi", chi)
@@ -671,7 +673,7 @@ class FlappingNoise:
     correlation_time : float
         :math:`\tau_c` in [0.01, 100] periods.
     spacing : float
-        :math:`\Delta` in [1e-3, 1] periods.
+        :math:`\Delta` in :math:`[10^{-3},1]` periods.
     """
 
     def __init__(self, eta, seeds, n_followers: int, t_end, *, correlation_time=0.5, spacing=1 / 16):
@@ -774,7 +776,7 @@ def ensemble_point(eta, seed, *, kind, gamma, chi, d, n_flyers, t_end, correlati
     ``eta`` and ``seed`` are arrays over the chunk's members; all are integrated together by
     :func:`~flapping_formations.batch.simulate_batch` with :class:`FlappingNoise`.  Returns the
     members' outcome codes (``batch.OUTCOMES``), event times (``t_end`` if none) and mean final gap
-    error abs(gap/d0 - 1) (over the followers; 1 for a run that ended).
+    error :math:`|d_n(t_{end})/d_n(0)-1|` (over the followers; 1 for a run that ended).
     """
     from .batch import simulate_batch
     L, flap, g0, u0, d_break = _formation(kind, float(gamma), float(chi), float(d), int(n_flyers))
@@ -870,7 +872,7 @@ def noise_outcomes(kind, eta_values, *, gamma=1.0, chi=1.0, d=None, n_flyers: in
     seed : int
     correlation_time : float
     rtol : float
-        Tolerance of the batched integrator, in [1e-12, 1e-4].
+        Tolerance of the batched integrator, in :math:`[10^{-12},10^{-4}]`.
     cache_dir : path, optional
         Where the sweep is cached; default the package's cache folder (``sweeps/``) when it is on.
     workers : int

@@ -25,6 +25,7 @@ parts:
       - file: drag-law
       - file: unequal-flyers
       - file: passive-chains
+      - file: robustness
   - caption: Numerical methods
     numbered: true
     chapters:

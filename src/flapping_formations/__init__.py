@@ -67,7 +67,14 @@ _EXPORTS = {
     "fleet_flapping": "fleets",
     "fleet_ensemble": "fleets",
     "FleetEnsemble": "fleets",
-    "wilson_interval": "fleets",
+    "robustness": None,
+    "delayed_stability": "robustness",
+    "delay_map": "robustness",
+    "delayed_runs": "robustness",
+    "FlappingNoise": "robustness",
+    "noise_outcomes": "robustness",
+    "stats": None,
+    "wilson_interval": "stats",
 }
 
 __all__ = sorted(_EXPORTS)

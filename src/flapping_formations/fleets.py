@@ -46,13 +46,13 @@ spread :math:`\sigma` (``"lognormal"``: :math:`\gamma_n=\bar\gamma e^{\sigma z_n
 :math:`\bar\gamma(1+\sqrt3\sigma u_n)`, :math:`z_n` standard normal, :math:`u_n` uniform on
 [-1, 1]) through :func:`flapping_formations.sweep.sweep` (members seeded by ``SeedSequence``,
 cached by content) and reports the fraction of chains that stay cohesive with Wilson intervals
-(:func:`wilson_interval`) and the growth of the peak gap deviation down the chain.
+(:func:`~flapping_formations.stats.wilson_interval`) and the growth of the peak gap deviation down the chain.
 
 Names
 -----
 ``FleetFlapping``, ``fleet_flapping(leader, d, chi, n_flyers=None, signs='in-phase')``,
 ``gamma_bound(leader)``, ``draw(distribution, sigma, n, rng)``, ``fleet_runs(lattice, values, t_end, vary=...)``,
-``fleet_ensemble(...)`` -> ``FleetEnsemble``, ``wilson_interval(k, n, z=1.96)``, ``DISTRIBUTIONS``, ``VARY``.
+``fleet_ensemble(...)`` -> ``FleetEnsemble``, ``DISTRIBUTIONS``, ``VARY``; the intervals come from :func:`~flapping_formations.stats.wilson_interval`.
 """
 
 from __future__ import annotations
@@ -68,9 +68,10 @@ from .model import GAMMA_RANGE
 from .separation import SeparationFlapping
 from .signs import parse_signs
 from .solo import Leader
+from .stats import wilson_interval
 
 __all__ = ["FleetFlapping", "fleet_flapping", "gamma_bound", "draw", "fleet_runs", "FleetEnsemble",
-           "fleet_ensemble", "wilson_interval", "DISTRIBUTIONS", "VARY"]
+           "fleet_ensemble", "DISTRIBUTIONS", "VARY"]
 
 DISTRIBUTIONS = ("lognormal", "uniform")
 VARY = ("gamma", "amplitude")
@@ -329,20 +330,6 @@ def _ensemble_chunk(sigma, seed, *, gamma_mean, chi, n_flyers, t_end, steps, dis
             "collision": np.array([r.event is not None and r.event[2] == "collision" for r in runs]),
             "event_time": np.array([np.nan if r.event is None else r.event[0] for r in runs]),
             "peak": np.array([r.peak for r in runs])}
-
-
-def wilson_interval(k, n, z: float = 1.96):
-    r"""Wilson score interval of a binomial proportion :math:`k/n` (arrays broadcast): ``(low, high)``."""
-    k, n = np.asarray(k, dtype=float), np.asarray(n, dtype=float)
-    if np.any(n < 1) or np.any(k < 0) or np.any(k > n):
-        raise ValueError(f"need 0 <= k <= n and n >= 1; got k = {k!r}, n = {n!r}")
-    z = positive("z", z)
-    p = k / n
-    den = 1 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    # the interval contains k/n exactly; keep it so where round-off puts an end a few ulps inside
-    return np.clip(np.minimum(mid - half, p), 0, 1), np.clip(np.maximum(mid + half, p), 0, 1)
 
 
 @dataclass(frozen=True, repr=False)

@@ -62,6 +62,12 @@ _EXPORTS = {
     "chain_run": "passive",
     "chain_runs": "passive",
     "wave_transfer": "passive",
+    "tradeoff": None,
+    "chain_tradeoff": "tradeoff",
+    "chain_tradeoffs": "tradeoff",
+    "ChainTradeoff": "tradeoff",
+    "pareto_front": "tradeoff",
+    "margin_cap": "tradeoff",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -132,17 +132,35 @@ class SeparationFlapping:
 
         return np.stack([rec(n, t) for n in range(1, self.n_flyers + 1)])
 
+    def wake_terms(self, t, *, derivative: bool = True):
+        r"""The sign-free terms of the explicit sum and their time derivatives, each shape (n_flyers,) + t.shape.
+
+        Row j is :math:`W_j(t)=V_1(t_{j+1})e^{-(t-t_{j+1})/\chi}` (j = 0..n_flyers-1), so that
+        :math:`V_n=\sum_{j<n}\sigma_{n-j}W_j` for *every* sign sequence: the terms depend on the
+        leader, ``d`` and ``chi`` only (this object's ``signs`` are not used).  The derivative uses
+        :math:`\mathrm{d}t_{j+1}/\mathrm{d}t=U_1(t)/U_1(t_{j+1})`.
+
+        Returns
+        -------
+        W, dW : ndarray, shape (n_flyers,) + t.shape
+            ``dW`` is None with ``derivative=False``.
+        """
+        t = np.asarray(t, dtype=float)
+        W, T = self._wake_terms(t)
+        if not derivative:
+            return W, None
+        f = self.leader.flapping
+        ratio = self.leader.U(t)[None] / self.leader.U(T)
+        K, dK = self.kernel.with_derivative(t[None] - T)     # d/dt of V1(T) K(t - T), dT/dt = ratio
+        dW = f.derivative(T) * ratio * K + f(T) * (1 - ratio) * dK
+        return W, dW
+
     def derivative(self, t):
         r""":math:`\dot V_n(t)`, shape (n_flyers,) + t.shape (exact differentiation of the explicit sum).
 
         Uses :math:`\mathrm{d}t_{j+1}/\mathrm{d}t=U_1(t)/U_1(t_{j+1})`.
         """
-        t = np.asarray(t, dtype=float)
-        W, T = self._wake_terms(t)
-        f = self.leader.flapping
-        ratio = self.leader.U(t)[None] / self.leader.U(T)
-        K, dK = self.kernel.with_derivative(t[None] - T)     # d/dt of V1(T) K(t - T), dT/dt = ratio
-        dW = f.derivative(T) * ratio * K + f(T) * (1 - ratio) * dK
+        _, dW = self.wake_terms(t)
         return np.tensordot(self._L, dW, axes=(1, 0))
 
     def fourier(self, k_max: int, *, n_samples: int | None = None, sign_modified: bool = False):

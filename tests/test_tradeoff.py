@@ -1,0 +1,158 @@
+"""The energy-stability trade-off: stable sets, costs, margins and Pareto fronts of chains."""
+
+import numpy as np
+import pytest
+
+import flapping_formations as ff
+from flapping_formations import floquet, tradeoff as tr
+
+CHI = 1.0
+# 0.3465 and 0.47 lie in bands where both signs of some follower are stable (several sequences),
+# 0.6 and 0.9 in the out-of-phase range, 0.2 in the in-phase range
+GAPS = np.array([0.2, 0.3465, 0.47, 0.6, 0.9])
+
+
+@pytest.fixture(scope="module")
+def tree6(leaders):
+    return tr.chain_tradeoffs(leaders(1.0), GAPS, CHI, [2, 6])
+
+
+def _naive_front(cost, margin):
+    """O(n^2): i is on the front iff no j is at most as costly and at least as stable, better in one."""
+    keep = []
+    for i in range(cost.size):
+        dominated = any((cost[j] <= cost[i] and margin[j] >= margin[i] and (cost[j] < cost[i] or margin[j] > margin[i]))
+                        or (cost[j] == cost[i] and margin[j] == margin[i] and j < i) for j in range(cost.size))
+        if not dominated:
+            keep.append(i)
+    return sorted(keep)
+
+
+def test_pair_agrees_with_two_flyer_stability(leaders, tree6):
+    """N = 2: the stable set and margins from DOP853 (rtol 1e-10), the costs from the uniformised-time Fourier series."""
+    L = leaders(1.0)
+    r = tree6[2]
+    for d in (0.2, 0.47, 0.9):                      # in phase, both signs, out of phase
+        k = int(np.flatnonzero(GAPS == d)[0])
+        ref = {s: floquet.two_flyer_stability(L, d, CHI, s, rtol=1e-10) for s in (1, -1)}
+        rows = r.at(d)
+        assert sorted(int(r.signs[i, 1]) for i in rows) == sorted(s for s in (1, -1) if ref[s].stable)
+        assert r.n_stable[k] == len(rows)
+        for i in rows:
+            s = int(r.signs[i, 1])
+            assert abs(r.margin[i] - (1 - ref[s].max_abs)) < 1e-7
+            c = ff.limit_fourier_sweep(L, [d], CHI, "in-phase" if s == 1 else "out-of-phase", k_max=40, n=2)[0]
+            c1 = ff.limit_fourier_sweep(L, [d], CHI, "in-phase", k_max=40, n=1)[0]
+            parseval = lambda c: abs(c[0]) ** 2 + 2 * np.sum(np.abs(c[1:]) ** 2)   # noqa: E731
+            assert abs(r.cost[i] - parseval(c) / parseval(c1)) < 1e-10
+    # every stable pair either has a complex pair of multipliers at the Liouville cap or a smaller margin
+    assert np.all(r.margin <= tr.margin_cap(L) + 1e-7)
+    assert np.any(np.abs(r.margin - tr.margin_cap(L)) < 1e-7)
+
+
+def test_tree_equals_enumeration(leaders, tree6):
+    """Pruned prefix tree (shared blocks, one pass for N = 2 and 6) against all 2^5 sequences, blocks and costs."""
+    L = leaders(1.0)
+    brute = tr.chain_tradeoff(L, GAPS, CHI, 6, method="enumerate")
+    tree = tree6[6]
+    assert brute.n_blocks == GAPS.size * 5 * 2**5
+    assert tree.n_blocks < brute.n_blocks / 4
+    assert np.array_equal(tree.n_stable, brute.n_stable) and np.any(brute.n_stable > 1)
+    assert np.array_equal(tree.signs, brute.signs) and np.array_equal(tree.d, brute.d)
+    np.testing.assert_allclose(tree.block_max_abs, brute.block_max_abs, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tree.block_cost, brute.block_cost, rtol=1e-13)
+    assert np.array_equal(tree.front, brute.front)
+    assert tree.rk4_error < 1e-6
+    # a separate pass for N = 2 gives what the N = 6 pass produced on the way
+    two = tr.chain_tradeoff(L, GAPS, CHI, 2)
+    assert np.array_equal(two.signs, tree6[2].signs) and np.allclose(two.margin, tree6[2].margin, rtol=0, atol=1e-14)
+
+
+def test_candidates_against_chain_stability_and_rms(leaders, tree6):
+    """Each stable 6-flyer candidate's blocks from chain_stability (explicit sum of the full sequence, RK4 step
+    doubling) and its costs from separation_flapping(...).rms()."""
+    L = leaders(1.0)
+    r = tree6[6]
+    for i in range(0, r.cost.size, max(1, r.cost.size // 4)):
+        ref = floquet.chain_stability(L, r.d[i], CHI, 6, r.signs[i], tol=1e-9)
+        np.testing.assert_allclose(r.block_max_abs[i], ref.max_abs, rtol=0, atol=1e-6)
+        assert abs(r.margin[i] - ref.margin) < 1e-6
+        rms = ff.separation_flapping(L, r.d[i], CHI, 6, r.signs[i]).rms(n_samples=4096)
+        np.testing.assert_allclose(r.block_cost[i], rms[1:] ** 2 / rms[0] ** 2, rtol=1e-10)
+        assert abs(r.cost[i] - np.mean(rms[1:] ** 2) / rms[0] ** 2) < 1e-10
+
+
+def test_front_is_non_dominated(rng, tree6):
+    """pareto_front against the naive O(n^2) filter, on random points with ties and on a computed trade-off."""
+    for _ in range(20):
+        c = rng.integers(0, 6, 40).astype(float)
+        m = rng.integers(0, 6, 40).astype(float)
+        assert sorted(tr.pareto_front(c, m).tolist()) == _naive_front(c, m)
+    r = tree6[6]
+    mr = tr._rounded(r.margin)
+    assert sorted(r.front.tolist()) == _naive_front(r.cost, mr)
+    f = r.front
+    assert np.all(np.diff(r.cost[f]) > 0) and np.all(np.diff(mr[f]) > 0)
+    assert r.min_cost(0.0) == r.cost[r.cheapest()] and r.premium([0.0])[0] == 0.0
+    assert r.best_margin(np.max(r.cost)) == pytest.approx(np.max(mr), abs=1e-6)
+
+
+def test_cache_round_trip(leaders, tmp_path, monkeypatch):
+    """With the disk cache on, a second call returns the stored result, equal to the computed one."""
+    monkeypatch.setenv("FLAPPING_FORMATIONS_CACHE", str(tmp_path))
+    L = leaders(1.0)
+    a = tr.chain_tradeoffs(L, GAPS[:2], CHI, [3])
+    b = tr.chain_tradeoffs(L, GAPS[:2], CHI, [3])
+    assert any(tmp_path.rglob("objects/*"))
+    for name in ("d_values", "d", "signs", "cost", "margin", "block_max_abs", "block_cost", "n_stable", "front"):
+        assert np.array_equal(getattr(a[3], name), getattr(b[3], name))
+    assert repr(a[3]) == repr(b[3]) and a[3].rk4_error == b[3].rk4_error
+
+
+def test_refined_gaps(tree6):
+    g = tr.refined_gaps(tree6, 4)
+    assert np.all(np.diff(g) > 0) and set(GAPS) <= set(g.tolist()) and g.size > GAPS.size
+
+
+def test_bad_input(leaders, tree6):
+    L = leaders(1.0)
+    for bad in ([], [0.3, -0.1], [0.3, np.nan], [0.3, 0.3], [[0.3]]):
+        with pytest.raises(ValueError, match="d_values"):
+            tr.chain_tradeoffs(L, bad, CHI, 3)
+    with pytest.raises(ValueError, match="chi"):
+        tr.chain_tradeoffs(L, GAPS, 0.0, 3)
+    for bad in (1, 65, "3", [], [2, 1], 2.0, True):
+        with pytest.raises(ValueError, match="n_flyers"):
+            tr.chain_tradeoffs(L, GAPS, CHI, bad)
+    with pytest.raises(ValueError, match=r"n_flyers must lie in \[2, 14\]"):
+        tr.chain_tradeoffs(L, GAPS, CHI, 15, method="enumerate")
+    with pytest.raises(ValueError, match="method"):
+        tr.chain_tradeoffs(L, GAPS, CHI, 3, method="greedy")
+    with pytest.raises(ValueError, match="max_prefixes"):
+        tr.chain_tradeoffs(L, GAPS, CHI, 3, max_prefixes=0)
+    with pytest.raises(ValueError, match="n_steps"):
+        tr.chain_tradeoffs(L, GAPS, CHI, 3, n_steps=4)
+    with pytest.raises(ValueError, match="leader"):
+        tr.chain_tradeoffs(1.0, GAPS, CHI, 3)
+    with pytest.raises(RuntimeError, match="max_prefixes"):
+        tr.chain_tradeoffs(L, GAPS, CHI, 3, max_prefixes=2)
+    r = tree6[6]
+    with pytest.raises(ValueError, match="margin must lie in"):
+        r.min_cost(0.99)
+    with pytest.raises(ValueError, match="margin must lie in"):
+        r.premium([-0.1])
+    with pytest.raises(ValueError, match="cost must lie in"):
+        r.best_margin(0.0)
+    with pytest.raises(ValueError, match="not on the gap grid"):
+        r.at(0.31)
+    with pytest.raises(ValueError, match="equal length"):
+        tr.pareto_front([1.0, 2.0], [1.0])
+    with pytest.raises(ValueError, match="finite"):
+        tr.pareto_front([1.0, np.nan], [1.0, 2.0])
+    with pytest.raises(ValueError, match="results"):
+        tr.refined_gaps([])
+    with pytest.raises(ValueError, match="n_fine"):
+        tr.refined_gaps(r, 0)
+    with pytest.raises(ValueError, match="leader"):
+        tr.margin_cap("leader")
+    assert "stable candidates" in repr(r) and "front of" in repr(r)

@@ -109,9 +109,18 @@ def test_cache_round_trip(leaders, tmp_path, monkeypatch):
     assert repr(a[3]) == repr(b[3]) and a[3].rk4_error == b[3].rk4_error
 
 
-def test_refined_gaps(tree6):
-    g = tr.refined_gaps(tree6, 4)
-    assert np.all(np.diff(g) > 0) and set(GAPS) <= set(g.tolist()) and g.size > GAPS.size
+def test_refinement_merges_like_one_pass(leaders):
+    """Refined gaps computed separately and merged give what one pass over the final grid gives."""
+    L = leaders(1.0)
+    ref = tr.chain_tradeoffs(L, [0.3, 0.4, 0.5], CHI, [2, 4], refine=2, n_fine=2)
+    assert ref[4].d_values.size > 3 and set([0.3, 0.4, 0.5]) <= set(ref[4].d_values.tolist())
+    one = tr.chain_tradeoffs(L, ref[4].d_values, CHI, [2, 4])
+    for n in (2, 4):
+        for name in ("d_values", "d", "signs", "n_stable", "front"):
+            assert np.array_equal(getattr(ref[n], name), getattr(one[n], name)), name
+        np.testing.assert_allclose(ref[n].block_max_abs, one[n].block_max_abs, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(ref[n].cost, one[n].cost, rtol=1e-14)
+    assert ref[4].cost[ref[4].cheapest()] <= tr.chain_tradeoff(L, [0.3, 0.4, 0.5], CHI, 4).cost.min()
 
 
 def test_bad_input(leaders, tree6):
@@ -149,10 +158,10 @@ def test_bad_input(leaders, tree6):
         tr.pareto_front([1.0, 2.0], [1.0])
     with pytest.raises(ValueError, match="finite"):
         tr.pareto_front([1.0, np.nan], [1.0, 2.0])
-    with pytest.raises(ValueError, match="results"):
-        tr.refined_gaps([])
+    with pytest.raises(ValueError, match="refine"):
+        tr.chain_tradeoffs(L, GAPS, CHI, 3, refine=-1)
     with pytest.raises(ValueError, match="n_fine"):
-        tr.refined_gaps(r, 0)
+        tr.chain_tradeoffs(L, GAPS, CHI, 3, refine=1, n_fine=0)
     with pytest.raises(ValueError, match="leader"):
         tr.margin_cap("leader")
     assert "stable candidates" in repr(r) and "front of" in repr(r)

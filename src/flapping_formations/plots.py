@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Plot", "perturbed_gaps"]
+__all__ = ["Plot", "perturbed_gaps", "tradeoff_fronts", "tradeoff_along_gap", "margin_price"]
 
 PAGE_WIDTH_IN = 10.0   # widest figure legible at the column width (see the module docstring)
 
@@ -90,4 +90,140 @@ def perturbed_gaps(runs: dict, *, ncols: int = 3) -> Plot:
                Line2D([], [], color=red, label=r"$\sigma_2=-1$, $\epsilon>0$"),
                Line2D([], [], color=red, ls="--", label=r"$\sigma_2=-1$, $\epsilon<0$")]
     fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=10)
+    return Plot(fig, data)
+
+
+_KIND_COLORS = {"in-phase": "in", "out-of-phase": "out"}
+
+
+def _kind_color(kind):
+    from .figures import COLORS
+    return COLORS[_KIND_COLORS[kind]] if kind in _KIND_COLORS else "#2ca02c"
+
+
+def tradeoff_fronts(results: dict, *, cap: float | None = None) -> Plot:
+    """Cost against margin of every stable candidate, one panel per chain length, the Pareto front in black.
+
+    Parameters
+    ----------
+    results : dict of int -> flapping_formations.tradeoff.ChainTradeoff
+        By chain length N (panels in this order).
+    cap : float, optional
+        The largest possible margin (:func:`flapping_formations.tradeoff.margin_cap`), drawn dashed.
+
+    Returns
+    -------
+    Plot
+        Points coloured by their gap d (one colour scale for all panels).
+    """
+    import matplotlib.pyplot as plt
+
+    if not results:
+        raise ValueError("results must hold at least one N -> ChainTradeoff entry; got an empty dict")
+    ns = list(results)
+    fig, axes = plt.subplots(1, len(ns), figsize=(PAGE_WIDTH_IN * 0.95, 3.9), squeeze=False)
+    axes = axes[0]
+    lo = min(float(np.min(r.d_values)) for r in results.values())
+    hi = max(float(np.max(r.d_values)) for r in results.values())
+    data = {}
+    sc = None
+    for ax, n in zip(axes, ns):
+        r = results[n]
+        sc = ax.scatter(r.cost, r.margin, c=r.d, cmap="viridis", vmin=lo, vmax=hi, s=9, lw=0, zorder=2)
+        f = r.front
+        ax.plot(r.cost[f], r.margin[f], "-o", color="k", ms=3.5, lw=1.3, zorder=3, label="Pareto front")
+        if cap is not None:
+            ax.axhline(cap, color="0.35", lw=0.9, ls="--", zorder=1, label="margin cap")
+        ax.set_title(f"$N={n}$")
+        ax.set_xscale("log")
+        ax.set_xlabel("cost $c$ (solo flight = 1)")
+        ax.set_ylim(0, (cap if cap is not None else max(float(np.max(r.margin, initial=0)), 1e-3)) * 1.12)
+        data[f"cost_N{n}"], data[f"margin_N{n}"], data[f"d_N{n}"] = r.cost, r.margin, r.d
+        data[f"front_cost_N{n}"], data[f"front_margin_N{n}"] = r.cost[f], r.margin[f]
+    axes[0].set_ylabel("margin $1-\\max|\\mu|$")
+    axes[0].legend(loc="lower right", fontsize=10)
+    cb = fig.colorbar(sc, ax=list(axes), shrink=0.9, pad=0.01)
+    cb.set_label("gap $d$")
+    return Plot(fig, data)
+
+
+def tradeoff_along_gap(results: dict) -> Plot:
+    """Cost (top) and margin (bottom) of every stable candidate against the gap, one column per chain length.
+
+    Parameters
+    ----------
+    results : dict of int -> flapping_formations.tradeoff.ChainTradeoff
+
+    Returns
+    -------
+    Plot
+        Blue: all in phase; red: all out of phase; green: mixed sign sequences; black rings: the
+        Pareto front.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    if not results:
+        raise ValueError("results must hold at least one N -> ChainTradeoff entry; got an empty dict")
+    ns = list(results)
+    fig, axes = plt.subplots(2, len(ns), figsize=(PAGE_WIDTH_IN * 0.95, 5.6), sharex=True, squeeze=False)
+    data = {}
+    for j, n in enumerate(ns):
+        r = results[n]
+        kind = r.strategies()
+        for row, y in ((0, r.cost), (1, r.margin)):
+            ax = axes[row, j]
+            for k in ("mixed", "out-of-phase", "in-phase"):
+                sel = kind == k
+                if np.any(sel):
+                    ax.plot(r.d[sel], y[sel], ".", ms=3.5, color=_kind_color(k))
+            ax.plot(r.d[r.front], y[r.front], "o", mfc="none", mec="k", ms=6, mew=1.0)
+        axes[0, j].axhline(1.0, color="0.4", lw=0.8)
+        axes[0, j].set_title(f"$N={n}$")
+        axes[1, j].set_xlabel("gap $d$")
+        data[f"d_N{n}"], data[f"cost_N{n}"], data[f"margin_N{n}"] = r.d, r.cost, r.margin
+        data[f"kind_N{n}"] = np.array([{"in-phase": 1, "out-of-phase": -1}.get(k, 0) for k in kind])
+    axes[0, 0].set_ylabel("cost $c$")
+    axes[1, 0].set_ylabel("margin $1-\\max|\\mu|$")
+    handles = [Line2D([], [], ls="", marker="o", color=_kind_color("in-phase"), label="all in phase"),
+               Line2D([], [], ls="", marker="o", color=_kind_color("out-of-phase"), label="all out of phase"),
+               Line2D([], [], ls="", marker="o", color=_kind_color("mixed"), label="mixed signs"),
+               Line2D([], [], ls="", marker="o", mfc="none", mec="k", label="Pareto front")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=10)
+    return Plot(fig, data)
+
+
+def margin_price(results: dict, *, n_margins: int = 400) -> Plot:
+    """The price of stability: least extra cost (per cent of the cheapest stable chain's) for a margin of at least m.
+
+    Parameters
+    ----------
+    results : dict of int -> flapping_formations.tradeoff.ChainTradeoff
+        One curve per chain length (read off its Pareto front).
+    n_margins : int
+        Margins sampled between 0 and each front's largest.
+
+    Returns
+    -------
+    Plot
+    """
+    import matplotlib.pyplot as plt
+
+    if not results:
+        raise ValueError("results must hold at least one N -> ChainTradeoff entry; got an empty dict")
+    if not isinstance(n_margins, (int, np.integer)) or n_margins < 2:
+        raise ValueError(f"n_margins must be an integer >= 2; got {n_margins!r}")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.62, 3.8))
+    cmap = plt.get_cmap("viridis")
+    data = {}
+    for k, (n, r) in enumerate(results.items()):
+        top = float(r.margin[r.front[-1]])
+        m = np.linspace(0.0, top, n_margins)
+        pct = 100 * r.premium(m) / r.cost[r.cheapest()]
+        ax.step(m, pct, where="post", color=cmap(0.85 * k / max(1, len(results) - 1)), lw=2, label=f"$N={n}$")
+        data[f"margin_N{n}"], data[f"extra_cost_percent_N{n}"] = m, pct
+    ax.set_xlabel("required margin $m$")
+    ax.set_ylabel("extra cost (% of the cheapest)")
+    ax.set_ylim(bottom=0)
+    ax.legend(loc="upper left")
     return Plot(fig, data)

@@ -75,7 +75,7 @@ from .floquet import _finite, _steps, check_leader, floquet_multipliers, monodro
 from .separation import _default_samples, separation_flapping
 from .solo import Leader
 
-__all__ = ["ChainTradeoff", "chain_tradeoff", "chain_tradeoffs", "pareto_front", "refined_gaps", "sign_string",
+__all__ = ["ChainTradeoff", "chain_tradeoff", "chain_tradeoffs", "pareto_front", "sign_string",
            "margin_cap", "METHODS", "MARGIN_RESOLUTION"]
 
 METHODS = ("tree", "enumerate")
@@ -295,6 +295,37 @@ class ChainTradeoff:
                              f"in [{self.d_values[0]:g}, {self.d_values[-1]:g}] of d_values)")
         return np.flatnonzero(self.d == d)
 
+    def strategies(self) -> np.ndarray:
+        """Each candidate's kind, shape (K,): ``'in-phase'`` (all +1), ``'out-of-phase'`` (alternating) or ``'mixed'``."""
+        n = np.arange(self.n_flyers)
+        alt = (-1) ** n
+        kind = np.full(self.cost.size, "mixed", dtype=object)
+        kind[np.all(self.signs == 1, axis=1)] = "in-phase"
+        kind[np.all(self.signs == alt[None], axis=1)] = "out-of-phase"
+        return kind
+
+    def per_gap(self) -> dict:
+        r"""At every gap with a stable sequence: the cheapest and the most stable one.
+
+        Returns
+        -------
+        dict of ndarray, each shape (n_gaps_with_a_stable_sequence,)
+            ``d``; ``cheapest`` and ``safest`` (candidate indices); ``cost_premium`` (cost of the
+            safest minus the cheapest; 0 where they coincide); ``margin_gain`` (their margins'
+            difference).  Ties in margin (:data:`MARGIN_RESOLUTION`) go to the cheaper sequence.
+        """
+        gaps = self.d_values[self.n_stable > 0]
+        cheap, safe = [], []
+        mr = _rounded(self.margin)
+        for g in gaps:
+            rows = np.flatnonzero(self.d == g)
+            cheap.append(rows[np.argmin(self.cost[rows])])
+            best = rows[mr[rows] == np.max(mr[rows])]
+            safe.append(best[np.argmin(self.cost[best])])
+        cheap, safe = np.array(cheap, dtype=int), np.array(safe, dtype=int)
+        return {"d": gaps, "cheapest": cheap, "safest": safe, "cost_premium": self.cost[safe] - self.cost[cheap],
+                "margin_gain": self.margin[safe] - self.margin[cheap]}
+
     def _need(self):
         if not self.cost.size:
             raise ValueError("this trade-off has no stable candidate")
@@ -418,7 +449,7 @@ def _compute(leader, d, chi, ns, method, n_steps, max_prefixes, progress):
 
 
 def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "tree", n_steps: int | None = None,
-                    max_prefixes: int = 100000, progress=None) -> dict:
+                    max_prefixes: int = 100000, refine: int = 0, n_fine: int = 4, progress=None) -> dict:
     r"""Cost and margin of every stable sign sequence of N-flyer chains over a grid of gaps, for several N.
 
     With ``method='tree'`` one pass up to the largest N gives every shorter chain too: the
@@ -443,6 +474,12 @@ def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "t
     max_prefixes : int
         ``'tree'``: most stable prefixes alive at one step, over all gaps, in [1, 10**7]; more
         raises ``RuntimeError`` (both signs stable for many flyers in a row).
+    refine : int
+        Rounds of refinement, in [0, 20]: each adds ``n_fine`` gaps on either side of every front
+        gap (up to its grid neighbours) and computes only those.  The cheap end of a front sits
+        where the margin rises from 0 at a stability boundary, within a grid step or two.
+    n_fine : int
+        In [1, 1000].
     progress : callable, optional
         ``progress(iterable, label)`` wraps the long loops, e.g. :func:`flapping_formations.figures.progress`.
 
@@ -464,15 +501,26 @@ def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "t
         raise ValueError(f"method must be one of {METHODS}; got {method!r}")
     ns = _flyer_counts(n_flyers, MAX_TREE if method == "tree" else MAX_ENUMERATE)
     max_prefixes = positive_int("max_prefixes", max_prefixes, minimum=1, maximum=10**7)
+    refine = positive_int("refine", refine, minimum=0, maximum=20)
+    n_fine = positive_int("n_fine", n_fine, minimum=1, maximum=1000)
     if n_steps is not None:
         n_steps = positive_int("n_steps", n_steps, minimum=8, maximum=10**6)
     from . import _cache
     files = sorted(Path(__file__).resolve().parent.rglob("*.py"))
     key = _cache.key("chain_tradeoffs", files, repr(leader), repr(leader.model), leader.rtol, d.tobytes().hex(), repr(chi), ns, method,
-                     n_steps, max_prefixes)
-    return _cache.cached("chain_tradeoffs", key,
-                         lambda: _compute(leader, d, chi, ns, method, n_steps, max_prefixes, progress),
-                         _encode, _decode)
+                     n_steps, max_prefixes, refine, n_fine)
+
+    def compute():
+        out = _compute(leader, d, chi, ns, method, n_steps, max_prefixes, progress)
+        for _ in range(refine):
+            new = _new_gaps(out, n_fine)
+            if not new.size:
+                break
+            more = _compute(leader, new, chi, ns, method, n_steps, max_prefixes, progress)
+            out = {n: _merge([out[n], more[n]]) for n in ns}
+        return out
+
+    return _cache.cached("chain_tradeoffs", key, compute, _encode, _decode)
 
 
 def chain_tradeoff(leader: Leader, d_values, chi, n_flyers: int, **options) -> ChainTradeoff:
@@ -507,50 +555,48 @@ def _decode(payload: bytes) -> dict:
     return out
 
 
-def refined_gaps(results, n_fine: int = 16) -> np.ndarray:
-    r"""The gap grid of ``results`` plus ``n_fine`` gaps between each front gap and its grid neighbours.
-
-    The cheap end of a front sits where the margin rises from 0 at a stability boundary, within
-    a grid step or two; a second call on these gaps resolves it.
-
-    Parameters
-    ----------
-    results : ChainTradeoff, or a dict or sequence of them on one gap grid
-        The fronts of all of them are refined.
-    n_fine : int
-        In [1, 10**4].
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        Sorted, without repeats.
-    """
-    res = list(results.values()) if isinstance(results, dict) else (
-        [results] if isinstance(results, ChainTradeoff) else list(results))
-    if not res or not all(isinstance(r, ChainTradeoff) for r in res):
-        raise ValueError(f"results must be a ChainTradeoff or a non-empty dict/sequence of them; got {results!r}")
-    grid = np.sort(res[0].d_values)
-    if any(r.d_values.size != grid.size or not np.array_equal(np.sort(r.d_values), grid) for r in res):
-        raise ValueError("results must share one gap grid (d_values)")
-    n_fine = positive_int("n_fine", n_fine, minimum=1, maximum=10**4)
-    new = [grid]
-    for g in np.unique(np.concatenate([r.d[r.front] for r in res])):
+def _new_gaps(results: dict, n_fine: int) -> np.ndarray:
+    """Gaps between each front gap of every result and its grid neighbours (not already on the grid)."""
+    grid = next(iter(results.values())).d_values
+    grid = np.sort(grid)
+    new = []
+    for g in np.unique(np.concatenate([r.d[r.front] for r in results.values()])):
         i = int(np.searchsorted(grid, g))
         lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-        new.append(np.linspace(lo, hi, 2 * n_fine + 1)[1:-1])
-    return np.unique(np.concatenate(new))
+        new.append(np.linspace(lo, hi, 2 * n_fine + 1))
+    if not new:
+        return np.zeros(0)
+    new = np.unique(np.concatenate(new))
+    return new[~np.isin(new, grid)]
+
+
+def _merge(parts) -> ChainTradeoff:
+    """One ChainTradeoff from results on disjoint gap grids (same leader, chi, N, method, steps)."""
+    p0 = parts[0]
+    d_values = np.concatenate([p.d_values for p in parts])
+    order = np.argsort(d_values, kind="stable")
+    d = np.concatenate([p.d for p in parts])
+    rows = np.argsort(d, kind="stable")                      # one part per gap: its order within the gap stays
+    cat = lambda name: np.concatenate([getattr(p, name) for p in parts])[rows]   # noqa: E731
+    return ChainTradeoff(gamma=p0.gamma, chi=p0.chi, n_flyers=p0.n_flyers, d_values=d_values[order], method=p0.method,
+                         d=d[rows], signs=cat("signs"), cost=cat("cost"), margin=cat("margin"),
+                         block_max_abs=cat("block_max_abs"), block_cost=cat("block_cost"),
+                         n_stable=np.concatenate([p.n_stable for p in parts])[order],
+                         n_blocks=int(sum(p.n_blocks for p in parts)), n_steps=p0.n_steps,
+                         rk4_error=float(max(p.rk4_error for p in parts)))   # the merged front is in the parts' fronts
 
 
 def _front_rk4_error(leader, chi, t_cost, n_steps, d, signs, block_max_abs, front) -> float:
     """Largest change of the front's block max|mu| when integrated with ``n_steps`` (twice the steps used)."""
     if not front.size:
         return 0.0
+    n_flyers = signs.shape[1]
     gaps = np.unique(d[front])
-    terms = [_GapTerms(leader, float(g), chi, signs.shape[1], n_steps, t_cost) for g in gaps]
+    terms = [_GapTerms(leader, float(g), chi, n_flyers, n_steps, t_cost) for g in gaps]
     c_damp = leader.model.damping(leader.U(terms[0].tg))
     gi = np.searchsorted(gaps, d[front])
-    err = 0.0
-    for n in range(2, signs.shape[1] + 1):
-        mu2, _ = _evaluate(leader, terms, c_damp, n_steps, gi, signs[front, :n - 1], signs[front, n - 1])
-        err = max(err, float(np.max(np.abs(mu2 - block_max_abs[front, n - 2]))))
-    return err
+    F = np.concatenate([np.concatenate([_block_F(terms[g], signs[front[gi == g], :n - 1], signs[front[gi == g], n - 1])
+                                        for g in np.unique(gi)]) for n in range(2, n_flyers + 1)])
+    ref = np.concatenate([np.concatenate([block_max_abs[front[gi == g], n - 2] for g in np.unique(gi)])
+                          for n in range(2, n_flyers + 1)])
+    return float(np.max(np.abs(_max_abs(leader.gamma, c_damp, F, n_steps) - ref)))

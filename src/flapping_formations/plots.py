@@ -114,9 +114,10 @@ def tradeoff_fronts(results: dict, *, cap: float | None = None) -> Plot:
     Returns
     -------
     Plot
-        Points coloured by their gap d (one colour scale for all panels).
+        Points coloured by their gap d (one colour scale for all panels); cost on a log scale.
     """
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     if not results:
         raise ValueError("results must hold at least one N -> ChainTradeoff entry; got an empty dict")
@@ -133,9 +134,12 @@ def tradeoff_fronts(results: dict, *, cap: float | None = None) -> Plot:
         f = r.front
         ax.plot(r.cost[f], r.margin[f], "-o", color="k", ms=3.5, lw=1.3, zorder=3, label="Pareto front")
         if cap is not None:
-            ax.axhline(cap, color="0.35", lw=0.9, ls="--", zorder=1, label="margin cap")
+            ax.axhline(cap, color="0.35", lw=0.9, ls="--", zorder=1, label="ceiling $m_{\\max}$")
         ax.set_title(f"$N={n}$")
         ax.set_xscale("log")
+        ticks = [t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20) if r.cost.size and r.cost.min() / 1.3 <= t <= r.cost.max() * 1.3]
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("cost $c$ (solo flight = 1)")
         ax.set_ylim(0, (cap if cap is not None else max(float(np.max(r.margin, initial=0)), 1e-3)) * 1.12)
         data[f"cost_N{n}"], data[f"margin_N{n}"], data[f"d_N{n}"] = r.cost, r.margin, r.d

@@ -165,3 +165,17 @@ def test_bad_input(leaders, tree6):
     with pytest.raises(ValueError, match="leader"):
         tr.margin_cap("leader")
     assert "stable candidates" in repr(r) and "front of" in repr(r)
+
+
+def test_plots_fit_the_column_and_keep_every_candidate(tree6):
+    from flapping_formations import plots
+    for p in (plots.tradeoff_fronts(tree6, cap=0.5), plots.tradeoff_along_gap(tree6), plots.margin_price(tree6)):
+        assert p.figure.get_size_inches()[0] <= plots.PAGE_WIDTH_IN
+    p = plots.tradeoff_fronts(tree6)
+    assert all(np.array_equal(p.data[f"cost_N{n}"], tree6[n].cost) for n in tree6)
+    assert np.array_equal(p.data["front_margin_N6"], tree6[6].margin[tree6[6].front])
+    for f in (plots.tradeoff_fronts, plots.tradeoff_along_gap, plots.margin_price):
+        with pytest.raises(ValueError, match="results must hold"):
+            f({})
+    with pytest.raises(ValueError, match="n_margins"):
+        plots.margin_price(tree6, n_margins=1)

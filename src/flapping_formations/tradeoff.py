@@ -65,7 +65,6 @@ import io
 import itertools
 import json
 from dataclasses import dataclass, field
-
 from pathlib import Path
 
 import numpy as np
@@ -113,12 +112,9 @@ def pareto_front(cost, margin) -> np.ndarray:
     if not (np.all(np.isfinite(c)) and np.all(np.isfinite(m))):
         raise ValueError("cost and margin must be finite (allowed range (-inf, inf))")
     order = np.lexsort((np.arange(c.size), -m, c))
-    keep, best = [], -np.inf
-    for i in order:
-        if m[i] > best:
-            keep.append(i)
-            best = m[i]
-    return np.array(keep, dtype=int)
+    ms = m[order]
+    before = np.concatenate([[-np.inf], np.maximum.accumulate(ms)[:-1]])   # best margin of every cheaper point
+    return order[ms > before].astype(int)
 
 
 def _rounded(margin):

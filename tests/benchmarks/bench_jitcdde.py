@@ -6,7 +6,8 @@ history; 2 flyers over 80 periods and 40 flyers (default 20 periods, ``--t40``).
 tolerance rtol (atol = rtol / 100 for every solver) the script prints the wall time of one
 run and its error against a tight reference (our iterative formulation at rtol 1e-13; the
 delay formulation at 1e-13 is printed beside it as the reference's own uncertainty):
-the largest deviation of any flyer's position on a grid of 4 samples per period.
+the largest deviation of any gap :math:`X_{n-1}-X_n` on a grid of 4 samples per period (gaps,
+not positions: a drift of the integrated leader moves every flyer alike).
 
 jitcdde (a state-dependent-delay DDE solver that compiles the equations to C) is never a
 dependency of the package.  It runs in its own virtual environment, in a subprocess of this
@@ -106,8 +107,13 @@ def history_anchors(L, n, d0):
     return tt, np.array(cols).T, np.array(dcols).T
 
 
-def positions(res, t_out):
-    return res.X(np.minimum(t_out, res.t_end))
+def gaps_of(X):
+    """Gaps X_{n-1} - X_n, shape (N - 1, len t), from positions of shape (N, len t)."""
+    return X[:-1] - X[1:]
+
+
+def gaps(res, t_out):
+    return gaps_of(res.X(np.minimum(t_out, res.t_end)))
 
 
 def run_case(ff, L, n, t_end, jitc_python, workdir):
@@ -119,15 +125,15 @@ def run_case(ff, L, n, t_end, jitc_python, workdir):
     ref_d = ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation="delay",
                         rtol=REF_RTOL, atol=REF_RTOL * 1e-2)
     t_cmp = t_out[t_out <= min(ref.t_end, ref_d.t_end)]
-    Xref = positions(ref, t_cmp)
+    Gref = gaps(ref, t_cmp)
     print(f"reference: iterative at rtol {REF_RTOL:g} ({ref.wall_time:.2f} s, outcome {ref.outcome.value}, "
-          f"t_end {ref.t_end:g}); delay at {REF_RTOL:g} differs by {np.max(np.abs(positions(ref_d, t_cmp) - Xref)):.1e}")
+          f"t_end {ref.t_end:g}); delay at {REF_RTOL:g} differs by {np.max(np.abs(gaps(ref_d, t_cmp) - Gref)):.1e}")
     rows = []
     for rtol in RTOLS:
         for form in ("iterative", "delay"):
             r = ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation=form, rtol=rtol,
                             atol=rtol * 1e-2)
-            err = np.max(np.abs(positions(r, t_cmp) - Xref))
+            err = np.max(np.abs(gaps(r, t_cmp) - Gref))
             rows.append((rtol, f"simulate {form}", r.wall_time, err))
     jitc = None
     if jitc_python:
@@ -142,8 +148,8 @@ def run_case(ff, L, n, t_end, jitc_python, workdir):
             jitc = json.loads(Path(f"{path}.json").read_text())
             for rtol in RTOLS:
                 X = np.load(f"{path}.X{rtol:.0e}.npy")[:, :t_cmp.size]
-                rows.append((rtol, "jitcdde", jitc["runs"][f"{rtol:.0e}"], float(np.max(np.abs(X - Xref)))))
-    print(f"{'rtol':>7} | {'solver':<20} | {'time [s]':>9} | {'max position error':>18} | time / jitcdde")
+                rows.append((rtol, "jitcdde", jitc["runs"][f"{rtol:.0e}"], float(np.max(np.abs(gaps_of(X) - Gref)))))
+    print(f"{'rtol':>7} | {'solver':<20} | {'time [s]':>9} | {'max gap error':>18} | time / jitcdde")
     for rtol in RTOLS:
         base = [w for (r, s, w, _) in rows if r == rtol and s == "jitcdde"]
         for (r, s, w, e) in rows:

@@ -68,6 +68,12 @@ _EXPORTS = {
     "ChainTradeoff": "tradeoff",
     "pareto_front": "tradeoff",
     "margin_cap": "tradeoff",
+    "fleets": None,
+    "FleetFlapping": "fleets",
+    "fleet_flapping": "fleets",
+    "fleet_ensemble": "fleets",
+    "FleetEnsemble": "fleets",
+    "wilson_interval": "fleets",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -26,6 +26,7 @@ parts:
       - file: unequal-flyers
       - file: passive-chains
       - file: robustness
+      - file: cost-and-margin
   - caption: Numerical methods
     numbered: true
     chapters:

@@ -62,6 +62,15 @@ _EXPORTS = {
     "chain_run": "passive",
     "chain_runs": "passive",
     "wave_transfer": "passive",
+    "rings": None,
+    "RingState": "rings",
+    "passive_ring": "rings",
+    "passive_ring_family": "rings",
+    "ring_stability": "rings",
+    "BlochStability": "rings",
+    "ring_separation_flapping": "rings",
+    "ring_separation_stability": "rings",
+    "compare_ring_line": "rings",
 }
 
 __all__ = sorted(_EXPORTS)

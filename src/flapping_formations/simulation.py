@@ -157,7 +157,8 @@ class _Prescribed:
 
         def f(t):
             out = np.empty(ns.size)
-            out[tab_mask] = tab.vector(tab_rows, t[tab_mask])
+            if tab is not None:              # a ring of plain callables has no tabulated row
+                out[tab_mask] = tab.vector(tab_rows, t[tab_mask])
             for i, g in others:
                 out[i] = np.asarray(g(t[i:i + 1]), dtype=float).reshape(-1)[0]
             return out

@@ -1,0 +1,172 @@
+"""Closed rings: symmetric passive states, Bloch-mode Floquet multipliers, separation-preserving rings."""
+
+import numpy as np
+import pytest
+
+import flapping_formations as ff
+from flapping_formations import passive as pv, rings as rg
+
+CHI = 1.0
+N, D = 4, 0.3
+
+
+@pytest.fixture(scope="module")
+def leader():
+    return ff.solve_leader(1.315)
+
+
+@pytest.fixture(scope="module")
+def state(leader):
+    return rg.passive_ring(leader, CHI, N, N * D)
+
+
+@pytest.fixture(scope="module")
+def history(state):
+    return state.as_leader()
+
+
+@pytest.fixture(scope="module")
+def bloch(state):
+    return rg.ring_stability(state)
+
+
+def _bloch_gaps(k, eps, n=N, d=D):
+    """Initial gaps d_n = d + eps cos(2 pi k n / N) in simulate's order (d_2..d_N, then d_1)."""
+    g = d + eps * np.cos(2 * np.pi * k * np.arange(1, n + 1) / n)
+    return np.concatenate([g[1:], g[:1]])
+
+
+def test_collocation_is_resolved(state):
+    # the residual between the collocation points is an independent accuracy measure
+    assert state.residual < 1e-10 and state.spectral_tail < 1e-13
+    t = np.linspace(0, 1, 9)
+    assert np.allclose(state.X(t + 1) - state.X(t), state.mean_speed, atol=1e-12)
+    s = state.earlier_time(t)
+    assert np.allclose(state.X(t) - state.X(s), D, atol=1e-12)
+
+
+def test_symmetric_state_is_a_periodic_orbit_of_the_full_ring(state, history, leader):
+    # independent route: the solo flyer flapping with B(t) (solve_leader's collocation) as every
+    # flyer's history, then the full N-flyer ring integrated by the delay formulation (DOP853)
+    assert abs(history.mean_speed - state.mean_speed) < 1e-10
+    r = ff.simulate(history, leader.flapping, N, 2.0, formation="ring", gaps=D, U0=history.U0, chi=CHI,
+                    rtol=1e-11, atol=1e-13)
+    assert r.outcome is ff.Outcome.COMPLETED
+    t = np.linspace(0, 1, 21)
+    U = r.U(t)
+    assert np.max(np.abs(U - state.U(t)[None])) < 1e-8                # every flyer on the orbit
+    assert np.max(np.abs(r.U(t + 1) - U)) < 1e-8                        # back to itself after a period
+    assert np.max(np.abs(r.X(t + 1) - r.X(t) - state.mean_speed)) < 1e-8
+    tt = np.linspace(0, 2, 41)
+    assert np.max(np.abs(r.gaps(tt).sum(axis=0) - N * D)) <= 1e-9     # circumference conserved
+
+
+def test_ring_at_the_lattice_spacing_moves_at_the_leaders_speed(leader):
+    # exact special case: deep in a passive chain every flyer repeats the one ahead, shifted by the
+    # lattice gap, so the ring with that gap is the chain's limit orbit (RK4 shooting down the chain)
+    lat = pv.passive_lattice(leader, CHI, 6, steps_per_period=100)
+    d = float(lat.mean_gap[-1])
+    st = rg.passive_ring(leader, CHI, 5, 5 * d)
+    assert abs(st.mean_speed - leader.mean_speed) < 1e-6
+
+
+def test_bloch_multiplier_matches_nonlinear_growth(state, history, leader, bloch):
+    k = 1
+    r = ff.simulate(history, leader.flapping, N, 5.0, formation="ring", gaps=_bloch_gaps(k, 1e-7), U0=history.U0,
+                    chi=CHI, rtol=1e-11, atol=1e-13)
+    _, A, growth = rg.bloch_growth(r, D, k, t_fit=[3.5, 4.5])
+    mu = abs(bloch.of(k)[0])
+    assert abs(growth / mu - 1) < 1e-3
+    assert bloch.rk4_error < 1e-4
+
+
+def test_translation_is_exactly_neutral(bloch):
+    # a rigid shift of the whole ring changes no gap and no wake age: multiplier 1 in mode 0
+    assert abs(bloch.translation - 1) < 1e-12
+    assert np.all(bloch.max_abs[1:] > 0)
+
+
+def test_bloch_decomposition_equals_the_full_ring(state, bloch):
+    # independent formulation: all N delay blocks coupled around the ring (no Bloch reduction)
+    n = bloch.n_steps
+    tg = np.arange(2 * n + 1) / (2 * n)
+    F, c, lag = state.coefficients(tg)
+    full = np.linalg.eigvals(rg.delay_monodromy(state.leader.gamma, np.tile(F, (N, 1)), c, lag, n, 1.0)[0])
+    lead = np.sort(np.abs(full))[::-1][:6]
+    union = np.sort(np.abs(np.concatenate([bloch.of(k) for k in range(N)])))[::-1][:6]
+    assert np.allclose(lead, union, rtol=1e-8)
+
+
+def test_separation_ring_closes_on_itself(leader):
+    t = np.linspace(0, 1, 17)
+    for n, signs in ((4, "in-phase"), (5, "out-of-phase")):
+        sep = rg.ring_separation_flapping(leader, 0.7, CHI, n, signs)
+        assert np.max(np.abs(sep.residual(t))) < 1e-12          # the recursion in physical time
+
+
+def test_closing_patterns_equal_the_infinite_chain_limits(leader):
+    # exact special case: going round a closing ring forever is the infinite chain's fixed point
+    t = np.linspace(0, 1, 17)
+    ring = rg.ring_separation_flapping(leader, 0.3, CHI, 3, "in-phase")
+    assert np.max(np.abs(ring.V(t) - ff.limit_flapping(leader, 0.3, CHI, "in-phase").V(t)[None])) < 1e-12
+    ring = rg.ring_separation_flapping(leader, 0.7, CHI, 4, "out-of-phase")
+    lim = ff.limit_flapping(leader, 0.7, CHI, "out-of-phase").V(t)
+    assert np.max(np.abs(ring.signs[:, None] * ring.V(t) - lim[None])) < 1e-12
+    assert ring.closes and np.ptp(ring.rms()) < 1e-12
+
+
+def test_odd_alternating_ring_has_a_defect_and_still_keeps_its_gaps(leader):
+    sep = rg.ring_separation_flapping(leader, 0.7, CHI, 3, "out-of-phase")
+    assert not sep.closes and list(sep.signs) == [1, -1, 1]
+    assert np.ptp(sep.rms()) > 1e-2                             # flyers flap differently round the ring
+    r = ff.simulate(leader, sep.flappings(), 3, 2.0, formation="ring", gaps=0.7, chi=CHI, rtol=1e-11, atol=1e-13)
+    t = np.linspace(0, 2, 21)
+    assert r.outcome is ff.Outcome.COMPLETED and np.max(np.abs(r.gaps(t) - 0.7)) < 1e-8
+    st = rg.ring_separation_stability(sep)
+    assert st.k.tolist() == [0] and abs(st.translation - 1) < 1e-10
+
+
+def test_separation_ring_multiplier_matches_nonlinear_growth(leader):
+    sep = rg.ring_separation_flapping(leader, D, CHI, N, "in-phase")
+    st = rg.ring_separation_stability(sep)
+    r = ff.simulate(leader, sep.flappings(), N, 5.0, formation="ring", gaps=_bloch_gaps(1, 1e-7), chi=CHI,
+                    rtol=1e-11, atol=1e-13)
+    _, _, growth = rg.bloch_growth(r, D, 1, t_fit=[3.5, 4.5])
+    # the second multiplier of the mode (0.23 against 1.14) still contributes ~0.3 % over this window
+    assert abs(growth / abs(st.of(1)[0]) - 1) < 6e-3
+
+
+def test_comparison_with_the_open_line(leader):
+    c = rg.compare_ring_line(leader, 0.3, CHI, 3, "in-phase")
+    line = ff.separation_flapping(leader, 0.3, CHI, 3, "in-phase").rms()
+    assert np.allclose(c.line_rms, line) and abs(c.line_rms[0] - 1 / np.sqrt(2)) < 1e-9
+    assert c.ring_closes and c.line_max_abs < 1 and c.ring_cost > 0
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda L: rg.passive_ring(L, 0.0, 4, 1.0), "chi"),
+    (lambda L: rg.passive_ring(L, 1.0, 1, 1.0), "n_flyers"),
+    (lambda L: rg.passive_ring(L, 1.0, 4, -1.0), "circumference"),
+    (lambda L: rg.passive_ring(L, 1.0, 4, float("nan")), "circumference"),
+    (lambda L: rg.passive_ring("leader", 1.0, 4, 1.0), "leader"),
+    (lambda L: rg.passive_ring(L, 1.0, 4, 1.0, tol=1.0), "tol"),
+    (lambda L: rg.ring_stability("state"), "state"),
+    (lambda L: rg.ring_separation_flapping(L, 0.0, 1.0, 4), "d"),
+    (lambda L: rg.ring_separation_flapping(L, 0.3, 1.0, 4, [1, 2, 1, 1]), "sig"),
+    (lambda L: rg.ring_separation_stability("sep"), "sep"),
+    (lambda L: rg.passive_ring_family(L, 1.0, 4, []), "circumferences"),
+    (lambda L: rg.delay_monodromy(1.0, np.ones((1, 9)), np.ones(9), np.full(9, 0.1), 4, 1.0), "n_steps"),
+    (lambda L: rg.delay_monodromy(1.0, np.ones((1, 17)), np.ones(17), np.full(17, 0.05), 8, 1.0), "wake age"),
+])
+def test_bad_input(leader, call, match):
+    with pytest.raises(ValueError, match=match):
+        call(leader)
+
+
+def test_bad_modes_and_keep(state):
+    with pytest.raises(ValueError, match="modes"):
+        rg.ring_stability(state, modes=[N])
+    with pytest.raises(ValueError, match="keep"):
+        rg.ring_stability(state, keep=0)
+    with pytest.raises(ValueError, match="n_steps"):
+        rg.ring_stability(state, n_steps=10)

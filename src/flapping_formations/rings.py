@@ -87,7 +87,7 @@ from .solo import Leader, solve_leader
 
 __all__ = ["RingState", "passive_ring", "passive_ring_family", "BlochStability", "ring_stability",
            "delay_monodromy", "RingSeparationFlapping", "ring_separation_flapping", "RingComparison",
-           "ring_separation_stability", "compare_ring_line", "bloch_growth"]
+           "ring_separation_stability", "compare_ring_line", "bloch_growth", "bloch_spectrum"]
 
 _M0 = 33                 # first collocation size (odd)
 _M_MAX = 1025
@@ -598,7 +598,7 @@ def _bloch(gamma, F, c, lag, n, N, modes, keep):
     red = np.minimum(modes, N - modes) % N
     uniq, inv = np.unique(red, return_inverse=True)
     Mo = delay_monodromy(gamma, F[None], c, lag, n, np.exp(-2j * np.pi * uniq / N))
-    mu = _sorted_eigs(Mo, keep + 1)[inv]
+    mu = _sorted_eigs(Mo, Mo.shape[-1])[inv]          # all of them: the translation may rank low
     return np.where((modes > N - modes)[:, None], np.conj(mu), mu)
 
 
@@ -667,6 +667,40 @@ def ring_stability(state: RingState, *, modes=None, n_steps: int | None = None, 
     for a in (k, q):
         a.setflags(write=False)
     return BlochStability(N, k, q, mult, mx, tr, bool(np.all(mx < 1)), n, err)
+
+
+def bloch_spectrum(ring, q, *, n_steps: int | None = None, keep: int = 4):
+    r"""Largest multipliers of the Bloch equation at arbitrary wavenumbers ``q`` (rad per flyer).
+
+    A ring of N flyers samples :math:`q=2\pi k/N`; the curve over :math:`0\le q\le\pi` holds every
+    ring size at once.  ``ring`` is a :class:`RingState` or a closing
+    :class:`RingSeparationFlapping`.  Returns ``(multipliers, n_steps)``, multipliers of shape
+    (len(q), keep), largest modulus first (at q = 0 the translation's 1 is among them).
+    """
+    if isinstance(ring, RingState):
+        coef, gamma = ring.coefficients, ring.leader.gamma
+    elif isinstance(ring, RingSeparationFlapping) and ring.closes:
+        full = _separation_coefficients(ring)
+
+        def coef(t):
+            Fb, cb, lb = full(t)
+            return Fb[0], cb, lb
+        gamma = ring.leader.gamma
+    else:
+        raise ValueError("ring must be a RingState or a RingSeparationFlapping whose sign pattern closes "
+                         f"(in phase, or alternating with N even); got {ring!r}")
+    q = np.atleast_1d(np.asarray(q, dtype=float))
+    if q.ndim != 1 or q.size == 0 or not np.all(np.isfinite(q)):
+        raise ValueError(f"q must be a non-empty 1-D array of finite wavenumbers (any real value, taken mod 2 pi); "
+                         f"got {q!r}")
+    keep = positive_int("keep", keep, minimum=1, maximum=64)
+    F, c, lag = coef(np.linspace(0, 1, 257))
+    n = _steps_for(float(lag.min()), gamma, float(c.max()), n_steps)
+    tg = np.arange(2 * n + 1) / (2 * n)
+    F, c, lag = coef(tg)
+    mu = _sorted_eigs(delay_monodromy(gamma, F[None], c, lag, n, np.exp(-1j * q)), keep)
+    mu.setflags(write=False)
+    return mu, n
 
 
 def _modes(modes, N):
@@ -877,7 +911,8 @@ def ring_separation_stability(sep: RingSeparationFlapping, *, n_steps: int | Non
     for m in (max(n // 2, int(math.ceil(1.05 / lag.min())) + 1), n):
         tg = np.arange(2 * m + 1) / (2 * m)
         Fm, cm, lm = coef(tg)
-        mu = _sorted_eigs(delay_monodromy(gamma, Fm, cm, lm, m, 1.0), keep + 1)[0]
+        Mo = delay_monodromy(gamma, Fm, cm, lm, m, 1.0)
+        mu = _sorted_eigs(Mo, Mo.shape[-1])[0]
         j = int(np.argmin(np.abs(mu - 1)))
         res.append((mu, complex(mu[j]), float(np.max(np.abs(np.delete(mu, j))))))
     mu, tr, mx = res[1]

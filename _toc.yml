@@ -24,6 +24,7 @@ parts:
     chapters:
       - file: drag-law
       - file: passive-chains
+      - file: rings
   - caption: Numerical methods
     numbered: true
     chapters:

@@ -48,7 +48,7 @@ def apply_style():
     """Matplotlib settings for legible figures (sizes in points at the printed width).
 
     The smallest text is 10.5 pt: in a figure up to 10.9 inches wide shown at the book's column
-    width (:data:`COLUMN_PX`) it is at least 9 CSS px, the size the browser test requires;
+    width (``COLUMN_PX``) it is at least 9 CSS px, the size the browser test requires;
     :func:`save_figure` raises the type of wider figures (:func:`legible_fonts`).
     """
     import matplotlib as mpl
@@ -337,8 +337,8 @@ MIN_TEXT_PX = 9.0        # smallest legible text as displayed there (checked by 
 def legible_fonts(fig) -> float:
     """Raise every font of ``fig`` below the legible size to it; returns that size in points.
 
-    A figure ``W`` inches wide is shown :data:`COLUMN_PX` CSS px wide, so ``s`` points of its
-    text appear as ``s * COLUMN_PX / (72 W)`` px; text must reach :data:`MIN_TEXT_PX` there.
+    A figure ``W`` inches wide is shown ``COLUMN_PX`` CSS px wide, so ``s`` points of its
+    text appear as ``s * COLUMN_PX / (72 W)`` px; text must reach ``MIN_TEXT_PX`` there.
     :func:`save_figure` calls this before the layout, so a wide figure gets larger type (and
     the constrained layout makes room for it) instead of illegible labels.
     """

@@ -343,7 +343,7 @@ def passive_ring(leader: Leader, chi, n_flyers, circumference, *, guess: RingSta
         A solved solo flyer: its flapping is every ring flyer's, its model theirs, its orbit
         Newton's starting point.
     chi : float
-        Wake persistence, in [0.01, 1e4].
+        Wake persistence, in :math:`[0.01, 10^4]`.
     n_flyers : int
         N in [2, 10000].
     circumference : float
@@ -351,7 +351,7 @@ def passive_ring(leader: Leader, chi, n_flyers, circumference, *, guess: RingSta
     guess : RingState, optional
         Start Newton from this state's orbit (continuation along a family).
     tol : float
-        Newton stops when the update is below ``tol`` (relative), in [1e-15, 1e-6].
+        Newton stops when the update is below ``tol`` (relative), in :math:`[10^{-15}, 10^{-6}]`.
 
     Returns
     -------
@@ -851,11 +851,11 @@ def ring_separation_flapping(leader: Leader, d, chi, n_flyers, signs="in-phase")
     Parameters
     ----------
     leader : Leader
-        The solo flyer every ring flyer reproduces (gamma, drag law, flapping :math:`V_1`).
+        The solo flyer every ring flyer reproduces (:math:`\gamma`, drag law, flapping :math:`V_1`).
     d : float
         Gap, > 0 (circumference N d).
     chi : float
-        In [0.01, 1e4].
+        In :math:`[0.01, 10^4]`.
     n_flyers : int
         N >= 2.
     signs : {'in-phase', 'out-of-phase'} or sequence of +1/-1 of length N

@@ -81,6 +81,15 @@ _EXPORTS = {
     "noise_outcomes": "robustness",
     "stats": None,
     "wilson_interval": "stats",
+    "rings": None,
+    "RingState": "rings",
+    "passive_ring": "rings",
+    "passive_ring_family": "rings",
+    "ring_stability": "rings",
+    "BlochStability": "rings",
+    "ring_separation_flapping": "rings",
+    "ring_separation_stability": "rings",
+    "compare_ring_line": "rings",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -47,7 +47,7 @@ def revision() -> str:
 def apply_style():
     """Matplotlib settings for legible figures (sizes in points at the printed width).
 
-    The smallest text is 10.5 pt: in a figure up to 10.9 inches wide shown at the book's column
+    The smallest text is 10.5 pt: in a figure up to 10.3 inches wide shown at the book's column
     width (``COLUMN_PX``) it is at least 9 CSS px, the size the browser test requires;
     :func:`save_figure` raises the type of wider figures (:func:`legible_fonts`).
     """
@@ -330,7 +330,7 @@ def schematic():
     return fig
 
 
-COLUMN_PX = 676.0        # width of a figure in the book's column (CSS px, desktop window of 1280 px)
+COLUMN_PX = 640.0        # a figure's width in the book's column (CSS px; 670-676 at a 1280 px window), with margin
 MIN_TEXT_PX = 9.0        # smallest legible text as displayed there (checked by tests/test_browser.py)
 
 
@@ -343,7 +343,7 @@ def legible_fonts(fig) -> float:
     the constrained layout makes room for it) instead of illegible labels.
     """
     from matplotlib.text import Text
-    need = MIN_TEXT_PX * 72.0 * float(fig.get_figwidth()) / COLUMN_PX * 1.005
+    need = MIN_TEXT_PX * 72.0 * float(fig.get_figwidth()) / COLUMN_PX
     fig.draw_without_rendering()          # tick labels exist only after a draw
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):

@@ -64,7 +64,7 @@ sphinx:
       - sphinx_tippy                    # hover previews of references (figures, equations, sections)
     html_show_copyright: false
     # hover previews, served from _static/vendor (no CDN) and with no lookups on the network
-    tippy_js: ["vendor/popper.min.js", "vendor/tippy-bundle.umd.min.js"]
+    tippy_js: []                        # book/_static/vendor/popper-tippy.min.js, added by Jupyter Book
     tippy_enable_wikitips: false
     tippy_enable_doitips: false
     tippy_enable_mathjax: true

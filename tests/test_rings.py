@@ -97,6 +97,19 @@ def test_bloch_decomposition_equals_the_full_ring(state, bloch):
     assert np.allclose(lead, union, rtol=1e-8)
 
 
+def test_alternating_bloch_reduction_equals_the_full_ring(leader):
+    # alternating signs: the blocks agree only through sigma_n sigma_{n-1} = -1; the full N-block ring checks it
+    sep = rg.ring_separation_flapping(leader, 0.5, CHI, 4, "out-of-phase")
+    bl = rg.ring_separation_stability(sep)
+    n = bl.n_steps
+    tg = np.arange(2 * n + 1) / (2 * n)
+    F, c, lag = rg._separation_coefficients(sep)(tg)
+    full = np.linalg.eigvals(rg.delay_monodromy(leader.gamma, F, c, lag, n, 1.0)[0])
+    lead = np.sort(np.abs(full))[::-1][:5]
+    union = np.sort(np.abs(np.concatenate([bl.of(k) for k in range(4)])))[::-1][:5]
+    assert np.allclose(lead, union, rtol=1e-8)
+
+
 def test_separation_ring_closes_on_itself(leader):
     t = np.linspace(0, 1, 17)
     for n, signs in ((4, "in-phase"), (5, "out-of-phase")):

@@ -99,7 +99,7 @@ def test_bloch_decomposition_equals_the_full_ring(state, bloch):
 
 def test_alternating_bloch_reduction_equals_the_full_ring(leader):
     # alternating signs: the blocks agree only through sigma_n sigma_{n-1} = -1; the full N-block ring checks it
-    sep = rg.ring_separation_flapping(leader, 0.5, CHI, 4, "out-of-phase")
+    sep = rg.ring_separation_flapping(leader, 0.3, CHI, 4, "out-of-phase")
     bl = rg.ring_separation_stability(sep)
     n = bl.n_steps
     tg = np.arange(2 * n + 1) / (2 * n)
@@ -129,12 +129,12 @@ def test_closing_patterns_equal_the_infinite_chain_limits(leader):
 
 
 def test_odd_alternating_ring_has_a_defect_and_still_keeps_its_gaps(leader):
-    sep = rg.ring_separation_flapping(leader, 0.7, CHI, 3, "out-of-phase")
+    sep = rg.ring_separation_flapping(leader, 0.3, CHI, 3, "out-of-phase")
     assert not sep.closes and list(sep.signs) == [1, -1, 1]
     assert np.ptp(sep.rms()) > 1e-2                             # flyers flap differently round the ring
-    r = ff.simulate(leader, sep.flappings(), 3, 2.0, formation="ring", gaps=0.7, chi=CHI, rtol=1e-11, atol=1e-13)
+    r = ff.simulate(leader, sep.flappings(), 3, 2.0, formation="ring", gaps=0.3, chi=CHI, rtol=1e-11, atol=1e-13)
     t = np.linspace(0, 2, 21)
-    assert r.outcome is ff.Outcome.COMPLETED and np.max(np.abs(r.gaps(t) - 0.7)) < 1e-8
+    assert r.outcome is ff.Outcome.COMPLETED and np.max(np.abs(r.gaps(t) - 0.3)) < 1e-8
     st = rg.ring_separation_stability(sep)
     assert st.k.tolist() == [0] and abs(st.translation - 1) < 1e-10
 

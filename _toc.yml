@@ -23,8 +23,11 @@ parts:
     numbered: true
     chapters:
       - file: drag-law
+      - file: unequal-flyers
       - file: passive-chains
       - file: rings
+      - file: robustness
+      - file: cost-and-margin
   - caption: Numerical methods
     numbered: true
     chapters:

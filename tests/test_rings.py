@@ -97,6 +97,19 @@ def test_bloch_decomposition_equals_the_full_ring(state, bloch):
     assert np.allclose(lead, union, rtol=1e-8)
 
 
+def test_alternating_bloch_reduction_equals_the_full_ring(leader):
+    # alternating signs: the blocks agree only through sigma_n sigma_{n-1} = -1; the full N-block ring checks it
+    sep = rg.ring_separation_flapping(leader, 0.3, CHI, 4, "out-of-phase")
+    bl = rg.ring_separation_stability(sep)
+    n = bl.n_steps
+    tg = np.arange(2 * n + 1) / (2 * n)
+    F, c, lag = rg._separation_coefficients(sep)(tg)
+    full = np.linalg.eigvals(rg.delay_monodromy(leader.gamma, F, c, lag, n, 1.0)[0])
+    lead = np.sort(np.abs(full))[::-1][:5]
+    union = np.sort(np.abs(np.concatenate([bl.of(k) for k in range(4)])))[::-1][:5]
+    assert np.allclose(lead, union, rtol=1e-8)
+
+
 def test_separation_ring_closes_on_itself(leader):
     t = np.linspace(0, 1, 17)
     for n, signs in ((4, "in-phase"), (5, "out-of-phase")):
@@ -116,12 +129,12 @@ def test_closing_patterns_equal_the_infinite_chain_limits(leader):
 
 
 def test_odd_alternating_ring_has_a_defect_and_still_keeps_its_gaps(leader):
-    sep = rg.ring_separation_flapping(leader, 0.7, CHI, 3, "out-of-phase")
+    sep = rg.ring_separation_flapping(leader, 0.3, CHI, 3, "out-of-phase")
     assert not sep.closes and list(sep.signs) == [1, -1, 1]
     assert np.ptp(sep.rms()) > 1e-2                             # flyers flap differently round the ring
-    r = ff.simulate(leader, sep.flappings(), 3, 2.0, formation="ring", gaps=0.7, chi=CHI, rtol=1e-11, atol=1e-13)
+    r = ff.simulate(leader, sep.flappings(), 3, 2.0, formation="ring", gaps=0.3, chi=CHI, rtol=1e-11, atol=1e-13)
     t = np.linspace(0, 2, 21)
-    assert r.outcome is ff.Outcome.COMPLETED and np.max(np.abs(r.gaps(t) - 0.7)) < 1e-8
+    assert r.outcome is ff.Outcome.COMPLETED and np.max(np.abs(r.gaps(t) - 0.3)) < 1e-8
     st = rg.ring_separation_stability(sep)
     assert st.k.tolist() == [0] and abs(st.translation - 1) < 1e-10
 

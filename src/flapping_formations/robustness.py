@@ -347,14 +347,14 @@ class DelayMap:
     max_abs : ndarray, shape (2, n_tau, n_d, n_chi)
         :math:`\max|\mu|` for :math:`\sigma=+1` (row 0) and :math:`-1` (row 1).
     tau_max : ndarray, shape (n_d, n_chi)
-        Largest delay up to which some sign stays stable: for each sign stable at :math:`\tau=0`, the
-        first delay at which it loses stability (:math:`\log\max|\mu|` interpolated linearly
-        between grid delays), maximised over the signs; 0 where no sign is stable at :math:`\tau=0`.
+        Largest delay up to which a stable sign exists: the first delay at which neither sign is
+        stable (:math:`\log\min_\sigma\max|\mu_\sigma|` interpolated linearly between grid delays); the
+        follower may change its sign with the delay.  0 where no sign is stable at :math:`\tau=0`.
     censored : ndarray of bool, shape (n_d, n_chi)
         A sign stays stable up to the largest delay scanned (``tau_max`` is then ``tau[-1]``, a
         lower bound).
     best_sign : ndarray of int, shape (n_d, n_chi)
-        The sign that attains ``tau_max`` (0 where none is stable).
+        The sign that is stable just below ``tau_max`` (0 where none is stable at :math:`\tau=0`).
     n_steps : int
     """
 
@@ -378,7 +378,7 @@ class DelayMap:
 
 
 def _first_loss(tau, mx):
-    """First delay at which log max|mu| crosses 0 along the first axis (tau[-1] and True if it never does)."""
+    """First delay at which log(mx) crosses 0 along the first axis (tau[-1] and True if it never does)."""
     lg = np.log(mx)
     n = tau.size
     out = np.full(lg.shape[1:], tau[-1])
@@ -436,14 +436,13 @@ def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_
         return mx
 
     mx = _cached_array("delay_map", compute, leader, d, chi, tau, tau_a, n)
-    tm = np.empty((2, d.size, chi.size))
-    cs = np.empty((2, d.size, chi.size), dtype=bool)
-    for j in range(2):
-        tm[j], cs[j] = _first_loss(tau, mx[j])
-    best = np.argmax(tm, axis=0)
-    tau_max = np.take_along_axis(tm, best[None], 0)[0]
-    cens = np.take_along_axis(cs, best[None], 0)[0]
-    best_sign = np.where(tau_max > 0, sig[best], 0)
+    # some sign is stable at a delay iff the smaller of the two signs' max|mu| is < 1
+    tau_max, cens = _first_loss(tau, np.min(mx, axis=0))
+    # the sign stable just below tau_max: the better one at the last grid delay before the loss
+    last = np.clip(np.searchsorted(tau, tau_max, side="left") - 1, 0, tau.size - 1)
+    last = np.where(cens, tau.size - 1, last)
+    at_last = np.take_along_axis(mx, np.broadcast_to(last[None, None], (2, 1) + last.shape), 1)[:, 0]
+    best_sign = np.where(tau_max > 0, sig[np.argmin(at_last, axis=0)], 0)
     for a in (d, chi, tau, mx, tau_max, cens, best_sign):
         a.setflags(write=False)
     return DelayMap(d=d, chi=chi, tau=tau, tau_a=tau_a, max_abs=mx, tau_max=tau_max, censored=cens,
@@ -489,7 +488,9 @@ class DelayedRuns:
         Grid times (every step).
     gap : ndarray, shape (n_runs, n_t)
         :math:`X_1(t)-X_2(t)`; NaN after the period at which a deviation from the unperturbed run
-        (integrated alongside by the same scheme) first exceeded :math:`10^{-3}` (the runs stop there).
+        (integrated alongside by the same scheme) first exceeded :math:`10^{-3}`, or that run's own
+        deviation from d exceeded :math:`10^{-5}` (the runs stop there; an unstable state amplifies the
+        scheme's error in the unperturbed run, and its product with the perturbation must stay small).
     epsilon : ndarray, shape (n_runs,)
         Initial gap errors.
     d, chi, tau, tau_a : float
@@ -597,8 +598,10 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
     hist[:, 0] = s_hist
     hist[:, 1] = leader.U(th)[:, None]
     if lag:
+        # the lag's settled state: b = B - sigma tau_a V_1'(t + tau) (= sigma V_1(t + tau) at the gap d)
         for i in range(L):
-            hist[i, 2] = B_of(th[i], (2 * (i - back)) % (2 * n), s_hist[i])
+            hist[i, 2] = B_of(th[i], (2 * (i - back)) % (2 * n), s_hist[i]) \
+                - sig * tau_a * f.derivative(np.array([th[i] + tau]))[0]
     # tau_a = 0: B at the delayed time t - tau, from the delayed s; V_2(t - tau) tabulated on the half grid
     s2d = leader.earlier_time(tg - tau, np.full_like(tg, d))
     V2d = sig * f(tg) + f(s2d) * kernel(tg - tau - s2d)
@@ -624,8 +627,9 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
 
     def record(k, y):
         S[:, k] = y[0]
-        if k % n == 0 and np.max(np.abs(y[0, 1:] - y[0, 0])) > 1e-3:
-            raise _Large                                  # out of the linear regime: stop at this period
+        if k % n == 0 and (np.max(np.abs(y[0, 1:] - y[0, 0])) > 1e-3
+                           or abs(leader.X(k * h) - leader.X(y[0, 0]) - d) > 1e-5):
+            raise _Large        # a run, or the unperturbed one (an unstable state amplifies the scheme's error), left the linear regime
 
     delayed = 2 if lag else 0
     try:

@@ -48,7 +48,7 @@ def apply_style():
     """Matplotlib settings for legible figures (sizes in points at the printed width).
 
     The smallest text is 10.5 pt: in a figure up to 10.9 inches wide shown at the book's column
-    width (:data:`COLUMN_PX`) it is at least 9 CSS px, the size the browser test requires;
+    width (``COLUMN_PX``) it is at least 9 CSS px, the size the browser test requires;
     :func:`save_figure` raises the type of wider figures (:func:`legible_fonts`).
     """
     import matplotlib as mpl
@@ -316,11 +316,11 @@ def schematic():
     # (c) a line of N flyers with gaps d_n
     ax = axes[2]
     ax.set_ylim(-0.9, 0.8)
-    pos = [9.2, 7.5, 5.8, 3.3, 1.3]
+    pos = [8.9, 7.2, 5.5, 3.1, 1.1]          # the leader's forward arrow ends at 10.1, inside the axes
     labels = [r"$n=1$", r"$n=2$", r"$n=3$", r"$n$", r"$N$"]
     for x0, lab in zip(pos, labels):
         flyer(ax, x0, "k", lab)
-    ax.text(4.85, 0.0, r"$\cdots$", fontsize=16, ha="center", va="center")
+    ax.text(4.6, 0.0, r"$\cdots$", fontsize=16, ha="center", va="center")
     for a, b, lab in ((pos[1], pos[0], r"$d_2$"), (pos[2], pos[1], r"$d_3$")):
         ax.annotate("", xy=(a, 0.5), xytext=(b, 0.5), arrowprops=dict(arrowstyle="<->", color="0.3"))
         ax.text((a + b) / 2, 0.58, lab, ha="center", fontsize=11)
@@ -337,8 +337,8 @@ MIN_TEXT_PX = 9.0        # smallest legible text as displayed there (checked by 
 def legible_fonts(fig) -> float:
     """Raise every font of ``fig`` below the legible size to it; returns that size in points.
 
-    A figure ``W`` inches wide is shown :data:`COLUMN_PX` CSS px wide, so ``s`` points of its
-    text appear as ``s * COLUMN_PX / (72 W)`` px; text must reach :data:`MIN_TEXT_PX` there.
+    A figure ``W`` inches wide is shown ``COLUMN_PX`` CSS px wide, so ``s`` points of its
+    text appear as ``s * COLUMN_PX / (72 W)`` px; text must reach ``MIN_TEXT_PX`` there.
     :func:`save_figure` calls this before the layout, so a wide figure gets larger type (and
     the constrained layout makes room for it) instead of illegible labels.
     """

@@ -88,10 +88,11 @@ from .signs import parse_sigma
 from .batch import _FastTable
 from .simulation import _LeaderTable
 from .solo import Leader
+from .stats import wilson_interval
 
 __all__ = ["TAU_RANGE", "TAU_A_RANGE", "DelayedStability", "delayed_stability", "delay_coefficients",
            "DelayMap", "delay_map", "DelayedRuns", "delayed_runs", "growth_rate", "FlappingNoise",
-           "wilson_interval", "NoiseOutcomes", "noise_outcomes", "ensemble_point"]
+           "NoiseOutcomes", "noise_outcomes", "ensemble_point"]
 
 TAU_RANGE = (1e-3, 2.0)        # tau = 0 or in this range (tau >= h is needed by the scheme)
 TAU_A_RANGE = (1e-3, 10.0)     # tau_a = 0 or in this range
@@ -735,21 +736,9 @@ class FlappingNoise:
         return np.where(times < -2 * self.spacing, 0.0, out)
 
 
-def wilson_interval(successes, trials, *, z: float = 1.96):
-    r"""Wilson score interval of a binomial proportion, shape successes.shape + (2,).
-
-    .. math:: \frac{\hat p+z^2/2n\pm z\sqrt{\hat p(1-\hat p)/n+z^2/4n^2}}{1+z^2/n}
-    """
-    k = np.asarray(successes, dtype=float)
-    n = np.asarray(trials, dtype=float)
-    if np.any(n < 1) or np.any(k < 0) or np.any(k > n):
-        raise ValueError(f"successes must lie in [0, trials] and trials >= 1; got {successes!r} of {trials!r}")
-    z = positive("z", z)
-    p = k / n
-    den = 1 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return np.stack([np.clip(mid - half, 0, 1), np.clip(mid + half, 0, 1)], axis=-1)
+def _ci(successes, trials):
+    """Wilson interval as one array, shape successes.shape + (2,)."""
+    return np.stack(wilson_interval(successes, trials), axis=-1)
 
 
 KINDS = ("in-phase", "out-of-phase", "passive")
@@ -924,8 +913,8 @@ def noise_outcomes(kind, eta_values, *, gamma=1.0, chi=1.0, d=None, n_flyers: in
     loss = col + brk
     d_out = dd if kind != "passive" else float(np.mean(_formation(kind, gamma, chi, 0.0, n_flyers)[2]))
     arrays = dict(collisions=col, breakups=brk, p_collision=col / n_members, p_breakup=brk / n_members,
-                  p_loss=loss / n_members, ci_collision=wilson_interval(col, n_members),
-                  ci_breakup=wilson_interval(brk, n_members), ci_loss=wilson_interval(loss, n_members),
+                  p_loss=loss / n_members, ci_collision=_ci(col, n_members),
+                  ci_breakup=_ci(brk, n_members), ci_loss=_ci(loss, n_members),
                   event_time=np.array(res["event_time"]), final_error=np.array(res["final_error"]))
     for a in list(arrays.values()) + [eta]:
         a.setflags(write=False)

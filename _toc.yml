@@ -26,8 +26,8 @@ parts:
       - file: unequal-flyers
       - file: passive-chains
       - file: rings
-      - file: robustness
       - file: cost-and-margin
+      - file: robustness
   - caption: Numerical methods
     numbered: true
     chapters:

@@ -25,6 +25,8 @@ parts:
       - file: drag-law
       - file: unequal-flyers
       - file: passive-chains
+      - file: rings
+      - file: robustness
       - file: cost-and-margin
   - caption: Numerical methods
     numbered: true

@@ -308,7 +308,7 @@ class ChainTradeoff:
         dict of ndarray, each shape (n_gaps_with_a_stable_sequence,)
             ``d``; ``cheapest`` and ``safest`` (candidate indices); ``cost_premium`` (cost of the
             safest minus the cheapest; 0 where they coincide); ``margin_gain`` (their margins'
-            difference).  Ties in margin (:data:`MARGIN_RESOLUTION`) go to the cheaper sequence.
+            difference).  Ties in margin (``MARGIN_RESOLUTION``) go to the cheaper sequence.
         """
         gaps = self.d_values[self.n_stable > 0]
         cheap, safe = [], []

@@ -29,8 +29,8 @@ Actuator lag :math:`\tau_a`
 
 Both together: :math:`\tau_a\dot b=B-b`, :math:`\dot U_2=\gamma(T(b(t-\tau))-D(U_2))`.
 
-Linearisation
--------------
+The delayed linearisation
+-------------------------
 With :math:`x=\delta X_2` and :math:`k(t)=\partial B/\partial X_2=-W_s(t)/U_1(t_2)`
 (:meth:`~flapping_formations.model.Model.wake_slope`), :math:`g(t)=T'(\sigma V_1(t))` and
 :math:`c(t)=D'(U_1(t))`:

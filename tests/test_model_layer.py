@@ -64,3 +64,33 @@ def test_model_is_written_in_one_module():
 def test_the_scan_finds_the_model_in_model_py():
     kinds = {h.split(": ")[1] for h in hits(PKG / "model.py")}
     assert kinds == set(PATTERNS), kinds
+
+
+def _private_imports(path):
+    """Names with a leading underscore that ``path`` imports from another module of the package
+    (private modules such as ``_cache`` and renamings ``x as _x`` are allowed: only the imported
+    name counts)."""
+    import ast
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level > 0:
+            out += [f"{path.relative_to(PKG)}: from {'.' * node.level}{node.module or ''} import {a.name}"
+                    for a in node.names if a.name.startswith("_") and not a.name.startswith("__")
+                    and not (PKG / f"{a.name}.py").exists()]
+    return out
+
+
+def test_no_private_helper_is_imported_across_modules():
+    """One owner per idea: a helper two modules share is part of its owner's internal API
+    (a plain name, not exported), never an underscore name reached into from outside."""
+    offenders = [h for p in sorted(PKG.rglob("*.py")) for h in _private_imports(p)]
+    assert offenders == [], "\n".join(offenders)
+    probe = PKG.parent / "_probe_private_import.py"
+    try:                                  # the scan sees such an import when there is one
+        probe.write_text("from .floquet import _grid_block\n")
+        probe_pkg = PKG / "_probe_private_import.py"
+        probe_pkg.write_text(probe.read_text())
+        assert _private_imports(probe_pkg) == ["_probe_private_import.py: from .floquet import _grid_block"]
+    finally:
+        probe.unlink(missing_ok=True)
+        (PKG / "_probe_private_import.py").unlink(missing_ok=True)

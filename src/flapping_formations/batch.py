@@ -55,7 +55,7 @@ from ._validate import in_range, positive, positive_int
 from .flapping import Flapping
 from .formation import Outcome
 from .separation import SeparationFlapping
-from .simulation import _LeaderTable, _Prescribed      # the serial path's tabulations, shared
+from .simulation import LeaderTable, PrescribedTable      # the serial path's tabulations, shared
 from .solo import Leader
 
 __all__ = ["OUTCOMES", "BatchResult", "simulate_batch"]
@@ -173,7 +173,7 @@ def _per_member(name, value, B):
     return a
 
 
-class _FastTable:
+class FastTable:
     """Vectorised evaluation of a :class:`~flapping_formations.delay.PeriodicTable` (the same Clenshaw sums).
 
     The coefficients are stored degree-major, so that the gathered series of many query
@@ -209,9 +209,9 @@ class _Flappings:
     def __init__(self, leader, flapping, N):
         M = N - 1
         if isinstance(flapping, SeparationFlapping):
-            pre = _Prescribed(leader, flapping, N)
+            pre = PrescribedTable(leader, flapping, N)
             self.error = pre.error
-            tab = _FastTable(pre.table)
+            tab = FastTable(pre.table)
             rows = np.array([pre._table_row[n] for n in range(N)])
             self.self_groups = [(lambda t, r=rows[1:]: tab(r[None, :], t[:, None]), slice(None))]
             self.up_groups = [(lambda s, r=rows[:-1]: tab(r[None, :], s), slice(None))]
@@ -438,8 +438,8 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
     hist = _History(B, max(M - 1, 1), t_end)
     counters = {"evals": 0}
 
-    LT = _LeaderTable(leader)                        # the leader's orbit tabulated (error ~1e-15)
-    LTf = _FastTable(LT.table)
+    LT = LeaderTable(leader)                        # the leader's orbit tabulated (error ~1e-15)
+    LTf = FastTable(LT.table)
     kern = {"mem": None, "k": None}
 
     def U_leader(s):

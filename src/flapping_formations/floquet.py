@@ -149,7 +149,7 @@ def floquet_multipliers(M):
     return np.take_along_axis(mu, order, axis=-1)
 
 
-def _finite(a, what):
+def finite_result(a, what):
     if not np.all(np.isfinite(a)):
         raise RuntimeError(f"{what}: a Floquet multiplier is not finite (the monodromy overflowed); pass a larger "
                            "n_steps or check the leader (gamma) and the gaps")
@@ -161,7 +161,7 @@ def default_steps(gamma):
     return int(max(200, min(4000, 40 * gamma)))
 
 
-def _steps(leader, n_steps):
+def rk4_steps(leader, n_steps):
     """RK4 steps: the default, raised where needed so that h gamma max D'(U_1) <= 1/2 (RK4 is then stable)."""
     c_max = float(np.max(leader.model.damping(leader.U(np.linspace(0.0, 1.0, 257)))))
     need = int(np.ceil(2 * leader.gamma * c_max))
@@ -326,7 +326,7 @@ def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps:
     d = _positive_array("d_values", d_values)
     chi = _positive_array("chi_values", chi_values)
     sig = np.array([parse_sigma(s, "signs") for s in signs], dtype=int)
-    n = _steps(leader, n_steps)
+    n = rk4_steps(leader, n_steps)
     model = leader.model
     tg = np.arange(2 * n + 1) / (2 * n)
     s = leader.earlier_time(tg[None, :], d[:, None])                  # (n_d, 2n+1)
@@ -340,7 +340,7 @@ def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps:
         return gain[:, :, k, None] * w[None]
 
     M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), F_at, n, (len(sig), len(d), len(chi)))
-    mx = _finite(np.max(np.abs(floquet_multipliers(M)), axis=-1), "floquet_map")
+    mx = finite_result(np.max(np.abs(floquet_multipliers(M)), axis=-1), "floquet_map")
     for a in (sig, d, chi, mx):
         a.setflags(write=False)
     return FloquetMap(sigma=sig, d=d, chi=chi, max_abs=mx, n_steps=n)
@@ -411,7 +411,7 @@ def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_ste
     tol = in_range("tol", tol, 1e-14, 0.5)
     sig = parse_signs(signs, n_flyers)
     sep = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1])
-    n = _steps(leader, n_steps)
+    n = rk4_steps(leader, n_steps)
 
     def monodromies(n):
         tg = np.arange(2 * n + 1) / (2 * n)
@@ -429,7 +429,7 @@ def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_ste
             raise RuntimeError(f"chain monodromies not converged (change {err:.2e} > tol = {tol:g} at "
                                f"{n} RK4 steps); the leader may be too close to stopping")
     m = np.max(np.abs(mu_b), axis=-1)
-    _finite(m, "chain_stability")
+    finite_result(m, "chain_stability")
     for arr in (mu_b, m):
         arr.setflags(write=False)
     st = m < 1
@@ -462,14 +462,14 @@ def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_st
     chi = positive("chi", chi)
     d = _positive_array("d_values", d_values)
     sig = parse_signs(signs, n)
-    m = _steps(leader, n_steps)
+    m = rk4_steps(leader, n_steps)
     tg = np.arange(2 * m + 1) / (2 * m)
     F = np.empty((d.size, tg.size))
     for i, di in enumerate(d):
         sep = separation_flapping(leader, di, chi, n - 1, sig[:-1])
         F[i] = _grid_block(leader, tg, di, chi, sig[-1], lambda s: sep.V(s)[-1], lambda s: sep.derivative(s)[-1])
     M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[:, k], m, (d.size,))
-    return _finite(np.max(np.abs(floquet_multipliers(M)), axis=-1), "block_sweep")
+    return finite_result(np.max(np.abs(floquet_multipliers(M)), axis=-1), "block_sweep")
 
 
 def chain_criterion(leader: Leader, d, chi, n_flyers, signs="in-phase"):

@@ -77,7 +77,7 @@ class _Cosines:
         return -2 * np.pi * self.a[rows] * np.sin(2 * np.pi * t)
 
 
-class _FourierRows:
+class FourierRows:
     """V_n(t) = Re sum_k c_{n,k} e^{2 pi i k t} (one-sided, factor 2 for k >= 1) for every row."""
 
     def __init__(self, coefficients):
@@ -103,7 +103,7 @@ class _FourierRows:
         return np.real(np.sum(self.c[rows] * z, axis=-1))
 
 
-def _hermite(y0, y1, m0, m1, h, s):
+def hermite(y0, y1, m0, m1, h, s):
     """Cubic Hermite interpolant on [0, h] at fraction s in [0, 1]."""
     s2 = s * s
     s3 = s2 * s
@@ -169,7 +169,7 @@ class Lattice:
         j = np.minimum(np.floor(x).astype(int), M - 1)
         s = x - j
         j1 = (j + 1) % M
-        return _hermite(table[rows, j], table[rows, j1], dtable[rows, j], dtable[rows, j1], h, s)
+        return hermite(table[rows, j], table[rows, j1], dtable[rows, j], dtable[rows, j1], h, s)
 
     def X(self, rows, t):
         """Positions of the flyers ``rows`` (0-based) at times ``t`` on the lattice."""
@@ -232,7 +232,7 @@ def _up_X(P, U, Ub, M, tau):
     j = np.minimum(np.floor(x).astype(int), M - 1)
     f = x - j
     j1 = (j + 1) % M
-    return Ub * tau + _hermite(P[j], P[j1], U[j] - Ub, U[j1] - Ub, h, f)
+    return Ub * tau + hermite(P[j], P[j1], U[j] - Ub, U[j1] - Ub, h, f)
 
 
 def _check_leader(leader):
@@ -368,7 +368,7 @@ def separation_lattice(leader: Leader, d, chi, n_flyers, signs="in-phase", *, st
     M = positive_int("steps_per_period", steps_per_period, minimum=40)
     d, chi = positive("d", d), positive("chi", chi)
     sep = separation_flapping(leader, d, chi, N, signs)
-    flap = _FourierRows(sep.fourier(positive_int("k_max", k_max, minimum=1)))
+    flap = FourierRows(sep.fourier(positive_int("k_max", k_max, minimum=1)))
     P0, U0, dU0 = _leader_rows(leader, M)
     n = np.arange(N)[:, None]
     tg = np.arange(M) / M
@@ -428,7 +428,7 @@ class ChainRun:
 
 
 def _coefficients(flap, rows):
-    """Fourier rows (one-sided, as :class:`_FourierRows` stores them) of a flapping evaluator."""
+    """Fourier rows (one-sided, as :class:`FourierRows` stores them) of a flapping evaluator."""
     if isinstance(flap, _Cosines):
         c = np.zeros((len(rows), 2), complex)
         c[:, 1] = flap.a[rows]          # a cos 2 pi t = Re(a e^{2 pi i t})
@@ -498,9 +498,9 @@ class _Stack:
             raise ValueError("all lattices of a stacked run must share the model's drag exponent and wake kernel")
         self.model = runs[0][0].leader.model
         self.kernel = self.model.kernel(self.chi)
-        self.own = _FourierRows.__new__(_FourierRows)
+        self.own = FourierRows.__new__(FourierRows)
         self.own.c, self.own.k = np.array(c_own), np.arange(kmax)
-        self.upf = _FourierRows.__new__(_FourierRows)
+        self.upf = FourierRows.__new__(FourierRows)
         self.upf.c, self.upf.k = np.array(c_up), np.arange(kmax)
         self.cos_only = kmax == 2 and np.all(self.own.c[:, 0] == 0) and np.all(self.upf.c[:, 0] == 0)
         self.gap_lat, self.mean_gap = np.array(gl), np.array(mg)
@@ -538,11 +538,11 @@ class _Stack:
             Y, D = self.Uf, self.dUf
         else:
             Y, D = self.Xf, self.Uf
-        return _hermite(Y[idx], Y[idx + 1], D[idx], D[idx + 1], self.h, f)
+        return hermite(Y[idx], Y[idx + 1], D[idx], D[idx + 1], self.h, f)
 
     def rhs(self, t, U, tau, col):
         idx, f = self._index(tau, col)
-        Uup = _hermite(self.Uf[idx], self.Uf[idx + 1], self.dUf[idx], self.dUf[idx + 1], self.h, f)
+        Uup = hermite(self.Uf[idx], self.Uf[idx + 1], self.dUf[idx], self.dUf[idx + 1], self.h, f)
         return self.model.follower_rhs(self.g, U, self.V_own(t), self.V_up(tau), t - tau, self.kernel), U / Uup
 
 

@@ -80,8 +80,8 @@ import numpy as np
 
 from ._validate import in_range, positive, positive_int
 from .floquet import check_leader
-from .passive import _FourierRows, _hermite
-from .separation import CHI_RANGE, SpectralLeader, _check_model
+from .passive import FourierRows, hermite
+from .separation import CHI_RANGE, SpectralLeader, check_equal_gamma
 from .signs import parse_signs
 from .solo import Leader, solve_leader
 
@@ -500,7 +500,7 @@ def delay_monodromy(gamma, F, c, lag, n_steps: int, twist):
         x = tau / h + L                     # node index coordinate
         j = int(math.floor(x))
         f = x - j
-        val = _hermite(Y[j][:, up], Y[j + 1][:, up], V[j][:, up], V[j + 1][:, up], h, f)
+        val = hermite(Y[j][:, up], Y[j + 1][:, up], V[j][:, up], V[j + 1][:, up], h, f)
         return weight[:, :, None] * val
 
     for kstep in range(n):
@@ -762,7 +762,7 @@ class RingSeparationFlapping:
     """
 
     def __init__(self, leader: Leader, d, chi, signs):
-        _check_model(leader)
+        check_equal_gamma(leader)
         self.leader = leader
         self.d, self.chi = positive("d", d), in_range("chi", chi, *CHI_RANGE)
         self.signs = np.array(signs, dtype=int)
@@ -787,7 +787,7 @@ class RingSeparationFlapping:
             raise RuntimeError(f"ring separation-preserving flapping not resolved by {n_s} samples per period")
         nz = np.flatnonzero(np.max(np.abs(c), axis=0) > 1e-15 * scale)
         self.k_max = max(int(nz[-1]), 1)
-        self._rows = _FourierRows(c[:, :self.k_max + 1])
+        self._rows = FourierRows(c[:, :self.k_max + 1])
 
     def __repr__(self):
         pat = "".join("+" if s > 0 else "-" for s in self.signs)

@@ -83,10 +83,10 @@ from functools import lru_cache
 import numpy as np
 
 from ._validate import in_range, positive, positive_int
-from .floquet import _steps, check_leader, two_flyer_stability
+from .floquet import rk4_steps, check_leader, two_flyer_stability
 from .signs import parse_sigma
-from .batch import _FastTable
-from .simulation import _LeaderTable
+from .batch import FastTable
+from .simulation import LeaderTable
 from .solo import Leader
 from .stats import wilson_interval
 
@@ -241,7 +241,7 @@ class DelayedStability:
 
 
 def _n_steps(leader, tau, n_steps, tau_a=0.0):
-    n = _steps(leader, n_steps)
+    n = rk4_steps(leader, n_steps)
     if tau_a > 0 and tau_a * n < 1:
         if n_steps is not None:
             raise ValueError(f"n_steps must be >= 1/tau_a = {math.ceil(1 / tau_a)} for tau_a = {tau_a:g} (RK4 resolves "
@@ -579,7 +579,7 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
     model, f = leader.model, leader.flapping
     gam = model.gamma_of(2)
     kernel = model.kernel(chi)
-    U_1 = _FastTable(_LeaderTable(leader).table)
+    U_1 = FastTable(LeaderTable(leader).table)
     eps = np.concatenate([[0.0], eps])                    # run 0: the unperturbed state, same scheme
     tg = np.arange(2 * n + 1) / (2 * n)
     s2 = leader.earlier_time(tg, np.full_like(tg, d))
@@ -704,7 +704,7 @@ class FlappingNoise:
             a = math.sqrt(1 - rho * rho)
             for j in range(1, n_k):
                 c[b, :, j] = rho * c[b, :, j - 1] + a * w[:, j]
-        c *= (eta / math.sqrt((18 + 16 * rho + 2 * rho * rho) / 36))[:, None, None]
+        c *= (eta / math.sqrt((9 + 8 * rho + rho * rho) / 18))[:, None, None]
         # two zero knots in front (j = -2, -1): index = j + 2
         self._c = np.concatenate([np.zeros((B, M, 2)), c, np.zeros((B, M, 2))], axis=2)
         self._c.setflags(write=False)

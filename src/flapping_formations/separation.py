@@ -54,7 +54,7 @@ def _check_d_chi(d, chi):
     return positive("d", d), _chi(chi)
 
 
-def _check_model(leader: Leader) -> None:
+def check_equal_gamma(leader: Leader) -> None:
     """Separation-preserving flapping needs one gamma for every flyer and the exponential wake."""
     model = leader.model
     if not model.uniform:
@@ -77,7 +77,7 @@ class SeparationFlapping:
     """
 
     def __init__(self, leader: Leader, d, chi, signs):
-        _check_model(leader)
+        check_equal_gamma(leader)
         self.leader = leader
         # the explicit sum holds for every chi > 0 (the spectral limits need CHI_RANGE)
         self.d, self.chi = positive("d", d), positive("chi", chi)
@@ -171,19 +171,19 @@ class SeparationFlapping:
         :math:`\gamma` (checked: the top quarter of the spectrum must be at round-off).
         """
         k_max = positive_int("k_max", k_max, minimum=0)
-        n = n_samples or _default_samples(self.leader, k_max)
+        n = n_samples or default_samples(self.leader, k_max)
         t = np.arange(n) / n
         c = np.fft.rfft(self.V(t, sign_modified=sign_modified), axis=-1) / n
         return c[:, :k_max + 1]
 
     def rms(self, *, n_samples: int | None = None):
         r""":math:`\|V_n\|_2=(\int_0^1V_n^2\,dt)^{1/2}` for each flyer, shape (n_flyers,)."""
-        n = n_samples or _default_samples(self.leader, 8)
+        n = n_samples or default_samples(self.leader, 8)
         t = np.arange(n) / n
         return np.sqrt(np.mean(self.V(t) ** 2, axis=-1))
 
 
-def _default_samples(leader: Leader, k_max: int) -> int:
+def default_samples(leader: Leader, k_max: int) -> int:
     base = SpectralLeader.get(leader, 1.0).M
     return int(max(256, 4 * (k_max + 1), 2 * base))
 
@@ -200,7 +200,7 @@ class SpectralLeader:
     _MAX_M = 2**18
 
     def __init__(self, leader: Leader, chi: float, tol: float = 1e-15):
-        _check_model(leader)
+        check_equal_gamma(leader)
         self.leader = leader
         self.chi = chi
         self.kernel = kernel = ExponentialWake(chi)
@@ -309,7 +309,7 @@ class LimitFlapping:
         if signs not in ("in-phase", "out-of-phase"):
             raise ValueError(f"limit_flapping needs signs 'in-phase' or 'out-of-phase'; got {signs!r}")
         self.signs = signs
-        _check_model(leader)
+        check_equal_gamma(leader)
         self._kernel = leader.model.kernel(self.chi)
         self._spec = SpectralLeader.get(leader, self.chi)
         self._G = self._spec.transfer(self.d, None, signs)[0]
@@ -328,7 +328,7 @@ class LimitFlapping:
 
     def rms(self, *, n_samples: int | None = None) -> float:
         r""":math:`\|V_\infty\|_2=(\int_0^1V_\infty^2\,dt)^{1/2}` (the leader's cosine has :math:`1/\sqrt2`)."""
-        n = n_samples or _default_samples(self.leader, 8)
+        n = n_samples or default_samples(self.leader, 8)
         return float(np.sqrt(np.mean(self.V(np.arange(n) / n) ** 2)))
 
     def residual(self, t):

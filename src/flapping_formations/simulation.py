@@ -68,7 +68,7 @@ BREAK_LEVELS = 8
 
 
 # -- prescribed flapping --------------------------------------------------------------
-class _Prescribed:
+class PrescribedTable:
     """Flapping velocities V_n, n = 1..N (row n-1), periodic ones tabulated, others called."""
 
     def __init__(self, leader: Leader, flapping, n_flyers: int, closed: bool = False):
@@ -165,7 +165,7 @@ class _Prescribed:
         return f
 
 
-class _LeaderTable:
+class LeaderTable:
     r"""The leader as a table of :math:`P=X_1-\bar Ut` and :math:`U_1` (unit period), with inversion."""
 
     def __init__(self, leader: Leader):
@@ -570,8 +570,8 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
         d_break = positive("d_break", d_break)
         if d_break <= np.max(g0):
             raise ValueError(f"d_break must exceed every initial gap (max {np.max(g0):g}); got {d_break!r}")
-    flap = _Prescribed(leader, flapping, N, closed=geo.closed)
-    LT = _LeaderTable(leader)
+    flap = PrescribedTable(leader, flapping, N, closed=geo.closed)
+    LT = LeaderTable(leader)
     offsets = np.concatenate([[0.0], np.cumsum(g0[:N - 1])])
     C = float(np.sum(g0)) if geo.closed else None
     for a in (g0, u0, offsets):

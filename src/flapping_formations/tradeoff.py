@@ -70,8 +70,8 @@ from pathlib import Path
 import numpy as np
 
 from ._validate import positive, positive_int
-from .floquet import _finite, _steps, check_leader, floquet_multipliers, monodromy_rk4
-from .separation import _default_samples, separation_flapping
+from .floquet import finite_result, rk4_steps, check_leader, floquet_multipliers, monodromy_rk4
+from .separation import default_samples, separation_flapping
 from .solo import Leader
 
 __all__ = ["ChainTradeoff", "chain_tradeoff", "chain_tradeoffs", "pareto_front", "sign_string",
@@ -182,7 +182,7 @@ def _max_abs(gamma, c_damp, F, n_steps):
         Fa = F[a:a + _CHUNK]
         M = monodromy_rk4(gamma, c_damp, lambda k: Fa[:, k], n_steps, (Fa.shape[0],))
         out[a:a + _CHUNK] = np.max(np.abs(floquet_multipliers(M)), axis=-1)
-    return _finite(out, "chain_tradeoff")
+    return finite_result(out, "chain_tradeoff")
 
 
 def _evaluate(leader, terms_list, c_damp, n_steps, gap_index, prefixes, sigma):
@@ -398,8 +398,8 @@ def _result(leader, chi, n, d, method, gi, full, mu, cost, n_blocks, m, t_cost):
 
 
 def _compute(leader, d, chi, ns, method, n_steps, max_prefixes, progress):
-    m = _steps(leader, n_steps)
-    n_cost = _default_samples(leader, 8)
+    m = rk4_steps(leader, n_steps)
+    n_cost = default_samples(leader, 8)
     t_cost = np.arange(n_cost) / n_cost
     n_max = ns[-1]
     gaps = progress(d, "gap terms") if progress is not None else d

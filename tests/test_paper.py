@@ -118,3 +118,12 @@ def test_plain_typesets_ascii_mathematics(text, tex):
     for span in re.findall(r"\$([^$]+)\$", out):
         assert span.count("(") == span.count(")") and span.count("{") == span.count("}")
         assert not re.search(r"\^\\,", span)
+
+
+def test_prose_math_keeps_a_long_formula_a_display():
+    r"""A long formula of a \text{...} statement becomes a display: its blank lines survive."""
+    import figindex
+    out = figindex.prose_math("+".join(f"x_{{{i}}}" for i in range(1, 25)) + "=0"
+                              r"\text{ for all }t")
+    assert out.startswith("\n\n$$") and out.count("$$") == 2 and "$$\n\n for all $t$" in out
+    assert figindex.prose_math(r"a<b\text{ for }d>0") == "$a<b$ for $d>0$"

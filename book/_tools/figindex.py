@@ -37,7 +37,8 @@ ROOT = BOOK.parent
 DEPENDENCIES = ["book/*.md", "book/_tools/paper_figures.yml", "_toc.yml", "src/flapping_formations/**/*.py",
                 "environment.lock"]
 
-SAVE_FIGURE = re.compile(r"""(?:save_figure|publish)\(\s*[\w.\[\]]+\s*,\s*(?:label\s*=\s*)?["']([^"']+)["']""")
+# the figure (a name, or a call such as plots.fleet_cohesion(ens, rho=rho)), then its label
+SAVE_FIGURE = re.compile(r"""(?:save_figure|publish)\(\s*[^"'#]*?,\s*(?:label\s*=\s*)?["']([^"']+)["']""")
 from flapping_formations.errata.registry import REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING  # noqa: E402
 
 STATUS_ORDER = ("differs", "corrected", "reproduced")       # worst first: a figure takes its worst check's word
@@ -412,5 +413,6 @@ def prose_math(tex: str) -> str:
         math.append(ch)
         i += 1
     flush()
-    text = " ".join(piece.strip() for piece in out if piece.strip())
-    return " ".join(text.split())
+    # words on one line; a display formula keeps the blank lines that make it a display
+    return " ".join(piece if piece.startswith("\n\n$$") else " ".join(piece.split())
+                    for piece in out if piece.strip())

@@ -418,9 +418,11 @@ def fleet_ensemble(sigmas, n_members: int, seed: int, *, gamma_mean: float = 1.3
         Horizon (periods) over which a chain must stay cohesive.
     steps : int
         RK4 steps per period (runs and lattice).
-    distribution : {'lognormal', 'uniform'}
-    vary : {'gamma', 'amplitude'}
-        Spread the followers' :math:`\gamma_n` or their flapping amplitudes :math:`a_n`.
+    distribution : str
+        ``'lognormal'`` or ``'uniform'``.
+    vary : str
+        ``'gamma'`` or ``'amplitude'``: spread the followers' :math:`\gamma_n` or their flapping
+        amplitudes :math:`a_n`.
     cache_dir : path, optional
         Passed to :func:`~flapping_formations.sweep.sweep` (default: ``<cache>/sweeps`` when the
         package's disk cache is on, else no cache).

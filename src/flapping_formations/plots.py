@@ -198,7 +198,7 @@ def fleet_cohesion(ensemble, *, rho=None) -> Plot:
 
 
 def stability_maps(maps: dict) -> Plot:
-    r"""Which sign of the pair is stable, and the Goldilocks zones, on (d, chi) maps (figure ``drag_stability_maps``).
+    r"""Which sign of the pair is stable, and the Goldilocks zones, on :math:`(d,\chi)` maps (figure ``drag_stability_maps``).
 
     Parameters
     ----------

@@ -233,7 +233,7 @@ class ChainTradeoff:
         RK4 steps per period.
     front : ndarray of int, shape (n_front,)
         Indices of the Pareto-optimal candidates, by increasing cost (and margin); margins are
-        compared on a grid of ``MARGIN_RESOLUTION`` (1e-6), so that candidates whose margins differ
+        compared on a grid of ``MARGIN_RESOLUTION`` (:math:`10^{-6}`), so that candidates whose margins differ
         by round-off (every block with a complex pair has the same, :func:`margin_cap`) tie.
     rk4_error : float
         Largest change of a front candidate's :math:`\max|\mu_n|` when the RK4 step is halved.
@@ -468,7 +468,7 @@ def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "t
         RK4 steps per period (default :func:`~flapping_formations.floquet.default_steps`, raised
         where the damping needs it).
     max_prefixes : int
-        ``'tree'``: most stable prefixes alive at one step, over all gaps, in [1, 10**7]; more
+        ``'tree'``: most stable prefixes alive at one step, over all gaps, in :math:`[1,10^7]`; more
         raises ``RuntimeError`` (both signs stable for many flyers in a row).
     refine : int
         Rounds of refinement, in [0, 20]: each adds ``n_fine`` gaps on either side of every front

@@ -44,7 +44,7 @@ chapter: $(STAMP)
 	$(PY) book/_tools/build.py --fidelity "$$FIDELITY" $${JOBS:+--jobs "$$JOBS"} --only "$$NAME" --params-env PARAMS
 
 test: $(STAMP) browser
-	$(PY) -m pytest -q --durations=15 -n $${TEST_WORKERS:-2} --dist loadgroup
+	$(PY) -m pytest -q --durations=15 -n $${TEST_WORKERS:-2}
 
 # Headless Chromium for tests/test_browser.py (Debian packages), installed only when absent.
 CHROMIUM ?= /usr/bin/chromium

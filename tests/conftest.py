@@ -39,41 +39,72 @@ def leaders():
     return get
 
 
+def _book_command():
+    import os
+    import sys
+    from pathlib import Path
+    repo = Path(__file__).resolve().parents[1]
+    root = Path(os.environ.get("FLAPPING_BOOK_ROOT") or repo).resolve()
+    base = root / "_build" / "test-book"
+    return root, base, [sys.executable, str(repo / "book" / "_tools" / "build.py"), "--root", str(root),
+                        "--fidelity", "quick", "--out", str(base / "site")]
+
+
+_EARLY_BUILD = None
+
+
+def pytest_configure(config):
+    """Under pytest-xdist (``make test``: ``-n 2``) the controller starts the quick book's build
+    at once, in the background, so that it runs while the workers go through the other tests;
+    the ``quick_book`` fixture then finds it (build.py's lock makes the fixture's own build wait
+    for it, and that second build re-executes nothing)."""
+    global _EARLY_BUILD
+    import subprocess
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+        return
+    root, base, cmd = _book_command()
+    base.mkdir(parents=True, exist_ok=True)
+    log = open(base / "early-build.log", "w")
+    _EARLY_BUILD = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def pytest_unconfigure(config):
+    """The controller's background build never outlives the test run (Ctrl-C, a failure)."""
+    import os
+    import signal
+    if _EARLY_BUILD is not None and _EARLY_BUILD.poll() is None:
+        os.killpg(_EARLY_BUILD.pid, signal.SIGINT)     # build.py stops cleanly on an interrupt
+        try:
+            _EARLY_BUILD.wait(timeout=60)
+        except Exception:
+            os.killpg(_EARLY_BUILD.pid, signal.SIGKILL)
+
+
 @pytest.fixture(scope="session")
 def quick_book():
     """One quick-fidelity build of the whole book (executed notebooks and HTML), shared by the tests.
 
     Built incrementally into ``_build/test-book`` (chapters whose inputs did not change
     since the last test run are not re-executed; see tests/test_build_cache.py), from
-    the source tree ``$FLAPPING_BOOK_ROOT`` if set, else this repository.  Returns a
-    namespace with ``root``, ``site`` (executed notebooks, ``figures/``), ``html``
-    (the built pages), ``proc`` (the finished build process) and ``log``.
+    the source tree ``$FLAPPING_BOOK_ROOT`` if set, else this repository.  Under xdist the
+    controller has already started that build (``pytest_configure``); this call waits for it
+    and re-executes nothing.  Returns a namespace with ``root``, ``site`` (executed notebooks,
+    ``figures/``), ``html`` (the built pages), ``proc`` (the finished build process) and ``log``.
     """
     import fcntl
     import os
     import subprocess
-    import sys
-    from pathlib import Path
     from types import SimpleNamespace
 
-    repo = Path(__file__).resolve().parents[1]
-    root = Path(os.environ.get("FLAPPING_BOOK_ROOT") or repo).resolve()
-    base = root / "_build" / "test-book"
+    root, base, cmd = _book_command()
     base.mkdir(parents=True, exist_ok=True)
     site = base / "site"
     with open(base / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # one build at a time in this tree
-        proc = subprocess.run([sys.executable, str(repo / "book" / "_tools" / "build.py"), "--root", str(root),
-                               "--fidelity", "quick", "--out", str(site)], capture_output=True, text=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True)
     log = proc.stdout + proc.stderr
+    early = base / "early-build.log"
+    if os.environ.get("PYTEST_XDIST_WORKER") and early.exists():   # this run's background build
+        log = early.read_text() + "\n--- the fixture's build ---\n" + log
     print(log[-6000:])
     return SimpleNamespace(root=root, site=site, html=base / "_build" / "html", proc=proc, log=log)
-
-
-
-def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist (``make test`` runs ``-n 2 --dist loadgroup``), every test that reads
-    the quick book runs on one worker, so the book is built once, not once per worker."""
-    for item in items:
-        if "quick_book" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("quick_book"))

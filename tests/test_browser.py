@@ -212,8 +212,9 @@ def test_page_renders_offline(server, driver, quick_book, page):
     assert driver.execute_async_script(WAIT_MATHJAX) is True, "MathJax did not load (served locally?)"
     info = driver.execute_script(INSPECT)
 
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    _screenshot(driver, SHOTS / f"{page}.png", info["height"])
+    if os.environ.get("FLAPPING_SCREENSHOTS"):     # full-page screenshots on request (they cost seconds a page)
+        SHOTS.mkdir(parents=True, exist_ok=True)
+        _screenshot(driver, SHOTS / f"{page}.png", info["height"])
 
     source = (quick_book.root / "book" / f"{page}.md").read_text()
     if "$" in source or info["math_nodes"]:

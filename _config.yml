@@ -63,6 +63,7 @@ sphinx:
       - paperrefs                       # book/_tools/paperrefs.py: the paper's own numbers
       - sphinx_tippy                    # hover previews of references (figures, equations, sections)
     html_show_copyright: false
+    latex_use_xindy: false              # make pdf: the index through makeindex (xindy is not in Debian's TeX set used)
     # hover previews, served from _static/vendor (no CDN) and with no lookups on the network
     tippy_js: []                        # book/_static/vendor/popper-tippy.min.js, added by Jupyter Book
     tippy_enable_wikitips: false

@@ -372,3 +372,5 @@ def test_pdf_figure_check_names_every_saved_figure_missing_from_the_tex():
     assert buildpy.pdf_missing_figures(tex, stamps) == []
     assert buildpy.pdf_missing_figures(tex.replace("{{two}.png}", "{{other}.png}"), stamps) == ["two"]
     assert buildpy.pdf_missing_figures("", stamps) == ["one", "three", "two"]
+    renamed = tex.replace("{{two}.png}", "{{two1}.png}")        # Sphinx's renaming of a repeated name
+    assert buildpy.pdf_missing_figures(renamed, stamps) == []

@@ -966,7 +966,9 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict) -> int:
 
 def pdf_missing_figures(tex: str, stamps: dict) -> list[str]:
     """Figures the chapters saved (``figures/<label>.png`` in their stamps) that ``tex`` does not include."""
-    included = set(re.findall(r"\\(?:sphinx)?includegraphics(?:\[[^\]]*\])?\{\{?([^}.]+)", tex))
+    names = re.findall(r"\\(?:sphinx)?includegraphics(?:\[[^\]]*\])?\{\{?([^}.]+)", tex)
+    # Sphinx appends a number to an image whose name it has seen from another folder (U1velocities1)
+    included = set(names) | {re.sub(r"\d+$", "", n) for n in names}
     saved = {Path(rel).stem for st in stamps.values() for rel in st["outputs"]
              if rel.startswith("figures/") and rel.endswith(".png") and rel.count("/") == 1}
     return sorted(saved - included)

@@ -7,9 +7,15 @@ Flyer :math:`n\ge2` obeys, in the paper's dimensionless variables,
     \dot U_n=\gamma\Big(2\big[V_n(t)-V_{n-1}(t_n)\,e^{-(t-t_n)/\chi}\big]^2-U_n^{3/2}\Big),
     \qquad X_{n-1}(t_n(t))=X_n(t),
 
-and the leader is the periodic orbit of :func:`~flapping_formations.solve_leader`.  Two
+and the leader is the periodic orbit of :func:`~flapping_formations.solve_leader`.  Three
 formulations of the same model are implemented and return the same
 :class:`SimulationResult`:
+
+``"collocation"`` (the default for a line)
+    flyer after flyer, like ``"iterative"``, but each follower's motion is a Chebyshev
+    polynomial on adaptive time windows fixed by collocation and Newton's method over all
+    nodes of a window at once (:mod:`flapping_formations.collocation`): spectrally accurate
+    and several times faster than a Runge--Kutta stepper called from Python.
 
 ``"iterative"``
     flyer after flyer; the earlier time :math:`t_n=X_{n-1}^{-1}(X_n(t))` is found by a
@@ -49,6 +55,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ._validate import in_range, positive, positive_int
+from .collocation import collocation
 from .delay import PeriodicTable, Track, method_of_steps
 from .flapping import Flapping
 from .formation import Formation, Outcome, Problem, RawRun, as_formation
@@ -59,7 +66,7 @@ from .solo import Leader
 __all__ = ["simulate", "SimulationResult", "compare_formulations", "FormulationComparison",
            "formulation_convergence", "ConvergenceStudy"]
 
-FORMULATIONS = ("iterative", "delay")
+FORMULATIONS = ("iterative", "delay", "collocation")
 # A follower's own start (t = 0) is a level-0 breaking point; each hand-over down the chain
 # raises the order of the discontinuity by one.  From level BREAK_LEVELS on, the jump sits in
 # a derivative beyond the order of DOP853 and no longer degrades a step: such points are
@@ -135,6 +142,11 @@ class PrescribedTable:
     @property
     def error(self) -> float:
         return 0.0 if self.table is None else self.table.error
+
+    def tabulated_row(self, n: int):
+        """``(table, row)`` of flyer n's tabulated velocity (n = 1..N), or None for a plain callable."""
+        r = self._table_row.get(n - 1)
+        return None if r is None else (self.table, r)
 
     def scalar(self, n: int):
         """A pure-Python function t -> V_n(t) (n = 1..N)."""
@@ -498,16 +510,18 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
         Default: the ``d`` of a ``SeparationFlapping``, else 1.
     U0 : float or array of shape (n_followers,), optional
         Initial speeds of the flyers that read a wake; default :math:`U_1(0)`.
-    formulation : {"iterative", "delay"}, optional
-        Iterative ODEs flyer by flyer, or the delay-differential system by the method of steps.
-        Default: iterative for a line, delay for a ring (the only one that can couple a ring).
+    formulation : {"collocation", "iterative", "delay"}, optional
+        Spectral collocation flyer by flyer, iterative DOP853 ODEs flyer by flyer, or the
+        delay-differential system by the method of steps.  Default: collocation for a line,
+        delay for a ring (the only one that can couple a ring).
     formation : {"line", "ring"} or Formation
         An open line behind the leader, or a closed ring (:mod:`flapping_formations.formation`).
     chi : float, optional
         Time scale :math:`\chi>0` of the wake kernel; default the ``chi`` of a
         ``SeparationFlapping`` (a different value raises), else 1.
     rtol, atol : float
-        Tolerances of the DOP853 integrator, :math:`\mathrm{rtol}\in[10^{-13},10^{-3}]`, :math:`\mathrm{atol}\in[10^{-16},10^{-2}]`.
+        Tolerances, :math:`\mathrm{rtol}\in[10^{-13},10^{-3}]`, :math:`\mathrm{atol}\in[10^{-16},10^{-2}]`: of
+        the DOP853 steps, or of the Chebyshev tail of each collocation window.
     d_break : float, optional
         Break-up gap: stop with ``Outcome.SEPARATION`` when a gap grows to this value (a flyer
         left behind); must exceed every initial gap.
@@ -544,12 +558,13 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
                          f"solution of every flyer, whose work and memory grow with it); got t_end = {t_end:g} "
                          f"with n_flyers = {N}. For long ensembles of short runs use simulate_batch")
     if formulation is None:
-        formulation = "delay" if geo.closed else "iterative"
+        formulation = "delay" if geo.closed else "collocation"
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation must be one of {FORMULATIONS}; got {formulation!r}")
     if geo.closed and formulation != "delay":
         raise ValueError("formulation must be 'delay' for a ring: every flyer reads the wake of the one ahead, "
-                         "so no flyer can be integrated before the others (the iterative formulation needs a line)")
+                         f"so no flyer can be integrated before the others (the {formulation} formulation needs a "
+                         "line)")
     if sep is not None:
         if chi is not None and positive("chi", chi) != sep.chi:
             raise ValueError(f"chi = {chi!r} contradicts the SeparationFlapping's chi = {sep.chi:g} (its "
@@ -582,6 +597,8 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
     start = time.perf_counter()
     if formulation == "iterative":
         run = _iterative(problem)
+    elif formulation == "collocation":
+        run = collocation(problem, max_break_level=BREAK_LEVELS)
     else:
         run = method_of_steps(problem, max_break_level=BREAK_LEVELS)
     wall = time.perf_counter() - start
@@ -617,7 +634,7 @@ def _growth_rate(t, y, lo, hi):
 
 @dataclass(frozen=True, repr=False)
 class FormulationComparison:
-    r"""Both formulations run on the same problem (immutable).
+    r"""The iterative and the delay formulation run on the same problem (immutable).
 
     Attributes
     ----------
@@ -658,7 +675,7 @@ class FormulationComparison:
 def compare_formulations(leader: Leader, flapping, n_flyers: int, t_end, *, gaps, chi=1.0, rtol=1e-12,
                          atol=None, U0=None, target_gap=None, n_samples: int = 401,
                          fit_range=(1e-11, 1e-4)) -> FormulationComparison:
-    r"""Run ``simulate`` with both formulations and compare every gap.
+    r"""Run ``simulate`` with the iterative and the delay formulation and compare every gap.
 
     Parameters are those of :func:`simulate` (``atol`` defaults to ``rtol / 100``);
     ``target_gap`` is the gap the flapping is meant to preserve (for
@@ -668,7 +685,7 @@ def compare_formulations(leader: Leader, flapping, n_flyers: int, t_end, *, gaps
     n_samples = positive_int("n_samples", n_samples, minimum=8)
     atol = rtol * 1e-2 if atol is None else atol
     runs = {f: simulate(leader, flapping, n_flyers, t_end, gaps=gaps, U0=U0, chi=chi, rtol=rtol, atol=atol,
-                        formulation=f) for f in FORMULATIONS}
+                        formulation=f) for f in ("iterative", "delay")}
     T = min(r.t_end for r in runs.values())
     t = np.linspace(0.0, T, n_samples)
     g_it = runs["iterative"].gaps(t)
@@ -687,7 +704,7 @@ def compare_formulations(leader: Leader, flapping, n_flyers: int, t_end, *, gaps
 
 @dataclass(frozen=True, repr=False)
 class ConvergenceStudy:
-    r"""Error against tolerance and work for both formulations (immutable).
+    r"""Error against tolerance and work for each formulation (immutable).
 
     Attributes
     ----------
@@ -738,15 +755,22 @@ class ConvergenceStudy:
 
 
 def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, gaps, rtols, chi=1.0,
-                            target_gap=None, n_samples: int = 201, repeat: int = 1) -> ConvergenceStudy:
-    r"""Gap error of both formulations for each ``rtol`` (``atol = rtol / 100``).
+                            target_gap=None, n_samples: int = 201, repeat: int = 1,
+                            formulations=FORMULATIONS) -> ConvergenceStudy:
+    r"""Gap error of each of ``formulations`` for each ``rtol`` (``atol = rtol / 100``).
 
     The reference is the exact gap ``target_gap`` when given (separation-preserving
-    flapping); otherwise each formulation is measured against the *other* one run at
-    ``min(rtols) / 10`` (at least :math:`10^{-13}`), an independent route.  Each run is repeated
-    ``repeat`` times and the shortest wall time kept (the machine may be shared).
+    flapping); otherwise each formulation is measured against another one run at
+    ``min(rtols) / 10`` (at least :math:`10^{-13}`), an independent route: the iterative and
+    the collocation formulation against the delay one, the delay formulation against the
+    iterative one.  Each run is repeated ``repeat`` times and the shortest wall time kept
+    (the machine may be shared).
     """
     repeat = positive_int("repeat", repeat, minimum=1)
+    formulations = tuple(formulations) if isinstance(formulations, (list, tuple)) else (formulations,)
+    bad = [f for f in formulations if f not in FORMULATIONS]
+    if bad or not formulations:
+        raise ValueError(f"formulations must be a non-empty sequence of {FORMULATIONS}; got {formulations!r}")
     rtols = np.array(sorted(rtols, reverse=True), dtype=float)
     if rtols.size == 0 or rtols[-1] < 1e-12 or rtols[0] > 1e-3:
         raise ValueError(f"rtols must be non-empty values in [1e-12, 1e-3] (the reference runs 10x tighter); "
@@ -755,16 +779,16 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
     ref = {}
     if target_gap is None:
         r_ref = max(min(rtols) / 10, 1e-13)
-        for f in FORMULATIONS:
-            ref[f] = simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=r_ref,
-                              atol=r_ref * 1e-2, formulation=f).gaps(t)
-        reference = f"the other formulation at rtol = {r_ref:.0e}"
-        ref = {"iterative": ref["delay"], "delay": ref["iterative"]}
+        judge = {f: "iterative" if f == "delay" else "delay" for f in formulations}
+        runs = {g: simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=r_ref,
+                            atol=r_ref * 1e-2, formulation=g).gaps(t) for g in sorted(set(judge.values()))}
+        ref = {f: runs[judge[f]] for f in formulations}
+        reference = f"another formulation at rtol = {r_ref:.0e}"
     else:
-        ref = {f: np.full((n_flyers - 1, t.size), float(target_gap)) for f in FORMULATIONS}
+        ref = {f: np.full((n_flyers - 1, t.size), float(target_gap)) for f in formulations}
         reference = f"the exact gap d = {target_gap:g}"
-    err, work, nfev, wall = ({f: np.empty(rtols.size) for f in FORMULATIONS} for _ in range(4))
-    for f in FORMULATIONS:
+    err, work, nfev, wall = ({f: np.empty(rtols.size) for f in formulations} for _ in range(4))
+    for f in formulations:
         for i, rt in enumerate(rtols):
             runs = [simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=rt, atol=rt * 1e-2,
                              formulation=f) for _ in range(repeat)]

@@ -1,0 +1,432 @@
+r"""The ``"collocation"`` formulation: each follower by spectral-element collocation in time.
+
+Like the iterative formulation, the followers are integrated one after another, each behind
+the finished motion of the flyer ahead.  Instead of a Runge--Kutta stepper, follower
+:math:`n`'s speed is a Chebyshev polynomial of degree ``DEGREE`` on each *window*
+:math:`[a,b]`, fixed by collocation at the window's Chebyshev--Lobatto nodes :math:`t_j`:
+
+.. math::
+    U_j = U(a) + \int_a^{t_j} F\,dt,\qquad X_j = X(a) + \int_a^{t_j} U\,dt,\qquad
+    F_j=\gamma_n\big(T(V_n(t_j)-V_{n-1}(s_j)K(t_j-s_j))-D(U_j)\big),\quad X_{n-1}(s_j)=X_j,
+
+the integrals being exact for the interpolating polynomials (the same method that solves the
+leader's periodic orbit, :mod:`flapping_formations.solo`).  The nonlinear equations of a
+window are solved by Newton's method with the exact coupling through :math:`X` (the
+derivative :math:`\partial F/\partial X=(\partial F/\partial s)/U_{n-1}(s)`), all node
+values at once in NumPy, so the cost is a few dozen array operations per window, not a
+Python call per stage.  The window length adapts so that the Chebyshev tail of the speed
+stays below ``atol + rtol max|U|``.  Windows end at the breaking points (where the follower
+reaches the place where the flyer ahead was at one of its own breaking points), located
+exactly on the polynomial and iterated until the window's end lies on it; collisions and
+separations are found on the polynomials of the gap.  The result is the same
+:class:`~flapping_formations.formation.RawRun` as the other formulations'.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.polynomial import chebyshev as C
+from scipy.linalg import lu_factor, lu_solve
+from scipy.optimize import brentq
+
+from ._chebyshev import lobatto
+from .formation import Outcome, Problem, RawRun
+
+__all__ = ["collocation", "ChebTrack", "DEGREE"]
+
+DEGREE = 24          # Chebyshev degree of the speed on each window
+_MIN_WINDOW = 1e-9
+_EPS = np.finfo(float).eps
+
+
+def _vander(x, deg):
+    """:math:`T_k(x_i)`, k = 0..deg, for x in [-1, 1] (trigonometric form: a few array calls)."""
+    th = np.arccos(np.clip(x, -1.0, 1.0))
+    return np.cos(th[:, None] * np.arange(deg + 1))
+
+
+class _Periodic:
+    """Fast evaluation of rows of a :class:`~flapping_formations.delay.PeriodicTable`."""
+
+    def __init__(self, table, rows):
+        self.coef = np.ascontiguousarray(table.coef[list(rows)])     # (r, M, deg+1)
+        self.M = table.M
+        self.deg = self.coef.shape[-1] - 1
+
+    def __call__(self, t):
+        tau = (t - np.floor(t)) * self.M
+        k = np.minimum(tau.astype(int), self.M - 1)
+        T = _vander(2.0 * (tau - k) - 1.0, self.deg)
+        return np.einsum("rnk,nk->rn", self.coef[:, k, :], T)
+
+
+def _velocity(flap, n: int, size: int):
+    """Flyer n's flapping velocity as a function of a time array of length ``size``."""
+    tab = flap.tabulated_row(n)
+    if tab is None:
+        return flap.vector(np.full(size, n))
+    ev = _Periodic(tab[0], [tab[1]])
+    return lambda t: ev(t)[0]
+
+
+class ChebTrack:
+    r"""A follower's motion on :math:`[0, t_{end}]` as Chebyshev windows (speed and exact position).
+
+    Window ``k`` spans ``[start[k], start[k] + h[k]]``; ``cU[k]`` and ``cX[k]`` are the
+    Chebyshev coefficients of :math:`U` and of :math:`X=X(a)+\int U` in the local coordinate.
+    Built by :meth:`append`, then :meth:`freeze`; the methods match those of
+    :class:`~flapping_formations.delay.Track` that a :class:`RawRun` uses.
+    """
+
+    def __init__(self, degree: int = DEGREE, capacity: int = 64):
+        self.p = degree
+        self.K = 0
+        self.start = np.empty(capacity)
+        self.h = np.empty(capacity)
+        self.cU = np.empty((capacity, degree + 1))
+        self.cX = np.empty((capacity, degree + 2))
+        self.xs = np.empty(capacity + 1)
+        self.u0 = np.empty(capacity)
+
+    def append(self, a: float, h: float, u_nodes, x_a: float):
+        """Add the window [a, a + h] with speed ``u_nodes`` at its Lobatto nodes and X(a) = ``x_a``."""
+        _, to_coef, _ = lobatto(self.p)
+        cu = to_coef @ u_nodes
+        cx = C.chebint(cu, lbnd=-1) * (h / 2)
+        cx[0] += x_a
+        k = self.K
+        if k == len(self.start):
+            for name in ("start", "h", "cU", "cX", "xs", "u0"):
+                a_ = getattr(self, name)
+                b_ = np.empty((2 * len(self.start) + (name == "xs"),) + a_.shape[1:])
+                b_[:a_.shape[0]] = a_
+                setattr(self, name, b_)
+        self.start[k], self.h[k], self.cU[k], self.cX[k], self.xs[k], self.u0[k] = a, h, cu, cx, x_a, u_nodes[0]
+        self.xs[k + 1] = float(np.sum(cx))           # X at the window's end (T_k(1) = 1)
+        self.K = k + 1
+        return cu, cx
+
+    def freeze(self):
+        K = self.K
+        for name in ("start", "h", "cU", "cX", "u0"):
+            a_ = getattr(self, name)[:K].copy()
+            a_.setflags(write=False)
+            setattr(self, name, a_)
+        self.xs = self.xs[:K + 1].copy()
+        self.xs.setflags(write=False)
+        self.t_end = float(self.start[-1] + self.h[-1])
+        return self
+
+    def _local(self, t):
+        k = np.clip(np.searchsorted(self.start[:self.K], t, side="right") - 1, 0, self.K - 1)
+        return k, 2.0 * (t - self.start[k]) / self.h[k] - 1.0
+
+    def state(self, t):
+        """``(X(t), U(t))`` for a 1-D array ``t`` within the track."""
+        t = np.asarray(t, dtype=float)
+        k, x = self._local(t)
+        T = _vander(x, self.p + 1)
+        X, U = np.einsum("nk,nk->n", self.cX[k], T), np.einsum("nk,nk->n", self.cU[k], T[:, :-1])
+        at = t == self.start[k]                 # a window's start: its exact initial values
+        if np.any(at):
+            X[at], U[at] = self.xs[k[at]], self.u0[k[at]]
+        return X, U
+
+    def value(self, t, comp):
+        """Component ``comp`` (0: X, 1: U; scalar or per point) at ``t``."""
+        X, U = self.state(t)
+        return np.where(np.asarray(comp) == 0, X, U)
+
+    def invert(self, x, comp_x: int = 0, comp_dx: int = 1):
+        r"""Times :math:`s` with :math:`X(s)=x` (the position must increase; ``x`` within the track)."""
+        x = np.asarray(x, dtype=float)
+        k = np.clip(np.searchsorted(self.xs[:self.K + 1], x, side="right") - 1, 0, self.K - 1)
+        lo, hi = np.full(x.shape, -1.0), np.ones(x.shape)
+        span = self.xs[k + 1] - self.xs[k]
+        z = np.clip(2 * (x - self.xs[k]) / np.where(span > 0, span, 1.0) - 1, -1, 1)
+        half = self.h[k] / 2
+        finishing = False
+        for _ in range(60):
+            T = _vander(z, self.p + 1)
+            g = np.einsum("nk,nk->n", self.cX[k], T) - x
+            dg = half * np.einsum("nk,nk->n", self.cU[k], T[:, :-1])
+            lo = np.where(g < 0, z, lo)
+            hi = np.where(g > 0, z, hi)
+            zn = z - g / dg
+            bad = ~((zn >= lo) & (zn <= hi)) | ~np.isfinite(zn)
+            zn = np.where(bad, 0.5 * (lo + hi), zn)
+            moved = np.max(np.abs(zn - z), initial=0.0)
+            z = zn
+            # quadratic convergence: once every update is below 1e-9 the next iterate is at round-off
+            if moved < 1e-9:
+                if finishing or not np.any(bad):
+                    break
+                finishing = True
+        else:  # pragma: no cover - safeguarded Newton brackets the root
+            raise RuntimeError("inversion of a flyer's position did not converge")
+        return self.start[k] + half * (z + 1)
+
+
+class _Upstream:
+    """The flyer ahead of follower n: its state at any time and its flapping velocity."""
+
+    def __init__(self, leader_state, leader_invert, track, offset, V):
+        self.leader_state, self.leader_invert = leader_state, leader_invert
+        self.track, self.offset, self.V = track, offset, V
+
+    def state(self, s):
+        if self.track is None:
+            return self.leader_state(s)
+        past = s < 0.0
+        if not np.any(past):
+            return self.track.state(s)
+        X, U = np.empty_like(s), np.empty_like(s)
+        X[past], U[past] = self.leader_state(s[past])
+        X[past] -= self.offset
+        if not np.all(past):
+            X[~past], U[~past] = self.track.state(s[~past])
+        return X, U
+
+    def invert(self, x, s):
+        """:math:`X_{up}(s)=x`: Newton from the guess ``s`` (a window's previous iterate), else bracketed."""
+        tol = 16 * _EPS * (1.0 + float(np.max(np.abs(x))))
+        with np.errstate(all="ignore"):
+            for _ in range(12):
+                X, U = self.state(s)
+                g = X - x
+                if not np.all(np.isfinite(g)) or np.any(U <= 0):
+                    break
+                if np.max(np.abs(g)) <= tol:
+                    return s, U
+                s = s - g / U
+        s = self.robust_invert(x)          # the flyer ahead nearly stops (stiff flyers): safeguarded
+        return s, self.state(s)[1]
+
+    def robust_invert(self, x):
+        """Safeguarded (bracketed Newton) inversion of the flyer ahead's position."""
+        if self.track is None:
+            return self.leader_invert(x)
+        past = x <= -self.offset
+        s = np.empty_like(x)
+        if np.any(past):
+            s[past] = self.leader_invert(x[past] + self.offset)
+        if not np.all(past):
+            s[~past] = self.track.invert(x[~past])
+        return s
+
+
+def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int = 8) -> RawRun:
+    """Integrate an open line (:class:`~flapping_formations.formation.Problem`) follower by follower."""
+    pb = problem
+    if pb.formation.closed:
+        raise ValueError("formulation 'collocation' needs an open line (the flyers of a ring are coupled "
+                         "both ways); use formulation='delay'")
+    leader, N, flap, model, kernel = pb.leader, pb.n_flyers, pb.flapping, pb.model, pb.kernel
+    LT = pb.leader_table
+    Ub = LT.Ubar
+    lead_tab = _Periodic(LT.table, (0, 1))
+
+    def leader_state(s):
+        P, U = lead_tab(s)
+        return Ub * s + P, U
+
+    p = degree
+    nodes, to_coef, S = lobatto(p)
+    Sm = S[1:, :]
+    eye = np.eye(p)
+    rtol, atol, d_break, t_end = pb.rtol, pb.atol, pb.d_break, pb.t_end
+    tracks, breaks, levels = [None] * N, [()] + [None] * (N - 1), [()] + [None] * (N - 1)
+    horizon = [t_end] * N
+    nfev = n_windows = 0
+    first = (np.inf, None, None)
+    vander_fine = C.chebvander(np.linspace(-1.0, 1.0, 2 * p + 1), p + 1)   # event search points
+    for n in range(2, N + 1):
+        i = n - 1
+        up = _Upstream(leader_state, leader.X_inv, tracks[i - 1], pb.offsets[i - 1], _velocity(flap, n - 1, p + 1))
+        Vn = _velocity(flap, n, p + 1)
+        gamma = float(pb.gammas[i])
+
+        def acc(u, vn, vup, lag):
+            return model.follower_rhs(gamma, u, vn, vup, lag, kernel)
+
+        h_end = horizon[i - 1]
+        up_breaks = [(b, lv) for b, lv in zip(breaks[i - 1], levels[i - 1])
+                     if 0 <= b < h_end and lv + 1 < max_break_level]
+        targets = []
+        for b, lv in up_breaks:
+            targets.append((float(up.state(np.array([b]))[0][0]), lv))
+        track = ChebTrack(p)
+        t, xa, ua = 0.0, -float(pb.offsets[i]), float(pb.U0[i - 1])
+        # every follower starts behind the place where the flyer ahead was at t = 0: its wake is history
+        sa = float(leader.X_inv(np.array([xa + pb.offsets[i - 1]]))[0])
+        my_breaks, my_levels = [0.0], [0]
+        errs = []
+        h = 0.05
+        fa = None
+
+        def solve(a, b, xa, ua, sa, fa):
+            """Collocation on [a, b]: (u, x, s, f at the nodes, tail / tolerance) or None."""
+            nonlocal nfev
+            hh = b - a
+            tt = a + hh * (nodes + 1) / 2
+            Sh = (hh / 2) * Sm
+            vn = Vn(tt)
+            if track.K and a >= 1.0 and hh <= 1.0:     # the motion one period earlier (unit-period flapping)
+                ug = track.state(tt - 1.0)[1]
+                u = ug + (ua - ug[0])
+            else:
+                u = ua + (fa or 0.0) * (tt - a)
+            u[0] = ua
+            x = xa + np.concatenate([[0.0], Sh @ u])
+            s, U_up = up.invert(x, sa + (tt - a) * ua / up.state(np.array([sa]))[1][0])
+            tol = atol + rtol * max(abs(ua), 1.0)
+            lu = None
+            last = np.inf
+            gmax = 0.0
+            xtol = 64 * _EPS * (1.0 + abs(xa))
+            for it in range(30):
+                if it:
+                    X_up, U_up = up.state(s)
+                    g = X_up - x
+                    gmax = float(np.max(np.abs(g)))
+                    if gmax > 1e-6 or np.any(U_up <= 0):
+                        s, U_up = up.invert(x, s)       # far off (or a stalling flyer ahead): invert in full
+                        gmax = 0.0
+                    else:
+                        s = s - g / U_up                # one Newton step of the inversion per sweep
+                f = acc(u, vn, up.V(s), tt - s)
+                nfev += p + 1
+                if lu is None:
+                    eps = 1e-7
+                    fX = (acc(u, vn, up.V(s + eps), tt - s - eps) - f) / (eps * U_up)
+                    nfev += p + 1
+                    fU = -gamma * model.drag_slope(u)
+                    A = Sh * fU[None, :] + (Sh * fX[None, :]) @ np.vstack([np.zeros(p + 1), Sh])
+                    lu = lu_factor(eye - A[:, 1:])
+                du = lu_solve(lu, ua + Sh @ f - u[1:])
+                u[1:] += du
+                if not np.all(np.isfinite(u)):
+                    return None
+                x = xa + np.concatenate([[0.0], Sh @ u])
+                step = float(np.max(np.abs(du)))
+                if gmax <= xtol and (step <= 1e-3 * tol or (step <= 1e3 * _EPS * np.max(np.abs(u))
+                                                            and step > 0.5 * last)):
+                    break           # converged, or stalled at the round-off of the residual
+                last = step
+            else:
+                return None
+            c = to_coef @ u
+            tail = float(np.max(np.abs(c[-3:])))
+            tol = max(atol + rtol * float(np.max(np.abs(u))), 30 * _EPS * float(np.max(np.abs(u))))
+            return u, x, s, f, tail / tol
+
+        while t < h_end:
+            b = min(t + h, h_end)
+            got = solve(t, b, xa, ua, sa, fa)
+            if got is None or got[4] > 1.0:
+                if b - t < _MIN_WINDOW:
+                    raise RuntimeError(f"collocation: follower {n} could not be resolved near t = {t:.6g} "
+                                       f"(window below {_MIN_WINDOW:g})")
+                shrink = 0.5 if got is None else min(0.9, max(0.3, 0.9 * got[4] ** (-1.0 / p)))
+                h = (b - t) * shrink
+                continue
+            u, x, s, f, err = got
+            level = None
+            if targets and x[-1] >= targets[0][0]:
+                px = targets[0][0]
+                cx = C.chebint(to_coef @ u, lbnd=-1) * ((b - t) / 2)
+                cx[0] += xa
+                z = brentq(lambda z: C.chebval(z, cx) - px, -1.0, 1.0, xtol=1e-15)
+                bb = t + (b - t) * (z + 1) / 2
+                b_sol = b
+                for _ in range(6):             # the window's end onto the breaking point
+                    if bb - t <= 1e-14 * (1 + abs(t)):
+                        b_sol = bb
+                        break
+                    got2 = solve(t, bb, xa, ua, sa, fa)
+                    if got2 is None:
+                        raise RuntimeError(f"collocation: follower {n} failed on the window ending at its breaking "
+                                           f"point t = {bb:.6g}")
+                    u, x, s, f, err = got2
+                    b_sol = bb
+                    miss = x[-1] - px
+                    if abs(miss) <= 4 * _EPS * (1 + abs(px)):
+                        break
+                    bb -= miss / u[-1]
+                b = b_sol
+                level = targets.pop(0)[1] + 1
+                if b - t <= 1e-14 * (1 + abs(t)):      # the breaking point is the window's start
+                    my_breaks.append(t)
+                    my_levels.append(level)
+                    continue
+            cu, cx = track.append(t, b - t, u, xa)
+            n_windows += 1
+            # collisions and separations, on the polynomials of the gap
+            zf = np.linspace(-1.0, 1.0, 2 * p + 1)
+            tf = t + (b - t) * (zf + 1) / 2
+            gap = up.state(tf)[0] - vander_fine @ cx
+            hit = None
+            for kind, g in ((Outcome.COLLISION, gap), (Outcome.SEPARATION, None if d_break is None else d_break - gap)):
+                if g is None:
+                    continue
+                neg = np.nonzero(g <= 0)[0]
+                if neg.size:
+                    j = neg[0]
+                    if j == 0:
+                        te = t
+                    else:
+                        def gfun(tv, kind=kind):
+                            gg = up.state(np.array([tv]))[0][0] - C.chebval(2 * (tv - t) / (b - t) - 1, cx)
+                            return gg if kind is Outcome.COLLISION else d_break - gg
+                        te = brentq(gfun, tf[j - 1], tf[j], xtol=1e-14)
+                    if hit is None or te < hit[0]:
+                        hit = (te, kind)
+            if hit is not None:
+                h_end = hit[0]
+                if hit[0] < first[0]:
+                    first = (hit[0], hit[1], (n - 1, n))
+                break
+            if level is not None:
+                my_breaks.append(float(b))
+                my_levels.append(level)
+            grow = 1.5 if err <= 0 else min(1.5, max(1.0, 0.9 * err ** (-1.0 / p)))
+            h = (b - t) * grow if level is None else max(h, b - t)
+            t, xa, ua, sa, fa = b, float(x[-1]), float(u[-1]), float(s[-1]), float(f[-1])
+            errs.append(err)
+            if t >= 1.0:
+                # the flapping has unit period: the window that served one period earlier knows the
+                # local difficulty better than the last window's tail does
+                k = int(np.searchsorted(track.start[:track.K], t - 1.0, side="right")) - 1
+                if 0 <= k < track.K - 1 and level is None:
+                    e = errs[k]
+                    h = float(track.h[k]) * (1.5 if e <= 0 else min(1.5, max(0.5, 0.9 * e ** (-1.0 / p))))
+        horizon[i] = min(h_end, horizon[i - 1])
+        tracks[i] = track.freeze()
+        breaks[i] = tuple(my_breaks)
+        levels[i] = tuple(my_levels)
+
+    t_reached = min(horizon)
+    fol = tracks[1:]
+    offsets = pb.offsets
+
+    def X(t):
+        return np.stack([leader.X(t)] + [tr.state(t)[0] for tr in fol])
+
+    def U(t):
+        return np.stack([leader.U(t)] + [tr.state(t)[1] for tr in fol])
+
+    def T(t):
+        Xs = X(t)
+        out = np.empty((N - 1, t.size))
+        out[0] = leader.X_inv(Xs[1])
+        for m in range(3, N + 1):
+            xm = Xs[m - 1]
+            past = xm <= -offsets[m - 2]
+            out[m - 2, past] = leader.X_inv(xm[past] + offsets[m - 2])
+            out[m - 2, ~past] = tracks[m - 2].invert(xm[~past])
+        return out
+
+    return RawRun(t_end=t_reached, event=None if first[1] is None else first, nfev=nfev, n_steps=n_windows,
+                  breaks=tuple(breaks), X=X, U=U, T=T)

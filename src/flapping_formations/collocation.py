@@ -32,11 +32,12 @@ from scipy.linalg import lu_factor, lu_solve
 from scipy.optimize import brentq
 
 from ._chebyshev import lobatto
+from .delay import PeriodicTable
 from .formation import Outcome, Problem, RawRun
 
 __all__ = ["collocation", "ChebTrack", "DEGREE"]
 
-DEGREE = 24          # Chebyshev degree of the speed on each window
+DEGREE = 32          # Chebyshev degree of the speed on each window
 _MIN_WINDOW = 1e-9
 _EPS = np.finfo(float).eps
 
@@ -48,10 +49,14 @@ def _vander(x, deg):
 
 
 class _Periodic:
-    """Fast evaluation of rows of a :class:`~flapping_formations.delay.PeriodicTable`."""
+    """Fast evaluation of rows of a :class:`~flapping_formations.delay.PeriodicTable` (and their derivatives)."""
 
-    def __init__(self, table, rows):
-        self.coef = np.ascontiguousarray(table.coef[list(rows)])     # (r, M, deg+1)
+    def __init__(self, table, rows, derivative: bool = False):
+        coef = np.asarray(table.coef[list(rows)], dtype=float)         # (r, M, deg+1)
+        if derivative:                          # d/dt of each panel's series: d/dx times dx/dt = 2M
+            d = C.chebder(coef, axis=-1) * (2 * table.M)
+            coef = np.concatenate([coef, np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)])
+        self.coef = np.ascontiguousarray(coef)
         self.M = table.M
         self.deg = self.coef.shape[-1] - 1
 
@@ -62,13 +67,19 @@ class _Periodic:
         return np.einsum("rnk,nk->rn", self.coef[:, k, :], T)
 
 
-def _velocity(flap, n: int, size: int):
-    """Flyer n's flapping velocity as a function of a time array of length ``size``."""
-    tab = flap.tabulated_row(n)
-    if tab is None:
-        return flap.vector(np.full(size, n))
-    ev = _Periodic(tab[0], [tab[1]])
-    return lambda t: ev(t)[0]
+class _Velocity:
+    """Flyer n's flapping velocity and its derivative (None for a plain callable) at a time array."""
+
+    def __init__(self, flap, n: int, size: int):
+        tab = flap.tabulated_row(n)
+        self.plain = flap.vector(np.full(size, n)) if tab is None else None
+        self.table = None if tab is None else _Periodic(tab[0], [tab[1]], derivative=True)
+
+    def __call__(self, t):
+        if self.table is None:
+            return self.plain(t), None
+        V, dV = self.table(t)
+        return V, dV
 
 
 class ChebTrack:
@@ -89,28 +100,34 @@ class ChebTrack:
         self.cX = np.empty((capacity, degree + 2))
         self.xs = np.empty(capacity + 1)
         self.u0 = np.empty(capacity)
+        self.cA = np.zeros((capacity, degree + 1))
 
-    def append(self, a: float, h: float, u_nodes, x_a: float):
-        """Add the window [a, a + h] with speed ``u_nodes`` at its Lobatto nodes and X(a) = ``x_a``."""
+    def append(self, a: float, h: float, u_nodes, x_a: float, aux=None):
+        """Add the window [a, a + h] with speed ``u_nodes`` at its Lobatto nodes and X(a) = ``x_a``.
+
+        ``aux`` (node values of any other quantity, e.g. the wake's lag) is kept as a series too
+        (:meth:`state_aux`)."""
         _, to_coef, _ = lobatto(self.p)
         cu = to_coef @ u_nodes
         cx = C.chebint(cu, lbnd=-1) * (h / 2)
         cx[0] += x_a
         k = self.K
         if k == len(self.start):
-            for name in ("start", "h", "cU", "cX", "xs", "u0"):
+            for name in ("start", "h", "cU", "cX", "xs", "u0", "cA"):
                 a_ = getattr(self, name)
                 b_ = np.empty((2 * len(self.start) + (name == "xs"),) + a_.shape[1:])
                 b_[:a_.shape[0]] = a_
                 setattr(self, name, b_)
         self.start[k], self.h[k], self.cU[k], self.cX[k], self.xs[k], self.u0[k] = a, h, cu, cx, x_a, u_nodes[0]
+        if aux is not None:
+            self.cA[k] = to_coef @ aux
         self.xs[k + 1] = float(np.sum(cx))           # X at the window's end (T_k(1) = 1)
         self.K = k + 1
         return cu, cx
 
     def freeze(self):
         K = self.K
-        for name in ("start", "h", "cU", "cX", "u0"):
+        for name in ("start", "h", "cU", "cX", "u0", "cA"):
             a_ = getattr(self, name)[:K].copy()
             a_.setflags(write=False)
             setattr(self, name, a_)
@@ -133,6 +150,12 @@ class ChebTrack:
         if np.any(at):
             X[at], U[at] = self.xs[k[at]], self.u0[k[at]]
         return X, U
+
+    def state_aux(self, t):
+        """``(U(t), aux(t))`` for a 1-D array ``t`` within the track (no exact-start correction)."""
+        k, x = self._local(np.asarray(t, dtype=float))
+        T = _vander(x, self.p)
+        return np.einsum("nk,nk->n", self.cU[k], T), np.einsum("nk,nk->n", self.cA[k], T)
 
     def value(self, t, comp):
         """Component ``comp`` (0: X, 1: U; scalar or per point) at ``t``."""
@@ -172,9 +195,18 @@ class ChebTrack:
 class _Upstream:
     """The flyer ahead of follower n: its state at any time and its flapping velocity."""
 
-    def __init__(self, leader_state, leader_invert, track, offset, V):
+    def __init__(self, leader_state, leader_invert, leader_full, track, offset, V):
         self.leader_state, self.leader_invert = leader_state, leader_invert
+        self.leader_full = leader_full if track is None else None
         self.track, self.offset, self.V = track, offset, V
+
+    def full(self, s):
+        """``(X, U, V, V')`` of the flyer ahead at ``s`` (``V'`` None for a plain callable)."""
+        if self.leader_full is not None:
+            return self.leader_full(s)
+        X, U = self.state(s)
+        V, dV = self.V(s)
+        return X, U, V, dV
 
     def state(self, s):
         if self.track is None:
@@ -232,6 +264,15 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
         P, U = lead_tab(s)
         return Ub * s + P, U
 
+    # the leader as the flyer ahead of flyer 2: position, speed, flapping and its slope in one call
+    V1 = leader.flapping
+    lead_all = _Periodic(PeriodicTable(lambda t: np.stack([leader.X(t) - Ub * t, leader.U(t), V1(t)]), 3),
+                         (0, 1, 2), derivative=True)
+
+    def leader_full(s):
+        P, U, V, _, _, dV = lead_all(s)
+        return Ub * s + P, U, V, dV
+
     p = degree
     nodes, to_coef, S = lobatto(p)
     Sm = S[1:, :]
@@ -244,8 +285,9 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
     vander_fine = C.chebvander(np.linspace(-1.0, 1.0, 2 * p + 1), p + 1)   # event search points
     for n in range(2, N + 1):
         i = n - 1
-        up = _Upstream(leader_state, leader.X_inv, tracks[i - 1], pb.offsets[i - 1], _velocity(flap, n - 1, p + 1))
-        Vn = _velocity(flap, n, p + 1)
+        up = _Upstream(leader_state, leader.X_inv, leader_full, tracks[i - 1], pb.offsets[i - 1],
+                       _Velocity(flap, n - 1, p + 1))
+        Vn = _Velocity(flap, n, p + 1)
         gamma = float(pb.gammas[i])
 
         def acc(u, vn, vup, lag):
@@ -263,49 +305,74 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
         sa = float(leader.X_inv(np.array([xa + pb.offsets[i - 1]]))[0])
         my_breaks, my_levels = [0.0], [0]
         errs = []
-        h = 0.05
-        fa = None
+        h = 0.25
 
-        def solve(a, b, xa, ua, sa, fa):
-            """Collocation on [a, b]: (u, x, s, f at the nodes, tail / tolerance) or None."""
+        def solve(a, b, xa, ua, sa):
+            """Collocation on [a, b]: (u, x, s, f at the nodes, tail / tolerance) or None (not converged)."""
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                got = solve_window(a, b, xa, ua, sa)
+            if got is not None and not all(np.all(np.isfinite(v)) for v in got[:4]):
+                return None
+            return got
+
+        def solve_window(a, b, xa, ua, sa):
             nonlocal nfev
             hh = b - a
             tt = a + hh * (nodes + 1) / 2
             Sh = (hh / 2) * Sm
-            vn = Vn(tt)
-            if track.K and a >= 1.0 and hh <= 1.0:     # the motion one period earlier (unit-period flapping)
-                ug = track.state(tt - 1.0)[1]
+            vn = Vn(tt)[0]
+            periodic = track.K and a >= 1.0 and hh <= 1.0
+            if periodic:           # the motion one period earlier (unit-period flapping), shifted to fit
+                ug, lag_g = track.state_aux(tt - 1.0)
                 u = ug + (ua - ug[0])
-            else:
-                u = ua + (fa or 0.0) * (tt - a)
+                s = tt - lag_g + ((a - sa) - lag_g[0])
+            else:                  # the flyer ahead's motion at the same times (exact for a rigid formation)
+                ug = up.state(tt)[1]
+                u = ug + (ua - ug[0])
             u[0] = ua
             x = xa + np.concatenate([[0.0], Sh @ u])
-            s, U_up = up.invert(x, sa + (tt - a) * ua / up.state(np.array([sa]))[1][0])
+            if not periodic:
+                s, _ = up.invert(x, tt - (a - sa))
             tol = atol + rtol * max(abs(ua), 1.0)
             lu = None
             last = np.inf
             gmax = 0.0
             xtol = 64 * _EPS * (1.0 + abs(xa))
             for it in range(30):
-                if it:
-                    X_up, U_up = up.state(s)
+                X_up, U_up, V_up, dV_up = up.full(s)
+                g = X_up - x
+                gmax = float(np.max(np.abs(g)))
+                if gmax > 1e-4 or np.any(U_up <= 0):
+                    s, _ = up.invert(x, s)              # far off (or a stalling flyer ahead): invert in full
+                    X_up, U_up, V_up, dV_up = up.full(s)
                     g = X_up - x
-                    gmax = float(np.max(np.abs(g)))
-                    if gmax > 1e-6 or np.any(U_up <= 0):
-                        s, U_up = up.invert(x, s)       # far off (or a stalling flyer ahead): invert in full
-                        gmax = 0.0
-                    else:
-                        s = s - g / U_up                # one Newton step of the inversion per sweep
-                f = acc(u, vn, up.V(s), tt - s)
+                    gmax = 0.0
+                ds = -g / U_up                          # one Newton step of the inversion per sweep
+                if float(np.max(np.abs(ds))) > 1e-4:    # the flyer ahead nearly stops here: invert in full
+                    s, _ = up.invert(x, s)
+                    X_up, U_up, V_up, dV_up = up.full(s)
+                    ds = np.zeros_like(s)
+                    gmax = 0.0
+                s = s + ds
+                V_up = V_up + (0.0 if dV_up is None else dV_up * ds)
+                lag = tt - s
+                f = acc(u, vn, V_up, lag)
                 nfev += p + 1
                 if lu is None:
-                    eps = 1e-7
-                    fX = (acc(u, vn, up.V(s + eps), tt - s - eps) - f) / (eps * U_up)
-                    nfev += p + 1
+                    if dV_up is None:                   # a plain callable: its slope by a difference
+                        eps = 1e-7
+                        fX = (acc(u, vn, up.V(s + eps)[0], lag - eps) - f) / (eps * U_up)
+                        nfev += p + 1
+                    else:
+                        fX = gamma * model.block_coefficient(vn - V_up * kernel(lag), V_up, dV_up, lag, U_up, kernel)
                     fU = -gamma * model.drag_slope(u)
                     A = Sh * fU[None, :] + (Sh * fX[None, :]) @ np.vstack([np.zeros(p + 1), Sh])
-                    lu = lu_factor(eye - A[:, 1:])
-                du = lu_solve(lu, ua + Sh @ f - u[1:])
+                    if not np.all(np.isfinite(A)):
+                        return None
+                    lu = lu_factor(eye - A[:, 1:], check_finite=False)
+                if not np.all(np.isfinite(f)):
+                    return None
+                du = lu_solve(lu, ua + Sh @ f - u[1:], check_finite=False)
                 u[1:] += du
                 if not np.all(np.isfinite(u)):
                     return None
@@ -324,7 +391,7 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
 
         while t < h_end:
             b = min(t + h, h_end)
-            got = solve(t, b, xa, ua, sa, fa)
+            got = solve(t, b, xa, ua, sa)
             if got is None or got[4] > 1.0:
                 if b - t < _MIN_WINDOW:
                     raise RuntimeError(f"collocation: follower {n} could not be resolved near t = {t:.6g} "
@@ -345,7 +412,7 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
                     if bb - t <= 1e-14 * (1 + abs(t)):
                         b_sol = bb
                         break
-                    got2 = solve(t, bb, xa, ua, sa, fa)
+                    got2 = solve(t, bb, xa, ua, sa)
                     if got2 is None:
                         raise RuntimeError(f"collocation: follower {n} failed on the window ending at its breaking "
                                            f"point t = {bb:.6g}")
@@ -361,7 +428,7 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
                     my_breaks.append(t)
                     my_levels.append(level)
                     continue
-            cu, cx = track.append(t, b - t, u, xa)
+            cu, cx = track.append(t, b - t, u, xa, aux=t + (b - t) * (nodes + 1) / 2 - s)   # the lag t - s
             n_windows += 1
             # collisions and separations, on the polynomials of the gap
             zf = np.linspace(-1.0, 1.0, 2 * p + 1)
@@ -391,9 +458,9 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
             if level is not None:
                 my_breaks.append(float(b))
                 my_levels.append(level)
-            grow = 1.5 if err <= 0 else min(1.5, max(1.0, 0.9 * err ** (-1.0 / p)))
+            grow = 2.0 if err <= 0 else min(2.0, max(1.0, 0.9 * err ** (-1.0 / p)))
             h = (b - t) * grow if level is None else max(h, b - t)
-            t, xa, ua, sa, fa = b, float(x[-1]), float(u[-1]), float(s[-1]), float(f[-1])
+            t, xa, ua, sa = b, float(x[-1]), float(u[-1]), float(s[-1])
             errs.append(err)
             if t >= 1.0:
                 # the flapping has unit period: the window that served one period earlier knows the

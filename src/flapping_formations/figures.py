@@ -20,7 +20,8 @@ import numpy as np
 __all__ = ["output_dir", "revision", "apply_style", "figure_formats", "save_figure", "provenance",
            "publish", "PublishedFigure", "number", "equation", "public_name", "documented_name", "min_font_size", "legible_fonts", "schematic", "progress", "COLORS"]
 
-COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2"}
+COLORS = {"in": "#1f5fbf", "out": "#c8322d", "leader": "0.55", "limit": "#d62728", "theory": "0.2",
+          "third": "#2a8a4a"}
 
 
 def output_dir() -> Path:

@@ -1,13 +1,16 @@
-"""Benchmark: ``simulate`` (both formulations) against jitcdde, side by side, at equal tolerances.
+"""Benchmark: ``simulate`` (its three formulations) against jitcdde, side by side, error against time.
 
 The problem of issue 15: every follower flaps ``cos 2 pi t`` behind the leader (gamma = 1.315,
 chi = 1), all gaps start at d0 = 1.20 with the leader's periodic orbit as every flyer's
 history; 2 flyers over 80 periods and 40 flyers (default 20 periods, ``--t40``).  For each
 tolerance rtol (atol = rtol / 100 for every solver) the script prints the wall time of one
-run and its error against a tight reference (our iterative formulation at rtol 1e-13; the
-delay formulation at 1e-13 is printed beside it as the reference's own uncertainty):
+run and its error against a tight reference (our delay formulation at rtol 1e-13; the
+collocation formulation at 1e-13 is printed beside it as the reference's own uncertainty):
 the largest deviation of any gap :math:`X_{n-1}-X_n` on a grid of 4 samples per period (gaps,
-not positions: a drift of the integrated leader moves every flyer alike).
+not positions: a drift of the integrated leader moves every flyer alike).  Solvers are
+compared at equal *error*, not equal rtol (an rtol means different things to different
+methods): the last column is the time of the fastest of our runs whose error is at most that
+jitcdde run's error, divided by jitcdde's time.
 
 jitcdde (a state-dependent-delay DDE solver that compiles the equations to C) is never a
 dependency of the package.  It runs in its own virtual environment, in a subprocess of this
@@ -46,6 +49,7 @@ import numpy as np
 
 GAMMA, CHI, D0 = 1.315, 1.0, 1.20
 RTOLS = [1e-10, 1e-12]
+COLLOCATION_RTOLS = [1e-6, 1e-8, 1e-10, 1e-12]
 REF_RTOL = 1e-13
 MAX_DELAY = 2.5          # t - t_n stays below ~1.3 here; the history covers [-MAX_DELAY, 0]
 ANCHOR_STEP = 0.0005
@@ -116,25 +120,28 @@ def gaps(res, t_out):
     return gaps_of(res.X(np.minimum(t_out, res.t_end)))
 
 
-def run_case(ff, L, n, t_end, jitc_python, workdir):
+def run_case(ff, L, n, t_end, jitc_python, workdir, ours=("iterative", "delay", "collocation")):
     t_out = np.arange(0.0, t_end + 1e-12, 0.25)
     print(f"\n=== {n} flyers, {t_end:g} periods, gamma = {GAMMA}, chi = {CHI}, d0 = {D0} "
           f"(atol = rtol / 100 throughout) ===", flush=True)
-    ref = ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation="iterative",
+    ref = ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation="delay",
                       rtol=REF_RTOL, atol=REF_RTOL * 1e-2)
-    ref_d = ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation="delay",
+    ref_c = ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation="collocation",
                         rtol=REF_RTOL, atol=REF_RTOL * 1e-2)
-    t_cmp = t_out[t_out <= min(ref.t_end, ref_d.t_end)]
+    t_cmp = t_out[t_out <= min(ref.t_end, ref_c.t_end)]
     Gref = gaps(ref, t_cmp)
-    print(f"reference: iterative at rtol {REF_RTOL:g} ({ref.wall_time:.2f} s, outcome {ref.outcome.value}, "
-          f"t_end {ref.t_end:g}); delay at {REF_RTOL:g} differs by {np.max(np.abs(gaps(ref_d, t_cmp) - Gref)):.1e}")
+    print(f"reference: delay at rtol {REF_RTOL:g} ({ref.wall_time:.2f} s, outcome {ref.outcome.value}, "
+          f"t_end {ref.t_end:g}); collocation at {REF_RTOL:g} differs by "
+          f"{np.max(np.abs(gaps(ref_c, t_cmp) - Gref)):.1e}", flush=True)
     rows = []
-    for rtol in RTOLS:
-        for form in ("iterative", "delay"):
-            r = ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation=form, rtol=rtol,
-                            atol=rtol * 1e-2)
-            err = np.max(np.abs(gaps(r, t_cmp) - Gref))
-            rows.append((rtol, f"simulate {form}", r.wall_time, err))
+    plan = [(r, f) for r in RTOLS for f in ("iterative", "delay") if f in ours]
+    plan += [(r, "collocation") for r in COLLOCATION_RTOLS if "collocation" in ours]
+    for rtol, form in plan:
+        r = ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation=form, rtol=rtol,
+                        atol=rtol * 1e-2)
+        err = np.max(np.abs(gaps(r, t_cmp) - Gref))
+        rows.append((rtol, f"simulate {form}", r.wall_time, err))
+        print(f"  {form} rtol {rtol:.0e}: {r.wall_time:.3f} s, error {err:.2e}", flush=True)
     jitc = None
     if jitc_python:
         past_t, past_y, past_dy = history_anchors(L, n, D0)
@@ -149,13 +156,18 @@ def run_case(ff, L, n, t_end, jitc_python, workdir):
             for rtol in RTOLS:
                 X = np.load(f"{path}.X{rtol:.0e}.npy")[:, :t_cmp.size]
                 rows.append((rtol, "jitcdde", jitc["runs"][f"{rtol:.0e}"], float(np.max(np.abs(gaps_of(X) - Gref)))))
-    print(f"{'rtol':>7} | {'solver':<20} | {'time [s]':>9} | {'max gap error':>18} | time / jitcdde")
-    for rtol in RTOLS:
-        base = [w for (r, s, w, _) in rows if r == rtol and s == "jitcdde"]
-        for (r, s, w, e) in rows:
-            if r == rtol:
-                ratio = f"{w / base[0]:6.2f}" if base else "   n/a"
-                print(f"{r:7.0e} | {s:<20} | {w:9.3f} | {e:18.2e} | {ratio}")
+    print(f"{'rtol':>7} | {'solver':<22} | {'time [s]':>9} | {'max gap error':>13} | ours at <= this error / jitcdde")
+    ours = [(w, e, s) for (_, s, w, e) in rows if s != "jitcdde"]
+    for (r, s, w, e) in sorted(rows, key=lambda row: (row[1], -row[0])):
+        ratio = ""
+        if s == "jitcdde":
+            ok = [(w2, s2) for (w2, e2, s2) in ours if e2 <= e]
+            if ok:
+                w2, s2 = min(ok)
+                ratio = f"{w2 / w:6.2f} ({s2.split()[-1]}, {w2:.3f} s)"
+            else:
+                ratio = "none of ours reaches it"
+        print(f"{r:7.0e} | {s:<22} | {w:9.3f} | {e:13.2e} | {ratio}")
     if jitc:
         print(f"(jitcdde compile time, not included above: {jitc['compile_s']:.1f} s)")
 
@@ -167,6 +179,8 @@ def main():
     p.add_argument("--flyers", type=int, nargs="+", default=[2, 40])
     p.add_argument("--t2", type=float, default=80.0, help="periods of the 2-flyer run")
     p.add_argument("--t40", type=float, default=20.0, help="periods of the runs with more flyers")
+    p.add_argument("--ours", nargs="+", default=["iterative", "delay", "collocation"],
+                   help="our formulations to time (the delay one is always the reference)")
     p.add_argument("--worker", help=argparse.SUPPRESS)
     own = Path(sys.argv[0]).resolve() == Path(__file__).resolve()     # not when run by run_benchmarks.py
     a = p.parse_args(None if own else [])
@@ -181,7 +195,7 @@ def main():
     L = ff.solve_leader(GAMMA)
     with tempfile.TemporaryDirectory() as wd:
         for n in a.flyers:
-            run_case(ff, L, n, a.t2 if n == 2 else a.t40, jp, wd)
+            run_case(ff, L, n, a.t2 if n == 2 else a.t40, jp, wd, tuple(a.ours))
 
 
 if __name__ == "__main__":

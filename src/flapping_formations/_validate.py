@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -49,3 +50,24 @@ def finite_array(name: str, value) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must contain only finite values")
     return a
+
+
+def per_follower(value, count: int, *, is_item, item: str, count_name: str, expected: str,
+                 name: str = "flapping", first_flyer: int = 2) -> list:
+    """One value per follower, as a list of ``count``: ``value`` itself, shared by all, when
+    ``is_item(value)``, else a sequence (not a string) of exactly ``count`` items.
+
+    ``item`` names one item ("callable", "Flapping"), ``count_name`` the expected count
+    ("n_flyers - 1"), ``expected`` every accepted form (for the error when ``value`` is none of
+    them); element ``i`` belongs to flyer ``first_flyer + i``.
+    """
+    if is_item(value):
+        return [value] * count
+    if not isinstance(value, Sequence) or isinstance(value, str):
+        raise ValueError(f"{name} must be {expected}; got {value!r}")
+    if len(value) != count:
+        raise ValueError(f"{name} must give one {item} per follower, i.e. {count_name} = {count}; got {len(value)}")
+    for i, v in enumerate(value):
+        if not is_item(v):
+            raise ValueError(f"{name}[{i}] (flyer {first_flyer + i}) must be a {item}; got {v!r}")
+    return list(value)

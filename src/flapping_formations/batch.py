@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dc
 
-from ._validate import in_range, positive, positive_int
+from ._validate import in_range, per_follower, positive, positive_int
 from .flapping import Flapping
 from .formation import Outcome
 from .separation import SeparationFlapping
@@ -217,16 +217,9 @@ class _Flappings:
             self.up_groups = [(lambda s, r=rows[:-1]: tab(r[None, :], s), slice(None))]
             self.tabulated = True
             return
-        if isinstance(flapping, Flapping):
-            seq = [flapping] * M
-        elif isinstance(flapping, (list, tuple)) and all(isinstance(f, Flapping) for f in flapping):
-            seq = list(flapping)
-            if len(seq) != M:
-                raise ValueError(f"flapping must give one Flapping per follower, i.e. n_flyers - 1 = {M}; "
-                                 f"got {len(seq)}")
-        else:
-            raise ValueError("flapping must be a Flapping (shared by every follower), a sequence of N-1 "
-                             f"Flapping objects or a SeparationFlapping; got {type(flapping).__name__}")
+        seq = per_follower(flapping, M, is_item=lambda f: isinstance(f, Flapping), item="Flapping",
+                           count_name="n_flyers - 1", expected="a Flapping (shared by every follower), a sequence "
+                           "of n_flyers - 1 Flapping objects or a SeparationFlapping")
         self.error = 0.0
         self.tabulated = False
         ups = [leader.flapping] + seq[:-1]

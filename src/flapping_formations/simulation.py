@@ -43,12 +43,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ._validate import in_range, positive, positive_int
+from ._validate import in_range, per_follower, positive, positive_int
 from .delay import PeriodicTable, Track, method_of_steps
 from .flapping import Flapping
 from .formation import Formation, Outcome, Problem, RawRun, as_formation
@@ -95,19 +95,10 @@ class PrescribedTable:
         else:
             n_seq = N - first
             what = "n_flyers" if closed else "n_flyers - 1"
-            if callable(flapping):
-                seq = [flapping] * n_seq
-            elif isinstance(flapping, Sequence) and not isinstance(flapping, str):
-                seq = list(flapping)
-                if len(seq) != n_seq:
-                    raise ValueError(f"flapping must give one callable per follower, i.e. {what} = {n_seq}; "
-                                     f"got {len(seq)}")
-            else:
-                raise ValueError("flapping must be a SeparationFlapping, a callable V(t) or a sequence of "
-                                 f"{what} callables; got {flapping!r}")
+            seq = per_follower(flapping, n_seq, is_item=callable, item="callable", count_name=what,
+                               expected=f"a SeparationFlapping, a callable V(t) or a sequence of {what} callables",
+                               first_flyer=first + 1)
             for n, f in enumerate(seq, start=first):
-                if not callable(f):
-                    raise ValueError(f"flapping[{n - first}] (flyer {n + 1}) must be callable; got {f!r}")
                 if isinstance(f, Flapping):
                     periodic[n] = ("flapping", f)
                 else:

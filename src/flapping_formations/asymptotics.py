@@ -14,6 +14,15 @@ __all__ = ["R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_co
            "U_quasi_steady", "X1_first", "X1_inv_first", "t2_first", "transient_free_U0"]
 
 
+def broadcast_numeric(name: str, *args, dtype=float) -> np.ndarray:
+    """The lambdified expression ``name`` (:func:`~flapping_formations.symbolic.numeric`) at ``args``,
+    validated by the caller, as ``dtype``, broadcast to the arguments' common shape.
+
+    The one evaluation path of this module and of :mod:`flapping_formations.drag_law`.
+    """
+    return np.asarray(numeric(name)(*args), dtype=dtype) * np.ones(np.broadcast(*args).shape)
+
+
 def _g(gamma):
     g = np.asarray(gamma, dtype=float)
     if np.any(~np.isfinite(g)) or np.any(g <= 0):
@@ -21,77 +30,73 @@ def _g(gamma):
     return g
 
 
+def _t(t):
+    return np.asarray(t, dtype=float)
+
+
 def R(gamma):
     r"""Amplitude :math:`R(\gamma)` of the first-order speed oscillation."""
-    return np.asarray(numeric("R")(_g(gamma)), dtype=float)
+    return broadcast_numeric("R", _g(gamma))
 
 
 def phi(gamma):
     r"""Phase :math:`\varphi(\gamma)` of the first-order speed oscillation."""
-    return np.asarray(numeric("phi")(_g(gamma)), dtype=float)
+    return broadcast_numeric("phi", _g(gamma))
 
 
 def A0(gamma):
     r"""Complex amplitude :math:`A_0(\gamma)` of :math:`e^{4\pi i t}` in :math:`U_1`."""
-    return np.asarray(numeric("A0")(_g(gamma)), dtype=complex)
+    return broadcast_numeric("A0", _g(gamma), dtype=complex)
 
 
 def B(gamma):
     r"""Complex amplitude :math:`B(\gamma)` of :math:`e^{8\pi i t}` in :math:`U_1`."""
-    return np.asarray(numeric("B")(_g(gamma)), dtype=complex)
+    return broadcast_numeric("B", _g(gamma), dtype=complex)
 
 
 def C(gamma):
     r"""Mean-speed correction :math:`C(\gamma)` (second order)."""
-    return np.asarray(numeric("C")(_g(gamma)), dtype=float)
-
-
-def _tg(name, t, gamma):
-    t = np.asarray(t, dtype=float)
-    return np.asarray(numeric(name)(t, _g(gamma)), dtype=float) * np.ones(np.broadcast(t, gamma).shape)
+    return broadcast_numeric("C", _g(gamma))
 
 
 def U_first(t, gamma):
     r"""First order: :math:`1+R\cos(4\pi t+\varphi)`."""
-    return _tg("U_first", t, gamma)
+    return broadcast_numeric("U_first", _t(t), _g(gamma))
 
 
 def U_first_C(t, gamma):
     r"""First order with the mean correction: :math:`1+C+R\cos(4\pi t+\varphi)`."""
-    return _tg("U_first_C", t, gamma)
+    return broadcast_numeric("U_first_C", _t(t), _g(gamma))
 
 
 def U_second(t, gamma):
     r"""Full second order: :math:`1+C+A_0e^{i\omega t}+Be^{2i\omega t}+\text{c.c.}`."""
-    return _tg("U_second", t, gamma)
+    return broadcast_numeric("U_second", _t(t), _g(gamma))
 
 
 def U_composite(t, gamma):
     r"""Composite: :math:`(1+\tfrac32R\cos(4\pi t+\varphi))^{2/3}`."""
-    return _tg("U_composite", t, gamma)
+    return broadcast_numeric("U_composite", _t(t), _g(gamma))
 
 
 def U_quasi_steady(t):
     r"""Quasi-steady limit :math:`(1+\cos 4\pi t)^{2/3}` (:math:`\gamma\to\infty`)."""
-    t = np.asarray(t, dtype=float)
-    return np.asarray(numeric("U_quasi_steady")(t), dtype=float) * np.ones(t.shape)
+    return broadcast_numeric("U_quasi_steady", _t(t))
 
 
 def X1_first(t, gamma):
     r""":math:`X_1(t)` to first order in :math:`R`."""
-    return _tg("X1_first", t, gamma)
+    return broadcast_numeric("X1_first", _t(t), _g(gamma))
 
 
 def X1_inv_first(x, gamma):
     r""":math:`X_1^{-1}(x)` to first order in :math:`R`."""
-    return _tg("X1_inv_first", x, gamma)
+    return broadcast_numeric("X1_inv_first", _t(x), _g(gamma))
 
 
 def t2_first(t, d, gamma):
     r""":math:`t_2(t)=X_1^{-1}(X_1(t)-d)` to first order in :math:`R`."""
-    t = np.asarray(t, dtype=float)
-    shape = np.broadcast(t, d, gamma).shape
-    return np.asarray(numeric("t2_first")(t, np.asarray(d, float), _g(gamma)), dtype=float) * np.ones(shape)
+    return broadcast_numeric("t2_first", _t(t), _t(d), _g(gamma))
 
 
 def transient_free_U0(gamma):

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ._validate import in_range, positive
+from .asymptotics import broadcast_numeric
 from .model import BETA_RANGE, GAMMA_RANGE
 from .symbolic import numeric
 
@@ -47,75 +48,63 @@ def _b(beta):
     return b
 
 
-def _shape(*a):
-    return np.ones(np.broadcast(*a).shape)
-
-
 def R(gamma, beta):
     r"""First-order amplitude :math:`R(\gamma,\beta)=\gamma/\sqrt{\beta^2\gamma^2+16\pi^2}`."""
-    g, b = _g(gamma), _b(beta)
-    return np.asarray(numeric("drag_R")(g, b), dtype=float) * _shape(g, b)
+    return broadcast_numeric("drag_R", _g(gamma), _b(beta))
 
 
 def phi(gamma, beta):
     r"""First-order phase :math:`\varphi(\gamma,\beta)`."""
-    g, b = _g(gamma), _b(beta)
-    return np.asarray(numeric("drag_phi")(g, b), dtype=float) * _shape(g, b)
+    return broadcast_numeric("drag_phi", _g(gamma), _b(beta))
 
 
 def A0(gamma, beta):
     r"""Complex amplitude of :math:`e^{4\pi it}` in :math:`U_1`."""
-    g, b = _g(gamma), _b(beta)
-    return np.asarray(numeric("drag_A0")(g, b), dtype=complex) * _shape(g, b)
+    return broadcast_numeric("drag_A0", _g(gamma), _b(beta), dtype=complex)
 
 
 def B(gamma, beta):
     r"""Complex amplitude of :math:`e^{8\pi it}` in :math:`U_1` (zero for :math:`\beta=1`)."""
-    g, b = _g(gamma), _b(beta)
-    return np.asarray(numeric("drag_B")(g, b), dtype=complex) * _shape(g, b)
+    return broadcast_numeric("drag_B", _g(gamma), _b(beta), dtype=complex)
 
 
 def C(gamma, beta):
     r"""Mean-speed correction :math:`C(\gamma,\beta)=-(\beta-1)R^2/4` (zero for :math:`\beta=1`)."""
-    g, b = _g(gamma), _b(beta)
-    return np.asarray(numeric("drag_C")(g, b), dtype=float) * _shape(g, b)
+    return broadcast_numeric("drag_C", _g(gamma), _b(beta))
 
 
-def _tgb(name, t, gamma, beta):
-    t, g, b = np.asarray(t, dtype=float), _g(gamma), _b(beta)
-    return np.asarray(numeric(name)(t, g, b), dtype=float) * _shape(t, g, b)
+def _t(t):
+    return np.asarray(t, dtype=float)
 
 
 def U_first(t, gamma, beta):
     r""":math:`1+R\cos(4\pi t+\varphi)`."""
-    return _tgb("drag_U_first", t, gamma, beta)
+    return broadcast_numeric("drag_U_first", _t(t), _g(gamma), _b(beta))
 
 
 def U_first_C(t, gamma, beta):
     r""":math:`1+C+R\cos(4\pi t+\varphi)`."""
-    return _tgb("drag_U_first_C", t, gamma, beta)
+    return broadcast_numeric("drag_U_first_C", _t(t), _g(gamma), _b(beta))
 
 
 def U_second(t, gamma, beta):
     r"""Second order :math:`1+C+A_0e^{i\omega t}+Be^{2i\omega t}+\text{c.c.}`."""
-    return _tgb("drag_U_second", t, gamma, beta)
+    return broadcast_numeric("drag_U_second", _t(t), _g(gamma), _b(beta))
 
 
 def U_composite(t, gamma, beta):
     r"""Composite :math:`(1+\beta R\cos(4\pi t+\varphi))^{1/\beta}` (both limits)."""
-    return _tgb("drag_U_composite", t, gamma, beta)
+    return broadcast_numeric("drag_U_composite", _t(t), _g(gamma), _b(beta))
 
 
 def U_quasi_steady(t, beta):
     r"""Quasi-steady limit :math:`(1+\cos4\pi t)^{1/\beta}` (:math:`\gamma\to\infty`)."""
-    t, b = np.asarray(t, dtype=float), _b(beta)
-    return np.asarray(numeric("drag_U_quasi_steady")(t, b), dtype=float) * _shape(t, b)
+    return broadcast_numeric("drag_U_quasi_steady", _t(t), _b(beta))
 
 
 def t2_first(t, d, gamma, beta):
     r""":math:`t_2(t)=X_1^{-1}(X_1(t)-d)` to first order in :math:`R`."""
-    t, d, g, b = np.asarray(t, float), np.asarray(d, float), _g(gamma), _b(beta)
-    return np.asarray(numeric("drag_t2_first")(t, d, g, b), dtype=float) * _shape(t, d, g, b)
+    return broadcast_numeric("drag_t2_first", _t(t), _t(d), _g(gamma), _b(beta))
 
 
 APPROXIMATIONS = {"first order": U_first, "first order + C": U_first_C, "second order": U_second}

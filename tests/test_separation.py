@@ -42,7 +42,7 @@ def test_limit_fourier_matches_fft_of_samples(leaders):
     c_fft = np.fft.rfft(lim.V(T)) / T.size
     assert np.max(np.abs(lim.fourier(6) - c_fft[:7])) < 1e-13
     sweep = ff.limit_fourier_sweep(L, [0.3, 0.6, 0.9], 1.0, "in-phase", 6)
-    assert np.max(np.abs(sweep[1] - lim.fourier(6))) < 1e-14
+    assert np.max(np.abs(sweep.coefficients[1] - lim.fourier(6))) < 1e-14
 
 
 def test_small_gamma_limit_tends_to_J_infinity(leaders):
@@ -52,7 +52,7 @@ def test_small_gamma_limit_tends_to_J_infinity(leaders):
     errs = []
     gs = [0.01, 0.03, 0.1]
     for g in gs:
-        c1 = ff.limit_fourier_sweep(leaders(g), d, 1.0, "in-phase", 1)[:, 1]
+        c1 = ff.limit_fourier_sweep(leaders(g), d, 1.0, "in-phase", 1).harmonic(1)
         dt = d / (1 + asy.C(g))
         J = 1 / (1 - np.exp(-dt * (1 + 2j * np.pi)))
         errs.append(np.max(np.abs(2 * c1 - J)))
@@ -99,3 +99,31 @@ def test_argument_validation(leaders):
         ff.limit_flapping(L, 0.3, 1.0, [1, 1])
     with pytest.raises(ValueError, match="d_values"):
         ff.limit_fourier_sweep(L, [0.1, -1], 1.0)
+
+
+def test_fourier_sweep_record_against_ffts_of_the_explicit_sum(leaders):
+    """FourierSweep's coefficients for flyer n: the FFT of V_n sampled by the explicit sum (another route)."""
+    import dataclasses
+    L = leaders(1.0)
+    gaps = [0.3, 0.75, 1.2]
+    for signs in ("out-of-phase", [1, -1, -1, 1]):
+        sw = ff.limit_fourier_sweep(L, gaps, 0.8, signs, 5, n=4)
+        assert isinstance(sw, ff.FourierSweep)
+        assert sw.n == 4 and sw.k_max == 5 and sw.chi == 0.8 and sw.coefficients.shape == (3, 6)
+        assert sw.signs == ("out-of-phase" if isinstance(signs, str) else (1, -1, -1, 1))
+        for i, d in enumerate(gaps):
+            c_fft = np.fft.rfft(ff.separation_flapping(L, d, 0.8, 4, signs).V(T)[-1]) / T.size
+            assert np.max(np.abs(sw.coefficients[i] - c_fft[:6])) < 1e-12
+        assert np.array_equal(sw.harmonic(2), sw.coefficients[:, 2])
+        assert np.array_equal(sw.amplitude, 2 * np.abs(sw.coefficients[:, 1]))
+    assert repr(sw) == "FourierSweep(n=4, chi=0.8, signs=+--+, 3 d in [0.3, 1.2], k_max=5)"
+    lim = ff.limit_fourier_sweep(L, gaps, 0.8, "in-phase", 0)
+    assert lim.n is None and repr(lim) == "FourierSweep(limit, chi=0.8, signs=in-phase, 3 d in [0.3, 1.2], k_max=0)"
+    with pytest.raises(ValueError, match="amplitude needs the first harmonic"):
+        lim.amplitude
+    with pytest.raises(ValueError, match=r"k must lie in \[0, 0\]"):
+        lim.harmonic(1)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        lim.k_max = 3
+    with pytest.raises(ValueError, match="n must lie in"):
+        ff.limit_fourier_sweep(L, gaps, 0.8, "in-phase", 1, n=0)

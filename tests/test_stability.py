@@ -123,7 +123,7 @@ def test_chain_first_block_is_two_flyer_problem(leaders):
     assert ch.chain_stable == bool(np.all(ch.max_abs < 1))
     assert ch.margin == pytest.approx(1 - np.max(ch.max_abs))
     # block_sweep computes the same blocks by another path
-    assert floquet.block_sweep(L, [0.62], 1.0, 4, "out-of-phase")[0] == pytest.approx(ch.max_abs[2], rel=1e-7)
+    assert floquet.block_sweep(L, [0.62], 1.0, 4, "out-of-phase").max_abs[0] == pytest.approx(ch.max_abs[2], rel=1e-7)
 
 
 def test_intervals_with_sample_endpoints():
@@ -168,14 +168,14 @@ def test_chain_criterion_predicts_blocks_at_small_gamma(leaders):
     n_ok = n_all = 0
     for signs in ("in-phase", "out-of-phase"):
         for d in (0.07, 0.41, 0.63, 0.88, 1.2):
-            S = floquet.chain_criterion(L, d, 1.0, 6, signs)
+            S = floquet.chain_criterion(L, d, 1.0, 6, signs).criterion
             c = floquet.chain_stability(L, d, 1.0, 6, signs)
             far = np.abs(S) > 0.1
             n_ok += int(np.sum((S > 0)[far] == c.stable[far]))
             n_all += int(np.sum(far))
     assert n_all > 30 and n_ok == n_all
     # for n = 2 the chain criterion is the pair's S
-    assert floquet.chain_criterion(L, 0.41, 1.0, 2, "in-phase")[0] == pytest.approx(
+    assert floquet.chain_criterion(L, 0.41, 1.0, 2, "in-phase").criterion[0] == pytest.approx(
         float(floquet.stability_criterion(1, 0.41, 1.0)), rel=0.05)
 
 
@@ -224,3 +224,42 @@ def test_goldilocks_zone_ends_converge_with_the_grid(leaders):
         assert len(coarse[s]) == len(fine[s]) >= 1
         ends = np.array(coarse[s]) - np.array(fine[s])
         assert np.max(np.abs(ends)) < h / 5, (s, coarse[s], fine[s])
+
+
+def test_block_sweep_is_a_record_and_its_pair_block_is_two_flyer_stability(leaders):
+    """At n = 2 the block is the pair's: max_abs against DOP853 (two_flyer_stability), gap by gap."""
+    import dataclasses
+    L = leaders(1.0)
+    gaps = [0.2, 0.47, 0.9, 1.3]
+    for signs, sigma in (("in-phase", 1), ("out-of-phase", -1)):
+        bs = floquet.block_sweep(L, gaps, 1.0, 2, signs)
+        assert isinstance(bs, floquet.BlockSweep)
+        assert bs.n == 2 and bs.chi == 1.0 and bs.signs.tolist() == [1, sigma] and bs.n_steps >= 200
+        assert bs.d.tolist() == gaps and bs.max_abs.shape == (4,)
+        ref = [floquet.two_flyer_stability(L, d, 1.0, sigma, rtol=1e-11) for d in gaps]
+        assert np.max(np.abs(bs.max_abs - [r.max_abs for r in ref])) < 1e-7
+        assert bs.stable.tolist() == [r.stable for r in ref]
+        text = repr(bs)
+        assert text.startswith("BlockSweep(n=2, chi=1, signs=+" + ("+" if sigma == 1 else "-")) and "4 d in [0.2, 1.3]" in text
+        assert len(text) < 120
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        bs.n = 3
+    with pytest.raises(ValueError):
+        bs.max_abs[0] = 0.0                      # read-only arrays
+    d_in = np.array([0.3, 0.6])
+    floquet.block_sweep(L, d_in, 1.0, 3)
+    d_in[0] = 0.4                                # the caller's array is not frozen by the record
+
+
+def test_chain_criterion_is_a_record_and_its_first_block_is_the_pair_criterion(leaders):
+    """Block 2's upstream neighbour is the leader, V_1 = cos(2 pi t): A = 1, theta = 0, and S_2 is the pair's S."""
+    L = leaders(0.05)
+    cc = floquet.chain_criterion(L, 0.41, 1.0, 5, "out-of-phase")
+    assert isinstance(cc, floquet.ChainCriterion)
+    assert cc.n_flyers == 5 and cc.signs.tolist() == [1, -1, 1, -1, 1]
+    assert cc.criterion.shape == cc.amplitude.shape == cc.phase.shape == (4,)
+    assert cc.amplitude[0] == pytest.approx(1.0, abs=1e-12) and cc.phase[0] == pytest.approx(0.0, abs=1e-12)
+    assert cc.criterion[0] == pytest.approx(float(floquet.stability_criterion(-1, 0.41, 1.0)), rel=1e-10)
+    assert cc.stable.tolist() == (cc.criterion > 0).tolist()
+    assert repr(cc) == (f"ChainCriterion(d=0.41, chi=1, signs=+-+-+, predicted stable blocks "
+                        f"{int(np.sum(cc.criterion > 0))} of 4)")

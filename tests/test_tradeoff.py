@@ -41,8 +41,8 @@ def test_pair_agrees_with_two_flyer_stability(leaders, tree6):
         for i in rows:
             s = int(r.signs[i, 1])
             assert abs(r.margin[i] - (1 - ref[s].max_abs)) < 1e-7
-            c = ff.limit_fourier_sweep(L, [d], CHI, "in-phase" if s == 1 else "out-of-phase", k_max=40, n=2)[0]
-            c1 = ff.limit_fourier_sweep(L, [d], CHI, "in-phase", k_max=40, n=1)[0]
+            c = ff.limit_fourier_sweep(L, [d], CHI, "in-phase" if s == 1 else "out-of-phase", k_max=40, n=2).coefficients[0]
+            c1 = ff.limit_fourier_sweep(L, [d], CHI, "in-phase", k_max=40, n=1).coefficients[0]
             parseval = lambda c: abs(c[0]) ** 2 + 2 * np.sum(np.abs(c[1:]) ** 2)   # noqa: E731
             assert abs(r.cost[i] - parseval(c) / parseval(c1)) < 1e-10
     # every stable pair either has a complex pair of multipliers at the Liouville cap or a smaller margin

@@ -25,6 +25,7 @@ _EXPORTS = {
     "separation_flapping": "separation",
     "limit_flapping": "separation",
     "limit_fourier_sweep": "separation",
+    "FourierSweep": "separation",
     "parse_signs": "signs",
     "parse_sigma": "signs",
     "Signs": "signs",

@@ -217,7 +217,7 @@ def unit_amplitude_gaps(leader, chi, signs, d_values, *, n=None) -> np.ndarray:
         raise ValueError(f"d_values must hold at least two finite positive gaps; got {d_values!r}")
 
     def excess(dd):
-        return 2 * np.abs(limit_fourier_sweep(leader, dd, chi, signs, k_max=1, n=n)[:, 1]) - 1
+        return limit_fourier_sweep(leader, dd, chi, signs, k_max=1, n=n).amplitude - 1
 
     f = excess(d)
     roots = [brentq(lambda x: float(excess([x])[0]), d[i], d[i + 1], xtol=1e-12)

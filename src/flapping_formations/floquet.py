@@ -37,8 +37,8 @@ from .separation import separation_flapping
 from .signs import parse_sigma, parse_signs
 from .solo import LagSpline, Leader
 
-__all__ = ["FloquetResult", "ChainStability", "FloquetMap", "two_flyer_stability", "chain_stability",
-           "floquet_map", "monodromy_rk4", "stability_criterion", "block_coefficient", "block_sweep",
+__all__ = ["FloquetResult", "ChainStability", "FloquetMap", "BlockSweep", "ChainCriterion", "two_flyer_stability",
+           "chain_stability", "floquet_map", "monodromy_rk4", "stability_criterion", "block_coefficient", "block_sweep",
            "chain_criterion", "floquet_multipliers", "check_leader", "default_steps", "last_block_max_abs"]
 
 
@@ -58,7 +58,7 @@ def _equal_flyers(leader: Leader, what: str) -> None:
 
 
 def _positive_array(name, values):
-    a = np.atleast_1d(np.asarray(values, dtype=float))
+    a = np.array(values, dtype=float, ndmin=1)            # a copy: the results freeze it
     if a.size == 0 or np.any(~np.isfinite(a)) or np.any(a <= 0):
         raise ValueError(f"{name} must be a non-empty array of finite positive values, allowed range (0, inf); "
                          f"got {values!r}")
@@ -449,8 +449,48 @@ def last_block_max_abs(leader: Leader, d, chi, signs, n_steps: int) -> float:
     return float(np.max(np.abs(floquet_multipliers(M[None])[0])))
 
 
-def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_steps: int | None = None):
-    r"""Largest Floquet multiplier modulus of follower ``n``'s block for many gaps, shape (len(d_values),).
+def _sign_string(signs) -> str:
+    return "".join("+" if v > 0 else "-" for v in signs)
+
+
+@dataclass(frozen=True, repr=False)
+class BlockSweep:
+    r"""Largest Floquet multiplier modulus of follower ``n``'s block over many gaps.
+
+    Attributes
+    ----------
+    d : ndarray, shape (m,)
+    chi : float
+    n : int
+        The follower (n >= 2; n = 2 is the follower of a pair).
+    signs : ndarray of int, shape (n,)
+        :math:`\sigma_1..\sigma_n` of the chain in front of and including follower n.
+    max_abs : ndarray, shape (m,)
+        :math:`\max|\mu|` of block n at each gap.
+    n_steps : int
+        RK4 steps per period.
+    """
+
+    d: np.ndarray
+    chi: float
+    n: int
+    signs: np.ndarray
+    max_abs: np.ndarray
+    n_steps: int
+
+    @property
+    def stable(self) -> np.ndarray:
+        r"""Block n linearly stable at each gap (:math:`\max|\mu|<1`), shape (m,)."""
+        return self.max_abs < 1
+
+    def __repr__(self):
+        return (f"BlockSweep(n={self.n}, chi={self.chi:g}, signs={_sign_string(self.signs)}, "
+                f"{self.d.size} d in [{self.d[0]:g}, {self.d[-1]:g}], stable fraction {float(np.mean(self.stable)):.3f})")
+
+
+def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_steps: int | None = None
+                ) -> BlockSweep:
+    r"""Largest Floquet multiplier modulus of follower ``n``'s block for many gaps (:class:`BlockSweep`).
 
     Block n involves the upstream :math:`V_{n-1}` of a chain with sign sequence ``signs``
     (``'in-phase'`` or ``'out-of-phase'``); n = 2 is the two-flyer problem, a large n approaches
@@ -469,11 +509,51 @@ def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_st
         sep = separation_flapping(leader, di, chi, n - 1, sig[:-1])
         F[i] = _grid_block(leader, tg, di, chi, sig[-1], lambda s: sep.V(s)[-1], lambda s: sep.derivative(s)[-1])
     M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[:, k], m, (d.size,))
-    return finite_result(np.max(np.abs(floquet_multipliers(M)), axis=-1), "block_sweep")
+    mx = finite_result(np.max(np.abs(floquet_multipliers(M)), axis=-1), "block_sweep")
+    for a in (d, sig, mx):
+        a.setflags(write=False)
+    return BlockSweep(d=d, chi=chi, n=n, signs=sig, max_abs=mx, n_steps=m)
 
 
-def chain_criterion(leader: Leader, d, chi, n_flyers, signs="in-phase"):
-    r"""Small-:math:`\gamma` chain criterion for every follower, shape (n_flyers - 1,); block n stable iff > 0.
+@dataclass(frozen=True, repr=False)
+class ChainCriterion:
+    r"""Small-:math:`\gamma` criterion :math:`S_n` of every follower's block in a chain.
+
+    Attributes
+    ----------
+    d, chi : float
+    signs : ndarray of int, shape (n_flyers,)
+    amplitude : ndarray, shape (n_flyers - 1,)
+        :math:`A=2|\hat V^1_{n-1}|` of the upstream neighbour of flyer n (row n-2, n = 2..N).
+    phase : ndarray, shape (n_flyers - 1,)
+        :math:`\theta=\arg\hat V^1_{n-1}`.
+    criterion : ndarray, shape (n_flyers - 1,)
+        :math:`S_n`; block n is predicted stable iff :math:`S_n>0`.
+    """
+
+    d: float
+    chi: float
+    signs: np.ndarray
+    amplitude: np.ndarray
+    phase: np.ndarray
+    criterion: np.ndarray
+
+    @property
+    def n_flyers(self) -> int:
+        return int(self.signs.size)
+
+    @property
+    def stable(self) -> np.ndarray:
+        """Predicted stable blocks (:math:`S_n>0`), shape (n_flyers - 1,)."""
+        return self.criterion > 0
+
+    def __repr__(self):
+        return (f"ChainCriterion(d={self.d:g}, chi={self.chi:g}, signs={_sign_string(self.signs)}, "
+                f"predicted stable blocks {int(np.sum(self.stable))} of {self.criterion.size})")
+
+
+def chain_criterion(leader: Leader, d, chi, n_flyers, signs="in-phase") -> ChainCriterion:
+    r"""Small-:math:`\gamma` chain criterion for every follower (:class:`ChainCriterion`); block n stable iff > 0.
 
     With the upstream neighbour's first harmonic :math:`V_{n-1}\approx A\cos(2\pi t+\theta)`
     (:math:`A=2|\hat V^1_{n-1}|`, :math:`\theta=\arg\hat V^1_{n-1}`), the mean stiffness of block n is
@@ -487,4 +567,8 @@ def chain_criterion(leader: Leader, d, chi, n_flyers, signs="in-phase"):
     d, chi = positive("d", d), positive("chi", chi)
     sig = parse_signs(signs, n_flyers)
     c1 = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1]).fourier(1)[:, 1]
-    return numeric("stability_S_chain")(sig[1:].astype(float), 2 * np.abs(c1), np.angle(c1), d, chi)
+    amp, theta = 2 * np.abs(c1), np.angle(c1)
+    S = np.asarray(numeric("stability_S_chain")(sig[1:].astype(float), amp, theta, d, chi), dtype=float)
+    for a in (sig, amp, theta, S):
+        a.setflags(write=False)
+    return ChainCriterion(d=d, chi=chi, signs=sig, amplitude=amp, phase=theta, criterion=S)

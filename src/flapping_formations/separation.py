@@ -39,7 +39,7 @@ from .signs import parse_signs
 from .solo import Leader
 
 __all__ = ["SeparationFlapping", "LimitFlapping", "separation_flapping", "limit_flapping",
-           "limit_fourier_sweep", "SpectralLeader", "StrategyComparison", "compare_strategies",
+           "limit_fourier_sweep", "FourierSweep", "SpectralLeader", "StrategyComparison", "compare_strategies",
            "ConvergenceInN", "convergence_in_n", "intervals_where"]
 
 
@@ -378,21 +378,71 @@ def limit_flapping(leader: Leader, d, chi, signs="in-phase") -> LimitFlapping:
     return LimitFlapping(leader, d, chi, signs)
 
 
-def limit_fourier_sweep(leader: Leader, d_values, chi, signs="in-phase", k_max: int = 1, n=None):
-    r"""Fourier coefficients of the limit (or of flyer ``n``) for many gaps at once.
+@dataclass(frozen=True, repr=False)
+class FourierSweep:
+    r"""Fourier coefficients :math:`\hat V^k(d)` of the limit (or of flyer ``n``) over many gaps.
 
-    Returns an array of shape (len(d_values), k_max + 1) with :math:`\hat V^k(d)`.  All the
+    Attributes
+    ----------
+    d : ndarray, shape (m,)
+    chi : float
+    signs : str or tuple of int
+        ``'in-phase'`` / ``'out-of-phase'``, or the explicit :math:`\sigma_1..\sigma_n` (with ``n``).
+    n : int or None
+        The flyer; None for the limit :math:`n\to\infty` (sign-modified out of phase).
+    k_max : int
+    coefficients : ndarray of complex, shape (m, k_max + 1)
+        Row i holds :math:`\hat V^k(d_i)`, k = 0..k_max.
+    """
+
+    d: np.ndarray
+    chi: float
+    signs: object
+    n: int | None
+    k_max: int
+    coefficients: np.ndarray
+
+    def harmonic(self, k: int) -> np.ndarray:
+        r""":math:`\hat V^k(d)`, shape (m,)."""
+        k = positive_int("k", k, minimum=0, maximum=self.k_max)
+        return self.coefficients[:, k]
+
+    @property
+    def amplitude(self) -> np.ndarray:
+        r"""First-harmonic amplitude :math:`2|\hat V^1(d)|`, shape (m,) (needs k_max >= 1)."""
+        if self.k_max < 1:
+            raise ValueError(f"amplitude needs the first harmonic: this sweep has k_max = {self.k_max}")
+        return 2 * np.abs(self.coefficients[:, 1])
+
+    def __repr__(self):
+        who = "limit" if self.n is None else f"n={self.n}"
+        sg = self.signs if isinstance(self.signs, str) else "".join("+" if v > 0 else "-" for v in self.signs)
+        return (f"FourierSweep({who}, chi={self.chi:g}, signs={sg}, {self.d.size} d in "
+                f"[{self.d.min():g}, {self.d.max():g}], k_max={self.k_max})")
+
+
+def limit_fourier_sweep(leader: Leader, d_values, chi, signs="in-phase", k_max: int = 1, n=None) -> FourierSweep:
+    r"""Fourier coefficients of the limit (or of flyer ``n``) for many gaps at once (:class:`FourierSweep`).
+
+    ``coefficients`` has shape (len(d_values), k_max + 1) with :math:`\hat V^k(d)`.  All the
     work that does not depend on ``d`` is done once; each gap costs one small matrix product.
     """
-    d = np.atleast_1d(np.asarray(d_values, dtype=float))
+    d = np.array(d_values, dtype=float, ndmin=1)
     if d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0):
         raise ValueError(f"d_values must be a non-empty array of finite positive gaps, allowed range (0, inf); "
                          f"got {d_values!r}")
     chi = _chi(chi)
     k_max = positive_int("k_max", k_max, minimum=0, maximum=4096)
+    if n is not None:
+        n = positive_int("n", n, minimum=1)
     spec = SpectralLeader.get(leader, chi)
     G = spec.transfer(d, n, signs)
-    return G @ spec.fourier_matrix(k_max).T
+    c = G @ spec.fourier_matrix(k_max).T
+    named = isinstance(signs, str) and signs in ("in-phase", "out-of-phase")
+    for a in (d, c):
+        a.setflags(write=False)
+    return FourierSweep(d=d, chi=chi, signs=signs if named else tuple(int(v) for v in parse_signs(signs, n)),
+                        n=n, k_max=k_max, coefficients=c)
 
 
 def intervals_where(x, mask, *, endpoints: str = "midpoints"):
@@ -467,8 +517,8 @@ class StrategyComparison:
 def compare_strategies(leader: Leader, d_values, chi) -> StrategyComparison:
     r"""Amplitudes :math:`2|\hat V_\infty^1(d)|` in phase and out of phase (one d-sweep each)."""
     d = np.sort(np.atleast_1d(np.asarray(d_values, dtype=float)))
-    amp_in = 2 * np.abs(limit_fourier_sweep(leader, d, chi, "in-phase", 1)[:, 1])
-    amp_out = 2 * np.abs(limit_fourier_sweep(leader, d, chi, "out-of-phase", 1)[:, 1])
+    amp_in = limit_fourier_sweep(leader, d, chi, "in-phase", 1).amplitude
+    amp_out = limit_fourier_sweep(leader, d, chi, "out-of-phase", 1).amplitude
     return StrategyComparison(d, amp_in, amp_out)
 
 
@@ -512,10 +562,10 @@ def convergence_in_n(leader: Leader, d, chi, n_max: int = 20, signs="in-phase", 
     if signs not in ("in-phase", "out-of-phase"):
         raise ValueError(f"signs must be 'in-phase' or 'out-of-phase'; got {signs!r}")
     ns = np.arange(1, n_max + 1)
-    c = np.array([limit_fourier_sweep(leader, [d], chi, signs, k_max, n=int(m))[0] for m in ns])
+    c = np.array([limit_fourier_sweep(leader, [d], chi, signs, k_max, n=int(m)).coefficients[0] for m in ns])
     if signs == "out-of-phase":
         c = c * ((-1.0) ** (ns + 1))[:, None]
-    lim = limit_fourier_sweep(leader, [d], chi, signs, k_max)[0]
+    lim = limit_fourier_sweep(leader, [d], chi, signs, k_max).coefficients[0]
     err = np.sqrt(np.sum(np.abs(c - lim[None]) ** 2, axis=1))
     use = (ns >= fit_from) & (err > 1e-13 * max(np.max(np.abs(lim)), 1e-300))
     if use.sum() < 3:

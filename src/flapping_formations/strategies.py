@@ -99,8 +99,8 @@ def goldilocks_zones(leader: Leader, d_values, chi, n=2, *, n_block: int = 20, n
     n_block = positive_int("n_block", n_block, minimum=2)
     amp, mx, zones = {}, {}, {}
     for signs in STRATEGIES:
-        amp[signs] = 2 * np.abs(limit_fourier_sweep(leader, d, chi, signs, k_max=1, n=n)[:, 1])
-        mx[signs] = block_sweep(leader, d, chi, 2 if n == 2 else n_block, signs, n_steps=n_steps)
+        amp[signs] = limit_fourier_sweep(leader, d, chi, signs, k_max=1, n=n).amplitude
+        mx[signs] = block_sweep(leader, d, chi, 2 if n == 2 else n_block, signs, n_steps=n_steps).max_abs
         zones[signs] = _crossing_zones(d, [mx[signs] - 1.0, amp[signs] - 1.0])
     return Goldilocks(gamma=leader.gamma, chi=chi, n=n, d=d, amplitude=amp, max_abs=mx, zones=zones)
 
@@ -138,7 +138,7 @@ def goldilocks_map(leader: Leader, d_values, chi_values, *, n_steps: int | None 
     chi = fm.chi
     out = {}
     for k, signs in enumerate(STRATEGIES):
-        amp = np.stack([2 * np.abs(limit_fourier_sweep(leader, d, c, signs, k_max=1, n=2)[:, 1]) for c in chi], axis=1)
+        amp = np.stack([limit_fourier_sweep(leader, d, c, signs, k_max=1, n=2).amplitude for c in chi], axis=1)
         out[signs] = (fm.max_abs[k] < 1) & (amp < 1)
     return GoldilocksMap(d=d, chi=chi, mask=out)
 

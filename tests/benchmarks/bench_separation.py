@@ -86,7 +86,7 @@ def main():
     d = np.linspace(0.3, 2.0, 600)
     t0 = time.perf_counter()
     L2 = ff.solve_leader(GAMMA)
-    c_proj = ff.limit_fourier_sweep(L2, d, CHI, "in-phase", 1)[:, 1]
+    c_proj = ff.limit_fourier_sweep(L2, d, CHI, "in-phase", 1).harmonic(1)
     t_proj2 = time.perf_counter() - t0
     sub = np.linspace(0, d.size - 1, 12).astype(int)
     n_s = 64

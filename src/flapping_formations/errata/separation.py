@@ -104,7 +104,7 @@ def modulus_J_n() -> Finding:
     L = _leader(g0)
     ns = np.arange(2, 21)
     C0 = _C(g0)
-    amp2 = np.array([4 * abs(limit_fourier_sweep(L, [d0], 1.0, "in-phase", 1, n=int(m))[0, 1]) ** 2 for m in ns])
+    amp2 = np.array([4 * abs(limit_fourier_sweep(L, [d0], 1.0, "in-phase", 1, n=int(m)).coefficients[0, 1]) ** 2 for m in ns])
     fP = sp.lambdify((d, dt, chi, n), PRINTED["abs_J_n_sq"])
     e_der = float(np.max(np.abs(amp2 - sym.numeric("abs_J_n_sq")(d0 / (1 + C0), 1.0, ns))))
     e_pr = float(np.max(np.abs(amp2 - fP(d0, d0 / (1 + C0), 1.0, ns))))
@@ -145,7 +145,7 @@ def limit_J_inf() -> Finding:
     dd = np.linspace(0.05, 2.0, 120)
     e_lead, e_first, e_plain = [], [], []
     for g in gs:
-        c1 = limit_fourier_sweep(_leader(float(g)), dd, 1.0, "in-phase", 1)[:, 1]
+        c1 = limit_fourier_sweep(_leader(float(g)), dd, 1.0, "in-phase", 1).harmonic(1)
         C, R, ph = _C(g), float(sym.numeric("R")(g)), float(sym.numeric("phi")(g))
         dtt = dd / (1 + C)
         J = sym.numeric("J_inf")(dtt, 1.0)
@@ -239,7 +239,7 @@ def limit_Q_inf() -> Finding:
     v1, w1, _ = _verdict(PRINTED["Q_inf"], lo["Q_inf"], rng)
     v2, w2, _ = _verdict(PRINTED["abs_Q_inf_sq"], lo["abs_Q_inf_sq"], rng)
     dd = np.linspace(0.05, 2.0, 120)
-    cq = limit_fourier_sweep(_leader(0.1), dd, 1.0, "out-of-phase", 1)[:, 1]
+    cq = limit_fourier_sweep(_leader(0.1), dd, 1.0, "out-of-phase", 1).harmonic(1)
     eq = float(np.max(np.abs(2 * cq - sym.numeric("Q_inf")(dd / (1 + _C(0.1)), 1.0))))
     ok = v1 == v2 == "agrees"
     return Finding("agrees" if ok else "substantive error",
@@ -404,7 +404,7 @@ _GAMMAS_H = (0.01, 0.1, 1.0, 10.0, 100.0, 300.0)
 
 @lru_cache(maxsize=1)
 def _harmonics():
-    return {g: np.abs(limit_fourier_sweep(_leader(g), [0.3, 0.6, 0.9], 1.0, "in-phase", 5)) for g in _GAMMAS_H}
+    return {g: np.abs(limit_fourier_sweep(_leader(g), [0.3, 0.6, 0.9], 1.0, "in-phase", 5).coefficients) for g in _GAMMAS_H}
 
 
 @claim("even-modes", where="section 4.1 and appendix G", chapter=_CH_H,
@@ -529,7 +529,7 @@ def transfer_factor() -> Finding:
     errs = {}
     for g in (0.1, 1.0, 10.0):
         Lg = _leader(g, "two")
-        c = np.abs(limit_fourier_sweep(Lg, d3, 1.0, "in-phase", 2))
+        c = np.abs(limit_fourier_sweep(Lg, d3, 1.0, "in-phase", 2).coefficients)
         dtt = d3 / Lg.mean_speed
         th = np.array([np.abs(ck[kk] * sym.numeric("transfer_factor_inf")(kk, dtt, 1.0)) for kk in (1, 2)]).T
         th_d = np.array([np.abs(ck[kk] * sym.numeric("transfer_factor_inf")(kk, d3, 1.0)) for kk in (1, 2)]).T

@@ -5,6 +5,7 @@ import pytest
 
 import flapping_formations as ff
 from flapping_formations import equilibria, floquet, perturbed, separation, strategies
+from flapping_formations.batch import simulate_batch
 from flapping_formations.model import ExponentialWake, Model
 from flapping_formations.signs import parse_sigma, parse_signs
 
@@ -75,6 +76,18 @@ CASES = [
     ("simulate formation", lambda L, S: ff.simulate(L, S, 3, 1.0, formation="star"), r"formation must be 'line' or 'ring'"),
     ("simulate chi contradicts", lambda L, S: ff.simulate(L, S, 3, 1.0, chi=2.0), r"chi = 2.0 contradicts the SeparationFlapping"),
     ("simulate gaps", lambda L, S: ff.simulate(L, S, 3, 1.0, gaps=[0.3, -0.3]), r"gaps must be finite and positive"),
+    ("simulate flapping count", lambda L, S: ff.simulate(L, [np.cos] * 3, 3, 1.0),
+     r"flapping must give one callable per follower, i.e. n_flyers - 1 = 2; got 3"),
+    ("simulate flapping item", lambda L, S: ff.simulate(L, [np.cos, 2.0], 3, 1.0),
+     r"flapping\[1\] \(flyer 3\) must be a callable; got 2.0"),
+    ("simulate ring flapping item", lambda L, S: ff.simulate(L, [np.cos, np.cos, "x"], 3, 1.0, formation="ring"),
+     r"flapping\[2\] \(flyer 3\) must be a callable; got 'x'"),
+    ("batch flapping count", lambda L, S: simulate_batch(L, [ff.Flapping.cosine()] * 3, 3, 1.0),
+     r"flapping must give one Flapping per follower, i.e. n_flyers - 1 = 2; got 3"),
+    ("batch flapping item", lambda L, S: simulate_batch(L, [ff.Flapping.cosine(), np.cos], 3, 1.0),
+     r"flapping\[1\] \(flyer 3\) must be a Flapping; got <ufunc 'cos'>"),
+    ("batch flapping kind", lambda L, S: simulate_batch(L, np.cos, 3, 1.0),
+     r"flapping must be a Flapping \(shared by every follower\), a sequence of n_flyers - 1 Flapping objects"),
     ("simulate work bound", lambda L, S: ff.simulate(L, S, 3, 1e9), r"t_end \* n_flyers must be <= 200000 flyer-periods"),
     ("perturbed work bound", lambda L, S: perturbed.perturbed_follower(L, 0.3, 1.0, 1, 1e-3, 1e7),
      r"n_out \* t_end \* \(number of runs\) must be <= 5e\+07"),

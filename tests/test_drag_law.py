@@ -12,7 +12,7 @@ def test_quadratic_drag_mean_speed_three_routes():
     L = ff.solve_leader(1.0, beta=2.0)
     ric = dl.riccati_mean_speed(1.0)
     sol = ff.leader_transient(1.0, 1.0, 30.0, beta=2.0, rtol=1e-13, atol=1e-15)
-    X29, X30 = sol.sol([29.0, 30.0])[0]
+    X29, X30 = sol.X([29.0, 30.0])
     assert abs(L.mean_speed - ric) < 1e-10
     assert abs(L.mean_speed - (X30 - X29)) < 1e-10
     # 1 + C is within O(R^4) of it: the residual is the fourth-order term to a few per cent

@@ -100,11 +100,14 @@ def test_amplitude_factors():
 
 
 def test_wilson_interval_textbook_values():
-    lo, hi = fleets.wilson_interval([0, 5], [10, 10])
+    ci = fleets.wilson_interval([0, 5], [10, 10])
+    lo, hi = ci.low, ci.high
+    assert ci.trials.tolist() == [10, 10] and repr(ci) == "WilsonInterval(2 proportions, shape (2,), z=1.96)"
     assert np.allclose(lo, [0.0, 0.2366], atol=1e-4) and np.allclose(hi, [0.2775, 0.7634], atol=1e-4)
     for n in (12, 48):                                   # the interval always contains k/n, also at k = 0 and k = n
         k = np.arange(n + 1)
-        lo, hi = fleets.wilson_interval(k, n)
+        ci = fleets.wilson_interval(k, n)
+        lo, hi = ci.low, ci.high
         assert np.all(lo <= k / n) and np.all(k / n <= hi)
 
 

@@ -162,8 +162,8 @@ def test_leader_with_beta_two_against_transient():
     L = ff.solve_leader(1.0, beta=2.0)
     sol = ff.leader_transient(1.0, L.U0, 3.0, beta=2.0, rtol=1e-12, atol=1e-14)
     t = np.linspace(0.0, 3.0, 13)
-    np.testing.assert_allclose(sol.sol(t)[1], L.U(t), rtol=0, atol=1e-9)
-    np.testing.assert_allclose(sol.sol(t)[0], L.X(t), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sol.U(t), L.U(t), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sol.X(t), L.X(t), rtol=0, atol=1e-9)
     # the leader's acceleration is the model's right-hand side
     np.testing.assert_allclose(L.dU(t), 1.0 * (2 * np.cos(2 * np.pi * t) ** 2 - L.U(t) ** 2), rtol=1e-13, atol=1e-13)
 

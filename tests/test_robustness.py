@@ -77,11 +77,15 @@ def test_noise_process_statistics():
 
 def test_wilson_interval_closed_forms():
     z = 1.96
-    lo, hi = rb.wilson_interval(0, 10)
+    ci = rb.wilson_interval(0, 10)
+    lo, hi = ci.low, ci.high
     assert lo == 0 and abs(hi - z * z / (10 + z * z)) < 1e-12
-    lo, hi = rb.wilson_interval(10, 10)
+    ci = rb.wilson_interval(10, 10)
+    lo, hi = ci.low, ci.high
     assert hi == 1 and abs(lo - 10 / (10 + z * z)) < 1e-12
-    lo, hi = rb.wilson_interval(50, 100)
+    ci = rb.wilson_interval(50, 100)
+    lo, hi = ci.low, ci.high
+    assert ci.estimate == 0.5 and repr(ci) == "WilsonInterval(50/100: [0.4038, 0.5962], z=1.96)"
     assert abs((lo + hi) / 2 - 0.5) < 1e-12
 
 

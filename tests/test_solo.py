@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+import flapping_formations as ff
 from flapping_formations import Flapping, solve_leader
 from flapping_formations import asymptotics as asy
 
@@ -147,3 +148,17 @@ def test_scalar_speed_matches_vectorised(gamma, leaders, rng):
     got = np.array([L.U_scalar(x) for x in t])
     assert np.max(np.abs(got - L.U(t))) < 1e-14
     assert isinstance(L.U_scalar(0.3), float)
+
+
+def test_leader_transient_is_a_record_on_the_periodic_orbit():
+    """Started on the periodic orbit, the initial-value solution stays on it (another integrator)."""
+    import dataclasses
+    L = ff.solve_leader(1.0)
+    tr = ff.leader_transient(1.0, L.U0, 2.0, t_eval=np.linspace(0.0, 2.0, 9))
+    assert isinstance(tr, ff.LeaderTransient)
+    assert tr.gamma == 1.0 and tr.beta == 1.5 and tr.U0 == L.U0 and tr.t.shape == tr.speed.shape == (9,)
+    assert np.max(np.abs(tr.speed - L.U(tr.t))) < 1e-9 and np.max(np.abs(tr.position - L.X(tr.t))) < 1e-9
+    assert abs(tr.U(1.3) - L.U(1.3)) < 1e-9 and tr.X([0.5, 1.5]).shape == (2,)
+    assert repr(tr) == f"LeaderTransient(gamma=1, beta=1.5, U0={L.U0:.6g}, t_end=2, 9 outputs)"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        tr.U0 = 2.0

@@ -449,12 +449,12 @@ def fleet_ensemble(sigmas, n_members: int, seed: int, *, gamma_mean: float = 1.3
                 chunk_size=B, workers=1, cache_dir=cache_dir, label=f"fleet ensemble ({vary})")
     coh = np.asarray(res["cohesive"], dtype=bool)
     k = coh.sum(axis=1)
-    lo, hi = wilson_interval(k, B)
+    ci = wilson_interval(k, B)
     peak = np.asarray(res["peak"], dtype=float)
     g, glo, ghi = _growth(peak, coh)
     out = dict(sigma=sig, values=np.asarray(res["values"]), cohesive=coh,
                collision=np.asarray(res["collision"], dtype=bool), event_flyer=np.asarray(res["event_flyer"], dtype=int),
-               peak=peak, fraction=k / B, low=lo, high=hi, growth=g, growth_low=glo, growth_high=ghi)
+               peak=peak, fraction=k / B, low=ci.low, high=ci.high, growth=g, growth_low=glo, growth_high=ghi)
     for a in out.values():
         a.setflags(write=False)
     return FleetEnsemble(**out, parameters=dict(fixed, seed=int(seed), n_members=B))

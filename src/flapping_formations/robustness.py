@@ -738,7 +738,8 @@ class FlappingNoise:
 
 def _ci(successes, trials):
     """Wilson interval as one array, shape successes.shape + (2,)."""
-    return np.stack(wilson_interval(successes, trials), axis=-1)
+    ci = wilson_interval(successes, trials)
+    return np.stack([ci.low, ci.high], axis=-1)
 
 
 KINDS = ("in-phase", "out-of-phase", "passive")

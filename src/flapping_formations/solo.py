@@ -14,6 +14,7 @@ polynomial.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -24,7 +25,7 @@ from ._validate import in_range, positive
 from .flapping import Flapping, as_flapping
 from .model import GAMMA_RANGE, Model
 
-__all__ = ["Leader", "LagSpline", "solve_leader", "leader_transient"]
+__all__ = ["Leader", "LagSpline", "solve_leader", "leader_transient", "LeaderTransient"]
 
 _P = 20            # Chebyshev degree per panel
 _MIN_PANEL = 1e-7
@@ -264,12 +265,55 @@ def solve_leader(gamma, flapping=None, *, beta=None, rtol: float = 1e-13) -> Lea
     return Leader(model, flapping, PiecewiseChebyshev(edges, vals), rtol)
 
 
-def leader_transient(gamma, U0, t_end, flapping=None, *, beta=None, rtol=1e-11, atol=1e-13, t_eval=None):
+@dataclass(frozen=True, repr=False)
+class LeaderTransient:
+    r"""An initial-value solution of the solo flyer, :math:`U_1(0)=U_0`, :math:`X_1(0)=0` (DOP853).
+
+    Attributes
+    ----------
+    gamma, beta : float
+        The leader's :math:`\gamma` and the drag exponent.
+    U0, t_end : float
+    t : ndarray, shape (m,)
+        Output times (``t_eval``, else the integrator's steps).
+    position, speed : ndarray, shape (m,)
+        :math:`X_1` and :math:`U_1` at ``t``.
+    nfev : int
+        Right-hand-side evaluations.
+    dense : scipy.integrate.OdeSolution
+        The dense output; :meth:`X` and :meth:`U` evaluate it.
+    """
+
+    gamma: float
+    beta: float
+    U0: float
+    t_end: float
+    t: np.ndarray
+    position: np.ndarray
+    speed: np.ndarray
+    nfev: int
+    dense: object = field(compare=False)
+
+    def X(self, t):
+        r""":math:`X_1(t)` for :math:`t\in[0,t_{end}]` (same shape as ``t``)."""
+        return self.dense(np.asarray(t, dtype=float))[0]
+
+    def U(self, t):
+        r""":math:`U_1(t)` for :math:`t\in[0,t_{end}]` (same shape as ``t``)."""
+        return self.dense(np.asarray(t, dtype=float))[1]
+
+    def __repr__(self):
+        return (f"LeaderTransient(gamma={self.gamma:g}, beta={self.beta:g}, U0={self.U0:.6g}, t_end={self.t_end:g}, "
+                f"{self.t.size} outputs)")
+
+
+def leader_transient(gamma, U0, t_end, flapping=None, *, beta=None, rtol=1e-11, atol=1e-13, t_eval=None
+                     ) -> LeaderTransient:
     r"""Integrate the solo flyer from :math:`U_1(0)=U_0` (an initial-value problem, DOP853).
 
-    ``gamma`` and ``beta`` are as for :func:`solve_leader` (a Model is accepted).  Returns the
-    ``OdeSolution``-backed result of :func:`scipy.integrate.solve_ivp` with ``y = [X, U]``.  Used
-    to show transients and as an independent check of :func:`solve_leader`.
+    ``gamma`` and ``beta`` are as for :func:`solve_leader` (a Model is accepted).  Returns a
+    :class:`LeaderTransient` (with dense output :meth:`~LeaderTransient.X`, :meth:`~LeaderTransient.U`).
+    Used to show transients and as an independent check of :func:`solve_leader`.
     """
     model = _leader_model(gamma, beta)
     gamma = model.leader_gamma
@@ -284,7 +328,10 @@ def leader_transient(gamma, U0, t_end, flapping=None, *, beta=None, rtol=1e-11, 
                     dense_output=True, t_eval=t_eval)
     if not sol.success:
         raise RuntimeError(f"solo-flyer transient integration failed: {sol.message}")
-    return sol
+    for a in (sol.t, sol.y):
+        a.setflags(write=False)
+    return LeaderTransient(gamma=float(gamma), beta=float(model.beta), U0=U0, t_end=t_end, t=sol.t,
+                           position=sol.y[0], speed=sol.y[1], nfev=int(sol.nfev), dense=sol.sol)
 
 
 class LagSpline:

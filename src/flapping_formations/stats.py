@@ -1,6 +1,6 @@
 r"""Statistics of seeded ensembles: the binomial confidence interval every ensemble reports.
 
-``wilson_interval(successes, trials, z=1.96)`` -> ``(low, high)``, the Wilson score interval
+``wilson_interval(successes, trials, z=1.96)`` -> :class:`WilsonInterval` (``low``, ``high``), the Wilson score interval
 of a proportion (arrays broadcast); used by :mod:`~flapping_formations.fleets` (cohesive
 fraction of passive fleets) and :mod:`~flapping_formations.robustness` (probability of loss
 under noise).
@@ -8,15 +8,49 @@ under noise).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ._validate import positive
 
-__all__ = ["wilson_interval"]
+__all__ = ["WilsonInterval", "wilson_interval"]
 
 
-def wilson_interval(successes, trials, *, z: float = 1.96):
-    r"""Wilson score interval of a binomial proportion :math:`\hat p=k/n` (arrays broadcast): ``(low, high)``.
+@dataclass(frozen=True, repr=False)
+class WilsonInterval:
+    r"""Wilson score interval of binomial proportions :math:`k/n` (arrays of the broadcast shape).
+
+    Attributes
+    ----------
+    successes, trials : ndarray
+        :math:`k` and :math:`n`, broadcast to one shape.
+    z : float
+        Normal quantile (1.96: 95 %).
+    low, high : ndarray
+        Ends of the interval, in [0, 1], always containing :math:`k/n`.
+    """
+
+    successes: np.ndarray
+    trials: np.ndarray
+    z: float
+    low: np.ndarray
+    high: np.ndarray
+
+    @property
+    def estimate(self) -> np.ndarray:
+        r"""The proportions :math:`k/n`."""
+        return self.successes / self.trials
+
+    def __repr__(self):
+        if self.low.ndim == 0:
+            return (f"WilsonInterval({self.successes:g}/{self.trials:g}: [{self.low:.4g}, {self.high:.4g}], "
+                    f"z={self.z:g})")
+        return f"WilsonInterval({self.low.size} proportions, shape {self.low.shape}, z={self.z:g})"
+
+
+def wilson_interval(successes, trials, *, z: float = 1.96) -> WilsonInterval:
+    r"""Wilson score interval of a binomial proportion :math:`\hat p=k/n` (arrays broadcast), a :class:`WilsonInterval`.
 
     .. math:: \frac{\hat p+z^2/2n\pm z\sqrt{\hat p(1-\hat p)/n+z^2/4n^2}}{1+z^2/n}
 
@@ -32,4 +66,9 @@ def wilson_interval(successes, trials, *, z: float = 1.96):
     den = 1 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return np.clip(np.minimum(mid - half, p), 0, 1), np.clip(np.maximum(mid + half, p), 0, 1)
+    k, n = np.broadcast_arrays(k, n)
+    out = dict(successes=k.copy(), trials=n.copy(), low=np.clip(np.minimum(mid - half, p), 0, 1),
+               high=np.clip(np.maximum(mid + half, p), 0, 1))
+    for a in out.values():
+        a.setflags(write=False)
+    return WilsonInterval(z=z, **out)

@@ -179,3 +179,18 @@ def test_plots_fit_the_column_and_keep_every_candidate(tree6):
             f({})
     with pytest.raises(ValueError, match="n_margins"):
         plots.margin_price(tree6, n_margins=1)
+
+
+def test_chain_tradeoffs_is_a_read_only_mapping_by_chain_length(tree6, leaders):
+    """One pass over N = 2 and 6 equals separate single-length calls (chain_tradeoff)."""
+    import dataclasses
+    assert isinstance(tree6, tr.ChainTradeoffs) and tree6.n_flyers == (2, 6)
+    assert list(tree6) == [2, 6] and len(tree6) == 2 and max(tree6) == 6 and 6 in tree6 and 3 not in tree6
+    assert [n for n, _ in tree6.items()] == [2, 6] and tree6.tradeoffs[1] is tree6[6]
+    one = tr.chain_tradeoff(leaders(1.0), GAPS, CHI, 6)
+    assert np.array_equal(one.signs, tree6[6].signs) and np.array_equal(one.cost, tree6[6].cost)
+    assert repr(tree6) == "ChainTradeoffs(gamma=1, chi=1, n_flyers=[2, 6], 5 gaps)"
+    with pytest.raises(KeyError, match=r"n_flyers = 3 was not computed \(chain lengths \[2, 6\]\)"):
+        tree6[3]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        tree6.n_flyers = (2,)

@@ -68,6 +68,7 @@ _EXPORTS = {
     "chain_tradeoff": "tradeoff",
     "chain_tradeoffs": "tradeoff",
     "ChainTradeoff": "tradeoff",
+    "ChainTradeoffs": "tradeoff",
     "pareto_front": "tradeoff",
     "margin_cap": "tradeoff",
     "fleets": None,

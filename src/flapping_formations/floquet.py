@@ -34,7 +34,7 @@ from scipy.integrate import solve_ivp
 
 from ._validate import in_range, positive, positive_int
 from .separation import separation_flapping
-from .signs import parse_sigma, parse_signs
+from .signs import parse_sigma, parse_signs, sign_string
 from .solo import LagSpline, Leader
 
 __all__ = ["FloquetResult", "ChainStability", "FloquetMap", "BlockSweep", "ChainCriterion", "two_flyer_stability",
@@ -449,10 +449,6 @@ def last_block_max_abs(leader: Leader, d, chi, signs, n_steps: int) -> float:
     return float(np.max(np.abs(floquet_multipliers(M[None])[0])))
 
 
-def _sign_string(signs) -> str:
-    return "".join("+" if v > 0 else "-" for v in signs)
-
-
 @dataclass(frozen=True, repr=False)
 class BlockSweep:
     r"""Largest Floquet multiplier modulus of follower ``n``'s block over many gaps.
@@ -484,7 +480,7 @@ class BlockSweep:
         return self.max_abs < 1
 
     def __repr__(self):
-        return (f"BlockSweep(n={self.n}, chi={self.chi:g}, signs={_sign_string(self.signs)}, "
+        return (f"BlockSweep(n={self.n}, chi={self.chi:g}, signs={sign_string(self.signs)}, "
                 f"{self.d.size} d in [{self.d[0]:g}, {self.d[-1]:g}], stable fraction {float(np.mean(self.stable)):.3f})")
 
 
@@ -548,7 +544,7 @@ class ChainCriterion:
         return self.criterion > 0
 
     def __repr__(self):
-        return (f"ChainCriterion(d={self.d:g}, chi={self.chi:g}, signs={_sign_string(self.signs)}, "
+        return (f"ChainCriterion(d={self.d:g}, chi={self.chi:g}, signs={sign_string(self.signs)}, "
                 f"predicted stable blocks {int(np.sum(self.stable))} of {self.criterion.size})")
 
 

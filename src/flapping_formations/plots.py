@@ -373,7 +373,7 @@ def tradeoff_fronts(results: dict, *, cap: float | None = None) -> Plot:
 
     Parameters
     ----------
-    results : dict of int -> flapping_formations.tradeoff.ChainTradeoff
+    results : ChainTradeoffs or mapping of int -> flapping_formations.tradeoff.ChainTradeoff
         By chain length N (panels in this order).
     cap : float, optional
         The largest possible margin (:func:`flapping_formations.tradeoff.margin_cap`), drawn dashed.
@@ -423,7 +423,7 @@ def tradeoff_along_gap(results: dict) -> Plot:
 
     Parameters
     ----------
-    results : dict of int -> flapping_formations.tradeoff.ChainTradeoff
+    results : ChainTradeoffs or mapping of int -> flapping_formations.tradeoff.ChainTradeoff
 
     Returns
     -------
@@ -469,7 +469,7 @@ def margin_price(results: dict, *, n_margins: int = 400) -> Plot:
 
     Parameters
     ----------
-    results : dict of int -> flapping_formations.tradeoff.ChainTradeoff
+    results : ChainTradeoffs or mapping of int -> flapping_formations.tradeoff.ChainTradeoff
         One curve per chain length (read off its Pareto front).
     n_margins : int
         Margins sampled between 0 and each front's largest.

@@ -82,7 +82,7 @@ from ._validate import in_range, positive, positive_int
 from .floquet import check_leader
 from .passive import FourierRows, hermite
 from .separation import CHI_RANGE, SpectralLeader, check_equal_gamma
-from .signs import parse_signs
+from .signs import parse_signs, sign_string
 from .solo import Leader, solve_leader
 
 __all__ = ["RingState", "passive_ring", "passive_ring_family", "BlochStability", "ring_stability",
@@ -790,7 +790,7 @@ class RingSeparationFlapping:
         self._rows = FourierRows(c[:, :self.k_max + 1])
 
     def __repr__(self):
-        pat = "".join("+" if s > 0 else "-" for s in self.signs)
+        pat = sign_string(self.signs)
         return (f"RingSeparationFlapping(gamma={self.leader.gamma:g}, d={self.d:g}, chi={self.chi:g}, "
                 f"n_flyers={self.n_flyers}, signs={pat!r}, closes={self.closes})")
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from ._validate import in_range, positive, positive_int
 from .model import ExponentialWake
-from .signs import parse_signs
+from .signs import parse_signs, sign_string
 from .solo import Leader
 
 __all__ = ["SeparationFlapping", "LimitFlapping", "separation_flapping", "limit_flapping",
@@ -416,7 +416,7 @@ class FourierSweep:
 
     def __repr__(self):
         who = "limit" if self.n is None else f"n={self.n}"
-        sg = self.signs if isinstance(self.signs, str) else "".join("+" if v > 0 else "-" for v in self.signs)
+        sg = self.signs if isinstance(self.signs, str) else sign_string(self.signs)
         return (f"FourierSweep({who}, chi={self.chi:g}, signs={sg}, {self.d.size} d in "
                 f"[{self.d.min():g}, {self.d.max():g}], k_max={self.k_max})")
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ._validate import positive_int
 
-__all__ = ["Signs", "parse_signs", "parse_sigma", "STRATEGIES", "strategy_name"]
+__all__ = ["Signs", "parse_signs", "parse_sigma", "STRATEGIES", "strategy_name", "sign_string"]
 
 STRATEGIES = ("in-phase", "out-of-phase")
 _NAMES = {"in-phase": 1, "out-of-phase": -1, "+": 1, "-": -1}
@@ -55,8 +55,7 @@ class Signs:
         return np.array(self.values, dtype=dtype or int)
 
     def __repr__(self):
-        body = "".join("+" if v > 0 else "-" for v in self.values)
-        return f"Signs({self.name or body!r}, n={len(self.values)})"
+        return f"Signs({self.name or sign_string(self.values)!r}, n={len(self.values)})"
 
     @classmethod
     def of(cls, signs, n_flyers: int) -> "Signs":
@@ -109,3 +108,8 @@ def strategy_name(signs, name: str = "signs") -> str:
     if isinstance(signs, str) and signs in STRATEGIES:
         return signs
     raise ValueError(f"{name} must be 'in-phase' or 'out-of-phase' (a named strategy); got {signs!r}")
+
+
+def sign_string(signs) -> str:
+    """``'+-++'`` for the sign sequence (+1, -1, +1, +1)."""
+    return "".join("+" if int(v) > 0 else "-" for v in np.asarray(signs).ravel())

@@ -14,7 +14,7 @@ import numpy as np
 from ._validate import positive, positive_int
 from .floquet import block_sweep, check_leader, default_steps, floquet_map, last_block_max_abs
 from .separation import intervals_where, limit_fourier_sweep, separation_flapping
-from .signs import STRATEGIES
+from .signs import STRATEGIES, sign_string
 from .solo import Leader
 
 __all__ = ["Goldilocks", "goldilocks_zones", "GoldilocksMap", "goldilocks_map", "SignSelection", "select_signs"]
@@ -167,8 +167,7 @@ class SignSelection:
     all_stable: bool
 
     def __repr__(self):
-        s = "".join("+" if v > 0 else "-" for v in self.signs)
-        return f"SignSelection(d={self.d:g}, chi={self.chi:g}, signs={s!r}, all_stable={self.all_stable})"
+        return f"SignSelection(d={self.d:g}, chi={self.chi:g}, signs={sign_string(self.signs)!r}, all_stable={self.all_stable})"
 
 
 def select_signs(leader: Leader, d, chi, n_flyers, *, n_steps: int | None = None) -> SignSelection:

@@ -64,6 +64,7 @@ from __future__ import annotations
 import io
 import itertools
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -72,9 +73,10 @@ import numpy as np
 from ._validate import positive, positive_int
 from .floquet import finite_result, rk4_steps, check_leader, floquet_multipliers, monodromy_rk4
 from .separation import default_samples, separation_flapping
+from .signs import sign_string
 from .solo import Leader
 
-__all__ = ["ChainTradeoff", "chain_tradeoff", "chain_tradeoffs", "pareto_front", "sign_string",
+__all__ = ["ChainTradeoff", "ChainTradeoffs", "chain_tradeoff", "chain_tradeoffs", "pareto_front",
            "margin_cap", "METHODS", "MARGIN_RESOLUTION"]
 
 METHODS = ("tree", "enumerate")
@@ -82,11 +84,6 @@ MAX_ENUMERATE = 14           # 2^13 sequences x 13 blocks per gap
 MAX_TREE = 64
 MARGIN_RESOLUTION = 1e-6     # margins closer than this are equal for the front (well above the RK4 error)
 _CHUNK = 4096                # monodromies per RK4 batch (memory: chunk x (2 n_steps + 1) floats)
-
-
-def sign_string(signs) -> str:
-    """``'+-++'`` for the sign sequence (+1, -1, +1, +1)."""
-    return "".join("+" if int(v) > 0 else "-" for v in np.asarray(signs).ravel())
 
 
 def pareto_front(cost, margin) -> np.ndarray:
@@ -444,8 +441,45 @@ def _compute(leader, d, chi, ns, method, n_steps, max_prefixes, progress):
     return out
 
 
+@dataclass(frozen=True, repr=False)
+class ChainTradeoffs(Mapping):
+    r"""The :class:`ChainTradeoff` of several chain lengths from one pass (:func:`chain_tradeoffs`).
+
+    A read-only mapping chain length N -> :class:`ChainTradeoff` (``res[5]``, ``res.items()``,
+    ``max(res)``), in increasing N.
+
+    Attributes
+    ----------
+    n_flyers : tuple of int
+        The chain lengths, increasing.
+    tradeoffs : tuple of ChainTradeoff
+        One per chain length, in the same order.
+    """
+
+    n_flyers: tuple
+    tradeoffs: tuple
+
+    def __getitem__(self, n):
+        for m, r in zip(self.n_flyers, self.tradeoffs):
+            if m == n:
+                return r
+        raise KeyError(f"n_flyers = {n!r} was not computed (chain lengths {list(self.n_flyers)})")
+
+    def __iter__(self):
+        return iter(self.n_flyers)
+
+    def __len__(self):
+        return len(self.n_flyers)
+
+    def __repr__(self):
+        r = self.tradeoffs[0]
+        return (f"ChainTradeoffs(gamma={r.gamma:g}, chi={r.chi:g}, n_flyers={list(self.n_flyers)}, "
+                f"{r.d_values.size} gaps)")
+
+
 def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "tree", n_steps: int | None = None,
-                    max_prefixes: int = 100000, refine: int = 0, n_fine: int = 4, progress=None) -> dict:
+                    max_prefixes: int = 100000, refine: int = 0, n_fine: int = 4, progress=None
+                    ) -> ChainTradeoffs:
     r"""Cost and margin of every stable sign sequence of N-flyer chains over a grid of gaps, for several N.
 
     With ``method='tree'`` one pass up to the largest N gives every shorter chain too: the
@@ -481,8 +515,8 @@ def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "t
 
     Returns
     -------
-    dict of int -> ChainTradeoff
-        One entry per requested N.
+    ChainTradeoffs
+        A mapping N -> :class:`ChainTradeoff`, one entry per requested N.
 
     Notes
     -----
@@ -516,7 +550,9 @@ def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "t
             out = {n: _merge([out[n], more[n]]) for n in ns}
         return out
 
-    return _cache.cached("chain_tradeoffs", key, compute, _encode, _decode)
+    out = _cache.cached("chain_tradeoffs", key, compute, _encode, _decode)
+    ns_out = tuple(sorted(out))
+    return ChainTradeoffs(n_flyers=ns_out, tradeoffs=tuple(out[n] for n in ns_out))
 
 
 def chain_tradeoff(leader: Leader, d_values, chi, n_flyers: int, **options) -> ChainTradeoff:

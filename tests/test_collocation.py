@@ -136,3 +136,16 @@ def test_track_evaluates_and_inverts_its_windows(rng):
     s = tr.invert(X)
     assert np.max(np.abs(s - t)) < 1e-13
     assert tr.state(np.array([0.3]))[1][0] == tr.u0[1]      # a window start returns its own node value
+
+
+def test_convergence_study_takes_a_subset_of_formulations(leaders):
+    L = leaders(1.0)
+    S = ff.separation_flapping(L, 0.3, 1.0, 3)
+    st = ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-5, 1e-9], target_gap=0.3,
+                                    formulations=("collocation",))
+    assert set(st.error) == {"collocation"} and np.all(st.error["collocation"] < 1e-9)
+    pair = ff.formulation_convergence(L, ff.Flapping.cosine(), 2, 2.0, gaps=0.8, rtols=[1e-6],
+                                      formulations=["collocation", "iterative"])
+    assert pair.error["collocation"][0] < 1e-6 and pair.error["iterative"][0] < 1e-4
+    with pytest.raises(ValueError, match="formulations must be a non-empty sequence of"):
+        ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6], formulations=("rk4",))

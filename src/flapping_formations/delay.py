@@ -51,6 +51,7 @@ _NODES = np.cos(np.pi * (np.arange(_DEG + 1) + 0.5) / (_DEG + 1))[::-1]   # firs
 _TO_COEF = np.linalg.inv(C.chebvander(_NODES, _DEG))
 
 
+_KS = np.arange(_DEG + 1)
 _SMALL = 12        # PeriodicTable.vector evaluates up to this many points in pure Python
 
 
@@ -119,6 +120,17 @@ class PeriodicTable:
             return np.array([self.scalar(int(r), x) for r, x in zip(rows, t.tolist())])
         k, x = self._locate(t)
         return _clenshaw(self.coef[rows, k, :], x)
+
+    def vector_many(self, rows, t):
+        r""":meth:`vector` (to round-off) in a few array operations: :math:`T_k(x)=\cos(k\arccos x)`.
+
+        For many points the Clenshaw recurrence's ~50 array calls cost more than one matrix of
+        cosines; this form is used by the chain integrators that read every row at once.
+        """
+        t = np.asarray(t, dtype=float)
+        k, x = self._locate(t)
+        T = np.cos(np.arccos(np.clip(x, -1.0, 1.0))[:, None] * _KS)
+        return np.einsum("nk,nk->n", self.coef[rows, k, :], T)
 
     def scalar(self, row: int, t: float) -> float:
         """Row ``row`` at one time, in pure Python (for scalar right-hand sides)."""

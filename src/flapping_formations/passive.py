@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validate import in_range, positive, positive_int
+from .delay import PeriodicTable
 from .model import GAMMA_RANGE
 from .solo import Leader
 
@@ -514,17 +515,28 @@ class _Stack:
         self.a_own = (np.real(self.own.c[:, 1]), -np.imag(self.own.c[:, 1]))
         self.a_up = (np.real(self.upf.c[:, 1]), -np.imag(self.upf.c[:, 1]))
         self.t0 = float(self.tgrid[0])
+        if not self.cos_only:
+            # unit-period Fourier rows: the own flapping on the half-step grid, the upstream one as a
+            # piecewise Chebyshev table (error measured, ~1e-15; each row read at its own delayed time)
+            self._own_grid = np.real(self.own.c @ self.own._powers(np.arange(2 * M) / (2 * M)).T)
+            upf = self.upf
+            self._up_table = PeriodicTable(lambda t: np.real(upf.c @ upf._powers(t).T), self.R)
 
     def V_own(self, t):
         if self.cos_only:
             return self.a_own[0] * math.cos(2 * math.pi * t) + self.a_own[1] * math.sin(2 * math.pi * t)
+        # the RK4 stages sit on the half-step grid: exact values from a table of one period
+        j = t * 2 * self.M
+        jr = round(j)
+        if abs(j - jr) <= 1e-9 * (1.0 + abs(j)):
+            return self._own_grid[:, int(jr) % (2 * self.M)]
         return np.real(self.own.c @ self.own._powers(t))
 
     def V_up(self, s):
         if self.cos_only:
             w = 2 * np.pi * s
             return self.a_up[0] * np.cos(w) + self.a_up[1] * np.sin(w)
-        return self.upf(self.rows, s)
+        return self._up_table.vector_many(self.rows, s)
 
     def _index(self, s, limit):
         x = (s - self.t0) * self.M

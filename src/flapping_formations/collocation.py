@@ -474,26 +474,6 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
         breaks[i] = tuple(my_breaks)
         levels[i] = tuple(my_levels)
 
-    t_reached = min(horizon)
-    fol = tracks[1:]
-    offsets = pb.offsets
-
-    def X(t):
-        return np.stack([leader.X(t)] + [tr.state(t)[0] for tr in fol])
-
-    def U(t):
-        return np.stack([leader.U(t)] + [tr.state(t)[1] for tr in fol])
-
-    def T(t):
-        Xs = X(t)
-        out = np.empty((N - 1, t.size))
-        out[0] = leader.X_inv(Xs[1])
-        for m in range(3, N + 1):
-            xm = Xs[m - 1]
-            past = xm <= -offsets[m - 2]
-            out[m - 2, past] = leader.X_inv(xm[past] + offsets[m - 2])
-            out[m - 2, ~past] = tracks[m - 2].invert(xm[~past])
-        return out
-
-    return RawRun(t_end=t_reached, event=None if first[1] is None else first, nfev=nfev, n_steps=n_windows,
-                  breaks=tuple(breaks), X=X, U=U, T=T)
+    return RawRun.from_line(leader, pb.offsets, tracks[1:], t_end=min(horizon),
+                            event=None if first[1] is None else first, nfev=nfev, n_steps=n_windows,
+                            breaks=tuple(breaks))

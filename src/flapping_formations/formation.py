@@ -170,3 +170,33 @@ class RawRun:
 
     def __repr__(self):
         return f"RawRun(t_end={self.t_end:g}, event={self.event!r}, nfev={self.nfev})"
+
+    @classmethod
+    def from_line(cls, leader, offsets, tracks, **fields):
+        r"""The run of an open line whose followers were integrated one after another.
+
+        ``tracks[k]`` is follower k + 2's dense motion (``value(t, comp)`` with component 0 the
+        position and 1 the speed, ``invert(x, 0, 1)`` the time of a position); ``offsets`` are the
+        :math:`D_n` of :class:`Problem`.  The earlier times are inverted positions: the leader's
+        for flyer 2, and for flyer n >= 3 flyer n - 1's history (:math:`X_1(s)-D_{n-1}`, s < 0)
+        or its track.  ``fields`` are the other attributes (t_end, event, nfev, n_steps, breaks).
+        """
+        N = len(tracks) + 1
+
+        def X(t):
+            return np.stack([leader.X(t)] + [tr.value(t, np.zeros(t.shape, dtype=int)) for tr in tracks])
+
+        def U(t):
+            return np.stack([leader.U(t)] + [tr.value(t, np.ones(t.shape, dtype=int)) for tr in tracks])
+
+        def T(t):
+            Xs = X(t)
+            out = np.empty((N - 1, t.size))
+            out[0] = leader.X_inv(Xs[1])
+            for n in range(3, N + 1):
+                x = Xs[n - 1]
+                past = x <= -offsets[n - 2]
+                out[n - 2, past] = leader.X_inv(x[past] + offsets[n - 2])
+                out[n - 2, ~past] = tracks[n - 3].invert(x[~past], 0, 1)
+            return out
+        return cls(X=X, U=U, T=T, **fields)

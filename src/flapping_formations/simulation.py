@@ -443,30 +443,9 @@ def _iterative(problem: Problem) -> RawRun:
         breaks[i] = tuple(my_breaks)
         levels[i] = tuple(my_levels)
 
-    t_reached = min(horizon)
-    follower_tracks = tracks[1:]
-
-    def X(t):
-        out = [leader.X(t)] + [tr.value(t, np.zeros(t.shape, dtype=int)) for tr in follower_tracks]
-        return np.stack(out)
-
-    def U(t):
-        out = [leader.U(t)] + [tr.value(t, np.ones(t.shape, dtype=int)) for tr in follower_tracks]
-        return np.stack(out)
-
-    def T(t):
-        Xs = X(t)
-        out = np.empty((N - 1, t.size))
-        out[0] = leader.X_inv(Xs[1])
-        for n in range(3, N + 1):
-            x = Xs[n - 1]
-            past = x <= -offsets[n - 2]
-            out[n - 2, past] = leader.X_inv(x[past] + offsets[n - 2])
-            out[n - 2, ~past] = tracks[n - 2].invert(x[~past], 0, 1)
-        return out
-
-    return RawRun(t_end=t_reached, event=None if first[1] is None else first, nfev=nfev, n_steps=n_steps,
-                  breaks=tuple(breaks), X=X, U=U, T=T)
+    return RawRun.from_line(leader, offsets, tracks[1:], t_end=min(horizon),
+                            event=None if first[1] is None else first, nfev=nfev, n_steps=n_steps,
+                            breaks=tuple(breaks))
 
 
 # -- the public function --------------------------------------------------------------

@@ -40,12 +40,13 @@ __all__ = ["collocation", "ChebTrack", "DEGREE"]
 DEGREE = 32          # Chebyshev degree of the speed on each window
 _MIN_WINDOW = 1e-9
 _EPS = np.finfo(float).eps
+_ARANGE = np.arange(256.0)
 
 
 def _vander(x, deg):
     """:math:`T_k(x_i)`, k = 0..deg, for x in [-1, 1] (trigonometric form: a few array calls)."""
-    th = np.arccos(np.clip(x, -1.0, 1.0))
-    return np.cos(th[:, None] * np.arange(deg + 1))
+    th = np.arccos(np.minimum(np.maximum(x, -1.0), 1.0))     # (np.clip costs more for short arrays)
+    return np.cos(th[:, None] * _ARANGE[:deg + 1])
 
 
 class _Periodic:
@@ -137,7 +138,7 @@ class ChebTrack:
         return self
 
     def _local(self, t):
-        k = np.clip(np.searchsorted(self.start[:self.K], t, side="right") - 1, 0, self.K - 1)
+        k = np.minimum(np.maximum(np.searchsorted(self.start[:self.K], t, side="right") - 1, 0), self.K - 1)
         return k, 2.0 * (t - self.start[k]) / self.h[k] - 1.0
 
     def state(self, t):
@@ -147,7 +148,7 @@ class ChebTrack:
         T = _vander(x, self.p + 1)
         X, U = np.einsum("nk,nk->n", self.cX[k], T), np.einsum("nk,nk->n", self.cU[k], T[:, :-1])
         at = t == self.start[k]                 # a window's start: its exact initial values
-        if np.any(at):
+        if at.any():
             X[at], U[at] = self.xs[k[at]], self.u0[k[at]]
         return X, U
 
@@ -212,25 +213,25 @@ class _Upstream:
         if self.track is None:
             return self.leader_state(s)
         past = s < 0.0
-        if not np.any(past):
+        if not past.any():
             return self.track.state(s)
         X, U = np.empty_like(s), np.empty_like(s)
         X[past], U[past] = self.leader_state(s[past])
         X[past] -= self.offset
-        if not np.all(past):
+        if not past.all():
             X[~past], U[~past] = self.track.state(s[~past])
         return X, U
 
     def invert(self, x, s):
         """:math:`X_{up}(s)=x`: Newton from the guess ``s`` (a window's previous iterate), else bracketed."""
-        tol = 16 * _EPS * (1.0 + float(np.max(np.abs(x))))
+        tol = 16 * _EPS * (1.0 + float(np.abs(x).max()))
         with np.errstate(all="ignore"):
             for _ in range(12):
                 X, U = self.state(s)
                 g = X - x
-                if not np.all(np.isfinite(g)) or np.any(U <= 0):
+                if not np.isfinite(g).all() or (U <= 0).any():
                     break
-                if np.max(np.abs(g)) <= tol:
+                if np.abs(g).max() <= tol:
                     return s, U
                 s = s - g / U
         s = self.robust_invert(x)          # the flyer ahead nearly stops (stiff flyers): safeguarded
@@ -341,14 +342,14 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
             for it in range(30):
                 X_up, U_up, V_up, dV_up = up.full(s)
                 g = X_up - x
-                gmax = float(np.max(np.abs(g)))
-                if gmax > 1e-4 or np.any(U_up <= 0):
+                gmax = float(np.abs(g).max())
+                if gmax > 1e-4 or (U_up <= 0).any():
                     s, _ = up.invert(x, s)              # far off (or a stalling flyer ahead): invert in full
                     X_up, U_up, V_up, dV_up = up.full(s)
                     g = X_up - x
                     gmax = 0.0
                 ds = -g / U_up                          # one Newton step of the inversion per sweep
-                if float(np.max(np.abs(ds))) > 1e-4:    # the flyer ahead nearly stops here: invert in full
+                if float(np.abs(ds).max()) > 1e-4:    # the flyer ahead nearly stops here: invert in full
                     s, _ = up.invert(x, s)
                     X_up, U_up, V_up, dV_up = up.full(s)
                     ds = np.zeros_like(s)
@@ -358,7 +359,7 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
                 lag = tt - s
                 f = acc(u, vn, V_up, lag)
                 nfev += p + 1
-                if lu is None:
+                if lu is None or (dV_up is not None and last > 1e-7):   # Newton: a fresh Jacobian while far
                     if dV_up is None:                   # a plain callable: its slope by a difference
                         eps = 1e-7
                         fX = (acc(u, vn, up.V(s + eps)[0], lag - eps) - f) / (eps * U_up)
@@ -367,18 +368,19 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
                         fX = gamma * model.block_coefficient(vn - V_up * kernel(lag), V_up, dV_up, lag, U_up, kernel)
                     fU = -gamma * model.drag_slope(u)
                     A = Sh * fU[None, :] + (Sh * fX[None, :]) @ np.vstack([np.zeros(p + 1), Sh])
-                    if not np.all(np.isfinite(A)):
+                    if not np.isfinite(A).all():
                         return None
                     lu = lu_factor(eye - A[:, 1:], check_finite=False)
-                if not np.all(np.isfinite(f)):
+                if not np.isfinite(f).all():
                     return None
                 du = lu_solve(lu, ua + Sh @ f - u[1:], check_finite=False)
                 u[1:] += du
-                if not np.all(np.isfinite(u)):
+                if not np.isfinite(u).all():
                     return None
-                x = xa + np.concatenate([[0.0], Sh @ u])
-                step = float(np.max(np.abs(du)))
-                if gmax <= xtol and (step <= 1e-3 * tol or (step <= 1e3 * _EPS * np.max(np.abs(u))
+                x[0] = xa
+                x[1:] = xa + Sh @ u
+                step = float(np.abs(du).max())
+                if gmax <= xtol and (step <= 1e-3 * tol or (step <= 1e3 * _EPS * np.abs(u).max()
                                                             and step > 0.5 * last)):
                     break           # converged, or stalled at the round-off of the residual
                 last = step

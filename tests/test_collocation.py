@@ -64,8 +64,11 @@ def test_collision_and_separation_events_agree(leaders):
     assert s["collocation"].gaps(s["collocation"].event_time)[k, 0] == pytest.approx(1.5, abs=1e-12)
 
 
-def test_closed_loop_keeps_every_gap_and_falls_with_tolerance(leaders):
-    """Separation-preserving velocities fed back: 12 gaps stay at d = 0.3; the residual is solver error."""
+def test_closed_loop_keeps_every_gap(leaders):
+    """Separation-preserving velocities fed back: 12 gaps stay at d = 0.3 within each tolerance.
+
+    (The formation moves rigidly, and every follower's first guess, the flyer ahead's motion, is
+    already the solution: the residual is round-off at every tolerance.)"""
     L = leaders(1.0)
     S = ff.separation_flapping(L, 0.3, 1.0, 12)
     t = np.linspace(0, 3.0, 601)
@@ -75,7 +78,7 @@ def test_closed_loop_keeps_every_gap_and_falls_with_tolerance(leaders):
         assert r.formulation == "collocation" and r.outcome == "completed"
         err[rtol] = np.max(np.abs(r.gaps(t) - 0.3))
         assert [len(b) for b in r.breaking_points] == [min(n - 1, BREAK_LEVELS) for n in range(1, 13)]
-    assert err[1e-11] < 1e-11 and err[1e-11] < err[1e-6]
+    assert err[1e-11] < 1e-11 and err[1e-6] < 1e-6
 
 
 @pytest.mark.parametrize("case", ["per-flyer gamma", "gaussian wake", "beta 2"])

@@ -34,7 +34,7 @@ def test_closed_loop_separation_flapping_keeps_every_gap(L1, sep20):
     t = np.linspace(0, 5, 1001)
     errs = {}
     for rtol in (1e-8, 1e-11):
-        r = ff.simulate(L1, sep20, 20, 5.0, gaps=0.3, rtol=rtol, atol=rtol * 1e-2)
+        r = ff.simulate(L1, sep20, 20, 5.0, gaps=0.3, rtol=rtol, atol=rtol * 1e-2, formulation="iterative")
         assert r.outcome == "completed" and r.t_end == 5.0
         errs[rtol] = np.max(np.abs(r.gaps(t) - 0.3))
         # speeds equal the leader's: the follower motions are rigid translates

@@ -35,7 +35,7 @@ from ._chebyshev import lobatto
 from .delay import PeriodicTable
 from .formation import Outcome, Problem, RawRun
 
-__all__ = ["collocation", "ChebTrack", "DEGREE"]
+__all__ = ["collocation", "chain_collocation", "ChebTrack", "DEGREE"]
 
 DEGREE = 32          # Chebyshev degree of the speed on each window
 _MIN_WINDOW = 1e-9
@@ -126,7 +126,19 @@ class ChebTrack:
         self.K = k + 1
         return cu, cx
 
+    @classmethod
+    def from_windows(cls, start, h, cU, cX, x0, u0, degree: int):
+        """A finished track from arrays of windows (starts, lengths, coefficients, initial values)."""
+        tr = cls(degree, capacity=max(1, len(start)))
+        K = len(start)
+        tr.start[:K], tr.h[:K], tr.cU[:K], tr.cX[:K], tr.u0[:K] = start, h, cU, cX, u0
+        tr.xs[:K] = x0
+        tr.xs[K] = float(np.sum(cX[-1])) if K else 0.0
+        tr.K = K
+        return tr.freeze()
+
     def freeze(self):
+        """Trim the arrays to the windows appended and make them read-only; returns the track."""
         K = self.K
         for name in ("start", "h", "cU", "cX", "u0", "cA"):
             a_ = getattr(self, name)[:K].copy()
@@ -250,13 +262,21 @@ class _Upstream:
         return s
 
 
-def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int = 8) -> RawRun:
-    """Integrate an open line (:class:`~flapping_formations.formation.Problem`) follower by follower."""
+def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int = 8, chain: bool = True) -> RawRun:
+    """Integrate an open line (:class:`~flapping_formations.formation.Problem`).
+
+    Three flyers or more go through :func:`chain_collocation` (all followers at once) when it
+    applies (``chain``); otherwise, and for a pair, follower by follower.
+    """
     pb = problem
     if pb.formation.closed:
         raise ValueError("formulation 'collocation' needs an open line (the flyers of a ring are coupled "
                          "both ways); use formulation='delay'")
     leader, N, flap, model, kernel = pb.leader, pb.n_flyers, pb.flapping, pb.model, pb.kernel
+    if N >= 3 and chain:
+        run = chain_collocation(pb, degree=degree, max_break_level=max_break_level)
+        if run is not None:
+            return run
     LT = pb.leader_table
     Ub = LT.Ubar
     lead_tab = _Periodic(LT.table, (0, 1))
@@ -479,3 +499,287 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
     return RawRun.from_line(leader, pb.offsets, tracks[1:], t_end=min(horizon),
                             event=None if first[1] is None else first, nfev=nfev, n_steps=n_windows,
                             breaks=tuple(breaks))
+
+
+# --------------------------------------------------------------------------------------------
+# all followers at once: common windows shorter than every wake delay (collocation by steps)
+# --------------------------------------------------------------------------------------------
+class _RowTable:
+    """Rows of a PeriodicTable, each read at its own times, with their time derivatives."""
+
+    def __init__(self, table, rows):
+        coef = np.asarray(table.coef[list(rows)], dtype=float)        # (R, M, deg+1)
+        d = C.chebder(coef, axis=-1) * (2 * table.M)
+        self.coef = coef
+        self.dcoef = np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)
+        self.M, self.deg = table.M, coef.shape[-1] - 1
+
+    def __call__(self, t):
+        """Row r at times t[r] (shape (R, m)): values and derivatives."""
+        R, m = t.shape
+        tau = (t - np.floor(t)) * self.M
+        k = np.minimum(tau.astype(int), self.M - 1)
+        T = _vander((2.0 * (tau - k) - 1.0).ravel(), self.deg).reshape(R, m, -1)
+        rr = np.arange(R)[:, None]
+        return (np.einsum("rmk,rmk->rm", self.coef[rr, k], T), np.einsum("rmk,rmk->rm", self.dcoef[rr, k], T))
+
+
+def chain_collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int = 8):
+    r"""All followers of an open line together, on common windows (``None`` if this route does not apply).
+
+    The followers of a line are coupled only through wakes laid at least
+    :math:`d_n/\max U_{n-1}` earlier.  On a window :math:`[a,b]` shorter than every delay, every
+    follower reads the flyer ahead only before :math:`a`, on windows already finished, so the
+    nodal equations of all followers separate into one small system each and are solved
+    together as one batched Newton iteration (the method of steps for collocation).  The
+    windows end at every follower's breaking points; tail control, events and the output are
+    those of :func:`collocation`.  Requires tabulated flapping (``Flapping`` objects or
+    separation-preserving rows); returns ``None`` otherwise, or when a window cannot be
+    resolved this way (a nearly stopping flyer ahead), so that the caller integrates flyer by
+    flyer.
+    """
+    pb = problem
+    leader, N, flap, model, kernel = pb.leader, pb.n_flyers, pb.flapping, pb.model, pb.kernel
+    R = N - 1
+    tabs = [flap.tabulated_row(n) for n in range(1, N + 1)]
+    if any(tb is None for tb in tabs) or len({id(tb[0]) for tb in tabs}) != 1:
+        return None
+    table = tabs[0][0]
+    own = _RowTable(table, [tb[1] for tb in tabs[1:]])
+    upv = _RowTable(table, [tb[1] for tb in tabs[:-1]])
+    Ub = pb.leader_table.Ubar
+    lead = _Periodic(pb.leader_table.table, (0, 1))
+    p = degree
+    nodes, to_coef, S = lobatto(p)
+    Sh1 = S[1:, :]
+    eye = np.eye(p)
+    gam = np.asarray(pb.gammas[1:], dtype=float)[:, None]
+    off_up = np.asarray(pb.offsets[:-1], dtype=float)          # D_{n-1} of the flyer ahead of each follower
+    rtol, atol, d_break, t_end = pb.rtol, pb.atol, pb.d_break, pb.t_end
+    rows = np.arange(R)
+
+    # the finished windows, common to all followers
+    cap = 64
+    W = dict(start=np.empty(cap), h=np.empty(cap), cU=np.empty((cap, R, p + 1)), cX=np.empty((cap, R, p + 2)),
+             cA=np.empty((cap, R, p + 1)), x0=np.empty((cap, R)), u0=np.empty((cap, R)), err=np.empty(cap))
+    K = 0
+
+    def leader_state(s):
+        P, U = lead(s.ravel())
+        return (Ub * s.ravel() + P).reshape(s.shape), U.reshape(s.shape)
+
+    def upstream(s):
+        """(X, U) of the flyer ahead of each follower at its times s (R, m); s < the current window."""
+        X, U = leader_state(s)                     # the leader, and the history of every flyer (s < 0)
+        X = X - off_up[:, None]
+        late = s >= 0.0
+        late[0] = False                            # flyer 2 reads the leader at every time
+        if late.any() and K:
+            r_idx, j_idx = np.nonzero(late)
+            sv = s[r_idx, j_idx]
+            k = np.minimum(np.maximum(np.searchsorted(W["start"][:K], sv, side="right") - 1, 0), K - 1)
+            z = 2.0 * (sv - W["start"][k]) / W["h"][k] - 1.0
+            T = _vander(z, p + 1)
+            X[r_idx, j_idx] = np.einsum("nk,nk->n", W["cX"][k, r_idx - 1], T)
+            U[r_idx, j_idx] = np.einsum("nk,nk->n", W["cU"][k, r_idx - 1], T[:, :-1])
+        return X, U
+
+    def own_state(t):
+        """Every follower's (U, lag) at common times t (m,), within the finished windows."""
+        k = np.minimum(np.maximum(np.searchsorted(W["start"][:K], t, side="right") - 1, 0), K - 1)
+        z = 2.0 * (t - W["start"][k]) / W["h"][k] - 1.0
+        T = _vander(z, p)
+        return np.einsum("mrk,mk->rm", W["cU"][k], T), np.einsum("mrk,mk->rm", W["cA"][k], T)
+
+    work = [0]
+
+    def solve(a, b, xa, ua, sa, periodic):
+        hh = b - a
+        tt = a + hh * (nodes + 1) / 2
+        Sh = (hh / 2) * Sh1
+        Xmat = np.vstack([np.zeros(p + 1), Sh])
+        vn = own(np.broadcast_to(tt, (R, p + 1)).copy())[0]
+        if periodic:
+            ug, lag_g = own_state(tt - 1.0)
+            u = ug + (ua - ug[:, 0])[:, None]
+            s = tt[None, :] - lag_g + ((a - sa) - lag_g[:, 0])[:, None]
+        else:
+            P, Ul = lead(tt)
+            u = np.broadcast_to(Ul, (R, p + 1)) + (ua - Ul[0])[:, None]
+            s = tt[None, :] - (a - sa)[:, None]
+        u = np.array(u)
+        u[:, 0] = ua
+        x = np.empty_like(u)
+        x[:, 0] = xa
+        x[:, 1:] = xa[:, None] + u @ Sh.T
+        tol = atol + rtol * np.maximum(np.abs(ua), 1.0)
+        xtol = 64 * _EPS * (1.0 + np.max(np.abs(xa)))
+        last = np.inf
+        for it in range(40):
+            X_up, U_up = upstream(s)
+            g = X_up - x
+            gmax = float(np.abs(g).max())
+            if (U_up <= 0).any() or not np.isfinite(g).all():
+                return None
+            s = s - g / U_up
+            if gmax > 1e-3:                        # far from the earlier times: refine them first
+                if it > 30:
+                    return None
+                continue
+            if (s[1:] >= a).any():                 # a follower would read the current window
+                return "long"
+            V_up, dV_up = upv(s)
+            lag = tt[None, :] - s
+            f = model.follower_rhs(gam, u, vn, V_up, lag, kernel)
+            work[0] += R * (p + 1)
+            if last > 1e-7 or it == 0:
+                fX = gam * model.block_coefficient(vn - V_up * kernel(lag), V_up, dV_up, lag, U_up, kernel)
+                fU = -gam * model.drag_slope(u)
+                A = Sh[None] * fU[:, None, :] + np.matmul(Sh[None] * fX[:, None, :], Xmat[None])
+                J = eye[None] - A[:, :, 1:]
+                if not np.isfinite(J).all():
+                    return None
+            res = ua[:, None] + f @ Sh.T - u[:, 1:]
+            if not np.isfinite(res).all():
+                return None
+            du = np.linalg.solve(J, res[..., None])[..., 0]
+            u[:, 1:] += du
+            x[:, 1:] = xa[:, None] + u @ Sh.T
+            step = float(np.abs(du).max())
+            if gmax <= xtol and (step <= 1e-3 * tol.min() or (step <= 1e3 * _EPS * np.abs(u).max() and step > 0.5 * last)):
+                break
+            last = step
+        else:
+            return None
+        c = u @ to_coef.T
+        tail = np.max(np.abs(c[:, -3:]), axis=1)
+        tolr = np.maximum(atol + rtol * np.max(np.abs(u), axis=1), 30 * _EPS * np.max(np.abs(u), axis=1))
+        return u, x, s, c, float(np.max(tail / tolr))
+
+    t = 0.0
+    xa = -np.asarray(pb.offsets[1:], dtype=float)
+    ua = np.asarray(pb.U0, dtype=float).copy()
+    sa = leader.X_inv(xa + off_up)
+    breaks = [[] for _ in range(R)]
+    levels = [[] for _ in range(R)]
+    targets = [[] for _ in range(R)]               # (position, level) where each follower breaks next
+    for r in range(R):
+        breaks[r].append(0.0)
+        levels[r].append(0)
+        if r + 1 < R and 1 < max_break_level:
+            targets[r + 1].append((float(xa[r]), 1))
+    h = 0.25
+    first = None
+    n_windows = 0
+    fine = np.linspace(-1.0, 1.0, 2 * p + 1)
+    vander_fine = C.chebvander(fine, p + 1)
+    while t < t_end:
+        periodic = K > 0 and t >= 1.0 and h <= 1.0
+        b = min(t + h, t_end)
+        got = solve(t, b, xa, ua, sa, periodic)
+        if isinstance(got, str):                    # longer than a delay: the method of steps' limit
+            h = 0.8 * (b - t)
+            if h < _MIN_WINDOW:
+                return None
+            continue
+        if got is None or got[4] > 1.0:
+            if got is None and b - t < 1e-3:
+                return None                         # leave it to the flyer-by-flyer route
+            h = (b - t) * (0.5 if got is None else min(0.9, max(0.3, 0.9 * got[4] ** (-1.0 / p))))
+            continue
+        u, x, s, c, err = got
+        # the earliest breaking point inside the window
+        cx = np.zeros((R, p + 2))
+        cx[:, :] = C.chebint(c, lbnd=-1, axis=1) * ((b - t) / 2)
+        cx[:, 0] += xa
+        hit_break = None
+        for r in range(R):
+            if targets[r] and x[r, -1] >= targets[r][0][0]:
+                px = targets[r][0][0]
+                z = brentq(lambda z: C.chebval(z, cx[r]) - px, -1.0, 1.0, xtol=1e-15)
+                tb = t + (b - t) * (z + 1) / 2
+                if hit_break is None or tb < hit_break[0]:
+                    hit_break = (tb, r, px)
+        if hit_break is not None:
+            bb, q, px = hit_break
+            for _ in range(6):
+                if bb - t <= 1e-14 * (1 + abs(t)):
+                    b = t                           # the breaking point is the window's start
+                    x = np.broadcast_to(xa[:, None], x.shape)
+                    break
+                got2 = solve(t, bb, xa, ua, sa, periodic)
+                if got2 is None or isinstance(got2, str):
+                    return None
+                u, x, s, c, err = got2
+                b = bb
+                miss = x[q, -1] - px
+                if abs(miss) <= 4 * _EPS * (1 + abs(px)):
+                    break
+                bb -= miss / u[q, -1]
+            cx = C.chebint(c, lbnd=-1, axis=1) * ((b - t) / 2)
+            cx[:, 0] += xa
+        if b - t <= 1e-14 * (1 + abs(t)):           # a breaking point at the window's start
+            b = t
+        else:
+            if K == len(W["start"]):
+                for key, arr in W.items():
+                    new = np.empty((2 * arr.shape[0],) + arr.shape[1:])
+                    new[:K] = arr[:K]
+                    W[key] = new
+            tt = t + (b - t) * (nodes + 1) / 2
+            W["start"][K], W["h"][K], W["cU"][K], W["cX"][K] = t, b - t, c, cx
+            W["cA"][K] = (tt[None, :] - s) @ to_coef.T
+            W["x0"][K], W["u0"][K], W["err"][K] = xa, ua, err
+            K += 1
+            n_windows += 1
+        # every follower whose breaking point is the window's end
+        for r in range(R):
+            while targets[r] and abs(x[r, -1] - targets[r][0][0]) <= 1e-11 * (1 + abs(targets[r][0][0])):
+                lv = targets[r].pop(0)[1]
+                breaks[r].append(float(b))
+                levels[r].append(lv)
+                if r + 1 < R and lv + 1 < max_break_level:
+                    targets[r + 1].append((float(x[r, -1]), lv + 1))
+            if targets[r] and x[r, -1] > targets[r][0][0]:
+                return None                         # a breaking point passed unnoticed: flyer by flyer
+        if b == t:
+            continue
+        # collisions and separations, on the gap polynomials (the flyer ahead in this same window)
+        tf = t + (b - t) * (fine + 1) / 2
+        Xf = cx @ vander_fine.T                     # (R, 2p+1)
+        ahead = np.vstack([Ub * tf + lead(tf)[0], Xf[:-1]])
+        gap = ahead - Xf
+        ev = None
+        for kind, g in ((Outcome.COLLISION, gap), (Outcome.SEPARATION, None if d_break is None else d_break - gap)):
+            if g is None:
+                continue
+            for r in np.nonzero((g <= 0).any(axis=1))[0]:
+                j = int(np.nonzero(g[r] <= 0)[0][0])
+                if j == 0:
+                    te = t
+                else:
+                    def gfun(tv, r=r, kind=kind):
+                        zv = 2 * (tv - t) / (b - t) - 1
+                        xa_ = (Ub * tv + lead(np.array([tv]))[0][0]) if r == 0 else C.chebval(zv, cx[r - 1])
+                        gg = xa_ - C.chebval(zv, cx[r])
+                        return gg if kind is Outcome.COLLISION else d_break - gg
+                    te = brentq(gfun, tf[j - 1], tf[j], xtol=1e-14)
+                if ev is None or te < ev[0]:
+                    ev = (te, kind, (int(r) + 1, int(r) + 2))
+        if ev is not None:
+            first = ev
+            t = ev[0]
+            break
+        grow = 2.0 if err <= 0 else min(2.0, max(1.0, 0.9 * err ** (-1.0 / p)))
+        h = (b - t) * grow if hit_break is None else max(h, b - t)
+        t, xa, ua, sa = b, x[:, -1].copy(), u[:, -1].copy(), s[:, -1].copy()
+        if t >= 1.0 and hit_break is None:
+            k = int(np.searchsorted(W["start"][:K], t - 1.0, side="right")) - 1
+            if 0 <= k < K - 1:
+                e = W["err"][k]
+                h = float(W["h"][k]) * (1.5 if e <= 0 else min(1.5, max(0.5, 0.9 * e ** (-1.0 / p))))
+    nfev = work[0]
+    tracks = [ChebTrack.from_windows(W["start"][:K], W["h"][:K], W["cU"][:K, r], W["cX"][:K, r], W["x0"][:K, r],
+                                     W["u0"][:K, r], p) for r in range(R)]
+    return RawRun.from_line(leader, pb.offsets, tracks, t_end=float(min(t, t_end)), event=first, nfev=nfev,
+                            n_steps=n_windows, breaks=((),) + tuple(tuple(b) for b in breaks))

@@ -4,7 +4,7 @@ The problem of issue 15: every follower flaps ``cos 2 pi t`` behind the leader (
 chi = 1), all gaps start at d0 = 1.20 with the leader's periodic orbit as every flyer's
 history; 2 flyers over 80 periods and 40 flyers (default 20 periods, ``--t40``).  For each
 tolerance rtol (atol = rtol / 100 for every solver) the script prints the wall time of one
-run and its error against a tight reference (our delay formulation at rtol 1e-13; the
+run (the fastest of ``--repeat`` runs) and its error against a tight reference (our delay formulation at rtol 1e-13; the
 collocation formulation at 1e-13 is printed beside it as the reference's own uncertainty):
 the largest deviation of any gap :math:`X_{n-1}-X_n` on a grid of 4 samples per period (gaps,
 not positions: a drift of the integrated leader moves every flyer alike).  Solvers are
@@ -81,14 +81,17 @@ def jitc_worker(path: str) -> None:
     compile_s = time.perf_counter() - tc
     out = {"compile_s": compile_s, "runs": {}}
     for rtol in [float(r) for r in z["rtols"]]:
-        dde.purge_past()
-        for tk, yk, dk in zip(z["past_t"], z["past_y"], z["past_dy"]):
-            dde.add_past_point(float(tk), yk, dk)
-        dde.set_integration_parameters(rtol=rtol, atol=rtol * 1e-2, first_step=1e-3, min_step=1e-12, max_step=0.1)
-        dde.adjust_diff()
-        t0 = time.perf_counter()
-        Y = np.array([dde.integrate(float(tk)) for tk in t_out])
-        wall = time.perf_counter() - t0
+        wall = np.inf
+        for _ in range(int(z["repeat"])):          # the fastest of a few runs (the machine is shared)
+            dde.purge_past()
+            for tk, yk, dk in zip(z["past_t"], z["past_y"], z["past_dy"]):
+                dde.add_past_point(float(tk), yk, dk)
+            dde.set_integration_parameters(rtol=rtol, atol=rtol * 1e-2, first_step=1e-3, min_step=1e-12,
+                                           max_step=0.1)
+            dde.adjust_diff()
+            t0 = time.perf_counter()
+            Y = np.array([dde.integrate(float(tk)) for tk in t_out])
+            wall = min(wall, time.perf_counter() - t0)
         X = Y[:, [iX(k) for k in range(1, n + 1)]].T
         np.save(f"{path}.X{rtol:.0e}.npy", X)
         out["runs"][f"{rtol:.0e}"] = wall
@@ -120,7 +123,7 @@ def gaps(res, t_out):
     return gaps_of(res.X(np.minimum(t_out, res.t_end)))
 
 
-def run_case(ff, L, n, t_end, jitc_python, workdir, ours=("iterative", "delay", "collocation")):
+def run_case(ff, L, n, t_end, jitc_python, workdir, ours=("iterative", "delay", "collocation"), repeat=3):
     t_out = np.arange(0.0, t_end + 1e-12, 0.25)
     print(f"\n=== {n} flyers, {t_end:g} periods, gamma = {GAMMA}, chi = {CHI}, d0 = {D0} "
           f"(atol = rtol / 100 throughout) ===", flush=True)
@@ -137,17 +140,18 @@ def run_case(ff, L, n, t_end, jitc_python, workdir, ours=("iterative", "delay", 
     plan = [(r, f) for r in RTOLS for f in ("iterative", "delay") if f in ours]
     plan += [(r, "collocation") for r in COLLOCATION_RTOLS if "collocation" in ours]
     for rtol, form in plan:
-        r = ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation=form, rtol=rtol,
-                        atol=rtol * 1e-2)
+        runs = [ff.simulate(L, ff.Flapping.cosine(), n, t_end, gaps=D0, chi=CHI, formulation=form, rtol=rtol,
+                            atol=rtol * 1e-2) for _ in range(repeat)]
+        r, wall = runs[0], min(q.wall_time for q in runs)
         err = np.max(np.abs(gaps(r, t_cmp) - Gref))
-        rows.append((rtol, f"simulate {form}", r.wall_time, err))
-        print(f"  {form} rtol {rtol:.0e}: {r.wall_time:.3f} s, error {err:.2e}", flush=True)
+        rows.append((rtol, f"simulate {form}", wall, err))
+        print(f"  {form} rtol {rtol:.0e}: {wall:.3f} s (fastest of {repeat}), error {err:.2e}", flush=True)
     jitc = None
     if jitc_python:
         past_t, past_y, past_dy = history_anchors(L, n, D0)
         path = str(Path(workdir) / f"case{n}.npz")
         np.savez(path, n_flyers=n, t_out=t_out, gamma=GAMMA, chi=CHI, rtols=np.array(RTOLS), past_t=past_t,
-                 past_y=past_y, past_dy=past_dy, max_delay=MAX_DELAY)
+                 past_y=past_y, past_dy=past_dy, max_delay=MAX_DELAY, repeat=repeat)
         proc = subprocess.run([jitc_python, __file__, "--worker", path], capture_output=True, text=True)
         if proc.returncode != 0:
             print("jitcdde worker failed:\n" + proc.stderr[-3000:])
@@ -181,6 +185,7 @@ def main():
     p.add_argument("--t40", type=float, default=20.0, help="periods of the runs with more flyers")
     p.add_argument("--ours", nargs="+", default=["iterative", "delay", "collocation"],
                    help="our formulations to time (the delay one is always the reference)")
+    p.add_argument("--repeat", type=int, default=3, help="timed runs per solver and tolerance (the fastest counts)")
     p.add_argument("--worker", help=argparse.SUPPRESS)
     own = Path(sys.argv[0]).resolve() == Path(__file__).resolve()     # not when run by run_benchmarks.py
     a = p.parse_args(None if own else [])
@@ -195,7 +200,7 @@ def main():
     L = ff.solve_leader(GAMMA)
     with tempfile.TemporaryDirectory() as wd:
         for n in a.flyers:
-            run_case(ff, L, n, a.t2 if n == 2 else a.t40, jp, wd, tuple(a.ours))
+            run_case(ff, L, n, a.t2 if n == 2 else a.t40, jp, wd, tuple(a.ours), max(1, a.repeat))
 
 
 if __name__ == "__main__":

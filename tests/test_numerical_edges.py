@@ -80,3 +80,50 @@ def test_a_right_user_derivative_is_accepted_and_used():
     assert calls
     with pytest.raises(ValueError, match="derivative must be callable"):
         ff.Flapping.from_callable(f, derivative=3.0, normalize=False)
+
+
+# --- promised accuracies at the edges of the gamma range (issue 10) ----------------------------
+@pytest.mark.parametrize("gamma", [1e-3, 1.0, 1e3, 1e4])
+def test_floquet_map_default_steps_meet_the_promised_1e_6(leaders, gamma):
+    """floquet_map promises a relative error < 1e-6 in max|mu| with its default step count;
+    reference: 8x the steps (the error falls as n^-4 on lag_grid; the former uniform grid was
+    off by 11 % at gamma = 1e4 and changed by 2 % more between 2x and 4x)."""
+    L = leaders(gamma)
+    d, chi = [0.05, 0.5, 1.3], [0.01, 1.0, 100.0]
+    fm = floquet.floquet_map(L, d, chi)
+    ref = floquet.floquet_map(L, d, chi, n_steps=(8 if gamma < 1e4 else 4) * fm.n_steps)
+    assert np.all(np.abs(fm.max_abs - ref.max_abs) <= 1e-6 * ref.max_abs)
+
+
+@pytest.mark.parametrize("gamma", [1e3, 1e4])
+def test_block_sweep_and_chain_match_floquet_map_at_large_gamma(leaders, gamma):
+    """Three routes to the two-flyer block agree at large gamma: floquet_map, block_sweep (n = 2)
+    and chain_stability (its own step-doubling to tol = 1e-8)."""
+    L = leaders(gamma)
+    m = floquet.floquet_map(L, [0.3], [1.0], signs=(1,)).max_abs[0, 0, 0]
+    assert floquet.block_sweep(L, [0.3], 1.0, 2)[0] == pytest.approx(m, rel=1e-6)
+    assert floquet.chain_stability(L, 0.3, 1.0, 2, tol=1e-8).max_abs[0] == pytest.approx(m, rel=1e-6)
+
+
+def _t2_by_root_finding(L, t, d):
+    """t_2(t) by brentq on the leader's position X_1(s) = X_1(t) - d (not the Newton inversion)."""
+    from scipy.optimize import brentq
+
+    def one(ti):
+        target = L.X(np.array([ti]))[0] - d
+        return brentq(lambda s: L.X(np.array([s]))[0] - target, ti - np.ceil(d / L.mean_speed) - 1, ti,
+                      xtol=1e-15, rtol=1e-15)
+    return np.array([one(ti) for ti in t])
+
+
+@pytest.mark.parametrize("gamma, tol", [(1e-3, 1e-12), (1.0, 1e-12), (1e3, 1e-9), (1e4, 1e-9)])
+def test_lag_spline_meets_its_promise(leaders, gamma, tol, rng):
+    """LagSpline's docstring: error <= 1e-12 where the uniform table reaches it (small gamma) and
+    <= 1e-9 up to gamma = 1e4 (the uniform table alone was off by 2.7e-4 at 1e3, 5e-3 at 1e4)."""
+    from flapping_formations.solo import LagSpline
+    L = leaders(gamma)
+    ds = (0.05, 0.3, 2.5)
+    lag = LagSpline(L, ds)
+    t = np.concatenate([rng.uniform(-1, 2, 150), np.linspace(0, 1, 451)])
+    for i, d in enumerate(ds):
+        assert np.max(np.abs(t - lag(t)[:, i] - _t2_by_root_finding(L, t, d))) <= tol

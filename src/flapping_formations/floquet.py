@@ -39,7 +39,8 @@ from .solo import LagSpline, Leader
 
 __all__ = ["FloquetResult", "ChainStability", "FloquetMap", "two_flyer_stability", "chain_stability",
            "floquet_map", "monodromy_rk4", "stability_criterion", "block_coefficient", "block_sweep",
-           "chain_criterion", "floquet_multipliers", "check_leader", "default_steps", "last_block_max_abs"]
+           "chain_criterion", "floquet_multipliers", "check_leader", "default_steps", "last_block_max_abs",
+           "lag_grid"]
 
 
 def check_leader(leader) -> Leader:
@@ -96,42 +97,49 @@ def stability_criterion(sigma, d, chi):
                                   np.asarray(chi, dtype=float))
 
 
-def monodromy_rk4(gamma, c_damp, F_at, n_steps, batch_shape):
+def monodromy_rk4(gamma, c_damp, F_at, n_steps, batch_shape, h=None):
     r"""Monodromy matrices of :math:`\dot x=u,\ \dot u=\gamma(F x-c\,u)` over [0, 1] by fixed-step RK4.
 
     Parameters
     ----------
     gamma : float
-    c_damp : ndarray, shape (2 n_steps + 1,)
-        :math:`c=D'(U_1)` on the half-step grid :math:`t_k=k/(2n)`.
+    c_damp : ndarray, shape (2 n_steps + 1, ...)
+        :math:`c=D'(U_1)` on the half-step grid :math:`t_k=k/(2n)` (``c_damp[k]`` broadcastable to
+        ``batch_shape``).
     F_at : callable
         ``F_at(k)`` returns :math:`F(t_k)` broadcastable to ``batch_shape``.
     n_steps : int
     batch_shape : tuple
+    h : ndarray, shape (n_steps, ...), optional
+        Step sizes of a non-uniform grid (``h[j]`` broadcastable to ``batch_shape``; they sum to 1);
+        then ``c_damp[k]`` and ``F_at(k)`` belong to the nodes and midpoints of those steps
+        (:func:`lag_grid`).  Default: the uniform step 1 / n_steps.
 
     Returns
     -------
     ndarray, shape batch_shape + (2, 2)
     """
-    h = 1.0 / n_steps
+    h = 1.0 / n_steps if h is None else h
     x = np.zeros((2,) + batch_shape)
     u = np.zeros((2,) + batch_shape)
     x[0] = 1.0
     u[1] = 1.0
     Fk = F_at(0)
+    uniform = np.ndim(h) == 0
     for j in range(n_steps):
+        hj = h if uniform else h[j]
         k0 = 2 * j
         Fm, F1 = F_at(k0 + 1), F_at(k0 + 2)
         c0, cm, c1 = c_damp[k0], c_damp[k0 + 1], c_damp[k0 + 2]
         a1x, a1u = u, gamma * (Fk * x - c0 * u)
-        x2, u2 = x + 0.5 * h * a1x, u + 0.5 * h * a1u
+        x2, u2 = x + 0.5 * hj * a1x, u + 0.5 * hj * a1u
         a2x, a2u = u2, gamma * (Fm * x2 - cm * u2)
-        x3, u3 = x + 0.5 * h * a2x, u + 0.5 * h * a2u
+        x3, u3 = x + 0.5 * hj * a2x, u + 0.5 * hj * a2u
         a3x, a3u = u3, gamma * (Fm * x3 - cm * u3)
-        x4, u4 = x + h * a3x, u + h * a3u
+        x4, u4 = x + hj * a3x, u + hj * a3u
         a4x, a4u = u4, gamma * (F1 * x4 - c1 * u4)
-        x = x + h / 6 * (a1x + 2 * a2x + 2 * a3x + a4x)
-        u = u + h / 6 * (a1u + 2 * a2u + 2 * a3u + a4u)
+        x = x + hj / 6 * (a1x + 2 * a2x + 2 * a3x + a4x)
+        u = u + hj / 6 * (a1u + 2 * a2u + 2 * a3u + a4u)
         Fk = F1
     M = np.empty(batch_shape + (2, 2))
     M[..., 0, 0], M[..., 0, 1] = x[0], x[1]
@@ -157,7 +165,8 @@ def finite_result(a, what):
 
 
 def default_steps(gamma):
-    """RK4 steps per period used by the bulk monodromies at this :math:`\\gamma`."""
+    """RK4 steps per period used by the bulk monodromies at this :math:`\\gamma` (before :func:`rk4_steps`'s
+    stability floor); on the grid of :func:`lag_grid` they meet the 1e-6 of :func:`floquet_map`."""
     return int(max(200, min(4000, 40 * gamma)))
 
 
@@ -176,6 +185,33 @@ def rk4_steps(leader, n_steps):
 
 def _damping_grid(leader, tg):
     return leader.model.damping(leader.U(tg))
+
+
+def lag_grid(leader: Leader, d_values, n_steps: int):
+    r"""RK4 nodes for the blocks behind ``leader``, one grid per gap: shapes (n_d, 2 n_steps + 1) and (n_d, n_steps).
+
+    The block's coefficient depends on :math:`t` and on :math:`t_2(t)`, and
+    :math:`dt_2/dt=U_1(t)/U_1(t_2)`: at large :math:`\gamma` the leader nearly stops
+    (:math:`U_1` falls to ~:math:`2\cdot10^{-3}` at :math:`\gamma=10^4`), and :math:`t_2` then sweeps
+    through the slow stretch in a spike of :math:`F(t)` ~1e-6 wide, which a uniform grid in
+    :math:`t` misses (the error then fell only like ~1/n).  The nodes are therefore the union of
+    ``n_steps // 2`` uniform times and the ``n_steps - n_steps // 2`` times at which :math:`t_2` is
+    uniform (:math:`t=t_2^{-1}(\tau)=X_1^{-1}(X_1(\tau)+d)`, exact), so both clocks are resolved.
+    Returns ``(t, h)``: the nodes and midpoints :math:`t_k` (even k nodes, odd k midpoints) and the
+    step sizes (the argument ``h`` of :func:`monodromy_rk4`).
+    """
+    d = np.atleast_1d(np.asarray(d_values, dtype=float))
+    na = n_steps // 2
+    nb = n_steps - na
+    ta = np.broadcast_to(np.arange(na) / na, (d.size, na))
+    s0 = leader.earlier_time(0.0, d)[:, None]
+    tau = s0 + (np.arange(nb)[None, :] + 0.5) / nb
+    tb = np.clip(leader.X_inv(leader.X(tau) + d[:, None]), 0.0, 1.0)
+    nodes = np.concatenate([np.sort(np.concatenate([ta, tb], axis=1), axis=1), np.ones((d.size, 1))], axis=1)
+    t = np.empty((d.size, 2 * n_steps + 1))
+    t[:, 0::2] = nodes
+    t[:, 1::2] = 0.5 * (nodes[:, 1:] + nodes[:, :-1])
+    return t, np.diff(nodes, axis=1)
 
 
 @dataclass(frozen=True, repr=False)
@@ -314,8 +350,14 @@ class FloquetMap:
 def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps: int | None = None) -> FloquetMap:
     r"""Largest Floquet multiplier modulus of the two-flyer block on a (sign, :math:`d`, :math:`\chi`) grid.
 
-    All monodromies are integrated together by :func:`monodromy_rk4`; :math:`t_2` is evaluated
-    once on the half-step grid for every ``d``.  ``signs`` lists the values of :math:`\sigma_2`.
+    All monodromies are integrated together by :func:`monodromy_rk4` on the nodes of
+    :func:`lag_grid` (one grid per ``d``, resolving both :math:`t` and :math:`t_2`); :math:`t_2`
+    is evaluated once on that grid.  ``signs`` lists the values of :math:`\sigma_2`.
+
+    Accuracy: with the default ``n_steps`` (:func:`rk4_steps`) the relative error of ``max_abs``
+    is below :math:`10^{-6}` for :math:`\gamma\in[10^{-3},10^4]` (tested at :math:`\gamma=10^{-3}`,
+    1, :math:`10^3`, :math:`10^4` and :math:`\chi` from 0.01 to 100 against 8x the steps; the
+    error falls as :math:`n^{-4}`).
 
     Returns
     -------
@@ -328,18 +370,19 @@ def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps:
     sig = np.array([parse_sigma(s, "signs") for s in signs], dtype=int)
     n = rk4_steps(leader, n_steps)
     model = leader.model
-    tg = np.arange(2 * n + 1) / (2 * n)
-    s = leader.earlier_time(tg[None, :], d[:, None])                  # (n_d, 2n+1)
+    tg, h = lag_grid(leader, d, n)                                     # (n_d, 2n+1), (n_d, n)
+    s = leader.earlier_time(tg, d[:, None])
     f = leader.flapping
-    gain = model.block_gain(sig[:, None, None] * f(tg)[None, None, :], leader.U(s)[None])   # (n_sig, n_d, 2n+1)
-    V, dV, lag = f(s), f.derivative(s), tg[None, :] - s
+    gain = model.block_gain(sig[:, None, None] * f(tg)[None], leader.U(s)[None])   # (n_sig, n_d, 2n+1)
+    V, dV, lag = f(s), f.derivative(s), tg - s
     kernel = model.kernel(chi[None, :])
 
     def F_at(k):
         w = model.wake_slope(V[:, k, None], dV[:, k, None], lag[:, k, None], kernel)       # (n_d, n_chi)
         return gain[:, :, k, None] * w[None]
 
-    M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), F_at, n, (len(sig), len(d), len(chi)))
+    c = _damping_grid(leader, tg).T[:, None, :, None]                  # (2n+1, 1, n_d, 1)
+    M = monodromy_rk4(leader.gamma, c, F_at, n, (len(sig), len(d), len(chi)), h=h.T[:, None, :, None])
     mx = finite_result(np.max(np.abs(floquet_multipliers(M)), axis=-1), "floquet_map")
     for a in (sig, d, chi, mx):
         a.setflags(write=False)
@@ -414,9 +457,10 @@ def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_ste
     n = rk4_steps(leader, n_steps)
 
     def monodromies(n):
-        tg = np.arange(2 * n + 1) / (2 * n)
+        tg, h = lag_grid(leader, d, n)
+        tg, h = tg[0], h[0]
         F = _grid_block(leader, tg, d, chi, sig[1:, None], sep.V, sep.derivative)   # (N-1, 2n+1)
-        return monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[:, k], n, (n_flyers - 1,))
+        return monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[:, k], n, (n_flyers - 1,), h=h)
 
     while True:
         mu_a = floquet_multipliers(monodromies(n))
@@ -443,9 +487,10 @@ def last_block_max_abs(leader: Leader, d, chi, signs, n_steps: int) -> float:
     _equal_flyers(leader, "last_block_max_abs")
     sig = np.asarray(signs, dtype=int)
     sep = separation_flapping(leader, d, chi, len(sig) - 1, sig[:-1])
-    tg = np.arange(2 * n_steps + 1) / (2 * n_steps)
+    tg, h = lag_grid(leader, d, n_steps)
+    tg, h = tg[0], h[0]
     F = _grid_block(leader, tg, d, chi, sig[-1], lambda s: sep.V(s)[-1], lambda s: sep.derivative(s)[-1])
-    M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[k], n_steps, ())
+    M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[k], n_steps, (), h=h)
     return float(np.max(np.abs(floquet_multipliers(M[None])[0])))
 
 
@@ -454,7 +499,8 @@ def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_st
 
     Block n involves the upstream :math:`V_{n-1}` of a chain with sign sequence ``signs``
     (``'in-phase'`` or ``'out-of-phase'``); n = 2 is the two-flyer problem, a large n approaches
-    the block of a flyer deep in the chain (upstream :math:`V_\infty`).
+    the block of a flyer deep in the chain (upstream :math:`V_\infty`).  Same grid and accuracy
+    as :func:`floquet_map` (relative error below :math:`10^{-6}` with the default ``n_steps``).
     """
     check_leader(leader)
     _equal_flyers(leader, "block_sweep")
@@ -463,12 +509,13 @@ def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_st
     d = _positive_array("d_values", d_values)
     sig = parse_signs(signs, n)
     m = rk4_steps(leader, n_steps)
-    tg = np.arange(2 * m + 1) / (2 * m)
-    F = np.empty((d.size, tg.size))
+    tg, h = lag_grid(leader, d, m)
+    F = np.empty(tg.shape)
     for i, di in enumerate(d):
         sep = separation_flapping(leader, di, chi, n - 1, sig[:-1])
-        F[i] = _grid_block(leader, tg, di, chi, sig[-1], lambda s: sep.V(s)[-1], lambda s: sep.derivative(s)[-1])
-    M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[:, k], m, (d.size,))
+        F[i] = _grid_block(leader, tg[i], di, chi, sig[-1], lambda s: sep.V(s)[-1],
+                           lambda s: sep.derivative(s)[-1])
+    M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg).T, lambda k: F[:, k], m, (d.size,), h=h.T)
     return finite_result(np.max(np.abs(floquet_multipliers(M)), axis=-1), "block_sweep")
 
 

@@ -292,15 +292,40 @@ class LagSpline:
 
     Built from exact values of :meth:`Leader.earlier_time` at ``n`` uniform nodes per period;
     ``lag(t)`` has shape ``t.shape + (len(d_values),)``.  A fast replacement for
-    ``earlier_time`` inside right-hand sides (error below :math:`10^{-12}` for the default ``n`` at
-    moderate :math:`\gamma`).
+    ``earlier_time`` inside right-hand sides.
+
+    Accuracy: :math:`|\psi_{spline}-\psi|\le10^{-12}` where the uniform table reaches it (checked
+    at the ``n`` midpoints for every gap; :math:`\gamma\lesssim100`).  At large :math:`\gamma` the
+    leader nearly stops once a period and :math:`t_2(t)` jumps across that stretch
+    (:math:`dt_2/dt=U_1(t)/U_1(t_2)`, a kink ~1e-6 wide at :math:`\gamma=10^4`; the uniform
+    table was then off by up to 5e-3); for such a gap the nodes are the uniform ones plus the
+    ``n`` times at which :math:`t_2` is uniform (:math:`t=X_1^{-1}(X_1(\tau)+d)`), and the error is
+    below :math:`10^{-9}` for :math:`\gamma\le10^4` (tested against a root-finder on :math:`X_1`).
     """
 
+    TOL = 1e-12
+
     def __init__(self, leader: Leader, d_values, n: int = 8192):
+        d = np.atleast_1d(np.asarray(d_values, dtype=float))
         tg = np.arange(n + 1) / n
-        psi = tg[None, :] - leader.earlier_time(tg[None, :], np.asarray(d_values, dtype=float)[:, None])
+        psi = tg[None, :] - leader.earlier_time(tg[None, :], d[:, None])
         psi[:, -1] = psi[:, 0]
         self.spline = CubicSpline(tg, psi.T, bc_type="periodic")
+        tm = (np.arange(n) + 0.5) / n
+        err = np.max(np.abs(self.spline(tm).T - (tm[None, :] - leader.earlier_time(tm[None, :], d[:, None]))), axis=1)
+        self.refined = {}
+        for i in np.flatnonzero(~(err <= self.TOL)):
+            s0 = leader.earlier_time(0.0, d[i])
+            tb = leader.X_inv(leader.X(s0 + (np.arange(n) + 0.5) / n) + d[i])
+            t = np.unique(np.concatenate([tg, tb[(tb > 0) & (tb < 1)]]))
+            p = t - leader.earlier_time(t, d[i])
+            p[-1] = p[0]
+            self.refined[int(i)] = CubicSpline(t, p, bc_type="periodic")
 
     def __call__(self, t):
-        return self.spline(t - np.floor(t))
+        t = np.asarray(t, dtype=float)
+        tt = t - np.floor(t)
+        out = self.spline(tt)
+        for i, sp in self.refined.items():
+            out[..., i] = sp(tt)
+        return out

@@ -69,7 +69,9 @@ class PeriodicTable:
 
     The panel count doubles until the interpolant matches ``sampler`` at off-node test
     points to ``tol`` (absolute, relative to the largest value); the attained error is
-    kept in ``error``.  Raises ``RuntimeError`` when 4096 panels do not suffice.
+    kept in ``error``.  At 4096 panels an error up to 1e-12 (the round-off of samplers such as
+    :math:`t_2` at :math:`\gamma\sim100`, where 4e-15 is out of reach) is accepted and kept in
+    ``error``; a larger one raises ``RuntimeError``.
 
     Parameters
     ----------
@@ -91,6 +93,8 @@ class PeriodicTable:
             if err <= tol:
                 break
             if M >= 4096:
+                if err <= 1e-12:        # the sampler's own round-off (e.g. t_2 at gamma ~ 100): keep it
+                    break
                 raise RuntimeError(f"periodic table not resolved by {M} panels (error {err:.2e} > {tol:.1e})")
             M *= 2
         self.error = err

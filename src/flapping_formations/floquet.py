@@ -187,7 +187,7 @@ def _damping_grid(leader, tg):
     return leader.model.damping(leader.U(tg))
 
 
-def lag_grid(leader: Leader, d_values, n_steps: int):
+def lag_grid(leader: Leader, d_values, n_steps: int, depth: int = 1):
     r"""RK4 nodes for the blocks behind ``leader``, one grid per gap: shapes (n_d, 2 n_steps + 1) and (n_d, n_steps).
 
     The block's coefficient depends on :math:`t` and on :math:`t_2(t)`, and
@@ -197,17 +197,23 @@ def lag_grid(leader: Leader, d_values, n_steps: int):
     :math:`t` misses (the error then fell only like ~1/n).  The nodes are therefore the union of
     ``n_steps // 2`` uniform times and the ``n_steps - n_steps // 2`` times at which :math:`t_2` is
     uniform (:math:`t=t_2^{-1}(\tau)=X_1^{-1}(X_1(\tau)+d)`, exact), so both clocks are resolved.
+    A chain's block n also involves the earlier times :math:`t_2^{(j)}` of the gaps :math:`jd`,
+    j < n (through :math:`V_{n-1}(t_2)`): ``depth = n - 1`` splits the steps between the uniform
+    clock and those of :math:`jd`, j = 1..depth.
     Returns ``(t, h)``: the nodes and midpoints :math:`t_k` (even k nodes, odd k midpoints) and the
     step sizes (the argument ``h`` of :func:`monodromy_rk4`).
     """
     d = np.atleast_1d(np.asarray(d_values, dtype=float))
-    na = n_steps // 2
-    nb = n_steps - na
-    ta = np.broadcast_to(np.arange(na) / na, (d.size, na))
-    s0 = leader.earlier_time(0.0, d)[:, None]
-    tau = s0 + (np.arange(nb)[None, :] + 0.5) / nb
-    tb = np.clip(leader.X_inv(leader.X(tau) + d[:, None]), 0.0, 1.0)
-    nodes = np.concatenate([np.sort(np.concatenate([ta, tb], axis=1), axis=1), np.ones((d.size, 1))], axis=1)
+    depth = max(1, min(int(depth), n_steps // 8))
+    sizes = np.full(depth + 1, n_steps // (depth + 1))
+    sizes[: n_steps - sizes.sum()] += 1
+    sets = [np.broadcast_to(np.arange(sizes[0]) / sizes[0], (d.size, sizes[0]))]
+    for j in range(1, depth + 1):
+        nb = sizes[j]
+        s0 = leader.earlier_time(0.0, j * d)[:, None]
+        tau = s0 + (np.arange(nb)[None, :] + 0.5) / nb
+        sets.append(np.clip(leader.X_inv(leader.X(tau) + j * d[:, None]), 0.0, 1.0))
+    nodes = np.concatenate([np.sort(np.concatenate(sets, axis=1), axis=1), np.ones((d.size, 1))], axis=1)
     t = np.empty((d.size, 2 * n_steps + 1))
     t[:, 0::2] = nodes
     t[:, 1::2] = 0.5 * (nodes[:, 1:] + nodes[:, :-1])
@@ -457,7 +463,7 @@ def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_ste
     n = rk4_steps(leader, n_steps)
 
     def monodromies(n):
-        tg, h = lag_grid(leader, d, n)
+        tg, h = lag_grid(leader, d, n, depth=n_flyers - 1)
         tg, h = tg[0], h[0]
         F = _grid_block(leader, tg, d, chi, sig[1:, None], sep.V, sep.derivative)   # (N-1, 2n+1)
         return monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[:, k], n, (n_flyers - 1,), h=h)
@@ -487,7 +493,7 @@ def last_block_max_abs(leader: Leader, d, chi, signs, n_steps: int) -> float:
     _equal_flyers(leader, "last_block_max_abs")
     sig = np.asarray(signs, dtype=int)
     sep = separation_flapping(leader, d, chi, len(sig) - 1, sig[:-1])
-    tg, h = lag_grid(leader, d, n_steps)
+    tg, h = lag_grid(leader, d, n_steps, depth=len(sig) - 1)
     tg, h = tg[0], h[0]
     F = _grid_block(leader, tg, d, chi, sig[-1], lambda s: sep.V(s)[-1], lambda s: sep.derivative(s)[-1])
     M = monodromy_rk4(leader.gamma, _damping_grid(leader, tg), lambda k: F[k], n_steps, (), h=h)
@@ -509,7 +515,7 @@ def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_st
     d = _positive_array("d_values", d_values)
     sig = parse_signs(signs, n)
     m = rk4_steps(leader, n_steps)
-    tg, h = lag_grid(leader, d, m)
+    tg, h = lag_grid(leader, d, m, depth=n - 1)
     F = np.empty(tg.shape)
     for i, di in enumerate(d):
         sep = separation_flapping(leader, di, chi, n - 1, sig[:-1])

@@ -218,8 +218,9 @@ class SpectralLeader:
                 break
             M *= 2
         if M >= self._MAX_M and not (_tail(hh, 1e-10) and _tail(qq, 1e-10)):
-            raise RuntimeError(f"uniformised-time representation not resolved with M = {M} samples "
-                               f"(gamma = {leader.gamma:g}); the leader is too close to stopping")
+            raise ValueError(f"gamma = {leader.gamma:g} is beyond the limit's resolvable range (tested up to gamma = 1e3): "
+                             f"the leader nearly stops (min U_1 = {float(np.min(leader.U(t))):.2g}) and the "
+                             f"uniformised-time representation is not resolved with M = {M} samples")
         self.M = M
         self.xi, self.t, self.psi, self.jac = xi, t, psi, jac
         self.h_hat = hh

@@ -104,7 +104,8 @@ def test_block_sweep_and_chain_match_floquet_map_at_large_gamma(leaders, gamma):
     L = leaders(gamma)
     m = floquet.floquet_map(L, [0.3], [1.0], signs=(1,)).max_abs[0, 0, 0]
     assert floquet.block_sweep(L, [0.3], 1.0, 2)[0] == pytest.approx(m, rel=1e-6)
-    assert floquet.chain_stability(L, 0.3, 1.0, 2).max_abs[0] == pytest.approx(m, rel=2e-6)
+    if gamma < 1e4:       # (at 1e4 test_range_edges runs chain_stability; its step doubling costs ~15 s)
+        assert floquet.chain_stability(L, 0.3, 1.0, 2).max_abs[0] == pytest.approx(m, rel=2e-6)
 
 
 def _t2_by_root_finding(L, t, d):

@@ -95,7 +95,7 @@ CASES = {
     "convergence_in_n": [(f"gamma={g:g}", lambda lg, g=g: ff.convergence_in_n(lg(g), 0.3, 1.0, n_max=3, k_max=0))
                          for g in (G_LO, G_HI)],
     "simulate": [(f"gamma={g:g}", lambda lg, g=g: ff.simulate(lg(g), S(lg(g), 0.3, 1.0, 2), 2, 0.5))
-                 for g in (G_LO, 100.0)],
+                 for g in (G_LO, 100.0, G_HI)],
     "compare_formulations": [("gamma=1e-3", lambda lg: ff.compare_formulations(
         lg(G_LO), S(lg(G_LO), 0.3, 1.0, 2), 2, 0.5, gaps=0.3, n_samples=11))],
     "two_flyer_stability": [(f"gamma={g:g} chi={c:g}", lambda lg, g=g, c=c: ff.two_flyer_stability(lg(g), 0.3, c, -1, rtol=1e-8))

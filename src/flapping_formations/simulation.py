@@ -127,7 +127,13 @@ class PrescribedTable:
                     out[i] = periodic[n][1](t)
             return out
 
-        self.table = PeriodicTable(sampler, len(rows)) if rows else None
+        try:
+            self.table = PeriodicTable(sampler, len(rows)) if rows else None
+        except RuntimeError as e:
+            # at large gamma the leader nearly stops once a period and V_n(t) has kinks ~1e-6 wide
+            # (t_2 jumps across the slow stretch) that uniform panels cannot resolve
+            raise ValueError(f"gamma = {leader.gamma:g} is beyond the range of simulate's tabulated flapping (tested "
+                             f"up to gamma = 100): the flapping velocities are not resolved ({e})") from None
         self._table_row = {n: i for i, n in enumerate(rows)}
         self._funcs = funcs
         self.N = N

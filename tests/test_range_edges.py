@@ -68,7 +68,11 @@ def _L(leaders, g):
 
 S = lambda L, d=0.3, chi=1.0, n=3: ff.separation_flapping(L, d, chi, n)   # noqa: E731
 
-# name -> list of (label, call(leaders)); every call at an edge of the validated range
+# name -> list of (label, call(leaders)); every call at an edge of the validated range.  Where the
+# upper gamma is 100 or 1e3 instead of 1e4 the call costs minutes there (explicit DOP853 across
+# damping ~1.5e4: two_flyer_stability ~4 min, perturbed_follower ~30 s, goldilocks' blocks); the
+# gamma = 1e4 behaviour of their building blocks (floquet_map, chain_stability, limit, simulate's
+# table) is swept here.
 CASES = {
     "DimensionalParameters": [("defaults", lambda lg: ff.DimensionalParameters())],
     "Flapping": [("k=1 cosine", lambda lg: ff.Flapping.cosine()),

@@ -21,7 +21,9 @@ CHI_LO, CHI_HI = 1e-2, 1e4      # limit_flapping / equilibria: chi in [0.01, 1e4
 SKIP = {
     "Leader": "built by solve_leader (swept)", "SeparationFlapping": "built by separation_flapping (swept)",
     "SimulationResult": "result container", "FleetEnsemble": "result container", "BlochStability": "result container",
-    "ChainTradeoff": "result container", "RingState": "built by passive_ring (swept)", "Outcome": "enum",
+    "ChainTradeoff": "result container", "ChainTradeoffs": "result container of chain_tradeoffs",
+    "FourierSweep": "result container of limit_fourier_sweep (swept)", "LeaderTransient": "result container of "
+    "leader_transient (swept)", "WilsonInterval": "result container of wilson_interval (swept)", "RingState": "built by passive_ring (swept)", "Outcome": "enum",
     "Formation": "enum-like marker (LINE, RING)", "LINE": "marker", "RING": "marker",
     "FleetFlapping": "built by fleet_flapping (swept)", "Signs": "built by parse_signs/select_signs (swept)",
     "WakeKernel": "abstract base of ExponentialWake (swept)",

@@ -74,7 +74,12 @@ HOOK = "flapping_formations_modules"  # metadata key written by the dependency-r
 PACKAGE = "flapping_formations"
 QUICK = "quick_parameters"            # the parameters cell's dict of quick-fidelity values
 # How chapters are executed; part of every chapter's hash (bump when execution semantics change).
-EXECUTION = {"version": 3, "MPLBACKEND": "module://matplotlib_inline.backend_inline"}
+EXECUTION = {"version": 3, "MPLBACKEND": "module://matplotlib_inline.backend_inline", "BLAS_THREADS": "1"}
+# One BLAS/OpenMP thread per kernel: the chapters run --jobs at a time on few cores, and the
+# package's linear algebra is small matrices (eigvals, solve of a few hundred rows).  With
+# OpenBLAS's default (one thread per core) every kernel's threads spin against the others':
+# the rings chapter took 204 s in a 3-job build on 2 cores, 26 s with one thread.
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 INTERRUPTED = 130
 
 
@@ -712,6 +717,8 @@ def _environment(args, site: Path) -> dict:
     # derived artifacts (SymPy derivations, lambdified code, errata checks), shared by the chapters
     env["FLAPPING_FORMATIONS_CACHE"] = str(site.parent / "cache")
     env["MPLBACKEND"] = EXECUTION["MPLBACKEND"]  # inline: plt.show() embeds the figure in the page
+    for var in THREAD_VARIABLES:
+        env[var] = EXECUTION["BLAS_THREADS"]
     env["PYTHONWARNINGS"] = "ignore::DeprecationWarning"
     env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
     # the chapters import the package and the book helpers from the tree being built

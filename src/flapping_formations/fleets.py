@@ -445,8 +445,10 @@ def fleet_ensemble(sigmas, n_members: int, seed: int, *, gamma_mean: float = 1.3
              "distribution": distribution, "vary": vary}
     if cache_dir is None and _cache.folder() is not None:
         cache_dir = _cache.folder() / "sweeps"
+    # one chunk: every spread's chains in one stacked RK4 (the per-step cost of the integrator is
+    # mostly per call, so 5 x 48 chains together cost far less than 5 calls of 48)
     res = sweep(_ensemble_chunk, {"sigma": sig.tolist()}, ensemble=B, seed=int(seed), fixed=fixed, batched=True,
-                chunk_size=B, workers=1, cache_dir=cache_dir, label=f"fleet ensemble ({vary})")
+                chunk_size=B * sig.size, workers=1, cache_dir=cache_dir, label=f"fleet ensemble ({vary})")
     coh = np.asarray(res["cohesive"], dtype=bool)
     k = coh.sum(axis=1)
     ci = wilson_interval(k, B)

@@ -515,6 +515,7 @@ class _Stack:
         self.a_own = (np.real(self.own.c[:, 1]), -np.imag(self.own.c[:, 1]))
         self.a_up = (np.real(self.upf.c[:, 1]), -np.imag(self.upf.c[:, 1]))
         self.t0 = float(self.tgrid[0])
+        self.cos_real = bool(self.cos_only and not np.any(self.a_own[1]) and not np.any(self.a_up[1]))
         if not self.cos_only:
             # unit-period Fourier rows: the own flapping on the half-step grid, the upstream one as a
             # piecewise Chebyshev table (error measured, ~1e-15; each row read at its own delayed time)
@@ -524,6 +525,8 @@ class _Stack:
 
     def V_own(self, t):
         if self.cos_only:
+            if self.cos_real:                    # a_n cos 2 pi t: the sine term is exactly zero
+                return self.a_own[0] * math.cos(2 * math.pi * t)
             return self.a_own[0] * math.cos(2 * math.pi * t) + self.a_own[1] * math.sin(2 * math.pi * t)
         # the RK4 stages sit on the half-step grid: exact values from a table of one period
         j = t * 2 * self.M
@@ -535,6 +538,8 @@ class _Stack:
     def V_up(self, s):
         if self.cos_only:
             w = 2 * np.pi * s
+            if self.cos_real:
+                return self.a_up[0] * np.cos(w)
             return self.a_up[0] * np.cos(w) + self.a_up[1] * np.sin(w)
         return self._up_table.vector_many(self.rows, s)
 

@@ -174,22 +174,37 @@ def _per_member(name, value, B):
 
 
 class FastTable:
-    """Vectorised evaluation of a :class:`~flapping_formations.delay.PeriodicTable` (the same Clenshaw sums).
+    """Vectorised evaluation of :class:`~flapping_formations.delay.PeriodicTable` rows (the same Clenshaw sums).
 
-    The coefficients are stored degree-major, so that the gathered series of many query
-    points are contiguous rows.
+    ``table`` is one table or a sequence of tables: their rows are numbered on, in order (row
+    ``r`` of the second table is row ``n_rows_1 + r``), so that one call evaluates rows of
+    several tables at once; each row keeps its own panels, and every value is bit-identical
+    to the one-table evaluation.  The coefficients are stored degree-major, so that the
+    gathered series of many query points are contiguous rows.
     """
 
     def __init__(self, table):
-        c = table.coef                                              # (n_rows, M, deg + 1)
-        self.M = table.M
-        self.C = np.ascontiguousarray(c.transpose(2, 0, 1).reshape(c.shape[2], -1))
+        tables = list(table) if isinstance(table, (list, tuple)) else [table]
+        degs = {t.coef.shape[2] for t in tables}
+        if len(degs) != 1:
+            raise ValueError(f"the tables of a FastTable must share the Chebyshev degree; got {sorted(degs)}")
+        Ms = [t.M for t in tables]
+        self.M = Ms[0] if len(set(Ms)) == 1 else None       # one panel count: the index is row * M + k
+        self.Mrow = np.concatenate([np.full(t.coef.shape[0], t.M, dtype=np.intp) for t in tables])
+        sizes = np.concatenate([[0], np.cumsum([t.coef.shape[0] * t.M for t in tables])[:-1]])
+        self.off = np.concatenate([o + np.arange(t.coef.shape[0], dtype=np.intp) * t.M for o, t in zip(sizes, tables)])
+        self.C = np.ascontiguousarray(np.concatenate(
+            [t.coef.transpose(2, 0, 1).reshape(t.coef.shape[2], -1) for t in tables], axis=1))
 
     def __call__(self, row, t):
-        tau = (t - np.floor(t)) * self.M
-        k = np.minimum(tau.astype(np.intp), self.M - 1)
+        if self.M is not None:
+            M, base = self.M, row * self.M
+        else:
+            M, base = self.Mrow[row], self.off[row]
+        tau = (t - np.floor(t)) * M
+        k = np.minimum(tau.astype(np.intp), M - 1)
         x = 2 * (tau - k) - 1
-        G = self.C[:, row * self.M + k]
+        G = self.C[:, base + k]
         b1 = np.zeros_like(x)
         b2 = np.zeros_like(x)
         x2 = 2 * x
@@ -213,6 +228,7 @@ class _Flappings:
             self.error = pre.error
             tab = FastTable(pre.table)
             rows = np.array([pre._table_row[n] for n in range(N)])
+            self.table, self.rows_self, self.rows_up = pre.table, rows[1:], rows[:-1]
             self.self_groups = [(lambda t, r=rows[1:]: tab(r[None, :], t[:, None]), slice(None))]
             self.up_groups = [(lambda s, r=rows[:-1]: tab(r[None, :], s), slice(None))]
             self.tabulated = True
@@ -438,6 +454,11 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
     def U_leader(s):
         return LTf(1, s)
 
+    if flap.tabulated:
+        # V_n(t), V_{n-1}(t_n) and U_1(t_n) in one evaluation of both tables (bit-identical to three)
+        JT = FastTable([flap.table, LT.table])
+        row_U1 = flap.table.coef.shape[0] + 1
+
     def X_leader(t):
         return LT.Ubar * t + LTf(0, t)
 
@@ -454,18 +475,31 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
         Uup = np.empty_like(S)
         past = S <= 0.0
         past[:, 0] = True                                  # flyer 2 follows the leader itself
-        Uup[past] = U_leader(S[past])
+        if flap.tabulated:
+            Sp = S[past]
+            n1 = A * M
+            v = JT(np.concatenate([np.broadcast_to(flap.rows_self, (A, M)).ravel(),
+                                   np.broadcast_to(flap.rows_up, (A, M)).ravel(), np.full(Sp.size, row_U1)]),
+                   np.concatenate([np.repeat(t, M), S.ravel(), Sp]))
+            Vn, Vup = v[:n1].reshape(A, M), v[n1:2 * n1].reshape(A, M)
+            Uup[past] = v[2 * n1:]
+        else:
+            Uup[past] = U_leader(S[past])
+            Vn = flap.V_self(t, M)
+            Vup = flap.V_up(S)
         fut = ~past
         if fut.any():
             bi, ci = np.nonzero(fut)
             Uup[fut] = hist.value(mem[bi], ci - 1, S[fut])
-        Vn = flap.V_self(t, M)
-        Vup = flap.V_up(S)
         if noise is not None:
-            Vn = Vn + noise(np.broadcast_to(t[:, None], (A, M)), mem, np.arange(M))
-            if M > 1:
+            if M > 1:                                      # own and upstream perturbations in one call
+                nz = noise(np.concatenate([np.broadcast_to(t[:, None], (A, M)), S[:, 1:]], axis=1), mem,
+                           np.concatenate([np.arange(M), np.arange(M - 1)]))
+                Vn = Vn + nz[:, :M]
                 Vup = Vup.copy()
-                Vup[:, 1:] += noise(S[:, 1:], mem, np.arange(M - 1))
+                Vup[:, 1:] += nz[:, M:]
+            else:
+                Vn = Vn + noise(np.broadcast_to(t[:, None], (A, M)), mem, np.arange(M))
         dU = mdl.follower_rhs(gam[None, :], U, Vn, Vup, t[:, None] - S, kernel(mem))
         return np.stack([U, dU, U / Uup], axis=1)
 
@@ -575,15 +609,24 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
         Kc = Ka[:, li]
         ho, hk = ha[li], hh[li]
         yo, yn, to, tn = ya[li], y_new[li], ta[li], t_new[li]
-        for s, (aa, c) in enumerate(zip(_A_EXTRA, _C_EXTRA), start=_NS + 1):
-            dy = np.tensordot(aa[:s], Kc[:s], axes=1) * hk
-            Kc[s] = rhs(to + c * ho, yo + dy, acc)
-        dY = yn - yo
-        Fd = np.empty((7,) + yo.shape)
-        Fd[0] = dY
-        Fd[1] = hk * Kc[0] - dY
-        Fd[2] = 2 * dY - hk * (Kc[_NS] + Kc[0])
-        Fd[3:] = hk[None] * np.tensordot(_D, Kc, axes=1)
+        dense = {}
+
+        def dense_output():
+            """The step's dense output (three extra stages), computed once and only when it is read."""
+            if not dense:
+                for s, (aa, c) in enumerate(zip(_A_EXTRA, _C_EXTRA), start=_NS + 1):
+                    dy = np.tensordot(aa[:s], Kc[:s], axes=1) * hk
+                    Kc[s] = rhs(to + c * ho, yo + dy, acc)
+                dY = yn - yo
+                F = np.empty((7,) + yo.shape)
+                F[0] = dY
+                F[1] = hk * Kc[0] - dY
+                F[2] = 2 * dY - hk * (Kc[_NS] + Kc[0])
+                F[3:] = hk[None] * np.tensordot(_D, Kc, axes=1)
+                dense["F"] = F
+            return dense["F"]
+        if M > 1:                                  # the history of U_2..U_{N-1} is read by the flyers behind
+            dense_output()
         n_acc[acc] += 1
         # events: collision (gap <= 0), the floor for n >= 3, break-up (gap >= d_break)
         X1 = X_leader(tn)
@@ -599,6 +642,7 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
             if not cross.any():
                 continue
             i, c = np.nonzero(cross)
+            Fd = dense_output()
             lo, hi = np.zeros(i.size), np.ones(i.size)
             for _ in range(60):                     # bisection in the step's dense output
                 mid = 0.5 * (lo + hi)
@@ -624,14 +668,17 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
                 if te < t_ev[i]:
                     t_ev[i], n_ev[i], k_ev[i] = te, c + 3, _COLLISION
         ended = np.isfinite(t_ev)
-        samples(acc, to, ho, Fd, yo, np.where(ended, np.minimum(t_ev, tn), tn))
+        t_cut = np.where(ended, np.minimum(t_ev, tn), tn)
+        p = ptr[acc]
+        if np.any(t_eval[np.minimum(p, n_t - 1)][p < n_t] <= t_cut[p < n_t]):   # a sample in this step
+            samples(acc, to, ho, dense_output(), yo, t_cut)
         t[acc] = np.where(ended, np.minimum(t_ev, tn), tn)
         Y[acc] = yn
         f[acc] = Kc[_NS]
         if M > 1:
             oldest = np.where(Y[:, 2, 1:] > 0, Y[:, 2, 1:], 0.0).min(axis=1)
             hist.make_room(acc, oldest)
-            hist.append(acc, to, ho, yo[:, 1, :M - 1], Fd[:, :, 1, :M - 1])
+            hist.append(acc, to, ho, yo[:, 1, :M - 1], dense_output()[:, :, 1, :M - 1])
         done = ended | (tn >= t_end)
         e = acc[ended]
         status[e], ev_t[e], ev_n[e] = k_ev[ended], t_ev[ended], n_ev[ended]

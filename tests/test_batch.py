@@ -88,3 +88,35 @@ def test_bad_inputs(leader):
         simulate_batch(leader, flap, 3, 1.0, rtol=1.0)
     with pytest.raises(ValueError, match="t_eval"):
         simulate_batch(leader, flap, 3, 1.0, t_eval=[0.0, 2.0])
+
+
+def test_fast_table_of_several_tables_matches_each_table(leader):
+    """One FastTable over tables with different panel counts: bit-identical to one table at a time,
+    and equal to PeriodicTable.vector (the scalar-per-point route) to round-off."""
+    from flapping_formations.batch import FastTable
+    from flapping_formations.delay import PeriodicTable
+    tabs = [PeriodicTable(lambda t: np.array([np.cos(2 * np.pi * t), np.exp(np.sin(2 * np.pi * t))]), 2, m0=4),
+            PeriodicTable(lambda t: np.array([np.sin(6 * np.pi * t) ** 3]), 1, m0=32)]
+    assert tabs[0].M != tabs[1].M
+    joined = FastTable(tabs)
+    t = np.random.default_rng(3).uniform(-2.0, 5.0, 300)
+    for r_joined, (tab, r) in enumerate([(0, 0), (0, 1), (1, 0)]):
+        rows = np.full(t.size, r_joined)
+        one = FastTable(tabs[tab])(np.full(t.size, r), t)
+        assert np.array_equal(joined(rows, t), one)
+        assert np.max(np.abs(one - tabs[tab].vector(np.full(t.size, r), t))) < 1e-14
+    mixed = np.random.default_rng(4).integers(0, 3, t.size)
+    ref = np.choose(mixed, [FastTable(tabs[0])(np.zeros(t.size, int), t), FastTable(tabs[0])(np.ones(t.size, int), t),
+                            FastTable(tabs[1])(np.zeros(t.size, int), t)])
+    assert np.array_equal(joined(mixed, t), ref)
+
+
+def test_two_flyer_batch_without_samples_ends_where_the_sampled_one_does(leader):
+    """The dense output is skipped when nothing reads it: the final state must not depend on t_eval."""
+    F = ff.separation_flapping(leader, 0.4, 1.0, 2, "in-phase")
+    kw = dict(gaps=np.array([0.38, 0.4, 0.43]), chi=1.0, rtol=1e-9, atol=1e-11)
+    few = simulate_batch(leader, F, 2, 3.0, t_eval=np.array([0.0, 3.0]), **kw)
+    many = simulate_batch(leader, F, 2, 3.0, t_eval=np.linspace(0.0, 3.0, 61), **kw)
+    assert np.array_equal(few.gaps[:, :, -1], many.gaps[:, :, -1])
+    assert np.array_equal(few.n_steps, many.n_steps)
+    assert np.all(np.isfinite(many.gaps))                     # every sample was filled from a dense output

@@ -236,3 +236,20 @@ def test_each_chapter_runs_in_a_fresh_kernel_in_its_own_staging_folder(tmp_path)
         assert v["output"] == str(staging / n / "figures")
         assert v["progress"] == str(staging / n / "progress.txt")
     assert not staging.exists()                                              # removed after the build
+
+
+def test_chapter_kernels_get_one_blas_thread(tmp_path):
+    """Parallel chapter kernels must not each start a BLAS thread per core (they spin against each other)."""
+    import argparse
+    import importlib.util
+    sys.path.insert(0, str(BUILD.parent))
+    try:
+        spec = importlib.util.spec_from_file_location("_build_for_test", BUILD)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        env = mod._environment(argparse.Namespace(fidelity="quick"), tmp_path / "site")
+    finally:
+        sys.path.remove(str(BUILD.parent))
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        assert env[var] == "1", var
+    assert mod.EXECUTION["BLAS_THREADS"] == "1"      # part of every chapter's hash

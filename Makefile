@@ -15,6 +15,11 @@ override NAME := $(value NAME)
 override PARAMS := $(value PARAMS)
 export FIDELITY JOBS NAME PARAMS
 export MPLBACKEND := Agg
+# one BLAS/OpenMP thread per process: the test workers and the book's kernels already run in
+# parallel on every core, and BLAS threads on top of them spin against each other
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
 .PHONY: book test chapter quick-book benchmark env clean lock browser pdf latex

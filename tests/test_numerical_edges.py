@@ -103,7 +103,7 @@ def test_block_sweep_and_chain_match_floquet_map_at_large_gamma(leaders, gamma):
     agreed with floquet_map to 3e-8 and 7e-10 at gamma = 1e3, 3e-10 and 5e-12 at 1e4."""
     L = leaders(gamma)
     m = floquet.floquet_map(L, [0.3], [1.0], signs=(1,)).max_abs[0, 0, 0]
-    assert floquet.block_sweep(L, [0.3], 1.0, 2)[0] == pytest.approx(m, rel=1e-6)
+    assert floquet.block_sweep(L, [0.3], 1.0, 2).max_abs[0] == pytest.approx(m, rel=1e-6)
     if gamma < 1e4:       # (at 1e4 test_range_edges runs chain_stability; its step doubling costs ~15 s)
         assert floquet.chain_stability(L, 0.3, 1.0, 2).max_abs[0] == pytest.approx(m, rel=2e-6)
 

@@ -85,7 +85,7 @@ CASES = {
                         for c in (CHI_LO, CHI_HI)],
     "solve_leader": [(f"gamma={g:g}", lambda lg, g=g: lg(g)) for g in (G_LO, G_HI)]
                     + [("beta=4, gamma=1e4", lambda lg: ff.solve_leader(G_HI, beta=4.0))],
-    "leader_transient": [(f"gamma={g:g}", lambda lg, g=g: ff.leader_transient(g, 1.0, 1.0).y)
+    "leader_transient": [(f"gamma={g:g}", lambda lg, g=g: ff.leader_transient(g, 1.0, 1.0))
                          for g in (G_LO, 1e3)],
     "separation_flapping": [(f"gamma={g:g} chi={c:g}", lambda lg, g=g, c=c: S(lg(g), 0.3, c, 4).V(np.linspace(0, 1, 9)))
                             for g in (G_LO, G_HI) for c in (CHI_LO, CHI_HI)]

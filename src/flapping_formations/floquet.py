@@ -168,7 +168,7 @@ def finite_result(a, what):
 
 
 def default_steps(gamma):
-    """RK4 steps per period used by the bulk monodromies at this :math:`\\gamma` (before :func:`rk4_steps`'s
+    """RK4 steps per period used by the bulk monodromies at this :math:`\\gamma` (before ``rk4_steps``'s
     stability floor); on the grid of :func:`lag_grid` they meet the 1e-6 of :func:`floquet_map`."""
     return int(max(200, min(4000, 40 * gamma)))
 
@@ -378,7 +378,7 @@ def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps:
     :func:`lag_grid` (one grid per ``d``, resolving both :math:`t` and :math:`t_2`); :math:`t_2`
     is evaluated once on that grid.  ``signs`` lists the values of :math:`\sigma_2`.
 
-    Accuracy: with the default ``n_steps`` (:func:`rk4_steps`) the relative error of ``max_abs``
+    Accuracy: with the default ``n_steps`` (``rk4_steps``) the relative error of ``max_abs``
     is below :math:`10^{-6}` for :math:`\gamma\in[10^{-3},10^4]` (tested at :math:`\gamma=10^{-3}`,
     1, :math:`10^3`, :math:`10^4` and :math:`\chi` from 0.01 to 100 against 8x the steps; the
     error falls as :math:`n^{-4}`).

@@ -69,6 +69,7 @@ class PiecewiseChebyshev:
         self._edges_list = self.edges.tolist()
         self._h_list = self.h.tolist()
         self._coef_lists = [row[::-1].tolist() for row in self.coef]   # highest degree first
+        self._inv_coef = None                                      # built by the first inversion
 
     def locate(self, tau: np.ndarray):
         """Panel index and local coordinate in [-1, 1] for points tau in [0, 1]."""
@@ -95,14 +96,32 @@ class PiecewiseChebyshev:
         idx, x = self.locate(tau)
         return clenshaw(self.icoef, idx, x)
 
-    def invert_integral(self, y: np.ndarray) -> np.ndarray:
-        """tau in [0, 1] with integral(tau) = y, for 0 <= y <= total (function must be > 0)."""
-        idx = np.searchsorted(self.cum, y, side="right") - 1
-        idx = np.clip(idx, 0, len(self.h) - 1)
+    def _inverse_guess(self):
+        """Chebyshev coefficients, panel by panel, of the local coordinate x as a function of the
+        local coordinate of y = integral(tau) on [cum_i, cum_i+1] (the inverse's interpolant at
+        the Lobatto nodes in y, from the safeguarded Newton started at the linear guess)."""
+        if self._inv_coef is None:
+            p = self.coef.shape[1] - 1
+            xk, to_coef, _ = lobatto(p)
+            P = len(self.h)
+            idx = np.repeat(np.arange(P), p + 1)
+            yk = self.cum[idx] + (self.cum[idx + 1] - self.cum[idx]) * (np.tile(xk, P) + 1) / 2
+            x = self._newton(yk, idx, self._linear_guess(yk, idx))
+            x = x.reshape(P, p + 1)
+            x[:, 0], x[:, -1] = -1.0, 1.0
+            inv = x @ to_coef.T
+            inv.setflags(write=False)
+            self._inv_coef = inv
+        return self._inv_coef
+
+    def _linear_guess(self, y, idx):
+        span = self.cum[idx + 1] - self.cum[idx]
+        return np.clip(2 * (y - self.cum[idx]) / np.where(span > 0, span, 1) - 1, -1, 1)
+
+    def _newton(self, y, idx, x):
+        """Local coordinates x in [-1, 1] of the points with integral = y on panels ``idx`` (safeguarded Newton)."""
         lo = np.full(y.shape, -1.0)
         hi = np.full(y.shape, 1.0)
-        span = self.cum[idx + 1] - self.cum[idx]
-        x = np.clip(2 * (y - self.cum[idx]) / np.where(span > 0, span, 1) - 1, -1, 1)
         half_h = self.h[idx] / 2
         finishing = False
         for _ in range(60):
@@ -114,7 +133,7 @@ class PiecewiseChebyshev:
             xn = x - step
             bad = ~((xn >= lo) & (xn <= hi)) | ~np.isfinite(xn)
             xn = np.where(bad, 0.5 * (lo + hi), xn)
-            moved = np.max(np.abs(xn - x))
+            moved = np.max(np.abs(xn - x)) if xn.size else 0.0
             x = xn
             # Newton converges quadratically: a step of size delta leaves an error ~ C delta^2
             # with C = |F''/2F'| (tens at most), so once every update is below 1e-9 the iterate
@@ -125,4 +144,16 @@ class PiecewiseChebyshev:
                 finishing = True
         else:  # pragma: no cover - safeguarded Newton always brackets
             raise RuntimeError("inverse of the antiderivative did not converge")
-        return self.edges[idx] + half_h * (x + 1)
+        return x
+
+    def invert_integral(self, y: np.ndarray) -> np.ndarray:
+        """tau in [0, 1] with integral(tau) = y, for 0 <= y <= total (function must be > 0).
+
+        Newton's method on each point's panel, started from the interpolant of the inverse
+        (:meth:`_inverse_guess`), which is usually so close that one step reaches round-off.
+        """
+        idx = np.searchsorted(self.cum, y, side="right") - 1
+        idx = np.clip(idx, 0, len(self.h) - 1)
+        x0 = np.clip(clenshaw(self._inverse_guess(), idx, self._linear_guess(y, idx)), -1.0, 1.0)
+        x = self._newton(y, idx, x0)
+        return self.edges[idx] + self.h[idx] / 2 * (x + 1)

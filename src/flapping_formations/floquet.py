@@ -33,7 +33,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ._validate import in_range, positive, positive_int
-from .separation import separation_flapping
+from .separation import leader_at, separation_flapping
 from .signs import parse_sigma, parse_signs, sign_string
 from .solo import LagSpline, Leader
 
@@ -70,10 +70,10 @@ def _positive_array(name, values):
 # --------------------------------------------------------------------------------------------
 def _grid_block(leader, t, d, chi, sigma, V_up, dV_up):
     """F_n(t) on the array ``t`` for upstream values V_up(s), dV_up(s) given as callables of s = t_2(t)."""
-    s = leader.earlier_time(t, d)
+    T, f, _, U = leader_at(leader, t, d, 2)          # [t, t_2(t)] and V_1, U_1 there, kept for the next block
+    s = T[1]
     model = leader.model
-    return model.block_coefficient(sigma * leader.flapping(t), V_up(s), dV_up(s), t - s, leader.U(s),
-                                   model.kernel(chi))
+    return model.block_coefficient(sigma * f[0], V_up(s), dV_up(s), t - s, U[1], model.kernel(chi))
 
 
 def block_coefficient(leader: Leader, t, d, chi, sigma, V_up, dV_up):

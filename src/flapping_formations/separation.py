@@ -28,6 +28,8 @@ This is exact for every :math:`\gamma`: the paper's small-:math:`\gamma` transfe
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -40,7 +42,7 @@ from .solo import Leader
 
 __all__ = ["SeparationFlapping", "LimitFlapping", "separation_flapping", "limit_flapping",
            "limit_fourier_sweep", "FourierSweep", "SpectralLeader", "StrategyComparison", "compare_strategies",
-           "ConvergenceInN", "convergence_in_n", "intervals_where"]
+           "ConvergenceInN", "convergence_in_n", "intervals_where", "leader_at"]
 
 
 CHI_RANGE = (1e-2, 1e4)   # beyond: exp(+-psi/chi) overflows, or the zero mode loses ~chi * eps of accuracy
@@ -64,6 +66,46 @@ def check_equal_gamma(leader: Leader) -> None:
     if model.wake is not ExponentialWake:
         raise ValueError(f"separation-preserving flapping is computed in uniformised time for the exponential wake "
                          f"kernel only; the leader's model has wake = {model.wake.__name__}")
+
+
+_TIMES_BUDGET = 128 * 2**20           # bytes kept by leader_at (least recently used entries go first)
+_times_cache: OrderedDict = OrderedDict()
+_times_bytes = 0
+
+
+def leader_at(leader: Leader, t, d, n: int) -> np.ndarray:
+    r"""The earlier times :math:`t_{j+1}=X_1^{-1}(X_1(t)-jd)` and the leader there, shape (4, n) + t.shape (read-only).
+
+    ``[T, V_1(T), V_1'(T), U_1(T)]`` for j = 0..n-1 (row j = 0 is ``t`` itself).  They depend on
+    the leader, ``d`` and the times only (not on :math:`\chi` or the signs), and sweeps ask
+    for the same ones many times (every sign sequence, every chain length and every :math:`\chi`
+    of a block sweep at one gap, and :math:`V_n` and :math:`\dot V_n` at the same times), so the
+    rows computed are kept, keyed by the leader, ``d`` and the exact bytes of ``t`` (least
+    recently used out first, within 128 MB); a request for more rows computes only the missing
+    ones.  Each row is computed exactly as without the memo, so the values do not depend on it
+    beyond round-off (the Newton inversion of :math:`X_1` stops on the batch it is given).
+    """
+    global _times_bytes
+    t = np.asarray(t, dtype=float)
+    key = (leader, float(d), t.shape, hashlib.blake2b(np.ascontiguousarray(t).tobytes(), digest_size=16).digest())
+    A = old = _times_cache.pop(key, None)
+    if A is None or A.shape[1] < n:
+        m = 0 if A is None else A.shape[1]
+        j = np.arange(max(m, 1), n).reshape((-1,) + (1,) * t.ndim)
+        T = leader.X_inv(leader.X(t)[None] - j * float(d)) if j.size else np.empty((0,) + t.shape)
+        if m == 0:
+            T = np.concatenate([t[None], T])
+        f = leader.flapping
+        new = np.stack([T, f(T), f.derivative(T), leader.U(T)])
+        A = new if A is None else np.concatenate([A, new], axis=1)
+        A.setflags(write=False)
+    _times_bytes -= 0 if old is None else old.nbytes
+    if A.nbytes <= _TIMES_BUDGET // 4:
+        _times_cache[key] = A
+        _times_bytes += A.nbytes
+        while _times_bytes > _TIMES_BUDGET:
+            _times_bytes -= _times_cache.popitem(last=False)[1].nbytes
+    return A[:, :n]
 
 
 class SeparationFlapping:
@@ -97,11 +139,8 @@ class SeparationFlapping:
     def _wake_terms(self, t):
         """W[j] = V1(t_{j+1}) exp(-(t - t_{j+1})/chi), shape (N,) + t.shape, and the earlier times."""
         t = np.asarray(t, dtype=float)
-        j = np.arange(self.n_flyers).reshape((-1,) + (1,) * t.ndim)
-        T = self.leader.X_inv(self.leader.X(t)[None] - j * self.d)
-        T[0] = t
-        W = self.leader.flapping(T) * self.kernel(t[None] - T)
-        return W, T
+        T, fT = leader_at(self.leader, t, self.d, self.n_flyers)[:2]
+        return fT * self.kernel(t[None] - T), T
 
     def V(self, t, *, sign_modified: bool = False):
         r"""Flapping velocities, shape (n_flyers,) + t.shape, row n-1 is :math:`V_n(t)`.
@@ -146,14 +185,12 @@ class SeparationFlapping:
             ``dW`` is None with ``derivative=False``.
         """
         t = np.asarray(t, dtype=float)
-        W, T = self._wake_terms(t)
+        T, fT, dfT, UT = leader_at(self.leader, t, self.d, self.n_flyers)
         if not derivative:
-            return W, None
-        f = self.leader.flapping
-        ratio = self.leader.U(t)[None] / self.leader.U(T)
+            return fT * self.kernel(t[None] - T), None
         K, dK = self.kernel.with_derivative(t[None] - T)     # d/dt of V1(T) K(t - T), dT/dt = ratio
-        dW = f.derivative(T) * ratio * K + f(T) * (1 - ratio) * dK
-        return W, dW
+        ratio = UT[:1] / UT                                  # row 0 is U_1(t)
+        return fT * K, dfT * ratio * K + fT * (1 - ratio) * dK
 
     def derivative(self, t):
         r""":math:`\dot V_n(t)`, shape (n_flyers,) + t.shape (exact differentiation of the explicit sum).
@@ -205,18 +242,24 @@ class SpectralLeader:
         self.chi = chi
         self.kernel = kernel = ExponentialWake(chi)
         M = 64
+        xi = np.arange(M) / M
+        t = leader.X_inv(leader.mean_speed * xi)
+        v, u = leader.flapping(t), leader.U(t)
         while True:
-            xi = np.arange(M) / M
-            t = leader.X_inv(leader.mean_speed * xi)
             psi = t - xi
-            h = np.exp(psi / chi) * leader.flapping(t)
+            h = np.exp(psi / chi) * v
             hh = np.fft.fft(h) / M
-            jac = leader.mean_speed / leader.U(t)          # dt/dxi
+            jac = leader.mean_speed / u                    # dt/dxi
             q = kernel(psi) * jac
             qq = np.fft.fft(q) / M
             if (_tail(hh, tol) and _tail(qq, tol)) or M >= self._MAX_M:
                 break
+            # doubling M keeps every sample (k/M = 2k/2M exactly): only the new midpoints are computed
             M *= 2
+            xi = np.arange(M) / M
+            t_odd = leader.X_inv(leader.mean_speed * xi[1::2])
+            t, v, u = (np.stack([a, b], axis=-1).ravel()
+                       for a, b in ((t, t_odd), (v, leader.flapping(t_odd)), (u, leader.U(t_odd))))
         if M >= self._MAX_M and not (_tail(hh, 1e-10) and _tail(qq, 1e-10)):
             raise RuntimeError(f"uniformised-time representation not resolved with M = {M} samples "
                                f"(gamma = {leader.gamma:g}); the leader is too close to stopping")
@@ -225,6 +268,7 @@ class SpectralLeader:
         self.h_hat = hh
         self.k = np.fft.fftfreq(M, 1 / M)                    # integer wavenumbers in FFT order
         self.delta_unit = 1 / leader.mean_speed
+        self._fourier = None
 
     @staticmethod
     @lru_cache(maxsize=64)
@@ -280,7 +324,17 @@ class SpectralLeader:
         return (res * self.kernel(flat_t - flat_xi)).reshape(t.shape)
 
     def fourier_matrix(self, k_max: int):
-        r"""B[m, k] with :math:`\hat V^m=\sum_k B_{mk}G(k)` for m = 0..k_max (time-Fourier coefficients)."""
+        r"""B[m, k] with :math:`\hat V^m=\sum_k B_{mk}G(k)` for m = 0..k_max (time-Fourier coefficients).
+
+        Read-only; the last one computed is kept (sweeps ask for the same ``k_max`` again).
+        """
+        if self._fourier is None or self._fourier.shape[0] != k_max + 1:
+            B = self._fourier_matrix(k_max)
+            B.setflags(write=False)
+            self._fourier = B
+        return self._fourier
+
+    def _fourier_matrix(self, k_max: int):
         M = self.M
         rows = []
         for m in range(k_max + 1):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -235,12 +236,25 @@ def solve_leader(gamma, flapping=None, *, beta=None, rtol: float = 1e-13) -> Lea
     Returns
     -------
     Leader
-        Carrying the model (``leader.model``), which every formation behind it uses.
+        Carrying the model (``leader.model``), which every formation behind it uses.  For the
+        default flapping (``None``) the orbit of a model and ``rtol`` is solved once and the same
+        (immutable) Leader is returned by later calls, so that work keyed on the leader
+        (e.g. its uniformised-time spectrum) is shared.
     """
     model = _leader_model(gamma, beta)
-    gamma = model.leader_gamma
     rtol = in_range("rtol", rtol, 1e-15, 1e-4)
-    flapping = as_flapping(flapping)
+    if flapping is None:                  # the paper's cosine: one (immutable) Leader per model and rtol
+        return _cosine_leader(model, rtol)
+    return _solve_leader(model, as_flapping(flapping), rtol)
+
+
+@lru_cache(maxsize=128)
+def _cosine_leader(model: Model, rtol: float) -> Leader:
+    return _solve_leader(model, as_flapping(None), rtol)
+
+
+def _solve_leader(model: Model, flapping: Flapping, rtol: float) -> Leader:
+    gamma = model.leader_gamma
     # a good first guess for U(0): linear response for small gamma, quasi-steady otherwise
     v0 = float(flapping(np.array([0.0]))[0])
     u0 = 1.0 if gamma < 3 else max(float(model.thrust(v0)) ** (1 / model.beta), 0.05)

@@ -24,14 +24,19 @@ def lobatto(p: int):
 
 
 def clenshaw(coef: np.ndarray, idx: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Evaluate sum_k coef[idx, k] T_k(x) for per-point panel indices ``idx``."""
-    c = coef[idx]                      # gather each point's coefficients once (not once per degree)
+    """Evaluate sum_k coef[idx, k] T_k(x) for per-point panel indices ``idx``.
+
+    Each degree's coefficients are gathered from their column (a table of one value per panel,
+    which stays in cache) as the recurrence needs them: for many points this is several times
+    faster than gathering every point's whole row first, and the arithmetic is the same.
+    """
+    cT = coef.T
     b1 = np.zeros_like(x)
     b2 = np.zeros_like(x)
     x2 = 2 * x
     for k in range(coef.shape[1] - 1, 0, -1):
-        b1, b2 = c[..., k] + x2 * b1 - b2, b1
-    return c[..., 0] + x * b1 - b2
+        b1, b2 = cT[k][idx] + x2 * b1 - b2, b1
+    return cT[0][idx] + x * b1 - b2
 
 
 def clenshaw_scalar(c_desc, x: float) -> float:

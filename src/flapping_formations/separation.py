@@ -73,39 +73,47 @@ _times_cache: OrderedDict = OrderedDict()
 _times_bytes = 0
 
 
-def leader_at(leader: Leader, t, d, n: int) -> np.ndarray:
-    r"""The earlier times :math:`t_{j+1}=X_1^{-1}(X_1(t)-jd)` and the leader there, shape (4, n) + t.shape (read-only).
+def leader_at(leader: Leader, t, d, n: int, *, derivative: bool = True):
+    r"""The earlier times :math:`t_{j+1}=X_1^{-1}(X_1(t)-jd)` and the leader there, j = 0..n-1.
 
-    ``[T, V_1(T), V_1'(T), U_1(T)]`` for j = 0..n-1 (row j = 0 is ``t`` itself).  They depend on
-    the leader, ``d`` and the times only (not on :math:`\chi` or the signs), and sweeps ask
-    for the same ones many times (every sign sequence, every chain length and every :math:`\chi`
-    of a block sweep at one gap, and :math:`V_n` and :math:`\dot V_n` at the same times), so the
-    rows computed are kept, keyed by the leader, ``d`` and the exact bytes of ``t`` (least
-    recently used out first, within 128 MB); a request for more rows computes only the missing
-    ones.  Each row is computed exactly as without the memo, so the values do not depend on it
-    beyond round-off (the Newton inversion of :math:`X_1` stops on the batch it is given).
+    Returns ``(T, V, dV, U)``, each of shape (n,) + t.shape and read-only: the times, and
+    :math:`V_1`, :math:`V_1'` and :math:`U_1` at them (``dV`` and ``U`` None with
+    ``derivative=False``); row 0 is ``t`` itself.  They depend on the leader, ``d`` and the
+    times only (not on :math:`\chi` or the signs), and sweeps ask for the same ones many times
+    (every sign sequence, every chain length and every :math:`\chi` of a block sweep at one gap,
+    and :math:`V_n` and :math:`\dot V_n` at the same times), so what was computed is kept, keyed
+    by the leader, ``d`` and the exact bytes of ``t`` (least recently used out first, within
+    128 MB); a request for more rows computes only the missing ones.  Every value is computed as
+    without the memo, so results do not depend on it beyond round-off (the Newton inversion of
+    :math:`X_1` stops on the batch it is given).
     """
     global _times_bytes
     t = np.asarray(t, dtype=float)
     key = (leader, float(d), t.shape, hashlib.blake2b(np.ascontiguousarray(t).tobytes(), digest_size=16).digest())
-    A = old = _times_cache.pop(key, None)
-    if A is None or A.shape[1] < n:
-        m = 0 if A is None else A.shape[1]
-        j = np.arange(max(m, 1), n).reshape((-1,) + (1,) * t.ndim)
-        T = leader.X_inv(leader.X(t)[None] - j * float(d)) if j.size else np.empty((0,) + t.shape)
-        if m == 0:
-            T = np.concatenate([t[None], T])
-        f = leader.flapping
-        new = np.stack([T, f(T), f.derivative(T), leader.U(T)])
-        A = new if A is None else np.concatenate([A, new], axis=1)
-        A.setflags(write=False)
-    _times_bytes -= 0 if old is None else old.nbytes
-    if A.nbytes <= _TIMES_BUDGET // 4:
-        _times_cache[key] = A
-        _times_bytes += A.nbytes
+    entry = _times_cache.pop(key, None) or {}
+    _times_bytes -= sum(a.nbytes for a in entry.values())
+    f = leader.flapping
+    T = entry.get("T", t[None].copy())
+    if T.shape[0] < n:
+        j = np.arange(T.shape[0], n).reshape((-1,) + (1,) * t.ndim)
+        T = np.concatenate([T, leader.X_inv(leader.X(t)[None] - j * float(d))])
+    entry["T"] = T
+    for name, fun in (("V", f), ("dV", f.derivative), ("U", leader.U))[:3 if derivative else 1]:
+        A = entry.get(name)
+        m = 0 if A is None else A.shape[0]
+        if m < n:
+            new = fun(T[m:n])
+            entry[name] = new if A is None else np.concatenate([A, new])
+    for a in entry.values():
+        a.setflags(write=False)
+    size = sum(a.nbytes for a in entry.values())
+    if size <= _TIMES_BUDGET // 4:
+        _times_cache[key] = entry
+        _times_bytes += size
         while _times_bytes > _TIMES_BUDGET:
-            _times_bytes -= _times_cache.popitem(last=False)[1].nbytes
-    return A[:, :n]
+            _times_bytes -= sum(a.nbytes for a in _times_cache.popitem(last=False)[1].values())
+    out = tuple(entry[k][:n] for k in ("T", "V"))
+    return out + (tuple(entry[k][:n] for k in ("dV", "U")) if derivative else (None, None))
 
 
 class SeparationFlapping:
@@ -139,7 +147,7 @@ class SeparationFlapping:
     def _wake_terms(self, t):
         """W[j] = V1(t_{j+1}) exp(-(t - t_{j+1})/chi), shape (N,) + t.shape, and the earlier times."""
         t = np.asarray(t, dtype=float)
-        T, fT = leader_at(self.leader, t, self.d, self.n_flyers)[:2]
+        T, fT = leader_at(self.leader, t, self.d, self.n_flyers, derivative=False)[:2]
         return fT * self.kernel(t[None] - T), T
 
     def V(self, t, *, sign_modified: bool = False):

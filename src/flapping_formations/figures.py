@@ -254,8 +254,9 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
         buf.write(f"# {text}\n")
         w = csv.writer(buf)
         w.writerow(list(cols))
-        for i in range(n):
-            w.writerow([repr(float(np.real(v[i]))) if i < len(v) else "" for v in cols.values()])
+        # one column at a time (tolist gives Python floats, so repr is that of float(v[i])), padded with blanks
+        text_cols = [[repr(x) for x in np.real(v).astype(float).tolist()] + [""] * (n - len(v)) for v in cols.values()]
+        w.writerows(zip(*text_cols))
         raw = buf.getvalue().encode()
         if len(raw) > CSV_GZIP_BYTES:   # large tables ship compressed (every value kept); mtime 0: reproducible
             (out / f"{label}.csv.gz").write_bytes(gzip.compress(raw, compresslevel=9, mtime=0))

@@ -136,11 +136,12 @@ def processes_of(root) -> list[int]:
 
 # ---------------------------------------------------------------- item 1 and 2: interrupts
 
-def _interrupted_run(root, how, *args):
+def _interrupted_run(root, how, *args, parent_ignores_sigint=False):
     """Start a build, wait until its chapter runs, interrupt it ``how``; returns its output."""
     (root / "pids.txt").unlink(missing_ok=True)
+    ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if parent_ignores_sigint else None
     proc = subprocess.Popen(cmd(root, *args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=env_for(root), start_new_session=True)
+                            env=env_for(root), start_new_session=True, preexec_fn=ignore)
     deadline = time.monotonic() + 180
     while not (root / "pids.txt").exists() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
@@ -184,6 +185,14 @@ def test_interrupt_keeps_the_good_page_and_leaves_no_process(tmp_path):
     rc, out, started = build(root)
     assert rc == 0 and not started, out
     assert printed(root, "slow")[0]["t_end"] == 10.0
+
+
+def test_ctrl_c_stops_a_build_started_with_sigint_ignored(tmp_path):
+    """A shell starts background jobs (``make book &``) with SIGINT ignored; Python then installs no
+    KeyboardInterrupt handler, and Ctrl-C (SIGINT to the group) was ignored until the chapter ended."""
+    root = make_tree(tmp_path / "tree", {"slow": chapter("Slow", sleep=120)})
+    _interrupted_run(root, "ctrl-c", parent_ignores_sigint=True)
+    assert not (site(root) / "slow.ipynb").exists()
 
 
 def test_interrupt_of_a_first_run_leaves_no_page(tmp_path):

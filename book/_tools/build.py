@@ -1040,6 +1040,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     for s in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, _raise_interrupt)
+    # Ctrl-C raises KeyboardInterrupt even when the parent ignored SIGINT (a shell starts background
+    # jobs, `cmd &`, with SIGINT ignored, and Python then installs no handler of its own)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     t0 = time.perf_counter()
     try:
         rc = run(args)

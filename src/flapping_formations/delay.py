@@ -70,8 +70,8 @@ class PeriodicTable:
 
     The panel count doubles until the interpolant matches ``sampler`` at off-node test
     points to ``tol`` (absolute, relative to the largest value); the attained error is
-    kept in ``error``.  At 4096 panels an error up to 1e-12 (the round-off of samplers such as
-    :math:`t_2` at :math:`\gamma\sim100`, where 4e-15 is out of reach) is accepted and kept in
+    kept in ``error``.  At 4096 panels an error up to :math:`10^{-12}` (the round-off of samplers such as
+    :math:`t_2` at :math:`\gamma\sim100`, where :math:`4\cdot10^{-15}` is out of reach) is accepted and kept in
     ``error``; a larger one raises ``RuntimeError``.
 
     Parameters

@@ -169,7 +169,7 @@ def finite_result(a, what):
 
 def default_steps(gamma):
     """RK4 steps per period used by the bulk monodromies at this :math:`\\gamma` (before ``rk4_steps``'s
-    stability floor); on the grid of :func:`lag_grid` they meet the 1e-6 of :func:`floquet_map`."""
+    stability floor); on the grid of :func:`lag_grid` they meet the :math:`10^{-6}` promised by :func:`floquet_map`."""
     return int(max(200, min(4000, 40 * gamma)))
 
 
@@ -204,9 +204,9 @@ def lag_grid(leader: Leader, d_values, n_steps: int, depth: int = 1):
 
     The block's coefficient depends on :math:`t` and on :math:`t_2(t)`, and
     :math:`dt_2/dt=U_1(t)/U_1(t_2)`: at large :math:`\gamma` the leader nearly stops
-    (:math:`U_1` falls to ~:math:`2\cdot10^{-3}` at :math:`\gamma=10^4`), and :math:`t_2` then sweeps
-    through the slow stretch in a spike of :math:`F(t)` ~1e-6 wide, which a uniform grid in
-    :math:`t` misses (the error then fell only like ~1/n).  The nodes are therefore the union of
+    (:math:`U_1` falls to about :math:`2\cdot10^{-3}` at :math:`\gamma=10^4`), and :math:`t_2` then sweeps
+    through the slow stretch in a spike of :math:`F(t)` about :math:`10^{-6}` wide, which a uniform grid in
+    :math:`t` misses (the error then fell only like :math:`1/n`).  The nodes are therefore the union of
     ``n_steps // 2`` uniform times and the ``n_steps - n_steps // 2`` times at which :math:`t_2` is
     uniform (:math:`t=t_2^{-1}(\tau)=X_1^{-1}(X_1(\tau)+d)`, exact), so both clocks are resolved.
     A chain's block n also involves the earlier times :math:`t_2^{(j)}` of the gaps :math:`jd`,

@@ -358,8 +358,8 @@ class LagSpline:
     Accuracy: :math:`|\psi_{spline}-\psi|\le10^{-12}` where the uniform table reaches it (checked
     at the ``n`` midpoints for every gap; :math:`\gamma\lesssim100`).  At large :math:`\gamma` the
     leader nearly stops once a period and :math:`t_2(t)` jumps across that stretch
-    (:math:`dt_2/dt=U_1(t)/U_1(t_2)`, a kink ~1e-6 wide at :math:`\gamma=10^4`; the uniform
-    table was then off by up to 5e-3); for such a gap the nodes are the uniform ones plus the
+    (:math:`dt_2/dt=U_1(t)/U_1(t_2)`, a kink about :math:`10^{-6}` wide at :math:`\gamma=10^4`; the uniform
+    table was then off by up to :math:`5\cdot10^{-3}`); for such a gap the nodes are the uniform ones plus the
     ``n`` times at which :math:`t_2` is uniform (:math:`t=X_1^{-1}(X_1(\tau)+d)`), and the error is
     below :math:`10^{-9}` for :math:`\gamma\le10^4` (tested against a root-finder on :math:`X_1`).
     """

@@ -215,7 +215,7 @@ def lag_grid(leader: Leader, d_values, n_steps: int, depth: int = 1):
     Returns ``(t, h)``: the nodes and midpoints :math:`t_k` (even k nodes, odd k midpoints) and the
     step sizes (the argument ``h`` of :func:`monodromy_rk4`).  Where the leader's speed varies by
     less than a factor ``UNIFORM_RATIO`` (:math:`\gamma\lesssim10`) the uniform grid is as accurate
-    (measured: relative errors 3e-8 to 1.4e-7 at :math:`\gamma` = 1 to 10 with the default steps)
+    (measured: relative errors :math:`3\cdot10^{-8}` to :math:`1.4\cdot10^{-7}` at :math:`\gamma` = 1 to 10 with the default steps)
     and is returned instead, shared by all gaps: ``t`` of shape (1, 2 n_steps + 1), ``h`` a float.
     """
     d = np.atleast_1d(np.asarray(d_values, dtype=float))

@@ -23,6 +23,19 @@ def lobatto(p: int):
     return x, to_coef, S
 
 
+_ARANGE = np.arange(256.0)
+
+
+def trig_vander(x: np.ndarray, deg: int) -> np.ndarray:
+    r""":math:`T_k(x_i)=\cos(k\arccos x_i)`, k = 0..deg, shape (len x, deg + 1), for x in [-1, 1].
+
+    A few array calls whatever the degree: cheaper than a Clenshaw recurrence (one call per
+    degree) when many points are evaluated at once.
+    """
+    th = np.arccos(np.minimum(np.maximum(x, -1.0), 1.0))     # (np.clip costs more for short arrays)
+    return np.cos(th[:, None] * _ARANGE[:deg + 1])
+
+
 def clenshaw(coef: np.ndarray, idx: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Evaluate sum_k coef[idx, k] T_k(x) for per-point panel indices ``idx``.
 

@@ -31,7 +31,7 @@ from numpy.polynomial import chebyshev as C
 from scipy.linalg import lu_factor, lu_solve
 from scipy.optimize import brentq
 
-from ._chebyshev import lobatto
+from ._chebyshev import lobatto, trig_vander
 from .delay import PeriodicTable
 from .formation import Outcome, Problem, RawRun
 
@@ -40,13 +40,12 @@ __all__ = ["collocation", "chain_collocation", "ChebTrack", "DEGREE"]
 DEGREE = 32          # Chebyshev degree of the speed on each window
 _MIN_WINDOW = 1e-9
 _EPS = np.finfo(float).eps
-_ARANGE = np.arange(256.0)
 
 
-def _vander(x, deg):
-    """:math:`T_k(x_i)`, k = 0..deg, for x in [-1, 1] (trigonometric form: a few array calls)."""
-    th = np.arccos(np.minimum(np.maximum(x, -1.0), 1.0))     # (np.clip costs more for short arrays)
-    return np.cos(th[:, None] * _ARANGE[:deg + 1])
+def _time_derivative(coef, M: int):
+    """Coefficients of d/dt of each panel's series (same length): d/dx times dx/dt = 2M."""
+    d = C.chebder(coef, axis=-1) * (2 * M)
+    return np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)
 
 
 class _Periodic:
@@ -54,9 +53,8 @@ class _Periodic:
 
     def __init__(self, table, rows, derivative: bool = False):
         coef = np.asarray(table.coef[list(rows)], dtype=float)         # (r, M, deg+1)
-        if derivative:                          # d/dt of each panel's series: d/dx times dx/dt = 2M
-            d = C.chebder(coef, axis=-1) * (2 * table.M)
-            coef = np.concatenate([coef, np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)])
+        if derivative:
+            coef = np.concatenate([coef, _time_derivative(coef, table.M)])
         self.coef = np.ascontiguousarray(coef)
         self.M = table.M
         self.deg = self.coef.shape[-1] - 1
@@ -64,7 +62,7 @@ class _Periodic:
     def __call__(self, t):
         tau = (t - np.floor(t)) * self.M
         k = np.minimum(tau.astype(int), self.M - 1)
-        T = _vander(2.0 * (tau - k) - 1.0, self.deg)
+        T = trig_vander(2.0 * (tau - k) - 1.0, self.deg)
         return np.einsum("rnk,nk->rn", self.coef[:, k, :], T)
 
 
@@ -157,7 +155,7 @@ class ChebTrack:
         """``(X(t), U(t))`` for a 1-D array ``t`` within the track."""
         t = np.asarray(t, dtype=float)
         k, x = self._local(t)
-        T = _vander(x, self.p + 1)
+        T = trig_vander(x, self.p + 1)
         X, U = np.einsum("nk,nk->n", self.cX[k], T), np.einsum("nk,nk->n", self.cU[k], T[:, :-1])
         at = t == self.start[k]                 # a window's start: its exact initial values
         if at.any():
@@ -167,7 +165,7 @@ class ChebTrack:
     def state_aux(self, t):
         """``(U(t), aux(t))`` for a 1-D array ``t`` within the track (no exact-start correction)."""
         k, x = self._local(np.asarray(t, dtype=float))
-        T = _vander(x, self.p)
+        T = trig_vander(x, self.p)
         return np.einsum("nk,nk->n", self.cU[k], T), np.einsum("nk,nk->n", self.cA[k], T)
 
     def value(self, t, comp):
@@ -185,7 +183,7 @@ class ChebTrack:
         half = self.h[k] / 2
         finishing = False
         for _ in range(60):
-            T = _vander(z, self.p + 1)
+            T = trig_vander(z, self.p + 1)
             g = np.einsum("nk,nk->n", self.cX[k], T) - x
             dg = half * np.einsum("nk,nk->n", self.cU[k], T[:, :-1])
             lo = np.where(g < 0, z, lo)
@@ -509,9 +507,8 @@ class _RowTable:
 
     def __init__(self, table, rows):
         coef = np.asarray(table.coef[list(rows)], dtype=float)        # (R, M, deg+1)
-        d = C.chebder(coef, axis=-1) * (2 * table.M)
         self.coef = coef
-        self.dcoef = np.concatenate([d, np.zeros(d.shape[:-1] + (1,))], axis=-1)
+        self.dcoef = _time_derivative(coef, table.M)
         self.M, self.deg = table.M, coef.shape[-1] - 1
 
     def __call__(self, t):
@@ -519,7 +516,7 @@ class _RowTable:
         R, m = t.shape
         tau = (t - np.floor(t)) * self.M
         k = np.minimum(tau.astype(int), self.M - 1)
-        T = _vander((2.0 * (tau - k) - 1.0).ravel(), self.deg).reshape(R, m, -1)
+        T = trig_vander((2.0 * (tau - k) - 1.0).ravel(), self.deg).reshape(R, m, -1)
         rr = np.arange(R)[:, None]
         return (np.einsum("rmk,rmk->rm", self.coef[rr, k], T), np.einsum("rmk,rmk->rm", self.dcoef[rr, k], T))
 
@@ -579,7 +576,7 @@ def chain_collocation(problem: Problem, *, degree: int = DEGREE, max_break_level
             sv = s[r_idx, j_idx]
             k = np.minimum(np.maximum(np.searchsorted(W["start"][:K], sv, side="right") - 1, 0), K - 1)
             z = 2.0 * (sv - W["start"][k]) / W["h"][k] - 1.0
-            T = _vander(z, p + 1)
+            T = trig_vander(z, p + 1)
             X[r_idx, j_idx] = np.einsum("nk,nk->n", W["cX"][k, r_idx - 1], T)
             U[r_idx, j_idx] = np.einsum("nk,nk->n", W["cU"][k, r_idx - 1], T[:, :-1])
         return X, U
@@ -588,7 +585,7 @@ def chain_collocation(problem: Problem, *, degree: int = DEGREE, max_break_level
         """Every follower's (U, lag) at common times t (m,), within the finished windows."""
         k = np.minimum(np.maximum(np.searchsorted(W["start"][:K], t, side="right") - 1, 0), K - 1)
         z = 2.0 * (t - W["start"][k]) / W["h"][k] - 1.0
-        T = _vander(z, p)
+        T = trig_vander(z, p)
         return np.einsum("mrk,mk->rm", W["cU"][k], T), np.einsum("mrk,mk->rm", W["cA"][k], T)
 
     work = [0]

@@ -41,7 +41,7 @@ from numpy.polynomial import chebyshev as C
 from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
-from ._chebyshev import clenshaw_scalar
+from ._chebyshev import clenshaw_scalar, trig_vander
 from .formation import Outcome, Problem, RawRun
 
 __all__ = ["PeriodicTable", "Track", "method_of_steps"]
@@ -51,7 +51,6 @@ _NODES = np.cos(np.pi * (np.arange(_DEG + 1) + 0.5) / (_DEG + 1))[::-1]   # firs
 _TO_COEF = np.linalg.inv(C.chebvander(_NODES, _DEG))
 
 
-_KS = np.arange(_DEG + 1)
 _SMALL = 12        # PeriodicTable.vector evaluates up to this many points in pure Python
 
 
@@ -133,8 +132,7 @@ class PeriodicTable:
         """
         t = np.asarray(t, dtype=float)
         k, x = self._locate(t)
-        T = np.cos(np.arccos(np.clip(x, -1.0, 1.0))[:, None] * _KS)
-        return np.einsum("nk,nk->n", self.coef[rows, k, :], T)
+        return np.einsum("nk,nk->n", self.coef[rows, k, :], trig_vander(x, _DEG))
 
     def scalar(self, row: int, t: float) -> float:
         """Row ``row`` at one time, in pure Python (for scalar right-hand sides)."""

@@ -39,6 +39,7 @@ __all__ = ["collocation", "chain_collocation", "ChebTrack", "DEGREE"]
 
 DEGREE = 32          # Chebyshev degree of the speed on each window
 _MIN_WINDOW = 1e-9
+_CHAIN_MIN_DELAY = 1e-3    # common windows stop being worth it below this delay (periods)
 _EPS = np.finfo(float).eps
 
 
@@ -532,8 +533,9 @@ def chain_collocation(problem: Problem, *, degree: int = DEGREE, max_break_level
     windows end at every follower's breaking points; tail control, events and the output are
     those of :func:`collocation`.  Requires tabulated flapping (``Flapping`` objects or
     separation-preserving rows); returns ``None`` otherwise, or when a window cannot be
-    resolved this way (a nearly stopping flyer ahead), so that the caller integrates flyer by
-    flyer.
+    resolved this way (a nearly stopping flyer ahead, or a gap closing so far that some delay
+    falls below ``_CHAIN_MIN_DELAY`` and the windows would shrink with it), so that the caller
+    integrates flyer by flyer.
     """
     pb = problem
     leader, N, flap, model, kernel = pb.leader, pb.n_flyers, pb.flapping, pb.model, pb.kernel
@@ -672,6 +674,11 @@ def chain_collocation(problem: Problem, *, degree: int = DEGREE, max_break_level
     vander_fine = C.chebvander(fine, p + 1)
     while t < t_end:
         periodic = K > 0 and t >= 1.0 and h <= 1.0
+        if R > 1:                                   # the method of steps: shorter than every delay
+            delay = float(np.min(t - sa[1:]))
+            if delay < _CHAIN_MIN_DELAY:
+                return None                         # a gap closing: flyer by flyer, with no such limit
+            h = min(h, 0.9 * delay)
         b = min(t + h, t_end)
         got = solve(t, b, xa, ua, sa, periodic)
         if isinstance(got, str):                    # longer than a delay: the method of steps' limit

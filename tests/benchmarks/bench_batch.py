@@ -3,15 +3,23 @@
 256 passive chains (every follower flaps like the leader, cos 2 pi t) of N = 20 flyers over
 40 periods, gamma = 1.315, chi = 1, each member with its own initial gaps (seeded, uniform in
 [0.5, 1.5]), break-up at a gap of 4.  The batched path integrates all members in one call of
-``simulate_batch``; the serial path calls ``simulate`` (iterative formulation, the package's
-one-run path) once per member.  Both at rtol = 1e-10, atol = 1e-12.
+``simulate_batch``; the serial path calls ``simulate`` once per member, with each formulation
+named in ``--formulations`` (default: collocation, the package's default for a line, and
+delay, the serial form of the batched integrator).  All at the same ``--rtol`` (default
+1e-12; atol = rtol / 100).
+
+Why 1e-12: a passive chain amplifies integration error downstream, so two correct
+integrators at rtol 1e-10 differ by far more than 1e-10 on a member that survives the 40
+periods (measured: 4e-5 between the batched and the serial delay run, against 1.4e-9 at
+rtol 1e-12).  The agreement asked for (1e-8) is reached by tightening both, not by comparing
+a path with itself.
 
 The serial path takes seconds per member; by default it is timed on ``--serial`` members
-(16) spread over the ensemble and its total for all members is their mean times the ensemble
+(3) spread over the ensemble and its total for all members is their mean times the ensemble
 size (printed as such); ``--serial 256`` runs every member.  Outcomes, event times and every
 sampled gap of the serially run members are compared with their batched counterparts.
 
-    .venv/bin/python tests/benchmarks/bench_batch.py [--members 256] [--serial 16]
+    .venv/bin/python tests/benchmarks/bench_batch.py [--members 256] [--serial 3] [--rtol 1e-12]
 """
 
 from __future__ import annotations
@@ -23,7 +31,7 @@ import numpy as np
 
 import flapping_formations as ff
 from flapping_formations.batch import OUTCOMES, simulate_batch
-from flapping_formations.formation import Outcome
+from flapping_formations.simulation import FORMULATIONS
 
 
 def main():
@@ -31,10 +39,14 @@ def main():
     ap.add_argument("--members", type=int, default=256)
     ap.add_argument("--flyers", type=int, default=20)
     ap.add_argument("--periods", type=float, default=40.0)
-    ap.add_argument("--serial", type=int, default=16, help="members run one at a time (spread evenly)")
+    ap.add_argument("--serial", type=int, default=3, help="members run one at a time (spread evenly)")
+    ap.add_argument("--rtol", type=float, default=1e-12, help="tolerance of every path (atol = rtol / 100)")
+    ap.add_argument("--formulations", nargs="+", default=["collocation", "delay"],
+                    choices=list(FORMULATIONS), help="serial formulations to compare with")
     ap.add_argument("--seed", type=int, default=2026)
     args = ap.parse_args()
-    B, N, T = args.members, args.flyers, args.periods
+    B, N, T, rtol = args.members, args.flyers, args.periods, args.rtol
+    atol = rtol / 100
     L = ff.solve_leader(gamma=1.315)
     flap = ff.Flapping.cosine()
     rng = np.random.default_rng(args.seed)
@@ -43,47 +55,44 @@ def main():
     max_gap = 4.0
 
     t0, c0 = time.perf_counter(), time.process_time()
-    batch = simulate_batch(L, flap, N, T, gaps=gaps, chi=1.0, d_break=max_gap, t_eval=t_eval)
+    batch = simulate_batch(L, flap, N, T, gaps=gaps, chi=1.0, d_break=max_gap, t_eval=t_eval, rtol=rtol, atol=atol)
     t_batch, c_batch = time.perf_counter() - t0, time.process_time() - c0
-
-    pick = np.unique(np.linspace(0, B - 1, min(args.serial, B)).round().astype(int))
-    t_serial, c_serial, worst_gap, worst_event, same = [], [], 0.0, 0.0, 0
-    for b in pick:
-        t0, c0 = time.perf_counter(), time.process_time()
-        r = ff.simulate(L, flap, N, T, gaps=gaps[b], chi=1.0, d_break=max_gap)
-        t_serial.append(time.perf_counter() - t0)
-        c_serial.append(time.process_time() - c0)
-        same += int(r.outcome == batch.outcomes[b] and (r.event_pair is None or r.event_pair[1] == batch.event_flyer[b]))
-        t_cmp = t_eval[t_eval <= min(r.t_end, batch.t_end[b])]
-        dg = np.abs(r.gaps(t_cmp) - batch.gaps[b][:, :t_cmp.size])
-        j = np.unravel_index(np.argmax(dg), dg.shape)
-        print(f"  member {b}: {r.outcome}, max |gap difference| {dg.max():.2e} (d_{j[0] + 2} at t = "
-              f"{t_cmp[j[1]]:.2f}), {t_serial[-1]:.1f} s wall", flush=True)
-        if b == pick[0]:
-            # the serial path against itself at a 10x tighter tolerance: how much the dynamics
-            # amplify integration errors of this size
-            r2 = ff.simulate(L, flap, N, T, gaps=gaps[b], chi=1.0, d_break=max_gap, rtol=1e-11, atol=1e-13)
-            t2 = t_eval[t_eval <= min(r.t_end, r2.t_end)]
-            self_diff = float(np.max(np.abs(r.gaps(t2) - r2.gaps(t2))))
-            self_b = b
-        worst_gap = max(worst_gap, float(dg.max()))
-        if r.event_time is not None:
-            worst_event = max(worst_event, abs(r.event_time - batch.event_time[b]))
-    per_run, per_run_cpu = float(np.mean(t_serial)), float(np.mean(c_serial))
-    serial_total, serial_cpu = per_run * B, per_run_cpu * B
     counts = {str(o): int(np.sum(batch.status == i)) for i, o in enumerate(OUTCOMES)}
-    print(f"{B} chains of N = {N} over {T:g} periods (gamma 1.315, chi 1, gaps U(0.5, 1.5), rtol 1e-10)")
+    print(f"{B} chains of N = {N} over {T:g} periods (gamma 1.315, chi 1, gaps U(0.5, 1.5), rtol {rtol:g})")
     print(f"outcomes (batched): {counts}")
     print("(wall time, and CPU time of this process: the machine is shared, CPU time is the fairer measure)")
     print(f"batched  : {t_batch:8.2f} s wall, {c_batch:8.2f} s CPU  ({batch.n_iterations} iterations, max steps "
-          f"per member {int(batch.n_steps.max())}, {batch.member_evaluations} member-evaluations)")
-    print(f"serial   : {per_run:8.2f} s wall, {per_run_cpu:8.2f} s CPU per run (mean of {len(pick)} runs) -> "
-          f"{serial_total:8.1f} s wall, {serial_cpu:8.1f} s CPU for {B}" + ("" if len(pick) == B else " (extrapolated)"))
-    print(f"ratio    : {serial_total / t_batch:8.1f} x wall, {serial_cpu / c_batch:8.1f} x CPU")
-    print(f"serial at rtol 1e-10 against serial at 1e-11 (member {self_b}): max |gap difference| {self_diff:.2e}")
-    print(f"agreement on the {len(pick)} serial members: same outcome {same}/{len(pick)}, "
-          f"max |gap difference| {worst_gap:.2e}, max |event time difference| {worst_event:.2e}")
+          f"per member {int(batch.n_steps.max())}, {batch.member_evaluations} member-evaluations)", flush=True)
 
+    pick = np.unique(np.linspace(0, B - 1, min(args.serial, B)).round().astype(int))
+    summary = []
+    for form in args.formulations:
+        t_serial, c_serial, worst_gap, worst_event, same = [], [], 0.0, 0.0, 0
+        for b in pick:
+            t0, c0 = time.perf_counter(), time.process_time()
+            r = ff.simulate(L, flap, N, T, gaps=gaps[b], chi=1.0, d_break=max_gap, rtol=rtol, atol=atol,
+                            formulation=form)
+            t_serial.append(time.perf_counter() - t0)
+            c_serial.append(time.process_time() - c0)
+            same += int(r.outcome == batch.outcomes[b]
+                        and (r.event_pair is None or r.event_pair[1] == batch.event_flyer[b]))
+            t_cmp = t_eval[t_eval <= min(r.t_end, batch.t_end[b])]
+            dg = np.abs(r.gaps(t_cmp) - batch.gaps[b][:, :t_cmp.size])
+            j = np.unravel_index(np.argmax(dg), dg.shape)
+            print(f"  {form}, member {b}: {r.outcome} at t = {r.t_end:.4f}, max |gap difference| {dg.max():.2e} "
+                  f"(d_{j[0] + 2} at t = {t_cmp[j[1]]:.2f}), {c_serial[-1]:.1f} s CPU", flush=True)
+            worst_gap = max(worst_gap, float(dg.max()))
+            if r.event_time is not None:
+                worst_event = max(worst_event, abs(r.event_time - batch.event_time[b]))
+        per_run, per_run_cpu = float(np.mean(t_serial)), float(np.mean(c_serial))
+        summary.append((form, per_run, per_run_cpu, same, worst_gap, worst_event))
+    for form, per_run, per_run_cpu, same, worst_gap, worst_event in summary:
+        serial_total, serial_cpu = per_run * B, per_run_cpu * B
+        print(f"serial {form:<11}: {per_run:7.2f} s wall, {per_run_cpu:7.2f} s CPU per run (mean of {len(pick)}) -> "
+              f"{serial_cpu:8.1f} s CPU for {B}" + ("" if len(pick) == B else " (extrapolated)")
+              + f";  ratio {serial_total / t_batch:6.1f} x wall, {serial_cpu / c_batch:6.1f} x CPU")
+        print(f"  agreement with the batched run: same outcome {same}/{len(pick)}, max |gap difference| "
+              f"{worst_gap:.2e}, max |event time difference| {worst_event:.2e}")
 
 if __name__ == "__main__":
     main()

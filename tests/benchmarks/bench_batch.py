@@ -44,6 +44,9 @@ def main():
     ap.add_argument("--formulations", nargs="+", default=["collocation", "delay"],
                     choices=list(FORMULATIONS), help="serial formulations to compare with")
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--study", action="store_true",
+                    help="also: the longest-lived serial member at rtol 1e-10..1e-13, every path against "
+                         "collocation at 1e-13")
     args = ap.parse_args()
     B, N, T, rtol = args.members, args.flyers, args.periods, args.rtol
     atol = rtol / 100
@@ -93,6 +96,31 @@ def main():
               + f";  ratio {serial_total / t_batch:6.1f} x wall, {serial_cpu / c_batch:6.1f} x CPU")
         print(f"  agreement with the batched run: same outcome {same}/{len(pick)}, max |gap difference| "
               f"{worst_gap:.2e}, max |event time difference| {worst_event:.2e}")
+    if args.study:
+        tolerance_study(L, flap, N, T, gaps, pick, batch.t_end, t_eval, max_gap)
+
+
+def tolerance_study(L, flap, N, T, gaps, pick, t_end, t_eval, max_gap):
+    """How far each path is from a tight reference, tolerance by tolerance, on the member that lasts longest."""
+    b = int(pick[np.argmax(t_end[pick])])
+    kw = dict(gaps=gaps[b], chi=1.0, d_break=max_gap)
+    ref = ff.simulate(L, flap, N, T, rtol=1e-13, atol=1e-15, formulation="collocation", **kw)
+    print(f"tolerance study, member {b} (against collocation at rtol 1e-13; max |gap difference| over the run):")
+    print(f"  {'rtol':>7} {'batched':>10} {'delay':>10} {'collocation':>12}")
+    for rtol in (1e-10, 1e-11, 1e-12, 1e-13):
+        bt = simulate_batch(L, flap, N, T, gaps=gaps[b:b + 1], chi=1.0, d_break=max_gap, t_eval=t_eval,
+                            rtol=rtol, atol=rtol / 100)
+        errs = []
+        for form in ("batched", "delay", "collocation"):
+            if form == "batched":
+                tc = t_eval[t_eval <= min(ref.t_end, bt.t_end[0])]
+                g = bt.gaps[0][:, :tc.size]
+            else:
+                r = ff.simulate(L, flap, N, T, rtol=rtol, atol=rtol / 100, formulation=form, **kw)
+                tc = t_eval[t_eval <= min(ref.t_end, r.t_end)]
+                g = r.gaps(tc)
+            errs.append(float(np.max(np.abs(ref.gaps(tc) - g))))
+        print(f"  {rtol:7.0e} {errs[0]:10.2e} {errs[1]:10.2e} {errs[2]:12.2e}", flush=True)
 
 if __name__ == "__main__":
     main()

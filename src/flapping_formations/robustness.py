@@ -85,7 +85,6 @@ import numpy as np
 from ._validate import in_range, positive, positive_int
 from .floquet import rk4_steps, check_leader, two_flyer_stability
 from .signs import parse_sigma
-from .batch import FastTable
 from .simulation import LeaderTable
 from .solo import Leader
 from .stats import wilson_interval
@@ -579,7 +578,9 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
     model, f = leader.model, leader.flapping
     gam = model.gamma_of(2)
     kernel = model.kernel(chi)
-    U_1 = FastTable(LeaderTable(leader).table)
+    # U_1 at the few s of one step: the table's pure-Python Clenshaw (bit-identical to FastTable, far
+    # fewer calls for a handful of runs)
+    U_1 = LeaderTable(leader).U_vec
     eps = np.concatenate([[0.0], eps])                    # run 0: the unperturbed state, same scheme
     tg = np.arange(2 * n + 1) / (2 * n)
     s2 = leader.earlier_time(tg, np.full_like(tg, d))
@@ -610,7 +611,7 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
     def rhs(j, y, yd):
         t = j * h / 2
         s, U = y[0], y[1]
-        ds = U / U_1(1, s)
+        ds = U / U_1(s)
         if lag:
             dU = model.acceleration(gam, yd, U)
             return np.stack([ds, dU, (B_of(t, j, s) - y[2]) / tau_a])
@@ -697,13 +698,12 @@ class FlappingNoise:
         dx = in_range("spacing", spacing, 1e-3, 1.0)
         rho = math.exp(-dx / tc)
         n_k = int(math.ceil(t_end / dx)) + 4
+        w = np.stack([np.random.default_rng(sd).standard_normal((M, n_k)) for sd in seeds])
         c = np.empty((B, M, n_k))
-        for b, sd in enumerate(seeds):
-            w = np.random.default_rng(sd).standard_normal((M, n_k))
-            c[b, :, 0] = w[:, 0]
-            a = math.sqrt(1 - rho * rho)
-            for j in range(1, n_k):
-                c[b, :, j] = rho * c[b, :, j - 1] + a * w[:, j]
+        c[:, :, 0] = w[:, :, 0]
+        a = math.sqrt(1 - rho * rho)
+        for j in range(1, n_k):                  # the recursion along the knots, every member at once
+            c[:, :, j] = rho * c[:, :, j - 1] + a * w[:, :, j]
         c *= (eta / math.sqrt((9 + 8 * rho + rho * rho) / 18))[:, None, None]
         # two zero knots in front (j = -2, -1): index = j + 2
         self._c = np.concatenate([np.zeros((B, M, 2)), c, np.zeros((B, M, 2))], axis=2)

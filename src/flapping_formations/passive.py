@@ -185,30 +185,52 @@ class Lattice:
         return np.max(np.abs(self.multipliers[1:]), axis=1)
 
 
-def _rk4_period(accel, M, a_own, a_up, up, tau0, U0):
+def _rk4_period(accel, M, a_own, a_up, up, tau0, U0, paper=None):
     """One period of a follower in (tau, U) behind the periodic upstream table ``up``, in plain floats.
 
     ``accel(U, V_n, V_up, lag)`` is the model's scalar follower acceleration
     (:meth:`flapping_formations.model.Model.scalar_follower`); ``up = (P, U, dU, Ubar)`` as
-    Python lists on the grid k/M.  Returns node lists of tau, U, dU (length M + 1).
+    Python lists on the grid k/M.  ``paper = (gamma, chi)`` for the paper's model (exponential
+    wake, drag exponent 3/2): the same arithmetic as ``accel``, written out (no calls per stage).
+    Returns node lists of tau, U, dU (length M + 1).
     """
     h = 1.0 / M
     Pl, Ul, dUl, Ub = up
     twopi = 2 * math.pi
     cos, floor = math.cos, math.floor
 
-    def rhs(t, tau, U):
-        x = (tau - floor(tau)) * M
-        j = int(x)
-        if j >= M:
-            j = M - 1
-        f = x - j
-        j1 = j + 1 if j + 1 < M else 0
-        f2 = f * f
-        f3 = f2 * f
-        Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
-               + (f3 - f2) * h * dUl[j1])
-        return U / Uup, accel(U, a_own * cos(twopi * t), a_up * cos(twopi * tau), t - tau)
+    if paper is None:
+        def rhs(t, tau, U):
+            x = (tau - floor(tau)) * M
+            j = int(x)
+            if j >= M:
+                j = M - 1
+            f = x - j
+            j1 = j + 1 if j + 1 < M else 0
+            f2 = f * f
+            f3 = f2 * f
+            Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
+                   + (f3 - f2) * h * dUl[j1])
+            return U / Uup, accel(U, a_own * cos(twopi * t), a_up * cos(twopi * tau), t - tau)
+    else:
+        g, chi = float(paper[0]), float(paper[1])
+        exp, sqrt = math.exp, math.sqrt
+
+        def rhs(t, tau, U):
+            x = (tau - floor(tau)) * M
+            j = int(x)
+            if j >= M:
+                j = M - 1
+            f = x - j
+            j1 = j + 1 if j + 1 < M else 0
+            f2 = f * f
+            f3 = f2 * f
+            Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
+                   + (f3 - f2) * h * dUl[j1])
+            # Model.scalar_follower: B = V_n - V_up K(lag), gamma (2 B^2 - U sqrt|U|), K = exp(-lag / chi)
+            lag = t - tau
+            B = a_own * cos(twopi * t) - a_up * cos(twopi * tau) * exp(-lag / chi)
+            return U / Uup, g * (2.0 * B * B - U * sqrt(abs(U)))
 
     tau, U = float(tau0), float(U0)
     T, Us, dUs = [0.0] * (M + 1), [0.0] * (M + 1), [0.0] * (M + 1)
@@ -303,6 +325,8 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
     model = leader.model
     gam = model.gammas(N)                  # per-flyer gamma if the model has one
     kernel = model.kernel(chi)
+    from .model import ExponentialWake
+    fast = (model.wake is ExponentialWake and model.beta == 1.5 and isinstance(kernel.chi, float))
     P, U, dU = (np.zeros((N, M)) for _ in range(3))
     lag, gap = np.zeros((N, M)), np.zeros((N, M))
     mult = np.zeros((N, 2), complex)
@@ -320,15 +344,16 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
             continue
         up = (P[n - 1].tolist(), U[n - 1].tolist(), dU[n - 1].tolist(), Ub)
         accel = model.scalar_follower(float(gam[n]), kernel)
+        paper = (float(gam[n]), float(kernel.chi)) if fast else None
         z = guess.copy()
         J = None
         for it in range(30):
-            base = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1])
+            base = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1], paper)
             r = np.array([base[0][M] - z[0] - 1.0, base[1][M] - z[1]])
             if np.max(np.abs(r)) < tol and J is not None:
                 break
-            p1 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0] + eps, z[1])
-            p2 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1] + eps)
+            p1 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0] + eps, z[1], paper)
+            p2 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1] + eps, paper)
             J = np.array([[p1[0][M] - eps - base[0][M], p2[0][M] - base[0][M]],
                           [p1[1][M] - base[1][M], p2[1][M] - eps - base[1][M]]]) / eps
             if np.max(np.abs(r)) < tol:
@@ -508,6 +533,8 @@ class _Stack:
         self.run_of, self.pos = np.array(run_of), np.array(pos)
         self.R = len(fol)
         self.rows = np.arange(self.R)
+        from .model import ExponentialWake, Model
+        self.paper = type(self.model) is Model and self.model.wake is ExponentialWake and self.model.beta == 1.5
 
         self.Xf, self.Uf, self.dUf = self.Xh.reshape(-1), self.Uh.reshape(-1), self.dUh.reshape(-1)
         self.up_base = self.up * total
@@ -559,8 +586,26 @@ class _Stack:
 
     def rhs(self, t, U, tau, col):
         idx, f = self._index(tau, col)
-        Uup = hermite(self.Uf[idx], self.Uf[idx + 1], self.dUf[idx], self.dUf[idx + 1], self.h, f)
+        return self._rhs(t, U, tau, self._eval(self.Uf, self.dUf, idx, idx + 1, self._basis(f)))
+
+    def _rhs(self, t, U, tau, Uup):
+        if self.paper:
+            # Model.follower_rhs of the paper's model (exponential wake, D = U sqrt|U|), the same
+            # arithmetic written out: B = V_n - V_up K(lag), gamma (T(B) - D(U))
+            B = np.asarray(self.V_own(t), dtype=float) - self.V_up(tau) * np.exp(-(t - tau) / self.chi)
+            return self.g * (2 * B * B - U * np.sqrt(np.abs(U))), U / Uup
         return self.model.follower_rhs(self.g, U, self.V_own(t), self.V_up(tau), t - tau, self.kernel), U / Uup
+
+    def _basis(self, f):
+        """The cubic Hermite weights of :func:`hermite` at fractions ``f`` (its arithmetic, shared by lookups)."""
+        s2 = f * f
+        s3 = s2 * f
+        a, b = 2 * s3, 3 * s2
+        return a - b + 1, (s3 - 2 * s2 + f) * self.h, b - a, (s3 - s2) * self.h
+
+    @staticmethod
+    def _eval(Y, D, idx, idx1, w):
+        return w[0] * Y[idx] + w[1] * D[idx] + w[2] * Y[idx1] + w[3] * D[idx1]
 
 
 def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=None):
@@ -583,35 +628,65 @@ def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=No
     peak, peak_t = np.zeros(S.R), np.zeros(S.R)
     events = [None] * len(runs)
 
-    def record(k, tau, U, dU):
+    lo_gap, hi_gap, floor4 = lo * S.mean_gap, hi * S.mean_gap, 4 * h
+    state = {"all": True}                 # every row active (the masks below are then identities)
+
+    def record(k, tau, U, dU, X):
         nonlocal active
         col = nh + k
         # X_n(t) = X_{n-1}(t_n(t)): positions follow from the earlier times, so they are consistent
         # with the wake each flyer reads (and the lattice is reproduced to round-off)
-        X = S.lookup(S.up, tau, "X", col)
         # finished rows continue as a flyer at unit speed (finite values; no active row reads them)
-        S.Xh[S.fol, col] = np.where(active, X, S.Xh[S.fol, col - 1] + h)
-        S.Uh[S.fol, col] = np.where(active, U, 1.0)
-        S.dUh[S.fol, col] = np.where(active, dU, 0.0)
+        every_row = state["all"]
+        if every_row:
+            S.Xh[S.fol, col] = X
+            S.Uh[S.fol, col] = U
+            S.dUh[S.fol, col] = dU
+        else:
+            S.Xh[S.fol, col] = np.where(active, X, S.Xh[S.fol, col - 1] + h)
+            S.Uh[S.fol, col] = np.where(active, U, 1.0)
+            S.dUh[S.fol, col] = np.where(active, dU, 0.0)
         gp = S.Xh[S.up, col] - X
         dd = gp - S.gap_lat[:, k % M]
-        a = np.where(active, np.abs(dd), 0.0)
+        a = np.abs(dd) if every_row else np.where(active, np.abs(dd), 0.0)
         better = a > peak
-        peak[better], peak_t[better] = a[better], k * h
+        np.copyto(peak, a, where=better)
+        np.copyto(peak_t, k * h, where=better)
         if k % every == 0:
-            dev[active, k // every] = dd[active]
-        bad = active & ((gp <= lo * S.mean_gap) | (gp >= hi * S.mean_gap) | (gp < 4 * h * U))
-        for i in np.flatnonzero(bad):
-            q = S.run_of[i]
-            kind = "break-up" if gp[i] >= hi * S.mean_gap[i] else "collision"
-            if events[q] is None or S.pos[i] + 1 < events[q][1]:
-                events[q] = (k * h, int(S.pos[i]) + 1, kind)
+            if every_row:
+                dev[:, k // every] = dd
+            else:
+                dev[active, k // every] = dd[active]
+        bad = (gp <= lo_gap) | (gp >= hi_gap) | (gp < floor4 * U)
+        if not every_row:
+            bad &= active
         if bad.any():
+            for i in np.flatnonzero(bad):
+                q = S.run_of[i]
+                kind = "break-up" if gp[i] >= hi * S.mean_gap[i] else "collision"
+                if events[q] is None or S.pos[i] + 1 < events[q][1]:
+                    events[q] = (k * h, int(S.pos[i]) + 1, kind)
             for q in set(S.run_of[bad].tolist()):
                 active &= ~((S.run_of == q) & (S.pos >= events[q][1] - 1))
+            state["all"] = bool(active.all())
 
-    d1 = S.rhs(0.0, U, tau, nh)
-    record(0, tau, U, d1[0])
+    def lookups(tau, col_rhs, col_rec):
+        """U_{n-1}(tau) for rhs (index limit col_rhs) and X_{n-1}(tau) for record (limit col_rec)."""
+        x = (tau - S.t0) * S.M
+        jr = x.astype(int)
+        j = np.minimum(jr, col_rhs - 1)
+        idx = S.up_base + j
+        w = S._basis(x - j)
+        Uup = S._eval(S.Uf, S.dUf, idx, idx + 1, w)
+        if not np.array_equal(j, np.minimum(jr, col_rec - 1)):       # (never, with delays above two steps)
+            j = np.minimum(jr, col_rec - 1)
+            idx = S.up_base + j
+            w = S._basis(x - j)
+        return Uup, S._eval(S.Xf, S.Uf, idx, idx + 1, w)
+
+    Uup, X = lookups(tau, nh, nh)
+    d1 = S._rhs(0.0, U, tau, Uup)
+    record(0, tau, U, d1[0], X)
     for k in range(S.n_steps):
         if not active.any():
             break
@@ -624,10 +699,12 @@ def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=No
         U = U + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
         tau = tau + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
         # finished rows are frozen harmlessly (no active row reads them)
-        U = np.where(active, U, 1.0)
-        tau = np.where(active, tau, t + h - lag0)
-        d1 = S.rhs(t + h, U, tau, col)      # column col + 1 is written by record()
-        record(k + 1, tau, U, d1[0])
+        if not state["all"]:
+            U = np.where(active, U, 1.0)
+            tau = np.where(active, tau, t + h - lag0)
+        Uup, X = lookups(tau, col, col + 1)      # column col + 1 is written by record()
+        d1 = S._rhs(t + h, U, tau, Uup)
+        record(k + 1, tau, U, d1[0], X)
     t_s = np.arange(n_samp) * every * h
     out = []
     base = 0

@@ -93,6 +93,22 @@ def test_ensemble_reproducible_and_exact_at_zero_spread():
     assert a.fraction.shape == (2,) and np.all(a.low <= a.fraction) and np.all(a.fraction <= a.high)
 
 
+def test_ensembles_in_one_run_equal_the_runs_alone():
+    """Stacked ensembles (and chains integrated once for several members) give each chain's own run, bit for bit."""
+    kw = dict(n_flyers=4, t_end=3.0, steps=60)
+    both = fleets.fleet_ensembles([([0.0, 0.3], "gamma"), ([0.0, 0.2], "amplitude")], 3, 5, **kw)
+    L = fleets._lattice(1.315, 1.0, 4, 60)
+    for E, vary in zip(both, ("gamma", "amplitude")):
+        assert E.parameters["vary"] == vary
+        for i in range(E.sigma.size):
+            for m in range(3):                     # every member alone, from its drawn factors
+                r = fleets.fleet_runs(L, E.values[i, m][None], 3.0, vary=vary)[0]
+                assert np.array_equal(E.peak[i, m], r.peak, equal_nan=True)
+                assert E.cohesive[i, m] == (r.event is None)
+    alone = fleets.fleet_ensemble([0.0, 0.2], 3, 5, vary="amplitude", **kw)
+    assert np.array_equal(alone.values, both[1].values) and np.array_equal(alone.peak, both[1].peak, equal_nan=True)
+
+
 def test_amplitude_factors():
     L = fleets._lattice(1.315, 1.0, 3, 60)
     same, other = fleets.fleet_runs(L, [[1.0, 1.0], [1.02, 1.0]], 2.0, vary="amplitude")

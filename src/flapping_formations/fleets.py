@@ -71,7 +71,7 @@ from .solo import Leader
 from .stats import wilson_interval
 
 __all__ = ["FleetFlapping", "fleet_flapping", "gamma_bound", "draw", "fleet_runs", "FleetEnsemble",
-           "fleet_ensemble", "DISTRIBUTIONS", "VARY"]
+           "fleet_ensemble", "fleet_ensembles", "DISTRIBUTIONS", "VARY"]
 
 DISTRIBUTIONS = ("lognormal", "uniform")
 VARY = ("gamma", "amplitude")
@@ -332,6 +332,44 @@ def _ensemble_chunk(sigma, seed, *, gamma_mean, chi, n_flyers, t_end, steps, dis
             "peak": np.array([r.peak for r in runs])}
 
 
+def _ensembles_chunk(case, seed, *, cases, gamma_mean, chi, n_flyers, t_end, steps, distribution):
+    """Point function of :func:`fleet_ensembles`: members of several ``(vary, sigma)`` cases in one stacked run.
+
+    Member i of case ``cases[case[i]]`` draws its factors exactly as :func:`_ensemble_chunk`; every
+    chain starts on the same lattice, and the rows of the stacked integration do not interact, so
+    each chain's result is the one it has integrated alone (bit for bit).  Chains with equal
+    followers' :math:`\gamma_n` and amplitudes (every member at :math:`\sigma=0`) are integrated once.
+    """
+    from .passive import chain_runs
+    L = _lattice(gamma_mean, chi, n_flyers, steps)
+    case = np.atleast_1d(case).astype(int)
+    seed = np.atleast_1d(seed)
+    vals = np.array([draw(distribution, float(cases[c][1]), n_flyers - 1, np.random.default_rng(int(sd)))
+                     for c, sd in zip(case, seed)])
+    g_lat = L.gammas[1:]
+    gam, amp = [], []
+    for c, v in zip(case, vals):
+        if cases[c][0] == "gamma":                   # as fleet_runs: gamma_n = value * gamma_n^lat, a_n = 1
+            gam.append(v * g_lat)
+            amp.append(np.ones(n_flyers - 1))
+        else:                                        # a_n = value, the lattice's gamma_n
+            gam.append(np.asarray(g_lat, dtype=float))
+            amp.append(v)
+    key = np.concatenate([np.array(gam), np.array(amp)], axis=1)
+    uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    order = np.sort(first)                           # the distinct chains, in order of first appearance
+    where = {int(i): q for q, i in enumerate(order)}
+    runs = chain_runs([(L, 0.0)] * order.size, t_end, gammas=[gam[i] for i in order],
+                      amplitudes=[amp[i] for i in order])
+    pick = [runs[where[int(first[u])]] for u in np.ravel(inverse)]
+    return {"values": vals,
+            "cohesive": np.array([r.event is None for r in pick]),
+            "event_flyer": np.array([0 if r.event is None else r.event[1] for r in pick]),
+            "collision": np.array([r.event is not None and r.event[2] == "collision" for r in pick]),
+            "event_time": np.array([np.nan if r.event is None else r.event[0] for r in pick]),
+            "peak": np.array([r.peak for r in pick])}
+
+
 @dataclass(frozen=True, repr=False)
 class FleetEnsemble:
     r"""Seeded ensembles of passive fleets over a spread :math:`\sigma` (immutable).
@@ -427,36 +465,63 @@ def fleet_ensemble(sigmas, n_members: int, seed: int, *, gamma_mean: float = 1.3
         Passed to :func:`~flapping_formations.sweep.sweep` (default: ``<cache>/sweeps`` when the
         package's disk cache is on, else no cache).
     """
+    return fleet_ensembles([(sigmas, vary)], n_members, seed, gamma_mean=gamma_mean, chi=chi, n_flyers=n_flyers,
+                           t_end=t_end, steps=steps, distribution=distribution, cache_dir=cache_dir)[0]
+
+
+def fleet_ensembles(specs, n_members: int, seed: int, *, gamma_mean: float = 1.315, chi: float = 1.0,
+                    n_flyers: int = 10, t_end: float = 40.0, steps: int = 100, distribution: str = "lognormal",
+                    cache_dir=None) -> list:
+    r"""Several :func:`fleet_ensemble` in one stacked integration: ``specs`` is a sequence of ``(sigmas, vary)``.
+
+    Returns one :class:`FleetEnsemble` per spec, each equal to what :func:`fleet_ensemble` gives for
+    it (the members' chains do not interact in the stacked run; identical chains, e.g. every member
+    at :math:`\sigma=0`, are integrated once).  The other arguments are those of :func:`fleet_ensemble`.
+    """
     from . import _cache
     from .sweep import sweep
-    sig = np.atleast_1d(np.asarray(sigmas, dtype=float))
-    if sig.ndim != 1 or sig.size == 0:
-        raise ValueError(f"sigmas must be a non-empty 1-D sequence; got {sigmas!r}")
-    for s in sig:
-        in_range("sigmas[i]", s, 0.0, 2.0)
+    specs = list(specs)
+    if not specs:
+        raise ValueError("specs must hold at least one (sigmas, vary) pair; got none")
+    cases = []
+    for sigmas, vary in specs:
+        sig = np.atleast_1d(np.asarray(sigmas, dtype=float))
+        if sig.ndim != 1 or sig.size == 0:
+            raise ValueError(f"sigmas must be a non-empty 1-D sequence; got {sigmas!r}")
+        for x in sig:
+            in_range("sigmas[i]", x, 0.0, 2.0)
+        if vary not in VARY:
+            raise ValueError(f"vary must be one of {VARY}; got {vary!r}")
+        cases.append((sig, vary))
     B = positive_int("n_members", n_members)
     N = positive_int("n_flyers", n_flyers, minimum=3)
     if distribution not in DISTRIBUTIONS:
         raise ValueError(f"distribution must be one of {DISTRIBUTIONS}; got {distribution!r}")
-    if vary not in VARY:
-        raise ValueError(f"vary must be one of {VARY}; got {vary!r}")
     fixed = {"gamma_mean": in_range("gamma_mean", gamma_mean, *GAMMA_RANGE), "chi": positive("chi", chi),
              "n_flyers": N, "t_end": positive("t_end", t_end), "steps": positive_int("steps", steps, minimum=40),
-             "distribution": distribution, "vary": vary}
+             "distribution": distribution}
+    flat = [[vary, float(x)] for sig, vary in cases for x in sig]
     if cache_dir is None and _cache.folder() is not None:
         cache_dir = _cache.folder() / "sweeps"
     # one chunk: every spread's chains in one stacked RK4 (the per-step cost of the integrator is
     # mostly per call, so 5 x 48 chains together cost far less than 5 calls of 48)
-    res = sweep(_ensemble_chunk, {"sigma": sig.tolist()}, ensemble=B, seed=int(seed), fixed=fixed, batched=True,
-                chunk_size=B * sig.size, workers=1, cache_dir=cache_dir, label=f"fleet ensemble ({vary})")
-    coh = np.asarray(res["cohesive"], dtype=bool)
-    k = coh.sum(axis=1)
-    ci = wilson_interval(k, B)
-    peak = np.asarray(res["peak"], dtype=float)
-    g, glo, ghi = _growth(peak, coh)
-    out = dict(sigma=sig, values=np.asarray(res["values"]), cohesive=coh,
-               collision=np.asarray(res["collision"], dtype=bool), event_flyer=np.asarray(res["event_flyer"], dtype=int),
-               peak=peak, fraction=k / B, low=ci.low, high=ci.high, growth=g, growth_low=glo, growth_high=ghi)
-    for a in out.values():
-        a.setflags(write=False)
-    return FleetEnsemble(**out, parameters=dict(fixed, seed=int(seed), n_members=B))
+    res = sweep(_ensembles_chunk, {"case": list(range(len(flat)))}, ensemble=B, seed=int(seed),
+                fixed=dict(fixed, cases=flat), batched=True, chunk_size=B * len(flat), workers=1,
+                cache_dir=cache_dir, label="fleet ensembles (" + ", ".join(v for _, v in cases) + ")")
+    out, start = [], 0
+    for sig, vary in cases:
+        part = slice(start, start + sig.size)
+        start += sig.size
+        coh = np.asarray(res["cohesive"], dtype=bool)[part]
+        k = coh.sum(axis=1)
+        ci = wilson_interval(k, B)
+        peak = np.asarray(res["peak"], dtype=float)[part]
+        g, glo, ghi = _growth(peak, coh)
+        arrays = dict(sigma=sig, values=np.asarray(res["values"])[part], cohesive=coh,
+                      collision=np.asarray(res["collision"], dtype=bool)[part],
+                      event_flyer=np.asarray(res["event_flyer"], dtype=int)[part],
+                      peak=peak, fraction=k / B, low=ci.low, high=ci.high, growth=g, growth_low=glo, growth_high=ghi)
+        for arr in arrays.values():
+            arr.setflags(write=False)
+        out.append(FleetEnsemble(**arrays, parameters=dict(fixed, vary=vary, seed=int(seed), n_members=B)))
+    return out

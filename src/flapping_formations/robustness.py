@@ -160,9 +160,11 @@ def _march(rhs, hist, tau, n, n_periods, delayed, record=None):
         j = 2 * k
         k1 = rhs(j, y, yd_at(0, y))
         y2 = y + 0.5 * h * k1
-        k2 = rhs(j + 1, y2, yd_at(1, y2))
+        ydm = yd_at(1, y2)
+        k2 = rhs(j + 1, y2, ydm)
         y3 = y + 0.5 * h * k2
-        k3 = rhs(j + 1, y3, yd_at(1, y3))
+        # with a delay the stencil reads only the stored past: stages 2 and 3 share their delayed value
+        k3 = rhs(j + 1, y3, ydm if tau > 0 else yd_at(1, y3))
         y4 = y + h * k3
         k4 = rhs(j + 2, y4, yd_at(2, y4))
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)

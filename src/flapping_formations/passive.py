@@ -283,6 +283,9 @@ def _averaged_spacing(model, chi, sign):
     raise ValueError(f"no restoring spacing below 3 for chi = {chi:g}; pass d_guess")
 
 
+_LATTICES: dict = {}          # (leader, arguments) -> Lattice: the last few lattices computed (immutable)
+
+
 def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=None, steps_per_period: int = 200,
                     tol: float = 1e-12) -> Lattice:
     r"""The emergent lattice of a passive chain: every follower's periodic orbit, by shooting.
@@ -311,6 +314,25 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
     Lattice
     """
     _check_leader(leader)
+    # the same lattice is asked for again (by a chapter and by the ensembles it runs): it is immutable,
+    # and a leader from solve_leader is one object per model, so the result is kept for equal arguments
+    try:
+        key = (leader, float(chi), n_flyers, d_guess, None if amplitudes is None else
+               tuple(np.asarray(amplitudes, dtype=float).ravel().tolist()), steps_per_period, float(tol))
+        hash(key)
+    except (TypeError, ValueError):
+        key = None
+    if key is not None and key in _LATTICES:
+        return _LATTICES[key]
+    lat = _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_period, tol)
+    if key is not None:
+        if len(_LATTICES) >= 16:
+            _LATTICES.pop(next(iter(_LATTICES)))
+        _LATTICES[key] = lat
+    return lat
+
+
+def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_period, tol):
     chi = positive("chi", chi)
     N = positive_int("n_flyers", n_flyers, minimum=2)
     M = positive_int("steps_per_period", steps_per_period, minimum=40)

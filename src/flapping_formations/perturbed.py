@@ -60,6 +60,7 @@ def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rt
     (terminal events, located by the integrator).
     """
     f, model = leader.flapping, leader.model
+    U1 = leader.U_small
     g = model.gamma_of(2)
     kernel = model.kernel(chi)
     n_runs = len(s0)
@@ -77,7 +78,10 @@ def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rt
 
         def rhs(t, y):
             s, u = y[:m], y[m:]
-            return np.concatenate([u / leader.U(s), model.follower_rhs(g, u, V2(t, idx), f(s), t - s, kernel)])
+            out = np.empty(2 * m)
+            out[:m] = u / U1(s)
+            out[m:] = model.follower_rhs(g, u, V2(t, idx), f(s), t - s, kernel)
+            return out
 
         def margin(t, y):
             s = y[:m]
@@ -85,16 +89,18 @@ def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rt
 
         margin.terminal = True
         margin.direction = -1
-        sol = solve_ivp(rhs, (t0, t_end), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True,
+        # output only at t_eval (no dense output kept: the integrator interpolates, with the same
+        # interpolant, only the steps that hold output times or an event)
+        sel = np.flatnonzero(t_eval >= t0) if t0 == 0.0 else np.flatnonzero(t_eval > t0)
+        sol = solve_ivp(rhs, (t0, t_end), y, method="DOP853", rtol=rtol, atol=atol, t_eval=t_eval[sel],
                         events=margin)
         if sol.status < 0:
-            raise RuntimeError(f"follower integration failed at t = {sol.t[-1]:.6g}: {sol.message}")
-        t1 = sol.t[-1]
-        sel = (t_eval >= t0) & (t_eval <= t1)
-        if np.any(sel):
-            Y = sol.sol(t_eval[sel])
-            S[np.ix_(idx, np.flatnonzero(sel))] = Y[:m]
-            U[np.ix_(idx, np.flatnonzero(sel))] = Y[m:]
+            raise RuntimeError(f"follower integration failed after t = {t0:.6g}: {sol.message}")
+        t1 = float(sol.t_events[0][0]) if sol.status == 1 else t_end
+        if len(sol.t):                  # a list when no output time was reached
+            cols = sel[:len(sol.t)]
+            S[np.ix_(idx, cols)] = sol.y[:m]
+            U[np.ix_(idx, cols)] = sol.y[m:]
         if sol.status == 1:
             ye = sol.y_events[0][0]
             s = ye[:m]
@@ -217,8 +223,9 @@ def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break
     kernel = leader.model.kernel(chi)
 
     def V2(t, idx):
-        psi = lag(t)[inv[idx]]
-        return s_a[idx] * f(t) + f(t - psi) * kernel(psi)
+        psi = lag.scalar(t)[inv[idx]]
+        fv = f(np.concatenate(([t], t - psi)))          # V_1(t) and V_1(t_2): one call
+        return s_a[idx] * fv[0] + fv[1:] * kernel(psi)
 
     t_eval = np.linspace(0.0, t_end, int(round(n_out * t_end)) + 1)
     s0 = leader.X_inv(-(d_a + e_a))

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from ._chebyshev import PiecewiseChebyshev, lobatto
+from ._chebyshev import PiecewiseChebyshev, lobatto, trig_vander
 from ._validate import in_range, positive
 from .flapping import Flapping, as_flapping
 from .model import GAMMA_RANGE, Model
@@ -147,6 +147,19 @@ class Leader:
         r"""Propulsive speed :math:`U_1(t)`, same shape as ``t``."""
         t = np.asarray(t, dtype=float)
         return self._rep.value(t - np.floor(t))
+
+    def U_small(self, t):
+        r""":meth:`U` for a short 1-d array ``t`` (tens of points, inside a right-hand side).
+
+        The same piecewise Chebyshev series summed through :math:`T_k(x)=\cos(k\arccos x)` in a few
+        array calls instead of a Clenshaw recurrence (one call per degree); equal to :meth:`U` to
+        round-off.
+        """
+        rep = self._rep
+        tau = t - np.floor(t)
+        idx = np.minimum(np.maximum(np.searchsorted(rep.edges, tau, side="right") - 1, 0), len(rep.h) - 1)
+        x = 2 * (tau - rep.edges[idx]) / rep.h[idx] - 1
+        return np.einsum("ij,ij->i", rep.coef[idx], trig_vander(x, rep.coef.shape[1] - 1))
 
     def U_scalar(self, t: float) -> float:
         """:meth:`U` at one time, as a Python float (for scalar ODE right-hand sides)."""
@@ -372,6 +385,7 @@ class LagSpline:
         psi = tg[None, :] - leader.earlier_time(tg[None, :], d[:, None])
         psi[:, -1] = psi[:, 0]
         self.spline = CubicSpline(tg, psi.T, bc_type="periodic")
+        self._nodes = self.spline.x.tolist()
         tm = (np.arange(n) + 0.5) / n
         err = np.max(np.abs(self.spline(tm).T - (tm[None, :] - leader.earlier_time(tm[None, :], d[:, None]))), axis=1)
         self.refined = {}
@@ -382,6 +396,18 @@ class LagSpline:
             p = t - leader.earlier_time(t, d[i])
             p[-1] = p[0]
             self.refined[int(i)] = CubicSpline(t, p, bc_type="periodic")
+
+    def scalar(self, t: float) -> np.ndarray:
+        r"""The lags at one time ``t`` (a float), shape (len(d_values),): :meth:`__call__` without its
+        array overhead (the spline's cubic on the uniform node interval holding ``t``, by Horner)."""
+        if self.refined:
+            return self(np.array(t, dtype=float))
+        tt = t - math.floor(t)
+        c = self.spline.c
+        n = c.shape[1]
+        i = min(int(tt * n), n - 1)
+        dx = tt - self._nodes[i]
+        return ((c[0, i] * dx + c[1, i]) * dx + c[2, i]) * dx + c[3, i]
 
     def __call__(self, t):
         t = np.asarray(t, dtype=float)

@@ -118,35 +118,38 @@ def monodromy_rk4(gamma, c_damp, F_at, n_steps, batch_shape, h=None):
     -------
     ndarray, shape batch_shape + (2, 2)
     """
+    # RK4 applied to a linear system is the product of its step matrices
+    # P = I + h/6 (A_1 + 2 C_2 + 2 C_3 + C_4),  C_2 = A_m (I + h/2 A_1),  C_3 = A_m (I + h/2 C_2),
+    # C_4 = A_1' (I + h C_3),  A = [[0, 1], [a, b]],  a = gamma F,  b = -gamma c:
+    # the same arithmetic as stepping both columns of M through the stages (equal to round-off),
+    # done on the four entries of P (one array each) instead of on two state vectors per stage.
     h = 1.0 / n_steps if h is None else h
-    x = np.zeros((2,) + batch_shape)
-    u = np.zeros((2,) + batch_shape)
-    x[0] = 1.0
-    u[1] = 1.0
-    Fk = F_at(0)
     uniform = np.ndim(h) == 0
-    h2_all, h6_all = 0.5 * np.asarray(h), np.asarray(h) / 6
+    h_all = np.asarray(h)
+    m00, m01 = np.ones(batch_shape), np.zeros(batch_shape)
+    m10, m11 = np.zeros(batch_shape), np.ones(batch_shape)
+    a1 = gamma * F_at(0)
     for j in range(n_steps):
-        if uniform:
-            hj, h2, h6 = h, 0.5 * h, h / 6
-        else:
-            hj, h2, h6 = h[j], h2_all[j], h6_all[j]
+        hj = h if uniform else h_all[j]
+        h2, h6 = 0.5 * hj, hj / 6
         k0 = 2 * j
-        Fm, F1 = F_at(k0 + 1), F_at(k0 + 2)
-        c0, cm, c1 = c_damp[k0], c_damp[k0 + 1], c_damp[k0 + 2]
-        a1x, a1u = u, gamma * (Fk * x - c0 * u)
-        x2, u2 = x + h2 * a1x, u + h2 * a1u
-        a2x, a2u = u2, gamma * (Fm * x2 - cm * u2)
-        x3, u3 = x + h2 * a2x, u + h2 * a2u
-        a3x, a3u = u3, gamma * (Fm * x3 - cm * u3)
-        x4, u4 = x + hj * a3x, u + hj * a3u
-        a4x, a4u = u4, gamma * (F1 * x4 - c1 * u4)
-        x = x + h6 * (a1x + 2 * a2x + 2 * a3x + a4x)
-        u = u + h6 * (a1u + 2 * a2u + 2 * a3u + a4u)
-        Fk = F1
+        am, a4 = gamma * F_at(k0 + 1), gamma * F_at(k0 + 2)
+        b1, bm, b4 = -gamma * c_damp[k0], -gamma * c_damp[k0 + 1], -gamma * c_damp[k0 + 2]
+        r, s = h2 * a1, 1.0 + h2 * b1                                   # I + h/2 A_1 = [[1, h/2], [r, s]]
+        c2_00, c2_01, c2_10, c2_11 = r, s, am + bm * r, am * h2 + bm * s
+        p, q, r, s = 1.0 + h2 * c2_00, h2 * c2_01, h2 * c2_10, 1.0 + h2 * c2_11
+        c3_00, c3_01, c3_10, c3_11 = r, s, am * p + bm * r, am * q + bm * s
+        p, q, r, s = 1.0 + hj * c3_00, hj * c3_01, hj * c3_10, 1.0 + hj * c3_11
+        c4_10, c4_11 = a4 * p + b4 * r, a4 * q + b4 * s                 # C_4 = [[r, s], [c4_10, c4_11]]
+        P00 = 1.0 + h6 * (2 * (c2_00 + c3_00) + r)
+        P01 = h6 * (1.0 + 2 * (c2_01 + c3_01) + s)
+        P10 = h6 * (a1 + 2 * (c2_10 + c3_10) + c4_10)
+        P11 = 1.0 + h6 * (b1 + 2 * (c2_11 + c3_11) + c4_11)
+        m00, m01, m10, m11 = P00 * m00 + P01 * m10, P00 * m01 + P01 * m11, P10 * m00 + P11 * m10, P10 * m01 + P11 * m11
+        a1 = a4
     M = np.empty(batch_shape + (2, 2))
-    M[..., 0, 0], M[..., 0, 1] = x[0], x[1]
-    M[..., 1, 0], M[..., 1, 1] = u[0], u[1]
+    M[..., 0, 0], M[..., 0, 1] = m00, m01
+    M[..., 1, 0], M[..., 1, 1] = m10, m11
     return M
 
 

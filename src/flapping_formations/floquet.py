@@ -325,13 +325,13 @@ def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, e
     kernel = model.kernel(chi)
     lag = None if exact_t2 else LagSpline(leader, [d])
 
-    def rhs(t, y):
-        tt = np.array([t])
-        s = leader.earlier_time(tt, d) if exact_t2 else tt - lag(tt)[0]
-        F = model.block_coefficient(sigma * f(tt), f(s), f.derivative(s), tt - s, leader.U(s), kernel)[0]
-        c = model.damping(leader.U(tt))[0]
-        x, u = y.reshape(2, 2)
-        return np.concatenate([u, g * (F * x - c * u)])
+    def rhs(t, y):            # one time: the scalar evaluations (no array overhead)
+        s = float(leader.earlier_time(np.array([t]), d)[0]) if exact_t2 else t - float(lag.scalar(t)[0])
+        Vs, dVs = f.scalar(s)
+        F = float(model.block_coefficient(sigma * f.scalar(t)[0], Vs, dVs, t - s, leader.U_scalar(s), kernel))
+        c = model.drag_slope_scalar(leader.U_scalar(t))           # model.damping at one speed
+        x0, x1, u0, u1 = y
+        return [u0, u1, g * (F * x0 - c * u0), g * (F * x1 - c * u1)]
 
     sol = solve_ivp(rhs, (0.0, 1.0), [1.0, 0.0, 0.0, 1.0], method="DOP853", rtol=rtol, atol=rtol * 1e-2)
     if not sol.success:

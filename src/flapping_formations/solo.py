@@ -348,8 +348,10 @@ def leader_transient(gamma, U0, t_end, flapping=None, *, beta=None, rtol=1e-11, 
     t_end = positive("t_end", t_end)
     flapping = as_flapping(flapping)
 
+    accel = model.scalar_acceleration(gamma)           # the model's laws at one point, plain Python
+
     def rhs(t, y):
-        return [y[1], model.leader_rhs(gamma, flapping(t), y[1])]
+        return [y[1], accel(flapping.scalar(t)[0], y[1])]
 
     sol = solve_ivp(rhs, (0.0, t_end), [0.0, U0], method="DOP853", rtol=rtol, atol=atol,
                     dense_output=True, t_eval=t_eval)

@@ -213,6 +213,20 @@ def test_goldilocks_map_matches_zones(leaders):
             assert (lo == a == d[0] or a - h < lo < a) and (hi == b == d[-1] or b < hi < b + h)
 
 
+def test_goldilocks_map_reuses_a_floquet_map(leaders):
+    """A given floquet_map (signs in the other order) gives the masks of the map computed inside;
+    a map of other gaps is refused."""
+    L = leaders(1.0)
+    d, chi = np.linspace(0.05, 1.0, 24), [0.3, 1.0, 3.0]
+    gm = strategies.goldilocks_map(L, d, chi)
+    fm = floquet.floquet_map(L, d, chi, signs=(-1, 1))
+    reused = strategies.goldilocks_map(L, d, chi, floquet=fm)
+    for s in ("in-phase", "out-of-phase"):
+        assert np.array_equal(gm[s], reused[s]) and gm[s].any()
+    with pytest.raises(ValueError, match="floquet must be the floquet_map"):
+        strategies.goldilocks_map(L, d[:-1], chi, floquet=fm)
+
+
 def test_goldilocks_zone_ends_converge_with_the_grid(leaders):
     """The interpolated ends of a 40-gap grid agree with a 4x finer grid far better than the
     coarse spacing (linear interpolation of the criteria: error O(h^2))."""

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._validate import positive, positive_int
-from .floquet import block_sweep, check_leader, default_steps, floquet_map, last_block_max_abs
+from .floquet import FloquetMap, block_sweep, check_leader, default_steps, floquet_map, last_block_max_abs
 from .separation import intervals_where, limit_fourier_sweep, separation_flapping
 from .signs import STRATEGIES, sign_string
 from .solo import Leader
@@ -130,16 +130,30 @@ class GoldilocksMap:
         return f"GoldilocksMap({self.d.size} d x {self.chi.size} chi, fraction {f})"
 
 
-def goldilocks_map(leader: Leader, d_values, chi_values, *, n_steps: int | None = None) -> GoldilocksMap:
-    r"""Goldilocks regions of the follower of a pair on a :math:`(d,\chi)` grid (see :class:`GoldilocksMap`)."""
+def goldilocks_map(leader: Leader, d_values, chi_values, *, n_steps: int | None = None,
+                   floquet: FloquetMap | None = None) -> GoldilocksMap:
+    r"""Goldilocks regions of the follower of a pair on a :math:`(d,\chi)` grid (see :class:`GoldilocksMap`).
+
+    ``floquet``: the :func:`~flapping_formations.floquet_map` of this leader on the same ``d_values``
+    and ``chi_values`` (signs +1 and -1), if already computed; it is then used instead of computing it
+    again (``n_steps`` is then ignored).
+    """
     check_leader(leader)
     d = _d_array(d_values)
-    fm = floquet_map(leader, d, chi_values, n_steps=n_steps)
+    if floquet is None:
+        fm = floquet_map(leader, d, chi_values, n_steps=n_steps)
+    else:
+        fm = floquet
+        chi_in = np.atleast_1d(np.asarray(chi_values, dtype=float))
+        if not (isinstance(fm, FloquetMap) and np.array_equal(fm.d, d) and np.array_equal(fm.chi, chi_in)
+                and set(fm.sigma.tolist()) >= {1, -1}):
+            raise ValueError("floquet must be the floquet_map of this leader on the same d_values and chi_values "
+                             "with both signs; got " + repr(fm))
     chi = fm.chi
     out = {}
-    for k, signs in enumerate(STRATEGIES):
+    for signs in STRATEGIES:
         amp = np.stack([limit_fourier_sweep(leader, d, c, signs, k_max=1, n=2).amplitude for c in chi], axis=1)
-        out[signs] = (fm.max_abs[k] < 1) & (amp < 1)
+        out[signs] = (fm.of(1 if signs == "in-phase" else -1) < 1) & (amp < 1)
     return GoldilocksMap(d=d, chi=chi, mask=out)
 
 

@@ -48,8 +48,8 @@ class FollowerRuns:
         return f"FollowerRuns({len(self.outcome)} runs, {sum(o is Outcome.COMPLETED for o in self.outcome)} completed)"
 
 
-def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rtol=1e-10, atol=1e-12
-                  ) -> FollowerRuns:
+def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rtol=1e-10, atol=1e-12,
+                  _flapping_pair=None) -> FollowerRuns:
     r"""Integrate many followers behind ``leader`` in the variable :math:`s=X_1^{-1}(X_2)`.
 
     .. math::  \dot s=\frac{U_2}{U_1(s)},\qquad
@@ -80,7 +80,9 @@ def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rt
             s, u = y[:m], y[m:]
             out = np.empty(2 * m)
             out[:m] = u / U1(s)
-            out[m:] = model.follower_rhs(g, u, V2(t, idx), f(s), t - s, kernel)
+            # (V_2(t), V_1(s)); _flapping_pair: the same in one call (see perturbed_follower)
+            v2, v1 = (V2(t, idx), f(s)) if _flapping_pair is None else _flapping_pair(t, idx, s)
+            out[m:] = model.follower_rhs(g, u, v2, v1, t - s, kernel)
             return out
 
         def margin(t, y):
@@ -224,13 +226,18 @@ def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break
 
     def V2(t, idx):
         psi = lag.scalar(t)[inv[idx]]
-        fv = f(np.concatenate(([t], t - psi)))          # V_1(t) and V_1(t_2): one call
-        return s_a[idx] * fv[0] + fv[1:] * kernel(psi)
+        return s_a[idx] * f(t) + f(t - psi) * kernel(psi)
+
+    def pair(t, idx, s):             # (V2(t, idx), V_1(s)) with one evaluation of the flapping
+        psi = lag.scalar(t)[inv[idx]]
+        m = idx.size
+        fv = f(np.concatenate((t - psi, s, [t])))
+        return s_a[idx] * fv[-1] + fv[:m] * kernel(psi), fv[m:2 * m]
 
     t_eval = np.linspace(0.0, t_end, int(round(n_out * t_end)) + 1)
     s0 = leader.X_inv(-(d_a + e_a))
     runs = follower_runs(leader, V2, s0, np.full(d_a.size, leader.U0), t_end, chi=chi, d_break=gm,
-                         t_eval=t_eval, rtol=rtol, atol=rtol * 1e-2)
+                         t_eval=t_eval, rtol=rtol, atol=rtol * 1e-2, _flapping_pair=pair)
     S = runs.s
     gap = np.where(np.isnan(S), np.nan, leader.X(t_eval)[None, :] - leader.X(np.nan_to_num(S)))
     trend = []

@@ -157,7 +157,7 @@ class Leader:
         """
         rep = self._rep
         tau = t - np.floor(t)
-        idx = np.minimum(np.maximum(np.searchsorted(rep.edges, tau, side="right") - 1, 0), len(rep.h) - 1)
+        idx = rep.edges[1:-1].searchsorted(tau, side="right")     # panel index, in [0, P - 1] for tau in [0, 1]
         x = 2 * (tau - rep.edges[idx]) / rep.h[idx] - 1
         return np.einsum("ij,ij->i", rep.coef[idx], trig_vander(x, rep.coef.shape[1] - 1))
 
@@ -388,6 +388,7 @@ class LagSpline:
         psi[:, -1] = psi[:, 0]
         self.spline = CubicSpline(tg, psi.T, bc_type="periodic")
         self._nodes = self.spline.x.tolist()
+        self._c = np.asarray(self.spline.c)          # (4, n, n_d): the property costs more than the cubic
         tm = (np.arange(n) + 0.5) / n
         err = np.max(np.abs(self.spline(tm).T - (tm[None, :] - leader.earlier_time(tm[None, :], d[:, None]))), axis=1)
         self.refined = {}
@@ -405,7 +406,7 @@ class LagSpline:
         if self.refined:
             return self(np.array(t, dtype=float))
         tt = t - math.floor(t)
-        c = self.spline.c
+        c = self._c
         n = c.shape[1]
         i = min(int(tt * n), n - 1)
         dx = tt - self._nodes[i]

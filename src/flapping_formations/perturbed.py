@@ -48,8 +48,8 @@ class FollowerRuns:
         return f"FollowerRuns({len(self.outcome)} runs, {sum(o is Outcome.COMPLETED for o in self.outcome)} completed)"
 
 
-def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rtol=1e-10, atol=1e-12
-                  ) -> FollowerRuns:
+def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rtol=1e-10, atol=1e-12,
+                  _flapping_pair=None) -> FollowerRuns:
     r"""Integrate many followers behind ``leader`` in the variable :math:`s=X_1^{-1}(X_2)`.
 
     .. math::  \dot s=\frac{U_2}{U_1(s)},\qquad
@@ -60,6 +60,7 @@ def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rt
     (terminal events, located by the integrator).
     """
     f, model = leader.flapping, leader.model
+    U1 = leader.U_small
     g = model.gamma_of(2)
     kernel = model.kernel(chi)
     n_runs = len(s0)
@@ -77,7 +78,12 @@ def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rt
 
         def rhs(t, y):
             s, u = y[:m], y[m:]
-            return np.concatenate([u / leader.U(s), model.follower_rhs(g, u, V2(t, idx), f(s), t - s, kernel)])
+            out = np.empty(2 * m)
+            out[:m] = u / U1(s)
+            # (V_2(t), V_1(s)); _flapping_pair: the same in one call (see perturbed_follower)
+            v2, v1 = (V2(t, idx), f(s)) if _flapping_pair is None else _flapping_pair(t, idx, s)
+            out[m:] = model.follower_rhs(g, u, v2, v1, t - s, kernel)
+            return out
 
         def margin(t, y):
             s = y[:m]
@@ -85,16 +91,18 @@ def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rt
 
         margin.terminal = True
         margin.direction = -1
-        sol = solve_ivp(rhs, (t0, t_end), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True,
+        # output only at t_eval (no dense output kept: the integrator interpolates, with the same
+        # interpolant, only the steps that hold output times or an event)
+        sel = np.flatnonzero(t_eval >= t0) if t0 == 0.0 else np.flatnonzero(t_eval > t0)
+        sol = solve_ivp(rhs, (t0, t_end), y, method="DOP853", rtol=rtol, atol=atol, t_eval=t_eval[sel],
                         events=margin)
         if sol.status < 0:
-            raise RuntimeError(f"follower integration failed at t = {sol.t[-1]:.6g}: {sol.message}")
-        t1 = sol.t[-1]
-        sel = (t_eval >= t0) & (t_eval <= t1)
-        if np.any(sel):
-            Y = sol.sol(t_eval[sel])
-            S[np.ix_(idx, np.flatnonzero(sel))] = Y[:m]
-            U[np.ix_(idx, np.flatnonzero(sel))] = Y[m:]
+            raise RuntimeError(f"follower integration failed after t = {t0:.6g}: {sol.message}")
+        t1 = float(sol.t_events[0][0]) if sol.status == 1 else t_end
+        if len(sol.t):                  # a list when no output time was reached
+            cols = sel[:len(sol.t)]
+            S[np.ix_(idx, cols)] = sol.y[:m]
+            U[np.ix_(idx, cols)] = sol.y[m:]
         if sol.status == 1:
             ye = sol.y_events[0][0]
             s = ye[:m]
@@ -217,13 +225,19 @@ def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break
     kernel = leader.model.kernel(chi)
 
     def V2(t, idx):
-        psi = lag(t)[inv[idx]]
+        psi = lag.scalar(t)[inv[idx]]
         return s_a[idx] * f(t) + f(t - psi) * kernel(psi)
+
+    def pair(t, idx, s):             # (V2(t, idx), V_1(s)) with one evaluation of the flapping
+        psi = lag.scalar(t)[inv[idx]]
+        m = idx.size
+        fv = f(np.concatenate((t - psi, s, [t])))
+        return s_a[idx] * fv[-1] + fv[:m] * kernel(psi), fv[m:2 * m]
 
     t_eval = np.linspace(0.0, t_end, int(round(n_out * t_end)) + 1)
     s0 = leader.X_inv(-(d_a + e_a))
     runs = follower_runs(leader, V2, s0, np.full(d_a.size, leader.U0), t_end, chi=chi, d_break=gm,
-                         t_eval=t_eval, rtol=rtol, atol=rtol * 1e-2)
+                         t_eval=t_eval, rtol=rtol, atol=rtol * 1e-2, _flapping_pair=pair)
     S = runs.s
     gap = np.where(np.isnan(S), np.nan, leader.X(t_eval)[None, :] - leader.X(np.nan_to_num(S)))
     trend = []

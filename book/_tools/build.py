@@ -956,8 +956,8 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict) -> int:
     if (BOOK / "_static").is_dir():  # the book's stylesheet
         shutil.copytree(BOOK / "_static", site / "_static", dirs_exist_ok=True)
     t0 = time.perf_counter()
-    # jupyter-book build SITE -W --keep-going -q, with the pages read by one process per core
-    cmd = [sys.executable, str(TOOLS / "htmlbuild.py"), str(site), str(html.parents[1]), "--jobs", str(os.cpu_count() or 1)]
+    cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site),
+           "--path-output", str(html.parents[1]), "-W", "--keep-going", "-q"]
     proc = subprocess.run(cmd, env=env)
     if proc.returncode != 0:
         if html.exists():

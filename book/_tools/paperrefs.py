@@ -202,28 +202,7 @@ def prune_mathjax(app, exc):
             f.rmdir()
 
 
-# Extensions that do not declare whether Sphinx may read pages in parallel (Sphinx then reads
-# serially): both are safe to read in parallel -- sphinx_multitoc_numbering only replaces the
-# section numbering, which runs in the main process on the merged environment, and
-# sphinx-mathjax-offline only copies files when the build has finished.
-PARALLEL_READ_SAFE = ("sphinx_multitoc_numbering", "sphinx-mathjax-offline")
-
-
-def parallel_flags(app):
-    """Read pages in parallel (``--jobs`` of the HTML build), write them in this process.
-
-    sphinx_tippy collects its hover data per page into the environment while the pages are
-    written and writes it out when the build finishes; pages written by other processes would
-    be missing from it.  So the builder itself is told not to write in parallel.
-    """
-    for name in PARALLEL_READ_SAFE:
-        if name in app.extensions:
-            app.extensions[name].parallel_read_safe = True
-    app.builder.allow_parallel = False
-
-
 def setup(app):
-    app.connect("builder-inited", parallel_flags)
     app.connect("build-finished", prune_mathjax)
     app.connect("missing-reference", resolve_reexports)
     app.add_role("paper", paper_role)

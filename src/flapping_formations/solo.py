@@ -401,7 +401,7 @@ class LagSpline:
             self.refined[int(i)] = CubicSpline(t, p, bc_type="periodic")
 
     def scalar(self, t: float) -> np.ndarray:
-        r"""The lags at one time ``t`` (a float), shape (len(d_values),): :meth:`__call__` without its
+        r"""The lags at one time ``t`` (a float), shape (len(d_values),): calling the spline without its
         array overhead (the spline's cubic on the uniform node interval holding ``t``, by Horner)."""
         if self.refined:
             return self(np.array(t, dtype=float))

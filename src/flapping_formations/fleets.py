@@ -333,7 +333,7 @@ def _ensemble_chunk(sigma, seed, *, gamma_mean, chi, n_flyers, t_end, steps, dis
 
 
 def _ensembles_chunk(case, seed, *, cases, gamma_mean, chi, n_flyers, t_end, steps, distribution):
-    """Point function of :func:`fleet_ensembles`: members of several ``(vary, sigma)`` cases in one stacked run.
+    r"""Point function of :func:`fleet_ensembles`: members of several ``(vary, sigma)`` cases in one stacked run.
 
     Member i of case ``cases[case[i]]`` draws its factors exactly as :func:`_ensemble_chunk`; every
     chain starts on the same lattice, and the rows of the stacked integration do not interact, so

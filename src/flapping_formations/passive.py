@@ -185,52 +185,30 @@ class Lattice:
         return np.max(np.abs(self.multipliers[1:]), axis=1)
 
 
-def _rk4_period(accel, M, a_own, a_up, up, tau0, U0, paper=None):
+def _rk4_period(accel, M, a_own, a_up, up, tau0, U0):
     """One period of a follower in (tau, U) behind the periodic upstream table ``up``, in plain floats.
 
     ``accel(U, V_n, V_up, lag)`` is the model's scalar follower acceleration
     (:meth:`flapping_formations.model.Model.scalar_follower`); ``up = (P, U, dU, Ubar)`` as
-    Python lists on the grid k/M.  ``paper = (gamma, chi)`` for the paper's model (exponential
-    wake, drag exponent 3/2): the same arithmetic as ``accel``, written out (no calls per stage).
-    Returns node lists of tau, U, dU (length M + 1).
+    Python lists on the grid k/M.  Returns node lists of tau, U, dU (length M + 1).
     """
     h = 1.0 / M
     Pl, Ul, dUl, Ub = up
     twopi = 2 * math.pi
     cos, floor = math.cos, math.floor
 
-    if paper is None:
-        def rhs(t, tau, U):
-            x = (tau - floor(tau)) * M
-            j = int(x)
-            if j >= M:
-                j = M - 1
-            f = x - j
-            j1 = j + 1 if j + 1 < M else 0
-            f2 = f * f
-            f3 = f2 * f
-            Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
-                   + (f3 - f2) * h * dUl[j1])
-            return U / Uup, accel(U, a_own * cos(twopi * t), a_up * cos(twopi * tau), t - tau)
-    else:
-        g, chi = float(paper[0]), float(paper[1])
-        exp, sqrt = math.exp, math.sqrt
-
-        def rhs(t, tau, U):
-            x = (tau - floor(tau)) * M
-            j = int(x)
-            if j >= M:
-                j = M - 1
-            f = x - j
-            j1 = j + 1 if j + 1 < M else 0
-            f2 = f * f
-            f3 = f2 * f
-            Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
-                   + (f3 - f2) * h * dUl[j1])
-            # Model.scalar_follower: B = V_n - V_up K(lag), gamma (2 B^2 - U sqrt|U|), K = exp(-lag / chi)
-            lag = t - tau
-            B = a_own * cos(twopi * t) - a_up * cos(twopi * tau) * exp(-lag / chi)
-            return U / Uup, g * (2.0 * B * B - U * sqrt(abs(U)))
+    def rhs(t, tau, U):
+        x = (tau - floor(tau)) * M
+        j = int(x)
+        if j >= M:
+            j = M - 1
+        f = x - j
+        j1 = j + 1 if j + 1 < M else 0
+        f2 = f * f
+        f3 = f2 * f
+        Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
+               + (f3 - f2) * h * dUl[j1])
+        return U / Uup, accel(U, a_own * cos(twopi * t), a_up * cos(twopi * tau), t - tau)
 
     tau, U = float(tau0), float(U0)
     T, Us, dUs = [0.0] * (M + 1), [0.0] * (M + 1), [0.0] * (M + 1)
@@ -347,8 +325,6 @@ def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_perio
     model = leader.model
     gam = model.gammas(N)                  # per-flyer gamma if the model has one
     kernel = model.kernel(chi)
-    from .model import ExponentialWake
-    fast = (model.wake is ExponentialWake and model.beta == 1.5 and isinstance(kernel.chi, float))
     P, U, dU = (np.zeros((N, M)) for _ in range(3))
     lag, gap = np.zeros((N, M)), np.zeros((N, M))
     mult = np.zeros((N, 2), complex)
@@ -366,16 +342,15 @@ def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_perio
             continue
         up = (P[n - 1].tolist(), U[n - 1].tolist(), dU[n - 1].tolist(), Ub)
         accel = model.scalar_follower(float(gam[n]), kernel)
-        paper = (float(gam[n]), float(kernel.chi)) if fast else None
         z = guess.copy()
         J = None
         for it in range(30):
-            base = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1], paper)
+            base = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1])
             r = np.array([base[0][M] - z[0] - 1.0, base[1][M] - z[1]])
             if np.max(np.abs(r)) < tol and J is not None:
                 break
-            p1 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0] + eps, z[1], paper)
-            p2 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1] + eps, paper)
+            p1 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0] + eps, z[1])
+            p2 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1] + eps)
             J = np.array([[p1[0][M] - eps - base[0][M], p2[0][M] - base[0][M]],
                           [p1[1][M] - base[1][M], p2[1][M] - eps - base[1][M]]]) / eps
             if np.max(np.abs(r)) < tol:
@@ -555,8 +530,6 @@ class _Stack:
         self.run_of, self.pos = np.array(run_of), np.array(pos)
         self.R = len(fol)
         self.rows = np.arange(self.R)
-        from .model import ExponentialWake, Model
-        self.paper = type(self.model) is Model and self.model.wake is ExponentialWake and self.model.beta == 1.5
 
         self.Xf, self.Uf, self.dUf = self.Xh.reshape(-1), self.Uh.reshape(-1), self.dUh.reshape(-1)
         self.up_base = self.up * total
@@ -611,11 +584,6 @@ class _Stack:
         return self._rhs(t, U, tau, self._eval(self.Uf, self.dUf, idx, idx + 1, self._basis(f)))
 
     def _rhs(self, t, U, tau, Uup):
-        if self.paper:
-            # Model.follower_rhs of the paper's model (exponential wake, D = U sqrt|U|), the same
-            # arithmetic written out: B = V_n - V_up K(lag), gamma (T(B) - D(U))
-            B = np.asarray(self.V_own(t), dtype=float) - self.V_up(tau) * np.exp(-(t - tau) / self.chi)
-            return self.g * (2 * B * B - U * np.sqrt(np.abs(U))), U / Uup
         return self.model.follower_rhs(self.g, U, self.V_own(t), self.V_up(tau), t - tau, self.kernel), U / Uup
 
     def _basis(self, f):

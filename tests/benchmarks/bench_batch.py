@@ -8,11 +8,12 @@ named in ``--formulations`` (default: collocation, the package's default for a l
 delay, the serial form of the batched integrator).  All at the same ``--rtol`` (default
 1e-12; atol = rtol / 100).
 
-Why 1e-12: a passive chain amplifies integration error downstream, so two correct
-integrators at rtol 1e-10 differ by far more than 1e-10 on a member that survives the 40
-periods (measured: 4e-5 between the batched and the serial delay run, against 1.4e-9 at
-rtol 1e-12).  The agreement asked for (1e-8) is reached by tightening both, not by comparing
-a path with itself.
+Why 1e-12: a passive chain amplifies integration error downstream (about 1e5 over 40 periods
+for the member that survives), so two correct DOP853 runs at rtol 1e-10 differ by far more
+than 1e-10.  ``--study`` measures it on that member, every path against collocation at rtol
+1e-13: at rtol 1e-10 the batched run is 5.5e-5 off and the serial delay run 1.4e-5; at 1e-12,
+2.9e-8 and 8.6e-9 (README, "Many runs: batches, sweeps, clusters").  The agreement asked for (1e-8) is approached by
+tightening both, not by comparing a path with itself.
 
 The serial path takes seconds per member; by default it is timed on ``--serial`` members
 (3) spread over the ensemble and its total for all members is their mean times the ensemble

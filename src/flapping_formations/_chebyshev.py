@@ -100,6 +100,16 @@ class PiecewiseChebyshev:
         idx, x = self.locate(tau)
         return clenshaw(self.coef, idx, x)
 
+    def value_few(self, tau):
+        r""":meth:`value` for a short 1-d array ``tau`` in [0, 1] (tens of points, inside a right-hand side).
+
+        The series summed through :math:`T_k(x)=\cos(k\arccos x)` in a few array calls instead of a
+        Clenshaw recurrence (one call per degree); equal to :meth:`value` to round-off.
+        """
+        idx = self.edges[1:-1].searchsorted(tau, side="right")     # panel index, in [0, P - 1] for tau in [0, 1]
+        x = 2 * (tau - self.edges[idx]) / self.h[idx] - 1
+        return np.einsum("ij,ij->i", self.coef[idx], trig_vander(x, self.coef.shape[1] - 1))
+
     def scalar_value(self, tau: float) -> float:
         """:meth:`value` at one point ``tau`` in [0, 1], in pure Python (no array overhead)."""
         idx = bisect.bisect_right(self._edges_list, tau) - 1

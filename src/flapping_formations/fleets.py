@@ -305,10 +305,19 @@ def fleet_runs(lattice, values, t_end, *, vary: str = "gamma", steps: int | None
         raise ValueError(f"values must have shape (n_chains, n_flyers - 1 = {N - 1}); got shape {v.shape}")
     if not np.all(np.isfinite(v)) or np.any(v <= 0):
         raise ValueError("values must be finite and positive (factors of gamma or of the amplitude)")
-    cases = [(lattice, 0.0)] * v.shape[0]
-    if vary == "gamma":
-        return chain_runs(cases, t_end, gammas=list(v * lattice.gammas[1:][None]))
-    return chain_runs(cases, t_end, amplitudes=list(v))
+    gam, amp = _chain_factors(lattice, v, [vary] * v.shape[0])
+    return chain_runs([(lattice, 0.0)] * v.shape[0], t_end, gammas=gam, amplitudes=amp)
+
+
+def _chain_factors(lattice, values, varies):
+    """Followers' (gamma_n, a_n) of each chain: ``vary`` 'gamma' scales the lattice's gamma_n (a_n = 1),
+    'amplitude' sets a_n (the lattice's gamma_n)."""
+    g_lat = np.asarray(lattice.gammas[1:], dtype=float)
+    gam, amp = [], []
+    for v, vary in zip(values, varies):
+        gam.append(v * g_lat if vary == "gamma" else g_lat)
+        amp.append(np.ones(g_lat.size) if vary == "gamma" else v)
+    return gam, amp
 
 
 @lru_cache(maxsize=8)
@@ -318,24 +327,10 @@ def _lattice(gamma_mean, chi, n_flyers, steps):
     return passive_lattice(solve_leader(gamma_mean), chi, n_flyers, steps_per_period=steps)
 
 
-def _ensemble_chunk(sigma, seed, *, gamma_mean, chi, n_flyers, t_end, steps, distribution, vary):
-    """Point function of :func:`fleet_ensemble` (batched: one chunk of members, arrays ``sigma``, ``seed``)."""
-    L = _lattice(gamma_mean, chi, n_flyers, steps)
-    vals = np.array([draw(distribution, s, n_flyers - 1, np.random.default_rng(int(sd)))
-                     for s, sd in zip(np.atleast_1d(sigma), np.atleast_1d(seed))])
-    runs = fleet_runs(L, vals, t_end, vary=vary)
-    return {"values": vals,
-            "cohesive": np.array([r.event is None for r in runs]),
-            "event_flyer": np.array([0 if r.event is None else r.event[1] for r in runs]),
-            "collision": np.array([r.event is not None and r.event[2] == "collision" for r in runs]),
-            "event_time": np.array([np.nan if r.event is None else r.event[0] for r in runs]),
-            "peak": np.array([r.peak for r in runs])}
-
-
 def _ensembles_chunk(case, seed, *, cases, gamma_mean, chi, n_flyers, t_end, steps, distribution):
     r"""Point function of :func:`fleet_ensembles`: members of several ``(vary, sigma)`` cases in one stacked run.
 
-    Member i of case ``cases[case[i]]`` draws its factors exactly as :func:`_ensemble_chunk`; every
+    Member i of case ``cases[case[i]]`` draws its factors with :func:`draw` from its own seed; every
     chain starts on the same lattice, and the rows of the stacked integration do not interact, so
     each chain's result is the one it has integrated alone (bit for bit).  Chains with equal
     followers' :math:`\gamma_n` and amplitudes (every member at :math:`\sigma=0`) are integrated once.
@@ -346,15 +341,7 @@ def _ensembles_chunk(case, seed, *, cases, gamma_mean, chi, n_flyers, t_end, ste
     seed = np.atleast_1d(seed)
     vals = np.array([draw(distribution, float(cases[c][1]), n_flyers - 1, np.random.default_rng(int(sd)))
                      for c, sd in zip(case, seed)])
-    g_lat = L.gammas[1:]
-    gam, amp = [], []
-    for c, v in zip(case, vals):
-        if cases[c][0] == "gamma":                   # as fleet_runs: gamma_n = value * gamma_n^lat, a_n = 1
-            gam.append(v * g_lat)
-            amp.append(np.ones(n_flyers - 1))
-        else:                                        # a_n = value, the lattice's gamma_n
-            gam.append(np.asarray(g_lat, dtype=float))
-            amp.append(v)
+    gam, amp = _chain_factors(L, vals, [cases[c][0] for c in case])
     key = np.concatenate([np.array(gam), np.array(amp)], axis=1)
     uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
     order = np.sort(first)                           # the distinct chains, in order of first appearance

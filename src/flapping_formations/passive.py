@@ -662,16 +662,13 @@ def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=No
 
     def lookups(tau, col_rhs, col_rec):
         """U_{n-1}(tau) for rhs (index limit col_rhs) and X_{n-1}(tau) for record (limit col_rec)."""
-        x = (tau - S.t0) * S.M
-        jr = x.astype(int)
-        j = np.minimum(jr, col_rhs - 1)
-        idx = S.up_base + j
-        w = S._basis(x - j)
+        idx, f = S._index(tau, col_rhs)
+        w = S._basis(f)
         Uup = S._eval(S.Uf, S.dUf, idx, idx + 1, w)
-        if not np.array_equal(j, np.minimum(jr, col_rec - 1)):       # (never, with delays above two steps)
-            j = np.minimum(jr, col_rec - 1)
-            idx = S.up_base + j
-            w = S._basis(x - j)
+        if col_rec != col_rhs:
+            idx2, f2 = S._index(tau, col_rec)
+            if not np.array_equal(idx2, idx):                          # (never, with delays above two steps)
+                idx, w = idx2, S._basis(f2)
         return Uup, S._eval(S.Xf, S.Uf, idx, idx + 1, w)
 
     Uup, X = lookups(tau, nh, nh)

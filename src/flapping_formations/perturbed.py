@@ -171,6 +171,9 @@ class PerturbedRuns:
 MAX_SAMPLES = 5e7   # perturbed_follower's output bound (gap samples over all runs, ~400 MB)
 
 
+_NO_TIMES = np.empty(0)
+
+
 def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break=None, n_out: int = 50,
                        rtol: float = 1e-10) -> PerturbedRuns:
     r"""Nonlinear two-flyer runs: the follower flaps with its separation-preserving :math:`V_2` but starts at gap :math:`d+\epsilon`.
@@ -225,8 +228,7 @@ def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break
     kernel = leader.model.kernel(chi)
 
     def V2(t, idx):
-        psi = lag.scalar(t)[inv[idx]]
-        return s_a[idx] * f(t) + f(t - psi) * kernel(psi)
+        return pair(t, idx, _NO_TIMES)[0]
 
     def pair(t, idx, s):             # (V2(t, idx), V_1(s)) with one evaluation of the flapping
         psi = lag.scalar(t)[inv[idx]]

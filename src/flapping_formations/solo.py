@@ -21,7 +21,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from ._chebyshev import PiecewiseChebyshev, lobatto, trig_vander
+from ._chebyshev import PiecewiseChebyshev, lobatto
 from ._validate import in_range, positive
 from .flapping import Flapping, as_flapping
 from .model import GAMMA_RANGE, Model
@@ -149,17 +149,9 @@ class Leader:
         return self._rep.value(t - np.floor(t))
 
     def U_small(self, t):
-        r""":meth:`U` for a short 1-d array ``t`` (tens of points, inside a right-hand side).
-
-        The same piecewise Chebyshev series summed through :math:`T_k(x)=\cos(k\arccos x)` in a few
-        array calls instead of a Clenshaw recurrence (one call per degree); equal to :meth:`U` to
-        round-off.
-        """
-        rep = self._rep
-        tau = t - np.floor(t)
-        idx = rep.edges[1:-1].searchsorted(tau, side="right")     # panel index, in [0, P - 1] for tau in [0, 1]
-        x = 2 * (tau - rep.edges[idx]) / rep.h[idx] - 1
-        return np.einsum("ij,ij->i", rep.coef[idx], trig_vander(x, rep.coef.shape[1] - 1))
+        """:meth:`U` for a short 1-d array ``t`` (tens of points, inside a right-hand side; see
+        ``PiecewiseChebyshev.value_few``)."""
+        return self._rep.value_few(t - np.floor(t))
 
     def U_scalar(self, t: float) -> float:
         """:meth:`U` at one time, as a Python float (for scalar ODE right-hand sides)."""

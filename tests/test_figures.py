@@ -184,7 +184,7 @@ def test_saving_freezes_the_layout_without_moving_anything(out):
     (layout engine active, laid out again while saving) writes, pixel for pixel."""
     fig, _ = _figure()
     figures.save_figure(fig, "one", functions=["f"], params={"a": 1}, formats=("png",))
-    assert fig.get_layout_engine() is None or type(fig.get_layout_engine()).__name__ == "PlaceHolderLayoutEngine"
+    assert fig.get_layout_engine() is None
     fig2, _ = _figure()
     fig2.savefig(out / "two.png")
     a = np.asarray(Image.open(out / "one.png").convert("RGB"), dtype=int)
@@ -192,6 +192,20 @@ def test_saving_freezes_the_layout_without_moving_anything(out):
     assert a.shape == b.shape and np.array_equal(a, b)
     plt.close(fig)
     plt.close(fig2)
+
+
+def test_saving_draws_each_file_once(out, monkeypatch):
+    """One draw per file written, none for the font check or before each file: a figure with a
+    constrained layout (which lays itself out with draws of its own) is laid out once, then drawn
+    once for the PNG and once for the PDF."""
+    fig, _ = _figure()
+    draws = []
+    original = type(fig).draw
+    monkeypatch.setattr(type(fig), "draw", lambda self, renderer: (draws.append(type(renderer).__name__),
+                                                                  original(self, renderer))[1])
+    figures.save_figure(fig, "once", functions=["f"], params={"a": 1}, formats=("png", "pdf"))
+    assert draws == ["RendererAgg", "MixedModeRenderer"], draws   # the PDF backend draws through MixedModeRenderer
+    plt.close(fig)
 
 
 @pytest.mark.parametrize("bad", ["pdf", "png,svg", "", "jpeg"])

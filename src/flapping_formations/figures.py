@@ -229,19 +229,21 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
             engine.execute(fig)
         finally:
             fig.dpi = screen_dpi
-        fig.set_layout_engine("none")
-    else:
-        fig.draw_without_rendering()  # tick labels get their text (and the font check its sizes) on a draw
     meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),
             "revision": revision(), "min_font_pt": min_font_size(fig), "width_in": float(fig.get_figwidth())}
     text = json.dumps(meta, sort_keys=True)
-    # zlib level 3: a few per cent larger files than the default 6, written in about half the time
-    fig.savefig(out / f"{label}.png", metadata={"Title": label, "Description": text, "Software": "flapping_formations"},
-                pil_kwargs={"compress_level": 3})
     pdf = out / f"{label}.pdf"
-    if "pdf" in formats:
-        fig.savefig(pdf, metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})
-    else:
+    # No layout engine at all while saving, not even "none": savefig gives a figure that has one
+    # (PlaceHolderLayoutEngine included) a dry-run draw before the real one.  Inside this context
+    # savefig's own switch to "none" and back restores None, not the rcParams' constrained layout.
+    with mpl.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)
+        # zlib level 3: a few per cent larger files than the default 6, written in about half the time
+        fig.savefig(out / f"{label}.png", pil_kwargs={"compress_level": 3},
+                    metadata={"Title": label, "Description": text, "Software": "flapping_formations"})
+        if "pdf" in formats:
+            fig.savefig(pdf, metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})
+    if "pdf" not in formats:
         pdf.unlink(missing_ok=True)  # never leave a PDF of an earlier run beside a newer PNG
     for stale in (out / f"{label}.csv", out / f"{label}.csv.gz"):
         stale.unlink(missing_ok=True)   # never leave the data of an earlier run beside a newer figure
@@ -346,10 +348,9 @@ def legible_fonts(fig) -> float:
     """
     from matplotlib.text import Text
     need = MIN_TEXT_PX * 72.0 * float(fig.get_figwidth()) / COLUMN_PX
-    fig.draw_without_rendering()          # tick labels exist only after a draw
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
-            labels = axis.get_ticklabels(which="both")
+            labels = axis.get_ticklabels(which="both")   # updates the ticks: their labels get text and size
             if labels and min(t.get_fontsize() for t in labels) < need:
                 axis.set_tick_params(which="both", labelsize=need)
     for t in fig.findobj(Text):

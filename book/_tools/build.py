@@ -38,7 +38,10 @@ chapter declares in a ``book_dependencies`` list of globs.
 Parallel: chapters run concurrently (``--jobs``, default: number of cores + 1), longest
 first (by the time recorded at the last run), with a line per chapter when it starts and
 finishes.  Long loops inside a chapter that use ``flapping_formations.figures.progress``
-report their progress here, not in the book.
+report their progress here, not in the book.  Each chapter gets a fresh kernel process, forked
+from an interpreter that has already imported NumPy, SciPy, Matplotlib, SymPy and ipykernel
+(``kernelfork.py`` beside this file; ``FLAPPING_BOOK_FORK_KERNELS=0`` starts every kernel as a
+new interpreter instead).
 
 Usage::
 
@@ -74,7 +77,7 @@ HOOK = "flapping_formations_modules"  # metadata key written by the dependency-r
 PACKAGE = "flapping_formations"
 QUICK = "quick_parameters"            # the parameters cell's dict of quick-fidelity values
 # How chapters are executed; part of every chapter's hash (bump when execution semantics change).
-EXECUTION = {"version": 3, "MPLBACKEND": "module://matplotlib_inline.backend_inline", "BLAS_THREADS": "1"}
+EXECUTION = {"version": 4, "MPLBACKEND": "module://matplotlib_inline.backend_inline", "BLAS_THREADS": "1"}
 # One BLAS/OpenMP thread per kernel: the chapters run --jobs at a time on few cores, and the
 # package's linear algebra is small matrices (eigvals, solve of a few hundred rows).  With
 # OpenBLAS's default (one thread per core) every kernel's threads spin against the others':
@@ -480,13 +483,15 @@ def _papermill_worker(src_nb: str, out_nb: str, params: dict, timeout: int, env:
     os.environ.clear()
     os.environ.update(env)
     import papermill
+    from kernelfork import ForkKernelManager   # beside this file: kernels forked from a preloaded interpreter
     saved = [os.dup(1), os.dup(2)]
     with open(log_path, "w") as log_file:
         os.dup2(log_file.fileno(), 1)
         os.dup2(log_file.fileno(), 2)
         try:
             papermill.execute_notebook(src_nb, out_nb, parameters=params, kernel_name="python3", cwd=cwd,
-                                       execution_timeout=timeout, progress_bar=False, log_output=False)
+                                       execution_timeout=timeout, progress_bar=False, log_output=False,
+                                       kernel_manager_class=ForkKernelManager)
             error = None
         except Exception as exc:  # papermill's exception types do not always survive pickling
             error = f"{type(exc).__name__}: {exc}"

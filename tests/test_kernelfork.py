@@ -61,7 +61,9 @@ def run(tmp_path, code, *, fork=True, envs=({},), timeout=None, wait=True):
     spec = {"fork": fork, "envs": list(envs), "code": code, "dir": str(tmp_path), "timeout": timeout}
     script = tmp_path / "runner.py"
     script.write_text(RUNNER.format(tools=str(TOOLS)))
-    env = dict(os.environ, MPLBACKEND="agg", PYTHONWARNINGS="ignore::DeprecationWarning")
+    (tmp_path / "tmp").mkdir(exist_ok=True)     # where the zygote's socket folder goes (and must be gone from)
+    env = dict(os.environ, MPLBACKEND="agg", PYTHONWARNINGS="ignore::DeprecationWarning",
+               TMPDIR=str(tmp_path / "tmp"))
     proc = subprocess.Popen([sys.executable, str(script), json.dumps(spec)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
     if not wait:
@@ -89,6 +91,7 @@ def test_a_forked_kernel_is_a_fresh_kernel_with_the_libraries_already_imported(t
     for key in ("cwd", "path", "backend", "warnings"):                 # the interpreter a fresh kernel would have been
         assert one[key] == ref[key], key
     assert (one["output"], two["output"]) == ("/a", "/b")              # each kernel's own environment
+    assert list((tmp_path / "tmp").glob("ff-zygote-*")) == []          # the zygote's socket folder went with it
 
 
 def test_a_kernel_wanting_another_environment_starts_as_a_new_interpreter(tmp_path):
@@ -141,6 +144,28 @@ def test_killing_the_worker_ends_its_zygote_and_kernels(tmp_path):
             break
         time.sleep(0.1)
     assert not alive(kernel) and not alive(zygote)
+    assert list((tmp_path / "tmp").glob("ff-zygote-*")) == []          # removed by the zygote itself
+
+
+def test_the_build_ending_the_zygote_removes_its_socket_folder(tmp_path):
+    """SIGTERM, as the build's Ctrl-C handling sends to every process it started."""
+    code = "import os, time\nopen('kernel.pid', 'w').write(f'{os.getpid()} {os.getppid()}')\ntime.sleep(300)"
+    proc = run(tmp_path, code, wait=False)
+    marker = tmp_path / "kernel.pid"
+    for _ in range(600):
+        if marker.exists() and marker.read_text().strip():
+            break
+        time.sleep(0.1)
+    kernel, zygote = map(int, marker.read_text().split())
+    assert len(list((tmp_path / "tmp").glob("ff-zygote-*"))) == 1
+    os.kill(zygote, signal.SIGTERM)
+    for _ in range(100):
+        if not list((tmp_path / "tmp").glob("ff-zygote-*")):
+            break
+        time.sleep(0.1)
+    assert list((tmp_path / "tmp").glob("ff-zygote-*")) == []
+    proc.kill()
+    proc.wait()
 
 
 def test_the_switch_turns_the_route_off(tmp_path):

@@ -60,6 +60,8 @@ def _zygote_main(sock_path: str) -> None:
             importlib.import_module(name)
         except ImportError:
             pass
+    # SIGTERM (the build ending its processes) leaves through the cleanup below
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     listener.bind(sock_path)
     listener.listen(8)
@@ -86,12 +88,14 @@ def _zygote_main(sock_path: str) -> None:
                     except OSError:
                         pass
                     kernels.pop(pid).close()
-    finally:   # the worker is gone (or this process is ending): so are its kernels
+    finally:   # the worker is gone (or this process is ending): so are its kernels and its socket
         for pid in kernels:
             try:
                 os.killpg(pid, signal.SIGKILL)
             except OSError:
                 pass
+        import shutil
+        shutil.rmtree(os.path.dirname(sock_path), ignore_errors=True)
 
 
 def _spawn(conn: socket.socket, listener: socket.socket, kernels: dict) -> int | None:
@@ -112,6 +116,7 @@ def _spawn(conn: socket.socket, listener: socket.socket, kernels: dict) -> int |
     # the child: becomes the kernel
     code = 1
     try:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         os.setsid()
         listener.close()
         for other in kernels.values():
@@ -227,6 +232,8 @@ class _Zygote:
         line = self.proc.stdout.readline()
         if line.strip() != b"ready":
             self.proc.kill()
+            import shutil
+            shutil.rmtree(self.dir, ignore_errors=True)
             raise RuntimeError(f"the kernel zygote did not start (exit {self.proc.wait()})")
         import atexit
         atexit.register(self.close)
@@ -248,6 +255,8 @@ class _Zygote:
         return kernel
 
     def close(self) -> None:
+        """End the zygote (it removes its socket folder itself; a worker that is killed, or that
+        leaves through ``os._exit`` as multiprocessing workers do, never gets here)."""
         import shutil
         if self.proc.poll() is None:
             self.proc.terminate()

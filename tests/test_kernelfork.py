@@ -39,7 +39,8 @@ extra = {{"kernel_manager_class": ForkKernelManager}} if spec["fork"] else {{}}
 report = []
 for i, env in enumerate(spec["envs"]):
     os.environ.update(env)
-    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(spec["code"])])
+    code = spec["code"][i] if isinstance(spec["code"], list) else spec["code"]
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(code)])
     nb.metadata["kernelspec"] = {{"name": "python3", "display_name": "Python 3", "language": "python"}}
     src, out = os.path.join(spec["dir"], f"in{{i}}.ipynb"), os.path.join(spec["dir"], f"out{{i}}.ipynb")
     nbformat.write(nb, src)
@@ -166,6 +167,23 @@ def test_the_build_ending_the_zygote_removes_its_socket_folder(tmp_path):
     assert list((tmp_path / "tmp").glob("ff-zygote-*")) == []
     proc.kill()
     proc.wait()
+
+
+def test_a_malformed_request_does_not_stop_the_zygote(tmp_path):
+    """A client that sends garbage (or hangs up) is dropped; the next kernel is still forked."""
+    garbage = textwrap.dedent("""\
+        import os, socket
+        path = open(f"/proc/{os.getppid()}/cmdline").read().split("\\0")[-2]
+        for payload in (b"not json", (5).to_bytes(8, "big") + b"{", b""):
+            s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            s.connect(path)
+            s.sendall(payload)
+            s.close()
+        print("sent")
+        """)
+    res = run(tmp_path, [PROBE + garbage, PROBE], envs=[{}, {}])      # one worker, so one zygote, for both
+    assert all(r["error"] is None for r in res) and "sent" in res[0]["text"], res
+    assert probe(res[0])["ppid"] == probe(res[1])["ppid"] and probe(res[1])["preloaded"]
 
 
 def test_the_switch_turns_the_route_off(tmp_path):

@@ -99,10 +99,21 @@ def _zygote_main(sock_path: str) -> None:
 
 
 def _spawn(conn: socket.socket, listener: socket.socket, kernels: dict) -> int | None:
-    msg, fds, _flags, _addr = socket.recv_fds(conn, 1 << 20, 2)
+    conn.settimeout(10.0)     # a client that stalls mid-request does not hold up the others for long
+    fds: list[int] = []
     try:
-        req = json.loads(msg.decode())
-    except ValueError:
+        msg, fds, _flags, _addr = socket.recv_fds(conn, 1 << 20, 2)
+        size = int.from_bytes(msg[:8], "big") if len(msg) >= 8 else -1
+        while 0 <= size and len(msg) < 8 + size:     # a stream socket may deliver the request in pieces
+            chunk = conn.recv(1 << 20)
+            if not chunk:
+                break
+            msg += chunk
+        req = json.loads(msg[8:8 + size].decode()) if len(msg) == 8 + size and len(fds) == 2 else None
+        conn.settimeout(None)
+    except (OSError, ValueError):
+        req = None
+    if req is None:
         for fd in fds:
             os.close(fd)
         conn.close()
@@ -241,8 +252,8 @@ class _Zygote:
     def spawn(self, argv: list[str], env: dict, cwd: str) -> ForkedKernel:
         conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         conn.connect(self.path)
-        req = {"argv": argv, "env": env, "cwd": cwd, "worker": os.getpid()}
-        socket.send_fds(conn, [json.dumps(req).encode()], [sys.stdout.fileno(), sys.stderr.fileno()])
+        req = json.dumps({"argv": argv, "env": env, "cwd": cwd, "worker": os.getpid()}).encode()
+        socket.send_fds(conn, [len(req).to_bytes(8, "big") + req], [sys.stdout.fileno(), sys.stderr.fileno()])
         buf = b""
         while b"\n" not in buf:
             chunk = conn.recv(4096)
@@ -314,10 +325,16 @@ def _classes():
                     zyg = _zygote_for(python, env)
                 except (OSError, RuntimeError) as exc:
                     print(f"kernelfork: {exc}; starting the kernel as a new interpreter", file=sys.stderr)
+            cwd = str(kwargs.get("cwd") or os.getcwd())
+            if zyg is not None:
+                try:
+                    self.process = zyg.spawn(argv, env, cwd)
+                except (OSError, RuntimeError, ValueError) as exc:
+                    print(f"kernelfork: the zygote did not fork ({exc}); starting the kernel as a new interpreter",
+                          file=sys.stderr)
+                    zyg = None
             if zyg is None:
                 return await super().launch_kernel(cmd, **kwargs)
-            cwd = str(kwargs.get("cwd") or os.getcwd())
-            self.process = zyg.spawn(argv, env, cwd)
             self.pid = self.pgid = self.process.pid      # the kernel leads a session (and group) of its own
             self.cwd = cwd
             return self.connection_info

@@ -177,6 +177,7 @@ def test_figure_files_carry_parameters_and_revision(book, toc):
         meta = json.loads(Image.open(png).info["Description"])
         assert meta["label"] == label and meta["functions"] and meta["revision"] not in ("", "unknown")
         assert isinstance(meta["parameters"], dict) and meta["parameters"]
+        assert meta["legend_overflow_px"] < 1.0, f"{label}: a legend sticks out of its panel"
         # the quick book (built here) writes no PDF copies; test_figures checks save_figure's PDFs
         assert not (book.site / "figures" / f"{label}.pdf").exists(), label
         # the HTML copy sits where the caption says it is

@@ -58,10 +58,12 @@ def test_png_and_pdf_carry_the_same_metadata(out):
                                data={"t": t, "V": np.cos(2 * np.pi * t)})
     meta = json.loads(Image.open(out / "demo.png").info["Description"])
     assert meta["min_font_pt"] == pytest.approx(10.5) and meta.pop("width_in") == 4.0  # tick labels, apply_style()
+    assert meta.pop("legend_overflow_px") == 0.0
     meta_rest = {k: v for k, v in meta.items() if k != "min_font_pt"}
     assert meta_rest == {"label": "demo", "functions": ["solve_leader"], "revision": "abc1234",
                          "parameters": {"gamma": 1.0, "d": [0.3, 0.6], "note": "a (b) c"}}
     meta["width_in"] = 4.0
+    meta["legend_overflow_px"] = 0.0
     subject = _pdf_string((out / "demo.pdf").read_bytes(), b"/Subject")
     assert subject is not None and json.loads(subject) == meta
     assert (out / "demo.csv").read_text().startswith("# " + json.dumps(meta, sort_keys=True))
@@ -192,6 +194,25 @@ def test_saving_freezes_the_layout_without_moving_anything(out):
     assert a.shape == b.shape and np.array_equal(a, b)
     plt.close(fig)
     plt.close(fig2)
+
+
+def test_a_legend_wider_than_its_panel_is_measured(out):
+    """Five entries in one row over the left of two panels stick out of it (over the axis labels and
+    towards the other panel); in two rows, or anchored below the axes on purpose, they do not count."""
+    def make(ncol, anchored=False):
+        figures.apply_style()
+        fig, (ax, _) = plt.subplots(1, 2, figsize=(9, 3.5))
+        for k in range(5):
+            ax.plot([0, 1], [k, k + 1], label=f"curve {k}")
+        kw = {"bbox_to_anchor": (0.5, -0.15), "loc": "upper center"} if anchored else {"loc": "upper center"}
+        ax.legend(ncol=ncol, **kw)
+        return fig
+    meta = {}
+    for name, fig in (("wide", make(5)), ("rows", make(2)), ("below", make(5, anchored=True))):
+        figures.save_figure(fig, name, functions=["f"], params={}, formats=("png",))
+        meta[name] = json.loads(Image.open(out / f"{name}.png").info["Description"])["legend_overflow_px"]
+        plt.close(fig)
+    assert meta["wide"] > 50 and meta["rows"] < 1.0 and meta["below"] < 1.0, meta
 
 
 def test_saving_draws_each_file_once(out, monkeypatch):

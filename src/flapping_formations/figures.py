@@ -230,7 +230,8 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
         finally:
             fig.dpi = screen_dpi
     meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),
-            "revision": revision(), "min_font_pt": min_font_size(fig), "width_in": float(fig.get_figwidth())}
+            "revision": revision(), "min_font_pt": min_font_size(fig), "width_in": float(fig.get_figwidth()),
+            "legend_overflow_px": legend_overflow(fig)}
     text = json.dumps(meta, sort_keys=True)
     pdf = out / f"{label}.pdf"
     # No layout engine at all while saving, not even "none": savefig gives a figure that has one
@@ -357,6 +358,25 @@ def legible_fonts(fig) -> float:
         if t.get_fontsize() < need:
             t.set_fontsize(need)
     return need
+
+
+def legend_overflow(fig) -> float:
+    """How far (pixels at the figure's dpi, 0.0 if not at all) a legend sticks out of the axes it is placed in.
+
+    Only legends positioned in their own axes (a ``loc`` without ``bbox_to_anchor``) count: one
+    anchored elsewhere on purpose (beside or below the axes) is not checked.  A legend wider
+    than its panel runs over the axis labels and the neighbouring panel; :func:`save_figure`
+    records this in each figure's metadata, and the book's tests require less than a pixel.
+    """
+    renderer = fig.canvas.get_renderer()
+    worst = 0.0
+    for ax in fig.axes:
+        leg = ax.get_legend()
+        if leg is None or not leg.get_visible() or leg.get_bbox_to_anchor() is not ax.bbox:
+            continue
+        b, a = leg.get_window_extent(renderer), ax.bbox
+        worst = max(worst, a.x0 - b.x0, b.x1 - a.x1, a.y0 - b.y0, b.y1 - a.y1)
+    return round(float(worst), 1)
 
 
 def min_font_size(fig) -> float:

@@ -31,6 +31,7 @@ from scipy.optimize import brentq
 
 from ._validate import in_range, positive, positive_int
 from .floquet import check_leader, floquet_multipliers
+from ._margin import below_one
 from .perturbed import follower_runs
 from .signs import STRATEGIES, parse_sigma
 from .solo import Leader
@@ -277,7 +278,7 @@ def emergent_orbit(leader: Leader, chi, phase="in-phase", d_guess=None, *, tol: 
         a.setflags(write=False)
     return EmergentOrbit(gamma=leader.gamma, chi=chi, phase=phase, mean_gap=float(w @ gap),
                          delay_mean=float(w @ (tt - s_t)), multipliers=mu,
-                         stable=bool(np.max(np.abs(mu)) < 1), s0=float(z[0]), U0=float(z[1]), t=tt, gap=gap,
+                         stable=below_one(float(np.max(np.abs(mu)))), s0=float(z[0]), U0=float(z[1]), t=tt, gap=gap,
                          residual=float(np.max(np.abs(r))))
 
 

@@ -33,6 +33,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ._validate import in_range, positive, positive_int
+from ._margin import NEUTRAL_BAND, below_one, verdict  # noqa: F401 (below_one, NEUTRAL_BAND: public here)
 from .separation import leader_at, separation_flapping
 from .signs import parse_sigma, parse_signs, sign_string
 from .solo import LagSpline, Leader
@@ -288,8 +289,8 @@ def _result(d, chi, sigma, M, liouville):
     M = M.copy()
     M.setflags(write=False)
     mu.setflags(write=False)
-    return FloquetResult(d=d, chi=chi, sigma=sigma, multipliers=mu, max_abs=m, stable=m < 1,
-                         verdict="stable" if m < 1 else "unstable", monodromy=M,
+    return FloquetResult(d=d, chi=chi, sigma=sigma, multipliers=mu, max_abs=m, stable=below_one(m),
+                         verdict=verdict(m), monodromy=M,
                          det_error=float(abs(det - liouville)))
 
 
@@ -363,7 +364,7 @@ class FloquetMap:
 
     def __repr__(self):
         return (f"FloquetMap(sigma={self.sigma.tolist()}, {self.d.size} d x {self.chi.size} chi, "
-                f"stable fraction {float(np.mean(self.max_abs < 1)):.3f})")
+                f"stable fraction {float(np.mean(below_one(self.max_abs))):.3f})")
 
     def of(self, sigma) -> np.ndarray:
         """``max_abs`` for one sign, shape (n_d, n_chi)."""
@@ -549,8 +550,9 @@ class BlockSweep:
 
     @property
     def stable(self) -> np.ndarray:
-        r"""Block n linearly stable at each gap (:math:`\max|\mu|<1`), shape (m,)."""
-        return self.max_abs < 1
+        r"""Block n linearly stable at each gap (:math:`\max|\mu|<1`, beyond the neutral band of
+        :mod:`flapping_formations._margin`), shape (m,)."""
+        return below_one(self.max_abs)
 
     def __repr__(self):
         return (f"BlockSweep(n={self.n}, chi={self.chi:g}, signs={sign_string(self.signs)}, "

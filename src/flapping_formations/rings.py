@@ -80,6 +80,7 @@ import numpy as np
 
 from ._validate import in_range, positive, positive_int
 from .floquet import check_leader
+from ._margin import below_one
 from .passive import FourierRows, hermite
 from .separation import CHI_RANGE, SpectralLeader, check_equal_gamma
 from .signs import parse_signs, sign_string
@@ -666,7 +667,7 @@ def ring_stability(state: RingState, *, modes=None, n_steps: int | None = None, 
     q = 2 * np.pi * k / N
     for a in (k, q):
         a.setflags(write=False)
-    return BlochStability(N, k, q, mult, mx, tr, bool(np.all(mx < 1)), n, err)
+    return BlochStability(N, k, q, mult, mx, tr, bool(np.all(below_one(mx))), n, err)
 
 
 def bloch_spectrum(ring, q, *, n_steps: int | None = None, keep: int = 4):
@@ -905,7 +906,7 @@ def ring_separation_stability(sep: RingSeparationFlapping, *, n_steps: int | Non
             return Fb[0], cb, lb
         mult, mx, tr, n, err = _bloch_result(gamma, first_block, N, modes, n_steps, keep, float(c.max()),
                                              float(lag.min()))
-        return BlochStability(N, modes, 2 * np.pi * modes / N, mult, mx, tr, bool(np.all(mx < 1)), n, err)
+        return BlochStability(N, modes, 2 * np.pi * modes / N, mult, mx, tr, bool(np.all(below_one(mx))), n, err)
     n = _steps_for(float(lag.min()), gamma, float(c.max()), n_steps)
     res = []
     for m in (max(n // 2, int(math.ceil(1.05 / lag.min())) + 1), n):
@@ -922,7 +923,7 @@ def ring_separation_stability(sep: RingSeparationFlapping, *, n_steps: int | Non
     k = np.array([0])
     for a in (mult, mxa, k):
         a.setflags(write=False)
-    return BlochStability(N, k, np.zeros(1), mult, mxa, tr, bool(mx < 1), n, float(err))
+    return BlochStability(N, k, np.zeros(1), mult, mxa, tr, below_one(mx), n, float(err))
 
 
 @dataclass(frozen=True, repr=False)

@@ -36,6 +36,7 @@ from functools import lru_cache
 import numpy as np
 
 from ._validate import in_range, positive, positive_int
+from ._margin import below_one
 from .model import ExponentialWake
 from .signs import parse_signs, sign_string
 from .solo import Leader
@@ -574,7 +575,7 @@ class StrategyComparison:
         if signs not in ("in-phase", "out-of-phase"):
             raise ValueError(f"signs must be 'in-phase' or 'out-of-phase'; got {signs!r}")
         amp = self.amplitude_in if signs == "in-phase" else self.amplitude_out
-        return intervals_where(self.d, amp < 1)
+        return intervals_where(self.d, below_one(amp))
 
 
 def compare_strategies(leader: Leader, d_values, chi) -> StrategyComparison:

@@ -13,6 +13,7 @@ import numpy as np
 
 from ._validate import positive, positive_int
 from .floquet import FloquetMap, block_sweep, check_leader, default_steps, floquet_map, last_block_max_abs
+from ._margin import below_one
 from .separation import intervals_where, limit_fourier_sweep, separation_flapping
 from .signs import STRATEGIES, sign_string
 from .solo import Leader
@@ -153,7 +154,7 @@ def goldilocks_map(leader: Leader, d_values, chi_values, *, n_steps: int | None 
     out = {}
     for signs in STRATEGIES:
         amp = np.stack([limit_fourier_sweep(leader, d, c, signs, k_max=1, n=2).amplitude for c in chi], axis=1)
-        out[signs] = (fm.of(1 if signs == "in-phase" else -1) < 1) & (amp < 1)
+        out[signs] = below_one(fm.of(1 if signs == "in-phase" else -1)) & below_one(amp)
     return GoldilocksMap(d=d, chi=chi, mask=out)
 
 
@@ -205,7 +206,7 @@ def select_signs(leader: Leader, d, chi, n_flyers, *, n_steps: int | None = None
             trial = np.array(sig + [s])
             mu = last_block_max_abs(leader, d, chi, trial, m)
             rms = float(separation_flapping(leader, d, chi, len(trial), trial).rms()[-1])
-            cand.append((mu >= 1, rms if mu < 1 else mu, s, mu))
+            cand.append((not below_one(mu), rms if below_one(mu) else mu, s, mu))
         best = min(cand)
         ok &= not best[0]
         sig.append(best[2])

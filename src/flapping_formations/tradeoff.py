@@ -72,6 +72,7 @@ import numpy as np
 
 from ._validate import positive, positive_int
 from .floquet import finite_result, rk4_steps, check_leader, floquet_multipliers, monodromy_rk4
+from ._margin import below_one
 from .separation import default_samples, separation_flapping
 from .signs import sign_string
 from .solo import Leader
@@ -414,7 +415,7 @@ def _compute(leader, d, chi, ns, method, n_steps, max_prefixes, progress):
             cost = np.empty((gi.size, n - 1))
             for k in range(2, n + 1):
                 mu[:, k - 2], cost[:, k - 2] = _evaluate(leader, terms, c_damp, m, gi, full[:, :k - 1], full[:, k - 1])
-            keep = np.all(mu < 1, axis=1)
+            keep = np.all(below_one(mu), axis=1)
             out[n] = _result(leader, chi, n, d, method, gi[keep], full[keep], mu[keep], cost[keep], mu.size, m, t_cost)
         return out
     gi = np.arange(d.size)
@@ -427,7 +428,7 @@ def _compute(leader, d, chi, ns, method, n_steps, max_prefixes, progress):
             g2, p2, s2 = np.repeat(gi, 2), np.repeat(full, 2, axis=0), np.tile([1, -1], gi.size)
             mu_n, cost_n = _evaluate(leader, terms, c_damp, m, g2, p2, s2)
             n_blocks += g2.size
-            keep = mu_n < 1                             # a prefix with an unstable block has no stable extension
+            keep = below_one(mu_n)                      # a prefix with an unstable block has no stable extension
             gi = g2[keep]
             full = np.concatenate([p2[keep], s2[keep, None]], axis=1)
             mu = np.concatenate([np.repeat(mu, 2, axis=0)[keep], mu_n[keep, None]], axis=1)

@@ -10,6 +10,7 @@ import sympy as sp
 from .compare import is_zero
 from .registry import Finding, claim
 from ..solo import solve_leader
+from .._margin import below_one
 from ..floquet import floquet_map
 from ..perturbed import perturbed_follower
 from ..strategies import goldilocks_zones
@@ -275,7 +276,7 @@ def fig5a_colours() -> Finding:
     dd, cc, F = _floquet_sets()
     D, Cg = np.meshgrid(dd, cc, indexing="ij")
     blue = sp.lambdify((sigma, d, chi), P["S"])(1, D, Cg) > 0   # caption: S / sigma_2 > 0 is blue = in phase stable
-    frac = float(np.mean(blue == (F[0.05][0] < 1)))
+    frac = float(np.mean(blue == below_one(F[0.05][0])))
     ok = frac > 0.99
     return Finding(
         "agrees" if ok else "substantive error",

@@ -31,7 +31,7 @@ from scipy.optimize import brentq
 
 from ._validate import in_range, positive, positive_int
 from .floquet import check_leader, floquet_multipliers
-from ._margin import below_one
+from .neutral import below_one
 from .perturbed import follower_runs
 from .signs import STRATEGIES, parse_sigma
 from .solo import Leader

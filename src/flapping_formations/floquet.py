@@ -33,7 +33,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ._validate import in_range, positive, positive_int
-from ._margin import NEUTRAL_BAND, below_one, verdict  # noqa: F401 (below_one, NEUTRAL_BAND: public here)
+from .neutral import NEUTRAL_BAND, below_one, verdict  # noqa: F401 (below_one, NEUTRAL_BAND: public here)
 from .separation import leader_at, separation_flapping
 from .signs import parse_sigma, parse_signs, sign_string
 from .solo import LagSpline, Leader
@@ -551,7 +551,7 @@ class BlockSweep:
     @property
     def stable(self) -> np.ndarray:
         r"""Block n linearly stable at each gap (:math:`\max|\mu|<1`, beyond the neutral band of
-        :mod:`flapping_formations._margin`), shape (m,)."""
+        :mod:`flapping_formations.neutral`), shape (m,)."""
         return below_one(self.max_abs)
 
     def __repr__(self):

@@ -80,7 +80,7 @@ import numpy as np
 
 from ._validate import in_range, positive, positive_int
 from .floquet import check_leader
-from ._margin import below_one
+from .neutral import below_one
 from .passive import FourierRows, hermite
 from .separation import CHI_RANGE, SpectralLeader, check_equal_gamma
 from .signs import parse_signs, sign_string

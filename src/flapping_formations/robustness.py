@@ -84,7 +84,7 @@ import numpy as np
 
 from ._validate import in_range, positive, positive_int
 from .floquet import rk4_steps, check_leader, two_flyer_stability
-from ._margin import below_one, verdict
+from .neutral import below_one, verdict
 from .signs import parse_sigma
 from .simulation import LeaderTable
 from .solo import Leader

@@ -36,7 +36,7 @@ from functools import lru_cache
 import numpy as np
 
 from ._validate import in_range, positive, positive_int
-from ._margin import below_one
+from .neutral import below_one
 from .model import ExponentialWake
 from .signs import parse_signs, sign_string
 from .solo import Leader

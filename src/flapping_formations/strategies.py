@@ -13,7 +13,7 @@ import numpy as np
 
 from ._validate import positive, positive_int
 from .floquet import FloquetMap, block_sweep, check_leader, default_steps, floquet_map, last_block_max_abs
-from ._margin import below_one
+from .neutral import below_one
 from .separation import intervals_where, limit_fourier_sweep, separation_flapping
 from .signs import STRATEGIES, sign_string
 from .solo import Leader

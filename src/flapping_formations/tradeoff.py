@@ -72,7 +72,7 @@ import numpy as np
 
 from ._validate import positive, positive_int
 from .floquet import finite_result, rk4_steps, check_leader, floquet_multipliers, monodromy_rk4
-from ._margin import below_one
+from .neutral import below_one
 from .separation import default_samples, separation_flapping
 from .signs import sign_string
 from .solo import Leader

@@ -10,7 +10,7 @@ import sympy as sp
 from .compare import is_zero
 from .registry import Finding, claim
 from ..solo import solve_leader
-from .._margin import below_one
+from ..neutral import below_one
 from ..floquet import floquet_map
 from ..perturbed import perturbed_follower
 from ..strategies import goldilocks_zones

@@ -7,7 +7,7 @@ leader's (amplitude exactly 1).  Computed, these come out as :math:`1\pm10^{-15}
 would call such cells stable (or cheaper than solo flight) by rounding, and an equivalent reordering
 of the arithmetic flips some of them.  Values within ``NEUTRAL_BAND`` of 1 are neutral: neither
 stable nor unstable, neither cheaper nor dearer.  Every stability and cost test of the package
-goes through :func:`below_one`.
+goes through :func:`below_one` (also reachable as ``flapping_formations.floquet.below_one``).
 """
 
 from __future__ import annotations

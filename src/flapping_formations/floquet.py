@@ -33,7 +33,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ._validate import in_range, positive, positive_int
-from .neutral import NEUTRAL_BAND, below_one, verdict  # noqa: F401 (below_one, NEUTRAL_BAND: public here)
+from .neutral import EIGEN_BAND, NEUTRAL_BAND, below_one, verdict  # noqa: F401 (public here too)
 from .separation import leader_at, separation_flapping
 from .signs import parse_sigma, parse_signs, sign_string
 from .solo import LagSpline, Leader

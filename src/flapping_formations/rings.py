@@ -80,7 +80,7 @@ import numpy as np
 
 from ._validate import in_range, positive, positive_int
 from .floquet import check_leader
-from .neutral import below_one
+from .neutral import EIGEN_BAND, below_one
 from .passive import FourierRows, hermite
 from .separation import CHI_RANGE, SpectralLeader, check_equal_gamma
 from .signs import parse_signs, sign_string
@@ -667,7 +667,7 @@ def ring_stability(state: RingState, *, modes=None, n_steps: int | None = None, 
     q = 2 * np.pi * k / N
     for a in (k, q):
         a.setflags(write=False)
-    return BlochStability(N, k, q, mult, mx, tr, bool(np.all(below_one(mx))), n, err)
+    return BlochStability(N, k, q, mult, mx, tr, bool(np.all(below_one(mx, EIGEN_BAND))), n, err)
 
 
 def bloch_spectrum(ring, q, *, n_steps: int | None = None, keep: int = 4):
@@ -906,7 +906,7 @@ def ring_separation_stability(sep: RingSeparationFlapping, *, n_steps: int | Non
             return Fb[0], cb, lb
         mult, mx, tr, n, err = _bloch_result(gamma, first_block, N, modes, n_steps, keep, float(c.max()),
                                              float(lag.min()))
-        return BlochStability(N, modes, 2 * np.pi * modes / N, mult, mx, tr, bool(np.all(below_one(mx))), n, err)
+        return BlochStability(N, modes, 2 * np.pi * modes / N, mult, mx, tr, bool(np.all(below_one(mx, EIGEN_BAND))), n, err)
     n = _steps_for(float(lag.min()), gamma, float(c.max()), n_steps)
     res = []
     for m in (max(n // 2, int(math.ceil(1.05 / lag.min())) + 1), n):
@@ -923,7 +923,7 @@ def ring_separation_stability(sep: RingSeparationFlapping, *, n_steps: int | Non
     k = np.array([0])
     for a in (mult, mxa, k):
         a.setflags(write=False)
-    return BlochStability(N, k, np.zeros(1), mult, mxa, tr, below_one(mx), n, float(err))
+    return BlochStability(N, k, np.zeros(1), mult, mxa, tr, below_one(mx, EIGEN_BAND), n, float(err))
 
 
 @dataclass(frozen=True, repr=False)
@@ -957,6 +957,16 @@ class RingComparison:
     ring_max_abs: float
     line_max_abs: float
     ring_closes: bool
+
+    @property
+    def ring_stable(self) -> bool:
+        """The ring's multipliers below 1 beyond the band of a large delayed monodromy (:mod:`~flapping_formations.neutral`)."""
+        return below_one(self.ring_max_abs, EIGEN_BAND)
+
+    @property
+    def line_stable(self) -> bool:
+        """The line's 2 x 2 blocks below 1 beyond the neutral band (:mod:`~flapping_formations.neutral`)."""
+        return below_one(self.line_max_abs)
 
     def __repr__(self):
         return (f"RingComparison(N={self.n_flyers}, d={self.d:g}, signs={self.signs!r}: cost ring "

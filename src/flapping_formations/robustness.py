@@ -84,7 +84,7 @@ import numpy as np
 
 from ._validate import in_range, positive, positive_int
 from .floquet import rk4_steps, check_leader, two_flyer_stability
-from .neutral import below_one, verdict
+from .neutral import EIGEN_BAND, below_one, verdict
 from .signs import parse_sigma
 from .simulation import LeaderTable
 from .solo import Leader
@@ -332,7 +332,7 @@ def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_st
     mu.setflags(write=False)
     mx = float(np.abs(mu[0]))
     return DelayedStability(d=d, chi=chi, sigma=sig, tau=tau, tau_a=tau_a, multipliers=mu, max_abs=mx,
-                            stable=below_one(mx), verdict=verdict(mx), n_steps=n, size=M.shape[-1])
+                            stable=below_one(mx, EIGEN_BAND), verdict=verdict(mx, EIGEN_BAND), n_steps=n, size=M.shape[-1])
 
 
 # --------------------------------------------------------------------------------------------

@@ -8,11 +8,11 @@ last place of 1), so a plain ``< 1`` would call such cells stable (or cheaper th
 rounding, and an equivalent reordering of the arithmetic flips some of them.  Values within a band
 of 1 are *neutral*: neither stable nor unstable, neither cheaper nor dearer.
 
-The band is ``NEUTRAL_BAND`` = 1e-14 (about 45 units in the last place) for the moduli of 2 x 2
+The band is ``NEUTRAL_BAND``, :math:`10^{-14}` (about 45 units in the last place), for the moduli of 2 x 2
 Floquet blocks and for flapping amplitudes: wide enough for their rounding, narrow enough that a
 genuine margin of :math:`e^{-d/\chi}\gtrsim10^{-14}` still counts.  Eigenvalues of the large delayed
 monodromies (sensing delay, rings; hundreds of rows) carry more rounding, and use
-``EIGEN_BAND`` = 1e-12.  Every stability and cost test of the package goes through
+``EIGEN_BAND``, :math:`10^{-12}`.  Every stability and cost test of the package goes through
 :func:`below_one` (also reachable as ``flapping_formations.floquet.below_one``).
 """
 

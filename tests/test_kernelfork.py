@@ -75,6 +75,33 @@ def run(tmp_path, code, *, fork=True, envs=({},), timeout=None, wait=True):
     return json.loads(line[len("REPORT "):])
 
 
+def _sleeping_kernel(tmp_path):
+    """A runner whose kernel sleeps: (runner process, kernel pid, zygote pid) once the kernel has started."""
+    code = "import os, time\nopen('kernel.pid', 'w').write(f'{os.getpid()} {os.getppid()}')\ntime.sleep(300)"
+    proc = run(tmp_path, code, wait=False)
+    marker = tmp_path / "kernel.pid"
+    for _ in range(600):
+        if marker.exists() and marker.read_text().strip():
+            break
+        time.sleep(0.1)
+    kernel, zygote = map(int, marker.read_text().split())
+    return proc, kernel, zygote
+
+
+def _gone(pid, wait):
+    """Whether process ``pid`` has ended (or is a zombie) within ``wait`` seconds (from /proc)."""
+    deadline = time.monotonic() + wait
+    while True:
+        try:
+            if Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] == "Z":
+                return True
+        except OSError:
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+
+
 def probe(result):
     return json.loads(result["text"].split("probe ", 1)[1].splitlines()[0])
 
@@ -114,50 +141,21 @@ def test_a_cell_over_its_timeout_is_interrupted_and_the_kernel_ended(tmp_path):
     res = run(tmp_path, code, timeout=3)
     assert res[0]["error"] and ("Timeout" in res[0]["error"] or "timed out" in res[0]["error"]), res
     pid = int((tmp_path / "kernel.pid").read_text())
-    for _ in range(50):
-        if not Path(f"/proc/{pid}").exists() or Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] == "Z":
-            break
-        time.sleep(0.1)
-    else:
-        pytest.fail(f"kernel {pid} still running after the timeout")
+    assert _gone(pid, wait=5.0), f"kernel {pid} still running after the timeout"
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
 def test_killing_the_worker_ends_its_zygote_and_kernels(tmp_path):
-    code = "import os, time\nopen('kernel.pid', 'w').write(f'{os.getpid()} {os.getppid()}')\ntime.sleep(300)"
-    proc = run(tmp_path, code, wait=False)
-    marker = tmp_path / "kernel.pid"
-    for _ in range(600):
-        if marker.exists() and marker.read_text().strip():
-            break
-        time.sleep(0.1)
-    kernel, zygote = map(int, marker.read_text().split())
+    proc, kernel, zygote = _sleeping_kernel(tmp_path)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-
-    def alive(pid):
-        try:
-            return Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z"
-        except OSError:
-            return False
-    for _ in range(100):
-        if not alive(kernel) and not alive(zygote):
-            break
-        time.sleep(0.1)
-    assert not alive(kernel) and not alive(zygote)
+    assert _gone(kernel, wait=10.0) and _gone(zygote, wait=10.0)
     assert list((tmp_path / "tmp").glob("ff-zygote-*")) == []          # removed by the zygote itself
 
 
 def test_the_build_ending_the_zygote_removes_its_socket_folder(tmp_path):
     """SIGTERM, as the build's Ctrl-C handling sends to every process it started."""
-    code = "import os, time\nopen('kernel.pid', 'w').write(f'{os.getpid()} {os.getppid()}')\ntime.sleep(300)"
-    proc = run(tmp_path, code, wait=False)
-    marker = tmp_path / "kernel.pid"
-    for _ in range(600):
-        if marker.exists() and marker.read_text().strip():
-            break
-        time.sleep(0.1)
-    kernel, zygote = map(int, marker.read_text().split())
+    proc, kernel, zygote = _sleeping_kernel(tmp_path)
     assert len(list((tmp_path / "tmp").glob("ff-zygote-*"))) == 1
     os.kill(zygote, signal.SIGTERM)
     for _ in range(100):

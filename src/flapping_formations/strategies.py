@@ -206,7 +206,8 @@ def select_signs(leader: Leader, d, chi, n_flyers, *, n_steps: int | None = None
             trial = np.array(sig + [s])
             mu = last_block_max_abs(leader, d, chi, trial, m)
             rms = float(separation_flapping(leader, d, chi, len(trial), trial).rms()[-1])
-            cand.append((not below_one(mu), rms if below_one(mu) else mu, s, mu))
+            stable = below_one(mu)
+            cand.append((not stable, rms if stable else mu, s, mu))
         best = min(cand)
         ok &= not best[0]
         sig.append(best[2])

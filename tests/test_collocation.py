@@ -152,3 +152,24 @@ def test_convergence_study_takes_a_subset_of_formulations(leaders):
     assert pair.error["collocation"][0] < 1e-6 and pair.error["iterative"][0] < 1e-4
     with pytest.raises(ValueError, match="formulations must be a non-empty sequence of"):
         ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6], formulations=("rk4",))
+
+
+def test_convergence_study_keeps_the_runs_it_measured(leaders):
+    """keep_runs hands back each measured run: the same integration as a direct simulate call
+    with the study's arguments (atol = rtol / 100), and the same errors as a study that drops them."""
+    L = leaders(1.0)
+    S = ff.separation_flapping(L, 0.3, 1.0, 3)
+    kept = ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-5, 1e-8], target_gap=0.3,
+                                      formulations=("iterative", "collocation"), keep_runs=True)
+    plain = ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-5, 1e-8], target_gap=0.3,
+                                       formulations=("iterative", "collocation"))
+    assert set(kept.runs) == {(f, r) for f in ("iterative", "collocation") for r in (1e-5, 1e-8)}
+    assert plain.runs == {}
+    t = np.linspace(0.0, 2.0, 57)
+    for (f, r), run in kept.runs.items():
+        direct = ff.simulate(L, S, 3, 2.0, gaps=0.3, rtol=r, atol=r / 100, formulation=f)
+        assert np.array_equal(run.gaps(t), direct.gaps(t))
+        i = list(kept.rtols).index(r)
+        assert kept.error[f][i] == plain.error[f][i] == np.max(np.abs(run.gaps(np.linspace(0, 2, 201)) - 0.3))
+    with pytest.raises(TypeError, match="keep_runs must be True or False"):
+        ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6], keep_runs="yes")

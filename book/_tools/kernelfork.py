@@ -37,9 +37,27 @@ import sys
 import time
 
 # Third-party modules every chapter imports (directly or through the package), in import order.
+# After them, what saving a figure and simplifying imports on first use (the PDF backend with its
+# font tools ~0.13 s, SymPy's units, which simplify() loads, ~0.3 s): each kernel would pay it again.
+# Not matplotlib_inline: its import, inside a kernel, is what hooks the inline backend into IPython.
 PRELOAD = ("numpy", "scipy", "scipy.linalg", "scipy.special", "scipy.integrate", "scipy.optimize",
            "scipy.interpolate", "sympy", "matplotlib", "matplotlib.pyplot", "IPython", "IPython.display",
-           "ipykernel.kernelapp", "yaml")
+           "ipykernel.kernelapp", "yaml", "matplotlib.backends.backend_agg",
+           "matplotlib.backends.backend_pdf", "sympy.physics.units", "tqdm")
+
+
+def _warm_mathtext() -> None:
+    """Build Matplotlib's mathtext grammar (~0.14 s, kept on the class by the first ``$...$`` label).
+
+    Only the pyparsing grammar: no font is opened here, since a FreeType face keeps its file
+    open and forked kernels reading glyphs through one shared file offset would interfere.
+    """
+    try:
+        from matplotlib import _mathtext, mathtext
+        if getattr(mathtext.MathTextParser, "_parser", False) is None:
+            mathtext.MathTextParser._parser = _mathtext.Parser()
+    except Exception:   # another Matplotlib: the kernel builds it on first use
+        pass
 SWITCH = "FLAPPING_BOOK_FORK_KERNELS"
 PER_KERNEL = ("JPY_", "FLAPPING_")    # environment variables that may differ between the kernels of one zygote
 
@@ -60,6 +78,7 @@ def _zygote_main(sock_path: str) -> None:
             importlib.import_module(name)
         except ImportError:
             pass
+    _warm_mathtext()
     # SIGTERM (the build ending its processes) leaves through the cleanup below
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)

@@ -691,6 +691,9 @@ class ConvergenceStudy:
         formulation -> ndarray (K,) of the work measures.
     reference : str
         How the reference gaps were obtained.
+    runs : dict
+        ``(formulation, rtol) -> SimulationResult`` of each measured run when the study was
+        asked to keep them (``keep_runs=True``), else empty.
     """
 
     rtols: np.ndarray
@@ -699,6 +702,7 @@ class ConvergenceStudy:
     nfev: dict
     wall_time: dict
     reference: str
+    runs: dict = field(default_factory=dict)
 
     def __repr__(self):
         return f"ConvergenceStudy({self.rtols.size} tolerances {self.rtols.max():.0e}..{self.rtols.min():.0e}, vs {self.reference})"
@@ -732,7 +736,7 @@ class ConvergenceStudy:
 
 def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, gaps, rtols, chi=1.0,
                             target_gap=None, n_samples: int = 201, repeat: int = 1,
-                            formulations=FORMULATIONS) -> ConvergenceStudy:
+                            formulations=FORMULATIONS, keep_runs: bool = False) -> ConvergenceStudy:
     r"""Gap error of each of ``formulations`` for each ``rtol`` (``atol = rtol / 100``).
 
     The reference is the exact gap ``target_gap`` when given (separation-preserving
@@ -740,9 +744,13 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
     ``min(rtols) / 10`` (at least :math:`10^{-13}`), an independent route: the iterative and
     the collocation formulation against the delay one, the delay formulation against the
     iterative one.  Each run is repeated ``repeat`` times and the shortest wall time kept
-    (the machine may be shared).
+    (the machine may be shared).  With ``keep_runs`` the study also holds each measured run
+    (:attr:`ConvergenceStudy.runs`), for a caller that shows those runs too instead of
+    integrating them again.
     """
     repeat = positive_int("repeat", repeat, minimum=1)
+    if not isinstance(keep_runs, (bool, np.bool_)):
+        raise TypeError(f"keep_runs must be True or False; got {keep_runs!r}")
     formulations = tuple(formulations) if isinstance(formulations, (list, tuple)) else (formulations,)
     bad = [f for f in formulations if f not in FORMULATIONS]
     if bad or not formulations:
@@ -764,6 +772,7 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
         ref = {f: np.full((n_flyers - 1, t.size), float(target_gap)) for f in formulations}
         reference = f"the exact gap d = {target_gap:g}"
     err, work, nfev, wall = ({f: np.empty(rtols.size) for f in formulations} for _ in range(4))
+    kept = {}
     for f in formulations:
         for i, rt in enumerate(rtols):
             runs = [simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=rt, atol=rt * 1e-2,
@@ -773,5 +782,7 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
                 raise RuntimeError(f"convergence study: the {f} run stopped at t = {r.t_end:g} ({r.outcome.value})")
             err[f][i] = np.max(np.abs(r.gaps(t) - ref[f]))
             work[f][i], nfev[f][i], wall[f][i] = r.flyer_evaluations, r.nfev, min(q.wall_time for q in runs)
+            if keep_runs:
+                kept[(f, float(rt))] = r
     return ConvergenceStudy(rtols=rtols, error=err, flyer_evaluations=work, nfev=nfev, wall_time=wall,
-                            reference=reference)
+                            reference=reference, runs=kept)

@@ -167,6 +167,29 @@ def test_figures_are_numbered_and_link_code_and_data(book, toc):
     assert k == len([lab for n in toc for lab in _saved_labels(book, n)]) and k > 14
 
 
+def test_numbered_references_name_their_targets_number(book, toc):
+    """Every {numref} link in the book reads "Figure k" (or "Table k", "Section k") with k the
+    number its target carries on its own page: the figure's caption number, read from that
+    page (build/_tools/paperrefs.py loads each target page once for these links)."""
+    seen = 0
+    captions = {}
+    for name in toc:
+        for a in _soup(book, name).select("a.reference.internal > span.std-numref"):
+            link = a.parent["href"]
+            page, _, anchor = link.partition("#")
+            page = page or f"{name}.html"
+            if page not in captions:
+                target_soup = BeautifulSoup((book.html / page).read_text(), "html.parser")
+                captions[page] = {el["id"]: el.find(class_="caption-number").get_text(strip=True)
+                                  for el in target_soup.find_all(["figure", "table"], id=True)
+                                  if el.find(class_="caption-number")}
+            shown = a.get_text(strip=True)
+            if shown.startswith(("Figure", "Table")):
+                assert captions[page].get(anchor) == shown, (name, link, shown, captions[page].get(anchor))
+                seen += 1
+    assert seen >= 20
+
+
 def test_figure_files_carry_parameters_and_revision(book, toc):
     """PNG tEXt holds label, functions, parameters, revision (the PDF Subject: see test_figures)."""
     from PIL import Image

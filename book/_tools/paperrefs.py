@@ -8,6 +8,9 @@
   at the start of its caption.
 * Directive ``execution-report``: the table of the build's execution record
   (``report.py``; the page that uses it is rebuilt on every build).
+* Speed: each ``{numref}`` loads the doctree of the page it points to (Sphinx 7.4 unpickles it
+  anew every time, 74 loads for this book); :func:`_numref_doctrees_once` loads each page once
+  per write phase.
 """
 
 from __future__ import annotations
@@ -202,7 +205,49 @@ def prune_mathjax(app, exc):
             f.rmdir()
 
 
+class _DoctreesOnce:
+    """The build environment as Sphinx's numref resolution sees it, with each doctree loaded once.
+
+    The resolution only reads the target node (its type, ids and section numbers), so one
+    loaded copy per page serves every reference; everything else goes to the environment.
+    """
+
+    def __init__(self, env, loaded: dict):
+        self._env, self._loaded = env, loaded
+
+    def get_doctree(self, docname):
+        if docname not in self._loaded:
+            self._loaded[docname] = self._env.get_doctree(docname)
+        return self._loaded[docname]
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
+
+
+_LOADED: dict = {}   # id(env) -> {docname: doctree}, for the write phase (emptied when reading ends)
+
+
+def _numref_doctrees_once():
+    from sphinx.domains.std import StandardDomain
+    resolve = StandardDomain._resolve_numref_xref
+    if getattr(resolve, "_paperrefs", False):
+        return
+
+    def resolve_numref(self, env, fromdocname, builder, typ, target, node, contnode):
+        loaded = _LOADED.setdefault(id(env), {})
+        return resolve(self, _DoctreesOnce(env, loaded), fromdocname, builder, typ, target, node, contnode)
+    resolve_numref._paperrefs = True
+    StandardDomain._resolve_numref_xref = resolve_numref
+
+
+def _forget_doctrees(app, env):
+    _LOADED.pop(id(env), None)   # doctrees read from now on are the current ones
+
+
 def setup(app):
+    _numref_doctrees_once()
+    app.connect("env-updated", _forget_doctrees)
+    app.connect("build-finished", lambda app, exc: _LOADED.clear())
     app.connect("build-finished", prune_mathjax)
     app.connect("missing-reference", resolve_reexports)
     app.add_role("paper", paper_role)

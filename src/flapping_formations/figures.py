@@ -219,19 +219,24 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
     # savefig would write (text extents, hence margins, depend slightly on the dpi).
     import matplotlib as mpl
     from matplotlib.layout_engine import PlaceHolderLayoutEngine
+    # The legend check measures at that resolution too, with the layout's renderer: the PNG's
+    # savefig then finds the canvas's renderer made for its size and dpi and reuses it, with the
+    # mathtext layouts it has parsed (a renderer made at another dpi in between would make
+    # savefig build a new one and parse every $...$ label again, ~10 ms each).
     engine = fig.get_layout_engine()
-    if engine is not None and not isinstance(engine, PlaceHolderLayoutEngine):
-        save_dpi = mpl.rcParams["savefig.dpi"]
-        screen_dpi = fig.dpi
-        if save_dpi != "figure":
-            fig.dpi = float(save_dpi)
-        try:
+    save_dpi = mpl.rcParams["savefig.dpi"]
+    screen_dpi = fig.dpi
+    if save_dpi != "figure":
+        fig.dpi = float(save_dpi)
+    try:
+        if engine is not None and not isinstance(engine, PlaceHolderLayoutEngine):
             engine.execute(fig)
-        finally:
-            fig.dpi = screen_dpi
+        overflow = legend_overflow(fig)
+    finally:
+        fig.dpi = screen_dpi
     meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),
             "revision": revision(), "min_font_pt": min_font_size(fig), "width_in": float(fig.get_figwidth()),
-            "legend_overflow_px": legend_overflow(fig)}
+            "legend_overflow_px": overflow}
     text = json.dumps(meta, sort_keys=True)
     pdf = out / f"{label}.pdf"
     # No layout engine at all while saving, not even "none": savefig gives a figure that has one
@@ -361,7 +366,9 @@ def legible_fonts(fig) -> float:
 
 
 def legend_overflow(fig) -> float:
-    """How far (pixels at the figure's dpi, 0.0 if not at all) a legend sticks out of the axes it is placed in.
+    """How far (pixels at the figure's current dpi, 0.0 if not at all) a legend sticks out of the axes it is placed in.
+
+    :func:`save_figure` measures it at the saved PNG's resolution, so its metadata gives PNG pixels.
 
     Only legends positioned in their own axes (a ``loc`` without ``bbox_to_anchor``) count: one
     anchored elsewhere on purpose (beside or below the axes) is not checked.  A legend wider

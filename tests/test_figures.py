@@ -229,6 +229,31 @@ def test_saving_draws_each_file_once(out, monkeypatch):
     plt.close(fig)
 
 
+def test_saving_lays_out_each_label_once_for_the_png(out, monkeypatch):
+    """The PNG is drawn with the renderer its layout used, so no $...$ label is parsed twice at the
+    PNG's resolution (a renderer made in between at another dpi made savefig parse them all again)."""
+    import functools
+    from collections import Counter
+    from matplotlib import mathtext
+    parses = Counter()
+    inner = mathtext.MathTextParser._parse_cached.__wrapped__
+
+    def counted(self, s, dpi, prop, *rest):
+        parses[(self._output_type, s, float(dpi), hash(prop), rest)] += 1
+        return inner(self, s, dpi, prop, *rest)
+    monkeypatch.setattr(mathtext.MathTextParser, "_parse_cached", functools.lru_cache(50)(counted))
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3))
+    for ax in axes:
+        ax.semilogy([1, 2, 3], [1e-6, 1e-3, 1.0], label=r"$|d_n-d|$")
+        ax.set_xlabel(r"$t$ (periods)")
+        ax.set_ylabel(r"$\gamma\,\chi$")
+        ax.legend(loc="upper left")
+    figures.save_figure(fig, "labels_once", functions=["f"], params={}, formats=("png",))
+    plt.close(fig)
+    at_png = {k: n for k, n in parses.items() if k[2] == float(plt.rcParams["savefig.dpi"])}
+    assert at_png and max(at_png.values()) == 1, sorted(at_png.items(), key=lambda kv: -kv[1])[:3]
+
+
 @pytest.mark.parametrize("bad", ["pdf", "png,svg", "", "jpeg"])
 def test_bad_formats_are_refused_with_the_allowed_values(out, monkeypatch, bad):
     monkeypatch.setenv(figures.FORMATS_ENV, bad)

@@ -44,7 +44,17 @@ PRELOAD = ("numpy", "scipy", "scipy.linalg", "scipy.special", "scipy.integrate",
            "scipy.interpolate", "sympy", "matplotlib", "matplotlib.pyplot", "IPython", "IPython.display",
            "ipykernel.kernelapp", "yaml", "matplotlib.backends.backend_agg",
            "matplotlib.backends.backend_pdf", "sympy.physics.units", "tqdm")
+SWITCH = "FLAPPING_BOOK_FORK_KERNELS"
+PER_KERNEL = ("JPY_", "FLAPPING_")    # environment variables that may differ between the kernels of one zygote
 
+
+def _same_interpreter_env(a: dict, b: dict) -> bool:
+    def strip(env):
+        return {k: v for k, v in env.items() if not k.startswith(PER_KERNEL)}
+    return strip(a) == strip(b)
+
+
+# ------------------------------------------------------------------ the zygote process
 
 def _warm_mathtext() -> None:
     """Build Matplotlib's mathtext grammar (~0.14 s, kept on the class by the first ``$...$`` label).
@@ -58,17 +68,7 @@ def _warm_mathtext() -> None:
             mathtext.MathTextParser._parser = _mathtext.Parser()
     except Exception:   # another Matplotlib: the kernel builds it on first use
         pass
-SWITCH = "FLAPPING_BOOK_FORK_KERNELS"
-PER_KERNEL = ("JPY_", "FLAPPING_")    # environment variables that may differ between the kernels of one zygote
 
-
-def _same_interpreter_env(a: dict, b: dict) -> bool:
-    def strip(env):
-        return {k: v for k, v in env.items() if not k.startswith(PER_KERNEL)}
-    return strip(a) == strip(b)
-
-
-# ------------------------------------------------------------------ the zygote process
 
 def _zygote_main(sock_path: str) -> None:
     import importlib

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import socket
 import sys
@@ -113,7 +114,6 @@ def _zygote_main(sock_path: str) -> None:
                 os.killpg(pid, signal.SIGKILL)
             except OSError:
                 pass
-        import shutil
         shutil.rmtree(os.path.dirname(sock_path), ignore_errors=True)
 
 
@@ -262,7 +262,6 @@ class _Zygote:
         line = self.proc.stdout.readline()
         if line.strip() != b"ready":
             self.proc.kill()
-            import shutil
             shutil.rmtree(self.dir, ignore_errors=True)
             raise RuntimeError(f"the kernel zygote did not start (exit {self.proc.wait()})")
         import atexit
@@ -287,7 +286,6 @@ class _Zygote:
     def close(self) -> None:
         """End the zygote (it removes its socket folder itself; a worker that is killed, or that
         leaves through ``os._exit`` as multiprocessing workers do, never gets here)."""
-        import shutil
         if self.proc.poll() is None:
             self.proc.terminate()
             try:

@@ -181,3 +181,73 @@ def test_periodic_table_small_vectors_are_bit_identical_to_the_array_route(rng):
         ref = delay._clenshaw(tab.coef[rows, k, :], x)      # the array route, always
         assert got.shape == (m,) and np.array_equal(got, ref), m
         assert np.max(np.abs(got - np.stack([f(t), f.derivative(t), 2 * f(t)])[rows, np.arange(m)])) < 1e-11
+
+
+def _delay_both_ways(monkeypatch, *args, **kw):
+    """One delay-formulation run with the plain-Python right-hand side and one with the NumPy one."""
+    from flapping_formations import delay
+    runs = {}
+    for name, limit in (("python", 10**6), ("numpy", -1)):
+        monkeypatch.setattr(delay, "PYTHON_RHS_MAX_FOLLOWERS", limit)
+        runs[name] = ff.simulate(*args, formulation="delay", **kw)
+    return runs["python"], runs["numpy"]
+
+
+def test_plain_python_right_hand_side_equals_the_numpy_one(monkeypatch, leaders):
+    """The delay formulation's two right-hand sides (plain Python for a few followers, NumPy
+    arrays for many) do the same arithmetic: the same steps and the same gaps, in a line, a
+    ring of unequal flyers with another drag law and kernel, and up to a collision."""
+    import math
+    from flapping_formations.model import Model, WakeKernel
+
+    class GaussianWake(WakeKernel):
+        __slots__ = ()
+
+        def __call__(self, lag):
+            return np.exp(-(np.asarray(lag, dtype=float) / self.chi) ** 2)
+
+        def derivative(self, lag):
+            return -2 * np.asarray(lag, dtype=float) / self.chi**2 * self(lag)
+
+        def scalar(self, lag):
+            return math.exp(-(lag / self.chi) ** 2)
+
+    L = leaders(1.315)
+    L_ring = ff.solve_leader(Model(gamma=[1.0, 0.8, 1.2, 1.0], beta=2.0, wake=GaussianWake))
+    L1 = leaders(1.0)
+    cases = [
+        ((L, ff.Flapping.cosine(), 2, 6.0), dict(gaps=1.2, rtol=1e-11, atol=1e-13)),
+        ((L, lambda t: np.cos(2 * np.pi * t) + 0.1 * np.sin(4 * np.pi * t), 3, 3.0), dict(gaps=[1.1, 1.3])),
+        ((L_ring, ff.Flapping.cosine(), 4, 3.0), dict(gaps=[1.0, 1.1, 0.9, 1.2], formation="ring")),
+        ((L1, ff.separation_flapping(L1, 0.7, 1.0, 5, "in-phase"), 5, 20.0), dict(gaps=0.7)),  # collides
+    ]
+    for args, kw in cases:
+        py, nu = _delay_both_ways(monkeypatch, *args, **kw)
+        assert (py.outcome, py.event_pair, py.n_steps, py.nfev) == (nu.outcome, nu.event_pair, nu.n_steps, nu.nfev)
+        assert py.t_end == pytest.approx(nu.t_end, rel=1e-13, abs=1e-13)
+        t = np.linspace(0.0, min(py.t_end, nu.t_end), 301)
+        scale = np.max(np.abs(nu.gaps(t)))
+        assert np.max(np.abs(py.gaps(t) - nu.gaps(t))) <= 1e-13 * scale, args[2:]
+    assert cases[-1][0][3] > py.t_end and py.outcome is ff.Outcome.COLLISION
+
+
+def test_collisions_are_declared_at_every_tolerance(leaders):
+    """A closing gap below the positions' error is a collision, not a reason for DOP853 to fail.
+
+    The unstable five-flyer chain at the default tolerances used to shrink its steps to 2e-14
+    at a gap of 1.3e-10 (below rtol |X| ~ 1.4e-9) and raise; a clean collision is reported at
+    the iterative formulation's time (rtol 1e-12) to within the tolerance's accuracy."""
+    L = leaders(1.0)
+    sep = ff.separation_flapping(L, 0.7, 1.0, 5, "in-phase")
+    r = ff.simulate(L, sep, 5, 20.0, gaps=0.7, formulation="delay")
+    assert r.outcome == "collision" and r.t_end == r.event_time < 20.0
+    k = r.event_pair[1] - 2
+    assert abs(r.gaps(r.t_end)[k, 0]) < 1e-7
+
+    def strong(t):
+        return 2.0 * np.cos(2 * np.pi * t)
+    ref = ff.simulate(L, strong, 3, 30.0, gaps=[0.5, 2.0], formulation="iterative", rtol=1e-12, atol=1e-14)
+    for rtol in (1e-6, 1e-8, 1e-10):
+        d = ff.simulate(L, strong, 3, 30.0, gaps=[0.5, 2.0], formulation="delay", rtol=rtol, atol=rtol / 100)
+        assert d.outcome == "collision" and d.event_pair == ref.event_pair
+        assert d.event_time == pytest.approx(ref.event_time, abs=1e3 * rtol)

@@ -52,6 +52,7 @@ _TO_COEF = np.linalg.inv(C.chebvander(_NODES, _DEG))
 
 
 _SMALL = 12        # PeriodicTable.vector evaluates up to this many points in pure Python
+PYTHON_RHS_MAX_FOLLOWERS = 24  # method_of_steps: plain-Python right-hand side up to this many followers (measured crossover ~28)
 
 
 def _clenshaw(coef, x):
@@ -163,8 +164,31 @@ class Track:
         self.F = np.empty((capacity, 7, n_comp))
         self.t_end = -np.inf
         self._py = None
+        self._watch = None
+
+    def watch(self, comps):
+        """Also keep components ``comps`` as Python lists while steps are appended, for
+        :meth:`watched_value` (a right-hand side in plain Python reads them without NumPy)."""
+        if self.K:
+            raise RuntimeError("watch() must be called before the first step is appended")
+        self._watch = (list(comps), [], [], [], [])   # comps, t0, h, y0 per comp, F reversed per comp
+        return self
+
+    def watched_value(self, i: int, t: float) -> float:
+        """Watched component ``comps[i]`` at one time: :meth:`value` in plain Python, the same arithmetic."""
+        _, t0, h, y0, F = self._watch
+        k = bisect_right(t0, t) - 1
+        if k < 0:
+            k = 0
+        return self._spoly(F[k][i], y0[k][i], (t - t0[k]) / h[k])
 
     def append(self, t_old, h, y_old, F):
+        if self._watch is not None:
+            comps, wt, wh, wy, wF = self._watch
+            wt.append(float(t_old))
+            wh.append(float(h))
+            wy.append(np.asarray(y_old)[comps].tolist())
+            wF.append(np.asarray(F)[::-1, comps].T.tolist())
         if self.K == len(self.t0):
             cap = 2 * len(self.t0)
             for name in ("t0", "h", "y0", "F"):
@@ -321,8 +345,14 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
     accepted step raises ``RuntimeError`` (it cannot happen while the cap holds).
 
     A closing gap makes the delay, hence the step, vanish in proportion to the gap; the
-    collision is declared once a gap is below ``collision_gap`` and its time extrapolated
-    linearly, :math:`t_c=t+d_f/(U_f-U_{up})` (error :math:`O(d_f^2)`).
+    collision is declared once a gap is below ``collision_gap`` plus ten times the error the
+    steps allow in a position, :math:`10(\mathrm{atol}+\mathrm{rtol}\,|X_f|)` (a smaller gap
+    is not resolved), and its time extrapolated linearly, :math:`t_c=t+d_f/(U_f-U_{up})`
+    (error :math:`O(d_f^2)`).
+
+    For up to ``PYTHON_RHS_MAX_FOLLOWERS`` followers the right-hand side runs in plain Python,
+    flyer by flyer (several times faster on arrays this small); beyond, on NumPy arrays.  Both
+    do the same arithmetic (``tests/test_delay.py`` checks that they take the same steps).
 
     Breaking points are stopped at and handed down the chain (around a ring) up to
     ``max_break_level`` hand-overs (the order of the discontinuity grows by one per hand-over).
@@ -346,7 +376,7 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
     V_all = pb.flapping.vector(np.arange(1, N + 1))
     state = {"overrun": 0.0}
 
-    def rhs(t, y):
+    def rhs_vector(t, y):
         U = y[N:2 * N]
         s = y[2 * N:]
         U_up = LT.U_vec(s)
@@ -360,6 +390,39 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
         rel[fol] -= V_up(s) * kernel(t - s)
         dU = model.acceleration(gammas, rel, U)
         return np.concatenate([U, dU, U[fol] / U_up])
+
+    # The same right-hand side in plain Python, one flyer at a time: for a few followers the
+    # ~40 NumPy calls on arrays of a few elements above cost several times the arithmetic.
+    fol_l, up_l = fol.tolist(), up.tolist()
+    V_py = [pb.flapping.scalar(n) for n in range(1, N + 1)]
+    acc_py = [model.scalar_acceleration(g) for g in np.asarray(gammas, dtype=float).tolist()]
+    free = [n for n in range(N) if n not in set(fol_l)]          # the leader of a line
+    wake_py, U_lead = kernel.scalar, LT.U
+    n2 = 2 * N
+
+    def rhs_python(t, y):
+        yl = y.tolist()
+        out = yl[N:n2] + [0.0] * (N + nf)
+        for n in free:
+            out[N + n] = acc_py[n](V_py[n](t), yl[N + n])
+        for j in range(nf):
+            f, s = fol_l[j], yl[n2 + j]
+            if s > 0:
+                if s > hist.t_end:
+                    state["overrun"] = max(state["overrun"], s - hist.t_end)
+                U_up = hist.watched_value(j, s) if hist.K else U_lead(s)
+            else:
+                U_up = U_lead(s)
+            B = V_py[f](t) - V_py[up_l[j]](s) * wake_py(t - s)
+            out[N + f] = acc_py[f](B, yl[N + f])
+            out[n2 + j] = yl[N + f] / U_up
+        return np.array(out)
+
+    if nf <= PYTHON_RHS_MAX_FOLLOWERS:
+        hist.watch((N + up).tolist())
+        rhs = rhs_python
+    else:
+        rhs = rhs_vector
 
     def gaps_of(y):
         return y[up] + shift - y[fol]
@@ -425,8 +488,11 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
                     return ("event", t_old, y_old, ev)
                 hist.append(t_old, solver.t - t_old, y_old, dense.F)
                 g = gaps_of(solver.y)
-                j = int(np.argmin(g))
-                if g[j] <= collision_gap:
+                # a gap below the positions' own error (atol + rtol |X| per step) is not resolved:
+                # integrating on into it only shrinks the steps until DOP853 gives up
+                floor = collision_gap + 10.0 * (atol + rtol * np.abs(solver.y[fol]))
+                j = int(np.argmin(g - floor))
+                if g[j] <= floor[j]:
                     dv = solver.y[N + fol[j]] - solver.y[N + up[j]]
                     return ("floor", solver.t, solver.y.copy(), (solver.t + g[j] / dv if dv > 0 else solver.t,
                                                                  Outcome.COLLISION, j))

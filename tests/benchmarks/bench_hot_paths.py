@@ -12,6 +12,10 @@ Each project routine is timed side by side with a straightforward baseline writt
    in phase, d* ~ 1.227.
 3. ``PeriodicTable.vector`` for 5 points (one per flyer: the delay formulation's case)
    in pure Python against the vectorised Clenshaw recurrence.
+4. The delay formulation (``simulate(..., formulation="delay")``, rtol 1e-12) with its
+   plain-Python right-hand side against the same run with the NumPy one (forced through
+   ``delay.PYTHON_RHS_MAX_FOLLOWERS``): two flyers flapping cos 2 pi t (gamma = 1.315, 20
+   periods) and separation-preserving chains of 5 and 20 flyers (gamma = 1, d = 0.3, 5 periods).
 
 Run: ``.venv/bin/python tests/benchmarks/bench_hot_paths.py``.
 """
@@ -104,6 +108,23 @@ def main():
     tp, vp = best(lambda: [tab.vector(rows_i, ts) for _ in range(n)][-1])
     tb, vb = best(lambda: [vector_baseline() for _ in range(n)][-1])
     rows.append((f"PeriodicTable.vector, 5 points (x{n})", tp, tb, np.max(np.abs(vp - vb))))
+
+    # 4. the delay formulation's right-hand side, plain Python against NumPy arrays
+    L1, L2 = ff.solve_leader(1.0), ff.solve_leader(1.315)
+    limit = delay.PYTHON_RHS_MAX_FOLLOWERS
+    problems = [("2 flyers", L2, ff.Flapping.cosine(), 2, 20.0, 1.227)]
+    problems += [(f"{n} flyers", L1, ff.separation_flapping(L1, 0.3, 1.0, n, "in-phase"), n, 5.0, 0.3) for n in (5, 20)]
+    for name, L, flap, n, T, g in problems:
+        def run(lim):
+            delay.PYTHON_RHS_MAX_FOLLOWERS = lim
+            try:
+                return ff.simulate(L, flap, n, T, gaps=g, formulation="delay", rtol=1e-12, atol=1e-14)
+            finally:
+                delay.PYTHON_RHS_MAX_FOLLOWERS = limit
+        tp, rp = best(lambda: run(10**6), repeat=3)
+        tb, rb = best(lambda: run(-1), repeat=3)
+        tt = np.linspace(0.0, T, 401)
+        rows.append((f"delay formulation, {name}", tp, tb, np.max(np.abs(rp.gaps(tt) - rb.gaps(tt)))))
 
     print(f"{'task':48s} {'project (s)':>12s} {'baseline (s)':>13s} {'ratio':>7s} {'max diff':>10s}")
     for name, tp, tb, diff in rows:

@@ -190,6 +190,46 @@ def test_numbered_references_name_their_targets_number(book, toc):
     assert seen >= 20
 
 
+def test_hover_previews_of_every_page_survive_the_parallel_writers(book, toc):
+    """Each page's sphinx_tippy script exists and holds a preview for every numbered reference
+    and every API link on the page.  The pages are written by forked processes
+    (book/_tools/parallelhtml.py), which must send their preview data back: without that, the
+    scripts of the pages they wrote would be empty."""
+    seen = 0
+    for name in list(toc) + ["index"]:
+        soup = _soup(book, name)
+        scripts = [s["src"] for s in soup.find_all("script", src=True) if "_static/tippy/" in s["src"]]
+        assert len(scripts) == 1, (name, scripts)
+        text = (book.html / scripts[0].split("?")[0]).read_text()
+        assert text.startswith("selector_to_html = "), (name, text[:80])
+        tips = json.loads(text[len("selector_to_html = "):text.index("\n")])
+        wanted = {a["href"] for a in soup.select("a.reference.internal[href]")
+                  if a.find(class_="std-numref") or a["href"].startswith("api.html#")}
+        missing = sorted(h for h in wanted if f'a[href="{h}"]' not in tips)
+        assert not missing, (name, missing[:5])
+        seen += len(wanted)
+    assert seen >= 40
+
+
+def test_parallel_html_chunks_and_jobs(monkeypatch):
+    """The chunks are balanced by size, keep every page once and put the largest alone; the
+    number of processes comes from FLAPPING_BOOK_SPHINX_JOBS, and a bad value is refused."""
+    import parallelhtml
+    sizes = {"api": 100, "a": 30, "b": 25, "c": 20, "d": 15, "e": 10}
+    chunks = parallelhtml.balanced_chunks(sizes, 3)
+    assert sorted(d for c in chunks for d in c) == sorted(sizes)
+    assert chunks[0] == ["api"]
+    loads = [sum(sizes[d] for d in c) for c in chunks]
+    assert loads == sorted(loads, reverse=True) and loads[1] - loads[2] <= 15
+    assert parallelhtml.balanced_chunks({"x": 1}, 4) == [["x"]]
+    monkeypatch.setenv(parallelhtml.ENV, "1")
+    assert parallelhtml.jobs() == 1
+    for bad in ("0", "two", "-3"):
+        monkeypatch.setenv(parallelhtml.ENV, bad)
+        with pytest.raises(ValueError, match="FLAPPING_BOOK_SPHINX_JOBS must be a whole number >= 1"):
+            parallelhtml.jobs()
+
+
 def test_figure_files_carry_parameters_and_revision(book, toc):
     """PNG tEXt holds label, functions, parameters, revision (the PDF Subject: see test_figures)."""
     from PIL import Image

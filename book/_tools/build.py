@@ -823,6 +823,20 @@ def _run_locked(args, names, planned, site: Path, build: Path) -> int:
     failures = []
     t_all = time.perf_counter()
     workers = papermill_workers(max(1, args.jobs)) if todo else None
+    # the HTML step's process, importing while the chapters run (htmlwarm.py); it waits on its stdin
+    warm = None if args.execute_only or not todo else subprocess.Popen(
+        [sys.executable, str(TOOLS / "htmlwarm.py")], stdin=subprocess.PIPE, env=env, text=True)
+    try:
+        return _finish_run(args, names, todo, site, build, env, stamps, stamps_path, running, failures, workers,
+                           staging_root, stop, t_all, warm)
+    finally:
+        if warm is not None and warm.poll() is None:
+            warm.kill()         # not used (a failure), or interrupted while building (as subprocess.run does)
+            warm.wait()
+
+
+def _finish_run(args, names, todo, site, build, env, stamps, stamps_path, running, failures, workers, staging_root,
+                stop, t_all, warm) -> int:
     try:
         _execute_all(args, todo, site, env, stamps, stamps_path, running, failures, workers)
     except KeyboardInterrupt as exc:
@@ -855,7 +869,7 @@ def _run_locked(args, names, planned, site: Path, build: Path) -> int:
     report.write(site, LOCK, [n for n in names if is_notebook(n)], {j.name: stamps[j.name]["seconds"] for j in todo},
                  stamps, fidelity=args.fidelity, jobs=args.jobs, seconds=time.perf_counter() - t_all,
                  revision=env.get("FLAPPING_FORMATIONS_REVISION", "unknown"))
-    rc = _build_html(site, html, stamps, env)
+    rc = _build_html(site, html, stamps, env, warm)
     if rc == 0 and args.pdf:
         rc = _build_pdf(site, stamps, env)
     return rc
@@ -949,7 +963,7 @@ def _commit(job, site: Path, stamps: dict, stamps_path: Path, still_running: set
         write_stamps(stamps_path, stamps)
 
 
-def _build_html(site: Path, html: Path, stamps: dict, env: dict) -> int:
+def _build_html(site: Path, html: Path, stamps: dict, env: dict, warm=None) -> int:
     owned = {rel for st in stamps.values() for rel in st["outputs"]}
     for p in (site / "figures").iterdir():   # figures of no current chapter (an older version of the book)
         if p.is_file() and f"figures/{p.name}" not in owned:
@@ -963,7 +977,18 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict) -> int:
     t0 = time.perf_counter()
     cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site),
            "--path-output", str(html.parents[1]), "-W", "--keep-going", "-q"]
-    proc = subprocess.run(cmd, env=env)
+    proc = None
+    if warm is not None and warm.poll() is None:     # the process that has imported it all: the same command
+        try:
+            warm.stdin.write(json.dumps(cmd[1:]) + "\n")
+            warm.stdin.close()
+        except OSError:                               # it died meanwhile: run the command itself
+            warm.kill()
+            warm.wait()
+        else:
+            proc = subprocess.CompletedProcess(cmd, warm.wait())
+    if proc is None:
+        proc = subprocess.run(cmd, env=env)
     if proc.returncode != 0:
         if html.exists():
             shutil.rmtree(html)

@@ -203,6 +203,43 @@ def test_interrupt_of_a_first_run_leaves_no_page(tmp_path):
     assert not stamps.exists() or "slow" not in json.loads(stamps.read_text())
 
 
+def test_html_step_runs_in_the_process_started_with_the_chapters_and_none_is_left(tmp_path):
+    """The HTML step's jupyter-book process (htmlwarm.py) is started with the chapters; it builds the
+    book when they are done, and is gone after a failed chapter or an interrupt as after a success."""
+    root = make_tree(tmp_path / "tree", {"a": chapter("A")})
+    rc, out, started = html_build(root)
+    assert rc == 0 and started == {"a"}, out
+    assert re.search(r"^jupyter-book build [\d.]+ s, in the process started with the chapters -> ", out, re.M), out
+    assert (root / "_build" / "html" / "a.html").exists()
+    assert processes_of(root) == [], out
+    (root / "book" / "a.md").write_text(chapter("A", extra="```{code-cell} ipython3\nraise ValueError('boom')\n```\n"))
+    rc, out, _ = html_build(root)
+    assert rc == 1 and "BUILD FAILED" in out and "jupyter-book build" not in out, out
+    _no_process_left(root, out)
+    (root / "book" / "a.md").write_text(chapter("A", sleep=120))
+    proc = subprocess.Popen([sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick", "--jobs", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env_for(root),
+                            start_new_session=True)
+    (root / "pids.txt").unlink(missing_ok=True)
+    deadline = time.monotonic() + 180
+    while not (root / "pids.txt").exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGINT)       # Ctrl-C while the chapter runs and the HTML process waits
+    out, _ = proc.communicate(timeout=90)
+    assert proc.returncode == 130 and "BUILD INTERRUPTED" in out, out
+    assert "Traceback" not in out.split("BUILD INTERRUPTED")[0], out
+    _no_process_left(root, out)
+
+
+def _no_process_left(root, out):
+    deadline = time.monotonic() + 10
+    while processes_of(root) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = {p: Path(f"/proc/{p}/cmdline").read_bytes().replace(b"\0", b" ")[:120] for p in processes_of(root)}
+    assert not left, (left, out)
+
+
 # ---------------------------------------------------------------- corrupt state, deleted figures
 
 def test_corrupt_stamps_rebuild(tmp_path):

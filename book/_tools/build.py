@@ -825,7 +825,7 @@ def _run_locked(args, names, planned, site: Path, build: Path) -> int:
     workers = papermill_workers(max(1, args.jobs)) if todo else None
     # the HTML step's process, importing while the chapters run (htmlwarm.py); it waits on its stdin
     warm = None if args.execute_only or not todo else subprocess.Popen(
-        [sys.executable, str(TOOLS / "htmlwarm.py")], stdin=subprocess.PIPE, env=env, text=True)
+        [sys.executable, str(Path(__file__).resolve().parent / "htmlwarm.py")], stdin=subprocess.PIPE, env=env, text=True)
     try:
         return _finish_run(args, names, todo, site, build, env, stamps, stamps_path, running, failures, workers,
                            staging_root, stop, t_all, warm)
@@ -977,7 +977,7 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict, warm=None) -> i
     t0 = time.perf_counter()
     cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site),
            "--path-output", str(html.parents[1]), "-W", "--keep-going", "-q"]
-    proc = None
+    proc, how = None, ""
     if warm is not None and warm.poll() is None:     # the process that has imported it all: the same command
         try:
             warm.stdin.write(json.dumps(cmd[1:]) + "\n")
@@ -987,6 +987,7 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict, warm=None) -> i
             warm.wait()
         else:
             proc = subprocess.CompletedProcess(cmd, warm.wait())
+            how = ", in the process started with the chapters"
     if proc is None:
         proc = subprocess.run(cmd, env=env)
     if proc.returncode != 0:
@@ -997,7 +998,7 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict, warm=None) -> i
     # the figure files (PNG, PDF, CSV) beside the pages, where the captions say they are: exactly the current ones
     shutil.rmtree(html / "figures", ignore_errors=True)
     shutil.copytree(site / "figures", html / "figures")
-    log(f"jupyter-book build {time.perf_counter() - t0:.1f} s -> {html / 'index.html'}")
+    log(f"jupyter-book build {time.perf_counter() - t0:.1f} s{how} -> {html / 'index.html'}")
     return 0
 
 

@@ -230,6 +230,32 @@ def test_parallel_html_chunks_and_jobs(monkeypatch):
             parallelhtml.jobs()
 
 
+def test_hover_preview_data_kept_across_builds_round_trip_and_survive_a_corrupt_file(tmp_path):
+    """The preview data saved for the next (incremental) build read back equal, None keys and sets
+    included; a corrupt, truncated or foreign file is ignored (no data kept, the build goes on)."""
+    from types import SimpleNamespace
+
+    import parallelhtml
+    js = tmp_path / "page.1234.js"
+    js.write_text("selector_to_html = {}\n")
+    page = {"element_id_map": {"fig-a": "fig-a"}, "refs_in_page": {(None, "fig-a"), ("api", None), ("api", "x")},
+            "id_to_html": {None: "<h1>Page</h1>", "fig-a": "<figure/>"}, "custom_in_page": set(),
+            "wiki_titles": set(), "dois": {"10.1/x"}, "rtd_urls": set(), "js_path": js}
+    assert parallelhtml._tippy_decode(json.loads(json.dumps(parallelhtml._tippy_encode(page)))) == page
+    app = SimpleNamespace(doctreedir=str(tmp_path), env=SimpleNamespace(found_docs={"page"}),
+                          builder=SimpleNamespace(format="html"))
+    app.env.tippy_data = {"pages": {"page": page}, "wiki_titles": set()}
+    parallelhtml._tippy_save(app, None)
+    app.env.tippy_data = {"pages": {}, "wiki_titles": set()}
+    parallelhtml._tippy_load(app, app.env, [])
+    assert app.env.tippy_data["pages"] == {"page": page}
+    for bad in ("{not json", "[1, 2]", '{"page": {"js_path": 3}}', "\x00\xff"):
+        (tmp_path / parallelhtml.TIPPY_FILE).write_text(bad, errors="surrogateescape")
+        app.env.tippy_data = {"pages": {}, "wiki_titles": set()}
+        parallelhtml._tippy_load(app, app.env, [])
+        assert app.env.tippy_data["pages"] == {}, bad
+
+
 def test_figure_files_carry_parameters_and_revision(book, toc):
     """PNG tEXt holds label, functions, parameters, revision (the PDF Subject: see test_figures)."""
     from PIL import Image

@@ -14,6 +14,10 @@ not, or not correctly:
 * ``sphinx_tippy`` (hover previews) collects each page's data while the page is written and
   writes every page's script when the build has finished.  In a forked writer those data
   stay in the child: the previews would silently be empty.  Each writer here sends them back.
+* The same previews were lost by incremental builds (serial ones too): sphinx_tippy knows only
+  the pages written in the current build, so a page written again had no preview of its links
+  to the pages that were not.  The data of every page are kept in ``tippy-pages.json`` beside
+  Sphinx's environment and read back (:func:`_tippy_load`).
 * Sphinx cuts the pages into chunks in alphabetical order.  The API page (autodoc of every
   module) costs about as much to read as all the chapters together and comes first, so it
   shares its chunk with six chapters and the others wait for it.  Here the chunks are
@@ -85,7 +89,10 @@ def _read_parallel(self, docnames, nproc):
     Sphinx merges each chunk's environment as the chunk finishes, so whatever is numbered in
     merge order (the unique names of images under ``_images``, for one) depends on which
     process finished first.  Here each page is merged on its own, in sorted order, once all
-    are read: the same names as a serial build, every time.
+    are read: the same names as a serial build, every time.  As a chunk arrives its doctrees
+    are loaded (a serial read keeps them in memory for the writing; Sphinx's parallel read
+    leaves the writing to unpickle them all, 2-3 s for this book, before the first writer
+    can start).
     """
     from sphinx.util.display import status_iterator
 
@@ -106,6 +113,10 @@ def _read_parallel(self, docnames, nproc):
     def received(docs, otherenv):
         env = pickle.loads(otherenv)
         read_by.update(dict.fromkeys(docs, env))
+        # the doctrees, which a serial read keeps in memory for the writing: loaded now, while the
+        # other chunks are still read, instead of one after the other when the writing starts
+        for docname in docs:
+            self.env._write_doc_doctree_cache[docname] = self.env.get_doctree(docname)
         next(progress)
 
     tasks = ParallelTasks(nproc)
@@ -159,6 +170,64 @@ def _write_parallel(self, docnames, nproc):
     logger.info("")
 
 
+# -- hover previews across incremental builds -----------------------------------------------
+# sphinx_tippy keeps each page's preview data in the build environment, but only from the pages
+# written in this build; the environment is saved before the writing.  A rebuild that writes a
+# few pages (a changed chapter, the index) would give their links to the other pages no preview.
+# The data of every page are kept here, beside the environment, and read back at the next build;
+# the pages written again replace theirs.
+TIPPY_FILE = "tippy-pages.json"
+
+
+def _tippy_encode(page: dict) -> dict:
+    refs = sorted(page["refs_in_page"], key=lambda r: tuple((x is not None, x or "") for x in r))   # None: this page
+    return {"element_id_map": page["element_id_map"], "refs_in_page": [list(r) for r in refs],
+            "id_to_html": [[k, v] for k, v in page["id_to_html"].items()],
+            "custom_in_page": sorted(page["custom_in_page"]), "wiki_titles": sorted(page["wiki_titles"]),
+            "dois": sorted(page["dois"]), "rtd_urls": sorted(page["rtd_urls"]), "js_path": str(page["js_path"])}
+
+
+def _tippy_decode(page: dict) -> dict:
+    from pathlib import Path
+    return {"element_id_map": dict(page["element_id_map"]), "refs_in_page": {tuple(r) for r in page["refs_in_page"]},
+            "id_to_html": {k: v for k, v in page["id_to_html"]}, "custom_in_page": set(page["custom_in_page"]),
+            "wiki_titles": set(page["wiki_titles"]), "dois": set(page["dois"]), "rtd_urls": set(page["rtd_urls"]),
+            "js_path": Path(page["js_path"])}
+
+
+def _tippy_load(app, env, docnames):
+    """Before reading: the preview data of the pages of the last build (those still in the book whose
+    preview script is still there); a missing or unreadable file means none."""
+    import json
+    from pathlib import Path
+
+    from sphinx_tippy import get_tippy_data
+    pages = get_tippy_data(app)["pages"]
+    try:
+        saved = json.loads((Path(app.doctreedir) / TIPPY_FILE).read_text())
+        kept = {name: _tippy_decode(page) for name, page in saved.items()}
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        return
+    for name, page in kept.items():
+        if name not in pages and name in env.found_docs and page["js_path"].exists():
+            pages[name] = page
+
+
+def _tippy_save(app, exception):
+    import json
+    from pathlib import Path
+
+    from sphinx_tippy import get_tippy_data
+    if exception is not None or getattr(app.builder, "format", "") != "html":
+        return
+    pages = get_tippy_data(app)["pages"]
+    data = {name: _tippy_encode(page) for name, page in pages.items() if name in app.env.found_docs}
+    target = Path(app.doctreedir) / TIPPY_FILE
+    tmp = target.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, sort_keys=True))
+    os.replace(tmp, target)
+
+
 def _configure(app):
     n = jobs()
     if n <= 1 or not parallel_available:
@@ -181,4 +250,8 @@ def _configure(app):
 
 def setup(app):
     app.connect("builder-inited", _configure)
+    app.connect("env-before-read-docs", lambda app, env, docnames: _tippy_load(app, env, docnames)
+                if "sphinx_tippy" in app.extensions and getattr(app.builder, "format", "") == "html" else None)
+    app.connect("build-finished", lambda app, exc: _tippy_save(app, exc) if "sphinx_tippy" in app.extensions else None,
+                priority=900)   # after sphinx_tippy has written the scripts
     return {"parallel_read_safe": True, "parallel_write_safe": True, "version": "1"}

@@ -393,12 +393,15 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
 
     # The same right-hand side in plain Python, one flyer at a time: for a few followers the
     # ~40 NumPy calls on arrays of a few elements above cost several times the arithmetic.
-    fol_l, up_l = fol.tolist(), up.tolist()
-    V_py = [pb.flapping.scalar(n) for n in range(1, N + 1)]
-    acc_py = [model.scalar_acceleration(g) for g in np.asarray(gammas, dtype=float).tolist()]
-    free = [n for n in range(N) if n not in set(fol_l)]          # the leader of a line
-    wake_py, U_lead = kernel.scalar, LT.U
-    n2 = 2 * N
+    python_rhs = nf <= PYTHON_RHS_MAX_FOLLOWERS
+    if python_rhs:
+        fol_l, up_l = fol.tolist(), up.tolist()
+        V_py = [pb.flapping.scalar(n) for n in range(1, N + 1)]
+        acc_py = [model.scalar_acceleration(g) for g in np.asarray(gammas, dtype=float).tolist()]
+        free = sorted(set(range(N)) - set(fol_l))                # the leader of a line
+        wake_py, U_lead = kernel.scalar, LT.U
+        n2 = 2 * N
+        hist.watch((N + up).tolist())
 
     def rhs_python(t, y):
         yl = y.tolist()
@@ -418,11 +421,7 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
             out[n2 + j] = yl[N + f] / U_up
         return np.array(out)
 
-    if nf <= PYTHON_RHS_MAX_FOLLOWERS:
-        hist.watch((N + up).tolist())
-        rhs = rhs_python
-    else:
-        rhs = rhs_vector
+    rhs = rhs_python if python_rhs else rhs_vector
 
     def gaps_of(y):
         return y[up] + shift - y[fol]

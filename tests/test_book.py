@@ -243,6 +243,7 @@ def test_hover_preview_data_kept_across_builds_round_trip_and_survive_a_corrupt_
             "wiki_titles": set(), "dois": {"10.1/x"}, "rtd_urls": set(), "js_path": js}
     assert parallelhtml._tippy_decode(json.loads(json.dumps(parallelhtml._tippy_encode(page)))) == page
     app = SimpleNamespace(doctreedir=str(tmp_path), env=SimpleNamespace(found_docs={"page"}),
+                          extensions={"sphinx_tippy": None},
                           builder=SimpleNamespace(format="html"))
     app.env.tippy_data = {"pages": {"page": page}, "wiki_titles": set()}
     parallelhtml._tippy_save(app, None)

@@ -36,13 +36,11 @@ def preload() -> None:
             importlib.import_module(name)
         except ImportError:
             pass
-    import pkgutil
     try:
-        pkg = importlib.import_module("flapping_formations")
+        from paperrefs import import_package    # the book's extension does the same before reading
+        import_package()
     except ImportError:
-        return
-    for info in pkgutil.walk_packages(pkg.__path__, "flapping_formations."):
-        importlib.import_module(info.name)
+        pass
 
 
 def main() -> int:

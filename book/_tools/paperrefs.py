@@ -135,12 +135,13 @@ def make_thumbnails(app):
             im.save(thumb, compress_level=3)
 
 
-def import_package(app, env, docnames):
+def import_package(app=None, env=None, docnames=None):
     """Import every module of ``flapping_formations`` once, before the pages are read.
 
     autodoc imports them for the API page and the re-export resolution (:func:`resolve_reexports`)
     again in the main process when the pages are read in forked processes
-    (``parallelhtml.py``); imported here, before the fork, both find them loaded."""
+    (``parallelhtml.py``); imported here, before the fork, both find them loaded.  (Also called
+    with no arguments by ``htmlwarm.py``, which imports them while the chapters run.)"""
     import importlib
     import pkgutil
     pkg = importlib.import_module("flapping_formations")

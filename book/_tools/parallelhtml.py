@@ -78,8 +78,7 @@ def balanced_chunks(sizes: dict, n: int) -> list[list[str]]:
         bins[i].append(name)
         load[i] += sizes[name]
     order = {d: k for k, d in enumerate(sizes)}
-    out = [sorted(b, key=order.__getitem__) for _, b in sorted(zip(load, bins), key=lambda lb: -lb[0]) if b]
-    return out
+    return [sorted(b, key=order.__getitem__) for _, b in sorted(zip(load, bins), key=lambda lb: -lb[0]) if b]
 
 
 def _read_parallel(self, docnames, nproc):
@@ -201,6 +200,8 @@ def _tippy_load(app, env, docnames):
     import json
     from pathlib import Path
 
+    if "sphinx_tippy" not in app.extensions or getattr(app.builder, "format", "") != "html":
+        return
     from sphinx_tippy import get_tippy_data
     pages = get_tippy_data(app)["pages"]
     try:
@@ -217,9 +218,9 @@ def _tippy_save(app, exception):
     import json
     from pathlib import Path
 
-    from sphinx_tippy import get_tippy_data
-    if exception is not None or getattr(app.builder, "format", "") != "html":
+    if exception is not None or "sphinx_tippy" not in app.extensions or getattr(app.builder, "format", "") != "html":
         return
+    from sphinx_tippy import get_tippy_data
     pages = get_tippy_data(app)["pages"]
     data = {name: _tippy_encode(page) for name, page in pages.items() if name in app.env.found_docs}
     target = Path(app.doctreedir) / TIPPY_FILE
@@ -250,8 +251,6 @@ def _configure(app):
 
 def setup(app):
     app.connect("builder-inited", _configure)
-    app.connect("env-before-read-docs", lambda app, env, docnames: _tippy_load(app, env, docnames)
-                if "sphinx_tippy" in app.extensions and getattr(app.builder, "format", "") == "html" else None)
-    app.connect("build-finished", lambda app, exc: _tippy_save(app, exc) if "sphinx_tippy" in app.extensions else None,
-                priority=900)   # after sphinx_tippy has written the scripts
+    app.connect("env-before-read-docs", _tippy_load)
+    app.connect("build-finished", _tippy_save, priority=900)   # after sphinx_tippy has written the scripts
     return {"parallel_read_safe": True, "parallel_write_safe": True, "version": "1"}

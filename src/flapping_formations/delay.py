@@ -52,7 +52,8 @@ _TO_COEF = np.linalg.inv(C.chebvander(_NODES, _DEG))
 
 
 _SMALL = 12        # PeriodicTable.vector evaluates up to this many points in pure Python
-PYTHON_RHS_MAX_FOLLOWERS = 24  # method_of_steps: plain-Python right-hand side up to this many followers (measured crossover ~28)
+PYTHON_RHS_MAX_FOLLOWERS = 24  # method_of_steps: plain-Python right-hand side up to this many followers
+#                               (measured crossover ~28 followers, tests/benchmarks/bench_hot_paths.py)
 
 
 def _clenshaw(coef, x):
@@ -393,8 +394,8 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
 
     # The same right-hand side in plain Python, one flyer at a time: for a few followers the
     # ~40 NumPy calls on arrays of a few elements above cost several times the arithmetic.
-    python_rhs = nf <= PYTHON_RHS_MAX_FOLLOWERS
-    if python_rhs:
+    rhs = rhs_vector
+    if nf <= PYTHON_RHS_MAX_FOLLOWERS:
         fol_l, up_l = fol.tolist(), up.tolist()
         V_py = [pb.flapping.scalar(n) for n in range(1, N + 1)]
         acc_py = [model.scalar_acceleration(g) for g in np.asarray(gammas, dtype=float).tolist()]
@@ -403,25 +404,23 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
         n2 = 2 * N
         hist.watch((N + up).tolist())
 
-    def rhs_python(t, y):
-        yl = y.tolist()
-        out = yl[N:n2] + [0.0] * (N + nf)
-        for n in free:
-            out[N + n] = acc_py[n](V_py[n](t), yl[N + n])
-        for j in range(nf):
-            f, s = fol_l[j], yl[n2 + j]
-            if s > 0:
-                if s > hist.t_end:
-                    state["overrun"] = max(state["overrun"], s - hist.t_end)
-                U_up = hist.watched_value(j, s) if hist.K else U_lead(s)
-            else:
-                U_up = U_lead(s)
-            B = V_py[f](t) - V_py[up_l[j]](s) * wake_py(t - s)
-            out[N + f] = acc_py[f](B, yl[N + f])
-            out[n2 + j] = yl[N + f] / U_up
-        return np.array(out)
-
-    rhs = rhs_python if python_rhs else rhs_vector
+        def rhs(t, y):
+            yl = y.tolist()
+            out = yl[N:n2] + [0.0] * (N + nf)
+            for n in free:
+                out[N + n] = acc_py[n](V_py[n](t), yl[N + n])
+            for j in range(nf):
+                f, s = fol_l[j], yl[n2 + j]
+                if s > 0:
+                    if s > hist.t_end:
+                        state["overrun"] = max(state["overrun"], s - hist.t_end)
+                    U_up = hist.watched_value(j, s) if hist.K else U_lead(s)
+                else:
+                    U_up = U_lead(s)
+                B = V_py[f](t) - V_py[up_l[j]](s) * wake_py(t - s)
+                out[N + f] = acc_py[f](B, yl[N + f])
+                out[n2 + j] = yl[N + f] / U_up
+            return np.array(out)
 
     def gaps_of(y):
         return y[up] + shift - y[fol]

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import equilibria, floquet, perturbed, separation, strategies
-from flapping_formations.batch import simulate_batch
-from flapping_formations.model import ExponentialWake, Model
-from flapping_formations.signs import parse_sigma, parse_signs
+from flapping_formations.analysis import equilibria, floquet, perturbed, separation, strategies
+from flapping_formations.solvers.batch import simulate_batch
+from flapping_formations.model.equations import ExponentialWake, Model
+from flapping_formations.model.signs import parse_sigma, parse_signs
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations.batch import OUTCOMES, simulate_batch
-from flapping_formations.formation import Outcome
+from flapping_formations.solvers.batch import OUTCOMES, simulate_batch
+from flapping_formations.model.formation import Outcome
 
 
 
@@ -41,7 +41,7 @@ def test_members_match_serial_runs(leader):
     gmax = np.array([3.0, 3.0, 3.0, 3.0, 1.5])
     batch = simulate_batch(leader, flap, N, T, gaps=gaps, U0=U0, chi=chi, d_break=gmax)
     assert batch.outcomes == (Outcome.COMPLETED, Outcome.COLLISION, Outcome.COLLISION, Outcome.COLLISION,
-                              Outcome.SEPARATION)
+                              Outcome.BREAK_UP)
     assert batch.event_flyer.tolist() == [0, 4, 2, 3, 2]
     worst = max(_compare(leader, batch, b, flap, N, T, gaps=gaps[b], U0=U0[b], chi=chi[b], d_break=gmax[b])
                 for b in range(gaps.shape[0]))
@@ -93,8 +93,8 @@ def test_bad_inputs(leader):
 def test_fast_table_of_several_tables_matches_each_table(leader):
     """One FastTable over tables with different panel counts: bit-identical to one table at a time,
     and equal to PeriodicTable.vector (the scalar-per-point route) to round-off."""
-    from flapping_formations.batch import FastTable
-    from flapping_formations.delay import PeriodicTable
+    from flapping_formations.solvers.batch import FastTable
+    from flapping_formations.numerics.tables import PeriodicTable
     tabs = [PeriodicTable(lambda t: np.array([np.cos(2 * np.pi * t), np.exp(np.sin(2 * np.pi * t))]), 2, m0=4),
             PeriodicTable(lambda t: np.array([np.sin(6 * np.pi * t) ** 3]), 1, m0=32)]
     assert tabs[0].M != tabs[1].M

@@ -146,7 +146,7 @@ def test_package_import_is_lazy():
     code = ("import sys, flapping_formations as ff; from flapping_formations import figures; "
             "print(sorted(m for m in sys.modules if m.startswith('flapping_formations')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert eval(out) == ["flapping_formations", "flapping_formations.figures"]
+    assert eval(out) == ["flapping_formations", "flapping_formations.plotting.figures"]
 
 
 def test_rerun_section_names_parameters_and_command(tree):
@@ -181,7 +181,7 @@ def test_progress_bar_goes_to_the_build_log_not_the_book(tmp_path):
 
         ```{code-cell} ipython3
         import time
-        from flapping_formations import figures
+        from flapping_formations.plotting import figures
         total = sum(x for x in figures.progress(range(4), "d sweep") if time.sleep(0.5) is None)
         print("total", total)
         ```

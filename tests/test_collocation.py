@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations.collocation import ChebTrack
-from flapping_formations.model import Model
-from flapping_formations.simulation import BREAK_LEVELS
+from flapping_formations.solvers.collocation import ChebTrack
+from flapping_formations.model.equations import Model
+from flapping_formations.solvers.simulation import BREAK_LEVELS
 
 from test_model import GaussianWake      # the test suite's second kernel (one class, nothing else)
 
@@ -43,7 +43,7 @@ def test_five_flyers_with_breaking_points_agree_with_the_delay_equations(leaders
     assert np.max(np.abs(r["collocation"].earlier_times(t) - r["delay"].earlier_times(t))) < 1e-10
 
 
-def test_collision_and_separation_events_agree(leaders):
+def test_collision_and_break_up_events_agree(leaders):
     L = leaders(1.0)
 
     def strong(t):
@@ -57,7 +57,7 @@ def test_collision_and_separation_events_agree(leaders):
     assert c["collocation"].event_time == pytest.approx(c["delay"].event_time, abs=1e-9)
     assert abs(c["collocation"].gaps(c["collocation"].event_time)[0, 0]) < 1e-12
     s = _pair(L, weak, 3, 20.0, gaps=0.5, d_break=1.5)
-    assert s["collocation"].outcome == s["delay"].outcome == "separation"
+    assert s["collocation"].outcome == s["delay"].outcome == "break-up"
     assert s["collocation"].event_pair == s["delay"].event_pair
     assert s["collocation"].event_time == pytest.approx(s["delay"].event_time, abs=1e-9)
     k = s["collocation"].event_pair[0] - 1
@@ -119,7 +119,7 @@ def test_tolerance_bounds_the_error_and_work_falls_with_it(leaders):
 
 def test_track_evaluates_and_inverts_its_windows(rng):
     """A track of exact polynomial windows: values at the nodes, X' = U, and X(invert(x)) = x."""
-    from flapping_formations._chebyshev import lobatto
+    from flapping_formations.numerics.chebyshev import lobatto
     p = 12
     nodes = lobatto(p)[0]
     tr = ChebTrack(p, capacity=2)           # grows past its capacity

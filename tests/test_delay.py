@@ -6,7 +6,9 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 import flapping_formations as ff
-from flapping_formations.delay import PeriodicTable, Track
+from flapping_formations.numerics import tables
+from flapping_formations.numerics.tables import PeriodicTable
+from flapping_formations.solvers.delay import Track
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +121,7 @@ def test_earlier_times_integrated_equal_earlier_times_inverted(leaders):
 def test_simultaneous_breaking_points_in_a_rigid_formation(leaders):
     """In the closed loop the t_n cross each breaking point at the same instant; each crossing must be tracked."""
     L = leaders(1.0)
-    from flapping_formations.simulation import BREAK_LEVELS
+    from flapping_formations.solvers.simulation import BREAK_LEVELS
     S = ff.separation_flapping(L, 0.3, 1.0, 12)
     r = {f: ff.simulate(L, S, 12, 3.0, gaps=0.3, formulation=f, rtol=1e-9, atol=1e-11) for f in ("iterative", "delay")}
     bi, bd = r["iterative"].breaking_points, r["delay"].breaking_points
@@ -139,21 +141,21 @@ def test_convergence_study_validates_and_falls_with_tolerance(leaders):
         ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-13])
 
 
-def test_separation_event_agrees(leaders):
+def test_break_up_event_agrees(leaders):
     L = leaders(1.0)
 
     def weak(t):
         return 0.2 * np.cos(2 * np.pi * t)
     r = {f: ff.simulate(L, weak, 3, 20.0, gaps=0.5, d_break=1.5, formulation=f, rtol=1e-12, atol=1e-14)
          for f in ("iterative", "delay")}
-    assert r["iterative"].outcome == r["delay"].outcome == "separation"
+    assert r["iterative"].outcome == r["delay"].outcome == "break-up"
     assert r["iterative"].event_pair == r["delay"].event_pair
     assert r["delay"].event_time == pytest.approx(r["iterative"].event_time, abs=1e-9)
     assert r["delay"].gaps(r["delay"].event_time)[r["delay"].event_pair[0] - 1, 0] == pytest.approx(1.5, abs=1e-9)
 
 
 def test_work_to_reach_interpolates_in_log_log():
-    from flapping_formations.simulation import ConvergenceStudy
+    from flapping_formations.solvers.simulation import ConvergenceStudy
     st = ConvergenceStudy(rtols=np.array([1e-6, 1e-8]), error={"iterative": np.array([1e-6, 1e-10]),
                                                                "delay": np.array([1e-5, 1e-7])},
                           flyer_evaluations={"iterative": np.array([100.0, 10000.0]), "delay": np.array([1.0, 2.0])},
@@ -170,22 +172,22 @@ def test_work_to_reach_interpolates_in_log_log():
 
 def test_periodic_table_small_vectors_are_bit_identical_to_the_array_route(rng):
     """vector() evaluates a few points in pure Python: same recurrence, same floating-point result."""
-    from flapping_formations import delay
+    from flapping_formations.solvers import delay
     f = ff.Flapping.two_frequency()
     tab = PeriodicTable(lambda t: np.stack([f(t), f.derivative(t), 2 * f(t)]), 3)
-    for m in (1, 3, delay._SMALL, delay._SMALL + 1, 40):
+    for m in (1, 3, tables._SMALL, tables._SMALL + 1, 40):
         rows = rng.integers(0, 3, m)
         t = rng.uniform(-3, 3, m)
         got = tab.vector(rows, t)
         k, x = tab._locate(t)
-        ref = delay._clenshaw(tab.coef[rows, k, :], x)      # the array route, always
+        ref = tables._clenshaw(tab.coef[rows, k, :], x)      # the array route, always
         assert got.shape == (m,) and np.array_equal(got, ref), m
         assert np.max(np.abs(got - np.stack([f(t), f.derivative(t), 2 * f(t)])[rows, np.arange(m)])) < 1e-11
 
 
 def _delay_both_ways(monkeypatch, *args, **kw):
     """One delay-formulation run with the plain-Python right-hand side and one with the NumPy one."""
-    from flapping_formations import delay
+    from flapping_formations.solvers import delay
     runs = {}
     for name, limit in (("python", 10**6), ("numpy", -1)):
         monkeypatch.setattr(delay, "PYTHON_RHS_MAX_FOLLOWERS", limit)
@@ -198,7 +200,7 @@ def test_plain_python_right_hand_side_equals_the_numpy_one(monkeypatch, leaders)
     arrays for many) do the same arithmetic: the same steps and the same gaps, in a line, a
     ring of unequal flyers with another drag law and kernel, and up to a collision."""
     import math
-    from flapping_formations.model import Model, WakeKernel
+    from flapping_formations.model.equations import Model, WakeKernel
 
     class GaussianWake(WakeKernel):
         __slots__ = ()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import drag_law as dl
+from flapping_formations.beyond import drag_law as dl
 
 
 def test_quadratic_drag_mean_speed_three_routes():

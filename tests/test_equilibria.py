@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import equilibria as eq
+from flapping_formations.analysis import equilibria as eq
 
 
 def test_roots_solve_the_transcendental_conditions():

@@ -6,7 +6,7 @@ import pytest
 import flapping_formations as ff
 import flapping_formations.errata as er
 from flapping_formations.errata import separation as es
-from flapping_formations.separation import compare_strategies, convergence_in_n, intervals_where
+from flapping_formations.analysis.separation import compare_strategies, convergence_in_n, intervals_where
 from flapping_formations.symbolic import separation as sym
 
 

@@ -1,5 +1,5 @@
 """The fast paths behind the sweeps: X_1^{-1} from an interpolated first guess, the column-wise
-Clenshaw sum, the memo of earlier times (separation.leader_at), the shared cosine leader and
+Clenshaw sum, the memo of earlier times (model.laws.leader_at), the shared cosine leader and
 the column-wise CSV writer.  Each is checked against an independent route."""
 
 import csv
@@ -11,9 +11,11 @@ from numpy.polynomial import chebyshev as C
 from scipy.optimize import brentq
 
 import flapping_formations as ff
-from flapping_formations import figures, separation
-from flapping_formations._chebyshev import clenshaw
-from flapping_formations.separation import leader_at
+from flapping_formations.plotting import figures
+from flapping_formations.analysis import separation
+from flapping_formations.numerics.chebyshev import clenshaw
+from flapping_formations.model import laws
+from flapping_formations.model.laws import leader_at
 
 
 @pytest.mark.parametrize("gamma", [0.01, 1.0, 1000.0, 1e4])
@@ -75,26 +77,26 @@ def test_leader_at_equals_iterated_earlier_time_and_is_memoised_safely():
 
 
 def test_leader_at_memo_stays_within_its_budget(monkeypatch):
-    monkeypatch.setattr(separation, "_TIMES_BUDGET", 4 * 2**20)
+    monkeypatch.setattr(laws, "_TIMES_BUDGET", 4 * 2**20)
     L = ff.solve_leader(1.0)
     t = np.linspace(0, 1, 2001)
     for d in np.linspace(0.1, 2.0, 40):          # 40 entries of ~0.5 MB
         leader_at(L, t, float(d), 8)
-    held = sum(a.nbytes for e in separation._times_cache.values() for a in e.values())
-    assert held == separation._times_bytes <= 4 * 2**20
+    held = sum(a.nbytes for e in laws._times_cache.values() for a in e.values())
+    assert held == laws._times_bytes <= 4 * 2**20
 
 
 def test_block_sweep_independent_of_the_memo():
     """Blocks computed after other signs, chain lengths and chi at the same gaps equal a fresh computation."""
-    from flapping_formations import floquet
+    from flapping_formations.analysis import floquet
     L = ff.solve_leader(1.0)
     d = np.linspace(0.1, 1.2, 7)
     for n in (2, 4):
         for s in ("in-phase", "out-of-phase"):
             floquet.block_sweep(L, d, 0.7, n, s)
     warm = floquet.block_sweep(L, d, 1.0, 5, "out-of-phase").max_abs
-    separation._times_cache.clear()
-    separation._times_bytes = 0
+    laws._times_cache.clear()
+    laws._times_bytes = 0
     cold = floquet.block_sweep(L, d, 1.0, 5, "out-of-phase").max_abs
     assert np.max(np.abs(warm - cold)) < 1e-13
     # and block 2 is the pair's DOP853 monodromy (another integrator)

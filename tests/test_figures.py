@@ -82,7 +82,7 @@ def _published(monkeypatch, fig, label, caption, **kw):
 
 def test_publish_makes_a_numbered_figure_linking_functions_and_files(out, monkeypatch):
     import flapping_formations as ff
-    from flapping_formations import asymptotics, floquet
+    from flapping_formations.analysis import asymptotics, floquet
     monkeypatch.chdir(out.parent)
     fig, t = _figure()
     bundle = _published(monkeypatch, fig, "demo", "A $\\gamma$ caption.",
@@ -92,16 +92,16 @@ def test_publish_makes_a_numbered_figure_linking_functions_and_files(out, monkey
     rel = f"{out.name}/demo"
     assert md.startswith(f"::::{{figure}} {rel}.png\n:name: demo\n") and md.rstrip().endswith("::::")
     assert "A $\\gamma$ caption." in md
-    for shown, target in (("solve_leader", "flapping_formations.solo.solve_leader"),
-                          ("Leader.U_fourier", "flapping_formations.solo.Leader.U_fourier"),
-                          ("floquet.block_sweep", "flapping_formations.floquet.block_sweep"),
-                          ("asymptotics", "flapping_formations.asymptotics")):
+    for shown, target in (("solve_leader", "flapping_formations.analysis.solo.solve_leader"),
+                          ("Leader.U_fourier", "flapping_formations.model.leader.Leader.U_fourier"),
+                          ("analysis.floquet.block_sweep", "flapping_formations.analysis.floquet.block_sweep"),
+                          ("analysis.asymptotics", "flapping_formations.analysis.asymptotics")):
         assert f"{{py:obj}}`flapping_formations.{shown} <{target}>`" in md
     assert f"{{download}}`PNG <{rel}.png>`, {{download}}`PDF <{rel}.pdf>`, {{download}}`CSV <{rel}.csv>`" in md
     assert "image/png" not in bundle and f'src="{rel}.png"' in bundle["text/html"]
     assert not plt.fignum_exists(fig.number)
     meta = json.loads(Image.open(out / "demo.png").info["Description"])
-    assert meta["functions"] == ["solve_leader", "Leader.U_fourier", "floquet.block_sweep", "asymptotics"]
+    assert meta["functions"] == ["solve_leader", "Leader.U_fourier", "analysis.floquet.block_sweep", "analysis.asymptotics"]
 
 
 def test_publish_png_only_lists_the_files_written(out, monkeypatch):
@@ -270,7 +270,7 @@ def test_perturbed_gaps_fits_the_column_and_keeps_every_run(monkeypatch, out):
     every run's gap in the data; bad input named."""
     from types import SimpleNamespace
 
-    from flapping_formations import plots
+    from flapping_formations.plotting import plots
     t = np.linspace(0, 1, 5)
     d = np.repeat([0.1, 0.2, 0.3, 0.4], 4)
 

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from flapping_formations import Flapping
-from flapping_formations.flapping import as_flapping
+from flapping_formations.model.flapping import as_flapping
 
 
 def test_cosine_and_two_frequency(rng):

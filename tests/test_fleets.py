@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import fleets
-from flapping_formations.model import Model
+from flapping_formations.analysis.fleet_flapping import gamma_bound
+from flapping_formations.beyond import fleets
+from flapping_formations.model.equations import Model
 from flapping_formations.symbolic import fleets as sym
 
 
@@ -68,7 +69,7 @@ def test_symbolic_identities():
 
 def test_existence_boundary():
     L = ff.solve_leader(1.0)
-    assert fleets.gamma_bound(L) == 1.0
+    assert gamma_bound(L) == 1.0
     t = np.linspace(0, 1, 200001)                                         # brute force, independent of the zeros
     assert abs(np.max(1 - L.model.thrust(L.flapping(t)) / L.model.drag(L.U(t))) - 1.0) < 1e-8
     with pytest.raises(ValueError, match=r"heavier than the leader"):

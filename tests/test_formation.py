@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations.formation import LINE, RING, Outcome, as_formation
+from flapping_formations.model.formation import LINE, RING, Outcome, as_formation
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import floquet, strategies
+from flapping_formations.analysis import floquet, strategies
 
 
 def test_below_one_and_verdict_at_the_band():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations.model import ExponentialWake, Model, WakeKernel, as_model
+from flapping_formations.model.equations import ExponentialWake, Model, WakeKernel, as_model
 
 BETAS = [1.0, 1.5, 2.0, 3.0]
 
@@ -191,7 +191,7 @@ def test_another_kernel_runs_through_simulate():
 
 def test_beta_two_end_to_end():
     """beta = 2 through the whole pipeline: leader -> V_n -> closed loop -> Floquet vs a nonlinear run."""
-    from flapping_formations import floquet, perturbed
+    from flapping_formations.analysis import floquet, perturbed
     L = ff.solve_leader(Model(gamma=1.0, beta=2.0))
     # the leader's speed averages to ~1 (quasi-steady U^2 = 2 V^2) and is not the beta = 3/2 orbit
     assert abs(L.mean_speed - 1) < 0.01 and abs(L.mean_speed - ff.solve_leader(1.0).mean_speed) > 1e-4

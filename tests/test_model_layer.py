@@ -1,7 +1,7 @@
-"""The model lives in one module: the drag exponent, thrust law, drag law and wake kernel are written only in model.py.
+"""The model lives in one module: the drag exponent, thrust law, drag law and wake kernel are written only in model/equations.py.
 
 The package's code (docstrings, comments and strings excluded) is scanned token by token; the
-same scan applied to model.py must find what it forbids elsewhere, so the test can fail.
+same scan applied to model/equations.py must find what it forbids elsewhere, so the test can fail.
 """
 
 import io
@@ -12,6 +12,7 @@ from pathlib import Path
 import flapping_formations
 
 PKG = Path(flapping_formations.__file__).parent
+MODEL = PKG / "model" / "equations.py"
 
 # what writes the model by hand, on the code of one line (strings and comments removed)
 PATTERNS = {
@@ -57,26 +58,26 @@ def hits(path):
 
 
 def test_model_is_written_in_one_module():
-    offenders = [h for p in sorted(PKG.rglob("*.py")) if p.name != "model.py" for h in hits(p)]
+    offenders = [h for p in sorted(PKG.rglob("*.py")) if p != MODEL for h in hits(p)]
     assert offenders == [], "\n".join(offenders)
 
 
-def test_the_scan_finds_the_model_in_model_py():
-    kinds = {h.split(": ")[1] for h in hits(PKG / "model.py")}
+def test_the_scan_finds_the_model_in_its_module():
+    kinds = {h.split(": ")[1] for h in hits(MODEL)}
     assert kinds == set(PATTERNS), kinds
 
 
-def _private_imports(path):
+def _private_imports(path, source=None):
     """Names with a leading underscore that ``path`` imports from another module of the package
     (private modules such as ``_cache`` and renamings ``x as _x`` are allowed: only the imported
     name counts)."""
     import ast
     out = []
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(ast.parse(path.read_text() if source is None else source)):
         if isinstance(node, ast.ImportFrom) and node.level > 0:
             out += [f"{path.relative_to(PKG)}: from {'.' * node.level}{node.module or ''} import {a.name}"
                     for a in node.names if a.name.startswith("_") and not a.name.startswith("__")
-                    and not (PKG / f"{a.name}.py").exists()]
+                    and not (path.parent / f"{a.name}.py").exists()]
     return out
 
 
@@ -85,12 +86,7 @@ def test_no_private_helper_is_imported_across_modules():
     (a plain name, not exported), never an underscore name reached into from outside."""
     offenders = [h for p in sorted(PKG.rglob("*.py")) for h in _private_imports(p)]
     assert offenders == [], "\n".join(offenders)
-    probe = PKG.parent / "_probe_private_import.py"
-    try:                                  # the scan sees such an import when there is one
-        probe.write_text("from .floquet import _grid_block\n")
-        probe_pkg = PKG / "_probe_private_import.py"
-        probe_pkg.write_text(probe.read_text())
-        assert _private_imports(probe_pkg) == ["_probe_private_import.py: from .floquet import _grid_block"]
-    finally:
-        probe.unlink(missing_ok=True)
-        (PKG / "_probe_private_import.py").unlink(missing_ok=True)
+    # the scan sees such an import when there is one (a source text, nothing written into the package)
+    probe = PKG / "analysis" / "_probe.py"
+    assert _private_imports(probe, "from .floquet import _grid_block\n") == [
+        "analysis/_probe.py: from .floquet import _grid_block"]

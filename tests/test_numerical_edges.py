@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import equilibria, floquet
+from flapping_formations.analysis import equilibria, floquet
 
 
 def test_floquet_map_at_gamma_1e4_is_finite():
@@ -123,7 +123,7 @@ def _t2_by_root_finding(L, t, d):
 def test_lag_spline_meets_its_promise(leaders, gamma, tol, rng):
     """LagSpline's docstring: error <= 1e-12 where the uniform table reaches it (small gamma) and
     <= 1e-9 up to gamma = 1e4 (the uniform table alone was off by 2.7e-4 at 1e3, 5e-3 at 1e4)."""
-    from flapping_formations.solo import LagSpline
+    from flapping_formations.model.leader import LagSpline
     L = leaders(gamma)
     ds = (0.05, 0.3, 2.5)
     lag = LagSpline(L, ds)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import passive as pv
+from flapping_formations.beyond import passive as pv
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_harmonic_transfer_constant_coefficients():
 
 def test_derived_stiffness_matches_model_linearisation(lattice):
     # SymPy's k(t) against the model layer's Floquet block coefficient F: k = -gamma F
-    from flapping_formations import passive as p
+    from flapping_formations.beyond import passive as p
     k, c, lag = p._orbit_coefficients(lattice, 3)
     M = lattice.steps_per_period
     tg = np.arange(M) / M

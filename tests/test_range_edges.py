@@ -23,7 +23,7 @@ SKIP = {
     "SimulationResult": "result container", "FleetEnsemble": "result container", "BlochStability": "result container",
     "ChainTradeoff": "result container", "ChainTradeoffs": "result container of chain_tradeoffs",
     "FourierSweep": "result container of limit_fourier_sweep (swept)", "LeaderTransient": "result container of "
-    "leader_transient (swept)", "WilsonInterval": "result container of wilson_interval (swept)", "RingState": "built by passive_ring (swept)", "Outcome": "enum",
+    "leader_transient (swept)", "WilsonInterval": "result container of wilson_interval (swept)", "RingState": "built by passive_ring (swept)", "Outcome": "enum", "BatchResult": "result container of simulate_batch (swept)",
     "Formation": "enum-like marker (LINE, RING)", "LINE": "marker", "RING": "marker",
     "FleetFlapping": "built by fleet_flapping (swept)", "Signs": "built by parse_signs/select_signs (swept)",
     "WakeKernel": "abstract base of ExponentialWake (swept)",
@@ -36,7 +36,8 @@ SKIP = {
 
 
 # documented NaN sentinels ("NaN otherwise" / "NaN if the run ended" in the result's docstring)
-SENTINEL_NAN = {"perturbed_follower": ("event_time", "final_gap", "gap", "s")}
+SENTINEL_NAN = {"perturbed_follower": ("event_time", "final_gap", "gap", "s"),
+                "simulate_batch": ("event_time", "d_break")}   # NaN: no event; inf: no break-up gap (documented)
 
 
 def finite_everywhere(obj, path="result", seen=None, allow=()):
@@ -102,6 +103,9 @@ CASES = {
                          for g in (G_LO, G_HI)],
     "simulate": [(f"gamma={g:g}", lambda lg, g=g: ff.simulate(lg(g), S(lg(g), 0.3, 1.0, 2), 2, 0.5))
                  for g in (G_LO, 100.0, G_HI)],
+    "simulate_batch": [(f"gamma={g:g}", lambda lg, g=g: ff.simulate_batch(lg(g), S(lg(g), 0.3, 1.0, 2), 2, 0.5,
+                                                                      gaps=0.3, n_members=2))
+                       for g in (G_LO, 100.0)],
     "compare_formulations": [("gamma=1e-3", lambda lg: ff.compare_formulations(
         lg(G_LO), S(lg(G_LO), 0.3, 1.0, 2), 2, 0.5, gaps=0.3, n_samples=11))],
     "two_flyer_stability": [(f"gamma={g:g} chi={c:g}", lambda lg, g=g, c=c: ff.two_flyer_stability(lg(g), 0.3, c, -1, rtol=1e-8))

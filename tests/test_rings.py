@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import passive as pv, rings as rg
+from flapping_formations.beyond import passive as pv, rings as rg
 
 CHI = 1.0
 N, D = 4, 0.3

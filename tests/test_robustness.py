@@ -1,10 +1,11 @@
-"""Response delay, actuator lag and noise (flapping_formations.robustness)."""
+"""Response delay, actuator lag and noise (flapping_formations.beyond.robustness)."""
 
 import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import floquet, robustness as rb
+from flapping_formations.analysis import floquet
+from flapping_formations.beyond import robustness as rb
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +105,7 @@ def test_ensembles_are_reproducible(tmp_path):
 
 
 def test_zero_noise_is_no_noise(leader):
-    from flapping_formations.batch import simulate_batch
+    from flapping_formations.solvers.batch import simulate_batch
     kw = dict(gaps=[0.2, 0.19], chi=1.0, n_members=2, t_eval=np.linspace(0, 1, 5), rtol=1e-6)
     a = simulate_batch(leader, leader.flapping, 3, 1.0, **kw)
     b = simulate_batch(leader, leader.flapping, 3, 1.0, noise=rb.FlappingNoise(0.0, [1, 2], 2, 1.0), **kw)
@@ -127,7 +128,7 @@ def test_zero_noise_is_no_noise(leader):
     (lambda L: rb.noise_outcomes("passive", [0.1], d=0.3), "d must be None"),
     (lambda L: rb.FlappingNoise(0.1, [1], 1, 10.0, correlation_time=0.0), "correlation_time must lie in"),
     (lambda L: rb.wilson_interval(3, 2), "successes must lie in"),
-    (lambda L: __import__("flapping_formations.batch").batch.simulate_batch(
+    (lambda L: __import__("flapping_formations").simulate_batch(
         L, L.flapping, 2, 1.0, n_members=3, noise=rb.FlappingNoise(0.1, [1, 2], 1, 1.0)), "noise has 2 members"),
 ])
 def test_bad_input(leader, call, match):

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations.separation import SpectralLeader
-from flapping_formations.signs import parse_signs
+from flapping_formations.model.laws import SpectralLeader
+from flapping_formations.model.signs import parse_signs
 
 T = np.arange(512) / 512
 
@@ -47,7 +47,7 @@ def test_limit_fourier_matches_fft_of_samples(leaders):
 
 def test_small_gamma_limit_tends_to_J_infinity(leaders):
     """As gamma -> 0 the first Fourier coefficient tends to J_inf/2 with d~ = d/(1+C)."""
-    from flapping_formations import asymptotics as asy
+    from flapping_formations.analysis import asymptotics as asy
     d = np.linspace(0.05, 2.0, 40)
     errs = []
     gs = [0.01, 0.03, 0.1]

@@ -73,11 +73,11 @@ def test_collision_is_located_by_an_event(L1):
         r.X(r.t_end + 1.0)
 
 
-def test_separation_event_with_d_break(L1):
+def test_break_up_event_with_d_break(L1):
     def weak(t):
         return 0.2 * np.cos(2 * np.pi * t)       # too weak to hold on (0.5 rides the wake at d = 0.275)
     r = ff.simulate(L1, weak, 2, 40.0, gaps=0.5, d_break=1.5)
-    assert r.outcome == "separation" and r.event_pair == (1, 2)
+    assert r.outcome == "break-up" and r.event_pair == (1, 2)
     assert r.gaps(r.event_time)[0, 0] == pytest.approx(1.5, abs=1e-9)
 
 
@@ -114,8 +114,8 @@ def test_result_is_immutable(L1):
 
 
 def test_function_survives_submodule_import():
-    import flapping_formations.simulation as mod
-    from flapping_formations.simulation import SimulationResult, simulate
+    import flapping_formations.solvers.simulation as mod
+    from flapping_formations.solvers.simulation import SimulationResult, simulate
     assert ff.simulate is simulate is mod.simulate
     assert SimulationResult is ff.SimulationResult
 
@@ -152,7 +152,7 @@ def test_validation_of_separation_flapping(L1, leaders):
 
 
 def test_growth_rate_fit_on_an_exact_exponential():
-    from flapping_formations.simulation import _growth_rate
+    from flapping_formations.solvers.simulation import _growth_rate
     t = np.linspace(0, 20, 401)
     y = 1e-14 * np.exp(1.7 * t)
     rate, window = _growth_rate(t, y, 1e-11, 1e-4)

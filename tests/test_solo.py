@@ -4,7 +4,7 @@ from scipy.integrate import solve_ivp
 
 import flapping_formations as ff
 from flapping_formations import Flapping, solve_leader
-from flapping_formations import asymptotics as asy
+from flapping_formations.analysis import asymptotics as asy
 
 GAMMAS = [0.01, 0.1, 1.0, 10.0, 100.0, 1000.0]
 

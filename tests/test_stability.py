@@ -5,10 +5,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import flapping_formations as ff
-from flapping_formations import floquet, perturbed, strategies
-from flapping_formations.formation import Outcome
-from flapping_formations.separation import intervals_where
-from flapping_formations.solo import LagSpline
+from flapping_formations.analysis import floquet, perturbed, strategies
+from flapping_formations.model.formation import Outcome
+from flapping_formations.analysis.separation import intervals_where
+from flapping_formations.model.leader import LagSpline
 from flapping_formations.symbolic import numeric
 
 

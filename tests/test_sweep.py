@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flapping_formations.sweep import load_sweep, sweep
+from flapping_formations.solvers.sweep import load_sweep, sweep
 
 
 def point(a, b, seed=None, kill_dir=None, kill_once=(), kill_always=()):

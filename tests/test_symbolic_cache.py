@@ -1,5 +1,5 @@
 """The verified disk cache of derived artifacts (used by book builds) gives back what was derived,
-and never uses an entry that does not verify (``flapping_formations._cache``).
+and never uses an entry that does not verify (``flapping_formations.numerics.cache``).
 
 Each case runs in fresh interpreters: one derives with an empty cache folder (and writes
 it), a second one reads the folder.  The reference is the first process's own,
@@ -108,7 +108,7 @@ def test_tampered_entries_are_never_used(tmp_path):
 
 
 def test_cache_verification_unit(tmp_path, monkeypatch):
-    from flapping_formations import _cache
+    from flapping_formations.numerics import cache as _cache
     monkeypatch.setenv("FLAPPING_FORMATIONS_CACHE", str(tmp_path))
     src = tmp_path / "source.py"
     src.write_text("x = 1\n")

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
-from flapping_formations import floquet, tradeoff as tr
+from flapping_formations.analysis import floquet
+from flapping_formations.beyond import tradeoff as tr
 
 CHI = 1.0
 # 0.3465 and 0.47 lie in bands where both signs of some follower are stable (several sequences),
@@ -168,7 +169,7 @@ def test_bad_input(leaders, tree6):
 
 
 def test_plots_fit_the_column_and_keep_every_candidate(tree6):
-    from flapping_formations import plots
+    from flapping_formations.plotting import plots
     for p in (plots.tradeoff_fronts(tree6, cap=0.5), plots.tradeoff_along_gap(tree6), plots.margin_price(tree6)):
         assert p.figure.get_size_inches()[0] <= plots.PAGE_WIDTH_IN
     p = plots.tradeoff_fronts(tree6)

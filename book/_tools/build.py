@@ -37,7 +37,7 @@ chapter declares in a ``book_dependencies`` list of globs.
 
 Parallel: chapters run concurrently (``--jobs``, default: number of cores + 1), longest
 first (by the time recorded at the last run), with a line per chapter when it starts and
-finishes.  Long loops inside a chapter that use ``flapping_formations.figures.progress``
+finishes.  Long loops inside a chapter that use ``flapping_formations.numerics.progress.progress``
 report their progress here, not in the book.  Each chapter gets a fresh kernel process, forked
 from an interpreter that has already imported NumPy, SciPy, Matplotlib, SymPy and ipykernel
 (``kernelfork.py`` beside this file; ``FLAPPING_BOOK_FORK_KERNELS=0`` starts every kernel as a

@@ -62,14 +62,14 @@ def paper_cite(text: str) -> str:
 def cached_checks(root: Path = ROOT):
     """``flapping_formations.errata.all_checks()``, computed once per content of the package.
 
-    Kept in the package's verified disk cache (``flapping_formations._cache``, on in book
+    Kept in the package's verified disk cache (``flapping_formations.numerics.cache``, on in book
     builds) keyed by every package source file and the lock, so the pages that need the
     checks (this index, the errata) share them; a second caller waits for the first
     instead of computing them again.  Without the cache they are computed afresh.
     """
     import pickle
 
-    from flapping_formations import _cache
+    from flapping_formations.numerics import cache as _cache
 
     files = sorted((root / "src" / "flapping_formations").rglob("*.py")) + [root / "environment.lock"]
 

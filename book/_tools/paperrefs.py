@@ -177,7 +177,7 @@ def resolve_reexports(app, env, node, contnode):
     reference documents the object (its defining module).  Anything else stays unresolved."""
     if node.get("refdomain") != "py":
         return None
-    from flapping_formations.figures import documented_name
+    from flapping_formations.plotting.figures import documented_name
     target = node["reftarget"]
     mod = node.get("py:module") or ""
     for cand in (target, f"flapping_formations.{target}", f"{mod}.{target}"):

@@ -31,8 +31,8 @@ import time
 import numpy as np
 
 import flapping_formations as ff
-from flapping_formations.batch import OUTCOMES, simulate_batch
-from flapping_formations.simulation import FORMULATIONS
+from flapping_formations.solvers.batch import OUTCOMES, simulate_batch
+from flapping_formations.solvers.simulation import FORMULATIONS
 
 
 def main():

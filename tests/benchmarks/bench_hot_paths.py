@@ -27,9 +27,9 @@ from scipy.integrate import solve_ivp
 
 import flapping_formations as ff
 from flapping_formations import delay, equilibria  # noqa: F401  (ff.equilibria below)
-from flapping_formations.signs import parse_sigma
-from flapping_formations.separation import SpectralLeader
-from flapping_formations.floquet import floquet_multipliers
+from flapping_formations.model.signs import parse_sigma
+from flapping_formations.model.laws import SpectralLeader
+from flapping_formations.analysis.floquet import floquet_multipliers
 
 
 def best(f, repeat=5):

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import flapping_formations as ff
-from flapping_formations import asymptotics as asy
+from flapping_formations.analysis import asymptotics as asy
 
 
 def rhs_factory(g):

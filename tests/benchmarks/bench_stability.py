@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 import flapping_formations as ff
-from flapping_formations import floquet, perturbed
+from flapping_formations.analysis import floquet, perturbed
 
 
 def x_inv(L, x):

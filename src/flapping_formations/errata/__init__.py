@@ -13,8 +13,7 @@ the paper's claims, kept only to be checked; no numerics use them.
 from __future__ import annotations
 
 from .compare import ZeroTest, is_zero
-from .registry import (PARTS, REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING, Check, Claim, Finding,
-                       all_checks, claim, registry, run)
+from .registry import PARTS, REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING, Check, Claim, Finding, all_checks, claim, registry, run
 
 VERDICTS = SEVERITIES
 

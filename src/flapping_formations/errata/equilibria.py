@@ -9,9 +9,9 @@ import sympy as sp
 
 from .compare import is_zero
 from .registry import Finding, claim
-from ..equilibria import emergent_orbit, equilibrium_branches, equilibrium_spacings
-from ..separation import limit_flapping, separation_flapping
-from ..solo import solve_leader
+from ..analysis.equilibria import emergent_orbit, equilibrium_branches, equilibrium_spacings
+from ..analysis.separation import limit_flapping, separation_flapping
+from ..analysis.solo import solve_leader
 from ..symbolic import chi, gamma, t
 from ..symbolic import stability as sym
 

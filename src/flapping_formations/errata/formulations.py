@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from .registry import Finding, claim
-from ..flapping import Flapping
-from ..separation import separation_flapping
-from ..simulation import compare_formulations, simulate
-from ..solo import solve_leader
+from ..model.flapping import Flapping
+from ..analysis.separation import separation_flapping
+from ..solvers.simulation import compare_formulations, simulate
+from ..analysis.solo import solve_leader
 
 CH = "formulations"
 _AGREE = 1e-9      # both formulations at rtol 1e-12 must agree in every gap to this

@@ -9,7 +9,7 @@ import sympy as sp
 
 from .compare import is_zero
 from .registry import Finding, claim
-from ..parameters import DimensionalParameters
+from ..model.parameters import DimensionalParameters
 from ..symbolic import solo as sym
 
 # The appendix table's printed values (claims to check), with the number of significant

@@ -4,7 +4,7 @@ Each printed formula is compared with the SymPy derivation of
 :mod:`flapping_formations.symbolic.separation` (symbolically where cheap, otherwise at seeded
 random points, through ``flapping_formations.errata.compare.is_zero``) and, where it is a
 statement about numbers, with the periodic-orbit numerics of
-:mod:`flapping_formations.separation`.  Verdicts are computed from these comparisons.
+:mod:`flapping_formations.analysis.separation`.  Verdicts are computed from these comparisons.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ import sympy as sp
 
 from .compare import is_zero
 from .registry import Finding, claim
-from ..flapping import Flapping
-from ..separation import compare_strategies, convergence_in_n, limit_fourier_sweep, separation_flapping
-from ..solo import solve_leader
+from ..model.flapping import Flapping
+from ..analysis.separation import compare_strategies, convergence_in_n, limit_fourier_sweep, separation_flapping
+from ..analysis.solo import solve_leader
 from ..symbolic import Cc, chi, d, n, phi, t
 from ..symbolic import separation as sym
 

@@ -9,8 +9,8 @@ import sympy as sp
 
 from .compare import is_zero
 from .registry import Finding, claim
-from .. import asymptotics as asy
-from ..solo import solve_leader
+from ..analysis import asymptotics as asy
+from ..analysis.solo import solve_leader
 from ..symbolic import Cc, R, d, gamma, omega, phi, t, x
 from ..symbolic import solo as sym
 

@@ -9,11 +9,11 @@ import sympy as sp
 
 from .compare import is_zero
 from .registry import Finding, claim
-from ..solo import solve_leader
-from ..neutral import below_one
-from ..floquet import floquet_map
-from ..perturbed import perturbed_follower
-from ..strategies import goldilocks_zones
+from ..analysis.solo import solve_leader
+from ..numerics.neutral import below_one
+from ..analysis.floquet import floquet_map
+from ..analysis.perturbed import perturbed_follower
+from ..analysis.strategies import goldilocks_zones
 from ..symbolic import chi, d, gamma, t
 from ..symbolic import stability as sym
 

@@ -53,9 +53,9 @@ _SUBMODULES = ("fleets", "solo", "separation", "stability", "chains", "drag")
 @lru_cache(maxsize=None)
 def _source_key(name: str) -> str:
     """Cache key of artifact ``name``: the SymPy version and every file of this package."""
-    from .. import _cache
-    # the derivations take the model's laws from model.py, so its source is part of the key
-    files = list(Path(__file__).parent.glob("*.py")) + [Path(__file__).parent.parent / "model.py"]
+    from ..numerics import cache as _cache
+    # the derivations take the model's laws from model/equations.py, so its source is part of the key
+    files = list(Path(__file__).parent.glob("*.py")) + [Path(__file__).parent.parent / "model" / "equations.py"]
     return _cache.key(name, files, sp.__version__)
 
 
@@ -69,7 +69,7 @@ def _pickled(value):
 def derivation(func):
     """Cache a zero-argument derivation: in memory always, and on disk when asked.
 
-    With the disk cache on (``flapping_formations._cache``; the book build turns it on)
+    With the disk cache on (``flapping_formations.numerics.cache``; the book build turns it on)
     the result is stored keyed by the SymPy version and every file of this package, so each
     derivation runs once per source version across all chapters; entries are verified
     before they are unpickled.  The test suite leaves it off: CI always derives afresh.
@@ -77,7 +77,7 @@ def derivation(func):
     @functools.wraps(func)
     def wrapper():
         if not wrapper.cache:
-            from .. import _cache
+            from ..numerics import cache as _cache
             wrapper.cache.append(_cache.cached("symbolic", _source_key(f"{func.__module__}.{func.__qualname__}"),
                                                func, _pickled, _load))
         return wrapper.cache[0]
@@ -194,7 +194,7 @@ def numeric(name: str):
     queries, which costs more than deriving the small ones).  Only functions whose code
     refers to nothing but lambdify's standard NumPy namespace are kept that way.
     """
-    from .. import _cache
+    from ..numerics import cache as _cache
 
     def encode(result):
         f, args, description = result

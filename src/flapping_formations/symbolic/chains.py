@@ -13,7 +13,7 @@ Averaged transfer
     :math:`\ddot x_n+\bar c\dot x_n+\bar kx_n=\bar kx_{n-1}(t-\Delta)` gives the transfer
     :math:`H(s)`, its gain :math:`|H(i\omega)|`, the amplified band, the peak gain and its
     frequency, and the transforms of the first two gap perturbations for the initial value
-    problem of :func:`flapping_formations.passive.chain_run`.
+    problem of :func:`flapping_formations.beyond.passive.chain_run`.
 """
 
 from __future__ import annotations

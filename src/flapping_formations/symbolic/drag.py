@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..model import PAPER
+from ..model.equations import PAPER
 from . import Cc, Derived, R, d, derivation, chi, gamma, is_zero, omega, phi, t, x
 
 __all__ = ["derived", "expansion", "quasi_steady", "composite", "kinematics", "linearisation", "averaged",

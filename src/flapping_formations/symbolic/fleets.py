@@ -1,7 +1,7 @@
 r"""Fleets of unequal flyers: the relative flapping that keeps a follower of another mass at its gap.
 
 Model
-    Flyer :math:`n` obeys :math:`\dot U_n=\gamma_n(T(B_n)-D(U_n))` (:class:`~flapping_formations.model.Model`),
+    Flyer :math:`n` obeys :math:`\dot U_n=\gamma_n(T(B_n)-D(U_n))` (:class:`~flapping_formations.model.equations.Model`),
     :math:`\gamma_n\propto1/\text{mass}_n`, with :math:`B_n=V_n-V_{n-1}(t_n)K` its flapping relative to
     the wake it meets.  The drag is kept as an unspecified positive value :math:`D` of the common
     speed: every result here holds for any drag law.
@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..model import PAPER
+from ..model.equations import PAPER
 from . import Derived, derivation, is_zero
 
 __all__ = ["derived", "follower", "g1", "gn", "gup", "V", "D"]

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..model import ExponentialWake
+from ..model.equations import ExponentialWake
 from . import Cc, Derived, chi, derivation, n, phi, t
 from . import solo as _solo
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..model import PAPER
+from ..model.equations import PAPER
 from . import Cc, Derived, R, d, derivation, gamma, is_zero, omega, phi, t, x
 
 __all__ = ["derived", "expansion", "dimensional"]

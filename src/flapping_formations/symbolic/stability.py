@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..model import PAPER, ExponentialWake
+from ..model.equations import PAPER, ExponentialWake
 from . import Derived, chi, d, derivation, gamma, is_zero, t
 
 K = ExponentialWake.expr           # the model's wake kernel, K(lag, chi)

@@ -1,0 +1,104 @@
+r"""NumPy versions of the solo-flyer asymptotics derived in :mod:`flapping_formations.symbolic.solo`.
+
+Nothing here is typed by hand: each function calls the lambdified SymPy expression.
+All functions broadcast over their array arguments.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..symbolic import numeric
+
+__all__ = ["R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_composite",
+           "U_quasi_steady", "X1_first", "X1_inv_first", "t2_first", "transient_free_U0"]
+
+
+def broadcast_numeric(name: str, *args, dtype=float) -> np.ndarray:
+    """The lambdified expression ``name`` (:func:`~flapping_formations.symbolic.numeric`) at ``args``,
+    validated by the caller, as ``dtype``, broadcast to the arguments' common shape.
+
+    The one evaluation path of this module and of :mod:`flapping_formations.beyond.drag_law`.
+    """
+    return np.asarray(numeric(name)(*args), dtype=dtype) * np.ones(np.broadcast(*args).shape)
+
+
+def _g(gamma):
+    g = np.asarray(gamma, dtype=float)
+    if np.any(~np.isfinite(g)) or np.any(g <= 0):
+        raise ValueError(f"gamma must be finite and positive, allowed range (0, inf); got {gamma!r}")
+    return g
+
+
+def _t(t):
+    return np.asarray(t, dtype=float)
+
+
+def R(gamma):
+    r"""Amplitude :math:`R(\gamma)` of the first-order speed oscillation."""
+    return broadcast_numeric("R", _g(gamma))
+
+
+def phi(gamma):
+    r"""Phase :math:`\varphi(\gamma)` of the first-order speed oscillation."""
+    return broadcast_numeric("phi", _g(gamma))
+
+
+def A0(gamma):
+    r"""Complex amplitude :math:`A_0(\gamma)` of :math:`e^{4\pi i t}` in :math:`U_1`."""
+    return broadcast_numeric("A0", _g(gamma), dtype=complex)
+
+
+def B(gamma):
+    r"""Complex amplitude :math:`B(\gamma)` of :math:`e^{8\pi i t}` in :math:`U_1`."""
+    return broadcast_numeric("B", _g(gamma), dtype=complex)
+
+
+def C(gamma):
+    r"""Mean-speed correction :math:`C(\gamma)` (second order)."""
+    return broadcast_numeric("C", _g(gamma))
+
+
+def U_first(t, gamma):
+    r"""First order: :math:`1+R\cos(4\pi t+\varphi)`."""
+    return broadcast_numeric("U_first", _t(t), _g(gamma))
+
+
+def U_first_C(t, gamma):
+    r"""First order with the mean correction: :math:`1+C+R\cos(4\pi t+\varphi)`."""
+    return broadcast_numeric("U_first_C", _t(t), _g(gamma))
+
+
+def U_second(t, gamma):
+    r"""Full second order: :math:`1+C+A_0e^{i\omega t}+Be^{2i\omega t}+\text{c.c.}`."""
+    return broadcast_numeric("U_second", _t(t), _g(gamma))
+
+
+def U_composite(t, gamma):
+    r"""Composite: :math:`(1+\tfrac32R\cos(4\pi t+\varphi))^{2/3}`."""
+    return broadcast_numeric("U_composite", _t(t), _g(gamma))
+
+
+def U_quasi_steady(t):
+    r"""Quasi-steady limit :math:`(1+\cos 4\pi t)^{2/3}` (:math:`\gamma\to\infty`)."""
+    return broadcast_numeric("U_quasi_steady", _t(t))
+
+
+def X1_first(t, gamma):
+    r""":math:`X_1(t)` to first order in :math:`R`."""
+    return broadcast_numeric("X1_first", _t(t), _g(gamma))
+
+
+def X1_inv_first(x, gamma):
+    r""":math:`X_1^{-1}(x)` to first order in :math:`R`."""
+    return broadcast_numeric("X1_inv_first", _t(x), _g(gamma))
+
+
+def t2_first(t, d, gamma):
+    r""":math:`t_2(t)=X_1^{-1}(X_1(t)-d)` to first order in :math:`R`."""
+    return broadcast_numeric("t2_first", _t(t), _t(d), _g(gamma))
+
+
+def transient_free_U0(gamma):
+    r"""Initial speed :math:`U_1(0)=1+w(0)=1+R\cos\varphi` that removes first-order transients."""
+    return U_first(0.0, gamma)

@@ -1,0 +1,993 @@
+r"""Long chains: the emergent lattice of passive flyers, its flonons, and whole-chain runs.
+
+A *passive* chain: every follower flaps :math:`V_n=\cos2\pi t` behind the free leader (the
+experiments' set-up), so its gap is not imposed but emerges.  Flyer :math:`n` obeys the
+delay form of the model (the paper's eq. for :math:`(X_n,U_n,t_n)`),
+
+.. math::
+    \dot X_n=U_n,\qquad
+    \dot U_n=\gamma_n\big(T(B_n)-D(U_n)\big),\quad
+    B_n=V_n(t)-V_{n-1}(t_n)e^{-(t-t_n)/\chi},\qquad
+    \dot t_n=\frac{U_n(t)}{U_{n-1}(t_n)},
+
+which needs the upstream flyer only at the earlier time :math:`t_n`.
+
+Lattice
+-------
+Each follower has a periodic orbit behind the periodic orbit of the flyer ahead of it:
+:math:`t_n(t+1)=t_n(t)+1`, :math:`U_n(t+1)=U_n(t)`.  :func:`passive_lattice` finds them one after
+another by Newton shooting over one period (two unknowns, :math:`t_n(0)` and :math:`U_n(0)`),
+with the fixed-step RK4 scheme of the runs below and the upstream orbit as a periodic cubic
+Hermite table on the same grid; the orbit found is therefore a fixed point of the scheme
+itself, and an unperturbed run stays on it to round-off.
+
+Runs
+----
+:func:`chain_run` integrates all flyers together (vectorised over flyers; classical RK4 with
+``steps_per_period`` steps; the history :math:`t\le0` is the lattice, optionally shifted, and
+every lookup at :math:`t_n<t-h` reads the stored grid by cubic Hermite interpolation, whose
+derivative data are the stored speeds and accelerations).  The leader is prescribed exactly.
+A flyer whose gap reaches 0 (collision) or twice its lattice mean (break-up) ends the run for
+itself and everyone behind it.
+
+Wave theory
+-----------
+About the lattice, a position perturbation :math:`x_n` of follower :math:`n` changes only the
+earlier time, :math:`\delta t_n=(x_n(t)-x_{n-1}(t_n))/U_{n-1}(t_n)`, so
+
+.. math:: \ddot x_n+c(t)\dot x_n+k(t)x_n=k(t)\,x_{n-1}(t-\Delta(t)),
+
+with the *same* coefficient :math:`k` on both sides (a rigid translation of the chain is
+neutral).  Gap perturbations :math:`\delta d_n=x_{n-1}-x_n` obey the same relation.
+:func:`wave_transfer` gives the period-averaged (constant coefficient) transfer
+:math:`H(\omega)` (derived in :mod:`flapping_formations.symbolic.chains`) and the exact
+transfer of the periodic coefficients, the harmonic transfer matrix of
+:func:`harmonic_transfer`, whose spectral radius at Floquet frequency :math:`\omega` is the
+growth factor per flyer of a wave with that frequency.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.tables import PeriodicTable
+from ..model.equations import GAMMA_RANGE
+from ..model.formation import Outcome
+from ..model.leader import Leader
+
+__all__ = ["Lattice", "passive_lattice", "separation_lattice", "ChainRun", "chain_run", "chain_runs",
+           "WaveTransfer", "harmonic_transfer", "wave_transfer", "linear_peaks"]
+
+
+# --------------------------------------------------------------------------------------------
+# flapping evaluators: V(rows, t) for arrays of rows (0-based flyer index) and times
+# --------------------------------------------------------------------------------------------
+class _Cosines:
+    """V_n(t) = a_n cos(2 pi t) (passive flapping, a_n = +-1)."""
+
+    def __init__(self, amplitudes):
+        self.a = np.asarray(amplitudes, dtype=float)
+
+    def __call__(self, rows, t):
+        return self.a[rows] * np.cos(2 * np.pi * t)
+
+    def derivative(self, rows, t):
+        return -2 * np.pi * self.a[rows] * np.sin(2 * np.pi * t)
+
+
+class FourierRows:
+    """V_n(t) = Re sum_k c_{n,k} e^{2 pi i k t} (one-sided, factor 2 for k >= 1) for every row."""
+
+    def __init__(self, coefficients):
+        c = np.array(coefficients, dtype=complex)
+        c[:, 1:] *= 2
+        self.c = c
+        self.k = np.arange(c.shape[1])
+
+    def _powers(self, t):
+        """e^{2 pi i k t}, k = 0..K-1, by repeated products of e^{2 pi i t} (one exponential per time)."""
+        z = np.exp(2j * np.pi * np.asarray(t, dtype=float))
+        Z = np.empty(z.shape + (self.k.size,), complex)
+        Z[..., 0] = 1.0
+        for j in range(1, self.k.size):
+            Z[..., j] = Z[..., j - 1] * z
+        return Z
+
+    def __call__(self, rows, t):
+        return np.real(np.sum(self.c[rows] * self._powers(t), axis=-1))
+
+    def derivative(self, rows, t):
+        z = np.exp(2j * np.pi * np.multiply.outer(t, self.k)) * (2j * np.pi * self.k)
+        return np.real(np.sum(self.c[rows] * z, axis=-1))
+
+
+def hermite(y0, y1, m0, m1, h, s):
+    """Cubic Hermite interpolant on [0, h] at fraction s in [0, 1]."""
+    s2 = s * s
+    s3 = s2 * s
+    return ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * m0 + (3 * s2 - 2 * s3) * y1
+            + (s3 - s2) * h * m1)
+
+
+# --------------------------------------------------------------------------------------------
+# the lattice
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Lattice:
+    r"""Periodic state of a whole chain on the grid :math:`t_k=k/M`, k = 0..M-1 (immutable).
+
+    Attributes
+    ----------
+    gamma, chi : float
+    n_flyers : int
+        N, leader included (row 0).
+    steps_per_period : int
+        M.
+    mean_speed : float
+        :math:`\bar U`, the same for every flyer.
+    P, U, dU : ndarray, shape (N, M)
+        :math:`X_n(t_k)-\bar Ut_k`, :math:`U_n(t_k)`, :math:`\dot U_n(t_k)`.
+    lag : ndarray, shape (N, M)
+        :math:`t_k-t_n(t_k)` (row 0 unused, zero).
+    gap : ndarray, shape (N, M)
+        :math:`d_n(t_k)=X_{n-1}-X_n` (row 0 zero).
+    mean_gap : ndarray, shape (N,)
+    multipliers : ndarray of complex, shape (N, 2)
+        Floquet multipliers of each follower's own period map (upstream held on its orbit).
+    residual : ndarray, shape (N,)
+        Closing error of each shooting.
+    kind : str
+        ``"passive"`` or ``"separation"``.
+    gammas : ndarray, shape (N,)
+        :math:`\gamma_n` of every flyer (from the leader's model).
+    """
+
+    gamma: float
+    chi: float
+    n_flyers: int
+    steps_per_period: int
+    mean_speed: float
+    P: np.ndarray
+    U: np.ndarray
+    dU: np.ndarray
+    lag: np.ndarray
+    gap: np.ndarray
+    mean_gap: np.ndarray
+    multipliers: np.ndarray
+    residual: np.ndarray
+    kind: str
+    gammas: np.ndarray
+    flapping: object = field(repr=False)
+    leader: Leader = field(repr=False)
+
+    def _periodic(self, table, rows, t, dtable):
+        M = self.steps_per_period
+        h = 1.0 / M
+        x = (t - np.floor(t)) * M
+        j = np.minimum(np.floor(x).astype(int), M - 1)
+        s = x - j
+        j1 = (j + 1) % M
+        return hermite(table[rows, j], table[rows, j1], dtable[rows, j], dtable[rows, j1], h, s)
+
+    def X(self, rows, t):
+        """Positions of the flyers ``rows`` (0-based) at times ``t`` on the lattice."""
+        return self.mean_speed * t + self._periodic(self.P, rows, t, self.U - self.mean_speed)
+
+    def speed(self, rows, t):
+        return self._periodic(self.U, rows, t, self.dU)
+
+    @property
+    def max_abs(self):
+        """Largest multiplier modulus of each follower's own block, shape (N - 1,)."""
+        return np.max(np.abs(self.multipliers[1:]), axis=1)
+
+
+def _rk4_period(accel, M, a_own, a_up, up, tau0, U0):
+    """One period of a follower in (tau, U) behind the periodic upstream table ``up``, in plain floats.
+
+    ``accel(U, V_n, V_up, lag)`` is the model's scalar follower acceleration
+    (:meth:`flapping_formations.model.equations.Model.scalar_follower`); ``up = (P, U, dU, Ubar)`` as
+    Python lists on the grid k/M.  Returns node lists of tau, U, dU (length M + 1).
+    """
+    h = 1.0 / M
+    Pl, Ul, dUl, Ub = up
+    twopi = 2 * math.pi
+    cos, floor = math.cos, math.floor
+
+    def rhs(t, tau, U):
+        x = (tau - floor(tau)) * M
+        j = int(x)
+        if j >= M:
+            j = M - 1
+        f = x - j
+        j1 = j + 1 if j + 1 < M else 0
+        f2 = f * f
+        f3 = f2 * f
+        Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
+               + (f3 - f2) * h * dUl[j1])
+        return U / Uup, accel(U, a_own * cos(twopi * t), a_up * cos(twopi * tau), t - tau)
+
+    tau, U = float(tau0), float(U0)
+    T, Us, dUs = [0.0] * (M + 1), [0.0] * (M + 1), [0.0] * (M + 1)
+    for k in range(M):
+        t = k * h
+        a1, b1 = rhs(t, tau, U)
+        T[k], Us[k], dUs[k] = tau, U, b1
+        a2, b2 = rhs(t + h / 2, tau + h / 2 * a1, U + h / 2 * b1)
+        a3, b3 = rhs(t + h / 2, tau + h / 2 * a2, U + h / 2 * b2)
+        a4, b4 = rhs(t + h, tau + h * a3, U + h * b3)
+        tau += h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        U += h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+    T[M], Us[M] = tau, U
+    dUs[M] = rhs(1.0, tau, U)[1]
+    return T, Us, dUs
+
+
+def _up_X(P, U, Ub, M, tau):
+    """Position of the upstream flyer at the times ``tau`` (periodic Hermite table, vectorised)."""
+    h = 1.0 / M
+    x = (tau - np.floor(tau)) * M
+    j = np.minimum(np.floor(x).astype(int), M - 1)
+    f = x - j
+    j1 = (j + 1) % M
+    return Ub * tau + hermite(P[j], P[j1], U[j] - Ub, U[j1] - Ub, h, f)
+
+
+def _check_leader(leader):
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    return leader
+
+
+def _leader_rows(leader, M):
+    tg = np.arange(M) / M
+    return leader.X(tg) - leader.mean_speed * tg, leader.U(tg), leader.dU(tg)
+
+
+def _averaged_spacing(model, chi, sign):
+    """Smallest delay whose period-mean interaction thrust vanishes with a restoring slope (numerical)."""
+    t = (np.arange(256) + 0.5) / 256
+    D = np.linspace(1e-3, 3.0, 3000)
+    B = sign * np.cos(2 * np.pi * t)[None] - np.cos(2 * np.pi * (t[None] - D[:, None])) * model.kernel(chi)(D)[:, None]
+    solo = np.mean(model.thrust(np.cos(2 * np.pi * t)))
+    f = np.mean(model.thrust(B), axis=1) - solo   # mean thrust minus the solo flyer's
+    idx = np.flatnonzero((f[:-1] > 0) & (f[1:] <= 0) | (f[:-1] < 0) & (f[1:] >= 0))
+    for i in idx:
+        if f[i + 1] > f[i]:                        # more thrust when further back: restoring
+            return float(D[i] - f[i] * (D[i + 1] - D[i]) / (f[i + 1] - f[i]))
+    raise ValueError(f"no restoring spacing below 3 for chi = {chi:g}; pass d_guess")
+
+
+_LATTICES: dict = {}          # (leader, arguments) -> Lattice: the last few lattices computed (immutable)
+
+
+def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=None, steps_per_period: int = 200,
+                    tol: float = 1e-12) -> Lattice:
+    r"""The emergent lattice of a passive chain: every follower's periodic orbit, by shooting.
+
+    Parameters
+    ----------
+    leader : Leader
+        Solved leader (its flapping :math:`V_1`).
+    chi : float
+        Wake persistence, > 0.
+    n_flyers : int
+        N >= 2, leader included.
+    d_guess : float, optional
+        Gap from which Newton starts for flyer 2; default the smallest restoring root of the
+        averaged in-phase condition (:func:`flapping_formations.equilibrium_spacings`).
+        Flyer n > 2 starts from flyer n - 1's orbit.
+    amplitudes : array of +-1, shape (N,), optional
+        :math:`V_n=a_n\cos2\pi t`; default all +1 (row 0 must match the leader's flapping).
+    steps_per_period : int
+        M, RK4 steps per period (also the table grid), >= 40.
+    tol : float
+        Newton stops when both closing residuals are below ``tol``.
+
+    Returns
+    -------
+    Lattice
+    """
+    _check_leader(leader)
+    # the same lattice is asked for again (by a chapter and by the ensembles it runs): it is immutable,
+    # and a leader from solve_leader is one object per model, so the result is kept for equal arguments
+    try:
+        key = (leader, float(chi), n_flyers, d_guess, None if amplitudes is None else
+               tuple(np.asarray(amplitudes, dtype=float).ravel().tolist()), steps_per_period, float(tol))
+        hash(key)
+    except (TypeError, ValueError):
+        key = None
+    if key is not None and key in _LATTICES:
+        return _LATTICES[key]
+    lat = _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_period, tol)
+    if key is not None:
+        if len(_LATTICES) >= 16:
+            _LATTICES.pop(next(iter(_LATTICES)))
+        _LATTICES[key] = lat
+    return lat
+
+
+def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_period, tol):
+    chi = positive("chi", chi)
+    N = positive_int("n_flyers", n_flyers, minimum=2)
+    M = positive_int("steps_per_period", steps_per_period, minimum=40)
+    a = np.ones(N) if amplitudes is None else np.asarray(amplitudes, dtype=float)
+    if a.shape != (N,) or not np.all(np.abs(a) == 1):
+        raise ValueError(f"amplitudes must be N = {N} values +1 or -1; got {amplitudes!r}")
+    flap = _Cosines(a)
+    if d_guess is None:
+        d_guess = _averaged_spacing(leader.model, chi, a[1] * a[0])
+    d_guess = positive("d_guess", d_guess)
+    g, Ub = leader.gamma, leader.mean_speed
+    model = leader.model
+    gam = model.gammas(N)                  # per-flyer gamma if the model has one
+    kernel = model.kernel(chi)
+    P, U, dU = (np.zeros((N, M)) for _ in range(3))
+    lag, gap = np.zeros((N, M)), np.zeros((N, M))
+    mult = np.zeros((N, 2), complex)
+    res = np.zeros(N)
+    P[0], U[0], dU[0] = _leader_rows(leader, M)
+    tg = np.arange(M) / M
+    guess = np.array([float(leader.X_inv(-d_guess)), leader.U0])
+    eps = 1e-7
+    converged_at = None
+    for n in range(1, N):
+        if converged_at is not None:           # orbit n-1 reproduces orbit n-2 to round-off: so will n
+            P[n] = P[n - 1] - gap[n - 1]
+            U[n], dU[n], lag[n], gap[n] = U[n - 1], dU[n - 1], lag[n - 1], gap[n - 1]
+            res[n], mult[n] = res[n - 1], mult[n - 1]
+            continue
+        up = (P[n - 1].tolist(), U[n - 1].tolist(), dU[n - 1].tolist(), Ub)
+        accel = model.scalar_follower(float(gam[n]), kernel)
+        z = guess.copy()
+        J = None
+        for it in range(30):
+            base = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1])
+            r = np.array([base[0][M] - z[0] - 1.0, base[1][M] - z[1]])
+            if np.max(np.abs(r)) < tol and J is not None:
+                break
+            p1 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0] + eps, z[1])
+            p2 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1] + eps)
+            J = np.array([[p1[0][M] - eps - base[0][M], p2[0][M] - base[0][M]],
+                          [p1[1][M] - base[1][M], p2[1][M] - eps - base[1][M]]]) / eps
+            if np.max(np.abs(r)) < tol:
+                break
+            z = z - np.linalg.solve(J, r)
+        else:
+            raise RuntimeError(f"passive lattice: shooting for flyer {n + 1} did not converge (residual "
+                               f"{np.max(np.abs(r)):.2e}); try another d_guess or more steps_per_period")
+        res[n] = float(np.max(np.abs(r)))
+        mult[n] = np.linalg.eigvals(J + np.eye(2))
+        tau, Un, dUn = (np.array(v[:M]) for v in base)
+        P[n] = _up_X(P[n - 1], U[n - 1], Ub, M, tau) - Ub * tg
+        U[n], dU[n] = Un, dUn
+        lag[n] = tg - tau
+        gap[n] = P[n - 1] - P[n]
+        if n >= 2 and max(np.max(np.abs(U[n] - U[n - 1])), np.max(np.abs(gap[n] - gap[n - 1]))) < 1e-14:
+            converged_at = n
+        guess = np.array([tau[0], Un[0]])
+    mean_gap = gap.mean(axis=1)
+    for arr in (P, U, dU, lag, gap, mean_gap, mult, res, gam):
+        arr.setflags(write=False)
+    return Lattice(g, chi, N, M, Ub, P, U, dU, lag, gap, mean_gap, mult, res, "passive", gam, flap, leader)
+
+
+def separation_lattice(leader: Leader, d, chi, n_flyers, signs="in-phase", *, steps_per_period: int = 200,
+                       k_max: int = 24) -> Lattice:
+    r"""The constant-gap state of a separation-preserving chain as a :class:`Lattice`.
+
+    Exact: :math:`X_n=X_1-(n-1)d`, :math:`U_n=U_1`, :math:`t_n=t_2(t)`; the flapping
+    :math:`V_n` of :func:`flapping_formations.separation_flapping` enters as its first
+    ``k_max`` harmonics (their truncation error is reported by the tests).
+    ``multipliers`` are those of :func:`flapping_formations.chain_stability`.
+    """
+    from ..analysis.separation import separation_flapping
+    from ..analysis.floquet import chain_stability
+    _check_leader(leader)
+    N = positive_int("n_flyers", n_flyers, minimum=2)
+    M = positive_int("steps_per_period", steps_per_period, minimum=40)
+    d, chi = positive("d", d), positive("chi", chi)
+    sep = separation_flapping(leader, d, chi, N, signs)
+    flap = FourierRows(sep.fourier(positive_int("k_max", k_max, minimum=1)))
+    P0, U0, dU0 = _leader_rows(leader, M)
+    n = np.arange(N)[:, None]
+    tg = np.arange(M) / M
+    P = P0[None] - n * d
+    U = np.repeat(U0[None], N, axis=0)
+    dU = np.repeat(dU0[None], N, axis=0)
+    lag = np.where(n > 0, (tg - leader.earlier_time(tg, d))[None], 0.0)
+    gap = np.where(n > 0, d, 0.0) * np.ones((1, M))
+    cs = chain_stability(leader, d, chi, N, sep.signs)
+    mult = np.zeros((N, 2), complex)
+    mult[1:] = cs.multipliers
+    out = [P, U, dU, lag, gap, gap.mean(axis=1), mult, np.zeros(N)]
+    gam = leader.model.gammas(N)
+    for arr in out + [gam]:
+        arr.setflags(write=False)
+    return Lattice(leader.gamma, chi, N, M, leader.mean_speed, *out, "separation", gam, flap, leader)
+
+
+# --------------------------------------------------------------------------------------------
+# runs
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ChainRun:
+    r"""A perturbed run of a chain about its lattice (immutable).
+
+    Attributes
+    ----------
+    epsilon : float
+        Initial change of gap ``perturbed``: flyers ``perturbed``.. N start (and had moved)
+        ``epsilon`` further back than on the lattice.
+    t : ndarray, shape (n_samples,)
+        Sample times.
+    deviation : ndarray, shape (N - 1, n_samples)
+        :math:`d_n(t)-d_n^{\rm lat}(t)`, n = 2..N (NaN after a flyer's run ended).
+    peak : ndarray, shape (N - 1,)
+        :math:`\max_t|d_n(t)-d_n^{\rm lat}(t)|` over the grid (all steps, not only samples).
+    peak_time : ndarray, shape (N - 1,)
+    n_intact : int
+        Flyers (leader included) whose gaps stayed in (0, 2 mean gap) up to ``t_end``.
+    event : tuple or None
+        ``(time, flyer, kind)`` of the first failure along the chain, kind :attr:`Outcome.COLLISION` or :attr:`Outcome.BREAK_UP`.
+    steps : int
+        RK4 steps taken.
+    """
+
+    epsilon: float
+    perturbed: int
+    t_end: float
+    t: np.ndarray
+    deviation: np.ndarray
+    peak: np.ndarray
+    peak_time: np.ndarray
+    n_intact: int
+    event: tuple | None
+    steps: int
+
+
+
+def _coefficients(flap, rows):
+    """Fourier rows (one-sided, as :class:`FourierRows` stores them) of a flapping evaluator."""
+    if isinstance(flap, _Cosines):
+        c = np.zeros((len(rows), 2), complex)
+        c[:, 1] = flap.a[rows]          # a cos 2 pi t = Re(a e^{2 pi i t})
+        return c
+    return flap.c[rows]
+
+
+class _Stack:
+    """Several chains integrated together: follower rows, each reading one upstream history row."""
+
+    def __init__(self, runs, M, t_end, history, fleet=None):
+        self.M = M
+        self.h = 1.0 / M
+        self.n_steps = int(math.ceil(t_end * M - 1e-9))
+        lags = [float(np.max(L.lag[1:N])) for L, eps, N, p in runs]
+        if min(float(np.min(L.lag[1:N])) for L, eps, N, p in runs) < 2 * self.h:
+            raise ValueError("a wake delay is shorter than two steps; increase steps_per_period")
+        self.n_hist = int(math.ceil((max(lags) + 2.0) * M)) + 2
+        total = self.n_hist + self.n_steps + 1
+        self.tgrid = (np.arange(total) - self.n_hist) * self.h
+        n_rows = sum(N for L, eps, N, p in runs)          # history rows: leader + followers per run
+        self.Xh = np.zeros((n_rows, total))
+        self.Uh = np.zeros((n_rows, total))
+        self.dUh = np.zeros((n_rows, total))
+        fol, up, g, chi, c_own, c_up, gl, mg, run_of, pos = ([] for _ in range(10))
+        kmax = max(_coefficients(L.flapping, [0]).shape[1] for L, *_ in runs)
+        base = 0
+        past = slice(0, self.n_hist + 1)
+        kk = (np.arange(self.n_hist + 1) - self.n_hist) % M
+        for q, (L, eps, N, perturbed) in enumerate(runs):
+            lead = L.leader
+            self.Xh[base], self.Uh[base], self.dUh[base] = lead.X(self.tgrid), lead.U(self.tgrid), lead.dU(self.tgrid)
+            tp = self.tgrid[past]
+            shift = np.where(np.arange(N) >= perturbed - 1, -eps, 0.0)
+            if history == "lattice":
+                self.Xh[base + 1:base + N, past] = (L.P[1:N][:, kk] + L.mean_speed * tp[None]
+                                                    + shift[1:, None])
+                self.Uh[base + 1:base + N, past] = L.U[1:N][:, kk]
+                self.dUh[base + 1:base + N, past] = L.dU[1:N][:, kk]
+            else:
+                offs = np.cumsum(np.concatenate([[0.0], L.mean_gap[1:N]])) - shift
+                self.Xh[base + 1:base + N, past] = self.Xh[base, past][None] - offs[1:, None]
+                self.Uh[base + 1:base + N, past] = self.Uh[base, past][None]
+                self.dUh[base + 1:base + N, past] = self.dUh[base, past][None]
+            c = _coefficients(L.flapping, np.arange(N))
+            c = np.pad(c, ((0, 0), (0, kmax - c.shape[1])))
+            gam_q = L.gammas
+            if fleet is not None:                    # the run's own masses and amplitudes (followers)
+                gam_q = np.concatenate([L.gammas[:1], fleet[q][0]])
+                c = c * np.concatenate([[1.0], fleet[q][1]])[:, None]
+            for n in range(1, N):
+                fol.append(base + n)
+                up.append(base + n - 1)
+                c_own.append(c[n])
+                c_up.append(c[n - 1])
+                g.append(gam_q[n])
+                chi.append(L.chi)
+                gl.append(L.gap[n])
+                mg.append(L.mean_gap[n])
+                run_of.append(q)
+                pos.append(n)
+            base += N
+        self.fol, self.up = np.array(fol), np.array(up)
+        self.g, self.chi = np.array(g), np.array(chi)
+        models = {(type(L.leader.model), L.leader.model.beta, L.leader.model.wake) for L, *_ in runs}
+        if len(models) != 1:
+            raise ValueError("all lattices of a stacked run must share the model's drag exponent and wake kernel")
+        self.model = runs[0][0].leader.model
+        self.kernel = self.model.kernel(self.chi)
+        self.own = FourierRows.__new__(FourierRows)
+        self.own.c, self.own.k = np.array(c_own), np.arange(kmax)
+        self.upf = FourierRows.__new__(FourierRows)
+        self.upf.c, self.upf.k = np.array(c_up), np.arange(kmax)
+        self.cos_only = kmax == 2 and np.all(self.own.c[:, 0] == 0) and np.all(self.upf.c[:, 0] == 0)
+        self.gap_lat, self.mean_gap = np.array(gl), np.array(mg)
+        self.run_of, self.pos = np.array(run_of), np.array(pos)
+        self.R = len(fol)
+        self.rows = np.arange(self.R)
+
+        self.Xf, self.Uf, self.dUf = self.Xh.reshape(-1), self.Uh.reshape(-1), self.dUh.reshape(-1)
+        self.up_base = self.up * total
+        self.total = total
+        self.a_own = (np.real(self.own.c[:, 1]), -np.imag(self.own.c[:, 1]))
+        self.a_up = (np.real(self.upf.c[:, 1]), -np.imag(self.upf.c[:, 1]))
+        self.t0 = float(self.tgrid[0])
+        self.cos_real = bool(self.cos_only and not np.any(self.a_own[1]) and not np.any(self.a_up[1]))
+        if not self.cos_only:
+            # unit-period Fourier rows: the own flapping on the half-step grid, the upstream one as a
+            # piecewise Chebyshev table (error measured, ~1e-15; each row read at its own delayed time)
+            self._own_grid = np.real(self.own.c @ self.own._powers(np.arange(2 * M) / (2 * M)).T)
+            upf = self.upf
+            self._up_table = PeriodicTable(lambda t: np.real(upf.c @ upf._powers(t).T), self.R)
+
+    def V_own(self, t):
+        if self.cos_only:
+            if self.cos_real:                    # a_n cos 2 pi t: the sine term is exactly zero
+                return self.a_own[0] * math.cos(2 * math.pi * t)
+            return self.a_own[0] * math.cos(2 * math.pi * t) + self.a_own[1] * math.sin(2 * math.pi * t)
+        # the RK4 stages sit on the half-step grid: exact values from a table of one period
+        j = t * 2 * self.M
+        jr = round(j)
+        if abs(j - jr) <= 1e-9 * (1.0 + abs(j)):
+            return self._own_grid[:, int(jr) % (2 * self.M)]
+        return np.real(self.own.c @ self.own._powers(t))
+
+    def V_up(self, s):
+        if self.cos_only:
+            w = 2 * np.pi * s
+            if self.cos_real:
+                return self.a_up[0] * np.cos(w)
+            return self.a_up[0] * np.cos(w) + self.a_up[1] * np.sin(w)
+        return self._up_table.vector_many(self.rows, s)
+
+    def _index(self, s, limit):
+        x = (s - self.t0) * self.M
+        j = np.minimum(x.astype(int), limit - 1)          # x > 0 always: the history covers every delay
+        return self.up_base + j, x - j
+
+    def lookup(self, r, s, which, limit):
+        """Hermite lookup of the upstream rows at times s (``r`` must be ``self.up``)."""
+        idx, f = self._index(s, limit)
+        if which == "U":
+            Y, D = self.Uf, self.dUf
+        else:
+            Y, D = self.Xf, self.Uf
+        return hermite(Y[idx], Y[idx + 1], D[idx], D[idx + 1], self.h, f)
+
+    def rhs(self, t, U, tau, col):
+        idx, f = self._index(tau, col)
+        return self._rhs(t, U, tau, self._eval(self.Uf, self.dUf, idx, idx + 1, self._basis(f)))
+
+    def _rhs(self, t, U, tau, Uup):
+        return self.model.follower_rhs(self.g, U, self.V_own(t), self.V_up(tau), t - tau, self.kernel), U / Uup
+
+    def _basis(self, f):
+        """The cubic Hermite weights of :func:`hermite` at fractions ``f`` (its arithmetic, shared by lookups)."""
+        s2 = f * f
+        s3 = s2 * f
+        a, b = 2 * s3, 3 * s2
+        return a - b + 1, (s3 - 2 * s2 + f) * self.h, b - a, (s3 - s2) * self.h
+
+    @staticmethod
+    def _eval(Y, D, idx, idx1, w):
+        return w[0] * Y[idx] + w[1] * D[idx] + w[2] * Y[idx1] + w[3] * D[idx1]
+
+
+def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=None):
+    S = _Stack(runs, M, t_end, history, fleet)
+    h, nh = S.h, S.n_hist
+    lo, hi = gap_limits
+    x0 = S.Xh[S.fol, nh]
+    lag0 = np.concatenate([L.lag[1:N, 0] for L, eps, N, p in runs])
+    tau = -lag0
+    for _ in range(40):                    # X_{n-1}(tau) = X_n(0) on the history
+        ds = (S.lookup(S.up, tau, "X", nh) - x0) / S.lookup(S.up, tau, "U", nh)
+        tau = tau - ds
+        if np.max(np.abs(ds)) < 1e-15:
+            break
+    U = S.Uh[S.fol, nh].copy()
+    active = np.ones(S.R, bool)
+    every = max(1, M // samples_per_period)
+    n_samp = S.n_steps // every + 1
+    dev = np.full((S.R, n_samp), np.nan)
+    peak, peak_t = np.zeros(S.R), np.zeros(S.R)
+    events = [None] * len(runs)
+
+    lo_gap, hi_gap, floor4 = lo * S.mean_gap, hi * S.mean_gap, 4 * h
+    state = {"all": True}                 # every row active (the masks below are then identities)
+
+    def record(k, tau, U, dU, X):
+        nonlocal active
+        col = nh + k
+        # X_n(t) = X_{n-1}(t_n(t)): positions follow from the earlier times, so they are consistent
+        # with the wake each flyer reads (and the lattice is reproduced to round-off)
+        # finished rows continue as a flyer at unit speed (finite values; no active row reads them)
+        every_row = state["all"]
+        if every_row:
+            S.Xh[S.fol, col] = X
+            S.Uh[S.fol, col] = U
+            S.dUh[S.fol, col] = dU
+        else:
+            S.Xh[S.fol, col] = np.where(active, X, S.Xh[S.fol, col - 1] + h)
+            S.Uh[S.fol, col] = np.where(active, U, 1.0)
+            S.dUh[S.fol, col] = np.where(active, dU, 0.0)
+        gp = S.Xh[S.up, col] - X
+        dd = gp - S.gap_lat[:, k % M]
+        a = np.abs(dd) if every_row else np.where(active, np.abs(dd), 0.0)
+        better = a > peak
+        np.copyto(peak, a, where=better)
+        np.copyto(peak_t, k * h, where=better)
+        if k % every == 0:
+            if every_row:
+                dev[:, k // every] = dd
+            else:
+                dev[active, k // every] = dd[active]
+        bad = (gp <= lo_gap) | (gp >= hi_gap) | (gp < floor4 * U)
+        if not every_row:
+            bad &= active
+        if bad.any():
+            for i in np.flatnonzero(bad):
+                q = S.run_of[i]
+                kind = Outcome.BREAK_UP if gp[i] >= hi * S.mean_gap[i] else Outcome.COLLISION
+                if events[q] is None or S.pos[i] + 1 < events[q][1]:
+                    events[q] = (k * h, int(S.pos[i]) + 1, kind)
+            for q in set(S.run_of[bad].tolist()):
+                active &= ~((S.run_of == q) & (S.pos >= events[q][1] - 1))
+            state["all"] = bool(active.all())
+
+    def lookups(tau, col_rhs, col_rec):
+        """U_{n-1}(tau) for rhs (index limit col_rhs) and X_{n-1}(tau) for record (limit col_rec)."""
+        idx, f = S._index(tau, col_rhs)
+        w = S._basis(f)
+        Uup = S._eval(S.Uf, S.dUf, idx, idx + 1, w)
+        if col_rec != col_rhs:
+            idx2, f2 = S._index(tau, col_rec)
+            if not np.array_equal(idx2, idx):                          # (never, with delays above two steps)
+                idx, w = idx2, S._basis(f2)
+        return Uup, S._eval(S.Xf, S.Uf, idx, idx + 1, w)
+
+    Uup, X = lookups(tau, nh, nh)
+    d1 = S._rhs(0.0, U, tau, Uup)
+    record(0, tau, U, d1[0], X)
+    for k in range(S.n_steps):
+        if not active.any():
+            break
+        t = k * h
+        col = nh + k
+        b1, c1 = d1
+        b2, c2 = S.rhs(t + h / 2, U + h / 2 * b1, tau + h / 2 * c1, col)
+        b3, c3 = S.rhs(t + h / 2, U + h / 2 * b2, tau + h / 2 * c2, col)
+        b4, c4 = S.rhs(t + h, U + h * b3, tau + h * c3, col)
+        U = U + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+        tau = tau + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
+        # finished rows are frozen harmlessly (no active row reads them)
+        if not state["all"]:
+            U = np.where(active, U, 1.0)
+            tau = np.where(active, tau, t + h - lag0)
+        Uup, X = lookups(tau, col, col + 1)      # column col + 1 is written by record()
+        d1 = S._rhs(t + h, U, tau, Uup)
+        record(k + 1, tau, U, d1[0], X)
+    t_s = np.arange(n_samp) * every * h
+    out = []
+    base = 0
+    for q, (L, eps, N, perturbed) in enumerate(runs):
+        sl = slice(base, base + N - 1)
+        base += N - 1
+        ev = events[q]
+        arrs = [t_s.copy(), dev[sl].copy(), peak[sl].copy(), peak_t[sl].copy()]
+        if ev is not None:                       # flyers behind the failed one: not meaningful
+            arrs[2][ev[1] - 1:] = np.nan
+            arrs[3][ev[1] - 1:] = np.nan
+        for a in arrs:
+            a.setflags(write=False)
+        out.append(ChainRun(epsilon=eps, perturbed=perturbed, t_end=S.n_steps * h, t=arrs[0], deviation=arrs[1],
+                            peak=arrs[2], peak_time=arrs[3], n_intact=N if ev is None else ev[1] - 1, event=ev,
+                            steps=S.n_steps))
+    return out
+
+
+def _check_run(L, epsilon, n_flyers, perturbed):
+    if not isinstance(L, Lattice):
+        raise ValueError(f"lattice must be a Lattice; got {type(L).__name__}")
+    N = L.n_flyers if n_flyers is None else positive_int("n_flyers", n_flyers, minimum=2)
+    if N > L.n_flyers:
+        raise ValueError(f"n_flyers must be <= the lattice's {L.n_flyers}; got {N}")
+    perturbed = positive_int("perturbed", perturbed, minimum=2)
+    if perturbed > N:
+        raise ValueError(f"perturbed must be in [2, n_flyers = {N}]; got {perturbed}")
+    epsilon = float(epsilon)
+    if not math.isfinite(epsilon) or abs(epsilon) >= float(np.min(L.mean_gap[1:N])):
+        raise ValueError(f"epsilon must be finite with |epsilon| < the smallest lattice gap "
+                         f"{np.min(L.mean_gap[1:N]):.4g}; got {epsilon!r}")
+    return (L, epsilon, N, perturbed)
+
+
+def chain_run(lattice: Lattice, epsilon, t_end, *, n_flyers=None, perturbed: int = 2, samples_per_period: int = 10,
+              history: str = "lattice", gap_limits=(0.0, 2.0)) -> ChainRun:
+    r"""Run the chain of ``lattice`` (its first ``n_flyers``) with gap ``perturbed`` changed by ``epsilon``.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    epsilon : float
+        Initial change of the gap of flyer ``perturbed`` (every flyer behind it is moved with
+        it), ``|epsilon|`` below the smallest lattice gap.
+    t_end : float
+        Periods, > 0.
+    n_flyers : int, optional
+        Use the first N flyers of the lattice (default all).
+    perturbed : int
+        2 <= perturbed <= N.
+    samples_per_period : int
+        Samples of the deviations per period in the result.
+    history : {"lattice", "rigid"}
+        For t <= 0 every follower moved on its (shifted) lattice orbit, or rigidly with the
+        leader at its mean lattice gap (the convention of :func:`flapping_formations.simulate`).
+    gap_limits : (float, float)
+        A flyer's run ends (with everyone behind it) when its gap leaves
+        (lo, hi) times its lattice mean gap: ``Outcome.COLLISION`` below (also when the gap falls
+        below the distance flown in 4 steps, where the delay form can no longer be
+        integrated explicitly), ``Outcome.BREAK_UP`` above.
+
+    Returns
+    -------
+    ChainRun
+    """
+    return chain_runs([(lattice, epsilon)], t_end, n_flyers=n_flyers, perturbed=perturbed,
+                      samples_per_period=samples_per_period, history=history, gap_limits=gap_limits)[0]
+
+
+def chain_runs(cases, t_end, *, n_flyers=None, perturbed: int = 2, samples_per_period: int = 10,
+               history: str = "lattice", gap_limits=(0.0, 2.0), gammas=None, amplitudes=None) -> list:
+    r"""Several runs of :func:`chain_run` integrated together (one vectorised RK4 over all their flyers).
+
+    ``cases`` is a sequence of ``(lattice, epsilon)`` pairs; the lattices must share
+    ``steps_per_period``.  Returns a list of :class:`ChainRun`, in order.
+
+    Fleets of unequal flyers: ``gammas`` and ``amplitudes`` (optional, one array of shape (N-1,)
+    per case, followers 2..N) give each run's followers their own :math:`\gamma_n` and scale
+    their flapping, :math:`V_n\to a_nV_n`.  The run still starts on the lattice (computed for
+    the lattice's own flyers), so the differences act from :math:`t=0` on; the deviations are
+    measured from that lattice.
+    """
+    t_end = positive("t_end", t_end)
+    if history not in ("lattice", "rigid"):
+        raise ValueError(f"history must be 'lattice' or 'rigid'; got {history!r}")
+    sp_ = positive_int("samples_per_period", samples_per_period, minimum=1)
+    lo, hi = (float(v) for v in gap_limits)
+    if not (0 <= lo < 1 < hi):
+        raise ValueError(f"gap_limits must satisfy 0 <= lo < 1 < hi; got {gap_limits!r}")
+    runs = [_check_run(L, e, n_flyers, perturbed) for L, e in cases]
+    if not runs:
+        raise ValueError("cases must not be empty")
+    Ms = {r[0].steps_per_period for r in runs}
+    if len(Ms) != 1:
+        raise ValueError(f"all lattices must have the same steps_per_period; got {sorted(Ms)}")
+    fleet = None
+    if gammas is not None or amplitudes is not None:
+        fleet = [(_fleet_row("gammas", None if gammas is None else gammas, q, N, L.gammas[1:N], GAMMA_RANGE),
+                  _fleet_row("amplitudes", None if amplitudes is None else amplitudes, q, N, np.ones(N - 1), None))
+                 for q, (L, e, N, p) in enumerate(runs)]
+    return _integrate(runs, Ms.pop(), t_end, history, sp_, (lo, hi), fleet)
+
+
+def _fleet_row(name, values, q, N, default, bounds):
+    """Case ``q``'s row of a per-case, per-follower argument of :func:`chain_runs` (shape (N-1,))."""
+    if values is None:
+        return np.asarray(default, dtype=float)
+    try:
+        row = np.asarray(values[q], dtype=float)
+    except (IndexError, TypeError, ValueError):
+        raise ValueError(f"{name} must hold one array per case (shape (n_flyers - 1,) = ({N - 1},)); "
+                         f"case {q} has none") from None
+    if row.shape != (N - 1,) or not np.all(np.isfinite(row)):
+        raise ValueError(f"{name}[{q}] must be {N - 1} finite values (followers 2..{N}); got {values[q]!r}")
+    if bounds is not None and (np.any(row < bounds[0]) or np.any(row > bounds[1])):
+        raise ValueError(f"{name}[{q}] must lie in [{bounds[0]:g}, {bounds[1]:g}]; got {row.tolist()}")
+    if bounds is None and np.any(row == 0):
+        raise ValueError(f"{name}[{q}] must be non-zero (a flyer that does not flap has no lattice); got {row.tolist()}")
+    return row
+
+
+# --------------------------------------------------------------------------------------------
+# wave theory
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class WaveTransfer:
+    r"""Flyer-to-flyer transfer of a perturbation about the lattice orbit of follower ``n``.
+
+    Attributes
+    ----------
+    n : int
+        The follower whose orbit supplies the coefficients (1-based, >= 2).
+    k, c, delay : ndarray, shape (M,)
+        :math:`k(t)`, :math:`c(t)=\tfrac32\gamma\sqrt{U_n}`, :math:`\Delta(t)=t-t_n(t)` on the grid.
+    k_mean, c_mean, delay_mean : float
+        Period means (the averaged theory's constants).
+    omega : ndarray, shape (n_omega,)
+        Frequencies (rad per unit time) of the gain curves.
+    gain_averaged : ndarray, shape (n_omega,)
+        :math:`|H(i\omega)|` of the averaged transfer.
+    rho : ndarray, shape (n_omega,)
+        Spectral radius of the harmonic transfer matrix at Floquet frequency ``omega`` (exact
+        linear growth factor per flyer of a wave at that frequency).
+    peak_gain_averaged, peak_frequency_averaged : float
+        From the derived closed forms (NaN-free: 1 and 0 when :math:`2\bar k\le\bar c^2`).
+    rho_max, rho_max_frequency : float
+        Largest ``rho`` over the sampled frequencies and where.
+    translation_check : float
+        :math:`|\rho(0)-1|`-type check: distance of the nearest eigenvalue of H(0) to 1
+        (a rigid shift of the chain is neutral, so 1 is an eigenvalue exactly).
+    """
+
+    n: int
+    k: np.ndarray
+    c: np.ndarray
+    delay: np.ndarray
+    k_mean: float
+    c_mean: float
+    delay_mean: float
+    omega: np.ndarray
+    gain_averaged: np.ndarray
+    rho: np.ndarray
+    peak_gain_averaged: float
+    peak_frequency_averaged: float
+    rho_max: float
+    rho_max_frequency: float
+    translation_check: float
+
+
+def _orbit_coefficients(L: Lattice, n: int):
+    """k(t), c(t), Delta(t) of follower n (1-based) on the lattice grid."""
+    from ..symbolic import numeric
+    M = L.steps_per_period
+    tg = np.arange(M) / M
+    i = n - 1
+    lag = L.lag[i]
+    s = tg - lag
+    rows_up = np.full(M, i - 1)
+    Vn = L.flapping(np.full(M, i), tg)
+    Vu = L.flapping(rows_up, s)
+    dVu = L.flapping.derivative(rows_up, s)
+    Uu = L.speed(rows_up, s)
+    from ..model.equations import ExponentialWake
+    model = L.leader.model
+    if model.wake is not ExponentialWake or model.beta != 1.5:
+        raise ValueError("the derived stiffness assumes the paper's exponential wake and drag exponent 3/2; "
+                         f"got wake {model.wake.__name__}, beta = {model.beta:g}")
+    k = numeric("chain_stiffness")(float(L.gammas[i]), L.chi, Vn, Vu, dVu, Uu, lag)
+    c = float(L.gammas[i]) * model.drag_slope(L.U[i])
+    return k, c, lag
+
+
+def harmonic_transfer(k, c, delay, omega, n_harmonics: int = 12):
+    r"""Harmonic transfer matrix of :math:`\ddot x+c\dot x+kx=k\,x_{up}(t-\Delta(t))` at Floquet frequency ``omega``.
+
+    With :math:`x_{up}=e^{i\omega t}\sum_mp_me^{2\pi imt}` and :math:`x=e^{i\omega t}\sum_jq_je^{2\pi ijt}`
+    (:math:`|j|,|m|\le` ``n_harmonics``), returns H with q = H p, shape (2J+1, 2J+1).
+    ``k, c, delay`` are samples on a uniform grid of one period.
+    """
+    J = positive_int("n_harmonics", n_harmonics, minimum=1)
+    k, c, delay = (np.asarray(v, dtype=float) for v in (k, c, delay))
+    M = k.size
+    if M < 4 * J + 2:
+        raise ValueError(f"need at least 4 n_harmonics + 2 = {4 * J + 2} samples per period; got {M}")
+    j = np.arange(-J, J + 1)
+    wj = omega + 2 * np.pi * j
+    D = j[:, None] - j[None, :]                        # index of the convolution coefficient
+
+    def coef(f):
+        F = np.fft.fft(f, axis=-1) / M
+        return F[..., D % M]
+
+    Lm = np.diag(-wj ** 2).astype(complex) + coef(c) * (1j * wj[None, :]) + coef(k)
+    E = k[None, :] * np.exp(-1j * wj[:, None] * delay[None, :])      # (2J+1 columns m, M)
+    Fe = np.fft.fft(E, axis=-1) / M                                   # (m, M)
+    R = Fe[np.arange(j.size)[None, :], D % M]                         # R[j, m] = E_m coefficient j - m
+    return np.linalg.solve(Lm, R)
+
+
+def wave_transfer(lattice: Lattice, n: int, omega=None, *, n_harmonics: int = 12) -> WaveTransfer:
+    r"""Averaged and exact (harmonic-balance) transfer of gap perturbations through follower ``n``.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    n : int
+        Follower (2 <= n <= N) whose lattice orbit gives the periodic coefficients.
+    omega : array, optional
+        Frequencies; default 400 values in :math:`(0,\pi]` (the Floquet zone: a wave at
+        :math:`\omega+2\pi` is the same wave).
+    n_harmonics : int
+        Harmonics kept on each side in the harmonic transfer matrix.
+    """
+    from ..symbolic import numeric
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be a Lattice; got {type(lattice).__name__}")
+    n = positive_int("n", n, minimum=2, maximum=lattice.n_flyers)
+    k, c, lag = _orbit_coefficients(lattice, n)
+    km, cm, dm = float(np.mean(k)), float(np.mean(c)), float(np.mean(lag))
+    om = np.linspace(np.pi / 400, np.pi, 400) if omega is None else np.asarray(omega, dtype=float)
+    if km <= 0:
+        raise ValueError(f"follower {n}'s mean stiffness is {km:.3g} <= 0: its orbit is not restoring")
+    gain = numeric("chain_gain")(om, km, cm)
+    if 2 * km > cm ** 2:
+        gpk = float(numeric("chain_peak_gain")(km, cm))
+        wpk = float(numeric("chain_peak_frequency")(km, cm))
+    else:
+        gpk, wpk = 1.0, 0.0
+    rho = np.array([np.max(np.abs(np.linalg.eigvals(harmonic_transfer(k, c, lag, w, n_harmonics)))) for w in om])
+    ev0 = np.linalg.eigvals(harmonic_transfer(k, c, lag, 0.0, n_harmonics))
+    i = int(np.argmax(rho))
+    out = [k, c, lag, om, gain, rho]
+    for a in out:
+        a.setflags(write=False)
+    return WaveTransfer(n=n, k=k, c=c, delay=lag, k_mean=km, c_mean=cm, delay_mean=dm, omega=om,
+                        gain_averaged=gain, rho=rho, peak_gain_averaged=gpk, peak_frequency_averaged=wpk,
+                        rho_max=float(rho[i]), rho_max_frequency=float(om[i]),
+                        translation_check=float(np.min(np.abs(ev0 - 1))))
+
+
+def linear_peaks(transfer: WaveTransfer, epsilon, n_flyers: int, t_max, *, dt: float = 0.05):
+    r"""Peak gap deviation of every follower predicted by the averaged linear theory.
+
+    The first gap starts ``epsilon`` wider (everyone behind moved with its flyer); the Laplace
+    transforms of the first two gap deviations (``chain_D2``, ``chain_D3``) and the transfer
+    ``chain_H`` (all derived in :mod:`flapping_formations.symbolic.chains`) give
+    :math:`\delta d_n=H^{n-3}\delta d_3`, inverted numerically on a Bromwich line
+    :math:`\operatorname{Re}s=a` by FFT over a window of twice ``t_max``.
+
+    Returns (peak, peak_time), each of shape (n_flyers - 1,), for n = 2..N.
+    """
+    from ..symbolic import numeric
+    N = positive_int("n_flyers", n_flyers, minimum=2)
+    t_max = positive("t_max", t_max)
+    dt = positive("dt", dt)
+    T = 2.0 * t_max
+    n = int(2 ** math.ceil(math.log2(T / dt)))
+    a = 3.0 / T
+    omega = 2 * np.pi * np.fft.fftfreq(n, d=T / n)
+    s = a + 1j * omega
+    k, c, D = transfer.k_mean, transfer.c_mean, transfer.delay_mean
+    H = numeric("chain_H")(s, k, c, D)
+    D2 = numeric("chain_D2")(s, k, c, epsilon)
+    D3 = numeric("chain_D3")(s, k, c, D, epsilon)
+    t = np.arange(n) * (T / n)
+    keep = t <= t_max
+    peaks, times = np.zeros(N - 1), np.zeros(N - 1)
+    spec = D2
+    for i in range(N - 1):
+        if i == 1:
+            spec = D3
+        elif i > 1:
+            spec = spec * H
+        x = np.real(np.fft.ifft(spec)) * (n / T) * np.exp(a * t)
+        j = int(np.argmax(np.abs(x[keep])))
+        peaks[i], times[i] = abs(x[keep][j]), t[keep][j]
+    return peaks, times

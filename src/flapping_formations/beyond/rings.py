@@ -1,0 +1,992 @@
+r"""Closed rings: N flyers on a loop of circumference C, each reading the wake of the one ahead.
+
+A ring has no leader.  Flyer n reads the wake of flyer n - 1 (flyer 1 that of flyer N, one lap
+ahead); the circumference :math:`C=d_1+\dots+d_N` is conserved, the mean gap is :math:`d=C/N`.
+The equations are those of :class:`~flapping_formations.model.equations.Model`; the nonlinear runs are
+:func:`~flapping_formations.simulate` with ``formation="ring"``.
+
+Symmetric passive states
+------------------------
+Every flyer flaps :math:`V=\cos2\pi t` (the flapping of the Leader passed in).  In a
+*symmetric* state every flyer moves on the same periodic orbit :math:`X(t)`, shifted in space by
+the gap: :math:`X_n(t)=X(t)-(n-1)d`.  The flyer ahead then passed flyer n's position at the
+earlier time :math:`s(t)` with :math:`X(s)=X(t)-d`, on the *same* orbit, so the orbit reads
+itself:
+
+.. math::  \dot U=\gamma\big(T(B)-D(U)\big),\qquad B(t)=V(t)-V(s)K(t-s),\qquad X(s(t))=X(t)-d.
+
+In the uniformised time :math:`\xi=X/\bar U` (which advances by one per period) the earlier
+time is a pure shift, :math:`\xi(s)=\xi(t)-\delta`, :math:`\delta=d/\bar U`.  Writing
+:math:`t(\xi)=\xi+\psi(\xi)` with :math:`\psi` periodic, :math:`U=\bar U/(1+\psi')`, and the orbit
+equation becomes a periodic functional equation for :math:`\psi` with a constant shift.
+:func:`passive_ring` solves it by Newton's method on the values of :math:`\psi` at M (odd)
+collocation points, the derivatives and the shift taken exactly in Fourier space; the mean
+speed :math:`\bar U` is the extra unknown and :math:`\int\psi=0` the extra condition (it fixes the
+ring's position, a neutral translation).  M is doubled until the upper half of the spectrum
+of :math:`\psi` is at round-off.  This is a spectral collocation of the *single*
+self-consistent orbit (the issue asked for shooting: the orbit reads its own past, so a
+shooting needs a whole history segment as its unknown; the constant shift in :math:`\xi`
+makes the collocation exact instead).  :meth:`RingState.as_leader` turns the orbit into a
+solo flyer flapping with the ring's relative flapping :math:`B(t)` (solved independently by
+:func:`~flapping_formations.solve_leader`), which :func:`~flapping_formations.simulate` takes as the
+history of every flyer of a ring.
+
+Bloch-mode Floquet theory
+-------------------------
+Displace flyer n by :math:`x_n(t)`.  Its thrust depends on the displacements only through the
+earlier time, :math:`\delta s=(x_n(t)-x_{n-1}(s))/U(s)`, so (with :meth:`Model.block_coefficient`
+:math:`F` and :math:`c=D'(U)`)
+
+.. math::  \ddot x_n=\gamma\Big(F(t)\big[x_n(t)-x_{n-1}(s(t))\big]-c(t)\dot x_n\Big),\qquad x_0\equiv x_N.
+
+Every flyer has the same coefficients: the linearisation is block-circulant and the Bloch
+modes :math:`x_n=e^{iqn}y`, :math:`q=2\pi k/N`, decouple into
+
+.. math::  \ddot y=\gamma\Big(F(t)\big[y(t)-e^{-iq}y(s(t))\big]-c(t)\dot y\Big),
+
+one delay equation per mode.  Its period map acts on the history of :math:`(y,\dot y)` over the
+longest wake age; :func:`ring_stability` discretises it with classical RK4 on a fixed grid,
+the delayed values read from the stored grid by cubic Hermite interpolation (the delay
+exceeds one step, so they are never in the current step), and integrates all history basis
+vectors of all modes at once (:func:`delay_monodromy`).  The multipliers of mode k are the
+eigenvalues of that matrix; k = 0 contains the rigid translation (multiplier 1 exactly).
+
+Separation-preserving rings
+---------------------------
+If every flyer keeps its gap and feels the relative flapping of the solo flyer,
+:math:`B_n=\sigma_nV_1(t)`, all flyers move on the solo orbit and
+
+.. math::  V_n(t)=\sigma_nV_1(t)+V_{n-1}(t_2)\,e^{-(t-t_2)/\chi},\qquad V_0\equiv V_N,
+
+the condition that replaces the leader: it closes on itself around the ring.  In
+uniformised time (:class:`~flapping_formations.model.laws.SpectralLeader`) it is diagonal, with the
+ring's transfer factor
+
+.. math::  G_n(k)=\frac{\sum_{j=0}^{N-1}\sigma_{n-j}\,z^j}{1-z^N},\qquad z=e^{-\delta(1/\chi+2\pi ik)},
+
+(indices mod N); since :math:`|z|<1` a solution exists and is unique for *every* sign pattern.
+In phase, or alternating with N even, every flyer flaps alike (up to its sign) and the ring's
+linearisation is again block-circulant.  Alternating signs with N odd cannot close: two
+neighbours (flyers N and 1) flap in phase, the rotational symmetry is lost, and
+:func:`ring_separation_stability` then takes the full ring (N coupled delay blocks).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..numerics.validate import in_range, positive, positive_int
+from ..analysis.floquet import check_leader
+from ..numerics.neutral import EIGEN_BAND, below_one
+from .passive import FourierRows, hermite
+from ..model.laws import CHI_RANGE, SpectralLeader, check_equal_gamma
+from ..model.signs import parse_signs, sign_string
+from ..model.leader import Leader
+from ..analysis.solo import solve_leader
+
+__all__ = ["RingState", "passive_ring", "passive_ring_family", "BlochStability", "ring_stability",
+           "delay_monodromy", "RingSeparationFlapping", "ring_separation_flapping", "RingComparison",
+           "ring_separation_stability", "compare_ring_line", "bloch_growth", "bloch_spectrum"]
+
+_M0 = 33                 # first collocation size (odd)
+_M_MAX = 1025
+
+
+# --------------------------------------------------------------------------------------------
+# periodic functions on an odd uniform grid, exact in Fourier space
+# --------------------------------------------------------------------------------------------
+def _wavenumbers(M):
+    return np.fft.fftfreq(M, 1.0 / M)
+
+
+def _spectral(values):
+    """Fourier coefficients (FFT order) of samples on xi_j = j/M along the last axis."""
+    return np.fft.fft(values, axis=-1) / values.shape[-1]
+
+
+def _evaluate(coef, x, derivative: int = 0):
+    """sum_k coef_k (2 pi i k)^m e^{2 pi i k x} (real part) at the points x (any shape)."""
+    k = _wavenumbers(coef.size)
+    c = coef * (2j * np.pi * k) ** derivative
+    x = np.asarray(x, dtype=float)
+    out = np.empty(x.size)
+    flat = x.ravel()
+    step = max(1, 2**20 // coef.size)
+    for a in range(0, flat.size, step):
+        out[a:a + step] = np.real(np.exp(2j * np.pi * np.outer(flat[a:a + step], k)) @ c)
+    return out.reshape(x.shape)
+
+
+# --------------------------------------------------------------------------------------------
+# the symmetric passive state
+# --------------------------------------------------------------------------------------------
+def _orbit_residual(Z, d, model, gamma, kernel, flap):
+    """Collocation residuals of the self-consistent orbit for a batch of unknowns Z (B, M + 1)."""
+    M = Z.shape[1] - 1
+    psi, Ub = Z[:, :M], Z[:, M:]
+    c = np.fft.fft(psi, axis=1)
+    ik = 2j * np.pi * _wavenumbers(M)
+    d1 = np.real(np.fft.ifft(c * ik, axis=1))
+    d2 = np.real(np.fft.ifft(c * ik * ik, axis=1))
+    delta = d / Ub
+    psid = np.real(np.fft.ifft(c * np.exp(-ik[None] * delta), axis=1))
+    xi = np.arange(M) / M
+    t = xi + psi
+    ts = xi - delta + psid
+    w = 1.0 + d1
+    U = Ub / w
+    dU = -Ub * d2 / w ** 3                      # dU/dt = (dU/dxi) / (dt/dxi)
+    B = flap(t) - flap(ts) * kernel(t - ts)
+    R = dU - model.acceleration(gamma, B, U)
+    return np.concatenate([R, np.mean(psi, axis=1, keepdims=True)], axis=1)
+
+
+def _newton(Z, d, model, gamma, kernel, flap, tol=1e-13, max_iter=40):
+    """Newton with a finite-difference Jacobian and step halving; returns (Z, residual, iterations)."""
+    n = Z.size
+    ik = 2j * np.pi * _wavenumbers(n - 1)
+
+    def admissible(Z):
+        return Z[-1] > 0 and np.all(1 + np.real(np.fft.ifft(np.fft.fft(Z[:-1]) * ik)) > 0)
+
+    r = _orbit_residual(Z[None], d, model, gamma, kernel, flap)[0]
+    for it in range(max_iter):
+        h = 1e-7 * np.maximum(1.0, np.abs(Z))
+        P = Z[None] + np.diag(h)
+        J = ((_orbit_residual(P, d, model, gamma, kernel, flap) - r[None]) / h[:, None]).T
+        try:
+            dz = np.linalg.solve(J, -r)
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(dz)):
+            break
+        small = np.max(np.abs(dz)) < tol * max(1.0, np.max(np.abs(Z)))
+        lam, accepted = 1.0, False
+        while lam > 1e-4:
+            Zn = Z + lam * dz
+            if admissible(Zn):
+                rn = _orbit_residual(Zn[None], d, model, gamma, kernel, flap)[0]
+                if np.all(np.isfinite(rn)) and (small or np.max(np.abs(rn)) < np.max(np.abs(r))
+                                                or np.max(np.abs(lam * dz)) < 1e-10):
+                    accepted = True
+                    break
+            lam *= 0.5
+        if not accepted:
+            break
+        Z, r = Zn, rn
+        if small:
+            return Z, float(np.max(np.abs(r))), it + 1
+    raise RuntimeError(f"symmetric ring state: Newton did not converge (gap d = {d:g}, residual "
+                       f"{np.max(np.abs(r)):.2e}); no symmetric state near the starting orbit")
+
+
+def _resample(psi, M_new):
+    """Periodic samples on an odd grid of M_new points (Fourier interpolation)."""
+    return _evaluate(_spectral(psi), np.arange(M_new) / M_new)
+
+
+@dataclass(frozen=True, repr=False)
+class RingState:
+    r"""Symmetric periodic state of a passive ring (immutable): every flyer on the same orbit.
+
+    Attributes
+    ----------
+    leader : Leader
+        The solo flyer whose flapping :math:`V` every ring flyer uses (and whose model governs them).
+    chi : float
+    n_flyers : int
+    circumference : float
+    gap : float
+        :math:`d=C/N`.
+    mean_speed : float
+        :math:`\bar U` of every flyer.
+    n_collocation : int
+        M, the odd number of collocation points in uniformised time.
+    psi : ndarray, shape (M,)
+        :math:`\psi(\xi_j)=t(\xi_j)-\xi_j` at :math:`\xi_j=j/M`.
+    residual : float
+        Largest residual of the orbit equation at the points half-way between the collocation
+        points (an accuracy measure independent of the collocation).
+    spectral_tail : float
+        Largest :math:`|\hat\psi_k|` in the upper half of the spectrum, relative to the largest.
+    iterations : int
+        Newton iterations on the final grid.
+    """
+
+    leader: Leader
+    chi: float
+    n_flyers: int
+    circumference: float
+    gap: float
+    mean_speed: float
+    n_collocation: int
+    psi: np.ndarray
+    residual: float
+    spectral_tail: float
+    iterations: int
+    _coef: np.ndarray = field(repr=False)
+
+    def __repr__(self):
+        return (f"RingState(gamma={self.leader.gamma:g}, chi={self.chi:g}, n_flyers={self.n_flyers}, "
+                f"circumference={self.circumference:g}, gap={self.gap:.6g}, mean_speed={self.mean_speed:.10g}, "
+                f"residual={self.residual:.1e})")
+
+    @property
+    def delta(self) -> float:
+        r""":math:`\delta=d/\bar U`, the wake age in uniformised time."""
+        return self.gap / self.mean_speed
+
+    # -- the orbit at arbitrary times -------------------------------------------------------
+    def time_of(self, xi):
+        r""":math:`t(\xi)=\xi+\psi(\xi)`."""
+        xi = np.asarray(xi, dtype=float)
+        return xi + _evaluate(self._coef, xi)
+
+    def xi_of(self, t):
+        r""":math:`\xi(t)=X(t)/\bar U`, inverting :math:`t(\xi)` by Newton (monotone, vectorised)."""
+        t = np.asarray(t, dtype=float)
+        xi = t - _evaluate(self._coef, t)
+        for _ in range(50):
+            step = (xi + _evaluate(self._coef, xi) - t) / (1 + _evaluate(self._coef, xi, 1))
+            xi = xi - step
+            if np.max(np.abs(step), initial=0.0) < 1e-15 * (1 + np.max(np.abs(t), initial=0.0)):
+                break
+        return xi
+
+    def X(self, t):
+        r"""Position of flyer 1, :math:`X(t)=\bar U\xi(t)` (flyer n is at :math:`X-(n-1)d`)."""
+        return self.mean_speed * self.xi_of(t)
+
+    def U(self, t):
+        r"""Speed :math:`U(t)=\bar U/(1+\psi'(\xi(t)))` of every flyer."""
+        return self.mean_speed / (1 + _evaluate(self._coef, self.xi_of(t), 1))
+
+    def earlier_time(self, t):
+        r""":math:`s(t)` with :math:`X(s)=X(t)-d`: when the flyer ahead passed the flyer's position."""
+        return self.time_of(self.xi_of(t) - self.delta)
+
+    def relative_flapping(self, t):
+        r""":math:`B(t)=V(t)-V(s)K(t-s)`: the flapping relative to the wake met, the same for every flyer."""
+        t = np.asarray(t, dtype=float)
+        s = self.earlier_time(t)
+        f = self.leader.flapping
+        return f(t) - f(s) * self.leader.model.kernel(self.chi)(t - s)
+
+    def coefficients(self, t):
+        r"""Linearisation on the times ``t``: ``(F, c, lag)``, with :math:`F` of :meth:`Model.block_coefficient`."""
+        t = np.asarray(t, dtype=float)
+        xi = self.xi_of(t)
+        s = self.time_of(xi - self.delta)
+        Us = self.mean_speed / (1 + _evaluate(self._coef, xi - self.delta, 1))
+        Ut = self.mean_speed / (1 + _evaluate(self._coef, xi, 1))
+        model, f = self.leader.model, self.leader.flapping
+        kernel = model.kernel(self.chi)
+        B = f(t) - f(s) * kernel(t - s)
+        F = model.block_coefficient(B, f(s), f.derivative(s), t - s, Us, kernel)
+        return F, model.damping(Ut), t - s
+
+    def as_leader(self, *, rtol: float = 1e-13) -> Leader:
+        r"""The orbit as a solo flyer flapping with :math:`B(t)`, solved by :func:`solve_leader`.
+
+        The solo equation :math:`\dot U=\gamma(T(B)-D(U))` is the orbit equation with the wake
+        term frozen, so its periodic orbit is this state's; passed to
+        :func:`~flapping_formations.simulate` with ``formation="ring"`` it is every flyer's history.
+        :math:`B` enters as its Fourier series in t (modes above round-off).
+        """
+        from ..model.flapping import Flapping
+        n = 1024
+        tg = np.arange(n) / n
+        c = np.fft.rfft(self.relative_flapping(tg)) / n
+        keep = np.flatnonzero(np.abs(c) > 1e-16 * np.max(np.abs(c)))
+        ck = c[keep] * np.where(keep > 0, 2.0, 1.0)
+        w = 2 * np.pi * keep
+
+        def B(t):
+            t = np.asarray(t, dtype=float)
+            return np.real(np.exp(1j * np.multiply.outer(t, w)) @ ck)
+
+        def dB(t):
+            t = np.asarray(t, dtype=float)
+            return np.real(np.exp(1j * np.multiply.outer(t, w)) @ (1j * w * ck))
+
+        # the relative flapping has a mean and is not normalised: a Flapping from a callable, as is
+        flap = Flapping(func=B, dfunc=dB, label="ring relative flapping B(t)", normalize=False)
+        return solve_leader(self.leader.model, flap, rtol=rtol)
+
+
+def _check_ring_args(leader, chi, n_flyers, circumference):
+    check_leader(leader)
+    chi = in_range("chi", chi, *CHI_RANGE)
+    N = positive_int("n_flyers", n_flyers, minimum=2, maximum=10**4)
+    C = positive("circumference", circumference)
+    model = leader.model
+    if not model.uniform:
+        raise ValueError(f"a symmetric ring needs one gamma for every flyer; the model has gamma = {list(model.gamma)}")
+    return chi, N, C
+
+
+def _initial_guess(leader, M):
+    xi = np.arange(M) / M
+    t = leader.X_inv(leader.mean_speed * xi)
+    psi = t - xi
+    return np.concatenate([psi - psi.mean(), [leader.mean_speed]])
+
+
+def passive_ring(leader: Leader, chi, n_flyers, circumference, *, guess: RingState | None = None,
+                 tol: float = 1e-13) -> RingState:
+    r"""The symmetric periodic state of a passive ring: every flyer on one self-consistent orbit.
+
+    Parameters
+    ----------
+    leader : Leader
+        A solved solo flyer: its flapping is every ring flyer's, its model theirs, its orbit
+        Newton's starting point.
+    chi : float
+        Wake persistence, in :math:`[0.01, 10^4]`.
+    n_flyers : int
+        N in [2, 10000].
+    circumference : float
+        C > 0; the mean gap is d = C / N.
+    guess : RingState, optional
+        Start Newton from this state's orbit (continuation along a family).
+    tol : float
+        Newton stops when the update is below ``tol`` (relative), in :math:`[10^{-15}, 10^{-6}]`.
+
+    Returns
+    -------
+    RingState
+
+    Raises
+    ------
+    RuntimeError
+        When Newton does not converge (no symmetric state near the starting orbit) or the
+        spectrum is not resolved with 1025 points.
+    """
+    chi, N, C = _check_ring_args(leader, chi, n_flyers, circumference)
+    tol = in_range("tol", tol, 1e-15, 1e-6)
+    if guess is not None and not isinstance(guess, RingState):
+        raise ValueError(f"guess must be a RingState or None; got {type(guess).__name__}")
+    d = C / N
+    model = leader.model
+    gamma, kernel, flap = leader.gamma, model.kernel(chi), leader.flapping
+    M = _M0
+    if guess is not None:
+        M = guess.n_collocation
+        Z = np.concatenate([guess.psi, [guess.mean_speed]])
+    else:
+        Z = _initial_guess(leader, M)
+    while True:
+        Z, _, iters = _newton(Z, d, model, gamma, kernel, flap, tol=tol)
+        c = _spectral(Z[:-1])
+        a = np.abs(np.fft.fftshift(c))
+        top = np.concatenate([a[:M // 4], a[-(M // 4):]])        # |k| > M/4
+        tail = float(np.max(top) / max(np.max(a), 1e-300))
+        if tail < 1e-13 or np.max(top) < 1e-15:
+            break
+        if 2 * M - 1 > _M_MAX:
+            raise RuntimeError(f"symmetric ring state not resolved by {M} collocation points (spectral tail "
+                               f"{tail:.1e}); the orbit is too close to stopping")
+        Mn = 2 * M - 1
+        Z = np.concatenate([_resample(Z[:-1], Mn), Z[-1:]])
+        M = Mn
+    psi, Ub = Z[:-1].copy(), float(Z[-1])
+    coef = _spectral(psi)
+    # independent accuracy measure: the orbit equation between the collocation points
+    st = RingState(leader, chi, N, C, d, Ub, M, psi, 0.0, tail, iters, coef)
+    xm = (np.arange(M) + 0.5) / M
+    res = _midpoint_residual(st, xm)
+    psi.setflags(write=False)
+    coef.setflags(write=False)
+    return RingState(leader, chi, N, C, d, Ub, M, psi, res, tail, iters, coef)
+
+
+def _midpoint_residual(st: RingState, xi):
+    t = st.time_of(xi)
+    ts = st.time_of(xi - st.delta)
+    w = 1 + _evaluate(st._coef, xi, 1)
+    U = st.mean_speed / w
+    dU = -st.mean_speed * _evaluate(st._coef, xi, 2) / w ** 3
+    model, f = st.leader.model, st.leader.flapping
+    B = f(t) - f(ts) * model.kernel(st.chi)(t - ts)
+    return float(np.max(np.abs(dU - model.acceleration(st.leader.gamma, B, U))))
+
+
+def passive_ring_family(leader: Leader, chi, n_flyers, circumferences) -> list:
+    r"""Symmetric states along increasing circumferences by continuation; None where none was found.
+
+    Each state starts Newton from its converged neighbour; after a failure the next one starts
+    again from the solo orbit.
+    """
+    C = np.atleast_1d(np.asarray(circumferences, dtype=float))
+    if C.ndim != 1 or C.size == 0 or not np.all(np.isfinite(C)) or np.any(C <= 0):
+        raise ValueError(f"circumferences must be a non-empty 1-D array of finite positive values, allowed range "
+                         f"(0, inf); got {circumferences!r}")
+    out, prev = [], None
+    for c in C:
+        try:
+            st = passive_ring(leader, chi, n_flyers, float(c), guess=prev)
+        except RuntimeError:
+            try:
+                st = passive_ring(leader, chi, n_flyers, float(c)) if prev is not None else None
+            except RuntimeError:
+                st = None
+        out.append(st)
+        prev = st
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# the period map of the linear ring: delay blocks, Bloch twist
+# --------------------------------------------------------------------------------------------
+def delay_monodromy(gamma, F, c, lag, n_steps: int, twist):
+    r"""Monodromy of :math:`\ddot y_b=\gamma(F_b[y_b-w_by_{b-1}(t-\Delta)]-c\dot y_b)` for blocks b around a loop.
+
+    Block b reads block b - 1 (block 0 reads the last block) with weight :math:`w_b=1`, except
+    :math:`w_0` = ``twist`` (the Bloch factor :math:`e^{-iq}` of a unit cell of the ring).  Classical
+    RK4 with ``n_steps`` steps per period; the delayed :math:`y` is read from the stored grid by
+    cubic Hermite interpolation (values :math:`y`, slopes :math:`\dot y`), so the state of the period map
+    is :math:`(y,\dot y)` at the grid nodes of the last :math:`\max\Delta+2h`.
+
+    Parameters
+    ----------
+    gamma : float
+    F : ndarray, shape (n_blocks, 2 n_steps + 1)
+        Stiffness on the half-step grid :math:`t_k=k/(2n)`.
+    c : ndarray, shape (2 n_steps + 1,)
+        Damping on the same grid.
+    lag : ndarray, shape (2 n_steps + 1,)
+        :math:`\Delta(t)`, the same for every block, > 1 step everywhere.
+    n_steps : int
+    twist : complex or array of shape (n_q,)
+
+    Returns
+    -------
+    ndarray of complex, shape (n_q, D, D)
+        D = n_blocks * 2 * (L + 1), L = history nodes before t = 0.
+    """
+    n = positive_int("n_steps", n_steps, minimum=8)
+    F = np.atleast_2d(np.asarray(F, dtype=float))
+    nb = F.shape[0]
+    c = np.asarray(c, dtype=float)
+    lag = np.asarray(lag, dtype=float)
+    if F.shape[1] != 2 * n + 1 or c.shape != (2 * n + 1,) or lag.shape != (2 * n + 1,):
+        raise ValueError(f"F, c and lag must be sampled on the half-step grid of 2 n_steps + 1 = {2 * n + 1} points; "
+                         f"got shapes {F.shape}, {c.shape}, {lag.shape}")
+    h = 1.0 / n
+    if lag.min() <= h:
+        raise ValueError(f"the wake age must exceed one step everywhere (min {lag.min():.4g} <= h = {h:.4g}); "
+                         f"raise n_steps above {int(math.ceil(1 / lag.min()))}")
+    w = np.atleast_1d(np.asarray(twist, dtype=complex))
+    nq = w.size
+    L = int(math.ceil(lag.max() * n)) + 2
+    nodes = L + n + 1
+    D = nb * 2 * (L + 1)
+    Y = np.zeros((nodes, nq, nb, D), complex)
+    V = np.zeros((nodes, nq, nb, D), complex)
+    for b in range(nb):
+        base = b * 2 * (L + 1)
+        for i in range(L + 1):
+            Y[i, :, b, base + i] = 1.0
+            V[i, :, b, base + L + 1 + i] = 1.0
+    weight = np.ones((nq, nb), complex)
+    weight[:, 0] = w
+    up = (np.arange(nb) - 1) % nb
+    tg = np.arange(2 * n + 1) * (h / 2)
+
+    def delayed(k2):
+        """w_b y_{b-1}(t - lag) at half-step index k2 (reads stored nodes only)."""
+        tau = tg[k2] - lag[k2]
+        x = tau / h + L                     # node index coordinate
+        j = int(math.floor(x))
+        f = x - j
+        val = hermite(Y[j][:, up], Y[j + 1][:, up], V[j][:, up], V[j + 1][:, up], h, f)
+        return weight[:, :, None] * val
+
+    for kstep in range(n):
+        i = L + kstep
+        k0 = 2 * kstep
+        y, u = Y[i], V[i]
+        g0, gm, g1 = delayed(k0), delayed(k0 + 1), delayed(k0 + 2)
+        F0, Fm, F1 = (F[:, k][None, :, None] for k in (k0, k0 + 1, k0 + 2))
+        c0, cm, c1 = c[k0], c[k0 + 1], c[k0 + 2]
+        a1y, a1u = u, gamma * (F0 * (y - g0) - c0 * u)
+        y2, u2 = y + 0.5 * h * a1y, u + 0.5 * h * a1u
+        a2y, a2u = u2, gamma * (Fm * (y2 - gm) - cm * u2)
+        y3, u3 = y + 0.5 * h * a2y, u + 0.5 * h * a2u
+        a3y, a3u = u3, gamma * (Fm * (y3 - gm) - cm * u3)
+        y4, u4 = y + h * a3y, u + h * a3u
+        a4y, a4u = u4, gamma * (F1 * (y4 - g1) - c1 * u4)
+        Y[i + 1] = y + h / 6 * (a1y + 2 * a2y + 2 * a3y + a4y)
+        V[i + 1] = u + h / 6 * (a1u + 2 * a2u + 2 * a3u + a4u)
+    # the new window: nodes n .. n + L, laid out like the initial one
+    Mo = np.empty((nq, D, D), complex)
+    for b in range(nb):
+        base = b * 2 * (L + 1)
+        Mo[:, base:base + L + 1, :] = np.transpose(Y[n:n + L + 1, :, b, :], (1, 0, 2))
+        Mo[:, base + L + 1:base + 2 * (L + 1), :] = np.transpose(V[n:n + L + 1, :, b, :], (1, 0, 2))
+    return Mo
+
+
+def _steps_for(lag_min, gamma, c_max, n_steps):
+    need = int(max(math.ceil(2.5 / lag_min), math.ceil(2 * gamma * c_max), 60))
+    if n_steps is None:
+        return need
+    n = positive_int("n_steps", n_steps, minimum=8, maximum=20000)
+    if n < need:
+        raise ValueError(f"n_steps must be >= {need} here (the wake age must span 2.5 steps and h gamma max D'(U) "
+                         f"<= 1/2); got {n_steps!r}")
+    return n
+
+
+def _sorted_eigs(Mo, keep):
+    mu = np.linalg.eigvals(Mo)
+    order = np.argsort(-np.abs(mu), axis=-1)
+    return np.take_along_axis(mu, order, axis=-1)[..., :keep]
+
+
+@dataclass(frozen=True, repr=False)
+class BlochStability:
+    r"""Floquet multipliers of a ring, per Bloch mode (immutable).
+
+    Attributes
+    ----------
+    n_flyers : int
+    k : ndarray of int, shape (n_modes,)
+        Mode numbers, :math:`q=2\pi k/N`.
+    q : ndarray, shape (n_modes,)
+    multipliers : ndarray of complex, shape (n_modes, n_keep)
+        The largest multipliers of each mode, largest modulus first.
+    max_abs : ndarray, shape (n_modes,)
+        Largest modulus per mode.  For mode 0 the translation's exact multiplier 1 is excluded
+        (see ``translation``); ``max_abs[0]`` is the largest of the others.
+    translation : complex
+        The multiplier of mode 0 nearest 1 (a rigid translation of the ring: 1 exactly).
+    stable : bool
+        Every ``max_abs`` < 1.
+    n_steps : int
+    rk4_error : float
+        Largest change of ``max_abs`` between n_steps / 2 and n_steps.
+    """
+
+    n_flyers: int
+    k: np.ndarray
+    q: np.ndarray
+    multipliers: np.ndarray
+    max_abs: np.ndarray
+    translation: complex
+    stable: bool
+    n_steps: int
+    rk4_error: float
+
+    def __repr__(self):
+        i = int(np.argmax(self.max_abs))
+        return (f"BlochStability(n_flyers={self.n_flyers}, modes={self.k.size}, stable={self.stable}, "
+                f"max |mu| = {self.max_abs[i]:.6g} at k = {int(self.k[i])}, translation {abs(self.translation):.12f})")
+
+    def of(self, k: int):
+        """Multipliers of mode ``k`` (any integer; taken mod N)."""
+        kk = int(k) % self.n_flyers
+        hit = np.flatnonzero(self.k == kk)
+        if hit.size == 0:
+            raise ValueError(f"mode k = {k} is not in this result (modes {self.k.tolist()})")
+        return self.multipliers[hit[0]]
+
+
+def _bloch(gamma, F, c, lag, n, N, modes, keep):
+    # modes k and N - k have complex-conjugate monodromies (real coefficients): compute k <= N/2 only
+    red = np.minimum(modes, N - modes) % N
+    uniq, inv = np.unique(red, return_inverse=True)
+    Mo = delay_monodromy(gamma, F[None], c, lag, n, np.exp(-2j * np.pi * uniq / N))
+    mu = _sorted_eigs(Mo, Mo.shape[-1])[inv]          # all of them: the translation may rank low
+    return np.where((modes > N - modes)[:, None], np.conj(mu), mu)
+
+
+def _bloch_result(gamma, coef_fn, N, modes, n_steps, keep, c_max, lag_min):
+    n = _steps_for(lag_min, gamma, c_max, n_steps)
+    n_half = max(n // 2, int(math.ceil(1.05 / lag_min)) + 1)
+
+    def run(m):
+        tg = np.arange(2 * m + 1) / (2 * m)
+        F, c, lag = coef_fn(tg)
+        return _bloch(gamma, F, c, lag, m, N, modes, keep)
+
+    mu = run(n)
+    mu_h = run(n_half)
+
+    def reduce(mu):
+        out = np.abs(mu[:, 0]).copy()
+        tr = 1.0 + 0j
+        z = np.flatnonzero(modes == 0)
+        if z.size:
+            row = mu[z[0]]
+            j = int(np.argmin(np.abs(row - 1)))
+            tr = complex(row[j])
+            others = np.delete(row, j)
+            out[z[0]] = np.max(np.abs(others))
+        return out, tr
+
+    mx, tr = reduce(mu)
+    mx_h, _ = reduce(mu_h)
+    err = float(np.max(np.abs(mx - mx_h)))
+    mult = np.ascontiguousarray(mu[:, :keep])
+    for a in (mult, mx):
+        a.setflags(write=False)
+    return mult, mx, tr, n, err
+
+
+def ring_stability(state: RingState, *, modes=None, n_steps: int | None = None, keep: int = 6) -> BlochStability:
+    r"""Bloch-mode Floquet multipliers of a symmetric passive ring.
+
+    Parameters
+    ----------
+    state : RingState
+    modes : sequence of int, optional
+        Mode numbers k in [0, N - 1] (default all).  Modes k and N - k have complex-conjugate
+        multipliers.
+    n_steps : int, optional
+        RK4 steps per period (default: enough for a wake age of 2.5 steps and RK4 stability).
+    keep : int
+        Multipliers kept per mode, >= 1.
+
+    Returns
+    -------
+    BlochStability
+    """
+    if not isinstance(state, RingState):
+        raise ValueError(f"state must be a RingState from passive_ring; got {type(state).__name__}")
+    N = state.n_flyers
+    modes = _modes(modes, N)
+    keep = positive_int("keep", keep, minimum=1, maximum=64)
+    probe = np.linspace(0, 1, 257)
+    F, c, lag = state.coefficients(probe)
+    mult, mx, tr, n, err = _bloch_result(state.leader.gamma, state.coefficients, N, modes, n_steps, keep,
+                                         float(c.max()), float(lag.min()))
+    k = modes.copy()
+    q = 2 * np.pi * k / N
+    for a in (k, q):
+        a.setflags(write=False)
+    return BlochStability(N, k, q, mult, mx, tr, bool(np.all(below_one(mx, EIGEN_BAND))), n, err)
+
+
+def bloch_spectrum(ring, q, *, n_steps: int | None = None, keep: int = 4):
+    r"""Largest multipliers of the Bloch equation at arbitrary wavenumbers ``q`` (rad per flyer).
+
+    A ring of N flyers samples :math:`q=2\pi k/N`; the curve over :math:`0\le q\le\pi` holds every
+    ring size at once.  ``ring`` is a :class:`RingState` or a closing
+    :class:`RingSeparationFlapping`.  Returns ``(multipliers, n_steps)``, multipliers of shape
+    (len(q), keep), largest modulus first (at q = 0 the translation's 1 is among them).
+    """
+    if isinstance(ring, RingState):
+        coef, gamma = ring.coefficients, ring.leader.gamma
+    elif isinstance(ring, RingSeparationFlapping) and ring.closes:
+        full = _separation_coefficients(ring)
+
+        def coef(t):
+            Fb, cb, lb = full(t)
+            return Fb[0], cb, lb
+        gamma = ring.leader.gamma
+    else:
+        raise ValueError("ring must be a RingState or a RingSeparationFlapping whose sign pattern closes "
+                         f"(in phase, or alternating with N even); got {ring!r}")
+    q = np.atleast_1d(np.asarray(q, dtype=float))
+    if q.ndim != 1 or q.size == 0 or not np.all(np.isfinite(q)):
+        raise ValueError(f"q must be a non-empty 1-D array of finite wavenumbers (any real value, taken mod 2 pi); "
+                         f"got {q!r}")
+    keep = positive_int("keep", keep, minimum=1, maximum=64)
+    F, c, lag = coef(np.linspace(0, 1, 257))
+    n = _steps_for(float(lag.min()), gamma, float(c.max()), n_steps)
+    tg = np.arange(2 * n + 1) / (2 * n)
+    F, c, lag = coef(tg)
+    mu = _sorted_eigs(delay_monodromy(gamma, F[None], c, lag, n, np.exp(-1j * q)), keep)
+    mu.setflags(write=False)
+    return mu, n
+
+
+def _modes(modes, N):
+    if modes is None:
+        return np.arange(N)
+    m = np.atleast_1d(np.asarray(modes))
+    if m.ndim != 1 or m.size == 0 or not np.all([float(v).is_integer() for v in m]) or np.any(m < 0) or np.any(m >= N):
+        raise ValueError(f"modes must be integers in [0, n_flyers - 1 = {N - 1}]; got {modes!r}")
+    return m.astype(int)
+
+
+def bloch_growth(run, gap, k: int, *, t_fit=None, n_per_period: int = 1):
+    r"""Amplitude of Bloch mode ``k`` in the gaps of a ring run, and its fitted growth per period.
+
+    :math:`A_k(t)=|\sum_n(d_n(t)-d)e^{-2\pi ikn/N}|` at times ``t_fit`` (default the whole periods
+    after the first, plus one half: away from the start-up breaking points); the growth per
+    period is :math:`\exp` of the least-squares slope of :math:`\log A_k` over those times.
+
+    Returns (t, A, growth).
+    """
+    from ..solvers.simulation import SimulationResult
+    if not isinstance(run, SimulationResult) or not run.formation.closed:
+        raise ValueError("run must be a SimulationResult of a ring (simulate(..., formation='ring'))")
+    gap = positive("gap", gap)
+    N = run.n_flyers
+    k = positive_int("k", k, minimum=0, maximum=N - 1)
+    if t_fit is None:
+        t_fit = np.arange(1, int(math.floor(run.t_end - 0.5)) + 1) + 0.5
+    t = np.asarray(t_fit, dtype=float)
+    if t.ndim != 1 or t.size < 2 or np.any(t < 0) or np.any(t > run.t_end):
+        raise ValueError(f"t_fit must hold at least two times in [0, t_end = {run.t_end:g}]; got {t_fit!r}")
+    g = run.gaps(t)                                     # rows d_2..d_N, then d_1
+    g = np.concatenate([g[-1:], g[:-1]], axis=0) - gap  # d_1..d_N
+    phase = np.exp(-2j * np.pi * k * np.arange(N) / N)
+    A = np.abs(phase @ g)
+    if np.any(A <= 0):
+        raise ValueError(f"mode {k} is absent from the run (zero amplitude); perturb it")
+    growth = float(np.exp(np.polyfit(t, np.log(A), 1)[0]))
+    return t, A, growth
+
+
+# --------------------------------------------------------------------------------------------
+# separation-preserving rings
+# --------------------------------------------------------------------------------------------
+class RingSeparationFlapping:
+    r"""Separation-preserving flapping around a ring of ``n_flyers`` (immutable).
+
+    Every flyer moves on the solo orbit of ``leader`` (its relative flapping is
+    :math:`\sigma_nV_1`) at gap ``d`` behind the one ahead.  ``V(t)`` has shape (N,) + t.shape.
+
+    Attributes
+    ----------
+    leader : Leader
+    d, chi : float
+    signs : ndarray of int, shape (N,)
+    closes : bool
+        True when the pattern is rotation invariant up to one overall sign per flyer (all
+        in phase, or alternating with N even): then every flyer's block is the same.
+    """
+
+    def __init__(self, leader: Leader, d, chi, signs):
+        check_equal_gamma(leader)
+        self.leader = leader
+        self.d, self.chi = positive("d", d), in_range("chi", chi, *CHI_RANGE)
+        self.signs = np.array(signs, dtype=int)
+        self.signs.setflags(write=False)
+        self.n_flyers = N = self.signs.size
+        prod = self.signs * np.roll(self.signs, 1)       # sigma_n sigma_{n-1}, cyclic
+        self.closes = bool(np.all(prod == prod[0]))
+        spec = SpectralLeader.get(leader, self.chi)
+        a = 1 / self.chi + 2j * np.pi * spec.k
+        z = np.exp(-self.d * spec.delta_unit * a)
+        zj = z[None] ** np.arange(N)[:, None]             # (N, M)
+        G = np.empty((N, spec.M), complex)
+        for n in range(N):
+            sig = self.signs[(n - np.arange(N)) % N]      # sigma_{n-j}, j = 0..N-1
+            G[n] = (sig[:, None] * zj).sum(axis=0) / (1 - z ** N)
+        n_s = max(512, 2 * spec.M)
+        tg = np.arange(n_s) / n_s
+        Vg = np.array([spec.evaluate(tg, G[n]) for n in range(N)])
+        c = np.fft.rfft(Vg, axis=1) / n_s
+        scale = np.max(np.abs(c))
+        if np.max(np.abs(c[:, n_s // 4:])) > 1e-13 * scale:
+            raise RuntimeError(f"ring separation-preserving flapping not resolved by {n_s} samples per period")
+        nz = np.flatnonzero(np.max(np.abs(c), axis=0) > 1e-15 * scale)
+        self.k_max = max(int(nz[-1]), 1)
+        self._rows = FourierRows(c[:, :self.k_max + 1])
+
+    def __repr__(self):
+        pat = sign_string(self.signs)
+        return (f"RingSeparationFlapping(gamma={self.leader.gamma:g}, d={self.d:g}, chi={self.chi:g}, "
+                f"n_flyers={self.n_flyers}, signs={pat!r}, closes={self.closes})")
+
+    def V(self, t):
+        r"""Flapping velocities, shape (N,) + t.shape; row n-1 is :math:`V_n(t)`."""
+        t = np.asarray(t, dtype=float)
+        rows = np.arange(self.n_flyers).reshape((-1,) + (1,) * t.ndim)
+        return self._rows(rows, t[None])
+
+    def derivative(self, t):
+        r""":math:`\dot V_n(t)`, shape (N,) + t.shape (exact derivative of the Fourier series)."""
+        t = np.asarray(t, dtype=float)
+        rows = np.arange(self.n_flyers).reshape((-1,) + (1,) * t.ndim)
+        return self._rows.derivative(np.broadcast_to(rows, (self.n_flyers,) + t.shape),
+                                     np.broadcast_to(t[None], (self.n_flyers,) + t.shape))
+
+    def rms(self):
+        r""":math:`\|V_n\|_2=(\int_0^1V_n^2dt)^{1/2}` per flyer, shape (N,) (Parseval)."""
+        c = self._rows.c                                   # one-sided with factor 2 for k >= 1
+        return np.sqrt(np.abs(c[:, 0]) ** 2 + 0.5 * np.sum(np.abs(c[:, 1:]) ** 2, axis=1))
+
+    def residual(self, t):
+        r"""Closing residual :math:`V_n(t)-\sigma_nV_1(t)-V_{n-1}(t_2)e^{-(t-t_2)/\chi}` for every n (cyclic).
+
+        Evaluated with :meth:`Leader.earlier_time` in physical time: an independent check of the
+        uniformised-time construction; shape (N,) + t.shape.
+        """
+        t = np.asarray(t, dtype=float)
+        s = self.leader.earlier_time(t, self.d)
+        V, Vs = self.V(t), self.V(s)
+        K = self.leader.model.kernel(self.chi)(t - s)
+        up = np.roll(Vs, 1, axis=0)
+        return V - self.signs.reshape((-1,) + (1,) * t.ndim) * self.leader.flapping(t)[None] - up * K[None]
+
+    def flappings(self) -> list:
+        """One :class:`~flapping_formations.Flapping` per flyer, for ``simulate(..., formation='ring')``.
+
+        Built from the Fourier series with ``normalize=False`` (these velocities have a mean and are
+        not normalised), so that ``simulate`` tabulates them.
+        """
+        from ..model.flapping import Flapping
+
+        def make(n):
+            def f(t):
+                t = np.asarray(t, dtype=float)
+                return self._rows(np.full(t.shape, n), t)
+
+            def df(t):
+                t = np.asarray(t, dtype=float)
+                return self._rows.derivative(np.full(t.shape, n), t)
+            return Flapping(func=f, dfunc=df, label=f"ring separation-preserving V_{n + 1}", normalize=False)
+        return [make(n) for n in range(self.n_flyers)]
+
+
+def ring_separation_flapping(leader: Leader, d, chi, n_flyers, signs="in-phase") -> RingSeparationFlapping:
+    r"""Separation-preserving flapping on a ring (see the module docstring).
+
+    Parameters
+    ----------
+    leader : Leader
+        The solo flyer every ring flyer reproduces (:math:`\gamma`, drag law, flapping :math:`V_1`).
+    d : float
+        Gap, > 0 (circumference N d).
+    chi : float
+        In :math:`[0.01, 10^4]`.
+    n_flyers : int
+        N >= 2.
+    signs : {'in-phase', 'out-of-phase'} or sequence of +1/-1 of length N
+        :math:`\sigma_n`; 'out-of-phase' is :math:`(-1)^{n+1}`, which for odd N puts flyers N and 1
+        in phase (the pattern cannot alternate all the way round).
+    """
+    check_leader(leader)
+    N = positive_int("n_flyers", n_flyers, minimum=2, maximum=10**4)
+    return RingSeparationFlapping(leader, d, chi, parse_signs(signs, N))
+
+
+def _separation_coefficients(sep: RingSeparationFlapping):
+    leader, d = sep.leader, sep.d
+    model = leader.model
+    kernel = model.kernel(sep.chi)
+
+    def coef(tg):
+        s = leader.earlier_time(tg, d)
+        Vs, dVs = sep.V(s), sep.derivative(s)
+        up = (np.arange(sep.n_flyers) - 1) % sep.n_flyers
+        F = model.block_coefficient(sep.signs[:, None] * leader.flapping(tg)[None], Vs[up], dVs[up],
+                                    (tg - s)[None], leader.U(s)[None], kernel)
+        return F, model.damping(leader.U(tg)), tg - s
+    return coef
+
+
+def ring_separation_stability(sep: RingSeparationFlapping, *, n_steps: int | None = None, keep: int = 6
+                              ) -> BlochStability:
+    r"""Floquet multipliers of a separation-preserving ring.
+
+    When the pattern closes (``sep.closes``) every block is the same and the result holds one
+    row per Bloch mode k = 0..N-1.  Otherwise the whole ring is one unit cell: a single row
+    (``k = [0]``) with the multipliers of the full N-block monodromy.
+    """
+    if not isinstance(sep, RingSeparationFlapping):
+        raise ValueError(f"sep must be a RingSeparationFlapping; got {type(sep).__name__}")
+    keep = positive_int("keep", keep, minimum=1, maximum=64)
+    N = sep.n_flyers
+    coef = _separation_coefficients(sep)
+    probe = np.linspace(0, 1, 257)
+    F, c, lag = coef(probe)
+    gamma = sep.leader.gamma
+    if sep.closes:
+        modes = np.arange(N)
+        def first_block(t):              # every block is the same: the unit cell is one flyer
+            Fb, cb, lb = coef(t)
+            return Fb[0], cb, lb
+        mult, mx, tr, n, err = _bloch_result(gamma, first_block, N, modes, n_steps, keep, float(c.max()),
+                                             float(lag.min()))
+        return BlochStability(N, modes, 2 * np.pi * modes / N, mult, mx, tr, bool(np.all(below_one(mx, EIGEN_BAND))), n, err)
+    n = _steps_for(float(lag.min()), gamma, float(c.max()), n_steps)
+    res = []
+    for m in (max(n // 2, int(math.ceil(1.05 / lag.min())) + 1), n):
+        tg = np.arange(2 * m + 1) / (2 * m)
+        Fm, cm, lm = coef(tg)
+        Mo = delay_monodromy(gamma, Fm, cm, lm, m, 1.0)
+        mu = _sorted_eigs(Mo, Mo.shape[-1])[0]
+        j = int(np.argmin(np.abs(mu - 1)))
+        res.append((mu, complex(mu[j]), float(np.max(np.abs(np.delete(mu, j))))))
+    mu, tr, mx = res[1]
+    mult = mu[None, :keep].copy()
+    mxa = np.array([mx])
+    err = abs(mx - res[0][2])
+    k = np.array([0])
+    for a in (mult, mxa, k):
+        a.setflags(write=False)
+    return BlochStability(N, k, np.zeros(1), mult, mxa, tr, below_one(mx, EIGEN_BAND), n, float(err))
+
+
+@dataclass(frozen=True, repr=False)
+class RingComparison:
+    r"""A separation-preserving ring against the open line of the same N and d (immutable).
+
+    Attributes
+    ----------
+    n_flyers : int
+    d, chi : float
+    signs : str or tuple
+    ring_rms, line_rms : ndarray, shape (N,)
+        :math:`\|V_n\|_2` of every flyer (the line's flyer 1 is the leader, :math:`1/\sqrt2`).
+    ring_cost, line_cost : float
+        Mean of :math:`\|V_n\|_2` over the flyers.
+    ring_max_abs : float
+        Largest Floquet multiplier modulus of the ring (translation excluded).
+    line_max_abs : float
+        Largest block multiplier modulus of the line (:func:`~flapping_formations.chain_stability`).
+    ring_closes : bool
+    """
+
+    n_flyers: int
+    d: float
+    chi: float
+    signs: object
+    ring_rms: np.ndarray
+    line_rms: np.ndarray
+    ring_cost: float
+    line_cost: float
+    ring_max_abs: float
+    line_max_abs: float
+    ring_closes: bool
+
+    @property
+    def ring_stable(self) -> bool:
+        """The ring's multipliers below 1 beyond the band of a large delayed monodromy (:mod:`~flapping_formations.numerics.neutral`)."""
+        return below_one(self.ring_max_abs, EIGEN_BAND)
+
+    @property
+    def line_stable(self) -> bool:
+        """The line's 2 x 2 blocks below 1 beyond the neutral band (:mod:`~flapping_formations.numerics.neutral`)."""
+        return below_one(self.line_max_abs)
+
+    def __repr__(self):
+        return (f"RingComparison(N={self.n_flyers}, d={self.d:g}, signs={self.signs!r}: cost ring "
+                f"{self.ring_cost:.5f} / line {self.line_cost:.5f}, max|mu| ring {self.ring_max_abs:.4f} / line "
+                f"{self.line_max_abs:.4f})")
+
+
+def compare_ring_line(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_steps: int | None = None
+                      ) -> RingComparison:
+    r"""Cost and stability of separation-preserving flapping on a ring and on the open line (same N, d, signs)."""
+    from ..analysis.floquet import chain_stability
+    from ..analysis.separation import separation_flapping
+    ring = ring_separation_flapping(leader, d, chi, n_flyers, signs)
+    st = ring_separation_stability(ring, n_steps=n_steps)
+    line = separation_flapping(leader, d, chi, ring.n_flyers, ring.signs)
+    cs = chain_stability(leader, d, chi, ring.n_flyers, ring.signs)
+    rr, lr = ring.rms(), line.rms()
+    for a in (rr, lr):
+        a.setflags(write=False)
+    return RingComparison(ring.n_flyers, ring.d, ring.chi, signs if isinstance(signs, str) else tuple(ring.signs),
+                          rr, lr, float(rr.mean()), float(lr.mean()), float(np.max(st.max_abs)),
+                          float(np.max(cs.max_abs)), ring.closes)

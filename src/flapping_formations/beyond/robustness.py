@@ -1,0 +1,926 @@
+r"""Robustness of separation-preserving flapping: response delay, actuator lag, and noise.
+
+The paper assumes (its stated limitations) that a follower implements its flapping
+instantly and exactly.  This module relaxes both assumptions for the two-flyer block and
+measures the consequences.
+
+What the follower senses and commands
+-------------------------------------
+In the paper's rule the follower flaps :math:`V_2(t)=\sigma V_1(t)+V_1(t_2)K(t-t_2)` for its
+*believed* gap d: it needs the leader's flapping and d, neither of which depends on where the
+follower actually is.  A delay in sensing those inputs is a known time shift of a periodic
+signal, which the follower can compensate by advancing its schedule; it cannot move a
+stability boundary.  The loop through which the formation is (de)stabilised is the wake: a
+displaced follower meets another phase of the wake, its *relative flapping*
+:math:`B=V_2-V_1(s)K(t-s)` (the flow it feels, :math:`s=X_1^{-1}(X_2)`) changes, and so does its
+thrust.  The delays studied here sit on that loop.
+
+Sensorimotor delay :math:`\tau`
+    The thrust the follower produces at time t is the one set by the relative flow it sensed at
+    :math:`t-\tau`: :math:`\dot U_2=\gamma\,(T(B(t-\tau))-D(U_2(t)))`.  The follower knows
+    :math:`\tau` and plans ahead so that the constant-gap state stays exact:
+    :math:`V_2(t)=\sigma V_1(t+\tau)+V_1(t_2)K(t-t_2)`, hence :math:`B(t-\tau)=\sigma V_1(t)` on the
+    base state and the follower's thrust equals the leader's.
+Actuator lag :math:`\tau_a`
+    The relative flapping the wing realises, b, follows the commanded one through a first-order
+    lag, :math:`\tau_a\dot b=B-b`, and the thrust is :math:`T(b)`; the command is pre-compensated,
+    :math:`V_2=\sigma(V_1+\tau_aV_1')+V_1(t_2)K(t-t_2)`, so that again :math:`b=\sigma V_1` on the
+    base state.
+
+Both together: :math:`\tau_a\dot b=B-b`, :math:`\dot U_2=\gamma(T(b(t-\tau))-D(U_2))`.
+
+Linearisation with delay and lag
+--------------------------------
+With :math:`x=\delta X_2` and :math:`k(t)=\partial B/\partial X_2=-W_s(t)/U_1(t_2)`
+(:meth:`~flapping_formations.model.equations.Model.wake_slope`), :math:`g(t)=T'(\sigma V_1(t))` and
+:math:`c(t)=D'(U_1(t))`:
+
+.. math::
+    \tau_a=0:&\quad \dot x=u,\quad \dot u=\gamma\big(g(t)k(t-\tau)\,x(t-\tau)-c(t)u\big),\\
+    \tau_a>0:&\quad \dot x=u,\quad \dot u=\gamma\big(g(t)\beta(t-\tau)-c(t)u\big),\quad
+    \tau_a\dot\beta=k(t)x-\beta .
+
+At :math:`\tau=\tau_a=0` this is the block of :mod:`flapping_formations.analysis.floquet`
+(:math:`g\,k=F`).  For :math:`\tau>0` it is a linear DDE with period-1 coefficients, whose
+state is a history segment: its Floquet multipliers are the eigenvalues of the monodromy
+operator that maps the segment on :math:`[-\tau,0]` to the one on :math:`[1-\tau,1]`.
+
+Discretised monodromy operator
+------------------------------
+:func:`delayed_stability` represents the segment by its values on the uniform grid
+:math:`t_j=j/n` and advances it by classical RK4 with the delayed values read by 4-point
+Lagrange interpolation on the grid (for :math:`\tau\ge h` every delayed time lies in the
+stored past; the stencil and weights are the same at every step because the grid is
+uniform).  One period is n steps, so the segment maps onto the same grid and the discrete
+operator is a square matrix, built by propagating every unit segment.  This is a
+fourth-order method of steps: its eigenvalues converge to the exact multipliers like
+:math:`h^4` (the eigenfunctions are smooth although the unit segments are not; Breda, Maset &
+Vermiglio's analysis of discretised monodromy operators), and ``tests/test_robustness.py``
+fits the order.  Nonlinear runs of the same model (:func:`delayed_runs`, the same scheme
+applied to the full equations) grow or decay at the rate of the leading multiplier.
+
+Noise
+-----
+:class:`FlappingNoise` perturbs every follower's flapping by :math:`\eta\,\xi_n(t)`, where
+:math:`\xi_n` is a discrete Ornstein--Uhlenbeck (AR(1)) sequence of correlation time
+:math:`\tau_c` on knots spaced :math:`\Delta`, smoothed by a cubic B-spline and scaled to unit
+variance at the knots (so :math:`\eta` is the RMS perturbation, in units of the leader's
+flapping amplitude); :math:`\xi_n=0` before t = 0.  The process is smooth (C²), so the batched
+adaptive integrator (:func:`~flapping_formations.solvers.batch.simulate_batch`, which takes it as
+``noise``) stays accurate, and is evaluated at any time, including the earlier times at
+which a follower meets the noisy wake of the flyer ahead.  :func:`noise_outcomes` integrates
+a seeded ensemble for each noise level (through :func:`~flapping_formations.solvers.sweep.sweep`,
+cached by content) and reports the probability of collision (gap to 0) or break-up (a gap
+doubles) within the horizon, with Wilson score intervals.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..numerics.validate import in_range, positive, positive_int
+from ..analysis.floquet import rk4_steps, check_leader, two_flyer_stability
+from ..numerics.neutral import EIGEN_BAND, below_one, verdict
+from ..model.signs import parse_sigma
+from ..solvers.simulation import LeaderTable
+from ..model.leader import Leader
+from ..numerics.stats import wilson_interval
+
+__all__ = ["TAU_RANGE", "TAU_A_RANGE", "DelayedStability", "delayed_stability", "delay_coefficients",
+           "DelayMap", "delay_map", "DelayedRuns", "delayed_runs", "growth_rate", "FlappingNoise",
+           "NoiseOutcomes", "noise_outcomes", "ensemble_point"]
+
+TAU_RANGE = (1e-3, 2.0)        # tau = 0 or in this range (tau >= h is needed by the scheme)
+TAU_A_RANGE = (1e-3, 10.0)     # tau_a = 0 or in this range
+
+
+def _delay(name, value, rng):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 0 or a real number in [{rng[0]:g}, {rng[1]:g}]; got {value!r}") from None
+    if v == 0.0:
+        return 0.0
+    if not (rng[0] <= v <= rng[1]):
+        raise ValueError(f"{name} must be 0 or lie in [{rng[0]:g}, {rng[1]:g}]; got {value!r}")
+    return v
+
+
+# --------------------------------------------------------------------------------------------
+# the fixed-step method of steps (shared by the linear monodromy and the nonlinear runs)
+# --------------------------------------------------------------------------------------------
+def _stencils(r: float):
+    """For a delay of r >= 1 grid steps: per RK4 stage c in (0, 1/2, 1), the 4 offsets (<= 0) and Lagrange weights."""
+    out = []
+    for c in (0.0, 0.5, 1.0):
+        pos = c - r                       # delayed time in grid units relative to the step start
+        base = min(math.floor(pos) - 1, -3)
+        nodes = np.arange(base, base + 4)
+        w = np.array([np.prod([(pos - nodes[m]) / (nodes[i] - nodes[m]) for m in range(4) if m != i])
+                      for i in range(4)])
+        out.append((nodes, w))
+    return out
+
+
+def _lookback(r: float) -> int:
+    """Grid points behind the current one that the stencils read."""
+    return int(-min(int(s[0][0]) for s in _stencils(r)))
+
+
+def _march(rhs, hist, tau, n, n_periods, delayed, record=None):
+    r"""Classical RK4 on the grid :math:`t_j=j/n` for :math:`y'=f(j_{1/2}, y, y(t-\tau))`.
+
+    ``hist`` has shape (L, p, ...): y at grid times -(L-1)h..0 (row -1 is the initial state);
+    ``rhs(j, y, yd)`` gets the half-step index j (time j h/2), the state and the delayed values
+    of the components ``delayed``.  ``record(step, y)`` is called after every step.  Returns the
+    final ring buffer ordered oldest first, shape (L, p, ...).
+    """
+    h = 1.0 / n
+    L = hist.shape[0]
+    buf = np.array(hist, dtype=float)
+    head = L - 1                          # ring index of the current grid point
+    if tau > 0:
+        st = _stencils(tau / h)
+        if -int(st[0][0][0]) >= L:
+            raise ValueError("history too short for the delay stencil")
+
+    def yd_at(c_idx, y_stage):
+        if tau == 0:
+            return y_stage[delayed]
+        nodes, w = st[c_idx]
+        i0, i1, i2, i3 = (head + nodes) % L
+        return (w[0] * buf[i0, delayed] + w[1] * buf[i1, delayed] + w[2] * buf[i2, delayed]
+                + w[3] * buf[i3, delayed])
+
+    y = buf[head].copy()
+    for k in range(n * n_periods):
+        j = 2 * k
+        k1 = rhs(j, y, yd_at(0, y))
+        y2 = y + 0.5 * h * k1
+        ydm = yd_at(1, y2)
+        k2 = rhs(j + 1, y2, ydm)
+        y3 = y + 0.5 * h * k2
+        # with a delay the stencil reads only the stored past: stages 2 and 3 share their delayed value
+        k3 = rhs(j + 1, y3, ydm if tau > 0 else yd_at(1, y3))
+        y4 = y + h * k3
+        k4 = rhs(j + 2, y4, yd_at(2, y4))
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        head = (head + 1) % L
+        buf[head] = y
+        if record is not None:
+            record(k + 1, y)
+    order = (head + 1 + np.arange(L)) % L
+    return buf[order]
+
+
+# --------------------------------------------------------------------------------------------
+# linearisation
+# --------------------------------------------------------------------------------------------
+def delay_coefficients(leader: Leader, d, chi, sigma, tau, n_steps: int):
+    r"""Coefficients of the delayed block on the half-step grid :math:`t_j=j/(2n)`, j = 0..2n.
+
+    Returns ``(g, k, k_delayed, c)``, each shape (..., 2n+1) broadcasting over ``d``, ``chi``,
+    ``sigma`` (arrays allowed): :math:`g=T'(\sigma V_1(t))`, :math:`k(t)=-W_s/U_1(t_2)`,
+    :math:`k(t-\tau)` and :math:`c=D'(U_1(t))` (see the module docstring).
+    """
+    model, f = leader.model, leader.flapping
+    tg = np.arange(2 * n_steps + 1) / (2 * n_steps)
+    d = np.asarray(d, dtype=float)[..., None]
+    chi = np.asarray(chi, dtype=float)[..., None]
+    sigma = np.asarray(sigma, dtype=float)[..., None]
+    kernel = model.kernel(chi)
+
+    def k_of(t):
+        s = leader.earlier_time(np.broadcast_to(t, np.broadcast(t, d).shape), np.broadcast_to(d, np.broadcast(t, d).shape))
+        return -model.wake_slope(f(s), f.derivative(s), t - s, kernel) / leader.U(s)
+
+    g = model.thrust_slope(sigma * f(tg))
+    k = k_of(tg)
+    kd = k if tau == 0 else k_of(tg - tau)
+    c = model.damping(leader.U(tg))
+    return g, k, kd, c
+
+
+@dataclass(frozen=True, repr=False)
+class DelayedStability:
+    r"""Floquet multipliers of the follower's block with response delay and actuator lag.
+
+    Attributes
+    ----------
+    d, chi, tau, tau_a : float
+    sigma : int
+    multipliers : ndarray of complex, shape (n_keep,)
+        The largest eigenvalues of the discretised monodromy operator, by decreasing modulus.
+    max_abs : float
+        :math:`\max|\mu|`; stable iff < 1.
+    stable : bool
+    verdict : str
+    n_steps : int
+        Grid steps per period.
+    size : int
+        Dimension of the discretised operator (history values plus the undelayed state).
+    """
+
+    d: float
+    chi: float
+    sigma: int
+    tau: float
+    tau_a: float
+    multipliers: np.ndarray
+    max_abs: float
+    stable: bool
+    verdict: str
+    n_steps: int
+    size: int
+
+    def __repr__(self):
+        return (f"DelayedStability(d={self.d:g}, chi={self.chi:g}, sigma={self.sigma:+d}, tau={self.tau:g}, "
+                f"tau_a={self.tau_a:g}, max_abs={self.max_abs:.6g}, {self.verdict}, n_steps={self.n_steps})")
+
+
+def _n_steps(leader, tau, n_steps, tau_a=0.0):
+    n = rk4_steps(leader, n_steps)
+    if tau_a > 0 and tau_a * n < 1:
+        if n_steps is not None:
+            raise ValueError(f"n_steps must be >= 1/tau_a = {math.ceil(1 / tau_a)} for tau_a = {tau_a:g} (RK4 resolves "
+                             f"the lag only with steps h <= tau_a); got {n_steps!r}")
+        n = int(math.ceil(1 / tau_a))
+    if tau > 0 and tau * n < 1:
+        if n_steps is not None:
+            raise ValueError(f"n_steps must be >= 1/tau = {math.ceil(1 / tau)} for tau = {tau:g} (the delayed "
+                             f"times must lie in the stored past); got {n_steps!r}")
+        n = int(math.ceil(1 / tau))
+    return n
+
+
+def _monodromy_operators(leader, d, chi, sigma, tau, tau_a, n):
+    """Discretised monodromy operators, shape batch + (m, m), for broadcast arrays d, chi, sigma."""
+    g, k, kd, c = delay_coefficients(leader, d, chi, sigma, tau, n)
+    gam = leader.gamma
+    batch = np.broadcast(g[..., 0], kd[..., 0]).shape
+    g, k, kd, c = (np.broadcast_to(a, batch + (2 * n + 1,)) for a in (g, k, kd, c))
+    lag = tau_a > 0
+    p = 3 if lag else 2
+    dl = 2 if lag else 0                                 # the delayed component: beta or x
+    back = _lookback(tau * n) if tau > 0 else 0
+    L = back + 1
+    m = L + p - 1                                         # unknowns: delayed component on L points, others at 0
+    hist = np.zeros((L, p) + batch + (m,))
+    for i in range(L):
+        hist[i, dl, ..., i] = 1.0
+    others = [q for q in range(p) if q != dl]
+    for j, q in enumerate(others):
+        hist[-1, q, ..., L + j] = 1.0
+    expand = (Ellipsis, None)
+
+    if lag:
+        def rhs(j, y, yd):
+            x, u, b = y
+            return np.stack([u, gam * (g[..., j][expand] * yd - c[..., j][expand] * u),
+                             (k[..., j][expand] * x - b) / tau_a])
+    else:
+        def rhs(j, y, yd):
+            x, u = y
+            return np.stack([u, gam * (g[..., j][expand] * kd[..., j][expand] * yd - c[..., j][expand] * u)])
+
+    buf = _march(rhs, hist, tau, n, 1, dl)
+    M = np.concatenate([buf[:, dl], buf[-1, others]], axis=0)       # (m, batch..., m)
+    return np.moveaxis(M, 0, -2)
+
+
+def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_steps: int | None = None,
+                      n_keep: int = 4) -> DelayedStability:
+    r"""Floquet multipliers of the two-flyer block with sensorimotor delay ``tau`` and actuator lag ``tau_a``.
+
+    Parameters
+    ----------
+    leader : Leader
+    d, chi : float
+        Gap and wake persistence, > 0.
+    sigma : sign (see :func:`~flapping_formations.model.signs.parse_sigma`)
+    tau : float
+        Delay, 0 or in ``TAU_RANGE`` (periods).
+    tau_a : float
+        Actuator time constant, 0 or in ``TAU_A_RANGE``.
+    n_steps : int, optional
+        Grid steps per period (default :func:`~flapping_formations.analysis.floquet.default_steps`, raised so
+        that the step does not exceed ``tau``).
+    n_keep : int
+        Number of multipliers returned (>= 1).
+
+    Returns
+    -------
+    DelayedStability
+    """
+    check_leader(leader)
+    d, chi = positive("d", d), positive("chi", chi)
+    sig = parse_sigma(sigma)
+    tau = _delay("tau", tau, TAU_RANGE)
+    tau_a = _delay("tau_a", tau_a, TAU_A_RANGE)
+    n_keep = positive_int("n_keep", n_keep, minimum=1)
+    n = _n_steps(leader, tau, n_steps, tau_a)
+    M = _monodromy_operators(leader, d, chi, sig, tau, tau_a, n)
+    mu = np.linalg.eigvals(M)
+    if not np.all(np.isfinite(mu)):
+        raise RuntimeError(f"delayed monodromy not finite (d = {d:g}, chi = {chi:g}, tau = {tau:g}); pass a larger "
+                           "n_steps")
+    mu = mu[np.argsort(-np.abs(mu))][:n_keep]
+    mu.setflags(write=False)
+    mx = float(np.abs(mu[0]))
+    return DelayedStability(d=d, chi=chi, sigma=sig, tau=tau, tau_a=tau_a, multipliers=mu, max_abs=mx,
+                            stable=below_one(mx, EIGEN_BAND), verdict=verdict(mx, EIGEN_BAND), n_steps=n, size=M.shape[-1])
+
+
+# --------------------------------------------------------------------------------------------
+# the delay map
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True, repr=False)
+class DelayMap:
+    r"""Stability of both signs on a :math:`(d,\chi)` grid for several delays, and the largest tolerable delay.
+
+    Attributes
+    ----------
+    d, chi, tau : ndarray, shapes (n_d,), (n_chi,), (n_tau,)
+        ``tau`` increasing, starting at 0.
+    tau_a : float
+    max_abs : ndarray, shape (2, n_tau, n_d, n_chi)
+        :math:`\max|\mu|` for :math:`\sigma=+1` (row 0) and :math:`-1` (row 1).
+    tau_max : ndarray, shape (n_d, n_chi)
+        Largest delay up to which a stable sign exists: the first delay at which neither sign is
+        stable (:math:`\log\min_\sigma\max|\mu_\sigma|` interpolated linearly between grid delays); the
+        follower may change its sign with the delay.  0 where no sign is stable at :math:`\tau=0`.
+    censored : ndarray of bool, shape (n_d, n_chi)
+        A sign stays stable up to the largest delay scanned (``tau_max`` is then ``tau[-1]``, a
+        lower bound).
+    best_sign : ndarray of int, shape (n_d, n_chi)
+        The sign that is stable just below ``tau_max`` (0 where none is stable at :math:`\tau=0`).
+    n_steps : int
+    """
+
+    d: np.ndarray
+    chi: np.ndarray
+    tau: np.ndarray
+    tau_a: float
+    max_abs: np.ndarray
+    tau_max: np.ndarray
+    censored: np.ndarray
+    best_sign: np.ndarray
+    n_steps: int
+
+    def __repr__(self):
+        return (f"DelayMap({self.d.size} d x {self.chi.size} chi, tau in [{self.tau[0]:g}, {self.tau[-1]:g}] "
+                f"({self.tau.size}), tau_a={self.tau_a:g}, median tau_max {float(np.median(self.tau_max)):.3g})")
+
+    def stable(self, sigma, tau_index: int) -> np.ndarray:
+        """Boolean (n_d, n_chi): sign ``sigma`` stable at delay ``tau[tau_index]``."""
+        return self.max_abs[0 if parse_sigma(sigma) > 0 else 1, tau_index] < 1
+
+
+def _first_loss(tau, mx):
+    """First delay at which log(mx) crosses 0 along the first axis (tau[-1] and True if it never does)."""
+    lg = np.log(mx)
+    n = tau.size
+    out = np.full(lg.shape[1:], tau[-1])
+    cens = np.ones(lg.shape[1:], dtype=bool)
+    for i in range(n - 1, 0, -1):                          # keep the first crossing: sweep from the end
+        cross = (lg[i - 1] < 0) & (lg[i] >= 0)
+        frac = np.where(cross, -lg[i - 1] / np.where(cross, lg[i] - lg[i - 1], 1.0), 0.0)
+        t = tau[i - 1] + frac * (tau[i] - tau[i - 1])
+        out = np.where(cross, t, out)
+        cens = np.where(cross, False, cens)
+    # a sign unstable at tau = 0 never counts
+    out = np.where(lg[0] < 0, out, 0.0)
+    cens = cens & (lg[0] < 0)
+    # stability lost at some grid delay but never crossed between neighbours cannot happen: lg[0] < 0 and
+    # some later lg >= 0 implies a first crossing
+    return out, cens
+
+
+def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_steps: int | None = None,
+              label: str = "delay map") -> DelayMap:
+    r"""Stability of :math:`\sigma=\pm1` with delay on a :math:`(d,\chi)` grid, and the largest delay with a stable sign.
+
+    ``tau_values`` must be increasing, start at 0 and lie in ``TAU_RANGE`` otherwise; all
+    points :math:`(\sigma,d,\chi)` of one delay are integrated together.  Progress is shown per delay.
+
+    Returns
+    -------
+    DelayMap
+    """
+    from ..numerics.progress import progress
+    check_leader(leader)
+    d = np.atleast_1d(np.asarray(d_values, dtype=float))
+    chi = np.atleast_1d(np.asarray(chi_values, dtype=float))
+    for name, a in (("d_values", d), ("chi_values", chi)):
+        if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)) or np.any(a <= 0):
+            raise ValueError(f"{name} must be a non-empty 1-D array of finite positive values, allowed range "
+                             f"(0, inf); got {a!r}")
+    tau = np.atleast_1d(np.asarray(tau_values, dtype=float))
+    if tau.ndim != 1 or tau.size < 2 or tau[0] != 0 or np.any(np.diff(tau) <= 0):
+        raise ValueError(f"tau_values must be increasing, start at 0 and have >= 2 values; got {tau_values!r}")
+    for t in tau[1:]:
+        _delay("tau_values", t, TAU_RANGE)
+    tau_a = _delay("tau_a", tau_a, TAU_A_RANGE)
+    n = _n_steps(leader, float(tau[1]), n_steps, tau_a)
+    sig = np.array([1, -1])
+
+    def compute():
+        mx = np.empty((2, tau.size, d.size, chi.size))
+        for i, t in enumerate(progress(tau, label)):
+            M = _monodromy_operators(leader, d[None, :, None], chi[None, None, :], sig[:, None, None], float(t),
+                                     tau_a, n)
+            mx[:, i] = np.max(np.abs(np.linalg.eigvals(M)), axis=-1)
+        if not np.all(np.isfinite(mx)):
+            raise RuntimeError("delay_map: a multiplier is not finite; pass a larger n_steps")
+        return mx
+
+    mx = _cached_array("delay_map", compute, leader, d, chi, tau, tau_a, n)
+    # some sign is stable at a delay iff the smaller of the two signs' max|mu| is < 1
+    tau_max, cens = _first_loss(tau, np.min(mx, axis=0))
+    # the sign stable just below tau_max: the better one at the last grid delay before the loss
+    last = np.clip(np.searchsorted(tau, tau_max, side="left") - 1, 0, tau.size - 1)
+    last = np.where(cens, tau.size - 1, last)
+    at_last = np.take_along_axis(mx, np.broadcast_to(last[None, None], (2, 1) + last.shape), 1)[:, 0]
+    best_sign = np.where(tau_max > 0, sig[np.argmin(at_last, axis=0)], 0)
+    for a in (d, chi, tau, mx, tau_max, cens, best_sign):
+        a.setflags(write=False)
+    return DelayMap(d=d, chi=chi, tau=tau, tau_a=tau_a, max_abs=mx, tau_max=tau_max, censored=cens,
+                    best_sign=best_sign, n_steps=n)
+
+
+def _cached_array(name, compute, leader, *inputs):
+    """``compute()`` (an array), stored in the package's content-addressed cache when it is on.
+
+    The key hashes the package's source, the NumPy version, the leader (its model, flapping
+    and sampled orbit) and ``inputs``.
+    """
+    import io
+    from pathlib import Path
+
+    from ..numerics import cache as _cache
+    if _cache.folder() is None:
+        return compute()
+    files = sorted(Path(__file__).resolve().parents[1].rglob("*.py"))   # the whole package
+    orbit = leader.U(np.linspace(0.0, 1.0, 65)).tobytes().hex()
+    k = _cache.key(f"robustness.{name}", files, np.__version__, repr(leader.model), repr(leader.flapping), orbit,
+                   *[np.asarray(a, dtype=float).tobytes().hex() for a in inputs])
+
+    def encode(a):
+        buf = io.BytesIO()
+        np.save(buf, a, allow_pickle=False)
+        return buf.getvalue()
+
+    return _cache.cached(f"robustness-{name}", k, compute, encode,
+                         lambda b: np.load(io.BytesIO(b), allow_pickle=False))
+
+
+# --------------------------------------------------------------------------------------------
+# nonlinear runs of the delayed model
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True, repr=False)
+class DelayedRuns:
+    r"""Nonlinear two-flyer runs with response delay and actuator lag (one row per run).
+
+    Attributes
+    ----------
+    t : ndarray, shape (n_t,)
+        Grid times (every step).
+    gap : ndarray, shape (n_runs, n_t)
+        :math:`X_1(t)-X_2(t)`; NaN after the period at which a deviation from the unperturbed run
+        (integrated alongside by the same scheme) first exceeded :math:`10^{-3}`, or that run's own
+        deviation from d exceeded :math:`10^{-5}` (the runs stop there; an unstable state amplifies the
+        scheme's error in the unperturbed run, and its product with the perturbation must stay small).
+    epsilon : ndarray, shape (n_runs,)
+        Initial gap errors.
+    d, chi, tau, tau_a : float
+    sigma : int
+    growth : ndarray, shape (n_runs,)
+        :math:`\log` of the leading per-period growth factor of the deviation from the unperturbed
+        run (fitted, see :func:`growth_rate`); compare :math:`\log\max|\mu|`.
+    """
+
+    t: np.ndarray
+    gap: np.ndarray
+    epsilon: np.ndarray
+    d: float
+    chi: float
+    sigma: int
+    tau: float
+    tau_a: float
+    growth: np.ndarray
+
+    def __repr__(self):
+        return (f"DelayedRuns({self.epsilon.size} runs, d={self.d:g}, chi={self.chi:g}, sigma={self.sigma:+d}, "
+                f"tau={self.tau:g}, tau_a={self.tau_a:g}, growth per period {np.round(self.growth, 4).tolist()})")
+
+
+def growth_rate(t, deviation, *, skip: float = 0.5) -> np.ndarray:
+    r"""Log of the leading per-period growth factor of a deviation, fitted; shape deviation.shape[:-1].
+
+    Sampled once per period at every phase, a deviation dominated by the leading Floquet pair
+    obeys :math:`x_{j+2}=a\,x_{j+1}+b\,x_j` (the same a, b at every phase); a, b are fitted by least
+    squares over the periods after the first ``skip`` fraction, and the result is
+    :math:`\log\max|z|` over the roots of :math:`z^2=az+b` (a complex pair or two real multipliers).
+    When one real multiplier dominates (:math:`x_{j+1}=\mu x_j` fits to :math:`10^{-4}`) that order-1 fit
+    is used instead.
+    ``t`` are uniform grid times with an integer number of samples per period.
+    """
+    t = np.asarray(t, dtype=float)
+    dev = np.asarray(deviation, dtype=float)
+    per = int(round(1.0 / (t[1] - t[0])))
+    n_per = (t.size - 1) // per
+    if n_per < 4:
+        raise ValueError(f"growth_rate needs >= 4 periods of samples; got {n_per}")
+    j0 = max(min(int(skip * n_per), n_per - 5), 0)
+    seq = dev[..., :n_per * per].reshape(dev.shape[:-1] + (n_per, per))[..., j0:, :]
+    seq = seq / np.max(np.abs(seq), axis=(-2, -1), keepdims=True)
+    # one real multiplier dominating: x_{j+1} = mu x_j at every phase (the order-2 fit is then degenerate)
+    y0, y1 = seq[..., :-1, :], seq[..., 1:, :]
+    mu1 = np.sum(y1 * y0, axis=(-2, -1)) / np.sum(y0 * y0, axis=(-2, -1))
+    res1 = np.sqrt(np.sum((y1 - mu1[..., None, None] * y0) ** 2, axis=(-2, -1)) / np.sum(y1 * y1, axis=(-2, -1)))
+    x0, x1, x2 = seq[..., :-2, :], seq[..., 1:-1, :], seq[..., 2:, :]
+    A11, A12, A22 = (np.sum(p * q, axis=(-2, -1)) for p, q in ((x1, x1), (x1, x0), (x0, x0)))
+    r1, r2 = np.sum(x1 * x2, axis=(-2, -1)), np.sum(x0 * x2, axis=(-2, -1))
+    det = A11 * A22 - A12 * A12
+    a = (r1 * A22 - r2 * A12) / det
+    b = (A11 * r2 - A12 * r1) / det
+    disc = np.sqrt(a * a / 4 + b + 0j)
+    two = np.log(np.maximum(np.abs(a / 2 + disc), np.abs(a / 2 - disc)))
+    return np.where(res1 < 1e-4, np.log(np.abs(mu1)), two)
+
+
+def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=0.0, tau_a=0.0,
+                 n_steps: int | None = None) -> DelayedRuns:
+    r"""Nonlinear runs of the follower with sensorimotor delay and actuator lag (the module's model).
+
+    The follower starts rigidly at gap :math:`d+\epsilon` (for every :math:`t\le0`) and is
+    integrated in :math:`s=X_1^{-1}(X_2)` by the method of steps of :func:`delayed_stability`:
+
+    .. math::  \dot s=\frac{U_2}{U_1(s)},\qquad \tau_a\dot b=B(t,s)-b,\qquad
+               \dot U_2=\gamma\big(T(b(t-\tau))-D(U_2)\big),
+
+    with :math:`B(t,s)=V_2(t)-V_1(s)K(t-s)` and the compensated :math:`V_2` of the module
+    docstring (:math:`b=B` when :math:`\tau_a=0`).  ``epsilon`` is a float or array (one run each),
+    :math:`0<|\epsilon|<d/2`.
+    """
+    check_leader(leader)
+    d, chi = positive("d", d), positive("chi", chi)
+    sig = parse_sigma(sigma)
+    tau = _delay("tau", tau, TAU_RANGE)
+    tau_a = _delay("tau_a", tau_a, TAU_A_RANGE)
+    n_periods = positive_int("n_periods", n_periods, minimum=4, maximum=10**4)
+    eps = np.atleast_1d(np.asarray(epsilon, dtype=float))
+    if eps.ndim != 1 or not np.all(np.isfinite(eps)) or np.any(eps == 0) or np.any(np.abs(eps) >= d / 2):
+        raise ValueError(f"epsilon must be nonzero with abs(epsilon) < d/2 = {d / 2:g}; got {epsilon!r}")
+    n = _n_steps(leader, tau, n_steps, tau_a)
+    h = 1.0 / n
+    model, f = leader.model, leader.flapping
+    gam = model.gamma_of(2)
+    kernel = model.kernel(chi)
+    # U_1 at the few s of one step: the table's pure-Python Clenshaw (bit-identical to FastTable, far
+    # fewer calls for a handful of runs)
+    U_1 = LeaderTable(leader).U_vec
+    eps = np.concatenate([[0.0], eps])                    # run 0: the unperturbed state, same scheme
+    tg = np.arange(2 * n + 1) / (2 * n)
+    s2 = leader.earlier_time(tg, np.full_like(tg, d))
+    V2 = sig * (f(tg + tau) + tau_a * f.derivative(tg + tau)) + f(s2) * kernel(tg - s2)   # periodic, period 1
+    lag = tau_a > 0
+    # state rows: s, U, (b); delayed: b, or s (B(t - tau, s(t - tau)) is then formed from it)
+    back = _lookback(tau * n) if tau > 0 else 0
+    L = back + 1
+    th = (np.arange(L) - back) * h                        # history times, last = 0
+    s_hist = leader.earlier_time(np.repeat(th[:, None], eps.size, 1), np.broadcast_to(d + eps, (L, eps.size)))
+
+    def B_of(t, j, s):
+        return V2[j % (2 * n)] - f(s) * kernel(t - s)
+
+    p = 3 if lag else 2
+    hist = np.zeros((L, p, eps.size))
+    hist[:, 0] = s_hist
+    hist[:, 1] = leader.U(th)[:, None]
+    if lag:
+        # the lag's settled state: b = B - sigma tau_a V_1'(t + tau) (= sigma V_1(t + tau) at the gap d)
+        for i in range(L):
+            hist[i, 2] = B_of(th[i], (2 * (i - back)) % (2 * n), s_hist[i]) \
+                - sig * tau_a * f.derivative(np.array([th[i] + tau]))[0]
+    # tau_a = 0: B at the delayed time t - tau, from the delayed s; V_2(t - tau) tabulated on the half grid
+    s2d = leader.earlier_time(tg - tau, np.full_like(tg, d))
+    V2d = sig * f(tg) + f(s2d) * kernel(tg - tau - s2d)
+
+    def rhs(j, y, yd):
+        t = j * h / 2
+        s, U = y[0], y[1]
+        ds = U / U_1(s)
+        if lag:
+            dU = model.acceleration(gam, yd, U)
+            return np.stack([ds, dU, (B_of(t, j, s) - y[2]) / tau_a])
+        bd = V2d[j % (2 * n)] - f(yd) * kernel(t - tau - yd)
+        return np.stack([ds, model.acceleration(gam, bd, U)])
+
+    n_t = n * n_periods + 1
+    S = np.empty((eps.size, n_t))
+    S[:, 0] = hist[-1, 0]
+
+    S[:, 1:] = np.nan
+
+    class _Large(Exception):
+        pass
+
+    def record(k, y):
+        S[:, k] = y[0]
+        if k % n == 0 and (np.max(np.abs(y[0, 1:] - y[0, 0])) > 1e-3
+                           or abs(leader.X(k * h) - leader.X(y[0, 0]) - d) > 1e-5):
+            raise _Large        # a run, or the unperturbed one (an unstable state amplifies the scheme's error), left the linear regime
+
+    delayed = 2 if lag else 0
+    try:
+        _march(rhs, hist, tau, n, n_periods, delayed, record)
+    except _Large:
+        pass
+    t = np.arange(n_t) * h
+    done = np.isfinite(S[0])
+    gap = np.full(S.shape, np.nan)
+    gap[:, done] = leader.X(t[done])[None, :] - leader.X(S[:, done])
+    dev = gap[1:] - gap[0]
+    n_done = int(np.sum(done))
+    if n_done < 4 * n + 1:
+        raise RuntimeError(f"delayed_runs: the perturbation left the linear regime (> 1e-3) within "
+                           f"{(n_done - 1) // n} periods; use a smaller epsilon")
+    gr = growth_rate(t[:n_done], dev[:, :n_done])
+    gap = gap[1:]
+    eps = eps[1:]
+    for a in (t, gap, eps, gr):
+        a.setflags(write=False)
+    return DelayedRuns(t=t, gap=gap, epsilon=eps, d=d, chi=chi, sigma=sig, tau=tau, tau_a=tau_a, growth=gr)
+
+
+# --------------------------------------------------------------------------------------------
+# noise
+# --------------------------------------------------------------------------------------------
+class FlappingNoise:
+    r"""Seeded smooth Ornstein--Uhlenbeck perturbations :math:`\eta_b\,\xi_{b,n}(t)` of the followers' flapping (immutable).
+
+    For member b and follower n (0 = flyer 2), the knot values :math:`c_j`, :math:`t_j=j\Delta`,
+    j >= 0, are an AR(1) sequence :math:`c_{j+1}=\rho c_j+\sqrt{1-\rho^2}\,w_j`,
+    :math:`\rho=e^{-\Delta/\tau_c}`, :math:`w_j` standard normal from the member's seed, scaled so
+    that the cubic B-spline :math:`\xi(t)=\sum_jc_jB_3(t/\Delta-j)` has unit variance at the knots
+    (:math:`\mathrm{Var}=(18+16\rho+2\rho^2)/36` before scaling); :math:`c_j=0` for j < 0, so
+    :math:`\xi=0` for :math:`t\le-2\Delta`.
+
+    Parameters
+    ----------
+    eta : float or array of shape (B,)
+        RMS level per member, >= 0 (units of the leader's flapping amplitude).
+    seeds : sequence of int, length B
+    n_followers : int
+    t_end : float
+        Last time at which the noise is needed (> 0).
+    correlation_time : float
+        :math:`\tau_c` in [0.01, 100] periods.
+    spacing : float
+        :math:`\Delta` in :math:`[10^{-3},1]` periods.
+    """
+
+    def __init__(self, eta, seeds, n_followers: int, t_end, *, correlation_time=0.5, spacing=1 / 16):
+        seeds = [int(s) for s in np.atleast_1d(np.asarray(seeds, dtype=np.uint64))]
+        B = len(seeds)
+        if B == 0:
+            raise ValueError("seeds must hold one integer per member (at least one); got none")
+        eta = np.asarray(eta, dtype=float)
+        eta = np.full(B, float(eta)) if eta.ndim == 0 else eta
+        if eta.shape != (B,) or not np.all(np.isfinite(eta)) or np.any(eta < 0):
+            raise ValueError(f"eta must be a finite level >= 0, allowed range [0, inf), scalar or one per member "
+                             f"(B = {B}); got {eta!r}")
+        M = positive_int("n_followers", n_followers)
+        t_end = positive("t_end", t_end)
+        tc = in_range("correlation_time", correlation_time, 1e-2, 1e2)
+        dx = in_range("spacing", spacing, 1e-3, 1.0)
+        rho = math.exp(-dx / tc)
+        n_k = int(math.ceil(t_end / dx)) + 4
+        w = np.stack([np.random.default_rng(sd).standard_normal((M, n_k)) for sd in seeds])
+        c = np.empty((B, M, n_k))
+        c[:, :, 0] = w[:, :, 0]
+        a = math.sqrt(1 - rho * rho)
+        for j in range(1, n_k):                  # the recursion along the knots, every member at once
+            c[:, :, j] = rho * c[:, :, j - 1] + a * w[:, :, j]
+        c *= (eta / math.sqrt((9 + 8 * rho + rho * rho) / 18))[:, None, None]
+        # two zero knots in front (j = -2, -1): index = j + 2
+        self._c = np.concatenate([np.zeros((B, M, 2)), c, np.zeros((B, M, 2))], axis=2)
+        self._c.setflags(write=False)
+        self.eta, self.seeds, self.n_members, self.n_followers = eta, tuple(seeds), B, M
+        self.eta.setflags(write=False)
+        self.t_end, self.correlation_time, self.spacing, self.rho = t_end, tc, dx, rho
+
+    def __repr__(self):
+        return (f"FlappingNoise({self.n_members} members x {self.n_followers} followers, eta in "
+                f"[{self.eta.min():g}, {self.eta.max():g}], tau_c={self.correlation_time:g}, spacing={self.spacing:g}, "
+                f"t_end={self.t_end:g})")
+
+    def __call__(self, times, members, followers):
+        """Perturbation of follower ``followers[j]`` of member ``members[i]`` at ``times[i, j]``, shape (A, k)."""
+        times = np.asarray(times, dtype=float)
+        u = times / self.spacing
+        j = np.floor(u)
+        f = u - j
+        j = np.clip(j.astype(np.intp) + 2, 1, self._c.shape[2] - 3)    # knot j-1 .. j+2 at indices j+1 .. j+4 - 2
+        f2, f3 = f * f, f * f * f
+        w0 = (1 - f) ** 3 / 6
+        w1 = (3 * f3 - 6 * f2 + 4) / 6
+        w2 = (-3 * f3 + 3 * f2 + 3 * f + 1) / 6
+        w3 = f3 / 6
+        n_k = self._c.shape[2]
+        row = (np.asarray(members)[:, None] * self.n_followers + np.asarray(followers)[None, :]) * n_k + j
+        flat = self._c.reshape(-1)
+        out = w0 * flat[row - 1] + w1 * flat[row] + w2 * flat[row + 1] + w3 * flat[row + 2]
+        return np.where(times < -2 * self.spacing, 0.0, out)
+
+
+def _ci(successes, trials):
+    """Wilson interval as one array, shape successes.shape + (2,)."""
+    ci = wilson_interval(successes, trials)
+    return np.stack([ci.low, ci.high], axis=-1)
+
+
+KINDS = ("in-phase", "out-of-phase", "passive")
+
+
+@lru_cache(maxsize=8)
+def _leader(gamma):
+    from ..analysis.solo import solve_leader
+    return solve_leader(gamma)
+
+
+@lru_cache(maxsize=8)
+def _formation(kind, gamma, chi, d, n_flyers):
+    """(leader, flapping, initial gaps, initial speeds, break-up gap) of one configuration."""
+    from .passive import passive_lattice
+    from ..analysis.separation import separation_flapping
+    L = _leader(gamma)
+    if kind == "passive":
+        lat = passive_lattice(L, chi, n_flyers)
+        return L, L.flapping, tuple(lat.gap[1:, 0]), tuple(lat.U[1:, 0]), 2 * float(np.max(lat.mean_gap[1:]))
+    sep = separation_flapping(L, d, chi, n_flyers, kind)
+    return L, sep, (d,) * (n_flyers - 1), (L.U0,) * (n_flyers - 1), 2 * d
+
+
+def ensemble_point(eta, seed, *, kind, gamma, chi, d, n_flyers, t_end, correlation_time, rtol):
+    r"""One chunk of :func:`noise_outcomes` (a batched point function of :func:`~flapping_formations.solvers.sweep.sweep`).
+
+    ``eta`` and ``seed`` are arrays over the chunk's members; all are integrated together by
+    :func:`~flapping_formations.solvers.batch.simulate_batch` with :class:`FlappingNoise`.  Returns the
+    members' outcome codes (``batch.OUTCOMES``), event times (``t_end`` if none) and mean final gap
+    error :math:`|d_n(t_{end})/d_n(0)-1|` (over the followers; 1 for a run that ended).
+    """
+    from ..solvers.batch import simulate_batch
+    L, flap, g0, u0, d_break = _formation(kind, float(gamma), float(chi), float(d), int(n_flyers))
+    eta = np.atleast_1d(np.asarray(eta, dtype=float))
+    noise = FlappingNoise(eta, seed, n_flyers - 1, t_end, correlation_time=correlation_time)
+    B = eta.size
+    res = simulate_batch(L, flap, n_flyers, t_end, gaps=np.array(g0), U0=np.array(u0), chi=chi,
+                         d_break=d_break, n_members=B, t_eval=np.array([0.0, t_end]), rtol=rtol,
+                         atol=rtol * 1e-2, noise=noise)
+    final = res.gaps[:, :, -1]
+    err = np.where(res.status == 0, np.mean(np.abs(np.nan_to_num(final, nan=0.0) / np.array(g0) - 1), axis=1), 1.0)
+    return {"status": np.asarray(res.status, dtype=np.int8),
+            "event_time": np.where(np.isfinite(res.event_time), res.event_time, t_end),
+            "final_error": err}
+
+
+@dataclass(frozen=True, repr=False)
+class NoiseOutcomes:
+    r"""Probability of collision and break-up within a horizon against the noise level (one configuration).
+
+    Attributes
+    ----------
+    kind : str
+        ``'in-phase'``, ``'out-of-phase'`` (separation-preserving) or ``'passive'``.
+    gamma, chi, d : float
+        ``d`` is the imposed gap (the lattice's mean gap for a passive chain).
+    n_flyers, n_members : int
+    t_end : float
+        Horizon.
+    eta : ndarray, shape (n_eta,)
+    collisions, breakups : ndarray of int, shape (n_eta,)
+        Members that collided (a gap reached 0) / broke up (a gap doubled) before ``t_end``.
+    p_collision, p_breakup, p_loss : ndarray, shape (n_eta,)
+        Fractions; ``p_loss`` is either outcome.
+    ci_collision, ci_breakup, ci_loss : ndarray, shape (n_eta, 2)
+        95 % Wilson intervals.
+    event_time : ndarray, shape (n_eta, n_members)
+        Collision or break-up time (``t_end`` for a member that lasted).
+    final_error : ndarray, shape (n_eta, n_members)
+        Mean over the followers of abs(gap / initial gap - 1) at ``t_end`` (1 for a member that ended).
+    from_cache : bool
+    key : str
+    """
+
+    kind: str
+    gamma: float
+    chi: float
+    d: float
+    n_flyers: int
+    n_members: int
+    t_end: float
+    eta: np.ndarray
+    collisions: np.ndarray
+    breakups: np.ndarray
+    p_collision: np.ndarray
+    p_breakup: np.ndarray
+    p_loss: np.ndarray
+    ci_collision: np.ndarray
+    ci_breakup: np.ndarray
+    ci_loss: np.ndarray
+    event_time: np.ndarray
+    final_error: np.ndarray
+    from_cache: bool
+    key: str
+
+    def __repr__(self):
+        pl = ", ".join(f"{e:g}: {p:.2f}" for e, p in zip(self.eta, self.p_loss))
+        return (f"NoiseOutcomes({self.kind}, N={self.n_flyers}, d={self.d:.4g}, chi={self.chi:g}, "
+                f"{self.n_members} members to t={self.t_end:g}; P(loss) by eta {{{pl}}})")
+
+
+def noise_outcomes(kind, eta_values, *, gamma=1.0, chi=1.0, d=None, n_flyers: int = 2, n_members: int = 64,
+                   t_end=20.0, seed: int = 0, correlation_time=0.5, rtol=1e-8, cache_dir=None,
+                   workers: int = 1) -> NoiseOutcomes:
+    r"""Seeded ensembles of noisy formations: probability of collision / break-up within ``t_end`` against eta.
+
+    Parameters
+    ----------
+    kind : {'in-phase', 'out-of-phase', 'passive'}
+        Separation-preserving flapping with that sign at gap ``d``, or a passive chain (every
+        follower flaps like the leader) started on its lattice.
+    eta_values : sequence of float
+        Noise levels (RMS, see :class:`FlappingNoise`), >= 0.
+    gamma, chi : float
+    d : float
+        Gap of the separation-preserving runs (> 0); ignored (must be None) for a passive chain.
+    n_flyers : int
+        N >= 2.
+    n_members : int
+        Ensemble size per level, >= 2 (the members' seeds are common to every level).
+    t_end : float
+        Horizon (periods), > 0.
+    seed : int
+    correlation_time : float
+    rtol : float
+        Tolerance of the batched integrator, in :math:`[10^{-12},10^{-4}]`.
+    cache_dir : path, optional
+        Where the sweep is cached; default the package's cache folder (``sweeps/``) when it is on.
+    workers : int
+        Local processes of the sweep.
+
+    Returns
+    -------
+    NoiseOutcomes
+    """
+    from ..numerics import cache as _cache
+    from ..solvers.sweep import sweep
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}; got {kind!r}")
+    gamma = positive("gamma", gamma)
+    chi = positive("chi", chi)
+    if kind == "passive":
+        if d is not None:
+            raise ValueError(f"d must be None for a passive chain (its gaps emerge); got {d!r}")
+        dd = 0.0
+    else:
+        if d is None:
+            raise ValueError("d (the imposed gap, > 0) is required for separation-preserving flapping")
+        dd = positive("d", d)
+    n_flyers = positive_int("n_flyers", n_flyers, minimum=2, maximum=64)
+    n_members = positive_int("n_members", n_members, minimum=2, maximum=100000)
+    t_end = positive("t_end", t_end)
+    rtol = in_range("rtol", rtol, 1e-12, 1e-4)
+    correlation_time = in_range("correlation_time", correlation_time, 1e-2, 1e2)
+    eta = np.atleast_1d(np.asarray(eta_values, dtype=float))
+    if eta.ndim != 1 or eta.size == 0 or not np.all(np.isfinite(eta)) or np.any(eta < 0):
+        raise ValueError(f"eta_values must be a non-empty 1-D sequence of levels >= 0, allowed range [0, inf); "
+                         f"got {eta_values!r}")
+    if cache_dir is None and _cache.folder() is not None:
+        cache_dir = _cache.folder() / "sweeps"
+    res = sweep(ensemble_point, {"eta": eta.tolist()}, ensemble=n_members, seed=int(seed), batched=True,
+                chunk_size=n_members * eta.size, workers=workers, cache_dir=cache_dir,
+                fixed={"kind": kind, "gamma": gamma, "chi": chi, "d": dd, "n_flyers": n_flyers, "t_end": t_end,
+                       "correlation_time": correlation_time, "rtol": rtol},
+                label=f"noise ensembles ({kind})")
+    if not res.complete:
+        raise RuntimeError(f"noise ensembles incomplete: missing {res.missing_points()[:5]}")
+    st = np.asarray(res["status"])                       # (n_eta, n_members)
+    col = np.sum(st == 1, axis=1)
+    brk = np.sum(st == 2, axis=1)
+    loss = col + brk
+    d_out = dd if kind != "passive" else float(np.mean(_formation(kind, gamma, chi, 0.0, n_flyers)[2]))
+    arrays = dict(collisions=col, breakups=brk, p_collision=col / n_members, p_breakup=brk / n_members,
+                  p_loss=loss / n_members, ci_collision=_ci(col, n_members),
+                  ci_breakup=_ci(brk, n_members), ci_loss=_ci(loss, n_members),
+                  event_time=np.array(res["event_time"]), final_error=np.array(res["final_error"]))
+    for a in list(arrays.values()) + [eta]:
+        a.setflags(write=False)
+    return NoiseOutcomes(kind=kind, gamma=gamma, chi=chi, d=d_out, n_flyers=n_flyers, n_members=n_members,
+                         t_end=t_end, eta=eta, from_cache=res.from_cache, key=res.key, **arrays)

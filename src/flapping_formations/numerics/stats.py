@@ -1,0 +1,74 @@
+r"""Statistics of seeded ensembles: the binomial confidence interval every ensemble reports.
+
+``wilson_interval(successes, trials, z=1.96)`` -> :class:`WilsonInterval` (``low``, ``high``), the Wilson score interval
+of a proportion (arrays broadcast); used by :mod:`~flapping_formations.beyond.fleets` (cohesive
+fraction of passive fleets) and :mod:`~flapping_formations.beyond.robustness` (probability of loss
+under noise).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .validate import positive
+
+__all__ = ["WilsonInterval", "wilson_interval"]
+
+
+@dataclass(frozen=True, repr=False)
+class WilsonInterval:
+    r"""Wilson score interval of binomial proportions :math:`k/n` (arrays of the broadcast shape).
+
+    Attributes
+    ----------
+    successes, trials : ndarray
+        :math:`k` and :math:`n`, broadcast to one shape.
+    z : float
+        Normal quantile (1.96: 95 %).
+    low, high : ndarray
+        Ends of the interval, in [0, 1], always containing :math:`k/n`.
+    """
+
+    successes: np.ndarray
+    trials: np.ndarray
+    z: float
+    low: np.ndarray
+    high: np.ndarray
+
+    @property
+    def estimate(self) -> np.ndarray:
+        r"""The proportions :math:`k/n`."""
+        return self.successes / self.trials
+
+    def __repr__(self):
+        if self.low.ndim == 0:
+            return (f"WilsonInterval({self.successes:g}/{self.trials:g}: [{self.low:.4g}, {self.high:.4g}], "
+                    f"z={self.z:g})")
+        return f"WilsonInterval({self.low.size} proportions, shape {self.low.shape}, z={self.z:g})"
+
+
+def wilson_interval(successes, trials, *, z: float = 1.96) -> WilsonInterval:
+    r"""Wilson score interval of a binomial proportion :math:`\hat p=k/n` (arrays broadcast), a :class:`WilsonInterval`.
+
+    .. math:: \frac{\hat p+z^2/2n\pm z\sqrt{\hat p(1-\hat p)/n+z^2/4n^2}}{1+z^2/n}
+
+    The interval always contains :math:`k/n` (where round-off would put an end a few ulps
+    inside, at :math:`k=0` or :math:`k=n`, the end is :math:`k/n`).
+    """
+    k = np.asarray(successes, dtype=float)
+    n = np.asarray(trials, dtype=float)
+    if np.any(n < 1) or np.any(k < 0) or np.any(k > n):
+        raise ValueError(f"successes must lie in [0, trials] and trials >= 1; got {successes!r} of {trials!r}")
+    z = positive("z", z)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    k, n = np.broadcast_arrays(k, n)
+    out = dict(successes=k.copy(), trials=n.copy(), low=np.clip(np.minimum(mid - half, p), 0, 1),
+               high=np.clip(np.maximum(mid + half, p), 0, 1))
+    for a in out.values():
+        a.setflags(write=False)
+    return WilsonInterval(z=z, **out)

@@ -1,0 +1,487 @@
+"""Figures of result objects: each function takes what the package computed and returns a :class:`Plot`.
+
+A chapter calls one of these, then :func:`flapping_formations.plotting.figures.publish` with the
+plot (its figure and the plotted data, saved as CSV beside the PNG).  Layouts are chosen
+for the book's column (about 750 CSS px): figures at most 10 inches wide, so that the
+smallest text (9.5 pt tick labels of :func:`~flapping_formations.plotting.style.apply_style`)
+shows at 9 CSS px or more.
+"""
+
+from __future__ import annotations
+
+
+import numpy as np
+from .style import PAGE_WIDTH_IN, Plot
+
+__all__ = [ 'perturbed_gaps', 'fleet_flapping', 'fleet_cohesion', 'stability_maps', 'delay_regions', 'noise_curves', 'tradeoff_fronts', 'tradeoff_along_gap', 'margin_price']
+
+
+def perturbed_gaps(runs: dict, *, ncols: int = 3) -> Plot:
+    """Gap of every perturbed two-flyer run (figure ``numerical_stability``): one panel per ``(gamma, d)``.
+
+    Parameters
+    ----------
+    runs : dict of float -> flapping_formations.analysis.perturbed.PerturbedRuns
+        Runs of :func:`flapping_formations.perturbed_follower` by the leader's ``gamma``, each with
+        the same separations ``d`` (both signs, both signs of ``epsilon`` per ``d``).
+    ncols : int
+        Panels per row; the separations of one ``gamma`` fill ``ceil(n_d / ncols)`` rows, one
+        block of rows per ``gamma``.
+
+    Returns
+    -------
+    Plot
+        Blue: in phase, red: out of phase; solid ``epsilon > 0``, dashed ``epsilon < 0``; grey: ``d``.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    from .style import COLORS
+
+    if not runs:
+        raise ValueError("runs must hold at least one gamma -> PerturbedRuns entry; got an empty dict")
+    if not isinstance(ncols, (int, np.integer)) or ncols < 1:
+        raise ValueError(f"ncols must be a positive integer; got {ncols!r}")
+    gammas = list(runs)
+    d_values = list(dict.fromkeys(float(x) for x in np.asarray(runs[gammas[0]].d)))
+    for g in gammas[1:]:
+        if list(dict.fromkeys(float(x) for x in np.asarray(runs[g].d))) != d_values:
+            raise ValueError(f"runs must share their separations d; gamma={g:g} has "
+                             f"{sorted(set(np.asarray(runs[g].d)))}, gamma={gammas[0]:g} has {d_values}")
+    ncols = min(ncols, len(d_values))
+    rows_per = -(-len(d_values) // ncols)
+    nrows = rows_per * len(gammas)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(PAGE_WIDTH_IN * 0.95, 1.9 * nrows + 0.9), sharex=True,
+                             squeeze=False)
+    data = {"t": runs[gammas[0]].t}
+    blue, red = COLORS["in"], COLORS["out"]
+    for b, g in enumerate(gammas):
+        run = runs[g]
+        for k, dd in enumerate(d_values):
+            ax = axes[b * rows_per + k // ncols, k % ncols]
+            for i in np.flatnonzero(np.isclose(run.d, dd)):
+                ax.plot(run.t, run.gap[i], "-" if run.epsilon[i] > 0 else "--",
+                        color=blue if run.sigma[i] == 1 else red, lw=1.3)
+                data[f"gap_gamma{g:g}_d{dd:g}_s{int(run.sigma[i]):+d}_e{np.sign(run.epsilon[i]):+.0f}"] = run.gap[i]
+            ax.axhline(dd, color="0.6", lw=0.6, zorder=0)
+            ax.set_ylim(-0.03, dd + 1.05)
+            ax.set_title(f"$\\gamma={g:g}$, $d={dd:g}$", fontsize=10.5)
+            if k % ncols == 0:
+                ax.set_ylabel("$X_1-X_2$")
+        for k in range(len(d_values), rows_per * ncols):   # unused panels of the block
+            axes[b * rows_per + k // ncols, k % ncols].set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("$t$")
+    handles = [Line2D([], [], color=blue, label=r"$\sigma_2=+1$, $\epsilon>0$"),
+               Line2D([], [], color=blue, ls="--", label=r"$\sigma_2=+1$, $\epsilon<0$"),
+               Line2D([], [], color=red, label=r"$\sigma_2=-1$, $\epsilon>0$"),
+               Line2D([], [], color=red, ls="--", label=r"$\sigma_2=-1$, $\epsilon<0$")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=10)
+    return Plot(fig, data)
+
+
+def fleet_flapping(unequal, equal, gap_error=None) -> Plot:
+    r"""Separation-preserving flapping of an unequal chain beside the equal chain (figure ``fleet_flapping``).
+
+    Parameters
+    ----------
+    unequal, equal : flapping_formations.analysis.fleet_flapping.FleetFlapping, flapping_formations.SeparationFlapping
+        The same gap, wake and signs; ``unequal`` with its own :math:`\gamma_n`.
+    gap_error : (t, error), optional
+        Times and :math:`\max_n|d_n(t)-d|` of a closed-loop run with ``unequal``: a third panel.
+
+    Returns
+    -------
+    Plot
+        (a) the relative flapping :math:`B_n(t)` of every flyer, (b) :math:`V_n(t)` (solid: unequal,
+        dashed: equal), (c) the closed-loop gap error.
+    """
+    import matplotlib.pyplot as plt
+
+    if unequal.n_flyers != equal.n_flyers:
+        raise ValueError(f"unequal and equal must have the same n_flyers; got {unequal.n_flyers} and {equal.n_flyers}")
+    t = np.linspace(0, 1, 600)
+    n_pan = 2 if gap_error is None else 3
+    fig, axes = plt.subplots(1, n_pan, figsize=(PAGE_WIDTH_IN * 0.98, 3.7))
+    cmap = plt.get_cmap("viridis")
+    N = unequal.n_flyers
+    B = unequal.relative(t)
+    Vu, Ve = unequal.V(t), equal.V(t)
+    data = {"t": t}
+    for n in range(N):
+        col = cmap(0.85 * n / max(1, N - 1))
+        lab = f"$n={n + 1}$, $\\gamma_n={unequal.gammas[n]:g}$"
+        axes[0].plot(t, B[n], color=col, lw=1.8, label=lab)
+        axes[1].plot(t, Vu[n], color=col, lw=1.8)
+        axes[1].plot(t, Ve[n], "--", color=col, lw=1.1)
+        data[f"B_{n + 1}"], data[f"V_{n + 1}_unequal"], data[f"V_{n + 1}_equal"] = B[n], Vu[n], Ve[n]
+    axes[0].axhline(0, color="0.6", lw=0.6)
+    axes[0].set_title("(a) relative flapping $B_n$", fontsize=11)
+    axes[0].legend(fontsize=9.5, loc="lower left")
+    axes[1].set_title("(b) $V_n$: unequal (solid), equal (dashed)", fontsize=11)
+    for ax in axes[:2]:
+        ax.set_xlabel("$t$")
+    if gap_error is not None:
+        te, err = (np.asarray(a, dtype=float) for a in gap_error)
+        axes[2].semilogy(te, np.maximum(err, 1e-17), color="k", lw=1.0)
+        axes[2].set_xlabel("$t$")
+        axes[2].set_title(r"(c) closed loop: $\max_n|d_n-d|$", fontsize=11)
+        data["t_run"], data["gap_error"] = te, err
+    return Plot(fig, data)
+
+
+def fleet_cohesion(ensemble, *, rho=None) -> Plot:
+    r"""Cohesive fraction against the spread, and peak gap deviation down the chain (figure ``fleet_cohesion``).
+
+    Parameters
+    ----------
+    ensemble : flapping_formations.beyond.fleets.FleetEnsemble
+    rho : float, optional
+        Growth factor per flyer of the equal chain's lattice (:func:`flapping_formations.wave_transfer`),
+        drawn as a reference slope in (b).
+
+    Returns
+    -------
+    Plot
+        (a) fraction of cohesive chains with 95 % Wilson intervals; (b) median (line) and
+        interquartile range (band) of :math:`\max_t|d_n-d_n^{\rm lat}|` over the cohesive members, per flyer.
+    """
+    import matplotlib.pyplot as plt
+
+    from matplotlib.ticker import MaxNLocator
+
+    E = ensemble
+    fig, axes = plt.subplots(1, 2, figsize=(PAGE_WIDTH_IN * 0.98, 4.0))
+    s = E.sigma
+    axes[0].errorbar(s, E.fraction, yerr=[np.maximum(E.fraction - E.low, 0), np.maximum(E.high - E.fraction, 0)], fmt="o-", color="k",
+                     capsize=4, lw=1.4, ms=5)
+    axes[0].set_ylim(-0.03, 1.05)
+    axes[0].set_xlabel(r"spread $\sigma$ of $\ln\gamma_n$" if E.parameters.get("vary") == "gamma"
+                       else r"spread $\sigma$ of $\ln a_n$")
+    axes[0].set_ylabel("cohesive fraction")
+    axes[0].set_title(f"(a) {E.n_members} chains per $\\sigma$, {E.parameters['t_end']:g} periods", fontsize=11)
+    data = {"sigma": s, "fraction": E.fraction, "wilson_low": E.low, "wilson_high": E.high}
+    cmap = plt.get_cmap("plasma")
+    n = np.arange(2, E.peak.shape[2] + 2)
+    data["n"] = n
+    shown = [i for i in range(s.size) if s[i] > 0 and E.cohesive[i].sum() >= 3]
+    for k, i in enumerate(shown):
+        P = E.peak[i][E.cohesive[i]]
+        q1, med, q3 = np.percentile(P, [25, 50, 75], axis=0)
+        col = cmap(0.8 * k / max(1, len(shown) - 1))
+        axes[1].semilogy(n, med, "o-", color=col, lw=1.6, ms=4, label=f"$\\sigma={s[i]:g}$")
+        axes[1].fill_between(n, q1, q3, color=col, alpha=0.2, lw=0)
+        data[f"median_sigma{s[i]:g}"], data[f"q1_sigma{s[i]:g}"], data[f"q3_sigma{s[i]:g}"] = med, q1, q3
+    if rho is not None and shown:
+        i = shown[0]
+        m0 = np.median(E.peak[i][E.cohesive[i]][:, 0])
+        axes[1].semilogy(n, m0 * rho ** (n - 2), ":", color="0.3", lw=1.4, label=f"$\\rho_{{\\max}}^{{n-2}}$ ({rho:.3f})")
+    axes[1].set_xlabel("flyer $n$")
+    axes[1].xaxis.set_major_locator(MaxNLocator(integer=True))
+    axes[1].set_ylabel(r"$\max_t|d_n-d_n^{\rm lat}|$")
+    axes[1].set_title("(b) peak gap deviation, cohesive chains", fontsize=11)
+    axes[1].legend(fontsize=9.5)
+    return Plot(fig, data)
+
+
+def stability_maps(maps: dict) -> Plot:
+    r"""Which sign of the pair is stable, and the Goldilocks zones, on :math:`(d,\chi)` maps (figure ``drag_stability_maps``).
+
+    Parameters
+    ----------
+    maps : dict
+        Keys :math:`(\gamma,\beta)`, values the pair (FloquetMap, GoldilocksMap) from
+        :func:`flapping_formations.floquet_map` and :func:`flapping_formations.goldilocks_map` on the
+        same grid; one row of panels per :math:`\gamma`, one column per :math:`\beta`.
+
+    Returns
+    -------
+    Plot
+        Colours: only in phase stable (blue), only out of phase (red), both (purple), neither (white);
+        lines: boundaries of the Goldilocks zones (blue in phase, red out of phase).
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from .style import COLORS
+
+    if not maps:
+        raise ValueError("maps must hold at least one (gamma, beta) -> (FloquetMap, GoldilocksMap) entry")
+    gammas = sorted({g for g, b in maps})
+    betas = sorted({b for g, b in maps})
+    fig, axes = plt.subplots(len(gammas), len(betas), figsize=(PAGE_WIDTH_IN * 0.98, 2.9 * len(gammas) + 1.0),
+                             sharex=True, sharey=True, squeeze=False, layout="constrained")
+    cmap = ListedColormap(["white", "#9dbbe8", "#eba3a0", "#a98bc9"])
+    data = {}
+    for i, g in enumerate(gammas):
+        for j, b in enumerate(betas):
+            ax = axes[i, j]
+            if (g, b) not in maps:
+                ax.set_visible(False)
+                continue
+            fm, gm = maps[g, b]
+            stable_in, stable_out = fm.of(1) < 1, fm.of(-1) < 1
+            cat = stable_in.astype(int) + 2 * stable_out.astype(int)
+            ax.pcolormesh(fm.d, fm.chi, cat.T, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest", rasterized=True)
+            for signs, col in (("in-phase", COLORS["in"]), ("out-of-phase", COLORS["out"])):
+                m = gm[signs].astype(float)
+                if 0 < m.mean() < 1:
+                    ax.contour(fm.d, fm.chi, m.T, levels=[0.5], colors=[col], linewidths=1.6)
+                data[f"goldilocks_{signs}_gamma{g:g}_beta{b:g}"] = gm[signs].astype(int).ravel()
+            ax.set_yscale("log")
+            ax.set_title(f"$\\gamma={g:g}$, $\\beta={b:g}$", fontsize=11)
+            if i == len(gammas) - 1:
+                ax.set_xlabel("$d$")
+            if j == 0:
+                ax.set_ylabel(r"$\chi$")
+            data[f"stable_gamma{g:g}_beta{b:g}"] = cat.ravel()
+    first = maps[gammas[0], betas[0]][0]
+    dd, cc = np.meshgrid(first.d, first.chi, indexing="ij")
+    data["d"], data["chi"] = dd.ravel(), cc.ravel()
+    handles = [Patch(facecolor=cmap(1), label="in phase stable"), Patch(facecolor=cmap(2), label="out of phase stable"),
+               Patch(facecolor=cmap(3), label="both stable"), Patch(facecolor="white", edgecolor="0.5", label="neither")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=10)
+    return Plot(fig, data)
+
+
+def delay_regions(dmap, tau_indices) -> Plot:
+    """Stable signs on the :math:`(d,\\chi)` grid of a :class:`~flapping_formations.beyond.robustness.DelayMap` at a few delays, and the largest delay.
+
+    Parameters
+    ----------
+    dmap : DelayMap
+    tau_indices : sequence of int
+        Indices into ``dmap.tau`` of the delays drawn (one panel each, 1 to 3 of them).
+
+    Returns
+    -------
+    Plot
+        Panels: blue where only :math:`\\sigma=+1` is stable, red only :math:`-1`, purple both, white
+        neither; last panel ``tau_max`` (hatched where censored: stable up to the largest delay scanned).
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    from .style import COLORS
+
+    idx = [int(i) for i in tau_indices]
+    if not 1 <= len(idx) <= 3 or any(not 0 <= i < dmap.tau.size for i in idx):
+        raise ValueError(f"tau_indices must hold 1 to 3 indices in [0, {dmap.tau.size - 1}]; got {tau_indices!r}")
+    n = len(idx) + 1
+    fig, axes = plt.subplots(1, n, figsize=(PAGE_WIDTH_IN * 0.98, 3.4), sharey=True, layout="constrained")
+    cmap = ListedColormap(["white", COLORS["in"], COLORS["out"], "#8e5bb5"])
+    D, C = np.meshgrid(dmap.d, dmap.chi, indexing="ij")
+    data = {"d": D.ravel(), "chi": C.ravel()}
+    for ax, i in zip(axes, idx):
+        plus, minus = dmap.stable(1, i), dmap.stable(-1, i)
+        code = np.where(plus & minus, 3, np.where(plus, 1, np.where(minus, 2, 0)))
+        ax.pcolormesh(dmap.d, dmap.chi, code.T, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest")
+        ax.set_title(f"$\\tau={dmap.tau[i]:g}$", fontsize=11)
+        ax.set_xlabel("$d$")
+        data[f"stable_plus_tau{dmap.tau[i]:g}"] = plus.ravel()
+        data[f"stable_minus_tau{dmap.tau[i]:g}"] = minus.ravel()
+    ax = axes[-1]
+    pm = ax.pcolormesh(dmap.d, dmap.chi, dmap.tau_max.T, cmap="viridis", shading="nearest", vmin=0,
+                       vmax=float(dmap.tau[-1]))
+    if np.any(dmap.censored):
+        ax.contourf(dmap.d, dmap.chi, dmap.censored.T.astype(float), levels=[0.5, 1.5], colors="none",
+                    hatches=["///"])
+    ax.set_title(r"largest delay $\tau_{\max}$", fontsize=11)
+    ax.set_xlabel("$d$")
+    fig.colorbar(pm, ax=ax, shrink=0.9)
+    data["tau_max"] = dmap.tau_max.ravel()
+    data["best_sign"] = dmap.best_sign.ravel()
+    for a in axes:
+        a.set_yscale("log")
+    axes[0].set_ylabel(r"$\chi$")
+    from matplotlib.patches import Patch
+    fig.legend(handles=[Patch(color=COLORS["in"], label=r"$\sigma_2=+1$ stable"),
+                        Patch(color=COLORS["out"], label=r"$\sigma_2=-1$ stable"),
+                        Patch(color="#8e5bb5", label="both"), Patch(facecolor="white", edgecolor="0.5", label="neither")],
+               loc="outside lower center", ncol=4, fontsize=10)
+    return Plot(fig, data)
+
+
+def noise_curves(outcomes) -> Plot:
+    """Probability of losing the formation within the horizon against the noise level, with 95 % Wilson intervals.
+
+    Parameters
+    ----------
+    outcomes : sequence of :class:`~flapping_formations.beyond.robustness.NoiseOutcomes`
+
+    Returns
+    -------
+    Plot
+        Left: collision or break-up; right: the two separately (collision filled, break-up open).
+    """
+    import matplotlib.pyplot as plt
+
+    from .style import COLORS
+
+    outcomes = list(outcomes)
+    if not outcomes:
+        raise ValueError("outcomes must hold at least one NoiseOutcomes; got none")
+    colors = {"in-phase": COLORS["in"], "out-of-phase": COLORS["out"], "passive": "0.25"}
+    fig, axes = plt.subplots(1, 2, figsize=(PAGE_WIDTH_IN * 0.95, 3.6), sharey=True, layout="constrained")
+    data = {}
+    for o in outcomes:
+        c = colors.get(o.kind, "0.5")
+        lab = f"{o.kind}, $N={o.n_flyers}$, $d={o.d:.3g}$"
+        err = np.abs(o.ci_loss - o.p_loss[:, None]).T
+        axes[0].errorbar(o.eta, o.p_loss, yerr=err, color=c, marker="o", ms=4, capsize=3, lw=1.4, label=lab)
+        for p, ci, mk, fill in ((o.p_collision, o.ci_collision, "o", c), (o.p_breakup, o.ci_breakup, "s", "white")):
+            axes[1].errorbar(o.eta, p, yerr=np.abs(ci - p[:, None]).T, color=c, marker=mk, mfc=fill, ms=5,
+                             capsize=3, lw=1.0, ls="-" if mk == "o" else ":")
+        key = f"{o.kind}_N{o.n_flyers}"
+        data.update({f"{key}_eta": o.eta, f"{key}_p_loss": o.p_loss, f"{key}_ci_lo": o.ci_loss[:, 0],
+                     f"{key}_ci_hi": o.ci_loss[:, 1], f"{key}_p_collision": o.p_collision,
+                     f"{key}_p_breakup": o.p_breakup})
+    axes[0].set_ylabel("probability within the horizon")
+    axes[0].set_title("collision or break-up", fontsize=11)
+    axes[1].set_title("collision (filled, solid) / break-up (open, dotted)", fontsize=11)
+    for a in axes:
+        a.set_xlabel(r"noise level $\eta$")
+        a.set_ylim(-0.03, 1.03)
+    axes[0].legend(fontsize=9.5, loc="upper left")
+    return Plot(fig, data)
+
+
+_KIND_COLORS = {"in-phase": "in", "out-of-phase": "out"}
+
+
+def _kind_color(kind):
+    from .style import COLORS
+    return COLORS[_KIND_COLORS[kind]] if kind in _KIND_COLORS else "#2ca02c"
+
+
+def tradeoff_fronts(results: dict, *, cap: float | None = None) -> Plot:
+    """Cost against margin of every stable candidate, one panel per chain length, the Pareto front in black.
+
+    Parameters
+    ----------
+    results : ChainTradeoffs or mapping of int -> flapping_formations.beyond.tradeoff.ChainTradeoff
+        By chain length N (panels in this order).
+    cap : float, optional
+        The largest possible margin (:func:`flapping_formations.beyond.tradeoff.margin_cap`), drawn dashed.
+
+    Returns
+    -------
+    Plot
+        Points coloured by their gap d (one colour scale for all panels); cost on a log scale.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
+
+    if not results:
+        raise ValueError("results must hold at least one N -> ChainTradeoff entry; got an empty dict")
+    ns = list(results)
+    fig, axes = plt.subplots(1, len(ns), figsize=(PAGE_WIDTH_IN * 0.95, 3.9), squeeze=False)
+    axes = axes[0]
+    lo = min(float(np.min(r.d_values)) for r in results.values())
+    hi = max(float(np.max(r.d_values)) for r in results.values())
+    data = {}
+    sc = None
+    for ax, n in zip(axes, ns):
+        r = results[n]
+        sc = ax.scatter(r.cost, r.margin, c=r.d, cmap="viridis", vmin=lo, vmax=hi, s=9, lw=0, zorder=2)
+        f = r.front
+        ax.plot(r.cost[f], r.margin[f], "-o", color="k", ms=3.5, lw=1.3, zorder=3, label="Pareto front")
+        if cap is not None:
+            ax.axhline(cap, color="0.35", lw=0.9, ls="--", zorder=1, label="ceiling $m_{\\max}$")
+        ax.set_title(f"$N={n}$")
+        ax.set_xscale("log")
+        ticks = [t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20) if r.cost.size and r.cost.min() / 1.3 <= t <= r.cost.max() * 1.3]
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel("cost $c$ (solo flight = 1)")
+        ax.set_ylim(0, (cap if cap is not None else max(float(np.max(r.margin, initial=0)), 1e-3)) * 1.12)
+        data[f"cost_N{n}"], data[f"margin_N{n}"], data[f"d_N{n}"] = r.cost, r.margin, r.d
+        data[f"front_cost_N{n}"], data[f"front_margin_N{n}"] = r.cost[f], r.margin[f]
+    axes[0].set_ylabel("margin $1-\\max|\\mu|$")
+    axes[0].legend(loc="lower right", fontsize=10)
+    cb = fig.colorbar(sc, ax=list(axes), shrink=0.9, pad=0.01)
+    cb.set_label("gap $d$")
+    return Plot(fig, data)
+
+
+def tradeoff_along_gap(results: dict) -> Plot:
+    """Cost (top) and margin (bottom) of every stable candidate against the gap, one column per chain length.
+
+    Parameters
+    ----------
+    results : ChainTradeoffs or mapping of int -> flapping_formations.beyond.tradeoff.ChainTradeoff
+
+    Returns
+    -------
+    Plot
+        Blue: all in phase; red: all out of phase; green: mixed sign sequences; black rings: the
+        Pareto front.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    if not results:
+        raise ValueError("results must hold at least one N -> ChainTradeoff entry; got an empty dict")
+    ns = list(results)
+    fig, axes = plt.subplots(2, len(ns), figsize=(PAGE_WIDTH_IN * 0.95, 5.6), sharex=True, squeeze=False)
+    data = {}
+    for j, n in enumerate(ns):
+        r = results[n]
+        kind = r.strategies()
+        for row, y in ((0, r.cost), (1, r.margin)):
+            ax = axes[row, j]
+            for k in ("mixed", "out-of-phase", "in-phase"):
+                sel = kind == k
+                if np.any(sel):
+                    ax.plot(r.d[sel], y[sel], ".", ms=3.5, color=_kind_color(k))
+            ax.plot(r.d[r.front], y[r.front], "o", mfc="none", mec="k", ms=6, mew=1.0)
+        axes[0, j].axhline(1.0, color="0.4", lw=0.8)
+        axes[0, j].set_title(f"$N={n}$")
+        axes[1, j].set_xlabel("gap $d$")
+        data[f"d_N{n}"], data[f"cost_N{n}"], data[f"margin_N{n}"] = r.d, r.cost, r.margin
+        data[f"kind_N{n}"] = np.array([{"in-phase": 1, "out-of-phase": -1}.get(k, 0) for k in kind])
+    axes[0, 0].set_ylabel("cost $c$")
+    axes[1, 0].set_ylabel("margin $1-\\max|\\mu|$")
+    handles = [Line2D([], [], ls="", marker="o", color=_kind_color("in-phase"), label="all in phase"),
+               Line2D([], [], ls="", marker="o", color=_kind_color("out-of-phase"), label="all out of phase"),
+               Line2D([], [], ls="", marker="o", color=_kind_color("mixed"), label="mixed signs"),
+               Line2D([], [], ls="", marker="o", mfc="none", mec="k", label="Pareto front")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=10)
+    return Plot(fig, data)
+
+
+def margin_price(results: dict, *, n_margins: int = 400) -> Plot:
+    """The price of stability: least extra cost (per cent of the cheapest stable chain's) for a margin of at least m.
+
+    Parameters
+    ----------
+    results : ChainTradeoffs or mapping of int -> flapping_formations.beyond.tradeoff.ChainTradeoff
+        One curve per chain length (read off its Pareto front).
+    n_margins : int
+        Margins sampled between 0 and each front's largest.
+
+    Returns
+    -------
+    Plot
+    """
+    import matplotlib.pyplot as plt
+
+    if not results:
+        raise ValueError("results must hold at least one N -> ChainTradeoff entry; got an empty dict")
+    if not isinstance(n_margins, (int, np.integer)) or n_margins < 2:
+        raise ValueError(f"n_margins must be an integer >= 2; got {n_margins!r}")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.62, 3.8))
+    cmap = plt.get_cmap("viridis")
+    data = {}
+    for k, (n, r) in enumerate(results.items()):
+        top = float(r.margin[r.front[-1]])
+        m = np.linspace(0.0, top, n_margins)
+        pct = 100 * r.premium(m) / r.cost[r.cheapest()]
+        ax.step(m, pct, where="post", color=cmap(0.85 * k / max(1, len(results) - 1)), lw=2, label=f"$N={n}$")
+        data[f"margin_N{n}"], data[f"extra_cost_percent_N{n}"] = m, pct
+    ax.set_xlabel("required margin $m$")
+    ax.set_ylabel("extra cost (% of the cheapest)")
+    ax.set_ylim(bottom=0)
+    ax.legend(loc="upper left")
+    return Plot(fig, data)

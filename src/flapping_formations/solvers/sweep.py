@@ -1,0 +1,474 @@
+r"""Parameter sweeps and seeded ensembles: local processes or a Dask cluster, labelled results, cached by content.
+
+:func:`sweep` evaluates a *point function* over the Cartesian product of a parameter grid,
+optionally times an ensemble of seeded members, and returns a :class:`SweepResult`: one
+array per output field with one axis per swept parameter (and ``member``), plus the
+field's own axes.
+
+Where the work runs
+-------------------
+* ``workers=1``: in this process.
+* default: a pool of local processes (``concurrent.futures``), ``workers`` of them.
+* ``client=`` a ``distributed.Client``, or ``scheduler=`` the address of a Dask scheduler:
+  the chunks are Dask tasks with deterministic keys.  Dask re-runs the task of a worker
+  that died on another worker; a task that keeps killing workers (Dask's
+  ``allowed-failures``) is reported as missing.
+
+The same chunks are computed in every case, in the same way, so the results are
+identical wherever they ran (``tests/test_sweep.py`` checks a real ``LocalCluster``
+against the local pool bit for bit).
+
+Chunks and batching
+-------------------
+The points are cut into chunks of ``chunk_size`` consecutive points (C order over the
+grid, members fastest).  With ``batched=False`` the point function is called once per
+point with scalar parameters; with ``batched=True`` once per chunk with one 1-D array per
+swept parameter (the chunk's values), and must return arrays whose first axis runs over
+the chunk -- the way to let one call integrate a whole chunk of runs together
+(:func:`flapping_formations.solvers.batch.simulate_batch`).
+
+Seeds
+-----
+With ``ensemble=n`` the point function receives ``seed``, an integer drawn from
+``numpy.random.SeedSequence(seed, spawn_key=(member,))``: member m has the same seed at
+every grid point (common random numbers across the grid) and its own stream otherwise,
+independent of the chunking and of where the chunk ran.
+
+Cache
+-----
+With ``cache_dir`` the result is stored as ``<key>.npz`` (the fields, coordinates and
+missing mask) and ``<key>.json`` (dimensions, coordinates, fixed parameters, function,
+source revision, field shapes) where ``key`` is the SHA-256 of everything that determines
+the result: the function's name and the source of its module and of this package, the
+grid, the ensemble and seed, the fixed parameters, the chunking.  A call with the same
+inputs loads it instead of computing.  Each finished chunk is also written at once to
+``<key>.parts/``, so that an interrupted or incomplete sweep, called again, computes only
+its missing chunks.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import inspect
+import itertools
+import json
+import math
+import os
+import shutil
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..numerics.validate import positive_int
+
+__all__ = ["sweep", "SweepResult", "load_sweep", "source_hash"]
+
+_PACKAGE = Path(__file__).resolve().parents[1]   # the whole package
+
+
+def source_hash() -> str:
+    """SHA-256 of every source file of the package (the sweep cache's notion of the code's version)."""
+    h = hashlib.sha256()
+    for p in sorted(_PACKAGE.rglob("*.py")):
+        h.update(str(p.relative_to(_PACKAGE)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    if isinstance(v, (bool, int, float, str)) or v is None:
+        return v
+    raise ValueError(f"sweep parameters must be numbers, strings, booleans, None or lists/dicts of them "
+                     f"(they are hashed and saved as JSON); got {type(v).__name__}: {v!r}")
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    r"""Labelled results of a sweep (immutable).
+
+    Attributes
+    ----------
+    dims : tuple of str
+        The swept parameters in order (``"member"`` last for an ensemble).
+    coords : dict
+        name -> 1-D array of its values (``member``: 0..n-1).
+    fields : dict
+        output name -> array of shape ``shape + field_shape`` (NaN, or 0 for integer fields,
+        where ``missing``).
+    missing : ndarray of bool, shape ``shape``
+        Points that were not computed (their chunk failed every attempt).
+    fixed : dict
+        The parameters held fixed.
+    function : str
+        ``module:qualname`` of the point function.
+    revision : str
+        Source revision (``git describe``) when the result was computed.
+    key : str
+        The content hash identifying the inputs (see the module docstring).
+    from_cache : bool
+        Whether this result was loaded rather than computed.
+    """
+
+    dims: tuple
+    coords: dict
+    fields: dict
+    missing: np.ndarray
+    fixed: dict
+    function: str
+    revision: str
+    key: str
+    from_cache: bool = field(default=False, compare=False)
+
+    @property
+    def shape(self) -> tuple:
+        return tuple(len(self.coords[d]) for d in self.dims)
+
+    @property
+    def complete(self) -> bool:
+        return not bool(np.any(self.missing))
+
+    def __getitem__(self, name):
+        return self.fields[name]
+
+    def missing_points(self) -> list:
+        """The parameter values of every missing point, as dicts."""
+        return [{d: self.coords[d][i].item() for d, i in zip(self.dims, idx)}
+                for idx in zip(*np.nonzero(self.missing))]
+
+    def sel(self, **values):
+        """The fields at the grid point(s) with these coordinate values (exact match), as a dict."""
+        index = []
+        for d in self.dims:
+            if d in values:
+                hit = np.flatnonzero(self.coords[d] == values.pop(d))
+                if hit.size != 1:
+                    raise ValueError(f"{d} = {values} is not one of the coordinates {self.coords[d].tolist()}")
+                index.append(int(hit[0]))
+            else:
+                index.append(slice(None))
+        if values:
+            raise ValueError(f"unknown dimensions {sorted(values)}; the dimensions are {self.dims}")
+        return {k: v[tuple(index)] for k, v in self.fields.items()}
+
+    # -- files ----------------------------------------------------------------------------
+    def metadata(self) -> dict:
+        return {"key": self.key, "dims": list(self.dims), "coords": _jsonable(self.coords),
+                "fixed": _jsonable(self.fixed), "function": self.function, "revision": self.revision,
+                "fields": {k: {"shape": list(v.shape), "dtype": str(v.dtype)} for k, v in self.fields.items()},
+                "complete": self.complete}
+
+    def save(self, directory) -> tuple:
+        """Write ``<key>.npz`` and ``<key>.json`` into ``directory``; returns their paths."""
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        npz, js = d / f"{self.key}.npz", d / f"{self.key}.json"
+        arrays = {f"field:{k}": v for k, v in self.fields.items()}
+        arrays.update({f"coord:{k}": v for k, v in self.coords.items()})
+        arrays["missing"] = self.missing
+        tmp = d / f".{self.key}.{os.getpid()}.npz"
+        np.savez(tmp, **arrays)
+        os.replace(tmp, npz)
+        js.write_text(json.dumps(self.metadata(), indent=1))
+        return npz, js
+
+
+def load_sweep(directory, key: str) -> SweepResult:
+    """Load the result ``key`` saved by :meth:`SweepResult.save` in ``directory``."""
+    d = Path(directory)
+    meta = json.loads((d / f"{key}.json").read_text())
+    with np.load(d / f"{key}.npz") as z:
+        fields = {k[6:]: z[k] for k in z.files if k.startswith("field:")}
+        coords = {k[6:]: z[k] for k in z.files if k.startswith("coord:")}
+        missing = z["missing"]
+    for a in list(fields.values()) + list(coords.values()) + [missing]:
+        a.setflags(write=False)
+    return SweepResult(dims=tuple(meta["dims"]), coords=coords, fields=fields, missing=missing,
+                       fixed=meta["fixed"], function=meta["function"], revision=meta["revision"],
+                       key=key, from_cache=True)
+
+
+# -- running one chunk (also on a worker) ------------------------------------------------
+def _run_chunk(function, fixed, names, values, batched):
+    """Evaluate one chunk: ``values`` is a list of tuples (one per point) in the order of ``names``."""
+    if batched:
+        cols = {n: np.array([v[i] for v in values]) for i, n in enumerate(names)}
+        out = function(**fixed, **cols)
+        res = {k: np.asarray(v) for k, v in out.items()}
+        for k, v in res.items():
+            if v.ndim == 0 or v.shape[0] != len(values):
+                raise ValueError(f"a batched point function must return arrays whose first axis runs over the "
+                                 f"chunk ({len(values)} points); field {k!r} has shape {v.shape}")
+        return res
+    rows = [function(**fixed, **dict(zip(names, v))) for v in values]
+    return {k: np.stack([np.asarray(r[k]) for r in rows]) for k in rows[0]}
+
+
+def _function_name(function) -> str:
+    mod = getattr(function, "__module__", None)
+    qn = getattr(function, "__qualname__", None)
+    if not mod or not qn or "<locals>" in qn or "<lambda>" in qn:
+        raise ValueError("function must be a module-level function (it is sent to worker processes and "
+                         f"identified by name in the cache key); got {function!r}")
+    return f"{mod}:{qn}"
+
+
+def _function_source(function) -> str:
+    try:
+        return inspect.getsource(inspect.getmodule(function))
+    except (OSError, TypeError):
+        return _function_name(function)
+
+
+# -- executors (generators: yield (chunk index, result) as chunks finish, return {index: exception}) --
+def _run_serial(tasks):
+    for i, args in tasks.items():
+        yield i, _run_chunk(*args)
+    return {}
+
+
+def _run_local(tasks, workers, retries):
+    """A process pool; a broken pool (a worker died) is replaced and its unfinished chunks retried."""
+    todo = dict(tasks)
+    failures = {}
+    for _attempt in range(retries + 1):
+        if not todo:
+            break
+        with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo))) as pool:
+            futs = {pool.submit(_run_chunk, *args): i for i, args in todo.items()}
+            for fut in cf.as_completed(futs):
+                i = futs[fut]
+                try:
+                    res = fut.result()
+                except cf.process.BrokenProcessPool as exc:
+                    failures[i] = exc
+                    continue
+                todo.pop(i)
+                failures.pop(i, None)
+                yield i, res
+    return failures
+
+
+def _run_dask(tasks, client, key, retries):
+    """Dask tasks with deterministic keys (a rescheduled task is still one result)."""
+    from distributed import as_completed
+
+    futs = {client.submit(_run_chunk, *args, key=f"sweep-{key[:16]}-{i}", pure=False, retries=retries): i
+            for i, args in tasks.items()}
+    failures = {}
+    try:
+        for fut in as_completed(list(futs)):
+            i = futs[fut]
+            if fut.status != "finished":
+                failures[i] = fut.exception()
+                continue
+            yield i, fut.result()
+    finally:
+        for fut in futs:
+            fut.release()
+    return failures
+
+
+# -- the public function ----------------------------------------------------------------
+def sweep(function: Callable, grid: dict | None = None, *, ensemble: int | None = None, seed: int = 0,
+          fixed: dict | None = None, batched: bool = False, chunk_size: int | None = None,
+          workers: int | None = None, client=None, scheduler: str | None = None, cache_dir=None,
+          retries: int = 1, label: str = "sweep") -> SweepResult:
+    r"""Evaluate ``function`` over a parameter grid and/or a seeded ensemble.
+
+    Parameters
+    ----------
+    function : callable
+        A module-level function ``function(**fixed, **point) -> dict`` of output name ->
+        scalar or array (the same shape at every point).  With ``batched=True`` it receives
+        one 1-D array per swept parameter and returns arrays with a leading chunk axis.
+    grid : dict, optional
+        parameter name -> 1-D sequence of values; the sweep covers their Cartesian product.
+    ensemble : int, optional
+        Number of seeded members: adds the dimension ``member`` and the argument ``seed``.
+    seed : int
+        Root of the members' seeds (see the module docstring).
+    fixed : dict, optional
+        Parameters passed unchanged to every call (numbers, strings, lists; hashed).
+    batched : bool
+        Call the function once per chunk with arrays (see the module docstring).
+    chunk_size : int, optional
+        Points per task; default about four tasks per worker.
+    workers : int, optional
+        Local processes (default ``os.cpu_count()``); 1 runs in this process.
+    client : distributed.Client, optional
+        Run on this Dask cluster.
+    scheduler : str, optional
+        Address of a Dask scheduler to connect to (instead of ``client``).
+    cache_dir : path, optional
+        Where results are saved and re-used (see the module docstring).
+    retries : int
+        Extra attempts for a chunk whose worker died.
+    label : str
+        Label of the progress bar (points done / total, in the build log during a book build).
+
+    Returns
+    -------
+    SweepResult
+        With ``missing`` marking the points of chunks that failed every attempt (a warning
+        names them); an exception raised by the function itself propagates.
+    """
+    from ..numerics.progress import progress, revision
+
+    name = _function_name(function)
+    grid = dict(grid or {})
+    fixed = dict(fixed or {})
+    coords = {}
+    for k, v in grid.items():
+        a = np.asarray(v)
+        if a.ndim != 1 or a.size == 0:
+            raise ValueError(f"grid[{k!r}] must be a non-empty 1-D sequence; got shape {a.shape}")
+        coords[k] = a
+    if ensemble is not None:
+        ensemble = positive_int("ensemble", ensemble)
+        if "member" in coords or "seed" in coords or "seed" in fixed:
+            raise ValueError("with ensemble=..., 'member' and 'seed' are reserved names")
+        coords["member"] = np.arange(ensemble)
+    if not coords:
+        raise ValueError("sweep needs a grid or an ensemble")
+    clash = set(grid) & set(fixed)
+    if clash:
+        raise ValueError(f"parameters {sorted(clash)} are both swept and fixed")
+    seed = int(seed)
+    retries = positive_int("retries", retries, minimum=0)
+    dims = tuple(coords)
+    shape = tuple(len(coords[d]) for d in dims)
+    n_points = math.prod(shape)
+    if client is not None and scheduler is not None:
+        raise ValueError("give either client or scheduler, not both")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    workers = positive_int("workers", workers)
+    n_exec = workers if client is None and scheduler is None else 2
+    if chunk_size is None:
+        chunk_size = max(1, math.ceil(n_points / (4 * n_exec)))
+    chunk_size = positive_int("chunk_size", chunk_size)
+
+    member_seeds = None
+    if ensemble is not None:
+        member_seeds = [int(np.random.SeedSequence(seed, spawn_key=(m,)).generate_state(1, dtype=np.uint64)[0]
+                            >> np.uint64(1)) for m in range(ensemble)]
+    names = [d for d in dims if d != "member"] + (["seed"] if ensemble is not None else [])
+    points = []
+    for idx in itertools.product(*(range(s) for s in shape)):
+        vals = [coords[d][i].item() for d, i in zip(dims, idx) if d != "member"]
+        if ensemble is not None:
+            vals.append(member_seeds[idx[-1]])
+        points.append(tuple(vals))
+    chunks = [points[i:i + chunk_size] for i in range(0, n_points, chunk_size)]
+
+    key = hashlib.sha256(json.dumps({
+        "function": name, "function_source": hashlib.sha256(_function_source(function).encode()).hexdigest(),
+        "package": source_hash(), "coords": _jsonable(coords), "ensemble": ensemble, "seed": seed,
+        "fixed": _jsonable(fixed), "batched": bool(batched), "chunk_size": chunk_size,
+    }, sort_keys=True).encode()).hexdigest()
+
+    cache = None if cache_dir is None else Path(cache_dir)
+    if cache is not None and (cache / f"{key}.npz").exists() and (cache / f"{key}.json").exists():
+        res = load_sweep(cache, key)
+        if res.complete:
+            return res
+    parts = None if cache is None else cache / f"{key}.parts"
+    results = {}
+    if parts is not None and parts.exists():
+        for p in parts.glob("*.npz"):
+            with np.load(p) as z:
+                results[int(p.stem)] = {k: z[k] for k in z.files}
+
+    fixed_call = dict(fixed)
+    tasks = {i: (function, fixed_call, names, c, batched) for i, c in enumerate(chunks) if i not in results}
+    done_points = sum(len(chunks[i]) for i in results)
+
+    failures = {}
+
+    def save_part(i, res):
+        results[i] = res
+        if parts is not None:
+            parts.mkdir(parents=True, exist_ok=True)
+            tmp = parts / f".{i}.{os.getpid()}.npz"
+            np.savez(tmp, **res)
+            os.replace(tmp, parts / f"{i}.npz")
+
+    def ticks(gen):
+        # one tick per point: the bar shows points done / total
+        yield from range(done_points)
+        while True:
+            try:
+                i, res = next(gen)
+            except StopIteration as stop:
+                failures.update(stop.value or {})
+                return
+            save_part(i, res)
+            yield from range(len(chunks[i]))
+
+    own = None
+    try:
+        if not tasks:
+            gen = iter(())
+        elif client is not None or scheduler is not None:
+            cl = client
+            if cl is None:
+                from distributed import Client
+                own = cl = Client(scheduler)
+            gen = _run_dask(tasks, cl, key, retries)
+        elif workers == 1:
+            gen = _run_serial(tasks)
+        else:
+            gen = _run_local(tasks, workers, retries)
+        for _ in progress(ticks(gen), label, total=n_points):
+            pass
+    finally:
+        if own is not None:
+            own.close()
+
+    # assemble
+    if not results:
+        raise RuntimeError(f"sweep {label!r}: no chunk finished ({len(failures)} failed: "
+                           f"{next(iter(failures.values()))!r})")
+    ref = results[min(results)]
+    fields = {}
+    for k, v in ref.items():
+        fshape = v.shape[1:]
+        fill = np.nan if np.issubdtype(v.dtype, np.floating) else 0
+        dtype = v.dtype if np.issubdtype(v.dtype, np.number) or v.dtype == bool else v.dtype
+        fields[k] = np.full((n_points,) + fshape, fill, dtype=dtype)
+    missing = np.ones(n_points, dtype=bool)
+    for i, res in results.items():
+        sl = slice(i * chunk_size, i * chunk_size + len(chunks[i]))
+        for k in fields:
+            fields[k][sl] = res[k]
+        missing[sl] = False
+    fields = {k: v.reshape(shape + v.shape[1:]) for k, v in fields.items()}
+    missing = missing.reshape(shape)
+    for a in list(fields.values()) + list(coords.values()) + [missing]:
+        a.setflags(write=False)
+    out = SweepResult(dims=dims, coords=coords, fields=fields, missing=missing, fixed=fixed, function=name,
+                      revision=revision(), key=key)
+    if not out.complete:
+        pts = out.missing_points()
+        warnings.warn(f"sweep {label!r}: {len(pts)} of {n_points} points missing after {retries + 1} attempts "
+                      f"(their workers died): {pts[:10]}{' ...' if len(pts) > 10 else ''}", RuntimeWarning,
+                      stacklevel=2)
+    if cache is not None:
+        out.save(cache)
+        if out.complete and parts is not None and parts.exists():
+            shutil.rmtree(parts, ignore_errors=True)
+    return out

@@ -90,7 +90,7 @@ class LimitFlapping:
         t = np.asarray(t, dtype=float)
         s = self.leader.earlier_time(t, self.d)
         sgn = 1 if self.signs == "in-phase" else -1
-        return self.V(t) - self.leader.flapping(t) - sgn * self.V(s) * self._kernel(t - s)
+        return self.leader.model.relative_flapping(self.V(t), sgn * self.V(s), self._kernel(t - s)) - self.leader.flapping(t)
 
 
 def separation_flapping(leader: Leader, d, chi, n_flyers, signs="in-phase") -> SeparationFlapping:

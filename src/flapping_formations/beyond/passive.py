@@ -252,7 +252,7 @@ def _averaged_spacing(model, chi, sign):
     """Smallest delay whose period-mean interaction thrust vanishes with a restoring slope (numerical)."""
     t = (np.arange(256) + 0.5) / 256
     D = np.linspace(1e-3, 3.0, 3000)
-    B = sign * np.cos(2 * np.pi * t)[None] - np.cos(2 * np.pi * (t[None] - D[:, None])) * model.kernel(chi)(D)[:, None]
+    B = model.relative_flapping(sign * np.cos(2 * np.pi * t)[None], np.cos(2 * np.pi * (t[None] - D[:, None])), model.kernel(chi)(D[:, None]))
     solo = np.mean(model.thrust(np.cos(2 * np.pi * t)))
     f = np.mean(model.thrust(B), axis=1) - solo   # mean thrust minus the solo flyer's
     idx = np.flatnonzero((f[:-1] > 0) & (f[1:] <= 0) | (f[:-1] < 0) & (f[1:] >= 0))

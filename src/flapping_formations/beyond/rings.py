@@ -139,7 +139,7 @@ def _orbit_residual(Z, d, model, gamma, kernel, flap):
     w = 1.0 + d1
     U = Ub / w
     dU = -Ub * d2 / w ** 3                      # dU/dt = (dU/dxi) / (dt/dxi)
-    B = flap(t) - flap(ts) * kernel(t - ts)
+    B = model.relative_flapping(flap(t), flap(ts), kernel(t - ts))
     R = dU - model.acceleration(gamma, B, U)
     return np.concatenate([R, np.mean(psi, axis=1, keepdims=True)], axis=1)
 
@@ -273,7 +273,8 @@ class RingState:
         t = np.asarray(t, dtype=float)
         s = self.earlier_time(t)
         f = self.leader.flapping
-        return f(t) - f(s) * self.leader.model.kernel(self.chi)(t - s)
+        model = self.leader.model
+        return model.relative_flapping(f(t), f(s), model.kernel(self.chi)(t - s))
 
     def coefficients(self, t):
         r"""Linearisation on the times ``t``: ``(F, c, lag)``, with :math:`F` of :meth:`Model.block_coefficient`."""
@@ -284,7 +285,7 @@ class RingState:
         Ut = self.mean_speed / (1 + _evaluate(self._coef, xi, 1))
         model, f = self.leader.model, self.leader.flapping
         kernel = model.kernel(self.chi)
-        B = f(t) - f(s) * kernel(t - s)
+        B = model.relative_flapping(f(t), f(s), kernel(t - s))
         F = model.block_coefficient(B, f(s), f.derivative(s), t - s, Us, kernel)
         return F, model.damping(Ut), t - s
 
@@ -410,7 +411,7 @@ def _midpoint_residual(st: RingState, xi):
     U = st.mean_speed / w
     dU = -st.mean_speed * _evaluate(st._coef, xi, 2) / w ** 3
     model, f = st.leader.model, st.leader.flapping
-    B = f(t) - f(ts) * model.kernel(st.chi)(t - ts)
+    B = model.relative_flapping(f(t), f(ts), model.kernel(st.chi)(t - ts))
     return float(np.max(np.abs(dU - model.acceleration(st.leader.gamma, B, U))))
 
 
@@ -823,9 +824,10 @@ class RingSeparationFlapping:
         t = np.asarray(t, dtype=float)
         s = self.leader.earlier_time(t, self.d)
         V, Vs = self.V(t), self.V(s)
-        K = self.leader.model.kernel(self.chi)(t - s)
+        model = self.leader.model
         up = np.roll(Vs, 1, axis=0)
-        return V - self.signs.reshape((-1,) + (1,) * t.ndim) * self.leader.flapping(t)[None] - up * K[None]
+        B = model.relative_flapping(V, up, model.kernel(self.chi)((t - s)[None]))
+        return B - self.signs.reshape((-1,) + (1,) * t.ndim) * self.leader.flapping(t)[None]
 
     def flappings(self) -> list:
         """One :class:`~flapping_formations.Flapping` per flyer, for ``simulate(..., formation='ring')``.

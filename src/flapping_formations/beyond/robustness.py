@@ -596,7 +596,7 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
     s_hist = leader.earlier_time(np.repeat(th[:, None], eps.size, 1), np.broadcast_to(d + eps, (L, eps.size)))
 
     def B_of(t, j, s):
-        return V2[j % (2 * n)] - f(s) * kernel(t - s)
+        return model.relative_flapping(V2[j % (2 * n)], f(s), kernel(t - s))
 
     p = 3 if lag else 2
     hist = np.zeros((L, p, eps.size))
@@ -618,7 +618,7 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
         if lag:
             dU = model.acceleration(gam, yd, U)
             return np.stack([ds, dU, (B_of(t, j, s) - y[2]) / tau_a])
-        bd = V2d[j % (2 * n)] - f(yd) * kernel(t - tau - yd)
+        bd = model.relative_flapping(V2d[j % (2 * n)], f(yd), kernel(t - tau - yd))
         return np.stack([ds, model.acceleration(gam, bd, U)])
 
     n_t = n * n_periods + 1

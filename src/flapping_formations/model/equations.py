@@ -287,10 +287,10 @@ class Model:
         """:math:`T(B)=2B^2` for a SymPy ``B``."""
         return 2 * B**2
 
-    def drag_expr(self, U):
-        r""":math:`D(U)=U^\beta` for a SymPy ``U`` > 0 (:math:`\beta` as an exact rational)."""
+    def drag_expr(self, U, *, beta=None):
+        r""":math:`D(U)=U^\beta` for a SymPy ``U`` > 0 (:math:`\beta` as an exact rational, or the symbol ``beta``)."""
         import sympy as sp
-        return U ** sp.nsimplify(self.beta)
+        return U ** (sp.nsimplify(self.beta) if beta is None else beta)
 
     # -- right-hand sides ------------------------------------------------------------------------
     def acceleration(self, gamma, B, U):
@@ -301,9 +301,24 @@ class Model:
         r"""The leader's :math:`\dot U_1=\gamma_1(T(V_1)-D(U_1))` given :math:`V_1(t)` and :math:`U_1`."""
         return self.acceleration(gamma, V, U)
 
+    @staticmethod
+    def relative_flapping(V_n, V_up, K):
+        r"""The wake coupling :math:`B_n=V_n(t)-V_{up}(s)K(t-s)`: the flapping relative to the wake met.
+
+        The only place the package writes it (a test walks every module's syntax tree for copies).
+        ``K`` is the kernel's value :math:`K(t-s)`; arrays broadcast, and SymPy expressions work as
+        well as floats (the symbolic derivations build their right-hand side from it).
+        """
+        return V_n - V_up * K
+
     def follower_rhs(self, gamma, U, V_n, V_up, lag, kernel: WakeKernel):
         r""":math:`\dot U_n=\gamma(T(V_n-V_{up}K(\text{lag}))-D(U_n))`, vectorised over every argument."""
-        return self.acceleration(gamma, np.asarray(V_n, dtype=float) - V_up * kernel(lag), U)
+        return self.acceleration(gamma, self.relative_flapping(np.asarray(V_n, dtype=float), V_up, kernel(lag)), U)
+
+    def follower_rhs_expr(self, gamma, U, V_n, V_up, lag, chi, *, beta=None):
+        r""":meth:`follower_rhs` as a SymPy expression (:math:`U>0`; ``beta`` a symbol overrides the model's)."""
+        B = self.relative_flapping(V_n, V_up, self.wake.expr(lag, chi))
+        return gamma * (self.thrust_expr(B) - self.drag_expr(U, beta=beta))
 
     def scalar_acceleration(self, gamma: float):
         r"""A fast ``f(B, U) -> float`` computing :math:`\gamma(T(B)-D(U))` in plain Python."""
@@ -318,7 +333,7 @@ class Model:
         drag, g, K = self._drag_scalar, float(gamma), kernel.scalar
 
         def f(U, V_n, V_up, lag):
-            B = V_n - V_up * K(lag)
+            B = V_n - V_up * K(lag)            # relative_flapping, inlined: a plain-Python hot path
             return g * (2.0 * B * B - drag(U))
         return f
 

@@ -384,7 +384,7 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
                         fX = (acc(u, vn, up.V(s + eps)[0], lag - eps) - f) / (eps * U_up)
                         nfev += p + 1
                     else:
-                        fX = gamma * model.block_coefficient(vn - V_up * kernel(lag), V_up, dV_up, lag, U_up, kernel)
+                        fX = gamma * model.block_coefficient(model.relative_flapping(vn, V_up, kernel(lag)), V_up, dV_up, lag, U_up, kernel)
                     fU = -gamma * model.drag_slope(u)
                     A = Sh * fU[None, :] + (Sh * fX[None, :]) @ np.vstack([np.zeros(p + 1), Sh])
                     if not np.isfinite(A).all():
@@ -632,7 +632,7 @@ def chain_collocation(problem: Problem, *, degree: int = DEGREE, max_break_level
             f = model.follower_rhs(gam, u, vn, V_up, lag, kernel)
             work[0] += R * (p + 1)
             if last > 1e-7 or it == 0:
-                fX = gam * model.block_coefficient(vn - V_up * kernel(lag), V_up, dV_up, lag, U_up, kernel)
+                fX = gam * model.block_coefficient(model.relative_flapping(vn, V_up, kernel(lag)), V_up, dV_up, lag, U_up, kernel)
                 fU = -gam * model.drag_slope(u)
                 A = Sh[None] * fU[:, None, :] + np.matmul(Sh[None] * fX[:, None, :], Xmat[None])
                 J = eye[None] - A[:, :, 1:]

@@ -292,7 +292,7 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
             if hist.K:
                 U_up[fut] = hist.value(s[fut], comp_U_up[fut])
         rel = V_all(np.full(N, t))
-        rel[fol] -= V_up(s) * kernel(t - s)
+        rel[fol] = model.relative_flapping(rel[fol], V_up(s), kernel(t - s))
         dU = model.acceleration(gammas, rel, U)
         return np.concatenate([U, dU, U[fol] / U_up])
 
@@ -302,9 +302,11 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
     if nf <= PYTHON_RHS_MAX_FOLLOWERS:
         fol_l, up_l = fol.tolist(), up.tolist()
         V_py = [pb.flapping.scalar(n) for n in range(1, N + 1)]
-        acc_py = [model.scalar_acceleration(g) for g in np.asarray(gammas, dtype=float).tolist()]
+        g_py = np.asarray(gammas, dtype=float).tolist()
         free = sorted(set(range(N)) - set(fol_l))                # the leader of a line
-        wake_py, U_lead = kernel.scalar, LT.U
+        acc_py = {n: model.scalar_acceleration(g_py[n]) for n in free}
+        fol_py = [model.scalar_follower(g_py[f], kernel) for f in fol_l]   # the model's B and acceleration
+        U_lead = LT.U
         n2 = 2 * N
         hist.watch((N + up).tolist())
 
@@ -321,8 +323,7 @@ def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_g
                     U_up = hist.watched_value(j, s) if hist.K else U_lead(s)
                 else:
                     U_up = U_lead(s)
-                B = V_py[f](t) - V_py[up_l[j]](s) * wake_py(t - s)
-                out[N + f] = acc_py[f](B, yl[N + f])
+                out[N + f] = fol_py[j](yl[N + f], V_py[f](t), V_py[up_l[j]](s), t - s)
                 out[n2 + j] = yl[N + f] / U_up
             return np.array(out)
 

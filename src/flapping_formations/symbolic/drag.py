@@ -170,7 +170,7 @@ def linearisation() -> dict:
     V1, Vup, Xinv, U1 = (sp.Function(nm) for nm in ("V_1", "V_up", "X_up_inv", "U_1"))
     s = Xinv(Xn)
     Vn = sp.Symbol("V_n", real=True)
-    rhs = gamma * (2 * (Vn - Vup(s) * sp.exp(-(t - s) / chi)) ** 2 - Un**beta)
+    rhs = PAPER.follower_rhs_expr(gamma, Un, Vn, Vup(s), t - s, chi, beta=beta)
     sS = sp.Symbol("s", real=True)
     base = {Vn: sigma * V1(t) + Vup(s) * sp.exp(-(t - s) / chi)}
 

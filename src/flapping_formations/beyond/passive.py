@@ -433,7 +433,7 @@ class ChainRun:
     n_intact : int
         Flyers (leader included) whose gaps stayed in (0, 2 mean gap) up to ``t_end``.
     event : tuple or None
-        ``(time, flyer, kind)`` of the first failure along the chain, kind :attr:`Outcome.COLLISION` or :attr:`Outcome.BREAK_UP`.
+        ``(time, flyer, kind)`` of the first failure along the chain, kind ``Outcome.COLLISION`` or ``Outcome.BREAK_UP`` (:class:`~flapping_formations.model.formation.Outcome`).
     steps : int
         RK4 steps taken.
     """

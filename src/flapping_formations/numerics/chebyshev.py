@@ -101,17 +101,17 @@ class PiecewiseChebyshev:
         return clenshaw(self.coef, idx, x)
 
     def value_few(self, tau):
-        r""":meth:`value` for a short 1-d array ``tau`` in [0, 1] (tens of points, inside a right-hand side).
+        r"""``value`` for a short 1-d array ``tau`` in [0, 1] (tens of points, inside a right-hand side).
 
         The series summed through :math:`T_k(x)=\cos(k\arccos x)` in a few array calls instead of a
-        Clenshaw recurrence (one call per degree); equal to :meth:`value` to round-off.
+        Clenshaw recurrence (one call per degree); equal to ``value`` to round-off.
         """
         idx = self.edges[1:-1].searchsorted(tau, side="right")     # panel index, in [0, P - 1] for tau in [0, 1]
         x = 2 * (tau - self.edges[idx]) / self.h[idx] - 1
         return np.einsum("ij,ij->i", self.coef[idx], trig_vander(x, self.coef.shape[1] - 1))
 
     def scalar_value(self, tau: float) -> float:
-        """:meth:`value` at one point ``tau`` in [0, 1], in pure Python (no array overhead)."""
+        """``value`` at one point ``tau`` in [0, 1], in pure Python (no array overhead)."""
         idx = bisect.bisect_right(self._edges_list, tau) - 1
         if idx < 0:
             idx = 0
@@ -178,7 +178,7 @@ class PiecewiseChebyshev:
         """tau in [0, 1] with integral(tau) = y, for 0 <= y <= total (function must be > 0).
 
         Newton's method on each point's panel, started from the interpolant of the inverse
-        (:meth:`_inverse_guess`), which is usually so close that one step reaches round-off.
+        (``_inverse_guess``), which is usually so close that one step reaches round-off.
         """
         idx = np.searchsorted(self.cum, y, side="right") - 1
         idx = np.clip(idx, 0, len(self.h) - 1)

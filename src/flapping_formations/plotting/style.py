@@ -16,7 +16,7 @@ def apply_style():
 
     The smallest text is 10.5 pt: in a figure up to 10.3 inches wide shown at the book's column
     width (``COLUMN_PX``) it is at least 9 CSS px, the size the browser test requires;
-    :func:`save_figure` raises the type of wider figures (:func:`legible_fonts`).
+    :func:`~flapping_formations.plotting.figures.save_figure` raises the type of wider figures (:func:`~flapping_formations.plotting.figures.legible_fonts`).
     """
     import matplotlib as mpl
     mpl.rcParams.update({

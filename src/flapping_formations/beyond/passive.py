@@ -55,6 +55,7 @@ import numpy as np
 
 from ..numerics.validate import in_range, positive, positive_int
 from ..numerics.tables import PeriodicTable
+from ..numerics.roots import newton
 from ..model.equations import GAMMA_RANGE
 from ..model.formation import Outcome
 from ..model.leader import Leader
@@ -605,12 +606,10 @@ def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=No
     lo, hi = gap_limits
     x0 = S.Xh[S.fol, nh]
     lag0 = np.concatenate([L.lag[1:N, 0] for L, eps, N, p in runs])
-    tau = -lag0
-    for _ in range(40):                    # X_{n-1}(tau) = X_n(0) on the history
-        ds = (S.lookup(S.up, tau, "X", nh) - x0) / S.lookup(S.up, tau, "U", nh)
-        tau = tau - ds
-        if np.max(np.abs(ds)) < 1e-15:
-            break
+
+    def residual(tau):                     # X_{n-1}(tau) = X_n(0) on the history
+        return S.lookup(S.up, tau, "X", nh) - x0, S.lookup(S.up, tau, "U", nh)
+    tau = newton(residual, -lag0, scale=0.0, max_iter=40, what="the earlier times at t = 0 of the chain")
     U = S.Uh[S.fol, nh].copy()
     active = np.ones(S.R, bool)
     every = max(1, M // samples_per_period)

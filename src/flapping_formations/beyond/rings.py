@@ -81,6 +81,7 @@ import numpy as np
 from ..numerics.validate import in_range, positive, positive_int
 from ..analysis.floquet import check_leader
 from ..numerics.neutral import EIGEN_BAND, below_one
+from ..numerics.roots import newton
 from .passive import FourierRows, hermite
 from ..model.laws import CHI_RANGE, SpectralLeader, check_equal_gamma
 from ..model.signs import parse_signs, sign_string
@@ -248,13 +249,11 @@ class RingState:
     def xi_of(self, t):
         r""":math:`\xi(t)=X(t)/\bar U`, inverting :math:`t(\xi)` by Newton (monotone, vectorised)."""
         t = np.asarray(t, dtype=float)
-        xi = t - _evaluate(self._coef, t)
-        for _ in range(50):
-            step = (xi + _evaluate(self._coef, xi) - t) / (1 + _evaluate(self._coef, xi, 1))
-            xi = xi - step
-            if np.max(np.abs(step), initial=0.0) < 1e-15 * (1 + np.max(np.abs(t), initial=0.0)):
-                break
-        return xi
+
+        def residual(xi):
+            return xi + _evaluate(self._coef, xi) - t, 1 + _evaluate(self._coef, xi, 1)
+        return newton(residual, t - _evaluate(self._coef, t), scale=np.max(np.abs(t), initial=0.0),
+                      what="the ring's uniformised time xi(t)")
 
     def X(self, t):
         r"""Position of flyer 1, :math:`X(t)=\bar U\xi(t)` (flyer n is at :math:`X-(n-1)d`)."""

@@ -7,6 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import chebyshev as C
+from .roots import bracketed_newton
 
 
 @lru_cache(maxsize=8)
@@ -148,31 +149,12 @@ class PiecewiseChebyshev:
 
     def _newton(self, y, idx, x):
         """Local coordinates x in [-1, 1] of the points with integral = y on panels ``idx`` (safeguarded Newton)."""
-        lo = np.full(y.shape, -1.0)
-        hi = np.full(y.shape, 1.0)
         half_h = self.h[idx] / 2
-        finishing = False
-        for _ in range(60):
-            g = clenshaw(self.icoef, idx, x) - y
-            dg = half_h * clenshaw(self.coef, idx, x)
-            lo = np.where(g < 0, x, lo)
-            hi = np.where(g > 0, x, hi)
-            step = g / dg
-            xn = x - step
-            bad = ~((xn >= lo) & (xn <= hi)) | ~np.isfinite(xn)
-            xn = np.where(bad, 0.5 * (lo + hi), xn)
-            moved = np.max(np.abs(xn - x)) if xn.size else 0.0
-            x = xn
-            # Newton converges quadratically: a step of size delta leaves an error ~ C delta^2
-            # with C = |F''/2F'| (tens at most), so once every update is below 1e-9 the iterate
-            # is at round-off; if some points took a bisection step (no such guarantee), one more
-            if moved < 1e-9:
-                if finishing or not np.any(bad):
-                    break
-                finishing = True
-        else:  # pragma: no cover - safeguarded Newton always brackets
-            raise RuntimeError("inverse of the antiderivative did not converge")
-        return x
+
+        def residual(x):
+            return clenshaw(self.icoef, idx, x) - y, half_h * clenshaw(self.coef, idx, x)
+        return bracketed_newton(residual, x, np.full(y.shape, -1.0), np.full(y.shape, 1.0),
+                                what="the inverse of the antiderivative")
 
     def invert_integral(self, y: np.ndarray) -> np.ndarray:
         """tau in [0, 1] with integral(tau) = y, for 0 <= y <= total (function must be > 0).

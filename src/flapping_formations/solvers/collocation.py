@@ -31,6 +31,7 @@ from scipy.linalg import lu_factor, lu_solve
 from scipy.optimize import brentq
 
 from ..numerics.chebyshev import lobatto, trig_vander
+from ..numerics.roots import bracketed_newton
 from ..numerics.tables import PeriodicTable
 from ..model.formation import Outcome
 from .contract import Problem, RawRun
@@ -178,29 +179,14 @@ class ChebTrack:
         r"""Times :math:`s` with :math:`X(s)=x` (the position must increase; ``x`` within the track)."""
         x = np.asarray(x, dtype=float)
         k = np.clip(np.searchsorted(self.xs[:self.K + 1], x, side="right") - 1, 0, self.K - 1)
-        lo, hi = np.full(x.shape, -1.0), np.ones(x.shape)
         span = self.xs[k + 1] - self.xs[k]
         z = np.clip(2 * (x - self.xs[k]) / np.where(span > 0, span, 1.0) - 1, -1, 1)
         half = self.h[k] / 2
-        finishing = False
-        for _ in range(60):
+
+        def residual(z):
             T = trig_vander(z, self.p + 1)
-            g = np.einsum("nk,nk->n", self.cX[k], T) - x
-            dg = half * np.einsum("nk,nk->n", self.cU[k], T[:, :-1])
-            lo = np.where(g < 0, z, lo)
-            hi = np.where(g > 0, z, hi)
-            zn = z - g / dg
-            bad = ~((zn >= lo) & (zn <= hi)) | ~np.isfinite(zn)
-            zn = np.where(bad, 0.5 * (lo + hi), zn)
-            moved = np.max(np.abs(zn - z), initial=0.0)
-            z = zn
-            # quadratic convergence: once every update is below 1e-9 the next iterate is at round-off
-            if moved < 1e-9:
-                if finishing or not np.any(bad):
-                    break
-                finishing = True
-        else:  # pragma: no cover - safeguarded Newton brackets the root
-            raise RuntimeError("inversion of a flyer's position did not converge")
+            return np.einsum("nk,nk->n", self.cX[k], T) - x, half * np.einsum("nk,nk->n", self.cU[k], T[:, :-1])
+        z = bracketed_newton(residual, z, np.full(x.shape, -1.0), np.ones(x.shape), what="inversion of a flyer's position")
         return self.start[k] + half * (z + 1)
 
 

@@ -41,6 +41,7 @@ from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
 from ..model.formation import Outcome
+from ..numerics.roots import bracketed_newton, bracketed_newton_scalar
 from .contract import Problem, RawRun
 
 __all__ = [ "Track", "method_of_steps"]
@@ -159,23 +160,14 @@ class Track:
         x_lo = xs[k]
         x_hi = np.where(k + 1 < self.K, xs[np.minimum(k + 1, self.K - 1)], self.y0[k, comp_x] + self.F[k, 0, comp_x])
         th = np.clip((x - x_lo) / np.where(x_hi > x_lo, x_hi - x_lo, 1.0), 0.0, 1.0)
-        lo, hi = np.zeros_like(th), np.ones_like(th)
         h = self.h[k]
-        for _ in range(60):
-            g = self._poly(k, th, comp_x) - x
-            lo = np.where(g <= 0, th, lo)
-            hi = np.where(g >= 0, th, hi)
-            new = th - g / (h * self._poly(k, th, comp_dx))
-            bad = ~((new >= lo) & (new <= hi))
-            new = np.where(bad, 0.5 * (lo + hi), new)
-            tol = 4.5e-16 * (1 + np.abs(self.t0[k]))
-            done = np.all((np.abs(new - th) * h <= tol) | ((hi - lo) * h <= tol)
-                          | (np.abs(g) <= 4.5e-16 * (1 + np.abs(x))))
-            th = new
-            if done:
-                break
-        else:
-            raise RuntimeError("inversion of a flyer's position did not converge")
+
+        def residual(th):
+            return self._poly(k, th, comp_x) - x, h * self._poly(k, th, comp_dx)
+        # converged in time, or the residual at the round-off of the position
+        th = bracketed_newton(residual, th, np.zeros_like(th), np.ones_like(th),
+                              xtol=4.5e-16 * (1 + np.abs(self.t0[k])) / h, gtol=4.5e-16 * (1 + np.abs(x)),
+                              what="inversion of a flyer's position")
         return self.t0[k] + h * th
 
     # -- scalar pure-Python path ------------------------------------------------------
@@ -218,23 +210,14 @@ class Track:
         Fx, yx, Fd, yd, h = p["Fx"][k], p["yx"][k], p["Fd"][k], p["yd"][k], p["h"][k]
         span = xs[k + 1] - xs[k]
         th = min(max((x - xs[k]) / span if span > 0 else 0.5, 0.0), 1.0)
-        lo, hi = 0.0, 1.0
-        tol = 4.5e-16 * (1.0 + abs(p["t0"][k])) / h
-        gtol = 4.5e-16 * (1.0 + abs(x))
-        for _ in range(60):
-            g = self._spoly(Fx, yx, th) - x
-            if g <= 0:
-                lo = th
-            if g >= 0:
-                hi = th
-            new = th - g / (h * self._spoly(Fd, yd, th))
-            if not (lo <= new <= hi):
-                new = 0.5 * (lo + hi)
-            # converged in time, or the residual is at the round-off of the position
-            if abs(new - th) <= tol or hi - lo <= tol or abs(g) <= gtol:
-                return p["t0"][k] + h * new
-            th = new
-        raise RuntimeError("inversion of a flyer's position did not converge")
+        spoly = self._spoly
+
+        def residual(th):
+            return spoly(Fx, yx, th) - x, h * spoly(Fd, yd, th)
+        # converged in time, or the residual is at the round-off of the position
+        th = bracketed_newton_scalar(residual, th, 0.0, 1.0, 4.5e-16 * (1.0 + abs(p["t0"][k])) / h,
+                                     4.5e-16 * (1.0 + abs(x)), what="inversion of a flyer's position")
+        return p["t0"][k] + h * th
 
 
 def method_of_steps(problem: Problem, *, step_fraction: float = 0.5, collision_gap: float = 1e-10,

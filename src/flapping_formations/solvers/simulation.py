@@ -54,6 +54,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..numerics.validate import in_range, per_follower, positive, positive_int
+from ..numerics.roots import bracketed_newton_scalar
 from .collocation import collocation
 from ..numerics.tables import PeriodicTable
 from .delay import Track, method_of_steps
@@ -198,23 +199,14 @@ class LeaderTable:
 
     def X_inv(self, x: float) -> float:
         """Safeguarded scalar Newton for X_1(s) = x."""
-        Ub, tab = self.Ubar, self.table
+        Ub, scalar = self.Ubar, self.table.scalar
         lo, hi = (x - self.pmax) / Ub, (x - self.pmin) / Ub
         s = 0.5 * (lo + hi)
-        for _ in range(60):
-            g = Ub * s + tab.scalar(0, s) - x
-            if g <= 0:
-                lo = s
-            if g >= 0:
-                hi = s
-            new = s - g / tab.scalar(1, s)
-            if not (lo <= new <= hi):
-                new = 0.5 * (lo + hi)
-            tol = 4.5e-16 * (1.0 + abs(s))
-            if abs(new - s) <= tol or hi - lo <= tol or abs(g) <= 4.5e-16 * (1.0 + abs(x)):
-                return new
-            s = new
-        raise RuntimeError("inversion of the leader's position did not converge")
+
+        def residual(s):
+            return Ub * s + scalar(0, s) - x, scalar(1, s)
+        return bracketed_newton_scalar(residual, s, lo, hi, 4.5e-16 * (1.0 + abs(s)), 4.5e-16 * (1.0 + abs(x)),
+                                       what="inversion of the leader's position")
 
 
 # -- the result -----------------------------------------------------------------------

@@ -1,0 +1,129 @@
+r"""Root finding for the package: one safeguarded Newton iteration, and the error it raises.
+
+Every inversion of a monotone function in the package (a flyer's position :math:`X(s)=x`, the
+leader's antiderivative, a periodic orbit's uniformised time) is a Newton iteration; they all
+run here, vectorised over points or in plain Python for one point inside a right-hand side.
+
+``bracketed_newton(residual, x, lo, hi)``
+    Elementwise Newton for an increasing function on brackets :math:`[lo, hi]` that contain the
+    root: a step that leaves the bracket (or is not finite) is replaced by bisection, and the
+    bracket shrinks with the sign of the residual, so the iteration cannot diverge.
+``bracketed_newton_scalar(residual, x, lo, hi, xtol, gtol)``
+    The same for one point, in plain Python (no NumPy call per iteration).
+``newton(residual, x)``
+    Newton without a bracket, elementwise, for functions known to be monotone with a good
+    starting point (e.g. :math:`t(\xi)=\xi+\psi(\xi)` with :math:`1+\psi'>0`).
+
+Each raises :class:`NotConverged` naming what was solved and how far it got, never returning an
+unconverged value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["NotConverged", "bracketed_newton", "bracketed_newton_scalar", "newton"]
+
+# quadratic convergence: once every update is below this, the next iterate is at round-off
+# (a step delta leaves an error C delta^2 with C = |F''/2F'|, tens at most here)
+QUADRATIC_STEP = 1e-9
+
+
+class NotConverged(RuntimeError):
+    """An iteration did not reach its tolerance in its budget of iterations."""
+
+    def __init__(self, what: str, iterations: int, size: float, hint: str = ""):
+        self.what, self.iterations, self.size = what, iterations, size
+        super().__init__(f"{what} did not converge in {iterations} iterations (last update or residual "
+                         f"{size:.2e}){'; ' + hint if hint else ''}")
+
+
+def bracketed_newton(residual, x, lo, hi, *, xtol=None, gtol=None, max_iter: int = 60, what: str = "a root"):
+    r"""Safeguarded Newton for :math:`g(x)=0`, elementwise, with :math:`g` increasing on each bracket.
+
+    Parameters
+    ----------
+    residual : callable
+        ``residual(x) -> (g, dg)``: the function and its derivative at the points ``x``.
+    x, lo, hi : ndarray
+        Starting points and brackets (:math:`g(lo)\le0\le g(hi)`), same shape.
+    xtol, gtol : ndarray or float, optional
+        Stop when, for every point, the update or the bracket is below ``xtol`` or :math:`|g|` is
+        below ``gtol``.  Without them: stop once every update is below ``QUADRATIC_STEP`` (Newton
+        then is at round-off), after one more iteration if some point just took a bisection step.
+    max_iter : int
+    what : str
+        Named in the :class:`NotConverged` error.
+
+    Returns
+    -------
+    ndarray
+        The roots, shape of ``x``.
+    """
+    lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    finishing = False
+    moved = np.inf
+    for _ in range(max_iter):
+        g, dg = residual(x)
+        lo = np.where(g < 0, x, lo)
+        hi = np.where(g > 0, x, hi)
+        with np.errstate(divide="ignore", invalid="ignore"):    # a zero slope: bisection below
+            xn = x - g / dg
+        bad = ~((xn >= lo) & (xn <= hi)) | ~np.isfinite(xn)
+        xn = np.where(bad, 0.5 * (lo + hi), xn)
+        if xtol is not None:
+            done = np.all((np.abs(xn - x) <= xtol) | (hi - lo <= xtol) | (np.abs(g) <= gtol))
+            x = xn
+            if done:
+                return x
+            continue
+        moved = np.max(np.abs(xn - x), initial=0.0)
+        x = xn
+        if moved < QUADRATIC_STEP:
+            if finishing or not np.any(bad):
+                return x
+            finishing = True
+    raise NotConverged(what, max_iter, float(moved) if xtol is None else float(np.max(hi - lo, initial=0.0)))
+
+
+def bracketed_newton_scalar(residual, x: float, lo: float, hi: float, xtol: float, gtol: float, *,
+                            max_iter: int = 60, what: str = "a root") -> float:
+    """:func:`bracketed_newton` for one point in plain Python (``residual(x) -> (g, dg)`` of floats).
+
+    Stops when the update or the bracket is below ``xtol`` or :math:`|g|` below ``gtol``.
+    """
+    for _ in range(max_iter):
+        g, dg = residual(x)
+        if g <= 0:
+            lo = x
+        if g >= 0:
+            hi = x
+        new = x - g / dg
+        if not (lo <= new <= hi):
+            new = 0.5 * (lo + hi)
+        if abs(new - x) <= xtol or hi - lo <= xtol or abs(g) <= gtol:
+            return new
+        x = new
+    raise NotConverged(what, max_iter, hi - lo)
+
+
+def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, what: str = "a root"):
+    r"""Newton for :math:`g(x)=0` without a bracket, elementwise (``residual(x) -> (g, dg)``).
+
+    For monotone functions started close to the root.  Stops when every update is below
+    ``rtol * (1 + scale)``; raises :class:`NotConverged` otherwise (or when an update is not finite).
+    """
+    x = np.array(x, dtype=float)
+    tol = rtol * (1 + scale)
+    step = np.inf
+    for _ in range(max_iter):
+        g, dg = residual(x)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            dx = g / dg
+        step = np.max(np.abs(dx), initial=0.0)
+        if not np.isfinite(step):
+            break
+        x = x - dx
+        if step < tol:
+            return x
+    raise NotConverged(what, max_iter, float(step))

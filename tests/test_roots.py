@@ -1,0 +1,62 @@
+"""The numerics layer's Newton iterations (numerics/roots.py), against closed-form roots."""
+
+import math
+
+import numpy as np
+import pytest
+
+from flapping_formations.numerics.roots import NotConverged, bracketed_newton, bracketed_newton_scalar, newton
+
+
+def cube(x, c):
+    return x ** 3 - c, 3 * x ** 2
+
+
+def test_bracketed_newton_finds_cube_roots_to_round_off():
+    c = np.linspace(0.01, 7.9, 200)
+    x = bracketed_newton(lambda x: cube(x, c), np.full(c.shape, 1.0), np.zeros(c.shape), np.full(c.shape, 2.0))
+    np.testing.assert_allclose(x, np.cbrt(c), rtol=4e-16, atol=0)
+
+
+def test_a_step_out_of_the_bracket_bisects():
+    # arctan: Newton from x = 3 overshoots far beyond the root 0 (|x_1| ~ 9.5); the bracket keeps it
+    x = bracketed_newton(lambda x: (np.arctan(x), 1 / (1 + x * x)), np.array([3.0, -2.5]),
+                         np.array([-4.0, -4.0]), np.array([4.0, 4.0]))
+    assert np.max(np.abs(x)) < 1e-15
+    with pytest.raises(NotConverged):            # without the bracket the same iteration diverges
+        newton(lambda x: (np.arctan(x), 1 / (1 + x * x)), np.array([3.0]), max_iter=5)
+
+
+def test_a_zero_derivative_falls_back_to_bisection():
+    # g = x^3 - 1/8 has g'(0) = 0 at the start: the step is not finite, bisection takes over
+    x = bracketed_newton(lambda x: cube(x, 0.125), np.array([0.0]), np.array([-1.0]), np.array([1.0]))
+    assert x[0] == pytest.approx(0.5, rel=1e-15)
+
+
+def test_tolerance_form_stops_at_the_given_accuracy():
+    c = np.array([2.0, 5.0])
+    x = bracketed_newton(lambda x: cube(x, c), np.ones(2), np.zeros(2), np.full(2, 2.0),
+                         xtol=1e-15, gtol=1e-15)
+    np.testing.assert_allclose(x, np.cbrt(c), rtol=1e-15)
+
+
+def test_scalar_form_equals_the_closed_form():
+    for c in (0.3, 1.0, 6.5):
+        x = bracketed_newton_scalar(lambda x: (x ** 3 - c, 3 * x ** 2), 1.0, 0.0, 2.0, 1e-16, 1e-16)
+        assert x == pytest.approx(c ** (1 / 3), rel=1e-15)
+
+
+def test_unconverged_iterations_raise_naming_what():
+    # a bracket without a sign change and a budget of 3: the iteration cannot finish
+    with pytest.raises(NotConverged, match="the test root did not converge in 3 iterations"):
+        bracketed_newton(lambda x: (x * x + 1.0, 2 * x), np.array([0.5]), np.array([0.0]), np.array([1.0]),
+                         max_iter=3, what="the test root")
+    with pytest.raises(NotConverged, match="did not converge in 60"):
+        bracketed_newton_scalar(lambda x: (x * x + 1.0, 2 * x), 0.5, 0.0, 1.0, 0.0, 0.0)
+    with pytest.raises(NotConverged):
+        newton(lambda x: (x * x + 1.0, 2 * x), np.array([0.5]))
+
+
+def test_unbracketed_newton_converges_quadratically():
+    x = newton(lambda x: (np.exp(x) - 2.0, np.exp(x)), np.array([0.0, 1.0]))
+    np.testing.assert_allclose(x, math.log(2.0), rtol=2e-16)

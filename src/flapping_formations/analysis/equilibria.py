@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from ..numerics.validate import in_range, positive, positive_int
@@ -35,6 +34,7 @@ from ..numerics.neutral import below_one
 from .perturbed import follower_runs
 from ..model.signs import STRATEGIES, parse_sigma
 from ..model.leader import Leader
+from ..solvers.ode import dop853
 
 __all__ = ["EquilibriumSpacings", "equilibrium_spacings", "EquilibriumBranches", "equilibrium_branches",
            "EmergentOrbit", "emergent_orbit", "Relaxation", "emergent_relaxation"]
@@ -224,11 +224,8 @@ def _orbit_period(leader, chi, sg, s0, U0, dense=False):
         return np.array([u / U1s, acc,
                          j11 * a + j12 * b, j21 * a + acc_u * b, j11 * c + j12 * e, j21 * c + acc_u * e])
 
-    sol = solve_ivp(rhs, (0.0, 1.0), [s0, U0, 1.0, 0.0, 0.0, 1.0], method="DOP853", rtol=1e-12, atol=1e-14,
-                    dense_output=dense)
-    if not sol.success:
-        raise RuntimeError(f"emergent-orbit integration failed: {sol.message}")
-    return sol
+    return dop853(rhs, (0.0, 1.0), [s0, U0, 1.0, 0.0, 0.0, 1.0], rtol=1e-12, atol=1e-14, dense_output=dense,
+                  what="emergent-orbit integration")
 
 
 def emergent_orbit(leader: Leader, chi, phase="in-phase", d_guess=None, *, tol: float = 1e-11,

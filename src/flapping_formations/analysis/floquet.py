@@ -30,7 +30,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..numerics.validate import in_range, positive, positive_int
 from ..numerics.neutral import EIGEN_BAND, NEUTRAL_BAND, below_one, verdict  # noqa: F401 (public here too)
@@ -38,9 +37,11 @@ from ..model.laws import leader_at
 from .separation import separation_flapping
 from ..model.signs import parse_sigma, parse_signs, sign_string
 from ..model.leader import LagSpline, Leader
+from ..solvers.fixed_step import default_steps, monodromy_rk4, rk4_steps
+from ..solvers.ode import dop853
 
 __all__ = ["FloquetResult", "ChainStability", "FloquetMap", "BlockSweep", "ChainCriterion", "two_flyer_stability",
-           "chain_stability", "floquet_map", "monodromy_rk4", "stability_criterion", "block_coefficient", "block_sweep",
+           "chain_stability", "floquet_map", "stability_criterion", "block_coefficient", "block_sweep",
            "chain_criterion", "floquet_multipliers", "check_leader", "default_steps", "last_block_max_abs", "lag_grid"]
 
 
@@ -98,63 +99,6 @@ def stability_criterion(sigma, d, chi):
                                   np.asarray(chi, dtype=float))
 
 
-def monodromy_rk4(gamma, c_damp, F_at, n_steps, batch_shape, h=None):
-    r"""Monodromy matrices of :math:`\dot x=u,\ \dot u=\gamma(F x-c\,u)` over [0, 1] by fixed-step RK4.
-
-    Parameters
-    ----------
-    gamma : float
-    c_damp : ndarray, shape (2 n_steps + 1, ...)
-        :math:`c=D'(U_1)` on the half-step grid :math:`t_k=k/(2n)` (``c_damp[k]`` broadcastable to
-        ``batch_shape``).
-    F_at : callable
-        ``F_at(k)`` returns :math:`F(t_k)` broadcastable to ``batch_shape``.
-    n_steps : int
-    batch_shape : tuple
-    h : ndarray, shape (n_steps, ...), optional
-        Step sizes of a non-uniform grid (``h[j]`` broadcastable to ``batch_shape``; they sum to 1);
-        then ``c_damp[k]`` and ``F_at(k)`` belong to the nodes and midpoints of those steps
-        (:func:`lag_grid`).  Default: the uniform step 1 / n_steps.
-
-    Returns
-    -------
-    ndarray, shape batch_shape + (2, 2)
-    """
-    # RK4 applied to a linear system is the product of its step matrices
-    # P = I + h/6 (A_1 + 2 C_2 + 2 C_3 + C_4),  C_2 = A_m (I + h/2 A_1),  C_3 = A_m (I + h/2 C_2),
-    # C_4 = A_1' (I + h C_3),  A = [[0, 1], [a, b]],  a = gamma F,  b = -gamma c:
-    # the same arithmetic as stepping both columns of M through the stages (equal to round-off),
-    # done on the four entries of P (one array each) instead of on two state vectors per stage.
-    h = 1.0 / n_steps if h is None else h
-    uniform = np.ndim(h) == 0
-    h_all = np.asarray(h)
-    m00, m01 = np.ones(batch_shape), np.zeros(batch_shape)
-    m10, m11 = np.zeros(batch_shape), np.ones(batch_shape)
-    a1 = gamma * F_at(0)
-    for j in range(n_steps):
-        hj = h if uniform else h_all[j]
-        h2, h6 = 0.5 * hj, hj / 6
-        k0 = 2 * j
-        am, a4 = gamma * F_at(k0 + 1), gamma * F_at(k0 + 2)
-        b1, bm, b4 = -gamma * c_damp[k0], -gamma * c_damp[k0 + 1], -gamma * c_damp[k0 + 2]
-        r, s = h2 * a1, 1.0 + h2 * b1                                   # I + h/2 A_1 = [[1, h/2], [r, s]]
-        c2_00, c2_01, c2_10, c2_11 = r, s, am + bm * r, am * h2 + bm * s
-        p, q, r, s = 1.0 + h2 * c2_00, h2 * c2_01, h2 * c2_10, 1.0 + h2 * c2_11
-        c3_00, c3_01, c3_10, c3_11 = r, s, am * p + bm * r, am * q + bm * s
-        p, q, r, s = 1.0 + hj * c3_00, hj * c3_01, hj * c3_10, 1.0 + hj * c3_11
-        c4_10, c4_11 = a4 * p + b4 * r, a4 * q + b4 * s                 # C_4 = [[r, s], [c4_10, c4_11]]
-        P00 = 1.0 + h6 * (2 * (c2_00 + c3_00) + r)
-        P01 = h6 * (1.0 + 2 * (c2_01 + c3_01) + s)
-        P10 = h6 * (a1 + 2 * (c2_10 + c3_10) + c4_10)
-        P11 = 1.0 + h6 * (b1 + 2 * (c2_11 + c3_11) + c4_11)
-        m00, m01, m10, m11 = P00 * m00 + P01 * m10, P00 * m01 + P01 * m11, P10 * m00 + P11 * m10, P10 * m01 + P11 * m11
-        a1 = a4
-    M = np.empty(batch_shape + (2, 2))
-    M[..., 0, 0], M[..., 0, 1] = m00, m01
-    M[..., 1, 0], M[..., 1, 1] = m10, m11
-    return M
-
-
 def floquet_multipliers(M):
     """Eigenvalues of 2 x 2 matrices (closed form), shape M.shape[:-2] + (2,), larger modulus first."""
     tr = M[..., 0, 0] + M[..., 1, 1]
@@ -170,25 +114,6 @@ def finite_result(a, what):
         raise RuntimeError(f"{what}: a Floquet multiplier is not finite (the monodromy overflowed); pass a larger "
                            "n_steps or check the leader (gamma) and the gaps")
     return a
-
-
-def default_steps(gamma):
-    """RK4 steps per period used by the bulk monodromies at this :math:`\\gamma` (before ``rk4_steps``'s
-    stability floor); on the grid of :func:`lag_grid` they meet the :math:`10^{-6}` promised by :func:`floquet_map`."""
-    return int(max(200, min(4000, 40 * gamma)))
-
-
-def rk4_steps(leader, n_steps):
-    """RK4 steps: the default, raised where needed so that h gamma max D'(U_1) <= 1/2 (RK4 is then stable)."""
-    c_max = float(np.max(leader.model.damping(leader.U(np.linspace(0.0, 1.0, 257)))))
-    need = int(np.ceil(2 * leader.gamma * c_max))
-    if n_steps is None:
-        return max(default_steps(leader.gamma), need)
-    n = positive_int("n_steps", n_steps, minimum=8, maximum=10**6)
-    if n < need:
-        raise ValueError(f"n_steps must be >= {need} at gamma = {leader.gamma:g} (RK4 with h gamma max D'(U) > 1/2 "
-                         f"is inaccurate or unstable); got {n_steps!r}")
-    return n
 
 
 def _one_grid(leader, d, n_steps, depth):
@@ -218,7 +143,7 @@ def lag_grid(leader: Leader, d_values, n_steps: int, depth: int = 1):
     j < n (through :math:`V_{n-1}(t_2)`): ``depth = n - 1`` splits the steps between the uniform
     clock and those of :math:`jd`, j = 1..depth.
     Returns ``(t, h)``: the nodes and midpoints :math:`t_k` (even k nodes, odd k midpoints) and the
-    step sizes (the argument ``h`` of :func:`monodromy_rk4`).  Where the leader's speed varies by
+    step sizes (the argument ``h`` of :func:`~flapping_formations.solvers.fixed_step.monodromy_rk4`).  Where the leader's speed varies by
     less than a factor ``UNIFORM_RATIO`` (:math:`\gamma\lesssim10`) the uniform grid is as accurate
     (measured: relative errors :math:`3\cdot10^{-8}` to :math:`1.4\cdot10^{-7}` at :math:`\gamma` = 1 to 10 with the default steps)
     and is returned instead, shared by all gaps: ``t`` of shape (1, 2 n_steps + 1), ``h`` a float.
@@ -335,9 +260,8 @@ def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, e
         x0, x1, u0, u1 = y
         return [u0, u1, g * (F * x0 - c * u0), g * (F * x1 - c * u1)]
 
-    sol = solve_ivp(rhs, (0.0, 1.0), [1.0, 0.0, 0.0, 1.0], method="DOP853", rtol=rtol, atol=rtol * 1e-2)
-    if not sol.success:
-        raise RuntimeError(f"monodromy integration failed (d = {d:g}, chi = {chi:g}): {sol.message}")
+    sol = dop853(rhs, (0.0, 1.0), [1.0, 0.0, 0.0, 1.0], rtol=rtol, atol=rtol * 1e-2,
+                 what=f"monodromy integration (d = {d:g}, chi = {chi:g})")
     x, u = sol.y[:, -1].reshape(2, 2)
     M = np.array([[x[0], x[1]], [u[0], u[1]]])
     return _result(d, chi, sigma, M, _liouville(leader))
@@ -379,7 +303,7 @@ class FloquetMap:
 def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps: int | None = None) -> FloquetMap:
     r"""Largest Floquet multiplier modulus of the two-flyer block on a (sign, :math:`d`, :math:`\chi`) grid.
 
-    All monodromies are integrated together by :func:`monodromy_rk4` on the nodes of
+    All monodromies are integrated together by :func:`~flapping_formations.solvers.fixed_step.monodromy_rk4` on the nodes of
     :func:`lag_grid` (one grid per ``d``, resolving both :math:`t` and :math:`t_2`); :math:`t_2`
     is evaluated once on that grid.  ``signs`` lists the values of :math:`\sigma_2`.
 

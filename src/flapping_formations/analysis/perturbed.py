@@ -2,7 +2,7 @@ r"""Perturbed nonlinear runs of a follower behind the leader (the check of the F
 
 The two-flyer problem is integrated in the variable :math:`s(t)=X_1^{-1}(X_2(t))`:
 :math:`\dot s=U_2/U_1(s)`, gap :math:`=X_1(t)-X_1(s)`, collision when :math:`s=t`; no root
-finding in the right-hand side.  Many runs share one stacked ``solve_ivp``; a terminal event
+finding in the right-hand side.  Many runs share one stacked DOP853 run (:func:`~flapping_formations.solvers.ode.dop853`); a terminal event
 (the smallest margin to collision or break-up over the active runs) stops the integrator,
 the finished run is removed and the others continue.  The follower's equation is the
 model's (:meth:`~flapping_formations.model.equations.Model.follower_rhs`) with :math:`\gamma_2`.
@@ -13,13 +13,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..numerics.validate import positive, positive_int
 from .floquet import check_leader
 from ..model.formation import Outcome
 from ..model.signs import parse_sigma
 from ..model.leader import LagSpline, Leader
+from ..solvers.ode import dop853
 
 __all__ = ["PerturbedRuns", "FollowerRuns", "perturbed_follower", "follower_runs", "TRENDS"]
 
@@ -94,10 +94,8 @@ def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rt
         # output only at t_eval (no dense output kept: the integrator interpolates, with the same
         # interpolant, only the steps that hold output times or an event)
         sel = np.flatnonzero(t_eval >= t0) if t0 == 0.0 else np.flatnonzero(t_eval > t0)
-        sol = solve_ivp(rhs, (t0, t_end), y, method="DOP853", rtol=rtol, atol=atol, t_eval=t_eval[sel],
-                        events=margin)
-        if sol.status < 0:
-            raise RuntimeError(f"follower integration failed after t = {t0:.6g}: {sol.message}")
+        sol = dop853(rhs, (t0, t_end), y, rtol=rtol, atol=atol, t_eval=t_eval[sel], events=margin,
+                     what=f"follower integration after t = {t0:.6g}")
         t1 = float(sol.t_events[0][0]) if sol.status == 1 else t_end
         if len(sol.t):                  # a list when no output time was reached
             cols = sel[:len(sol.t)]

@@ -17,13 +17,13 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..numerics.chebyshev import PiecewiseChebyshev, lobatto
 from ..numerics.validate import in_range, positive
 from ..model.flapping import Flapping, as_flapping
 from ..model.equations import GAMMA_RANGE, Model
 from ..model.leader import Leader
+from ..solvers.ode import dop853
 
 __all__ = [ "solve_leader", "leader_transient", "LeaderTransient"]
 
@@ -229,10 +229,8 @@ def leader_transient(gamma, U0, t_end, flapping=None, *, beta=None, rtol=1e-11, 
     def rhs(t, y):
         return [y[1], accel(flapping.scalar(t)[0], y[1])]
 
-    sol = solve_ivp(rhs, (0.0, t_end), [0.0, U0], method="DOP853", rtol=rtol, atol=atol,
-                    dense_output=True, t_eval=t_eval)
-    if not sol.success:
-        raise RuntimeError(f"solo-flyer transient integration failed: {sol.message}")
+    sol = dop853(rhs, (0.0, t_end), [0.0, U0], rtol=rtol, atol=atol, dense_output=True, t_eval=t_eval,
+                 what="solo-flyer transient integration")
     for a in (sol.t, sol.y):
         a.setflags(write=False)
     return LeaderTransient(gamma=float(gamma), beta=float(model.beta), U0=U0, t_end=t_end, t=sol.t,

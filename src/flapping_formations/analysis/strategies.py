@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..numerics.validate import positive, positive_int
-from .floquet import FloquetMap, block_sweep, check_leader, default_steps, floquet_map, last_block_max_abs
+from ..solvers.fixed_step import default_steps
+from .floquet import FloquetMap, block_sweep, check_leader, floquet_map, last_block_max_abs
 from ..numerics.neutral import below_one
 from .separation import intervals_where, limit_fourier_sweep, separation_flapping
 from ..model.signs import STRATEGIES, sign_string

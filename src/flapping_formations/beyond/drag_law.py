@@ -20,12 +20,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..numerics.validate import in_range, positive
 from ..analysis.asymptotics import broadcast_numeric
 from ..model.equations import BETA_RANGE, GAMMA_RANGE
 from ..symbolic import numeric
+from ..solvers.ode import dop853
 
 __all__ = ["R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_composite", "U_quasi_steady",
            "t2_first", "ErrorOrders", "error_orders", "riccati_mean_speed", "pair_multiplier_modulus",
@@ -176,9 +176,8 @@ def riccati_mean_speed(gamma, flapping=None, *, rtol: float = 1e-13) -> float:
         q = gamma**2 * thrust(f(np.array([t]))[0])
         return [y[1], q * y[0], y[3], q * y[2]]
 
-    sol = solve_ivp(rhs, (0.0, 1.0), [1.0, 0.0, 0.0, 1.0], method="DOP853", rtol=rtol, atol=rtol * 1e-3)
-    if not sol.success:
-        raise RuntimeError(f"Riccati monodromy integration failed (gamma = {gamma:g}): {sol.message}")
+    sol = dop853(rhs, (0.0, 1.0), [1.0, 0.0, 0.0, 1.0], rtol=rtol, atol=rtol * 1e-3,
+                 what=f"Riccati monodromy integration (gamma = {gamma:g})")
     M = sol.y[:, -1].reshape(2, 2).T
     tr = M[0, 0] + M[1, 1]
     lam = tr / 2 + np.sqrt(max(tr * tr / 4 - np.linalg.det(M), 0.0))

@@ -59,6 +59,8 @@ from ..numerics.roots import newton
 from ..model.equations import GAMMA_RANGE
 from ..model.formation import Outcome
 from ..model.leader import Leader
+from ..numerics.hermite import hermite
+from ..solvers.fixed_step import period_rk4
 
 __all__ = ["Lattice", "passive_lattice", "separation_lattice", "ChainRun", "chain_run", "chain_runs",
            "WaveTransfer", "harmonic_transfer", "wave_transfer", "linear_peaks"]
@@ -104,14 +106,6 @@ class FourierRows:
     def derivative(self, rows, t):
         z = np.exp(2j * np.pi * np.multiply.outer(t, self.k)) * (2j * np.pi * self.k)
         return np.real(np.sum(self.c[rows] * z, axis=-1))
-
-
-def hermite(y0, y1, m0, m1, h, s):
-    """Cubic Hermite interpolant on [0, h] at fraction s in [0, 1]."""
-    s2 = s * s
-    s3 = s2 * s
-    return ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * m0 + (3 * s2 - 2 * s3) * y1
-            + (s3 - s2) * h * m1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -185,47 +179,6 @@ class Lattice:
     def max_abs(self):
         """Largest multiplier modulus of each follower's own block, shape (N - 1,)."""
         return np.max(np.abs(self.multipliers[1:]), axis=1)
-
-
-def _rk4_period(accel, M, a_own, a_up, up, tau0, U0):
-    """One period of a follower in (tau, U) behind the periodic upstream table ``up``, in plain floats.
-
-    ``accel(U, V_n, V_up, lag)`` is the model's scalar follower acceleration
-    (:meth:`flapping_formations.model.equations.Model.scalar_follower`); ``up = (P, U, dU, Ubar)`` as
-    Python lists on the grid k/M.  Returns node lists of tau, U, dU (length M + 1).
-    """
-    h = 1.0 / M
-    Pl, Ul, dUl, Ub = up
-    twopi = 2 * math.pi
-    cos, floor = math.cos, math.floor
-
-    def rhs(t, tau, U):
-        x = (tau - floor(tau)) * M
-        j = int(x)
-        if j >= M:
-            j = M - 1
-        f = x - j
-        j1 = j + 1 if j + 1 < M else 0
-        f2 = f * f
-        f3 = f2 * f
-        Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
-               + (f3 - f2) * h * dUl[j1])
-        return U / Uup, accel(U, a_own * cos(twopi * t), a_up * cos(twopi * tau), t - tau)
-
-    tau, U = float(tau0), float(U0)
-    T, Us, dUs = [0.0] * (M + 1), [0.0] * (M + 1), [0.0] * (M + 1)
-    for k in range(M):
-        t = k * h
-        a1, b1 = rhs(t, tau, U)
-        T[k], Us[k], dUs[k] = tau, U, b1
-        a2, b2 = rhs(t + h / 2, tau + h / 2 * a1, U + h / 2 * b1)
-        a3, b3 = rhs(t + h / 2, tau + h / 2 * a2, U + h / 2 * b2)
-        a4, b4 = rhs(t + h, tau + h * a3, U + h * b3)
-        tau += h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        U += h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
-    T[M], Us[M] = tau, U
-    dUs[M] = rhs(1.0, tau, U)[1]
-    return T, Us, dUs
 
 
 def _up_X(P, U, Ub, M, tau):
@@ -347,12 +300,12 @@ def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_perio
         z = guess.copy()
         J = None
         for it in range(30):
-            base = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1])
+            base = period_rk4(accel, M, a[n], a[n - 1], up, z[0], z[1])
             r = np.array([base[0][M] - z[0] - 1.0, base[1][M] - z[1]])
             if np.max(np.abs(r)) < tol and J is not None:
                 break
-            p1 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0] + eps, z[1])
-            p2 = _rk4_period(accel, M, a[n], a[n - 1], up, z[0], z[1] + eps)
+            p1 = period_rk4(accel, M, a[n], a[n - 1], up, z[0] + eps, z[1])
+            p2 = period_rk4(accel, M, a[n], a[n - 1], up, z[0], z[1] + eps)
             J = np.array([[p1[0][M] - eps - base[0][M], p2[0][M] - base[0][M]],
                           [p1[1][M] - base[1][M], p2[1][M] - eps - base[1][M]]]) / eps
             if np.max(np.abs(r)) < tol:
@@ -449,7 +402,6 @@ class ChainRun:
     n_intact: int
     event: tuple | None
     steps: int
-
 
 
 def _coefficients(flap, rows):

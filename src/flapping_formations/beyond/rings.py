@@ -48,7 +48,7 @@ one delay equation per mode.  Its period map acts on the history of :math:`(y,\d
 longest wake age; :func:`ring_stability` discretises it with classical RK4 on a fixed grid,
 the delayed values read from the stored grid by cubic Hermite interpolation (the delay
 exceeds one step, so they are never in the current step), and integrates all history basis
-vectors of all modes at once (:func:`delay_monodromy`).  The multipliers of mode k are the
+vectors of all modes at once (:func:`~flapping_formations.solvers.fixed_step.delay_monodromy`).  The multipliers of mode k are the
 eigenvalues of that matrix; k = 0 contains the rigid translation (multiplier 1 exactly).
 
 Separation-preserving rings
@@ -82,14 +82,15 @@ from ..numerics.validate import in_range, positive, positive_int
 from ..analysis.floquet import check_leader
 from ..numerics.neutral import EIGEN_BAND, below_one
 from ..numerics.roots import newton
-from .passive import FourierRows, hermite
+from .passive import FourierRows
 from ..model.laws import CHI_RANGE, SpectralLeader, check_equal_gamma
 from ..model.signs import parse_signs, sign_string
 from ..model.leader import Leader
 from ..analysis.solo import solve_leader
+from ..solvers.fixed_step import delay_monodromy  # noqa: F401 (also part of this module's interface)
 
 __all__ = ["RingState", "passive_ring", "passive_ring_family", "BlochStability", "ring_stability",
-           "delay_monodromy", "RingSeparationFlapping", "ring_separation_flapping", "RingComparison",
+           "RingSeparationFlapping", "ring_separation_flapping", "RingComparison",
            "ring_separation_stability", "compare_ring_line", "bloch_growth", "bloch_spectrum"]
 
 _M0 = 33                 # first collocation size (odd)
@@ -441,93 +442,6 @@ def passive_ring_family(leader: Leader, chi, n_flyers, circumferences) -> list:
 # --------------------------------------------------------------------------------------------
 # the period map of the linear ring: delay blocks, Bloch twist
 # --------------------------------------------------------------------------------------------
-def delay_monodromy(gamma, F, c, lag, n_steps: int, twist):
-    r"""Monodromy of :math:`\ddot y_b=\gamma(F_b[y_b-w_by_{b-1}(t-\Delta)]-c\dot y_b)` for blocks b around a loop.
-
-    Block b reads block b - 1 (block 0 reads the last block) with weight :math:`w_b=1`, except
-    :math:`w_0` = ``twist`` (the Bloch factor :math:`e^{-iq}` of a unit cell of the ring).  Classical
-    RK4 with ``n_steps`` steps per period; the delayed :math:`y` is read from the stored grid by
-    cubic Hermite interpolation (values :math:`y`, slopes :math:`\dot y`), so the state of the period map
-    is :math:`(y,\dot y)` at the grid nodes of the last :math:`\max\Delta+2h`.
-
-    Parameters
-    ----------
-    gamma : float
-    F : ndarray, shape (n_blocks, 2 n_steps + 1)
-        Stiffness on the half-step grid :math:`t_k=k/(2n)`.
-    c : ndarray, shape (2 n_steps + 1,)
-        Damping on the same grid.
-    lag : ndarray, shape (2 n_steps + 1,)
-        :math:`\Delta(t)`, the same for every block, > 1 step everywhere.
-    n_steps : int
-    twist : complex or array of shape (n_q,)
-
-    Returns
-    -------
-    ndarray of complex, shape (n_q, D, D)
-        D = n_blocks * 2 * (L + 1), L = history nodes before t = 0.
-    """
-    n = positive_int("n_steps", n_steps, minimum=8)
-    F = np.atleast_2d(np.asarray(F, dtype=float))
-    nb = F.shape[0]
-    c = np.asarray(c, dtype=float)
-    lag = np.asarray(lag, dtype=float)
-    if F.shape[1] != 2 * n + 1 or c.shape != (2 * n + 1,) or lag.shape != (2 * n + 1,):
-        raise ValueError(f"F, c and lag must be sampled on the half-step grid of 2 n_steps + 1 = {2 * n + 1} points; "
-                         f"got shapes {F.shape}, {c.shape}, {lag.shape}")
-    h = 1.0 / n
-    if lag.min() <= h:
-        raise ValueError(f"the wake age must exceed one step everywhere (min {lag.min():.4g} <= h = {h:.4g}); "
-                         f"raise n_steps above {int(math.ceil(1 / lag.min()))}")
-    w = np.atleast_1d(np.asarray(twist, dtype=complex))
-    nq = w.size
-    L = int(math.ceil(lag.max() * n)) + 2
-    nodes = L + n + 1
-    D = nb * 2 * (L + 1)
-    Y = np.zeros((nodes, nq, nb, D), complex)
-    V = np.zeros((nodes, nq, nb, D), complex)
-    for b in range(nb):
-        base = b * 2 * (L + 1)
-        for i in range(L + 1):
-            Y[i, :, b, base + i] = 1.0
-            V[i, :, b, base + L + 1 + i] = 1.0
-    weight = np.ones((nq, nb), complex)
-    weight[:, 0] = w
-    up = (np.arange(nb) - 1) % nb
-    tg = np.arange(2 * n + 1) * (h / 2)
-
-    def delayed(k2):
-        """w_b y_{b-1}(t - lag) at half-step index k2 (reads stored nodes only)."""
-        tau = tg[k2] - lag[k2]
-        x = tau / h + L                     # node index coordinate
-        j = int(math.floor(x))
-        f = x - j
-        val = hermite(Y[j][:, up], Y[j + 1][:, up], V[j][:, up], V[j + 1][:, up], h, f)
-        return weight[:, :, None] * val
-
-    for kstep in range(n):
-        i = L + kstep
-        k0 = 2 * kstep
-        y, u = Y[i], V[i]
-        g0, gm, g1 = delayed(k0), delayed(k0 + 1), delayed(k0 + 2)
-        F0, Fm, F1 = (F[:, k][None, :, None] for k in (k0, k0 + 1, k0 + 2))
-        c0, cm, c1 = c[k0], c[k0 + 1], c[k0 + 2]
-        a1y, a1u = u, gamma * (F0 * (y - g0) - c0 * u)
-        y2, u2 = y + 0.5 * h * a1y, u + 0.5 * h * a1u
-        a2y, a2u = u2, gamma * (Fm * (y2 - gm) - cm * u2)
-        y3, u3 = y + 0.5 * h * a2y, u + 0.5 * h * a2u
-        a3y, a3u = u3, gamma * (Fm * (y3 - gm) - cm * u3)
-        y4, u4 = y + h * a3y, u + h * a3u
-        a4y, a4u = u4, gamma * (F1 * (y4 - g1) - c1 * u4)
-        Y[i + 1] = y + h / 6 * (a1y + 2 * a2y + 2 * a3y + a4y)
-        V[i + 1] = u + h / 6 * (a1u + 2 * a2u + 2 * a3u + a4u)
-    # the new window: nodes n .. n + L, laid out like the initial one
-    Mo = np.empty((nq, D, D), complex)
-    for b in range(nb):
-        base = b * 2 * (L + 1)
-        Mo[:, base:base + L + 1, :] = np.transpose(Y[n:n + L + 1, :, b, :], (1, 0, 2))
-        Mo[:, base + L + 1:base + 2 * (L + 1), :] = np.transpose(V[n:n + L + 1, :, b, :], (1, 0, 2))
-    return Mo
 
 
 def _steps_for(lag_min, gamma, c_max, n_steps):

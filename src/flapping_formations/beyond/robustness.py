@@ -83,7 +83,8 @@ from functools import lru_cache
 import numpy as np
 
 from ..numerics.validate import in_range, positive, positive_int
-from ..analysis.floquet import rk4_steps, check_leader, two_flyer_stability
+from ..analysis.floquet import check_leader, two_flyer_stability
+from ..solvers.fixed_step import delay_lookback, delay_march, rk4_steps
 from ..numerics.neutral import EIGEN_BAND, below_one, verdict
 from ..model.signs import parse_sigma
 from ..solvers.simulation import LeaderTable
@@ -113,68 +114,6 @@ def _delay(name, value, rng):
 # --------------------------------------------------------------------------------------------
 # the fixed-step method of steps (shared by the linear monodromy and the nonlinear runs)
 # --------------------------------------------------------------------------------------------
-def _stencils(r: float):
-    """For a delay of r >= 1 grid steps: per RK4 stage c in (0, 1/2, 1), the 4 offsets (<= 0) and Lagrange weights."""
-    out = []
-    for c in (0.0, 0.5, 1.0):
-        pos = c - r                       # delayed time in grid units relative to the step start
-        base = min(math.floor(pos) - 1, -3)
-        nodes = np.arange(base, base + 4)
-        w = np.array([np.prod([(pos - nodes[m]) / (nodes[i] - nodes[m]) for m in range(4) if m != i])
-                      for i in range(4)])
-        out.append((nodes, w))
-    return out
-
-
-def _lookback(r: float) -> int:
-    """Grid points behind the current one that the stencils read."""
-    return int(-min(int(s[0][0]) for s in _stencils(r)))
-
-
-def _march(rhs, hist, tau, n, n_periods, delayed, record=None):
-    r"""Classical RK4 on the grid :math:`t_j=j/n` for :math:`y'=f(j_{1/2}, y, y(t-\tau))`.
-
-    ``hist`` has shape (L, p, ...): y at grid times -(L-1)h..0 (row -1 is the initial state);
-    ``rhs(j, y, yd)`` gets the half-step index j (time j h/2), the state and the delayed values
-    of the components ``delayed``.  ``record(step, y)`` is called after every step.  Returns the
-    final ring buffer ordered oldest first, shape (L, p, ...).
-    """
-    h = 1.0 / n
-    L = hist.shape[0]
-    buf = np.array(hist, dtype=float)
-    head = L - 1                          # ring index of the current grid point
-    if tau > 0:
-        st = _stencils(tau / h)
-        if -int(st[0][0][0]) >= L:
-            raise ValueError("history too short for the delay stencil")
-
-    def yd_at(c_idx, y_stage):
-        if tau == 0:
-            return y_stage[delayed]
-        nodes, w = st[c_idx]
-        i0, i1, i2, i3 = (head + nodes) % L
-        return (w[0] * buf[i0, delayed] + w[1] * buf[i1, delayed] + w[2] * buf[i2, delayed]
-                + w[3] * buf[i3, delayed])
-
-    y = buf[head].copy()
-    for k in range(n * n_periods):
-        j = 2 * k
-        k1 = rhs(j, y, yd_at(0, y))
-        y2 = y + 0.5 * h * k1
-        ydm = yd_at(1, y2)
-        k2 = rhs(j + 1, y2, ydm)
-        y3 = y + 0.5 * h * k2
-        # with a delay the stencil reads only the stored past: stages 2 and 3 share their delayed value
-        k3 = rhs(j + 1, y3, ydm if tau > 0 else yd_at(1, y3))
-        y4 = y + h * k3
-        k4 = rhs(j + 2, y4, yd_at(2, y4))
-        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        head = (head + 1) % L
-        buf[head] = y
-        if record is not None:
-            record(k + 1, y)
-    order = (head + 1 + np.arange(L)) % L
-    return buf[order]
 
 
 # --------------------------------------------------------------------------------------------
@@ -266,7 +205,7 @@ def _monodromy_operators(leader, d, chi, sigma, tau, tau_a, n):
     lag = tau_a > 0
     p = 3 if lag else 2
     dl = 2 if lag else 0                                 # the delayed component: beta or x
-    back = _lookback(tau * n) if tau > 0 else 0
+    back = delay_lookback(tau * n) if tau > 0 else 0
     L = back + 1
     m = L + p - 1                                         # unknowns: delayed component on L points, others at 0
     hist = np.zeros((L, p) + batch + (m,))
@@ -287,7 +226,7 @@ def _monodromy_operators(leader, d, chi, sigma, tau, tau_a, n):
             x, u = y
             return np.stack([u, gam * (g[..., j][expand] * kd[..., j][expand] * yd - c[..., j][expand] * u)])
 
-    buf = _march(rhs, hist, tau, n, 1, dl)
+    buf = delay_march(rhs, hist, tau, n, 1, dl)
     M = np.concatenate([buf[:, dl], buf[-1, others]], axis=0)       # (m, batch..., m)
     return np.moveaxis(M, 0, -2)
 
@@ -307,7 +246,7 @@ def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_st
     tau_a : float
         Actuator time constant, 0 or in ``TAU_A_RANGE``.
     n_steps : int, optional
-        Grid steps per period (default :func:`~flapping_formations.analysis.floquet.default_steps`, raised so
+        Grid steps per period (default :func:`~flapping_formations.solvers.fixed_step.default_steps`, raised so
         that the step does not exceed ``tau``).
     n_keep : int
         Number of multipliers returned (>= 1).
@@ -590,7 +529,7 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
     V2 = sig * (f(tg + tau) + tau_a * f.derivative(tg + tau)) + f(s2) * kernel(tg - s2)   # periodic, period 1
     lag = tau_a > 0
     # state rows: s, U, (b); delayed: b, or s (B(t - tau, s(t - tau)) is then formed from it)
-    back = _lookback(tau * n) if tau > 0 else 0
+    back = delay_lookback(tau * n) if tau > 0 else 0
     L = back + 1
     th = (np.arange(L) - back) * h                        # history times, last = 0
     s_hist = leader.earlier_time(np.repeat(th[:, None], eps.size, 1), np.broadcast_to(d + eps, (L, eps.size)))
@@ -638,7 +577,7 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
 
     delayed = 2 if lag else 0
     try:
-        _march(rhs, hist, tau, n, n_periods, delayed, record)
+        delay_march(rhs, hist, tau, n, n_periods, delayed, record)
     except _Large:
         pass
     t = np.arange(n_t) * h

@@ -53,7 +53,7 @@ their last K signs differ by :math:`O(e^{-K\delta/\chi})`; merging them would be
 (an approximation, poor at small gaps where :math:`\delta/\chi` is small), not needed here.
 
 All blocks of one step (all gaps, all prefixes, both signs) are integrated together by
-:func:`~flapping_formations.analysis.floquet.monodromy_rk4`; the signs enter only through
+:func:`~flapping_formations.solvers.fixed_step.monodromy_rk4`; the signs enter only through
 :math:`V_n=\sum_{j<n}\sigma_{n-j}W_j` with the sign-free terms
 :meth:`SeparationFlapping.wake_terms <flapping_formations.model.laws.SeparationFlapping.wake_terms>`
 evaluated once per gap.
@@ -71,7 +71,8 @@ from pathlib import Path
 import numpy as np
 
 from ..numerics.validate import positive, positive_int
-from ..analysis.floquet import finite_result, rk4_steps, check_leader, floquet_multipliers, monodromy_rk4
+from ..analysis.floquet import finite_result, check_leader, floquet_multipliers
+from ..solvers.fixed_step import monodromy_rk4, rk4_steps
 from ..numerics.neutral import below_one
 from ..model.laws import default_samples
 from ..analysis.separation import separation_flapping
@@ -501,7 +502,7 @@ def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "t
     method : {'tree', 'enumerate'}
         See the module docstring; both give the same stable set.
     n_steps : int, optional
-        RK4 steps per period (default :func:`~flapping_formations.analysis.floquet.default_steps`, raised
+        RK4 steps per period (default :func:`~flapping_formations.solvers.fixed_step.default_steps`, raised
         where the damping needs it).
     max_prefixes : int
         ``'tree'``: most stable prefixes alive at one step, over all gaps, in :math:`[1,10^7]`; more

@@ -1,13 +1,15 @@
 r"""NumPy versions of the solo-flyer asymptotics derived in :mod:`flapping_formations.symbolic.solo`.
 
 Nothing here is typed by hand: each function calls the lambdified SymPy expression.
-All functions broadcast over their array arguments.
+All functions broadcast over their array arguments: times and positions in [-1e6, 1e6], gaps in
+[0, 1e6], :math:`\gamma` in [1e-8, 1e4]; other values raise ``ValueError``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..numerics.validate import broadcast_shape, real_array
 from ..symbolic import numeric
 
 __all__ = ["R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_composite",
@@ -23,15 +25,26 @@ def broadcast_numeric(name: str, *args, dtype=float) -> np.ndarray:
     return np.asarray(numeric(name)(*args), dtype=dtype) * np.ones(np.broadcast(*args).shape)
 
 
+def _numeric(name: str, dtype=float, **args) -> np.ndarray:
+    """:func:`broadcast_numeric` after checking that the named arguments broadcast (a ``ValueError``
+    naming them and their shapes, instead of a broadcast error inside the generated code)."""
+    broadcast_shape(**args)
+    return broadcast_numeric(name, *args.values(), dtype=dtype)
+
+
 def _g(gamma):
-    g = np.asarray(gamma, dtype=float)
-    if np.any(~np.isfinite(g)) or np.any(g <= 0):
-        raise ValueError(f"gamma must be finite and positive, allowed range (0, inf); got {gamma!r}")
+    try:
+        g = np.asarray(gamma, dtype=float)
+    except (TypeError, ValueError):
+        g = np.array(np.nan)
+    if np.any(~np.isfinite(g)) or np.any(g < 1e-8) or np.any(g > 1e4):
+        raise ValueError(f"gamma must lie in [1e-08, 10000] (the expansions are for small gamma; beyond the range "
+                         f"they overflow); got {gamma!r}")
     return g
 
 
-def _t(t):
-    return np.asarray(t, dtype=float)
+def _t(t, name="t"):
+    return real_array(name, t, lo=-1e6, hi=1e6)
 
 
 def R(gamma):
@@ -61,22 +74,22 @@ def C(gamma):
 
 def U_first(t, gamma):
     r"""First order: :math:`1+R\cos(4\pi t+\varphi)`."""
-    return broadcast_numeric("U_first", _t(t), _g(gamma))
+    return _numeric("U_first", t=_t(t), gamma=_g(gamma))
 
 
 def U_first_C(t, gamma):
     r"""First order with the mean correction: :math:`1+C+R\cos(4\pi t+\varphi)`."""
-    return broadcast_numeric("U_first_C", _t(t), _g(gamma))
+    return _numeric("U_first_C", t=_t(t), gamma=_g(gamma))
 
 
 def U_second(t, gamma):
     r"""Full second order: :math:`1+C+A_0e^{i\omega t}+Be^{2i\omega t}+\text{c.c.}`."""
-    return broadcast_numeric("U_second", _t(t), _g(gamma))
+    return _numeric("U_second", t=_t(t), gamma=_g(gamma))
 
 
 def U_composite(t, gamma):
     r"""Composite: :math:`(1+\tfrac32R\cos(4\pi t+\varphi))^{2/3}`."""
-    return broadcast_numeric("U_composite", _t(t), _g(gamma))
+    return _numeric("U_composite", t=_t(t), gamma=_g(gamma))
 
 
 def U_quasi_steady(t):
@@ -86,17 +99,18 @@ def U_quasi_steady(t):
 
 def X1_first(t, gamma):
     r""":math:`X_1(t)` to first order in :math:`R`."""
-    return broadcast_numeric("X1_first", _t(t), _g(gamma))
+    return _numeric("X1_first", t=_t(t), gamma=_g(gamma))
 
 
 def X1_inv_first(x, gamma):
     r""":math:`X_1^{-1}(x)` to first order in :math:`R`."""
-    return broadcast_numeric("X1_inv_first", _t(x), _g(gamma))
+    return _numeric("X1_inv_first", x=_t(x, "x"), gamma=_g(gamma))
 
 
 def t2_first(t, d, gamma):
-    r""":math:`t_2(t)=X_1^{-1}(X_1(t)-d)` to first order in :math:`R`."""
-    return broadcast_numeric("t2_first", _t(t), _t(d), _g(gamma))
+    r""":math:`t_2(t)=X_1^{-1}(X_1(t)-d)` to first order in :math:`R` (finite ``t``, finite ``d >= 0``; they and
+    ``gamma`` broadcast)."""
+    return _numeric("t2_first", t=_t(t), d=real_array("d", d, lo=0.0, hi=1e6), gamma=_g(gamma))
 
 
 def transient_free_U0(gamma):

@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.validate import broadcast_shape, check_work, in_range, positive, positive_int, real_array
 from ..numerics.neutral import EIGEN_BAND, NEUTRAL_BAND, below_one, verdict  # noqa: F401 (public here too)
-from ..model.laws import leader_at
+from ..model.laws import GAP_MAX, leader_at
 from .separation import separation_flapping
 from ..model.signs import parse_sigma, parse_signs, sign_string
 from ..model.leader import LagSpline, Leader
@@ -61,10 +61,14 @@ def _equal_flyers(leader: Leader, what: str) -> None:
 
 
 def _positive_array(name, values):
-    a = np.array(values, dtype=float, ndmin=1)            # a copy: the results freeze it
-    if a.size == 0 or np.any(~np.isfinite(a)) or np.any(a <= 0):
-        raise ValueError(f"{name} must be a non-empty array of finite positive values, allowed range (0, inf); "
-                         f"got {values!r}")
+    try:
+        a = np.array(values, dtype=float, ndmin=1)        # a copy: the results freeze it
+    except (TypeError, ValueError):
+        a = np.array([np.nan])
+    hi = GAP_MAX if name == "d_values" else np.inf
+    if a.ndim != 1 or a.size == 0 or np.any(~np.isfinite(a)) or np.any(a <= 0) or np.any(a > hi):
+        raise ValueError(f"{name} must be a non-empty array of finite positive values, allowed range (0, {hi:g}], "
+                         f"a scalar or 1-D; got {values!r}")
     return a
 
 
@@ -93,10 +97,20 @@ def stability_criterion(sigma, d, chi):
     r"""Small-:math:`\gamma` criterion :math:`S=\sigma[\cos2\pi d+2\pi\chi\sin2\pi d]`; stable iff S > 0.
 
     Derived (not transcribed) in :mod:`flapping_formations.symbolic.stability`; broadcasts.
+    ``sigma`` holds +1 or -1, ``d`` gaps in [0, 1e6], ``chi`` wake persistences in (0, 1e4] (arrays
+    that broadcast against each other); anything else raises ``ValueError``.
     """
     from ..symbolic import numeric
-    return numeric("stability_S")(np.asarray(sigma, dtype=float), np.asarray(d, dtype=float),
-                                  np.asarray(chi, dtype=float))
+    try:
+        s = np.asarray(sigma, dtype=float)
+    except (TypeError, ValueError):
+        s = np.array(np.nan)
+    if not np.all((s == 1) | (s == -1)):
+        raise ValueError(f"sigma must be +1 or -1 (or an array of them); got {sigma!r}")
+    d = real_array("d", d, lo=0.0, hi=1e6)
+    chi = real_array("chi", chi, lo=0.0, hi=1e4, lo_open=True)
+    shape = broadcast_shape(sigma=s, d=d, chi=chi)
+    return np.asarray(numeric("stability_S")(s, d, chi), dtype=float) * np.ones(shape)
 
 
 def floquet_multipliers(M):
@@ -245,7 +259,7 @@ def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, e
     """
     check_leader(leader)
     _equal_flyers(leader, "two_flyer_stability")
-    d, chi = positive("d", d), positive("chi", chi)
+    d, chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
     sigma = parse_sigma(sigma)
     rtol = in_range("rtol", rtol, 1e-14, 1e-4)
     g, f, model = leader.gamma, leader.flapping, leader.model
@@ -406,11 +420,14 @@ def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_ste
     check_leader(leader)
     _equal_flyers(leader, "chain_stability")
     n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
-    d, chi = positive("d", d), positive("chi", chi)
+    d, chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
     tol = in_range("tol", tol, 1e-14, 0.5)
     sig = parse_signs(signs, n_flyers)
-    sep = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1])
     n = rk4_steps(leader, n_steps)
+    # the upstream flapping's sign matrix, and V, V' and the leader's times (about 8 arrays) on the 2 (2n) + 1 nodes
+    check_work(8.0 * n_flyers * (n_flyers + 8 * (4 * n + 1)), f"chain_stability with n_flyers = {n_flyers} "
+               f"and {n} RK4 steps")
+    sep = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1])
 
     def monodromies(n):
         tg, h = _one_grid(leader, d, n, n_flyers - 1)
@@ -566,7 +583,7 @@ def chain_criterion(leader: Leader, d, chi, n_flyers, signs="in-phase") -> Chain
     check_leader(leader)
     _equal_flyers(leader, "chain_criterion")
     n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
-    d, chi = positive("d", d), positive("chi", chi)
+    d, chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
     sig = parse_signs(signs, n_flyers)
     c1 = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1]).fourier(1)[:, 1]
     amp, theta = 2 * np.abs(c1), np.angle(c1)

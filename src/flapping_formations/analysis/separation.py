@@ -32,11 +32,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.validate import in_range, positive, positive_int, real_array
 from ..numerics.neutral import below_one
 from ..model.signs import parse_signs, sign_string
 from ..model.leader import Leader
-from ..model.laws import CHI_RANGE, SeparationFlapping, SpectralLeader, check_equal_gamma, default_samples
+from ..model.laws import CHI_RANGE, GAP_MAX, SeparationFlapping, SpectralLeader, check_equal_gamma, default_samples
 
 __all__ = [ "LimitFlapping", "separation_flapping", "limit_flapping",
            "limit_fourier_sweep", "FourierSweep", "StrategyComparison", "compare_strategies",
@@ -48,7 +48,7 @@ def _chi(chi) -> float:
 
 
 def _check_d_chi(d, chi):
-    return positive("d", d), _chi(chi)
+    return positive("d", d, upper=GAP_MAX), _chi(chi)
 
 
 class LimitFlapping:
@@ -181,10 +181,13 @@ def limit_fourier_sweep(leader: Leader, d_values, chi, signs="in-phase", k_max: 
     ``coefficients`` has shape (len(d_values), k_max + 1) with :math:`\hat V^k(d)`.  All the
     work that does not depend on ``d`` is done once; each gap costs one small matrix product.
     """
-    d = np.array(d_values, dtype=float, ndmin=1)
-    if d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0):
-        raise ValueError(f"d_values must be a non-empty array of finite positive gaps, allowed range (0, inf); "
-                         f"got {d_values!r}")
+    try:
+        d = np.array(d_values, dtype=float, ndmin=1)
+    except (TypeError, ValueError):
+        d = np.array([np.nan])
+    if d.ndim != 1 or d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0) or np.any(d > GAP_MAX):
+        raise ValueError(f"d_values must be a non-empty 1-D array of finite positive gaps, allowed range "
+                         f"(0, {GAP_MAX:g}]; got {d_values!r}")
     chi = _chi(chi)
     k_max = positive_int("k_max", k_max, minimum=0, maximum=4096)
     if n is not None:
@@ -200,17 +203,28 @@ def limit_fourier_sweep(leader: Leader, d_values, chi, signs="in-phase", k_max: 
 
 
 def intervals_where(x, mask, *, endpoints: str = "midpoints"):
-    r"""Maximal intervals of ``x`` (sorted, shape (m,)) on which ``mask`` holds, as a list of (lo, hi).
+    r"""Maximal intervals of ``x`` (strictly increasing, finite, shape (m,); else ``ValueError``) on which
+    ``mask`` (booleans, shape (m,)) holds, as a list of (lo, hi).
 
     ``endpoints='midpoints'``: each end is half-way between the last sample inside and the first
     outside (the ends of ``x`` stay).  ``endpoints='samples'``: the first and last samples inside.
     """
-    x = np.asarray(x, dtype=float)
-    mask = np.asarray(mask, dtype=bool)
+    x = real_array("x", x)
+    mask = np.asarray(mask)
     if x.ndim != 1 or x.shape != mask.shape:
         raise ValueError(f"x and mask must be 1-D of equal length; got shapes {x.shape} and {mask.shape}")
+    if mask.dtype != bool:
+        if mask.dtype.kind not in "iuf" or not np.all((mask == 0) | (mask == 1)):
+            raise ValueError(f"mask must hold booleans (or 0 and 1); got {mask!r}")
+        mask = mask.astype(bool)
+    if np.any(np.diff(x) <= 0):
+        i = int(np.flatnonzero(np.diff(x) <= 0)[0])
+        raise ValueError(f"x must be strictly increasing (sort x and mask together, e.g. with np.argsort, and drop "
+                         f"repeats); got x[{i}] = {x[i]:g} >= x[{i + 1}] = {x[i + 1]:g}")
     if endpoints not in ("midpoints", "samples"):
         raise ValueError(f"endpoints must be 'midpoints' or 'samples'; got {endpoints!r}")
+    if x.size == 0:
+        return []
     edges = np.diff(mask.astype(int))
     starts = list(np.nonzero(edges == 1)[0] + 1)
     stops = list(np.nonzero(edges == -1)[0] + 1)
@@ -270,7 +284,10 @@ class StrategyComparison:
 
 def compare_strategies(leader: Leader, d_values, chi) -> StrategyComparison:
     r"""Amplitudes :math:`2|\hat V_\infty^1(d)|` in phase and out of phase (one d-sweep each)."""
-    d = np.sort(np.atleast_1d(np.asarray(d_values, dtype=float)))
+    try:
+        d = np.unique(np.atleast_1d(np.asarray(d_values, dtype=float)))   # sorted, repeats dropped (intervals of d)
+    except (TypeError, ValueError):
+        raise ValueError(f"d_values must be a non-empty 1-D array of finite positive gaps; got {d_values!r}") from None
     amp_in = limit_fourier_sweep(leader, d, chi, "in-phase", 1).amplitude
     amp_out = limit_fourier_sweep(leader, d, chi, "out-of-phase", 1).amplitude
     return StrategyComparison(d, amp_in, amp_out)

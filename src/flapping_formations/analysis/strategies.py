@@ -18,6 +18,7 @@ from ..numerics.neutral import below_one
 from .separation import intervals_where, limit_fourier_sweep, separation_flapping
 from ..model.signs import STRATEGIES, sign_string
 from ..model.leader import Leader
+from ..model.laws import GAP_MAX
 
 __all__ = ["Goldilocks", "goldilocks_zones", "GoldilocksMap", "goldilocks_map", "SignSelection", "select_signs"]
 
@@ -43,11 +44,19 @@ def _crossing_zones(d, excess) -> list[tuple[float, float]]:
     return out
 
 
-def _d_array(values):
-    d = np.atleast_1d(np.asarray(values, dtype=float))
-    if d.ndim != 1 or d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0):
-        raise ValueError(f"d_values must be a non-empty 1-D array of finite positive gaps, allowed range (0, inf); "
+def _d_array(values, *, increasing: bool = False):
+    try:
+        d = np.atleast_1d(np.asarray(values, dtype=float))
+    except (TypeError, ValueError):
+        d = np.array([np.nan])
+    if d.ndim != 1 or d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0) or np.any(d > GAP_MAX):
+        raise ValueError(f"d_values must be a non-empty 1-D array of finite positive gaps, allowed range (0, 1e+04]; "
                          f"got {values!r}")
+    if increasing and np.any(np.diff(d) <= 0):
+        i = int(np.flatnonzero(np.diff(d) <= 0)[0])
+        raise ValueError(f"d_values must be strictly increasing (the zones are intervals of d between neighbouring "
+                         f"samples; pass np.unique(d_values)); got d_values[{i}] = {d[i]:g} >= d_values[{i + 1}] = "
+                         f"{d[i + 1]:g}")
     return d
 
 
@@ -61,6 +70,7 @@ class Goldilocks:
     n : int or None
         2: the follower of a pair; None: the limit :math:`n\to\infty`.
     d : ndarray, shape (n_d,)
+        The gaps, strictly increasing (``goldilocks_zones`` refuses others).
     amplitude : dict
         ``{'in-phase': ..., 'out-of-phase': ...}``, first-harmonic amplitude :math:`2|\hat V^1|` of
         :math:`V_n` (or of the limit), shape (n_d,).
@@ -95,7 +105,7 @@ def goldilocks_zones(leader: Leader, d_values, chi, n=2, *, n_block: int = 20, n
     """
     check_leader(leader)
     chi = positive("chi", chi)
-    d = _d_array(d_values)
+    d = _d_array(d_values, increasing=True)
     if n is not None and n != 2:
         raise ValueError(f"n must be 2 (a pair) or None (the limit n -> infinity); got {n!r}")
     n_block = positive_int("n_block", n_block, minimum=2)
@@ -195,8 +205,8 @@ def select_signs(leader: Leader, d, chi, n_flyers, *, n_steps: int | None = None
     and ``all_stable`` is False.
     """
     check_leader(leader)
-    n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
-    d, chi = positive("d", d), positive("chi", chi)
+    n_flyers = positive_int("n_flyers", n_flyers, minimum=2, maximum=1000)   # one Floquet block per follower and sign
+    d, chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
     m = default_steps(leader.gamma) if n_steps is None else positive_int("n_steps", n_steps, minimum=8)
     sig = [1]
     mx = []

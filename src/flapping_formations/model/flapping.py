@@ -15,6 +15,8 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from ..numerics.validate import positive_int
+
 __all__ = ["Flapping", "as_flapping"]
 
 _NORMALISE_TOL = 1e-10
@@ -255,7 +257,8 @@ class Flapping:
         return self._probe
 
     def fourier(self, k_max: int) -> np.ndarray:
-        """Complex coefficients :math:`c_k`, k = 0..k_max, shape (k_max + 1,)."""
+        """Complex coefficients :math:`c_k`, k = 0..k_max (an integer in [0, 65536]), shape (k_max + 1,)."""
+        k_max = positive_int("k_max", k_max, minimum=0, maximum=2**16)
         out = np.zeros(k_max + 1, dtype=complex)
         if self._c is None:
             n = max(_N_PROBE, 4 * (k_max + 1))

@@ -14,7 +14,7 @@ import hashlib
 from collections import OrderedDict
 from functools import lru_cache
 import numpy as np
-from ..numerics.validate import positive, positive_int
+from ..numerics.validate import check_work, positive, positive_int
 from .equations import ExponentialWake
 from .signs import parse_signs
 from .leader import Leader
@@ -22,6 +22,9 @@ from .leader import Leader
 __all__ = ["CHI_RANGE", "check_equal_gamma", "leader_at", "SeparationFlapping", "default_samples", "SpectralLeader"]
 
 
+MAX_HARMONIC = 2**16     # largest k_max of a Fourier series of the flapping (the tables resolve |k| <= 256)
+GAP_MAX = 1e4            # largest gap d of a separation-preserving flapping (its wake has long decayed)
+GAP_PERTURBATION = 0.01  # a run of a SeparationFlapping may start its gaps this fraction away from d
 CHI_RANGE = (1e-2, 1e4)   # beyond: exp(+-psi/chi) overflows, or the zero mode loses ~chi * eps of accuracy
 
 
@@ -103,15 +106,38 @@ class SeparationFlapping:
         check_equal_gamma(leader)
         self.leader = leader
         # the explicit sum holds for every chi > 0 (the spectral limits need CHI_RANGE)
-        self.d, self.chi = positive("d", d), positive("chi", chi)
+        self.d, self.chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
         self.kernel = leader.model.kernel(self.chi)
         self.signs = np.array(signs, dtype=int)
         self.signs.setflags(write=False)
         self.n_flyers = len(self.signs)
         n = self.n_flyers
+        # the n x n sign matrix below, and the leader's earlier times and V_1 there on a 256-sample period
+        check_work(8.0 * n * (n + 4 * 256), f"separation-preserving flapping with n_flyers = {n} (an n_flyers x "
+                   "n_flyers sign matrix)")
         # L[n-1, j] = sigma_{n-j} for j <= n-1 (lower-triangular Toeplitz in the sign sequence)
         idx = np.arange(n)[:, None] - np.arange(n)[None, :]
         self._L = np.where(idx >= 0, self.signs[np.clip(idx, 0, n - 1)], 0).astype(float)
+
+    def check_run(self, gaps, chi) -> None:
+        r"""Refuse initial ``gaps`` or a wake ``chi`` this flapping does not preserve (``ValueError`` naming both values).
+
+        The velocities keep every gap equal to ``d`` in the wake of time scale ``chi`` only: a run
+        may start each gap at ``d`` plus a perturbation of at most ``GAP_PERTURBATION`` (1 %) of
+        ``d`` (to follow its growth or decay), and must use the same ``chi``.
+        """
+        g = np.asarray(gaps, dtype=float)
+        dev = np.abs(g / self.d - 1.0)
+        if np.any(~(dev <= GAP_PERTURBATION)):
+            i = np.unravel_index(int(np.argmax(np.where(np.isnan(dev), np.inf, dev))), g.shape)
+            raise ValueError(f"gaps = {g[i]:g} differs from d = {self.d:g} of the SeparationFlapping by more than "
+                             f"{GAP_PERTURBATION:.0%} (its velocities preserve that gap only; a run may perturb it "
+                             f"by at most {GAP_PERTURBATION:.0%}): build the flapping for this gap with "
+                             f"separation_flapping(leader, d, ...), or pass gaps = {self.d:g}")
+        c = np.asarray(chi, dtype=float)
+        if np.any(c != self.chi):
+            raise ValueError(f"chi = {c.ravel()[np.argmax(c.ravel() != self.chi)]:g} contradicts the SeparationFlapping's "
+                             f"chi = {self.chi:g} (its velocities preserve the gaps only for that wake); pass the same value")
 
     def __repr__(self):
         return (f"SeparationFlapping(gamma={self.leader.gamma:g}, d={self.d:g}, chi={self.chi:g}, "
@@ -188,15 +214,18 @@ class SeparationFlapping:
         :math:`|\hat V^1|=a/2`).  ``n_samples`` defaults to a resolution adapted to
         :math:`\gamma` (checked: the top quarter of the spectrum must be at round-off).
         """
-        k_max = positive_int("k_max", k_max, minimum=0)
-        n = n_samples or default_samples(self.leader, k_max)
+        k_max = positive_int("k_max", k_max, minimum=0, maximum=MAX_HARMONIC)
+        n = default_samples(self.leader, k_max) if n_samples is None else positive_int(
+            "n_samples", n_samples, minimum=2 * k_max + 1)
+        check_work(32.0 * self.n_flyers * n, f"fourier with n_flyers = {self.n_flyers} and {n} samples")
         t = np.arange(n) / n
         c = np.fft.rfft(self.V(t, sign_modified=sign_modified), axis=-1) / n
         return c[:, :k_max + 1]
 
     def rms(self, *, n_samples: int | None = None):
         r""":math:`\|V_n\|_2=(\int_0^1V_n^2\,dt)^{1/2}` for each flyer, shape (n_flyers,)."""
-        n = n_samples or default_samples(self.leader, 8)
+        n = default_samples(self.leader, 8) if n_samples is None else positive_int("n_samples", n_samples, minimum=2)
+        check_work(32.0 * self.n_flyers * n, f"rms with n_flyers = {self.n_flyers} and {n} samples")
         t = np.arange(n) / n
         return np.sqrt(np.mean(self.V(t) ** 2, axis=-1))
 

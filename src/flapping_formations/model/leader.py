@@ -11,6 +11,7 @@ import math
 import numpy as np
 from scipy.interpolate import CubicSpline
 from ..numerics.chebyshev import PiecewiseChebyshev
+from ..numerics.validate import broadcast_shape, positive_int
 from .equations import Model
 
 __all__ = ["Leader", "LagSpline"]
@@ -104,15 +105,20 @@ class Leader:
     def earlier_time(self, t, d):
         r""":math:`t_2(t) = X_1^{-1}(X_1(t)-d)`: when the leader was a distance ``d`` behind its position at ``t``.
 
-        ``t`` and ``d`` broadcast against each other; ``d`` must be non-negative.
+        ``t`` (finite times) and ``d`` (finite, >= 0) broadcast against each other.
         """
         d = np.asarray(d, dtype=float)
         if np.any(d < 0) or not np.all(np.isfinite(d)):
-            raise ValueError("d must be finite and non-negative")
+            raise ValueError(f"d must be finite and non-negative, allowed range [0, inf); got {d if d.size < 8 else d.shape}")
+        t = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(t)):
+            raise ValueError(f"t must be finite times, allowed range (-inf, inf); got {t if t.size < 8 else t.shape}")
+        broadcast_shape(t=t, d=d)
         return self.X_inv(self.X(t) - d)
 
     def sample(self, n: int):
-        """Uniform samples t_j = j/n, j < n, and U(t_j)."""
+        """Uniform samples t_j = j/n, j < n, and U(t_j); n an integer in [1, 2**26]."""
+        n = positive_int("n", n, maximum=2**26)
         t = np.arange(n) / n
         return t, self.U(t)
 
@@ -126,7 +132,9 @@ class Leader:
             raise ValueError(f"period must be 1.0 or 0.5; got {period!r}")
         if period == 0.5 and not self.flapping.half_antiperiodic:
             raise ValueError("period=0.5 needs a flapping velocity with only odd harmonics")
-        n = n_samples or max(4096, 8 * (k_max + 1))
+        k_max = positive_int("k_max", k_max, minimum=0, maximum=2**16)
+        n = max(4096, 8 * (k_max + 1)) if n_samples is None else positive_int(
+            "n_samples", n_samples, minimum=2 * k_max + 1, maximum=2**26)
         t = period * np.arange(n) / n
         return (np.fft.rfft(self.U(t)) / n)[:k_max + 1]
 

@@ -73,7 +73,7 @@ def parse_signs(signs, n_flyers: int) -> np.ndarray:
     or an explicit sequence of length ``n_flyers`` of single signs (see :func:`parse_sigma`)
     whose first entry (the leader) is +1.
     """
-    n_flyers = positive_int("n_flyers", n_flyers, minimum=1)
+    n_flyers = positive_int("n_flyers", n_flyers, minimum=1, maximum=10**6)
     if isinstance(signs, str) and signs in STRATEGIES:
         if signs == "in-phase":
             return np.ones(n_flyers, dtype=int)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validate import positive
+from .validate import broadcast_shape, positive, real_array
 
 __all__ = ["WilsonInterval", "wilson_interval"]
 
@@ -49,19 +49,29 @@ class WilsonInterval:
         return f"WilsonInterval({self.low.size} proportions, shape {self.low.shape}, z={self.z:g})"
 
 
+def _counts(name, value) -> np.ndarray:
+    """``value`` as a float array of whole numbers in [0, 2**53] (counts), else ``ValueError``."""
+    a = real_array(name, value, lo=0.0, hi=2.0**53)
+    if not np.all(a == np.floor(a)):
+        raise ValueError(f"{name} must be whole numbers (counts), allowed range [0, 2**53]; got {value!r}")
+    return a
+
+
 def wilson_interval(successes, trials, *, z: float = 1.96) -> WilsonInterval:
     r"""Wilson score interval of a binomial proportion :math:`\hat p=k/n` (arrays broadcast), a :class:`WilsonInterval`.
 
     .. math:: \frac{\hat p+z^2/2n\pm z\sqrt{\hat p(1-\hat p)/n+z^2/4n^2}}{1+z^2/n}
 
-    The interval always contains :math:`k/n` (where round-off would put an end a few ulps
+    ``successes`` and ``trials`` are counts (whole numbers, ``0 <= successes <= trials``, ``trials >= 1``)
+    that broadcast against each other; ``z`` lies in (0, 1000].  The interval always contains :math:`k/n` (where round-off would put an end a few ulps
     inside, at :math:`k=0` or :math:`k=n`, the end is :math:`k/n`).
     """
-    k = np.asarray(successes, dtype=float)
-    n = np.asarray(trials, dtype=float)
-    if np.any(n < 1) or np.any(k < 0) or np.any(k > n):
+    n = _counts("trials", trials)
+    k = _counts("successes", successes)
+    broadcast_shape(successes=k, trials=n)
+    if np.any(n < 1) or np.any(k > n):
         raise ValueError(f"successes must lie in [0, trials] and trials >= 1; got {successes!r} of {trials!r}")
-    z = positive("z", z)
+    z = positive("z", z, upper=1e3)
     p = k / n
     den = 1 + z * z / n
     mid = (p + z * z / (2 * n)) / den

@@ -71,3 +71,50 @@ def per_follower(value, count: int, *, is_item, item: str, count_name: str, expe
         if not is_item(v):
             raise ValueError(f"{name}[{i}] (flyer {first_flyer + i}) must be a {item}; got {v!r}")
     return list(value)
+
+
+MAX_WORK_BYTES = 4 * 2**30
+"""Largest working array set a public function allocates (4 GiB): larger requests are refused up front."""
+
+
+def _size(nbytes: float) -> str:
+    for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.3g} {unit}"
+    return f"{nbytes:.0f} B"
+
+
+def check_work(nbytes: float, what: str, *, limit: float = MAX_WORK_BYTES) -> None:
+    """Raise ``ValueError`` before allocating when ``nbytes`` of working arrays exceed ``limit``.
+
+    ``what`` names the arguments that set the size and how (e.g. ``"n_flyers = 1000000 (an
+    n_flyers x n_flyers sign matrix)"``); the message gives the estimated size and the limit.
+    """
+    if not nbytes <= limit:
+        raise ValueError(f"{what} needs about {_size(nbytes)} of working arrays, above the limit of {_size(limit)} "
+                         "(numerics.validate.MAX_WORK_BYTES); use fewer flyers, samples or a shorter time")
+
+
+def broadcast_shape(**arrays) -> tuple:
+    """The common shape of the named arrays, or ``ValueError`` naming each argument and its shape."""
+    shapes = {k: np.shape(v) for k, v in arrays.items()}
+    try:
+        return np.broadcast_shapes(*shapes.values())
+    except ValueError:
+        got = ", ".join(f"{k} {s}" for k, s in shapes.items())
+        raise ValueError(f"{', '.join(shapes)} must broadcast against each other; got shapes {got}") from None
+
+
+def real_array(name: str, value, *, lo: float = -math.inf, hi: float = math.inf, lo_open: bool = False
+               ) -> np.ndarray:
+    """``value`` as a float array with every element finite and in [lo, hi] (``(lo, hi]`` with
+    ``lo_open``), else ``ValueError`` naming ``name``, the allowed range and the value."""
+    rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{']' if math.isfinite(hi) else ')'}"
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be real numbers in {rng}; got {value!r}") from None
+    ok = np.isfinite(a) & (a > lo if lo_open else a >= lo) & (a <= hi)
+    if not np.all(ok):
+        raise ValueError(f"{name} must be finite and in {rng}; got {value!r}")
+    return a

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -153,6 +154,19 @@ def _valid_formats(fmts) -> bool:
     return "png" in fmts and all(f in ("png", "pdf") for f in fmts)
 
 
+_LABEL = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.:-]{0,199}")
+
+
+def check_label(label) -> str:
+    """``label`` if it is a plain file stem (letters, digits, ``_ . : -``, starting with a letter or
+    digit, at most 200 characters, no ``..``), else ``ValueError``: the files go inside
+    :func:`output_dir`, never beside or above it."""
+    if not isinstance(label, str) or not _LABEL.fullmatch(label) or ".." in label or label.endswith("."):
+        raise ValueError("label must be a file stem of letters, digits and '_', '.', ':', '-', starting with a letter "
+                         f"or digit, at most 200 characters, without '..' or a path separator; got {label!r}")
+    return label
+
+
 def save_figure(fig, label: str, *, functions, params: dict, data: dict | None = None,
                 formats: tuple[str, ...] | None = None) -> str:
     """Save ``fig`` as ``<label>.png`` (and ``<label>.pdf``) with metadata, and ``data`` as CSV.
@@ -176,6 +190,7 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
     str
         The provenance sentence for the caption.
     """
+    check_label(label)
     if formats is None:
         formats = figure_formats()
     elif not _valid_formats(formats):

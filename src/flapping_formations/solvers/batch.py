@@ -430,6 +430,8 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
     g0 = _members("gaps", gaps, B, M, 1.0)
     u0 = _members("U0", U0, B, M, leader.U0)
     chi_b = _per_member("chi", chi, B)
+    if isinstance(flapping, SeparationFlapping):
+        flapping.check_run(g0, chi_b)
     if d_break is None:
         gmax = np.full(B, np.inf)
     else:

@@ -476,7 +476,8 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
     gaps : float or array of shape (n_gaps,)
         Initial gaps :math:`d_n(0)=X_{n-1}(0)-X_n(0)` > 0, n = 2..N (a ring: then its closing gap
         :math:`d_1(0)`, N values); follower n starts at :math:`X_n(0)=-(d_2(0)+\dots+d_n(0))`.
-        Default: the ``d`` of a ``SeparationFlapping``, else 1.
+        Default: the ``d`` of a ``SeparationFlapping``, else 1.  With a ``SeparationFlapping`` every gap
+        must lie within 1 % of its ``d`` (a perturbation of the state it preserves), else ``ValueError``.
     U0 : float or array of shape (n_followers,), optional
         Initial speeds of the flyers that read a wake; default :math:`U_1(0)`.
     formulation : {"collocation", "iterative", "delay"}, optional
@@ -549,6 +550,8 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
     if np.min(g0) < MIN_GAP:
         raise ValueError(f"gaps must be >= {MIN_GAP:g} (a smaller gap is a collision at the model's resolution: the "
                          f"wake read is younger than the integrator's smallest step); got min {np.min(g0):g}")
+    if sep is not None:
+        sep.check_run(g0, chi)
     u0 = _per_flyer("U0", U0, n_fol, leader.U0, "n_flyers" if geo.closed else "n_flyers - 1")
     if d_break is not None:
         d_break = positive("d_break", d_break)

@@ -82,7 +82,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.validate import check_work, in_range, positive, positive_int
 from ..analysis.floquet import check_leader, two_flyer_stability
 from ..solvers.fixed_step import delay_lookback, delay_march, rk4_steps
 from ..numerics.neutral import EIGEN_BAND, below_one, verdict
@@ -600,6 +600,20 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
 # --------------------------------------------------------------------------------------------
 # noise
 # --------------------------------------------------------------------------------------------
+def _seeds(seeds) -> list:
+    """``seeds`` as a list of Python ints in [0, 2**64), one per member, else ``ValueError``."""
+    arr = np.atleast_1d(np.asarray(seeds, dtype=object))
+    if arr.ndim != 1:
+        raise ValueError(f"seeds must be a sequence of integers in [0, 2**64), one per member; got {seeds!r}")
+    out = []
+    for i, s in enumerate(arr):
+        if isinstance(s, (bool, np.bool_)) or not isinstance(s, (int, np.integer)) or not 0 <= int(s) < 2**64:
+            raise ValueError(f"seeds[{i}] must be an integer in [0, 2**64) (a seed of numpy.random.default_rng); "
+                             f"got {s!r}")
+        out.append(int(s))
+    return out
+
+
 class FlappingNoise:
     r"""Seeded smooth Ornstein--Uhlenbeck perturbations :math:`\eta_b\,\xi_{b,n}(t)` of the followers' flapping (immutable).
 
@@ -625,7 +639,7 @@ class FlappingNoise:
     """
 
     def __init__(self, eta, seeds, n_followers: int, t_end, *, correlation_time=0.5, spacing=1 / 16):
-        seeds = [int(s) for s in np.atleast_1d(np.asarray(seeds, dtype=np.uint64))]
+        seeds = _seeds(seeds)
         B = len(seeds)
         if B == 0:
             raise ValueError("seeds must hold one integer per member (at least one); got none")
@@ -639,7 +653,9 @@ class FlappingNoise:
         tc = in_range("correlation_time", correlation_time, 1e-2, 1e2)
         dx = in_range("spacing", spacing, 1e-3, 1.0)
         rho = math.exp(-dx / tc)
-        n_k = int(math.ceil(t_end / dx)) + 4
+        n_k = math.ceil(t_end / dx) + 4
+        check_work(24.0 * B * M * n_k, f"FlappingNoise with {B} members x n_followers = {M} x {n_k} knots "
+                   f"(t_end = {t_end:g} / spacing = {dx:g})")
         w = np.stack([np.random.default_rng(sd).standard_normal((M, n_k)) for sd in seeds])
         c = np.empty((B, M, n_k))
         c[:, :, 0] = w[:, :, 0]

@@ -25,7 +25,7 @@ def _pair(L, flapping, n, t_end, forms=("collocation", "delay"), **kw):
 def test_is_the_default_for_a_line_and_refused_for_a_ring(leaders):
     L = leaders(1.0)
     assert ff.simulate(L, ff.Flapping.cosine(), 2, 0.5).formulation == "collocation"
-    with pytest.raises(ValueError, match="formulation must be 'delay' for a ring"):
+    with pytest.raises(ValueError, match=r"formulation must be one of \('delay',\) for a ring"):
         ff.simulate(L, ff.Flapping.cosine(), 3, 1.0, formation="ring", formulation="collocation")
 
 

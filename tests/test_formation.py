@@ -47,7 +47,7 @@ def test_ring_collision_is_reported_with_the_pair(L1):
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(formation="circle"), "formation must be 'line' or 'ring'"),
-    (dict(formation="ring", formulation="iterative"), "formulation must be 'delay' for a ring"),
+    (dict(formation="ring", formulation="iterative"), r"formulation must be one of \('delay',\) for a ring"),
     (dict(formation="ring", gaps=[0.5, 0.5]), r"gaps must be a scalar or have length n_flyers = 3"),
 ])
 def test_ring_validation(L1, kwargs, match):

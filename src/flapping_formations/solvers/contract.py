@@ -1,5 +1,10 @@
 r"""The solver contract: a :class:`Problem` (what is run) given to a formulation, which returns a
-:class:`RawRun` (dense positions, speeds and earlier times, and the event that ended it)."""
+:class:`RawRun` (dense positions, speeds and earlier times, and the event that ended it).
+
+Formulations register as engines (:func:`register_engine`): a name, ``run(problem) -> RawRun`` and
+the formations they can run; ``simulate`` looks them up by name (:func:`engine`), so a new
+formulation of the same model is one registered function.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ import numpy as np
 
 from ..model.formation import Formation
 
-__all__ = ["Problem", "RawRun"]
+__all__ = ["Problem", "RawRun", "Engine", "ENGINES", "register_engine", "engine"]
 
 
 @dataclass(frozen=True, repr=False)
@@ -129,3 +134,59 @@ class RawRun:
             return out
         return cls(X=X, U=U, T=T, **fields)
 
+
+# -- the engines ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Engine:
+    r"""A registered way of running a :class:`Problem` (immutable).
+
+    Attributes
+    ----------
+    name : str
+        What ``simulate(..., formulation=name)`` calls it.
+    run : callable
+        ``run(problem) -> RawRun``.
+    formations : frozenset of str
+        The formations it can run (``"line"``, ``"ring"``).
+    whole_formation : bool
+        True when one right-hand-side evaluation advances every flyer (the work measure counts
+        N flyer evaluations per call), False when the flyers are integrated one after another.
+    description : str
+    """
+
+    name: str
+    run: Callable
+    formations: frozenset
+    whole_formation: bool
+    description: str
+
+
+ENGINES: dict = {}
+
+
+def register_engine(name: str, run: Callable, *, formations=("line",), whole_formation: bool = False,
+                    description: str = "") -> Engine:
+    """Register ``run(problem) -> RawRun`` under ``name`` (a new formulation of the same model)."""
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"an engine's name must be an identifier; got {name!r}")
+    if name in ENGINES:
+        raise ValueError(f"an engine named {name!r} is already registered ({ENGINES[name].description})")
+    kinds = frozenset(formations)
+    if not kinds or not kinds <= {"line", "ring"}:
+        raise ValueError(f"formations must be a non-empty subset of ('line', 'ring'); got {formations!r}")
+    ENGINES[name] = Engine(name, run, kinds, bool(whole_formation), description)
+    return ENGINES[name]
+
+
+def engine(name: str, formation: Formation) -> Engine:
+    """The engine registered as ``name`` for ``formation``; a clear error for any other name or formation."""
+    if name not in ENGINES:
+        raise ValueError(f"formulation must be one of {tuple(ENGINES)}; got {name!r}")
+    eng = ENGINES[name]
+    if formation.kind not in eng.formations:
+        able = tuple(n for n, e in ENGINES.items() if formation.kind in e.formations)
+        raise ValueError(f"formulation must be one of {able} for a {formation.kind}: the {name} formulation runs "
+                         f"{' and '.join(sorted(eng.formations))} formations only"
+                         + (" (every flyer of a ring reads the wake of the one ahead, so no flyer can be "
+                            "integrated before the others)" if formation.closed else ""))
+    return eng

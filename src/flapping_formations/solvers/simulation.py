@@ -60,7 +60,7 @@ from ..numerics.tables import PeriodicTable
 from .delay import Track, method_of_steps
 from ..model.flapping import Flapping
 from ..model.formation import Formation, Outcome, as_formation
-from .contract import Problem, RawRun
+from .contract import Problem, RawRun, engine, register_engine
 from ..model.equations import Model
 from ..model.laws import SeparationFlapping
 from ..model.leader import Leader
@@ -68,7 +68,7 @@ from ..model.leader import Leader
 __all__ = ["simulate", "SimulationResult", "compare_formulations", "FormulationComparison",
            "formulation_convergence", "ConvergenceStudy"]
 
-FORMULATIONS = ("iterative", "delay", "collocation")
+FORMULATIONS = ("iterative", "delay", "collocation")    # the engines this module registers (below)
 # A follower's own start (t = 0) is a level-0 breaking point; each hand-over down the chain
 # raises the order of the discontinuity by one.  From level BREAK_LEVELS on, the jump sits in
 # a derivative beyond the order of DOP853 and no longer degrades a step: such points are
@@ -448,6 +448,15 @@ def _iterative(problem: Problem) -> RawRun:
 
 
 # -- the public function --------------------------------------------------------------
+register_engine("iterative", _iterative, description="flyer after flyer, DOP853 with the earlier time by "
+                "inversion of the finished upstream motion")
+register_engine("delay", lambda problem: method_of_steps(problem, max_break_level=BREAK_LEVELS),
+                formations=("line", "ring"), whole_formation=True,
+                description="the 3N - 1 delay equations together, DOP853 by the method of steps")
+register_engine("collocation", lambda problem: collocation(problem, max_break_level=BREAK_LEVELS),
+                description="flyer after flyer, Chebyshev collocation on adaptive windows")
+
+
 def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, *, gaps=None, U0=None,
              formulation: str | None = None, formation="line", chi=None, rtol: float = 1e-10,
              atol: float = 1e-12, d_break=None) -> SimulationResult:
@@ -529,12 +538,7 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
                          f"with n_flyers = {N}. For long ensembles of short runs use simulate_batch")
     if formulation is None:
         formulation = "delay" if geo.closed else "collocation"
-    if formulation not in FORMULATIONS:
-        raise ValueError(f"formulation must be one of {FORMULATIONS}; got {formulation!r}")
-    if geo.closed and formulation != "delay":
-        raise ValueError("formulation must be 'delay' for a ring: every flyer reads the wake of the one ahead, "
-                         f"so no flyer can be integrated before the others (the {formulation} formulation needs a "
-                         "line)")
+    eng = engine(formulation, geo)
     if sep is not None:
         if chi is not None and positive("chi", chi) != sep.chi:
             raise ValueError(f"chi = {chi!r} contradicts the SeparationFlapping's chi = {sep.chi:g} (its "
@@ -567,19 +571,14 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
                       kernel=model.kernel(chi), offsets=offsets, gaps=g0, circumference=C, U0=u0, t_end=t_end,
                       rtol=rtol, atol=atol, d_break=d_break)
     start = time.perf_counter()
-    if formulation == "iterative":
-        run = _iterative(problem)
-    elif formulation == "collocation":
-        run = collocation(problem, max_break_level=BREAK_LEVELS)
-    else:
-        run = method_of_steps(problem, max_break_level=BREAK_LEVELS)
+    run = eng.run(problem)
     wall = time.perf_counter() - start
     t_ev, outcome, pair = run.event if run.event is not None else (None, Outcome.COMPLETED, None)
     return SimulationResult(
         formulation=formulation, formation=geo, n_flyers=N, t_end=float(run.t_end), t_end_requested=t_end,
         outcome=outcome, event_time=None if t_ev is None else float(t_ev), event_pair=pair, initial_gaps=g0,
         initial_speeds=u0, circumference=C, model=model,
-        nfev=int(run.nfev), flyer_evaluations=int(run.nfev) * (N if formulation == "delay" else 1),
+        nfev=int(run.nfev), flyer_evaluations=int(run.nfev) * (N if eng.whole_formation else 1),
         wall_time=wall, n_steps=int(run.n_steps), breaking_points=run.breaks,
         flapping_table_error=max(flap.error, LT.table.error), rtol=rtol, atol=atol,
         _offsets=offsets, _X=run.X, _U=run.U, _T=run.T, _leader=leader)

@@ -26,7 +26,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import flapping_formations as ff
-from flapping_formations import delay, equilibria  # noqa: F401  (ff.equilibria below)
+from flapping_formations.analysis import equilibria
+from flapping_formations.numerics import tables
+from flapping_formations.solvers import delay
 from flapping_formations.model.signs import parse_sigma
 from flapping_formations.model.laws import SpectralLeader
 from flapping_formations.analysis.floquet import floquet_multipliers
@@ -91,19 +93,19 @@ def main():
     rows.append(("SpectralLeader.evaluate (M = %d, 512 times)" % spec.M, tp, tb, np.max(np.abs(vp - vb))))
     # 2. emergent periodic orbit
     L = ff.solve_leader(1.315)
-    tp, op = best(lambda: ff.equilibria.emergent_orbit(L, 1.0, "in-phase", 1.227), repeat=3)
+    tp, op = best(lambda: equilibria.emergent_orbit(L, 1.0, "in-phase", 1.227), repeat=3)
     tb, (gap_b, mu_b) = best(lambda: baseline_orbit(L, 1.0, "in-phase", 1.227), repeat=3)
     rows.append(("emergent_orbit (gamma = 1.315, in phase)", tp, tb,
                  max(np.max(np.abs(op.gap - gap_b)), np.max(np.abs(op.multipliers - mu_b)))))
     # 3. a few points of a periodic table
     f = ff.Flapping.two_frequency()
-    tab = delay.PeriodicTable(lambda s: np.stack([f(s), f.derivative(s)]), 2)
+    tab = tables.PeriodicTable(lambda s: np.stack([f(s), f.derivative(s)]), 2)
     rng = np.random.default_rng(1)
     rows_i, ts = rng.integers(0, 2, 5), rng.uniform(0, 1, 5)
 
     def vector_baseline():
         k, x = tab._locate(ts)
-        return delay._clenshaw(tab.coef[rows_i, k, :], x)
+        return tables._clenshaw(tab.coef[rows_i, k, :], x)
     n = 2000
     tp, vp = best(lambda: [tab.vector(rows_i, ts) for _ in range(n)][-1])
     tb, vb = best(lambda: [vector_baseline() for _ in range(n)][-1])

@@ -118,7 +118,7 @@ def test_save_figure_label_stays_inside(out_dir, tmp_path, label):
 
 def test_simulate_gaps_must_be_the_flapping_gap(L):
     sep = ff.separation_flapping(L, 0.7, 1.0, 3)
-    with pytest.raises(ValueError, match=r"gaps = 0.5 differs from d = 0.7 of the SeparationFlapping by more than 1%"):
+    with pytest.raises(ValueError, match=r"gaps = 0.5 differs from d = 0.7 of the SeparationFlapping by more than 10%"):
         ff.simulate(L, sep, 3, 5.0, gaps=0.5)
     with pytest.raises(ValueError, match=r"gaps = 0.5 differs from d = 0.7"):
         ff.simulate_batch(L, sep, 3, 1.0, gaps=0.5)

@@ -24,7 +24,7 @@ __all__ = ["CHI_RANGE", "check_equal_gamma", "leader_at", "SeparationFlapping", 
 
 MAX_HARMONIC = 2**16     # largest k_max of a Fourier series of the flapping (the tables resolve |k| <= 256)
 GAP_MAX = 1e4            # largest gap d of a separation-preserving flapping (its wake has long decayed)
-GAP_PERTURBATION = 0.01  # a run of a SeparationFlapping may start its gaps this fraction away from d
+GAP_PERTURBATION = 0.1   # a run of a SeparationFlapping may start its gaps this fraction away from d
 CHI_RANGE = (1e-2, 1e4)   # beyond: exp(+-psi/chi) overflows, or the zero mode loses ~chi * eps of accuracy
 
 
@@ -123,7 +123,7 @@ class SeparationFlapping:
         r"""Refuse initial ``gaps`` or a wake ``chi`` this flapping does not preserve (``ValueError`` naming both values).
 
         The velocities keep every gap equal to ``d`` in the wake of time scale ``chi`` only: a run
-        may start each gap at ``d`` plus a perturbation of at most ``GAP_PERTURBATION`` (1 %) of
+        may start each gap at ``d`` plus a perturbation of at most ``GAP_PERTURBATION`` (10 %) of
         ``d`` (to follow its growth or decay), and must use the same ``chi``.
         """
         g = np.asarray(gaps, dtype=float)

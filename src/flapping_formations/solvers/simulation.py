@@ -486,7 +486,7 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
         Initial gaps :math:`d_n(0)=X_{n-1}(0)-X_n(0)` > 0, n = 2..N (a ring: then its closing gap
         :math:`d_1(0)`, N values); follower n starts at :math:`X_n(0)=-(d_2(0)+\dots+d_n(0))`.
         Default: the ``d`` of a ``SeparationFlapping``, else 1.  With a ``SeparationFlapping`` every gap
-        must lie within 1 % of its ``d`` (a perturbation of the state it preserves), else ``ValueError``.
+        must lie within 10 % of its ``d`` (a perturbation of the state it preserves), else ``ValueError``.
     U0 : float or array of shape (n_followers,), optional
         Initial speeds of the flyers that read a wake; default :math:`U_1(0)`.
     formulation : {"collocation", "iterative", "delay"}, optional

@@ -60,15 +60,19 @@ def bracketed_newton(residual, x, lo, hi, *, xtol=None, gtol=None, max_iter: int
     ndarray
         The roots, shape of ``x``.
     """
-    lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):     # a zero slope: bisection takes the step
+        return _bracketed(residual, x, np.array(lo, dtype=float), np.array(hi, dtype=float), xtol, gtol, max_iter,
+                          what)
+
+
+def _bracketed(residual, x, lo, hi, xtol, gtol, max_iter, what):
     finishing = False
     moved = np.inf
     for _ in range(max_iter):
         g, dg = residual(x)
         lo = np.where(g < 0, x, lo)
         hi = np.where(g > 0, x, hi)
-        with np.errstate(divide="ignore", invalid="ignore"):    # a zero slope: bisection below
-            xn = x - g / dg
+        xn = x - g / dg
         bad = ~((xn >= lo) & (xn <= hi)) | ~np.isfinite(xn)
         xn = np.where(bad, 0.5 * (lo + hi), xn)
         if xtol is not None:
@@ -116,14 +120,14 @@ def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, w
     x = np.array(x, dtype=float)
     tol = rtol * (1 + scale)
     step = np.inf
-    for _ in range(max_iter):
-        g, dg = residual(x)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):     # a non-finite step: NotConverged
+        for _ in range(max_iter):
+            g, dg = residual(x)
             dx = g / dg
-        step = np.max(np.abs(dx), initial=0.0)
-        if not np.isfinite(step):
-            break
-        x = x - dx
-        if step < tol:
-            return x
+            step = np.max(np.abs(dx), initial=0.0)
+            if not np.isfinite(step):
+                break
+            x = x - dx
+            if step < tol:
+                return x
     raise NotConverged(what, max_iter, float(step))

@@ -1,18 +1,40 @@
 """The verified disk cache of derived artifacts (used by book builds) gives back what was derived,
-and never uses an entry that does not verify (``flapping_formations.numerics.cache``).
+holds data only, and never uses an entry that does not verify (``flapping_formations.numerics.cache``).
 
 Each case runs in fresh interpreters: one derives with an empty cache folder (and writes
 it), a second one reads the folder.  The reference is the first process's own,
-freshly derived objects.
+freshly derived objects.  The attacks: entries replaced by pickles (or by trees naming other
+callables) whose checksums are recomputed, as a forger would; a folder that cannot be written.
 """
 
+import hashlib
 import json
 import os
+import pickle
+import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
+import warnings
+from pathlib import Path
 
-DUMP = textwrap.dedent("""
+import pytest
+
+# counts the derivations a process computed (the others came from the cache)
+COUNT = textwrap.dedent("""
+    from flapping_formations.numerics import cache as _C
+    _computed = []
+    _orig_cached = _C.cached
+    def _counting(kind, k, compute, encode, decode):
+        def c():
+            _computed.append(kind)
+            return compute()
+        return _orig_cached(kind, k, c, encode, decode)
+    _C.cached = _counting
+""")
+
+DUMP = COUNT + textwrap.dedent("""
     import json, sys
     import numpy as np
     import sympy as sp
@@ -44,32 +66,44 @@ DUMP = textwrap.dedent("""
                 break
         values[name] = [complex(f(*x)).real, complex(f(*x)).imag, f.__code__.co_filename]
     out["values"] = values
+    out["computed"] = _computed
     json.dump(out, sys.stdout)
 """)
 
 
-def _run(cache, code=DUMP):
+def _run(cache, code=None, *, user=None, stderr=False):
     env = dict(os.environ, FLAPPING_FORMATIONS_CACHE=str(cache))
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    argv = [sys.executable, "-c", DUMP if code is None else code]
+    if user:
+        import pwd
+        pw = pwd.getpwnam(user)
+        argv = ["setpriv", f"--reuid={pw.pw_uid}", f"--regid={pw.pw_gid}", "--clear-groups", *argv]
+    proc = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads(proc.stdout) if proc.stdout.strip() else None
+    out = json.loads(proc.stdout) if proc.stdout.strip() else None
+    return (out, proc.stderr) if stderr else out
 
 
 def test_cached_derivations_and_functions_equal_the_fresh_ones(tmp_path):
     cold = _run(tmp_path)                     # derives, lambdifies, writes the cache
-    assert list((tmp_path / "refs" / "symbolic").iterdir()) and list((tmp_path / "refs" / "numeric").iterdir())
+    assert list((tmp_path / "refs" / "symbolic").iterdir())
     warm = _run(tmp_path)                     # reads it
     # the same expression trees, node for node (srepr), not merely equal values
     assert warm["forms"] == cold["forms"]
     for name, (re, im, origin) in cold["values"].items():
         wre, wim, worigin = warm["values"][name]
         assert abs(wre - re) <= 1e-13 * max(1, abs(re)) and abs(wim - im) <= 1e-13 * max(1, abs(im)), name
-    # the warm process compiled the cached source instead of lambdifying again
-    assert all(v[2].startswith("<flapping_formations.symbolic.numeric") for v in warm["values"].values())
-    assert not any(v[2].startswith("<flapping_formations.symbolic.numeric") for v in cold["values"].values())
+    # the warm process derived nothing: every derivation came from the cache (as data)
+    assert "symbolic" in cold["computed"] and "symbolic" not in warm["computed"], warm["computed"]
+    # no lambdified code is stored: nothing in the cache is ever compiled
+    assert not (tmp_path / "refs" / "numeric").exists()
+    for obj in (tmp_path / "objects").iterdir():
+        head, payload = obj.read_bytes().split(b"\n", 1)
+        json.loads(payload)                   # every entry is JSON
+        assert b"lambdifygenerated" not in payload and b"def " not in payload
 
 
-SMALL = textwrap.dedent("""
+SMALL = COUNT + textwrap.dedent("""
     import json, sys
     import sympy as sp
     from flapping_formations import symbolic
@@ -79,32 +113,146 @@ SMALL = textwrap.dedent("""
     rec = symbolic.derived(name)
     f = symbolic.numeric(name)
     x = [2 if a.is_integer else 0.7 for a in rec.args]
-    json.dump({"forms": forms, "value": complex(f(*x)).real, "origin": f.__code__.co_filename}, sys.stdout)
+    json.dump({"forms": forms, "value": complex(f(*x)).real, "computed": _computed}, sys.stdout)
 """)
 
 
-def test_tampered_entries_are_never_used(tmp_path):
-    """Every stored entry edited (code injected into the lambdified source, pickles altered): none is used."""
+class _Payload:
+    """Unpickling it would create ``marker``: the forger's code."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def _forge(root: Path, kind: str, payload_for) -> int:
+    """Replace every entry of ``kind`` by ``payload_for(old payload)``, with the checksum and name a
+    forger recomputes (so that the entry verifies); returns how many were forged."""
+    n = 0
+    for ref in (root / "refs" / kind).iterdir():
+        obj = root / "objects" / ref.read_text().strip()
+        head, payload = obj.read_bytes().split(b"\n", 1)
+        data = head + b"\n" + payload_for(payload)
+        digest = hashlib.sha256(data).hexdigest()
+        (root / "objects" / digest).write_bytes(data)
+        ref.write_text(digest)
+        n += 1
+    return n
+
+
+def test_forged_entries_never_run_code_and_are_derived_again(tmp_path):
+    """Item 1 of the trust issue: a forged entry (a pickle whose checksum the forger recomputed, or a
+    tree naming a callable that is not a SymPy class) runs nothing; the artifact is derived again."""
     cold = _run(tmp_path, SMALL)
-    assert _run(tmp_path, SMALL)["origin"].startswith("<flapping_formations.symbolic.numeric")   # read when sound
-    marker = tmp_path / "executed"
-    n_numeric = 0
-    for obj in (tmp_path / "objects").iterdir():
-        data = obj.read_bytes()
-        head, payload = data.split(b"\n", 1)
-        if json.loads(head)["kind"] == "numeric":
-            meta = json.loads(payload)
-            meta["source"] = f"open({str(marker)!r}, 'w').close()\n" + meta["source"]
-            payload = json.dumps(meta).encode()
-            n_numeric += 1
-        else:
-            payload = payload[:-1] + bytes([payload[-1] ^ 1])
-        obj.write_bytes(head + b"\n" + payload)
-    assert n_numeric >= 1
     warm = _run(tmp_path, SMALL)
-    assert not marker.exists(), "an unverified cache file was executed"
-    assert warm["forms"] == cold["forms"] and warm["value"] == cold["value"]
-    assert not warm["origin"].startswith("<flapping_formations.symbolic.numeric")   # lambdified afresh
+    assert warm["forms"] == cold["forms"] and not warm["computed"]          # read when sound
+    marker = tmp_path / "executed"
+    assert _forge(tmp_path, "symbolic", lambda _: pickle.dumps(_Payload(str(marker)))) >= 1
+    forged, err = _run(tmp_path, SMALL, stderr=True)
+    assert not marker.exists(), "a cache entry was executed"
+    assert forged["forms"] == cold["forms"] and forged["value"] == cold["value"]
+    assert forged["computed"], "the forged entries were not derived again"
+    assert "CacheWarning" in err and "cannot be used" in err, err[-2000:]
+    # rewritten by that run as data; now trees that name other callables or smuggle code in names
+    attacks = [lambda p: p.replace(b'"Symbol"', b'"eval"', 1),
+               lambda p: p.replace(b'["Symbol", "', b'["Symbol", "__import__(\'os\').system(\'touch x\')', 1),
+               lambda p: p.replace(b'"Add"', b'"sympify"', 1),
+               lambda p: b'{"format": 2, "value": {"sympy": ["Add", "open(\'%s\', \'w\')"]}}' % str(marker).encode()]
+    for attack in attacks:
+        _forge(tmp_path, "symbolic", attack)
+        again = _run(tmp_path, SMALL)
+        assert not marker.exists() and again["forms"] == cold["forms"] and again["value"] == cold["value"]
+
+
+def test_data_form_round_trip_and_rejections():
+    import sympy as sp
+
+    from flapping_formations import symbolic as S
+    t, g = sp.Symbol("t", real=True), sp.Symbol("gamma", positive=True)
+    f = sp.Function("X1")
+    value = {"a": S.Derived("a", sp.exp(-sp.I * sp.pi * t) / (3 * g + sp.Rational(1, 8)), (t, g), "text"),
+             7: (sp.Derivative(f(t), t), [sp.Matrix([[t, 1], [0, g]]), None, True, "s", 12345678901234567890]),
+             "d": sp.Dummy("x", positive=True) + sp.cos(t) ** 2}
+    data = S._encode(value)
+    assert data is not None
+    back = S._decode(data)
+    assert S._to_data(back) == S._to_data(value) and back["a"].args == (t, g)
+    assert S._encode({"x": object()}) is None and S._encode(sp.Float(0.5)) is None   # not data: memory only
+    for text in ['{"format": 2, "value": {"sympy": ["Symbol", "x y", {}]}}',          # not an identifier
+                 '{"format": 2, "value": {"sympy": ["Symbol", "x", {"real": "yes"}]}}',
+                 '{"format": 2, "value": {"sympy": ["Tuple", ["Integer", "1e9"]]}}',
+                 '{"format": 2, "value": {"sympy": ["lambdify", ["Integer", "1"]]}}',
+                 '{"format": 2, "value": {"sympy": ["S", "Integers", "x"]}}', '{"format": 1, "value": null}',
+                 '{"format": 2, "value": {"sympy": ["Apply", "f", "x"]}}', '[]']:
+        with pytest.raises(ValueError):
+            S._decode(text.encode())
+
+
+def test_unwritable_cache_costs_only_time(tmp_path, monkeypatch):
+    """Item 6: a cache folder that cannot be written (here: its subfolders are files) gives one
+    warning and the artifacts computed; nothing fails."""
+    from flapping_formations.numerics import cache as _cache
+    monkeypatch.setenv("FLAPPING_FORMATIONS_CACHE", str(tmp_path))
+    monkeypatch.setattr(_cache, "_warned", set())
+    for sub in ("locks", "objects", "refs"):
+        (tmp_path / sub).write_text("not a folder")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert _cache.cached("test", "k1", lambda: b"one", bytes, bytes) == b"one"
+        assert _cache.cached("test", "k2", lambda: b"two", bytes, bytes) == b"two"
+    lines = [str(w.message) for w in caught if issubclass(w.category, _cache.CacheWarning)]
+    assert len(lines) == 1 and "cannot be written" in lines[0] and str(tmp_path) in lines[0], lines
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or not shutil.which("setpriv"), reason="needs root and setpriv")
+def test_read_only_cache_as_another_user():
+    """Item 6: a cache another user owns (read-only for this one): the derivations are read from it,
+    nothing is written, no PermissionError; one warning line."""
+    root = Path(tempfile.mkdtemp(prefix="ff-ro-cache-"))
+    try:
+        os.chmod(root, 0o755)
+        cold = _run(root, SMALL)                          # written by root
+        for p in [root, *root.rglob("*")]:
+            os.chmod(p, 0o755 if p.is_dir() else 0o644)
+        before = sorted(str(p) for p in root.rglob("*"))
+        out, err = _run(root, SMALL, user="nobody", stderr=True)
+        assert out["forms"] == cold["forms"] and out["value"] == cold["value"]
+        assert not out["computed"], "the readable entries were not used"
+        assert err.count("CacheWarning") == 1 and "cannot be written" in err and "Traceback" not in err, err
+        assert sorted(str(p) for p in root.rglob("*")) == before
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+
+def test_errata_checks_are_cached_as_data(tmp_path, monkeypatch):
+    """The errata checks' entry (book/_tools/figindex.py) is JSON; a forged pickle there runs nothing."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "book" / "_tools"))
+    import figindex
+
+    from flapping_formations.errata.registry import Check
+    from flapping_formations.numerics import cache as _cache
+    monkeypatch.setenv("FLAPPING_FORMATIONS_CACHE", str(tmp_path))
+    import numpy as np
+    checks = [Check(key="k", where="Eq. 1", claim="$x$", verdict="agrees", evidence="e", chapter="c",
+                    numbers={"a": np.float64(1.5), "b": {"c": [1, True, None, float("nan")]}, "n": np.int64(3)})]
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return checks
+
+    get = lambda: _cache.cached("errata", "key", compute, figindex.checks_to_json, figindex.checks_from_json)  # noqa: E731
+    get()
+    back = get()
+    assert len(calls) == 1 and back[0].numbers["a"] == 1.5 and back[0].numbers["n"] == 3
+    assert back[0].key == "k" and back[0].numbers["b"]["c"][:3] == [1, True, None]
+    marker = tmp_path / "executed"
+    _forge(tmp_path, "errata", lambda _: pickle.dumps(_Payload(str(marker))))
+    with pytest.warns(_cache.CacheWarning, match="cannot be used"):
+        again = get()
+    assert not marker.exists() and len(calls) == 2 and again[0].key == "k"
 
 
 def test_cache_verification_unit(tmp_path, monkeypatch):

@@ -26,9 +26,8 @@ from __future__ import annotations
 
 import functools
 import importlib
-import inspect
 import json
-import pickle
+import re
 from functools import lru_cache
 from pathlib import Path
 
@@ -59,27 +58,22 @@ def _source_key(name: str) -> str:
     return _cache.key(name, files, sp.__version__)
 
 
-def _pickled(value):
-    try:
-        return pickle.dumps(value)
-    except Exception:  # not picklable: kept in memory only
-        return None
-
-
 def derivation(func):
     """Cache a zero-argument derivation: in memory always, and on disk when asked.
 
     With the disk cache on (``flapping_formations.numerics.cache``; the book build turns it on)
     the result is stored keyed by the SymPy version and every file of this package, so each
-    derivation runs once per source version across all chapters; entries are verified
-    before they are unpickled.  The test suite leaves it off: CI always derives afresh.
+    derivation runs once per source version across all chapters.  An entry is data only
+    (JSON: each SymPy object as a tree of class names and arguments, see :func:`_encode`),
+    rebuilt by a walker that calls nothing but SymPy classes: no entry is ever executed.  The test
+    suite leaves the cache off: CI always derives afresh.
     """
     @functools.wraps(func)
     def wrapper():
         if not wrapper.cache:
             from ..numerics import cache as _cache
             wrapper.cache.append(_cache.cached("symbolic", _source_key(f"{func.__module__}.{func.__qualname__}"),
-                                               func, _pickled, _load))
+                                               func, _encode, _decode))
         return wrapper.cache[0]
 
     wrapper.cache = []
@@ -104,21 +98,187 @@ def is_zero(expr, *, simplify: bool = True) -> bool:
     return sp.cancel(sp.expand(sp.expand(expr.rewrite(sp.exp)), power_exp=True)) == 0
 
 
-def _load(data: bytes):
-    """Unpickle derived SymPy objects exactly as they were derived.
+# ---------------------------------------------------------------- the disk cache's data-only form
+#
+# A cached derivation is JSON: containers and scalars tagged by type, every SymPy object as a
+# tree of lists ``[class name, arg, ...]`` made from its ``.args`` (SymPy's invariant
+# ``expr.func(*expr.args) == expr``; ``srepr`` text would not do: it prints the terms of a sum
+# in printing order, not in the stored one).  Nothing in an entry is ever evaluated: _rebuild
+# calls only SymPy classes found by name in the ``sympy`` namespace, with rebuilt SymPy
+# objects as arguments, integers as decimal strings, and a string only as the name (an
+# identifier) of a Symbol, Dummy or undefined Function.  A forged entry can at worst describe
+# another expression, which then fails the checks here or the caller's, and is derived afresh.
 
-    A pickled expression is rebuilt by calling its constructors, which normally evaluate
-    again: that re-runs assumption queries (slow) and can rewrite the expression (for
-    example ``re(a + b)`` split into parts), so the cached and the freshly derived forms
-    would differ.  Rebuilding with evaluation off gives back the derived trees unchanged;
-    the constructor cache filled meanwhile holds unevaluated results, so it is cleared.
+_FORMAT = 2
+_IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+_INT = re.compile(r"-?[0-9]{1,4000}\Z")
+
+
+class _NotData(ValueError):
+    """A value (or cache text) outside the data-only form."""
+
+
+def _assumptions(expr) -> dict:
+    d = dict(expr._assumptions_orig)
+    if not all(isinstance(k, str) and isinstance(v, bool) for k, v in d.items()):
+        raise _NotData("assumptions that are not booleans")
+    return d
+
+
+def _name(name) -> str:
+    if not (isinstance(name, str) and _IDENT.match(name)):
+        raise _NotData(f"a name that is not a plain identifier: {name!r}")
+    return name
+
+
+def _sympy_class(name):
+    obj = getattr(sp, _name(name), None)
+    if isinstance(obj, type) and issubclass(obj, (sp.Basic, sp.MatrixBase)):
+        return obj
+    raise _NotData(f"{name!r} is not a SymPy class")
+
+
+def _tree(expr):
+    """The data-only tree of one SymPy object."""
+    from sympy.core.function import AppliedUndef
+    if isinstance(expr, sp.MatrixBase):
+        return ["Matrix", type(expr).__name__, expr.rows, expr.cols, [_tree(e) for e in expr]]
+    if isinstance(expr, sp.Dummy):
+        return ["Dummy", _name(expr.name), str(expr.dummy_index), _assumptions(expr)]
+    if isinstance(expr, sp.Symbol):
+        if type(expr) is not sp.Symbol:
+            raise _NotData(f"a symbol of class {type(expr).__name__}")
+        return ["Symbol", _name(expr.name), _assumptions(expr)]
+    if isinstance(expr, sp.Integer):
+        return ["Integer", str(int(expr))]
+    if isinstance(expr, sp.Rational):
+        return ["Rational", str(expr.p), str(expr.q)]
+    if getattr(sp.S, type(expr).__name__, None) is expr:        # a singleton: pi, I, 0, 1, -1, 1/2, oo
+        return ["S", type(expr).__name__]
+    if isinstance(expr, AppliedUndef):
+        return ["Apply", _name(expr.func.__name__), [_tree(a) for a in expr.args]]
+    if isinstance(expr, sp.Basic) and not expr.is_Atom and getattr(sp, type(expr).__name__, None) is type(expr):
+        return [type(expr).__name__, *[_tree(a) for a in expr.args]]
+    raise _NotData(f"not cacheable as data: {type(expr).__name__}")
+
+
+def _rebuild(node):
+    """The SymPy object of one tree made by _tree (evaluation is off while this runs)."""
+    if not (isinstance(node, list) and node and isinstance(node[0], str)):
+        raise _NotData("malformed expression tree")
+    tag, rest = node[0], node[1:]
+    if tag in ("Symbol", "Dummy"):
+        name, assumptions = rest[0], rest[-1]
+        if (len(rest) != (2 if tag == "Symbol" else 3) or not isinstance(assumptions, dict)
+                or not all(isinstance(v, bool) for v in assumptions.values())):
+            raise _NotData("malformed symbol")
+        if tag == "Symbol":
+            return sp.Symbol(_name(name), **assumptions)
+        if not (isinstance(rest[1], str) and _INT.match(rest[1])):
+            raise _NotData("malformed dummy index")
+        return sp.Dummy(_name(name), dummy_index=int(rest[1]), **assumptions)
+    if tag == "Integer" and len(rest) == 1 and isinstance(rest[0], str) and _INT.match(rest[0]):
+        return sp.Integer(int(rest[0]))
+    if tag == "Rational" and len(rest) == 2 and all(isinstance(r, str) and _INT.match(r) for r in rest):
+        return sp.Rational(int(rest[0]), int(rest[1]))
+    if tag == "S" and len(rest) == 1:
+        obj = getattr(sp.S, _name(rest[0]), None)
+        if isinstance(obj, sp.Basic) and getattr(sp.S, type(obj).__name__, None) is obj:
+            return obj
+        raise _NotData("not a SymPy singleton")
+    if tag == "Apply" and len(rest) == 2 and isinstance(rest[1], list):
+        return sp.Function(_name(rest[0]))(*[_rebuild(a) for a in rest[1]])
+    if tag == "Matrix" and len(rest) == 4:
+        cls, rows, cols, flat = rest
+        if not (isinstance(rows, int) and isinstance(cols, int) and isinstance(flat, list)
+                and 0 <= rows and 0 <= cols and rows * cols == len(flat)):
+            raise _NotData("malformed matrix")
+        cls = _sympy_class(cls)
+        if not issubclass(cls, sp.MatrixBase):
+            raise _NotData("not a matrix class")
+        return cls(rows, cols, [_rebuild(e) for e in flat])
+    cls = _sympy_class(tag)
+    if not issubclass(cls, sp.Basic) or issubclass(cls, (sp.Atom, sp.MatrixBase)):
+        raise _NotData(f"{tag!r} is not a SymPy expression class")
+    return cls(*[_rebuild(a) for a in rest])
+
+
+def _to_data(value):
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, int):
+        return {"int": str(value)}
+    if isinstance(value, Derived):
+        return {"Derived": [_to_data(value.name), _to_data(value.expr), _to_data(value.args),
+                            _to_data(value.description), _to_data(value.domain)]}
+    if isinstance(value, (sp.Basic, sp.MatrixBase)):
+        return {"sympy": _tree(value)}
+    if isinstance(value, (tuple, list)):
+        return {type(value).__name__: [_to_data(v) for v in value]}
+    if isinstance(value, dict):
+        return {"dict": [[_to_data(k), _to_data(v)] for k, v in value.items()]}
+    raise _NotData(f"not cacheable as data: {type(value).__name__}")
+
+
+def _from_data(data):
+    if data is None or isinstance(data, (bool, str)):
+        return data
+    if not isinstance(data, dict) or len(data) != 1:
+        raise _NotData("malformed entry")
+    (tag, body), = data.items()
+    if tag == "int" and isinstance(body, str) and _INT.match(body):
+        return int(body)
+    if tag == "sympy":
+        return _rebuild(body)
+    if isinstance(body, list):
+        if tag == "list":
+            return [_from_data(v) for v in body]
+        if tag == "tuple":
+            return tuple(_from_data(v) for v in body)
+        if tag == "dict" and all(isinstance(kv, list) and len(kv) == 2 for kv in body):
+            return {_from_data(k): _from_data(v) for k, v in body}
+        if tag == "Derived" and len(body) == 5:
+            name, expr, args, description, domain = (_from_data(v) for v in body)
+            if not (isinstance(name, str) and isinstance(description, str) and isinstance(args, tuple)
+                    and isinstance(expr, sp.Basic) and all(isinstance(a, sp.Symbol) for a in args)
+                    and (domain is None or isinstance(domain, sp.Basic))):
+                raise _NotData("malformed Derived record")
+            return Derived(name, expr, args, description, domain)
+    raise _NotData(f"unknown tag {tag!r}")
+
+
+def _decode(data: bytes):
+    """A derivation rebuilt from its data-only cache entry exactly as it was derived (no code runs).
+
+    SymPy constructors normally evaluate again, which re-runs assumption queries (slow) and
+    can rewrite the expression (``re(a + b)`` split into parts), so the cached and the freshly
+    derived forms would differ: with evaluation off the derived trees come back node for node.
+    The constructor cache filled meanwhile holds unevaluated results, so it is cleared.
     """
     from sympy.core.cache import clear_cache
     try:
         with sp.evaluate(False):
-            return pickle.loads(data)
+            meta = json.loads(data)
+            if not isinstance(meta, dict) or meta.get("format") != _FORMAT or set(meta) != {"format", "value"}:
+                raise _NotData("not a derivation entry of this format")
+            return _from_data(meta["value"])
+    except RecursionError:
+        raise _NotData("nested too deeply") from None
     finally:
         clear_cache()
+
+
+def _encode(value) -> bytes | None:
+    """The data-only cache entry of a derivation; ``None`` (kept in memory only) if it has no such form
+    or does not come back node for node."""
+    try:
+        form = _to_data(value)
+        data = json.dumps({"format": _FORMAT, "value": form}).encode()
+        if _to_data(_decode(data)) != form:
+            return None
+    except (_NotData, RecursionError, TypeError, ValueError):
+        return None
+    return data
 
 
 class Derived:
@@ -172,12 +332,6 @@ def derived(name: str) -> Derived:
     raise KeyError(f"no derived expression called {name!r}; known: {sorted(registry())}")
 
 
-@lru_cache(maxsize=1)
-def _numpy_namespace() -> dict:
-    """The globals lambdify gives a ``modules="numpy"`` function (the same for every expression)."""
-    return dict(sp.lambdify([], 0, modules="numpy").__globals__)
-
-
 def _lambdified(name: str):
     rec = derived(name)
     f = sp.lambdify(rec.args, rec.expr, modules="numpy")
@@ -188,28 +342,11 @@ def _lambdified(name: str):
 def numeric(name: str):
     """The NumPy function of derived expression ``name`` (arguments in ``derived(name).args``).
 
-    With the disk cache on (see :func:`derivation`) the generated source of the function is
-    kept too (verified before it is compiled), so a later process compiles it again without
-    rebuilding any SymPy expression (unpickling SymPy trees re-runs their assumption
-    queries, which costs more than deriving the small ones).  Only functions whose code
-    refers to nothing but lambdify's standard NumPy namespace are kept that way.
+    Always lambdified in this process from the derived expression (which the disk cache of
+    :func:`derivation` may supply as data): generated code is never stored, so no cache file
+    is ever compiled.  Rebuilding the expressions from the cache costs about 0.2 s for all of
+    them, lambdifying all 74 about 3 s.
     """
-    from ..numerics import cache as _cache
-
-    def encode(result):
-        f, args, description = result
-        if not all(n in _numpy_namespace() for n in f.__code__.co_names):
-            return None
-        return json.dumps({"function": f.__name__, "args": args, "description": description,
-                           "source": inspect.getsource(f)}).encode()
-
-    def decode(payload):
-        meta = json.loads(payload)
-        namespace = dict(_numpy_namespace())
-        exec(compile(meta["source"], f"<flapping_formations.symbolic.numeric {name}>", "exec"), namespace)
-        return namespace[meta["function"]], meta["args"], meta["description"]
-
-    f, args, description = _cache.cached("numeric", _source_key(f"numeric.{name}"),
-                                         lambda: _lambdified(name), encode, decode)
+    f, args, description = _lambdified(name)
     f.__doc__ = f"{description}\n\nArguments: {', '.join(args)}"
     return f

@@ -13,6 +13,8 @@ JOBS ?=
 # $(value ...): make does not expand "$(...)" inside them either.
 override NAME := $(value NAME)
 override PARAMS := $(value PARAMS)
+override FIDELITY := $(value FIDELITY)
+override JOBS := $(value JOBS)
 export FIDELITY JOBS NAME PARAMS
 export MPLBACKEND := Agg
 # one BLAS/OpenMP thread per process: the test workers and the book's kernels already run in

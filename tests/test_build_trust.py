@@ -13,6 +13,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 from pathlib import Path
@@ -420,3 +421,180 @@ def test_pdf_figure_check_names_every_saved_figure_missing_from_the_tex():
     assert buildpy.pdf_missing_figures("", stamps) == ["one", "three", "two"]
     renamed = tex.replace("{{two}.png}", "{{two1}.png}")        # Sphinx's renaming of a repeated name
     assert buildpy.pdf_missing_figures(renamed, stamps) == []
+
+
+# ---------------------------------------------------------------- issue: the build trusts files it wrote earlier
+
+PNG_CELL = textwrap.dedent("""
+    ```{code-cell} ipython3
+    import base64, os, pathlib
+    out = pathlib.Path(os.environ["FLAPPING_FORMATIONS_OUTPUT"])
+    (out / "afig.png").write_bytes(base64.b64decode(
+        "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mNk+M9QDwADhgGAWjR9awAAAABJRU5ErkJggg=="))
+    ```
+
+    ![the figure](figures/afig.png)
+    """)
+
+
+class _Forged:
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_forged_sphinx_state_is_discarded_and_published_images_are_verified(tmp_path):
+    """Items 1 and 4: a forged _build/.doctrees/environment.pickle (and doctree) is never unpickled; a
+    deleted or altered _build/html/_images file is published again by the next no-change build."""
+    import pickle
+    root = make_tree(tmp_path / "tree", {"a": chapter("A", extra=PNG_CELL)})
+    rc, out, started = html_build(root)
+    assert rc == 0 and started == {"a"}, out
+    html, doctrees = root / "_build" / "html", root / "_build" / ".doctrees"
+    image = html / "_images" / "afig.png"
+    assert image.exists() and (doctrees / "environment.pickle").exists(), out
+    assert (site(root) / buildpy.HTML_STAMP).exists()
+    good = image.read_bytes()
+    # a no-change build trusts what it recorded: nothing re-read
+    rc, out, started = html_build(root)
+    assert rc == 0 and not started and "[html]" not in out, out
+
+    marker = tmp_path / "executed"
+    for victim in ("environment.pickle", "a.doctree"):
+        (doctrees / victim).write_bytes(pickle.dumps(_Forged(str(marker))))
+        rc, out, started = html_build(root)
+        assert rc == 0 and not started, out
+        assert not marker.exists(), f"Sphinx unpickled a forged {victim}"
+        assert re.search(r"^\[html\] .*\.doctrees is not what this build recorded", out, re.M), out
+        assert (html / "a.html").exists() and image.read_bytes() == good
+
+    image.unlink()                                   # item 4: a published image deleted ...
+    rc, out, started = html_build(root)
+    assert rc == 0 and not started and "_images/afig.png is missing" in out, out
+    assert image.read_bytes() == good
+    image.write_bytes(b"altered")                    # ... or altered
+    rc, out, started = html_build(root)
+    assert rc == 0 and "_images/afig.png is not the file published" in out, out
+    assert image.read_bytes() == good
+    rc, out, started = html_build(root)
+    assert rc == 0 and "[html]" not in out, out
+
+
+def test_stamps_follow_a_schema_and_never_reach_outside_the_build(tmp_path):
+    """Item 3: an output path that leaves the build folder (``..``, a link) is never deleted; an entry
+    off the schema (``"seconds": "slow"``) means every chapter runs again, not a crash."""
+    root = make_tree(tmp_path / "tree", {"a": chapter("A", label="afig"), "b": chapter("B")})
+    assert build(root, "--jobs", "2")[0] == 0
+    stamps_path = site(root) / "_hashes.json"
+    good = json.loads(stamps_path.read_text())
+    victim = tmp_path / "x" / "victim.txt"
+    victim.parent.mkdir()
+    victim.write_text("keep me\n")
+    (site(root) / "figures" / "link").symlink_to(victim.parent)
+    sha = "0" * 64
+    attacks = [("outputs", {**good["a"]["outputs"], "../../../x/victim.txt": sha}),
+               ("outputs", {**good["a"]["outputs"], "figures/link/victim.txt": sha}),
+               ("outputs", {**good["a"]["outputs"], str(victim): sha}), ("seconds", "slow")]
+    (root / "book" / "a.md").write_text(chapter("A"))        # a chapter that no longer makes afig: its old outputs go
+    for field, value in attacks:
+        forged = json.loads(json.dumps(good))
+        forged["a"][field] = value
+        stamps_path.write_text(json.dumps(forged))
+        rc, out, started = build(root, "--jobs", "2")
+        assert rc == 0 and started == {"a", "b"}, (field, value, out)
+        assert "is not a valid stamp file" in out and "Traceback" not in out, out
+        assert victim.read_text() == "keep me\n", (field, value)
+    good = json.loads(stamps_path.read_text())
+    for field, value in [("seconds", float("nan")), ("hash", "not-a-sha"), ("deps", {"files": ["../../x/victim.txt"]}),
+                         ("params", [1]), ("extra", 1)]:
+        assert buildpy.stamp_problem(site(root), "a", {**good["a"], field: value}), (field, value)
+    assert buildpy.stamp_problem(site(root), "a", good["a"]) is None
+    assert "not inside" in buildpy.stamp_problem(site(root), "a", {**good["a"], "outputs": {"../x": sha}})
+    assert buildpy.stamp_problem(site(root), "../a", good["a"])
+
+
+def _as_user(argv, user="nobody"):
+    import pwd
+    pw = pwd.getpwnam(user)
+    return ["setpriv", f"--reuid={pw.pw_uid}", f"--regid={pw.pw_gid}", "--clear-groups", *argv]
+
+
+def _one_clear_line(out):
+    assert not re.search(r"Traceback \(most recent call last\):\n\s+File", out), out   # none of the build's own
+    lines = [ln for ln in out.splitlines() if ln.startswith("BUILD FAILED")]
+    assert len(lines) == 1, out
+    return lines[0]
+
+
+def test_unwritable_build_folder_is_one_line(tmp_path):
+    """Item 6: a build folder that cannot be written: one BUILD FAILED line, no traceback, nothing left."""
+    root = make_tree(tmp_path / "tree", {"a": chapter("A")})
+    (root / "_build").write_text("a file where the build folder goes\n")
+    rc, out, started = build(root)
+    assert rc == 1 and not started and "cannot write the build folder" in _one_clear_line(out), out
+    (root / "_build").unlink()
+    if os.geteuid() != 0 or not shutil.which("setpriv"):
+        return
+    # a read-only _build (root's, 755) as another user, the real thing
+    ro = Path(tempfile.mkdtemp(prefix="ff-ro-build-"))
+    try:
+        tree = make_tree(ro / "tree", {"a": chapter("A")})
+        (tree / "_build").mkdir()
+        for p in [ro, *ro.rglob("*")]:
+            os.chmod(p, 0o755 if p.is_dir() else 0o644)
+        proc = subprocess.run(_as_user(cmd(tree)), capture_output=True, text=True, timeout=300, env=env_for(tree))
+        out = proc.stdout + proc.stderr
+        assert proc.returncode == 1 and "Permission denied" in _one_clear_line(out), out
+        assert list((tree / "_build").iterdir()) == []
+    finally:
+        shutil.rmtree(ro, ignore_errors=True)
+
+
+ENOSPC_RUN = textwrap.dedent("""
+    import errno, shutil, sys
+    sys.path.insert(0, {tools!r})
+    import build
+    where = {where!r}
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(args[-1] if args else "?"))
+    if where == "failed":
+        copy2 = shutil.copy2
+        def copy(src, dst, *a, **k):
+            if "failed" in str(dst):
+                open(dst, "wb").write(b"partial")
+                full(dst)
+            return copy2(src, dst, *a, **k)
+        build.shutil.copy2 = copy
+    else:
+        build.write_stamps = full
+    sys.exit(build.main(sys.argv[1:]))
+""")
+
+
+@pytest.mark.parametrize("where", ["failed", "stamps"])
+def test_full_disk_is_one_line_and_a_clean_tree(tmp_path, where):
+    """Item 6: ENOSPC while keeping a failed notebook, or while writing the stamps: one BUILD FAILED
+    line, no traceback, no staging folder, no partial file."""
+    boom = "```{code-cell} ipython3\nraise ValueError('boom')\n```\n" if where == "failed" else ""
+    root = make_tree(tmp_path / "tree", {"a": chapter("A", extra=boom)})
+    code = ENOSPC_RUN.format(tools=str(BUILD.parent), where=where)
+    proc = subprocess.run([sys.executable, "-c", code, *cmd(root)[2:]], capture_output=True, text=True, timeout=300,
+                          env=env_for(root))
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 1, out
+    line = _one_clear_line(out)
+    assert "No space left on device" in out and ("chapter(s) failed: a" in line), out
+    assert not (root / "_build" / "site-staging").exists()
+    assert not (root / "_build" / "failed" / "a.ipynb").exists()
+    _no_process_left(root, out)
+
+
+def test_make_never_expands_fidelity_or_jobs(param_tree, tmp_path):
+    """Item 7: FIDELITY and JOBS reach build.py as text (which rejects them), never run by make."""
+    marker = tmp_path / "made"
+    for extra in ([f"FIDELITY=$(shell touch {marker})"], ["FIDELITY=quick", f"JOBS=$(shell touch {marker})"]):
+        rc, out = make(param_tree, "chapter", "NAME=a", *extra)
+        assert rc != 0 and not marker.exists(), out
+        assert "invalid" in out and "[start]" not in out, out

@@ -138,10 +138,27 @@ def _module_files(modules) -> list[Path]:
     return files
 
 
+def _relative_path(text) -> bool:
+    """``text`` is a relative path that stays below the folder it is joined to (no ``..``, not absolute)."""
+    if not isinstance(text, str) or not text or "\0" in text or "\\" in text:
+        return False
+    p = Path(text)
+    return not p.is_absolute() and ".." not in p.parts
+
+
+def inside(folder: Path, rel) -> bool:
+    """``folder / rel`` is inside ``folder`` after resolving every link (never a path outside the build)."""
+    if not _relative_path(rel):
+        return False
+    base = folder.resolve()
+    return (base / rel).resolve().is_relative_to(base)
+
+
 def _valid_deps(deps) -> bool:
-    return isinstance(deps, dict) and all(
+    return isinstance(deps, dict) and set(deps) <= {"modules", "files", "globs"} and all(
         isinstance(deps.get(k, []), list) and all(isinstance(x, str) for x in deps.get(k, []))
-        for k in ("modules", "files", "globs"))
+        for k in ("modules", "files", "globs")) and all(
+        _relative_path(x) for k in ("files", "globs") for x in deps.get(k, []))
 
 
 def dependency_files(deps) -> list[Path]:
@@ -152,7 +169,7 @@ def dependency_files(deps) -> list[Path]:
     """
     if not _valid_deps(deps) or not deps:
         return sorted(SRC.rglob("*.py"))
-    files = set(_module_files(deps.get("modules", [])))
+    files = set(_module_files(m for m in deps.get("modules", []) if re.fullmatch(r"[A-Za-z_][\w.]*", m)))
     files.update(ROOT / f for f in deps.get("files", []))
     for pattern in deps.get("globs", []):
         files.update(p for p in ROOT.glob(pattern) if p.is_file())
@@ -178,7 +195,7 @@ _root = _pl.Path(%(root)r)
 _files = set()
 _env = tuple({_sys.prefix, _sys.base_prefix, _sys.exec_prefix})   # the interpreter's own modules: never sources
 _paths = [getattr(_m, "__file__", None) for _m in list(_sys.modules.values())]
-_cache = _sys.modules.get("%(pkg)s._cache")   # files that disk-cache keys were computed from
+_cache = _sys.modules.get("%(pkg)s.numerics.cache")   # files that disk-cache keys were computed from
 _paths += [str(_p) for _p in (_cache.used_files() if _cache else [])]
 for _f in _paths:
     if _f and _f.endswith((".py", ".lock")) and not _f.startswith(_env):
@@ -578,8 +595,54 @@ class Job:
 
 # ------------------------------------------------------------------ stamps
 
+SHA256 = re.compile(r"[0-9a-f]{64}\Z")
+CHAPTER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
+
+
+def _is_sha(value) -> bool:
+    return isinstance(value, str) and bool(SHA256.match(value))
+
+
+def _is_seconds(value) -> bool:
+    return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool)
+                             and value == value and 0 <= value < 1e9)
+
+
+def stamp_problem(site: Path, name, stamp) -> str | None:
+    """Why one entry of the stamps file does not follow its schema (``None``: it does).
+
+    ``{"hash": sha256, "outputs": {relative path: sha256}, "deps": deps or null, "params": {...},
+    "seconds": number >= 0 or null}``; every output path must lie inside ``site`` (the
+    build deletes outputs a chapter no longer makes, so a path elsewhere would delete a file
+    outside the build).
+    """
+    if not (isinstance(name, str) and CHAPTER_NAME.match(name)):
+        return f"chapter name {name!r}"
+    if not isinstance(stamp, dict) or not {"hash", "outputs"} <= set(stamp) <= {"hash", "outputs", "deps", "params",
+                                                                                "seconds"}:
+        return f"{name}: not a stamp (fields {sorted(stamp) if isinstance(stamp, dict) else type(stamp).__name__})"
+    if not _is_sha(stamp["hash"]):
+        return f"{name}: hash {stamp['hash']!r}"
+    if not isinstance(stamp["outputs"], dict) or not all(_is_sha(v) for v in stamp["outputs"].values()):
+        return f"{name}: outputs must map paths to SHA-256 digests"
+    outside = [k for k in stamp["outputs"] if not inside(site, k)]
+    if outside:
+        return f"{name}: output path {outside[0]!r} is not inside {site}"
+    if stamp.get("deps") is not None and not _valid_deps(stamp["deps"]):
+        return f"{name}: malformed dependencies"
+    if not isinstance(stamp.get("params", {}), dict):
+        return f"{name}: params must be a dict"
+    if not _is_seconds(stamp.get("seconds")):
+        return f"{name}: seconds {stamp.get('seconds')!r} is not a number of seconds"
+    return None
+
+
 def read_stamps(path: Path) -> dict:
-    """The stamps file; unreadable or malformed (entries too) counts as absent: those chapters run again."""
+    """The stamps file, checked against its schema (:func:`stamp_problem`).
+
+    Unreadable, malformed, or with any entry that breaks the schema: the whole file counts as
+    absent (one line says why), so every chapter runs again and none of its paths is used.
+    """
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
@@ -590,12 +653,12 @@ def read_stamps(path: Path) -> dict:
     if not isinstance(data, dict):
         log(f"[stamps]   {path} is not a stamp file: every chapter runs again")
         return {}
-    good = {}
     for name, stamp in data.items():
-        if (isinstance(stamp, dict) and isinstance(stamp.get("hash"), str) and isinstance(stamp.get("outputs"), dict)
-                and all(isinstance(k, str) and isinstance(v, str) for k, v in stamp["outputs"].items())):
-            good[name] = stamp
-    return good
+        problem = stamp_problem(path.parent, name, stamp)
+        if problem:
+            log(f"[stamps]   {path} is not a valid stamp file ({problem[:200]}): every chapter runs again")
+            return {}
+    return data
 
 
 def write_stamps(path: Path, stamps: dict) -> None:
@@ -777,9 +840,22 @@ def run(args) -> int:
         return 2
     build = ROOT / "_build"
     site = Path(args.out).resolve() if args.out else build / "site"
-    site.mkdir(parents=True, exist_ok=True)
-    with build_lock(site):
+    try:
+        site.mkdir(parents=True, exist_ok=True)
+        lock = build_lock(site)
+        lock.__enter__()
+    except OSError as exc:   # a read-only or full build folder (or a file where a folder should be)
+        print(f"BUILD FAILED: cannot write the build folder {site.parent} ({_os_error(exc)})", file=sys.stderr)
+        return 1
+    try:
         return _run_locked(args, names, planned, site, build)
+    except OSError as exc:   # before any chapter ran (converting, stamps): one line, no staging left
+        end_descendants()
+        shutil.rmtree(site.parent / (site.name + "-staging"), ignore_errors=True)
+        print(f"BUILD FAILED: cannot write ({_os_error(exc)}); no chapter was run", file=sys.stderr)
+        return 1
+    finally:
+        lock.__exit__(None, None, None)
 
 
 def _run_locked(args, names, planned, site: Path, build: Path) -> int:
@@ -835,8 +911,31 @@ def _run_locked(args, names, planned, site: Path, build: Path) -> int:
             warm.wait()
 
 
+def _os_error(exc: OSError) -> str:
+    """``[Errno 28] No space left on device: '<file>'`` in words: what failed, on which file."""
+    where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+    return f"{exc.strerror or exc}{where}"
+
+
 def _finish_run(args, names, todo, site, build, env, stamps, stamps_path, running, failures, workers, staging_root,
                 stop, t_all, warm) -> int:
+    try:
+        return _finish_run_checked(args, names, todo, site, build, env, stamps, stamps_path, running, failures,
+                                   workers, staging_root, stop, t_all, warm)
+    except OSError as exc:   # a full disk, a read-only folder: one line, nothing half-done left behind
+        stop.set()
+        end_descendants()
+        shutil.rmtree(staging_root, ignore_errors=True)
+        html = html_dir(site, build / "site")
+        if not args.execute_only:
+            shutil.rmtree(html, ignore_errors=True)   # never a half-built book looking complete
+        print(f"BUILD FAILED: cannot write ({_os_error(exc)}); finished chapters are kept, the others keep their "
+              "previous page (if any)", file=sys.stderr, flush=True)
+        return 1
+
+
+def _finish_run_checked(args, names, todo, site, build, env, stamps, stamps_path, running, failures, workers,
+                        staging_root, stop, t_all, warm) -> int:
     try:
         _execute_all(args, todo, site, env, stamps, stamps_path, running, failures, workers)
     except KeyboardInterrupt as exc:
@@ -923,12 +1022,20 @@ def _submit(job, args, env, running, workers):
 
 
 def _keep_failed(job, site: Path) -> None:
-    """The executed notebook of a failed chapter, for reading the error (never part of the book)."""
+    """The executed notebook of a failed chapter, for reading the error (never part of the book).
+
+    Keeping it is a courtesy: a disk that cannot take it (full, read-only) is said in one line and
+    leaves no partial copy; the build fails for the chapter all the same."""
     src = job.staging / f"{job.name}.ipynb"
     if src.exists():
-        dest = site.parent / "failed"
-        dest.mkdir(exist_ok=True)
-        shutil.copy2(src, dest / src.name)
+        dest = site.parent / "failed" / src.name
+        try:
+            dest.parent.mkdir(exist_ok=True)
+            shutil.copy2(src, dest)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                dest.unlink(missing_ok=True)
+            log(f"[FAILED]   {job.name}: its failed notebook could not be kept in {dest.parent} ({_os_error(exc)})")
 
 
 def _commit(job, site: Path, stamps: dict, stamps_path: Path, still_running: set) -> None:
@@ -952,7 +1059,7 @@ def _commit(job, site: Path, stamps: dict, stamps_path: Path, still_running: set
     with deferred_signals():
         old = stamps.get(job.name, {}).get("outputs", {})
         for rel in old:
-            if rel not in outputs:
+            if rel not in outputs and inside(site, rel):
                 (site / rel).unlink(missing_ok=True)   # a figure this chapter no longer makes
         for p in figures:
             os.replace(p, site / "figures" / p.name)
@@ -963,7 +1070,75 @@ def _commit(job, site: Path, stamps: dict, stamps_path: Path, still_running: set
         write_stamps(stamps_path, stamps)
 
 
+# ------------------------------------------------------------------ what Sphinx reads back
+
+HTML_STAMP = "_html.json"       # beside _hashes.json: what the last HTML step left (see verify_sphinx_state)
+PDF_STAMP = "_pdf.json"
+PUBLISHED = ("_images", "_downloads")   # files Sphinx copies only for the pages it writes
+
+
+def _folder_hashes(folder: Path, subfolders=None) -> dict:
+    """SHA-256 of every file below ``folder`` (or below the named subfolders), by relative path."""
+    out = {}
+    for top in ([folder / s for s in subfolders] if subfolders else [folder]):
+        if top.is_dir():
+            for p in sorted(top.rglob("*")):
+                if not p.is_dir():
+                    out[p.relative_to(folder).as_posix()] = _file_sha(p) or "unreadable"
+    return out
+
+
+def _read_record(path: Path) -> dict:
+    """A record written by :func:`record_sphinx_state`, or ``{}`` (absent, unreadable, or off its schema)."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    ok = isinstance(data, dict) and set(data) <= {"doctrees", "published"} and all(
+        isinstance(v, dict) and all(_relative_path(k) and _is_sha(h) for k, h in v.items()) for v in data.values())
+    return data if ok else {}
+
+
+def verify_sphinx_state(record: Path, doctrees: Path, html: Path | None = None) -> None:
+    """Before Sphinx starts: discard the state it would read back unless it is exactly what this build recorded.
+
+    Sphinx unpickles ``<doctrees>/environment.pickle`` and every ``*.doctree`` of an incremental
+    build, so a file there that this build did not write (a restored CI cache, an edit) would run
+    code: the folder is removed (Sphinx then reads every page again) unless every file in it has
+    the SHA-256 recorded after the last successful build.  ``html``: the published files that a
+    no-change build does not copy again (``_images``, ``_downloads``) are checked the same way; a
+    missing or altered one removes the HTML and the doctrees, so that everything is written again.
+    The record is removed until the next success (an interrupted build leaves none: not trusted).
+    """
+    saved = _read_record(record)
+    if doctrees.exists() and _folder_hashes(doctrees) != saved.get("doctrees"):
+        log(f"[html]     {doctrees} is not what this build recorded: removed, every page is read again")
+        shutil.rmtree(doctrees)
+    elif html is not None and html.exists():
+        recorded = saved.get("published", {})
+        actual = _folder_hashes(html, PUBLISHED)
+        bad = sorted(rel for rel in set(recorded) | set(actual) if recorded.get(rel) != actual.get(rel))
+        if bad:
+            why = "missing" if bad[0] not in actual else "not the file published"
+            log(f"[html]     {html / bad[0]} is {why}{f' (and {len(bad) - 1} more)' if len(bad) > 1 else ''}: "
+                "the HTML is written again from scratch")
+            shutil.rmtree(html)
+            shutil.rmtree(doctrees, ignore_errors=True)
+    record.unlink(missing_ok=True)
+
+
+def record_sphinx_state(record: Path, doctrees: Path, html: Path | None = None) -> None:
+    data = {"doctrees": _folder_hashes(doctrees)}
+    if html is not None:
+        data["published"] = _folder_hashes(html, PUBLISHED)
+    tmp = record.with_name(f".{record.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+    tmp.replace(record)
+
+
 def _build_html(site: Path, html: Path, stamps: dict, env: dict, warm=None) -> int:
+    doctrees = html.parent / ".doctrees"      # jupyter-book --path-output X: X/_build/{html,.doctrees}
+    verify_sphinx_state(site / HTML_STAMP, doctrees, html)
     owned = {rel for st in stamps.values() for rel in st["outputs"]}
     for p in (site / "figures").iterdir():   # figures of no current chapter (an older version of the book)
         if p.is_file() and f"figures/{p.name}" not in owned:
@@ -998,6 +1173,7 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict, warm=None) -> i
     # the figure files (PNG, PDF, CSV) beside the pages, where the captions say they are: exactly the current ones
     shutil.rmtree(html / "figures", ignore_errors=True)
     shutil.copytree(site / "figures", html / "figures")
+    record_sphinx_state(site / HTML_STAMP, doctrees, html)
     log(f"jupyter-book build {time.perf_counter() - t0:.1f} s{how} -> {html / 'index.html'}")
     return 0
 
@@ -1016,6 +1192,7 @@ def _build_pdf(site: Path, stamps: dict, env: dict) -> int:
     """``make pdf``: the whole book as one PDF (XeLaTeX), from the same executed notebooks as the HTML."""
     out = site.parent / "pdf"
     t0 = time.perf_counter()
+    verify_sphinx_state(site / PDF_STAMP, out / "_build" / ".doctrees")
     cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site), "--builder", "pdflatex",
            "--path-output", str(out), "-q"]
     proc = subprocess.run(cmd, env=env)
@@ -1029,6 +1206,7 @@ def _build_pdf(site: Path, stamps: dict, env: dict) -> int:
     if missing:
         print(f"PDF FAILED: {len(missing)} saved figure(s) not in the PDF: {', '.join(missing)}", file=sys.stderr)
         return 1
+    record_sphinx_state(site / PDF_STAMP, out / "_build" / ".doctrees")
     target = site.parent / "book.pdf"
     shutil.copy2(pdf, target)
     info = subprocess.run(["pdfinfo", str(target)], capture_output=True, text=True) if shutil.which("pdfinfo") else None

@@ -23,7 +23,8 @@ itself, and an unperturbed run stays on it to round-off.
 
 Runs
 ----
-:func:`chain_run` integrates all flyers together (vectorised over flyers; classical RK4 with
+:func:`chain_run` integrates all flyers together on the chain engine
+(:func:`~flapping_formations.solvers.chain.run_chains`: vectorised over flyers; classical RK4 with
 ``steps_per_period`` steps; the history :math:`t\le0` is the lattice, optionally shifted, and
 every lookup at :math:`t_n<t-h` reads the stored grid by cubic Hermite interpolation, whose
 derivative data are the stored speeds and accelerations).  The leader is prescribed exactly.
@@ -54,13 +55,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..numerics.validate import in_range, positive, positive_int
-from ..numerics.tables import PeriodicTable
-from ..numerics.roots import newton
 from ..model.equations import GAMMA_RANGE
-from ..model.formation import Outcome
 from ..model.leader import Leader
 from ..numerics.hermite import hermite
 from ..solvers.fixed_step import period_rk4
+from ..numerics.fourier import FourierRows
+from ..solvers.chain import ChainStack, run_chains
 
 __all__ = ["Lattice", "passive_lattice", "separation_lattice", "ChainRun", "chain_run", "chain_runs",
            "WaveTransfer", "harmonic_transfer", "wave_transfer", "linear_peaks"]
@@ -80,32 +80,6 @@ class _Cosines:
 
     def derivative(self, rows, t):
         return -2 * np.pi * self.a[rows] * np.sin(2 * np.pi * t)
-
-
-class FourierRows:
-    """V_n(t) = Re sum_k c_{n,k} e^{2 pi i k t} (one-sided, factor 2 for k >= 1) for every row."""
-
-    def __init__(self, coefficients):
-        c = np.array(coefficients, dtype=complex)
-        c[:, 1:] *= 2
-        self.c = c
-        self.k = np.arange(c.shape[1])
-
-    def _powers(self, t):
-        """e^{2 pi i k t}, k = 0..K-1, by repeated products of e^{2 pi i t} (one exponential per time)."""
-        z = np.exp(2j * np.pi * np.asarray(t, dtype=float))
-        Z = np.empty(z.shape + (self.k.size,), complex)
-        Z[..., 0] = 1.0
-        for j in range(1, self.k.size):
-            Z[..., j] = Z[..., j - 1] * z
-        return Z
-
-    def __call__(self, rows, t):
-        return np.real(np.sum(self.c[rows] * self._powers(t), axis=-1))
-
-    def derivative(self, rows, t):
-        z = np.exp(2j * np.pi * np.multiply.outer(t, self.k)) * (2j * np.pi * self.k)
-        return np.real(np.sum(self.c[rows] * z, axis=-1))
 
 
 # --------------------------------------------------------------------------------------------
@@ -413,238 +387,70 @@ def _coefficients(flap, rows):
     return flap.c[rows]
 
 
-class _Stack:
-    """Several chains integrated together: follower rows, each reading one upstream history row."""
-
-    def __init__(self, runs, M, t_end, history, fleet=None):
-        self.M = M
-        self.h = 1.0 / M
-        self.n_steps = int(math.ceil(t_end * M - 1e-9))
-        lags = [float(np.max(L.lag[1:N])) for L, eps, N, p in runs]
-        if min(float(np.min(L.lag[1:N])) for L, eps, N, p in runs) < 2 * self.h:
-            raise ValueError("a wake delay is shorter than two steps; increase steps_per_period")
-        self.n_hist = int(math.ceil((max(lags) + 2.0) * M)) + 2
-        total = self.n_hist + self.n_steps + 1
-        self.tgrid = (np.arange(total) - self.n_hist) * self.h
-        n_rows = sum(N for L, eps, N, p in runs)          # history rows: leader + followers per run
-        self.Xh = np.zeros((n_rows, total))
-        self.Uh = np.zeros((n_rows, total))
-        self.dUh = np.zeros((n_rows, total))
-        fol, up, g, chi, c_own, c_up, gl, mg, run_of, pos = ([] for _ in range(10))
-        kmax = max(_coefficients(L.flapping, [0]).shape[1] for L, *_ in runs)
-        base = 0
-        past = slice(0, self.n_hist + 1)
-        kk = (np.arange(self.n_hist + 1) - self.n_hist) % M
-        for q, (L, eps, N, perturbed) in enumerate(runs):
-            lead = L.leader
-            self.Xh[base], self.Uh[base], self.dUh[base] = lead.X(self.tgrid), lead.U(self.tgrid), lead.dU(self.tgrid)
-            tp = self.tgrid[past]
-            shift = np.where(np.arange(N) >= perturbed - 1, -eps, 0.0)
-            if history == "lattice":
-                self.Xh[base + 1:base + N, past] = (L.P[1:N][:, kk] + L.mean_speed * tp[None]
-                                                    + shift[1:, None])
-                self.Uh[base + 1:base + N, past] = L.U[1:N][:, kk]
-                self.dUh[base + 1:base + N, past] = L.dU[1:N][:, kk]
-            else:
-                offs = np.cumsum(np.concatenate([[0.0], L.mean_gap[1:N]])) - shift
-                self.Xh[base + 1:base + N, past] = self.Xh[base, past][None] - offs[1:, None]
-                self.Uh[base + 1:base + N, past] = self.Uh[base, past][None]
-                self.dUh[base + 1:base + N, past] = self.dUh[base, past][None]
-            c = _coefficients(L.flapping, np.arange(N))
-            c = np.pad(c, ((0, 0), (0, kmax - c.shape[1])))
-            gam_q = L.gammas
-            if fleet is not None:                    # the run's own masses and amplitudes (followers)
-                gam_q = np.concatenate([L.gammas[:1], fleet[q][0]])
-                c = c * np.concatenate([[1.0], fleet[q][1]])[:, None]
-            for n in range(1, N):
-                fol.append(base + n)
-                up.append(base + n - 1)
-                c_own.append(c[n])
-                c_up.append(c[n - 1])
-                g.append(gam_q[n])
-                chi.append(L.chi)
-                gl.append(L.gap[n])
-                mg.append(L.mean_gap[n])
-                run_of.append(q)
-                pos.append(n)
-            base += N
-        self.fol, self.up = np.array(fol), np.array(up)
-        self.g, self.chi = np.array(g), np.array(chi)
-        models = {(type(L.leader.model), L.leader.model.beta, L.leader.model.wake) for L, *_ in runs}
-        if len(models) != 1:
-            raise ValueError("all lattices of a stacked run must share the model's drag exponent and wake kernel")
-        self.model = runs[0][0].leader.model
-        self.kernel = self.model.kernel(self.chi)
-        self.own = FourierRows.__new__(FourierRows)
-        self.own.c, self.own.k = np.array(c_own), np.arange(kmax)
-        self.upf = FourierRows.__new__(FourierRows)
-        self.upf.c, self.upf.k = np.array(c_up), np.arange(kmax)
-        self.cos_only = kmax == 2 and np.all(self.own.c[:, 0] == 0) and np.all(self.upf.c[:, 0] == 0)
-        self.gap_lat, self.mean_gap = np.array(gl), np.array(mg)
-        self.run_of, self.pos = np.array(run_of), np.array(pos)
-        self.R = len(fol)
-        self.rows = np.arange(self.R)
-
-        self.Xf, self.Uf, self.dUf = self.Xh.reshape(-1), self.Uh.reshape(-1), self.dUh.reshape(-1)
-        self.up_base = self.up * total
-        self.total = total
-        self.a_own = (np.real(self.own.c[:, 1]), -np.imag(self.own.c[:, 1]))
-        self.a_up = (np.real(self.upf.c[:, 1]), -np.imag(self.upf.c[:, 1]))
-        self.t0 = float(self.tgrid[0])
-        self.cos_real = bool(self.cos_only and not np.any(self.a_own[1]) and not np.any(self.a_up[1]))
-        if not self.cos_only:
-            # unit-period Fourier rows: the own flapping on the half-step grid, the upstream one as a
-            # piecewise Chebyshev table (error measured, ~1e-15; each row read at its own delayed time)
-            self._own_grid = np.real(self.own.c @ self.own._powers(np.arange(2 * M) / (2 * M)).T)
-            upf = self.upf
-            self._up_table = PeriodicTable(lambda t: np.real(upf.c @ upf._powers(t).T), self.R)
-
-    def V_own(self, t):
-        if self.cos_only:
-            if self.cos_real:                    # a_n cos 2 pi t: the sine term is exactly zero
-                return self.a_own[0] * math.cos(2 * math.pi * t)
-            return self.a_own[0] * math.cos(2 * math.pi * t) + self.a_own[1] * math.sin(2 * math.pi * t)
-        # the RK4 stages sit on the half-step grid: exact values from a table of one period
-        j = t * 2 * self.M
-        jr = round(j)
-        if abs(j - jr) <= 1e-9 * (1.0 + abs(j)):
-            return self._own_grid[:, int(jr) % (2 * self.M)]
-        return np.real(self.own.c @ self.own._powers(t))
-
-    def V_up(self, s):
-        if self.cos_only:
-            w = 2 * np.pi * s
-            if self.cos_real:
-                return self.a_up[0] * np.cos(w)
-            return self.a_up[0] * np.cos(w) + self.a_up[1] * np.sin(w)
-        return self._up_table.vector_many(self.rows, s)
-
-    def _index(self, s, limit):
-        x = (s - self.t0) * self.M
-        j = np.minimum(x.astype(int), limit - 1)          # x > 0 always: the history covers every delay
-        return self.up_base + j, x - j
-
-    def lookup(self, r, s, which, limit):
-        """Hermite lookup of the upstream rows at times s (``r`` must be ``self.up``)."""
-        idx, f = self._index(s, limit)
-        if which == "U":
-            Y, D = self.Uf, self.dUf
+def _stack(runs, M, t_end, history, fleet=None):
+    """The stacked chains of ``runs`` as the chain engine's problem (:class:`~flapping_formations.solvers.chain.ChainStack`)."""
+    h = 1.0 / M
+    n_steps = int(math.ceil(t_end * M - 1e-9))
+    lags = [float(np.max(L.lag[1:N])) for L, eps, N, p in runs]
+    if min(float(np.min(L.lag[1:N])) for L, eps, N, p in runs) < 2 * h:
+        raise ValueError("a wake delay is shorter than two steps; increase steps_per_period")
+    n_hist = int(math.ceil((max(lags) + 2.0) * M)) + 2
+    total = n_hist + n_steps + 1
+    tgrid = (np.arange(total) - n_hist) * h
+    n_rows = sum(N for L, eps, N, p in runs)          # history rows: leader + followers per run
+    Xh = np.zeros((n_rows, total))
+    Uh = np.zeros((n_rows, total))
+    dUh = np.zeros((n_rows, total))
+    fol, up, g, chi, c_own, c_up, gl, mg, run_of, pos = ([] for _ in range(10))
+    kmax = max(_coefficients(L.flapping, [0]).shape[1] for L, *_ in runs)
+    base = 0
+    past = slice(0, n_hist + 1)
+    kk = (np.arange(n_hist + 1) - n_hist) % M
+    for q, (L, eps, N, perturbed) in enumerate(runs):
+        lead = L.leader
+        Xh[base], Uh[base], dUh[base] = lead.X(tgrid), lead.U(tgrid), lead.dU(tgrid)
+        tp = tgrid[past]
+        shift = np.where(np.arange(N) >= perturbed - 1, -eps, 0.0)
+        if history == "lattice":
+            Xh[base + 1:base + N, past] = L.P[1:N][:, kk] + L.mean_speed * tp[None] + shift[1:, None]
+            Uh[base + 1:base + N, past] = L.U[1:N][:, kk]
+            dUh[base + 1:base + N, past] = L.dU[1:N][:, kk]
         else:
-            Y, D = self.Xf, self.Uf
-        return hermite(Y[idx], Y[idx + 1], D[idx], D[idx + 1], self.h, f)
-
-    def rhs(self, t, U, tau, col):
-        idx, f = self._index(tau, col)
-        return self._rhs(t, U, tau, self._eval(self.Uf, self.dUf, idx, idx + 1, self._basis(f)))
-
-    def _rhs(self, t, U, tau, Uup):
-        return self.model.follower_rhs(self.g, U, self.V_own(t), self.V_up(tau), t - tau, self.kernel), U / Uup
-
-    def _basis(self, f):
-        """The cubic Hermite weights of :func:`hermite` at fractions ``f`` (its arithmetic, shared by lookups)."""
-        s2 = f * f
-        s3 = s2 * f
-        a, b = 2 * s3, 3 * s2
-        return a - b + 1, (s3 - 2 * s2 + f) * self.h, b - a, (s3 - s2) * self.h
-
-    @staticmethod
-    def _eval(Y, D, idx, idx1, w):
-        return w[0] * Y[idx] + w[1] * D[idx] + w[2] * Y[idx1] + w[3] * D[idx1]
+            offs = np.cumsum(np.concatenate([[0.0], L.mean_gap[1:N]])) - shift
+            Xh[base + 1:base + N, past] = Xh[base, past][None] - offs[1:, None]
+            Uh[base + 1:base + N, past] = Uh[base, past][None]
+            dUh[base + 1:base + N, past] = dUh[base, past][None]
+        c = _coefficients(L.flapping, np.arange(N))
+        c = np.pad(c, ((0, 0), (0, kmax - c.shape[1])))
+        gam_q = L.gammas
+        if fleet is not None:                    # the run's own masses and amplitudes (followers)
+            gam_q = np.concatenate([L.gammas[:1], fleet[q][0]])
+            c = c * np.concatenate([[1.0], fleet[q][1]])[:, None]
+        for n in range(1, N):
+            fol.append(base + n)
+            up.append(base + n - 1)
+            c_own.append(c[n])
+            c_up.append(c[n - 1])
+            g.append(gam_q[n])
+            chi.append(L.chi)
+            gl.append(L.gap[n])
+            mg.append(L.mean_gap[n])
+            run_of.append(q)
+            pos.append(n)
+        base += N
+    models = {(type(L.leader.model), L.leader.model.beta, L.leader.model.wake) for L, *_ in runs}
+    if len(models) != 1:
+        raise ValueError("all lattices of a stacked run must share the model's drag exponent and wake kernel")
+    return ChainStack(M=M, n_steps=n_steps, n_hist=n_hist, tgrid=tgrid, Xh=Xh, Uh=Uh, dUh=dUh, fol=fol, up=up,
+                      gamma=g, chi=chi, c_own=c_own, c_up=c_up, kmax=kmax, gap_lattice=gl, mean_gap=mg, run_of=run_of,
+                      pos=pos, model=runs[0][0].leader.model)
 
 
 def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=None):
-    S = _Stack(runs, M, t_end, history, fleet)
-    h, nh = S.h, S.n_hist
-    lo, hi = gap_limits
-    x0 = S.Xh[S.fol, nh]
+    S = _stack(runs, M, t_end, history, fleet)
+    h = S.h
     lag0 = np.concatenate([L.lag[1:N, 0] for L, eps, N, p in runs])
-
-    def residual(tau):                     # X_{n-1}(tau) = X_n(0) on the history
-        return S.lookup(S.up, tau, "X", nh) - x0, S.lookup(S.up, tau, "U", nh)
-    tau = newton(residual, -lag0, scale=0.0, max_iter=40, what="the earlier times at t = 0 of the chain")
-    U = S.Uh[S.fol, nh].copy()
-    active = np.ones(S.R, bool)
-    every = max(1, M // samples_per_period)
-    n_samp = S.n_steps // every + 1
-    dev = np.full((S.R, n_samp), np.nan)
-    peak, peak_t = np.zeros(S.R), np.zeros(S.R)
-    events = [None] * len(runs)
-
-    lo_gap, hi_gap, floor4 = lo * S.mean_gap, hi * S.mean_gap, 4 * h
-    state = {"all": True}                 # every row active (the masks below are then identities)
-
-    def record(k, tau, U, dU, X):
-        nonlocal active
-        col = nh + k
-        # X_n(t) = X_{n-1}(t_n(t)): positions follow from the earlier times, so they are consistent
-        # with the wake each flyer reads (and the lattice is reproduced to round-off)
-        # finished rows continue as a flyer at unit speed (finite values; no active row reads them)
-        every_row = state["all"]
-        if every_row:
-            S.Xh[S.fol, col] = X
-            S.Uh[S.fol, col] = U
-            S.dUh[S.fol, col] = dU
-        else:
-            S.Xh[S.fol, col] = np.where(active, X, S.Xh[S.fol, col - 1] + h)
-            S.Uh[S.fol, col] = np.where(active, U, 1.0)
-            S.dUh[S.fol, col] = np.where(active, dU, 0.0)
-        gp = S.Xh[S.up, col] - X
-        dd = gp - S.gap_lat[:, k % M]
-        a = np.abs(dd) if every_row else np.where(active, np.abs(dd), 0.0)
-        better = a > peak
-        np.copyto(peak, a, where=better)
-        np.copyto(peak_t, k * h, where=better)
-        if k % every == 0:
-            if every_row:
-                dev[:, k // every] = dd
-            else:
-                dev[active, k // every] = dd[active]
-        bad = (gp <= lo_gap) | (gp >= hi_gap) | (gp < floor4 * U)
-        if not every_row:
-            bad &= active
-        if bad.any():
-            for i in np.flatnonzero(bad):
-                q = S.run_of[i]
-                kind = Outcome.BREAK_UP if gp[i] >= hi * S.mean_gap[i] else Outcome.COLLISION
-                if events[q] is None or S.pos[i] + 1 < events[q][1]:
-                    events[q] = (k * h, int(S.pos[i]) + 1, kind)
-            for q in set(S.run_of[bad].tolist()):
-                active &= ~((S.run_of == q) & (S.pos >= events[q][1] - 1))
-            state["all"] = bool(active.all())
-
-    def lookups(tau, col_rhs, col_rec):
-        """U_{n-1}(tau) for rhs (index limit col_rhs) and X_{n-1}(tau) for record (limit col_rec)."""
-        idx, f = S._index(tau, col_rhs)
-        w = S._basis(f)
-        Uup = S._eval(S.Uf, S.dUf, idx, idx + 1, w)
-        if col_rec != col_rhs:
-            idx2, f2 = S._index(tau, col_rec)
-            if not np.array_equal(idx2, idx):                          # (never, with delays above two steps)
-                idx, w = idx2, S._basis(f2)
-        return Uup, S._eval(S.Xf, S.Uf, idx, idx + 1, w)
-
-    Uup, X = lookups(tau, nh, nh)
-    d1 = S._rhs(0.0, U, tau, Uup)
-    record(0, tau, U, d1[0], X)
-    for k in range(S.n_steps):
-        if not active.any():
-            break
-        t = k * h
-        col = nh + k
-        b1, c1 = d1
-        b2, c2 = S.rhs(t + h / 2, U + h / 2 * b1, tau + h / 2 * c1, col)
-        b3, c3 = S.rhs(t + h / 2, U + h / 2 * b2, tau + h / 2 * c2, col)
-        b4, c4 = S.rhs(t + h, U + h * b3, tau + h * c3, col)
-        U = U + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
-        tau = tau + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
-        # finished rows are frozen harmlessly (no active row reads them)
-        if not state["all"]:
-            U = np.where(active, U, 1.0)
-            tau = np.where(active, tau, t + h - lag0)
-        Uup, X = lookups(tau, col, col + 1)      # column col + 1 is written by record()
-        d1 = S._rhs(t + h, U, tau, Uup)
-        record(k + 1, tau, U, d1[0], X)
-    t_s = np.arange(n_samp) * every * h
+    t_s, dev, peak, peak_t, events = run_chains(S, lag0, len(runs), samples_per_period, gap_limits)
     out = []
     base = 0
     for q, (L, eps, N, perturbed) in enumerate(runs):

@@ -82,7 +82,7 @@ from ..numerics.validate import in_range, positive, positive_int
 from ..analysis.floquet import check_leader
 from ..numerics.neutral import EIGEN_BAND, below_one
 from ..numerics.roots import newton
-from .passive import FourierRows
+from ..numerics.fourier import FourierRows
 from ..model.laws import CHI_RANGE, SpectralLeader, check_equal_gamma
 from ..model.signs import parse_signs, sign_string
 from ..model.leader import Leader

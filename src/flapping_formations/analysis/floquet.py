@@ -22,7 +22,7 @@ Monodromies in bulk
 -------------------
 :func:`floquet_map` integrates thousands of monodromies at once with classical RK4 on a
 fixed grid, after evaluating :math:`t_2` on the grid once; :func:`two_flyer_stability`
-uses DOP853 at tight tolerance for a single point (the tests compare the two).
+uses the adaptive Dormand-Prince engine (:func:`~flapping_formations.solvers.ode.dop853`) at tight tolerance for a single point (the tests compare the two).
 """
 
 from __future__ import annotations
@@ -236,7 +236,7 @@ def _result(d, chi, sigma, M, liouville):
 
 def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, exact_t2: bool = False
                         ) -> FloquetResult:
-    r"""Floquet multipliers of the follower of a two-flyer formation (DOP853 at tolerance ``rtol``).
+    r"""Floquet multipliers of the follower of a two-flyer formation (the adaptive engine :func:`~flapping_formations.solvers.ode.dop853` at tolerance ``rtol``).
 
     Parameters
     ----------
@@ -248,7 +248,7 @@ def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, e
     sigma : {+1, -1, '+', '-', 'in-phase', 'out-of-phase'}
         :math:`\sigma_2`.
     rtol : float
-        Relative tolerance of DOP853 (absolute tolerance ``rtol * 1e-2``).
+        Relative tolerance of the integration (absolute tolerance ``rtol * 1e-2``).
     exact_t2 : bool
         Evaluate :math:`t_2` by :meth:`Leader.earlier_time` at every right-hand-side call (slow)
         instead of a periodic cubic spline through 8192 exact values (:class:`~flapping_formations.model.leader.LagSpline`).

@@ -2,7 +2,7 @@ r"""Perturbed nonlinear runs of a follower behind the leader (the check of the F
 
 The two-flyer problem is integrated in the variable :math:`s(t)=X_1^{-1}(X_2(t))`:
 :math:`\dot s=U_2/U_1(s)`, gap :math:`=X_1(t)-X_1(s)`, collision when :math:`s=t`; no root
-finding in the right-hand side.  Many runs share one stacked DOP853 run (:func:`~flapping_formations.solvers.ode.dop853`); a terminal event
+finding in the right-hand side.  Many runs share one stacked adaptive run (:func:`~flapping_formations.solvers.ode.dop853`); a terminal event
 (the smallest margin to collision or break-up over the active runs) stops the integrator,
 the finished run is removed and the others continue.  The follower's equation is the
 model's (:meth:`~flapping_formations.model.equations.Model.follower_rhs`) with :math:`\gamma_2`.

@@ -170,7 +170,7 @@ def _solve_leader(model: Model, flapping: Flapping, rtol: float) -> Leader:
 
 @dataclass(frozen=True, repr=False)
 class LeaderTransient:
-    r"""An initial-value solution of the solo flyer, :math:`U_1(0)=U_0`, :math:`X_1(0)=0` (DOP853).
+    r"""An initial-value solution of the solo flyer, :math:`U_1(0)=U_0`, :math:`X_1(0)=0` (:func:`~flapping_formations.solvers.ode.dop853`).
 
     Attributes
     ----------
@@ -212,7 +212,7 @@ class LeaderTransient:
 
 def leader_transient(gamma, U0, t_end, flapping=None, *, beta=None, rtol=1e-11, atol=1e-13, t_eval=None
                      ) -> LeaderTransient:
-    r"""Integrate the solo flyer from :math:`U_1(0)=U_0` (an initial-value problem, DOP853).
+    r"""Integrate the solo flyer from :math:`U_1(0)=U_0` (an initial-value problem, :func:`~flapping_formations.solvers.ode.dop853`).
 
     ``gamma`` and ``beta`` are as for :func:`solve_leader` (a Model is accepted).  Returns a
     :class:`LeaderTransient` (with dense output :meth:`~LeaderTransient.X`, :meth:`~LeaderTransient.U`).

@@ -134,3 +134,57 @@ def test_zero_noise_is_no_noise(leader):
 def test_bad_input(leader, call, match):
     with pytest.raises(ValueError, match=match):
         call(leader)
+
+
+def test_edited_or_truncated_noise_cache_is_computed_again(tmp_path):
+    """Trust issue, item 2: one status set to 1 in the sweep cache made the published P(loss) 1.0; a
+    truncated file crashed the chapter.  Both are now recomputed with one warning."""
+    from flapping_formations.numerics.cache import CacheWarning
+    kw = dict(n_members=4, t_end=3.0, rtol=1e-6, cache_dir=tmp_path, seed=3)
+    a = rb.noise_outcomes("passive", [0.1], **kw)
+    assert np.all(a.p_loss == 0.0)
+    (npz,) = tmp_path.glob("*.npz")
+    with np.load(npz) as z:
+        arrays = {k: z[k].copy() for k in z.files}
+    arrays["field:status"][...] = 1
+    with open(npz, "wb") as fh:
+        np.savez(fh, **arrays)
+    for attack in (lambda: None, lambda: npz.write_bytes(npz.read_bytes()[: npz.stat().st_size // 2])):
+        attack()
+        with pytest.warns(CacheWarning, match=str(npz)):
+            b = rb.noise_outcomes("passive", [0.1], **kw)
+        assert not b.from_cache and np.array_equal(b.p_loss, a.p_loss)
+        assert np.array_equal(b.final_error, a.final_error)
+
+
+def test_forged_delay_map_entry_is_computed_again(leader, tmp_path, monkeypatch):
+    import hashlib
+    import io
+
+    from flapping_formations.numerics.cache import CacheWarning
+    monkeypatch.setenv("FLAPPING_FORMATIONS_CACHE", str(tmp_path))
+    args = (leader, [0.3, 0.5], [1.0], [0.0, 0.1])
+    a = rb.delay_map(*args, n_steps=100)
+    marker = tmp_path / "executed"
+
+    class Forged:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    payloads = []
+    for bad in (np.zeros((2, 2)), np.full(a.max_abs.shape, np.nan), np.array([Forged()], dtype=object)):
+        buf = io.BytesIO()
+        np.save(buf, bad, allow_pickle=True)
+        payloads.append(buf.getvalue())
+    for payload in payloads:
+        for ref in (tmp_path / "refs").rglob("*"):
+            if ref.is_file():                       # the forger recomputes the checksum
+                obj = tmp_path / "objects" / ref.read_text()
+                head = obj.read_bytes().split(b"\n", 1)[0]
+                data = head + b"\n" + payload
+                digest = hashlib.sha256(data).hexdigest()
+                (tmp_path / "objects" / digest).write_bytes(data)
+                ref.write_text(digest)
+        with pytest.warns(CacheWarning, match="cannot be used"):
+            b = rb.delay_map(*args, n_steps=100)
+        assert not marker.exists() and np.array_equal(b.max_abs, a.max_abs)

@@ -152,3 +152,74 @@ def test_dask_worker_killed_mid_sweep(cluster, tmp_path):
     assert r.complete
     np.testing.assert_array_equal(r["y"], _expected_y())
     np.testing.assert_array_equal(r["v"][..., 2], _expected_y() * 0 + np.multiply.outer(GRID["a"], GRID["b"]))
+
+
+# -- the cache holds data only, checked on load (trust issue, item 2) ------------------------
+class _Forged:
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def _rewrite_npz(path, change):
+    with np.load(path) as z:
+        arrays = {k: z[k].copy() for k in z.files}
+    change(arrays)
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def test_edited_truncated_or_pickled_cache_files_are_computed_again(tmp_path):
+    import hashlib
+    import json
+
+    from flapping_formations.numerics.cache import CacheWarning
+    r1 = sweep(point, GRID, workers=1, cache_dir=tmp_path)
+    npz, js = tmp_path / f"{r1.key}.npz", tmp_path / f"{r1.key}.json"
+
+    def edit(arrays):
+        arrays["field:y"][0, 0] = 1.0           # one value edited, the file still a valid .npz
+
+    marker = tmp_path / "executed"
+
+    def pickled():                              # an object array (a pickle) with the .json updated to match
+        with open(npz, "wb") as fh:
+            np.savez(fh, **{"field:y": np.array([_Forged(str(marker))], dtype=object)})
+        meta = json.loads(js.read_text())
+        meta["npz_sha256"] = hashlib.sha256(npz.read_bytes()).hexdigest()
+        js.write_text(json.dumps(meta))
+
+    for attack in (lambda: _rewrite_npz(npz, edit), lambda: npz.write_bytes(npz.read_bytes()[:200]), pickled,
+                   lambda: js.write_text('{"key": 1}')):
+        attack()
+        with pytest.warns(CacheWarning, match=f"sweep cache {npz}"):
+            r2 = sweep(point, GRID, workers=1, cache_dir=tmp_path)
+        assert not r2.from_cache and not marker.exists()
+        np.testing.assert_array_equal(r2["y"], r1["y"])
+        assert sweep(point, GRID, workers=1, cache_dir=tmp_path).from_cache       # rewritten, sound again
+    with pytest.raises(ValueError, match="SHA-256"):
+        _rewrite_npz(npz, edit)
+        load_sweep(tmp_path, r1.key)
+
+
+def test_forged_parts_are_computed_again(tmp_path):
+    import hashlib
+
+    from flapping_formations.numerics.cache import CacheWarning
+    r1 = sweep(point, GRID, workers=1, chunk_size=3, cache_dir=tmp_path)
+    for suffix in (".npz", ".json"):
+        (tmp_path / f"{r1.key}{suffix}").unlink()
+    parts = tmp_path / f"{r1.key}.parts"
+    parts.mkdir()
+    forged = {"y": np.full(3, 99.0), "v": np.zeros((3, 3)), "r": np.zeros(3)}
+    import io
+    buf = io.BytesIO()
+    np.savez(buf, **forged)
+    (parts / f"0-{'0' * 64}.npz").write_bytes(buf.getvalue())                      # edited: wrong digest
+    good_name = f"1-{hashlib.sha256(buf.getvalue()).hexdigest()}.npz"
+    (parts / good_name).write_bytes(buf.getvalue()[:50])                          # truncated
+    with pytest.warns(CacheWarning, match="the chunk is computed again"):
+        r2 = sweep(point, GRID, workers=1, chunk_size=3, cache_dir=tmp_path)
+    np.testing.assert_array_equal(r2["y"], r1["y"])

@@ -195,3 +195,38 @@ def test_chain_tradeoffs_is_a_read_only_mapping_by_chain_length(tree6, leaders):
         tree6[3]
     with pytest.raises(dataclasses.FrozenInstanceError):
         tree6.n_flyers = (2,)
+
+
+def test_forged_cache_entry_is_computed_again(leaders, tmp_path, monkeypatch):
+    """An entry whose checksum a forger recomputed, holding wrong shapes, non-finite values or other
+    chain lengths, is never used: one warning, computed again."""
+    import hashlib
+    import io
+
+    from flapping_formations.numerics.cache import CacheWarning
+    monkeypatch.setenv("FLAPPING_FORMATIONS_CACHE", str(tmp_path))
+    L = leaders(1.0)
+    a = tr.chain_tradeoffs(L, GAPS[:2], CHI, [3])
+    good = {k: v for k, v in np.load(io.BytesIO(tr._encode({3: a[3]}))).items()}
+
+    def forged(change):
+        arrays = dict(good)
+        change(arrays)
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        return buf.getvalue()
+
+    attacks = [lambda z: z.update({"3:cost": np.full(z["3:cost"].shape, np.nan)}),
+               lambda z: z.update({"3:signs": z["3:signs"][:, :2]}),
+               lambda z: z.update({"4:" + k[2:]: v for k, v in list(z.items())}),
+               lambda z: z.update({"3:scalars": np.array('{"gamma": "x"}')})]
+    for change in attacks:
+        (ref,) = (tmp_path / "refs" / "chain_tradeoffs").iterdir()
+        obj = tmp_path / "objects" / ref.read_text()
+        data = obj.read_bytes().split(b"\n", 1)[0] + b"\n" + forged(change)
+        digest = hashlib.sha256(data).hexdigest()
+        (tmp_path / "objects" / digest).write_bytes(data)
+        ref.write_text(digest)
+        with pytest.warns(CacheWarning, match="cannot be used"):
+            b = tr.chain_tradeoffs(L, GAPS[:2], CHI, [3])
+        assert np.array_equal(a[3].cost, b[3].cost) and repr(a[3]) == repr(b[3])

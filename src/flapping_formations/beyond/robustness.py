@@ -391,11 +391,17 @@ def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_
                     best_sign=best_sign, n_steps=n)
 
 
+# what each cached array must be: its shape from the inputs, and finite and >= 0 (a max |mu|)
+_CACHED_SHAPES = {"delay_map": lambda d, chi, tau, tau_a, n: (2, np.size(tau), np.size(d), np.size(chi))}
+
+
 def _cached_array(name, compute, leader, *inputs):
     """``compute()`` (an array), stored in the package's content-addressed cache when it is on.
 
     The key hashes the package's source, the NumPy version, the leader (its model, flapping
-    and sampled orbit) and ``inputs``.
+    and sampled orbit) and ``inputs``.  The entry is a plain ``.npy`` (read with
+    ``allow_pickle=False``) and is used only if it is a float64 array of the promised shape,
+    finite and >= 0; anything else is computed again (one warning).
     """
     import io
     from pathlib import Path
@@ -407,14 +413,25 @@ def _cached_array(name, compute, leader, *inputs):
     orbit = leader.U(np.linspace(0.0, 1.0, 65)).tobytes().hex()
     k = _cache.key(f"robustness.{name}", files, np.__version__, repr(leader.model), repr(leader.flapping), orbit,
                    *[np.asarray(a, dtype=float).tobytes().hex() for a in inputs])
+    shape = _CACHED_SHAPES[name](*inputs)
 
     def encode(a):
+        if a.dtype != np.float64 or a.shape != shape:
+            return None
         buf = io.BytesIO()
         np.save(buf, a, allow_pickle=False)
         return buf.getvalue()
 
-    return _cache.cached(f"robustness-{name}", k, compute, encode,
-                         lambda b: np.load(io.BytesIO(b), allow_pickle=False))
+    def decode(b):
+        a = np.load(io.BytesIO(b), allow_pickle=False)
+        if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.shape != shape:
+            raise ValueError(f"expected a float64 array of shape {shape}, got {getattr(a, 'dtype', '?')} "
+                             f"{getattr(a, 'shape', '?')}")
+        if not (np.all(np.isfinite(a)) and np.all(a >= 0)):
+            raise ValueError("values that are not finite and >= 0")
+        return a
+
+    return _cache.cached(f"robustness-{name}", k, compute, encode, decode)
 
 
 # --------------------------------------------------------------------------------------------

@@ -553,7 +553,7 @@ def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "t
             out = {n: _merge([out[n], more[n]]) for n in ns}
         return out
 
-    out = _cache.cached("chain_tradeoffs", key, compute, _encode, _decode)
+    out = _cache.cached("chain_tradeoffs", key, compute, _encode, lambda b: _decode(b, ns))
     ns_out = tuple(sorted(out))
     return ChainTradeoffs(n_flyers=ns_out, tradeoffs=tuple(out[n] for n in ns_out))
 
@@ -580,13 +580,47 @@ def _encode(results: dict) -> bytes:
     return buf.getvalue()
 
 
-def _decode(payload: bytes) -> dict:
+_FLOATS = ("d_values", "d", "cost", "margin", "block_max_abs", "block_cost")   # finite, float64
+_SCALAR_TYPES = {"gamma": float, "chi": float, "n_flyers": int, "method": str, "n_blocks": int, "n_steps": int,
+                 "rk4_error": float}
+
+
+def _decode(payload: bytes, ns=None) -> dict:
+    """The results of :func:`_encode` (``.npz`` read with ``allow_pickle=False``), checked: exactly the
+    keys written for the chain lengths ``ns`` (when given), float64 finite and integer arrays of
+    consistent shapes, signs of +-1, scalars of the written types; else ``ValueError``."""
     out = {}
-    with np.load(io.BytesIO(payload)) as z:
-        ns = sorted({int(k.split(":")[0]) for k in z.files})
-        for n in ns:
-            sc = json.loads(str(z[f"{n}:scalars"]))
-            out[n] = ChainTradeoff(**sc, **{a: z[f"{n}:{a}"] for a in _ARRAYS})
+    with np.load(io.BytesIO(payload), allow_pickle=False) as z:
+        files = set(z.files)
+        found = {int(k.split(":")[0]) for k in files if k.split(":")[0].isdigit()}
+        expected = set(ns) if ns is not None else found
+        want = {f"{n}:{a}" for n in expected for a in _ARRAYS + ("scalars",)}
+        if not expected or files != want:
+            raise ValueError(f"entry holds {sorted(files)[:6]}..., not the arrays of N = {sorted(expected)}")
+        for n in sorted(expected):
+            raw = z[f"{n}:scalars"]
+            if raw.dtype.kind != "U" or raw.ndim != 0:
+                raise ValueError("scalars are not a JSON string")
+            sc = json.loads(str(raw))
+            if not isinstance(sc, dict) or set(sc) != set(_SCALAR_TYPES) or not all(
+                    isinstance(sc[k], t) and not isinstance(sc[k], bool) or (t is float and type(sc[k]) is int)
+                    for k, t in _SCALAR_TYPES.items()):
+                raise ValueError(f"malformed scalars for N = {n}")
+            if sc["n_flyers"] != n or sc["method"] not in METHODS or not all(
+                    np.isfinite(sc[k]) for k in ("gamma", "chi", "rk4_error")):
+                raise ValueError(f"scalars for N = {n} do not match")
+            arrays = {a: z[f"{n}:{a}"] for a in _ARRAYS}
+            k_rows = arrays["d"].shape[0] if arrays["d"].ndim == 1 else -1
+            shapes = {"d_values": (arrays["d_values"].size,), "d": (k_rows,), "signs": (k_rows, n),
+                      "cost": (k_rows,), "margin": (k_rows,), "block_max_abs": (k_rows, n - 1),
+                      "block_cost": (k_rows, n - 1), "n_stable": (arrays["d_values"].size,)}
+            for a, arr in arrays.items():
+                kind_ok = arr.dtype == np.float64 if a in _FLOATS else arr.dtype.kind in "iu"
+                if arr.shape != shapes[a] or not kind_ok or (a in _FLOATS and not np.all(np.isfinite(arr))):
+                    raise ValueError(f"{n}:{a} is {arr.dtype} {arr.shape}, expected {shapes[a]}")
+            if not (np.all(np.abs(arrays["signs"]) == 1) and int(arrays["n_stable"].sum()) == k_rows):
+                raise ValueError(f"signs or counts of N = {n} are inconsistent")
+            out[n] = ChainTradeoff(**{k: t(sc[k]) for k, t in _SCALAR_TYPES.items()}, **arrays)
     return out
 
 

@@ -44,6 +44,12 @@ grid, the ensemble and seed, the fixed parameters, the chunking.  A call with th
 inputs loads it instead of computing.  Each finished chunk is also written at once to
 ``<key>.parts/``, so that an interrupted or incomplete sweep, called again, computes only
 its missing chunks.
+
+The cache holds data only: ``.npz`` files are read with ``allow_pickle=False``, and a file is
+used only if its SHA-256 is the one recorded when it was written (in ``<key>.json``; in a
+part's name) and it holds exactly the arrays, dtypes and shapes recorded for it and for this
+grid.  A damaged, truncated, edited or foreign file is removed and computed again, with one
+warning naming it (:class:`~flapping_formations.numerics.cache.CacheWarning`).
 """
 
 from __future__ import annotations
@@ -51,10 +57,12 @@ from __future__ import annotations
 import concurrent.futures as cf
 import hashlib
 import inspect
+import io
 import itertools
 import json
 import math
 import os
+import re
 import shutil
 import warnings
 from dataclasses import dataclass, field
@@ -172,33 +180,134 @@ class SweepResult:
                 "complete": self.complete}
 
     def save(self, directory) -> tuple:
-        """Write ``<key>.npz`` and ``<key>.json`` into ``directory``; returns their paths."""
+        """Write ``<key>.npz`` and ``<key>.json`` (which records the ``.npz``'s SHA-256) into ``directory``."""
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
         npz, js = d / f"{self.key}.npz", d / f"{self.key}.json"
         arrays = {f"field:{k}": v for k, v in self.fields.items()}
         arrays.update({f"coord:{k}": v for k, v in self.coords.items()})
         arrays["missing"] = self.missing
-        tmp = d / f".{self.key}.{os.getpid()}.npz"
-        np.savez(tmp, **arrays)
-        os.replace(tmp, npz)
-        js.write_text(json.dumps(self.metadata(), indent=1))
+        data = _npz_bytes(arrays)
+        _write_atomic(npz, data)
+        _write_atomic(js, json.dumps(dict(self.metadata(), npz_sha256=hashlib.sha256(data).hexdigest()),
+                                     indent=1).encode())
         return npz, js
 
 
+def _npz_bytes(arrays: dict) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+_SHA = re.compile(r"[0-9a-f]{64}\Z")
+_DATA_KINDS = "biufcU"   # bool, integers, floats, complex, text: no objects (pickles)
+
+
+def _read_npz(path: Path, sha: str) -> dict:
+    """The arrays of ``path`` if its bytes have SHA-256 ``sha`` (read without pickles), else ``ValueError``."""
+    data = path.read_bytes()
+    if hashlib.sha256(data).hexdigest() != sha:
+        raise ValueError("its SHA-256 is not the one recorded when it was written")
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    bad = [k for k, v in arrays.items() if v.dtype.kind not in _DATA_KINDS]
+    if bad:
+        raise ValueError(f"array {bad[0]!r} is not numeric")
+    return arrays
+
+
+def _check_metadata(meta, key: str) -> None:
+    ok = (isinstance(meta, dict) and meta.get("key") == key and isinstance(meta.get("dims"), list)
+          and all(isinstance(x, str) for x in meta["dims"]) and isinstance(meta.get("coords"), dict)
+          and isinstance(meta.get("fields"), dict) and isinstance(meta.get("function"), str)
+          and isinstance(meta.get("revision"), str) and isinstance(meta.get("fixed"), dict)
+          and isinstance(meta.get("npz_sha256"), str) and _SHA.match(meta["npz_sha256"])
+          and all(isinstance(f, dict) and isinstance(f.get("dtype"), str) and isinstance(f.get("shape"), list)
+                  and all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in f["shape"])
+                  for f in meta["fields"].values()))
+    if not ok:
+        raise ValueError("its metadata is malformed (or from an older version)")
+
+
 def load_sweep(directory, key: str) -> SweepResult:
-    """Load the result ``key`` saved by :meth:`SweepResult.save` in ``directory``."""
+    """Load the result ``key`` saved by :meth:`SweepResult.save` in ``directory``.
+
+    Raises ``ValueError`` (naming the file) unless the ``.npz`` is the one its ``.json`` recorded
+    and holds exactly the fields, coordinates and mask described there, with their dtypes and shapes.
+    """
     d = Path(directory)
-    meta = json.loads((d / f"{key}.json").read_text())
-    with np.load(d / f"{key}.npz") as z:
-        fields = {k[6:]: z[k] for k in z.files if k.startswith("field:")}
-        coords = {k[6:]: z[k] for k in z.files if k.startswith("coord:")}
-        missing = z["missing"]
+    npz, js = d / f"{key}.npz", d / f"{key}.json"
+    try:
+        meta = json.loads(js.read_text())
+        _check_metadata(meta, key)
+        arrays = _read_npz(npz, meta["npz_sha256"])
+        dims = tuple(meta["dims"])
+        want = {f"field:{k}" for k in meta["fields"]} | {f"coord:{k}" for k in dims} | {"missing"}
+        if set(arrays) != want or set(meta["coords"]) != set(dims):
+            raise ValueError("it does not hold the arrays its metadata lists")
+        coords = {k: arrays[f"coord:{k}"] for k in dims}
+        shape = tuple(len(c) for c in coords.values())
+        if any(c.ndim != 1 or c.tolist() != meta["coords"][k] for k, c in coords.items()):
+            raise ValueError("its coordinates differ from its metadata")
+        missing = arrays["missing"]
+        if missing.dtype != bool or missing.shape != shape:
+            raise ValueError(f"its missing mask is {missing.dtype} {missing.shape}, not bool {shape}")
+        fields = {k: arrays[f"field:{k}"] for k in meta["fields"]}
+        for k, v in fields.items():
+            m = meta["fields"][k]
+            if str(v.dtype) != m["dtype"] or list(v.shape) != m["shape"] or v.shape[:len(shape)] != shape:
+                raise ValueError(f"field {k!r} is {v.dtype} {v.shape}, recorded as {m['dtype']} {tuple(m['shape'])}")
+    except ValueError as exc:
+        raise ValueError(f"sweep cache {npz}: {exc}") from None
+    except Exception as exc:   # unreadable, truncated, not a zip file, not JSON
+        raise ValueError(f"sweep cache {npz}: unreadable ({type(exc).__name__}: {exc})") from None
     for a in list(fields.values()) + list(coords.values()) + [missing]:
         a.setflags(write=False)
-    return SweepResult(dims=tuple(meta["dims"]), coords=coords, fields=fields, missing=missing,
+    return SweepResult(dims=dims, coords=coords, fields=fields, missing=missing,
                        fixed=meta["fixed"], function=meta["function"], revision=meta["revision"],
                        key=key, from_cache=True)
+
+
+def _cache_warning(message: str) -> None:
+    from ..numerics.cache import CacheWarning
+    warnings.warn(message, CacheWarning, stacklevel=3)
+
+
+def _load_parts(parts: Path, chunks: list) -> dict:
+    """The saved chunks in ``parts`` (``<index>-<sha256>.npz``) that verify; the others are removed."""
+    results, ref = {}, None
+    for p in sorted(parts.glob("*.npz")):
+        m = re.fullmatch(r"(\d+)-([0-9a-f]{64})\.npz", p.name)
+        if m is None:
+            continue                               # a temporary file, or an older layout: not used
+        try:
+            i = int(m.group(1))
+            res = _read_npz(p, m.group(2))
+            if i >= len(chunks) or i in results:
+                raise ValueError("not a chunk of this sweep")
+            if not res or any(v.ndim == 0 or v.shape[0] != len(chunks[i]) for v in res.values()):
+                raise ValueError(f"its arrays do not run over the chunk's {len(chunks[i])} points")
+            form = {k: (v.dtype, v.shape[1:]) for k, v in res.items()}
+            if ref is not None and form != ref:
+                raise ValueError("its arrays differ in name, dtype or shape from the other chunks'")
+        except Exception as exc:
+            _cache_warning(f"sweep cache {p}: {exc}; removed, the chunk is computed again")
+            p.unlink(missing_ok=True)
+            continue
+        ref = form
+        results[i] = res
+    return results
 
 
 # -- running one chunk (also on a worker) ------------------------------------------------
@@ -383,15 +492,21 @@ def sweep(function: Callable, grid: dict | None = None, *, ensemble: int | None 
 
     cache = None if cache_dir is None else Path(cache_dir)
     if cache is not None and (cache / f"{key}.npz").exists() and (cache / f"{key}.json").exists():
-        res = load_sweep(cache, key)
-        if res.complete:
-            return res
+        try:
+            res = load_sweep(cache, key)
+            if res.dims != dims or any(not np.array_equal(res.coords[d], coords[d]) for d in dims):
+                raise ValueError(f"sweep cache {cache / f'{key}.npz'}: another grid than this sweep's")
+        except ValueError as exc:
+            _cache_warning(f"{exc}; removed, the sweep is computed again")
+            for suffix in (".npz", ".json"):
+                (cache / f"{key}{suffix}").unlink(missing_ok=True)
+        else:
+            if res.complete:
+                return res
     parts = None if cache is None else cache / f"{key}.parts"
     results = {}
     if parts is not None and parts.exists():
-        for p in parts.glob("*.npz"):
-            with np.load(p) as z:
-                results[int(p.stem)] = {k: z[k] for k in z.files}
+        results = _load_parts(parts, chunks)
 
     fixed_call = dict(fixed)
     tasks = {i: (function, fixed_call, names, c, batched) for i, c in enumerate(chunks) if i not in results}
@@ -403,9 +518,8 @@ def sweep(function: Callable, grid: dict | None = None, *, ensemble: int | None 
         results[i] = res
         if parts is not None:
             parts.mkdir(parents=True, exist_ok=True)
-            tmp = parts / f".{i}.{os.getpid()}.npz"
-            np.savez(tmp, **res)
-            os.replace(tmp, parts / f"{i}.npz")
+            data = _npz_bytes(res)
+            _write_atomic(parts / f"{i}-{hashlib.sha256(data).hexdigest()}.npz", data)
 
     def ticks(gen):
         # one tick per point: the bar shows points done / total

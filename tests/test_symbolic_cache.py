@@ -236,7 +236,8 @@ def test_errata_checks_are_cached_as_data(tmp_path, monkeypatch):
     monkeypatch.setenv("FLAPPING_FORMATIONS_CACHE", str(tmp_path))
     import numpy as np
     checks = [Check(key="k", where="Eq. 1", claim="$x$", verdict="agrees", evidence="e", chapter="c",
-                    numbers={"a": np.float64(1.5), "b": {"c": [1, True, None, float("nan")]}, "n": np.int64(3)})]
+                    numbers={"a": np.float64(1.5), "b": {"c": [1, True, None, float("nan")]}, "n": np.int64(3),
+                             "errors": {0.5: (1, 2.0)}})]
     calls = []
 
     def compute():
@@ -248,6 +249,7 @@ def test_errata_checks_are_cached_as_data(tmp_path, monkeypatch):
     back = get()
     assert len(calls) == 1 and back[0].numbers["a"] == 1.5 and back[0].numbers["n"] == 3
     assert back[0].key == "k" and back[0].numbers["b"]["c"][:3] == [1, True, None]
+    assert repr(back[0].numbers["a"]) == "np.float64(1.5)" and back[0].numbers["errors"] == {0.5: (1, 2.0)}
     marker = tmp_path / "executed"
     _forge(tmp_path, "errata", lambda _: pickle.dumps(_Payload(str(marker))))
     with pytest.warns(_cache.CacheWarning, match="cannot be used"):

@@ -88,8 +88,10 @@ class _NotData(ValueError):
 
 
 def _number_to_data(v):
-    """A value of ``Check.numbers`` as tagged JSON (numbers, text, booleans, lists, dicts of them)."""
+    """A value of ``Check.numbers`` as tagged JSON (numbers, text, booleans, None, lists, tuples, dicts of them)."""
     import numpy as np
+    if type(v) in (np.float64, np.int64, np.bool_):        # kept as NumPy scalars, as computed
+        return {type(v).__name__: _number_to_data(v.item())}
     if isinstance(v, (bool, np.bool_)):
         return {"bool": bool(v)}
     if isinstance(v, (int, np.integer)):
@@ -100,8 +102,8 @@ def _number_to_data(v):
         return v
     if isinstance(v, (list, tuple)):
         return {type(v).__name__: [_number_to_data(x) for x in v]}
-    if isinstance(v, dict) and all(isinstance(k, str) for k in v):
-        return {"dict": {k: _number_to_data(x) for k, x in v.items()}}
+    if isinstance(v, dict):
+        return {"dict": [[_number_to_data(k), _number_to_data(x)] for k, x in v.items()]}
     raise _NotData(type(v).__name__)
 
 
@@ -111,6 +113,13 @@ def _number_from_data(d):
     if not isinstance(d, dict) or len(d) != 1:
         raise _NotData("malformed number")
     (tag, body), = d.items()
+    if tag in ("float64", "int64", "bool_"):
+        import numpy as np
+        value = _number_from_data(body)
+        want = {"float64": float, "int64": int, "bool_": bool}[tag]
+        if type(value) is not want:
+            raise _NotData(f"malformed {tag}")
+        return getattr(np, tag)(value)
     if tag == "bool" and isinstance(body, bool):
         return body
     if tag == "int" and isinstance(body, int) and not isinstance(body, bool):
@@ -120,8 +129,8 @@ def _number_from_data(d):
     if tag in ("list", "tuple") and isinstance(body, list):
         items = [_number_from_data(x) for x in body]
         return items if tag == "list" else tuple(items)
-    if tag == "dict" and isinstance(body, dict):
-        return {k: _number_from_data(x) for k, x in body.items()}
+    if tag == "dict" and isinstance(body, list) and all(isinstance(kv, list) and len(kv) == 2 for kv in body):
+        return {_number_from_data(k): _number_from_data(x) for k, x in body}
     raise _NotData(f"unknown tag {tag!r}")
 
 

@@ -17,7 +17,7 @@ from bs4 import BeautifulSoup
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "book" / "_tools"))
 import figindex  # noqa: E402
-from flapping_formations import figures as figures_module  # noqa: E402
+from flapping_formations.plotting import figures as figures_module  # noqa: E402
 from flapping_formations.errata import SEVERITIES  # noqa: E402
 
 EXTERNAL = re.compile(r"""(?:https?:)?//[^\s"'<>)]+""")

@@ -143,10 +143,13 @@ def test_incremental_build(tree):
 
 def test_package_import_is_lazy():
     """A chapter depends only on what it imports: `import flapping_formations` loads no submodule."""
-    code = ("import sys, flapping_formations as ff; from flapping_formations import figures; "
+    code = ("import sys, flapping_formations as ff; from flapping_formations.plotting import figures; "
             "print(sorted(m for m in sys.modules if m.startswith('flapping_formations')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert eval(out) == ["flapping_formations", "flapping_formations.plotting.figures"]
+    # the figure module and only what it imports: its layer's style, the numerics' progress
+    assert eval(out) == ["flapping_formations", "flapping_formations.numerics", "flapping_formations.numerics.progress",
+                         "flapping_formations.plotting", "flapping_formations.plotting.figures",
+                         "flapping_formations.plotting.style"]
 
 
 def test_rerun_section_names_parameters_and_command(tree):
@@ -165,9 +168,7 @@ def test_progress_bar_goes_to_the_build_log_not_the_book(tmp_path):
     root = tmp_path
     (root / "book").mkdir()
     pkg = root / "src" / "flapping_formations"
-    pkg.mkdir(parents=True)
-    (pkg / "__init__.py").write_text("")
-    shutil.copy(ROOT / "src" / "flapping_formations" / "figures.py", pkg / "figures.py")
+    shutil.copytree(ROOT / "src" / "flapping_formations", pkg, ignore=shutil.ignore_patterns("__pycache__"))
     (root / "_toc.yml").write_text("format: jb-book\nroot: index\nchapters:\n  - file: sweep\n")
     (root / "environment.lock").write_text("numpy==0.0.1\n")
     (root / "book" / "index.md").write_text("# Scratch\n")

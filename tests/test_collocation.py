@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
+from flapping_formations.solvers import simulation
 from flapping_formations.solvers.collocation import ChebTrack
 from flapping_formations.model.equations import Model
 from flapping_formations.solvers.simulation import BREAK_LEVELS
@@ -144,14 +145,14 @@ def test_track_evaluates_and_inverts_its_windows(rng):
 def test_convergence_study_takes_a_subset_of_formulations(leaders):
     L = leaders(1.0)
     S = ff.separation_flapping(L, 0.3, 1.0, 3)
-    st = ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-5, 1e-9], target_gap=0.3,
+    st = simulation.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-5, 1e-9], target_gap=0.3,
                                     formulations=("collocation",))
     assert set(st.error) == {"collocation"} and np.all(st.error["collocation"] < 1e-9)
-    pair = ff.formulation_convergence(L, ff.Flapping.cosine(), 2, 2.0, gaps=0.8, rtols=[1e-6],
+    pair = simulation.formulation_convergence(L, ff.Flapping.cosine(), 2, 2.0, gaps=0.8, rtols=[1e-6],
                                       formulations=["collocation", "iterative"])
     assert pair.error["collocation"][0] < 1e-6 and pair.error["iterative"][0] < 1e-4
     with pytest.raises(ValueError, match="formulations must be a non-empty sequence of"):
-        ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6], formulations=("rk4",))
+        simulation.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6], formulations=("rk4",))
 
 
 def test_convergence_study_keeps_the_runs_it_measured(leaders):
@@ -159,9 +160,9 @@ def test_convergence_study_keeps_the_runs_it_measured(leaders):
     with the study's arguments (atol = rtol / 100), and the same errors as a study that drops them."""
     L = leaders(1.0)
     S = ff.separation_flapping(L, 0.3, 1.0, 3)
-    kept = ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-5, 1e-8], target_gap=0.3,
+    kept = simulation.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-5, 1e-8], target_gap=0.3,
                                       formulations=("iterative", "collocation"), keep_runs=True)
-    plain = ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-5, 1e-8], target_gap=0.3,
+    plain = simulation.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-5, 1e-8], target_gap=0.3,
                                        formulations=("iterative", "collocation"))
     assert set(kept.runs) == {(f, r) for f in ("iterative", "collocation") for r in (1e-5, 1e-8)}
     assert plain.runs == {}
@@ -172,4 +173,4 @@ def test_convergence_study_keeps_the_runs_it_measured(leaders):
         i = list(kept.rtols).index(r)
         assert kept.error[f][i] == plain.error[f][i] == np.max(np.abs(run.gaps(np.linspace(0, 2, 201)) - 0.3))
     with pytest.raises(TypeError, match="keep_runs must be True or False"):
-        ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6], keep_runs="yes")
+        simulation.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6], keep_runs="yes")

@@ -6,6 +6,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 import flapping_formations as ff
+from flapping_formations.solvers import simulation
 from flapping_formations.numerics import tables
 from flapping_formations.numerics.tables import PeriodicTable
 from flapping_formations.solvers.delay import Track
@@ -133,12 +134,12 @@ def test_simultaneous_breaking_points_in_a_rigid_formation(leaders):
 def test_convergence_study_validates_and_falls_with_tolerance(leaders):
     L = leaders(1.0)
     S = ff.separation_flapping(L, 0.3, 1.0, 3)
-    st = ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6, 1e-10], target_gap=0.3)
+    st = simulation.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-6, 1e-10], target_gap=0.3)
     for f in ("iterative", "delay"):
         assert st.error[f][1] < st.error[f][0] / 100 and st.error[f][1] < 1e-9
         assert st.flyer_evaluations[f][1] > st.flyer_evaluations[f][0]
     with pytest.raises(ValueError, match="rtols must be non-empty values in"):
-        ff.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-13])
+        simulation.formulation_convergence(L, S, 3, 2.0, gaps=0.3, rtols=[1e-13])
 
 
 def test_break_up_event_agrees(leaders):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
+from flapping_formations.analysis import separation
 import flapping_formations.errata as er
 from flapping_formations.errata import separation as es
 from flapping_formations.analysis.separation import compare_strategies, convergence_in_n, intervals_where
@@ -81,4 +82,4 @@ def test_limit_rms_is_parseval_of_its_fourier_coefficients(leaders):
     c = lim.fourier(160)
     parseval = np.sqrt(abs(c[0]) ** 2 + 2 * np.sum(np.abs(c[1:]) ** 2))
     assert lim.rms() == pytest.approx(parseval, rel=1e-12)
-    assert ff.compare_strategies is compare_strategies and ff.convergence_in_n is convergence_in_n
+    assert separation.compare_strategies is compare_strategies and separation.convergence_in_n is convergence_in_n

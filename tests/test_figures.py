@@ -10,7 +10,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from flapping_formations import figures  # noqa: E402
+from flapping_formations.plotting import figures  # noqa: E402
 
 
 def _pdf_string(pdf: bytes, key: bytes):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
+from flapping_formations.beyond import passive
 from flapping_formations.analysis.fleet_flapping import gamma_bound
 from flapping_formations.beyond import fleets
 from flapping_formations.model.equations import Model
@@ -140,9 +141,9 @@ def test_wilson_interval_textbook_values():
     (lambda: fleets.fleet_flapping("L", 0.3, 1.0, 3), r"leader must be a Leader"),
     (lambda: fleets.fleet_runs(fleets._lattice(1.315, 1.0, 3, 60), [[1.0]], 1.0), r"values must have shape"),
     (lambda: fleets.fleet_runs(fleets._lattice(1.315, 1.0, 3, 60), [[1.0, -1.0]], 1.0), r"finite and positive"),
-    (lambda: ff.chain_runs([(fleets._lattice(1.315, 1.0, 3, 60), 0.0)], 1.0, gammas=[[1.0, 1e5]]),
+    (lambda: passive.chain_runs([(fleets._lattice(1.315, 1.0, 3, 60), 0.0)], 1.0, gammas=[[1.0, 1e5]]),
      r"gammas\[0\] must lie in \[0.001, 10000\]"),
-    (lambda: ff.chain_runs([(fleets._lattice(1.315, 1.0, 3, 60), 0.0)], 1.0, amplitudes=[[1.0, 0.0]]),
+    (lambda: passive.chain_runs([(fleets._lattice(1.315, 1.0, 3, 60), 0.0)], 1.0, amplitudes=[[1.0, 0.0]]),
      r"amplitudes\[0\] must be non-zero"),
 ])
 def test_bad_input(call, match):

@@ -25,9 +25,15 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 import flapping_formations as ff
+from flapping_formations.beyond import robustness
+from flapping_formations.analysis import fleet_flapping
+from flapping_formations.model import signs
+from flapping_formations.beyond import tradeoff
+from flapping_formations.beyond import rings
+from flapping_formations.beyond import passive
 from flapping_formations.analysis import asymptotics, separation
 from flapping_formations.plotting import figures
-from test_range_edges import SENTINEL_NAN, SKIP, finite_everywhere
+from test_range_edges import PUBLIC, SENTINEL_NAN, SKIP, finite_everywhere, public
 
 NAN, INF = float("nan"), float("inf")
 CALL_SECONDS = 5.0    # a valid call of these sizes takes well under a second; a bad one that runs longer is a defect
@@ -49,7 +55,7 @@ def objs(L):
     asymptotics.R(1.0)                                # SymPy derivations (~6 s and ~9 s) once, outside the
     ff.equilibrium_spacings(1.0, 2.0, n_grid=400)     # per-call time limit
     return {"L": L, "S": ff.separation_flapping(L, 0.3, 1.0, 3), "F": ff.Flapping.cosine(),
-            "lat": ff.separation_lattice(L, 0.3, 1.0, 3, k_max=4)}
+            "lat": passive.separation_lattice(L, 0.3, 1.0, 3, k_max=4)}
 
 
 # name -> (call(objs, *args, **kwargs), valid positional args, valid keyword args, examples, cheap)
@@ -59,11 +65,11 @@ def _m(obj, meth):
 
 
 def _f(name):
-    return lambda o, *a, **k: getattr(ff, name)(o["L"], *a, **k)
+    return lambda o, *a, **k: public(name)(o["L"], *a, **k)
 
 
 def _plain(name):
-    return lambda o, *a, **k: getattr(ff, name)(*a, **k)
+    return lambda o, *a, **k: public(name)(*a, **k)
 
 
 CALLS = {
@@ -72,7 +78,7 @@ CALLS = {
     "ExponentialWake": (lambda o, c, t: ff.ExponentialWake(c)(t), (1.0, [0.0, 1.0]), {}, 40, True),
     "Model": (_plain("Model"), (), {"gamma": 1.0, "beta": 1.5}, 40, True),
     "Formation": (_plain("Formation"), ("line",), {}, 10, True),
-    "Signs": (lambda o, v: ff.Signs(v), ((1, -1),), {}, 10, True),
+    "Signs": (lambda o, v: signs.Signs(v), ((1, -1),), {}, 10, True),
     "parse_sigma": (_plain("parse_sigma"), ("-",), {}, 30, True),
     "parse_signs": (_plain("parse_signs"), ("out-of-phase", 3), {}, 40, True),
     "stability_criterion": (_plain("stability_criterion"), (1, 0.3, 1.0), {}, 40, True),
@@ -99,12 +105,12 @@ CALLS = {
     "leader_transient": (_plain("leader_transient"), (1.0, 1.0, 0.5), {}, 12, False),
     "separation_flapping": (lambda o, *a: ff.separation_flapping(o["L"], *a).fourier(2), (0.3, 1.0, 3), {}, 40, True),
     "SeparationFlapping": (lambda o, *a: ff.SeparationFlapping(o["L"], *a).V(0.2), (0.3, 1.0, [1, 1]), {}, 20, True),
-    "FleetFlapping": (lambda o, *a: ff.FleetFlapping(o["L"], *a), (0.3, 1.0, [1, 1]), {}, 12, False),
+    "FleetFlapping": (lambda o, *a: fleet_flapping.FleetFlapping(o["L"], *a), (0.3, 1.0, [1, 1]), {}, 12, False),
     "limit_flapping": (lambda o, *a: ff.limit_flapping(o["L"], *a).fourier(1), (0.3, 1.0), {}, 25, True),
     "limit_fourier_sweep": (_f("limit_fourier_sweep"), ([0.2, 0.4], 1.0), {"k_max": 2}, 30, True),
     "compare_strategies": (_f("compare_strategies"), ([0.2, 0.4, 0.6], 1.0), {}, 25, True),
     "convergence_in_n": (_f("convergence_in_n"), (0.3, 1.0), {"n_max": 4, "k_max": 1}, 15, False),
-    "margin_cap": (lambda o, x: ff.margin_cap(o["L"] if isinstance(x, str) and x == "L" else x), ("L",), {}, 8,
+    "margin_cap": (lambda o, x: tradeoff.margin_cap(o["L"] if isinstance(x, str) and x == "L" else x), ("L",), {}, 8,
                    False),
     "simulate": (lambda o, *a, **k: ff.simulate(o["L"], o["S"], *a, **k), (3, 0.5), {"gaps": 0.3}, 15, False),
     "simulate_batch": (lambda o, *a, **k: ff.simulate_batch(o["L"], o["S"], *a, **k), (3, 0.5),
@@ -128,15 +134,15 @@ CALLS = {
     "delayed_stability": (_f("delayed_stability"), (0.3, 1.0, 1), {"tau": 0.1}, 8, False),
     "delay_map": (_f("delay_map"), ([0.3], [1.0], [0.0, 0.2]), {}, 8, False),
     "delayed_runs": (_f("delayed_runs"), (0.3, 1.0, 1, 1e-3, 2), {"tau": 0.1}, 8, False),
-    "FlappingNoise": (lambda o, *a, **k: ff.FlappingNoise(*a, **k)(np.array([[0.1]]), np.array([0]), np.array([0])),
+    "FlappingNoise": (lambda o, *a, **k: robustness.FlappingNoise(*a, **k)(np.array([[0.1]]), np.array([0]), np.array([0])),
                       (0.1, [0], 1, 1.0), {}, 30, True),
     "passive_ring": (_f("passive_ring"), (1.0, 2, 1.0), {}, 8, False),
     "passive_ring_family": (_f("passive_ring_family"), (1.0, 2, [1.0]), {}, 6, False),
     "ring_stability": (lambda o, *a, **k: ff.ring_stability(ff.passive_ring(o["L"], 1.0, 2, 1.0), *a, **k), (),
                        {"keep": 2}, 6, False),
     "ring_separation_flapping": (_f("ring_separation_flapping"), (0.3, 1.0, 2), {}, 10, False),
-    "ring_separation_stability": (lambda o, *a, **k: ff.ring_separation_stability(
-        ff.ring_separation_flapping(o["L"], 0.3, 1.0, 2), *a, **k), (), {"keep": 2}, 6, False),
+    "ring_separation_stability": (lambda o, *a, **k: rings.ring_separation_stability(
+        rings.ring_separation_flapping(o["L"], 0.3, 1.0, 2), *a, **k), (), {"keep": 2}, 6, False),
     "compare_ring_line": (_f("compare_ring_line"), (0.3, 1.0, 2), {}, 6, False),
 }
 
@@ -193,7 +199,7 @@ def _alarm(signum, frame):
 
 def _names(call_name):
     base = call_name.split(".")[-1]
-    obj = getattr(ff, call_name.split(".")[0], None)
+    obj = PUBLIC.get(call_name.split(".")[0])
     target = getattr(obj, base, obj) if "." in call_name else obj
     try:
         params = set(inspect.signature(target).parameters)

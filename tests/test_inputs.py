@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
+from flapping_formations.beyond import robustness
+from flapping_formations.numerics import stats
 from flapping_formations.analysis import asymptotics, separation, strategies
 from flapping_formations.plotting import figures
 
@@ -71,12 +73,12 @@ def test_stability_criterion_still_evaluates():
 ])
 def test_wilson_interval_bad_counts(args, match):
     with pytest.raises(ValueError, match=match):
-        ff.wilson_interval(*args)
+        stats.wilson_interval(*args)
 
 
 def test_wilson_interval_whole_counts():
     # 0 of n: [0, z^2/(n + z^2)] (the Wilson bound by hand)
-    ci = ff.wilson_interval(0, 3)
+    ci = stats.wilson_interval(0, 3)
     assert ci.low == 0 and ci.high == pytest.approx(1.96**2 / (3 + 1.96**2))
 
 
@@ -153,12 +155,12 @@ def test_chain_stability_memory_bound(L):
 
 def test_flapping_noise_negative_seed():
     with pytest.raises(ValueError, match=r"seeds\[0\] must be an integer in \[0, 2\*\*64\).*got -1"):
-        ff.FlappingNoise(0.1, [-1], 1, 1.0)
+        robustness.FlappingNoise(0.1, [-1], 1, 1.0)
 
 
 def test_flapping_noise_memory_bound():
     with pytest.raises(ValueError, match=r"FlappingNoise with 1 members .* above the limit of 4 GiB"):
-        ff.FlappingNoise(0.1, [0], 10, 1e9)
+        robustness.FlappingNoise(0.1, [0], 10, 1e9)
 
 
 def test_t2_first_shapes():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
+from flapping_formations.model import equations
 from flapping_formations.model.equations import ExponentialWake, Model, WakeKernel, as_model
 
 BETAS = [1.0, 1.5, 2.0, 3.0]
@@ -95,7 +96,7 @@ def test_kernel_derivative(kernel_class):
 @pytest.mark.parametrize("beta", [1.5, 2.0])
 def test_block_coefficient_is_the_thrust_derivative(leaders, beta):
     """F = dT(B_n)/dX_n about the constant-gap state, against a finite difference of the thrust itself."""
-    L = leaders(2.0) if beta == 1.5 else ff.solve_leader(ff.model.Model(gamma=2.0, beta=beta))
+    L = leaders(2.0) if beta == 1.5 else ff.solve_leader(equations.Model(gamma=2.0, beta=beta))
     m, d, chi, sigma = L.model, 0.45, 1.3, -1
     k = m.kernel(chi)
     f = L.flapping

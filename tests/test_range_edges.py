@@ -13,6 +13,13 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
+from flapping_formations.beyond import robustness
+from flapping_formations.beyond import rings
+from flapping_formations.analysis import separation
+from flapping_formations.beyond import tradeoff
+from flapping_formations.model import signs
+from flapping_formations.beyond import passive
+from flapping_formations.numerics import stats
 
 G_LO, G_HI = 1e-3, 1e4          # Model / solve_leader: gamma in [1e-3, 1e4]
 CHI_LO, CHI_HI = 1e-2, 1e4      # limit_flapping / equilibria: chi in [0.01, 1e4]
@@ -96,10 +103,10 @@ CASES = {
     "limit_fourier_sweep": [(f"gamma={g:g} k_max=0", lambda lg, g=g: ff.limit_fourier_sweep(lg(g), [1e-3, 5.0], CHI_HI, k_max=0))
                             for g in (G_LO, G_HI)],
     "parse_signs": [("n=2", lambda lg: ff.parse_signs("out-of-phase", 2))],
-    "parse_sigma": [("'-'", lambda lg: ff.parse_sigma("-"))],
-    "compare_strategies": [(f"gamma={g:g}", lambda lg, g=g: ff.compare_strategies(lg(g), [1e-3, 0.3, 5.0], CHI_LO))
+    "parse_sigma": [("'-'", lambda lg: signs.parse_sigma("-"))],
+    "compare_strategies": [(f"gamma={g:g}", lambda lg, g=g: separation.compare_strategies(lg(g), [1e-3, 0.3, 5.0], CHI_LO))
                            for g in (G_LO, G_HI)],
-    "convergence_in_n": [(f"gamma={g:g}", lambda lg, g=g: ff.convergence_in_n(lg(g), 0.3, 1.0, n_max=3, k_max=0))
+    "convergence_in_n": [(f"gamma={g:g}", lambda lg, g=g: separation.convergence_in_n(lg(g), 0.3, 1.0, n_max=3, k_max=0))
                          for g in (G_LO, G_HI)],
     "simulate": [(f"gamma={g:g}", lambda lg, g=g: ff.simulate(lg(g), S(lg(g), 0.3, 1.0, 2), 2, 0.5))
                  for g in (G_LO, 100.0, G_HI)],
@@ -124,34 +131,56 @@ CASES = {
     "select_signs": [("gamma=1e-3 n=2", lambda lg: ff.select_signs(lg(G_LO), 0.3, 1.0, 2))],
     "emergent_orbit": [("gamma=1e-3", lambda lg: ff.emergent_orbit(lg(G_LO), 1.0, "in-phase", 1.2))],
     "passive_lattice": [("gamma=1e-3 n=2", lambda lg: ff.passive_lattice(lg(G_LO), 1.0, 2))],
-    "separation_lattice": [("gamma=1e-3 n=2 k_max=0", lambda lg: ff.separation_lattice(lg(G_LO), 0.3, 1.0, 2, k_max=0))],
-    "chain_run": [("gamma=1e-3", lambda lg: ff.chain_run(ff.separation_lattice(lg(G_LO), 0.3, 1.0, 3), 1e-3, 1.0))],
-    "wave_transfer": [("n=2", lambda lg: ff.wave_transfer(ff.separation_lattice(lg(1.0), 0.3, 1.0, 3), 2))],
+    "separation_lattice": [("gamma=1e-3 n=2 k_max=0", lambda lg: passive.separation_lattice(lg(G_LO), 0.3, 1.0, 2, k_max=0))],
+    "chain_run": [("gamma=1e-3", lambda lg: ff.chain_run(passive.separation_lattice(lg(G_LO), 0.3, 1.0, 3), 1e-3, 1.0))],
+    "wave_transfer": [("n=2", lambda lg: ff.wave_transfer(passive.separation_lattice(lg(1.0), 0.3, 1.0, 3), 2))],
     "chain_tradeoff": [("gamma=1e-3 n=2", lambda lg: ff.chain_tradeoff(lg(G_LO), [0.3, 0.6], 1.0, 2))],
-    "pareto_front": [("two points", lambda lg: ff.pareto_front([1.0, 2.0], [0.5, 0.1]))],
-    "margin_cap": [(f"gamma={g:g}", lambda lg, g=g: ff.margin_cap(lg(g))) for g in (G_LO, G_HI)],
+    "pareto_front": [("two points", lambda lg: tradeoff.pareto_front([1.0, 2.0], [0.5, 0.1]))],
+    "margin_cap": [(f"gamma={g:g}", lambda lg, g=g: tradeoff.margin_cap(lg(g))) for g in (G_LO, G_HI)],
     "fleet_flapping": [("gamma=1e-3", lambda lg: ff.fleet_flapping(lg(G_LO), 0.3, CHI_LO, 3).V(np.linspace(0, 1, 5)))],
     "delayed_stability": [("gamma=1e-3", lambda lg: ff.delayed_stability(lg(G_LO), 0.3, 1.0, 1, tau=0.1))],
-    "delay_map": [("gamma=1e-3", lambda lg: ff.delay_map(lg(G_LO), [0.3], [1.0], [0.0, 0.2]))],
-    "delayed_runs": [("gamma=1e-3", lambda lg: ff.delayed_runs(lg(G_LO), 0.3, 1.0, 1, 1e-3, 2, tau=0.1))],
-    "FlappingNoise": [("eta=0", lambda lg: ff.FlappingNoise(0.0, [0], 1, 1.0))],
-    "wilson_interval": [("0 of 1 and n of n", lambda lg: (ff.wilson_interval(0, 1), ff.wilson_interval(5, 5)))],
+    "delay_map": [("gamma=1e-3", lambda lg: robustness.delay_map(lg(G_LO), [0.3], [1.0], [0.0, 0.2]))],
+    "delayed_runs": [("gamma=1e-3", lambda lg: robustness.delayed_runs(lg(G_LO), 0.3, 1.0, 1, 1e-3, 2, tau=0.1))],
+    "FlappingNoise": [("eta=0", lambda lg: robustness.FlappingNoise(0.0, [0], 1, 1.0))],
+    "wilson_interval": [("0 of 1 and n of n", lambda lg: (stats.wilson_interval(0, 1), stats.wilson_interval(5, 5)))],
     "passive_ring": [("gamma=1e-3 n=2", lambda lg: ff.passive_ring(lg(G_LO), 1.0, 2, 1.0))],
-    "passive_ring_family": [("gamma=1e-3", lambda lg: ff.passive_ring_family(lg(G_LO), 1.0, 2, [1.0]))],
+    "passive_ring_family": [("gamma=1e-3", lambda lg: rings.passive_ring_family(lg(G_LO), 1.0, 2, [1.0]))],
     "ring_stability": [("gamma=1e-3", lambda lg: ff.ring_stability(ff.passive_ring(lg(G_LO), 1.0, 2, 1.0)))],
-    "ring_separation_flapping": [("gamma=1e-3 n=2", lambda lg: ff.ring_separation_flapping(lg(G_LO), 0.3, 1.0, 2))],
-    "ring_separation_stability": [("gamma=1e-3", lambda lg: ff.ring_separation_stability(
-        ff.ring_separation_flapping(lg(G_LO), 0.3, 1.0, 2)))],
-    "compare_ring_line": [("gamma=1e-3", lambda lg: ff.compare_ring_line(lg(G_LO), 0.3, 1.0, 2))],
+    "ring_separation_flapping": [("gamma=1e-3 n=2", lambda lg: rings.ring_separation_flapping(lg(G_LO), 0.3, 1.0, 2))],
+    "ring_separation_stability": [("gamma=1e-3", lambda lg: rings.ring_separation_stability(
+        rings.ring_separation_flapping(lg(G_LO), 0.3, 1.0, 2)))],
+    "compare_ring_line": [("gamma=1e-3", lambda lg: rings.compare_ring_line(lg(G_LO), 0.3, 1.0, 2))],
 }
 
 
+def _public_objects():
+    """Every public name of the package: the top level first, then each module's ``__all__``."""
+    import importlib
+    import pkgutil
+    out = {n: getattr(ff, n) for n in ff.__all__}
+    for m in pkgutil.walk_packages(ff.__path__, ff.__name__ + "."):
+        if m.name.split(".")[1] in ("symbolic", "errata"):
+            continue
+        mod = importlib.import_module(m.name)
+        for n in getattr(mod, "__all__", ()):
+            out.setdefault(n, getattr(mod, n))
+    return out
+
+
+PUBLIC = _public_objects()
+
+
+def public(name):
+    """The package's public object called ``name`` (top level or in its subpackage)."""
+    return PUBLIC[name]
+
+
 def test_every_public_callable_has_an_entry():
-    public = [n for n in ff.__all__ if not inspect.ismodule(getattr(ff, n))]
-    missing = [n for n in public if n not in CASES and n not in SKIP]
+    top = [n for n in ff.__all__ if not inspect.ismodule(getattr(ff, n))]
+    missing = [n for n in top if n not in CASES and n not in SKIP]
     assert not missing, f"public names without an edge case (add to CASES, or to SKIP with a reason): {missing}"
     assert not set(CASES) & set(SKIP)
-    assert set(CASES) | set(SKIP) <= set(public)
+    assert set(CASES) | set(SKIP) <= set(PUBLIC)
 
 
 @pytest.mark.parametrize("name, label, call", [(n, lab, c) for n, cs in CASES.items() for lab, c in cs],
@@ -160,7 +189,7 @@ def test_edge_is_finite_or_a_clear_error(leaders, name, label, call):
     try:
         result = call(leaders)
     except ValueError as e:
-        params = set(inspect.signature(getattr(ff, name)).parameters) if callable(getattr(ff, name)) else set()
+        params = set(inspect.signature(public(name)).parameters) if callable(public(name)) else set()
         assert any(p in str(e) for p in params | {"gamma", "chi", "d", "n_flyers"}), f"{name} [{label}]: {e}"
         return
     bad = finite_everywhere(result, allow=SENTINEL_NAN.get(name, ()))

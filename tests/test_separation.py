@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 import flapping_formations as ff
+from flapping_formations.analysis import separation
 from flapping_formations.model.laws import SpectralLeader
 from flapping_formations.model.signs import parse_signs
 
@@ -108,7 +109,7 @@ def test_fourier_sweep_record_against_ffts_of_the_explicit_sum(leaders):
     gaps = [0.3, 0.75, 1.2]
     for signs in ("out-of-phase", [1, -1, -1, 1]):
         sw = ff.limit_fourier_sweep(L, gaps, 0.8, signs, 5, n=4)
-        assert isinstance(sw, ff.FourierSweep)
+        assert isinstance(sw, separation.FourierSweep)
         assert sw.n == 4 and sw.k_max == 5 and sw.chi == 0.8 and sw.coefficients.shape == (3, 6)
         assert sw.signs == ("out-of-phase" if isinstance(signs, str) else (1, -1, -1, 1))
         for i, d in enumerate(gaps):

@@ -3,6 +3,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import flapping_formations as ff
+from flapping_formations.analysis import solo
 from flapping_formations import Flapping, solve_leader
 from flapping_formations.analysis import asymptotics as asy
 
@@ -155,7 +156,7 @@ def test_leader_transient_is_a_record_on_the_periodic_orbit():
     import dataclasses
     L = ff.solve_leader(1.0)
     tr = ff.leader_transient(1.0, L.U0, 2.0, t_eval=np.linspace(0.0, 2.0, 9))
-    assert isinstance(tr, ff.LeaderTransient)
+    assert isinstance(tr, solo.LeaderTransient)
     assert tr.gamma == 1.0 and tr.beta == 1.5 and tr.U0 == L.U0 and tr.t.shape == tr.speed.shape == (9,)
     assert np.max(np.abs(tr.speed - L.U(tr.t))) < 1e-9 and np.max(np.abs(tr.position - L.X(tr.t))) < 1e-9
     assert abs(tr.U(1.3) - L.U(1.3)) < 1e-9 and tr.X([0.5, 1.5]).shape == (2,)

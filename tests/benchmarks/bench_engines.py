@@ -41,13 +41,13 @@ def _imp(*names):
 CASES = {
     "simulate collocation (5 flyers, 10 periods)": (
         "L = ff.solve_leader(1.0); S = ff.separation_flapping(L, 0.5, 1.0, 5); g = [0.5 + 1e-3, 0.5, 0.5, 0.5]",
-        "r = ff.simulate(L, S, 5, 10.0, gaps=g, formulation='collocation'); out = r.gaps(np.linspace(0, 10, 101))"),
+        "r = ff.simulate(L, S, 5, 10.0, gaps=g, formulation='collocation'); out = r.gaps(np.linspace(0, r.t_end, 101))"),
     "simulate iterative (5 flyers, 10 periods)": (
         "L = ff.solve_leader(1.0); S = ff.separation_flapping(L, 0.5, 1.0, 5); g = [0.5 + 1e-3, 0.5, 0.5, 0.5]",
-        "r = ff.simulate(L, S, 5, 10.0, gaps=g, formulation='iterative'); out = r.gaps(np.linspace(0, 10, 101))"),
+        "r = ff.simulate(L, S, 5, 10.0, gaps=g, formulation='iterative'); out = r.gaps(np.linspace(0, r.t_end, 101))"),
     "simulate delay (5 flyers, 10 periods)": (
         "L = ff.solve_leader(1.0); S = ff.separation_flapping(L, 0.5, 1.0, 5); g = [0.5 + 1e-3, 0.5, 0.5, 0.5]",
-        "r = ff.simulate(L, S, 5, 10.0, gaps=g, formulation='delay'); out = r.gaps(np.linspace(0, 10, 101))"),
+        "r = ff.simulate(L, S, 5, 10.0, gaps=g, formulation='delay'); out = r.gaps(np.linspace(0, r.t_end, 101))"),
     "simulate_batch (64 members, 3 flyers, 10 periods)": (
         "L = ff.solve_leader(1.0); S = ff.separation_flapping(L, 0.5, 1.0, 3);"
         " B = _imp('solvers.batch', 'batch'); g = 0.5 + np.linspace(-1e-3, 1e-3, 64)[:, None] * [1.0, 0.0]",
@@ -66,7 +66,7 @@ CASES = {
         "m = ff.floquet_map(L, np.linspace(0.05, 2.0, 40), [0.3, 0.6, 1.0, 2.0, 5.0]); out = m.max_abs"),
     "robustness ensemble (in phase, 2 x 16 members)": (
         "pass",
-        "r = ff.noise_outcomes('in-phase', [0.05, 0.2], n_members=16, t_end=10.0); out = r.p_loss"),
+        "r = ff.noise_outcomes('in-phase', [0.05, 0.2], d=0.3, n_members=16, t_end=10.0); out = r.p_loss"),
     "delayed stability (tau = 0.1)": (
         "L = ff.solve_leader(1.0)",
         "r = ff.delayed_stability(L, 0.5, 1.0, 1, tau=0.1); out = np.abs(r.multipliers)"),

@@ -13,6 +13,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 import flapping_formations as ff
+from flapping_formations.solvers import simulation
 
 RTOLS = [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]
 TARGETS = [1e-6, 1e-8, 1e-10]
@@ -44,11 +45,11 @@ def main():
     L1 = ff.solve_leader(1.0)
     S = ff.separation_flapping(L1, 0.3, 1.0, 20, "in-phase")
     report("(a) closed loop, N = 20, 5 periods",
-           ff.formulation_convergence(L1, S, 20, 5.0, gaps=0.3, rtols=RTOLS, target_gap=0.3, repeat=2))
+           simulation.formulation_convergence(L1, S, 20, 5.0, gaps=0.3, rtols=RTOLS, target_gap=0.3, repeat=2))
     d_star = brentq(lambda d: np.cos(2 * np.pi * d) - np.exp(-d) / 2, 1.1, 1.3)
     L2 = ff.solve_leader(1.315)
     report("(b) two flyers, cos 2 pi t, gamma = 1.315, 10 periods",
-           ff.formulation_convergence(L2, ff.Flapping.cosine(), 2, 10.0, gaps=d_star, rtols=RTOLS, repeat=2))
+           simulation.formulation_convergence(L2, ff.Flapping.cosine(), 2, 10.0, gaps=d_star, rtols=RTOLS, repeat=2))
 
 
 if __name__ == "__main__":

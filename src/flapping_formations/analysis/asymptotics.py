@@ -37,9 +37,9 @@ def _g(gamma):
         g = np.asarray(gamma, dtype=float)
     except (TypeError, ValueError):
         g = np.array(np.nan)
-    if np.any(~np.isfinite(g)) or np.any(g < 1e-8) or np.any(g > 1e4):
-        raise ValueError(f"gamma must lie in [1e-08, 10000] (the expansions are for small gamma; beyond the range "
-                         f"they overflow); got {gamma!r}")
+    if np.any(~np.isfinite(g)) or np.any(g < 1e-8) or np.any(g > 1e12):
+        raise ValueError(f"gamma must lie in [1e-08, 1e12] (every closed form is finite there, the composite "
+                         f"tending to the quasi-steady speed as gamma grows); got {gamma!r}")
     return g
 
 

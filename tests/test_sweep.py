@@ -99,13 +99,14 @@ def test_local_worker_killed_is_retried(tmp_path):
 
 
 def test_points_that_always_kill_their_worker_are_reported(tmp_path):
-    with pytest.warns(RuntimeWarning, match="missing"):
+    with pytest.warns(RuntimeWarning, match=r"3 of 12 points missing \(1 chunk\(s\): its worker died on each of "
+                                            r"1 attempt\(s\) \(run alone"):
         r = sweep(point, GRID, workers=2, chunk_size=3, retries=1, cache_dir=tmp_path,
                   fixed={"kill_dir": str(tmp_path), "kill_always": [3]})
     assert not r.complete
-    # a broken pool also takes the chunks running beside the fatal one; those that finished stay
-    missing = r.missing_points()
-    assert {"a": 3, "b": 0.5} in missing and all(p["a"] == 3 or p in missing for p in missing)
+    # the broken pool took the chunks running beside the fatal one; retried alone, they come back:
+    # only the chunk of a = 3 (its three points) is lost
+    assert r.missing_points() == [{"a": 3, "b": b} for b in GRID["b"]]
     ok = ~r.missing
     np.testing.assert_array_equal(r["y"][ok], _expected_y()[ok])
     assert np.all(np.isnan(r["y"][r.missing]))
@@ -142,6 +143,14 @@ def test_dask_identical_to_local(cluster):
     assert dist.key == local.key and dist.complete
     by_address = sweep(point, GRID, ensemble=2, seed=1, scheduler=cluster.scheduler.address, chunk_size=4)
     np.testing.assert_array_equal(by_address["r"], local["r"])
+
+
+def test_dask_reports_the_workers_a_lost_chunk_killed(cluster, tmp_path):
+    # the cluster allows one failure: a chunk that kills every worker costs two of them, and says so
+    with pytest.warns(RuntimeWarning, match=r"its worker died on each of 2 attempt\(s\) \(the Dask scheduler"):
+        r = sweep(point, GRID, client=cluster, chunk_size=3, fixed={"kill_dir": str(tmp_path), "kill_always": [3]})
+    assert r.missing_points() == [{"a": 3, "b": b} for b in GRID["b"]]
+    np.testing.assert_array_equal(r["y"][~r.missing], _expected_y()[~r.missing])
 
 
 def test_dask_worker_killed_mid_sweep(cluster, tmp_path):

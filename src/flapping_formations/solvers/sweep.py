@@ -349,25 +349,42 @@ def _run_serial(tasks):
     return {}
 
 
+class ChunkLost(RuntimeError):
+    """A chunk whose worker process died on every attempt (``attempts``: how many workers died running it)."""
+
+    def __init__(self, attempts: int, how: str):
+        self.attempts = attempts
+        super().__init__(f"its worker died on each of {attempts} attempt(s) ({how})")
+
+
 def _run_local(tasks, workers, retries):
-    """A process pool; a broken pool (a worker died) is replaced and its unfinished chunks retried."""
-    todo = dict(tasks)
+    """A process pool.  When a worker dies the pool breaks and every chunk it held fails with it, the
+    innocent with the guilty; each such chunk is then retried alone, in a pool of its own, up to
+    ``retries`` times, so that a chunk that kills its worker loses nothing but itself."""
+    failed = {}
+    with cf.ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+        futs = {pool.submit(_run_chunk, *args): i for i, args in tasks.items()}
+        for fut in cf.as_completed(futs):
+            i = futs[fut]
+            try:
+                res = fut.result()
+            except cf.process.BrokenProcessPool:
+                failed[i] = 0                     # attempts alone so far (the shared one may not have run it)
+                continue
+            yield i, res
     failures = {}
-    for _attempt in range(retries + 1):
-        if not todo:
-            break
-        with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo))) as pool:
-            futs = {pool.submit(_run_chunk, *args): i for i, args in todo.items()}
-            for fut in cf.as_completed(futs):
-                i = futs[fut]
+    for i in sorted(failed):
+        for attempt in range(1, retries + 1):
+            with cf.ProcessPoolExecutor(max_workers=1) as pool:
                 try:
-                    res = fut.result()
-                except cf.process.BrokenProcessPool as exc:
-                    failures[i] = exc
+                    res = pool.submit(_run_chunk, *tasks[i]).result()
+                except cf.process.BrokenProcessPool:
                     continue
-                todo.pop(i)
-                failures.pop(i, None)
-                yield i, res
+            yield i, res
+            break
+        else:
+            failures[i] = ChunkLost(retries, "run alone after the shared pool broke" if retries else
+                                    "no retry allowed: retries = 0")
     return failures
 
 
@@ -382,7 +399,9 @@ def _run_dask(tasks, client, key, retries):
         for fut in as_completed(list(futs)):
             i = futs[fut]
             if fut.status != "finished":
-                failures[i] = fut.exception()
+                exc = fut.exception()
+                n = getattr(exc, "allowed_failures", None)       # distributed.KilledWorker: workers lost
+                failures[i] = ChunkLost(n + 1, "the Dask scheduler's allowed-failures + 1") if n is not None else exc
                 continue
             yield i, fut.result()
     finally:
@@ -425,7 +444,11 @@ def sweep(function: Callable, grid: dict | None = None, *, ensemble: int | None 
     cache_dir : path, optional
         Where results are saved and re-used (see the module docstring).
     retries : int
-        Extra attempts for a chunk whose worker died.
+        Local processes: attempts of a chunk alone in a worker of its own after the shared pool broke
+        under it (a pool breaks for all its chunks when one worker dies, so the innocent are retried
+        apart from the guilty).  Dask: retries of a chunk that raised; how many dead workers a chunk
+        may cost is the scheduler's ``distributed.scheduler.allowed-failures``.  A chunk still lost
+        is reported with the number of workers that died running it.
     label : str
         Label of the progress bar (points done / total, in the build log during a book build).
 
@@ -578,8 +601,9 @@ def sweep(function: Callable, grid: dict | None = None, *, ensemble: int | None 
                       revision=revision(), key=key)
     if not out.complete:
         pts = out.missing_points()
-        warnings.warn(f"sweep {label!r}: {len(pts)} of {n_points} points missing after {retries + 1} attempts "
-                      f"(their workers died): {pts[:10]}{' ...' if len(pts) > 10 else ''}", RuntimeWarning,
+        why = sorted({str(e) for e in failures.values()})
+        warnings.warn(f"sweep {label!r}: {len(pts)} of {n_points} points missing ({len(failures)} chunk(s): "
+                      f"{'; '.join(why)}): {pts[:10]}{' ...' if len(pts) > 10 else ''}", RuntimeWarning,
                       stacklevel=2)
     if cache is not None:
         out.save(cache)

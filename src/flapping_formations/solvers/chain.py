@@ -162,7 +162,9 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
 
     def residual(tau):                     # X_{n-1}(tau) = X_n(0) on the history
         return S.lookup(S.up, tau, "X", nh) - x0, S.lookup(S.up, tau, "U", nh)
-    tau = newton(residual, -lag0, scale=0.0, max_iter=40, what="the earlier times at t = 0 of the chain")
+    # converged at the round-off of the positions (|X| grows down a long chain; the update is a time)
+    tau = newton(residual, -lag0, scale=float(np.max(np.abs(x0), initial=0.0)), max_iter=40,
+                 what="the earlier times at t = 0 of the chain")
     U = S.Uh[S.fol, nh].copy()
     active = np.ones(S.R, bool)
     every = max(1, M // samples_per_period)

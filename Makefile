@@ -40,10 +40,10 @@ $(STAMP): environment.lock pyproject.toml
 	touch $(STAMP)
 
 book: $(STAMP)
-	$(PY) book/_tools/build.py --fidelity "$$FIDELITY" $${JOBS:+--jobs "$$JOBS"}
+	$(PY) book/_tools/build.py --fidelity "$$FIDELITY" $${JOBS:+--jobs "$$JOBS"} --params-env PARAMS
 
 quick-book: $(STAMP)
-	$(PY) book/_tools/build.py --fidelity quick $${JOBS:+--jobs "$$JOBS"}
+	$(PY) book/_tools/build.py --fidelity quick $${JOBS:+--jobs "$$JOBS"} --params-env PARAMS
 
 # make chapter NAME=solo-flyer PARAMS="gamma_speed=[1, 5] k_max=20"
 chapter: $(STAMP)

@@ -408,6 +408,119 @@ def test_stability_quick_with_t_end_20_runs_with_20():
     assert "| `t_end` | `20.0` (set for this build) |" in buildpy.rerun_cell_source("stability", nb, params)
 
 
+# ---------------------------------------------------------------- declared ranges (issue item 10)
+
+RANGED = HEADER + textwrap.dedent("""
+    # Ranged
+
+    ```{code-cell} ipython3
+    :tags: [parameters, remove-cell]
+    fidelity = "full"                # {"quick", "full"} set by the build
+    k_max = 20                       # [1, 400] harmonics shown
+    n_t = 100                        # [2, 100000] time samples
+    t_end = 10.0                     # (0, 1000] periods
+    gamma_speed = [1.0, 10.0]        # [0.001, 10000] panels
+    d_range = [0.1, 1.0]             # (0, 10] len 2 increasing
+    cases = [[0.3, "in-phase"]]      # [(0, 10], {"in-phase", "out-of-phase"}] (gap, signs)
+    ```
+
+    ```{code-cell} ipython3
+    print("ran", k_max, n_t, t_end, gamma_speed)
+    ```
+    """)
+
+
+@pytest.fixture(scope="module")
+def range_tree(tmp_path_factory):
+    # "api" is a page without a parameters cell (plain Markdown, as book/api.md)
+    return make_tree(tmp_path_factory.mktemp("ranges"), {"a": RANGED, "api": "# API\n\nNo code here.\n"})
+
+
+@pytest.mark.parametrize("params, expected", [
+    ("k_max=-5", ["'k_max'", "-5", "[1, 400]"]),
+    ("k_max=100000000", ["'k_max'", "100000000", "[1, 400]"]),
+    ("n_t=0", ["'n_t'", "= 0", "[2, 100000]"]),
+    ("gamma_speed=[]", ["'gamma_speed'", "[]", "empty list"]),
+    ("t_end=.nan", ["'t_end'", "nan", "not a finite number"]),
+    ("t_end=.inf", ["'t_end'", "inf", "not a finite number"]),
+    ("k_max=-.inf", ["'k_max'", "-inf", "not a finite number"]),
+    ("gamma_speed=[1, .nan]", ["'gamma_speed'", "nan", "not a finite number"]),
+    ("d_range=[1.0, 0.5]", ["'d_range'", "not strictly increasing"]),
+    ("cases=[[0.3, 'in-step']]", ["'cases'", "in-step", '{"in-phase", "out-of-phase"}']),
+    ("k_max=5 k_max=6", ["'k_max'", "given twice"]),
+])
+def test_values_outside_the_declared_range_are_refused_before_anything_runs(range_tree, params, expected):
+    rc, out, started = build(range_tree, "--only", "a", "--params", params)
+    assert rc == 2 and not started and "BUILD STOPPED before running anything" in out, out
+    for text in expected:
+        assert text in out, (text, out)
+    if "twice" not in expected[-1]:
+        assert "chapter 'a'" in out, out
+    assert not (site(range_tree) / "a.ipynb").exists()
+
+
+def test_a_parameter_given_twice_across_options_is_refused(range_tree):
+    rc, out, started = build(range_tree, "--only", "a", "-p", "k_max=5", "--params", "k_max=6")
+    assert rc == 2 and not started and "'k_max' is given twice" in out, out
+    rc, out, started = build(range_tree, "--only", "a", "-p", "k_max=5", "-p", "k_max=6")
+    assert rc == 2 and not started and "'k_max' is given twice" in out, out
+
+
+def test_values_inside_the_declared_range_run(range_tree):
+    rc, out, started = build(range_tree, "--only", "a", "--params", "k_max=400 n_t=2 cases=[[0.7, 'out-of-phase']]")
+    assert rc == 0 and started == {"a"}, out
+
+
+def test_params_with_quick_book_or_a_page_without_parameters_are_refused(range_tree):
+    if not (ROOT / ".venv" / ".installed").exists():
+        pytest.skip("make needs the project's .venv")
+    for target in ("quick-book", "book"):
+        rc, out = make(range_tree, target, "PARAMS=k_max=5")
+        assert rc != 0 and "[start]" not in out, out
+        assert "k_max" in out and "take no PARAMS" in out, out
+    rc, out = make(range_tree, "chapter", "NAME=api", "PARAMS=k_max=5", FIDELITY="quick")
+    assert rc != 0 and "[start]" not in out, out
+    assert "api" in out and "no parameters cell" in out, out
+    # the same without make
+    rc, out, started = build(range_tree, "--only", "api", "-p", "k_max=5")
+    assert rc == 2 and not started and "api have no parameters cell" in out, out
+
+
+def test_range_declarations_are_parsed():
+    p = buildpy.parse_range
+    assert p("# plain help") is None and p("") is None
+    spec, text, length, inc = p("# [1, 400] harmonics shown")
+    assert spec == ("interval", 1.0, 400.0, False, False) and text == "[1, 400]" and length is None and not inc
+    assert p("# (0, 10] gaps")[0] == ("interval", 0.0, 10.0, True, False)
+    assert p('# {"quick", "full"} set by the build')[0] == ("choice", ("quick", "full"))
+    assert p("# (0, 10] len 2 increasing delay map")[2:] == ((2, 2), True)
+    assert p("# [1, 9] len [2, 5] x")[2] == (2, 5)
+    assert p("# {0} | [0.001, 2] delays")[0] == ("union", (("choice", (0,)), ("interval", 0.001, 2.0, False, False)))
+    assert p('# [(0, 10], {1, -1}] (d, sigma)')[0][0] == "record"
+    for bad in ("# [1, ", "# [5, 1] reversed", "# {x} not a literal", "# (a, b]"):
+        with pytest.raises(buildpy.ParameterError):
+            p(bad)
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_every_chapter_parameter_declares_a_range_holding_its_default(name):
+    """Pure parsing of book/<name>.md: each parameter's comment starts with its range, and the default
+    (and the quick value, if any) lies in it; fidelity is the choice {"quick", "full"}."""
+    nb = buildpy.read_source(name)
+    ranges = buildpy.declared_ranges(name, nb)
+    params = buildpy.chapter_parameters(nb)
+    assert params and set(ranges) == {n for n, _, _ in params}
+    missing = [n for n, r in ranges.items() if r is None]
+    assert not missing, f"book/{name}.md: parameters without a declared range: {missing}"
+    for pname, text, default in params:
+        assert default is not None, (name, pname, text)
+        assert buildpy.range_error(ranges[pname], default, default) is None, \
+            (name, pname, text, buildpy.range_error(ranges[pname], default, default))
+    assert ranges["fidelity"][0] == ("choice", ("quick", "full"))
+    quick = buildpy.quick_values(nb)
+    assert buildpy.check_parameters(name, nb, quick, "quick_parameters").keys() == quick.keys()
+
+
 def test_pdf_figure_check_names_every_saved_figure_missing_from_the_tex():
     """make pdf fails unless book.tex includes every figure a chapter saved (Sphinx writes
     \\includegraphics[...]{{label}.png}); thumbnails and data files are not figures."""

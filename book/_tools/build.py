@@ -18,7 +18,10 @@ Parameters: ``-p name=value`` (or ``--params "a=1 b=[1, 2]"``, or ``--params-env
 to read that text from an environment variable, which is how ``make chapter PARAMS=...``
 passes them, never through a shell command line) are checked against the chapter's
 parameters cell before anything runs: an unknown name or a value of the wrong type
-fails, listing the chapter's parameters with their types.  Each chapter declares the
+fails, listing the chapter's parameters with their types; a value outside the range the
+parameter declares at the start of its comment (see "declared ranges" below), a NaN or
+infinite number, a name given twice, and parameters for a build of every chapter or for a
+page without a parameters cell fail too.  Each chapter declares the
 values of its quick version in a ``quick_parameters`` dict in that cell; at
 ``--fidelity quick`` the build merges them in before papermill injects the parameters,
 and explicit ``-p`` values go on top, so the notebook records what ran.
@@ -58,7 +61,9 @@ import argparse
 import ast
 import contextlib
 import hashlib
+import io
 import json
+import math
 import os
 import re
 import shutil
@@ -67,6 +72,7 @@ import subprocess
 import sys
 import threading
 import time
+import tokenize
 from pathlib import Path
 
 import yaml
@@ -303,21 +309,270 @@ def parameter_table(nb) -> str:
 
 
 def check_parameters(name: str, nb, values: dict, source: str) -> dict:
-    """``values`` checked against the chapter's parameters cell and coerced to the declared types."""
+    """``values`` checked against the chapter's parameters cell: coerced to the declared types, then
+    checked against the range each parameter declares in its comment (and finite)."""
     declared = {n: v for n, _, v in chapter_parameters(nb)}
+    ranges = declared_ranges(name, nb)
     out = {}
     for key, value in values.items():
         if key not in declared:
             raise ParameterError(f"{source}: chapter '{name}' has no parameter {key!r}. Its parameters "
                                  f"(name: type = default):\n{parameter_table(nb)}")
         default = declared[key]
+        bad = _not_finite(value)
+        if bad is not None:
+            raise ParameterError(f"{source}: parameter {key!r} of chapter '{name}' = {value!r} is refused: {bad!r} "
+                                 "is not a finite number (no NaN or inf, YAML .nan/.inf included)")
         try:
             out[key] = _coerce(_kind(default) if default is not None else "any", value)
         except ParameterError as exc:
             raise ParameterError(f"{source}: parameter {key!r} of chapter '{name}': {exc}, got {value!r} "
                                  f"({type(value).__name__}). Its parameters (name: type = default):\n"
                                  f"{parameter_table(nb)}") from None
+        why = range_error(ranges.get(key), default, out[key])
+        if why is not None:
+            allowed = ranges.get(key)[1] if ranges.get(key) else "finite numbers"
+            raise ParameterError(f"{source}: parameter {key!r} of chapter '{name}' = {value!r} is refused: {why}. "
+                                 f"Allowed: {allowed} (declared in book/{name}.md next to its default "
+                                 f"{key} = {_default_text(nb, key)})")
     return out
+
+
+def _default_text(nb, key) -> str:
+    return next((text for n, text, _ in chapter_parameters(nb) if n == key), "?")
+
+
+# ------------------------------------------------------------------ declared ranges
+#
+# Each parameter declares the values it accepts at the start of the comment on its line
+# (the comment papermill's inspection records as the parameter's help):
+#
+#     k_max = 60          # [1, 400] highest Fourier mode shown      closed numeric range
+#     t_end = 10.0        # (0, 200] periods                         open end: ( or )
+#     fidelity = "full"   # {"quick", "full"} set by the build       a choice of literals
+#     d = None            # (0, 3] | {None}                          either
+#     cases = [[0.3, 1]]  # [(0, 3], {1, -1}] (gap, sign)            a record: one spec per component
+#     d_range = [0.02, 1.5]   # (0, 5] len 2 increasing              modifiers of a list
+#
+# For a list default the spec applies to every element and the list must not be empty;
+# ``len N`` / ``len [a, b]`` bound its length, ``increasing`` asks for strictly increasing
+# elements.  Every number given (anywhere in a value) must be finite: no NaN, no inf.
+
+_SPEC_TOKEN = re.compile(r"""\s*(?:(?P<punct>[\[\](){},|])|(?P<str>"[^"]*"|'[^']*')|"""
+                         r"""(?P<num>[-+]?(?:inf|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?))|(?P<word>[A-Za-z_]\w*))""")
+
+
+class _SpecParser:
+    def __init__(self, text: str):
+        self.text, self.pos = text, 0
+
+    def peek(self):
+        m = _SPEC_TOKEN.match(self.text, self.pos)
+        if m is None:
+            return None, None, self.pos
+        kind = m.lastgroup
+        return kind, m.group(kind), m.end()
+
+    def take(self, *expected):
+        kind, tok, end = self.peek()
+        if tok is None or (expected and tok not in expected):
+            want = " or ".join(repr(e) for e in expected) or "more"
+            raise ParameterError(f"expected {want} at {self.text[self.pos:]!r}")
+        self.pos = end
+        return kind, tok
+
+    def number(self):
+        kind, tok = self.take()
+        if kind != "num":
+            raise ParameterError(f"expected a number, got {tok!r}")
+        return float(tok)
+
+    def spec(self):
+        alts = [self.single()]
+        while self.peek()[1] == "|":
+            self.take("|")
+            alts.append(self.single())
+        return alts[0] if len(alts) == 1 else ("union", tuple(alts))
+
+    def single(self):
+        kind, tok, _ = self.peek()
+        if tok == "{":
+            self.take("{")
+            values = [self.literal()]
+            while self.peek()[1] == ",":
+                self.take(",")
+                values.append(self.literal())
+            self.take("}")
+            return ("choice", tuple(values))
+        if tok == "(" or (tok == "[" and self._interval_after_bracket()):
+            self.take()
+            lo = self.number()
+            self.take(",")
+            hi = self.number()
+            _, close = self.take("]", ")")
+            if not lo <= hi:
+                raise ParameterError(f"empty range {tok}{lo}, {hi}{close}")
+            return ("interval", lo, hi, tok == "(", close == ")")
+        if tok == "[":
+            self.take("[")
+            parts = [self.spec()]
+            while self.peek()[1] == ",":
+                self.take(",")
+                parts.append(self.spec())
+            self.take("]")
+            return ("record", tuple(parts))
+        raise ParameterError(f"expected [a, b], (a, b], {{choices}} or [spec, ...] at {self.text[self.pos:]!r}")
+
+    def _interval_after_bracket(self):
+        m = _SPEC_TOKEN.match(self.text, self.pos)
+        nxt = _SPEC_TOKEN.match(self.text, m.end()) if m else None
+        return nxt is not None and nxt.lastgroup == "num"
+
+    def literal(self):
+        kind, tok = self.take()
+        if kind in ("str", "num") or tok in ("None", "True", "False"):
+            return ast.literal_eval(tok) if "inf" not in tok else float(tok)
+        raise ParameterError(f"a choice must list literals; got {tok!r}")
+
+    def modifiers(self):
+        length, increasing = None, False
+        while True:
+            kind, tok, _ = self.peek()
+            if tok == "len" and length is None:
+                self.take()
+                if self.peek()[1] == "[":
+                    self.take("[")
+                    lo = self.number()
+                    self.take(",")
+                    hi = self.number()
+                    self.take("]")
+                else:
+                    lo = hi = self.number()
+                length = (int(lo), int(hi))
+            elif tok == "increasing" and not increasing:
+                self.take()
+                increasing = True
+            else:
+                return length, increasing
+
+
+def parse_range(comment: str):
+    """The declared range at the start of a parameter's comment: (spec, text of the declaration, length,
+    increasing), or None when the comment does not start with one (``ParameterError`` if malformed)."""
+    text = comment.lstrip("#").strip()
+    if not text or text[0] not in "[({":
+        return None
+    p = _SpecParser(text)
+    spec = p.spec()
+    length, increasing = p.modifiers()
+    return spec, text[:p.pos].strip(), length, increasing
+
+
+def parameter_comments(nb) -> dict:
+    """{name: comment on the last line of its assignment} in the parameters cell (papermill's ``help``).
+
+    Read with ``tokenize``: papermill's ``PythonTranslator.inspect`` records the same trailing comment
+    as the parameter's help, but it skips a line whose comment holds an ``=``."""
+    cell = parameter_cell(nb)
+    if cell is None:
+        return {}
+    src = cell.source
+    try:
+        tree = ast.parse(src)
+        tokens = list(tokenize.generate_tokens(io.StringIO(src).readline))
+    except (SyntaxError, tokenize.TokenError):
+        return {}
+    comments = {t.start[0]: t.string for t in tokens if t.type == tokenize.COMMENT}
+    out = {}
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
+            out[node.targets[0].id] = comments.get(node.end_lineno, "")
+    return out
+
+
+def declared_ranges(name: str, nb) -> dict:
+    """{parameter: parse_range(...) or None} for every parameter of the chapter (not ``quick_parameters``)."""
+    comments = parameter_comments(nb)
+    out = {}
+    for pname, _, _ in chapter_parameters(nb):
+        try:
+            out[pname] = parse_range(comments.get(pname, ""))
+        except ParameterError as exc:
+            raise ParameterError(f"book/{name}.md: the range declared for parameter {pname!r} "
+                                 f"({comments[pname]!r}) cannot be read: {exc}") from None
+    return out
+
+
+def _not_finite(value):
+    """A NaN or infinite number anywhere in ``value``, or None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return value
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            bad = _not_finite(v)
+            if bad is not None:
+                return bad
+    if isinstance(value, dict):
+        return _not_finite(list(value.values()))
+    return None
+
+
+def _spec_text(spec) -> str:
+    kind = spec[0]
+    if kind == "interval":
+        _, lo, hi, lo_open, hi_open = spec
+        num = lambda x: repr(int(x)) if x.is_integer() else repr(x)   # noqa: E731
+        return f"{'(' if lo_open else '['}{num(lo)}, {num(hi)}{')' if hi_open else ']'}"
+    if kind == "choice":
+        return "{" + ", ".join(json.dumps(v) if isinstance(v, str) else repr(v) for v in spec[1]) + "}"
+    if kind == "record":
+        return "[" + ", ".join(_spec_text(s) for s in spec[1]) + "]"
+    return " | ".join(_spec_text(s) for s in spec[1])
+
+
+def _outside(spec, value) -> bool:
+    """Whether ``value`` lies outside ``spec``."""
+    kind = spec[0]
+    if kind == "interval":
+        _, lo, hi, lo_open, hi_open = spec
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return True
+        return not ((lo < value if lo_open else lo <= value) and (value < hi if hi_open else value <= hi))
+    if kind == "choice":
+        return not any(type(value) is type(c) and value == c or
+                       (isinstance(c, (int, float)) and not isinstance(c, bool) and
+                        isinstance(value, (int, float)) and not isinstance(value, bool) and value == c)
+                       for c in spec[1])
+    if kind == "record":
+        return not isinstance(value, (list, tuple)) or len(value) != len(spec[1]) or \
+            any(_outside(s, v) for s, v in zip(spec[1], value))
+    return all(_outside(s, value) for s in spec[1])
+
+
+def range_error(declared, default, value):
+    """Why ``value`` is outside the declared range (text), or None."""
+    bad = _not_finite(value)
+    if bad is not None:
+        return f"{bad!r} is not a finite number (no NaN or inf)"
+    if isinstance(default, (list, tuple)) and isinstance(value, (list, tuple)) and not value:
+        each = f", each in {_spec_text(declared[0])}" if declared else ""
+        return f"an empty list; it needs at least one element{each}"
+    if declared is None:
+        return None
+    spec, text, length, increasing = declared
+    if isinstance(default, (list, tuple)):
+        for v in value:
+            if _outside(spec, v):
+                return f"the element {v!r} is outside {_spec_text(spec)}"
+        if length is not None and not length[0] <= len(value) <= length[1]:
+            want = str(length[0]) if length[0] == length[1] else f"{length[0]} to {length[1]}"
+            return f"{len(value)} elements; it takes {want}"
+        if increasing and any(not a < b for a, b in zip(value, value[1:])):
+            return "not strictly increasing"
+        return None
+    if _outside(spec, value):
+        return f"outside {_spec_text(spec)}"
+    return None
 
 
 def _parse_value(text: str):
@@ -346,8 +601,14 @@ def parse_params_text(text: str) -> dict:
         raise ParameterError(f"parameters must look like name=value ...; got {text!r}")
     out = {}
     for m, nxt in zip(marks, marks[1:] + [None]):
+        _refuse_twice(out, m.group(1))
         out[m.group(1)] = _parse_value(text[m.end():nxt.start() if nxt else len(text)])
     return out
+
+
+def _refuse_twice(seen: dict, key: str) -> None:
+    if key in seen:
+        raise ParameterError(f"parameter {key!r} is given twice; give each parameter once")
 
 
 def parse_params(items) -> dict:
@@ -356,6 +617,7 @@ def parse_params(items) -> dict:
         if "=" not in item:
             raise ParameterError(f"parameter {item!r} must look like name=value")
         k, v = item.split("=", 1)
+        _refuse_twice(out, k.strip())
         out[k.strip()] = _parse_value(v)
     return out
 
@@ -406,8 +668,9 @@ make chapter NAME={name} PARAMS="{example}"
 ```
 
 `FIDELITY=quick make chapter NAME={name}` runs the quick version used by the tests; values
-given in `PARAMS` take precedence over it. A misspelt name or a value of the wrong type
-stops the build before anything runs. The values used end up in the notebook metadata
+given in `PARAMS` take precedence over it. A misspelt name, a value of the wrong type, or a
+value outside the range declared at the start of the parameter's comment in the first cell
+(`[a, b]`, `(a, b]`, `{{"a", "b"}}`; NaN and inf never) stops the build before anything runs. The values used end up in the notebook metadata
 (`metadata.papermill.parameters`) and in the metadata of every figure file. Opening the
 downloaded notebook in Jupyter and editing its first cell works as well.
 """
@@ -800,13 +1063,20 @@ def plan(args, names: list[str]) -> dict:
     """Read, check and parametrise every chapter to consider, before anything runs (errors: ParameterError)."""
     only = args.only or names
     overrides = parse_params(args.param)
-    if args.params:
-        overrides.update(parse_params_text(args.params))
-    if args.params_env:
-        overrides.update(parse_params_text(os.environ.get(args.params_env, "")))
+    for more in (parse_params_text(args.params) if args.params else {},
+                 parse_params_text(os.environ.get(args.params_env, "")) if args.params_env else {}):
+        for key in more:
+            _refuse_twice(overrides, key)
+        overrides.update(more)
     if overrides and not args.only:
-        raise ParameterError("parameters (-p, PARAMS) need the chapter(s) they are for: --only NAME "
-                             "(make chapter NAME=... PARAMS=...)")
+        raise ParameterError(f"parameters (-p, PARAMS) given: {' '.join(sorted(overrides))}, but they need the "
+                             "chapter(s) they are for: --only NAME (make chapter NAME=... PARAMS=...); "
+                             "make book and make quick-book take no PARAMS")
+    if overrides:
+        bare = [n for n in args.only if not is_notebook(n) or parameter_cell(read_source(n)) is None]
+        if bare:
+            raise ParameterError(f"parameters (-p, PARAMS) given: {' '.join(sorted(overrides))}, but page(s) "
+                                 f"{', '.join(bare)} have no parameters cell: no parameter applies to them")
     if "fidelity" in overrides:
         raise ParameterError("fidelity is chosen with --fidelity (FIDELITY=quick|full), not as a parameter")
     out = {}

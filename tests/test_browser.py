@@ -7,8 +7,12 @@ node (``mjx-container``, no ``merror``), no raw TeX delimiters are left in the v
 text, every image has loaded (``naturalWidth > 0``), every resource came from
 127.0.0.1, and the console shows no errors.  Screenshots go to ``_build/screenshots/``.
 
-Nothing may be cut off or unreadable: no element of the article overflows its box (clipped
-or scrolled math, tables, equations wider than the column), the prose shows no ASCII math
+Nothing may be cut off or unreadable, at 1280 px and at a phone's 390 px (the same page load,
+the viewport narrowed under it): no element of the article overflows its box or sticks out of
+the column (clipped math, tables, equations spilling over the sidebar), no display equation is
+wider than its box unless that box scrolls, no page scrolls sideways as a whole, and at 1280 px
+no table needs a scroll bar and no display equation is wider than the column (``wide-math``);
+no DOI link has a doubled ``https://doi.org/`` prefix; the prose shows no ASCII math
 (``pi*rho``, ``**``, ``Abs(``) and no e-notation numbers (``1e+03``), and every figure's
 smallest text is at least 9 CSS px as displayed at the column width (its smallest font size
 in points, recorded in the PNG by ``figures.save_figure``, times the PNG's pixels per point,
@@ -110,26 +114,9 @@ const clone = main.cloneNode(true);
 clone.querySelectorAll('pre, code, script, style, mjx-container, mjx-assistive-mml, .MathJax, dt.sig, ' +
                        'dl.field-list li > p > strong:first-child, dl.field-list dd > p > strong:first-child').forEach(e => e.remove());
 const imgs = Array.from(document.images);
-// elements whose content is wider than their box (clipped, or hidden behind a scroll bar), or
-// that stick out of the article's column; code listings (pre) scroll by design and are skipped
 const article = document.querySelector('article') || main;
-const right = article.getBoundingClientRect().right + 1;
-const overflowing = [];
-for (const el of article.querySelectorAll('*')) {
-  if (el.closest('pre, .cell_input, .highlight, mjx-assistive-mml, script, style')) continue;
-  if (el.parentElement && el.parentElement.closest('mjx-container')) continue;  // MathJax's own layout boxes
-  const r = el.getBoundingClientRect();
-  if (r.width === 0 && r.height === 0) continue;
-  const cs = getComputedStyle(el);
-  const clips = cs.overflowX !== 'visible';
-  if ((clips && el.scrollWidth > el.clientWidth + 1) || r.right > right) {
-    overflowing.push(el.tagName.toLowerCase() + (el.className && el.className.baseVal === undefined ?
-      '.' + String(el.className).trim().split(/\\s+/).join('.') : '') + ': ' +
-      (el.textContent || '').trim().slice(0, 70) + ` [${el.scrollWidth}>${el.clientWidth}, right ${Math.round(r.right)}>${Math.round(right)}]`);
-  }
-}
 return {
-  overflowing: overflowing,
+  doi_links: Array.from(document.querySelectorAll('a[href*="doi.org/"]')).map(a => a.href),
   figures: Array.from(article.querySelectorAll('figure img')).map(i => [i.getAttribute('src'), i.naturalWidth,
                                                                        i.getBoundingClientRect().width]),
   math_nodes: maths.length,
@@ -144,12 +131,113 @@ return {
 """
 
 
+# Nothing sticks out, at the width the script runs at (the driver's window: 1280 px, then 390 px).
+# * "overflow": an element of the article whose content is wider than its box and clipped (overflow
+#   hidden), or that sticks out of the article's column, to the right or (over the sidebar) to the
+#   left; at 1280 px (``LAYOUT`` called with ``true``) also a table or output that has to scroll
+#   sideways to be read.  What lies inside a box that scrolls can be reached and is not checked;
+#   code listings scroll by design.
+# * "equation": a display equation (MathJax's mjx-container, or Sphinx's div.math) wider than its
+#   container that does not scroll (overflow-x visible or hidden), or whose box sticks out of its
+#   container's (e.g. the theme's row-reverse flex box pushing a wide equation out to the left).
+# * "page": the page scrolls sideways as a whole (document scrollWidth > window.innerWidth), with
+#   the innermost elements that reach past the right edge of the window.
+# * "wide-math": display equations that scroll at this width (wider than the column); reported,
+#   not a fault of the page at 390 px; at 1280 px it is a rule of its own (recorded faults allowed).
+LAYOUT = r"""
+const STRICT = arguments[0] === true;
+const W = window.innerWidth;
+const article = document.querySelector('article') || document.querySelector('main') || document.body;
+const ar = article.getBoundingClientRect();
+const left = ar.left - 1, right = ar.right + 1;
+const name = el => el.tagName.toLowerCase() + (el.className && el.className.baseVal === undefined && String(el.className).trim() ?
+  '.' + String(el.className).trim().split(/\s+/).slice(0, 3).join('.') : '');
+const text = el => (el.textContent || '').trim().replace(/\s+/g, ' ').slice(0, 60);
+const scrolls = cs => cs.overflowX === 'auto' || cs.overflowX === 'scroll';
+const EQ = 'mjx-container[display="true"], div.math';
+const overflowing = [], equations = [], wide = [];
+const SKIP = 'pre, .cell_input, .highlight, mjx-assistive-mml, script, style';
+// depth-first through the article; inside a box that scrolls sideways nothing can be out of reach
+const visit = (el, inScroller) => {
+  if (el.matches(SKIP)) return;
+  const r = el.getBoundingClientRect();
+  const cs = getComputedStyle(el);
+  if (cs.display === 'none' || cs.position === 'fixed') return;
+  const shown = r.width > 0 || r.height > 0;
+  const wider = el.scrollWidth > el.clientWidth + 1;
+  const isEq = el.matches(EQ);
+  if (shown && !inScroller) {
+    const clipped = wider && cs.overflowX !== 'visible' && !scrolls(cs);
+    const outside = r.right > right || r.left < left;
+    // at the desktop width (STRICT) a table or output that scrolls is a fault too: it should fit
+    const scrolled = STRICT && wider && scrolls(cs) && !isEq && !el.matches('div.math');
+    if (clipped || outside || scrolled)
+      overflowing.push(`${name(el)}: ${text(el)} [${el.scrollWidth}>${el.clientWidth}, overflow-x ${cs.overflowX}, ` +
+                       `${Math.round(r.left)}..${Math.round(r.right)} of ${Math.round(left)}..${Math.round(right)}]`);
+  }
+  if (isEq && shown) {
+    const box = el.parentElement.getBoundingClientRect();
+    if ((wider && !scrolls(cs)) || r.left < box.left - 1 || r.right > box.right + 1)
+      equations.push(`${name(el)}: ${text(el)} [${el.scrollWidth}>${el.clientWidth}, overflow-x ${cs.overflowX}, ` +
+                     `${Math.round(r.left)}..${Math.round(r.right)} in ${Math.round(box.left)}..${Math.round(box.right)}]`);
+    else if (wider && el.matches('mjx-container'))
+      wide.push(`${text(el).slice(0, 40)} [${el.scrollWidth}>${el.clientWidth}]`);
+  }
+  if (el.matches('mjx-container')) return;       // MathJax's own layout boxes
+  for (const c of el.children) visit(c, inScroller || scrolls(cs));
+};
+for (const c of article.children) visit(c, false);
+// what makes the page scroll sideways: the innermost elements reaching past the window's right edge
+// (the contents of a box that clips or scrolls, and fixed panels such as closed drawers, cannot)
+const page = [];
+const walk = el => {
+  let inner = false;
+  for (const c of el.children) {
+    const cs = getComputedStyle(c);
+    if (cs.display === 'none' || cs.position === 'fixed' || c.closest('mjx-assistive-mml')) continue;
+    const hit = cs.overflowX === 'visible' ? walk(c) : false;
+    const r = c.getBoundingClientRect();
+    if (r.right > W + 1 && !hit && page.length < 6)
+      page.push(`${name(c)}: ${text(c)} [right ${Math.round(r.right)} > ${W}]`);
+    inner = inner || hit || r.right > W + 1;
+  }
+  return inner;
+};
+const sw = document.documentElement.scrollWidth;
+if (sw > W + 1) { walk(document.body); page.unshift(`page ${sw} px wide in a ${W} px window`); }
+return {width: W, overflow: overflowing, equation: equations, page: page, wide: wide};
+"""
+NARROW = (390, 900)     # a phone, portrait (CSS px)
+WIDE = (1280, 1600)
+
 def _screenshot(drv, path: Path, height: int):
     """Full-page PNG: the window is made as tall as the page (headless), then restored."""
     drv.set_window_size(1280, min(max(height, 800), 16000))
     drv.execute_script("window.scrollTo(0, 0)")
     drv.save_screenshot(str(path))
     drv.set_window_size(1280, 1600)
+
+
+def _at_phone_width(drv, shot: str | None = None):
+    """LAYOUT of the loaded page in a viewport as wide as a phone's (NARROW), then back to WIDE.
+
+    The page is not loaded again: the viewport changes under it (Chrome's device-metrics override)
+    and the browser lays it out anew, so each page costs one load for both widths.
+    """
+    w, h = NARROW
+    drv.execute_cdp_cmd("Emulation.setDeviceMetricsOverride",
+                        {"width": w, "height": h, "deviceScaleFactor": 1, "mobile": False})
+    try:
+        drv.execute_async_script("const done = arguments[arguments.length - 1];"
+                                 "requestAnimationFrame(() => requestAnimationFrame(() => done(true)));")
+        found = drv.execute_script(LAYOUT)
+        if shot:
+            SHOTS.mkdir(parents=True, exist_ok=True)
+            drv.execute_script("window.scrollTo(0, 0)")
+            drv.save_screenshot(str(SHOTS / f"{shot}-{w}.png"))
+        return found
+    finally:
+        drv.execute_cdp_cmd("Emulation.clearDeviceMetricsOverride", {})
 
 
 def _figure_text_px(page: Path, figures):
@@ -184,6 +272,39 @@ def test_figure_text_rule_measures_displayed_size(tmp_path):
     assert px < MIN_FIGURE_TEXT_PX
 
 
+def test_log_axis_tick_labels_never_overlap():
+    """The book's log axes (plotting.style.apply_style) label minor ticks only where the labels have
+    room: short axes spanning less than a decade, or a little more, give no "3×10⁻²4×10⁻²"."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from flapping_formations.plotting import style
+    style.apply_style()
+    spans = [(0.02, 0.09), (0.02, 0.2), (0.3, 0.7), (1e-3, 1e2), (0.05, 0.5), (2.0, 9.0), (0.011, 0.05), (1.5, 40.0)]
+    for width in (6.0, 10.0):
+        fig, axes = plt.subplots(2, 4, figsize=(width, 4.0))
+        for ax, (a, b) in zip(axes.flat, spans):
+            x = np.geomspace(a, b, 20)
+            ax.loglog(x, x)
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        for ax in axes.flat:
+            for axis in (ax.xaxis, ax.yaxis):
+                lo, hi = sorted(axis.get_view_interval())
+                n_major = len(axis.get_majorticklocs())
+                ticks = axis.get_major_ticks()[:n_major] + axis.get_minor_ticks()[:len(axis.get_minorticklocs())]
+                boxes = sorted(((t.get_loc(), t.label1.get_window_extent(renderer)) for t in ticks
+                                if t.label1.get_visible() and t.label1.get_text() and lo <= t.get_loc() <= hi),
+                               key=lambda lb: lb[0])
+                where = f"{width} in wide, {axis.axis_name} axis {lo:g}..{hi:g}"
+                clash = [(a[0], b[0]) for a, b in zip(boxes, boxes[1:]) if a[1].overlaps(b[1])]
+                assert not clash, f"{where}: labels overlap at {clash}"
+                assert boxes, f"{where}: no tick label"
+                if width == 10.0 and hi / lo > 4:
+                    assert len(boxes) >= 2, f"{where}: fewer than two labels"
+        plt.close(fig)
+
+
 def _pnginfo(text):
     from PIL.PngImagePlugin import PngInfo
     info = PngInfo()
@@ -200,7 +321,13 @@ def test_prose_rules_catch_ascii_math_and_e_notation():
 
 
 # Layout faults measured on the quick book of 2026-12-16 and not yet mended (see the README).
-KNOWN_LAYOUT_FAULTS: dict[str, set[str]] = {}
+# "wide-math": display equations wider than the column at 1280 px (they scroll inside their own
+# box, book.css, instead of spilling over the sidebar); each should be broken over aligned rows
+# in its chapter (model; stability eq. 35; chains eq. 43; passive-chains eq. 61; rings eq. 64;
+# errata eqs. 73-75) or docstring (the API page).
+KNOWN_LAYOUT_FAULTS: dict[str, set[str]] = {
+    page: {"wide-math"} for page in ("model", "stability", "chains", "passive-chains", "rings", "errata", "api")
+}
 
 
 @pytest.mark.parametrize("page", PAGES)
@@ -211,6 +338,8 @@ def test_page_renders_offline(server, driver, quick_book, page):
     driver.get(f"{server}/{page}.html")
     assert driver.execute_async_script(WAIT_MATHJAX) is True, "MathJax did not load (served locally?)"
     info = driver.execute_script(INSPECT)
+    wide = driver.execute_script(LAYOUT, True)
+    narrow = _at_phone_width(driver, page if os.environ.get("FLAPPING_SCREENSHOTS") else None)
 
     if os.environ.get("FLAPPING_SCREENSHOTS"):     # full-page screenshots on request (they cost seconds a page)
         SHOTS.mkdir(parents=True, exist_ok=True)
@@ -227,8 +356,12 @@ def test_page_renders_offline(server, driver, quick_book, page):
     assert not tables, (f"{page}: Markdown table shown as text (escape '|' inside math as \\| or use \\lvert "
                         f"\\rvert): {tables[:3]}")
 
+    assert wide["width"] == WIDE[0] and narrow["width"] == NARROW[0], (wide["width"], narrow["width"])
     layout = {
-        "overflow": [str(o) for o in info["overflowing"][:6]],
+        "overflow": [f"{at['width']} px: {o}" for at in (wide, narrow) for o in at["overflow"]][:6],
+        "equation": [f"{at['width']} px: {o}" for at in (wide, narrow) for o in at["equation"]][:6],
+        "page": [f"{at['width']} px: {o}" for at in (wide, narrow) for o in at["page"]][:6],
+        "wide-math": wide["wide"][:6],
         "ascii-math": [info["text"][max(0, m.start() - 50):m.end() + 20].replace("\n", " ")
                        for m in ASCII_MATH.finditer(info["text"])][:5],
         "e-notation": [info["text"][max(0, m.start() - 50):m.end() + 10].replace("\n", " ")
@@ -249,6 +382,9 @@ def test_page_renders_offline(server, driver, quick_book, page):
     assert not broken, f"{page}: images that did not load: {broken}"
     n_fig = len(figindex.SAVE_FIGURE.findall(source))
     assert len(info["images"]) >= n_fig, f"{page}: {len(info['images'])} images for {n_fig} saved figures"
+
+    doubled = [u for u in info["doi_links"] if u.count("doi.org/") > 1 or "doi.org/http" in u]
+    assert not doubled, f"{page}: DOI links with a doubled resolver prefix: {doubled[:3]}"
 
     foreign = [r for r in info["resources"] if not r.startswith(server)]
     assert not foreign, f"{page}: resources from other hosts: {foreign}"

@@ -127,3 +127,38 @@ def test_prose_math_keeps_a_long_formula_a_display():
                               r"\text{ for all }t")
     assert out.startswith("\n\n$$") and out.count("$$") == 2 and "$$\n\n for all $t$" in out
     assert figindex.prose_math(r"a<b\text{ for }d>0") == "$a<b$ for $d>0$"
+
+
+@pytest.mark.parametrize("field", ["10.1098/rstb.2005.1733", "https://doi.org/10.1098/rstb.2005.1733",
+                                   "\nhttps://doi.org/10.1098/rstb.2005.1733", "http://dx.doi.org/10.1098/rstb.2005.1733",
+                                   "doi:10.1098/rstb.2005.1733", "HTTPS://DOI.ORG/https://doi.org/10.1098/rstb.2005.1733"])
+def test_a_doi_field_gives_one_resolver_prefix(field):
+    """A DOI field holding a bare DOI or a resolver URL (the paper's bibliography has both) is
+    rendered by the book's bibliography style (pybtex unsrt, as sphinxcontrib-bibtex uses it)
+    as a link with exactly one https://doi.org/."""
+    bib = "@article{k, title={T}, author={A, B}, journal={J}, year={2020},\n  doi={" + field + "}}\n"
+    links = _rendered_doi_links(paper.normalize_dois(bib))
+    assert links == ["https://doi.org/10.1098/rstb.2005.1733"]
+    assert paper.bare_doi(field) == "10.1098/rstb.2005.1733"
+
+
+def _rendered_doi_links(bib: str) -> list[str]:
+    from pybtex.database import parse_string
+    from pybtex.plugin import find_plugin
+    data = parse_string(bib, "bibtex")
+    style = find_plugin("pybtex.style.formatting", "unsrt")()
+    html = find_plugin("pybtex.backends", "html")()
+    out = [e.text.render(html) for e in style.format_entries(data.entries.values())]
+    return [u for text in out for u in re.findall(r'href="([^"]*doi\.org[^"]*)"', text)]
+
+
+def test_references_have_no_doubled_doi_prefix():
+    """Every DOI of book/references.bib is bare, and every rendered DOI link has one prefix."""
+    from pybtex.database import parse_string
+    entries = parse_string(paper.references_bib(), "bibtex").entries
+    dois = {k: e.fields["doi"] for k, e in entries.items() if "doi" in e.fields}
+    assert len(dois) >= 5
+    assert not {k: d for k, d in dois.items() if not re.fullmatch(r"10\.\d{4,9}/\S+", d)}
+    links = _rendered_doi_links(paper.references_bib())
+    assert len(links) == len(dois)
+    assert not [u for u in links if u.count("doi.org/") != 1 or not u.startswith("https://doi.org/10.")]

@@ -241,10 +241,40 @@ def paper_entry(tex: str | None = None) -> str:
             f"  note={{LaTeX source: {SOURCE} in this book's repository}},\n}}\n")
 
 
+# a DOI field's value: ``{...}`` or ``"..."`` after ``doi =`` (any case, any spacing, newlines inside)
+_DOI_FIELD = re.compile(r"(\bdoi\s*=\s*)(\{([^{}]*)\}|\"([^\"]*)\")", re.I)
+# what may stand before the DOI itself: a resolver URL (doi.org, dx.doi.org, http or https) or "doi:"
+_DOI_PREFIX = re.compile(r"^(?:https?://(?:dx\.)?doi\.org/|doi:\s*)", re.I)
+
+
+def bare_doi(value: str) -> str:
+    """The DOI itself (``10.1098/rstb.2005.1733``) from a DOI field that may hold a resolver URL.
+
+    The bibliography style (pybtex, through sphinxcontrib-bibtex) prints a DOI as a link to
+    ``https://doi.org/`` + the field, so a field holding ``https://doi.org/10...`` would give
+    ``https://doi.org/https://doi.org/10...``; whitespace (line breaks inside the braces) goes too.
+    """
+    doi = "".join(value.split())
+    while True:
+        stripped = _DOI_PREFIX.sub("", doi)
+        if stripped == doi:
+            return doi
+        doi = stripped
+
+
+def normalize_dois(bib: str) -> str:
+    """``bib`` with every DOI field reduced to the bare DOI (:func:`bare_doi`), nothing else changed."""
+    def one(m):
+        value = m.group(3) if m.group(3) is not None else m.group(4)
+        return f"{m.group(1)}{{{bare_doi(value)}}}"
+    return _DOI_FIELD.sub(one, bib)
+
+
 def references_bib(tex: str | None = None) -> str:
-    """The contents of ``book/references.bib``: the paper's own entry, then its bibliography."""
+    """The contents of ``book/references.bib``: the paper's own entry, then its bibliography
+    (DOI fields as bare DOIs, :func:`normalize_dois`)."""
     return ("% Generated from " + SOURCE + " by book/_tools/paper.py (references_bib); do not edit.\n\n"
-            + paper_entry(tex) + "\n" + bibtex(tex))
+            + paper_entry(tex) + "\n" + normalize_dois(bibtex(tex)))
 
 
 _KIND_WORDS = {"eq": r"(?:eqs?\.|equations?)", "fig": r"(?:figures?|figs?\.)", "sec": r"(?:sections?|secs?\.|appendix|§)",

@@ -711,3 +711,27 @@ def test_make_never_expands_fidelity_or_jobs(param_tree, tmp_path):
         rc, out = make(param_tree, "chapter", "NAME=a", *extra)
         assert rc != 0 and not marker.exists(), out
         assert "invalid" in out and "[start]" not in out, out
+
+
+def test_sigkill_of_the_build_takes_every_process_with_it(tmp_path):
+    """Item 5: a build killed outright (SIGKILL: no handler runs) leaves no fork server, papermill
+    worker, kernel zygote, kernel or resource tracker holding the caller's pipe (``make ... | cat``
+    hung until they were killed by hand)."""
+    root = make_tree(tmp_path / "tree", {"slow": chapter("Slow", sleep=120)})
+    proc = subprocess.Popen(cmd(root), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env_for(root), start_new_session=True)
+    deadline = time.monotonic() + 180
+    while not (root / "pids.txt").exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert (root / "pids.txt").exists(), "the chapter never started"
+    time.sleep(0.5)
+    assert len(processes_of(root)) >= 4          # build, fork server, worker, zygote, kernel, tracker
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=30)                 # the pipe closes: nobody holds it any more
+    deadline = time.monotonic() + 15
+    while processes_of(root) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = processes_of(root)
+    for pid in left:                             # (cleanup, so a failure does not leak a 120 s kernel)
+        os.kill(pid, signal.SIGKILL)
+    assert left == []

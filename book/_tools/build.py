@@ -786,8 +786,11 @@ def _papermill_worker(src_nb: str, out_nb: str, params: dict, timeout: int, env:
         raise RuntimeError("\n".join(error.strip().splitlines()[-25:]))
 
 
-def _worker_init() -> None:
-    """Workers leave Ctrl-C to the build, which ends them (and their kernels) itself."""
+def _worker_init(build_pid: int) -> None:
+    """Workers leave Ctrl-C to the build, which ends them (and their kernels) itself; a build killed
+    outright (SIGKILL) takes them with it: each watches the build's process and exits with it."""
+    from kernelfork import die_with   # beside this file
+    die_with(build_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -803,7 +806,7 @@ def papermill_workers(n: int):
                                       else "spawn")
     if ctx.get_start_method() == "forkserver":
         ctx.set_forkserver_preload(["papermill", "nbclient", "jupyter_client"])
-    return ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init)
+    return ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),))
 
 
 def _tag_injected(path: Path) -> str:

@@ -44,6 +44,8 @@ def preload() -> None:
 
 
 def main() -> int:
+    from kernelfork import die_with_parent     # beside this file
+    die_with_parent()          # a build killed outright takes this process with it
     # Ctrl-C reaches the whole process group: build.py ends this process itself (it has built
     # nothing yet), so no KeyboardInterrupt traceback from the middle of an import
     signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -71,7 +71,45 @@ def _warm_mathtext() -> None:
         pass
 
 
+def die_with_parent(sig: int = signal.SIGKILL) -> None:
+    """Have the kernel send this process ``sig`` when its parent dies (Linux ``PR_SET_PDEATHSIG``).
+
+    A build killed with SIGKILL cannot end its children; with this on every long-lived helper
+    (papermill workers, the zygote, each forked kernel, the HTML process) the whole tree goes with
+    it, and nothing is left holding the caller's pipe.  Elsewhere it does nothing.
+    """
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(sig), 0, 0, 0)   # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:          # the parent died before the call: follow it now
+        os._exit(1)
+
+
+def die_with(pid: int) -> None:
+    """Exit at once when process ``pid`` exits (a daemon thread waiting on its pidfd; Linux 5.3+).
+
+    For the papermill workers: their parent is multiprocessing's fork server, which itself lives
+    as long as any worker holds its "alive" pipe, so only the build's own death can end them.
+    """
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        return
+    import select
+    import threading
+
+    def watch():
+        select.select([fd], [], [])
+        os._exit(1)                # the zygote and its kernels follow (die_with_parent)
+    threading.Thread(target=watch, name="die-with-build", daemon=True).start()
+
+
 def _zygote_main(sock_path: str) -> None:
+    die_with_parent(signal.SIGTERM)        # SIGTERM: the zygote removes its socket folder on the way out
     import importlib
     import selectors
     for name in PRELOAD:
@@ -146,6 +184,7 @@ def _spawn(conn: socket.socket, listener: socket.socket, kernels: dict) -> int |
     # the child: becomes the kernel
     code = 1
     try:
+        die_with_parent()
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         os.setsid()
         listener.close()

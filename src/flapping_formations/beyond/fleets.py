@@ -40,7 +40,7 @@ Passive fleets
 --------------
 :func:`fleet_runs` starts a passive chain (every follower flaps :math:`a_n\cos2\pi t`) on the
 lattice of equal flyers (:func:`~flapping_formations.passive_lattice`) and gives its followers
-their own :math:`\gamma_n` and :math:`a_n` (:func:`~flapping_formations.chain_runs`, all members
+their own :math:`\gamma_n` and :math:`a_n` (:func:`~flapping_formations.beyond.passive.chain_runs`, all members
 in one vectorised integration).  :func:`fleet_ensemble` does it for seeded ensembles over a
 spread :math:`\sigma` (``"lognormal"``: :math:`\gamma_n=\bar\gamma e^{\sigma z_n}`, ``"uniform"``:
 :math:`\bar\gamma(1+\sqrt3\sigma u_n)`, :math:`z_n` standard normal, :math:`u_n` uniform on
@@ -121,7 +121,7 @@ def fleet_runs(lattice, values, t_end, *, vary: str = "gamma", steps: int | None
 
     ``vary='gamma'``: :math:`\gamma_n=\gamma_n^{\rm lat}\cdot` value; ``'amplitude'``: :math:`V_n=`
     value :math:`\cdot\cos2\pi t`.  All B chains are integrated together
-    (:func:`~flapping_formations.chain_runs`, lattice history, no other perturbation).
+    (:func:`~flapping_formations.beyond.passive.chain_runs`, lattice history, no other perturbation).
     Returns the list of :class:`~flapping_formations.beyond.passive.ChainRun`.
     """
     from .passive import Lattice, chain_runs

@@ -47,7 +47,7 @@ front, is the enumeration's (``tests/test_tradeoff.py`` checks that, multipliers
 The work is two blocks per stable prefix instead of :math:`(N-1)2^{N-1}`; it grows
 exponentially only where both signs are stable flyer after flyer (``max_prefixes`` guards
 against that).  What is *not* used is the convergence of :math:`V_n` with n
-(:func:`~flapping_formations.convergence_in_n`): the influence of :math:`\sigma_{n-j}` on block n
+(:func:`~flapping_formations.analysis.separation.convergence_in_n`): the influence of :math:`\sigma_{n-j}` on block n
 fades like :math:`e^{-j\delta/\chi}` (:math:`\delta=d/\bar U`), so blocks whose prefixes share
 their last K signs differ by :math:`O(e^{-K\delta/\chi})`; merging them would be a truncation
 (an approximation, poor at small gaps where :math:`\delta/\chi` is small), not needed here.

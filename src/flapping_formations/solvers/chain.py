@@ -24,10 +24,10 @@ __all__ = ["ChainStack", "run_chains"]
 
 class ChainStack:
     r"""Several chains integrated together (the problem of :func:`run_chains`): follower rows, each
-    reading one upstream row of a stored history.
+    reading one upstream row of a stored history.  Every argument is given by keyword.
 
-    Parameters (keyword only)
-    -------------------------
+    Parameters
+    ----------
     M : int
         Steps per period (:math:`h=1/M`).
     n_steps, n_hist : int

@@ -92,7 +92,8 @@ def monodromy_rk4(gamma, c_damp, F_at, n_steps, batch_shape, h=None):
 
 def default_steps(gamma):
     """RK4 steps per period used by the bulk monodromies at this :math:`\\gamma` (before ``rk4_steps``'s
-    stability floor); on the grid of :func:`lag_grid` they meet the :math:`10^{-6}` promised by :func:`floquet_map`."""
+    stability floor); on the grid of :func:`~flapping_formations.analysis.floquet.lag_grid` they meet the :math:`10^{-6}` promised by
+    :func:`~flapping_formations.analysis.floquet.floquet_map`."""
     return int(max(200, min(4000, 40 * gamma)))
 
 

@@ -64,7 +64,7 @@ def derivation(func):
     With the disk cache on (``flapping_formations.numerics.cache``; the book build turns it on)
     the result is stored keyed by the SymPy version and every file of this package, so each
     derivation runs once per source version across all chapters.  An entry is data only
-    (JSON: each SymPy object as a tree of class names and arguments, see :func:`_encode`),
+    (JSON: each SymPy object as a tree of class names and arguments, see ``_encode``),
     rebuilt by a walker that calls nothing but SymPy classes: no entry is ever executed.  The test
     suite leaves the cache off: CI always derives afresh.
     """

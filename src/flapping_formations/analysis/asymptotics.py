@@ -1,8 +1,8 @@
 r"""NumPy versions of the solo-flyer asymptotics derived in :mod:`flapping_formations.symbolic.solo`.
 
 Nothing here is typed by hand: each function calls the lambdified SymPy expression.
-All functions broadcast over their array arguments: times and positions in [-1e6, 1e6], gaps in
-[0, 1e6], :math:`\gamma` in [1e-8, 1e4]; other values raise ``ValueError``.
+All functions broadcast over their array arguments: times and positions in :math:`[-10^6, 10^6]`, gaps
+in :math:`[0, 10^6]`, :math:`\gamma` in :math:`[10^{-8}, 10^{12}]`; other values raise ``ValueError``.
 """
 
 from __future__ import annotations

@@ -97,7 +97,7 @@ def stability_criterion(sigma, d, chi):
     r"""Small-:math:`\gamma` criterion :math:`S=\sigma[\cos2\pi d+2\pi\chi\sin2\pi d]`; stable iff S > 0.
 
     Derived (not transcribed) in :mod:`flapping_formations.symbolic.stability`; broadcasts.
-    ``sigma`` holds +1 or -1, ``d`` gaps in [0, 1e6], ``chi`` wake persistences in (0, 1e4] (arrays
+    ``sigma`` holds +1 or -1, ``d`` gaps in :math:`[0, 10^6]`, ``chi`` wake persistences in :math:`(0, 10^4]` (arrays
     that broadcast against each other); anything else raises ``ValueError``.
     """
     from ..symbolic import numeric

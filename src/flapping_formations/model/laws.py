@@ -29,7 +29,7 @@ CHI_RANGE = (1e-2, 1e4)   # beyond: exp(+-psi/chi) overflows, or the zero mode l
 
 
 def check_equal_gamma(leader: Leader) -> None:
-    """Separation-preserving flapping needs one gamma for every flyer and the exponential wake."""
+    """Separation-preserving flapping needs one :math:`\gamma` for every flyer and the exponential wake."""
     model = leader.model
     if not model.uniform:
         raise ValueError(f"separation-preserving flapping V_n = sigma_n V_1 + wake (and its limit n -> oo) needs one "

@@ -117,7 +117,7 @@ class Leader:
         return self.X_inv(self.X(t) - d)
 
     def sample(self, n: int):
-        """Uniform samples t_j = j/n, j < n, and U(t_j); n an integer in [1, 2**26]."""
+        """Uniform samples :math:`t_j=j/n`, :math:`j<n`, and :math:`U(t_j)`; ``n`` an integer in :math:`[1, 2^{26}]`."""
         n = positive_int("n", n, maximum=2**26)
         t = np.arange(n) / n
         return t, self.U(t)

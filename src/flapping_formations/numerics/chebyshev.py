@@ -91,7 +91,7 @@ class PiecewiseChebyshev:
         self._inv_coef = None                                      # built by the first inversion
 
     def locate(self, tau: np.ndarray):
-        """Panel index and local coordinate in [-1, 1] for points tau in [0, 1]."""
+        """Panel index and local coordinate in [-1, 1] for points ``tau`` in [0, 1]."""
         idx = np.searchsorted(self.edges, tau, side="right") - 1
         idx = np.clip(idx, 0, len(self.h) - 1)
         x = 2 * (tau - self.edges[idx]) / self.h[idx] - 1
@@ -157,7 +157,7 @@ class PiecewiseChebyshev:
                                 what="the inverse of the antiderivative")
 
     def invert_integral(self, y: np.ndarray) -> np.ndarray:
-        """tau in [0, 1] with integral(tau) = y, for 0 <= y <= total (function must be > 0).
+        """The ``tau`` in [0, 1] with ``integral(tau) = y``, for :math:`0\le y\le` ``total`` (the function must be > 0).
 
         Newton's method on each point's panel, started from the interpolant of the inverse
         (``_inverse_guess``), which is usually so close that one step reaches round-off.

@@ -8,7 +8,7 @@ __all__ = ["FourierRows"]
 
 
 class FourierRows:
-    """V_n(t) = Re sum_k c_{n,k} e^{2 pi i k t} (one-sided, factor 2 for k >= 1) for every row."""
+    r"""Rows :math:`V_n(t)=\mathrm{Re}\sum_k c_{n,k}e^{2\pi ikt}` (one-sided: the factor 2 of :math:`k\ge1` applied), one per flyer."""
 
     def __init__(self, coefficients):
         c = np.array(coefficients, dtype=complex)

@@ -98,7 +98,7 @@ def default_steps(gamma):
 
 
 def rk4_steps(leader, n_steps):
-    """RK4 steps: the default, raised where needed so that h gamma max D'(U_1) <= 1/2 (RK4 is then stable)."""
+    r"""RK4 steps: the default, raised where needed so that :math:`h\gamma\max D'(U_1)\le1/2` (RK4 is then stable)."""
     c_max = float(np.max(leader.model.damping(leader.U(np.linspace(0.0, 1.0, 257)))))
     need = int(np.ceil(2 * leader.gamma * c_max))
     if n_steps is None:
@@ -267,11 +267,11 @@ def delay_monodromy(gamma, F, c, lag, n_steps: int, twist):
 
 
 def period_rk4(accel, M, a_own, a_up, up, tau0, U0):
-    """One period of a follower in (tau, U) behind the periodic upstream table ``up``, in plain floats.
+    r"""One period of a follower in :math:`(t_n, U_n)` behind the periodic upstream table ``up``, in plain floats.
 
     ``accel(U, V_n, V_up, lag)`` is the model's scalar follower acceleration
     (:meth:`flapping_formations.model.equations.Model.scalar_follower`); ``up = (P, U, dU, Ubar)`` as
-    Python lists on the grid k/M.  Returns node lists of tau, U, dU (length M + 1).
+    Python lists on the grid k/M.  Returns node lists of the earlier time, U and dU (length M + 1).
     """
     h = 1.0 / M
     Pl, Ul, dUl, Ub = up

@@ -60,3 +60,15 @@ def test_unconverged_iterations_raise_naming_what():
 def test_unbracketed_newton_converges_quadratically():
     x = newton(lambda x: (np.exp(x) - 2.0, np.exp(x)), np.array([0.0, 1.0]))
     np.testing.assert_allclose(x, math.log(2.0), rtol=2e-16)
+
+
+def test_a_floor_accepts_an_iteration_that_stalls_at_round_off_and_only_that():
+    # the slope given is twice the true one: Newton converges only linearly (halving the error)
+    def residual(x):
+        return x - 0.3, np.full_like(x, 2.0)
+    x = newton(residual, np.array([1.0]), max_iter=40, floor=1e-11)          # 0.7 / 2^40 ~ 6e-13 < floor
+    assert abs(x[0] - 0.3) < 1e-12
+    with pytest.raises(NotConverged):
+        newton(residual, np.array([1.0]), max_iter=40)                        # no floor: not converged
+    with pytest.raises(NotConverged):
+        newton(residual, np.array([1.0]), max_iter=10, floor=1e-11)           # 7e-4 is not round-off

@@ -111,11 +111,16 @@ def bracketed_newton_scalar(residual, x: float, lo: float, hi: float, xtol: floa
     raise NotConverged(what, max_iter, hi - lo)
 
 
-def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, what: str = "a root"):
+def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, floor: float | None = None,
+           what: str = "a root"):
     r"""Newton for :math:`g(x)=0` without a bracket, elementwise (``residual(x) -> (g, dg)``).
 
     For monotone functions started close to the root.  Stops when every update is below
-    ``rtol * (1 + scale)``; raises :class:`NotConverged` otherwise (or when an update is not finite).
+    ``rtol * (1 + scale)``.  With ``floor``: an iteration whose updates never get below that but stay
+    below ``floor`` for its last step has converged to the round-off of the residual (the
+    derivative given is not exactly the residual's, or ``g`` is not smooth at round-off), and its
+    last iterate is returned.  Otherwise (or when an update is not finite) raises
+    :class:`NotConverged`.
     """
     x = np.array(x, dtype=float)
     tol = rtol * (1 + scale)
@@ -130,4 +135,6 @@ def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, w
             x = x - dx
             if step < tol:
                 return x
+    if floor is not None and step < floor:
+        return x
     raise NotConverged(what, max_iter, float(step))

@@ -162,8 +162,9 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
 
     def residual(tau):                     # X_{n-1}(tau) = X_n(0) on the history
         return S.lookup(S.up, tau, "X", nh) - x0, S.lookup(S.up, tau, "U", nh)
-    # converged at the round-off of the positions (|X| grows down a long chain; the update is a time)
-    tau = newton(residual, -lag0, scale=float(np.max(np.abs(x0), initial=0.0)), max_iter=40,
+    # below 1e-15, or at the round-off of the positions after 40 steps (|X| grows down a long chain:
+    # the updates of a chain of 100 stall near 2e-15, the rounding of positions ~30)
+    tau = newton(residual, -lag0, scale=0.0, max_iter=40, floor=1e-13 * (1 + float(np.max(np.abs(x0), initial=0.0))),
                  what="the earlier times at t = 0 of the chain")
     U = S.Uh[S.fol, nh].copy()
     active = np.ones(S.R, bool)

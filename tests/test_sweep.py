@@ -146,8 +146,9 @@ def test_dask_identical_to_local(cluster):
 
 
 def test_dask_reports_the_workers_a_lost_chunk_killed(cluster, tmp_path):
-    # the cluster allows one failure: a chunk that kills every worker costs two of them, and says so
-    with pytest.warns(RuntimeWarning, match=r"its worker died on each of 2 attempt\(s\) \(the Dask scheduler"):
+    # the cluster allows one failure: a chunk that kills every worker costs two of them with the other
+    # chunks and two more alone, and says so; an innocent chunk that shared a dying worker is not lost
+    with pytest.warns(RuntimeWarning, match=r"its worker died on each of 4 attempt\(s\) \(the Dask scheduler"):
         r = sweep(point, GRID, client=cluster, chunk_size=3, fixed={"kill_dir": str(tmp_path), "kill_always": [3]})
     assert r.missing_points() == [{"a": 3, "b": b} for b in GRID["b"]]
     np.testing.assert_array_equal(r["y"][~r.missing], _expected_y()[~r.missing])

@@ -16,6 +16,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+from ..numerics.jsonable import jsonable
 from ..numerics.progress import progress, revision   # re-exported: chapters call figures.progress
 from .style import COLORS, apply_style              # re-exported: chapters call figures.apply_style
 
@@ -29,20 +30,6 @@ def output_dir() -> Path:
     path = Path(env) if env else Path.cwd() / "_build" / "figures"
     path.mkdir(parents=True, exist_ok=True)
     return path
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist() if obj.size <= 64 else f"array(shape={obj.shape})"
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, (str, int, float, bool)) or obj is None:
-        return obj
-    return repr(obj)
 
 
 def provenance(functions, params) -> str:
@@ -218,7 +205,7 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
         overflow = legend_overflow(fig)
     finally:
         fig.dpi = screen_dpi
-    meta = {"label": label, "functions": list(functions), "parameters": _jsonable(params),
+    meta = {"label": label, "functions": list(functions), "parameters": jsonable(params, strict=False, array_limit=64),
             "revision": revision(), "min_font_pt": min_font_size(fig), "width_in": float(fig.get_figwidth()),
             "legend_overflow_px": overflow}
     text = json.dumps(meta, sort_keys=True)

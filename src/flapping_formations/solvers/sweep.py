@@ -71,6 +71,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..numerics.jsonable import jsonable
 from ..numerics.validate import positive_int
 
 __all__ = ["sweep", "SweepResult", "load_sweep", "source_hash"]
@@ -85,23 +86,6 @@ def source_hash() -> str:
         h.update(str(p.relative_to(_PACKAGE)).encode())
         h.update(p.read_bytes())
     return h.hexdigest()
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, (np.floating,)):
-        return float(v)
-    if isinstance(v, (bool, int, float, str)) or v is None:
-        return v
-    raise ValueError(f"sweep parameters must be numbers, strings, booleans, None or lists/dicts of them "
-                     f"(they are hashed and saved as JSON); got {type(v).__name__}: {v!r}")
 
 
 @dataclass(frozen=True)
@@ -174,8 +158,8 @@ class SweepResult:
 
     # -- files ----------------------------------------------------------------------------
     def metadata(self) -> dict:
-        return {"key": self.key, "dims": list(self.dims), "coords": _jsonable(self.coords),
-                "fixed": _jsonable(self.fixed), "function": self.function, "revision": self.revision,
+        return {"key": self.key, "dims": list(self.dims), "coords": jsonable(self.coords),
+                "fixed": jsonable(self.fixed), "function": self.function, "revision": self.revision,
                 "fields": {k: {"shape": list(v.shape), "dtype": str(v.dtype)} for k, v in self.fields.items()},
                 "complete": self.complete}
 
@@ -389,23 +373,48 @@ def _run_local(tasks, workers, retries):
 
 
 def _run_dask(tasks, client, key, retries):
-    """Dask tasks with deterministic keys (a rescheduled task is still one result)."""
-    from distributed import as_completed
+    """Dask tasks with deterministic keys (a rescheduled task is still one result).
+
+    When a worker dies, the scheduler counts the death against every task that worker was
+    running, the innocent with the guilty, and gives a task up after ``allowed-failures`` such
+    deaths.  Each chunk given up is therefore submitted once more, alone on the cluster (the next
+    waits for it), so that a chunk that kills its worker loses nothing but itself; its attempts
+    are the deaths counted in both rounds."""
+    from distributed import as_completed, wait
+
+    def lost(fut):
+        exc = fut.exception()
+        n = getattr(exc, "allowed_failures", None)       # distributed.KilledWorker: workers lost
+        return (n + 1, None) if n is not None else (0, exc)
 
     futs = {client.submit(_run_chunk, *args, key=f"sweep-{key[:16]}-{i}", pure=False, retries=retries): i
             for i, args in tasks.items()}
-    failures = {}
+    failures, given_up = {}, {}
     try:
         for fut in as_completed(list(futs)):
             i = futs[fut]
             if fut.status != "finished":
-                exc = fut.exception()
-                n = getattr(exc, "allowed_failures", None)       # distributed.KilledWorker: workers lost
-                failures[i] = ChunkLost(n + 1, "the Dask scheduler's allowed-failures + 1") if n is not None else exc
+                deaths, exc = lost(fut)
+                if exc is not None:
+                    failures[i] = exc
+                else:
+                    given_up[i] = deaths
                 continue
             yield i, fut.result()
     finally:
         for fut in futs:
+            fut.release()
+    for i in sorted(given_up):
+        fut = client.submit(_run_chunk, *tasks[i], key=f"sweep-{key[:16]}-{i}-alone", pure=False, retries=retries)
+        try:
+            wait(fut)
+            if fut.status == "finished":
+                yield i, fut.result()
+                continue
+            deaths, exc = lost(fut)
+            failures[i] = exc if exc is not None else ChunkLost(
+                given_up[i] + deaths, "the Dask scheduler's allowed-failures + 1 with other chunks, then as many alone")
+        finally:
             fut.release()
     return failures
 
@@ -509,8 +518,8 @@ def sweep(function: Callable, grid: dict | None = None, *, ensemble: int | None 
 
     key = hashlib.sha256(json.dumps({
         "function": name, "function_source": hashlib.sha256(_function_source(function).encode()).hexdigest(),
-        "package": source_hash(), "coords": _jsonable(coords), "ensemble": ensemble, "seed": seed,
-        "fixed": _jsonable(fixed), "batched": bool(batched), "chunk_size": chunk_size,
+        "package": source_hash(), "coords": jsonable(coords), "ensemble": ensemble, "seed": seed,
+        "fixed": jsonable(fixed), "batched": bool(batched), "chunk_size": chunk_size,
     }, sort_keys=True).encode()).hexdigest()
 
     cache = None if cache_dir is None else Path(cache_dir)

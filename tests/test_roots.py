@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from flapping_formations.numerics.roots import NotConverged, bracketed_newton, bracketed_newton_scalar, newton
+from flapping_formations.numerics.roots import (NotConverged, bracketed_newton, bracketed_newton_scalar, newton,
+                                               newton_system)
 
 
 def cube(x, c):
@@ -72,3 +73,47 @@ def test_a_floor_accepts_an_iteration_that_stalls_at_round_off_and_only_that():
         newton(residual, np.array([1.0]), max_iter=40)                        # no floor: not converged
     with pytest.raises(NotConverged):
         newton(residual, np.array([1.0]), max_iter=10, floor=1e-11)           # 7e-4 is not round-off
+
+
+def _circle_line(z):
+    """x^2 + y^2 = 4 and y = x/2: the root (4/sqrt 5, 2/sqrt 5) from (1, 1)."""
+    x, y = z
+    return np.array([x * x + y * y - 4.0, y - 0.5 * x]), np.array([[2 * x, 2 * y], [-0.5, 1.0]])
+
+
+@pytest.mark.parametrize("rule", [{"tol": 1e-14}, {"step_tol": lambda z: 1e-15 * np.max(np.abs(z))}])
+def test_newton_system_solves_a_circle_and_a_line_exactly(rule):
+    z = newton_system(_circle_line, [1.0, 1.0], **rule)
+    np.testing.assert_allclose(z, [4 / math.sqrt(5), 2 / math.sqrt(5)], rtol=4e-16, atol=0)
+
+
+def test_newton_system_returns_the_point_it_evaluated_last_under_tol():
+    seen = []
+
+    def f(z):
+        seen.append(z.copy())
+        return _circle_line(z)
+
+    z = newton_system(f, [1.0, 1.0], tol=1e-12)
+    np.testing.assert_array_equal(z, seen[-1])           # a caller's saved quantities are for z
+
+
+def test_newton_system_without_a_root_or_a_rule_says_so():
+    no_root = lambda z: (np.array([z[0] ** 2 + 1.0]), np.array([[2 * z[0]]]))    # noqa: E731
+    with pytest.raises(NotConverged, match="the test system did not converge in 20 iterations.*a hint"):
+        newton_system(no_root, [0.5], tol=1e-12, max_iter=20, what="the test system", hint="a hint")
+    with pytest.raises(ValueError, match="stopping rule"):
+        newton_system(_circle_line, [1.0, 1.0])
+
+
+def test_newton_system_passes_on_what_the_residual_raises():
+    class Outside(Exception):
+        pass
+
+    def f(z):
+        if z[0] > 1.5:
+            raise Outside
+        return _circle_line(z)
+
+    with pytest.raises(Outside):
+        newton_system(f, [1.0, 1.0], tol=1e-14)

@@ -31,6 +31,7 @@ from scipy.optimize import brentq
 from ..numerics.validate import in_range, positive, positive_int
 from .floquet import check_leader, floquet_multipliers
 from ..numerics.neutral import below_one
+from ..numerics.roots import newton_system
 from .perturbed import follower_runs
 from ..model.signs import STRATEGIES, parse_sigma
 from ..model.leader import Leader
@@ -252,21 +253,21 @@ def emergent_orbit(leader: Leader, chi, phase="in-phase", d_guess=None, *, tol: 
     d_guess = positive("d_guess", d_guess)
     tol = in_range("tol", tol, 1e-14, 1e-3)
     n_out = positive_int("n_out", n_out, minimum=2)
-    z = np.array([float(leader.X_inv(-d_guess)), leader.U0])
-    for _ in range(40):
-        sol = _orbit_period(leader, chi, sg, z[0], z[1], dense=True)
+    last = {}
+
+    def closing(z):          # one period from (s, U) = z: the mismatch of the orbit and its Jacobian
+        last["sol"] = sol = _orbit_period(leader, chi, sg, z[0], z[1], dense=True)
         y = sol.y[:, -1]
-        r = np.array([y[0] - z[0] - 1.0, y[1] - z[1]])
-        M = np.array([[y[2], y[4]], [y[3], y[5]]])
-        if np.max(np.abs(r)) < tol:
-            break
-        dz = np.linalg.solve(M - np.eye(2), -r)
-        z = z + dz
-    else:
-        raise RuntimeError(f"emergent periodic orbit not found from d_guess = {d_guess:g} (residual "
-                           f"{np.max(np.abs(r)):.2e}); try a guess closer to a root of the averaged condition")
+        last["M"] = M = np.array([[y[2], y[4]], [y[3], y[5]]])
+        last["r"] = r = np.array([y[0] - z[0] - 1.0, y[1] - z[1]])
+        return r, M - np.eye(2)
+
+    z = newton_system(closing, [float(leader.X_inv(-d_guess)), leader.U0], tol=tol, max_iter=40,
+                      what=f"the emergent periodic orbit from d_guess = {d_guess:g}",
+                      hint="try a guess closer to a root of the averaged condition")
+    sol, M, r = last["sol"], last["M"], last["r"]           # the run of the returned point
     tt = np.linspace(0.0, 1.0, n_out + 1)
-    s_t = sol.sol(tt)[0]                     # the converged run (the loop stops before updating z)
+    s_t = sol.sol(tt)[0]
     gap = leader.X(tt) - leader.X(s_t)
     mu = floquet_multipliers(M[None])[0]
     w = np.full(tt.size, 1.0 / n_out)

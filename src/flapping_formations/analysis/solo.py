@@ -19,6 +19,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..numerics.chebyshev import PiecewiseChebyshev, lobatto
+from ..numerics.roots import NotConverged, newton_system
 from ..numerics.validate import in_range, positive
 from ..model.flapping import Flapping, as_flapping
 from ..model.equations import GAMMA_RANGE, Model
@@ -31,28 +32,32 @@ _P = 20            # Chebyshev degree per panel
 _MIN_PANEL = 1e-7
 
 
+class _LeftDomain(Exception):
+    """A collocation iterate with a speed <= 0 (outside the drag law's domain)."""
+
+
 def _solve_panel(model, gamma, flapping, a, h, ua, guess=None):
     """Collocation on one panel: node values, d(u_end)/d(u_a), and a success flag."""
     x, to_coef, S = lobatto(_P)
     t = a + h * (x + 1) / 2
     v2 = model.thrust(flapping(t))
     u = np.full(_P + 1, ua) if guess is None else guess.copy()
-    u[0] = ua
     Sh = (h / 2) * S[1:, :]
     eye = np.eye(_P)
-    for _ in range(30):
+
+    def collocation(w):      # the node values after the first, w = u[1:]: residual and Jacobian
+        u = np.concatenate(([ua], w))
         if np.any(u <= 0):
-            return None, None, False
-        f = gamma * (v2 - model.drag(u))
-        r = u[1:] - ua - Sh @ f
-        fu = -gamma * model.drag_slope(u)
-        J = eye - Sh[:, 1:] * fu[1:]
-        du = np.linalg.solve(J, -r)
-        u[1:] += du
-        if np.max(np.abs(du)) <= 1e-15 * np.max(np.abs(u)):
-            break
-    else:
-        return None, None, False
+            raise _LeftDomain
+        r = u[1:] - ua - Sh @ (gamma * (v2 - model.drag(u)))
+        return r, eye - Sh[:, 1:] * (-gamma * model.drag_slope(u))[1:]
+
+    try:
+        w = newton_system(collocation, u[1:], step_tol=lambda w: 1e-15 * max(abs(ua), np.max(np.abs(w))),
+                          max_iter=30, what="the collocation panel")
+    except (_LeftDomain, NotConverged):
+        return None, None, False             # the caller halves the panel
+    u = np.concatenate(([ua], w))
     if np.any(u <= 0):
         return None, None, False
     fu = -gamma * model.drag_slope(u)

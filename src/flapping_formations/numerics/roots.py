@@ -13,6 +13,8 @@ run here, vectorised over points or in plain Python for one point inside a right
 ``newton(residual, x)``
     Newton without a bracket, elementwise, for functions known to be monotone with a good
     starting point (e.g. :math:`t(\xi)=\xi+\psi(\xi)` with :math:`1+\psi'>0`).
+``newton_system(residual, x)``
+    Newton for a square system with its Jacobian (shooting for a periodic orbit, collocation).
 
 Each raises :class:`NotConverged` naming what was solved and how far it got, never returning an
 unconverged value.
@@ -22,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["NotConverged", "bracketed_newton", "bracketed_newton_scalar", "newton"]
+__all__ = ["NotConverged", "bracketed_newton", "bracketed_newton_scalar", "newton", "newton_system"]
 
 # quadratic convergence: once every update is below this, the next iterate is at round-off
 # (a step delta leaves an error C delta^2 with C = |F''/2F'|, tens at most here)
@@ -138,3 +140,40 @@ def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, f
     if floor is not None and step < floor:
         return x
     raise NotConverged(what, max_iter, float(step))
+
+
+def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_iter: int = 50,
+                  what: str = "a root", hint: str = ""):
+    r"""Newton for a square system :math:`F(x)=0` (``residual(x) -> (F, J)``, :math:`J=\partial F/\partial x`).
+
+    Two stopping rules, either or both:
+
+    ``tol``
+        before an update, once :math:`\max|F|<` ``tol``: the returned ``x`` is then the point
+        evaluated last, so a caller that keeps quantities of that evaluation (a shooting run, its
+        monodromy matrix) holds them for the returned point;
+    ``step_tol(x)``
+        after an update, once :math:`\max|\Delta x|\le` ``step_tol(x)`` of the updated point.
+
+    An exception raised by ``residual`` (e.g. a state that left the model's domain) propagates.
+    Raises :class:`NotConverged` (with ``hint`` appended) when neither rule is met in ``max_iter``
+    iterations or an update is not finite.
+    """
+    if tol is None and step_tol is None:
+        raise ValueError("newton_system needs a stopping rule: tol or step_tol")
+    x = np.array(x, dtype=float)
+    size = np.inf
+    for _ in range(max_iter):
+        F, J = residual(x)
+        size = float(np.max(np.abs(F), initial=0.0))
+        if tol is not None and size < tol:
+            return x
+        dx = np.linalg.solve(J, -F)
+        if not np.all(np.isfinite(dx)):
+            break
+        x = x + dx
+        if step_tol is not None:
+            size = float(np.max(np.abs(dx), initial=0.0))
+            if size <= step_tol(x):
+                return x
+    raise NotConverged(what, max_iter, size, hint)

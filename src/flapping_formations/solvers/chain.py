@@ -144,9 +144,13 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
     Each follower reads its upstream row at its earlier time :math:`t_n` by cubic Hermite
     interpolation of the stored grid (the history, then the columns this run writes); the
     positions follow from the earlier times, :math:`X_n(t)=X_{n-1}(t_n(t))`.  A follower whose gap
-    leaves (lo, hi) times its mean (``gap_limits``), or falls below the distance flown in 4 steps,
-    ends its chain's run there (with everyone behind it): ``Outcome.COLLISION`` below,
-    ``Outcome.BREAK_UP`` above.  ``lag0`` are the wake ages :math:`t-t_n` at :math:`t=0`.
+    leaves (lo, hi) times its mean (``gap_limits``) ends its chain's run there (with everyone behind
+    it): ``Outcome.COLLISION`` below (the gap closed: lo = 0), ``Outcome.BREAK_UP`` above.  As in the
+    other engines, a gap too small to resolve counts as closed: here a wake younger than two steps,
+    :math:`t-t_n<2h` (a gap of about :math:`2hU`; the stages would read the flyer ahead beyond the
+    columns written), with the closing time extrapolated linearly, :math:`t+d_n/(U_n-U_{n-1})`.
+    Event times are where the gap crosses its limit, interpolated linearly within the step.
+    ``lag0`` are the wake ages :math:`t-t_n` at :math:`t=0`.
 
     Returns
     -------
@@ -174,7 +178,7 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
     peak, peak_t = np.zeros(S.R), np.zeros(S.R)
     events = [None] * n_runs
 
-    lo_gap, hi_gap, floor4 = lo * S.mean_gap, hi * S.mean_gap, 4 * h
+    lo_gap, hi_gap, min_age = lo * S.mean_gap, hi * S.mean_gap, 2 * h
     state = {"all": True}                 # every row active (the masks below are then identities)
 
     def record(k, tau, U, dU, X):
@@ -203,15 +207,18 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
                 dev[:, k // every] = dd
             else:
                 dev[active, k // every] = dd[active]
-        bad = (gp <= lo_gap) | (gp >= hi_gap) | (gp < floor4 * U)
+        bad = (gp <= lo_gap) | (gp >= hi_gap) | (k * h - tau < min_age)
         if not every_row:
             bad &= active
         if bad.any():
             for i in np.flatnonzero(bad):
                 q = S.run_of[i]
-                kind = Outcome.BREAK_UP if gp[i] >= hi * S.mean_gap[i] else Outcome.COLLISION
+                up_ = gp[i] >= hi_gap[i]
+                kind = Outcome.BREAK_UP if up_ else Outcome.COLLISION
+                level, rate = (hi_gap[i] if up_ else lo_gap[i]), S.Uh[S.up[i], col] - U[i]   # the gap's rate
+                te = k * h + ((level - gp[i]) / rate if (rate > 0) == up_ and rate != 0 else 0.0)
                 if events[q] is None or S.pos[i] + 1 < events[q][1]:
-                    events[q] = (k * h, int(S.pos[i]) + 1, kind)
+                    events[q] = (max(te, (k - 1) * h, 0.0), int(S.pos[i]) + 1, kind)
             for q in set(S.run_of[bad].tolist()):
                 active &= ~((S.run_of == q) & (S.pos >= events[q][1] - 1))
             state["all"] = bool(active.all())

@@ -75,8 +75,13 @@ latex:
 	    texlive-xetex texlive-latex-extra texlive-fonts-recommended latexmk fonts-freefont-otf poppler-utils >/dev/null; \
 	fi
 
+# make benchmark [NAMES="leader batch"] [VS=/path/to/other/src]: run the timing scripts and record their
+# output in tests/benchmarks/results/ (the book's Performance page is generated from those files)
+override NAMES := $(value NAMES)
+override VS := $(value VS)
+export NAMES VS
 benchmark: $(STAMP)
-	$(PY) tests/benchmarks/run_benchmarks.py
+	$(PY) tests/benchmarks/run_benchmarks.py --record $${VS:+--vs "$$VS"} --names-env NAMES
 
 # Regenerate the lock from the declared dependencies (pyproject.toml), in a scratch venv.
 lock:

@@ -42,3 +42,4 @@ parts:
       - file: api
       - file: references
       - file: execution
+      - file: performance

@@ -21,6 +21,9 @@ import figindex  # noqa: E402
 COUNTS = re.compile(r"(\d+) checks: (\d+) agrees, (\d+) substantive error, (\d+) typo, (\d+) imprecise wording, "
                     r"(\d+) notation; reproduction report: (\d+) reproduced, (\d+) corrected, "
                     r"(\d+) differs\.")
+# the errata speak only in severities: their sentence of counts stops before the report's words
+SEVERITY_COUNTS = re.compile(r"(\d+) checks: (\d+) agrees, (\d+) substantive error, (\d+) typo, "
+                             r"(\d+) imprecise wording, (\d+) notation\.")
 PAGES = ("index", "errata", "reproduction")
 
 
@@ -45,17 +48,21 @@ def _table(soup, header):
 
 
 def test_same_sentence_of_counts_on_every_page(pages):
-    found = {p: COUNTS.findall(_text(s)) for p, s in pages.items()}
+    found = {p: COUNTS.findall(_text(pages[p])) for p in ("index", "reproduction")}
     for p, f in found.items():
         assert f, f"{p}: no sentence of counts"
     assert len({f[0] for f in found.values()}) == 1, found
-    total, *sev_rep = map(int, found["errata"][0][0:1] + found["errata"][0][1:])
+    total, *sev_rep = map(int, found["index"][0])
     sev, rep = sev_rep[:5], sev_rep[5:]
     assert sum(sev) == sum(rep) == total
+    # the errata: the same severity counts, and none of the report's words
+    errata = SEVERITY_COUNTS.findall(_text(pages["errata"]))
+    assert errata and tuple(map(int, errata[0])) == (total, *sev), errata
+    assert "reproduction report:" not in _text(pages["errata"])
 
 
 def test_counts_match_each_pages_own_listing(pages):
-    total, *nums = map(int, COUNTS.search(_text(pages["errata"])).groups())
+    total, *nums = map(int, COUNTS.search(_text(pages["index"])).groups())
     sev = dict(zip(SEVERITIES, nums[:5]))
     rep = dict(zip(("reproduced", "corrected", "differs"), nums[5:]))
     # errata: entries (anchored) in each section

@@ -13,9 +13,24 @@ the paper's claims, kept only to be checked; no numerics use them.
 from __future__ import annotations
 
 from .compare import ZeroTest, is_zero
-from .registry import PARTS, REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING, Check, Claim, Finding, all_checks, claim, registry, run
+from .prose import cnum, num, nums, tex
+from .registry import CONSEQUENCES, PARTS, REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING, Check, Claim, Finding, all_checks, claim, registry, run
 
 VERDICTS = SEVERITIES
 
 __all__ = ["Check", "Claim", "Finding", "SEVERITIES", "SEVERITY_MEANING", "VERDICTS", "REPORT", "REPORT_STATUSES",
-           "PARTS", "claim", "registry", "run", "all_checks", "is_zero", "ZeroTest"]
+           "PARTS", "claim", "registry", "run", "all_checks", "is_zero", "ZeroTest", "CONSEQUENCES", "headline",
+           "num", "nums", "cnum", "tex"]
+
+
+def headline(checks):
+    """The headline erratum and its consequences among ``checks``: ``(source, [consequences])``, or ``None``.
+
+    The source is a check of :data:`CONSEQUENCES` that does not agree; its consequences are the
+    listed checks that do not agree either, in the listed order.
+    """
+    by = {c.key: c for c in checks}
+    for key, follows in CONSEQUENCES.items():
+        if key in by and by[key].verdict != "agrees":
+            return by[key], [by[k] for k in follows if k in by and by[k].verdict != "agrees"]
+    return None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .prose import num
 from .registry import Finding, claim
 from ..model.flapping import Flapping
 from ..analysis.separation import separation_flapping
@@ -13,7 +14,7 @@ from ..analysis.solo import solve_leader
 CH = "formulations"
 _AGREE = 1e-9      # both formulations at rtol 1e-12 must agree in every gap to this
 ROUTE = "both formulations integrated independently (method of steps for the delays; Newton inversion of dense " \
-        "output for the iterative ODEs), DOP853 at rtol 1e-12"
+        "output for the iterative ODEs), DOP853 at relative tolerance $10^{-12}$"
 
 
 @claim("formulations_equivalent", where="§2.1–2.2 (eqs. for $(X_n,U_n,t_n)$ and the iterative ODEs)", chapter=CH,
@@ -28,9 +29,11 @@ def equivalence() -> Finding:
     diff = max(float(np.max(pair.max_difference)), float(np.max(chain.max_difference)))
     ok = diff < _AGREE
     return Finding("agrees" if ok else "substantive error",
-                   why=f"the two formulations agree in every gap to {_AGREE:g}" if ok else "the formulations differ",
-                   evidence=f"Largest gap difference {diff:.1e} for two flyers over 10 periods and a six-flyer "
-                            f"separation-preserving chain over 3 periods.", numbers={"max_gap_difference": diff})
+                   why=f"the two formulations agree in every gap to {num(_AGREE, '.0e')}" if ok else
+                   "the formulations differ",
+                   evidence=f"The largest difference in a gap is {num(diff, '.1e')}, for two flyers over 10 periods "
+                            f"and a six-flyer separation-preserving chain over 3 periods.",
+                   numbers={"max_gap_difference": diff})
 
 
 @claim("formulations_tn_equation", where="§2.1, equation for $\\dot t_n$", chapter=CH, route=ROUTE,
@@ -44,9 +47,9 @@ def tn_equation() -> Finding:
     dt = float(np.max(np.abs(runs["delay"].earlier_times(tt) - runs["iterative"].earlier_times(tt))))
     ok = dt < _AGREE
     return Finding("agrees" if ok else "substantive error",
-                   why="t_n integrated from this equation equals t_n found by inversion" if ok else
-                   "the integrated t_n drifts from the inverted one",
+                   why="$t_n$ integrated from this equation equals $t_n$ found by inversion" if ok else
+                   "the integrated $t_n$ drifts from the inverted one",
                    evidence=(f"$t_n$ integrated from this equation (delay formulation) and $t_n$ found by inverting "
-                             f"$X_{{n-1}}$ (iterative formulation) differ by at most {dt:.1e} over $t\\in[0,{T:.3g}]$ "
+                             f"$X_{{n-1}}$ (iterative formulation) differ by at most {num(dt, '.1e')} over $t\\in[0,{T:.3g}]$ "
                              f"for three flyers started 3% faster than the leader."),
                    numbers={"max_tn_difference": dt})

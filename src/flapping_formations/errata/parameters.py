@@ -8,6 +8,7 @@ from functools import lru_cache
 import sympy as sp
 
 from .compare import is_zero
+from .prose import num
 from .registry import Finding, claim
 from ..model.parameters import DimensionalParameters
 from ..symbolic import solo as sym
@@ -22,8 +23,12 @@ PRINTED_TABLE = {
     "gamma": (1.3, 2),
     "U_star": (68.0, 2),   # quoted in the text: U* ~ 68 cm/s
 }
-SYMBOLIC = "SymPy: the dimensional momentum balance brought to the form gamma(2V^2 - U^(3/2))"
-TABLE = "arithmetic from the table's dimensional values (parameters.DimensionalParameters)"
+SYMBOLIC = r"SymPy: the dimensional momentum balance brought to the form $\gamma(2V^2-U^{3/2})$"
+TABLE = "arithmetic from the table's dimensional values (`DimensionalParameters`)"
+# the table's symbols as TeX, and their units
+SYMBOL = {"chi": r"\chi", "M_star": "M^*", "Re_f": r"\mathrm{Re}_f", "Wo": r"\mathrm{Wo}", "gamma": r"\gamma",
+          "U_star": "U^*"}
+UNIT = {"U_star": r"\ \mathrm{cm/s}"}
 
 
 def _rounds_to(value: float, printed: float, sig: int) -> bool:
@@ -53,10 +58,11 @@ def gamma_definition() -> Finding:
     ok = bool(is_zero(printed - dim["gamma"], relative_to=dim["gamma"]))
     return Finding("agrees" if ok else "substantive error",
                    why="the printed group is the coefficient the derivation gives" if ok else
-                   "gamma sets every dimensionless result",
+                   r"$\gamma$ sets every dimensionless result",
                    corrected="" if ok else sp.latex(dim["gamma"]),
-                   evidence=f"Matching the dimensional momentum balance to the form gamma(2V^2 - U^(3/2)) gives the "
-                            f"printed gamma; SymPy ratio derived/printed = {sp.sstr(ratio)}.")
+                   evidence=r"Matching the dimensional momentum balance to the form $\gamma(2V^2-U^{3/2})$ gives "
+                            rf"{'the printed' if ok else 'another'} $\gamma$: the ratio of the derived to the printed "
+                            rf"group is ${sp.latex(ratio)}$.")
 
 
 @claim("gamma-groups", where="sec. Non-dimensionalisation; appendix table", chapter="model", route=SYMBOLIC,
@@ -70,19 +76,19 @@ def gamma_groups() -> Finding:
     ratio = sp.simplify(dim["gamma"] / groups)
     ok = bool(is_zero(groups - dim["gamma"], relative_to=dim["gamma"]))
     return Finding("agrees" if ok else "substantive error",
-                   why="the grouped form is the definition rewritten" if ok else "the grouped form is not gamma",
-                   evidence=f"SymPy ratio of the definition to the grouped form = {sp.sstr(ratio)}.")
+                   why="the grouped form is the definition rewritten" if ok else r"the grouped form is not $\gamma$",
+                   evidence=rf"The ratio of the definition to the grouped form simplifies to ${sp.latex(ratio)}$.")
 
 
 def _table_claim(name: str, printed: float, sig: int):
     @claim(f"table-{name}", where="appendix table (tab:ParameterValues)", chapter="model", route=TABLE,
-           claim=f"{name} = {printed:g}")
+           claim=f"${SYMBOL[name]}={printed:g}{UNIT.get(name, '')}$")
     def check() -> Finding:
         p = DimensionalParameters()
         value = _computed()[name]
         ok = _rounds_to(value, printed, sig)
-        ev = (f"Computed from the dimensional values: {value:.6g} (printed {printed:g} to {sig} significant "
-              f"figures).")
+        ev = (f"From the table's dimensional values ${SYMBOL[name]}={value:.6g}{UNIT.get(name, '')}$; the paper prints "
+              f"${printed:g}$, to {sig} significant figures.")
         if ok:
             return Finding("agrees", why="the printed value is the computed one to the digits printed", evidence=ev,
                            numbers={"computed": value, "printed": printed})
@@ -93,13 +99,13 @@ def _table_claim(name: str, printed: float, sig: int):
             # does the table's gamma inherit the printed Re_f?  Then it would be g_alt, not p.gamma.
             inherits = _rounds_to(g_alt, *PRINTED_TABLE["gamma"]) and not _rounds_to(p.gamma, *PRINTED_TABLE["gamma"])
             severity = "substantive error" if inherits else "typo"
-            why = ("the printed Re_f is pi times its printed definition, but the table's gamma = 1.3 is computed with "
-                   "the definition, so nothing downstream uses the printed number")
-            extra = (f" The printed value matches pi*rho*A*f*c/mu = {alt:.1f} (the flapping speed pi A f as "
-                     f"velocity scale), not the printed definition rho*A*f*c/mu = {value:.1f}; gamma computed "
-                     f"from Re_f = {alt:.0f} with the printed formula would be {g_alt:.3f} instead of "
-                     f"{p.gamma:.3f} (printed 1.3).")
-        return Finding(severity, why=why or "a table value that no computation reproduces", corrected=f"{value:.4g}",
+            why = (r"the printed $\mathrm{Re}_f$ is $\pi$ times its printed definition, but the table's "
+                   r"$\gamma=1.3$ is computed with the definition, so nothing downstream uses the printed number")
+            extra = (rf" The printed value is $\pi\rho Afc/\mu={alt:.1f}$ (the flapping speed $\pi Af$ as "
+                     rf"velocity scale), not the printed definition $\rho Afc/\mu={value:.1f}$; $\gamma$ computed "
+                     rf"from $\mathrm{{Re}}_f={alt:.0f}$ with the printed formula would be ${g_alt:.3f}$ instead of "
+                     rf"${p.gamma:.3f}$ (printed $1.3$).")
+        return Finding(severity, why=why or "a table value that no computation reproduces", corrected=f"{SYMBOL[name]}={value:.4g}",
                        evidence=ev + extra, numbers={"computed": value, "printed": printed})
     return check
 
@@ -108,18 +114,19 @@ for _name, (_printed, _sig) in PRINTED_TABLE.items():
     _table_claim(_name, _printed, _sig)
 
 
-@claim("table-speed-range", where="appendix table, row U_n(t)", chapter="model", route=TABLE,
+@claim("table-speed-range", where="appendix table, row $U_n(t)$", chapter="model", route=TABLE,
        claim=r"typical forward speed $U_n$: 15--30 cm/s")
 def table_speed_range() -> Finding:
     U_star = _computed()["U_star"]
     ok = 15 <= U_star <= 30
     quoted = _rounds_to(U_star, *PRINTED_TABLE["U_star"])
-    ev = (f"With the table's E values the solo flyer's mean speed is U* times the dimensionless mean speed (close "
-          f"to 1), i.e. about {U_star:.0f} cm/s, outside the quoted 15-30 cm/s range (the text itself quotes "
-          f"U* ~ 68 cm/s).")
+    ev = (rf"With the table's E values the solo flyer's mean speed is $U^*$ times the dimensionless mean speed "
+          rf"(close to 1), about ${U_star:.0f}\ \mathrm{{cm/s}}$, "
+          rf"{'inside' if ok else 'outside'} the quoted range of 15 to 30 cm/s (the text itself quotes "
+          rf"$U^*\approx68\ \mathrm{{cm/s}}$).")
     if ok:
-        return Finding("agrees", why="U* lies in the quoted range", evidence=ev, numbers={"U_star": U_star})
+        return Finding("agrees", why="$U^*$ lies in the quoted range", evidence=ev, numbers={"U_star": U_star})
     return Finding("typo" if quoted else "substantive error",
-                   why="the range contradicts the table's own E values, but the text's U* ~ 68 cm/s is right and "
-                       "no dimensionless result uses the range",
-                   corrected=f"U* = {U_star:.1f} cm/s for the E values", evidence=ev, numbers={"U_star": U_star})
+                   why=r"the range contradicts the table's own E values, but the text's $U^*\approx68$ cm/s is "
+                       "right and no dimensionless result uses the range",
+                   corrected=rf"U^*={U_star:.1f}\ \mathrm{{cm/s}}\text{{ for the E values}}", evidence=ev, numbers={"U_star": U_star})

@@ -36,7 +36,7 @@ import importlib
 from dataclasses import dataclass, field
 from typing import Callable
 
-__all__ = ["Check", "Claim", "Finding", "SEVERITIES", "SEVERITY_MEANING", "REPORT", "REPORT_STATUSES",
+__all__ = ["Check", "Claim", "Finding", "CONSEQUENCES", "SEVERITIES", "SEVERITY_MEANING", "REPORT", "REPORT_STATUSES",
            "claim", "registry", "run", "all_checks", "PARTS"]
 
 SEVERITIES = ("agrees", "substantive error", "typo", "imprecise wording", "notation")
@@ -50,6 +50,10 @@ SEVERITY_MEANING = {
 REPORT_STATUSES = ("reproduced", "corrected", "differs", "extended")
 REPORT = {"agrees": "reproduced", "typo": "corrected", "imprecise wording": "corrected", "notation": "corrected",
           "substantive error": "differs"}
+# The headline erratum and what follows from it (keys): the printed mean stiffness p0 of the Hill
+# equation has the wrong sign; the criterion S is p0 without its positive factor, and the colours of
+# Fig. 5a and the rule of the conclusions restate S.
+CONSEQUENCES = {"hill-p0": ("criterion-S", "fig5a-colours", "criterion-conclusions")}
 PARTS = ("parameters", "solo", "separation", "stability", "equilibria", "formulations")
 
 
@@ -167,6 +171,11 @@ def _load(parts):
 
 def registry(parts=None) -> dict[str, Claim]:
     """The registered claims of every part (or of the named ``parts``), in the paper's order of parts."""
+    if parts is None:
+        parts = PARTS
+    elif isinstance(parts, (str, bytes)) or not isinstance(parts, (list, tuple)) or \
+            not all(isinstance(p, str) and p in PARTS for p in parts):
+        raise ValueError(f"parts must be None or a list of part names from {PARTS}; got {parts!r}")
     parts = tuple(parts or PARTS)
     _load(parts)
     return {k: c for p in parts for k, c in _CLAIMS.items() if c.part == p}

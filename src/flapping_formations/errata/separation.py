@@ -15,6 +15,7 @@ import numpy as np
 import sympy as sp
 
 from .compare import is_zero
+from .prose import num, nums
 from .registry import Finding, claim
 from ..model.flapping import Flapping
 from ..analysis.separation import compare_strategies, convergence_in_n, limit_fourier_sweep, separation_flapping
@@ -49,9 +50,10 @@ PRINTED = {
 
 _CH_IN, _CH_OUT, _CH_H, _CH_L = "in-phase", "out-of-phase", "harmonics", "leader-harmonics"
 SYMBOLIC = "SymPy: leading-order recursion summed in closed form, against the printed form"
-SYMBOLIC_NUM = SYMBOLIC + "; exact periodic orbits (separation_flapping) for the numbers"
-NUMERICS = "numerics: exact separation-preserving periodic orbits (separation_flapping, limit_fourier_sweep)"
-NOTATION_WHY = "the printed d stands for d~ = d/(1+C), as everywhere else in the formula; with d read as d~ it is exact"
+SYMBOLIC_NUM = SYMBOLIC + "; exact periodic orbits (`separation_flapping`) for the numbers"
+NUMERICS = "numerics: exact separation-preserving periodic orbits (`separation_flapping`, `limit_fourier_sweep`)"
+NOTATION_WHY = (r"the printed $d$ stands for $\tilde d=d/(1+C)$, as everywhere else in the formula; with $d$ read as "
+                r"$\tilde d$ it is exact")
 
 
 def _rng():
@@ -90,10 +92,11 @@ def _C(g):
        claim=r"$J_n=\frac{1-e^{-\tilde d n(1/\chi+2\pi i)}}{1-e^{-\tilde d(1/\chi+2\pi i)}}$")
 def amplitude_J_n() -> Finding:
     v, z, _ = _verdict(PRINTED["J_n"], sym.leading_order()["J_n"], _rng())
-    return Finding(_severity(v), why="the printed J_n is the geometric sum of the leading-order recursion" if
-                   v == "agrees" else "the printed J_n is not the recursion's sum",
-                   evidence="Geometric sum of the leading-order recursion in SymPy; the difference with the printed "
-                            f"form is zero by {z.route} (largest relative difference {z.worst:.1e}).")
+    return Finding(_severity(v), why="the printed $J_n$ is the geometric sum of the leading-order recursion" if
+                   v == "agrees" else "the printed $J_n$ is not the recursion's sum",
+                   evidence="The geometric sum of the leading-order recursion (SymPy) "
+                            f"{'equals' if z else 'differs from'} the printed form ({z.route} zero test, largest "
+                            f"relative difference {num(z.worst, '.1e')}).")
 
 
 @claim("abs_J_n_sq", where="eq. (analyticVns)", chapter=_CH_IN, route=SYMBOLIC_NUM,
@@ -114,12 +117,13 @@ def modulus_J_n() -> Finding:
         _severity(v), why=NOTATION_WHY if v == "notation" else "compared with the derived modulus",
         corrected=r"|J_n|^2=e^{-\tilde d(n-1)/\chi}\frac{\cosh(\tilde dn/\chi)-\cos(2\pi\tilde dn)}"
                   r"{\cosh(\tilde d/\chi)-\cos(2\pi\tilde d)}" if v != "agrees" else "",
-        evidence=(f"|1-e^{{-a-i theta}}|^2 = 2e^{{-a}}(cosh a - cos theta) gives the prefactor e^{{-d~(n-1)/chi}}; "
-                  f"the printed d there differs from the derived form when d and d~ are independent (relative "
-                  f"difference up to {w.worst:.2g} at random points) and agrees exactly (to {w2.worst:.0e}) once d is "
-                  f"read as d~. Against the numerical |2 V_n^1|^2 at gamma = {g0:g}, d = {d0:g}, n = 2..20: largest "
-                  f"difference {e_der:.2e} with the derived form, {e_pr:.2e} with the printed one (the O(R) "
-                  f"truncation dominates, C = {C0:.1e})."),
+        evidence=(r"The identity $|1-e^{-a-i\theta}|^2=2e^{-a}(\cosh a-\cos\theta)$ gives the prefactor "
+                  r"$e^{-\tilde d(n-1)/\chi}$; the printed $d$ there differs from the derived form when $d$ and "
+                  rf"$\tilde d$ are independent (relative difference up to {num(w.worst, '.2g')} at random points) and "
+                  rf"agrees exactly (to {num(w2.worst, '.0e')}) once $d$ is read as $\tilde d$. Against the numerical "
+                  rf"$|2\hat V_n^1|^2$ at $\gamma={g0:g}$, $d={d0:g}$, $n=2,\dots,20$ the largest difference is "
+                  rf"{num(e_der, '.2e')} with the derived form and {num(e_pr, '.2e')} with the printed one (the "
+                  rf"truncation at $O(R)$ dominates; $C={num(C0, '.1e', dollars=False)}$)."),
         numbers=dict(err_derived=e_der, err_printed=e_pr))
 
 
@@ -127,12 +131,13 @@ def modulus_J_n() -> Finding:
        claim=r"$V_n^{(0)}\to\cos(\pi[2t-\tilde dn+\tilde d])\frac{\sin(\pi\tilde dn)}{\sin(\pi\tilde d)}$")
 def strong_interaction_in() -> Finding:
     v, z, _ = _verdict(PRINTED["V0_n_chi_inf"], sym.leading_order()["V0_chi"], _rng(), symbolic=False)
-    return Finding(_severity(v), why="it is the real part of J_n e^{2 pi i t} at 1/chi = 0" if v == "agrees" else
-                   "it is not the limit of J_n", evidence=f"Real part of J_n e^{{2 pi i t}} at 1/chi = 0; largest "
-                   f"relative difference with the printed form at seeded random points {z.worst:.1e}.")
+    return Finding(_severity(v), why=r"it is the real part of $J_ne^{2\pi it}$ at $1/\chi=0$" if v == "agrees" else
+                   "it is not the limit of $J_n$", evidence=r"The real part of $J_ne^{2\pi it}$ at $1/\chi=0$ "
+                   rf"differs from the printed form by at most {num(z.worst, '.1e')} (relative) at seeded random "
+                   rf"points.")
 
 
-@claim("J_inf", where="eq. (J_infinity)", chapter=_CH_IN, route=SYMBOLIC_NUM + ", with fitted orders in gamma",
+@claim("J_inf", where="eq. (J_infinity)", chapter=_CH_IN, route=SYMBOLIC_NUM + r", with fitted orders in $\gamma$",
        claim=r"$J_\infty=\frac{1}{1-e^{-\tilde d(1/\chi+2\pi i)}}$, "
              r"$|J_\infty|^2=\frac12\frac{e^{\tilde d/\chi}}{\cosh(\tilde d/\chi)-\cos 2\pi\tilde d}$, "
              r"$\hat V_\infty^1\approx J_\infty/2$")
@@ -156,19 +161,22 @@ def limit_J_inf() -> Finding:
     ok = v1 == v2 == "agrees" and abs(s_lead - 1) < 0.15 and abs(s_first - 2) < 0.15
     return Finding(
         "agrees" if ok else "substantive error",
-        why="the fixed point of the recursion is the printed J_inf, and the exact limit approaches it at O(R)" if ok
+        why=r"the fixed point of the recursion is the printed $J_\infty$, and the exact limit approaches it at "
+            r"$O(R)$" if ok
         else "the printed limit or its accuracy does not hold",
-        evidence=(f"Fixed point J = 1 + zJ of the leading-order recursion (symbolic differences {w1.worst:.0e}, "
-                  f"{w2.worst:.0e}). Numerics (exact limit, chi = 1, 120 gaps in [0.05, 2]): max |2 V_inf^1 - J_inf| = "
-                  f"{e_lead[0]:.2e}, {e_lead[1]:.2e}, {e_lead[2]:.2e} at gamma = 0.01, 0.03, 0.1, slope "
-                  f"{s_lead:.2f} in gamma (O(R)); adding the derived first-order coefficient R V_inf^(1),1 "
-                  f"leaves {e_first[0]:.1e}, {e_first[1]:.1e}, {e_first[2]:.1e}, slope {s_first:.2f} (O(R^2)). "
-                  f"With d instead of d~ the leading-order error at gamma = 0.1 is {e_plain[2]:.2e}."),
+        evidence=(rf"The fixed point $J=1+zJ$ of the leading-order recursion is the printed form (differences "
+                  rf"{num(w1.worst, '.0e')}, {num(w2.worst, '.0e')}). Against the exact limit ($\chi=1$, 120 gaps in "
+                  rf"$[0.05,2]$), $\max|2\hat V_\infty^1-J_\infty|$ is {nums(e_lead, '.2e')} at "
+                  rf"$\gamma=0.01$, $0.03$, $0.1$: slope {num(s_lead, '.2f')} in $\gamma$, an $O(R)$ error; adding "
+                  rf"the derived first-order coefficient $R\,\hat V_\infty^{{(1),1}}$ leaves "
+                  rf"{nums(e_first, '.1e')}, slope {num(s_first, '.2f')}, an $O(R^2)$ error. With $d$ instead of "
+                  rf"$\tilde d$ the leading-order error at $\gamma=0.1$ is {num(e_plain[2], '.2e')}."),
         numbers=dict(slope_leading=s_lead, slope_first=s_first))
 
 
 @claim("convergence-in-n", where="section 4.1 and appendix F", chapter=_CH_H,
-       route="exact periodic orbits for n = 2..20: fitted decay rate of the distance to the limit (convergence_in_n)",
+       route=r"exact periodic orbits for $n=2,\dots,20$: fitted decay rate of the distance to the limit "
+             r"(`convergence_in_n`)",
        claim=r"convergence of $V_n$ to $V_\infty$ is exponential in $n\tilde d/\chi$; $J_n\to1$ as $d\to\infty$")
 def convergence_n() -> Finding:
     lo = sym.leading_order()
@@ -178,17 +186,18 @@ def convergence_n() -> Finding:
             c = convergence_in_n(_leader(g), dv, 1.0, 20)
             rates[(g, dv)] = (c.rate, c.predicted_rate, dv / (1 + _C(g)))
     worst = max(abs(r / p - 1) for r, p, _ in rates.values())
-    txt = "; ".join(f"gamma = {g:g}, d = {dv:g}: fitted {r:.4f}, d/Ubar = {p:.4f}, d/(1+C) = {q:.4f}"
+    txt = "; ".join(rf"at $\gamma={g:g}$, $d={dv:g}$ fitted {num(r, '.4f')}, $d/\bar U={p:.4f}$, $d/(1+C)={q:.4f}$"
                     for (g, dv), (r, p, q) in rates.items())
     ok = worst < 0.02 and lo["J_far"] == 1
     return Finding(
         "agrees" if ok else "substantive error",
-        why="the fitted rates are d/(Ubar chi) to within 2%" if ok else "the fitted rates are not d~/chi",
-        evidence=(f"Leading order: J_n - J_inf = -z^n/(1-z), so |J_n - J_inf| = e^{{-n d~/chi}}/|1-z| exactly; "
-                  f"and J_n -> {lo['J_far']} as |z| = e^{{-d~/chi}} -> 0. For every gamma the rate is d/(Ubar chi) per "
-                  f"mode in uniformised time (Ubar the mean speed, = 1+C to second order). Rates fitted to the "
-                  f"distance of the first five Fourier coefficients from the limit, n = 2..20, chi = 1: {txt} "
-                  f"(largest relative deviation from d/Ubar {worst:.1%})."),
+        why=r"the fitted rates are $d/(\bar U\chi)$ to within 2%" if ok else r"the fitted rates are not $\tilde d/\chi$",
+        evidence=(rf"At leading order $J_n-J_\infty=-z^n/(1-z)$, so $|J_n-J_\infty|=e^{{-n\tilde d/\chi}}/|1-z|$ "
+                  rf"exactly, and $J_n\to{lo['J_far']}$ as $|z|=e^{{-\tilde d/\chi}}\to0$. For every $\gamma$ the "
+                  rf"rate is $d/(\bar U\chi)$ per mode in uniformised time ($\bar U$ the mean speed, $1+C$ to second "
+                  rf"order). Rates fitted to the distance of the first five Fourier coefficients from the limit, "
+                  rf"$n=2,\dots,20$, $\chi=1$: {txt} (largest relative deviation from $d/\bar U$: "
+                  rf"{100 * worst:.1f}%)."),
         numbers={f"rate_{g:g}_{dv:g}": r for (g, dv), (r, _, _) in rates.items()})
 
 
@@ -197,8 +206,9 @@ def convergence_n() -> Finding:
 def amplitude_Q_n() -> Finding:
     v, z, _ = _verdict(PRINTED["Q_n"], sym.leading_order()["Q_n"], _rng(), symbolic=False)
     return Finding(_severity(v), why="it is the alternating geometric sum" if v == "agrees" else
-                   "it is not the alternating sum", evidence=f"Geometric sum with alternating signs; largest "
-                   f"relative difference at seeded random points (integer n) {z.worst:.1e}.")
+                   "it is not the alternating sum", evidence="The geometric sum with alternating signs differs from "
+                   f"the printed form by at most {num(z.worst, '.1e')} (relative) at seeded random points (integer "
+                   f"$n$).")
 
 
 @claim("V0_n_out_chi_inf", where="section 4.2, strong-interaction limit", chapter=_CH_OUT, route=SYMBOLIC,
@@ -221,12 +231,14 @@ def strong_interaction_out() -> Finding:
         _severity(v), why=NOTATION_WHY if v == "notation" else "compared with the derived limit",
         corrected=r"V_n^{(0)}=(-1)^{n+1}\cos\big(\pi[2t-(n-1)(\tilde d+\tfrac12)]\big)"
                   r"\frac{\sin(\pi n[\tilde d+1/2])}{\cos\pi\tilde d}" if v != "agrees" else "",
-        evidence=(f"Real part of Q_n e^{{2 pi i t}} at 1/chi = 0. The printed phase and sign are right: the printed "
-                  f"(-1)^n cos(pi[2t - n/2 - d~(n-1) - 1/2]) equals (-1)^(n+1) cos(pi[2t - (n-1)(d~+1/2)]) "
-                  f"(two sign changes cancel; largest difference at random points {w_phase.worst:.0e}). The printed "
-                  f"d in sin(pi n[d+1/2]) must be d~: with d and d~ independent the relative difference reaches "
-                  f"{w.worst:.2f}, with d = d~ it is {w2.worst:.0e}; at gamma = 1, d = 0.6 (C = {Cg:.1e}) the two "
-                  f"readings differ by {e_num:.1e} for n = 5, 20."),
+        evidence=(rf"This is the real part of $Q_ne^{{2\pi it}}$ at $1/\chi=0$. The printed phase and sign are "
+                  rf"right: the printed $(-1)^n\cos(\pi[2t-\frac n2-\tilde d(n-1)-\frac12])$ equals "
+                  rf"$(-1)^{{n+1}}\cos(\pi[2t-(n-1)(\tilde d+\frac12)])$ (two sign changes cancel; largest "
+                  rf"difference at random points {num(w_phase.worst, '.0e')}). The printed $d$ in "
+                  rf"$\sin(\pi n[d+\frac12])$ must be $\tilde d$: with $d$ and $\tilde d$ independent the relative "
+                  rf"difference reaches {num(w.worst, '.2f')}, with $d=\tilde d$ it is {num(w2.worst, '.0e')}; at "
+                  rf"$\gamma=1$, $d=0.6$ ($C={num(Cg, '.1e', dollars=False)}$) the two readings differ by "
+                  rf"{num(e_num, '.1e')} for $n=5$ and $20$."),
         numbers=dict(phase_diff=w_phase.worst))
 
 
@@ -244,9 +256,10 @@ def limit_Q_inf() -> Finding:
     ok = v1 == v2 == "agrees"
     return Finding("agrees" if ok else "substantive error",
                    why="it is the fixed point of the sign-modified recursion" if ok else "it is not the fixed point",
-                   evidence=(f"Fixed point P = 1 - zP of the sign-modified recursion (symbolic differences "
-                             f"{w1.worst:.0e}, {w2.worst:.0e}); against the exact sign-modified limit at gamma = 0.1: "
-                             f"max |2 V_inf^1 - Q_inf| = {eq:.2e} over d in [0.05, 2]."))
+                   evidence=(rf"The fixed point $P=1-zP$ of the sign-modified recursion is the printed form "
+                             rf"(differences {num(w1.worst, '.0e')}, {num(w2.worst, '.0e')}); against the exact "
+                             rf"sign-modified limit at $\gamma=0.1$, $\max|2\hat V_\infty^1-Q_\infty|$ is "
+                             rf"{num(eq, '.2e')} over $d\in[0.05,2]$."))
 
 
 @lru_cache(maxsize=None)
@@ -255,8 +268,8 @@ def _strategies(g):
 
 
 @claim("cheaper-intervals", where="section 4.2, discussion of figure (in_phase_out_phase_comparison)",
-       chapter=_CH_OUT, route="SymPy: 1/|Q_inf|^2 - 1/|J_inf|^2 in closed form; crossings of the exact amplitudes "
-                              "(compare_strategies)",
+       chapter=_CH_OUT, route=r"SymPy: $1/|Q_\infty|^2-1/|J_\infty|^2$ in closed form; crossings of the exact "
+                              r"amplitudes (`compare_strategies`)",
        claim=r"for $\chi\gtrsim1$ in phase is cheaper for $d\in(0.25,0.75)\cup(1.25,1.75)\cup\cdots$, out of phase "
              r"for $d\in(0,0.25)\cup(0.75,1.25)\cup\cdots$")
 def cheaper_intervals() -> Finding:
@@ -266,20 +279,22 @@ def cheaper_intervals() -> Finding:
     comps = {g: _strategies(g) for g in (0.1, 1.0, 10.0)}
     dev = {g: float(np.max(np.abs(c.crossings - quarter))) if c.crossings.size == 4 else np.inf
            for g, c in comps.items()}
-    cr = "; ".join(f"gamma = {g:g}: " + ", ".join(f"{x:.3f}" for x in c.crossings) for g, c in comps.items())
+    cr = "; ".join(nums(c.crossings, ".3f") + rf" at $\gamma={g:g}$" for g, c in comps.items())
+    ratio_tex = sp.latex(ratio, symbol_names={dt: r"\tilde d"})
     ok = dev[0.1] < 0.01 and dev[1.0] < 0.03
     return Finding(
         "agrees" if ok else "substantive error",
-        why="the amplitudes cross at the quarter points, for every chi" if ok else "the crossings are elsewhere",
-        evidence=(f"At leading order 1/|Q_inf|^2 - 1/|J_inf|^2 = {sp.sstr(ratio)}, so |J_inf| < |Q_inf| exactly when "
-                  f"cos(2 pi d~) < 0, i.e. d~ in (1/4, 3/4) mod 1, for every chi (not only chi >~ 1). Numerical "
-                  f"crossings of the two exact amplitudes 2|V_inf^1| (chi = 1, 1200 gaps): {cr}. The boundaries "
-                  f"drift below the quarter points as gamma grows (by up to {dev[10.0]:.3f} at gamma = 10)."),
+        why=r"the amplitudes cross at the quarter points, for every $\chi$" if ok else "the crossings are elsewhere",
+        evidence=(rf"At leading order $1/|Q_\infty|^2-1/|J_\infty|^2={ratio_tex}$, so "
+                  rf"$|J_\infty|<|Q_\infty|$ exactly when $\cos2\pi\tilde d<0$, that is for $\tilde d$ in "
+                  rf"$(\frac14,\frac34)$ modulo 1, for every $\chi$ (not only $\chi\gtrsim1$). The two exact "
+                  rf"amplitudes $2|\hat V_\infty^1|$ ($\chi=1$, 1200 gaps) cross at {cr}. The boundaries drift below "
+                  rf"the quarter points as $\gamma$ grows (by up to {num(dev[10.0], '.3f')} at $\gamma=10$)."),
         numbers={f"crossing_dev_{g:g}": v for g, v in dev.items()})
 
 
 @claim("cheaper-below-one", where="section 4.2", chapter=_CH_OUT,
-       route="leading-order inequalities; exact amplitudes over d in (0, 2] (compare_strategies)",
+       route=r"leading-order inequalities; exact amplitudes over $d\in(0,2]$ (`compare_strategies`)",
        claim=r"in those ranges the amplitudes are less than unity")
 def cheaper_below_one() -> Finding:
     worst_min = {g: float(np.max(np.minimum(c.amplitude_in, c.amplitude_out)))
@@ -288,11 +303,12 @@ def cheaper_below_one() -> Finding:
     return Finding(
         "agrees" if ok else "substantive error",
         why="the cheaper strategy's amplitude stays below 1 at every gap" if ok else "it exceeds 1 somewhere",
-        evidence=(r"At leading order |J_inf| < 1 iff 2cos(2 pi d~) < e^{-d~/chi} and |Q_inf| < 1 iff "
-                  r"-2cos(2 pi d~) < e^{-d~/chi}; where cos(2 pi d~) < 0 the first holds and where it is > 0 the "
-                  r"second, so the cheaper strategy always has amplitude < 1, for every chi. Numerically (chi = 1, "
-                  r"d in (0, 2]) the largest amplitude of the cheaper strategy is " +
-                  ", ".join(f"{v:.4f} at gamma = {g:g}" for g, v in worst_min.items()) + "."),
+        evidence=(r"At leading order $|J_\infty|<1$ if and only if $2\cos2\pi\tilde d<e^{-\tilde d/\chi}$, and "
+                  r"$|Q_\infty|<1$ if and only if $-2\cos2\pi\tilde d<e^{-\tilde d/\chi}$; where "
+                  r"$\cos2\pi\tilde d<0$ the first holds and where it is positive the second, so the cheaper "
+                  r"strategy always has amplitude below 1, for every $\chi$. Numerically ($\chi=1$, $d\in(0,2]$) "
+                  r"the largest amplitude of the cheaper strategy is " +
+                  ", ".join(rf"{num(v, '.4f')} at $\gamma={g:g}$" for g, v in worst_min.items()) + "."),
         numbers={f"max_min_amp_{g:g}": v for g, v in worst_min.items()})
 
 
@@ -308,11 +324,12 @@ def figure4_theory() -> Finding:
     ok = max(rel[0.1]) < 0.01 and max(rel[1.0]) < 0.05 and max(rel[10.0]) > max(rel[1.0])
     return Finding(
         "agrees" if ok else "substantive error",
-        why="the relative error is below 1% at gamma = 0.1 and 5% at gamma = 1, and grows beyond" if ok else
+        why=r"the relative error is below 1% at $\gamma=0.1$ and 5% at $\gamma=1$, and grows beyond" if ok else
         "the approximation fails where it is claimed",
-        evidence="Largest relative error of |J_inf|, |Q_inf| (with d~ = d/(1+C)) against the exact 2|V_inf^1| over "
-                 "d in (0, 2], chi = 1: " + "; ".join(f"gamma = {g:g}: {a:.2%} (in), {b:.2%} (out)"
-                                                      for g, (a, b) in rel.items()) + ".",
+        evidence=r"Largest relative error of $|J_\infty|$, $|Q_\infty|$ (with $\tilde d=d/(1+C)$) against the exact "
+                 r"$2|\hat V_\infty^1|$ over $d\in(0,2]$, $\chi=1$: " + "; ".join(
+                     rf"at $\gamma={g:g}$ {100 * a:.2f}% in phase and {100 * b:.2f}% out of phase"
+                     for g, (a, b) in rel.items()) + ".",
         numbers={f"rel_err_{g:g}": max(v) for g, v in rel.items()})
 
 
@@ -339,8 +356,8 @@ def norm_readings(gammas=(1.0, 10.0), d_value=0.6) -> dict:
 
 
 @claim("norm-0.6", where="section 4.1, discussion of figure (Vn_gamma_d_inphase)", chapter=_CH_IN,
-       route="exact separation-preserving orbits of 20 flyers (separation_flapping): RMS and first-harmonic "
-             "amplitude of V_n, n = 2..20, gamma = 1 and 10",
+       route=r"exact separation-preserving orbits of 20 flyers (`separation_flapping`): RMS and first-harmonic "
+             r"amplitude of $V_n$, $n=2,\dots,20$, $\gamma=1$ and $10$",
        claim=r"at $d=0.6$, $\|V_n\|_2\approx0.6<1$")
 def norm_at_06() -> Finding:
     r = norm_readings()
@@ -353,31 +370,34 @@ def norm_at_06() -> Finding:
     where = lambda a, f: np.unravel_index(f(a), a.shape)  # noqa: E731
     i_rms, i_amp = where(rms, np.argmax), where(amp, np.argmax)
     i_rlo, i_alo = where(rms, np.argmin), where(amp, np.argmin)
-    at = lambda i: f"gamma = {r['gammas'][i[0]]:g}, n = {r['n'][i[1]]}"  # noqa: E731
+    at = lambda i: rf"$\gamma={r['gammas'][i[0]]:g}$, $n={r['n'][i[1]]}$"  # noqa: E731
     if close:
         verdict, why = "agrees", "one reading of the norm is 0.6 to within 0.05 for every follower"
     elif inside and cheaper:
         verdict = "imprecise wording"
-        why = ("the values spread over both sides of 0.6 depending on n, gamma and on whether the norm is the RMS or "
-               "the amplitude, while the conclusion (cheaper than solo flight) holds under either reading; the "
+        why = (r"the values spread over both sides of 0.6 depending on $n$, $\gamma$ and on whether the norm is the "
+               "RMS or the amplitude, while the conclusion (cheaper than solo flight) holds under either reading; the "
                "comparison with 1 fits only the amplitude reading")
     else:
         verdict, why = "substantive error", "0.6 is outside every reading, or the followers are not cheaper than solo"
     return Finding(
         verdict, why=why,
-        corrected=(f"for $n=2..20$ and $\\gamma=1, 10$ the RMS of $V_n$ lies between {rms.min():.2f} and {rms.max():.2f}, "
+        corrected=(f"for $n=2,\\dots,20$ and $\\gamma=1, 10$ the RMS of $V_n$ lies between {rms.min():.2f} and {rms.max():.2f}, "
                    f"below the leader's $1/\\sqrt2\\approx{r['solo_rms']:.3f}$, and the first-harmonic amplitude "
                    f"$2|\\hat V_n^1|$ between {amp.min():.2f} and {amp.max():.2f}, below 1")
         if verdict != "agrees" else "",
-        evidence=(f"In-phase chain of 20 flyers at d = 0.6, chi = 1, followers n = 2..20, gamma = 1 and 10: the RMS "
-                  f"(L2 norm over a period) runs from {rms.min():.3f} ({at(i_rlo)}) to {rms.max():.3f} "
-                  f"({at(i_rms)}), the first-harmonic amplitude 2|V_n^1| from {amp.min():.3f} ({at(i_alo)}) to "
-                  f"{amp.max():.3f} ({at(i_amp)}); together {lo:.2f} to {hi:.2f}, and 0.6 inside: {inside}. "
-                  f"At n = 2: RMS {rms[0, 0]:.3f} (gamma = 1), {rms[1, 0]:.3f} (gamma = 10); amplitude "
-                  f"{amp[0, 0]:.3f}, {amp[1, 0]:.3f}. Every follower is cheaper than the leader under either reading "
-                  f"(RMS below the leader's {r['solo_rms']:.4f}, amplitude below its {r['solo_amp']:.4f}): {cheaper}. "
-                  f"'< 1' compares with the solo amplitude; the solo RMS is 1/sqrt 2, so an RMS below 1 "
-                  f"({rms_vs_one}) says nothing about the cost."),
+        evidence=(rf"In an in-phase chain of 20 flyers at $d=0.6$, $\chi=1$ (followers $n=2,\dots,20$, $\gamma=1$ "
+                  rf"and $10$) the RMS (the $L^2$ norm over a period) runs from {num(rms.min(), '.3f')} "
+                  rf"({at(i_rlo)}) to {num(rms.max(), '.3f')} ({at(i_rms)}), the first-harmonic amplitude "
+                  rf"$2|\hat V_n^1|$ from {num(amp.min(), '.3f')} ({at(i_alo)}) to {num(amp.max(), '.3f')} "
+                  rf"({at(i_amp)}): together {lo:.2f} to {hi:.2f}, which {'contains' if inside else 'excludes'} 0.6. "
+                  rf"At $n=2$ the RMS is {num(rms[0, 0], '.3f')} ($\gamma=1$) and {num(rms[1, 0], '.3f')} "
+                  rf"($\gamma=10$), the amplitude {num(amp[0, 0], '.3f')} and {num(amp[1, 0], '.3f')}. "
+                  rf"{'Every' if cheaper else 'Not every'} follower is cheaper than the leader under either reading "
+                  rf"(RMS below the leader's {num(r['solo_rms'], '.4f')}, amplitude below its "
+                  rf"{num(r['solo_amp'], '.4f')}). The comparison with 1 is a comparison with the solo amplitude; "
+                  rf"the solo RMS is $1/\sqrt2$, so that the RMS {'stays' if rms_vs_one else 'does not stay'} below 1 "
+                  rf"says nothing about the cost."),
         numbers=dict(rms_min=float(rms.min()), rms_max=float(rms.max()), amp_min=float(amp.min()),
                      amp_max=float(amp.max()), solo_rms=r["solo_rms"], solo_amp=r["solo_amp"], cheaper=cheaper,
                      inside=inside, rms_n2_g10=float(rms[1, 0]), amp_n2_g1=float(amp[0, 0])))
@@ -391,12 +411,12 @@ def d_trend() -> Finding:
     ok = all(nm[(g, 0.6, "in-phase")] < nm[(g, 0.9, "in-phase")] and nm[(g, 0.6, "out-of-phase")]
              > nm[(g, 0.9, "out-of-phase")] for g in (1.0, 10.0))
     return Finding(
-        "agrees" if ok else "substantive error", why="the RMS orders as stated at both gammas" if ok else
+        "agrees" if ok else "substantive error", why=r"the RMS orders as stated at both values of $\gamma$" if ok else
         "the RMS does not order as stated",
-        evidence="RMS of V_20 (chi = 1): " + "; ".join(
-            f"gamma = {g:g}: in phase {nm[(g, 0.6, 'in-phase')]:.3f} (d = 0.6) vs {nm[(g, 0.9, 'in-phase')]:.3f} "
-            f"(d = 0.9), out of phase {nm[(g, 0.6, 'out-of-phase')]:.3f} vs {nm[(g, 0.9, 'out-of-phase')]:.3f}"
-            for g in (1.0, 10.0)) + ".")
+        evidence=r"RMS of $V_{20}$ ($\chi=1$) at $d=0.6$ against $d=0.9$: " + "; ".join(
+            rf"at $\gamma={g:g}$ in phase {num(nm[(g, 0.6, 'in-phase')], '.3f')} against "
+            rf"{num(nm[(g, 0.9, 'in-phase')], '.3f')}, out of phase {num(nm[(g, 0.6, 'out-of-phase')], '.3f')} "
+            rf"against {num(nm[(g, 0.9, 'out-of-phase')], '.3f')}" for g in (1.0, 10.0)) + ".")
 
 
 _GAMMAS_H = (0.01, 0.1, 1.0, 10.0, 100.0, 300.0)
@@ -408,7 +428,7 @@ def _harmonics():
 
 
 @claim("even-modes", where="section 4.1 and appendix G", chapter=_CH_H,
-       route="symmetry V_n(t + 1/2) = -V_n(t), checked on exact orbits up to gamma = 300",
+       route=r"the symmetry $V_n(t+\frac12)=-V_n(t)$, checked on exact orbits up to $\gamma=300$",
        claim=r"even modes remain negligible even for very large $\gamma$")
 def even_modes() -> Finding:
     cs = _harmonics()
@@ -421,10 +441,11 @@ def even_modes() -> Finding:
         "agrees" if ok else "substantive error",
         why="they vanish exactly, which is stronger than negligible" if ok else "even modes are present",
         corrected=r"\hat V_n^{2m}=0\ \text{exactly, for every }\gamma" if ok else "",
-        evidence=(f"They vanish identically: V_1(t+1/2) = -V_1(t) and U_1 has period 1/2, so X_1(t+1/2) = X_1(t) + "
-                  f"Ubar/2, every earlier time shifts by 1/2 and V_n(t+1/2) = -V_n(t). Numerically max |V_n(t+1/2) + "
-                  f"V_n(t)| = {anti:.1e} (gamma = 100, d = 0.3, N = 20) and the largest |V_inf^2|, |V_inf^4| over "
-                  f"gamma in [0.01, 300], d = 0.3, 0.6, 0.9 is {even:.1e} (round-off)."),
+        evidence=(rf"They vanish identically: $V_1(t+\frac12)=-V_1(t)$ and $U_1$ has period $\frac12$, so "
+                  rf"$X_1(t+\frac12)=X_1(t)+\bar U/2$, every earlier time shifts by $\frac12$ and "
+                  rf"$V_n(t+\frac12)=-V_n(t)$. Numerically $\max|V_n(t+\frac12)+V_n(t)|$ is {num(anti, '.1e')} "
+                  rf"($\gamma=100$, $d=0.3$, $N=20$) and the largest $|\hat V_\infty^2|$, $|\hat V_\infty^4|$ over "
+                  rf"$\gamma\in[0.01,300]$, $d=0.3$, $0.6$, $0.9$ is {num(even, '.1e')}, round-off."),
         numbers=dict(even=even, antiperiodic=anti))
 
 
@@ -439,17 +460,19 @@ def odd_modes_grow() -> Finding:
     ok = grow and settle < 0.1
     return Finding(
         "agrees" if ok else "substantive error",
-        why="|V^3|, |V^5| increase up to gamma = 100 and change by under 10% from 100 to 300" if ok else
+        why=r"$|\hat V^3|$, $|\hat V^5|$ increase up to $\gamma=100$ and change by under 10% from 100 to 300" if ok else
         "the modes do not grow and settle",
-        evidence="|V_inf^3| at d = 0.3, 0.6, 0.9 (chi = 1) for gamma = " + ", ".join(f"{g:g}" for g in gam) + ": " +
-                 "; ".join(", ".join(f"{cs[g][i, 3]:.2e}" for g in gam) for i in range(3)) +
-                 f". Increasing from gamma = 0.01 to 100: {grow}; relative change of |V_inf^3|, |V_inf^5| from "
-                 f"gamma = 100 to 300: at most {settle:.1%}.", numbers=dict(settle=settle))
+        evidence=r"$|\hat V_\infty^3|$ ($\chi=1$) for $\gamma=" + ",".join(f"{g:g}" for g in gam) + "$: " +
+                 "; ".join(f"at $d={dv}$ " + nums([cs[g][i, 3] for g in gam], ".2e")
+                           for i, dv in enumerate((0.3, 0.6, 0.9))) +
+                 f". Both modes {'increase' if grow else 'do not increase'} from $\\gamma=0.01$ to $100$, and "
+                 f"from $\\gamma=100$ to $300$ they change by at most {100 * settle:.1f}%.",
+        numbers=dict(settle=settle))
 
 
 @claim("V1_n", where="appendix G, first-order correction", chapter=_CH_H,
-       route="closed-form sum of the derived V_n^(1) against the printed summand at random points; fitted order of "
-             "the error against orbits at chi = 10^4",
+       route=r"closed-form sum of the derived $V_n^{(1)}$ against the printed summand at random points; fitted "
+             r"order of the error against orbits at $\chi=10^4$",
        claim=r"$V_n^{(1)}=-\frac{1}{2\pi(1+C)}\sum_{j=0}^{n-1}\sigma_{n-j}\sin(2\pi j\tilde d)"
              r"\cos(4\pi t+\varphi-2\pi j\tilde d)\sin(2\pi(t-j\tilde d))$ ($\chi\to\infty$)")
 def first_order_V1() -> Finding:
@@ -483,8 +506,8 @@ def first_order_V1() -> Finding:
         verdict, why = "agrees", "the printed correction leaves an O(R^2) error"
     elif constant and same_harmonics:
         verdict = "typo"
-        why = ("the printed closed form drops the factor 2 pi that dV_1/ds = -2 pi sin(2 pi s) brings, so it leaves "
-               "an O(R) error, but the appendix uses it only for its harmonic content, which a constant factor does "
+        why = (r"the printed closed form drops the factor $2\pi$ that $dV_1/ds=-2\pi\sin2\pi s$ brings, so it "
+               r"leaves an $O(R)$ error, but the appendix uses it only for its harmonic content, which a constant factor does "
                "not change")
     else:
         verdict, why = "substantive error", "the printed correction has the wrong form, not only the wrong size"
@@ -492,29 +515,34 @@ def first_order_V1() -> Finding:
         verdict, why=why,
         corrected=r"V_n^{(1)}=-\frac{1}{1+C}\sum_{j=0}^{n-1}\sigma_{n-j}\sin(2\pi j\tilde d)"
                   r"\cos(4\pi t+\varphi-2\pi j\tilde d)\sin(2\pi(t-j\tilde d))" if verdict != "agrees" else "",
-        evidence=(f"The middle expression dV_1/ds t_(j+1)^(1) is right, but dV_1/ds = -2 pi sin(2 pi s) brings a factor "
-                  f"2 pi that the printed prefactor lacks: derived/printed = {np.mean(ratios):.10f} (2 pi = "
-                  f"{2 * np.pi:.10f}) at seeded random points, the same at every point: {constant}. Against numerics "
-                  f"with chi = 10^4 (n = {nn}, d = {dv1}, the finite-chi forms of V_n^(0), V_n^(1)): max |V_n - V_n^(0) - R V_n^(1)| = {e_der[0]:.1e}, "
-                  f"{e_der[1]:.1e}, {e_der[2]:.1e} at gamma = 0.01, 0.02, 0.04 with the derived prefactor (slope "
-                  f"{s_der:.2f}, O(R^2)), and {e_pr[0]:.1e}, {e_pr[1]:.1e}, {e_pr[2]:.1e} with the printed one (slope "
-                  f"{s_pr:.2f}, O(R)). At finite chi the weight e^{{-(t-t_(j+1))/chi}} is perturbed too and adds "
-                  f"R tau_1/chi cos(2 pi(t - j d~)) e^{{-j d~/chi}} to each term (derived in the package)."),
+        evidence=(rf"The middle expression $\frac{{dV_1}}{{ds}}\,t_{{j+1}}^{{(1)}}$ is right, but "
+                  rf"$dV_1/ds=-2\pi\sin2\pi s$ brings a factor $2\pi$ that the printed prefactor lacks: the ratio of "
+                  rf"the derived to the printed form is {num(np.mean(ratios), '.10f')} ($2\pi={2 * np.pi:.10f}$) at "
+                  rf"seeded random points, {'the same at every point' if constant else 'not the same at every point'}. "
+                  rf"Against orbits with $\chi=10^4$ ($n={nn}$, $d={dv1}$, the finite-$\chi$ forms of $V_n^{{(0)}}$, "
+                  rf"$V_n^{{(1)}}$), $\max|V_n-V_n^{{(0)}}-RV_n^{{(1)}}|$ is {nums(e_der, '.1e')} at $\gamma=0.01$, "
+                  rf"$0.02$, $0.04$ with the derived prefactor (slope {num(s_der, '.2f')}, an $O(R^2)$ error) and "
+                  rf"{nums(e_pr, '.1e')} with the printed one (slope {num(s_pr, '.2f')}, an $O(R)$ error). At finite "
+                  rf"$\chi$ the weight $e^{{-(t-t_{{j+1}})/\chi}}$ is perturbed too and adds "
+                  rf"$R\tau_1\chi^{{-1}}\cos(2\pi(t-j\tilde d))\,e^{{-j\tilde d/\chi}}$ to each term (derived in "
+                  rf"the package)."),
         numbers=dict(ratio=float(np.mean(ratios)), slope_derived=s_der, slope_printed=s_pr))
 
 
 @claim("V1_harmonics", where="appendix G", chapter=_CH_H,
-       route="SymPy: V_n^(1) as a Laurent polynomial in e^{2 pi i t}, at finite chi and chi -> oo",
+       route=r"SymPy: $V_n^{(1)}$ as a Laurent polynomial in $e^{2\pi it}$, at finite $\chi$ and as "
+             r"$\chi\to\infty$",
        claim=r"$V_n^{(1)}$ contains only the first and third harmonics (the second is skipped)")
 def first_order_harmonics() -> Finding:
     fo = sym.first_order()
     ok = fo["harmonics_finite"] == fo["harmonics_chi_inf"] == [-3, -1, 1, 3]
     return Finding(
-        "agrees" if ok else "substantive error", why="only the powers -3, -1, 1, 3 occur" if ok else
+        "agrees" if ok else "substantive error", why=r"only the powers $-3$, $-1$, $1$, $3$ occur" if ok else
         "other harmonics occur",
-        evidence=(f"Written as a Laurent polynomial in Z = e^{{2 pi i t}}, V_n^(1) has powers {fo['harmonics_finite']} "
-                  f"at finite chi and {fo['harmonics_chi_inf']} for chi -> oo; each harmonic is a geometric sum in j, "
-                  f"summed in closed form (the package's V1_n, V1_inf)."))
+        evidence=(rf"Written as a Laurent polynomial in $Z=e^{{2\pi it}}$, $V_n^{{(1)}}$ has the powers "
+                  rf"{nums(fo['harmonics_finite'], '.0f')} of $Z$ at finite $\chi$ and "
+                  rf"{nums(fo['harmonics_chi_inf'], '.0f')} as $\chi\to\infty$; each harmonic is a geometric sum in "
+                  rf"$j$, summed in closed form (the package's `V1_n`, `V1_inf`)."))
 
 
 @claim("transfer-factor", where="eq. (CkCoefficientsVn) and figure (CkFunctionofD)", chapter=_CH_L,
@@ -542,11 +570,13 @@ def transfer_factor() -> Finding:
         ("the factor and its accuracy hold as printed" if verdict == "agrees" else "the accuracy claim fails"),
         corrected=r"c_k\mapsto c_k\frac{1-e^{-\tilde dn(1/\chi+2\pi ik)}}{1-e^{-\tilde d(1/\chi+2\pi ik)}},"
                   r"\quad\tilde d=d/\bar U" if verdict != "agrees" else "",
-        evidence=(f"Geometric sum of mode k with t_(j+1) = t - j d~: the printed d equals the derived form once read "
-                  f"as d~ (difference {w2.worst:.0e}; as printed {w.worst:.2f} relative at random points). "
-                  f"Two-frequency leader, chi = 1, 300 gaps in (0, 3): max ||V_inf^k| - |G_inf(k) c_k|| for k = 1, 2 = "
-                  + "; ".join(f"{e[0]:.2e} with d/Ubar, {e[1]:.2e} with d (gamma = {g:g})" for g, e in errs.items())
-                  + f". Relative to the largest coefficient {errs[0.1][2]:.3f} the error is "
-                  f"{errs[0.1][0] / errs[0.1][2]:.1%} at gamma = 0.1 and {errs[10.0][0] / errs[1.0][0]:.0f} times "
-                  f"larger at gamma = 10 than at 1."),
+        evidence=(rf"The geometric sum of mode $k$ with $t_{{j+1}}=t-j\tilde d$ is the printed form once its $d$ is "
+                  rf"read as $\tilde d$ (difference {num(w2.worst, '.0e')}; as printed, {num(w.worst, '.2f')} "
+                  rf"relative at random points). For the two-frequency leader ($\chi=1$, 300 gaps in $(0,3)$) the "
+                  rf"largest $\bigl||\hat V_\infty^k|-|G_\infty(k)c_k|\bigr|$ over $k=1,2$ is "
+                  + "; ".join(rf"{num(e[0], '.2e')} with $d/\bar U$ and {num(e[1], '.2e')} with $d$ at "
+                              rf"$\gamma={g:g}$" for g, e in errs.items())
+                  + rf". Relative to the largest coefficient, {num(errs[0.1][2], '.3f')}, the error is "
+                  rf"{100 * errs[0.1][0] / errs[0.1][2]:.1f}% at $\gamma=0.1$, and it is "
+                  rf"{errs[10.0][0] / errs[1.0][0]:.0f} times larger at $\gamma=10$ than at $\gamma=1$."),
         numbers={f"err_{g:g}": e[0] for g, e in errs.items()})

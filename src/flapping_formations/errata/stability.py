@@ -8,6 +8,7 @@ import numpy as np
 import sympy as sp
 
 from .compare import is_zero
+from .prose import nums
 from .registry import Finding, claim
 from ..analysis.solo import solve_leader
 from ..numerics.neutral import below_one
@@ -20,7 +21,7 @@ from ..symbolic import stability as sym
 CH = "stability"
 sigma = sym.sigma
 LINEARISE = "SymPy: thrust derivative of the model about the constant-gap state, against the printed form"
-FLOQUET = "Floquet multipliers of the exact linearisation (floquet_map) on a (d, chi) grid"
+FLOQUET = r"Floquet multipliers of the exact linearisation (`floquet_map`) on a $(d,\chi)$ grid"
 
 
 @lru_cache(maxsize=None)
@@ -63,15 +64,16 @@ def first_order_problem() -> Finding:
     lin = sym.linearisation()
     ok = lin["agrees_with_lead"]
     return Finding("agrees" if ok else "substantive error",
-                   why="the derivative of 2B^2 with respect to X_2 is the printed coefficient" if ok else
+                   why="the derivative of $2B^2$ with respect to $X_2$ is the printed coefficient" if ok else
                    "the printed coefficient is not the derivative",
-                   evidence=f"Differentiating 2B^2 with respect to X_2 with undefined functions V_1, X_1^(-1) gives "
-                            f"{sp.sstr(lin['F'])}; (X_1^(-1))'(X_1(t)-d) = 1/U_1(t_2), so this is the printed term.")
+                   evidence=f"Differentiating $2B^2$ with respect to $X_2$, with $V_1$ and $X_1^{{-1}}$ left as "
+                            f"undefined functions, gives ${sp.latex(lin['F']).replace('V_{up}', 'V_1')}$; since "
+                            f"$(X_1^{{-1}})'(X_1(t)-d)=1/U_1(t_2)$, this {'is' if ok else 'is not'} the printed term.")
 
 
-@claim("V2-main-text", where="section StabilityMainText, the follower's flapping V_2", chapter=CH,
-       route="SymPy: the constraint U_2 = U_1 (B_2^2 = B_1^2) solved for V_2 with undefined V_1, against the main "
-             "text's and the appendix's printed V_2",
+@claim("V2-main-text", where="section StabilityMainText, the follower's flapping $V_2$", chapter=CH,
+       route="SymPy: the constraint $U_2=U_1$ (that is $B_2^2=B_1^2$) solved for $V_2$ with $V_1$ undefined, against "
+             "the main text's and the appendix's printed $V_2$",
        claim=r"$V_2(t)=\sigma_2V_1(t)+V_1\bigl(X_1^{-1}(X_1(t)-d)\bigr)$")
 def main_text_V2() -> Finding:
     s = sp.Symbol("t_2", real=True)                 # t_2 = X_1^{-1}(X_1(t) - d), the wake's emission time
@@ -92,19 +94,23 @@ def main_text_V2() -> Finding:
     base_main = is_zero(B2.subs(V2, main) - sigma * v_t)
     base_app = is_zero(B2.subs(V2, appendix) - sigma * v_t)
     lin_ok = sym.linearisation()["agrees_with_lead"]
-    ev = (f"Solving B_2^2 = V_1^2 for V_2 gives the two roots sigma V_1(t) + V_1(t_2) e^{{-(t-t_2)/chi}}, sigma = "
-          f"+-1 ({both}). The main text's form minus the derived one is zero: {bool(z_main)}; it is exactly "
-          f"V_1(t_2)(1 - e^{{-(t-t_2)/chi}}) missing: {bool(only_factor)}, i.e. the main text's form is the "
-          f"chi -> oo limit ({bool(limit)}). The appendix's eq. (flapping_velocity_follower) equals the derived form: "
-          f"{bool(z_app)}. With it the base-state thrust is B_2 = sigma V_1(t) ({bool(base_app)}; with the main "
-          f"text's form: {bool(base_main)}), which is what the printed first-order problem uses (that check agrees: "
-          f"{lin_ok}).")
+    yes = lambda b, a, n: a if b else n  # noqa: E731
+    ev = (rf"Solving $B_2^2=V_1^2$ for $V_2$ gives {yes(both, 'the', 'other than the')} two roots "
+          rf"$\sigma V_1(t)+V_1(t_2)e^{{-(t-t_2)/\chi}}$, $\sigma=\pm1$. The main text's form "
+          rf"{yes(z_main, 'equals', 'differs from')} the derived one"
+          + (rf": it lacks exactly $V_1(t_2)(1-e^{{-(t-t_2)/\chi}})$, so it is the limit $\chi\to\infty$ of the "
+             rf"derived form" if only_factor and limit else "") + ". "
+          rf"The appendix's eq. (flapping_velocity_follower) {yes(z_app, 'equals', 'differs from')} the derived form. "
+          rf"With the appendix's form the base-state thrust is $B_2=\sigma V_1(t)$ "
+          rf"({yes(base_app, 'as required', 'not as required')}; with the main text's form it "
+          rf"{yes(base_main, 'is too', 'is not')}), which is what the printed first-order problem uses (that check "
+          rf"{yes(lin_ok, 'agrees', 'fails')}).")
     if z_main:
         return Finding("agrees", why="the main text's V_2 is the separation-preserving flapping", evidence=ev)
     propagates = not (z_app and base_app and lin_ok)
     return Finding("substantive error" if propagates else "typo",
-                   why="the main text's V_2 lacks the wake decay factor e^{-(t-t_2)/chi}, which the appendix's "
-                       "equation and the whole stability analysis carry" if not propagates else
+                   why=r"the main text's $V_2$ lacks the wake decay factor $e^{-(t-t_2)/\chi}$, which the appendix's "
+                       r"equation and the whole stability analysis carry" if not propagates else
                    "the analysis inherits the missing decay factor",
                    corrected=r"V_2(t)=\sigma_2V_1(t)+V_1(t_2)e^{-(t-t_2)/\chi},\quad t_2=X_1^{-1}(X_1(t)-d)",
                    evidence=ev, numbers=dict(main_agrees=bool(z_main), appendix_agrees=bool(z_app),
@@ -119,8 +125,9 @@ def hill_forcing() -> Finding:
     P, h = sym.printed(), sym.hill()
     z = is_zero(P["F"] - h["F"], relative_to=h["F"])
     dF = float((P["F"] - h["F"]).subs({t: 0.1, d: 0.3, chi: 1.0, sigma: 1}))
-    ev = (f"With U_1 = 1, t_2 = t - d, s = t - d + x, d(2B^2)/dx at x = 0 is {sp.sstr(h['F'])}: d/ds of cos(2 pi s) "
-          f"brings -2 pi sin. Printed minus derived at (t, d, chi, sigma) = (0.1, 0.3, 1, 1): {dF:.4f}.")
+    ev = (rf"With $U_1=1$, $t_2=t-d$ and $s=t-d+x$, the derivative $\partial(2B^2)/\partial x$ at $x=0$ is "
+          rf"${sp.latex(h['F'])}$: the derivative of $\cos2\pi s$ brings $-2\pi\sin2\pi s$. The printed minus the "
+          rf"derived forcing at $(t,d,\chi,\sigma)=(0.1,0.3,1,1)$ is ${dF:.4f}$.")
     if z:
         return Finding("agrees", why="the printed forcing is the derived one", evidence=ev)
     # does the printed p0 (the criterion's source) follow from this forcing?  Compare period means at random points.
@@ -133,13 +140,14 @@ def hill_forcing() -> Finding:
               / abs(f_p0(*[p[str(s)] for s in syms])) for p in pts)
     follows = rel < 1e-10
     return Finding("substantive error" if follows else "typo",
-                   why="the sign of the 2 pi chi sin term is wrong, but the printed p0 (and so S and chi_crit) does "
-                       "not follow from this line: its bracket cos + 2 pi chi sin is the derived one" if not follows
-                   else "the printed p0 inherits the wrong sign",
+                   why=r"the sign of the $2\pi\chi\sin$ term is wrong, but the printed $p_0$ (and so $S$ and "
+                       r"$\chi_\mathrm{crit}$) does not follow from this line: its bracket $\cos+2\pi\chi\sin$ is "
+                       r"the derived one" if not follows else "the printed $p_0$ inherits the wrong sign",
                    corrected=r"\frac1\gamma\dot U_2^{(1)}=-\sigma\frac4\chi e^{-d/\chi}\cos(2\pi t)[\cos(2\pi(t-d))"
                              r"-2\pi\chi\sin(2\pi(t-d))]X_2^{(1)}-\frac32U_2^{(1)}",
-                   evidence=ev + f" Period mean of -gamma times the printed forcing against the printed p0: largest "
-                                 f"relative difference {rel:.2f} at 8 random (sigma, gamma, d, chi).",
+                   evidence=ev + rf" The period mean of $-\gamma$ times the printed forcing differs from the printed "
+                                 rf"$p_0$ by up to ${rel:.2f}$ (relative) at 8 random points "
+                                 rf"$(\sigma,\gamma,d,\chi)$.",
                    numbers=dict(mean_vs_p0=rel))
 
 
@@ -152,14 +160,16 @@ def hill_p0() -> Finding:
     # the printed S is the printed p0 without its positive factor: the criterion inherits p0's sign
     inherits = is_zero(P["p0"] * chi / (2 * gamma * sp.exp(-d / chi)) - P["S"])
     rows = _criterion_rows()
-    ev = (f"Period mean of -gamma F(t) derived in SymPy: {sp.sstr(h['p0'])}; printed + derived = 0: {bool(opp)} "
-          f"(the printed p0 has the opposite sign; note it does not follow from the printed forcing either, whose "
-          f"mean has -2 pi chi sin). The printed S is this p0 over 2 gamma e^(-d/chi)/chi: {bool(inherits)}; the rule "
-          f"it gives matches Floquet at {100 * rows[0.05]['printed']:.0f}% of the grid at gamma = 0.05.")
+    ev = (rf"The period mean of $-\gamma F(t)$, derived in SymPy, is $p_0={sp.latex(h['p0'])}$; the printed "
+          rf"$p_0$ is {'exactly its negative' if opp else 'not its negative'}"
+          + (" (nor does it follow from the printed forcing, whose mean has $-2\\pi\\chi\\sin$)" if opp else "")
+          + rf". The printed $S$ {'is' if inherits else 'is not'} the printed $p_0$ divided by the positive factor "
+          rf"$2\gamma e^{{-d/\chi}}/\chi$; the rule it gives matches the Floquet multipliers at "
+          rf"{100 * rows[0.05]['printed']:.0f}% of the grid points at $\gamma=0.05$.")
     if z:
         return Finding("agrees", why="the printed p0 is the derived mean stiffness", evidence=ev)
     return Finding("substantive error" if inherits else "typo",
-                   why="the sign of p0 decides stability, and the printed criterion S inherits the wrong sign"
+                   why="the sign of $p_0$ decides stability, and the printed criterion $S$ inherits the wrong sign"
                    if inherits else "the wrong sign does not reach the criterion",
                    corrected=r"p_0=+\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(2\pi\chi\sin2\pi d+\cos2\pi d)",
                    evidence=ev)
@@ -173,15 +183,16 @@ def hill_p() -> Finding:
     z = is_zero(P["p_osc"] - h["p_osc_form"], relative_to=h["p_osc_form"])
     opp = is_zero(P["p_osc"] + h["p_osc_form"])
     shifted = is_zero(P["p_osc"] - h["p_osc_form"].subs(t, t + sp.Rational(1, 4)))
-    ev = (f"Zero-mean part of -gamma F(t) (mean of p: {h['mean_p_osc']}); printed + derived = 0: {bool(opp)}. The "
-          f"printed p(t) is the derived one a quarter period later, p(t + 1/4): {bool(shifted)}; the stiffness has "
-          f"period 1/2, so this is a shift of the time origin, which leaves the Floquet multipliers of "
-          f"x'' + (3/2) gamma x' + (p0 + p(t)) x = 0 unchanged.")
+    ev = (rf"The zero-mean part of $-\gamma F(t)$ (the mean of $p$ is ${sp.latex(h['mean_p_osc'])}$) is "
+          rf"{'exactly the negative of' if opp else 'not the negative of'} the printed $p(t)$. The printed $p(t)$ "
+          rf"{'is' if shifted else 'is not'} the derived one a quarter period later, $p(t+\frac14)$; the stiffness "
+          rf"has period $\frac12$, so this is a shift of the time origin, which leaves the Floquet multipliers of "
+          rf"$\ddot x+\frac32\gamma\dot x+(p_0+p(t))\,x=0$ unchanged.")
     if z:
         return Finding("agrees", why="the printed p(t) is the derived one", evidence=ev)
     return Finding("typo" if shifted else "substantive error",
-                   why="the printed sign of p(t) is wrong, but a sign change of p(t) is a quarter-period shift of "
-                       "time and changes no stability result" if shifted else "the oscillating stiffness is wrong",
+                   why="the printed sign of $p(t)$ is wrong, but a sign change of $p(t)$ is a quarter-period shift "
+                       "of time and changes no stability result" if shifted else "the oscillating stiffness is wrong",
                    corrected=r"p(t)=\sigma\frac{2\gamma e^{-d/\chi}}{\chi}(\cos(2\pi(2t-d))-2\pi\chi\sin(2\pi(2t-d)))",
                    evidence=ev)
 
@@ -191,9 +202,9 @@ def hill_p() -> Finding:
 def criterion_S() -> Finding:
     rows = _criterion_rows()
     ok = rows[0.05]["printed"] > 0.99
-    ev = f"Floquet multipliers of the exact linearisation on a 25 x 5 (d, chi) grid: " + "; ".join(
-        f"gamma = {g:g}: derived rule matches Floquet at {100 * r['derived']:.0f}% of points, printed rule at "
-        f"{100 * r['printed']:.0f}%" for g, r in rows.items()) + "."
+    ev = r"Against the Floquet multipliers of the exact linearisation on a $25\times5$ grid of $(d,\chi)$: " + "; ".join(
+        rf"for $\gamma={g:g}$ the derived rule picks the stable sign at {100 * r['derived']:.0f}% of the points, the "
+        rf"printed rule at {100 * r['printed']:.0f}%" for g, r in rows.items()) + "."
     return Finding("agrees" if ok else "substantive error",
                    why="the printed rule picks the Floquet-stable sign" if ok else
                    "the printed inequality selects the unstable sign wherever it is applied",
@@ -211,20 +222,20 @@ def criterion_conclusions() -> Finding:
                    why="it picks the Floquet-stable sign" if ok else
                    "the conclusions restate the reversed criterion as the rule a flyer should follow",
                    corrected="" if ok else r"\sigma_2[\cos(2\pi d)+2\pi\chi\sin(2\pi d)]>0",
-                   evidence=f"Same test as criterion-S: at gamma = 0.05 this inequality picks the Floquet-stable sign "
-                            f"at {100 * small['printed']:.0f}% of the grid points, its negation at "
-                            f"{100 * small['derived']:.0f}%.")
+                   evidence=rf"The same test as for the criterion $S$: at $\gamma=0.05$ this inequality picks the "
+                            rf"Floquet-stable sign at {100 * small['printed']:.0f}% of the grid points, its negation at "
+                            rf"{100 * small['derived']:.0f}%.")
 
 
 @claim("chi-crit", where="appendix AppStability and section StabilityMainText", chapter=CH,
-       route="SymPy: zero set of the derived S", claim=r"$\chi_\mathrm{crit}(d)=-\frac{1}{2\pi}\cot(2\pi d)$")
+       route="SymPy: zero set of the derived $S$", claim=r"$\chi_\mathrm{crit}(d)=-\frac{1}{2\pi}\cot(2\pi d)$")
 def chi_crit() -> Finding:
     h, P = sym.hill(), sym.printed()
     z = is_zero(h["chi_crit"] - P["chi_crit"])
     return Finding("agrees" if z else "substantive error",
-                   why="the zero set of S does not depend on its overall sign" if z else "the exchange curve is wrong",
-                   evidence="The zero set of S does not depend on its overall sign; solving S = 0 for chi gives "
-                            f"{sp.sstr(h['chi_crit'])}.")
+                   why="the zero set of $S$ does not depend on its overall sign" if z else "the exchange curve is wrong",
+                   evidence=r"The zero set of $S$ does not depend on its overall sign; solving $S=0$ for $\chi$ gives "
+                            rf"$\chi_\mathrm{{crit}}={sp.latex(h['chi_crit'])}$.")
 
 
 @claim("exactly-one-stable", where="section StabilityMainText", chapter=CH, route=FLOQUET,
@@ -234,17 +245,17 @@ def exactly_one_stable() -> Finding:
     ok = rows[0.05]["exactly_one"] > 0.99
     return Finding(
         "agrees" if ok else "imprecise wording",
-        why="at small gamma, where it is stated, exactly one sign is Floquet-stable at every grid point" if ok else
+        why=r"at small $\gamma$, where it is stated, exactly one sign is Floquet-stable at every grid point" if ok else
         "both or neither sign is stable on part of the grid",
-        evidence="Stated for gamma <~ 1 from the small-gamma criterion. Fraction of grid points with exactly one "
-                 "Floquet-stable sign: " + ", ".join(f"{100 * r['exactly_one']:.0f}% at gamma = {g:g}"
-                                                     for g, r in rows.items())
-                 + "; at finite gamma the exchange curves of the two signs separate slightly, leaving thin bands near "
-                   "chi_crit where both signs are unstable (or both stable).")
+        evidence=r"The statement is made for $\gamma\lesssim1$, from the small-$\gamma$ criterion. Exactly one sign "
+                 r"is Floquet-stable at " + ", ".join(rf"{100 * r['exactly_one']:.0f}% of the grid points at "
+                                                      rf"$\gamma={g:g}$" for g, r in rows.items())
+                 + r"; at finite $\gamma$ the exchange curves of the two signs separate slightly, leaving thin bands "
+                   r"near $\chi_\mathrm{crit}$ where both signs are unstable (or both stable).")
 
 
 @claim("appendix-d-sweep", where="appendix AppStability, figure numerical_stability", chapter=CH,
-       route=FLOQUET + " and perturbed nonlinear runs (perturbed_follower)",
+       route=FLOQUET + " and perturbed nonlinear runs (`perturbed_follower`)",
        claim=r"in phase stable for $d=0.1,\dots,0.4$, out of phase for $d=0.5,\dots,0.9$ ($\chi=1$, $\gamma=1,10$)")
 def appendix_d_sweep() -> Finding:
     dvals = np.round(np.arange(1, 10) / 10, 10)
@@ -259,14 +270,15 @@ def appendix_d_sweep() -> Finding:
         claim_in = dvals < 0.45
         good &= bool(np.all(fl_in == claim_in) and np.all(fl_out == ~claim_in) and np.all(ret[:, 0] == claim_in)
                      and np.all(ret[:, 1] == ~claim_in))
-        notes.append(f"gamma = {g:g}: in phase Floquet-stable at d = {dvals[fl_in].tolist()}, out of phase at "
-                     f"{dvals[fl_out].tolist()}; nonlinear runs (epsilon = 1e-4, t <= 10, rtol = 1e-8) return to d for "
-                     f"in phase at {dvals[ret[:, 0]].tolist()} and out of phase at {dvals[ret[:, 1]].tolist()}")
+        notes.append(rf"at $\gamma={g:g}$ in phase is Floquet-stable at $d=$ {nums(dvals[fl_in], 'g')} and out of "
+                     rf"phase at {nums(dvals[fl_out], 'g')}; nonlinear runs ($\epsilon=10^{{-4}}$, $t\le10$, relative "
+                     rf"tolerance $10^{{-8}}$) return to $d$ in phase at {nums(dvals[ret[:, 0]], 'g')} and out of "
+                     rf"phase at {nums(dvals[ret[:, 1]], 'g')}")
     return Finding("agrees" if good else "substantive error",
-                   why="Floquet multipliers and nonlinear runs give the stated signs at every d" if good else
+                   why="Floquet multipliers and nonlinear runs give the stated signs at every $d$" if good else
                    "the computed stable signs differ from the stated ones",
-                   evidence="; ".join(notes) + ". This agrees with the derived sign of S and contradicts the printed "
-                                               "inequality.")
+                   evidence="A" + "; ".join(notes)[1:]
+                            + ". This agrees with the derived sign of $S$ and contradicts the printed inequality.")
 
 
 @claim("fig5a-colours", where="caption of figure StabilityDiagram (a)", chapter=CH, route=FLOQUET,
@@ -281,36 +293,38 @@ def fig5a_colours() -> Finding:
     return Finding(
         "agrees" if ok else "substantive error",
         why="the caption's rule marks the Floquet-stable regions" if ok else
-        "with the printed S the caption's rule marks in phase stable exactly where it is unstable",
+        "with the printed $S$ the caption's rule marks in phase stable exactly where it is unstable",
         corrected="" if ok else r"in phase is stable where $\cos2\pi d+2\pi\chi\sin2\pi d>0$, i.e. where the "
                                 r"printed $S/\sigma_2<0$",
-        evidence=f"With the printed S, S/sigma_2 = -[cos 2 pi d + 2 pi chi sin 2 pi d]; its positive region coincides "
-                 f"with the Floquet-stable in-phase region at {100 * frac:.0f}% of the grid points at gamma = 0.05 "
-                 f"(the colours are right only if S/sigma_2 means the bracket without the minus).")
+        evidence=rf"With the printed $S$, $S/\sigma_2=-[\cos2\pi d+2\pi\chi\sin2\pi d]$; its positive region "
+                 rf"coincides with the Floquet-stable in-phase region at {100 * frac:.0f}% of the grid points at "
+                 rf"$\gamma=0.05$ (the colours are right only if $S/\sigma_2$ means the bracket without the minus).")
 
 
 @claim("perturbation-sign", where="section StabilityMainText", chapter=CH,
-       route="SymPy: the gap X_1(0) - X_2(0) of the printed initial condition; symmetry of the runs under "
-             "epsilon -> -epsilon",
+       route=r"SymPy: the gap $X_1(0)-X_2(0)$ of the printed initial condition; symmetry of the runs under "
+             r"$\epsilon\to-\epsilon$",
        claim=r"$X_2(0)=-d+\epsilon$ described as a follower 'at distance $d+\epsilon$'")
 def perturbation_sign() -> Finding:
     eps = sp.Symbol("epsilon", real=True)
     gap = 0 - (-d + eps)                                  # X_1(0) = 0
     as_described = is_zero(gap - (d + eps))
     mirrored = is_zero(gap.subs(eps, -eps) - (d + eps))   # the runs use epsilon = +-1e-4: a relabelling
-    ev = (f"X_1(0) = 0, so X_2(0) = -d + epsilon is a gap {sp.sstr(gap)}; a gap d + epsilon: {bool(as_described)}. "
-          f"With epsilon -> -epsilon it is ({bool(mirrored)}), and since both signs of epsilon are run, the figure "
-          f"is unaffected. The book uses gap(0) = d + epsilon.")
+    ev = (rf"Since $X_1(0)=0$, $X_2(0)=-d+\epsilon$ is a gap ${sp.latex(gap)}$, "
+          rf"{'the' if as_described else 'not the'} described $d+\epsilon$"
+          + (r"; with $\epsilon\to-\epsilon$ it is, and since both signs of $\epsilon$ are run, the figure is "
+             r"unaffected" if mirrored and not as_described else "")
+          + r". The book starts from the gap $d+\epsilon$.")
     if as_described:
         return Finding("agrees", why="the initial condition is the described gap", evidence=ev)
     return Finding("notation" if mirrored else "substantive error",
-                   why="epsilon enters with the opposite sign to the words, a relabelling since both signs are run"
+                   why=r"$\epsilon$ enters with the opposite sign to the words, a relabelling since both signs are run"
                    if mirrored else "the initial condition is not the described one",
                    corrected=r"$X_2(0)=-(d+\epsilon)$ for a gap $d+\epsilon$", evidence=ev)
 
 
 @claim("goldilocks-troughs", where="section StabilityMainText", chapter=CH,
-       route="Floquet stability and amplitudes J_2, Q_2 over 100 gaps (goldilocks_zones)",
+       route="Floquet stability and the amplitudes $J_2$, $Q_2$ over 100 gaps (`goldilocks_zones`)",
        claim="the troughs of the amplitude curves lie close to the stability boundary, typically at the right "
              "edge of the goldilocks zones")
 def goldilocks_troughs() -> Finding:
@@ -328,10 +342,10 @@ def goldilocks_troughs() -> Finding:
         iv = max(zs, key=lambda v: v[1] - v[0])
         dist = trough - iv[1]
         close &= abs(dist) <= 0.1 * (iv[1] - iv[0]) + 0.01
-        msgs.append(f"{s}: zone ({iv[0]:.3f}, {iv[1]:.3f}), amplitude trough at d = {trough:.3f} "
-                    f"({'beyond' if dist > 0 else 'inside'} the right edge by {abs(dist):.3f})")
+        msgs.append(f"{s.replace('-', ' ')}, the zone is $({iv[0]:.3f},{iv[1]:.3f})$ and the amplitude trough at "
+                    f"$d={trough:.3f}$, {'beyond' if dist > 0 else 'inside'} the right edge by ${abs(dist):.3f}$")
     return Finding("agrees" if close else "imprecise wording",
                    why="each trough lies within a tenth of the zone's width of its right edge" if close else
                    "the troughs are not at the right edges",
-                   evidence="J_2, Q_2 at gamma = 0.1, chi = 1 (Floquet stability, amplitude < 1): " + "; ".join(msgs)
-                            + ".")
+                   evidence=r"For $J_2$, $Q_2$ at $\gamma=0.1$, $\chi=1$ (zones: Floquet-stable with amplitude "
+                            r"below 1): " + "; ".join(msgs) + ".")

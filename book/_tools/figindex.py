@@ -45,7 +45,7 @@ from flapping_formations.errata.registry import REPORT, REPORT_STATUSES, SEVERIT
 STATUS_ORDER = ("differs", "corrected", "reproduced")       # worst first: a figure takes its worst check's word
 # the errata page's section (heading id) for each severity, in the order of the page
 ERRATA_SECTION = {"substantive error": "substantive-errors", "typo": "typos-that-do-not-propagate",
-                  "imprecise wording": "imprecise-wording", "notation": "notation-slips", "agrees": "confirmed"}
+                  "imprecise wording": "imprecise-wording", "notation": "notation-slips", "agrees": "claims-that-agree"}
 REPORT_MEANING = {
     "reproduced": "the book gets what the paper prints",
     "corrected": "the paper's result stands; the book states the right form of a slip in its text",

@@ -98,6 +98,30 @@ def _docline(script: Path) -> str:
     return doc.strip().splitlines()[0] if doc.strip() else script.stem
 
 
+def _cell(text) -> str:
+    return " ".join(str(text).split()).replace("|", r"\|")
+
+
+def report(results_dir: Path = RESULTS) -> str:
+    """The recorded results as Markdown: a summary table, then each script's output with its
+    command, date, revision, machine and load (the book's Performance page shows this)."""
+    results = [json.loads(p.read_text()) for p in sorted(Path(results_dir).glob("*.json"))]
+    if not results:
+        return "No benchmark has been recorded in this checkout: `make benchmark` records them."
+    out = ["| script | what it measures | recorded | revision | run time |", "|---|---|---|---|---|"]
+    out += [f"| `{r['script']}` | {_cell(r['doc'])} | {r['started_utc']} | `{r['revision']}` | {r['seconds']:.0f} s |"
+            for r in results]
+    for r in results:
+        m = r["machine"]
+        load = " / ".join(", ".join(f"{v:g}" for v in r[k]) for k in ("load_average_before", "load_average_after"))
+        out += ["", f"**`{r['script']}`**: {_cell(r['doc'])}", "",
+                "| command | recorded | machine | load (1, 5, 15 min) before / after |", "|---|---|---|---|",
+                f"| `{r['command']}` | {r['started_utc']}, revision `{r['revision']}` | {_cell(m['cpu'])}, "
+                f"{m['cores']} cores, {m['memory_gib']} GiB; Python {m['python']}, NumPy {m['numpy']}, "
+                f"SciPy {m['scipy']} | {load} |", "", "~~~~text", r["output"].rstrip(), "~~~~"]
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("names", nargs="*", help="run only the scripts whose file name contains one of these")

@@ -62,7 +62,6 @@ sphinx:
       - sphinxcontrib.bibtex            # the paper's references (book/references.bib, from its source)
       - paperrefs                       # book/_tools/paperrefs.py: the paper's own numbers
       - sphinx_tippy                    # hover previews of references (figures, equations, sections)
-      - parallelhtml                    # book/_tools/parallelhtml.py: read and write the pages in 3 processes
     html_show_copyright: false
     latex_use_xindy: false              # make pdf: the index through makeindex (xindy is not in Debian's TeX set used)
     # hover previews, served from _static/vendor (no CDN) and with no lookups on the network

@@ -169,8 +169,7 @@ def test_figures_are_numbered_and_link_code_and_data(book, toc):
 
 def test_numbered_references_name_their_targets_number(book, toc):
     """Every {numref} link in the book reads "Figure k" (or "Table k", "Section k") with k the
-    number its target carries on its own page: the figure's caption number, read from that
-    page (build/_tools/paperrefs.py loads each target page once for these links)."""
+    number its target carries on its own page: the figure's caption number, read from that page."""
     seen = 0
     captions = {}
     for name in toc:
@@ -190,11 +189,9 @@ def test_numbered_references_name_their_targets_number(book, toc):
     assert seen >= 20
 
 
-def test_hover_previews_of_every_page_survive_the_parallel_writers(book, toc):
+def test_hover_previews_of_every_page(book, toc):
     """Each page's sphinx_tippy script exists and holds a preview for every numbered reference
-    and every API link on the page.  The pages are written by forked processes
-    (book/_tools/parallelhtml.py), which must send their preview data back: without that, the
-    scripts of the pages they wrote would be empty."""
+    and every API link on the page."""
     seen = 0
     for name in list(toc) + ["index"]:
         soup = _soup(book, name)
@@ -211,49 +208,30 @@ def test_hover_previews_of_every_page_survive_the_parallel_writers(book, toc):
     assert seen >= 40
 
 
-def test_parallel_html_chunks_and_jobs(monkeypatch):
-    """The chunks are balanced by size, keep every page once and put the largest alone; the
-    number of processes comes from FLAPPING_BOOK_SPHINX_JOBS, and a bad value is refused."""
-    import parallelhtml
-    sizes = {"api": 100, "a": 30, "b": 25, "c": 20, "d": 15, "e": 10}
-    chunks = parallelhtml.balanced_chunks(sizes, 3)
-    assert sorted(d for c in chunks for d in c) == sorted(sizes)
-    assert chunks[0] == ["api"]
-    loads = [sum(sizes[d] for d in c) for c in chunks]
-    assert loads == sorted(loads, reverse=True) and loads[1] - loads[2] <= 15
-    assert parallelhtml.balanced_chunks({"x": 1}, 4) == [["x"]]
-    monkeypatch.setenv(parallelhtml.ENV, "1")
-    assert parallelhtml.jobs() == 1
-    for bad in ("0", "two", "-3"):
-        monkeypatch.setenv(parallelhtml.ENV, bad)
-        with pytest.raises(ValueError, match="FLAPPING_BOOK_SPHINX_JOBS must be a whole number >= 1"):
-            parallelhtml.jobs()
-
-
 def test_hover_preview_data_kept_across_builds_round_trip_and_survive_a_corrupt_file(tmp_path):
     """The preview data saved for the next (incremental) build read back equal, None keys and sets
     included; a corrupt, truncated or foreign file is ignored (no data kept, the build goes on)."""
     from types import SimpleNamespace
 
-    import parallelhtml
+    import paperrefs
     js = tmp_path / "page.1234.js"
     js.write_text("selector_to_html = {}\n")
     page = {"element_id_map": {"fig-a": "fig-a"}, "refs_in_page": {(None, "fig-a"), ("api", None), ("api", "x")},
             "id_to_html": {None: "<h1>Page</h1>", "fig-a": "<figure/>"}, "custom_in_page": set(),
             "wiki_titles": set(), "dois": {"10.1/x"}, "rtd_urls": set(), "js_path": js}
-    assert parallelhtml._tippy_decode(json.loads(json.dumps(parallelhtml._tippy_encode(page)))) == page
+    assert paperrefs._tippy_decode(json.loads(json.dumps(paperrefs._tippy_encode(page)))) == page
     app = SimpleNamespace(doctreedir=str(tmp_path), env=SimpleNamespace(found_docs={"page"}),
                           extensions={"sphinx_tippy": None},
                           builder=SimpleNamespace(format="html"))
     app.env.tippy_data = {"pages": {"page": page}, "wiki_titles": set()}
-    parallelhtml._tippy_save(app, None)
+    paperrefs._tippy_save(app, None)
     app.env.tippy_data = {"pages": {}, "wiki_titles": set()}
-    parallelhtml._tippy_load(app, app.env, [])
+    paperrefs._tippy_load(app, app.env, [])
     assert app.env.tippy_data["pages"] == {"page": page}
     for bad in ("{not json", "[1, 2]", '{"page": {"js_path": 3}}', "\x00\xff"):
-        (tmp_path / parallelhtml.TIPPY_FILE).write_text(bad, errors="surrogateescape")
+        (tmp_path / paperrefs.TIPPY_FILE).write_text(bad, errors="surrogateescape")
         app.env.tippy_data = {"pages": {}, "wiki_titles": set()}
-        parallelhtml._tippy_load(app, app.env, [])
+        paperrefs._tippy_load(app, app.env, [])
         assert app.env.tippy_data["pages"] == {}, bad
 
 

@@ -204,18 +204,19 @@ def test_interrupt_of_a_first_run_leaves_no_page(tmp_path):
     assert not stamps.exists() or "slow" not in json.loads(stamps.read_text())
 
 
-def test_html_step_runs_in_the_process_started_with_the_chapters_and_none_is_left(tmp_path):
-    """The HTML step's jupyter-book process (htmlwarm.py) is started with the chapters; it builds the
-    book when they are done, and is gone after a failed chapter or an interrupt as after a success."""
+def test_html_step_leaves_no_process_after_success_failure_or_interrupt(tmp_path):
+    """The HTML step (jupyter-book, started when the chapters are done) builds the book; no process of
+    the build is left after a success, a failed chapter, or Ctrl-C while a chapter runs."""
     root = make_tree(tmp_path / "tree", {"a": chapter("A")})
     rc, out, started = html_build(root)
     assert rc == 0 and started == {"a"}, out
-    assert re.search(r"^jupyter-book build [\d.]+ s, in the process started with the chapters -> ", out, re.M), out
+    assert re.search(r"^jupyter-book build [\d.]+ s -> ", out, re.M), out
     assert (root / "_build" / "html" / "a.html").exists()
     assert processes_of(root) == [], out
     (root / "book" / "a.md").write_text(chapter("A", extra="```{code-cell} ipython3\nraise ValueError('boom')\n```\n"))
     rc, out, _ = html_build(root)
     assert rc == 1 and "BUILD FAILED" in out and "jupyter-book build" not in out, out
+    assert not (root / "_build" / "html").exists()       # never a half-built book looking complete
     _no_process_left(root, out)
     (root / "book" / "a.md").write_text(chapter("A", sleep=120))
     proc = subprocess.Popen([sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick", "--jobs", "1"],
@@ -226,7 +227,7 @@ def test_html_step_runs_in_the_process_started_with_the_chapters_and_none_is_lef
     while not (root / "pids.txt").exists() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
     time.sleep(0.5)
-    os.killpg(proc.pid, signal.SIGINT)       # Ctrl-C while the chapter runs and the HTML process waits
+    os.killpg(proc.pid, signal.SIGINT)       # Ctrl-C while the chapter runs
     out, _ = proc.communicate(timeout=90)
     assert proc.returncode == 130 and "BUILD INTERRUPTED" in out, out
     assert "Traceback" not in out.split("BUILD INTERRUPTED")[0], out
@@ -714,9 +715,8 @@ def test_make_never_expands_fidelity_or_jobs(param_tree, tmp_path):
 
 
 def test_sigkill_of_the_build_takes_every_process_with_it(tmp_path):
-    """Item 5: a build killed outright (SIGKILL: no handler runs) leaves no fork server, papermill
-    worker, kernel zygote, kernel or resource tracker holding the caller's pipe (``make ... | cat``
-    hung until they were killed by hand)."""
+    """Item 5: a build killed outright (SIGKILL: no handler runs) leaves no papermill worker, kernel or
+    resource tracker holding the caller's pipe (``make ... | cat`` hung until they were killed by hand)."""
     root = make_tree(tmp_path / "tree", {"slow": chapter("Slow", sleep=120)})
     proc = subprocess.Popen(cmd(root), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=env_for(root), start_new_session=True)
@@ -725,7 +725,8 @@ def test_sigkill_of_the_build_takes_every_process_with_it(tmp_path):
         time.sleep(0.2)
     assert (root / "pids.txt").exists(), "the chapter never started"
     time.sleep(0.5)
-    assert len(processes_of(root)) >= 4          # build, fork server, worker, zygote, kernel, tracker
+    kernel = int((root / "pids.txt").read_text().split()[0])
+    assert kernel in processes_of(root) and len(processes_of(root)) >= 3     # build, worker, kernel (, tracker)
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=30)                 # the pipe closes: nobody holds it any more
     deadline = time.monotonic() + 15

@@ -227,10 +227,8 @@ def test_read_only_cache_as_another_user():
 
 
 def test_errata_checks_are_cached_as_data(tmp_path, monkeypatch):
-    """The errata checks' entry (book/_tools/figindex.py) is JSON; a forged pickle there runs nothing."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "book" / "_tools"))
-    import figindex
-
+    """The errata checks' entry (errata.stored) is JSON; a forged pickle there runs nothing."""
+    from flapping_formations.errata import stored
     from flapping_formations.errata.registry import Check
     from flapping_formations.numerics import cache as _cache
     monkeypatch.setenv("FLAPPING_FORMATIONS_CACHE", str(tmp_path))
@@ -244,7 +242,7 @@ def test_errata_checks_are_cached_as_data(tmp_path, monkeypatch):
         calls.append(1)
         return checks
 
-    get = lambda: _cache.cached("errata", "key", compute, figindex.checks_to_json, figindex.checks_from_json)  # noqa: E731
+    get = lambda: _cache.cached("errata", "key", compute, stored.checks_to_json, stored.checks_from_json)  # noqa: E731
     get()
     back = get()
     assert len(calls) == 1 and back[0].numbers["a"] == 1.5 and back[0].numbers["n"] == 3

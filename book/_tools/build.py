@@ -1,58 +1,20 @@
 #!/usr/bin/env python
-"""Build the book: execute every chapter with papermill, then run Jupyter Book on the results.
+"""Build the book: execute the chapters with papermill, then Jupyter Book on the executed notebooks.
 
-Sources (``book/*.md``, jupytext MyST notebooks, never with outputs) are converted to
-``.ipynb`` in ``_build/site-notebooks``, executed in parallel, and ``jupyter-book build``
-runs on ``_build/site`` (a tree outside the sources) with execution off, writing
-``_build/html``.
+Each source ``book/<name>.md`` (a jupytext MyST notebook) is converted into
+``_build/site-notebooks``, executed by papermill in ``_build/site-staging/<name>`` (its own
+working directory and figure folder), and only a chapter that finished is moved into
+``_build/site`` with its stamp: the hash of what it ran (the converted notebook, its
+parameters, the lock, and the package modules it imported, recorded by a hidden last cell)
+and the SHA-256 of every file it wrote.  A chapter runs again when any of that changed.
+Parameters (``-p``, ``--params``, ``--params-env``) are checked against the chapter's
+parameters cell (read with ``papermill.inspect_notebook``) and the range each declares at the
+start of its comment, before anything runs.  One build per build folder (a lock); Ctrl-C ends
+every process the build started and keeps the previous good pages; a build killed outright
+takes its processes with it.  Then ``jupyter-book build -W`` writes ``_build/html``, reusing
+Sphinx's saved state only when it is byte for byte what the last successful build recorded.
 
-Honest: each chapter executes in its own staging folder (``_build/site-staging/<name>``:
-the executed notebook, its figure files, its working directory).  Only a chapter that
-finished is moved into ``_build/site``, and only then is its stamp written: the hash of
-what was executed (converted notebook, parameters, lock, the files it imported) and the
-SHA-256 of every file it produced.  A page whose notebook or figure files are missing or
-differ from its stamp runs again; an unreadable stamp file means every chapter runs
-again.  An interrupted or failed run leaves the previous good page (or none).
-
-Parameters: ``-p name=value`` (or ``--params "a=1 b=[1, 2]"``, or ``--params-env VAR``
-to read that text from an environment variable, which is how ``make chapter PARAMS=...``
-passes them, never through a shell command line) are checked against the chapter's
-parameters cell before anything runs: an unknown name or a value of the wrong type
-fails, listing the chapter's parameters with their types; a value outside the range the
-parameter declares at the start of its comment (see "declared ranges" below), a NaN or
-infinite number, a name given twice, and parameters for a build of every chapter or for a
-page without a parameters cell fail too.  Each chapter declares the
-values of its quick version in a ``quick_parameters`` dict in that cell; at
-``--fidelity quick`` the build merges them in before papermill injects the parameters,
-and explicit ``-p`` values go on top, so the notebook records what ran.
-
-One build per build folder (a file lock; a second build waits).  Ctrl-C (or SIGTERM)
-stops the build: no new chapter starts, every process it started is ended, the staging
-folders are removed, and it exits with status 130.
-
-Incremental: a chapter is re-executed only when the content hash of what it depends on
-changed -- the converted notebook (its source plus the cells this script adds), its
-parameters, ``environment.lock``, and the source files of every module under the
-repository that it had imported when it last ran (recorded by a hidden final cell from
-``sys.modules``, plus the files that keys of the package's disk cache were computed from;
-the package imports lazily, so a chapter depends only on what it uses), plus any files a
-chapter declares in a ``book_dependencies`` list of globs.
-
-Parallel: chapters run concurrently (``--jobs``, default: number of cores + 1), longest
-first (by the time recorded at the last run), with a line per chapter when it starts and
-finishes.  Long loops inside a chapter that use ``flapping_formations.numerics.progress.progress``
-report their progress here, not in the book.  Each chapter gets a fresh kernel process, forked
-from an interpreter that has already imported NumPy, SciPy, Matplotlib, SymPy and ipykernel
-(``kernelfork.py`` beside this file; ``FLAPPING_BOOK_FORK_KERNELS=0`` starts every kernel as a
-new interpreter instead).
-
-Usage::
-
-    python book/_tools/build.py                       # execute what changed, build HTML
-    python book/_tools/build.py --fidelity quick      # quick mode
-    python book/_tools/build.py --only solo-flyer -p gamma_speed="[1, 5]"   # one chapter, other parameters
-    python book/_tools/build.py --execute-only --out DIR       # execute into DIR, no HTML
-    python book/_tools/build.py --root DIR            # build another source tree (tests)
+    python book/_tools/build.py [--fidelity quick] [--only NAME -p name=value] [--execute-only] [--root DIR]
 """
 
 from __future__ import annotations
@@ -60,8 +22,8 @@ from __future__ import annotations
 import argparse
 import ast
 import contextlib
+import functools
 import hashlib
-import io
 import json
 import math
 import os
@@ -70,48 +32,49 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
+import tempfile
 import time
-import tokenize
 from pathlib import Path
 
 import yaml
-
-from figindex import toc_pages  # beside this file: one parser of _toc.yml
 
 HOOK = "flapping_formations_modules"  # metadata key written by the dependency-recording cell
 PACKAGE = "flapping_formations"
 QUICK = "quick_parameters"            # the parameters cell's dict of quick-fidelity values
 # How chapters are executed; part of every chapter's hash (bump when execution semantics change).
-EXECUTION = {"version": 4, "MPLBACKEND": "module://matplotlib_inline.backend_inline", "BLAS_THREADS": "1"}
-# One BLAS/OpenMP thread per kernel: the chapters run --jobs at a time on few cores, and the
-# package's linear algebra is small matrices (eigvals, solve of a few hundred rows).  With
-# OpenBLAS's default (one thread per core) every kernel's threads spin against the others':
-# the rings chapter took 204 s in a 3-job build on 2 cores, 26 s with one thread.
+# One BLAS thread per kernel: the chapters run in parallel on few cores (threads spin against each other).
+EXECUTION = {"version": 5, "MPLBACKEND": "module://matplotlib_inline.backend_inline", "BLAS_THREADS": "1"}
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 INTERRUPTED = 130
+HTML_STAMP, PDF_STAMP = "_html.json", "_pdf.json"   # beside _hashes.json: what the last Sphinx run left
+PUBLISHED = ("_images", "_downloads")               # files Sphinx copies only for the pages it writes
+SHA256 = re.compile(r"[0-9a-f]{64}\Z")
+CHAPTER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
 
 
 class ParameterError(ValueError):
-    """A chapter parameter that does not exist, or a value of the wrong type."""
+    """A chapter parameter that does not exist, or a value of the wrong type or outside its range."""
 
 
 def set_root(root) -> None:
     """Point the build at a source tree (``book/``, ``src/``, ``environment.lock``, ``_toc.yml``)."""
     global ROOT, BOOK, SRC, LOCK, TOOLS
     ROOT = Path(root).resolve()
-    BOOK = ROOT / "book"
-    TOOLS = BOOK / "_tools"
-    SRC = ROOT / "src" / PACKAGE
-    LOCK = ROOT / "environment.lock"
+    BOOK, TOOLS = ROOT / "book", ROOT / "book" / "_tools"
+    SRC, LOCK = ROOT / "src" / PACKAGE, ROOT / "environment.lock"
 
 
 set_root(os.environ.get("FLAPPING_BOOK_ROOT") or Path(__file__).resolve().parents[2])
 
 
 def chapters() -> list[str]:
-    """Chapter names in table-of-contents order."""
-    return toc_pages(ROOT)
+    """Every page of ``_toc.yml``, in order (root, then parts, chapters, sections)."""
+    toc = yaml.safe_load((ROOT / "_toc.yml").read_text())
+    names = [toc["root"]]
+    for part in toc.get("parts", [{"chapters": toc.get("chapters", [])}]):
+        for ch in part.get("chapters", []):
+            names += [ch["file"]] + [s["file"] for s in ch.get("sections", [])]
+    return names
 
 
 def is_notebook(name: str) -> bool:
@@ -130,34 +93,22 @@ def _file_sha(path: Path) -> str | None:
         return None
 
 
+def log(msg: str) -> None:
+    print(msg, flush=True)
+
+
 # ------------------------------------------------------------------ dependencies and hashes
-
-def _module_files(modules) -> list[Path]:
-    """Source files of the named package modules (``flapping_formations.x.y``)."""
-    files = []
-    for mod in sorted(set(modules)):
-        rel = str(mod).split(".")[1:]
-        base = SRC.joinpath(*rel) if rel else SRC
-        for cand in (base.with_suffix(".py"), base / "__init__.py"):
-            if cand.exists():
-                files.append(cand)
-    return files
-
 
 def _relative_path(text) -> bool:
     """``text`` is a relative path that stays below the folder it is joined to (no ``..``, not absolute)."""
     if not isinstance(text, str) or not text or "\0" in text or "\\" in text:
         return False
-    p = Path(text)
-    return not p.is_absolute() and ".." not in p.parts
+    return not Path(text).is_absolute() and ".." not in Path(text).parts
 
 
 def inside(folder: Path, rel) -> bool:
     """``folder / rel`` is inside ``folder`` after resolving every link (never a path outside the build)."""
-    if not _relative_path(rel):
-        return False
-    base = folder.resolve()
-    return (base / rel).resolve().is_relative_to(base)
+    return _relative_path(rel) and (folder.resolve() / rel).resolve().is_relative_to(folder.resolve())
 
 
 def _valid_deps(deps) -> bool:
@@ -168,14 +119,14 @@ def _valid_deps(deps) -> bool:
 
 
 def dependency_files(deps) -> list[Path]:
-    """All files a chapter depends on besides its source: recorded modules, files and globs.
-
-    ``deps`` is what the hidden cell recorded at the last run (``None``, or anything
-    malformed, if the chapter never ran properly: then every package file counts).
-    """
+    """The files a chapter depended on at its last run (modules, files, globs); every package file if unknown."""
     if not _valid_deps(deps) or not deps:
         return sorted(SRC.rglob("*.py"))
-    files = set(_module_files(m for m in deps.get("modules", []) if re.fullmatch(r"[A-Za-z_][\w.]*", m)))
+    files = set()
+    for mod in deps.get("modules", []):
+        if re.fullmatch(r"[A-Za-z_][\w.]*", mod):
+            base = SRC.joinpath(*mod.split(".")[1:])
+            files.update(c for c in (base.with_suffix(".py"), base / "__init__.py") if c.exists())
     files.update(ROOT / f for f in deps.get("files", []))
     for pattern in deps.get("globs", []):
         files.update(p for p in ROOT.glob(pattern) if p.is_file())
@@ -214,47 +165,66 @@ _display({"application/json": {"%(hook)s": {
 """
 
 
-# ------------------------------------------------------------------ parameters
+# ------------------------------------------------------------------ parameters (papermill's inspection)
 
 def parameter_cell(nb):
-    for cell in nb.cells:
-        if cell.cell_type == "code" and "parameters" in cell.metadata.get("tags", []):
-            return cell
-    return None
+    return next((c for c in nb.cells if c.cell_type == "code" and "parameters" in c.metadata.get("tags", [])), None)
 
 
-def _assignments(nb) -> list[tuple[str, str, object, bool]]:
-    """(name, source text of the value, literal value or None, is literal) per assignment of the parameters cell."""
-    cell = parameter_cell(nb)
-    if cell is None:
-        return []
-    src = cell.source
-    try:
-        tree = ast.parse(src)
-    except SyntaxError:
-        return []
+@functools.lru_cache(maxsize=None)
+def _inspect(source: str) -> tuple:
+    """(name, default text, literal value or None, help) per parameter, by ``papermill.inspect_notebook``."""
+    import nbformat
+    import papermill
+    from papermill.log import logger
+    nb = nbformat.v4.new_notebook(metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
+    nb.cells = [nbformat.v4.new_code_cell(source, metadata={"tags": ["parameters"]})]
+    with tempfile.TemporaryDirectory() as tmp, _captured(logger) as unread:
+        nbformat.write(nb, f"{tmp}/cell.ipynb")
+        found = papermill.inspect_notebook(f"{tmp}/cell.ipynb")
+    if unread:   # papermill reads one assignment a line; its pattern cannot take an "=" in the comment
+        raise ParameterError(f"papermill cannot read the parameters cell: {unread[0]} (one `name = value  "
+                             "# range and words` a line, no '=' in the comment)")
     out = []
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
-            text = ast.get_source_segment(src, node.value) or ""
-            try:
-                value, literal = ast.literal_eval(node.value), True
-            except ValueError:
-                value, literal = None, False
-            out.append((node.targets[0].id, text, value, literal))
-    return out
+    for p in found.values():
+        try:
+            value = ast.literal_eval(p["default"])
+        except (ValueError, SyntaxError):
+            value = None
+        out.append((p["name"], p["default"], value, p["help"]))
+    return tuple(out)
+
+
+@contextlib.contextmanager
+def _captured(logger):
+    import logging
+    warnings = []
+    handler = logging.Handler(logging.WARNING)
+    handler.emit = lambda record: warnings.append(record.getMessage())
+    logger.addHandler(handler)
+    old, logger.propagate = logger.propagate, False
+    try:
+        yield warnings
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = old
+
+
+def _all_parameters(nb) -> tuple:
+    cell = parameter_cell(nb)
+    return _inspect(cell.source) if cell is not None else ()
 
 
 def chapter_parameters(nb) -> list[tuple[str, str, object]]:
-    """(name, source text of the value, literal value or None) of each parameter (not ``quick_parameters``)."""
-    return [(n, text, value) for n, text, value, _ in _assignments(nb) if n != QUICK]
+    """(name, source text of the default, literal value or None) of each parameter (not ``quick_parameters``)."""
+    return [(n, text, value) for n, text, value, _ in _all_parameters(nb) if n != QUICK]
 
 
 def quick_values(nb) -> dict:
     """The chapter's declared quick-fidelity values (``quick_parameters = {...}`` in its parameters cell)."""
-    for n, text, value, literal in _assignments(nb):
+    for n, text, value, _ in _all_parameters(nb):
         if n == QUICK:
-            if not literal or not isinstance(value, dict):
+            if not isinstance(value, dict):
                 raise ParameterError(f"{QUICK} must be a dict literal of parameter values; got {text}")
             return value
     return {}
@@ -262,28 +232,18 @@ def quick_values(nb) -> dict:
 
 def _kind(value):
     """The type a parameter declared with ``value`` accepts: a name, or ('list', element kind)."""
-    if isinstance(value, bool):
-        return "bool"
-    if isinstance(value, int):
-        return "int"
-    if isinstance(value, float):
-        return "float"
-    if isinstance(value, str):
-        return "str"
+    for t, name in ((bool, "bool"), (int, "int"), (float, "float"), (str, "str"), (dict, "dict")):
+        if isinstance(value, t):
+            return name
     if isinstance(value, (list, tuple)):
         kinds = {_kind(v) for v in value}
-        if kinds == {"int", "float"}:
-            kinds = {"float"}
+        kinds = {"float"} if kinds == {"int", "float"} else kinds
         return ("list", kinds.pop() if len(kinds) == 1 else "any")
-    if isinstance(value, dict):
-        return "dict"
     return "any"
 
 
 def _kind_name(kind) -> str:
-    if isinstance(kind, tuple):
-        return "list" if kind[1] == "any" else f"list of {_kind_name(kind[1])}"
-    return kind
+    return kind if not isinstance(kind, tuple) else "list" if kind[1] == "any" else f"list of {_kind_name(kind[1])}"
 
 
 def _coerce(kind, value):
@@ -303,22 +263,20 @@ def _coerce(kind, value):
 
 
 def parameter_table(nb) -> str:
-    rows = [f"  {n}: {_kind_name(_kind(v)) if v is not None else 'any'} = {text}"
-            for n, text, v in chapter_parameters(nb)]
-    return "\n".join(rows) if rows else "  (none)"
+    rows = [f"  {n}: {_kind_name(_kind(v)) if v is not None else 'any'} = {text}" for n, text, v in chapter_parameters(nb)]
+    return "\n".join(rows) or "  (none)"
 
 
 def check_parameters(name: str, nb, values: dict, source: str) -> dict:
-    """``values`` checked against the chapter's parameters cell: coerced to the declared types, then
-    checked against the range each parameter declares in its comment (and finite)."""
-    declared = {n: v for n, _, v in chapter_parameters(nb)}
+    """``values`` coerced to the types of the chapter's defaults, then checked against the declared ranges."""
+    declared = {n: (text, v) for n, text, v in chapter_parameters(nb)}
     ranges = declared_ranges(name, nb)
     out = {}
     for key, value in values.items():
         if key not in declared:
             raise ParameterError(f"{source}: chapter '{name}' has no parameter {key!r}. Its parameters "
                                  f"(name: type = default):\n{parameter_table(nb)}")
-        default = declared[key]
+        text, default = declared[key]
         bad = _not_finite(value)
         if bad is not None:
             raise ParameterError(f"{source}: parameter {key!r} of chapter '{name}' = {value!r} is refused: {bad!r} "
@@ -331,175 +289,118 @@ def check_parameters(name: str, nb, values: dict, source: str) -> dict:
                                  f"{parameter_table(nb)}") from None
         why = range_error(ranges.get(key), default, out[key])
         if why is not None:
-            allowed = ranges.get(key)[1] if ranges.get(key) else "finite numbers"
+            allowed = ranges[key][1] if ranges.get(key) else "finite numbers"
             raise ParameterError(f"{source}: parameter {key!r} of chapter '{name}' = {value!r} is refused: {why}. "
-                                 f"Allowed: {allowed} (declared in book/{name}.md next to its default "
-                                 f"{key} = {_default_text(nb, key)})")
+                                 f"Allowed: {allowed} (declared in book/{name}.md next to its default {key} = {text})")
     return out
-
-
-def _default_text(nb, key) -> str:
-    return next((text for n, text, _ in chapter_parameters(nb) if n == key), "?")
 
 
 # ------------------------------------------------------------------ declared ranges
 #
-# Each parameter declares the values it accepts at the start of the comment on its line
-# (the comment papermill's inspection records as the parameter's help):
-#
-#     k_max = 60          # [1, 400] highest Fourier mode shown      closed numeric range
-#     t_end = 10.0        # (0, 200] periods                         open end: ( or )
-#     fidelity = "full"   # {"quick", "full"} set by the build       a choice of literals
-#     d = None            # (0, 3] | {None}                          either
-#     cases = [[0.3, 1]]  # [(0, 3], {1, -1}] (gap, sign)            a record: one spec per component
-#     d_range = [0.02, 1.5]   # (0, 5] len 2 increasing              modifiers of a list
-#
-# For a list default the spec applies to every element and the list must not be empty;
-# ``len N`` / ``len [a, b]`` bound its length, ``increasing`` asks for strictly increasing
-# elements.  Every number given (anywhere in a value) must be finite: no NaN, no inf.
+# Each parameter's comment (papermill's "help") starts with the values it accepts:
+#     k_max = 60          # [1, 400] highest mode          closed range; ( or ) for an open end
+#     fidelity = "full"   # {"quick", "full"}              a choice of literals;  A | B: either
+#     cases = [[0.3, 1]]  # [(0, 3], {1, -1}] (gap, sign)  a record: one spec per component
+#     d_range = [0.1, 1]  # (0, 5] len 2 increasing        for a list: each element, and modifiers
+# A list must not be empty; no number anywhere in a value may be NaN or infinite.
 
-_SPEC_TOKEN = re.compile(r"""\s*(?:(?P<punct>[\[\](){},|])|(?P<str>"[^"]*"|'[^']*')|"""
-                         r"""(?P<num>[-+]?(?:inf|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?))|(?P<word>[A-Za-z_]\w*))""")
+_TOKEN = re.compile(r"""\s*(?:(?P<punct>[\[\](){},|])|(?P<str>"[^"]*"|'[^']*')|"""
+                    r"""(?P<num>[-+]?(?:inf|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?))|(?P<word>[A-Za-z_]\w*))""")
 
 
-class _SpecParser:
-    def __init__(self, text: str):
-        self.text, self.pos = text, 0
+def parse_range(comment: str):
+    """(spec, text of the declaration, length bounds or None, increasing) at the start of a parameter's
+    comment, or None when it does not start with one (``ParameterError`` if malformed)."""
+    text = comment.lstrip("#").strip()
+    if not text or text[0] not in "[({":
+        return None
+    pos = 0
 
-    def peek(self):
-        m = _SPEC_TOKEN.match(self.text, self.pos)
-        if m is None:
-            return None, None, self.pos
-        kind = m.lastgroup
-        return kind, m.group(kind), m.end()
+    def peek(at=None):
+        m = _TOKEN.match(text, pos if at is None else at)
+        return (m.lastgroup, m.group(m.lastgroup), m.end()) if m else (None, None, pos)
 
-    def take(self, *expected):
-        kind, tok, end = self.peek()
+    def take(*expected):
+        nonlocal pos
+        kind, tok, end = peek()
         if tok is None or (expected and tok not in expected):
-            want = " or ".join(repr(e) for e in expected) or "more"
-            raise ParameterError(f"expected {want} at {self.text[self.pos:]!r}")
-        self.pos = end
+            raise ParameterError(f"expected {' or '.join(map(repr, expected)) or 'more'} at {text[pos:]!r}")
+        pos = end
         return kind, tok
 
-    def number(self):
-        kind, tok = self.take()
+    def number():
+        kind, tok = take()
         if kind != "num":
             raise ParameterError(f"expected a number, got {tok!r}")
         return float(tok)
 
-    def spec(self):
-        alts = [self.single()]
-        while self.peek()[1] == "|":
-            self.take("|")
-            alts.append(self.single())
-        return alts[0] if len(alts) == 1 else ("union", tuple(alts))
+    def items(close, item):
+        out = [item()]
+        while peek()[1] == ",":
+            take(",")
+            out.append(item())
+        take(close)
+        return tuple(out)
 
-    def single(self):
-        kind, tok, _ = self.peek()
+    def literal():
+        kind, tok = take()
+        if kind in ("str", "num") or tok in ("None", "True", "False"):
+            return float(tok) if "inf" in tok else ast.literal_eval(tok)
+        raise ParameterError(f"a choice must list literals; got {tok!r}")
+
+    def single():
+        _, tok, end = peek()
         if tok == "{":
-            self.take("{")
-            values = [self.literal()]
-            while self.peek()[1] == ",":
-                self.take(",")
-                values.append(self.literal())
-            self.take("}")
-            return ("choice", tuple(values))
-        if tok == "(" or (tok == "[" and self._interval_after_bracket()):
-            self.take()
-            lo = self.number()
-            self.take(",")
-            hi = self.number()
-            _, close = self.take("]", ")")
+            take("{")
+            return ("choice", items("}", literal))
+        if tok == "(" or (tok == "[" and peek(end)[0] == "num"):
+            take()
+            lo, _, hi = number(), take(","), number()
+            close = take("]", ")")[1]
             if not lo <= hi:
                 raise ParameterError(f"empty range {tok}{lo}, {hi}{close}")
             return ("interval", lo, hi, tok == "(", close == ")")
         if tok == "[":
-            self.take("[")
-            parts = [self.spec()]
-            while self.peek()[1] == ",":
-                self.take(",")
-                parts.append(self.spec())
-            self.take("]")
-            return ("record", tuple(parts))
-        raise ParameterError(f"expected [a, b], (a, b], {{choices}} or [spec, ...] at {self.text[self.pos:]!r}")
+            take("[")
+            return ("record", items("]", spec))
+        raise ParameterError(f"expected [a, b], (a, b], {{choices}} or [spec, ...] at {text[pos:]!r}")
 
-    def _interval_after_bracket(self):
-        m = _SPEC_TOKEN.match(self.text, self.pos)
-        nxt = _SPEC_TOKEN.match(self.text, m.end()) if m else None
-        return nxt is not None and nxt.lastgroup == "num"
+    def spec():
+        alts = [single()]
+        while peek()[1] == "|":
+            take("|")
+            alts.append(single())
+        return alts[0] if len(alts) == 1 else ("union", tuple(alts))
 
-    def literal(self):
-        kind, tok = self.take()
-        if kind in ("str", "num") or tok in ("None", "True", "False"):
-            return ast.literal_eval(tok) if "inf" not in tok else float(tok)
-        raise ParameterError(f"a choice must list literals; got {tok!r}")
-
-    def modifiers(self):
-        length, increasing = None, False
-        while True:
-            kind, tok, _ = self.peek()
-            if tok == "len" and length is None:
-                self.take()
-                if self.peek()[1] == "[":
-                    self.take("[")
-                    lo = self.number()
-                    self.take(",")
-                    hi = self.number()
-                    self.take("]")
-                else:
-                    lo = hi = self.number()
-                length = (int(lo), int(hi))
-            elif tok == "increasing" and not increasing:
-                self.take()
-                increasing = True
+    found = spec()
+    length, increasing = None, False
+    while True:
+        tok = peek()[1]
+        if tok == "len" and length is None:
+            take()
+            if peek()[1] == "[":
+                take("[")
+                lo, _, hi, _ = number(), take(","), number(), take("]")
             else:
-                return length, increasing
-
-
-def parse_range(comment: str):
-    """The declared range at the start of a parameter's comment: (spec, text of the declaration, length,
-    increasing), or None when the comment does not start with one (``ParameterError`` if malformed)."""
-    text = comment.lstrip("#").strip()
-    if not text or text[0] not in "[({":
-        return None
-    p = _SpecParser(text)
-    spec = p.spec()
-    length, increasing = p.modifiers()
-    return spec, text[:p.pos].strip(), length, increasing
-
-
-def parameter_comments(nb) -> dict:
-    """{name: comment on the last line of its assignment} in the parameters cell (papermill's ``help``).
-
-    Read with ``tokenize``: papermill's ``PythonTranslator.inspect`` records the same trailing comment
-    as the parameter's help, but it skips a line whose comment holds an ``=``."""
-    cell = parameter_cell(nb)
-    if cell is None:
-        return {}
-    src = cell.source
-    try:
-        tree = ast.parse(src)
-        tokens = list(tokenize.generate_tokens(io.StringIO(src).readline))
-    except (SyntaxError, tokenize.TokenError):
-        return {}
-    comments = {t.start[0]: t.string for t in tokens if t.type == tokenize.COMMENT}
-    out = {}
-    for node in tree.body:
-        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
-            out[node.targets[0].id] = comments.get(node.end_lineno, "")
-    return out
+                lo = hi = number()
+            length = (int(lo), int(hi))
+        elif tok == "increasing" and not increasing:
+            take()
+            increasing = True
+        else:
+            return found, text[:pos].strip(), length, increasing
 
 
 def declared_ranges(name: str, nb) -> dict:
-    """{parameter: parse_range(...) or None} for every parameter of the chapter (not ``quick_parameters``)."""
-    comments = parameter_comments(nb)
+    """{parameter: parse_range(its help) or None} for every parameter of the chapter."""
     out = {}
-    for pname, _, _ in chapter_parameters(nb):
-        try:
-            out[pname] = parse_range(comments.get(pname, ""))
-        except ParameterError as exc:
-            raise ParameterError(f"book/{name}.md: the range declared for parameter {pname!r} "
-                                 f"({comments[pname]!r}) cannot be read: {exc}") from None
+    for pname, _, _, comment in _all_parameters(nb):
+        if pname != QUICK:
+            try:
+                out[pname] = parse_range(comment)
+            except ParameterError as exc:
+                raise ParameterError(f"book/{name}.md: the range declared for parameter {pname!r} "
+                                     f"({comment!r}) cannot be read: {exc}") from None
     return out
 
 
@@ -507,41 +408,34 @@ def _not_finite(value):
     """A NaN or infinite number anywhere in ``value``, or None."""
     if isinstance(value, float) and not math.isfinite(value):
         return value
-    if isinstance(value, (list, tuple)):
-        for v in value:
-            bad = _not_finite(v)
-            if bad is not None:
-                return bad
-    if isinstance(value, dict):
-        return _not_finite(list(value.values()))
-    return None
+    values = value.values() if isinstance(value, dict) else value if isinstance(value, (list, tuple)) else ()
+    return next((bad for bad in map(_not_finite, values) if bad is not None), None)
 
 
 def _spec_text(spec) -> str:
     kind = spec[0]
     if kind == "interval":
-        _, lo, hi, lo_open, hi_open = spec
         num = lambda x: repr(int(x)) if x.is_integer() else repr(x)   # noqa: E731
-        return f"{'(' if lo_open else '['}{num(lo)}, {num(hi)}{')' if hi_open else ']'}"
+        return f"{'(' if spec[3] else '['}{num(spec[1])}, {num(spec[2])}{')' if spec[4] else ']'}"
     if kind == "choice":
         return "{" + ", ".join(json.dumps(v) if isinstance(v, str) else repr(v) for v in spec[1]) + "}"
     if kind == "record":
-        return "[" + ", ".join(_spec_text(s) for s in spec[1]) + "]"
-    return " | ".join(_spec_text(s) for s in spec[1])
+        return "[" + ", ".join(map(_spec_text, spec[1])) + "]"
+    return " | ".join(map(_spec_text, spec[1]))
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _outside(spec, value) -> bool:
-    """Whether ``value`` lies outside ``spec``."""
     kind = spec[0]
     if kind == "interval":
         _, lo, hi, lo_open, hi_open = spec
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return True
-        return not ((lo < value if lo_open else lo <= value) and (value < hi if hi_open else value <= hi))
+        return not _is_number(value) or not ((lo < value if lo_open else lo <= value) and
+                                             (value < hi if hi_open else value <= hi))
     if kind == "choice":
-        return not any(type(value) is type(c) and value == c or
-                       (isinstance(c, (int, float)) and not isinstance(c, bool) and
-                        isinstance(value, (int, float)) and not isinstance(value, bool) and value == c)
+        return not any(type(value) is type(c) and value == c or (_is_number(c) and _is_number(value) and value == c)
                        for c in spec[1])
     if kind == "record":
         return not isinstance(value, (list, tuple)) or len(value) != len(spec[1]) or \
@@ -555,70 +449,47 @@ def range_error(declared, default, value):
     if bad is not None:
         return f"{bad!r} is not a finite number (no NaN or inf)"
     if isinstance(default, (list, tuple)) and isinstance(value, (list, tuple)) and not value:
-        each = f", each in {_spec_text(declared[0])}" if declared else ""
-        return f"an empty list; it needs at least one element{each}"
+        return "an empty list; it needs at least one element" + (f", each in {_spec_text(declared[0])}" if declared else "")
     if declared is None:
         return None
-    spec, text, length, increasing = declared
-    if isinstance(default, (list, tuple)):
-        for v in value:
-            if _outside(spec, v):
-                return f"the element {v!r} is outside {_spec_text(spec)}"
-        if length is not None and not length[0] <= len(value) <= length[1]:
-            want = str(length[0]) if length[0] == length[1] else f"{length[0]} to {length[1]}"
-            return f"{len(value)} elements; it takes {want}"
-        if increasing and any(not a < b for a, b in zip(value, value[1:])):
-            return "not strictly increasing"
-        return None
-    if _outside(spec, value):
-        return f"outside {_spec_text(spec)}"
+    spec, _, length, increasing = declared
+    if not isinstance(default, (list, tuple)):
+        return f"outside {_spec_text(spec)}" if _outside(spec, value) else None
+    for v in value:
+        if _outside(spec, v):
+            return f"the element {v!r} is outside {_spec_text(spec)}"
+    if length is not None and not length[0] <= len(value) <= length[1]:
+        return f"{len(value)} elements; it takes {length[0] if length[0] == length[1] else f'{length[0]} to {length[1]}'}"
+    if increasing and any(not a < b for a, b in zip(value, value[1:])):
+        return "not strictly increasing"
     return None
 
 
 def _parse_value(text: str):
     """A parameter value: a Python literal (as in the parameters cell), else YAML (``true``, bare words)."""
-    text = text.strip()
+    with contextlib.suppress(ValueError, SyntaxError):
+        return ast.literal_eval(text.strip())
     try:
-        return ast.literal_eval(text)
-    except (ValueError, SyntaxError):
-        pass
-    try:
-        return yaml.safe_load(text)
+        return yaml.safe_load(text.strip())
     except yaml.YAMLError as exc:
-        raise ParameterError(f"cannot read the value {text!r}: {exc}") from None
+        raise ParameterError(f"cannot read the value {text.strip()!r}: {exc}") from None
 
 
-NAME_EQUALS = re.compile(r"(?:^|\s+)([A-Za-z_]\w*)=")
-
-
-def parse_params_text(text: str) -> dict:
-    """``"a=1 b=[1, 2] c=text"`` -> dict; a value runs until the next ``name=``, so it may hold spaces."""
-    text = text.strip()
-    if not text:
-        return {}
-    marks = list(NAME_EQUALS.finditer(text))
-    if not marks or marks[0].start() != 0:
-        raise ParameterError(f"parameters must look like name=value ...; got {text!r}")
-    out = {}
-    for m, nxt in zip(marks, marks[1:] + [None]):
-        _refuse_twice(out, m.group(1))
-        out[m.group(1)] = _parse_value(text[m.end():nxt.start() if nxt else len(text)])
-    return out
-
-
-def _refuse_twice(seen: dict, key: str) -> None:
-    if key in seen:
+def _add(out: dict, key: str, value) -> None:
+    if key in out:
         raise ParameterError(f"parameter {key!r} is given twice; give each parameter once")
+    out[key] = value
 
 
-def parse_params(items) -> dict:
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ParameterError(f"parameter {item!r} must look like name=value")
-        k, v = item.split("=", 1)
-        _refuse_twice(out, k.strip())
-        out[k.strip()] = _parse_value(v)
+def parse_params_text(text: str, out=None) -> dict:
+    """``"a=1 b=[1, 2] c=text"`` -> dict; a value runs until the next ``name=``, so it may hold spaces."""
+    out = {} if out is None else out
+    text = text.strip()
+    marks = list(re.finditer(r"(?:^|\s+)([A-Za-z_]\w*)=", text))
+    if text and (not marks or marks[0].start() != 0):
+        raise ParameterError(f"parameters must look like name=value ...; got {text!r}")
+    for m, nxt in zip(marks, marks[1:] + [None]):
+        _add(out, m.group(1), _parse_value(text[m.end():nxt.start() if nxt else len(text)]))
     return out
 
 
@@ -631,48 +502,37 @@ def _shown_value(value) -> str:
 
 def rerun_cell_source(name: str, nb, params: dict) -> str:
     """Markdown for the 'Re-running this chapter' section appended to every chapter notebook."""
-    rows = []
-    example = None
+    rows, example = [], None
     for pname, text, value in chapter_parameters(nb):
-        if pname in params:
-            shown = _shown_value(params[pname])
-            note = " (set for this build)"
-        else:
-            shown, note = text.strip(), ""
-        rows.append(f"| `{pname}` | `{shown}`{note} |")
+        given = pname in params
+        rows.append(f"| `{pname}` | `{_shown_value(params[pname]) if given else text.strip()}`"
+                    f"{' (set for this build)' if given else ''} |")
         if example is None and pname != "fidelity" and value is not None and not isinstance(value, bool):
             example = f"{pname}={_shown_value(value)}"
-    example = example or "fidelity=quick"
-    table = "\n".join(["| parameter | value used on this page |", "|---|---|", *rows]) if rows else \
-        "This chapter has no parameters."
+    table = "\n".join(["| parameter | value used on this page |", "|---|---|", *rows])
     quick = quick_values(nb)
-    quick_note = ("The quick version (`FIDELITY=quick`) runs with the values of the cell's "
-                  f"`{QUICK}` dict instead of the defaults: " +
-                  ", ".join(f"`{k}={_shown_value(v)}`" for k, v in quick.items()) + ".") if quick else \
-        "The quick version (`FIDELITY=quick`) runs with the same values."
+    quick_note = ("instead of the defaults: " + ", ".join(f"`{k}={_shown_value(v)}`" for k, v in quick.items())
+                  if quick else "with the same values")
     return f"""## Re-running this chapter
 
-This page is the executed notebook `{name}.ipynb`; the download button at the top of the
-page offers it (`.ipynb`) with all outputs. Its parameters (the first cell, tagged
-`parameters`) were:
+This page is the executed notebook `{name}.ipynb` (the download button at the top offers it with all
+outputs). Its parameters (the first cell, tagged `parameters`) were:
 
 {table}
 
-{quick_note}
-
-To execute it again with other values and rebuild the book, run from the repository root
-(values as Python literals, separated by spaces):
+The quick version (`FIDELITY=quick`) runs with the values of the cell's `{QUICK}` dict {quick_note}.
+To execute it again with other values and rebuild the book, run from the repository root (values as
+Python literals, separated by spaces):
 
 ```bash
-make chapter NAME={name} PARAMS="{example}"
+make chapter NAME={name} PARAMS="{example or 'fidelity=quick'}"
 ```
 
-`FIDELITY=quick make chapter NAME={name}` runs the quick version used by the tests; values
-given in `PARAMS` take precedence over it. A misspelt name, a value of the wrong type, or a
-value outside the range declared at the start of the parameter's comment in the first cell
-(`[a, b]`, `(a, b]`, `{{"a", "b"}}`; NaN and inf never) stops the build before anything runs. The values used end up in the notebook metadata
-(`metadata.papermill.parameters`) and in the metadata of every figure file. Opening the
-downloaded notebook in Jupyter and editing its first cell works as well.
+`FIDELITY=quick make chapter NAME={name}` runs the quick version used by the tests; values given in
+`PARAMS` take precedence over it. A misspelt name, a value of the wrong type, or a value outside the
+range declared at the start of the parameter's comment (`[a, b]`, `(a, b]`, `{{"a", "b"}}`; NaN and
+inf never) stops the build before anything runs. The values used end up in the notebook metadata
+(`metadata.papermill.parameters`) and in the metadata of every figure file.
 """
 
 
@@ -687,157 +547,80 @@ def read_source_path(path: Path):
     return jupytext.read(path)
 
 
-def convert(name: str, dest: Path, params: dict | None = None, nb=None) -> Path:
+def convert(name: str, dest: Path, params: dict, nb) -> Path:
     """jupytext MyST -> ipynb, plus the 'Re-running' section and a hidden dependency-recording cell."""
     import nbformat
-    nb = read_source(name) if nb is None else nb
     if name != chapters()[0] and parameter_cell(nb) is not None:
-        nb.cells.append(nbformat.v4.new_markdown_cell(rerun_cell_source(name, nb, params or {})))
+        nb.cells.append(nbformat.v4.new_markdown_cell(rerun_cell_source(name, nb, params)))
     cell = nbformat.v4.new_code_cell(DEPENDENCY_CELL % {"root": str(ROOT), "hook": HOOK, "pkg": PACKAGE})
     cell.metadata["tags"] = ["remove-cell"]
     nb.cells.append(cell)
-    nb.metadata.setdefault("kernelspec", {"name": "python3", "display_name": "Python 3", "language": "python"})
-    nb.metadata["kernelspec"]["name"] = "python3"
-    for i, c in enumerate(nb.cells):  # deterministic ids, so that an unchanged source gives an unchanged hash
+    nb.metadata.setdefault("kernelspec", {"display_name": "Python 3", "language": "python"})["name"] = "python3"
+    for i, c in enumerate(nb.cells):  # deterministic ids: an unchanged source gives an unchanged hash
         c["id"] = f"cell-{i}"
-    out = dest / f"{name}.ipynb"
-    tmp = dest / f".{name}.ipynb.tmp"
+    out, tmp = dest / f"{name}.ipynb", dest / f".{name}.ipynb.tmp"
     nbformat.write(nb, tmp)
     tmp.replace(out)
     return out
 
 
-def recorded_dependencies(executed: Path):
-    import nbformat
-    try:
-        nb = nbformat.read(executed, as_version=4)
-    except (OSError, ValueError):
-        return None
-    for cell in reversed(nb.cells):
-        for output in cell.get("outputs", []):
-            data = output.get("data", {}).get("application/json")
-            if isinstance(data, dict) and HOOK in data:
-                return data[HOOK]
-    return None
-
-
-# ------------------------------------------------------------------ logging and progress
-
-_print_lock = threading.Lock()
-
-
-def log(msg: str) -> None:
-    with _print_lock:
-        print(msg, flush=True)
-
-
-def _last_progress_line(path: Path) -> str:
-    try:
-        text = path.read_text(errors="replace")
-    except OSError:
-        return ""
-    parts = [p.strip() for p in text.replace("\r", "\n").split("\n") if p.strip()]
-    return parts[-1] if parts else ""
-
-
-def _report_progress(running: dict, stop: threading.Event, every: float):
-    """Print the latest progress-bar line of each running chapter, when it changed."""
-    last = {}
-    while not stop.wait(every):
-        for name, path in list(running.items()):
-            line = _last_progress_line(path)
-            if line and line != last.get(name):
-                last[name] = line
-                log(f"[progress] {name}: {line}")
-
-
-# ------------------------------------------------------------------ execution
-
-def _papermill_worker(src_nb: str, out_nb: str, params: dict, timeout: int, env: dict, cwd: str,
-                      log_path: str) -> None:
-    """Run papermill on one notebook in a (long-lived) worker process; errors become RuntimeError.
-
-    The process-level output of papermill and of the kernel it starts goes to ``log_path``;
-    a failure quotes its end.
-    """
-    os.environ.clear()
-    os.environ.update(env)
-    import papermill
-    from kernelfork import ForkKernelManager   # beside this file: kernels forked from a preloaded interpreter
-    saved = [os.dup(1), os.dup(2)]
-    with open(log_path, "w") as log_file:
-        os.dup2(log_file.fileno(), 1)
-        os.dup2(log_file.fileno(), 2)
-        try:
-            papermill.execute_notebook(src_nb, out_nb, parameters=params, kernel_name="python3", cwd=cwd,
-                                       execution_timeout=timeout, progress_bar=False, log_output=False,
-                                       kernel_manager_class=ForkKernelManager)
-            error = None
-        except Exception as exc:  # papermill's exception types do not always survive pickling
-            error = f"{type(exc).__name__}: {exc}"
-        finally:
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            for fd in saved:
-                os.close(fd)
-    if error is not None:
-        raise RuntimeError("\n".join(error.strip().splitlines()[-25:]))
-
-
-def _worker_init(build_pid: int) -> None:
-    """Workers leave Ctrl-C to the build, which ends them (and their kernels) itself; a build killed
-    outright (SIGKILL) takes them with it: each watches the build's process and exits with it."""
-    from kernelfork import die_with   # beside this file
-    die_with(build_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def papermill_workers(n: int):
-    """A pool of ``n`` worker processes that run papermill (imported once, not once per chapter).
-
-    The workers are forked from a clean multiprocessing server that imported papermill (not
-    from this multi-threaded process, and without one fresh interpreter per worker).
-    """
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    ctx = multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods()
-                                      else "spawn")
-    if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload(["papermill", "nbclient", "jupyter_client"])
-    return ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),))
-
-
-def _tag_injected(path: Path) -> str:
-    """Hide papermill's injected-parameters cell (papermill does not copy the tags).
-
-    Returns a note on the slowest cell (from papermill's per-cell durations).
-    """
+def _finish_notebook(path: Path):
+    """Hide papermill's injected-parameters cell (papermill does not copy the tags); returns the
+    dependencies the last cell recorded and a note on the slowest cell."""
     import nbformat
     nb = nbformat.read(path, as_version=4)
-    slow = (0.0, 0, "")
+    deps, slow = None, (0.0, 0, "")
     for i, cell in enumerate(nb.cells):
         tags = cell.metadata.get("tags", [])
         if "injected-parameters" in tags and "remove-cell" not in tags:
             cell.metadata["tags"] = tags + ["remove-cell"]
         dur = cell.metadata.get("papermill", {}).get("duration") or 0.0
         if cell.cell_type == "code" and dur > slow[0]:
-            first = next((ln for ln in cell.source.splitlines() if ln.strip() and not ln.startswith("#")), "")
-            slow = (dur, i, first.strip()[:50])
+            slow = (dur, i, next((ln.strip()[:50] for ln in cell.source.splitlines() if ln.strip()), ""))
+        for output in cell.get("outputs", []):
+            data = output.get("data", {}).get("application/json")
+            if isinstance(data, dict) and HOOK in data:
+                deps = data[HOOK]
     nbformat.write(nb, path)
-    return f"slowest cell #{slow[1]} {slow[0]:.1f} s: {slow[2]}" if slow[0] else ""
+    return deps, f"slowest cell #{slow[1]} {slow[0]:.1f} s: {slow[2]}" if slow[0] else ""
+
+
+# ------------------------------------------------------------------ execution
+
+# One process per chapter, killed with the build even if the build is killed outright (setpriv's
+# PR_SET_PDEATHSIG); its kernel follows it (ipykernel exits when its parent, JPY_PARENT_PID, is gone).
+RUNNER = """\
+import json, sys, papermill
+a = json.load(open(sys.argv[1]))
+try:
+    papermill.execute_notebook(a["input"], a["output"], parameters=a["params"], kernel_name="python3", cwd=a["cwd"],
+                               execution_timeout=a["timeout"], progress_bar=False)
+except Exception as exc:
+    print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
+    sys.exit(1)
+"""
+
+
+def _progress_line(path: Path) -> str:
+    try:
+        lines = path.read_text(errors="replace").replace("\r", "\n").split("\n")
+    except OSError:
+        return ""
+    return next((ln.strip() for ln in reversed(lines) if ln.strip()), "")
+
+
+class Job:
+    """One chapter to execute: its converted notebook, parameters and staging folder."""
+
+    def __init__(self, name, nb_path, nb_bytes, params, seconds, staging):
+        self.name, self.nb_path, self.nb_bytes, self.params = name, nb_path, nb_bytes, params
+        self.seconds, self.staging, self.started = seconds, staging, None
 
 
 def schedule(todo: list) -> list:
-    """Order the chapters to run: longest first, for the best use of the cores.
-
-    Durations come from the previous run (the stamps).  A chapter never run before is
-    estimated from its source length, except for pages that share the errata checks
-    (``cached_checks``, computed once by whichever asks first): the first such page goes
-    first (it computes them, the longest job of a build), the others last (they would only
-    wait for it while holding a worker).
-    """
+    """Longest first (the time of the last run; a new chapter by its length).  Of the pages sharing the
+    errata checks (``cached_checks``: computed once, by whichever asks first) the first goes first, the
+    others last (they would only wait for it while holding a worker)."""
     texts = {job.name: (BOOK / f"{job.name}.md").read_text() for job in todo if job.seconds is None}
     first_checks = next((name for name, text in texts.items() if "cached_checks(" in text), None)
 
@@ -850,38 +633,18 @@ def schedule(todo: list) -> list:
     return sorted(todo, key=lambda job: -expected(job))
 
 
-class Job:
-    """One chapter to execute: its converted notebook, parameters and staging folder."""
-
-    def __init__(self, name, nb_path, nb_bytes, params, seconds, staging):
-        self.name, self.nb_path, self.nb_bytes, self.params = name, nb_path, nb_bytes, params
-        self.seconds, self.staging = seconds, staging
-        self.started = None
-
-
 # ------------------------------------------------------------------ stamps
-
-SHA256 = re.compile(r"[0-9a-f]{64}\Z")
-CHAPTER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
-
 
 def _is_sha(value) -> bool:
     return isinstance(value, str) and bool(SHA256.match(value))
 
 
-def _is_seconds(value) -> bool:
-    return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool)
-                             and value == value and 0 <= value < 1e9)
-
-
 def stamp_problem(site: Path, name, stamp) -> str | None:
-    """Why one entry of the stamps file does not follow its schema (``None``: it does).
+    """Why one entry of the stamps file breaks its schema (``None``: it follows it).
 
-    ``{"hash": sha256, "outputs": {relative path: sha256}, "deps": deps or null, "params": {...},
-    "seconds": number >= 0 or null}``; every output path must lie inside ``site`` (the
-    build deletes outputs a chapter no longer makes, so a path elsewhere would delete a file
-    outside the build).
-    """
+    ``{"hash": sha256, "outputs": {path inside site: sha256}, "deps": deps or null, "params": {...},
+    "seconds": number >= 0 or null}`` (the build deletes outputs a chapter no longer makes: a path
+    elsewhere would delete a file outside the build)."""
     if not (isinstance(name, str) and CHAPTER_NAME.match(name)):
         return f"chapter name {name!r}"
     if not isinstance(stamp, dict) or not {"hash", "outputs"} <= set(stamp) <= {"hash", "outputs", "deps", "params",
@@ -898,17 +661,14 @@ def stamp_problem(site: Path, name, stamp) -> str | None:
         return f"{name}: malformed dependencies"
     if not isinstance(stamp.get("params", {}), dict):
         return f"{name}: params must be a dict"
-    if not _is_seconds(stamp.get("seconds")):
-        return f"{name}: seconds {stamp.get('seconds')!r} is not a number of seconds"
+    s = stamp.get("seconds")
+    if s is not None and not (_is_number(s) and 0 <= s < 1e9):
+        return f"{name}: seconds {s!r} is not a number of seconds"
     return None
 
 
 def read_stamps(path: Path) -> dict:
-    """The stamps file, checked against its schema (:func:`stamp_problem`).
-
-    Unreadable, malformed, or with any entry that breaks the schema: the whole file counts as
-    absent (one line says why), so every chapter runs again and none of its paths is used.
-    """
+    """The stamps file if every entry follows the schema; else (unreadable too) ``{}``: every chapter runs again."""
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
@@ -916,14 +676,11 @@ def read_stamps(path: Path) -> dict:
     except (OSError, ValueError) as exc:
         log(f"[stamps]   {path} is unreadable ({type(exc).__name__}): every chapter runs again")
         return {}
-    if not isinstance(data, dict):
-        log(f"[stamps]   {path} is not a stamp file: every chapter runs again")
+    problem = "not a dict" if not isinstance(data, dict) else \
+        next(filter(None, (stamp_problem(path.parent, n, s) for n, s in data.items())), None)
+    if problem:
+        log(f"[stamps]   {path} is not a valid stamp file ({problem[:200]}): every chapter runs again")
         return {}
-    for name, stamp in data.items():
-        problem = stamp_problem(path.parent, name, stamp)
-        if problem:
-            log(f"[stamps]   {path} is not a valid stamp file ({problem[:200]}): every chapter runs again")
-            return {}
     return data
 
 
@@ -941,61 +698,39 @@ def stale_reason(site: Path, stamp: dict | None, h: str) -> str | None:
         return "inputs changed"
     for rel, sha in stamp["outputs"].items():
         actual = _file_sha(site / rel)
-        if actual is None:
-            return f"{rel} is missing"
         if actual != sha:
-            return f"{rel} was modified"
+            return f"{rel} is missing" if actual is None else f"{rel} was modified"
     return None
 
 
 # ------------------------------------------------------------------ processes, signals, lock
 
-def _children_map() -> dict[int, list[int]]:
-    out: dict[int, list[int]] = {}
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
+def descendants() -> list[int]:
+    """Every living process below this one, from ``/proc`` (empty elsewhere)."""
+    children: dict[int, list[int]] = {}
+    for d in filter(str.isdigit, os.listdir("/proc") if os.path.isdir("/proc") else []):
+        with contextlib.suppress(OSError, IndexError):
             with open(f"/proc/{d}/stat") as fh:
                 fields = fh.read().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if fields[0] != "Z":   # zombies are already dead
-            out.setdefault(int(fields[1]), []).append(int(d))
-    return out
-
-
-def descendants(pid: int | None = None) -> list[int]:
-    """Every living process below ``pid`` (default: this one), from ``/proc`` (empty elsewhere)."""
-    if not os.path.isdir("/proc"):
-        return []
-    children = _children_map()
-    out, stack = [], [pid or os.getpid()]
+            if fields[0] != "Z":   # zombies are already dead
+                children.setdefault(int(fields[1]), []).append(int(d))
+    out, stack = [], [os.getpid()]
     while stack:
-        for c in children.get(stack.pop(), []):
-            out.append(c)
-            stack.append(c)
+        kids = children.get(stack.pop(), [])
+        out += kids
+        stack += kids
     return out
 
 
 def end_descendants(grace: float = 3.0) -> None:
     """SIGTERM every process this build started (workers, kernels, ...), SIGKILL what is left after ``grace``."""
-    deadline = time.monotonic() + grace
-    sig = signal.SIGTERM
-    while True:
-        pids = descendants()
-        if not pids:
-            return
+    deadline, sig = time.monotonic() + grace, signal.SIGTERM
+    while (pids := descendants()) and time.monotonic() < deadline + grace:
         for p in pids:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.kill(p, sig)
-            except ProcessLookupError:
-                pass
         time.sleep(0.1)
-        if time.monotonic() > deadline:
-            if sig == signal.SIGKILL and time.monotonic() > deadline + grace:
-                return
-            sig = signal.SIGKILL
+        sig = signal.SIGKILL if time.monotonic() > deadline else sig
 
 
 def _raise_interrupt(signum, _frame):
@@ -1005,8 +740,7 @@ def _raise_interrupt(signum, _frame):
 @contextlib.contextmanager
 def deferred_signals():
     """Hold Ctrl-C and SIGTERM while a finished chapter is moved into place (they arrive after)."""
-    sigs = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM, signal.SIGHUP})
     try:
         yield
     finally:
@@ -1018,14 +752,12 @@ def build_lock(site: Path):
     """One build per build folder: a second one waits (and says so)."""
     import fcntl
     path = site.parent / f".{site.name}.lock"
-    path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "a+") as fh:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             fh.seek(0)
-            holder = fh.read().strip() or "?"
-            log(f"[lock]     another build (pid {holder}) is using {site}; waiting for it to finish")
+            log(f"[lock]     another build (pid {fh.read().strip() or '?'}) is using {site}; waiting for it to finish")
             fcntl.flock(fh, fcntl.LOCK_EX)
         fh.seek(0)
         fh.truncate()
@@ -1034,65 +766,68 @@ def build_lock(site: Path):
         yield
 
 
+def _with_parent(cmd: list[str]) -> list[str]:
+    """``cmd`` run so that it dies with the build even if the build is killed outright (util-linux setpriv)."""
+    return ["setpriv", "--pdeathsig", "KILL", "--", *cmd] if shutil.which("setpriv") else cmd
+
+
+def _os_error(exc: OSError) -> str:
+    """``[Errno 28] No space left on device: '<file>'`` in words: what failed, on which file."""
+    return f"{exc.strerror or exc}{f': {exc.filename}' if getattr(exc, 'filename', None) else ''}"
+
+
 # ------------------------------------------------------------------ the build
 
-def html_dir(site: Path, default_site: Path) -> Path:
-    """Where the HTML goes: ``_build/html`` for the default site, else ``<out>/../_build/html``."""
-    base = ROOT if site.resolve() == default_site.resolve() else site.parent
-    return base / "_build" / "html"
+def _revision() -> str:
+    try:
+        return subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True,
+                              text=True, timeout=10).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
 
 
 def _environment(args, site: Path) -> dict:
-    env = dict(os.environ)
-    env["FLAPPING_FORMATIONS_REVISION"] = _revision()
-    # every figure as PNG (shown on the page) and CSV; the PDF copies only in the published book
-    env["FLAPPING_FORMATIONS_FIGURE_FORMATS"] = "png" if args.fidelity == "quick" else "png,pdf"
-    env["FLAPPING_BOOK_ROOT"] = str(ROOT)
-    # derived artifacts (SymPy derivations, lambdified code, errata checks), shared by the chapters
-    env["FLAPPING_FORMATIONS_CACHE"] = str(site.parent / "cache")
-    env["MPLBACKEND"] = EXECUTION["MPLBACKEND"]  # inline: plt.show() embeds the figure in the page
-    for var in THREAD_VARIABLES:
-        env[var] = EXECUTION["BLAS_THREADS"]
-    env["PYTHONWARNINGS"] = "ignore::DeprecationWarning"
-    env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
+    env = dict(os.environ, FLAPPING_FORMATIONS_REVISION=_revision(), FLAPPING_BOOK_ROOT=str(ROOT),
+               # every figure as PNG (shown on the page) and CSV; PDF copies only in the published book
+               FLAPPING_FORMATIONS_FIGURE_FORMATS="png" if args.fidelity == "quick" else "png,pdf",
+               FLAPPING_FORMATIONS_CACHE=str(site.parent / "cache"),   # derivations and checks shared by chapters
+               MPLBACKEND=EXECUTION["MPLBACKEND"], PYTHONWARNINGS="ignore::DeprecationWarning",
+               PYDEVD_DISABLE_FILE_VALIDATION="1")
+    env.update({var: EXECUTION["BLAS_THREADS"] for var in THREAD_VARIABLES})
     # the chapters import the package and the book helpers from the tree being built
-    env["PYTHONPATH"] = os.pathsep.join([str(SRC.parent), str(TOOLS)] +
-                                        ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env["PYTHONPATH"] = os.pathsep.join([str(SRC.parent), str(TOOLS)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
     return env
 
 
 def plan(args, names: list[str]) -> dict:
-    """Read, check and parametrise every chapter to consider, before anything runs (errors: ParameterError)."""
-    only = args.only or names
-    overrides = parse_params(args.param)
-    for more in (parse_params_text(args.params) if args.params else {},
-                 parse_params_text(os.environ.get(args.params_env, "")) if args.params_env else {}):
-        for key in more:
-            _refuse_twice(overrides, key)
-        overrides.update(more)
+    """Read, check and parametrise every chapter, before anything runs: {name: (nb, params, asked)}."""
+    overrides = {}
+    for item in args.param or []:
+        if "=" not in item:
+            raise ParameterError(f"parameter {item!r} must look like name=value")
+        _add(overrides, item.split("=", 1)[0].strip(), _parse_value(item.split("=", 1)[1]))
+    parse_params_text(args.params or "", overrides)
+    parse_params_text(os.environ.get(args.params_env, "") if args.params_env else "", overrides)
     if overrides and not args.only:
         raise ParameterError(f"parameters (-p, PARAMS) given: {' '.join(sorted(overrides))}, but they need the "
                              "chapter(s) they are for: --only NAME (make chapter NAME=... PARAMS=...); "
                              "make book and make quick-book take no PARAMS")
-    if overrides:
-        bare = [n for n in args.only if not is_notebook(n) or parameter_cell(read_source(n)) is None]
-        if bare:
-            raise ParameterError(f"parameters (-p, PARAMS) given: {' '.join(sorted(overrides))}, but page(s) "
-                                 f"{', '.join(bare)} have no parameters cell: no parameter applies to them")
+    bare = overrides and [n for n in args.only if not is_notebook(n) or parameter_cell(read_source(n)) is None]
+    if bare:
+        raise ParameterError(f"parameters (-p, PARAMS) given: {' '.join(sorted(overrides))}, but page(s) "
+                             f"{', '.join(bare)} have no parameters cell: no parameter applies to them")
     if "fidelity" in overrides:
         raise ParameterError("fidelity is chosen with --fidelity (FIDELITY=quick|full), not as a parameter")
     out = {}
-    for name in names:
-        if not is_notebook(name):
-            continue
+    for name in filter(is_notebook, names):
         nb = read_source(name)
         params = {"fidelity": args.fidelity}
         if args.fidelity == "quick":
             params.update(check_parameters(name, nb, quick_values(nb), f"{QUICK} of book/{name}.md"))
         if name in (args.only or []):
             params.update(check_parameters(name, nb, overrides, "PARAMS"))
-        out[name] = (nb, params, name in only)
+        out[name] = (nb, params, name in (args.only or names))
     return out
 
 
@@ -1101,18 +836,18 @@ def run(args) -> int:
         set_root(args.root)
     names = chapters()
     absent = [n for n in names if not (BOOK / f"{n}.md").exists()]
-    if absent:
-        raise SystemExit(f"_toc.yml lists chapter(s) without a source book/<name>.md: {absent}")
-    unknown = [n for n in (args.only or []) if n not in names]
-    if unknown:
-        raise SystemExit(f"unknown chapter(s) {unknown}; chapters are {names}")
+    unknown = [n for n in args.only or [] if n not in names]
+    if absent or unknown:
+        raise SystemExit(f"_toc.yml lists chapter(s) without a source book/<name>.md: {absent}" if absent else
+                         f"unknown chapter(s) {unknown}; chapters are {names}")
     try:
         planned = plan(args, names)
     except ParameterError as exc:
         print(f"BUILD STOPPED before running anything: {exc}", file=sys.stderr)
         return 2
-    build = ROOT / "_build"
-    site = Path(args.out).resolve() if args.out else build / "site"
+    site = Path(args.out).resolve() if args.out else ROOT / "_build" / "site"
+    staging = site.parent / (site.name + "-staging")
+    html = (ROOT if site == (ROOT / "_build" / "site").resolve() else site.parent) / "_build" / "html"
     try:
         site.mkdir(parents=True, exist_ok=True)
         lock = build_lock(site)
@@ -1120,31 +855,38 @@ def run(args) -> int:
     except OSError as exc:   # a read-only or full build folder (or a file where a folder should be)
         print(f"BUILD FAILED: cannot write the build folder {site.parent} ({_os_error(exc)})", file=sys.stderr)
         return 1
+    todo = []
     try:
-        return _run_locked(args, names, planned, site, build)
-    except OSError as exc:   # before any chapter ran (converting, stamps): one line, no staging left
+        return _run_locked(args, names, planned, site, staging, html, todo)
+    except KeyboardInterrupt as exc:
         end_descendants()
-        shutil.rmtree(site.parent / (site.name + "-staging"), ignore_errors=True)
-        print(f"BUILD FAILED: cannot write ({_os_error(exc)}); no chapter was run", file=sys.stderr)
+        shutil.rmtree(staging, ignore_errors=True)
+        log(f"[interrupted]{f' ({exc})' if str(exc) else ''} stopping: running chapter(s) abandoned, none started after")
+        print("BUILD INTERRUPTED: finished chapters are kept, the others keep their previous page (if any)",
+              file=sys.stderr, flush=True)
+        return INTERRUPTED
+    except OSError as exc:   # a full disk, a read-only folder: one line, nothing half-done left behind
+        end_descendants()
+        shutil.rmtree(staging, ignore_errors=True)
+        if todo and not args.execute_only:
+            shutil.rmtree(html, ignore_errors=True)   # never a half-built book looking complete
+        print(f"BUILD FAILED: cannot write ({_os_error(exc)}); finished chapters are kept, the others keep their "
+              "previous page (if any)", file=sys.stderr, flush=True)
         return 1
     finally:
         lock.__exit__(None, None, None)
 
 
-def _run_locked(args, names, planned, site: Path, build: Path) -> int:
+def _run_locked(args, names, planned, site: Path, staging: Path, html: Path, todo: list) -> int:
     nbdir = site.parent / (site.name + "-notebooks")
-    staging_root = site.parent / (site.name + "-staging")
-    fig_dir = site / "figures"
-    shutil.rmtree(staging_root, ignore_errors=True)   # left by a build that was killed
-    for p in (nbdir, fig_dir, staging_root):
+    shutil.rmtree(staging, ignore_errors=True)   # left by a build that was killed
+    for p in (nbdir, site / "figures", staging):
         p.mkdir(parents=True, exist_ok=True)
     env = _environment(args, site)
     stamps_path = site / "_hashes.json"
     stamps = read_stamps(stamps_path)
-
-    todo = []
     for name in names:
-        if not is_notebook(name):
+        if name not in planned:
             (site / f"{name}.ipynb").unlink(missing_ok=True)  # a page that stopped being a notebook
             shutil.copy2(BOOK / f"{name}.md", site / f"{name}.md")
             continue
@@ -1152,84 +894,21 @@ def _run_locked(args, names, planned, site: Path, build: Path) -> int:
         nb, params, asked = planned[name]
         if not asked and args.execute_only:
             continue  # not asked for; with HTML every page is checked (and re-run if stale): none is published stale
-        nb_path = convert(name, nbdir, params, nb)
-        nb_bytes = nb_path.read_bytes()
-        prev = stamps.get(name)
-        h = chapter_hash(nb_bytes, params, (prev or {}).get("deps"))
-        reason = "forced" if args.force else stale_reason(site, prev, h)
+        nb_bytes = convert(name, nbdir, params, nb).read_bytes()
+        prev = stamps.get(name) or {}
+        reason = "forced" if args.force else stale_reason(site, prev, chapter_hash(nb_bytes, params, prev.get("deps")))
         if reason is None:
             log(f"[cached]   {name}")
             continue
         if prev:
             log(f"[stale]    {name}: {reason}")
-        todo.append(Job(name, nb_path, nb_bytes, params, (prev or {}).get("seconds"), staging_root / name))
-    todo = schedule(todo)
-
-    running: dict = {}
-    stop = threading.Event()
-    reporter = threading.Thread(target=_report_progress, args=(running, stop, args.progress_every), daemon=True)
-    reporter.start()
-    failures = []
-    t_all = time.perf_counter()
-    workers = papermill_workers(max(1, args.jobs)) if todo else None
-    # the HTML step's process, importing while the chapters run (htmlwarm.py); it waits on its stdin
-    warm = None if args.execute_only or not todo else subprocess.Popen(
-        [sys.executable, str(Path(__file__).resolve().parent / "htmlwarm.py")], stdin=subprocess.PIPE, env=env, text=True)
-    try:
-        return _finish_run(args, names, todo, site, build, env, stamps, stamps_path, running, failures, workers,
-                           staging_root, stop, t_all, warm)
-    finally:
-        if warm is not None and warm.poll() is None:
-            warm.kill()         # not used (a failure), or interrupted while building (as subprocess.run does)
-            warm.wait()
-
-
-def _os_error(exc: OSError) -> str:
-    """``[Errno 28] No space left on device: '<file>'`` in words: what failed, on which file."""
-    where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
-    return f"{exc.strerror or exc}{where}"
-
-
-def _finish_run(args, names, todo, site, build, env, stamps, stamps_path, running, failures, workers, staging_root,
-                stop, t_all, warm) -> int:
-    try:
-        return _finish_run_checked(args, names, todo, site, build, env, stamps, stamps_path, running, failures,
-                                   workers, staging_root, stop, t_all, warm)
-    except OSError as exc:   # a full disk, a read-only folder: one line, nothing half-done left behind
-        stop.set()
-        end_descendants()
-        shutil.rmtree(staging_root, ignore_errors=True)
-        html = html_dir(site, build / "site")
-        if not args.execute_only:
-            shutil.rmtree(html, ignore_errors=True)   # never a half-built book looking complete
-        print(f"BUILD FAILED: cannot write ({_os_error(exc)}); finished chapters are kept, the others keep their "
-              "previous page (if any)", file=sys.stderr, flush=True)
-        return 1
-
-
-def _finish_run_checked(args, names, todo, site, build, env, stamps, stamps_path, running, failures, workers,
-                        staging_root, stop, t_all, warm) -> int:
-    try:
-        _execute_all(args, todo, site, env, stamps, stamps_path, running, failures, workers)
-    except KeyboardInterrupt as exc:
-        stop.set()
-        what = f" ({exc})" if str(exc) else ""
-        log(f"[interrupted]{what} stopping: {len(running)} running chapter(s) abandoned, none started after")
-        end_descendants()
-        shutil.rmtree(staging_root, ignore_errors=True)
-        print("BUILD INTERRUPTED: finished chapters are kept, the others keep their previous page (if any)",
-              file=sys.stderr, flush=True)
-        return INTERRUPTED
-    finally:
-        stop.set()
-    if workers is not None:
-        workers.shutdown()
-    shutil.rmtree(staging_root, ignore_errors=True)
-    if todo:
-        log(f"executed {len(todo)} chapter(s) in {time.perf_counter() - t_all:.1f} s on {args.jobs} worker(s)")
-    else:
-        log("no chapter needed re-executing")
-    html = html_dir(site, build / "site")
+        todo.append(Job(name, nbdir / f"{name}.ipynb", nb_bytes, params, prev.get("seconds"), staging / name))
+    todo[:] = schedule(todo)
+    t0 = time.perf_counter()
+    failures = _execute_all(args, todo, site, env, stamps, stamps_path) if todo else []
+    shutil.rmtree(staging, ignore_errors=True)
+    log(f"executed {len(todo)} chapter(s) in {time.perf_counter() - t0:.1f} s on {args.jobs} worker(s)" if todo else
+        "no chapter needed re-executing")
     if failures:
         if html.exists() and not args.execute_only:
             shutil.rmtree(html)  # never leave a half-built book looking complete
@@ -1238,85 +917,81 @@ def _finish_run_checked(args, names, todo, site, build, env, stamps, stamps_path
     if args.execute_only:
         return 0
     import report  # beside this file: the data of the execution report page
-    report.write(site, LOCK, [n for n in names if is_notebook(n)], {j.name: stamps[j.name]["seconds"] for j in todo},
-                 stamps, fidelity=args.fidelity, jobs=args.jobs, seconds=time.perf_counter() - t_all,
-                 revision=env.get("FLAPPING_FORMATIONS_REVISION", "unknown"))
-    rc = _build_html(site, html, stamps, env, warm)
-    if rc == 0 and args.pdf:
-        rc = _build_pdf(site, stamps, env)
-    return rc
+    report.write(site, LOCK, list(planned), {j.name: stamps[j.name]["seconds"] for j in todo}, stamps,
+                 fidelity=args.fidelity, jobs=args.jobs, seconds=time.perf_counter() - t0,
+                 revision=env["FLAPPING_FORMATIONS_REVISION"])
+    rc = _build_html(site, html, stamps, env)
+    return _build_pdf(site, stamps, env) if rc == 0 and args.pdf else rc
 
 
-def _execute_all(args, todo, site, env, stamps, stamps_path, running, failures, workers) -> None:
-    """Run the jobs, at most ``args.jobs`` at once, committing each as it finishes (main thread only)."""
-    from concurrent.futures import FIRST_COMPLETED, wait
-    pending = list(todo)
-    in_flight = {}
-    done = 0
-    while pending or in_flight:
-        while pending and len(in_flight) < max(1, args.jobs):
+def _execute_all(args, todo, site, env, stamps, stamps_path) -> list[str]:
+    """Run the jobs, ``args.jobs`` at once, each in a papermill process; commit each as it finishes."""
+    pending, running, failures, last_line, next_report = list(todo), {}, [], {}, time.monotonic() + args.progress_every
+    while pending or running:
+        while pending and len(running) < max(1, args.jobs):
             job = pending.pop(0)
-            in_flight[_submit(job, args, env, running, workers)] = job
-        finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-        for fut in finished:
-            job = in_flight.pop(fut)
-            running.pop(job.name, None)
-            done += 1
+            log(f"[start]    {job.name}")
+            job.started, job.t_wall = time.perf_counter(), time.time()
+            shutil.rmtree(job.staging, ignore_errors=True)
+            (job.staging / "figures").mkdir(parents=True)
+            (job.staging / "progress.txt").write_text("")
+            (job.staging / "run.json").write_text(json.dumps({
+                "input": str(job.nb_path), "output": str(job.staging / f"{job.name}.ipynb"), "params": job.params,
+                "cwd": str(job.staging), "timeout": args.timeout}))
+            with open(job.staging / "papermill.log", "w") as out:
+                running[job.name] = (job, subprocess.Popen(
+                    _with_parent([sys.executable, "-c", RUNNER, str(job.staging / "run.json")]), stdout=out,
+                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, cwd=job.staging,
+                    env=dict(env, FLAPPING_FORMATIONS_OUTPUT=str(job.staging / "figures"),
+                             FLAPPING_FORMATIONS_PROGRESS=str(job.staging / "progress.txt"))))
+        time.sleep(0.1)
+        if time.monotonic() > next_report:   # the latest progress-bar line of each running chapter, when it changed
+            next_report = time.monotonic() + args.progress_every
+            for name, (job, _) in running.items():
+                line = _progress_line(job.staging / "progress.txt")
+                if line and line != last_line.get(name):
+                    log(f"[progress] {name}: {line}")
+                    last_line[name] = line
+        for name, (job, proc) in list(running.items()):
+            if proc.poll() is None:
+                continue
+            del running[name]
             try:
-                fut.result()
-                slowest = _tag_injected(job.staging / f"{job.name}.ipynb")
-                _commit(job, site, stamps, stamps_path, {j.name for j in pending} | {j.name for j in in_flight.values()})
+                if proc.returncode != 0:
+                    tail = (job.staging / "papermill.log").read_text(errors="replace").strip().splitlines()[-25:]
+                    raise RuntimeError("\n".join(tail) or f"papermill exited with status {proc.returncode}")
+                deps, slowest = _finish_notebook(job.staging / f"{job.name}.ipynb")
+                _commit(job, deps, site, stamps, stamps_path, {j.name for j in pending} | set(running))
             except Exception as exc:  # report every failing chapter, then fail
                 msg = str(exc)
                 if isinstance(exc, RuntimeError) and not msg.startswith("chapter"):
+                    failed = site.parent / "failed" / f"{job.name}.ipynb"
                     msg = (f"chapter '{job.name}' failed (the previous page, if any, is kept; the failed run is "
-                           f"{site.parent / 'failed' / (job.name + '.ipynb')})\n{msg}")
-                    _keep_failed(job, site)
+                           f"{failed})\n{msg}")
+                    _keep_failed(job.staging / f"{job.name}.ipynb", failed)
                 log(f"[FAILED]   {job.name}: {msg}")
                 failures.append(job.name)
                 continue
-            secs = time.perf_counter() - job.started
-            log(f"[finished] {job.name}  {secs:6.1f} s  ({done}/{len(todo)})  [{slowest}]")
+            log(f"[finished] {job.name}  {time.perf_counter() - job.started:6.1f} s  "
+                f"({len(todo) - len(pending) - len(running)}/{len(todo)})  [{slowest}]")
+    return failures
 
 
-def _submit(job, args, env, running, workers):
-    log(f"[start]    {job.name}")
-    job.started = time.perf_counter()
-    job.t_wall = time.time()
-    shutil.rmtree(job.staging, ignore_errors=True)
-    (job.staging / "figures").mkdir(parents=True)
-    progress = job.staging / "progress.txt"
-    progress.write_text("")
-    running[job.name] = progress
-    jenv = dict(env, FLAPPING_FORMATIONS_OUTPUT=str(job.staging / "figures"),
-                FLAPPING_FORMATIONS_PROGRESS=str(progress))
-    return workers.submit(_papermill_worker, str(job.nb_path), str(job.staging / f"{job.name}.ipynb"), job.params,
-                          args.timeout, jenv, str(job.staging), str(job.staging / "papermill.log"))
-
-
-def _keep_failed(job, site: Path) -> None:
-    """The executed notebook of a failed chapter, for reading the error (never part of the book).
-
-    Keeping it is a courtesy: a disk that cannot take it (full, read-only) is said in one line and
-    leaves no partial copy; the build fails for the chapter all the same."""
-    src = job.staging / f"{job.name}.ipynb"
+def _keep_failed(src: Path, dest: Path) -> None:
+    """A failed chapter's notebook, for reading the error; a disk that cannot take it leaves no partial copy."""
     if src.exists():
-        dest = site.parent / "failed" / src.name
         try:
             dest.parent.mkdir(exist_ok=True)
             shutil.copy2(src, dest)
         except OSError as exc:
             with contextlib.suppress(OSError):
                 dest.unlink(missing_ok=True)
-            log(f"[FAILED]   {job.name}: its failed notebook could not be kept in {dest.parent} ({_os_error(exc)})")
+            log(f"[FAILED]   {src.stem}: its failed notebook could not be kept in {dest.parent} ({_os_error(exc)})")
 
 
-def _commit(job, site: Path, stamps: dict, stamps_path: Path, still_running: set) -> None:
+def _commit(job, deps, site: Path, stamps: dict, stamps_path: Path, still_running: set) -> None:
     """Move a finished chapter's notebook and figures into the site, then write its stamp."""
-    deps = recorded_dependencies(job.staging / f"{job.name}.ipynb")
-    changed = [f for f in dependency_files(deps) if f.exists() and f.stat().st_mtime > job.t_wall]
-    if LOCK.stat().st_mtime > job.t_wall:
-        changed.append(LOCK)
+    changed = [f for f in dependency_files(deps) + [LOCK] if f.exists() and f.stat().st_mtime > job.t_wall]
     if changed:
         raise RuntimeError(f"chapter '{job.name}': {', '.join(str(f.relative_to(ROOT)) for f in changed[:3])} "
                            "changed while it ran; its result is discarded (run the build again)")
@@ -1330,124 +1005,86 @@ def _commit(job, site: Path, stamps: dict, stamps_path: Path, still_running: set
     outputs = {f"figures/{p.name}": _file_sha(p) for p in figures}
     outputs[f"{job.name}.ipynb"] = _file_sha(job.staging / f"{job.name}.ipynb")
     with deferred_signals():
-        old = stamps.get(job.name, {}).get("outputs", {})
-        for rel in old:
+        for rel in stamps.get(job.name, {}).get("outputs", {}):
             if rel not in outputs and inside(site, rel):
                 (site / rel).unlink(missing_ok=True)   # a figure this chapter no longer makes
         for p in figures:
             os.replace(p, site / "figures" / p.name)
         os.replace(job.staging / f"{job.name}.ipynb", site / f"{job.name}.ipynb")
-        stamps[job.name] = {"hash": chapter_hash(job.nb_bytes, job.params, deps), "deps": deps,
-                            "params": job.params, "seconds": round(time.perf_counter() - job.started, 2),
-                            "outputs": outputs}
+        stamps[job.name] = {"hash": chapter_hash(job.nb_bytes, job.params, deps), "deps": deps, "params": job.params,
+                            "seconds": round(time.perf_counter() - job.started, 2), "outputs": outputs}
         write_stamps(stamps_path, stamps)
 
 
 # ------------------------------------------------------------------ what Sphinx reads back
 
-HTML_STAMP = "_html.json"       # beside _hashes.json: what the last HTML step left (see verify_sphinx_state)
-PDF_STAMP = "_pdf.json"
-PUBLISHED = ("_images", "_downloads")   # files Sphinx copies only for the pages it writes
-
-
-def _folder_hashes(folder: Path, subfolders=None) -> dict:
+def _folder_hashes(folder: Path, subfolders=("",)) -> dict:
     """SHA-256 of every file below ``folder`` (or below the named subfolders), by relative path."""
-    out = {}
-    for top in ([folder / s for s in subfolders] if subfolders else [folder]):
-        if top.is_dir():
-            for p in sorted(top.rglob("*")):
-                if not p.is_dir():
-                    out[p.relative_to(folder).as_posix()] = _file_sha(p) or "unreadable"
-    return out
-
-
-def _read_record(path: Path) -> dict:
-    """A record written by :func:`record_sphinx_state`, or ``{}`` (absent, unreadable, or off its schema)."""
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
-    ok = isinstance(data, dict) and set(data) <= {"doctrees", "published"} and all(
-        isinstance(v, dict) and all(_relative_path(k) and _is_sha(h) for k, h in v.items()) for v in data.values())
-    return data if ok else {}
+    return {p.relative_to(folder).as_posix(): _file_sha(p) or "unreadable"
+            for s in subfolders if (folder / s).is_dir() for p in sorted((folder / s).rglob("*")) if not p.is_dir()}
 
 
 def verify_sphinx_state(record: Path, doctrees: Path, html: Path | None = None) -> None:
-    """Before Sphinx starts: discard the state it would read back unless it is exactly what this build recorded.
+    """Before Sphinx starts: discard what it would read back unless it is exactly what this build recorded.
 
-    Sphinx unpickles ``<doctrees>/environment.pickle`` and every ``*.doctree`` of an incremental
-    build, so a file there that this build did not write (a restored CI cache, an edit) would run
-    code: the folder is removed (Sphinx then reads every page again) unless every file in it has
-    the SHA-256 recorded after the last successful build.  ``html``: the published files that a
-    no-change build does not copy again (``_images``, ``_downloads``) are checked the same way; a
-    missing or altered one removes the HTML and the doctrees, so that everything is written again.
-    The record is removed until the next success (an interrupted build leaves none: not trusted).
-    """
-    saved = _read_record(record)
+    Sphinx unpickles ``environment.pickle`` and the ``*.doctree`` files of an incremental build: a
+    file there that this build did not write (a restored CI cache, an edit) would run code, so the
+    folder goes unless every file has the SHA-256 recorded after the last success.  The published
+    files a no-change build does not copy again (``_images``, ``_downloads``) are checked likewise.
+    The record is removed until the next success (an interrupted build leaves none to trust)."""
+    try:
+        saved = json.loads(record.read_text())
+    except (OSError, ValueError):
+        saved = {}
+    if not (isinstance(saved, dict) and set(saved) <= {"doctrees", "published"} and all(
+            isinstance(v, dict) and all(_relative_path(k) and _is_sha(h) for k, h in v.items()) for v in saved.values())):
+        saved = {}
     if doctrees.exists() and _folder_hashes(doctrees) != saved.get("doctrees"):
         log(f"[html]     {doctrees} is not what this build recorded: removed, every page is read again")
         shutil.rmtree(doctrees)
     elif html is not None and html.exists():
-        recorded = saved.get("published", {})
-        actual = _folder_hashes(html, PUBLISHED)
+        recorded, actual = saved.get("published", {}), _folder_hashes(html, PUBLISHED)
         bad = sorted(rel for rel in set(recorded) | set(actual) if recorded.get(rel) != actual.get(rel))
         if bad:
-            why = "missing" if bad[0] not in actual else "not the file published"
-            log(f"[html]     {html / bad[0]} is {why}{f' (and {len(bad) - 1} more)' if len(bad) > 1 else ''}: "
-                "the HTML is written again from scratch")
+            log(f"[html]     {html / bad[0]} is {'missing' if bad[0] not in actual else 'not the file published'}"
+                f"{f' (and {len(bad) - 1} more)' if len(bad) > 1 else ''}: the HTML is written again from scratch")
             shutil.rmtree(html)
             shutil.rmtree(doctrees, ignore_errors=True)
     record.unlink(missing_ok=True)
 
 
 def record_sphinx_state(record: Path, doctrees: Path, html: Path | None = None) -> None:
-    data = {"doctrees": _folder_hashes(doctrees)}
-    if html is not None:
-        data["published"] = _folder_hashes(html, PUBLISHED)
-    tmp = record.with_name(f".{record.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
-    tmp.replace(record)
+    data = {"doctrees": _folder_hashes(doctrees), **({"published": _folder_hashes(html, PUBLISHED)} if html else {})}
+    write_stamps(record, data)
 
 
-def _build_html(site: Path, html: Path, stamps: dict, env: dict, warm=None) -> int:
+def _jupyter_book(site: Path, out: Path, env: dict, *options) -> int:
+    cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site), "--path-output", str(out), *options]
+    return subprocess.run(_with_parent(cmd), env=env).returncode
+
+
+def _build_html(site: Path, html: Path, stamps: dict, env: dict) -> int:
     doctrees = html.parent / ".doctrees"      # jupyter-book --path-output X: X/_build/{html,.doctrees}
     verify_sphinx_state(site / HTML_STAMP, doctrees, html)
     owned = {rel for st in stamps.values() for rel in st["outputs"]}
     for p in (site / "figures").iterdir():   # figures of no current chapter (an older version of the book)
         if p.is_file() and f"figures/{p.name}" not in owned:
             p.unlink()
-    for f in ("_config.yml", "_toc.yml"):
-        shutil.copy2(ROOT / f, site / f)
-    for extra in BOOK.glob("*.bib"):
-        shutil.copy2(extra, site / extra.name)
+    for f in [ROOT / "_config.yml", ROOT / "_toc.yml", *BOOK.glob("*.bib")]:
+        shutil.copy2(f, site / f.name)
     if (BOOK / "_static").is_dir():  # the book's stylesheet
         shutil.copytree(BOOK / "_static", site / "_static", dirs_exist_ok=True)
     t0 = time.perf_counter()
-    cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site),
-           "--path-output", str(html.parents[1]), "-W", "--keep-going", "-q"]
-    proc, how = None, ""
-    if warm is not None and warm.poll() is None:     # the process that has imported it all: the same command
-        try:
-            warm.stdin.write(json.dumps(cmd[1:]) + "\n")
-            warm.stdin.close()
-        except OSError:                               # it died meanwhile: run the command itself
-            warm.kill()
-            warm.wait()
-        else:
-            proc = subprocess.CompletedProcess(cmd, warm.wait())
-            how = ", in the process started with the chapters"
-    if proc is None:
-        proc = subprocess.run(cmd, env=env)
-    if proc.returncode != 0:
-        if html.exists():
-            shutil.rmtree(html)
+    rc = _jupyter_book(site, html.parents[1], env, "-W", "--keep-going", "-q")
+    if rc != 0:
+        shutil.rmtree(html, ignore_errors=True)
         print("BUILD FAILED: jupyter-book reported errors or warnings (see above)", file=sys.stderr)
-        return proc.returncode
+        return rc
     # the figure files (PNG, PDF, CSV) beside the pages, where the captions say they are: exactly the current ones
     shutil.rmtree(html / "figures", ignore_errors=True)
     shutil.copytree(site / "figures", html / "figures")
     record_sphinx_state(site / HTML_STAMP, doctrees, html)
-    log(f"jupyter-book build {time.perf_counter() - t0:.1f} s{how} -> {html / 'index.html'}")
+    log(f"jupyter-book build {time.perf_counter() - t0:.1f} s -> {html / 'index.html'}")
     return 0
 
 
@@ -1463,41 +1100,23 @@ def pdf_missing_figures(tex: str, stamps: dict) -> list[str]:
 
 def _build_pdf(site: Path, stamps: dict, env: dict) -> int:
     """``make pdf``: the whole book as one PDF (XeLaTeX), from the same executed notebooks as the HTML."""
-    out = site.parent / "pdf"
-    t0 = time.perf_counter()
+    out, t0 = site.parent / "pdf", time.perf_counter()
     verify_sphinx_state(site / PDF_STAMP, out / "_build" / ".doctrees")
-    cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site), "--builder", "pdflatex",
-           "--path-output", str(out), "-q"]
-    proc = subprocess.run(cmd, env=env)
+    rc = _jupyter_book(site, out, env, "--builder", "pdflatex", "-q")
     latex = out / "_build" / "latex"
-    pdf = latex / "book.pdf"
-    if proc.returncode != 0 or not pdf.exists():
-        print(f"PDF FAILED: jupyter-book/latexmk exit {proc.returncode} (the LaTeX log: {latex / 'book.log'})",
-              file=sys.stderr)
-        return proc.returncode or 1
+    if rc != 0 or not (latex / "book.pdf").exists():
+        print(f"PDF FAILED: jupyter-book/latexmk exit {rc} (the LaTeX log: {latex / 'book.log'})", file=sys.stderr)
+        return rc or 1
     missing = pdf_missing_figures((latex / "book.tex").read_text(), stamps)
     if missing:
         print(f"PDF FAILED: {len(missing)} saved figure(s) not in the PDF: {', '.join(missing)}", file=sys.stderr)
         return 1
     record_sphinx_state(site / PDF_STAMP, out / "_build" / ".doctrees")
     target = site.parent / "book.pdf"
-    shutil.copy2(pdf, target)
-    info = subprocess.run(["pdfinfo", str(target)], capture_output=True, text=True) if shutil.which("pdfinfo") else None
-    found = re.search(r"^Pages:\s+(\d+)", info.stdout, re.M) if info else None
-    pages = found.group(1) if found else "?"
+    shutil.copy2(latex / "book.pdf", target)
     n_fig = len({Path(rel).stem for st in stamps.values() for rel in st["outputs"] if rel.endswith(".png")})
-    log(f"PDF {time.perf_counter() - t0:.1f} s -> {target} ({target.stat().st_size / 1e6:.1f} MB, {pages} pages, "
-        f"all {n_fig} figures)")
+    log(f"PDF {time.perf_counter() - t0:.1f} s -> {target} ({target.stat().st_size / 1e6:.1f} MB, all {n_fig} figures)")
     return 0
-
-
-def _revision() -> str:
-    try:
-        out = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True,
-                             text=True, timeout=10)
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def main(argv=None) -> int:
@@ -1506,24 +1125,19 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", help="chapters to (re-)execute")
     ap.add_argument("-p", "--param", action="append", help="chapter parameter override name=value (with --only)")
     ap.add_argument("--params", help='parameter overrides in one string: "a=1 b=[1, 2]" (with --only)')
-    ap.add_argument("--params-env", metavar="VAR", help="read that string from environment variable VAR "
-                                                          "(make chapter PARAMS=...)")
+    ap.add_argument("--params-env", metavar="VAR", help="read that string from environment variable VAR")
     ap.add_argument("--force", action="store_true", help="re-execute even if nothing changed")
     ap.add_argument("--execute-only", action="store_true", help="execute notebooks, do not build HTML")
-    ap.add_argument("--pdf", action="store_true", help="also build the whole book as one PDF (XeLaTeX): "
-                    "_build/book.pdf")
-    ap.add_argument("--out", help="folder for executed notebooks (default _build/site); the HTML then goes "
-                                  "to <out>/../_build/html")
+    ap.add_argument("--pdf", action="store_true", help="also build the whole book as one PDF: _build/book.pdf")
+    ap.add_argument("--out", help="folder for executed notebooks (default _build/site); HTML in <out>/../_build/html")
     ap.add_argument("--root", help="source tree to build (default: this repository, or $FLAPPING_BOOK_ROOT)")
-    ap.add_argument("--jobs", type=int, default=(os.cpu_count() or 2) + 1,
-                    help="chapters executed at once (default: cores + 1, which hides kernel start-up latency)")
+    ap.add_argument("--jobs", type=int, default=(os.cpu_count() or 2) + 1, help="chapters executed at once")
     ap.add_argument("--timeout", type=int, default=600, help="per-cell timeout in seconds")
     ap.add_argument("--progress-every", type=float, default=5.0, help="seconds between progress reports")
     args = ap.parse_args(argv)
     for s in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, _raise_interrupt)
-    # Ctrl-C raises KeyboardInterrupt even when the parent ignored SIGINT (a shell starts background
-    # jobs, `cmd &`, with SIGINT ignored, and Python then installs no handler of its own)
+    # Ctrl-C raises KeyboardInterrupt even when the parent ignored SIGINT (`make book &`)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     t0 = time.perf_counter()
     try:
@@ -1533,7 +1147,7 @@ def main(argv=None) -> int:
         rc = INTERRUPTED
     print(f"total {time.perf_counter() - t0:.1f} s", flush=True)
     if rc == INTERRUPTED:
-        os._exit(rc)   # no waiting for the worker pool's threads at exit: its processes are gone
+        os._exit(rc)   # at once: every process of the build is gone
     return rc
 
 

@@ -61,105 +61,10 @@ def paper_cite(text: str) -> str:
 
 
 def cached_checks(root: Path = ROOT):
-    """``flapping_formations.errata.all_checks()``, computed once per content of the package.
-
-    Kept in the package's verified disk cache (``flapping_formations.numerics.cache``, on in book
-    builds) keyed by every package source file and the lock, so the pages that need the
-    checks (this index, the errata) share them; a second caller waits for the first
-    instead of computing them again.  Without the cache they are computed afresh.  The entry
-    is JSON (:func:`checks_to_json`), never a pickle: nothing read from it is executed.
-    """
-    from flapping_formations.numerics import cache as _cache
-
-    files = sorted((root / "src" / "flapping_formations").rglob("*.py")) + [root / "environment.lock"]
-
-    def compute():
-        from flapping_formations.errata import all_checks
-        return all_checks()
-
-    return _cache.cached("errata", _cache.key("errata.all_checks", files), compute, checks_to_json, checks_from_json)
-
-
-_CHECK_TEXT = ("key", "where", "claim", "verdict", "corrected", "evidence", "chapter", "why", "route")
-
-
-class _NotData(ValueError):
-    pass
-
-
-def _number_to_data(v):
-    """A value of ``Check.numbers`` as tagged JSON (numbers, text, booleans, None, lists, tuples, dicts of them)."""
-    import numpy as np
-    if type(v) in (np.float64, np.int64, np.bool_):        # kept as NumPy scalars, as computed
-        return {type(v).__name__: _number_to_data(v.item())}
-    if isinstance(v, (bool, np.bool_)):
-        return {"bool": bool(v)}
-    if isinstance(v, (int, np.integer)):
-        return {"int": int(v)}
-    if isinstance(v, (float, np.floating)):
-        return {"float": repr(float(v))}
-    if isinstance(v, str) or v is None:
-        return v
-    if isinstance(v, (list, tuple)):
-        return {type(v).__name__: [_number_to_data(x) for x in v]}
-    if isinstance(v, dict):
-        return {"dict": [[_number_to_data(k), _number_to_data(x)] for k, x in v.items()]}
-    raise _NotData(type(v).__name__)
-
-
-def _number_from_data(d):
-    if isinstance(d, str) or d is None:
-        return d
-    if not isinstance(d, dict) or len(d) != 1:
-        raise _NotData("malformed number")
-    (tag, body), = d.items()
-    if tag in ("float64", "int64", "bool_"):
-        import numpy as np
-        value = _number_from_data(body)
-        want = {"float64": float, "int64": int, "bool_": bool}[tag]
-        if type(value) is not want:
-            raise _NotData(f"malformed {tag}")
-        return getattr(np, tag)(value)
-    if tag == "bool" and isinstance(body, bool):
-        return body
-    if tag == "int" and isinstance(body, int) and not isinstance(body, bool):
-        return body
-    if tag == "float" and isinstance(body, str):
-        return float(body)          # float() parses text only ('nan', 'inf' included)
-    if tag in ("list", "tuple") and isinstance(body, list):
-        items = [_number_from_data(x) for x in body]
-        return items if tag == "list" else tuple(items)
-    if tag == "dict" and isinstance(body, list) and all(isinstance(kv, list) and len(kv) == 2 for kv in body):
-        return {_number_from_data(k): _number_from_data(x) for k, x in body}
-    raise _NotData(f"unknown tag {tag!r}")
-
-
-def checks_to_json(checks) -> bytes | None:
-    """The errata checks as JSON (``None``: a value that is not plain data, kept in memory only)."""
-    try:
-        rows = [{**{f: getattr(c, f) for f in _CHECK_TEXT}, "numbers": _number_to_data(dict(c.numbers))}
-                for c in checks]
-    except _NotData:
-        return None
-    if not all(isinstance(r[f], str) for r in rows for f in _CHECK_TEXT):
-        return None
-    return json.dumps({"checks": rows}).encode()
-
-
-def checks_from_json(payload: bytes) -> list:
-    """The checks of :func:`checks_to_json`, each field checked (``Check`` validates the verdict)."""
-    from flapping_formations.errata.registry import Check
-    rows = json.loads(payload)["checks"]
-    out = []
-    for r in rows:
-        if not (isinstance(r, dict) and set(r) == set(_CHECK_TEXT) | {"numbers"}
-                and all(isinstance(r[f], str) for f in _CHECK_TEXT)):
-            raise _NotData("malformed check")
-        numbers = _number_from_data(r["numbers"])
-        if not isinstance(numbers, dict):
-            raise _NotData("malformed numbers")
-        out.append(Check(**{f: r[f] for f in _CHECK_TEXT}, numbers=numbers))
-    return out
+    """``flapping_formations.errata.all_checks()``, computed once per content of the package and the lock
+    (kept as JSON in the package's verified disk cache: :mod:`flapping_formations.errata.stored`)."""
+    from flapping_formations.errata import stored
+    return stored.cached_checks(sorted((root / "src" / "flapping_formations").rglob("*.py")) + [root / "environment.lock"])
 
 
 def paper_figures() -> list[dict]:

@@ -8,9 +8,10 @@
   at the start of its caption.
 * Directive ``execution-report``: the table of the build's execution record
   (``report.py``; the page that uses it is rebuilt on every build).
-* Speed: each ``{numref}`` loads the doctree of the page it points to (Sphinx 7.4 unpickles it
-  anew every time, 74 loads for this book); :func:`_numref_doctrees_once` loads each page once
-  per write phase.
+* Hover previews across incremental builds: sphinx_tippy keeps the preview data of the pages
+  written in this build only, so the links of a page written again to the pages that were not
+  would have no preview; the data of every page are kept beside the environment
+  (``tippy-pages.json``, checked with the doctrees by ``build.py``) and read back.
 """
 
 from __future__ import annotations
@@ -135,20 +136,6 @@ def make_thumbnails(app):
             im.save(thumb, compress_level=3)
 
 
-def import_package(app=None, env=None, docnames=None):
-    """Import every module of ``flapping_formations`` once, before the pages are read.
-
-    autodoc imports them for the API page and the re-export resolution (:func:`resolve_reexports`)
-    again in the main process when the pages are read in forked processes
-    (``parallelhtml.py``); imported here, before the fork, both find them loaded.  (Also called
-    with no arguments by ``htmlwarm.py``, which imports them while the chapters run.)"""
-    import importlib
-    import pkgutil
-    pkg = importlib.import_module("flapping_formations")
-    for info in pkgutil.walk_packages(pkg.__path__, "flapping_formations."):
-        importlib.import_module(info.name)
-
-
 def _always_rebuild(app, env, added, changed, removed):
     return [d for d in env.found_docs if d == "execution"]
 
@@ -221,49 +208,60 @@ def prune_mathjax(app, exc):
             f.rmdir()
 
 
-class _DoctreesOnce:
-    """The build environment as Sphinx's numref resolution sees it, with each doctree loaded once.
-
-    The resolution only reads the target node (its type, ids and section numbers), so one
-    loaded copy per page serves every reference; everything else goes to the environment.
-    """
-
-    def __init__(self, env, loaded: dict):
-        self._env, self._loaded = env, loaded
-
-    def get_doctree(self, docname):
-        if docname not in self._loaded:
-            self._loaded[docname] = self._env.get_doctree(docname)
-        return self._loaded[docname]
-
-    def __getattr__(self, name):
-        return getattr(self._env, name)
+TIPPY_FILE = "tippy-pages.json"
+_SETS = ("refs_in_page", "custom_in_page", "wiki_titles", "dois", "rtd_urls")
 
 
-_LOADED: dict = {}   # id(env) -> {docname: doctree}, for the write phase (emptied when reading ends)
+def _tippy_encode(page: dict) -> dict:
+    out = {k: sorted(page[k], key=lambda r: tuple((x is not None, x or "") for x in r)) if k == "refs_in_page"
+           else sorted(page[k]) for k in _SETS}   # None in a reference: this page
+    return {**out, "element_id_map": page["element_id_map"], "id_to_html": list(page["id_to_html"].items()),
+            "js_path": str(page["js_path"])}
 
 
-def _numref_doctrees_once():
-    from sphinx.domains.std import StandardDomain
-    resolve = StandardDomain._resolve_numref_xref
-    if getattr(resolve, "_paperrefs", False):
+def _tippy_decode(page: dict) -> dict:
+    from pathlib import Path
+    out = {k: {tuple(r) for r in page[k]} if k == "refs_in_page" else set(page[k]) for k in _SETS}
+    return {**out, "element_id_map": dict(page["element_id_map"]), "id_to_html": dict(page["id_to_html"]),
+            "js_path": Path(page["js_path"])}
+
+
+def _tippy_pages(app):
+    if "sphinx_tippy" in app.extensions and getattr(app.builder, "format", "") == "html":
+        from sphinx_tippy import get_tippy_data
+        return get_tippy_data(app)["pages"]
+    return None
+
+
+def _tippy_load(app, env, docnames):
+    """Before reading: the previews of the last build's pages still in the book (none if the file is bad)."""
+    import json
+    from pathlib import Path
+    pages = _tippy_pages(app)
+    try:
+        kept = {name: _tippy_decode(page) for name, page in
+                json.loads((Path(app.doctreedir) / TIPPY_FILE).read_text()).items()} if pages is not None else {}
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
         return
-
-    def resolve_numref(self, env, fromdocname, builder, typ, target, node, contnode):
-        loaded = _LOADED.setdefault(id(env), {})
-        return resolve(self, _DoctreesOnce(env, loaded), fromdocname, builder, typ, target, node, contnode)
-    resolve_numref._paperrefs = True
-    StandardDomain._resolve_numref_xref = resolve_numref
+    for name, page in kept.items():
+        if name not in pages and name in env.found_docs and page["js_path"].exists():
+            pages[name] = page
 
 
-def _forget_doctrees(app, env):
-    _LOADED.pop(id(env), None)   # doctrees read from now on are the current ones
+def _tippy_save(app, exception):
+    import json
+    from pathlib import Path
+    pages = _tippy_pages(app)
+    if exception is None and pages is not None:
+        target = Path(app.doctreedir) / TIPPY_FILE
+        data = {name: _tippy_encode(page) for name, page in pages.items() if name in app.env.found_docs}
+        target.with_suffix(".tmp").write_text(json.dumps(data, sort_keys=True))
+        target.with_suffix(".tmp").replace(target)
 
 
 def setup(app):
-    _numref_doctrees_once()
-    app.connect("env-updated", _forget_doctrees)
-    app.connect("build-finished", lambda app, exc: _LOADED.clear())
+    app.connect("env-before-read-docs", _tippy_load)
+    app.connect("build-finished", _tippy_save, priority=900)   # after sphinx_tippy has written the scripts
     app.connect("build-finished", prune_mathjax)
     app.connect("missing-reference", resolve_reexports)
     app.add_role("paper", paper_role)
@@ -271,6 +269,5 @@ def setup(app):
     app.add_directive("execution-report", ExecutionReport)
     app.connect("env-get-outdated", _always_rebuild)
     app.connect("builder-inited", make_thumbnails)
-    app.connect("env-before-read-docs", import_package)
     app.connect("doctree-read", number_display_math)
     return {"parallel_read_safe": True, "parallel_write_safe": True, "version": "1"}

@@ -8,23 +8,20 @@ Two modes.
     build (from ``/proc/stat``; on a shared machine "busy" includes other work).  Targets:
     quick <= 30 s, full <= 120 s on this 2-core machine.
 
-``bench_build.py kernel-launch --rev REV [--repeats 3] [--fidelity full]``
-    The isolated fork-server benchmark behind the decision to remove it (issue 10): the tree
-    of git revision ``REV`` (one that still had ``book/_tools/kernel_forkserver.py``) is
-    extracted with ``git archive`` and built from scratch with its own ``build.py``,
-    alternately with kernels forked from the pre-imported server (its default) and with
-    ``--no-kernel-server`` (every kernel started the ordinary way), both with the same
-    ``--jobs``; only the kernel launch differs.  Alternating pairs make the comparison fair
-    on a machine shared with other work; the ratio is reported per pair, with its mean and
-    spread.
+``bench_build.py vs --rev REV [--repeats 3] [--fidelity full]``
+    This tree against git revision ``REV`` (extracted with ``git archive``), each built from
+    scratch with its own ``build.py``, alternately (this tree first in odd pairs, REV first in
+    even ones), so that a machine shared with other work slows both alike.  Prints each pair's
+    wall times and ratio (this tree / REV), and the median ratio.
 
 Run: ``.venv/bin/python tests/benchmarks/bench_build.py`` (about 2-3 minutes), or
-``.venv/bin/python tests/benchmarks/bench_build.py kernel-launch --rev 6e3ea1e`` (about
-15-25 minutes at full fidelity).
+``.venv/bin/python tests/benchmarks/bench_build.py vs --rev HEAD~3`` (about 8 minutes a pair at full
+fidelity).
 """
 
 import argparse
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -43,8 +40,8 @@ def _cpu():
     return busy / os.sysconf("SC_CLK_TCK"), idle / os.sysconf("SC_CLK_TCK")
 
 
-def build(root: Path, fidelity: str, *extra):
-    """One build of the tree ``root`` from scratch; (wall, busy, idle) seconds."""
+def build(root: Path, fidelity: str, *extra, keep: Path | None = None):
+    """One build of the tree ``root`` from scratch; (wall, busy, idle) seconds; ``keep``: copy its figures there."""
     with tempfile.TemporaryDirectory(prefix="ff-bench-build-") as tmp:
         b0, i0 = _cpu()
         t0 = time.perf_counter()
@@ -56,6 +53,9 @@ def build(root: Path, fidelity: str, *extra):
         if proc.returncode != 0:
             raise SystemExit(f"build failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
         assert (Path(tmp) / "_build" / "html" / "index.html").exists()
+        if keep is not None:
+            shutil.rmtree(keep, ignore_errors=True)
+            shutil.copytree(Path(tmp) / "site" / "figures", keep)
     return wall, b1 - b0, i1 - i0
 
 
@@ -69,46 +69,37 @@ def scratch_builds():
           f"full {full:.1f} s <= 120 s: {'met' if full <= 120 else 'NOT met'}")
 
 
-def kernel_launch(rev: str, repeats: int, fidelity: str, jobs: int):
+def versus(rev: str, repeats: int, fidelity: str, keep: Path | None):
     with tempfile.TemporaryDirectory(prefix="ff-bench-rev-") as tmp:
         archive = Path(tmp) / "tree.tar"
         subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(archive), rev], check=True)
-        tree = Path(tmp) / "tree"
+        other = Path(tmp) / "tree"
         with tarfile.open(archive) as tar:
-            tar.extractall(tree, filter="data")
-        if not (tree / "book" / "_tools" / "kernel_forkserver.py").exists():
-            raise SystemExit(f"revision {rev} has no kernel fork server to compare")
-        print(f"revision {rev}, {fidelity} fidelity, --jobs {jobs} in both variants, {repeats} alternating pairs")
-        print(f"{'pair':>4s} {'fork server (s)':>16s} {'ordinary (s)':>13s} {'saving':>8s}")
-        savings, fork_walls, plain_walls = [], [], []
+            tar.extractall(other, filter="data")
+        print(f"this tree against {rev}, {fidelity} fidelity, {repeats} alternating pairs, wall seconds from scratch")
+        print(f"{'pair':>4s} {'this tree':>10s} {rev:>12s} {'ratio':>7s}", flush=True)
+        ratios = []
         for i in range(repeats):
-            order = [("fork", ()), ("plain", ("--no-kernel-server",))]
-            if i % 2:  # alternate which variant goes first
-                order.reverse()
-            walls = {k: build(tree, fidelity, "--jobs", str(jobs), *extra)[0] for k, extra in order}
-            saving = 1.0 - walls["fork"] / walls["plain"]
-            savings.append(saving)
-            fork_walls.append(walls["fork"])
-            plain_walls.append(walls["plain"])
-            print(f"{i + 1:4d} {walls['fork']:16.1f} {walls['plain']:13.1f} {100 * saving:7.1f}%", flush=True)
-        sd = statistics.stdev(savings) if len(savings) > 1 else float("nan")
-        print(f"mean wall: fork server {statistics.mean(fork_walls):.1f} s, ordinary {statistics.mean(plain_walls):.1f} s")
-        print(f"saving of the fork server: {100 * statistics.mean(savings):.1f} % +- {100 * sd:.1f} % "
-              f"(mean +- sample std over {len(savings)} pairs; range {100 * min(savings):.1f} .. "
-              f"{100 * max(savings):.1f} %); keep only if >= 20 %")
+            order = [("new", ROOT), ("old", other)]
+            walls = {k: build(tree, fidelity, keep=keep and keep / k)[0]
+                     for k, tree in (order if i % 2 == 0 else order[::-1])}
+            ratios.append(walls["new"] / walls["old"])
+            print(f"{i + 1:4d} {walls['new']:10.1f} {walls['old']:12.1f} {ratios[-1]:7.3f}", flush=True)
+        print(f"median ratio (this tree / {rev}): {statistics.median(ratios):.3f} over {len(ratios)} pairs "
+              f"(range {min(ratios):.3f} .. {max(ratios):.3f})")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="mode")
-    kl = sub.add_parser("kernel-launch", help="fork server vs ordinary kernels at an older revision")
-    kl.add_argument("--rev", required=True)
-    kl.add_argument("--repeats", type=int, default=3)
-    kl.add_argument("--fidelity", choices=("quick", "full"), default="full")
-    kl.add_argument("--jobs", type=int, default=(os.cpu_count() or 2) + 1)
+    vs = sub.add_parser("vs", help="this tree against an older revision, alternating")
+    vs.add_argument("--rev", required=True)
+    vs.add_argument("--repeats", type=int, default=3)
+    vs.add_argument("--fidelity", choices=("quick", "full"), default="full")
+    vs.add_argument("--keep-figures", type=Path, help="copy each side's last figures to DIR/new and DIR/old")
     args = ap.parse_args(argv)
-    if args.mode == "kernel-launch":
-        kernel_launch(args.rev, args.repeats, args.fidelity, args.jobs)
+    if args.mode == "vs":
+        versus(args.rev, args.repeats, args.fidelity, args.keep_figures)
     else:
         scratch_builds()
 

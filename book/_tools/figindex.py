@@ -324,17 +324,38 @@ def summary(checks, root: Path = ROOT) -> str:
     return text
 
 
+def figure_titles(root: Path = ROOT) -> dict[str, str]:
+    """Label -> what the figure shows, in a few words: the paper's title for a paper figure, else the
+    heading of the section of the chapter source in which the figure is published."""
+    titles = {f["label"]: f["title"] for f in paper_figures()}
+    out = {}
+    for name in toc_chapters(root):
+        text = (root / "book" / f"{name}.md").read_text()
+        cells = [(m.start(), m.end()) for m in re.finditer(r"^```\{code-cell\}.*?^```", text, re.M | re.S)]
+        heads = [(m.start(), m.group(1).strip()) for m in re.finditer(r"^#{1,3} (.+)$", text, re.M)
+                 if not any(a <= m.start() < b for a, b in cells)]          # not a comment in a code cell
+        for m in SAVE_FIGURE.finditer(text):
+            label = m.group(1)
+            above = [h for pos, h in heads if pos < m.start()]
+            out.setdefault(label, titles.get(label) or (above[-1] if above else chapter_title(name, root)))
+    return out
+
+
 def gallery(root: Path = ROOT) -> str:
     """MyST grid of every figure of the book, in reading order: a thumbnail linking to the figure.
 
     The thumbnails (``figures/thumbs/<label>.png``) are made from the saved PNGs when the
-    pages are built (``paperrefs.make_thumbnails``); the link text is the figure's number.
+    pages are built (``paperrefs.make_thumbnails``); each card says what the figure shows
+    (:func:`figure_titles`) and gives its number.
     """
     cards = []
+    titles = figure_titles(root)
     for label in figure_labels(root):
-        cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:link-alt: figure {label}\n:img-top: figures/thumbs/{label}.png\n"
-                     f":img-alt: thumbnail of figure {label}\n:class-body: gallery-caption\n\n"
-                     f"{{numref}}`{label}`\n:::")
+        title = titles.get(label, label)
+        alt = re.sub(r"[$\\{}^_]", "", title)
+        cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:link-alt: {alt}\n:img-top: figures/thumbs/{label}.png\n"
+                     f":img-alt: thumbnail: {alt}\n:class-body: gallery-caption\n\n"
+                     f"{title}\n\n<small>{{numref}}`{label}`</small>\n:::")
     # the gallery is a web page's table of figures; the PDF has its numbered figures and no thumbnails
     return ("`````{only} html\n::::{grid} 2 3 4 4\n:gutter: 2\n\n" + "\n\n".join(cards) + "\n::::\n`````\n")
 

@@ -446,8 +446,12 @@ def _stack(runs, M, t_end, history, fleet=None):
                       pos=pos, model=runs[0][0].leader.model)
 
 
-def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=None):
+def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=None, control=None):
+    """Run the stacked ``runs`` on the chain engine; ``control(S, runs)``, if given, returns the
+    :class:`~flapping_formations.solvers.chain.ChainControl` of the stack (feedback flapping)."""
     S = _stack(runs, M, t_end, history, fleet)
+    if control is not None:
+        S.set_control(control(S, runs))
     h = S.h
     lag0 = np.concatenate([L.lag[1:N, 0] for L, eps, N, p in runs])
     t_s, dev, peak, peak_t, events = run_chains(S, lag0, len(runs), samples_per_period, gap_limits)
@@ -466,6 +470,8 @@ def _integrate(runs, M, t_end, history, samples_per_period, gap_limits, fleet=No
         out.append(ChainRun(epsilon=eps, perturbed=perturbed, t_end=S.n_steps * h, t=arrs[0], deviation=arrs[1],
                             peak=arrs[2], peak_time=arrs[3], n_intact=N if ev is None else ev[1] - 1, event=ev,
                             steps=S.n_steps))
+    if control is not None:
+        return out, S
     return out
 
 

@@ -5,6 +5,13 @@ The passive chains of :mod:`flapping_formations.beyond.passive` (and the fleets 
 are problems for this engine: :class:`ChainStack` holds the histories, who reads whose wake,
 the masses, wakes and flappings as arrays; :func:`run_chains` advances them and reports the
 deviations, peaks and the first collision or break-up of each chain.
+
+Feedback flapping (:class:`~flapping_formations.model.feedback.FeedbackFlapping`) is a
+:class:`ChainControl` given to the stack: each follower's phase :math:`\varphi_n` joins its state
+:math:`(U_n,t_n)`, its phase history is stored with the positions and speeds, and its sensed gap
+error (now, or :math:`\tau_s` late) is read from the stored past of itself and the flyer ahead.
+The wake a controlled flyer leaves is its actual flapping: a follower reading the flyer ahead at
+:math:`t_n` evaluates that flyer's law there, from the stored gaps of the two flyers ahead of it.
 """
 
 from __future__ import annotations
@@ -13,13 +20,62 @@ import math
 
 import numpy as np
 
+from ..model.feedback import smooth_step
 from ..model.formation import Outcome
 from ..numerics.fourier import FourierRows
 from ..numerics.hermite import hermite
 from ..numerics.roots import newton
 from ..numerics.tables import PeriodicTable
 
-__all__ = ["ChainStack", "run_chains"]
+__all__ = ["ChainControl", "ChainStack", "run_chains"]
+
+
+class ChainControl:
+    r"""The feedback of a :class:`ChainStack`'s followers (every argument by keyword).
+
+    The wake a flyer leaves carries its actual flapping :math:`a\cos(2\pi t+\varphi)`; the stack
+    stores, for every row, the correction :math:`u=a-1` and the phase :math:`\varphi` with their
+    rates on the grid, and a follower reading the flyer ahead at :math:`t_n` interpolates them there
+    (zero rows: a flyer flapping as its Fourier row prescribes, such as the leader).
+
+    Parameters
+    ----------
+    law : FeedbackFlapping
+        The law every follower of the stack obeys.
+    target : sequence of float
+        Each follower's target gap :math:`d_n^\ast`.
+    u, du, phi, dphi : ndarray, shape (n_rows, len(tgrid))
+        :math:`u=a-1`, :math:`\dot u`, :math:`\varphi`, :math:`\dot\varphi` of every row on the grid:
+        given for the history (columns up to ``n_hist``) and for the whole span of prescribed rows;
+        the run writes its followers' columns.
+    up_follower : sequence of int
+        Index among the followers of the row each follower reads, -1 if that row is prescribed
+        (a leader, or an orbit given on the whole grid).
+    state0 : (tau, U, phi) arrays, optional
+        Initial earlier times, speeds and phases (shooting); default: the earlier times from the
+        positions at :math:`t=0`, the speeds and phases of the history there.
+    noise : ndarray, shape (n_rows, len(tgrid)), optional
+        Error of each row's gap sensor on the grid, added to the sensed gap error (read by linear
+        interpolation: a piecewise-linear signal of the step's resolution).
+    tau : ndarray, shape (n_rows, len(tgrid)), optional
+        If given, the run writes each follower's earlier time :math:`t_n` at every grid column.
+    switch_on : float
+        The controllers are switched on smoothly over this many periods from :math:`t=0`
+        (:func:`~flapping_formations.model.feedback.smooth_step` times the sensed error), so that a
+        history of passive flight meets no kink; 0: on from the start (the history is then under
+        control already, as for shooting).
+    """
+
+    def __init__(self, *, law, target, u, du, phi, dphi, up_follower, state0=None, noise=None, tau=None,
+                 switch_on=0.0):
+        self.law = law
+        self.target = np.array(target, float)
+        self.u, self.du, self.phi, self.dphi = u, du, phi, dphi
+        self.up_fol = np.array(up_follower, int)
+        self.state0 = state0
+        self.noise = None if noise is None else np.asarray(noise, float)
+        self.tau = tau
+        self.switch_on = float(switch_on)
 
 
 class ChainStack:
@@ -49,10 +105,12 @@ class ChainStack:
     run_of, pos : sequence of int
         The chain each follower belongs to and its flyer number there.
     model : Model
+    control : ChainControl, optional
+        Feedback flapping of the followers (then the flappings must be :math:`\pm\cos2\pi t`).
     """
 
     def __init__(self, *, M, n_steps, n_hist, tgrid, Xh, Uh, dUh, fol, up, gamma, chi, c_own, c_up, kmax,
-                 gap_lattice, mean_gap, run_of, pos, model):
+                 gap_lattice, mean_gap, run_of, pos, model, control=None):
         self.M, self.h, self.n_steps, self.n_hist = M, 1.0 / M, n_steps, n_hist
         self.tgrid, self.Xh, self.Uh, self.dUh = tgrid, Xh, Uh, dUh
         total = tgrid.size
@@ -84,6 +142,37 @@ class ChainStack:
             self._own_grid = np.real(self.own.c @ self.own._powers(np.arange(2 * M) / (2 * M)).T)
             upf = self.upf
             self._up_table = PeriodicTable(lambda t: np.real(upf.c @ upf._powers(t).T), self.R)
+        self.control = None
+        if control is not None:
+            self.set_control(control)
+
+    def set_control(self, control: ChainControl) -> None:
+        """Make the followers flap under ``control`` (a :class:`ChainControl` of this stack's rows)."""
+        if not self.cos_real:
+            raise ValueError("feedback flapping modulates a_n cos 2 pi t: every flapping of a controlled stack "
+                             "must be a multiple of cos 2 pi t")
+        control.law.check_step(self.M)
+        arrays = ("u", "du", "phi", "dphi") + (("noise",) if control.noise is not None else ())
+        for name in arrays:
+            A = getattr(control, name)
+            if A.shape != self.Xh.shape or not np.all(np.isfinite(A)):
+                raise ValueError(f"control.{name} must be finite with the shape of the history, {self.Xh.shape}")
+        C = self.control = control
+        self.own_rows = self.fol * self.total
+        self.uf, self.duf, self.phif, self.dphif = (getattr(C, n).reshape(-1) for n in ("u", "du", "phi", "dphi"))
+        self.pres = np.flatnonzero(C.up_fol < 0)          # followers reading a prescribed row
+        self.pres_base = self.up_base[self.pres]
+        self.up_fol_safe = np.maximum(C.up_fol, 0)
+        if C.noise is not None:
+            self.noisef = C.noise.reshape(-1)
+
+    def _noise(self, base, s):
+        """The sensor noise of rows ``base`` at times ``s`` (linear interpolation of the grid)."""
+        x = (np.asarray(s, dtype=float) - self.t0) * self.M
+        j = np.minimum(x.astype(int), self.total - 2)
+        f = x - j
+        i = base + j
+        return (1.0 - f) * self.noisef[i] + f * self.noisef[i + 1]
 
     def V_own(self, t):
         if self.cos_only:
@@ -137,6 +226,82 @@ class ChainStack:
     def _eval(Y, D, idx, idx1, w):
         return w[0] * Y[idx] + w[1] * D[idx] + w[2] * Y[idx1] + w[3] * D[idx1]
 
+    # -- feedback ----------------------------------------------------------------------------------
+    def _at(self, base, s, limit):
+        """Flat indices and Hermite fractions of rows ``base`` (row * total) at times ``s``."""
+        x = (s - self.t0) * self.M
+        j = np.minimum(np.asarray(x).astype(int), limit - 1)
+        return base + j, x - j
+
+    @staticmethod
+    def _slope(Y, D, idx, h, f):
+        """Derivative in time of the cubic Hermite interpolant (:func:`hermite`) at fractions ``f``."""
+        f2 = f * f
+        return ((6 * f2 - 6 * f) * (Y[idx] - Y[idx + 1]) / h + (3 * f2 - 4 * f + 1) * D[idx]
+                + (3 * f2 - 2 * f) * D[idx + 1])
+
+    def feedback_rhs(self, t, U, tau, phi, col, node=False):
+        r"""Rates :math:`(\dot U_n,\dot t_n,\dot\varphi_n)` under feedback and the positions :math:`X_n(t)`;
+        at a grid node (``node``) also the correction :math:`u_n` and its rate, to be stored."""
+        C, law = self.control, self.control.law
+        idx, f = self._index(tau, col)
+        w = self._basis(f)
+        Uup = self._eval(self.Uf, self.dUf, idx, idx + 1, w)
+        X = self._eval(self.Xf, self.Uf, idx, idx + 1, w)         # X_n(t) = X_{n-1}(t_n)
+        if law.tau_s == 0.0:
+            Xa, Ua = X[self.up_fol_safe], U[self.up_fol_safe]     # the flyer ahead now: X_{n-1}(t) = X_{n-2}(t_{n-1})
+            if self.pres.size:
+                ip, fp = self._at(self.pres_base, np.full(self.pres.size, t), self.total - 1)
+                wp = self._basis(fp)
+                Xa[self.pres] = self._eval(self.Xf, self.Uf, ip, ip + 1, wp)
+                Ua[self.pres] = self._eval(self.Uf, self.dUf, ip, ip + 1, wp)
+            e, ed = Xa - X - C.target, Ua - U
+        else:
+            x = (t - law.tau_s - self.t0) * self.M
+            j = min(int(x), col - 1)
+            fs = x - j
+            ws = self._basis(fs)
+            i0, i1 = self.up_base + j, self.own_rows + j
+            e = self._eval(self.Xf, self.Uf, i0, i0 + 1, ws) - self._eval(self.Xf, self.Uf, i1, i1 + 1, ws) - C.target
+            ed = self._eval(self.Uf, self.dUf, i0, i0 + 1, ws) - self._eval(self.Uf, self.dUf, i1, i1 + 1, ws)
+        if C.noise is not None:
+            e = e + self._noise(self.own_rows, np.full(self.R, t - law.tau_s))
+        if C.switch_on:
+            r, dr, _ = smooth_step(t, C.switch_on)
+            e, ed, e_raw, ed_raw = r * e, r * ed, e, ed
+        a = law.amplitude(e, ed)
+        dphi = law.phase_rate(e)
+        Vo = law.flapping(self._own_base(t), a, phi)
+        cu, su = self._up_base(tau)
+        a_up = 1.0 + self._eval(self.uf, self.duf, idx, idx + 1, w)      # the flapping the wake carries
+        ph_up = self._eval(self.phif, self.dphif, idx, idx + 1, w)
+        Vu = law.flapping((cu, su), a_up, ph_up)
+        dU = self.model.follower_rhs(self.g, U, Vo, Vu, t - tau, self.kernel)
+        if not node:
+            return (dU, U / Uup, dphi), X
+        # the rate of u = clip(k_p e + k_d e'): k_p e' + k_d e'' inside the saturation
+        if law.tau_s == 0.0:
+            dd = dU[self.up_fol_safe]
+            if self.pres.size:
+                dd[self.pres] = self._slope(self.Uf, self.dUf, ip, self.h, fp)
+            edd = dd - dU
+        else:
+            edd = (self._slope(self.Uf, self.dUf, i0, self.h, fs) - self._slope(self.Uf, self.dUf, i1, self.h, fs))
+        inside = np.abs(law.k_p * e + law.k_d * ed) < law.u_max
+        if C.switch_on:                    # d/dt of r (k_p e + k_d e')
+            du = np.where(inside, dr * (law.k_p * e_raw + law.k_d * ed_raw) + r * (law.k_p * ed_raw + law.k_d * edd), 0.0)
+        else:
+            du = np.where(inside, law.k_p * ed + law.k_d * edd, 0.0)
+        return (dU, U / Uup, dphi), X, a - 1.0, du
+
+    def _own_base(self, t):
+        w = 2 * math.pi * t
+        return self.a_own[0] * math.cos(w), self.a_own[0] * math.sin(w)
+
+    def _up_base(self, s):
+        w = 2 * np.pi * s
+        return self.a_up[0] * np.cos(w), self.a_up[0] * np.sin(w)
+
 
 def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_limits):
     r"""Classical RK4 over every follower of ``S`` at once, in :math:`(U_n, t_n)` (the delay form).
@@ -151,6 +316,10 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
     columns written), with the closing time extrapolated linearly, :math:`t+d_n/(U_n-U_{n-1})`.
     Event times are where the gap crosses its limit, interpolated linearly within the step.
     ``lag0`` are the wake ages :math:`t-t_n` at :math:`t=0`.
+
+    With a :class:`ChainControl` the state is :math:`(U_n,t_n,\varphi_n)` and each step also writes
+    the flapping corrections and phases into ``control.u``, ``du``, ``phi``, ``dphi``.  The state at the end is left in
+    ``S.final_state`` (``[U, t_n]``, and the phases under control).
 
     Returns
     -------
@@ -168,7 +337,8 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
         return S.lookup(S.up, tau, "X", nh) - x0, S.lookup(S.up, tau, "U", nh)
     # below 1e-15, or at the round-off of the positions after 40 steps (|X| grows down a long chain:
     # the updates of a chain of 100 stall near 2e-15, the rounding of positions ~30)
-    tau = newton(residual, -lag0, scale=0.0, max_iter=40, floor=1e-13 * (1 + float(np.max(np.abs(x0), initial=0.0))),
+    given = S.control is not None and S.control.state0 is not None
+    tau = np.array(S.control.state0[0], float) if given else newton(residual, -lag0, scale=0.0, max_iter=40, floor=1e-13 * (1 + float(np.max(np.abs(x0), initial=0.0))),
                  what="the earlier times at t = 0 of the chain")
     U = S.Uh[S.fol, nh].copy()
     active = np.ones(S.R, bool)
@@ -234,26 +404,55 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
                 idx, w = idx2, S._basis(f2)
         return Uup, S._eval(S.Xf, S.Uf, idx, idx + 1, w)
 
-    Uup, X = lookups(tau, nh, nh)
-    d1 = S._rhs(0.0, U, tau, Uup)
-    record(0, tau, U, d1[0], X)
+    C = S.control
+    if C is None:
+        y = [U, tau]
+
+        def stage(t, y, col):
+            return S.rhs(t, y[0], y[1], col)
+
+        def node(t, y, col):
+            Uup, X = lookups(y[1], col, col + 1)      # column col + 1 is written by record()
+            return S._rhs(t, y[0], y[1], Uup), X
+    else:
+        y = [U, tau, S.control.phi[S.fol, nh].astype(float)]
+        if given:
+            y = [np.array(C.state0[1], float), tau, np.array(C.state0[2], float)]
+
+        def stage(t, y, col):
+            return S.feedback_rhs(t, y[0], y[1], y[2], col)[0]
+
+        def node(t, y, col):
+            d, X, u, du = S.feedback_rhs(t, y[0], y[1], y[2], col, node=True)
+            nodal[:] = u, du
+            return d, X
+    nodal = [None, None]
+
+    def record_node(k, y, d1, X):
+        record(k, y[1], y[0], d1[0], X)
+        if C is not None:              # the flapping this flyer leaves in its wake
+            C.u[S.fol, nh + k], C.du[S.fol, nh + k] = nodal
+            C.phi[S.fol, nh + k], C.dphi[S.fol, nh + k] = y[2], d1[2]
+            if C.tau is not None:
+                C.tau[S.fol, nh + k] = y[1]
+
+    d1, X = node(0.0, y, nh)
+    record_node(0, y, d1, X)
     for k in range(S.n_steps):
         if not active.any():
             break
         t = k * h
         col = nh + k
-        b1, c1 = d1
-        b2, c2 = S.rhs(t + h / 2, U + h / 2 * b1, tau + h / 2 * c1, col)
-        b3, c3 = S.rhs(t + h / 2, U + h / 2 * b2, tau + h / 2 * c2, col)
-        b4, c4 = S.rhs(t + h, U + h * b3, tau + h * c3, col)
-        U = U + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
-        tau = tau + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
+        k2 = stage(t + h / 2, [a + h / 2 * b for a, b in zip(y, d1)], col)
+        k3 = stage(t + h / 2, [a + h / 2 * b for a, b in zip(y, k2)], col)
+        k4 = stage(t + h, [a + h * b for a, b in zip(y, k3)], col)
+        y = [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(y, d1, k2, k3, k4)]
         # finished rows are frozen harmlessly (no active row reads them)
         if not state["all"]:
-            U = np.where(active, U, 1.0)
-            tau = np.where(active, tau, t + h - lag0)
-        Uup, X = lookups(tau, col, col + 1)      # column col + 1 is written by record()
-        d1 = S._rhs(t + h, U, tau, Uup)
-        record(k + 1, tau, U, d1[0], X)
+            y[0] = np.where(active, y[0], 1.0)
+            y[1] = np.where(active, y[1], t + h - lag0)
+        d1, X = node(t + h, y, col)
+        record_node(k + 1, y, d1, X)
+    S.final_state = y
     t_s = np.arange(n_samp) * every * h
     return t_s, dev, peak, peak_t, events

@@ -1,0 +1,386 @@
+r"""Flyers that sense and adapt: feedback flapping in long chains, and their string stability.
+
+Every follower of a passive chain flaps :math:`\cos2\pi t`; here follower :math:`n` flaps under the
+law of :class:`~flapping_formations.model.feedback.FeedbackFlapping`,
+
+.. math::
+    V_n=a_n\cos(2\pi t+\varphi_n),\quad a_n=1+\operatorname{clip}(k_pe_n+k_d\dot e_n)(t-\tau_s),\quad
+    \dot\varphi_n=-k_\varphi e_n(t-\tau_s),\quad e_n=X_{n-1}-X_n-d_n^\ast,
+
+and the chain runs on the same engine as the passive chains
+(:func:`~flapping_formations.solvers.chain.run_chains`, with a
+:class:`~flapping_formations.solvers.chain.ChainControl`).
+
+Runs
+    :func:`feedback_runs` perturbs the first gap of a chain that starts on its passive lattice
+    (targets :math:`d_n^\ast` its lattice gaps), with an optional noisy gap sensor.
+Linear theory
+    About the deep lattice (every follower on the same orbit, its gap constant, so
+    :math:`e_n=0`, :math:`a_n=1`), a position perturbation obeys
+
+    .. math:: \ddot x_n+c\dot x_n+kx_n=k\,x_{n-1}(t-\Delta)+G\,\delta V_n(t)
+              -GK(\Delta)\,\delta V_{n-1}(t-\Delta),\qquad G=\gamma T'(B),
+
+    with :math:`\delta V_n=\cos2\pi t\,\delta a_n-\sin2\pi t\,\delta\varphi_n` driven by the gap
+    :math:`x_{n-1}-x_n`.  The flyer two ahead enters through the wake of the flyer ahead, so the
+    flyer-to-flyer map acts on pairs :math:`(x_n,x_{n-1})`; :func:`feedback_transfer` gives its
+    harmonic-balance matrix at each Floquet frequency and the largest growth per flyer
+    :math:`\rho_{\max}` (:math:`k_p=k_d=k_\varphi=0`: the passive chain's
+    :func:`~flapping_formations.beyond.passive.wave_transfer`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..model.feedback import FeedbackFlapping, smooth_step
+from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.roots import NotConverged, newton_system
+from ..solvers.chain import ChainControl, ChainStack, run_chains
+from . import passive as pv
+
+__all__ = ["FeedbackLattice", "feedback_lattice", "FeedbackRun", "feedback_runs"]
+
+
+def _check_law(law) -> FeedbackFlapping:
+    if not isinstance(law, FeedbackFlapping):
+        raise ValueError(f"law must be a FeedbackFlapping; got {type(law).__name__}")
+    return law
+
+
+# --------------------------------------------------------------------------------------------
+# the closed-loop lattice
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FeedbackLattice:
+    r"""Every follower's periodic orbit under feedback (immutable).
+
+    Attributes
+    ----------
+    law : FeedbackFlapping
+    passive : Lattice
+        The passive lattice it was continued from; its mean gaps are the targets :math:`d_n^\ast`.
+    lattice : Lattice
+        The closed-loop orbits in the passive lattice's layout (``P, U, dU, lag, gap, mean_gap``;
+        ``multipliers`` those of each follower's shooting map, ``residual`` its closing error).
+    u, du, phi, dphi : ndarray, shape (N, M)
+        :math:`a_n-1`, its rate, :math:`\varphi_n` and its rate on the grid (row 0, the leader: 0).
+    converged_at : int or None
+        Row from which every orbit repeats the one ahead (to round-off), or None.
+    """
+
+    law: FeedbackFlapping
+    passive: object
+    lattice: object
+    u: np.ndarray
+    du: np.ndarray
+    phi: np.ndarray
+    dphi: np.ndarray
+    converged_at: int | None
+
+    @property
+    def target(self):
+        return self.passive.mean_gap
+
+
+def _periodic_rows(L_arrays, tg, M, Ub, shift=0.0):
+    """Grid values of one periodic orbit at the grid times ``tg``: X, U, dU, u, du, phi, dphi."""
+    P, U, dU, u, du, ph, dph = L_arrays
+    k = np.rint(tg * M).astype(int) % M
+    return (Ub * tg + P[k] + shift, U[k], dU[k], u[k], du[k], ph[k], dph[k])
+
+
+def _shoot(model, law, gam, chi, M, Ub, up_orbit, a_own, a_up, guess, target, tol):
+    """Periodic orbit of one follower under ``law`` behind the periodic ``up_orbit`` (shooting).
+
+    ``guess`` = (P, U, dU, u, du, phi, dphi, lag) of the follower; returns the same for the orbit,
+    the closing residual and the multipliers of the shooting map."""
+    tau_s = law.tau_s
+    lag_max = float(np.max(guess[7]))
+    n_hist = int(math.ceil((lag_max + tau_s + 1.0) * M)) + 2
+    total = n_hist + M + 1
+    tg = (np.arange(total) - n_hist) / M
+    free_phase = law.k_phi != 0.0
+    orbit = guess
+    for sweep in range(40):                     # the own delayed gap reads the previous orbit: iterate
+        rows = [_periodic_rows(up_orbit, tg, M, Ub), _periodic_rows(orbit[:7], tg, M, Ub)]
+        H = [np.array([rows[0][q], rows[1][q]]) for q in range(7)]
+        Xh, Uh, dUh, u, du, ph, dph = H
+        base = [A.copy() for A in H]
+
+        def run(z):
+            for A, B in zip(H, base):
+                A[1, n_hist + 1:] = B[1, n_hist + 1:]
+            S = ChainStack(M=M, n_steps=M, n_hist=n_hist, tgrid=tg, Xh=Xh, Uh=Uh, dUh=dUh, fol=[1], up=[0],
+                           gamma=[gam], chi=[chi], c_own=[np.array([0.0, a_own], complex)],
+                           c_up=[np.array([0.0, a_up], complex)], kmax=2, gap_lattice=[np.full(M, target)],
+                           mean_gap=[target], run_of=[0], pos=[2], model=model)
+            taus = np.zeros_like(Xh)
+            S.set_control(ChainControl(law=law, target=[target], u=u, du=du, phi=ph, dphi=dph, up_follower=[-1],
+                                       state0=(z[:1], z[1:2], z[2:3] if free_phase else np.zeros(1)), tau=taus))
+            run_chains(S, np.array([-z[0]]), 1, 1, (1e-9, 1e9))
+            Uf, tf, pf = (float(v[0]) for v in S.final_state)
+            F = [tf - z[0] - 1.0, Uf - z[1]] + ([pf - z[2]] if free_phase else [])
+            return np.array(F), taus
+
+        def residual(z):
+            F, _ = run(z)
+            eps = 1e-7
+            J = np.empty((z.size, z.size))
+            for i in range(z.size):
+                dz = np.zeros(z.size)
+                dz[i] = eps
+                J[:, i] = (run(z + dz)[0] - F) / eps
+            residual.J = J
+            return F, J
+        k0 = n_hist
+        z0 = [-orbit[7][0], orbit[1][0]] + ([orbit[5][0]] if free_phase else [])
+        z = newton_system(residual, np.array(z0), tol=tol, max_iter=30,
+                          what="the closed-loop orbit's shooting", hint="the feedback may have no periodic orbit "
+                          "near the passive one (smaller gains, or another target)")
+        F, taus = run(z)
+        cols = slice(k0, k0 + M)
+        new = (Xh[1, cols] - Ub * tg[cols], Uh[1, cols].copy(), dUh[1, cols].copy(), u[1, cols].copy(),
+               du[1, cols].copy(), ph[1, cols].copy(), dph[1, cols].copy(), tg[cols] - taus[1, cols])
+        change = max(float(np.max(np.abs(a - b))) for a, b in zip(new, orbit))
+        orbit = new
+        if tau_s == 0.0 or change < 1e-12:
+            mult = np.linalg.eigvals(residual.J + np.eye(z.size))
+            return orbit, float(np.max(np.abs(F))), mult
+    raise NotConverged("the closed-loop orbit's delayed-sensing iteration", 40, change,
+                       "the sensed gap's periodic part may be unstable under this delay")
+
+
+_FB_LATTICES: dict = {}
+
+
+def feedback_lattice(lattice, law: FeedbackFlapping, *, tol: float = 1e-12) -> FeedbackLattice:
+    r"""The periodic orbit of every follower of ``lattice`` under ``law``, one after another.
+
+    Follower :math:`n` senses the error of its gap from its passive lattice mean,
+    :math:`e_n=g_n-\bar d_n`, and flaps by the law; its orbit behind the closed-loop orbit of
+    flyer :math:`n-1` is found by shooting on the chain engine over one period (unknowns
+    :math:`t_n(0)`, :math:`U_n(0)` and, with :math:`k_\varphi\ne0`, :math:`\varphi_n(0)`;
+    Newton by :func:`~flapping_formations.numerics.roots.newton_system`); with a sensing delay the
+    follower's own past is its orbit, so the shooting is repeated until the orbit repeats itself
+    (to 1e-12).  Once an orbit repeats the one ahead to round-off, the rest are copies.
+
+    Parameters
+    ----------
+    lattice : Lattice
+        A passive lattice (:func:`~flapping_formations.beyond.passive.passive_lattice`).
+    law : FeedbackFlapping
+    tol : float
+        Closing residual of each shooting, in [1e-14, 1e-6].
+    """
+    if not isinstance(lattice, pv.Lattice) or lattice.kind != "passive":
+        raise ValueError(f"lattice must be a passive Lattice; got {type(lattice).__name__}")
+    law = _check_law(law)
+    tol = in_range("tol", tol, 1e-14, 1e-6)
+    key = (id(lattice), law, tol)
+    hit = _FB_LATTICES.get(key)
+    if hit is not None and hit.passive is lattice:
+        return hit
+    M, N, Ub = lattice.steps_per_period, lattice.n_flyers, lattice.mean_speed
+    law.check_step(M)
+    model = lattice.leader.model
+    amps = lattice.flapping.a
+    P, U, dU = (np.array(A) for A in (lattice.P, lattice.U, lattice.dU))
+    lag, gap = np.array(lattice.lag), np.array(lattice.gap)
+    u, du, ph, dph = (np.zeros((N, M)) for _ in range(4))
+    mult = np.zeros((N, 3), complex)
+    res = np.zeros(N)
+    converged_at = None
+    for n in range(1, N):
+        if converged_at is not None:
+            P[n] = P[n - 1] - gap[n - 1]
+            for A in (U, dU, lag, gap, u, du, ph, dph, mult, res):
+                A[n] = A[n - 1]
+            continue
+        up = (P[n - 1], U[n - 1], dU[n - 1], u[n - 1], du[n - 1], ph[n - 1], dph[n - 1])
+        guess = (P[n], U[n], dU[n], u[n], du[n], ph[n], dph[n], lag[n]) if n == 1 else \
+            (P[n - 1] - gap[n - 1], U[n - 1], dU[n - 1], u[n - 1], du[n - 1], ph[n - 1], dph[n - 1], lag[n - 1])
+        orbit, res[n], m = _shoot(model, law, float(lattice.gammas[n]), lattice.chi, M, Ub, up, float(amps[n]),
+                                  float(amps[n - 1]), guess, float(lattice.mean_gap[n]), tol)
+        mult[n, :m.size] = m
+        P[n], U[n], dU[n], u[n], du[n], ph[n], dph[n], lag[n] = orbit
+        gap[n] = P[n - 1] - P[n]
+        if n >= 2 and max(float(np.max(np.abs(A[n] - A[n - 1]))) for A in (U, u, ph, gap)) < 1e-13:
+            converged_at = n
+    arrays = dict(P=P, U=U, dU=dU, lag=lag, gap=gap, mean_gap=gap.mean(axis=1), multipliers=mult, residual=res)
+    for A in list(arrays.values()) + [u, du, ph, dph]:
+        A.setflags(write=False)
+    out = FeedbackLattice(law=law, passive=lattice, lattice=replace(lattice, **arrays), u=u, du=du, phi=ph, dphi=dph,
+                          converged_at=converged_at)
+    if len(_FB_LATTICES) >= 16:
+        _FB_LATTICES.pop(next(iter(_FB_LATTICES)))
+    _FB_LATTICES[key] = out
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# runs
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FeedbackRun:
+    r"""A perturbed run of a chain under feedback (immutable).
+
+    Attributes
+    ----------
+    law : FeedbackFlapping
+    chain : ChainRun
+        Deviations of the gaps from the passive lattice, their peaks and the run's outcome.
+    cost : ndarray, shape (N - 1,)
+        Each follower's mean :math:`V_n^2/\overline{V_1^2}` over the last period (1: as costly as
+        the passive flyer; NaN behind a failure).
+    amplitude_range : (float, float)
+        Smallest and largest :math:`a_n` over the run (flyers intact).
+    """
+
+    law: FeedbackFlapping
+    chain: pv.ChainRun
+    cost: np.ndarray
+    amplitude_range: tuple
+
+    @property
+    def peak(self):
+        return self.chain.peak
+
+    @property
+    def n_intact(self):
+        return self.chain.n_intact
+
+
+def _line_control(law, noise_level, seed, surges=None, switch_on=1.0):
+    """The :class:`ChainControl` of stacked line chains: every follower under ``law``, its target its
+    lattice mean gap, the controllers off in the (passive) history and switched on smoothly over
+    ``switch_on`` periods.  ``surges``: per run ``(epsilon, duration)``, the leader moved ahead
+    smoothly by epsilon (its rows)."""
+
+    def build(S, runs):
+        if surges is not None:
+            leaders = np.flatnonzero(np.isin(np.arange(S.Xh.shape[0]), S.fol, invert=True))
+            for row, (eps, T) in zip(leaders, surges):
+                b, db, ddb = smooth_step(S.tgrid, T)
+                S.Xh[row] += eps * b
+                S.Uh[row] += eps * db
+                S.dUh[row] += eps * ddb
+        idx = np.arange(S.R)
+        noise = None
+        if noise_level:
+            noise = noise_level * np.random.default_rng(seed).standard_normal(S.Xh.shape)
+        zeros = [np.zeros_like(S.Xh) for _ in range(4)]
+        C = ChainControl(law=law, target=S.mean_gap, u=zeros[0], du=zeros[1], phi=zeros[2], dphi=zeros[3],
+                         up_follower=np.where(S.pos >= 2, idx - 1, -1), noise=noise, switch_on=switch_on)
+        return C
+    return build
+
+
+def _flapping_on_grid(S, law, noise_level):
+    """Times, :math:`a_n` and :math:`V_n` of every follower on the run's grid columns (after the run)."""
+    cols = np.arange(S.n_hist, S.total)
+    t = S.tgrid[cols]
+    a = 1.0 + S.control.u[S.fol][:, cols]
+    base = (S.a_own[0][:, None] * np.cos(2 * np.pi * t)[None], S.a_own[0][:, None] * np.sin(2 * np.pi * t)[None])
+    return t, a, law.flapping(base, a, S.control.phi[S.fol][:, cols])
+
+
+def feedback_runs(cases, law: FeedbackFlapping, t_end, *, n_flyers=None, perturbed: int = 2,
+                  samples_per_period: int = 10, gap_limits=(0.0, 2.0), noise: float = 0.0, seed=None,
+                  disturbance: str = "leader", surge_time: float = 1.0, switch_on: float = 1.0,
+                  relative: bool = True) -> list:
+    r"""Chains that start on their passive lattice, first gap ``perturbed`` widened, under ``law``.
+
+    Parameters
+    ----------
+    cases : sequence of (Lattice, float)
+        Passive lattices (:func:`~flapping_formations.beyond.passive.passive_lattice`) and the
+        initial widening :math:`\epsilon` of gap ``perturbed`` (as in
+        :func:`~flapping_formations.beyond.passive.chain_runs`); all integrated together.
+    law : FeedbackFlapping
+        Every follower's law; the targets :math:`d_n^\ast` are the lattice's mean gaps.
+    t_end : float
+        Periods, > 0.
+    n_flyers, perturbed, samples_per_period, gap_limits
+        As in :func:`~flapping_formations.beyond.passive.chain_runs`.
+    noise : float
+        Standard deviation of the gap sensor's error, in [0, 1] (independent normal values on the
+        step grid, linearly interpolated), drawn from ``numpy.random.default_rng(seed)``.
+    disturbance : {"gap", "leader"}
+        ``"gap"``: the passive chains' convention (flyers ``perturbed``.. N start, and had moved,
+        :math:`\epsilon` further back; the jump of their acceleration at :math:`t=0` travels down
+        the chain as a kink, so the fixed-step scheme converges at second order in the step);
+        ``"leader"``: the chain starts on its lattice and the leader moves ahead by :math:`\epsilon`
+        along a smooth step of ``surge_time`` periods (the first gap widens by :math:`\epsilon`;
+        everything stays smooth and the scheme converges at fourth order).
+    switch_on : float
+        The controllers, off in the passive history, switch on smoothly over this many periods,
+        in [0.05, 100].
+    relative : bool
+        Report the deviations from an undisturbed twin of each chain run alongside (the response
+        to the disturbance alone; the first followers also settle from their passive orbits onto
+        their closed-loop ones); else from the passive lattice.
+
+    Returns
+    -------
+    list of FeedbackRun
+    """
+    law = _check_law(law)
+    t_end = positive("t_end", t_end)
+    noise = in_range("noise", noise, 0.0, 1.0)
+    sp_ = positive_int("samples_per_period", samples_per_period, minimum=1)
+    lo, hi = (float(v) for v in gap_limits)
+    if not (0 <= lo < 1 < hi):
+        raise ValueError(f"gap_limits must satisfy 0 <= lo < 1 < hi; got {gap_limits!r}")
+    if disturbance not in ("gap", "leader"):
+        raise ValueError(f"disturbance must be 'gap' or 'leader'; got {disturbance!r}")
+    surge_time = in_range("surge_time", surge_time, 0.05, 100.0)
+    switch_on = in_range("switch_on", switch_on, 0.05, 100.0)
+    runs = [pv._check_run(L, e, n_flyers, perturbed) for L, e in cases]
+    if not runs:
+        raise ValueError("cases must not be empty")
+    Ms = {r[0].steps_per_period for r in runs}
+    if len(Ms) != 1:
+        raise ValueError(f"all lattices must have the same steps_per_period; got {sorted(Ms)}")
+    surges = None
+    n_cases = len(runs)
+    if disturbance == "leader":
+        surges = [(eps, surge_time) for L, eps, N, p in runs]
+        runs = [(L, 0.0, N, p) for L, eps, N, p in runs]
+    if relative:                          # undisturbed twins, integrated with the runs
+        runs = runs + [(L, 0.0, N, p) for L, eps, N, p in runs]
+        if surges is not None:
+            surges = surges + [(0.0, surge_time)] * n_cases
+    M = Ms.pop()
+    law.check_step(M)
+    chains, S = pv._integrate(runs, M, t_end, "lattice", sp_, (lo, hi),
+                              control=_line_control(law, noise, seed, surges, switch_on))
+    t, a, V = _flapping_on_grid(S, law, noise)
+    last = t >= t[-1] - 1.0 + 0.5 / M                      # the last period (M columns)
+    out, base = [], 0
+    for q in range(n_cases):
+        L, eps, N, p = runs[q]
+        ch = chains[q]
+        sl = slice(base, base + N - 1)
+        base += N - 1
+        if relative:
+            twin = chains[n_cases + q]
+            dev = ch.deviation - twin.deviation
+            absdev = np.abs(np.where(np.isfinite(dev), dev, 0.0))
+            ok_rows = np.arange(2, N + 1) <= min(ch.n_intact, twin.n_intact)
+            peak = np.where(ok_rows, np.max(absdev, axis=1), np.nan)          # over the samples
+            peak_t = np.where(ok_rows, ch.t[np.argmax(absdev, axis=1)], np.nan)
+            for A in (dev, peak, peak_t):
+                A.setflags(write=False)
+            ch = replace(ch, deviation=dev, peak=peak, peak_time=peak_t)
+        cost = np.mean(V[sl][:, last] ** 2, axis=1) / 0.5
+        ok = np.arange(2, N + 1) <= ch.n_intact
+        cost = np.where(ok, cost, np.nan)
+        amp = a[sl][ok]
+        rng_a = (float(np.min(amp)), float(np.max(amp))) if amp.size else (1.0, 1.0)
+        cost.setflags(write=False)
+        out.append(FeedbackRun(law=law, chain=ch, cost=cost, amplitude_range=rng_a))
+    return out

@@ -1,0 +1,107 @@
+"""Feedback flapping (model/feedback.py, the chain engine's control, beyond/feedback.py).
+
+References from independent routes: the passive chain engine (k = 0), the same run at half the
+step, the passive lattice's shooting (k = 0 closed-loop lattice)."""
+
+import numpy as np
+import pytest
+
+import flapping_formations as ff
+from flapping_formations.beyond import feedback as fb
+from flapping_formations.beyond import passive as pv
+from flapping_formations.model.feedback import FeedbackFlapping, smooth_step
+
+
+@pytest.fixture(scope="module")
+def leader():
+    return ff.solve_leader(1.315)
+
+
+@pytest.fixture(scope="module")
+def lat60(leader):
+    return pv.passive_lattice(leader, 1.0, 6, steps_per_period=60)
+
+
+# -- the law --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("kw, match", [
+    ({"k_p": 1e3}, "k_p must lie in"), ({"k_d": float("nan")}, "k_d must lie in"),
+    ({"k_phi": -200}, "k_phi must lie in"), ({"tau_s": -0.1}, "tau_s must lie in"),
+    ({"tau_s": 3.0}, "tau_s must lie in"), ({"u_max": 0.0}, "u_max must lie in"),
+    ({"u_max": 1.5}, "u_max must lie in"), ({"k_p": "a"}, "k_p must be a real number"),
+])
+def test_law_validates(kw, match):
+    with pytest.raises(ValueError, match=match):
+        FeedbackFlapping(**kw)
+
+
+def test_law_values():
+    law = FeedbackFlapping(k_p=2.0, k_d=1.0, u_max=0.3)
+    assert law.amplitude(np.array([0.01, 1.0, -1.0]), 0.0).tolist() == pytest.approx([1.02, 1.3, 0.7])
+    assert FeedbackFlapping().passive and not law.passive
+    base = (np.cos(0.3), np.sin(0.3))
+    assert law.flapping(base, 1.2, 0.5) == pytest.approx(1.2 * np.cos(0.8))
+    S, dS, ddS = smooth_step(np.array([0.0, 0.5, 1.0, 2.0]), 1.0)
+    assert S.tolist() == [0.0, 0.5, 1.0, 1.0] and dS[[0, 2, 3]].tolist() == [0, 0, 0]
+    h = 1e-6                                                 # derivatives against differences
+    t = np.array([0.3, 0.7])
+    assert (smooth_step(t + h, 1.0)[0] - smooth_step(t - h, 1.0)[0]) / (2 * h) == pytest.approx(smooth_step(t, 1.0)[1])
+    assert (smooth_step(t + h, 1.0)[1] - smooth_step(t - h, 1.0)[1]) / (2 * h) == pytest.approx(smooth_step(t, 1.0)[2])
+
+
+def test_sensing_delay_needs_a_step(lat60):
+    with pytest.raises(ValueError, match="tau_s must be 0 or at least one step"):
+        fb.feedback_runs([(lat60, 1e-4)], FeedbackFlapping(k_p=1, tau_s=0.001), 1.0)
+
+
+@pytest.mark.parametrize("kw, match", [({"noise": -0.1}, "noise must lie in"), ({"disturbance": "kick"}, "disturbance"),
+                                        ({"t_end": 0.0}, "t_end"), ({"switch_on": 0.0}, "switch_on must lie in")])
+def test_runs_validate(lat60, kw, match):
+    args = {"t_end": 1.0, **kw}
+    t_end = args.pop("t_end")
+    with pytest.raises(ValueError, match=match):
+        fb.feedback_runs([(lat60, 1e-4)], FeedbackFlapping(k_p=1), t_end, **args)
+
+
+# -- the engine -----------------------------------------------------------------------------------
+def test_zero_gains_are_the_passive_chain(lat60):
+    """k_p = k_d = k_phi = 0 through the controlled engine path: the passive run, to round-off."""
+    ref = pv.chain_runs([(lat60, 1e-3), (lat60, 0.02)], 10.0)
+    got = fb.feedback_runs([(lat60, 1e-3), (lat60, 0.02)], FeedbackFlapping(tau_s=0.1, u_max=0.2), 10.0,
+                           disturbance="gap", relative=False)
+    for r, g in zip(ref, got):
+        assert np.nanmax(np.abs(r.deviation - g.chain.deviation)) <= 1e-13
+        assert np.nanmax(np.abs(r.peak - g.peak)) <= 1e-13
+        assert g.cost == pytest.approx(np.ones(5), abs=1e-13)
+        assert g.amplitude_range == (1.0, 1.0)
+
+
+def test_step_halving_controlled_run(leader):
+    """A controlled run (P, D, delay, phase) at half the step agrees to 1e-8 in every gap over 20 periods."""
+    law = FeedbackFlapping(k_p=1.0, k_d=0.2, k_phi=0.3, tau_s=0.1)
+    devs = []
+    for M in (60, 120):
+        L = pv.passive_lattice(leader, 1.0, 5, steps_per_period=M)
+        devs.append(fb.feedback_runs([(L, 1e-4)], law, 20.0, samples_per_period=10)[0].chain.deviation)
+    assert np.all(np.isfinite(devs[0]))
+    assert np.max(np.abs(devs[0] - devs[1])) <= 1e-8
+    assert np.max(np.abs(devs[0])) > 1e-6                       # the disturbance did travel
+
+
+def test_saturation_and_wake_carry_control(lat60):
+    """The amplitude stays within the saturation; the wake carries the controller: a gain acting
+    on flyer 2 only through flyer 3's reading of its wake changes flyer 3's gap."""
+    law = FeedbackFlapping(k_p=5.0, u_max=0.05)
+    r = fb.feedback_runs([(lat60, 0.01)], law, 4.0)[0]
+    lo, hi = r.amplitude_range
+    assert 0.95 - 1e-12 <= lo < 1.0 < hi <= 1.05 + 1e-12
+    p = fb.feedback_runs([(lat60, 0.01)], FeedbackFlapping(), 4.0)[0]
+    assert np.max(np.abs(r.chain.deviation[1] - p.chain.deviation[1])) > 1e-4
+
+
+def test_closed_loop_lattice_zero_gain_is_passive(leader):
+    """Shooting under k = 0 on the chain engine reproduces the passive lattice's own shooting."""
+    lat = pv.passive_lattice(leader, 1.0, 3, steps_per_period=40)
+    fl = fb.feedback_lattice(lat, FeedbackFlapping())
+    assert np.max(np.abs(fl.lattice.P - lat.P)) <= 1e-12
+    assert np.max(np.abs(fl.lattice.lag - lat.lag)) <= 1e-12
+    assert np.max(fl.lattice.residual) <= 1e-12

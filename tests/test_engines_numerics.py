@@ -74,3 +74,37 @@ def test_delay_march_solves_a_delay_equation_with_a_closed_form():
     e1, e2 = error(100), error(200)
     assert e1 < 1e-8
     assert 10 < e1 / e2 < 20          # fourth order (RK4 with cubic stencils): halving h divides by ~16
+
+
+def test_bracketed_secant_against_brentq():
+    """Illinois regula falsi, elementwise, against scipy's Brent on the same brackets."""
+    from scipy.optimize import brentq
+    from flapping_formations.numerics.roots import NotConverged, bracketed_secant
+    c = np.array([0.1, 0.5, 1.3, 2.0, 3.0])
+    calls = []
+
+    def f(x, i):
+        calls.append(i.size)
+        return np.log1p(x ** 3) - c[i]
+
+    lo, hi = np.zeros(5), np.full(5, 3.0)
+    r = bracketed_secant(f, lo, hi, f(lo, np.arange(5)), f(hi, np.arange(5)), xtol=1e-13)
+    ref = [brentq(lambda x, k=k: np.log1p(x ** 3) - c[k], 0.0, 3.0, xtol=1e-14) for k in range(5)]
+    assert np.max(np.abs(r - ref)) < 1e-12
+    assert calls[-1] < 5 or len(calls) < 40                 # members stop being evaluated once converged
+    with pytest.raises(ValueError, match="sign change"):
+        bracketed_secant(f, lo, hi, np.ones(5), np.ones(5), xtol=1e-6)
+    with pytest.raises(NotConverged):
+        bracketed_secant(f, lo, hi, f(lo, np.arange(5)), f(hi, np.arange(5)), xtol=1e-15, max_iter=2)
+
+
+def test_delay_march_per_member_delays_equal_scalar_delays():
+    """One delay per member: each member's run equals the scalar-delay run of the same equation."""
+    n, a = 50, -1.3
+    taus = np.array([0.1, 0.23, 0.37])
+    L = 24
+    hist = np.ones((L, 1, taus.size, 1))
+    both = delay_march(lambda j, y, yd: a * yd, hist, taus, n, 1, 0)
+    for i, tau in enumerate(taus):
+        one = delay_march(lambda j, y, yd: a * yd, np.ones((L, 1, 1)), float(tau), n, 1, 0)
+        assert np.allclose(both[:, 0, i, 0], one[:, 0, 0], rtol=1e-14, atol=1e-15)

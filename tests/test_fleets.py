@@ -149,3 +149,42 @@ def test_wilson_interval_textbook_values():
 def test_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+# -- issue 27: zero-mean flapping, and the perturbed control ---------------------------------
+def test_no_branch_of_a_lighter_follower_has_zero_mean(unequal):
+    L, F = unequal
+    signs, means = fleets.branch_means(L, 0.4, 1.0, 3)
+    assert signs.shape == (4, 3) and np.allclose(means[:, 0], 0, atol=1e-12)
+    # independent route: the mean of the recursive form V_n = B_n + V_{n-1}(t_2) K on a grid
+    t = np.arange(2048) / 2048
+    assert np.allclose(F.V_recursive(t).mean(axis=1), means[0], atol=1e-6)
+    # B_n is one-signed with |B_n| >= sqrt(min q_n): the mean of the relative flapping is bounded away from 0
+    B = F.relative(t)
+    assert np.all(np.abs(B[1:].mean(axis=1)) >= np.sqrt(F.q_min[1:]) - 1e-12)
+    assert np.min(np.abs(means[:, 1:])) > 0.1
+
+
+def test_zero_mean_flapping_has_zero_mean_and_drifts(unequal):
+    L, F = unequal
+    fl = fleets.zero_mean_flappings(F)
+    t = np.arange(1024) / 1024
+    assert len(fl) == 2 and all(abs(np.mean(f(t))) < 1e-12 for f in fl)
+    assert np.allclose(fl[0](t) - F.V(t)[1], fl[0](t[:1]) - F.V(t[:1])[1])   # V_n shifted by a constant
+    run = ff.simulate(L, fl, 3, 1.0, gaps=[0.4, 0.4], rtol=1e-9, atol=1e-11)
+    assert np.max(np.abs(run.gaps(np.linspace(0, run.t_end, 51)) - 0.4)) > 1e-2
+
+
+def test_perturbed_control_is_a_plain_chain_run():
+    """With epsilon > 0 a sigma = 0 member is the plain lattice run with its own displacement of the second gap."""
+    kw = dict(gamma_mean=1.315, chi=1.0, n_flyers=4, t_end=2.0, steps=60, distribution="lognormal")
+    seeds = [11, 12, 13]
+    out = fleets._ensembles_chunk([0, 0, 0], seeds, cases=[["gamma", 0.0]], epsilon=1e-3, **kw)
+    lat = passive.passive_lattice(ff.solve_leader(1.315), 1.0, 4, steps_per_period=60)
+    for i, sd in enumerate(seeds):
+        eps = 1e-3 * np.random.default_rng([sd, 1]).standard_normal()
+        ref = passive.chain_run(lat, eps, 2.0)
+        assert np.allclose(out["peak"][i], ref.peak, rtol=1e-12, atol=1e-15)
+    assert np.unique(np.round(out["peak"], 14), axis=0).shape[0] == 3          # three distinct control chains
+    e = fleets.fleet_ensemble([0.0], 3, 5, epsilon=1e-3, n_flyers=4, t_end=2.0, steps=60)
+    assert e.parameters["epsilon"] == 1e-3 and np.nanmin(e.peak[0]) > 0

@@ -183,3 +183,44 @@ def test_bad_modes_and_keep(state):
         rg.ring_stability(state, keep=0)
     with pytest.raises(ValueError, match="n_steps"):
         rg.ring_stability(state, n_steps=10)
+
+
+# -- issue 27: the second symmetric state, and the margin of large rings ----------------------
+@pytest.fixture(scope="module")
+def states07(leader):
+    return rg.symmetric_states(leader, CHI, 6, 0.7)
+
+
+def test_two_symmetric_states_at_d07(states07, leader):
+    slow, fast = states07
+    assert abs(slow.mean_speed - 0.8543) < 1e-3 and abs(fast.mean_speed - 1.8533) < 1e-3
+    # independent route: each state's relative flapping, given to the solo flyer's Chebyshev collocation,
+    # gives back the state's own orbit (a periodic orbit of the ring)
+    for st in states07:
+        H = st.as_leader()
+        assert abs(H.mean_speed - st.mean_speed) < 1e-9
+    mu = np.abs(rg.bloch_spectrum(slow, [1e-3, np.pi], keep=1)[0][:, 0])
+    assert 4.6 < mu[0] < 4.75 and mu[1] > mu[0]                        # every wave grows
+
+
+def test_large_ring_margin_vanishes_like_n_to_the_minus_two(states07):
+    """|mu(q)| is even in q (real coefficients), so 1 - |mu(2 pi / N)| ~ c N^-2: the fitted exponent."""
+    fast = states07[-1]
+    m = rg.ring_margins(fast, [25, 50, 100, 200])
+    assert np.all(m.worst_mode == 1) and np.all(m.margin > 0)
+    assert abs(m.exponent + 2) < 0.02
+    # the worst mode of the 6-ring against the full ring of six delay blocks (no Bloch reduction)
+    m6 = rg.ring_margins(fast, [6])
+    n = rg.bloch_spectrum(fast, [0.0])[1]
+    tg = np.arange(2 * n + 1) / (2 * n)
+    F, c, lag = fast.coefficients(tg)
+    full = np.abs(np.linalg.eigvals(rg.delay_monodromy(fast.leader.gamma, np.tile(F, (6, 1)), c, lag, n, 1.0)[0]))
+    full = np.sort(full[np.abs(full - 1) > 1e-9])[::-1]                # the translation's 1 removed
+    assert abs(full[0] - m6.worst[0]) < 1e-8
+
+
+def test_ring_margins_bad_input(states07):
+    with pytest.raises(ValueError, match="sizes must be"):
+        rg.ring_margins(states07[0], [1.5])
+    with pytest.raises(ValueError, match="state must be a RingState"):
+        rg.ring_margins("ring", [6])

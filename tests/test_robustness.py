@@ -188,3 +188,48 @@ def test_forged_delay_map_entry_is_computed_again(leader, tmp_path, monkeypatch)
         with pytest.warns(CacheWarning, match="cannot be used"):
             b = rb.delay_map(*args, n_steps=100)
         assert not marker.exists() and np.array_equal(b.max_abs, a.max_abs)
+
+
+# -- issue 27: boundaries by root finding, per-member lags -------------------------------------
+def test_per_member_lags_equal_one_lag_at_a_time(leader):
+    """The batched monodromy with one lag per point equals the scalar-lag operator of each point."""
+    d, chi, s, tau = np.array([0.159, 0.3, 0.7]), np.array([1.166, 1.0, 1.0]), np.array([1, 1, -1]), np.array(
+        [0.2, 0.25, 0.31])
+    M = rb._monodromy_operators(leader, d, chi, s, tau, 0.0, 100)
+    mx = np.max(np.abs(np.linalg.eigvals(M)), axis=-1)
+    ref = [rb.delayed_stability(leader, *p, tau=t, n_steps=100).max_abs for *p, t in zip(d, chi, s, tau)]
+    assert np.allclose(mx, ref, rtol=1e-12, atol=0)
+
+
+def test_tolerable_delay_against_a_dense_scan(leader):
+    """Root-found largest lag at the referee's point against the first loss on a 0.005 scan of scalar lags."""
+    d, chi = [0.159], [1.166]
+    coarse = rb.delay_map(leader, d, chi, [0.0, 0.1, 0.2, 0.3, 0.4], n_steps=100)
+    tol = rb.tolerable_delay(leader, coarse, xtol=1e-5)
+    scan = np.concatenate([[0.0], np.arange(0.01, 0.4001, 0.005)])
+    fine = rb.delay_map(leader, d, chi, scan, n_steps=100)
+    lost = np.flatnonzero(np.min(fine.max_abs[:, :, 0, 0], axis=0) >= 1)
+    first = scan[lost[0]]
+    assert first - 0.005 <= tol.tau_max[0, 0] <= first + 1e-9
+    assert tol.tau_max[0, 0] < coarse.tau_max[0, 0] - 0.05          # the coarse grid steps over a window
+    assert 0.30 < tol.tau_max[0, 0] < 0.32
+
+
+def test_lag_boundary_is_where_the_multiplier_crosses_one(leader):
+    ta = rb.lag_boundary(leader, 0.3, 1.0, 1, [0.1, 0.2, 0.4], n_steps=100)
+    below = rb.delayed_stability(leader, 0.3, 1.0, 1, tau_a=ta - 1e-4, n_steps=100).max_abs
+    above = rb.delayed_stability(leader, 0.3, 1.0, 1, tau_a=ta + 1e-4, n_steps=100).max_abs
+    assert below < 1 < above
+    # an independent scheme resolution: the root moves by much less than the tolerance of the claim
+    assert abs(rb.lag_boundary(leader, 0.3, 1.0, 1, [0.1, 0.2, 0.4], n_steps=200) - ta) < 1e-4
+    assert rb.lag_boundary(leader, 0.7, 1.0, -1, [0.1, 0.4], n_steps=100) is None
+
+
+def test_tolerable_delay_bad_input(leader):
+    with pytest.raises(ValueError, match="dmap must be a DelayMap"):
+        rb.tolerable_delay(leader, "map")
+    dm = rb.delay_map(leader, [0.3], [1.0], [0.0, 0.1], n_steps=100)
+    with pytest.raises(ValueError, match="xtol"):
+        rb.tolerable_delay(leader, dm, xtol=0.5)
+    with pytest.raises(ValueError, match="lag_values must be increasing"):
+        rb.lag_boundary(leader, 0.3, 1.0, 1, [0.2, 0.1])

@@ -230,3 +230,35 @@ def test_forged_cache_entry_is_computed_again(leaders, tmp_path, monkeypatch):
         with pytest.warns(CacheWarning, match="cannot be used"):
             b = tr.chain_tradeoffs(L, GAPS[:2], CHI, [3])
         assert np.array_equal(a[3].cost, b[3].cost) and repr(a[3]) == repr(b[3])
+
+
+# -- issue 27: the margin in the gap -----------------------------------------------------------
+def test_sequence_max_abs_against_chain_stability(leaders):
+    """The tree's blocks for one sequence at any gap, against the adaptive chain analysis."""
+    L = leaders(1.0)
+    for d, signs in ((0.3, "+++++"), (0.47, "+-++-"), (0.9, "+-+-+")):
+        ref = floquet.chain_stability(L, d, CHI, len(signs), [1 if c == "+" else -1 for c in signs], tol=1e-8)
+        got = tr.sequence_max_abs(L, d, CHI, [1 if c == "+" else -1 for c in signs])
+        assert abs(got - (1 - ref.margin)) < 1e-6
+
+
+def test_gap_margin_ends_are_stability_boundaries(leaders):
+    """Each root-found end of a front interval is where the pair's DOP853 multiplier crosses 1."""
+    L = leaders(1.0)
+    r = tr.chain_tradeoff(L, np.linspace(0.2, 1.0, 17), CHI, 2)
+    gm = tr.gap_margins(L, r, xtol=1e-9)
+    assert np.all(gm.exact[gm.front]) and np.all(gm.margin[gm.front] <= gm.upper[gm.front] + 1e-12)
+    # a front member and its margin: d - delta or d + delta is a boundary of its sign
+    i = int(gm.front[0])
+    sigma = int(r.signs[i, 1])
+    ends = [r.d[i] - gm.margin[i], r.d[i] + gm.margin[i]]
+    mu = [floquet.two_flyer_stability(L, e, CHI, sigma, rtol=1e-11).max_abs for e in ends]
+    assert min(abs(m - 1) for m in mu) < 1e-6
+    # every candidate off the front is dominated, with its exact margin or else with its upper bound
+    off = np.setdiff1d(np.arange(r.cost.size), gm.front)
+    fc, fm = r.cost[gm.front], gm.margin[gm.front]
+    best = np.where(gm.exact, gm.margin, gm.upper)
+    for j in off:
+        assert np.any((fc <= r.cost[j]) & (fm >= best[j]))
+    with pytest.raises(ValueError, match="result must be a ChainTradeoff"):
+        tr.gap_margins(L, "r")

@@ -70,7 +70,7 @@ from ..model.leader import Leader
 from ..numerics.stats import wilson_interval
 from ..analysis.fleet_flapping import FleetFlapping, gamma_bound  # noqa: F401 (gamma_bound: part of this module's interface)
 
-__all__ = [ "fleet_flapping", "draw", "fleet_runs", "FleetEnsemble",
+__all__ = [ "fleet_flapping", "branch_means", "zero_mean_flappings", "draw", "fleet_runs", "FleetEnsemble",
            "fleet_ensemble", "fleet_ensembles", "DISTRIBUTIONS", "VARY"]
 
 DISTRIBUTIONS = ("lognormal", "uniform")
@@ -103,6 +103,55 @@ def fleet_flapping(leader: Leader, d, chi, n_flyers=None, signs="in-phase") -> F
         if n_flyers is None:
             raise ValueError("n_flyers is required (an integer >= 1) when the model has one gamma for all flyers")
     return FleetFlapping(leader, d, chi, parse_signs(signs, n_flyers))
+
+
+def branch_means(leader: Leader, d, chi, n_flyers=None, *, n_samples: int = 4096) -> tuple:
+    r"""Period means :math:`\langle V_n\rangle` of every continuous separation-preserving flapping of the fleet.
+
+    For a follower lighter than the leader the relative flapping :math:`B_n=\sigma_n\sqrt{q_n}` is
+    one-signed, and the continuous solutions are exactly the :math:`2^{N-1}` choices of the
+    followers' signs :math:`\sigma_2..\sigma_N` (a flyer of the leader's mass has :math:`B_n=\sigma_nV_1`).
+
+    Returns
+    -------
+    signs : ndarray of int, shape (2^{N-1}, N)
+    means : ndarray, shape (2^{N-1}, N)
+        :math:`\langle V_n\rangle` of each branch (the leader's is 0).
+    """
+    import itertools
+    if n_flyers is None:
+        n_flyers = leader.model.n_flyers
+    N = positive_int("n_flyers", n_flyers, minimum=2, maximum=12)
+    n_samples = positive_int("n_samples", n_samples, minimum=64)
+    t = np.arange(n_samples) / n_samples
+    signs = np.array([(1,) + s for s in itertools.product((1, -1), repeat=N - 1)], dtype=int)
+    means = np.array([fleet_flapping(leader, d, chi, N, signs=sg).V(t).mean(axis=-1) for sg in signs])
+    for a in (signs, means):
+        a.setflags(write=False)
+    return signs, means
+
+
+def zero_mean_flappings(flapping: FleetFlapping, *, n_samples: int = 4096) -> list:
+    r"""The zero-mean flapping closest to ``flapping`` in :math:`L^2`: :math:`V_n-\langle V_n\rangle` per follower.
+
+    One :class:`~flapping_formations.Flapping` per follower (n = 2..N), for
+    ``simulate(leader, flappings, ...)``; it keeps the oscillating part of the separation-preserving
+    flapping and drops its steady part, so the gaps are no longer kept.
+    """
+    from ..model.flapping import Flapping
+    if not isinstance(flapping, FleetFlapping):
+        raise ValueError(f"flapping must be a FleetFlapping from fleet_flapping(); got {type(flapping).__name__}")
+    n_samples = positive_int("n_samples", n_samples, minimum=64)
+    mean = flapping.V(np.arange(n_samples) / n_samples).mean(axis=-1)
+
+    def make(n):
+        def f(t):
+            return flapping.V(np.asarray(t, dtype=float))[n] - mean[n]
+
+        def df(t):
+            return flapping.derivative(np.asarray(t, dtype=float))[n]
+        return Flapping(func=f, dfunc=df, label=f"zero-mean part of V_{n + 1}", normalize=False)
+    return [make(n) for n in range(1, flapping.n_flyers)]
 
 
 # -- passive fleets ------------------------------------------------------------------------------
@@ -157,13 +206,16 @@ def _lattice(gamma_mean, chi, n_flyers, steps):
     return passive_lattice(solve_leader(gamma_mean), chi, n_flyers, steps_per_period=steps)
 
 
-def _ensembles_chunk(case, seed, *, cases, gamma_mean, chi, n_flyers, t_end, steps, distribution):
+def _ensembles_chunk(case, seed, *, cases, gamma_mean, chi, n_flyers, t_end, steps, distribution, epsilon=0.0):
     r"""Point function of :func:`fleet_ensembles`: members of several ``(vary, sigma)`` cases in one stacked run.
 
     Member i of case ``cases[case[i]]`` draws its factors with :func:`draw` from its own seed; every
     chain starts on the same lattice, and the rows of the stacked integration do not interact, so
     each chain's result is the one it has integrated alone (bit for bit).  Chains with equal
-    followers' :math:`\gamma_n` and amplitudes (every member at :math:`\sigma=0`) are integrated once.
+    followers' :math:`\gamma_n`, amplitudes and initial perturbation are integrated once.  With
+    ``epsilon`` > 0 member i's second gap starts :math:`\epsilon z_i` off the lattice, :math:`z_i`
+    standard normal from its own seed (stream 1, so the factors drawn are those without it) and the
+    same at every spread: the :math:`\sigma=0` control receives the same perturbations.
     """
     from .passive import chain_runs
     L = _lattice(gamma_mean, chi, n_flyers, steps)
@@ -172,11 +224,14 @@ def _ensembles_chunk(case, seed, *, cases, gamma_mean, chi, n_flyers, t_end, ste
     vals = np.array([draw(distribution, float(cases[c][1]), n_flyers - 1, np.random.default_rng(int(sd)))
                      for c, sd in zip(case, seed)])
     gam, amp = _chain_factors(L, vals, [cases[c][0] for c in case])
-    key = np.concatenate([np.array(gam), np.array(amp)], axis=1)
+    cap = 0.5 * float(np.min(L.mean_gap[1:]))
+    eps = np.array([float(np.clip(epsilon * np.random.default_rng([int(sd), 1]).standard_normal(), -cap, cap))
+                    if epsilon > 0 else 0.0 for sd in seed])
+    key = np.concatenate([np.array(gam), np.array(amp), eps[:, None]], axis=1)
     uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
     order = np.sort(first)                           # the distinct chains, in order of first appearance
     where = {int(i): q for q, i in enumerate(order)}
-    runs = chain_runs([(L, 0.0)] * order.size, t_end, gammas=[gam[i] for i in order],
+    runs = chain_runs([(L, float(eps[i])) for i in order], t_end, gammas=[gam[i] for i in order],
                       amplitudes=[amp[i] for i in order])
     pick = [runs[where[int(first[u])]] for u in np.ravel(inverse)]
     return {"values": vals,
@@ -253,7 +308,7 @@ def _growth(peak, cohesive):
 
 def fleet_ensemble(sigmas, n_members: int, seed: int, *, gamma_mean: float = 1.315, chi: float = 1.0,
                    n_flyers: int = 10, t_end: float = 40.0, steps: int = 100, distribution: str = "lognormal",
-                   vary: str = "gamma", cache_dir=None) -> FleetEnsemble:
+                   vary: str = "gamma", epsilon: float = 0.0, cache_dir=None) -> FleetEnsemble:
     r"""Ensembles of passive fleets: for each spread :math:`\sigma`, ``n_members`` seeded chains.
 
     Parameters
@@ -278,17 +333,22 @@ def fleet_ensemble(sigmas, n_members: int, seed: int, *, gamma_mean: float = 1.3
     vary : str
         ``'gamma'`` or ``'amplitude'``: spread the followers' :math:`\gamma_n` or their flapping
         amplitudes :math:`a_n`.
+    epsilon : float
+        RMS of a seeded initial displacement of the second gap from the lattice, the same for a
+        member at every spread (so the :math:`\sigma=0` control is perturbed too and its cohesive
+        fraction is a statistical estimate); in [0, 0.1].
     cache_dir : path, optional
         Passed to :func:`~flapping_formations.solvers.sweep.sweep` (default: ``<cache>/sweeps`` when the
         package's disk cache is on, else no cache).
     """
     return fleet_ensembles([(sigmas, vary)], n_members, seed, gamma_mean=gamma_mean, chi=chi, n_flyers=n_flyers,
-                           t_end=t_end, steps=steps, distribution=distribution, cache_dir=cache_dir)[0]
+                           t_end=t_end, steps=steps, distribution=distribution, epsilon=epsilon,
+                           cache_dir=cache_dir)[0]
 
 
 def fleet_ensembles(specs, n_members: int, seed: int, *, gamma_mean: float = 1.315, chi: float = 1.0,
                     n_flyers: int = 10, t_end: float = 40.0, steps: int = 100, distribution: str = "lognormal",
-                    cache_dir=None) -> list:
+                    epsilon: float = 0.0, cache_dir=None) -> list:
     r"""Several :func:`fleet_ensemble` in one stacked integration: ``specs`` is a sequence of ``(sigmas, vary)``.
 
     Returns one :class:`FleetEnsemble` per spec, each equal to what :func:`fleet_ensemble` gives for
@@ -317,13 +377,14 @@ def fleet_ensembles(specs, n_members: int, seed: int, *, gamma_mean: float = 1.3
     fixed = {"gamma_mean": in_range("gamma_mean", gamma_mean, *GAMMA_RANGE), "chi": positive("chi", chi),
              "n_flyers": N, "t_end": positive("t_end", t_end), "steps": positive_int("steps", steps, minimum=40),
              "distribution": distribution}
+    epsilon = in_range("epsilon", epsilon, 0.0, 0.1)
     flat = [[vary, float(x)] for sig, vary in cases for x in sig]
     if cache_dir is None and _cache.folder() is not None:
         cache_dir = _cache.folder() / "sweeps"
     # one chunk: every spread's chains in one stacked RK4 (the per-step cost of the integrator is
     # mostly per call, so 5 x 48 chains together cost far less than 5 calls of 48)
     res = sweep(_ensembles_chunk, {"case": list(range(len(flat)))}, ensemble=B, seed=int(seed),
-                fixed=dict(fixed, cases=flat), batched=True, chunk_size=B * len(flat), workers=1,
+                fixed=dict(fixed, cases=flat, **({"epsilon": epsilon} if epsilon > 0 else {})), batched=True, chunk_size=B * len(flat), workers=1,
                 cache_dir=cache_dir, label="fleet ensembles (" + ", ".join(v for _, v in cases) + ")")
     out, start = [], 0
     for sig, vary in cases:
@@ -340,5 +401,6 @@ def fleet_ensembles(specs, n_members: int, seed: int, *, gamma_mean: float = 1.3
                       peak=peak, fraction=k / B, low=ci.low, high=ci.high, growth=g, growth_low=glo, growth_high=ghi)
         for arr in arrays.values():
             arr.setflags(write=False)
-        out.append(FleetEnsemble(**arrays, parameters=dict(fixed, vary=vary, seed=int(seed), n_members=B)))
+        out.append(FleetEnsemble(**arrays, parameters=dict(fixed, vary=vary, seed=int(seed), n_members=B,
+                                                           epsilon=epsilon)))
     return out

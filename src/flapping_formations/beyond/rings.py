@@ -91,7 +91,8 @@ from ..solvers.fixed_step import delay_monodromy  # noqa: F401 (also part of thi
 
 __all__ = ["RingState", "passive_ring", "passive_ring_family", "BlochStability", "ring_stability",
            "RingSeparationFlapping", "ring_separation_flapping", "RingComparison",
-           "ring_separation_stability", "compare_ring_line", "bloch_growth", "bloch_spectrum"]
+           "ring_separation_stability", "compare_ring_line", "bloch_growth", "bloch_spectrum",
+           "symmetric_states", "RingMargins", "ring_margins"]
 
 _M0 = 33                 # first collocation size (odd)
 _M_MAX = 1025
@@ -617,6 +618,105 @@ def bloch_spectrum(ring, q, *, n_steps: int | None = None, keep: int = 4):
     mu = _sorted_eigs(delay_monodromy(gamma, F[None], c, lag, n, np.exp(-1j * q)), keep)
     mu.setflags(write=False)
     return mu, n
+
+
+def symmetric_states(leader: Leader, chi, n_flyers, gap, *, step: float = 0.05) -> list:
+    r"""The distinct symmetric states of a passive ring at mean gap ``gap`` that two routes find.
+
+    One by continuation in the gap from ``step`` up to ``gap`` (each Newton solve started from the
+    state at the previous gap, steps at most ``step``), one by Newton started from the solo orbit.
+    Several symmetric states can share a gap; the two routes can land on different ones.
+    Returns the states found, distinct in mean speed (by more than :math:`10^{-8}`), slowest first.
+    """
+    N = positive_int("n_flyers", n_flyers, minimum=2, maximum=10**4)
+    g = positive("gap", gap)
+    step = in_range("step", step, 1e-3, 1.0)
+    path = np.linspace(min(step, g), g, max(1, int(math.ceil(g / step))))
+    found, prev = [], None
+    for x in path:
+        try:
+            prev = passive_ring(leader, chi, N, N * float(x), guess=prev)
+        except RuntimeError:
+            prev = None
+    if prev is not None:
+        found.append(prev)
+    try:
+        found.append(passive_ring(leader, chi, N, N * g))
+    except RuntimeError:
+        pass
+    out = []
+    for st in sorted(found, key=lambda st: st.mean_speed):
+        if not out or abs(st.mean_speed - out[-1].mean_speed) > 1e-8:
+            out.append(st)
+    return out
+
+
+@dataclass(frozen=True, repr=False)
+class RingMargins:
+    r"""Stability margin of rings of several sizes on one symmetric state.
+
+    Attributes
+    ----------
+    sizes : ndarray of int, shape (S,)
+    worst : ndarray, shape (S,)
+        Largest :math:`|\mu|` over the ring's Bloch modes :math:`q=2\pi k/N`, k = 1..N/2, and the
+        multipliers at q = 0 other than the translation's 1.
+    margin : ndarray, shape (S,)
+        :math:`1-` ``worst`` (positive: every mode decays).
+    worst_mode : ndarray of int, shape (S,)
+        The k of the worst mode (0: the second multiplier at q = 0).
+    exponent, coefficient : float
+        Least-squares fit :math:`\text{margin}\approx c\,N^{p}` over the sizes whose worst mode is
+        k = 1 (NaN if fewer than two); for a margin that vanishes like :math:`q^2` as
+        :math:`q\to0`, :math:`p=-2`.
+    """
+
+    sizes: np.ndarray
+    worst: np.ndarray
+    margin: np.ndarray
+    worst_mode: np.ndarray
+    exponent: float
+    coefficient: float
+
+    def __repr__(self):
+        return (f"RingMargins(sizes={self.sizes.tolist()}, margin={np.round(self.margin, 8).tolist()}, "
+                f"exponent={self.exponent:.4f})")
+
+
+def ring_margins(state: RingState, sizes, *, n_steps: int | None = None) -> RingMargins:
+    r"""Margins :math:`1-\max|\mu|` of rings of ``sizes`` flyers on the symmetric ``state``.
+
+    Every ring size samples the Bloch curve of ``state`` (:func:`bloch_spectrum`) at its own
+    wavenumbers; the unique wavenumbers of all sizes are integrated together.
+    """
+    if not isinstance(state, RingState):
+        raise ValueError(f"state must be a RingState from passive_ring(); got {type(state).__name__}")
+    Ns = np.atleast_1d(np.asarray(sizes))
+    if Ns.ndim != 1 or Ns.size == 0 or not np.all(np.isfinite(Ns.astype(float))) or np.any(Ns != np.round(Ns)) \
+            or np.any(Ns < 2) or np.any(Ns > 10**4):
+        raise ValueError(f"sizes must be a non-empty 1-D sequence of integers in [2, 10000]; got {sizes!r}")
+    Ns = Ns.astype(int)
+    ks = [np.arange(1, N // 2 + 1) for N in Ns]
+    q = np.unique(np.concatenate([2 * np.pi * k / N for k, N in zip(ks, Ns)] + [[0.0]]))
+    mu, _ = bloch_spectrum(state, q, n_steps=n_steps, keep=3)
+    a = np.abs(mu)
+    at = {float(x): i for i, x in enumerate(q)}
+    m0 = mu[at[0.0]]
+    rest0 = float(np.max(np.abs(np.delete(m0, np.argmin(np.abs(m0 - 1))))))    # q = 0 without the translation
+    worst, mode = np.empty(Ns.size), np.empty(Ns.size, dtype=int)
+    for j, (k, N) in enumerate(zip(ks, Ns)):
+        vals = np.concatenate([[rest0], [a[at[float(2 * np.pi * kk / N)], 0] for kk in k]])
+        worst[j], mode[j] = float(vals.max()), int(np.argmax(vals))
+    margin = 1 - worst
+    use = (mode == 1) & (margin > 0)
+    if use.sum() >= 2:
+        p, lc = np.polyfit(np.log(Ns[use]), np.log(margin[use]), 1)
+        expo, coef = float(p), float(np.exp(lc))
+    else:
+        expo = coef = float("nan")
+    for arr in (Ns, worst, margin, mode):
+        arr.setflags(write=False)
+    return RingMargins(sizes=Ns, worst=worst, margin=margin, worst_mode=mode, exponent=expo, coefficient=coef)
 
 
 def _modes(modes, N):

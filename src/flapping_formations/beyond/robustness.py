@@ -1,4 +1,4 @@
-r"""Robustness of separation-preserving flapping: response delay, actuator lag, and noise.
+r"""Robustness of separation-preserving flapping: aerodynamic lags of the thrust, and noise.
 
 The paper assumes (its stated limitations) that a follower implements its flapping
 instantly and exactly.  This module relaxes both assumptions for the two-flyer block and
@@ -9,21 +9,24 @@ What the follower senses and commands
 In the paper's rule the follower flaps :math:`V_2(t)=\sigma V_1(t)+V_1(t_2)K(t-t_2)` for its
 *believed* gap d: it needs the leader's flapping and d, neither of which depends on where the
 follower actually is.  A delay in sensing those inputs is a known time shift of a periodic
-signal, which the follower can compensate by advancing its schedule; it cannot move a
-stability boundary.  The loop through which the formation is (de)stabilised is the wake: a
-displaced follower meets another phase of the wake, its *relative flapping*
-:math:`B=V_2-V_1(s)K(t-s)` (the flow it feels, :math:`s=X_1^{-1}(X_2)`) changes, and so does its
-thrust.  The delays studied here sit on that loop.
+signal, which the follower can compensate by advancing its schedule; the flapping is open
+loop (it does not depend on the follower's measured position), so a sensing or actuation delay
+cannot move a stability boundary.  Sensing delays matter only in a feedback law (the feedback
+chapter).  The loop through which the formation is (de)stabilised is the wake: a displaced
+follower meets another phase of the wake, its *relative flapping* :math:`B=V_2-V_1(s)K(t-s)` (the
+flow it feels, :math:`s=X_1^{-1}(X_2)`) changes, and so does its thrust.  The two lags studied here
+are *aerodynamic lags*: lags in the thrust's response to the wake met, on that loop.  The
+arguments keep the symbols: ``tau`` (pure lag) and ``tau_a`` (first-order lag).
 
-Sensorimotor delay :math:`\tau`
-    The thrust the follower produces at time t is the one set by the relative flow it sensed at
+Aerodynamic delay :math:`\tau`
+    The thrust the follower produces at time t is the one set by the relative flow it met at
     :math:`t-\tau`: :math:`\dot U_2=\gamma\,(T(B(t-\tau))-D(U_2(t)))`.  The follower knows
     :math:`\tau` and plans ahead so that the constant-gap state stays exact:
     :math:`V_2(t)=\sigma V_1(t+\tau)+V_1(t_2)K(t-t_2)`, hence :math:`B(t-\tau)=\sigma V_1(t)` on the
     base state and the follower's thrust equals the leader's.
-Actuator lag :math:`\tau_a`
-    The relative flapping the wing realises, b, follows the commanded one through a first-order
-    lag, :math:`\tau_a\dot b=B-b`, and the thrust is :math:`T(b)`; the command is pre-compensated,
+First-order aerodynamic lag :math:`\tau_a`
+    The effective relative flapping that sets the thrust, b, follows the relative flow met through a
+    first-order lag (the thrust builds up over a time :math:`\tau_a`), :math:`\tau_a\dot b=B-b`, and the thrust is :math:`T(b)`; the command is pre-compensated,
     :math:`V_2=\sigma(V_1+\tau_aV_1')+V_1(t_2)K(t-t_2)`, so that again :math:`b=\sigma V_1` on the
     base state.
 
@@ -92,7 +95,7 @@ from ..model.leader import Leader
 from ..numerics.stats import wilson_interval
 
 __all__ = ["TAU_RANGE", "TAU_A_RANGE", "DelayedStability", "delayed_stability", "delay_coefficients",
-           "DelayMap", "delay_map", "DelayedRuns", "delayed_runs", "growth_rate", "FlappingNoise",
+           "DelayMap", "delay_map", "TolerableDelay", "tolerable_delay", "lag_boundary", "DelayedRuns", "delayed_runs", "growth_rate", "FlappingNoise",
            "NoiseOutcomes", "noise_outcomes", "ensemble_point"]
 
 TAU_RANGE = (1e-3, 2.0)        # tau = 0 or in this range (tau >= h is needed by the scheme)
@@ -139,14 +142,17 @@ def delay_coefficients(leader: Leader, d, chi, sigma, tau, n_steps: int):
 
     g = model.thrust_slope(sigma * f(tg))
     k = k_of(tg)
-    kd = k if tau == 0 else k_of(tg - tau)
+    if np.ndim(tau) > 0:                                   # one delay per member (root finding)
+        kd = k_of(tg - np.asarray(tau, dtype=float)[..., None])
+    else:
+        kd = k if tau == 0 else k_of(tg - tau)
     c = model.damping(leader.U(tg))
     return g, k, kd, c
 
 
 @dataclass(frozen=True, repr=False)
 class DelayedStability:
-    r"""Floquet multipliers of the follower's block with response delay and actuator lag.
+    r"""Floquet multipliers of the follower's block with an aerodynamic delay and first-order lag.
 
     Attributes
     ----------
@@ -205,7 +211,11 @@ def _monodromy_operators(leader, d, chi, sigma, tau, tau_a, n):
     lag = tau_a > 0
     p = 3 if lag else 2
     dl = 2 if lag else 0                                 # the delayed component: beta or x
-    back = delay_lookback(tau * n) if tau > 0 else 0
+    if np.ndim(tau) > 0:
+        tau = np.broadcast_to(np.asarray(tau, dtype=float), batch)
+        back = delay_lookback(float(np.max(tau)) * n)
+    else:
+        back = delay_lookback(tau * n) if tau > 0 else 0
     L = back + 1
     m = L + p - 1                                         # unknowns: delayed component on L points, others at 0
     hist = np.zeros((L, p) + batch + (m,))
@@ -233,7 +243,7 @@ def _monodromy_operators(leader, d, chi, sigma, tau, tau_a, n):
 
 def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_steps: int | None = None,
                       n_keep: int = 4) -> DelayedStability:
-    r"""Floquet multipliers of the two-flyer block with sensorimotor delay ``tau`` and actuator lag ``tau_a``.
+    r"""Floquet multipliers of the two-flyer block with aerodynamic delay ``tau`` and first-order lag ``tau_a``.
 
     Parameters
     ----------
@@ -242,9 +252,9 @@ def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_st
         Gap and wake persistence, > 0.
     sigma : sign (see :func:`~flapping_formations.model.signs.parse_sigma`)
     tau : float
-        Delay, 0 or in ``TAU_RANGE`` (periods).
+        Aerodynamic delay of the thrust behind the wake met, 0 or in ``TAU_RANGE`` (periods).
     tau_a : float
-        Actuator time constant, 0 or in ``TAU_A_RANGE``.
+        Time constant of the first-order aerodynamic lag, 0 or in ``TAU_A_RANGE``.
     n_steps : int, optional
         Grid steps per period (default :func:`~flapping_formations.solvers.fixed_step.default_steps`, raised so
         that the step does not exceed ``tau``).
@@ -391,6 +401,182 @@ def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_
                     best_sign=best_sign, n_steps=n)
 
 
+@dataclass(frozen=True, repr=False)
+class TolerableDelay:
+    r"""The largest lag up to which a stable sign exists, each stability boundary found by root finding.
+
+    Attributes
+    ----------
+    d, chi : ndarray, shapes (n_d,), (n_chi,)
+    tau_max : ndarray, shape (n_d, n_chi)
+        First lag at which neither sign is stable (0 where none is stable without lag): each sign's
+        loss of stability located by regula falsi on :math:`\log\max|\mu_\sigma(\tau)|` to ``xtol``,
+        the follower switching to the other sign where that one is stable at the loss.
+    censored : ndarray of bool, shape (n_d, n_chi)
+        A sign is still stable at the largest lag of the bracketing grid (``tau_max`` its value).
+    best_sign : ndarray of int, shape (n_d, n_chi)
+        The sign whose loss ends the range (0 where none is stable without lag).
+    switches : ndarray of int, shape (n_d, n_chi)
+        How often the follower changes its sign below ``tau_max``.
+    grid_tau_max : ndarray, shape (n_d, n_chi)
+        The estimate interpolated on the bracketing grid (:attr:`DelayMap.tau_max`), for comparison.
+    xtol : float
+    n_evaluations : int
+        Multipliers evaluated by the root finding (each one delayed monodromy).
+    """
+
+    d: np.ndarray
+    chi: np.ndarray
+    tau_max: np.ndarray
+    censored: np.ndarray
+    best_sign: np.ndarray
+    switches: np.ndarray
+    grid_tau_max: np.ndarray
+    xtol: float
+    n_evaluations: int
+
+    def __repr__(self):
+        ok = self.tau_max > 0
+        return (f"TolerableDelay({self.d.size} d x {self.chi.size} chi, median tau_max "
+                f"{float(np.median(self.tau_max[ok])) if ok.any() else 0.0:.4g}, xtol={self.xtol:g})")
+
+
+def tolerable_delay(leader: Leader, dmap: DelayMap, *, xtol: float = 1e-4, max_rounds: int = 8) -> TolerableDelay:
+    r"""The largest lag with a stable sign on the grid of ``dmap``, by root finding on the multipliers.
+
+    The lag grid of ``dmap`` only brackets: for each point the sign :math:`\sigma` stable at the
+    current lag is followed to the first grid lag where it is unstable, and the crossing
+    :math:`\max|\mu_\sigma(\tau)|=1` in that cell is found by
+    :func:`~flapping_formations.numerics.roots.bracketed_secant` (every point at its own lag in one
+    batched monodromy per iteration).  If the other sign is stable there, the follower switches and
+    the search goes on from that lag; otherwise the crossing is ``tau_max``.  Narrow windows in which
+    neither sign is stable are found whenever each sign's own crossing is bracketed by the grid (a
+    sign that loses and regains stability inside one grid cell is still missed).
+
+    Parameters
+    ----------
+    leader : Leader
+        The leader ``dmap`` was computed for.
+    dmap : DelayMap
+    xtol : float
+        Tolerance in :math:`\tau` (periods), in [1e-8, 1e-2].
+    max_rounds : int
+        Sign switches allowed per point (>= 1).
+
+    Returns
+    -------
+    TolerableDelay
+    """
+    from ..numerics.roots import bracketed_secant
+    check_leader(leader)
+    if not isinstance(dmap, DelayMap):
+        raise ValueError(f"dmap must be a DelayMap from delay_map(); got {type(dmap).__name__}")
+    xtol = in_range("xtol", xtol, 1e-8, 1e-2)
+    max_rounds = positive_int("max_rounds", max_rounds, minimum=1, maximum=100)
+    n, tau = dmap.n_steps, dmap.tau
+    D, C = np.meshgrid(dmap.d, dmap.chi, indexing="ij")
+    D, C = D.ravel(), C.ravel()
+    lg = np.log(dmap.max_abs.reshape(2, tau.size, -1))              # (sign, lag, point)
+    P = D.size
+    sig = np.array([1, -1])
+    count = [0]
+
+    def f(t, idx, s_idx):
+        count[0] += idx.size
+        M = _monodromy_operators(leader, D[idx], C[idx], sig[s_idx], np.asarray(t, dtype=float), dmap.tau_a, n)
+        return np.log(np.max(np.abs(np.linalg.eigvals(M)), axis=-1))
+
+    h = 1.0 / n
+    out = np.zeros(P)
+    cens = np.zeros(P, dtype=bool)
+    best = np.zeros(P, dtype=int)
+    switches = np.zeros(P, dtype=int)
+    s_cur = np.argmin(lg[:, 0], axis=0)                           # the more stable sign at tau = 0
+    active = lg[s_cur, 0, np.arange(P)] < 0
+    t_cur = np.zeros(P)
+    f_cur = lg[s_cur, 0, np.arange(P)]
+    for _ in range(max_rounds + 1):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        s = s_cur[idx]
+        row = lg[s, :, idx]                                          # (k, n_tau)
+        after = (tau[None, :] > t_cur[idx, None]) & (row >= 0)
+        none = ~after.any(axis=1)
+        cens[idx[none]] = True
+        out[idx[none]] = tau[-1]
+        best[idx[none]] = sig[s[none]]
+        active[idx[none]] = False
+        keep = ~none
+        idx, s = idx[keep], s[keep]
+        if idx.size == 0:
+            break
+        j = np.argmax(after[keep], axis=1)
+        lo = np.maximum(t_cur[idx], tau[j - 1])
+        f_lo = np.where(tau[j - 1] > t_cur[idx], lg[s, j - 1, idx], f_cur[idx])
+        hi, f_hi = tau[j], lg[s, j, idx]
+        small = lo < h                                               # the scheme needs a lag >= one step
+        if np.any(small):
+            lo = np.where(small, h, lo)
+            f_lo = np.where(small, np.nan, f_lo)
+            ks = np.flatnonzero(small)
+            f_lo[ks] = f(lo[ks], idx[ks], s[ks])
+        early = f_lo >= 0                                            # lost within the first step: report h
+        root = np.where(early, h, 0.0)
+        go = np.flatnonzero(~early)
+        if go.size:
+            root[go] = bracketed_secant(lambda t, k: f(t, idx[go][k], s[go][k]), lo[go], hi[go], f_lo[go], f_hi[go],
+                                        xtol=xtol, ftol=1e-12, what="the lag at which a sign loses stability")
+        other = 1 - s
+        f_o = f(root, idx, other)
+        cont = f_o < 0
+        fin = idx[~cont]
+        out[fin], best[fin] = root[~cont], sig[s[~cont]]
+        active[fin] = False
+        sw = idx[cont]
+        t_cur[sw], f_cur[sw], s_cur[sw] = root[cont], f_o[cont], other[cont]
+        switches[sw] += 1
+    if np.any(active):
+        raise RuntimeError(f"tolerable_delay: {int(active.sum())} points still switch sign after "
+                           f"{max_rounds} rounds; pass a larger max_rounds")
+    shape = (dmap.d.size, dmap.chi.size)
+    arrays = [a.reshape(shape) for a in (out, cens, best, switches)]
+    for a in arrays + [dmap.d, dmap.chi]:
+        a.setflags(write=False)
+    return TolerableDelay(d=dmap.d, chi=dmap.chi, tau_max=arrays[0], censored=arrays[1], best_sign=arrays[2],
+                          switches=arrays[3], grid_tau_max=dmap.tau_max, xtol=xtol, n_evaluations=int(count[0]))
+
+
+def lag_boundary(leader: Leader, d, chi, sigma, lag_values, *, n_steps: int | None = None, xtol: float = 1e-5):
+    r"""The first first-order lag :math:`\tau_a` at which sign ``sigma`` loses stability at ``(d, chi)``.
+
+    ``lag_values`` (increasing, positive) bracket the search: the first value at which
+    :math:`\max|\mu|\ge1` and its predecessor (or the smallest lag the scheme resolves) bracket the
+    crossing, which :func:`scipy.optimize.brentq` locates on :math:`\log\max|\mu(\tau_a)|`.
+    Returns the crossing, or ``None`` if the sign is stable at every value given.
+    """
+    from scipy.optimize import brentq
+    lags = np.atleast_1d(np.asarray(lag_values, dtype=float))
+    if lags.ndim != 1 or lags.size < 1 or np.any(np.diff(lags) <= 0) or np.any(lags <= 0):
+        raise ValueError(f"lag_values must be increasing and positive; got {lag_values!r}")
+
+    def g(ta):
+        return math.log(delayed_stability(leader, d, chi, sigma, tau_a=float(ta), n_steps=n_steps).max_abs)
+
+    prev = max(TAU_A_RANGE[0], 1.0 / _n_steps(leader, 0.0, n_steps, float(lags[0])))
+    g_prev = g(prev)
+    if g_prev >= 0:
+        return prev
+    for ta in lags:
+        if ta <= prev:
+            continue
+        g_ta = g(ta)
+        if g_ta >= 0:
+            return float(brentq(g, prev, float(ta), xtol=xtol))
+        prev, g_prev = float(ta), g_ta
+    return None
+
+
 # what each cached array must be: its shape from the inputs, and finite and >= 0 (a max |mu|)
 _CACHED_SHAPES = {"delay_map": lambda d, chi, tau, tau_a, n: (2, np.size(tau), np.size(d), np.size(chi))}
 
@@ -439,7 +625,7 @@ def _cached_array(name, compute, leader, *inputs):
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True, repr=False)
 class DelayedRuns:
-    r"""Nonlinear two-flyer runs with response delay and actuator lag (one row per run).
+    r"""Nonlinear two-flyer runs with aerodynamic delay and first-order lag (one row per run).
 
     Attributes
     ----------
@@ -511,7 +697,7 @@ def growth_rate(t, deviation, *, skip: float = 0.5) -> np.ndarray:
 
 def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=0.0, tau_a=0.0,
                  n_steps: int | None = None) -> DelayedRuns:
-    r"""Nonlinear runs of the follower with sensorimotor delay and actuator lag (the module's model).
+    r"""Nonlinear runs of the follower with aerodynamic delay and first-order lag (the module's model).
 
     The follower starts rigidly at gap :math:`d+\epsilon` (for every :math:`t\le0`) and is
     integrated in :math:`s=X_1^{-1}(X_2)` by the method of steps of :func:`delayed_stability`:

@@ -66,6 +66,7 @@ import itertools
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
 
 import numpy as np
@@ -80,7 +81,7 @@ from ..model.signs import sign_string
 from ..model.leader import Leader
 
 __all__ = ["ChainTradeoff", "ChainTradeoffs", "chain_tradeoff", "chain_tradeoffs", "pareto_front",
-           "margin_cap", "METHODS", "MARGIN_RESOLUTION"]
+           "margin_cap", "METHODS", "MARGIN_RESOLUTION", "sequence_max_abs", "GapMargins", "gap_margins"]
 
 METHODS = ("tree", "enumerate")
 MAX_ENUMERATE = 14           # 2^13 sequences x 13 blocks per gap
@@ -567,6 +568,131 @@ def chain_tradeoff(leader: Leader, d_values, chi, n_flyers: int, **options) -> C
 
 _ARRAYS = ("d_values", "d", "signs", "cost", "margin", "block_max_abs", "block_cost", "n_stable")
 _SCALARS = ("gamma", "chi", "n_flyers", "method", "n_blocks", "n_steps", "rk4_error")
+
+
+def sequence_max_abs(leader: Leader, d, chi, signs, *, n_steps: int | None = None) -> float:
+    r""":math:`\max_n\max|\mu_n|` of the chain with signs ``signs`` (:math:`\sigma_1..\sigma_N`) at gap ``d``.
+
+    The blocks of :func:`chain_tradeoff` (the same RK4 and step), for one sequence at any gap.
+    """
+    from ..numerics.validate import in_range
+    from ..model.laws import CHI_RANGE
+    check_leader(leader)
+    chi = in_range("chi", chi, *CHI_RANGE)
+    sg = np.asarray(signs, dtype=int)
+    if sg.ndim != 1 or sg.size < 2 or not np.all(np.abs(sg) == 1) or sg[0] != 1:
+        raise ValueError(f"signs must be a 1-D sequence of +1/-1 starting with +1 (the leader), length >= 2; got {signs!r}")
+    m = rk4_steps(leader, n_steps)
+    n_cost = default_samples(leader, 8)
+    terms = _GapTerms(leader, float(d), chi, sg.size, m, np.arange(n_cost) / n_cost)
+    c_damp = leader.model.damping(leader.U(terms.tg))
+    F = np.concatenate([_block_F(terms, sg[None, :k - 1], sg[k - 1:k]) for k in range(2, sg.size + 1)])
+    return float(np.max(_max_abs(leader.gamma, c_damp, F, m)))
+
+
+@dataclass(frozen=True, repr=False)
+class GapMargins:
+    r"""How far each stable candidate's gap may be misjudged before its chain is unstable.
+
+    For a candidate (gap :math:`d`, signs :math:`\sigma`) the *gap margin* is the distance from
+    :math:`d` to the nearest gap at which the same sign sequence is unstable,
+    :math:`\delta=\min(d-d_-,\,d_+-d)`, with :math:`[d_-,d_+]` the interval of stable gaps of the
+    sequence around :math:`d`.  Its ends are roots of :math:`\max|\mu(d)|=1`
+    (:func:`sequence_max_abs`, :func:`scipy.optimize.brentq`), bracketed by the gap grid.
+
+    Attributes
+    ----------
+    margin : ndarray, shape (K,)
+        The gap margin where the ends were root-found, else NaN.
+    upper : ndarray, shape (K,)
+        Upper bound from the grid: distance to the nearest grid gap at which the sequence is unstable.
+    exact : ndarray of bool, shape (K,)
+        Root-found (every member of :attr:`front` is).
+    censored : ndarray of bool, shape (K,)
+        An end of the interval is the end of the gap grid (the margin is then a lower bound on that side).
+    front : ndarray of int
+        Pareto front of cost against gap margin (cheapest first).
+    n_roots : int
+        Interval ends located by root finding (each a few chain monodromies).
+    """
+
+    margin: np.ndarray
+    upper: np.ndarray
+    exact: np.ndarray
+    censored: np.ndarray
+    front: np.ndarray
+    n_roots: int
+
+    def __repr__(self):
+        return f"GapMargins({self.margin.size} candidates, front of {self.front.size}, {self.n_roots} roots)"
+
+    def min_cost(self, result: ChainTradeoff, delta) -> float:
+        """Least cost of a candidate of ``result`` whose gap margin is at least ``delta`` (NaN if none)."""
+        ok = self.margin[self.front] >= float(delta)
+        return float(np.min(result.cost[self.front][ok])) if np.any(ok) else float("nan")
+
+
+def gap_margins(leader: Leader, result: ChainTradeoff, *, xtol: float = 1e-6, n_steps: int | None = None) -> GapMargins:
+    r"""Gap margins of the candidates of ``result`` and the Pareto front of cost against them.
+
+    Only the intervals needed for the front are root-found: with the grid's upper bounds for the
+    others, the front is recomputed until every member's margin is exact (a candidate dominated
+    with its upper bound is dominated with its exact margin, which is smaller).
+    """
+    from scipy.optimize import brentq
+    if not isinstance(result, ChainTradeoff):
+        raise ValueError(f"result must be a ChainTradeoff; got {type(result).__name__}")
+    check_leader(leader)
+    grid, K = result.d_values, result.cost.size
+    gidx = np.searchsorted(grid, result.d)
+    runs, run_of = [], np.empty(K, dtype=int)                 # (signs, first, last grid index) of each run
+    by_seq = {}
+    for i in range(K):
+        by_seq.setdefault(result.signs[i].tobytes(), []).append(i)
+    for members in by_seq.values():
+        members = sorted(members, key=lambda i: gidx[i])
+        start = 0
+        for j in range(1, len(members) + 1):
+            if j == len(members) or gidx[members[j]] != gidx[members[j - 1]] + 1:
+                for i in members[start:j]:
+                    run_of[i] = len(runs)
+                runs.append((result.signs[members[start]], int(gidx[members[start]]), int(gidx[members[j - 1]])))
+                start = j
+    lo_b = np.array([grid[a - 1] if a > 0 else grid[0] for _, a, _ in runs])
+    hi_b = np.array([grid[b + 1] if b + 1 < grid.size else grid[-1] for _, _, b in runs])
+    cens_run = np.array([a == 0 or b + 1 == grid.size for _, a, b in runs])
+    upper = np.minimum(result.d - lo_b[run_of], hi_b[run_of] - result.d)
+    ends = {}
+    chi = result.chi
+
+    def g(x, sg):
+        return math.log(sequence_max_abs(leader, x, chi, sg, n_steps=n_steps))
+
+    def refine(r):
+        sg, a, b = runs[r]
+        lo = grid[0] if a == 0 else brentq(g, grid[a - 1], grid[a], args=(sg,), xtol=xtol)
+        hi = grid[-1] if b + 1 == grid.size else brentq(g, grid[b], grid[b + 1], args=(sg,), xtol=xtol)
+        ends[r] = (lo, hi)
+
+    while True:
+        est = upper.copy()
+        for r, (lo, hi) in ends.items():
+            rows = run_of == r
+            est[rows] = np.minimum(result.d[rows] - lo, hi - result.d[rows])
+        front = pareto_front(result.cost, est)
+        todo = sorted({int(run_of[i]) for i in front} - set(ends))
+        if not todo:
+            break
+        for r in todo:
+            refine(r)
+    exact = np.isin(run_of, list(ends))
+    margin = np.where(exact, est, np.nan)
+    n_roots = sum(int(runs[r][1] > 0) + int(runs[r][2] + 1 < grid.size) for r in ends)
+    for a in (margin, upper, exact, front):
+        a.setflags(write=False)
+    cens = cens_run[run_of]
+    cens.setflags(write=False)
+    return GapMargins(margin=margin, upper=upper, exact=exact, censored=cens, front=front, n_roots=n_roots)
 
 
 def _encode(results: dict) -> bytes:

@@ -10,6 +10,10 @@ run here, vectorised over points or in plain Python for one point inside a right
     bracket shrinks with the sign of the residual, so the iteration cannot diverge.
 ``bracketed_newton_scalar(residual, x, lo, hi, xtol, gtol)``
     The same for one point, in plain Python (no NumPy call per iteration).
+``bracketed_secant(f, lo, hi, f_lo, f_hi, xtol)``
+    Derivative-free, elementwise: regula falsi with the Illinois modification on brackets with a
+    sign change, each point evaluated only until it has converged (the function is evaluated
+    on the unconverged points together, e.g. a batch of Floquet multipliers).
 ``newton(residual, x)``
     Newton without a bracket, elementwise, for functions known to be monotone with a good
     starting point (e.g. :math:`t(\xi)=\xi+\psi(\xi)` with :math:`1+\psi'>0`).
@@ -24,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["NotConverged", "bracketed_newton", "bracketed_newton_scalar", "newton", "newton_system"]
+__all__ = ["NotConverged", "bracketed_newton", "bracketed_newton_scalar", "bracketed_secant", "newton", "newton_system"]
 
 # quadratic convergence: once every update is below this, the next iterate is at round-off
 # (a step delta leaves an error C delta^2 with C = |F''/2F'|, tens at most here)
@@ -140,6 +144,63 @@ def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, f
     if floor is not None and step < floor:
         return x
     raise NotConverged(what, max_iter, float(step))
+
+
+def bracketed_secant(f, lo, hi, f_lo, f_hi, *, xtol: float, ftol: float = 0.0, max_iter: int = 60,
+                     what: str = "a root"):
+    r"""Roots of :math:`f` on brackets with a sign change, elementwise, without derivatives.
+
+    Regula falsi with the Illinois modification (the retained end's value is halved when the same
+    end is kept twice running), which converges superlinearly and never leaves the bracket.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(x, index) -> values``: ``f`` at the points ``x`` (1-D) of the members ``index`` (the
+        positions in ``lo``); called only for the members not yet converged.
+    lo, hi, f_lo, f_hi : ndarray, shape (P,)
+        Brackets and the values of ``f`` at their ends, of opposite signs (or zero).
+    xtol, ftol : float
+        A member has converged when its bracket is below ``xtol`` or :math:`|f|\le` ``ftol``.
+    max_iter : int
+    what : str
+        Named in the :class:`NotConverged` error.
+
+    Returns
+    -------
+    ndarray, shape (P,)
+        The roots (the last iterate; the midpoint of the bracket if that is below ``xtol``).
+    """
+    lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    a, b = np.array(f_lo, dtype=float), np.array(f_hi, dtype=float)
+    if np.any(np.sign(a) * np.sign(b) > 0) or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise ValueError(f"{what}: every bracket must hold a sign change of f with finite end values")
+    x = np.where(a == 0, lo, np.where(b == 0, hi, 0.5 * (lo + hi)))
+    todo = (a != 0) & (b != 0) & (hi - lo > xtol)
+    side = np.zeros(lo.shape, dtype=int)               # which end was kept last time (-1 lo, +1 hi)
+    for _ in range(max_iter):
+        idx = np.flatnonzero(todo)
+        if idx.size == 0:
+            return x
+        A, B, l, h = a[idx], b[idx], lo[idx], hi[idx]
+        xn = h - B * (h - l) / (B - A)
+        xn = np.where(np.isfinite(xn) & (xn > l) & (xn < h), xn, 0.5 * (l + h))
+        fx = np.asarray(f(xn, idx), dtype=float)
+        if not np.all(np.isfinite(fx)):
+            raise NotConverged(what, _ + 1, float("nan"), "f is not finite inside a bracket")
+        x[idx] = xn
+        left = np.sign(fx) == np.sign(A)                # the root lies in [xn, h]: move lo
+        keep = np.where(left, 1, -1)
+        # Illinois: halve the value at the end kept twice running
+        B = np.where(left & (side[idx] == 1), 0.5 * B, B)
+        A = np.where(~left & (side[idx] == -1), 0.5 * A, A)
+        lo[idx], a[idx] = np.where(left, xn, l), np.where(left, fx, A)
+        hi[idx], b[idx] = np.where(left, h, xn), np.where(left, B, fx)
+        side[idx] = keep
+        done = (np.abs(fx) <= ftol) | (hi[idx] - lo[idx] <= xtol)
+        x[idx] = np.where(hi[idx] - lo[idx] <= xtol, 0.5 * (lo[idx] + hi[idx]), xn)
+        todo[idx] = ~done
+    raise NotConverged(what, max_iter, float(np.max(hi[todo] - lo[todo], initial=0.0)))
 
 
 def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_iter: int = 50,

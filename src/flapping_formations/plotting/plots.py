@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from .style import PAGE_WIDTH_IN, Plot
 
-__all__ = [ 'perturbed_gaps', 'fleet_flapping', 'fleet_cohesion', 'stability_maps', 'delay_regions', 'noise_curves', 'tradeoff_fronts', 'tradeoff_along_gap', 'margin_price']
+__all__ = [ 'perturbed_gaps', 'fleet_flapping', 'fleet_cohesion', 'stability_maps', 'delay_regions', 'noise_curves', 'tradeoff_fronts', 'tradeoff_along_gap', 'margin_price', 'gap_margin_fronts']
 
 
 def perturbed_gaps(runs: dict, *, ncols: int = 3) -> Plot:
@@ -245,7 +245,7 @@ def stability_maps(maps: dict) -> Plot:
     return Plot(fig, data)
 
 
-def delay_regions(dmap, tau_indices) -> Plot:
+def delay_regions(dmap, tau_indices, tolerable=None) -> Plot:
     """Stable signs on the :math:`(d,\\chi)` grid of a :class:`~flapping_formations.beyond.robustness.DelayMap` at a few delays, and the largest delay.
 
     Parameters
@@ -253,6 +253,9 @@ def delay_regions(dmap, tau_indices) -> Plot:
     dmap : DelayMap
     tau_indices : sequence of int
         Indices into ``dmap.tau`` of the delays drawn (one panel each, 1 to 3 of them).
+    tolerable : TolerableDelay, optional
+        Root-found largest lags (:func:`~flapping_formations.beyond.robustness.tolerable_delay`) for
+        the last panel; default the grid estimate ``dmap.tau_max``.
 
     Returns
     -------
@@ -282,16 +285,19 @@ def delay_regions(dmap, tau_indices) -> Plot:
         data[f"stable_plus_tau{dmap.tau[i]:g}"] = plus.ravel()
         data[f"stable_minus_tau{dmap.tau[i]:g}"] = minus.ravel()
     ax = axes[-1]
-    pm = ax.pcolormesh(dmap.d, dmap.chi, dmap.tau_max.T, cmap="viridis", shading="nearest", vmin=0,
+    top = dmap if tolerable is None else tolerable
+    pm = ax.pcolormesh(dmap.d, dmap.chi, top.tau_max.T, cmap="viridis", shading="nearest", vmin=0,
                        vmax=float(dmap.tau[-1]))
-    if np.any(dmap.censored):
-        ax.contourf(dmap.d, dmap.chi, dmap.censored.T.astype(float), levels=[0.5, 1.5], colors="none",
+    if np.any(top.censored):
+        ax.contourf(dmap.d, dmap.chi, top.censored.T.astype(float), levels=[0.5, 1.5], colors="none",
                     hatches=["///"])
-    ax.set_title(r"largest delay $\tau_{\max}$", fontsize=11)
+    ax.set_title(r"largest lag $\tau_{\max}$", fontsize=11)
     ax.set_xlabel("$d$")
     fig.colorbar(pm, ax=ax, shrink=0.9)
-    data["tau_max"] = dmap.tau_max.ravel()
-    data["best_sign"] = dmap.best_sign.ravel()
+    data["tau_max"] = top.tau_max.ravel()
+    data["best_sign"] = top.best_sign.ravel()
+    if tolerable is not None:
+        data["tau_max_grid"] = dmap.tau_max.ravel()
     for a in axes:
         a.set_yscale("log")
     axes[0].set_ylabel(r"$\chi$")
@@ -402,6 +408,48 @@ def tradeoff_fronts(results: dict, *, cap: float | None = None) -> Plot:
     axes[0].legend(loc="lower right", fontsize=10)
     cb = fig.colorbar(sc, ax=list(axes), shrink=0.9, pad=0.01)
     cb.set_label("gap $d$")
+    return Plot(fig, data)
+
+
+def gap_margin_fronts(results: dict, margins: dict) -> Plot:
+    """Cost against gap margin (how far the gap may be misjudged), one panel per chain length.
+
+    Parameters
+    ----------
+    results : ChainTradeoffs or mapping of int -> flapping_formations.beyond.tradeoff.ChainTradeoff
+    margins : mapping of int -> flapping_formations.beyond.tradeoff.GapMargins
+        For the same chain lengths.
+
+    Returns
+    -------
+    Plot
+        Grey: grid upper bounds of the candidates off the front; black: the Pareto front (root-found
+        margins); cost on a log scale.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
+
+    ns = [n for n in results if n in margins]
+    if not ns:
+        raise ValueError("results and margins must share at least one chain length")
+    fig, axes = plt.subplots(1, len(ns), figsize=(PAGE_WIDTH_IN * 0.95, 3.6), squeeze=False, sharey=True)
+    axes = axes[0]
+    data = {}
+    for ax, n in zip(axes, ns):
+        r, g = results[n], margins[n]
+        f = g.front
+        ax.scatter(r.cost, g.upper, s=9, lw=0, color="0.7", zorder=2, label="bound from the grid")
+        ax.plot(r.cost[f], g.margin[f], "-o", color="k", ms=3.5, lw=1.3, zorder=3, label="Pareto front")
+        ax.set_title(f"$N={n}$")
+        ax.set_xscale("log")
+        ticks = [t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20) if r.cost.min() / 1.3 <= t <= r.cost.max() * 1.3]
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel("cost $c$ (solo flight = 1)")
+        data[f"cost_N{n}"], data[f"gap_margin_upper_N{n}"] = r.cost, g.upper
+        data[f"front_cost_N{n}"], data[f"front_gap_margin_N{n}"] = r.cost[f], g.margin[f]
+    axes[0].set_ylabel("gap margin $\\delta$")
+    axes[0].legend(loc="upper left", fontsize=10)
     return Plot(fig, data)
 
 

@@ -129,6 +129,21 @@ def delay_lookback(r: float) -> int:
     return int(-min(int(s[0][0]) for s in delay_stencils(r)))
 
 
+def _stencil_arrays(r):
+    """:func:`delay_stencils` for an array of delays ``r`` (grid steps, each >= 1): per stage, the
+    offsets and weights as arrays of shape (4,) + r.shape."""
+    r = np.asarray(r, dtype=float)
+    out = []
+    for c in (0.0, 0.5, 1.0):
+        pos = c - r
+        base = np.minimum(np.floor(pos) - 1, -3)
+        nodes = base[None] + np.arange(4).reshape((4,) + (1,) * r.ndim)
+        w = np.stack([np.prod([(pos - nodes[m]) / (nodes[i] - nodes[m]) for m in range(4) if m != i], axis=0)
+                      for i in range(4)])
+        out.append((nodes.astype(int), w))
+    return out
+
+
 def delay_march(rhs, hist, tau, n, n_periods, delayed, record=None):
     r"""Classical RK4 on the grid :math:`t_j=j/n` for :math:`y'=f(j_{1/2}, y, y(t-\tau))`.
 
@@ -136,20 +151,37 @@ def delay_march(rhs, hist, tau, n, n_periods, delayed, record=None):
     ``rhs(j, y, yd)`` gets the half-step index j (time j h/2), the state and the delayed values
     of the components ``delayed``.  ``record(step, y)`` is called after every step.  Returns the
     final ring buffer ordered oldest first, shape (L, p, ...).
+
+    ``tau`` is a scalar, or an array of one delay per member of the batch: shape ``B`` with
+    ``hist.shape == (L, p) + B + (m,)`` (every delay >= h, ``L`` enough for the longest; each member
+    reads its own 4-point stencil).
     """
     h = 1.0 / n
     L = hist.shape[0]
     buf = np.array(hist, dtype=float)
     head = L - 1                          # ring index of the current grid point
-    if tau > 0:
+    per_member = np.ndim(tau) > 0
+    delayed_any = bool(np.any(np.asarray(tau) > 0))
+    if per_member:
+        tau = np.asarray(tau, dtype=float)
+        if np.any(tau * n < 1):
+            raise ValueError("every per-member delay must be >= one grid step")
+        st = _stencil_arrays(tau / h)
+        if -int(min(s[0].min() for s in st)) >= L:
+            raise ValueError("history too short for the delay stencil")
+    elif tau > 0:
         st = delay_stencils(tau / h)
         if -int(st[0][0][0]) >= L:
             raise ValueError("history too short for the delay stencil")
 
     def yd_at(c_idx, y_stage):
-        if tau == 0:
+        if not delayed_any:
             return y_stage[delayed]
         nodes, w = st[c_idx]
+        if per_member:
+            past = buf[:, delayed]                                   # (L, B..., m)
+            idx = ((head + nodes) % L)[..., None]                    # (4, B..., 1)
+            return np.sum(w[..., None] * np.take_along_axis(past, idx, axis=0), axis=0)
         i0, i1, i2, i3 = (head + nodes) % L
         return (w[0] * buf[i0, delayed] + w[1] * buf[i1, delayed] + w[2] * buf[i2, delayed]
                 + w[3] * buf[i3, delayed])
@@ -163,7 +195,7 @@ def delay_march(rhs, hist, tau, n, n_periods, delayed, record=None):
         k2 = rhs(j + 1, y2, ydm)
         y3 = y + 0.5 * h * k2
         # with a delay the stencil reads only the stored past: stages 2 and 3 share their delayed value
-        k3 = rhs(j + 1, y3, ydm if tau > 0 else yd_at(1, y3))
+        k3 = rhs(j + 1, y3, ydm if delayed_any else yd_at(1, y3))
         y4 = y + h * k3
         k4 = rhs(j + 2, y4, yd_at(2, y4))
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)

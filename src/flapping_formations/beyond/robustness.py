@@ -419,7 +419,7 @@ class TolerableDelay:
     switches : ndarray of int, shape (n_d, n_chi)
         How often the follower changes its sign below ``tau_max``.
     grid_tau_max : ndarray, shape (n_d, n_chi)
-        The estimate interpolated on the bracketing grid (:attr:`DelayMap.tau_max`), for comparison.
+        The estimate interpolated on the bracketing grid (``DelayMap.tau_max``), for comparison.
     xtol : float
     n_evaluations : int
         Multipliers evaluated by the root finding (each one delayed monodromy).

@@ -607,7 +607,7 @@ class GapMargins:
     upper : ndarray, shape (K,)
         Upper bound from the grid: distance to the nearest grid gap at which the sequence is unstable.
     exact : ndarray of bool, shape (K,)
-        Root-found (every member of :attr:`front` is).
+        Root-found (every member of ``front`` is).
     censored : ndarray of bool, shape (K,)
         An end of the interval is the end of the gap grid (the margin is then a lower bound on that side).
     front : ndarray of int

@@ -331,15 +331,22 @@ def noise_curves(outcomes) -> Plot:
     colors = {"in-phase": COLORS["in"], "out-of-phase": COLORS["out"], "passive": "0.25"}
     fig, axes = plt.subplots(1, 2, figsize=(PAGE_WIDTH_IN * 0.95, 3.6), sharey=True, layout="constrained")
     data = {}
+    seen = {}
     for o in outcomes:
+        # a second configuration of the same kind (another gap or N): a lighter shade and another marker
+        j = seen[o.kind] = seen.get(o.kind, -1) + 1
         c = colors.get(o.kind, "0.5")
+        if j:
+            from matplotlib.colors import to_rgb
+            c = tuple(0.45 * np.array(to_rgb(c)) + 0.55 * np.ones(3) * (1 - 0.35 * (j - 1)))
         lab = f"{o.kind}, $N={o.n_flyers}$, $d={o.d:.3g}$"
         err = np.abs(o.ci_loss - o.p_loss[:, None]).T
-        axes[0].errorbar(o.eta, o.p_loss, yerr=err, color=c, marker="o", ms=4, capsize=3, lw=1.4, label=lab)
+        axes[0].errorbar(o.eta, o.p_loss, yerr=err, color=c, marker="o^sv"[j % 4], ms=4.5, capsize=3, lw=1.4,
+                         ls="-" if j == 0 else "--", label=lab)
         for p, ci, mk, fill in ((o.p_collision, o.ci_collision, "o", c), (o.p_breakup, o.ci_breakup, "s", "white")):
             axes[1].errorbar(o.eta, p, yerr=np.abs(ci - p[:, None]).T, color=c, marker=mk, mfc=fill, ms=5,
                              capsize=3, lw=1.0, ls="-" if mk == "o" else ":")
-        key = f"{o.kind}_N{o.n_flyers}"
+        key = f"{o.kind}_N{o.n_flyers}" + (f"_d{o.d:.4g}" if j else "")
         data.update({f"{key}_eta": o.eta, f"{key}_p_loss": o.p_loss, f"{key}_ci_lo": o.ci_loss[:, 0],
                      f"{key}_ci_hi": o.ci_loss[:, 1], f"{key}_p_collision": o.p_collision,
                      f"{key}_p_breakup": o.p_breakup})

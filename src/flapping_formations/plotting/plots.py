@@ -356,7 +356,7 @@ def noise_curves(outcomes) -> Plot:
     for a in axes:
         a.set_xlabel(r"noise level $\eta$")
         a.set_ylim(-0.03, 1.03)
-    axes[0].legend(fontsize=9.5, loc="upper left")
+    axes[0].legend(fontsize=9.5, loc="lower right")   # the losses rise to the upper left of the panel
     return Plot(fig, data)
 
 

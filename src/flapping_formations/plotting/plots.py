@@ -430,8 +430,8 @@ def gap_margin_fronts(results: dict, margins: dict) -> Plot:
     Returns
     -------
     Plot
-        Grey: grid upper bounds of the candidates off the front; black: the Pareto front (root-found
-        margins); cost on a log scale.
+        Grey: the candidates off the front (root-found margin where refined, else the grid's upper
+        bound); black: the Pareto front (root-found margins); cost on a log scale.
     """
     import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
@@ -445,7 +445,9 @@ def gap_margin_fronts(results: dict, margins: dict) -> Plot:
     for ax, n in zip(axes, ns):
         r, g = results[n], margins[n]
         f = g.front
-        ax.scatter(r.cost, g.upper, s=9, lw=0, color="0.7", zorder=2, label="bound from the grid")
+        off = np.setdiff1d(np.arange(r.cost.size), f)
+        known = np.where(g.exact, g.margin, g.upper)        # root-found where refined, else the grid's bound
+        ax.scatter(r.cost[off], known[off], s=9, lw=0, color="0.7", zorder=2, label="off the front")
         ax.plot(r.cost[f], g.margin[f], "-o", color="k", ms=3.5, lw=1.3, zorder=3, label="Pareto front")
         ax.set_title(f"$N={n}$")
         ax.set_xscale("log")

@@ -262,3 +262,15 @@ def test_gap_margin_ends_are_stability_boundaries(leaders):
         assert np.any((fc <= r.cost[j]) & (fm >= best[j]))
     with pytest.raises(ValueError, match="result must be a ChainTradeoff"):
         tr.gap_margins(L, "r")
+
+
+def test_gap_margin_plot_fits_the_column_and_keeps_the_front(leaders, tree6):
+    from flapping_formations.plotting import plots
+    gm = {n: tr.gap_margins(leaders(1.0), tree6[n]) for n in tree6}
+    p = plots.gap_margin_fronts(tree6, gm)
+    assert p.figure.get_size_inches()[0] <= plots.PAGE_WIDTH_IN
+    for n in tree6:
+        assert np.array_equal(p.data[f"front_gap_margin_N{n}"], gm[n].margin[gm[n].front])
+        assert np.all(np.isfinite(p.data[f"front_gap_margin_N{n}"]))
+    with pytest.raises(ValueError, match="share at least one chain length"):
+        plots.gap_margin_fronts(tree6, {})

@@ -127,3 +127,44 @@ def test_counts_sentence_matches_a_direct_count(checks):
     n_corr = sum(er.REPORT[c.verdict] == "corrected" for c in checks.values())
     assert f"{n_corr} corrected" in text
     assert n_corr == sum(v in ("typo", "imprecise wording", "notation") for v in NOT_AGREEING.values())
+
+
+# computer notation that a check's text must not show (outside its $...$ maths): booleans, ASCII
+# powers, products and functions, arrows, Greek names spelled out, e-notation, Python complex numbers
+PROGRAM_TEXT = __import__("re").compile(
+    r"\b(?:True|False)\b|\*\*|\w\*\w|->|<~|>~|\+-|\b(?:sqrt|exp|cos|sin|Abs)\(|\b(?:gamma|chi|sigma|epsilon|zeta|pi)\b"
+    r"|(?<![\w.])\d+(?:\.\d+)?e[-+]?\d+\b|\d[+-]\d+(?:\.\d+)?j\b|\w_\(|\boo\b|d~")
+
+
+def _prose(text):
+    return "".join(p for i, p in enumerate(text.split("$")) if i % 2 == 0).replace("`", " ")
+
+
+def test_texts_are_mathematics_not_program_output(checks):
+    bad = {}
+    for c in checks.values():
+        for field in ("claim", "why", "route", "evidence", "where"):
+            text = getattr(c, field)
+            assert text.count("$") % 2 == 0, (c.key, field, text)
+            # code names in backticks are identifiers, not prose
+            found = PROGRAM_TEXT.findall(__import__("re").sub(r"`[^`]*`", " ", _prose(text)))
+            if found:
+                bad[(c.key, field)] = found
+    assert not bad, bad
+
+
+def test_headline_counts_the_sign_of_p0_once_with_its_consequences(checks):
+    source, follows = er.headline(list(checks.values()))
+    assert source.key == "hill-p0" and [c.key for c in follows] == list(er.CONSEQUENCES["hill-p0"])
+    assert {source.key, *(c.key for c in follows)} == {k for k, v in NOT_AGREEING.items() if v == "substantive error"}
+    assert er.headline([c for c in checks.values() if c.verdict == "agrees"]) is None
+
+
+def test_numbers_in_prose():
+    assert er.num(1.24e-3, ".2e") == r"$1.24\times10^{-3}$"
+    assert er.num(0.0, ".0e") == "$0$" and er.num(1e-9, ".0e") == "$10^{-9}$"
+    assert er.num(0.5, ".2f") == "$0.50$" and er.num(3.0, ".1e", dollars=False) == "3.0"
+    assert er.cnum(-0.44823 + 0.149941j) == r"$-0.4482+0.1499\,i$"
+    assert er.cnum(1 - 2j, 1) == r"$1.0-2.0\,i$"
+    assert er.nums([1, 2], ".0f") == "$1$, $2$"
+    assert er.tex(sp.Symbol("x") ** 2) == "$x^{2}$"

@@ -26,7 +26,7 @@ __all__ = ["Check", "Claim", "Finding", "SEVERITIES", "SEVERITY_MEANING", "VERDI
 def headline(checks):
     """The headline erratum and its consequences among ``checks``: ``(source, [consequences])``, or ``None``.
 
-    The source is a check of :data:`CONSEQUENCES` that does not agree; its consequences are the
+    The source is a check of ``CONSEQUENCES`` that does not agree; its consequences are the
     listed checks that do not agree either, in the listed order.
     """
     by = {c.key: c for c in checks}

@@ -76,7 +76,7 @@ def test_bad_inputs(leader):
     flap = ff.Flapping.cosine()
     with pytest.raises(ValueError, match="gaps"):
         simulate_batch(leader, flap, 3, 1.0, gaps=np.ones((2, 3)))
-    with pytest.raises(ValueError, match="gaps must be finite and positive"):
+    with pytest.raises(ValueError, match=r"gaps must be finite and in \(0, 10000\]"):
         simulate_batch(leader, flap, 3, 1.0, gaps=[-1.0, 1.0])
     with pytest.raises(ValueError, match="n_members"):
         simulate_batch(leader, flap, 3, 1.0, gaps=np.ones((2, 2)), n_members=3)

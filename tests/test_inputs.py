@@ -95,7 +95,7 @@ def test_flapping_fourier_negative():
 
 
 def test_earlier_time_nan(L):
-    with pytest.raises(ValueError, match=r"t must be finite times.*got nan"):
+    with pytest.raises(ValueError, match=r"t must be finite and in \[-1e\+06, 1e\+06\]; got nan"):
         L.earlier_time(NAN, 0.3)
     with pytest.raises(ValueError, match=r"t, d must broadcast against each other"):
         L.earlier_time(np.zeros(2), np.full(3, 0.3))
@@ -137,7 +137,8 @@ def test_simulate_perturbed_gap_still_runs(L):
 
 # -- item 9: unclear crashes -----------------------------------------------------------------
 def test_floquet_map_2d_gaps(L):
-    with pytest.raises(ValueError, match=r"d_values must be a non-empty array .* a scalar or 1-D; got \[\[0.3\]\]"):
+    with pytest.raises(ValueError, match=r"d_values must be a non-empty 1-D array \(or a scalar\) of values in \[1e-06, 10000\]; "
+                       r"got shape \(1, 1\)"):
         ff.floquet_map(L, [[0.3]], [1.0])
 
 
@@ -159,7 +160,9 @@ def test_flapping_noise_negative_seed():
 
 
 def test_flapping_noise_memory_bound():
-    with pytest.raises(ValueError, match=r"FlappingNoise with 1 members .* above the limit of 4 GiB"):
+    with pytest.raises(ValueError, match=r"FlappingNoise with 200 members .* above the limit of 4 GiB"):
+        robustness.FlappingNoise(0.1, list(range(200)), 20, 1e4)
+    with pytest.raises(ValueError, match=r"t_end must lie in \[1e-06, 10000\]; got 1000000000.0"):
         robustness.FlappingNoise(0.1, [0], 10, 1e9)
 
 

@@ -119,7 +119,7 @@ def test_zero_noise_is_no_noise(leader):
     (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau=1e-5), "tau must be 0 or lie in"),
     (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau_a=50.0), "tau_a must be 0 or lie in"),
     (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau=0.01, n_steps=50), "n_steps must be >= 1/tau"),
-    (lambda L: rb.delayed_stability(L, -0.3, 1.0, 1), "d must be"),
+    (lambda L: rb.delayed_stability(L, -0.3, 1.0, 1), r"d must lie in \[1e-06, 10000\]"),
     (lambda L: rb.delayed_stability(L, 0.3, 1.0, 0), "sigma"),
     (lambda L: rb.delay_map(L, [0.3], [1.0], [0.1, 0.2]), "tau_values must be increasing, start at 0"),
     (lambda L: rb.delayed_runs(L, 0.3, 1.0, 1, 0.2, 8), "epsilon must be nonzero"),

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..numerics.validate import broadcast_shape, real_array
+from ..numerics.validate import broadcast_shape, real_array, times
 from ..symbolic import numeric
 
 __all__ = ["R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_composite",
@@ -44,7 +44,7 @@ def _g(gamma):
 
 
 def _t(t, name="t"):
-    return real_array(name, t, lo=-1e6, hi=1e6)
+    return times(name, t)
 
 
 def R(gamma):

@@ -28,7 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.validate import duration, grid, in_range, positive, positive_int
+from ..model.equations import CHI_RANGE
+from ..model.laws import check_chi, check_gap
 from .floquet import check_leader, floquet_multipliers
 from ..numerics.neutral import below_one
 from ..numerics.roots import newton_system
@@ -148,9 +150,7 @@ class EquilibriumBranches:
 
 def equilibrium_branches(chi_values, d_max, phase="in-phase", *, n_grid: int = 2000) -> EquilibriumBranches:
     r"""Roots :math:`d^*(\chi)` for many :math:`\chi`, as branches (see :class:`EquilibriumBranches`)."""
-    chi = np.atleast_1d(np.asarray(chi_values, dtype=float))
-    if chi.size == 0:
-        raise ValueError("chi_values must be a non-empty array of positive values")
+    chi = grid("chi_values", chi_values, *CHI_RANGE)
     res = [equilibrium_spacings(c, d_max, phase, n_grid=n_grid) for c in chi]
     nb = max(r.d_star.size for r in res)
     D = np.full((chi.size, nb), np.nan)
@@ -248,9 +248,9 @@ def emergent_orbit(leader: Leader, chi, phase="in-phase", d_guess=None, *, tol: 
     EmergentOrbit
     """
     check_leader(leader)
-    chi = positive("chi", chi)
+    chi = check_chi("chi", chi)
     sg = _phase(phase)
-    d_guess = positive("d_guess", d_guess)
+    d_guess = check_gap("d_guess", d_guess)
     tol = in_range("tol", tol, 1e-14, 1e-3)
     n_out = positive_int("n_out", n_out, minimum=2)
     last = {}
@@ -301,9 +301,9 @@ def emergent_relaxation(leader: Leader, chi, phase, d0, t_end, *, n_out: int = 2
     the gap sampled ``n_out`` times per unit time; see :class:`Relaxation`.
     """
     check_leader(leader)
-    chi = positive("chi", chi)
+    chi = check_chi("chi", chi)
     sg = _phase(phase)
-    d0, t_end = positive("d0", d0), positive("t_end", t_end)
+    d0, t_end = check_gap("d0", d0), duration("t_end", t_end)
     n_out = positive_int("n_out", n_out, minimum=2)
     f = leader.flapping
     t_eval = np.linspace(0, t_end, int(round(n_out * t_end)) + 1)

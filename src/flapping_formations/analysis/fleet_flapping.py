@@ -6,9 +6,10 @@ from __future__ import annotations
 from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
-from ..numerics.validate import positive, positive_int
+from ..numerics.validate import positive_int
 from ..model.equations import GAMMA_RANGE
-from ..model.laws import SeparationFlapping
+from ..model.signs import parse_signs
+from ..model.laws import SeparationFlapping, check_chi, check_gap
 from ..model.leader import Leader
 
 __all__ = ["gamma_bound", "FleetFlapping"]
@@ -70,9 +71,9 @@ class FleetFlapping(SeparationFlapping):
         if not isinstance(leader, Leader):
             raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
         self.leader = leader
-        self.d, self.chi = positive("d", d), positive("chi", chi)
+        self.d, self.chi = check_gap("d", d), check_chi("chi", chi)
         self.kernel = leader.model.kernel(self.chi)
-        self.signs = np.array(signs, dtype=int)
+        self.signs = parse_signs(signs)
         self.signs.setflags(write=False)
         self.n_flyers = N = len(self.signs)
         self.gammas = leader.model.gammas(N)

@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..numerics.validate import broadcast_shape, check_work, in_range, positive, positive_int, real_array
+from ..numerics.validate import broadcast_shape, check_work, grid, in_range, positive_int, real_array, times
 from ..numerics.neutral import EIGEN_BAND, NEUTRAL_BAND, below_one, verdict  # noqa: F401 (public here too)
-from ..model.laws import GAP_MAX, leader_at
+from ..model.laws import CHI_RANGE, check_chi, check_gap, check_gaps, leader_at
 from .separation import separation_flapping
 from ..model.signs import parse_sigma, parse_signs, sign_string
 from ..model.leader import LagSpline, Leader
@@ -61,15 +61,8 @@ def _equal_flyers(leader: Leader, what: str) -> None:
 
 
 def _positive_array(name, values):
-    try:
-        a = np.array(values, dtype=float, ndmin=1)        # a copy: the results freeze it
-    except (TypeError, ValueError):
-        a = np.array([np.nan])
-    hi = GAP_MAX if name == "d_values" else np.inf
-    if a.ndim != 1 or a.size == 0 or np.any(~np.isfinite(a)) or np.any(a <= 0) or np.any(a > hi):
-        raise ValueError(f"{name} must be a non-empty array of finite positive values, allowed range (0, {hi:g}], "
-                         f"a scalar or 1-D; got {values!r}")
-    return a
+    """``d_values`` in GAP_RANGE or ``chi_values`` in CHI_RANGE: a new 1-D array (the results freeze it)."""
+    return check_gaps(name, values) if name == "d_values" else grid(name, values, *CHI_RANGE)
 
 
 # --------------------------------------------------------------------------------------------
@@ -89,7 +82,7 @@ def block_coefficient(leader: Leader, t, d, chi, sigma, V_up, dV_up):
     ``V_up`` and ``dV_up`` evaluate the upstream neighbour's :math:`V_{n-1}` and :math:`V'_{n-1}`.
     """
     check_leader(leader)
-    return _grid_block(leader, np.asarray(t, dtype=float), positive("d", d), positive("chi", chi),
+    return _grid_block(leader, times("t", t), check_gap("d", d), check_chi("chi", chi),
                        parse_sigma(sigma), V_up, dV_up)
 
 
@@ -114,7 +107,16 @@ def stability_criterion(sigma, d, chi):
 
 
 def floquet_multipliers(M):
-    """Eigenvalues of 2 x 2 matrices (closed form), shape M.shape[:-2] + (2,), larger modulus first."""
+    """Eigenvalues of 2 x 2 matrices (closed form), shape M.shape[:-2] + (2,), larger modulus first.
+
+    ``M``: finite real or complex numbers of shape (..., 2, 2), else ``ValueError``."""
+    try:
+        a = np.asarray(M)
+    except ValueError:                      # a ragged nesting
+        a = None
+    if a is None or a.ndim < 2 or a.shape[-2:] != (2, 2) or a.dtype.kind not in "fciu" or not np.all(np.isfinite(a)):
+        raise ValueError(f"M must be finite 2 x 2 matrices, shape (..., 2, 2); got {M!r}")
+    M = a
     tr = M[..., 0, 0] + M[..., 1, 1]
     det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
     disc = np.sqrt((tr / 2) ** 2 - det + 0j)
@@ -162,7 +164,10 @@ def lag_grid(leader: Leader, d_values, n_steps: int, depth: int = 1):
     (measured: relative errors :math:`3\cdot10^{-8}` to :math:`1.4\cdot10^{-7}` at :math:`\gamma` = 1 to 10 with the default steps)
     and is returned instead, shared by all gaps: ``t`` of shape (1, 2 n_steps + 1), ``h`` a float.
     """
-    d = np.atleast_1d(np.asarray(d_values, dtype=float))
+    check_leader(leader)
+    d = check_gaps("d_values", d_values)
+    n_steps = positive_int("n_steps", n_steps, minimum=8, maximum=10**6)
+    depth = positive_int("depth", depth, minimum=1, maximum=10**6)
     U = leader.U(np.linspace(0.0, 1.0, 1025))
     if float(np.max(U) / np.min(U)) <= UNIFORM_RATIO:
         return (np.arange(2 * n_steps + 1) / (2 * n_steps))[None, :], 1.0 / n_steps
@@ -259,7 +264,7 @@ def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, e
     """
     check_leader(leader)
     _equal_flyers(leader, "two_flyer_stability")
-    d, chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
+    d, chi = check_gap("d", d), check_chi("chi", chi)
     sigma = parse_sigma(sigma)
     rtol = in_range("rtol", rtol, 1e-14, 1e-4)
     g, f, model = leader.gamma, leader.flapping, leader.model
@@ -420,7 +425,7 @@ def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_ste
     check_leader(leader)
     _equal_flyers(leader, "chain_stability")
     n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
-    d, chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
+    d, chi = check_gap("d", d), check_chi("chi", chi)
     tol = in_range("tol", tol, 1e-14, 0.5)
     sig = parse_signs(signs, n_flyers)
     n = rk4_steps(leader, n_steps)
@@ -456,8 +461,13 @@ def chain_stability(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_ste
 
 def last_block_max_abs(leader: Leader, d, chi, signs, n_steps: int) -> float:
     r""":math:`\max|\mu|` of the last flyer's block for the sign sequence ``signs`` (length n >= 2)."""
+    check_leader(leader)
     _equal_flyers(leader, "last_block_max_abs")
-    sig = np.asarray(signs, dtype=int)
+    sig = parse_signs(signs)
+    if sig.size < 2:
+        raise ValueError(f"signs must give at least two flyers (the last one's block); got {signs!r}")
+    d, chi = check_gap("d", d), check_chi("chi", chi)
+    n_steps = positive_int("n_steps", n_steps, minimum=8, maximum=10**6)
     sep = separation_flapping(leader, d, chi, len(sig) - 1, sig[:-1])
     tg, h = _one_grid(leader, d, n_steps, len(sig) - 1)
     F = _grid_block(leader, tg, d, chi, sig[-1], lambda s: sep.V(s)[-1], lambda s: sep.derivative(s)[-1])
@@ -513,7 +523,7 @@ def block_sweep(leader: Leader, d_values, chi, n: int, signs="in-phase", *, n_st
     check_leader(leader)
     _equal_flyers(leader, "block_sweep")
     n = positive_int("n", n, minimum=2)
-    chi = positive("chi", chi)
+    chi = check_chi("chi", chi)
     d = _positive_array("d_values", d_values)
     sig = parse_signs(signs, n)
     m = rk4_steps(leader, n_steps)
@@ -583,7 +593,7 @@ def chain_criterion(leader: Leader, d, chi, n_flyers, signs="in-phase") -> Chain
     check_leader(leader)
     _equal_flyers(leader, "chain_criterion")
     n_flyers = positive_int("n_flyers", n_flyers, minimum=2)
-    d, chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
+    d, chi = check_gap("d", d), check_chi("chi", chi)
     sig = parse_signs(signs, n_flyers)
     c1 = separation_flapping(leader, d, chi, n_flyers - 1, sig[:-1]).fourier(1)[:, 1]
     amp, theta = 2 * np.abs(c1), np.angle(c1)

@@ -14,12 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..numerics.validate import positive, positive_int
+from ..numerics.validate import broadcast_shape, duration, in_range, positive_int, real_array
+from ..model.laws import GAP_RANGE, check_chi
 from .floquet import check_leader
 from ..model.formation import Outcome
 from ..model.signs import parse_sigma
 from ..model.leader import LagSpline, Leader
-from ..solvers.ode import dop853
+from ..solvers.ode import RTOL_RANGE, dop853
 
 __all__ = ["PerturbedRuns", "FollowerRuns", "perturbed_follower", "follower_runs", "TRENDS"]
 
@@ -202,22 +203,23 @@ def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break
     PerturbedRuns
     """
     check_leader(leader)
-    chi = positive("chi", chi)
-    t_end = positive("t_end", t_end)
+    chi = check_chi("chi", chi)
+    t_end = duration("t_end", t_end)
     n_out = positive_int("n_out", n_out, minimum=4)
+    rtol = in_range("rtol", rtol, *RTOL_RANGE)
     sig_in = np.atleast_1d(np.asarray(sigma, dtype=object))
     s_list = np.array([parse_sigma(v) for v in sig_in.ravel()], dtype=int).reshape(sig_in.shape)
-    d_a, s_a, e_a = np.broadcast_arrays(np.atleast_1d(np.asarray(d, float)), s_list,
-                                        np.atleast_1d(np.asarray(epsilon, float)))
+    d_in = np.atleast_1d(real_array("d", d, lo=GAP_RANGE[0], hi=GAP_RANGE[1]))
+    e_in = np.atleast_1d(real_array("epsilon", epsilon))
+    broadcast_shape(d=d_in, sigma=s_list, epsilon=e_in)
+    d_a, s_a, e_a = np.broadcast_arrays(d_in, s_list, e_in)
     d_a, s_a, e_a = d_a.ravel().copy(), s_a.ravel().copy(), e_a.ravel().copy()
     if n_out * t_end * d_a.size > MAX_SAMPLES:
         raise ValueError(f"n_out * t_end * (number of runs) must be <= {MAX_SAMPLES:g} stored gap samples (memory); "
                          f"got n_out = {n_out}, t_end = {t_end:g}, {d_a.size} runs: lower t_end or n_out")
-    if np.any(~np.isfinite(d_a)) or np.any(d_a <= 0):
-        raise ValueError(f"d must be finite and positive, allowed range (0, inf); got {d}")
-    if np.any(~np.isfinite(e_a)) or np.any(np.abs(e_a) >= d_a) or np.any(e_a == 0):
+    if np.any(np.abs(e_a) >= d_a) or np.any(e_a == 0):
         raise ValueError(f"epsilon must satisfy 0 < |epsilon| < d (a perturbation); got {epsilon}")
-    gm = d_a + 1.0 if d_break is None else np.broadcast_to(np.asarray(d_break, float), d_a.shape).copy()
+    gm = d_a + 1.0 if d_break is None else np.broadcast_to(real_array("d_break", d_break), d_a.shape).copy()
     if np.any(~(gm > d_a + np.abs(e_a))):
         raise ValueError(f"d_break must exceed d + |epsilon|; got {d_break}")
     ud, inv = np.unique(d_a, return_inverse=True)

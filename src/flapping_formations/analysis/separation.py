@@ -32,11 +32,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..numerics.validate import in_range, positive, positive_int, real_array
+from ..numerics.validate import positive_int, real_array
 from ..numerics.neutral import below_one
 from ..model.signs import parse_signs, sign_string
 from ..model.leader import Leader
-from ..model.laws import CHI_RANGE, GAP_MAX, SeparationFlapping, SpectralLeader, check_equal_gamma, default_samples
+from ..model.laws import SeparationFlapping, SpectralLeader, check_chi, check_equal_gamma, check_gap, check_gaps, default_samples
 
 __all__ = [ "LimitFlapping", "separation_flapping", "limit_flapping",
            "limit_fourier_sweep", "FourierSweep", "StrategyComparison", "compare_strategies",
@@ -44,11 +44,11 @@ __all__ = [ "LimitFlapping", "separation_flapping", "limit_flapping",
 
 
 def _chi(chi) -> float:
-    return in_range("chi", chi, *CHI_RANGE)
+    return check_chi("chi", chi)
 
 
 def _check_d_chi(d, chi):
-    return positive("d", d, upper=GAP_MAX), _chi(chi)
+    return check_gap("d", d), _chi(chi)
 
 
 class LimitFlapping:
@@ -181,13 +181,7 @@ def limit_fourier_sweep(leader: Leader, d_values, chi, signs="in-phase", k_max: 
     ``coefficients`` has shape (len(d_values), k_max + 1) with :math:`\hat V^k(d)`.  All the
     work that does not depend on ``d`` is done once; each gap costs one small matrix product.
     """
-    try:
-        d = np.array(d_values, dtype=float, ndmin=1)
-    except (TypeError, ValueError):
-        d = np.array([np.nan])
-    if d.ndim != 1 or d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0) or np.any(d > GAP_MAX):
-        raise ValueError(f"d_values must be a non-empty 1-D array of finite positive gaps, allowed range "
-                         f"(0, {GAP_MAX:g}]; got {d_values!r}")
+    d = check_gaps("d_values", d_values)
     chi = _chi(chi)
     k_max = positive_int("k_max", k_max, minimum=0, maximum=4096)
     if n is not None:
@@ -328,8 +322,8 @@ def convergence_in_n(leader: Leader, d, chi, n_max: int = 20, signs="in-phase", 
     The fit uses :math:`n\ge` ``fit_from`` and only errors above :math:`10^{-13}` (round-off).
     """
     d, chi = _check_d_chi(d, chi)
-    n_max = positive_int("n_max", n_max, minimum=3)
-    k_max = positive_int("k_max", k_max, minimum=1)
+    n_max = positive_int("n_max", n_max, minimum=3, maximum=10**6)
+    k_max = positive_int("k_max", k_max, minimum=1, maximum=4096)
     if signs not in ("in-phase", "out-of-phase"):
         raise ValueError(f"signs must be 'in-phase' or 'out-of-phase'; got {signs!r}")
     ns = np.arange(1, n_max + 1)

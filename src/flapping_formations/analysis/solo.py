@@ -20,9 +20,9 @@ import numpy as np
 
 from ..numerics.chebyshev import PiecewiseChebyshev, lobatto
 from ..numerics.roots import NotConverged, newton_system
-from ..numerics.validate import in_range, positive
+from ..numerics.validate import duration, in_range, positive
 from ..model.flapping import Flapping, as_flapping
-from ..model.equations import GAMMA_RANGE, Model
+from ..model.equations import GAMMA_RANGE, SPEED_MAX, Model
 from ..model.leader import Leader
 from ..solvers.ode import dop853
 
@@ -225,8 +225,8 @@ def leader_transient(gamma, U0, t_end, flapping=None, *, beta=None, rtol=1e-11, 
     """
     model = _leader_model(gamma, beta)
     gamma = model.leader_gamma
-    U0 = positive("U0", U0)
-    t_end = positive("t_end", t_end)
+    U0 = positive("U0", U0, upper=SPEED_MAX)
+    t_end = duration("t_end", t_end)
     flapping = as_flapping(flapping)
 
     accel = model.scalar_acceleration(gamma)           # the model's laws at one point, plain Python

@@ -11,14 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..numerics.validate import positive, positive_int
+from ..numerics.validate import positive_int
 from ..solvers.fixed_step import default_steps
 from .floquet import FloquetMap, block_sweep, check_leader, floquet_map, last_block_max_abs
 from ..numerics.neutral import below_one
 from .separation import intervals_where, limit_fourier_sweep, separation_flapping
 from ..model.signs import STRATEGIES, sign_string
 from ..model.leader import Leader
-from ..model.laws import GAP_MAX
+from ..model.laws import check_chi, check_gap, check_gaps
 
 __all__ = ["Goldilocks", "goldilocks_zones", "GoldilocksMap", "goldilocks_map", "SignSelection", "select_signs"]
 
@@ -45,19 +45,8 @@ def _crossing_zones(d, excess) -> list[tuple[float, float]]:
 
 
 def _d_array(values, *, increasing: bool = False):
-    try:
-        d = np.atleast_1d(np.asarray(values, dtype=float))
-    except (TypeError, ValueError):
-        d = np.array([np.nan])
-    if d.ndim != 1 or d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0) or np.any(d > GAP_MAX):
-        raise ValueError(f"d_values must be a non-empty 1-D array of finite positive gaps, allowed range (0, 1e+04]; "
-                         f"got {values!r}")
-    if increasing and np.any(np.diff(d) <= 0):
-        i = int(np.flatnonzero(np.diff(d) <= 0)[0])
-        raise ValueError(f"d_values must be strictly increasing (the zones are intervals of d between neighbouring "
-                         f"samples; pass np.unique(d_values)); got d_values[{i}] = {d[i]:g} >= d_values[{i + 1}] = "
-                         f"{d[i + 1]:g}")
-    return d
+    """Gaps in GAP_RANGE (strictly increasing with ``increasing``: the zones are intervals between samples)."""
+    return check_gaps("d_values", values, increasing=increasing)
 
 
 @dataclass(frozen=True, repr=False)
@@ -104,7 +93,7 @@ def goldilocks_zones(leader: Leader, d_values, chi, n=2, *, n_block: int = 20, n
     (whose upstream neighbour's flapping has converged to the limit) for the stability.
     """
     check_leader(leader)
-    chi = positive("chi", chi)
+    chi = check_chi("chi", chi)
     d = _d_array(d_values, increasing=True)
     if n is not None and n != 2:
         raise ValueError(f"n must be 2 (a pair) or None (the limit n -> infinity); got {n!r}")
@@ -206,7 +195,7 @@ def select_signs(leader: Leader, d, chi, n_flyers, *, n_steps: int | None = None
     """
     check_leader(leader)
     n_flyers = positive_int("n_flyers", n_flyers, minimum=2, maximum=1000)   # one Floquet block per follower and sign
-    d, chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
+    d, chi = check_gap("d", d), check_chi("chi", chi)
     m = default_steps(leader.gamma) if n_steps is None else positive_int("n_steps", n_steps, minimum=8)
     sig = [1]
     mx = []

@@ -21,7 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..numerics.validate import in_range, positive
+from ..numerics.validate import in_range, positive_int, real_array, times
+from ..model.laws import check_chi, check_gaps
+from ..model.leader import Leader
 from ..analysis.asymptotics import broadcast_numeric
 from ..model.equations import BETA_RANGE, GAMMA_RANGE
 from ..symbolic import numeric
@@ -33,19 +35,11 @@ __all__ = ["R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_co
 
 
 def _g(gamma):
-    g = np.asarray(gamma, dtype=float)
-    lo, hi = GAMMA_RANGE
-    if np.any(~np.isfinite(g)) or np.any(g < lo) or np.any(g > hi):
-        raise ValueError(f"gamma must lie in [{lo:g}, {hi:g}]; got {gamma!r}")
-    return g
+    return real_array("gamma", gamma, lo=GAMMA_RANGE[0], hi=GAMMA_RANGE[1])
 
 
 def _b(beta):
-    b = np.asarray(beta, dtype=float)
-    lo, hi = BETA_RANGE
-    if np.any(~np.isfinite(b)) or np.any(b < lo) or np.any(b > hi):
-        raise ValueError(f"beta must lie in [{lo:g}, {hi:g}]; got {beta!r}")
-    return b
+    return real_array("beta", beta, lo=BETA_RANGE[0], hi=BETA_RANGE[1])
 
 
 def R(gamma, beta):
@@ -73,8 +67,8 @@ def C(gamma, beta):
     return broadcast_numeric("drag_C", _g(gamma), _b(beta))
 
 
-def _t(t):
-    return np.asarray(t, dtype=float)
+def _t(t, name="t"):
+    return times(name, t)
 
 
 def U_first(t, gamma, beta):
@@ -104,7 +98,7 @@ def U_quasi_steady(t, beta):
 
 def t2_first(t, d, gamma, beta):
     r""":math:`t_2(t)=X_1^{-1}(X_1(t)-d)` to first order in :math:`R`."""
-    return broadcast_numeric("drag_t2_first", _t(t), _t(d), _g(gamma), _b(beta))
+    return broadcast_numeric("drag_t2_first", _t(t), real_array("d", d, lo=0.0, hi=1e6), _g(gamma), _b(beta))
 
 
 APPROXIMATIONS = {"first order": U_first, "first order + C": U_first_C, "second order": U_second}
@@ -140,7 +134,7 @@ def error_orders(beta, gammas, *, n_t: int = 801) -> ErrorOrders:
     gs = _g(np.atleast_1d(gammas))
     if gs.size < 2:
         raise ValueError(f"gammas needs at least two values to fit an order; got {gammas!r}")
-    tt = np.linspace(0.0, 0.5, n_t)
+    tt = np.linspace(0.0, 0.5, positive_int("n_t", n_t, minimum=2, maximum=10**6))
     errs = {k: np.empty(gs.size) for k in (*APPROXIMATIONS, "mean speed")}
     for i, g in enumerate(gs):
         L = solve_leader(float(g), beta=beta)
@@ -193,7 +187,9 @@ def pair_multiplier_modulus(leader, *, n_samples: int = 4096) -> float:
     :math:`\gamma`, :math:`\beta` and the leader's orbit, not :math:`d`, :math:`\chi` or the sign.
     For :math:`\beta=1` it is :math:`e^{-\gamma/2}`; for :math:`\beta=2` it is :math:`e^{-\gamma\bar U}`.
     """
-    n = int(positive("n_samples", n_samples))
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    n = positive_int("n_samples", n_samples, minimum=1, maximum=2**24)
     t = (np.arange(n) + 0.5) / n
     model = leader.model
     m_beta = float(np.mean(leader.U(t) ** (model.beta - 1)))
@@ -210,10 +206,10 @@ def unit_amplitude_gaps(leader, chi, signs, d_values, *, n=None) -> np.ndarray:
     """
     from scipy.optimize import brentq
     from ..analysis.separation import limit_fourier_sweep
-    chi = positive("chi", chi)
-    d = np.sort(np.atleast_1d(np.asarray(d_values, dtype=float)))
-    if d.size < 2 or np.any(~np.isfinite(d)) or np.any(d <= 0):
-        raise ValueError(f"d_values must hold at least two finite positive gaps; got {d_values!r}")
+    chi = check_chi("chi", chi)
+    d = np.sort(check_gaps("d_values", d_values))
+    if d.size < 2:
+        raise ValueError(f"d_values must hold at least two gaps; got {d_values!r}")
 
     def excess(dd):
         return limit_fourier_sweep(leader, dd, chi, signs, k_max=1, n=n).amplitude - 1

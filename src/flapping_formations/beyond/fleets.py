@@ -62,7 +62,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.validate import duration, in_range, positive_int, real_array
+from ..model.laws import check_chi
 from ..model.equations import GAMMA_RANGE
 from ..model.signs import parse_signs
 from ..model.formation import Outcome
@@ -178,12 +179,10 @@ def fleet_runs(lattice, values, t_end, *, vary: str = "gamma", steps: int | None
         raise ValueError(f"lattice must be a Lattice from passive_lattice(); got {type(lattice).__name__}")
     if vary not in VARY:
         raise ValueError(f"vary must be one of {VARY}; got {vary!r}")
-    v = np.asarray(values, dtype=float)
+    v = real_array("values", values, lo=0.0, hi=1e3, lo_open=True)
     N = lattice.n_flyers
     if v.ndim != 2 or v.shape[1] != N - 1 or v.shape[0] < 1:
         raise ValueError(f"values must have shape (n_chains, n_flyers - 1 = {N - 1}); got shape {v.shape}")
-    if not np.all(np.isfinite(v)) or np.any(v <= 0):
-        raise ValueError("values must be finite and positive (factors of gamma or of the amplitude)")
     gam, amp = _chain_factors(lattice, v, [vary] * v.shape[0])
     return chain_runs([(lattice, 0.0)] * v.shape[0], t_end, gammas=gam, amplitudes=amp)
 
@@ -374,8 +373,8 @@ def fleet_ensembles(specs, n_members: int, seed: int, *, gamma_mean: float = 1.3
     N = positive_int("n_flyers", n_flyers, minimum=3)
     if distribution not in DISTRIBUTIONS:
         raise ValueError(f"distribution must be one of {DISTRIBUTIONS}; got {distribution!r}")
-    fixed = {"gamma_mean": in_range("gamma_mean", gamma_mean, *GAMMA_RANGE), "chi": positive("chi", chi),
-             "n_flyers": N, "t_end": positive("t_end", t_end), "steps": positive_int("steps", steps, minimum=40),
+    fixed = {"gamma_mean": in_range("gamma_mean", gamma_mean, *GAMMA_RANGE), "chi": check_chi("chi", chi),
+             "n_flyers": N, "t_end": duration("t_end", t_end), "steps": positive_int("steps", steps, minimum=40),
              "distribution": distribution}
     epsilon = in_range("epsilon", epsilon, 0.0, 0.1)
     flat = [[vary, float(x)] for sig, vary in cases for x in sig]

@@ -54,7 +54,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.validate import check_steps, duration, in_range, positive, positive_int, real_array
+from ..model.laws import check_gap, check_chi
 from ..model.equations import GAMMA_RANGE
 from ..model.leader import Leader
 from ..numerics.hermite import hermite
@@ -240,16 +241,16 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
 
 
 def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_period, tol):
-    chi = positive("chi", chi)
+    chi = check_chi("chi", chi)
     N = positive_int("n_flyers", n_flyers, minimum=2)
-    M = positive_int("steps_per_period", steps_per_period, minimum=40)
+    M = positive_int("steps_per_period", steps_per_period, minimum=40, maximum=10**5)
     a = np.ones(N) if amplitudes is None else np.asarray(amplitudes, dtype=float)
     if a.shape != (N,) or not np.all(np.abs(a) == 1):
         raise ValueError(f"amplitudes must be N = {N} values +1 or -1; got {amplitudes!r}")
     flap = _Cosines(a)
     if d_guess is None:
         d_guess = _averaged_spacing(leader.model, chi, a[1] * a[0])
-    d_guess = positive("d_guess", d_guess)
+    d_guess = check_gap("d_guess", d_guess)
     g, Ub = leader.gamma, leader.mean_speed
     model = leader.model
     gam = model.gammas(N)                  # per-flyer gamma if the model has one
@@ -317,8 +318,8 @@ def separation_lattice(leader: Leader, d, chi, n_flyers, signs="in-phase", *, st
     from ..analysis.floquet import chain_stability
     _check_leader(leader)
     N = positive_int("n_flyers", n_flyers, minimum=2)
-    M = positive_int("steps_per_period", steps_per_period, minimum=40)
-    d, chi = positive("d", d), positive("chi", chi)
+    M = positive_int("steps_per_period", steps_per_period, minimum=40, maximum=10**5)
+    d, chi = check_gap("d", d), check_chi("chi", chi)
     sep = separation_flapping(leader, d, chi, N, signs)
     flap = FourierRows(sep.fourier(positive_int("k_max", k_max, minimum=1)))
     P0, U0, dU0 = _leader_rows(leader, M)
@@ -484,8 +485,9 @@ def _check_run(L, epsilon, n_flyers, perturbed):
     perturbed = positive_int("perturbed", perturbed, minimum=2)
     if perturbed > N:
         raise ValueError(f"perturbed must be in [2, n_flyers = {N}]; got {perturbed}")
-    epsilon = float(epsilon)
-    if not math.isfinite(epsilon) or abs(epsilon) >= float(np.min(L.mean_gap[1:N])):
+    g_min = float(np.min(L.mean_gap[1:N]))
+    epsilon = in_range("epsilon", epsilon, -g_min, g_min)
+    if abs(epsilon) >= g_min:
         raise ValueError(f"epsilon must be finite with |epsilon| < the smallest lattice gap "
                          f"{np.min(L.mean_gap[1:N]):.4g}; got {epsilon!r}")
     return (L, epsilon, N, perturbed)
@@ -539,10 +541,10 @@ def chain_runs(cases, t_end, *, n_flyers=None, perturbed: int = 2, samples_per_p
     the lattice's own flyers), so the differences act from :math:`t=0` on; the deviations are
     measured from that lattice.
     """
-    t_end = positive("t_end", t_end)
+    t_end = duration("t_end", t_end)
     if history not in ("lattice", "rigid"):
         raise ValueError(f"history must be 'lattice' or 'rigid'; got {history!r}")
-    sp_ = positive_int("samples_per_period", samples_per_period, minimum=1)
+    sp_ = positive_int("samples_per_period", samples_per_period, minimum=1, maximum=10**4)
     lo, hi = (float(v) for v in gap_limits)
     if not (0 <= lo < 1 < hi):
         raise ValueError(f"gap_limits must satisfy 0 <= lo < 1 < hi; got {gap_limits!r}")
@@ -552,6 +554,7 @@ def chain_runs(cases, t_end, *, n_flyers=None, perturbed: int = 2, samples_per_p
     Ms = {r[0].steps_per_period for r in runs}
     if len(Ms) != 1:
         raise ValueError(f"all lattices must have the same steps_per_period; got {sorted(Ms)}")
+    check_steps(t_end * max(Ms), f"t_end = {t_end:g} x the lattice's steps_per_period = {max(Ms)}")
     fleet = None
     if gammas is not None or amplitudes is not None:
         fleet = [(_fleet_row("gammas", None if gammas is None else gammas, q, N, L.gammas[1:N], GAMMA_RANGE),
@@ -730,8 +733,10 @@ def linear_peaks(transfer: WaveTransfer, epsilon, n_flyers: int, t_max, *, dt: f
     """
     from ..symbolic import numeric
     N = positive_int("n_flyers", n_flyers, minimum=2)
-    t_max = positive("t_max", t_max)
-    dt = positive("dt", dt)
+    t_max = duration("t_max", t_max)
+    dt = positive("dt", dt, upper=1.0)
+    epsilon = in_range("epsilon", epsilon, -1.0, 1.0)      # a gap perturbation (the lattice's gaps are ~1)
+    check_steps(2.0 * t_max / dt, f"t_max = {t_max:g} / dt = {dt:g}")
     T = 2.0 * t_max
     n = int(2 ** math.ceil(math.log2(T / dt)))
     a = 3.0 / T

@@ -78,12 +78,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.validate import grid, in_range, positive, positive_int
 from ..analysis.floquet import check_leader
 from ..numerics.neutral import EIGEN_BAND, below_one
 from ..numerics.roots import newton
 from ..numerics.fourier import FourierRows
-from ..model.laws import CHI_RANGE, SpectralLeader, check_equal_gamma
+from ..model.laws import CHI_RANGE, GAP_RANGE, SpectralLeader, check_equal_gamma, check_gap
 from ..model.signs import parse_signs, sign_string
 from ..model.leader import Leader
 from ..analysis.solo import solve_leader
@@ -319,11 +319,16 @@ class RingState:
         return solve_leader(self.leader.model, flap, rtol=rtol)
 
 
+def _circumferences(N: int) -> tuple:
+    """The circumferences of a ring of N flyers whose mean gap C / N lies in GAP_RANGE."""
+    return N * GAP_RANGE[0], N * GAP_RANGE[1]
+
+
 def _check_ring_args(leader, chi, n_flyers, circumference):
     check_leader(leader)
     chi = in_range("chi", chi, *CHI_RANGE)
     N = positive_int("n_flyers", n_flyers, minimum=2, maximum=10**4)
-    C = positive("circumference", circumference)
+    C = in_range("circumference", circumference, *_circumferences(N))
     model = leader.model
     if not model.uniform:
         raise ValueError(f"a symmetric ring needs one gamma for every flyer; the model has gamma = {list(model.gamma)}")
@@ -351,7 +356,7 @@ def passive_ring(leader: Leader, chi, n_flyers, circumference, *, guess: RingSta
     n_flyers : int
         N in [2, 10000].
     circumference : float
-        C > 0; the mean gap is d = C / N.
+        C > 0 with the mean gap d = C / N in ``GAP_RANGE`` ([1e-6, 1e4]), i.e. C in [N 1e-6, N 1e4].
     guess : RingState, optional
         Start Newton from this state's orbit (continuation along a family).
     tol : float
@@ -422,10 +427,8 @@ def passive_ring_family(leader: Leader, chi, n_flyers, circumferences) -> list:
     Each state starts Newton from its converged neighbour; after a failure the next one starts
     again from the solo orbit.
     """
-    C = np.atleast_1d(np.asarray(circumferences, dtype=float))
-    if C.ndim != 1 or C.size == 0 or not np.all(np.isfinite(C)) or np.any(C <= 0):
-        raise ValueError(f"circumferences must be a non-empty 1-D array of finite positive values, allowed range "
-                         f"(0, inf); got {circumferences!r}")
+    N = positive_int("n_flyers", n_flyers, minimum=2, maximum=10**4)
+    C = grid("circumferences", circumferences, *_circumferences(N))
     out, prev = [], None
     for c in C:
         try:
@@ -606,10 +609,7 @@ def bloch_spectrum(ring, q, *, n_steps: int | None = None, keep: int = 4):
     else:
         raise ValueError("ring must be a RingState or a RingSeparationFlapping whose sign pattern closes "
                          f"(in phase, or alternating with N even); got {ring!r}")
-    q = np.atleast_1d(np.asarray(q, dtype=float))
-    if q.ndim != 1 or q.size == 0 or not np.all(np.isfinite(q)):
-        raise ValueError(f"q must be a non-empty 1-D array of finite wavenumbers (any real value, taken mod 2 pi); "
-                         f"got {q!r}")
+    q = grid("q", q)                        # finite wavenumbers, any real value (taken mod 2 pi)
     keep = positive_int("keep", keep, minimum=1, maximum=64)
     F, c, lag = coef(np.linspace(0, 1, 257))
     n = _steps_for(float(lag.min()), gamma, float(c.max()), n_steps)
@@ -780,7 +780,7 @@ class RingSeparationFlapping:
     def __init__(self, leader: Leader, d, chi, signs):
         check_equal_gamma(leader)
         self.leader = leader
-        self.d, self.chi = positive("d", d), in_range("chi", chi, *CHI_RANGE)
+        self.d, self.chi = check_gap("d", d), in_range("chi", chi, *CHI_RANGE)
         self.signs = np.array(signs, dtype=int)
         self.signs.setflags(write=False)
         self.n_flyers = N = self.signs.size

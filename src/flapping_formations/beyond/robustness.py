@@ -85,7 +85,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..numerics.validate import check_work, in_range, positive, positive_int
+from ..numerics.validate import MAX_STEPS, check_work, duration, grid, in_range, positive, positive_int, real_array, times
+from ..model.equations import CHI_RANGE
+from ..model.laws import GAP_RANGE, check_chi, check_gap, check_gaps
 from ..analysis.floquet import check_leader, two_flyer_stability
 from ..solvers.fixed_step import delay_lookback, delay_march, rk4_steps
 from ..numerics.neutral import EIGEN_BAND, below_one, verdict
@@ -94,12 +96,13 @@ from ..solvers.simulation import LeaderTable
 from ..model.leader import Leader
 from ..numerics.stats import wilson_interval
 
-__all__ = ["TAU_RANGE", "TAU_A_RANGE", "DelayedStability", "delayed_stability", "delay_coefficients",
+__all__ = ["TAU_RANGE", "TAU_A_RANGE", "ETA_RANGE", "DelayedStability", "delayed_stability", "delay_coefficients",
            "DelayMap", "delay_map", "TolerableDelay", "tolerable_delay", "lag_boundary", "DelayedRuns", "delayed_runs", "growth_rate", "FlappingNoise",
            "NoiseOutcomes", "noise_outcomes", "ensemble_point"]
 
 TAU_RANGE = (1e-3, 2.0)        # tau = 0 or in this range (tau >= h is needed by the scheme)
 TAU_A_RANGE = (1e-3, 10.0)     # tau_a = 0 or in this range
+ETA_RANGE = (0.0, 100.0)       # RMS noise level (leader amplitude 1); the chapter's levels are in [0, 10]
 
 
 def _delay(name, value, rng):
@@ -129,11 +132,17 @@ def delay_coefficients(leader: Leader, d, chi, sigma, tau, n_steps: int):
     ``sigma`` (arrays allowed): :math:`g=T'(\sigma V_1(t))`, :math:`k(t)=-W_s/U_1(t_2)`,
     :math:`k(t-\tau)` and :math:`c=D'(U_1(t))` (see the module docstring).
     """
+    check_leader(leader)
     model, f = leader.model, leader.flapping
+    n_steps = positive_int("n_steps", n_steps, minimum=2, maximum=10**6)
     tg = np.arange(2 * n_steps + 1) / (2 * n_steps)
-    d = np.asarray(d, dtype=float)[..., None]
-    chi = np.asarray(chi, dtype=float)[..., None]
-    sigma = np.asarray(sigma, dtype=float)[..., None]
+    d = real_array("d", d, lo=GAP_RANGE[0], hi=GAP_RANGE[1])[..., None]
+    chi = real_array("chi", chi, lo=CHI_RANGE[0], hi=CHI_RANGE[1])[..., None]
+    sigma = real_array("sigma", sigma)[..., None]
+    if not np.all(np.abs(sigma) == 1):
+        raise ValueError(f"sigma must be +1 or -1 (or an array of them); got {sigma.ravel()!r}")
+    tau = real_array("tau", tau, lo=0.0, hi=TAU_RANGE[1])
+    tau = float(tau) if tau.ndim == 0 else tau
     kernel = model.kernel(chi)
 
     def k_of(t):
@@ -266,7 +275,7 @@ def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_st
     DelayedStability
     """
     check_leader(leader)
-    d, chi = positive("d", d), positive("chi", chi)
+    d, chi = check_gap("d", d), check_chi("chi", chi)
     sig = parse_sigma(sigma)
     tau = _delay("tau", tau, TAU_RANGE)
     tau_a = _delay("tau_a", tau_a, TAU_A_RANGE)
@@ -362,13 +371,9 @@ def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_
     """
     from ..numerics.progress import progress
     check_leader(leader)
-    d = np.atleast_1d(np.asarray(d_values, dtype=float))
-    chi = np.atleast_1d(np.asarray(chi_values, dtype=float))
-    for name, a in (("d_values", d), ("chi_values", chi)):
-        if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)) or np.any(a <= 0):
-            raise ValueError(f"{name} must be a non-empty 1-D array of finite positive values, allowed range "
-                             f"(0, inf); got {a!r}")
-    tau = np.atleast_1d(np.asarray(tau_values, dtype=float))
+    d = check_gaps("d_values", d_values)
+    chi = grid("chi_values", chi_values, *CHI_RANGE)
+    tau = grid("tau_values", tau_values, 0.0, TAU_RANGE[1])
     if tau.ndim != 1 or tau.size < 2 or tau[0] != 0 or np.any(np.diff(tau) <= 0):
         raise ValueError(f"tau_values must be increasing, start at 0 and have >= 2 values; got {tau_values!r}")
     for t in tau[1:]:
@@ -671,9 +676,15 @@ def growth_rate(t, deviation, *, skip: float = 0.5) -> np.ndarray:
     is used instead.
     ``t`` are uniform grid times with an integer number of samples per period.
     """
-    t = np.asarray(t, dtype=float)
-    dev = np.asarray(deviation, dtype=float)
+    t = times("t", t)
+    dev = real_array("deviation", deviation)
+    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0) or dev.ndim < 1 or dev.shape[-1] != t.size:
+        raise ValueError(f"t must be increasing uniform times, shape (m,) with m >= 2, and deviation of shape "
+                         f"(..., m); got shapes {t.shape} and {dev.shape}")
+    skip = in_range("skip", skip, 0.0, 1.0)
     per = int(round(1.0 / (t[1] - t[0])))
+    if per < 1 or per * (t.size - 1) > MAX_STEPS:
+        raise ValueError(f"t must have an integer number of samples per period (>= 1); got a step of {t[1] - t[0]:g}")
     n_per = (t.size - 1) // per
     if n_per < 4:
         raise ValueError(f"growth_rate needs >= 4 periods of samples; got {n_per}")
@@ -710,7 +721,7 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
     :math:`0<|\epsilon|<d/2`.
     """
     check_leader(leader)
-    d, chi = positive("d", d), positive("chi", chi)
+    d, chi = check_gap("d", d), check_chi("chi", chi)
     sig = parse_sigma(sigma)
     tau = _delay("tau", tau, TAU_RANGE)
     tau_a = _delay("tau_a", tau_a, TAU_A_RANGE)
@@ -846,13 +857,13 @@ class FlappingNoise:
         B = len(seeds)
         if B == 0:
             raise ValueError("seeds must hold one integer per member (at least one); got none")
-        eta = np.asarray(eta, dtype=float)
+        eta = real_array("eta", eta, lo=ETA_RANGE[0], hi=ETA_RANGE[1])
         eta = np.full(B, float(eta)) if eta.ndim == 0 else eta
-        if eta.shape != (B,) or not np.all(np.isfinite(eta)) or np.any(eta < 0):
-            raise ValueError(f"eta must be a finite level >= 0, allowed range [0, inf), scalar or one per member "
+        if eta.shape != (B,):
+            raise ValueError(f"eta must be a level in [{ETA_RANGE[0]:g}, {ETA_RANGE[1]:g}], scalar or one per member "
                              f"(B = {B}); got {eta!r}")
         M = positive_int("n_followers", n_followers)
-        t_end = positive("t_end", t_end)
+        t_end = duration("t_end", t_end)
         tc = in_range("correlation_time", correlation_time, 1e-2, 1e2)
         dx = in_range("spacing", spacing, 1e-3, 1.0)
         rho = math.exp(-dx / tc)
@@ -1042,7 +1053,7 @@ def noise_outcomes(kind, eta_values, *, gamma=1.0, chi=1.0, d=None, n_flyers: in
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}; got {kind!r}")
     gamma = positive("gamma", gamma)
-    chi = positive("chi", chi)
+    chi = check_chi("chi", chi)
     if kind == "passive":
         if d is not None:
             raise ValueError(f"d must be None for a passive chain (its gaps emerge); got {d!r}")
@@ -1050,16 +1061,13 @@ def noise_outcomes(kind, eta_values, *, gamma=1.0, chi=1.0, d=None, n_flyers: in
     else:
         if d is None:
             raise ValueError("d (the imposed gap, > 0) is required for separation-preserving flapping")
-        dd = positive("d", d)
+        dd = check_gap("d", d)
     n_flyers = positive_int("n_flyers", n_flyers, minimum=2, maximum=64)
     n_members = positive_int("n_members", n_members, minimum=2, maximum=100000)
-    t_end = positive("t_end", t_end)
+    t_end = duration("t_end", t_end)
     rtol = in_range("rtol", rtol, 1e-12, 1e-4)
     correlation_time = in_range("correlation_time", correlation_time, 1e-2, 1e2)
-    eta = np.atleast_1d(np.asarray(eta_values, dtype=float))
-    if eta.ndim != 1 or eta.size == 0 or not np.all(np.isfinite(eta)) or np.any(eta < 0):
-        raise ValueError(f"eta_values must be a non-empty 1-D sequence of levels >= 0, allowed range [0, inf); "
-                         f"got {eta_values!r}")
+    eta = grid("eta_values", eta_values, *ETA_RANGE)
     if cache_dir is None and _cache.folder() is not None:
         cache_dir = _cache.folder() / "sweeps"
     res = sweep(ensemble_point, {"eta": eta.tolist()}, ensemble=n_members, seed=int(seed), batched=True,

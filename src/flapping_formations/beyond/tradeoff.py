@@ -71,11 +71,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..numerics.validate import positive, positive_int
+from ..numerics.validate import positive_int, real_array
 from ..analysis.floquet import finite_result, check_leader, floquet_multipliers
 from ..solvers.fixed_step import monodromy_rk4, rk4_steps
 from ..numerics.neutral import below_one
-from ..model.laws import default_samples
+from ..model.laws import check_chi, check_gaps, default_samples
 from ..analysis.separation import separation_flapping
 from ..model.signs import sign_string
 from ..model.leader import Leader
@@ -106,12 +106,9 @@ def pareto_front(cost, margin) -> np.ndarray:
     -------
     ndarray of int, shape (n_front,)
     """
-    c = np.asarray(cost, dtype=float)
-    m = np.asarray(margin, dtype=float)
+    c, m = real_array("cost", cost), real_array("margin", margin)
     if c.ndim != 1 or c.shape != m.shape:
         raise ValueError(f"cost and margin must be 1-D of equal length; got shapes {c.shape} and {m.shape}")
-    if not (np.all(np.isfinite(c)) and np.all(np.isfinite(m))):
-        raise ValueError("cost and margin must be finite (allowed range (-inf, inf))")
     order = np.lexsort((np.arange(c.size), -m, c))
     ms = m[order]
     before = np.concatenate([[-np.inf], np.maximum.accumulate(ms)[:-1]])   # best margin of every cheaper point
@@ -365,10 +362,7 @@ class ChainTradeoff:
 # the computation
 # --------------------------------------------------------------------------------------------
 def _gaps(d_values) -> np.ndarray:
-    d = np.atleast_1d(np.asarray(d_values, dtype=float))
-    if d.ndim != 1 or d.size == 0 or np.any(~np.isfinite(d)) or np.any(d <= 0):
-        raise ValueError(f"d_values must be a non-empty 1-D array of finite positive gaps, allowed range (0, inf); "
-                         f"got {d_values!r}")
+    d = check_gaps("d_values", d_values)
     if np.unique(d).size != d.size:
         raise ValueError(f"d_values must not repeat a gap; got {d_values!r}")
     return d
@@ -530,7 +524,7 @@ def chain_tradeoffs(leader: Leader, d_values, chi, n_flyers, *, method: str = "t
     """
     check_leader(leader)
     d = _gaps(d_values)
-    chi = positive("chi", chi)
+    chi = check_chi("chi", chi)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}; got {method!r}")
     ns = _flyer_counts(n_flyers, MAX_TREE if method == "tree" else MAX_ENUMERATE)

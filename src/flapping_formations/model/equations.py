@@ -73,12 +73,15 @@ from typing import Sequence
 
 import numpy as np
 
-from ..numerics.validate import in_range
+from ..numerics.validate import broadcast_shape, in_range, real_array
 
-__all__ = ["WakeKernel", "ExponentialWake", "Model", "PAPER", "as_model", "GAMMA_RANGE", "BETA_RANGE"]
+__all__ = ["WakeKernel", "ExponentialWake", "Model", "PAPER", "as_model", "GAMMA_RANGE", "BETA_RANGE", "CHI_RANGE", "SPEED_MAX"]
 
 GAMMA_RANGE = (1e-3, 1e4)
 BETA_RANGE = (1.0, 4.0)
+SPEED_MAX = 1e3           # largest initial speed U0 (the leader's mean speed is ~1; a faster start is decelerated
+                          # by a drag ~U0^beta, an overflow for huge U0)
+CHI_RANGE = (1e-2, 1e4)   # wake persistence; beyond: exp(+-psi/chi) overflows, or the zero mode loses ~chi * eps of accuracy
 _PAPER_BETA = 1.5
 
 
@@ -87,15 +90,13 @@ class WakeKernel:
     r"""A wake kernel :math:`K(\text{lag})`: the fraction of the upstream flapping still felt a time ``lag`` later.
 
     Subclasses implement ``__call__``, ``derivative`` and ``scalar``.  ``chi`` is
-    the kernel's time scale (a positive float, or an array that broadcasts against ``lag``).
+    the kernel's time scale (a float in ``CHI_RANGE``, or an array of them that broadcasts against ``lag``).
     """
 
     __slots__ = ("chi",)
 
     def __init__(self, chi):
-        a = np.asarray(chi, dtype=float)
-        if not np.all(np.isfinite(a)) or np.any(a <= 0):
-            raise ValueError(f"chi must be finite and positive, allowed range (0, inf); got {chi!r}")
+        a = real_array("chi", chi, lo=CHI_RANGE[0], hi=CHI_RANGE[1])
         self.chi = float(a) if a.ndim == 0 else a
 
     def __call__(self, lag):           # pragma: no cover - abstract
@@ -126,7 +127,20 @@ class ExponentialWake(WakeKernel):
     __slots__ = ()
 
     def __call__(self, lag):
-        return np.exp(-np.asarray(lag, dtype=float) / self.chi)
+        return np.exp(-self._lag(lag) / self.chi)
+
+    def _lag(self, lag):
+        """``lag`` as floats with K <= e^700 (lag >= -700 chi, NaN refused), else ``ValueError``."""
+        try:
+            a = np.asarray(lag, dtype=float)
+        except (TypeError, ValueError):
+            a = None
+        if a is not None and not isinstance(self.chi, float):
+            broadcast_shape(lag=a, chi=self.chi)
+        if a is None or not np.all(a >= -700.0 * self.chi):
+            raise ValueError(f"lag must be real times >= -700 chi (K = exp(-lag/chi) <= e^700; a wake is felt at "
+                             f"lag >= 0), chi = {self.chi!r}; got {lag!r}")
+        return a
 
     def derivative(self, lag):
         return -self(lag) / self.chi

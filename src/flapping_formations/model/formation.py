@@ -34,8 +34,18 @@ class Outcome(str, enum.Enum):
 
     ``COMPLETED`` (reached ``t_end``), ``COLLISION`` (a gap closed) or ``BREAK_UP`` (a gap opened to
     the break-up gap ``d_break``: cohesion lost; never called "separation", which is the paper's
-    separation-preserving strategy).  Arrays of many runs store :attr:`code` (the member's index,
-    small integers) and read them back with :meth:`from_code`.
+    separation-preserving strategy).
+
+    One definition of a collision for every engine: the gap reaches 0.  A gap smaller than an
+    engine resolves counts as closed, and the collision time is extrapolated linearly to the
+    closing, :math:`t+d_n/(U_n-U_{n-1})`: below ``collision_gap`` (:func:`~flapping_formations.simulate_batch`,
+    1e-9), below ``collision_gap`` plus ten times the position tolerance (the delay formulation), or a
+    wake younger than two steps, :math:`t-t_n<2h` (the fixed-step chain engine,
+    :func:`~flapping_formations.solvers.chain.run_chains`; a gap of about :math:`2hU`).  The chain
+    engine's break-up gap is twice the flyer's lattice gap.
+
+    Arrays of many runs store :attr:`code` (the member's index, small integers) and read them back
+    with :meth:`from_code`.
     """
 
     COMPLETED = "completed"
@@ -69,7 +79,7 @@ class Formation:
     kind: str
 
     def __post_init__(self):
-        if self.kind not in ("line", "ring"):
+        if not isinstance(self.kind, str) or self.kind not in ("line", "ring"):
             raise ValueError(f"formation must be 'line' or 'ring'; got {self.kind!r}")
 
     def __repr__(self):
@@ -100,7 +110,7 @@ def as_formation(formation) -> Formation:
     """``'line'``, ``'ring'`` or a :class:`Formation`."""
     if isinstance(formation, Formation):
         return formation
-    if formation in ("line", "ring"):
+    if isinstance(formation, str) and formation in ("line", "ring"):
         return Formation(formation)
     raise ValueError(f"formation must be 'line' or 'ring'; got {formation!r}")
 

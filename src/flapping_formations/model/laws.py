@@ -14,22 +14,40 @@ import hashlib
 from collections import OrderedDict
 from functools import lru_cache
 import numpy as np
-from ..numerics.validate import check_work, positive, positive_int
-from .equations import ExponentialWake
-from .signs import parse_signs
+from ..numerics.validate import check_work, grid, in_range, positive_int, times
+from .equations import CHI_RANGE, ExponentialWake
+from .signs import parse_signs, strategy_name
 from .leader import Leader
 
-__all__ = ["CHI_RANGE", "check_equal_gamma", "leader_at", "SeparationFlapping", "default_samples", "SpectralLeader"]
+__all__ = ["CHI_RANGE", "GAP_RANGE", "check_gap", "check_gaps", "check_chi", "check_equal_gamma", "leader_at", "SeparationFlapping", "default_samples", "SpectralLeader"]
 
 
 MAX_HARMONIC = 2**16     # largest k_max of a Fourier series of the flapping (the tables resolve |k| <= 256)
-GAP_MAX = 1e4            # largest gap d of a separation-preserving flapping (its wake has long decayed)
+GAP_RANGE = (1e-6, 1e4)  # gap d between neighbours: below, a collision at the model's resolution (and 1 - exp(-d/chi)
+                         # is round-off); above, the wake has long decayed
+GAP_MIN, GAP_MAX = GAP_RANGE
 GAP_PERTURBATION = 0.1   # a run of a SeparationFlapping may start its gaps this fraction away from d
-CHI_RANGE = (1e-2, 1e4)   # beyond: exp(+-psi/chi) overflows, or the zero mode loses ~chi * eps of accuracy
+
+
+def check_gap(name: str, d) -> float:
+    """A gap ``d`` as a float in ``GAP_RANGE``, else ``ValueError`` naming ``name``, the value and the range."""
+    return in_range(name, d, *GAP_RANGE)
+
+
+def check_gaps(name: str, d_values, *, increasing: bool = False) -> np.ndarray:
+    """Gaps (a scalar or 1-D, non-empty) as a new 1-D float array in ``GAP_RANGE``, else ``ValueError``."""
+    return grid(name, d_values, *GAP_RANGE, increasing=increasing)
+
+
+def check_chi(name: str, chi) -> float:
+    """A wake persistence ``chi`` as a float in ``CHI_RANGE``, else ``ValueError``."""
+    return in_range(name, chi, *CHI_RANGE)
 
 
 def check_equal_gamma(leader: Leader) -> None:
     """Separation-preserving flapping needs one :math:`\gamma` for every flyer and the exponential wake."""
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
     model = leader.model
     if not model.uniform:
         raise ValueError(f"separation-preserving flapping V_n = sigma_n V_1 + wake (and its limit n -> oo) needs one "
@@ -64,7 +82,10 @@ def leader_at(leader: Leader, t, d, n: int, *, derivative: bool = True):
     :math:`X_1` stops on the batch it is given).
     """
     global _times_bytes
-    t = np.asarray(t, dtype=float)
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    t, d = times("t", t), check_gap("d", d)
+    n = positive_int("n", n, maximum=10**6)
     key = (leader, float(d), t.shape, hashlib.blake2b(np.ascontiguousarray(t).tobytes(), digest_size=16).digest())
     entry = _times_cache.pop(key, None) or {}
     _times_bytes -= sum(a.nbytes for a in entry.values())
@@ -105,10 +126,9 @@ class SeparationFlapping:
     def __init__(self, leader: Leader, d, chi, signs):
         check_equal_gamma(leader)
         self.leader = leader
-        # the explicit sum holds for every chi > 0 (the spectral limits need CHI_RANGE)
-        self.d, self.chi = positive("d", d, upper=GAP_MAX), positive("chi", chi)
+        self.d, self.chi = check_gap("d", d), check_chi("chi", chi)
         self.kernel = leader.model.kernel(self.chi)
-        self.signs = np.array(signs, dtype=int)
+        self.signs = parse_signs(signs)
         self.signs.setflags(write=False)
         self.n_flyers = len(self.signs)
         n = self.n_flyers
@@ -145,7 +165,7 @@ class SeparationFlapping:
 
     def _wake_terms(self, t):
         """W[j] = V1(t_{j+1}) exp(-(t - t_{j+1})/chi), shape (N,) + t.shape, and the earlier times."""
-        t = np.asarray(t, dtype=float)
+        t = times("t", t)
         T, fT = leader_at(self.leader, t, self.d, self.n_flyers, derivative=False)[:2]
         return fT * self.kernel(t[None] - T), T
 
@@ -191,7 +211,7 @@ class SeparationFlapping:
         W, dW : ndarray, shape (n_flyers,) + t.shape
             ``dW`` is None with ``derivative=False``.
         """
-        t = np.asarray(t, dtype=float)
+        t = times("t", t)
         T, fT, dfT, UT = leader_at(self.leader, t, self.d, self.n_flyers)
         if not derivative:
             return fT * self.kernel(t[None] - T), None
@@ -231,6 +251,8 @@ class SeparationFlapping:
 
 
 def default_samples(leader: Leader, k_max: int) -> int:
+    """Samples per period for Fourier coefficients up to ``k_max`` (in [0, MAX_HARMONIC]) of a chain behind ``leader``."""
+    k_max = positive_int("k_max", k_max, minimum=0, maximum=MAX_HARMONIC)
     base = SpectralLeader.get(leader, 1.0).M
     return int(max(256, 4 * (k_max + 1), 2 * base))
 
@@ -249,7 +271,8 @@ class SpectralLeader:
     def __init__(self, leader: Leader, chi: float, tol: float = 1e-15):
         check_equal_gamma(leader)
         self.leader = leader
-        self.chi = chi
+        self.chi = chi = check_chi("chi", chi)
+        tol = in_range("tol", tol, 1e-16, 1e-6)
         self.kernel = kernel = ExponentialWake(chi)
         M = 64
         xi = np.arange(M) / M
@@ -288,19 +311,15 @@ class SpectralLeader:
 
     @classmethod
     def get(cls, leader: Leader, chi: float) -> "SpectralLeader":
-        return cls._cached(leader, float(chi))
+        return cls._cached(leader, check_chi("chi", chi))
 
     def transfer(self, d, n=None, signs="in-phase"):
         r"""Transfer factors :math:`G(k)`, shape d.shape + (M,), for n flyers (None: the limit)."""
         d = np.atleast_1d(np.asarray(d, dtype=float))
         a = 1 / self.chi + 2j * np.pi * self.k                  # (M,)
         z = np.exp(-(d[:, None] * self.delta_unit) * a[None, :])
-        if n is None:
-            if signs == "in-phase":
-                return 1 / (1 - z)
-            if signs == "out-of-phase":
-                return 1 / (1 + z)
-            raise ValueError("the limit n -> oo is defined for signs 'in-phase' or 'out-of-phase'")
+        if n is None:               # the limit n -> oo is defined for the two named strategies
+            return 1 / (1 - z) if strategy_name(signs) == "in-phase" else 1 / (1 + z)
         sig = parse_signs(signs, n)
         G = np.zeros_like(z)
         zj = np.ones_like(z)

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from scipy.interpolate import CubicSpline
 from ..numerics.chebyshev import PiecewiseChebyshev
-from ..numerics.validate import broadcast_shape, positive_int
+from ..numerics.validate import broadcast_shape, positive_int, real_array, times
 from .equations import Model
 
 __all__ = ["Leader", "LagSpline"]
@@ -105,14 +105,10 @@ class Leader:
     def earlier_time(self, t, d):
         r""":math:`t_2(t) = X_1^{-1}(X_1(t)-d)`: when the leader was a distance ``d`` behind its position at ``t``.
 
-        ``t`` (finite times) and ``d`` (finite, >= 0) broadcast against each other.
+        ``t`` (times in ``numerics.validate.TIME_RANGE``) and ``d`` (finite, >= 0) broadcast against each other.
         """
-        d = np.asarray(d, dtype=float)
-        if np.any(d < 0) or not np.all(np.isfinite(d)):
-            raise ValueError(f"d must be finite and non-negative, allowed range [0, inf); got {d if d.size < 8 else d.shape}")
-        t = np.asarray(t, dtype=float)
-        if not np.all(np.isfinite(t)):
-            raise ValueError(f"t must be finite times, allowed range (-inf, inf); got {t if t.size < 8 else t.shape}")
+        d = real_array("d", d, lo=0.0)
+        t = times("t", t)
         broadcast_shape(t=t, d=d)
         return self.X_inv(self.X(t) - d)
 
@@ -158,7 +154,8 @@ class LagSpline:
     TOL = 1e-12
 
     def __init__(self, leader: Leader, d_values, n: int = 8192):
-        d = np.atleast_1d(np.asarray(d_values, dtype=float))
+        d = np.atleast_1d(real_array("d_values", d_values, lo=0.0))
+        n = positive_int("n", n, minimum=8, maximum=2**20)
         tg = np.arange(n + 1) / n
         psi = tg[None, :] - leader.earlier_time(tg[None, :], d[:, None])
         psi[:, -1] = psi[:, 0]

@@ -48,6 +48,12 @@ class Signs:
     values: tuple
     name: str | None = None
 
+    def __post_init__(self):
+        # the values as parse_signs checks them (+1/-1 each, the leader's +1 first), stored as ints
+        object.__setattr__(self, "values", tuple(int(s) for s in parse_signs(self.values, name="values")))
+        if self.name is not None and self.name not in STRATEGIES:
+            raise ValueError(f"name must be None or one of {STRATEGIES}; got {self.name!r}")
+
     def __len__(self):
         return len(self.values)
 
@@ -66,13 +72,20 @@ class Signs:
         return cls(tuple(int(v) for v in arr), name)
 
 
-def parse_signs(signs, n_flyers: int) -> np.ndarray:
+def parse_signs(signs, n_flyers: int | None = None, *, name: str = "signs") -> np.ndarray:
     r"""The sign sequence :math:`\sigma_1,\dots,\sigma_N` as an int array of shape (n_flyers,).
 
     ``signs`` is ``"in-phase"`` (all +1), ``"out-of-phase"`` (:math:`(-1)^{n+1}`), a :class:`Signs`,
     or an explicit sequence of length ``n_flyers`` of single signs (see :func:`parse_sigma`)
-    whose first entry (the leader) is +1.
+    whose first entry (the leader) is +1.  Without ``n_flyers``, an explicit sequence gives it
+    (its length); ``name`` is the argument named by the errors.
     """
+    if n_flyers is None:
+        if isinstance(signs, Signs):
+            signs = signs.values
+        if isinstance(signs, (str, bytes, dict)) or not hasattr(signs, "__len__"):
+            raise ValueError(f"{name} must be a sequence of +1/-1 (sigma_1 .. sigma_N, sigma_1 = +1); got {signs!r}")
+        n_flyers = max(len(signs), 1)
     n_flyers = positive_int("n_flyers", n_flyers, minimum=1, maximum=10**6)
     if isinstance(signs, str) and signs in STRATEGIES:
         if signs == "in-phase":
@@ -81,7 +94,7 @@ def parse_signs(signs, n_flyers: int) -> np.ndarray:
     if isinstance(signs, Signs):
         signs = signs.values
     if isinstance(signs, str) and not set(signs) <= {"+", "-"}:
-        raise ValueError(f"signs must be 'in-phase', 'out-of-phase' or a sequence of +1/-1 (or '+'/'-'); "
+        raise ValueError(f"{name} must be 'in-phase', 'out-of-phase' or a sequence of +1/-1 (or '+'/'-'); "
                          f"got {signs!r}")
     seq = list(signs) if isinstance(signs, str) else signs
     try:
@@ -89,15 +102,15 @@ def parse_signs(signs, n_flyers: int) -> np.ndarray:
     except (TypeError, ValueError):
         arr = None
     if arr is None or arr.ndim != 1:
-        raise ValueError(f"signs must be 'in-phase', 'out-of-phase' or a sequence of +1/-1; got {signs!r}")
+        raise ValueError(f"{name} must be 'in-phase', 'out-of-phase' or a sequence of +1/-1; got {signs!r}")
     if arr.size != n_flyers:
-        raise ValueError(f"signs must have length n_flyers = {n_flyers} (sigma_1 .. sigma_N); got length {arr.size}")
+        raise ValueError(f"{name} must have length n_flyers = {n_flyers} (sigma_1 .. sigma_N); got length {arr.size}")
     try:
-        out = np.array([parse_sigma(v, "signs") for v in arr], dtype=int)
+        out = np.array([parse_sigma(v, name) for v in arr], dtype=int)
     except ValueError:
-        raise ValueError(f"signs must contain only +1 and -1 (or '+'/'-'); got {list(arr)!r}") from None
+        raise ValueError(f"{name} must contain only +1 and -1 (or '+'/'-'); got {list(arr)!r}") from None
     if out[0] != 1:
-        raise ValueError("signs[0] is the leader's sigma_1 and must be +1 (the leader flaps with V_1 itself)")
+        raise ValueError(f"{name}[0] is the leader's sigma_1 and must be +1 (the leader flaps with V_1 itself)")
     return out
 
 
@@ -111,5 +124,13 @@ def strategy_name(signs, name: str = "signs") -> str:
 
 
 def sign_string(signs) -> str:
-    """``'+-++'`` for the sign sequence (+1, -1, +1, +1)."""
-    return "".join("+" if int(v) > 0 else "-" for v in np.asarray(signs).ravel())
+    """``'+-++'`` for the sign sequence (+1, -1, +1, +1) (each a ``sigma``, see :func:`parse_sigma`)."""
+    if isinstance(signs, Signs):
+        signs = signs.values
+    if isinstance(signs, (str, bytes, dict)) or not hasattr(signs, "__len__"):
+        raise ValueError(f"signs must be a sequence of +1/-1; got {signs!r}")
+    try:
+        values = np.asarray(signs, dtype=object).ravel()
+    except ValueError:
+        raise ValueError(f"signs must be a sequence of +1/-1; got {signs!r}") from None
+    return "".join("+" if parse_sigma(v, "signs") > 0 else "-" for v in values)

@@ -8,10 +8,17 @@ from collections.abc import Sequence
 import numpy as np
 
 
+def _real(value) -> float:
+    """``float(value)`` for a real number only: a string, bytes or a bool is not a number here."""
+    if isinstance(value, (str, bytes, bool, np.bool_)):
+        raise TypeError(type(value).__name__)
+    return float(value)
+
+
 def positive(name: str, value, *, upper: float | None = None, allow_inf: bool = False) -> float:
     """Return ``value`` as a float, raising ``ValueError`` unless it is finite and > 0."""
     try:
-        v = float(value)
+        v = _real(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a positive real number, got {value!r}") from None
     if math.isnan(v) or (math.isinf(v) and not allow_inf) or v <= 0:
@@ -25,7 +32,7 @@ def positive(name: str, value, *, upper: float | None = None, allow_inf: bool = 
 def in_range(name: str, value, lo: float, hi: float) -> float:
     """Return ``value`` as a float in the closed interval [lo, hi] or raise ``ValueError``."""
     try:
-        v = float(value)
+        v = _real(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a real number in [{lo:g}, {hi:g}], got {value!r}") from None
     if not (lo <= v <= hi):
@@ -45,11 +52,8 @@ def positive_int(name: str, value, *, minimum: int = 1, maximum: int | None = No
 
 
 def finite_array(name: str, value) -> np.ndarray:
-    """Return ``value`` as a float array, raising ``ValueError`` on NaN or infinity."""
-    a = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must contain only finite values")
-    return a
+    """Return ``value`` as a float array, raising ``ValueError`` (naming ``name``) unless it holds only finite reals."""
+    return real_array(name, value)
 
 
 def per_follower(value, count: int, *, is_item, item: str, count_name: str, expected: str,
@@ -111,10 +115,60 @@ def real_array(name: str, value, *, lo: float = -math.inf, hi: float = math.inf,
     ``lo_open``), else ``ValueError`` naming ``name``, the allowed range and the value."""
     rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{']' if math.isfinite(hi) else ')'}"
     try:
-        a = np.asarray(value, dtype=float)
+        a = np.asarray(value)
+        if a.dtype.kind not in "fiuO":       # strings, bytes, booleans and complex numbers are not reals here
+            raise TypeError(a.dtype)
+        a = a.astype(float, copy=False)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be real numbers in {rng}; got {value!r}") from None
     ok = np.isfinite(a) & (a > lo if lo_open else a >= lo) & (a <= hi)
     if not np.all(ok):
         raise ValueError(f"{name} must be finite and in {rng}; got {value!r}")
+    return a
+
+
+DURATION_RANGE = (1e-6, 1e4)
+"""Allowed length ``t_end`` (periods) of a run or of a table in time: the chapters run at most 1000 periods;
+below 1e-6 a step is at the round-off of the times (a collocation window then never shrinks to its end)."""
+
+
+def duration(name: str, value) -> float:
+    """``value`` as a float in ``DURATION_RANGE``, else ``ValueError`` naming ``name``, the value and the range."""
+    return in_range(name, value, *DURATION_RANGE)
+
+
+MAX_STEPS = 10**7
+"""Most fixed steps (or noise knots, or output samples) a public function takes along time (seconds to
+minutes of work): more are refused up front."""
+
+
+def check_steps(n_steps: float, what: str, *, limit: int = MAX_STEPS) -> None:
+    """Raise ``ValueError`` before a run of ``n_steps`` steps when that exceeds ``limit``; ``what`` names the
+    arguments that set it (e.g. ``"t_end = 1e4 x steps_per_period = 5000"``)."""
+    if not n_steps <= limit:
+        raise ValueError(f"{what} asks for {n_steps:.3g} steps, above the limit of {limit:.3g} "
+                         "(numerics.validate.MAX_STEPS); use a shorter t_end or fewer steps per period")
+
+
+TIME_RANGE = (-1e6, 1e6)
+"""Allowed times t (periods) at which a solution or a flapping law is evaluated: beyond, the phase
+t - floor(t) keeps fewer than ten digits (at 1e15 none)."""
+
+
+def times(name: str, value) -> np.ndarray:
+    """``value`` as a float array of times in ``TIME_RANGE``, else ``ValueError`` naming ``name``."""
+    return real_array(name, value, lo=TIME_RANGE[0], hi=TIME_RANGE[1])
+
+
+def grid(name: str, values, lo: float = -math.inf, hi: float = math.inf, *, increasing: bool = False) -> np.ndarray:
+    """``values`` (a scalar or 1-D) as a new non-empty 1-D float array, every element finite and in [lo, hi]
+    (and strictly increasing with ``increasing``), else ``ValueError`` naming ``name``, the range and the value."""
+    a = np.array(real_array(name, values, lo=lo, hi=hi), ndmin=1)
+    if a.ndim != 1 or a.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D array (or a scalar) of values in [{lo:g}, {hi:g}]; "
+                         f"got shape {np.shape(values)}")
+    if increasing and np.any(np.diff(a) <= 0):
+        i = int(np.flatnonzero(np.diff(a) <= 0)[0])
+        raise ValueError(f"{name} must be strictly increasing (pass np.unique({name})); got {name}[{i}] = {a[i]:g} >= "
+                         f"{name}[{i + 1}] = {a[i + 1]:g}")
     return a

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 from ..numerics.jsonable import jsonable
+from ..numerics.validate import positive_int, real_array
 from ..numerics.progress import progress, revision   # re-exported: chapters call figures.progress
 from .style import COLORS, apply_style              # re-exported: chapters call figures.apply_style
 
@@ -46,11 +47,13 @@ def number(x, digits: int = 3) -> str:
     MyST math ``$1.2\times10^{-7}$``; trailing zeros dropped.
     """
     import math
-    x = float(x)
+    a = real_array("x", x)
+    if a.ndim:
+        raise ValueError(f"x must be one number; got {x!r}")
+    x = float(a)
     if not math.isfinite(x):
         raise ValueError(f"x must be a finite number; got {x!r}")
-    if digits < 1:
-        raise ValueError(f"digits must be >= 1; got {digits!r}")
+    digits = positive_int("digits", digits, minimum=1, maximum=17)
     if x == 0:
         return "0"
     exp = math.floor(math.log10(abs(x)))

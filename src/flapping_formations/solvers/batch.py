@@ -51,10 +51,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dc
 
-from ..numerics.validate import in_range, per_follower, positive, positive_int
+from ..numerics.validate import duration, in_range, per_follower, positive, positive_int, real_array
+from ..model.equations import CHI_RANGE, SPEED_MAX
 from ..model.flapping import Flapping
 from ..model.formation import Outcome
-from ..model.laws import SeparationFlapping
+from ..model.laws import GAP_RANGE, SeparationFlapping
 from .simulation import LeaderTable, PrescribedTable      # the serial path's tabulations, shared
 from ..model.leader import Leader
 
@@ -145,9 +146,10 @@ class BatchResult:
 
 
 # -- inputs ---------------------------------------------------------------------------
-def _members(name, value, B, M, default):
-    """A per-member, per-follower array of shape (B, M) from a scalar, (M,), (B,) as (B, 1) or (B, M)."""
-    a = np.asarray(default if value is None else value, dtype=float)
+def _members(name, value, B, M, default, lo, hi):
+    """A per-member, per-follower array of shape (B, M) from a scalar, (M,), (B,) as (B, 1) or (B, M), each
+    value in (lo, hi] (``ValueError`` naming ``name`` otherwise)."""
+    a = real_array(name, default if value is None else value, lo=lo, hi=hi, lo_open=True)
     if a.ndim == 0:
         a = np.full((B, M), float(a))
     elif a.ndim == 1 and a.size == M and B == 1:
@@ -159,18 +161,15 @@ def _members(name, value, B, M, default):
     if a.shape != (B, M):
         raise ValueError(f"{name} must be a scalar, one value per follower (N-1 = {M}), one per member "
                          f"(B = {B}) or shape (B, N-1) = ({B}, {M}); got shape {np.shape(value)}")
-    if not np.all(np.isfinite(a)) or np.any(a <= 0):
-        raise ValueError(f"{name} must be finite and positive, allowed range (0, inf); got min {np.min(a)!r}")
     return np.array(a, dtype=float)
 
 
-def _per_member(name, value, B):
-    a = np.asarray(value, dtype=float)
+def _per_member(name, value, B, lo=0.0, hi=np.inf):
+    """One value per member, shape (B,), from a scalar or (B,), each in (lo, hi]."""
+    a = real_array(name, value, lo=lo, hi=hi, lo_open=True)
     a = np.full(B, float(a)) if a.ndim == 0 else a
     if a.shape != (B,):
         raise ValueError(f"{name} must be a scalar or have one value per member (B = {B}); got shape {a.shape}")
-    if not np.all(np.isfinite(a)) or np.any(a <= 0):
-        raise ValueError(f"{name} must be finite and positive, allowed range (0, inf); got {a.tolist()[:5]}...")
     return a
 
 
@@ -397,7 +396,7 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
         raise ValueError(f"leader must be a Leader from solve_leader; got {type(leader).__name__}")
     N = positive_int("n_flyers", n_flyers, minimum=2)
     M = N - 1
-    t_end = positive("t_end", t_end)
+    t_end = duration("t_end", t_end)
     rtol = in_range("rtol", rtol, 1e-13, 1e-3)
     atol = in_range("atol", atol, 1e-16, 1e-2)
     collision_gap = positive("collision_gap", collision_gap)
@@ -427,9 +426,9 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
         if nb != B or nf < M:
             raise ValueError(f"noise has {nb} members and {nf} followers; this batch needs {B} members and "
                              f"{M} followers (n_flyers - 1)")
-    g0 = _members("gaps", gaps, B, M, 1.0)
-    u0 = _members("U0", U0, B, M, leader.U0)
-    chi_b = _per_member("chi", chi, B)
+    g0 = _members("gaps", gaps, B, M, 1.0, 0.0, GAP_RANGE[1])
+    u0 = _members("U0", U0, B, M, leader.U0, 0.0, SPEED_MAX)
+    chi_b = _per_member("chi", chi, B, CHI_RANGE[0], CHI_RANGE[1])
     if isinstance(flapping, SeparationFlapping):
         flapping.check_run(g0, chi_b)
     if d_break is None:
@@ -440,7 +439,7 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
             raise ValueError(f"d_break must exceed every initial gap of its member; got {d_break!r}")
     if t_eval is None:
         t_eval = np.linspace(0.0, t_end, int(round(20 * t_end)) + 1)
-    t_eval = np.asarray(t_eval, dtype=float)
+    t_eval = real_array("t_eval", t_eval)
     if t_eval.ndim != 1 or t_eval.size == 0 or np.any(np.diff(t_eval) <= 0) or t_eval[0] < 0 \
             or t_eval[-1] > t_end:
         raise ValueError(f"t_eval must be increasing times in [0, t_end = {t_end:g}]")

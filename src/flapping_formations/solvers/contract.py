@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Callable
 import numpy as np
 
-from ..model.formation import Formation
+from ..model.formation import Formation, as_formation
 
 __all__ = ["Problem", "RawRun", "Engine", "ENGINES", "register_engine", "engine"]
 
@@ -180,8 +180,9 @@ def register_engine(name: str, run: Callable, *, formations=("line",), whole_for
 
 def engine(name: str, formation: Formation) -> Engine:
     """The engine registered as ``name`` for ``formation``; a clear error for any other name or formation."""
-    if name not in ENGINES:
+    if not isinstance(name, str) or name not in ENGINES:
         raise ValueError(f"formulation must be one of {tuple(ENGINES)}; got {name!r}")
+    formation = as_formation(formation)
     eng = ENGINES[name]
     if formation.kind not in eng.formations:
         able = tuple(n for n, e in ENGINES.items() if formation.kind in e.formations)

@@ -25,9 +25,10 @@ import math
 
 import numpy as np
 
+from ..model.equations import GAMMA_RANGE
 from ..model.leader import Leader
 from ..numerics.hermite import hermite
-from ..numerics.validate import positive_int
+from ..numerics.validate import in_range, positive_int
 
 __all__ = ["monodromy_rk4", "default_steps", "rk4_steps", "delay_stencils", "delay_lookback", "delay_march",
            "delay_monodromy", "period_rk4"]
@@ -94,6 +95,7 @@ def default_steps(gamma):
     """RK4 steps per period used by the bulk monodromies at this :math:`\\gamma` (before ``rk4_steps``'s
     stability floor); on the grid of :func:`~flapping_formations.analysis.floquet.lag_grid` they meet the :math:`10^{-6}` promised by
     :func:`~flapping_formations.analysis.floquet.floquet_map`."""
+    gamma = in_range("gamma", gamma, *GAMMA_RANGE)
     return int(max(200, min(4000, 40 * gamma)))
 
 

@@ -53,7 +53,7 @@ from typing import Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..numerics.validate import in_range, per_follower, positive, positive_int
+from ..numerics.validate import duration, in_range, per_follower, positive, positive_int, real_array
 from ..numerics.roots import bracketed_newton_scalar
 from .collocation import collocation
 from ..numerics.tables import PeriodicTable
@@ -61,8 +61,8 @@ from .delay import Track, method_of_steps
 from ..model.flapping import Flapping
 from ..model.formation import Formation, Outcome, as_formation
 from .contract import Problem, RawRun, engine, register_engine
-from ..model.equations import Model
-from ..model.laws import SeparationFlapping
+from ..model.equations import SPEED_MAX, Model
+from ..model.laws import GAP_MAX, GAP_MIN, SeparationFlapping, check_chi
 from ..model.leader import Leader
 
 __all__ = ["simulate", "SimulationResult", "compare_formulations", "FormulationComparison",
@@ -343,19 +343,16 @@ class SimulationResult:
 
 # -- validation -----------------------------------------------------------------------
 MAX_FLYER_PERIODS = 2e5   # simulate's work bound: t_end * n_flyers
-MIN_GAP = 1e-6            # smallest initial gap simulate accepts
+MIN_GAP = GAP_MIN         # smallest initial gap simulate accepts
 
 
-def _per_flyer(name, value, n, default, what):
-    if value is None:
-        value = default
-    a = np.asarray(value, dtype=float)
+def _per_flyer(name, value, n, default, what, hi):
+    """One value per gap or follower, shape (n,), from a scalar or (n,), each in (0, hi]."""
+    a = real_array(name, default if value is None else value, lo=0.0, hi=hi, lo_open=True)
     if a.ndim == 0:
         a = np.full(n, float(a))
     if a.shape != (n,):
         raise ValueError(f"{name} must be a scalar or have length {what} = {n}; got shape {a.shape}")
-    if not np.all(np.isfinite(a)) or np.any(a <= 0):
-        raise ValueError(f"{name} must be finite and positive, allowed range (0, inf); got {a.tolist()}")
     return a
 
 
@@ -531,7 +528,7 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
     gam = model.gammas(N)
     if t_end is None:
         raise ValueError("t_end is required: the final time, a positive number of periods")
-    t_end = positive("t_end", t_end)
+    t_end = duration("t_end", t_end)
     if t_end * N > MAX_FLYER_PERIODS:
         raise ValueError(f"t_end * n_flyers must be <= {MAX_FLYER_PERIODS:g} flyer-periods (the run keeps a dense "
                          f"solution of every flyer, whose work and memory grow with it); got t_end = {t_end:g} "
@@ -540,23 +537,24 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
         formulation = "delay" if geo.closed else "collocation"
     eng = engine(formulation, geo)
     if sep is not None:
-        if chi is not None and positive("chi", chi) != sep.chi:
+        if chi is not None and check_chi("chi", chi) != sep.chi:
             raise ValueError(f"chi = {chi!r} contradicts the SeparationFlapping's chi = {sep.chi:g} (its "
                              "velocities preserve the gaps only for that wake); omit chi or pass the same value")
         chi = sep.chi
         gaps = sep.d if gaps is None else gaps
-    chi = positive("chi", 1.0 if chi is None else chi)
+    chi = check_chi("chi", 1.0 if chi is None else chi)
     rtol = in_range("rtol", rtol, 1e-13, 1e-3)
     atol = in_range("atol", atol, 1e-16, 1e-2)
     n_gaps = geo.n_gaps(N)
     n_fol = geo.followers(N).size
-    g0 = _per_flyer("gaps", 1.0 if gaps is None else gaps, n_gaps, 1.0, "n_flyers" if geo.closed else "n_flyers - 1")
+    g0 = _per_flyer("gaps", 1.0 if gaps is None else gaps, n_gaps, 1.0, "n_flyers" if geo.closed else "n_flyers - 1",
+                    GAP_MAX)
     if np.min(g0) < MIN_GAP:
         raise ValueError(f"gaps must be >= {MIN_GAP:g} (a smaller gap is a collision at the model's resolution: the "
                          f"wake read is younger than the integrator's smallest step); got min {np.min(g0):g}")
     if sep is not None:
         sep.check_run(g0, chi)
-    u0 = _per_flyer("U0", U0, n_fol, leader.U0, "n_flyers" if geo.closed else "n_flyers - 1")
+    u0 = _per_flyer("U0", U0, n_fol, leader.U0, "n_flyers" if geo.closed else "n_flyers - 1", SPEED_MAX)
     if d_break is not None:
         d_break = positive("d_break", d_break)
         if d_break <= np.max(g0):
@@ -653,7 +651,7 @@ def compare_formulations(leader: Leader, flapping, n_flyers: int, t_end, *, gaps
     :class:`~flapping_formations.SeparationFlapping`), ``n_samples`` the number of
     uniform sample times, ``fit_range`` the band of values used for the growth-rate fits.
     """
-    n_samples = positive_int("n_samples", n_samples, minimum=8)
+    n_samples = positive_int("n_samples", n_samples, minimum=8, maximum=10**6)
     atol = rtol * 1e-2 if atol is None else atol
     runs = {f: simulate(leader, flapping, n_flyers, t_end, gaps=gaps, U0=U0, chi=chi, rtol=rtol, atol=atol,
                         formulation=f) for f in ("iterative", "delay")}
@@ -754,7 +752,7 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
     if rtols.size == 0 or rtols[-1] < 1e-12 or rtols[0] > 1e-3:
         raise ValueError(f"rtols must be non-empty values in [1e-12, 1e-3] (the reference runs 10x tighter); "
                          f"got {rtols.tolist()}")
-    t = np.linspace(0.0, positive("t_end", t_end), positive_int("n_samples", n_samples, minimum=8))
+    t = np.linspace(0.0, duration("t_end", t_end), positive_int("n_samples", n_samples, minimum=8))
     ref = {}
     if target_gap is None:
         r_ref = max(min(rtols) / 10, 1e-13)

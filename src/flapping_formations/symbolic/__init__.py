@@ -16,6 +16,8 @@ Submodules, one per part of the paper:
   about its orbit and the averaged flyer-to-flyer transfer (beyond the paper).
 - :mod:`~flapping_formations.symbolic.drag` -- beyond the paper: the solo flyer and the pair's
   stability for a general drag law :math:`U^\beta` (names prefixed ``drag_``).
+- :mod:`~flapping_formations.symbolic.feedback` -- beyond the paper: the small-gain shift of the
+  averaged flyer-to-flyer transfer under gap feedback (names prefixed ``feedback_``).
 - :mod:`~flapping_formations.symbolic.fleets` -- beyond the paper: separation-preserving flapping of
   flyers of unequal mass and its existence bound (names prefixed ``fleet_``).
 
@@ -46,7 +48,7 @@ x = sp.Symbol("x", real=True)
 omega = 4 * sp.pi   # angular frequency of the solo flyer's speed for V1 = cos(2 pi t)
 
 # fleets first: its derivations are tiny, and derived(name) derives the submodules in order until it finds name
-_SUBMODULES = ("fleets", "solo", "separation", "stability", "chains", "drag")
+_SUBMODULES = ("fleets", "solo", "separation", "stability", "chains", "drag", "feedback")
 
 
 @lru_cache(maxsize=None)
@@ -325,11 +327,21 @@ def derived(name: str) -> Derived:
     Submodules are derived in order until the name is found, so asking for a solo-flyer
     formula never pays for the (slower) stability derivations.
     """
+    if not isinstance(name, str):
+        raise UnknownExpression(f"name must be the name (a str) of a derived expression; got {name!r}")
     for m in _submodules():
         recs = m.derived()
         if name in recs:
             return recs[name]
-    raise KeyError(f"no derived expression called {name!r}; known: {sorted(registry())}")
+    raise UnknownExpression(f"name must be a derived expression; no derived expression called {name!r}; known: "
+                            f"{sorted(registry())}")
+
+
+class UnknownExpression(KeyError, ValueError):
+    """No derived expression of that name (a ``KeyError`` of the registry and a ``ValueError`` of the argument)."""
+
+    def __str__(self):
+        return str(self.args[0])
 
 
 def _lambdified(name: str):
@@ -338,7 +350,6 @@ def _lambdified(name: str):
     return f, [str(a) for a in rec.args], rec.description
 
 
-@lru_cache(maxsize=None)
 def numeric(name: str):
     """The NumPy function of derived expression ``name`` (arguments in ``derived(name).args``).
 
@@ -347,6 +358,14 @@ def numeric(name: str):
     is ever compiled.  Rebuilding the expressions from the cache costs about 0.2 s for all of
     them, lambdifying all 74 about 3 s.
     """
+    if not isinstance(name, str):
+        raise UnknownExpression(f"name must be the name (a str) of a derived expression; got {name!r}")
+    return _numeric(name)
+
+
+@lru_cache(maxsize=None)
+def _numeric(name: str):
+    """:func:`numeric`, lambdified once per name."""
     f, args, description = _lambdified(name)
     f.__doc__ = f"{description}\n\nArguments: {', '.join(args)}"
     return f

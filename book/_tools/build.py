@@ -47,6 +47,7 @@ EXECUTION = {"version": 5, "MPLBACKEND": "module://matplotlib_inline.backend_inl
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 INTERRUPTED = 130
 HTML_STAMP, PDF_STAMP = "_html.json", "_pdf.json"   # beside _hashes.json: what the last Sphinx run left
+REPORT = "_execution.json"                          # the execution report's data
 PUBLISHED = ("_images", "_downloads")               # files Sphinx copies only for the pages it writes
 SHA256 = re.compile(r"[0-9a-f]{64}\Z")
 CHAPTER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
@@ -916,12 +917,23 @@ def _run_locked(args, names, planned, site: Path, staging: Path, html: Path, tod
         return 1
     if args.execute_only:
         return 0
-    import report  # beside this file: the data of the execution report page
-    report.write(site, LOCK, list(planned), {j.name: stamps[j.name]["seconds"] for j in todo}, stamps,
-                 fidelity=args.fidelity, jobs=args.jobs, seconds=time.perf_counter() - t0,
-                 revision=env["FLAPPING_FORMATIONS_REVISION"])
+    write_report(site, list(planned), {j.name: stamps[j.name]["seconds"] for j in todo}, stamps, args,
+                 time.perf_counter() - t0, env["FLAPPING_FORMATIONS_REVISION"])
     rc = _build_html(site, html, stamps, env)
     return _build_pdf(site, stamps, env) if rc == 0 and args.pdf else rc
+
+
+def write_report(site: Path, names: list, executed: dict, stamps: dict, args, seconds: float, revision: str):
+    """``_execution.json`` beside the executed notebooks: the execution report page's data (``paperrefs``)."""
+    import platform
+    rows = [{"chapter": n, "status": "executed", "cached": False, "seconds": round(executed[n], 2)} if n in executed
+            else {"chapter": n, "status": "executed earlier", "cached": True, "seconds": stamps[n].get("seconds")}
+            for n in names if n in executed or stamps.get(n)]
+    write_stamps(site / REPORT, {
+        "rows": rows, "fidelity": args.fidelity, "jobs": args.jobs, "execution_seconds": round(seconds, 2),
+        "python": f"{platform.python_implementation()} {sys.version.split()[0]}", "platform": platform.platform(),
+        "cpu_count": os.cpu_count(), "lock_sha256": _sha(LOCK.read_bytes()), "revision": revision,
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())})
 
 
 def _execute_all(args, todo, site, env, stamps, stamps_path) -> list[str]:

@@ -6,8 +6,8 @@
   the LaTeX source (``paper.py``), so a label the paper does not define fails the build.
 * Every figure of the book whose name is a paper figure's label gets "(paper Fig. N)"
   at the start of its caption.
-* Directive ``execution-report``: the table of the build's execution record
-  (``report.py``; the page that uses it is rebuilt on every build).
+* Directive ``execution-report``: the tables of the build's execution record (``_execution.json``,
+  written by ``build.py``; the page that uses it is rebuilt on every build).
 * Hover previews across incremental builds: sphinx_tippy keeps the preview data of the pages
   written in this build only, so the links of a page written again to the pages that were not
   would have no preview; the data of every page are kept beside the environment
@@ -23,7 +23,6 @@ from sphinx.transforms import SphinxTransform
 from sphinx.util import logging
 
 import paper
-import report
 
 logger = logging.getLogger(__name__)
 
@@ -85,12 +84,23 @@ class ExecutionReport(Directive):
     """The build's execution record as two tables (chapters; environment)."""
 
     def run(self):
+        import json
+        from pathlib import Path
         env = self.state.document.settings.env
-        data = report.read(env.srcdir)
-        if data is None:
+        path = Path(env.srcdir) / "_execution.json"
+        if not path.exists():
             return [nodes.paragraph(text="This build recorded no execution (the notebooks were built elsewhere).")]
-        env.note_dependency(str(env.srcdir) + "/" + report.FILE)
-        return [_table(report.table_rows(data)), _table([list(r) for r in report.environment(data)], header=False)]
+        env.note_dependency(str(path))
+        d = json.loads(path.read_text())
+        rows = [["chapter", "status", "run time (s)", "from the cache"]] + [
+            [r["chapter"], r["status"], "—" if r["seconds"] is None else f"{r['seconds']:.1f}", "yes" if r["cached"] else "no"]
+            for r in d["rows"]]
+        about = [["fidelity", d["fidelity"]], ["Python", d["python"]], ["platform", d["platform"]],
+                 ["CPU count", str(d["cpu_count"])], ["chapters run at once", str(d["jobs"])],
+                 ["execution wall time (s)", f"{d['execution_seconds']:.1f}"],
+                 ["environment.lock SHA-256 (first 16 hex digits)", d["lock_sha256"][:16]],
+                 ["source revision", d["revision"]], ["built", d["date"]]]
+        return [_table(rows), _table(about, header=False)]
 
 
 def number_display_math(app, doctree):

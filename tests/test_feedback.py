@@ -105,3 +105,60 @@ def test_closed_loop_lattice_zero_gain_is_passive(leader):
     assert np.max(np.abs(fl.lattice.P - lat.P)) <= 1e-12
     assert np.max(np.abs(fl.lattice.lag - lat.lag)) <= 1e-12
     assert np.max(fl.lattice.residual) <= 1e-12
+
+
+# -- linear theory --------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def lat_deep(leader):
+    return pv.passive_lattice(leader, 1.0, 12, steps_per_period=40)
+
+
+@pytest.fixture(scope="module")
+def parts(lat_deep):
+    om = np.concatenate([np.geomspace(1e-3, 0.1, 4), np.linspace(0.2, np.pi, 12)])
+    return fb.transfer_parts(lat_deep, 10, om, n_harmonics=4)
+
+
+def test_zero_gain_transfer_is_the_passive_one(lat_deep, parts):
+    """The pair map under k = 0 (through the full companion, a tiny gain) against wave_transfer."""
+    wt = pv.wave_transfer(lat_deep, 10, omega=parts.omega, n_harmonics=4)
+    assert fb.feedback_transfer(parts, FeedbackFlapping()).rho == pytest.approx(wt.rho, rel=1e-12)
+    tiny = fb.feedback_transfer(parts, FeedbackFlapping(k_p=1e-10, k_d=1e-10)).rho
+    assert np.max(np.abs(tiny - wt.rho)) <= 1e-8
+
+
+def test_derivative_feedback_stabilises_linearly(parts):
+    """Relative-speed feedback without delay removes the passive amplification; a rigid shift stays neutral."""
+    r0 = fb.feedback_transfer(parts, FeedbackFlapping())
+    r = fb.feedback_transfer(parts, FeedbackFlapping(k_d=1.5))
+    assert r0.rho_max > 1.5 and r.string_stable and r.rho_max > 0.999      # rho -> 1 as omega -> 0
+    assert fb.feedback_transfer(parts, FeedbackFlapping(k_d=1.5, tau_s=0.4)).rho_max > 1.0
+
+
+def test_small_gain_formula_against_the_averaged_roots(parts):
+    """The SymPy first-order shift against the roots of the averaged quadratic (numpy.roots) at small gain."""
+    from flapping_formations.symbolic import numeric
+    m = parts.means
+    k, c, D = m["k"], m["c"], m["delay"]
+    s = 2.5j
+    E = np.exp(-s * D)
+    H = k * E / (s * s + c * s + k)
+    for b0, b1 in ((1e-6, 0.0), (0.0, 1e-6), (3e-7, -5e-7j)):
+        roots = np.roots([s * s + c * s + k + b0, -(k * E + b0 + b1 * E), b1 * E])
+        lam = roots[np.argmin(np.abs(roots - H))]
+        pred = H + numeric("feedback_dlambda_db0")(s, k, c, D) * b0 + numeric("feedback_dlambda_db1")(s, k, c, D) * b1
+        assert abs(lam - pred) <= 1e-10
+
+
+def test_small_gain_slope_exact_and_averaged_agree_for_the_derivative_gain(parts):
+    sg = fb.small_gain(parts, FeedbackFlapping(k_d=1.0))
+    assert sg.exact < 0 and sg.averaged < 0
+    assert sg.averaged == pytest.approx(sg.exact, rel=0.3)
+
+
+@pytest.mark.parametrize("kw, match", [({"omega": [0.0, 1.0]}, "omega must be"), ({"omega": [4.0]}, "omega must be"),
+                                        ({"n": 50}, "n must"), ({"n_harmonics": 40}, "n_harmonics must be")])
+def test_transfer_validates(lat_deep, kw, match):
+    args = {"n": 5, "omega": None, "n_harmonics": 4, **kw}
+    with pytest.raises(ValueError, match=match):
+        fb.transfer_parts(lat_deep, args["n"], args["omega"], n_harmonics=args["n_harmonics"])

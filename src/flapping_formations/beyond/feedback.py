@@ -384,3 +384,316 @@ def feedback_runs(cases, law: FeedbackFlapping, t_end, *, n_flyers=None, perturb
         cost.setflags(write=False)
         out.append(FeedbackRun(law=law, chain=ch, cost=cost, amplitude_range=rng_a))
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# linear theory: the flyer-to-flyer transfer under feedback
+# --------------------------------------------------------------------------------------------
+def _toeplitz(f, D):
+    """Multiplication by the periodic samples ``f`` in harmonic space (coefficient j - m)."""
+    M = f.shape[-1]
+    return (np.fft.fft(f, axis=-1) / M)[..., D % M]
+
+
+def _delayed(weight, delay, wj, D):
+    r"""The operator :math:`z\mapsto w(t)\,z(t-\Delta(t))` in harmonic space, one per frequency row of ``wj``."""
+    M = weight.size
+    E = weight[None, None, :] * np.exp(-1j * wj[:, :, None] * delay[None, None, :])    # (n_omega, m, M)
+    Fe = np.fft.fft(E, axis=-1) / M
+    j = np.arange(D.shape[0])
+    return Fe[:, j[None, :], D % M]                                                  # [w, j, m] = coefficient j - m of E_m
+
+
+class TransferParts:
+    r"""The gain-independent pieces of the harmonic-balance transfer about one lattice orbit.
+
+    Built once per (lattice, follower, frequencies); :meth:`rho` then evaluates the growth per
+    flyer for any law.  Operators act on the harmonics :math:`e^{i(\omega+2\pi j)t}`,
+    :math:`|j|\le J`, and are stacked over the frequencies ``omega``.
+    """
+
+    def __init__(self, lattice, n: int, omega, n_harmonics: int):
+        self.kc = pv._orbit_coefficients(lattice, n)
+        k_t, c_t, lag = self.kc
+        M = lattice.steps_per_period
+        J = positive_int("n_harmonics", n_harmonics, minimum=1)
+        if M < 4 * J + 2:
+            raise ValueError(f"n_harmonics must be <= (steps_per_period - 2) / 4 = {(M - 2) // 4}; got {J}")
+        self.omega = np.asarray(omega, dtype=float)
+        j = np.arange(-J, J + 1)
+        self.wj = self.omega[:, None] + 2 * np.pi * j[None, :]
+        D = j[:, None] - j[None, :]
+        tg = np.arange(M) / M
+        i = n - 1
+        model = lattice.leader.model
+        kernel = model.kernel(lattice.chi)
+        Vn = lattice.flapping(np.full(M, i), tg)
+        Vu = lattice.flapping(np.full(M, i - 1), tg - lag)
+        B = model.relative_flapping(Vn, Vu, kernel(lag))
+        G = float(lattice.gammas[i]) * model.thrust_slope(B)          # d(U')/dB = gamma T'(B)
+        wake_gain = G * kernel(lag)
+        self.G, self.wake_gain = G, wake_gain
+        eye = np.eye(2 * J + 1)
+        self.L = (-self.wj[:, :, None] ** 2 * eye + _toeplitz(c_t, D)[None] * (1j * self.wj[:, None, :])
+                  + _toeplitz(k_t, D)[None])
+        self.R = _delayed(k_t, lag, self.wj, D)
+        self.Gop = _toeplitz(G, D)[None]
+        self.W = _delayed(wake_gain, lag, self.wj, D)
+        self.cos = _toeplitz(Vn, D)[None]                    # the base flapping a_n cos 2 pi t = V_n
+        Vs = lattice.flapping(np.full(M, i), tg - 0.25)       # a_n cos(2 pi t - pi/2) = a_n sin 2 pi t
+        self.sin = _toeplitz(Vs, D)[None]
+        self.n, self.J = n, J
+        # period means for the averaged theory
+        Vu_s = lattice.flapping(np.full(M, i - 1), tg - lag - 0.25)
+        self.means = dict(k=float(np.mean(k_t)), c=float(np.mean(c_t)), delay=float(np.mean(lag)),
+                          beta0=float(np.mean(G * Vn)), beta1=float(np.mean(wake_gain * Vu)),
+                          alpha0=float(-np.mean(G * Vs)), alpha1=float(-np.mean(wake_gain * Vu_s)))
+
+    def matrices(self, law: FeedbackFlapping):
+        r"""The flyer-to-flyer map :math:`(x_n,x_{n-1})=T(x_{n-1},x_{n-2})`, shape (n_omega, 2(2J+1), 2(2J+1))."""
+        amp, phase = law.linear_gains(self.wj)
+        C = self.cos * amp[:, None, :] - self.sin * phase[:, None, :]     # delta V = C (gap harmonics)
+        GC = self.Gop @ C
+        WC = self.W @ C
+        A0 = self.L + GC
+        A = np.linalg.solve(A0, self.R + GC + WC)
+        Bm = -np.linalg.solve(A0, WC)
+        m = A.shape[-1]
+        T = np.zeros(A.shape[:-2] + (2 * m, 2 * m), complex)
+        T[..., :m, :m], T[..., :m, m:] = A, Bm
+        T[..., m:, :m] = np.eye(m)
+        return T
+
+    def rho(self, law: FeedbackFlapping):
+        """Spectral radius of the flyer-to-flyer map at every frequency, shape (n_omega,)."""
+        law = _check_law(law)
+        if law.passive:                                        # the pair map's second block is zero
+            return np.max(np.abs(np.linalg.eigvals(np.linalg.solve(self.L, self.R))), axis=-1)
+        return np.max(np.abs(np.linalg.eigvals(self.matrices(law))), axis=-1)
+
+
+@dataclass(frozen=True)
+class FeedbackTransfer:
+    r"""Growth per flyer of a gap wave under feedback (immutable).
+
+    Attributes
+    ----------
+    law : FeedbackFlapping
+    n : int
+        Follower whose lattice orbit gives the coefficients.
+    omega, rho : ndarray, shape (n_omega,)
+        Floquet frequencies and the spectral radius of the flyer-to-flyer map there.
+    rho_max, rho_max_frequency : float
+    string_stable : bool
+        :math:`\rho_{\max}<1`: every wave decays from flyer to flyer.
+    """
+
+    law: FeedbackFlapping
+    n: int
+    omega: np.ndarray
+    rho: np.ndarray
+    rho_max: float
+    rho_max_frequency: float
+    string_stable: bool
+
+
+def transfer_parts(lattice, n: int, omega=None, *, n_harmonics: int = 8) -> TransferParts:
+    """The gain-independent pieces of :func:`feedback_transfer` (reuse them over many laws)."""
+    if not isinstance(lattice, pv.Lattice):
+        raise ValueError(f"lattice must be a Lattice; got {type(lattice).__name__}")
+    n = positive_int("n", n, minimum=2, maximum=lattice.n_flyers)
+    om = np.linspace(np.pi / 120, np.pi, 120) if omega is None else np.asarray(omega, dtype=float)
+    if om.ndim != 1 or om.size == 0 or not np.all(np.isfinite(om)) or np.any(om <= 0) or np.any(om > np.pi + 1e-12):
+        raise ValueError(f"omega must be a non-empty 1-D array in (0, pi] (the Floquet zone); got {omega!r}")
+    return TransferParts(lattice, n, om, n_harmonics)
+
+
+def feedback_transfer(parts_or_lattice, law: FeedbackFlapping, n: int | None = None, omega=None, *,
+                      n_harmonics: int = 8) -> FeedbackTransfer:
+    r"""Exact (harmonic-balance) transfer of gap waves from flyer to flyer under ``law``.
+
+    About the lattice orbit of follower ``n`` (a deep one: its gap constant, :math:`e=0`), with
+    the controller linearised inside its saturation.  The map acts on the pairs
+    :math:`(x_n,x_{n-1})` (the wake of flyer :math:`n-1` carries its response to flyer
+    :math:`n-2`); its spectral radius at Floquet frequency :math:`\omega` is the growth of a
+    wave per flyer.  ``k_p = k_d = k_phi = 0`` gives :func:`~flapping_formations.beyond.passive.wave_transfer`'s ``rho``.
+
+    Parameters
+    ----------
+    parts_or_lattice : TransferParts or Lattice
+    law : FeedbackFlapping
+    n, omega, n_harmonics
+        With a Lattice: as in :func:`transfer_parts`.
+    """
+    parts = parts_or_lattice
+    if not isinstance(parts, TransferParts):
+        if n is None:
+            raise ValueError("n (the follower whose orbit gives the coefficients) is needed with a Lattice")
+        parts = transfer_parts(parts, n, omega, n_harmonics=n_harmonics)
+    rho = parts.rho(law)
+    i = int(np.argmax(rho))
+    rho.setflags(write=False)
+    return FeedbackTransfer(law=law, n=parts.n, omega=parts.omega, rho=rho, rho_max=float(rho[i]),
+                            rho_max_frequency=float(parts.omega[i]), string_stable=bool(rho[i] < 1.0))
+
+
+@dataclass(frozen=True)
+class StabilityMap:
+    r""":math:`\rho_{\max}` over a grid of gains for several sensing delays (immutable).
+
+    Attributes
+    ----------
+    k_p, k_d : ndarray, shape (n_p,), (n_d,)
+    tau_s : ndarray, shape (n_tau,)
+    rho_max : ndarray, shape (n_tau, n_d, n_p)
+    passive_rho_max : float
+    k_phi, u_max : float
+    """
+
+    k_p: np.ndarray
+    k_d: np.ndarray
+    tau_s: np.ndarray
+    rho_max: np.ndarray
+    passive_rho_max: float
+    k_phi: float
+
+    @property
+    def stable(self):
+        """Where the chain is string stable (:math:`\\rho_{\\max}<1`), shape of ``rho_max``."""
+        return self.rho_max < 1.0
+
+    def best(self):
+        """(rho_max, k_p, k_d, tau_s) of the smallest :math:`\\rho_{\\max}` on the grid."""
+        q = np.unravel_index(int(np.argmin(self.rho_max)), self.rho_max.shape)
+        return float(self.rho_max[q]), float(self.k_p[q[2]]), float(self.k_d[q[1]]), float(self.tau_s[q[0]])
+
+
+def stability_map(parts: TransferParts, k_p, k_d, tau_s, *, k_phi: float = 0.0) -> StabilityMap:
+    r""":math:`\rho_{\max}(k_p,k_d,\tau_s)` on a grid (the transfer's pieces reused for every law)."""
+    if not isinstance(parts, TransferParts):
+        raise ValueError(f"parts must come from transfer_parts(); got {type(parts).__name__}")
+    kp, kd, ts = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (k_p, k_d, tau_s))
+    out = np.empty((ts.size, kd.size, kp.size))
+    for a, tau in enumerate(ts):
+        for b, d in enumerate(kd):
+            for c, p in enumerate(kp):
+                out[a, b, c] = float(np.max(parts.rho(FeedbackFlapping(k_p=p, k_d=d, k_phi=k_phi, tau_s=tau))))
+    out.setflags(write=False)
+    return StabilityMap(k_p=kp, k_d=kd, tau_s=ts, rho_max=out, passive_rho_max=float(np.max(parts.rho(FeedbackFlapping()))),
+                        k_phi=float(k_phi))
+
+
+# --------------------------------------------------------------------------------------------
+# the small-gain limit (averaged theory, derived in symbolic.feedback) against the exact transfer
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SmallGain:
+    r"""First-order change of the growth per flyer with a gain, two routes (immutable).
+
+    Attributes
+    ----------
+    direction : FeedbackFlapping
+        The gains per unit of the small parameter :math:`g` (law :math:`g\cdot` direction).
+    averaged : float
+        :math:`\partial|\lambda|/\partial g` of the averaged transfer at its peak frequency
+        (:mod:`flapping_formations.symbolic.feedback`).
+    exact : float
+        :math:`(\rho_{\max}(g)-\rho_{\max}(0))/g` of the exact transfer at ``g = step``.
+    averaged_peak, exact_peak : float
+        The passive peak gains of the two routes.
+    """
+
+    direction: FeedbackFlapping
+    averaged: float
+    exact: float
+    averaged_peak: float
+    exact_peak: float
+
+
+def small_gain(parts: TransferParts, direction: FeedbackFlapping, *, step: float = 1e-4) -> SmallGain:
+    r"""The slope of :math:`\rho_{\max}` with a gain at zero gain: averaged (SymPy) and exact routes."""
+    from ..symbolic import numeric
+    if not isinstance(parts, TransferParts):
+        raise ValueError(f"parts must come from transfer_parts(); got {type(parts).__name__}")
+    direction = _check_law(direction)
+    step = in_range("step", step, 1e-8, 1e-2)
+    m = parts.means
+    k, c, D = m["k"], m["c"], m["delay"]
+    if 2 * k <= c * c:
+        raise ValueError(f"the averaged transfer has no peak (2 k = {2 * k:.3g} <= c^2 = {c * c:.3g})")
+    w = float(numeric("chain_peak_frequency")(k, c))
+    sj = 1j * w
+    H = complex(numeric("chain_H")(sj, k, c, D))
+    amp, ph = direction.linear_gains(np.array([w]))
+    b0 = m["beta0"] * amp[0] + m["alpha0"] * ph[0]
+    b1 = m["beta1"] * amp[0] + m["alpha1"] * ph[0]
+    lam1 = complex(numeric("feedback_dlambda_db0")(sj, k, c, D)) * b0 + complex(numeric("feedback_dlambda_db1")(sj, k, c, D)) * b1
+    averaged = float(np.real(np.conj(H) * lam1) / abs(H))
+    scaled = FeedbackFlapping(k_p=step * direction.k_p, k_d=step * direction.k_d, k_phi=step * direction.k_phi,
+                              tau_s=direction.tau_s, u_max=direction.u_max)
+    r0 = float(np.max(parts.rho(FeedbackFlapping())))
+    exact = (float(np.max(parts.rho(scaled))) - r0) / step
+    return SmallGain(direction=direction, averaged=averaged, exact=exact, averaged_peak=abs(H), exact_peak=r0)
+
+
+# --------------------------------------------------------------------------------------------
+# cohesion of noisy chains
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Cohesion:
+    r"""Seeded ensembles of noisy controlled chains (immutable).
+
+    Attributes
+    ----------
+    laws : tuple of FeedbackFlapping
+    n_flyers, n_members : int
+    noise, t_end : float
+    n_intact : ndarray of int, shape (n_laws, n_members)
+        Flyers (leader included) still in formation at ``t_end``.
+    cohesive, low, high : ndarray, shape (n_laws,)
+        Fraction of members with every flyer intact and its 95 % Wilson interval.
+    cost : ndarray, shape (n_laws,)
+        Mean :math:`V_n^2/\overline{V_1^2}` over the followers of the cohesive members (last period;
+        NaN when none is cohesive).
+    """
+
+    laws: tuple
+    n_flyers: int
+    n_members: int
+    noise: float
+    t_end: float
+    n_intact: np.ndarray
+    cohesive: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    cost: np.ndarray
+
+
+def cohesion(lattice, laws, *, n_members: int, t_end, noise, n_flyers=None, seed: int = 0) -> Cohesion:
+    r"""How many flyers a chain keeps with a noisy gap sensor, per law: ``n_members`` seeded chains each.
+
+    Every member starts on the passive lattice and its controllers switch on over one period;
+    its sensors read the gap with independent noise of standard deviation ``noise``.  The
+    members of one law run together (one vectorised engine run), member seeds ``seed + law index``.
+    """
+    from ..numerics.stats import wilson_interval
+    laws = tuple(_check_law(x) for x in laws)
+    if not laws:
+        raise ValueError("laws must hold at least one FeedbackFlapping")
+    K = positive_int("n_members", n_members, minimum=1, maximum=10000)
+    noise = in_range("noise", noise, 0.0, 1.0)
+    N = lattice.n_flyers if n_flyers is None else positive_int("n_flyers", n_flyers, minimum=2, maximum=lattice.n_flyers)
+    n_int = np.zeros((len(laws), K), int)
+    cost = np.full(len(laws), np.nan)
+    for i, law in enumerate(laws):
+        runs = feedback_runs([(lattice, 0.0)] * K, law, t_end, n_flyers=N, noise=noise, seed=seed + i, relative=False)
+        n_int[i] = [r.n_intact for r in runs]
+        whole = [r.cost for r in runs if r.n_intact == N]
+        if whole:
+            cost[i] = float(np.mean(whole))
+    ok = np.sum(n_int == N, axis=1)
+    wi = wilson_interval(ok, K)
+    for A in (n_int, cost):
+        A.setflags(write=False)
+    return Cohesion(laws=laws, n_flyers=N, n_members=K, noise=noise, t_end=float(t_end), n_intact=n_int,
+                    cohesive=np.asarray(ok / K), low=np.asarray(wi.low), high=np.asarray(wi.high), cost=cost)

@@ -64,7 +64,9 @@ from ..numerics.fourier import FourierRows
 from ..solvers.chain import ChainStack, run_chains
 
 __all__ = ["Lattice", "passive_lattice", "separation_lattice", "ChainRun", "chain_run", "chain_runs",
-           "WaveTransfer", "harmonic_transfer", "wave_transfer", "linear_peaks"]
+           "WaveTransfer", "harmonic_transfer", "wave_transfer", "linear_peaks", "passive_branches", "BranchSurvey",
+           "branch_survey", "HeterogeneousGrowth", "heterogeneous_growth", "SeparationScan", "separation_scan",
+           "run_gaps", "LongestChainMap", "longest_chain_map"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -179,23 +181,29 @@ def _leader_rows(leader, M):
 
 def _averaged_spacing(model, chi, sign):
     """Smallest delay whose period-mean interaction thrust vanishes with a restoring slope (numerical)."""
+    roots = _averaged_spacings(model, chi, sign, 3.0)
+    if not roots:
+        raise ValueError(f"no restoring spacing below 3 for chi = {chi:g}; pass d_guess")
+    return roots[0]
+
+
+def _averaged_spacings(model, chi, sign, d_max):
+    """Every delay below ``d_max`` whose period-mean interaction thrust vanishes with a restoring slope."""
     t = (np.arange(256) + 0.5) / 256
-    D = np.linspace(1e-3, 3.0, 3000)
+    D = np.linspace(1e-3, d_max, int(round(1000 * d_max)))
     B = model.relative_flapping(sign * np.cos(2 * np.pi * t)[None], np.cos(2 * np.pi * (t[None] - D[:, None])), model.kernel(chi)(D[:, None]))
     solo = np.mean(model.thrust(np.cos(2 * np.pi * t)))
     f = np.mean(model.thrust(B), axis=1) - solo   # mean thrust minus the solo flyer's
     idx = np.flatnonzero((f[:-1] > 0) & (f[1:] <= 0) | (f[:-1] < 0) & (f[1:] >= 0))
-    for i in idx:
-        if f[i + 1] > f[i]:                        # more thrust when further back: restoring
-            return float(D[i] - f[i] * (D[i + 1] - D[i]) / (f[i + 1] - f[i]))
-    raise ValueError(f"no restoring spacing below 3 for chi = {chi:g}; pass d_guess")
+    # more thrust when further back: restoring
+    return [float(D[i] - f[i] * (D[i + 1] - D[i]) / (f[i + 1] - f[i])) for i in idx if f[i + 1] > f[i]]
 
 
 _LATTICES: dict = {}          # (leader, arguments) -> Lattice: the last few lattices computed (immutable)
 
 
-def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=None, steps_per_period: int = 200,
-                    tol: float = 1e-12) -> Lattice:
+def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=None, gammas=None,
+                    steps_per_period: int = 200, tol: float = 1e-12) -> Lattice:
     r"""The emergent lattice of a passive chain: every follower's periodic orbit, by shooting.
 
     Parameters
@@ -210,8 +218,11 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
         Gap from which Newton starts for flyer 2; default the smallest restoring root of the
         averaged in-phase condition (:func:`flapping_formations.equilibrium_spacings`).
         Flyer n > 2 starts from flyer n - 1's orbit.
-    amplitudes : array of +-1, shape (N,), optional
-        :math:`V_n=a_n\cos2\pi t`; default all +1 (row 0 must match the leader's flapping).
+    amplitudes : array, shape (N,), optional
+        :math:`V_n=a_n\cos2\pi t` with :math:`0.1\le|a_n|\le10`; default all +1 (row 0 must be
+        +1, the leader's flapping).  Unequal amplitudes give a heterogeneous chain's own lattice.
+    gammas : array, shape (N,), optional
+        Every flyer's :math:`\gamma_n` (row 0 the leader's); default the leader's model.
     steps_per_period : int
         M, RK4 steps per period (also the table grid), >= 40.
     tol : float
@@ -226,13 +237,14 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
     # and a leader from solve_leader is one object per model, so the result is kept for equal arguments
     try:
         key = (leader, float(chi), n_flyers, d_guess, None if amplitudes is None else
-               tuple(np.asarray(amplitudes, dtype=float).ravel().tolist()), steps_per_period, float(tol))
+               tuple(np.asarray(amplitudes, dtype=float).ravel().tolist()), None if gammas is None else
+               tuple(np.asarray(gammas, dtype=float).ravel().tolist()), steps_per_period, float(tol))
         hash(key)
     except (TypeError, ValueError):
         key = None
     if key is not None and key in _LATTICES:
         return _LATTICES[key]
-    lat = _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_period, tol)
+    lat = _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, gammas, steps_per_period, tol)
     if key is not None:
         if len(_LATTICES) >= 16:
             _LATTICES.pop(next(iter(_LATTICES)))
@@ -240,13 +252,15 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
     return lat
 
 
-def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_period, tol):
+def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, gammas, steps_per_period, tol):
     chi = check_chi("chi", chi)
     N = positive_int("n_flyers", n_flyers, minimum=2)
     M = positive_int("steps_per_period", steps_per_period, minimum=40, maximum=10**5)
     a = np.ones(N) if amplitudes is None else np.asarray(amplitudes, dtype=float)
-    if a.shape != (N,) or not np.all(np.abs(a) == 1):
-        raise ValueError(f"amplitudes must be N = {N} values +1 or -1; got {amplitudes!r}")
+    if a.shape != (N,) or not np.all(np.isfinite(a)) or not np.all((np.abs(a) >= 0.1) & (np.abs(a) <= 10)) \
+            or a[0] != 1:
+        raise ValueError(f"amplitudes must be N = {N} finite values with 0.1 <= |a_n| <= 10, the leader's a_1 = 1; "
+                         f"got {amplitudes!r}")
     flap = _Cosines(a)
     if d_guess is None:
         d_guess = _averaged_spacing(leader.model, chi, a[1] * a[0])
@@ -254,6 +268,12 @@ def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_perio
     g, Ub = leader.gamma, leader.mean_speed
     model = leader.model
     gam = model.gammas(N)                  # per-flyer gamma if the model has one
+    if gammas is not None:
+        gam = np.array(gammas, dtype=float)
+        if gam.shape != (N,) or not np.all(np.isfinite(gam)) or np.any(gam < GAMMA_RANGE[0]) \
+                or np.any(gam > GAMMA_RANGE[1]) or abs(gam[0] - g) > 1e-12 * g:
+            raise ValueError(f"gammas must be N = {N} values in [{GAMMA_RANGE[0]:g}, {GAMMA_RANGE[1]:g}], the first "
+                             f"the leader's gamma = {g:g}; got {gammas!r}")
     kernel = model.kernel(chi)
     P, U, dU = (np.zeros((N, M)) for _ in range(3))
     lag, gap = np.zeros((N, M)), np.zeros((N, M))
@@ -275,7 +295,11 @@ def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, steps_per_perio
         z = guess.copy()
         J = None
         for it in range(30):
-            base = period_rk4(accel, M, a[n], a[n - 1], up, z[0], z[1])
+            try:
+                base = period_rk4(accel, M, a[n], a[n - 1], up, z[0], z[1])
+            except (ArithmeticError, ValueError):     # Newton left every orbit (e.g. a negative wake age)
+                raise RuntimeError(f"passive lattice: shooting for flyer {n + 1} diverged (iteration {it}); try "
+                                   "another d_guess, or flyers closer to their neighbours") from None
             r = np.array([base[0][M] - z[0] - 1.0, base[1][M] - z[1]])
             if np.max(np.abs(r)) < tol and J is not None:
                 break
@@ -377,6 +401,28 @@ class ChainRun:
     n_intact: int
     event: tuple | None
     steps: int
+
+    def _window(self, window):
+        a, b = (int(v) for v in window)
+        if not 2 <= a < b <= self.peak.size + 1:
+            raise ValueError(f"window must be two flyers 2 <= a < b <= N = {self.peak.size + 1}; got {window!r}")
+        return a, b
+
+    def growth(self, window) -> float:
+        r"""Growth factor per flyer of the peak deviation between flyers ``window = (a, b)``,
+        :math:`(\hat d_b/\hat d_a)^{1/(b-a)}` (NaN if either flyer's run ended)."""
+        a, b = self._window(window)
+        pa, pb = self.peak[a - 2], self.peak[b - 2]
+        return float((pb / pa) ** (1.0 / (b - a))) if np.isfinite(pa) and np.isfinite(pb) and pa > 0 else math.nan
+
+    def periods_per_flyer(self, window) -> float:
+        """Periods the peak takes from one flyer to the next: least-squares slope of the peak times
+        over flyers ``window = (a, b)`` (NaN if a flyer of the window has no peak)."""
+        a, b = self._window(window)
+        tp = self.peak_time[a - 2:b - 1]
+        if not np.all(np.isfinite(tp)):
+            return math.nan
+        return float(np.polyfit(np.arange(a, b + 1), tp, 1)[0])
 
 
 def _coefficients(flap, rows):
@@ -628,6 +674,19 @@ class WaveTransfer:
     rho_max_frequency: float
     translation_check: float
 
+    def window_growth(self, window, *, averaged: bool = False) -> float:
+        r"""Predicted growth per flyer of a wave packet's peak between flyers ``window = (a, b)``.
+
+        The largest gain per flyer (``rho_max``, or with ``averaged`` the averaged theory's
+        ``peak_gain_averaged``) times the spreading of the packet, :math:`n^{-1/2}`:
+        :math:`g\,(a/b)^{1/(2(b-a))}`.  Both theories get the same correction (like with like).
+        """
+        a, b = (int(v) for v in window)
+        if not 2 <= a < b:
+            raise ValueError(f"window must be two flyers 2 <= a < b; got {window!r}")
+        g = self.peak_gain_averaged if averaged else self.rho_max
+        return float(g * (a / b) ** (0.5 / (b - a)))
+
 
 def _orbit_coefficients(L: Lattice, n: int):
     """k(t), c(t), Delta(t) of follower n (1-based) on the lattice grid."""
@@ -759,3 +818,328 @@ def linear_peaks(transfer: WaveTransfer, epsilon, n_flyers: int, t_max, *, dt: f
         j = int(np.argmax(np.abs(x[keep])))
         peaks[i], times[i] = abs(x[keep][j]), t[keep][j]
     return peaks, times
+
+
+# --------------------------------------------------------------------------------------------
+# lattice branches, and chains of unequal flyers
+# --------------------------------------------------------------------------------------------
+def passive_branches(leader: Leader, chi, n_flyers, *, count: int = 3, steps_per_period: int = 200) -> tuple:
+    r"""The first ``count`` stable lattices of a passive (in-phase) chain, tightest first.
+
+    Each branch starts from a restoring root of the period-averaged equilibrium condition (the
+    mean thrust of the follower behind the leader equals the solo flyer's, the condition of
+    :func:`flapping_formations.equilibrium_spacings`: :math:`d^\ast\approx0.18, 1.23, 2.24,\dots`
+    at :math:`\chi=1`), from which :func:`passive_lattice` shoots every follower's orbit; a
+    branch whose followers are not all Floquet-stable (:attr:`Lattice.max_abs` < 1) is skipped.
+    Returns a tuple of :class:`Lattice`.
+    """
+    _check_leader(leader)
+    count = positive_int("count", count, minimum=1, maximum=12)
+    chi = check_chi("chi", chi)
+    d_max = 2.0 * count + 2.0
+    roots = _averaged_spacings(leader.model, chi, 1.0, d_max)
+    out = []
+    for d in roots:
+        try:
+            lat = passive_lattice(leader, chi, n_flyers, d_guess=float(d), steps_per_period=steps_per_period)
+        except RuntimeError:                    # no periodic orbit near this root
+            continue
+        if np.all(lat.max_abs < 1) and not any(abs(lat.mean_gap[-1] - o.mean_gap[-1]) < 1e-6 for o in out):
+            out.append(lat)
+        if len(out) == count:
+            return tuple(out)
+    raise ValueError(f"only {len(out)} stable passive lattices found below d = {d_max:g} "
+                     f"(chi = {chi:g}); ask for count <= {len(out)}")
+
+
+@dataclass(frozen=True)
+class BranchSurvey:
+    r"""Waves on several lattice branches of a passive chain (immutable).
+
+    Attributes
+    ----------
+    lattices : tuple of Lattice
+        One per branch, tightest first.
+    epsilons : tuple of float
+        Widenings of the first gap; every branch is run with each.
+    runs : tuple of tuple of ChainRun
+        ``runs[b][e]``: branch b, widening ``epsilons[e]``, all integrated together.
+    transfers : tuple of WaveTransfer
+        Linear theory of each branch (follower ``n_transfer``'s orbit).
+    linear : tuple of (ndarray, ndarray)
+        Peak and peak time of every follower from the averaged theory's full inverse transform
+        (:func:`linear_peaks`, for ``epsilons[0]``).
+    window : (int, int)
+        Flyers between which growth and speed are measured.
+    """
+
+    lattices: tuple
+    epsilons: tuple
+    runs: tuple
+    transfers: tuple
+    linear: tuple
+    window: tuple
+
+    @property
+    def spacing(self) -> np.ndarray:
+        """Mean gap of each branch's last follower (the infinite lattice's spacing), shape (B,)."""
+        return np.array([L.mean_gap[-1] for L in self.lattices])
+
+    @property
+    def block_max(self) -> np.ndarray:
+        """Largest multiplier modulus of any follower's own block, per branch, shape (B,)."""
+        return np.array([L.max_abs.max() for L in self.lattices])
+
+    def growth(self, e: int = 0) -> np.ndarray:
+        """Measured peak growth per flyer over ``window`` for widening ``epsilons[e]``, shape (B,)."""
+        return np.array([r[e].growth(self.window) for r in self.runs])
+
+    def periods_per_flyer(self, e: int = 0) -> np.ndarray:
+        """Periods the peak takes per flyer over ``window`` (the inverse wave speed), shape (B,)."""
+        return np.array([r[e].periods_per_flyer(self.window) for r in self.runs])
+
+    def predicted(self, *, averaged: bool = False) -> np.ndarray:
+        """Linear growth per flyer with the packet's :math:`n^{-1/2}` spreading (:meth:`WaveTransfer.window_growth`)."""
+        return np.array([w.window_growth(self.window, averaged=averaged) for w in self.transfers])
+
+    def linear_growth(self) -> np.ndarray:
+        """Growth per flyer over ``window`` of the averaged theory's full inverse transform, shape (B,)."""
+        a, b = self.window
+        return np.array([(p[b - 2] / p[a - 2]) ** (1.0 / (b - a)) for p, _ in self.linear])
+
+    def longest(self, e: int = -1) -> np.ndarray:
+        """Flyers (leader included) still cohesive at the end for widening ``epsilons[e]``, shape (B,)."""
+        return np.array([r[e].n_intact for r in self.runs])
+
+
+def branch_survey(lattices, epsilons, t_end, *, window=(10, 20), n_transfer: int = 15, omega=None) -> BranchSurvey:
+    r"""Run every lattice of ``lattices`` (e.g. :func:`passive_branches`) with every widening in
+    ``epsilons`` (one stacked integration, :func:`chain_runs`) and give each its linear theory
+    (:func:`wave_transfer` of follower ``n_transfer``, :func:`linear_peaks` for ``epsilons[0]``).
+    """
+    lattices = tuple(lattices)
+    if not lattices or not all(isinstance(L, Lattice) for L in lattices):
+        raise ValueError("lattices must be a non-empty sequence of Lattice")
+    eps = tuple(float(e) for e in np.atleast_1d(epsilons))
+    a, b = (int(v) for v in window)
+    N = min(L.n_flyers for L in lattices)
+    if not 2 <= a < b <= N:
+        raise ValueError(f"window must be two flyers 2 <= a < b <= {N}; got {window!r}")
+    flat = chain_runs([(L, e) for L in lattices for e in eps], t_end)
+    runs = tuple(tuple(flat[i * len(eps):(i + 1) * len(eps)]) for i in range(len(lattices)))
+    wts = tuple(wave_transfer(L, min(n_transfer, L.n_flyers), omega) for L in lattices)
+    lin = tuple(linear_peaks(w, eps[0], L.n_flyers, t_end) for w, L in zip(wts, lattices))
+    return BranchSurvey(lattices=lattices, epsilons=eps, runs=runs, transfers=wts, linear=lin, window=(a, b))
+
+
+@dataclass(frozen=True, repr=False)
+class HeterogeneousGrowth:
+    r"""Growth per flyer of a small wave in chains of unequal flyers, over seeded ensembles (immutable).
+
+    Attributes
+    ----------
+    vary : {"gamma", "amplitude"}
+        What differs: :math:`\gamma_n=\gamma e^{\sigma z_n}` or :math:`V_n=e^{\sigma z_n}\cos2\pi t`
+        (``distribution`` "lognormal"; "uniform": factor :math:`1+\sqrt3\sigma u_n`).
+    sigma : ndarray, shape (S,)
+    values : ndarray, shape (S, B, N-1)
+        Factors of the followers (member m draws the same :math:`z_n` at every :math:`\sigma`).
+    growth : ndarray, shape (S, B)
+        Peak growth per flyer over ``window`` about the member's own lattice (NaN: no lattice
+        found, or the run ended before the window's last flyer).
+    interval : MeanInterval
+        95 % Student-t interval of the mean growth at each :math:`\sigma`.
+    spacing : ndarray, shape (S, B)
+        Mean gap of the member's last follower.
+    window, epsilon, seed, distribution
+    """
+
+    vary: str
+    sigma: np.ndarray
+    values: np.ndarray
+    growth: np.ndarray
+    interval: object
+    spacing: np.ndarray
+    window: tuple
+    epsilon: float
+    seed: int
+    distribution: str
+
+    @property
+    def lost(self) -> np.ndarray:
+        """Members without a growth at each spread, shape (S,)."""
+        return np.sum(~np.isfinite(self.growth), axis=1)
+
+    def __repr__(self):
+        return (f"HeterogeneousGrowth({self.vary}, sigma={self.sigma.tolist()}, members={self.growth.shape[1]}, "
+                f"mean growth={np.round(self.interval.mean, 4).tolist()})")
+
+
+def heterogeneous_growth(leader: Leader, chi, n_flyers, sigmas, n_members, seed, *, vary: str = "gamma",
+                         distribution: str = "lognormal", d_guess=None, epsilon=1e-7, t_end=30.0, window=(4, 12),
+                         steps_per_period: int = 50) -> HeterogeneousGrowth:
+    r"""Seeded ensembles of passive chains of unequal flyers: the growth of a small wave about each chain's own lattice.
+
+    Member m of spread :math:`\sigma` draws its followers' factors with
+    :func:`flapping_formations.beyond.fleets.draw` from the generator seeded ``(seed, m)`` (so the
+    same :math:`z_n` at every :math:`\sigma`); its lattice is shot with those flyers
+    (:func:`passive_lattice` with ``gammas`` or ``amplitudes``; ``d_guess`` picks the branch), and
+    the first gap widened by ``epsilon``; all members are integrated together (:func:`chain_runs`)
+    and each gives :meth:`ChainRun.growth` over ``window``.
+    """
+    from ..numerics.stats import mean_interval
+    from .fleets import draw
+    if vary not in ("gamma", "amplitude"):
+        raise ValueError(f"vary must be 'gamma' or 'amplitude'; got {vary!r}")
+    _check_leader(leader)
+    N = positive_int("n_flyers", n_flyers, minimum=3)
+    B = positive_int("n_members", n_members, minimum=2)
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2 ** 32:
+        raise ValueError(f"seed must be an integer in [0, 2**32); got {seed!r}")
+    seed = int(seed)
+    sig = np.atleast_1d(np.asarray(sigmas, dtype=float))
+    a, b = (int(v) for v in window)
+    if not 2 <= a < b <= N:
+        raise ValueError(f"window must be two flyers 2 <= a < b <= n_flyers = {N}; got {window!r}")
+    vals = np.array([[draw(distribution, float(s), N - 1, np.random.default_rng([seed, m])) for m in range(B)]
+                     for s in sig])
+    lats, where = [], []
+    for i in range(sig.size):
+        for m in range(B):
+            f = np.concatenate([[1.0], vals[i, m]])
+            kw = {"gammas": leader.gamma * f} if vary == "gamma" else {"amplitudes": f}
+            if np.all(f == 1.0):
+                kw = {}
+            try:
+                lats.append(passive_lattice(leader, chi, N, d_guess=d_guess, steps_per_period=steps_per_period, **kw))
+                where.append((i, m))
+            except (RuntimeError, ValueError):      # no orbit for these flyers (or a wake too young)
+                pass
+    growth = np.full((sig.size, B), np.nan)
+    spacing = np.full((sig.size, B), np.nan)
+    ok = [k for k, L in enumerate(lats) if float(np.min(L.lag[1:])) >= 5.0 / steps_per_period]
+    runs = chain_runs([(lats[k], epsilon) for k in ok], t_end) if ok else []
+    for k, r in zip(ok, runs):
+        i, m = where[k]
+        growth[i, m] = r.growth((a, b))
+        spacing[i, m] = lats[k].mean_gap[-1]
+    for arr in (sig, vals, growth, spacing):
+        arr.setflags(write=False)
+    return HeterogeneousGrowth(vary=vary, sigma=sig, values=vals, growth=growth, interval=mean_interval(growth, axis=1),
+                               spacing=spacing, window=(a, b), epsilon=float(epsilon), seed=seed,
+                               distribution=distribution)
+
+
+@dataclass(frozen=True, repr=False)
+class SeparationScan:
+    r"""Block stability and wave growth of separation-preserving chains over the gap (immutable).
+
+    Attributes
+    ----------
+    d : ndarray, shape (D,)
+    signs : tuple of str
+        ``("in-phase", "out-of-phase")``.
+    block : ndarray, shape (2, D)
+        Largest multiplier modulus of the chain's blocks (follower ``n``'s chain), per sign.
+    rho : ndarray, shape (2, D)
+        Largest linear growth per flyer :math:`\rho_{\max}` (:func:`wave_transfer`); NaN where a
+        block is unstable or the mean stiffness is not restoring (no transfer is defined).
+    """
+
+    d: np.ndarray
+    signs: tuple
+    block: np.ndarray
+    rho: np.ndarray
+
+    @property
+    def amplifies(self) -> np.ndarray:
+        """Stable blocks whose chain amplifies a wave (:math:`\\rho_{\\max}>1`), shape (2, D)."""
+        return (self.block < 1) & (self.rho > 1)
+
+    @property
+    def decays(self) -> np.ndarray:
+        """Stable blocks whose chain lets every wave decay or stay (:math:`\\rho_{\\max}\\le1`), shape (2, D)."""
+        return (self.block < 1) & (self.rho <= 1)
+
+
+def separation_scan(leader: Leader, d_values, chi, n: int = 15, *, steps_per_period: int = 100,
+                    omega=None) -> SeparationScan:
+    r"""Blocks and wave growth of separation-preserving chains at each gap of ``d_values``, both signs.
+
+    Follower ``n``'s orbit of :func:`separation_lattice` gives the transfer (:func:`wave_transfer`
+    at the frequencies ``omega``, default 80 in :math:`[0.05,\pi]`).
+    """
+    d = np.atleast_1d(np.asarray(d_values, dtype=float))
+    om = np.linspace(0.05, np.pi, 80) if omega is None else np.asarray(omega, dtype=float)
+    signs = ("in-phase", "out-of-phase")
+    block, rho = np.full((2, d.size), np.nan), np.full((2, d.size), np.nan)
+    for i, s in enumerate(signs):
+        for j, dd in enumerate(d):
+            sl = separation_lattice(leader, dd, chi, n, s, steps_per_period=steps_per_period)
+            block[i, j] = sl.max_abs.max()
+            if block[i, j] < 1:                 # the transfer is defined about a restoring orbit only
+                try:
+                    rho[i, j] = wave_transfer(sl, n, omega=om).rho_max
+                except ValueError:              # a stable block need not have a restoring mean stiffness
+                    pass
+    for a in (d, block, rho):
+        a.setflags(write=False)
+    return SeparationScan(d=d, signs=signs, block=block, rho=rho)
+
+
+def run_gaps(lattice: Lattice, run: ChainRun) -> np.ndarray:
+    r"""The gaps :math:`d_n(t)` of ``run`` at its sample times, shape (N - 1, n_samples) (NaN after a flyer's run ended).
+
+    ``run`` must be a run of ``lattice`` (its deviations are measured from the lattice gaps).
+    """
+    if not isinstance(lattice, Lattice) or not isinstance(run, ChainRun):
+        raise ValueError("run_gaps needs a Lattice and a ChainRun of it")
+    M = lattice.steps_per_period
+    k = np.rint(run.t * M).astype(int) % M
+    return run.deviation + lattice.gap[1:run.deviation.shape[0] + 1][:, k]
+
+
+@dataclass(frozen=True, repr=False)
+class LongestChainMap:
+    r"""Longest intact passive chain on a :math:`(\gamma,\chi)` grid, tightest lattice (immutable).
+
+    Attributes
+    ----------
+    gammas, chis : ndarray
+    n_intact : ndarray, shape (len(gammas), len(chis))
+        Flyers (leader included) whose runs end ``Outcome.COMPLETED`` (NaN: no lattice, or a wake
+        younger than 5 steps, which this step size cannot integrate accurately).
+    rho : ndarray, same shape
+        Exact largest growth per flyer :math:`\rho_{\max}` of each lattice.
+    """
+
+    gammas: np.ndarray
+    chis: np.ndarray
+    n_intact: np.ndarray
+    rho: np.ndarray
+
+
+def longest_chain_map(gammas, chis, n_flyers, t_end, epsilon, *, steps_per_period: int = 100,
+                      n_transfer: int = 15) -> LongestChainMap:
+    r"""Run the tightest passive lattice of every :math:`(\gamma,\chi)` with the first gap widened by
+    ``epsilon`` (one stacked :func:`chain_runs`) and count its intact flyers after ``t_end``."""
+    from ..analysis.solo import solve_leader
+    gs, cs = np.atleast_1d(np.asarray(gammas, float)), np.atleast_1d(np.asarray(chis, float))
+    lats = []
+    for g in gs:
+        Lg = solve_leader(float(g))
+        for c in cs:
+            try:
+                x = passive_lattice(Lg, c, n_flyers, steps_per_period=steps_per_period)
+            except (RuntimeError, ValueError):      # no restoring spacing, or the shooting failed
+                x = None
+            lats.append(x if x is not None and x.lag[1:].min() > 5.0 / steps_per_period else None)
+    ok = [x for x in lats if x is not None]
+    res = iter(chain_runs([(x, epsilon) for x in ok], t_end)) if ok else iter(())
+    om = np.linspace(0.05, np.pi, 60)
+    N = np.array([np.nan if x is None else next(res).n_intact for x in lats], float).reshape(gs.size, cs.size)
+    R = np.array([np.nan if x is None else wave_transfer(x, min(n_transfer, x.n_flyers), omega=om).rho_max
+                  for x in lats]).reshape(N.shape)
+    for arr in (gs, cs, N, R):
+        arr.setflags(write=False)
+    return LongestChainMap(gammas=gs, chis=cs, n_intact=N, rho=R)

@@ -4,6 +4,9 @@ r"""Statistics of seeded ensembles: the binomial confidence interval every ensem
 of a proportion (arrays broadcast); used by :mod:`~flapping_formations.beyond.fleets` (cohesive
 fraction of passive fleets) and :mod:`~flapping_formations.beyond.robustness` (probability of loss
 under noise).
+``mean_interval(values, axis=-1, confidence=0.95)`` -> :class:`MeanInterval` (``mean``, ``low``, ``high``), the
+Student-t interval of the mean of a seeded sample (a continuous quantity, e.g. a growth factor per
+flyer; used by :mod:`~flapping_formations.beyond.passive`).
 """
 
 from __future__ import annotations
@@ -12,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .validate import broadcast_shape, positive, real_array
+from .validate import broadcast_shape, in_range, positive, real_array
 
-__all__ = ["WilsonInterval", "wilson_interval"]
+__all__ = ["MeanInterval", "WilsonInterval", "mean_interval", "wilson_interval"]
 
 
 @dataclass(frozen=True, repr=False)
@@ -82,3 +85,58 @@ def wilson_interval(successes, trials, *, z: float = 1.96) -> WilsonInterval:
     for a in out.values():
         a.setflags(write=False)
     return WilsonInterval(z=z, **out)
+
+
+@dataclass(frozen=True, repr=False)
+class MeanInterval:
+    r"""Student-t confidence interval of a mean (arrays: one interval per sample).
+
+    Attributes
+    ----------
+    mean, low, high : ndarray
+        Sample mean :math:`\bar x` and the ends :math:`\bar x\mp t_{n-1}\,s/\sqrt n` (NaN where a
+        sample has fewer than two finite values).
+    n : ndarray
+        Finite values in each sample (NaN values are left out).
+    confidence : float
+    """
+
+    mean: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    n: np.ndarray
+    confidence: float
+
+    def __repr__(self):
+        if self.mean.ndim == 0:
+            return f"MeanInterval({self.mean:.6g} in [{self.low:.6g}, {self.high:.6g}], n={self.n:g}, {self.confidence:g})"
+        return f"MeanInterval({self.mean.size} means, shape {self.mean.shape}, {self.confidence:g})"
+
+
+def mean_interval(values, *, axis: int = -1, confidence: float = 0.95) -> MeanInterval:
+    r"""Student-t interval of the mean of ``values`` along ``axis`` (NaN entries left out), a :class:`MeanInterval`.
+
+    .. math:: \bar x\pm t_{1-\alpha/2,\,n-1}\,\frac{s}{\sqrt n},\qquad s^2=\frac{1}{n-1}\sum(x_i-\bar x)^2
+
+    ``confidence`` lies in (0, 1); a sample with fewer than two finite values has a NaN interval.
+    """
+    from scipy.stats import t as student
+
+    x = np.asarray(values, dtype=float)
+    if x.ndim == 0:
+        raise ValueError(f"values must be an array of samples; got {values!r}")
+    if np.any(np.isinf(x)):
+        raise ValueError("values must be finite or NaN (a missing value); got an infinite value")
+    c = in_range("confidence", confidence, 1e-9, 1 - 1e-9)
+    x = np.moveaxis(x, axis, -1)
+    ok = np.isfinite(x)
+    n = ok.sum(axis=-1).astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        m = np.where(n > 0, np.nansum(x, axis=-1) / np.maximum(n, 1), np.nan)
+        dev = np.where(ok, x - m[..., None], 0.0)
+        s = np.sqrt(np.sum(dev * dev, axis=-1) / np.maximum(n - 1, 1))
+        half = np.where(n >= 2, student.ppf(0.5 + c / 2, np.maximum(n - 1, 1)) * s / np.sqrt(np.maximum(n, 1)), np.nan)
+    out = dict(mean=np.asarray(m), low=np.asarray(m - half), high=np.asarray(m + half), n=np.asarray(n))
+    for a in out.values():
+        a.setflags(write=False)
+    return MeanInterval(confidence=c, **out)

@@ -13,7 +13,10 @@ from __future__ import annotations
 import numpy as np
 from .style import PAGE_WIDTH_IN, Plot
 
-__all__ = [ 'perturbed_gaps', 'fleet_flapping', 'fleet_cohesion', 'stability_maps', 'delay_regions', 'noise_curves', 'tradeoff_fronts', 'tradeoff_along_gap', 'margin_price', 'gap_margin_fronts']
+__all__ = [ 'perturbed_gaps', 'fleet_flapping', 'fleet_cohesion', 'stability_maps', 'delay_regions', 'noise_curves', 'tradeoff_fronts', 'tradeoff_along_gap', 'margin_price', 'gap_margin_fronts',
+           'passive_peaks', 'flonon', 'wave_gains', 'longest_chain_map', 'separation_growth', 'separation_peaks',
+           'heterogeneous_growth', 'branch_lattice_table', 'chain_outcomes', 'departure_text', 'branch_table',
+           'collision_check', 'separation_regions', 'separation_run_summary', 'heterogeneous_summary']
 
 
 def perturbed_gaps(runs: dict, *, ncols: int = 3) -> Plot:
@@ -542,3 +545,324 @@ def margin_price(results: dict, *, n_margins: int = 400) -> Plot:
     ax.set_ylim(bottom=0)
     ax.legend(loc="upper left")
     return Plot(fig, data)
+
+
+# -- passive chains -------------------------------------------------------------------------------
+_BRANCH_COLORS = ("#1f5fbf", "#c8322d", "#2a8a4a", "#7a4fa0", "#b07a12")
+
+
+def passive_peaks(survey, branch: int = 0) -> Plot:
+    r"""Peak gap deviation down a passive chain and its timing (figure ``passive_chain_peaks``).
+
+    Parameters
+    ----------
+    survey : flapping_formations.beyond.passive.BranchSurvey
+        Runs of every widening on ``branch``, its transfer and averaged inverse transform.
+    branch : int
+        Which lattice branch (0: the tightest).
+
+    Returns
+    -------
+    Plot
+        (a) each follower's peak deviation over :math:`\epsilon` for every :math:`\epsilon`, the
+        averaged theory's inverse transform (dashed) and :math:`\rho_{\max}^n n^{-1/2}` anchored at
+        the window's first flyer (dotted); (b) the time of each peak.
+    """
+    import matplotlib.pyplot as plt
+
+    runs, wt = survey.runs[branch], survey.transfers[branch]
+    lin_peak, lin_time = survey.linear[branch]
+    eps = survey.epsilons
+    N = runs[0].peak.size + 1
+    last = max(int(np.max(np.flatnonzero(np.isfinite(r.peak)), initial=0)) for r in runs) + 2
+    n = np.arange(2, N + 1)
+    keep = n <= last + 1
+    fig, axes = plt.subplots(1, 2, figsize=(PAGE_WIDTH_IN * 0.98, 4.2))
+    cols = plt.get_cmap("viridis")(np.linspace(0.1, 0.8, len(eps)))
+    data = {"n": n[keep], "linear_averaged": lin_peak[keep] / eps[0]}
+    for r, e, c in zip(runs, eps, cols):
+        axes[0].semilogy(n[keep], r.peak[keep] / e, "o-", ms=3.5, color=c, label=f"nonlinear, $\\epsilon$ = {e:.0e}")
+        axes[1].plot(n[keep], r.peak_time[keep], "o-", ms=3.5, color=c)
+        data[f"peak_over_eps_{e:.0e}"], data[f"peak_time_{e:.0e}"] = r.peak[keep] / e, r.peak_time[keep]
+    a = survey.window[0]
+    ref = runs[0].peak[a - 2] / eps[0] * wt.rho_max ** (n - a) * np.sqrt(a / n)
+    axes[0].semilogy(n[keep], lin_peak[keep] / eps[0], "k--", lw=1.4, label="averaged linear theory")
+    axes[0].semilogy(n[keep], ref[keep], ":", color="0.3", lw=1.8, label=r"$\rho_{\max}^{\,n}\,n^{-1/2}$ (exact transfer)")
+    axes[1].plot(n[keep], lin_time[keep], "k--", lw=1.4)
+    data["rho_slope"] = ref[keep]
+    axes[0].set_ylabel(r"peak $|d_n-d_n^{\rm lat}|\,/\,\epsilon$")
+    axes[1].set_ylabel("time of the peak (periods)")
+    axes[0].legend(fontsize=9.5)
+    for ax, t in zip(axes, ("(a) peak deviation", "(b) when it peaks")):
+        ax.set_xlabel("flyer $n$")
+        ax.set_title(t, fontsize=11)
+    return Plot(fig, data)
+
+
+def flonon(run) -> Plot:
+    r"""Gap deviation of every follower normalised by its own peak, in space and time (figure ``passive_chain_flonon``).
+
+    ``run`` is a :class:`~flapping_formations.beyond.passive.ChainRun`; flyers whose run ended
+    are left out, and time stops a few periods after the last peak.
+    """
+    import matplotlib.pyplot as plt
+
+    ok = np.isfinite(run.peak) & (run.peak > 0)
+    n = np.arange(2, run.peak.size + 2)[ok]
+    t_stop = min(float(run.t[-1]), float(np.nanmax(run.peak_time[ok])) + 8.0)
+    tk = run.t <= t_stop
+    norm = run.deviation[ok][:, tk] / run.peak[ok][:, None]
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.9, 4.4))
+    im = ax.pcolormesh(run.t[tk], n, norm, cmap="RdBu_r", vmin=-1, vmax=1, shading="nearest", rasterized=True)
+    ax.plot(run.peak_time[ok], n, "k.", ms=4, label="peak")
+    ax.set_xlabel("$t$ (periods)")
+    ax.set_ylabel("flyer $n$")
+    ax.legend(loc="lower right", fontsize=10)
+    fig.colorbar(im, ax=ax).set_label(r"$(d_n-d_n^{\rm lat})\,/\,$peak$_n$")
+    return Plot(fig, {"t": run.t[tk], **{f"dev_n{k}": row for k, row in zip(n, norm)}})
+
+
+def wave_gains(transfers, labels) -> Plot:
+    r"""Growth per flyer of a gap wave against its frequency, one curve pair per lattice (figure ``passive_chain_gain``).
+
+    ``transfers`` are :class:`~flapping_formations.beyond.passive.WaveTransfer` (solid: exact
+    :math:`\rho(\omega)`, dashed: averaged :math:`|H(i\omega)|`), ``labels`` their legend names.
+    """
+    import matplotlib.pyplot as plt
+
+    if len(transfers) != len(labels):
+        raise ValueError(f"labels must name every transfer: {len(transfers)} transfers, {len(labels)} labels")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.75, 4.2))
+    data = {"omega": transfers[0].omega}
+    for k, (w, lab) in enumerate(zip(transfers, labels)):
+        c = _BRANCH_COLORS[k % len(_BRANCH_COLORS)]
+        ax.plot(w.omega, w.rho, color=c, lw=2, label=f"{lab}: exact $\\rho(\\omega)$")
+        ax.plot(w.omega, w.gain_averaged, "--", color=c, lw=1.2, label=f"{lab}: averaged $|H|$")
+        data[f"rho_{k}"], data[f"gain_averaged_{k}"] = w.rho, w.gain_averaged
+    ax.axhline(1, color="0.5", lw=0.8)
+    ax.set_xlim(0, np.pi)
+    ax.set_xlabel(r"$\omega$ (rad per period)")
+    ax.set_ylabel("growth per flyer")
+    ax.legend(fontsize=9.5, ncol=1)
+    return Plot(fig, data)
+
+
+def longest_chain_map(n_intact, rho, gammas, chis, *, n_max: int) -> Plot:
+    r"""Longest intact passive chain on a :math:`(\gamma,\chi)` grid (figure ``passive_chain_longest``).
+
+    ``n_intact`` and ``rho`` have shape (len(gammas), len(chis)) (NaN: not resolved); each cell
+    shows the chain length and the exact growth factor :math:`\rho_{\max}`.
+    """
+    import matplotlib.pyplot as plt
+
+    N, R = np.asarray(n_intact, dtype=float), np.asarray(rho, dtype=float)
+    if N.shape != (len(gammas), len(chis)) or R.shape != N.shape:
+        raise ValueError(f"n_intact and rho must have shape ({len(gammas)}, {len(chis)}); got {N.shape}, {R.shape}")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.7, 4.4))
+    im = ax.imshow(N, origin="lower", cmap="magma", vmin=1, vmax=n_max, aspect="auto")
+    for i in range(N.shape[0]):
+        for j in range(N.shape[1]):
+            txt = "not resolved" if np.isnan(N[i, j]) else f"{int(N[i, j])}\n($\\rho$={R[i, j]:.2f})"
+            ax.text(j, i, txt, ha="center", va="center", fontsize=10.5,
+                    color="w" if not np.isnan(N[i, j]) and N[i, j] < 0.6 * n_max else "k")
+    ax.set_xticks(range(len(chis)), [f"{c:g}" for c in chis])
+    ax.set_yticks(range(len(gammas)), [f"{g:g}" for g in gammas])
+    ax.set_xlabel(r"$\chi$")
+    ax.set_ylabel(r"$\gamma$")
+    fig.colorbar(im, ax=ax, label="longest intact chain")
+    return Plot(fig, {"N_max": N, "rho_max": R})
+
+
+def separation_growth(scan, measured=None) -> Plot:
+    r"""Where separation-preserving chains amplify and where they decay (figure ``separation_chain_growth``).
+
+    ``scan`` is a :class:`~flapping_formations.beyond.passive.SeparationScan`; ``measured`` an
+    optional list of ``(d, signs, growth)`` from nonlinear runs, drawn as open markers.
+    """
+    import matplotlib.pyplot as plt
+
+    from .style import COLORS
+
+    fig, axes = plt.subplots(1, 2, figsize=(PAGE_WIDTH_IN * 0.98, 3.9), sharex=True)
+    data = {"d": scan.d}
+    for i, (s, c) in enumerate(zip(scan.signs, (COLORS["in"], COLORS["out"]))):
+        axes[0].semilogy(scan.d, scan.block[i], "o-", color=c, label=s)
+        axes[1].plot(scan.d, scan.rho[i], "o-", color=c, label=f"{s}, linear $\\rho_{{\\max}}$")
+        data[f"block_{s}"], data[f"rho_{s}"] = scan.block[i], scan.rho[i]
+    for dd, s, g in measured or ():
+        c = COLORS["in"] if s == "in-phase" else COLORS["out"]
+        axes[1].plot([dd], [g], "s", mfc="none", mec=c, ms=10, mew=1.6)
+    if measured:
+        axes[1].plot([], [], "s", mfc="none", mec="0.3", ms=9, label="nonlinear runs")
+        data["measured_d"] = np.array([m[0] for m in measured])
+        data["measured_growth"] = np.array([m[2] for m in measured])
+    axes[0].axhline(1, color="0.5", lw=0.8)
+    axes[1].axhline(1, color="0.5", lw=0.8)
+    axes[0].set_ylabel(r"blocks: $\max|\mu|$")
+    axes[1].set_ylabel("growth per flyer (stable blocks)")
+    axes[0].set_title("(a) stability of each block", fontsize=11)
+    axes[1].set_title("(b) amplification down the chain", fontsize=11)
+    for ax in axes:
+        ax.set_xlabel("gap $d$")
+        ax.legend(fontsize=9.5)
+    return Plot(fig, data)
+
+
+def separation_peaks(runs, labels, epsilon: float) -> Plot:
+    r"""Peak deviation of each gap of separation-preserving chains (figure ``separation_chain_peaks``).
+
+    ``runs`` are :class:`~flapping_formations.beyond.passive.ChainRun` (one panel each),
+    ``labels`` their titles; peaks are divided by ``epsilon``.
+    """
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(runs), figsize=(PAGE_WIDTH_IN * 0.98, 3.8), squeeze=False)
+    data = {}
+    for k, (r, lab) in enumerate(zip(runs, labels)):
+        ax = axes[0, k]
+        n = np.arange(2, r.peak.size + 2)
+        ax.semilogy(n, r.peak / epsilon, "o-", ms=2.5, color=_BRANCH_COLORS[k % len(_BRANCH_COLORS)])
+        ax.set_title(lab, fontsize=11)
+        ax.set_xlabel("flyer $n$")
+        data[f"peak_{k}"] = r.peak / epsilon
+    axes[0, 0].set_ylabel(r"peak $|d_n-d|\,/\,\epsilon$")
+    return Plot(fig, data)
+
+
+def heterogeneous_growth(results: dict) -> Plot:
+    r"""Growth per flyer of a small wave against the spread of the flyers (figure ``passive_chain_heterogeneous``).
+
+    ``results`` maps a label to a :class:`~flapping_formations.beyond.passive.HeterogeneousGrowth`;
+    each gets the members' growths (dots) and the mean with its 95 % interval (error bars).
+    """
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.75, 4.2))
+    data = {}
+    for k, (lab, hg) in enumerate(results.items()):
+        c = _BRANCH_COLORS[k % len(_BRANCH_COLORS)]
+        off = 0.01 * float(np.ptp(hg.sigma) or 1.0) * (k - (len(results) - 1) / 2)
+        s = hg.sigma + off
+        for i in range(s.size):
+            ax.plot(np.full(hg.growth.shape[1], s[i]), hg.growth[i], ".", color=c, alpha=0.45, ms=6)
+        iv = hg.interval
+        ax.errorbar(s, iv.mean, yerr=[iv.mean - iv.low, iv.high - iv.mean], fmt="o-", color=c, capsize=4, lw=1.6,
+                    label=f"{lab} (mean, 95 % interval)")
+        data[f"sigma_{k}"], data[f"mean_{k}"], data[f"low_{k}"], data[f"high_{k}"] = hg.sigma, iv.mean, iv.low, iv.high
+    ax.set_xlabel(r"spread $\sigma$ of the flyers ($e^{\sigma z_n}$)")
+    ax.set_ylabel("growth per flyer")
+    ax.legend(fontsize=9.5)
+    return Plot(fig, data)
+
+
+# -- passive chains: tables and sentences of results (Markdown for the page) ----------------------
+def _md(text):
+    from IPython.display import Markdown
+    return Markdown(text)
+
+
+def _outcome_text(r, n_flyers: int, t_end: float) -> str:
+    if r.event is None:
+        return f"all {n_flyers} flyers intact after {t_end:g} periods"
+    t_ev, who, kind = r.event
+    what = "closes (collision)" if str(kind) == "collision" else "doubles (break-up)"
+    return f"flyer {who}'s gap {what} at $t={t_ev:.2f}$"
+
+
+def branch_lattice_table(lattices, names):
+    """Markdown table of lattice branches: spacing, flyer 2's gap, change down the chain, block stability."""
+    from .figures import number
+    rows = ["| lattice | flyer 2's mean gap | flyer 3 − flyer 2 | flyer 6 − flyer 5 | spacing (last flyer) "
+            "| largest block $\\lvert\\mu\\rvert$ |", "|---|---|---|---|---|---|"]
+    for x, nm in zip(lattices, names):
+        g = x.mean_gap
+        dd = [number(g[k] - g[k - 1], 2) if k < g.size else "—" for k in (2, 5)]
+        rows.append(f"| {nm} | {g[1]:.6f} | {dd[0]} | {dd[1]} | {g[-1]:.6f} | {x.max_abs.max():.4f} |")
+    return _md("\n".join(rows))
+
+
+def chain_outcomes(survey, branch: int = 0):
+    """Markdown table: how each run of one branch ended, and its largest peak over epsilon."""
+    rows = ["| $\\epsilon$ | outcome | largest peak / $\\epsilon$ |", "|---|---|---|"]
+    for r, e in zip(survey.runs[branch], survey.epsilons):
+        N = r.peak.size + 1
+        rows.append(f"| {e:.0e} | {_outcome_text(r, N, r.t_end)} | {np.nanmax(r.peak) / e:.3g} |")
+    return _md("\n".join(rows))
+
+
+def departure_text(survey, branch: int = 0, tolerance: float = 0.1):
+    """Sentence: at which flyer each larger widening leaves the linear run by more than ``tolerance``."""
+    runs, eps = survey.runs[branch], survey.epsilons
+    gap = float(survey.spacing[branch])
+    parts = []
+    for r, e in zip(runs[1:], eps[1:]):
+        rel = np.abs(r.peak / e / (runs[0].peak / eps[0]) - 1)
+        bad = np.flatnonzero(~(rel < tolerance))
+        if bad.size:
+            f = int(bad[0]) + 2
+            parts.append(f"for $\\epsilon$ = {e:.0e} at flyer {f}, where the flyer before peaks at "
+                         f"{r.peak[f - 3] / gap:.2f} of the gap")
+    return _md("; ".join(parts) if parts else "no run leaves the linear one")
+
+
+def branch_table(survey, names):
+    """Markdown table of every branch: spacing, measured and predicted growth, wave speed, longest chain."""
+    g, ex, av, inv = survey.growth(), survey.predicted(), survey.predicted(averaged=True), survey.linear_growth()
+    ppf, lg = survey.periods_per_flyer(), survey.longest()
+    rows = ["| lattice | spacing | growth per flyer, measured | exact $\\rho_{\\max}$ + spreading | averaged + spreading "
+            "| averaged, inverse transform | periods per flyer | longest cohesive chain |",
+            "|---|---|---|---|---|---|---|---|"]
+    for k, nm in enumerate(names):
+        r = survey.runs[k][-1]
+        end = "" if r.event is None else f" (flyer {r.event[1]}: {r.event[2]})"
+        rows.append(f"| {nm} | {survey.spacing[k]:.4f} | **{g[k]:.4f}** | {ex[k]:.4f} ({100 * (ex[k] / g[k] - 1):+.1f} %) "
+                    f"| {av[k]:.4f} ({100 * (av[k] / g[k] - 1):+.1f} %) | {inv[k]:.4f} ({100 * (inv[k] / g[k] - 1):+.1f} %) "
+                    f"| {ppf[k]:.3f} | {lg[k]}{end} |")
+    return _md("\n".join(rows))
+
+
+def collision_check(runs, min_gaps, steps):
+    """Markdown table: the same run at two step sizes, its outcome and the smallest gap of the flyers near the end."""
+    rows = ["| steps per period | outcome | intact flyers | smallest gap of the last intact flyer and the next |",
+            "|---|---|---|---|"]
+    for r, gm, M in zip(runs, min_gaps, steps):
+        k = r.n_intact
+        near = ", ".join(f"{gm[j - 2]:.4f} (flyer {j})" for j in (k, k + 1) if 2 <= j <= gm.size + 1)
+        rows.append(f"| {M} | {_outcome_text(r, r.peak.size + 1, r.t_end)} | {k} | {near} |")
+    return _md("\n".join(rows))
+
+
+def separation_regions(scan):
+    """Sentence: the gaps (per sign) where separation-preserving chains amplify, and where they do not."""
+    parts = []
+    for i, s in enumerate(scan.signs):
+        amp = [f"{d:g}" for d, m in zip(scan.d, scan.amplifies[i]) if m]
+        dec = [f"{d:g} (ρ = {r:.3f})" for d, m, r in zip(scan.d, scan.decays[i], scan.rho[i]) if m]
+        txt = f"{s}, amplifying at $d$ = {', '.join(amp) if amp else 'none'}"
+        txt += f", not amplifying at $d$ = {', '.join(dec)}" if dec else ""
+        parts.append(txt)
+    return _md("; ".join(parts))
+
+
+def separation_run_summary(cases, measured, runs):
+    """Sentence: the measured growth per flyer of each separation-preserving run, and how it ended."""
+    parts = []
+    for (d, s), (_, _, g), r in zip(cases, measured, runs):
+        end = "" if r.event is None else f", flyer {r.event[1]}'s gap {r.event[2]} at $t={r.event[0]:.1f}$"
+        parts.append(f"{s} at $d={d:g}$ {'grows' if g > 1 else 'decays'} by {g:.3f} per flyer{end}")
+    return _md("; ".join(parts))
+
+
+def heterogeneous_summary(results):
+    """Sentence: mean growth per flyer with its 95 % interval at each spread, for each kind of difference."""
+    name = {"gamma": "masses ($\\gamma_n$)", "amplitude": "amplitudes"}
+    parts = []
+    for kind, hg in results.items():
+        iv = hg.interval
+        vals = ", ".join(f"{iv.mean[i]:.3f} [{iv.low[i]:.3f}, {iv.high[i]:.3f}] at σ = {s:g}"
+                         if np.isfinite(iv.low[i]) else f"{iv.mean[i]:.3f} at σ = {s:g}"
+                         for i, s in enumerate(hg.sigma))
+        lost = int(hg.lost.sum())
+        parts.append(f"With unequal {name.get(kind, kind)} the mean growth per flyer is {vals}"
+                     + (f" ({lost} chains without a lattice or ended early)" if lost else "") + ".")
+    return _md(" ".join(parts))

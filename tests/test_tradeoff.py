@@ -274,3 +274,21 @@ def test_gap_margin_plot_fits_the_column_and_keeps_the_front(leaders, tree6):
         assert np.all(np.isfinite(p.data[f"front_gap_margin_N{n}"]))
     with pytest.raises(ValueError, match="share at least one chain length"):
         plots.gap_margin_fronts(tree6, {})
+
+
+def test_tradeoff_tables_have_one_row_per_chain_length(leaders, tree6):
+    """The chapter's tables: a numbered MyST table each, one row per N, cells the results' own numbers."""
+    from flapping_formations.plotting import tradeoff as tt
+    gm = {n: tr.gap_margins(leaders(1.0), tree6[n]) for n in tree6}
+    tables = [tt.search_table(tree6, name="tab-a", caption="A."), tt.cheapest_table(tree6, name="tab-b", caption="B."),
+              tt.price_table(tree6, [0.1, 0.99], name="tab-c", caption="C."),
+              tt.gap_margin_table(tree6, gm, [0.01, 5.0], name="tab-d", caption="D."),
+              tt.sign_choice_table(tree6, name="tab-e", caption="E.")]
+    for t in tables:
+        assert len(t.rows) == 2 + len(tree6)
+        assert t.markdown().startswith("::::{table}")
+    r = tree6[6]
+    assert f"{r.cost[r.cheapest()]:.4f}" in tables[1].rows[-1]
+    assert "unreachable" in tables[2].rows[-1] and "unreachable" in tables[3].rows[-1]   # margin 0.99, delta 5
+    with pytest.raises(ValueError, match="name must be"):
+        tt.search_table(tree6, name="Bad name", caption="A.")

@@ -339,3 +339,50 @@ def test_wide_figures_get_type_legible_at_the_column_width(out):
     figures.save_figure(fig, "narrow", functions=["f"], params={}, formats=("png",))
     assert figures.min_font_size(fig) == pytest.approx(10.5)
     plt.close(fig)
+
+
+def _labelled_and_in_the_column(plot):
+    fig = plot.figure
+    from flapping_formations.plotting.style import PAGE_WIDTH_IN
+    assert fig.get_figwidth() <= PAGE_WIDTH_IN
+    for ax in fig.axes:
+        assert ax.get_xlabel() and ax.get_ylabel()
+    assert figures.min_font_size(fig) >= 9
+
+
+def test_ring_figures_are_drawn_from_ring_results(out):
+    """plotting.rings: each figure of the rings chapter from (fake) result objects, labelled, in the column,
+    with the data it shows."""
+    from types import SimpleNamespace as NS
+
+    from flapping_formations.plotting import rings as rp
+    q = np.linspace(0, np.pi, 5)
+    states = [NS(gap=g, mean_speed=1 + g) for g in (0.2, 0.7)]
+    fam = NS(states=states, q=q, spectra={0.2: np.c_[1 + q, 1 + 0 * q], 0.7: np.c_[1 - q / 9, 0.5 + 0 * q]},
+             worst=np.array([2.0, 0.9]))
+    p = rp.symmetric_states(fam, solo_speed=1.0, lattice_gap=0.18, show=[0.2, 0.7], n_ring=4)
+    _labelled_and_in_the_column(p)
+    assert list(p.data) == ["d", "U_over_Usolo", "worst_multiplier", "q", "mu_max_d0.2", "mu_max_d0.7"]
+    with pytest.raises(ValueError, match="show must name gaps"):
+        rp.symmetric_states(fam, solo_speed=1.0, lattice_gap=0.18, show=[0.5], n_ring=4)
+    t = np.arange(4) + 0.5
+    runs = [NS(gap=0.3, k=1, t=t, amplitude=1e-7 * 1.1 ** t, multiplier=1.1, growth=1.1, drift=0.0)]
+    p = rp.bloch_check(runs)
+    _labelled_and_in_the_column(p)
+    assert np.allclose(p.data["A_d0.3_k1"], 1.1 ** (t - t[0]))
+    with pytest.raises(ValueError, match="at least one BlochRun"):
+        rp.bloch_check([])
+    comp = NS(ring_cost=0.6, line_cost=0.7, ring_max_abs=0.9, line_max_abs=1.2, ring_stable=True, line_stable=False)
+    p = rp.separation_comparison([0.4, 0.9], {"in-phase": [comp, comp], "out-of-phase": [comp, comp]})
+    _labelled_and_in_the_column(p)
+    assert len(p.data) == 9
+    with pytest.raises(ValueError, match="one entry per gap"):
+        rp.separation_comparison([0.4, 0.9], {"in-phase": [comp]})
+    odd = [NS(rms=lambda: np.array([0.5, 0.6, 0.7]), signs=np.array([1, -1, 1]))]
+    even = NS(rms=lambda: np.full(4, 0.55), signs=np.array([1, -1, 1, -1]))
+    p = rp.odd_alternating(odd, even)
+    _labelled_and_in_the_column(p)
+    assert list(p.data) == ["rms_N3"]
+    tab = rp.odd_table(odd, [NS(max_abs=np.array([1.5]))], even, NS(max_abs=np.array([0.9, 0.3])), name="tab-x",
+                       caption="X.")
+    assert len(tab.rows) == 4 and "+−+" in tab.rows[2]

@@ -224,3 +224,34 @@ def test_ring_margins_bad_input(states07):
         rg.ring_margins(states07[0], [1.5])
     with pytest.raises(ValueError, match="state must be a RingState"):
         rg.ring_margins("ring", [6])
+
+
+def test_bloch_gaps_widen_one_mode_and_keep_the_circumference():
+    g = rg.bloch_gaps(D, 1, N, 1e-7)
+    assert np.array_equal(g, _bloch_gaps(1, 1e-7))
+    assert abs(g.sum() - N * D) < 1e-15
+    with pytest.raises(ValueError, match="k must"):
+        rg.bloch_gaps(D, N, N, 1e-7)
+    with pytest.raises(ValueError, match="epsilon must"):
+        rg.bloch_gaps(D, 1, N, D)
+
+
+def test_bloch_run_grows_at_the_mode_multiplier(state, bloch):
+    """The chapter's check in one call: the passive ring's mode 1 grows at its multiplier, the circumference kept."""
+    r = rg.bloch_run(state, 1, 5.0, 1e-7, stability=bloch)
+    assert r.multiplier == abs(bloch.of(1)[0]) and r.k == 1 and r.gap == D
+    assert abs(r.difference) < 1e-2 and r.drift < 1e-12
+    assert r.t[0] == 0.5 and r.amplitude.shape == r.t.shape
+    with pytest.raises(ValueError, match="RingState or a RingSeparationFlapping"):
+        rg.bloch_run(object(), 1, 5.0, 1e-7)
+
+
+def test_ring_family_judges_the_translation_out(leader):
+    fam = rg.ring_family(leader, CHI, N, [0.3, 0.7], np.linspace(0, np.pi, 3))
+    assert len(fam.states) >= 1 and fam.worst.shape == (len(fam.states),)
+    for st, w in zip(fam.states, fam.worst):
+        s = fam.spectra[st.gap]
+        assert w == max(s[1:, 0].max(), s[0, 1])       # at q = 0 the translation's 1 is not counted
+    assert fam.states[fam.nearest(0.31)].gap == 0.3
+    with pytest.raises(ValueError, match="q must"):
+        rg.ring_family(leader, CHI, N, [0.3], [0.5, 1.0])

@@ -92,6 +92,7 @@ from ..solvers.fixed_step import delay_monodromy  # noqa: F401 (also part of thi
 __all__ = ["RingState", "passive_ring", "passive_ring_family", "BlochStability", "ring_stability",
            "RingSeparationFlapping", "ring_separation_flapping", "RingComparison",
            "ring_separation_stability", "compare_ring_line", "bloch_growth", "bloch_spectrum",
+           "bloch_gaps", "last_period_growth", "RingFamily", "ring_family", "BlochRun", "bloch_run",
            "symmetric_states", "RingMargins", "ring_margins"]
 
 _M0 = 33                 # first collocation size (odd)
@@ -758,6 +759,32 @@ def bloch_growth(run, gap, k: int, *, t_fit=None, n_per_period: int = 1):
     return t, A, growth
 
 
+def bloch_gaps(d, k: int, n_flyers: int, epsilon) -> np.ndarray:
+    r"""Initial gaps of a ring of ``n_flyers`` at mean gap ``d`` with Bloch mode ``k`` excited, shape (N,).
+
+    :math:`d_n=d+\epsilon\cos(2\pi kn/N)`, :math:`n=1..N`, in the order ``simulate(..., formation="ring")``
+    takes them (:math:`d_2..d_N`, then :math:`d_1`); for :math:`0<k<N` they add up to the circumference
+    :math:`Nd`.
+    """
+    d = positive("d", d)
+    N = positive_int("n_flyers", n_flyers, minimum=2)
+    k = positive_int("k", k, minimum=0, maximum=N - 1)
+    epsilon = in_range("epsilon", epsilon, 0.0, 0.1 * d)
+    g = d + epsilon * np.cos(2 * np.pi * k * np.arange(1, N + 1) / N)
+    return np.concatenate([g[1:], g[:1]])
+
+
+def last_period_growth(run, gap, k: int) -> float:
+    r"""Growth of Bloch mode ``k`` over the last whole period of a ring run (after the fast transients).
+
+    :func:`bloch_growth` fitted between the two last half-integer times :math:`T-1` and :math:`T`.
+    """
+    T = math.floor(run.t_end - 0.5) + 0.5
+    if T < 1.5:
+        raise ValueError(f"run must last at least two periods to have a last whole one; got t_end = {run.t_end:g}")
+    return bloch_growth(run, gap, k, t_fit=[T - 1, T])[2]
+
+
 # --------------------------------------------------------------------------------------------
 # separation-preserving rings
 # --------------------------------------------------------------------------------------------
@@ -1005,3 +1032,135 @@ def compare_ring_line(leader: Leader, d, chi, n_flyers, signs="in-phase", *, n_s
     return RingComparison(ring.n_flyers, ring.d, ring.chi, signs if isinstance(signs, str) else tuple(ring.signs),
                           rr, lr, float(rr.mean()), float(lr.mean()), float(np.max(st.max_abs)),
                           float(np.max(cs.max_abs)), ring.closes)
+
+
+# --------------------------------------------------------------------------------------------
+# families of symmetric states and nonlinear checks of their Bloch modes
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RingFamily:
+    r"""Symmetric states of passive rings along the gap with their Bloch spectra (what :func:`ring_family` returns).
+
+    Attributes
+    ----------
+    states : list of RingState
+        The states found, by increasing gap (gaps where Newton failed are left out).
+    q : ndarray, shape (n_q,)
+        Bloch wavenumbers in :math:`[0,\pi]`, ``q[0] = 0``.
+    spectra : dict of float -> ndarray, shape (n_q, keep)
+        :math:`|\mu|` of the Bloch equation at ``q`` by gap, largest first.
+    worst : ndarray, shape (len(states),)
+        Largest multiplier of each state with the translation excluded: the leading one over
+        :math:`q>0` and the second at :math:`q=0` (where the translation's 1 leads when nothing grows).
+    """
+
+    states: list
+    q: np.ndarray
+    spectra: dict
+    worst: np.ndarray
+
+    @property
+    def gaps(self) -> np.ndarray:
+        """The states' gaps, shape (len(states),)."""
+        return np.array([st.gap for st in self.states])
+
+    @property
+    def stable(self) -> np.ndarray:
+        """No Bloch mode grows, for any ring size, shape (len(states),)."""
+        return self.worst < 1
+
+    def nearest(self, d) -> int:
+        """Index of the state whose gap is nearest ``d``."""
+        return int(np.argmin(np.abs(self.gaps - float(d))))
+
+
+def ring_family(leader: Leader, chi, n_flyers, gaps, q, *, keep: int = 2, progress=None) -> RingFamily:
+    r"""Symmetric states of passive rings of ``n_flyers`` at the mean ``gaps`` and their Bloch spectra at ``q``.
+
+    The states are continued along the gaps (:func:`passive_ring_family`); each state's spectrum is
+    :func:`bloch_spectrum` with ``keep`` multipliers per wavenumber.  ``progress`` wraps the loop
+    over states (a callable ``progress(iterable, label)``, e.g. ``figures.progress``).
+    """
+    N = positive_int("n_flyers", n_flyers, minimum=2, maximum=10**4)
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 1 or q.size < 2 or q[0] != 0 or np.any(np.diff(q) <= 0) or q[-1] > np.pi:
+        raise ValueError(f"q must be increasing wavenumbers in [0, pi] starting at 0, at least two; got {q!r}")
+    keep = positive_int("keep", keep, minimum=2)
+    states = [st for st in passive_ring_family(leader, chi, N, N * np.asarray(gaps, dtype=float)) if st is not None]
+    loop = states if progress is None else progress(states, "Bloch spectra")
+    spectra = {st.gap: np.abs(bloch_spectrum(st, q, keep=keep)[0]) for st in loop}
+    worst = np.array([max(spectra[st.gap][1:, 0].max(), spectra[st.gap][0, 1]) for st in states])
+    return RingFamily(states, q, spectra, worst)
+
+
+@dataclass(frozen=True)
+class BlochRun:
+    r"""A nonlinear ring run with one Bloch mode of its gaps excited (what :func:`bloch_run` returns).
+
+    Attributes
+    ----------
+    gap : float
+        Mean gap :math:`d`.
+    k : int
+        The excited mode.
+    t, amplitude : ndarray, shape (n_t,)
+        Half-integer times and :math:`A_k(t)` there (:func:`bloch_growth`).
+    multiplier : float
+        Leading :math:`|\mu|` of mode ``k`` from the linear ring.
+    growth : float
+        Growth of :math:`A_k` over the last whole period (:func:`last_period_growth`).
+    drift : float
+        Largest change of the circumference over the run.
+    """
+
+    gap: float
+    k: int
+    t: np.ndarray
+    amplitude: np.ndarray
+    multiplier: float
+    growth: float
+    drift: float
+
+    @property
+    def difference(self) -> float:
+        """Relative difference of the nonlinear growth from the multiplier."""
+        return self.growth / self.multiplier - 1
+
+
+def bloch_run(ring, k: int, t_end, epsilon, *, stability=None, rtol: float = 1e-11, atol: float = 1e-13) -> BlochRun:
+    r"""Run ``ring`` nonlinearly with Bloch mode ``k`` of its gaps widened by ``epsilon`` and compare with its multiplier.
+
+    Parameters
+    ----------
+    ring : RingState or RingSeparationFlapping
+        A passive ring started on its symmetric state (every flyer's history is the state's orbit,
+        :meth:`RingState.as_leader`), or a separation-preserving ring flapping as computed.
+    k : int
+        The mode, :math:`0\le k<N`.
+    t_end : float
+        Periods of the run (``simulate(..., formation="ring")``, DOP853 at ``rtol``, ``atol``).
+    epsilon : float
+        Size of the perturbation of the gaps (:func:`bloch_gaps`).
+    stability : BlochStability, optional
+        The ring's linear stability if already computed (:func:`ring_stability` or
+        :func:`ring_separation_stability`).
+    """
+    from ..solvers.simulation import simulate
+    if isinstance(ring, RingState):
+        N = ring.n_flyers
+        gap, H = ring.gap, ring.as_leader()
+        run = simulate(H, ring.leader.flapping, N, t_end, formation="ring", gaps=bloch_gaps(gap, k, N, epsilon),
+                       U0=H.U0, chi=ring.chi, rtol=rtol, atol=atol)
+        stability = ring_stability(ring) if stability is None else stability
+    elif isinstance(ring, RingSeparationFlapping):
+        N, gap = ring.n_flyers, ring.d
+        run = simulate(ring.leader, ring.flappings(), N, t_end, formation="ring", gaps=bloch_gaps(gap, k, N, epsilon),
+                       chi=ring.chi, rtol=rtol, atol=atol)
+        stability = ring_separation_stability(ring) if stability is None else stability
+    else:
+        raise ValueError(f"ring must be a RingState or a RingSeparationFlapping; got {type(ring).__name__}")
+    k = int(k)
+    C = ring.circumference if isinstance(ring, RingState) else N * gap
+    drift = float(np.max(np.abs(run.gaps(np.linspace(0, run.t_end, 200)).sum(axis=0) - C)))
+    t, A, _ = bloch_growth(run, gap, k, t_fit=np.arange(0, int(math.floor(run.t_end - 0.5)) + 1) + 0.5)
+    return BlochRun(gap, k, t, A, float(abs(stability.of(k)[0])), float(last_period_growth(run, gap, k)), drift)

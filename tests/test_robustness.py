@@ -233,3 +233,36 @@ def test_tolerable_delay_bad_input(leader):
         rb.tolerable_delay(leader, dm, xtol=0.5)
     with pytest.raises(ValueError, match="lag_values must be increasing"):
         rb.lag_boundary(leader, 0.3, 1.0, 1, [0.2, 0.1])
+
+
+def test_delay_summary_counts_the_map(leader):
+    """The chapter's numbers of the delay map, against the map's own arrays at a small grid."""
+    d, chi = np.array([0.2, 0.45, 0.7]), np.array([0.5, 2.0])
+    m = rb.delay_map(leader, d, chi, [0.0, 0.1, 0.2], n_steps=100)
+    tol = rb.tolerable_delay(leader, m, xtol=1e-3)
+    s = rb.delay_summary(m, tol, 2)
+    p, q = m.stable(1, 0), m.stable(-1, 0)
+    assert s["one"] == 100 * np.mean(p ^ q) and s["n_points"] == p.size and s["n_stable0"] == int((p | q).sum())
+    assert s["tmin"] == np.min(tol.tau_max[p | q]) and s["tau_last"] == 0.2 and s["tau_top"] == 0.2
+    assert s["tmed"] <= s["tmed_grid"] + 1e-12 and 0 <= s["switched"] <= 100
+    with pytest.raises(ValueError, match="tau_index"):
+        rb.delay_summary(m, tol, 3)
+
+
+def test_operator_checks_agree_with_their_references(leader):
+    oc = rb.operator_checks(leader, [(0.3, 1)], 1.0, n_steps=50, rtol_ref=1e-10, conv_tau=0.1, conv_steps=[50, 100],
+                            conv_ref=4, taus=[0.25], tau_as=[0.0], t_check=6, n_steps_runs=100)
+    assert oc.worst_no_delay < 1e-6 and abs(oc.order - 4) < 0.5 and oc.worst_growth < 5e-3
+    assert len(oc.no_delay) == 1 and len(oc.runs) == 1 and oc.n_steps_no_delay == 200
+    with pytest.raises(ValueError, match="at least one"):
+        rb.operator_checks(leader, [], 1.0, n_steps=50, rtol_ref=1e-10, conv_tau=0.1, conv_steps=[50], conv_ref=4,
+                           taus=[], tau_as=[], t_check=6, n_steps_runs=100)
+
+
+def test_levels_apart_reads_disjoint_intervals():
+    from types import SimpleNamespace as NS
+    a = NS(eta=np.array([0.1, 0.2, 0.4]), ci_loss=np.array([[0.0, 0.2], [0.3, 0.6], [0.7, 1.0]]))
+    b = NS(eta=a.eta, ci_loss=np.array([[0.3, 0.5], [0.4, 0.7], [0.1, 0.5]]))
+    assert rb.NoiseOutcomes.levels_apart(a, b) == ([0.4], [0.1])
+    with pytest.raises(ValueError, match="same noise levels"):
+        rb.NoiseOutcomes.levels_apart(a, NS(eta=a.eta[:2], ci_loss=b.ci_loss[:2]))

@@ -98,7 +98,8 @@ from ..numerics.stats import wilson_interval
 
 __all__ = ["TAU_RANGE", "TAU_A_RANGE", "ETA_RANGE", "DelayedStability", "delayed_stability", "delay_coefficients",
            "DelayMap", "delay_map", "TolerableDelay", "tolerable_delay", "lag_boundary", "DelayedRuns", "delayed_runs", "growth_rate", "FlappingNoise",
-           "NoiseOutcomes", "noise_outcomes", "ensemble_point"]
+           "NoiseOutcomes", "noise_outcomes", "ensemble_point", "OperatorChecks", "operator_checks", "delay_summary",
+           "matched_noise"]
 
 TAU_RANGE = (1e-3, 2.0)        # tau = 0 or in this range (tau >= h is needed by the scheme)
 TAU_A_RANGE = (1e-3, 10.0)     # tau_a = 0 or in this range
@@ -1013,6 +1014,18 @@ class NoiseOutcomes:
         return (f"NoiseOutcomes({self.kind}, N={self.n_flyers}, d={self.d:.4g}, chi={self.chi:g}, "
                 f"{self.n_members} members to t={self.t_end:g}; P(loss) by eta {{{pl}}})")
 
+    def levels_apart(self, other: "NoiseOutcomes") -> tuple:
+        """Noise levels where this ensemble's 95 % loss interval lies wholly above ``other``'s, and wholly below.
+
+        Returns ``(above, below)``, two lists of levels: where this formation is surely lost more
+        often than ``other``, and surely less often (the intervals do not overlap).
+        """
+        if not np.array_equal(self.eta, other.eta):
+            raise ValueError(f"other must have the same noise levels; got {list(other.eta)} against {list(self.eta)}")
+        above = [float(e) for e, a, b in zip(self.eta, self.ci_loss, other.ci_loss) if a[0] > b[1]]
+        below = [float(e) for e, a, b in zip(self.eta, self.ci_loss, other.ci_loss) if a[1] < b[0]]
+        return above, below
+
 
 def noise_outcomes(kind, eta_values, *, gamma=1.0, chi=1.0, d=None, n_flyers: int = 2, n_members: int = 64,
                    t_end=20.0, seed: int = 0, correlation_time=0.5, rtol=1e-8, cache_dir=None,
@@ -1090,3 +1103,144 @@ def noise_outcomes(kind, eta_values, *, gamma=1.0, chi=1.0, d=None, n_flyers: in
         a.setflags(write=False)
     return NoiseOutcomes(kind=kind, gamma=gamma, chi=chi, d=d_out, n_flyers=n_flyers, n_members=n_members,
                          t_end=t_end, eta=eta, from_cache=res.from_cache, key=res.key, **arrays)
+
+
+# --------------------------------------------------------------------------------------------
+# checks of the delayed operator
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class OperatorChecks:
+    r"""Three checks of :func:`delayed_stability` (what :func:`operator_checks` returns).
+
+    Attributes
+    ----------
+    no_delay : list of (d, sigma, difference)
+        Largest absolute difference between the delayed operator's multipliers without delay or lag
+        and the two-flyer block's (adaptive DOP853), at each point.
+    n_steps_no_delay : int
+        Grid steps per period of that comparison.
+    convergence : (d, sigma, tau)
+        The point of the convergence study.
+    conv_steps : tuple of int
+        Its grid sizes; ``errors`` the leading multiplier's error at each, against ``conv_ref`` times the finest.
+    errors : ndarray, shape (len(conv_steps),)
+    order : float
+        Fitted order of convergence (NaN with a single grid size).
+    runs : list of (d, sigma, tau, tau_a, growth, log_mu)
+        Per-period log growth of a nonlinear delayed run started a small distance off the constant
+        gap, against :math:`\log\max|\mu|` of the same delayed model.
+    """
+
+    no_delay: list
+    n_steps_no_delay: int
+    convergence: tuple
+    conv_steps: tuple
+    errors: np.ndarray
+    order: float
+    runs: list
+
+    @property
+    def worst_no_delay(self) -> float:
+        """Largest multiplier difference without delay or lag."""
+        return max(x[2] for x in self.no_delay)
+
+    @property
+    def worst_growth(self) -> float:
+        """Largest difference between a run's per-period log growth and the log of its leading multiplier."""
+        return max(abs(g - m) for *_, g, m in self.runs)
+
+
+def operator_checks(leader: Leader, points, chi, *, n_steps: int, rtol_ref, conv_tau, conv_steps, conv_ref: int,
+                    taus, tau_as, t_check, n_steps_runs: int) -> OperatorChecks:
+    r"""Check the delayed monodromy operator three ways at the points ``(d, sigma)``.
+
+    1. Without delay or lag it has the two-flyer block's multipliers (:func:`two_flyer_stability`,
+       tolerance ``rtol_ref``), on ``4 n_steps`` steps per period.
+    2. With the delay ``conv_tau`` at the first point, the leading multiplier converges at the
+       scheme's order: error on each of ``conv_steps`` against ``conv_ref`` times the finest, order fitted.
+    3. Nonlinear runs of the delayed model (:func:`delayed_runs`, every delay of ``taus`` and lag of
+       ``tau_as``, ``t_check`` periods, started :math:`10^{-9}` off the constant gap when unstable,
+       :math:`10^{-6}` when stable, since an unstable run leaves the linear regime sooner) grow at
+       the rate of the leading multiplier.
+    """
+    points = [(float(d), parse_sigma(s)) for d, s in points]
+    if not points:
+        raise ValueError("points must hold at least one (d, sigma) pair; got none")
+    no_delay = []
+    for d, s in points:
+        ref = two_flyer_stability(leader, d, chi, s, rtol=rtol_ref)
+        r = delayed_stability(leader, d, chi, s, n_steps=4 * n_steps)
+        no_delay.append((d, s, float(np.max(np.abs(np.sort_complex(r.multipliers[:2]) - np.sort_complex(ref.multipliers))))))
+    d0, s0 = points[0]
+    conv_steps = tuple(int(m) for m in conv_steps)
+    ref_mu = delayed_stability(leader, d0, chi, s0, tau=conv_tau, n_steps=conv_ref * conv_steps[-1]).multipliers[0]
+    errs = np.array([abs(delayed_stability(leader, d0, chi, s0, tau=conv_tau, n_steps=m).multipliers[0] - ref_mu)
+                     for m in conv_steps])
+    order = float(-np.polyfit(np.log(conv_steps), np.log(errs), 1)[0]) if len(conv_steps) > 1 else float("nan")
+    runs = []
+    for d, s in points:
+        for tau in taus:
+            for tau_a in tau_as:
+                lin = delayed_stability(leader, d, chi, s, tau=tau, tau_a=tau_a, n_steps=n_steps_runs)
+                eps = 1e-9 if lin.max_abs > 1 else 1e-6
+                run = delayed_runs(leader, d, chi, s, [eps], t_check, tau=tau, tau_a=tau_a, n_steps=n_steps_runs)
+                runs.append((d, s, float(tau), float(tau_a), float(run.growth[0]), float(np.log(lin.max_abs))))
+    return OperatorChecks(no_delay, 4 * n_steps, (d0, s0, float(conv_tau)), conv_steps, errs, order, runs)
+
+
+def delay_summary(dmap: DelayMap, tol: TolerableDelay, tau_index: int) -> dict:
+    r"""What the delay map and its root-found largest lags say, as named numbers (the robustness chapter's prose).
+
+    Returns
+    -------
+    dict
+        ``one``, ``both``: per cent of the grid points where exactly one sign / both signs are stable
+        without lag; ``all_stable``: a sign is stable at every point without lag; ``tmin``, ``tmed``:
+        least and median root-found largest lag over the points with a stable sign; ``tmed_grid``: the
+        median read off the lag grid instead; ``n_over``, ``over_max``: points where the grid's value
+        exceeds the root-found one by more than 0.05, and the largest excess; ``n_stable0``: points with
+        a stable sign; ``n_switch``: points where the follower must change its sign on the way;
+        ``n_cens``: points where a sign is still stable at the largest lag scanned, ``tau_top``;
+        ``tau_last``, ``switched``: the lag ``dmap.tau[tau_index]`` and the per cent of points whose
+        only stable sign has swapped there; ``n_eval``, ``xtol``: monodromies and tolerance of the
+        root finding; ``tau_step``: the largest spacing of the lag grid.
+    """
+    i = positive_int("tau_index", tau_index, minimum=0, maximum=dmap.tau.size - 1)
+    st0p, st0m = dmap.stable(1, 0), dmap.stable(-1, 0)
+    stable0 = st0p | st0m
+    if not stable0.any():
+        raise ValueError("dmap has no grid point with a stable sign without lag; nothing to summarise")
+    over = dmap.tau_max[stable0] - tol.tau_max[stable0]
+    sp_, sm_ = dmap.stable(1, i), dmap.stable(-1, i)
+    switched = float(np.mean((st0p & ~st0m & sm_ & ~sp_) | (st0m & ~st0p & sp_ & ~sm_)))
+    return dict(one=100 * float(np.mean(st0p ^ st0m)), both=100 * float(np.mean(st0p & st0m)),
+                all_stable=bool(stable0.all()), tmin=float(np.min(tol.tau_max[stable0])),
+                tmed=float(np.median(tol.tau_max[stable0])), tmed_grid=float(np.median(dmap.tau_max[stable0])),
+                n_over=int(np.sum(over > 0.05)), n_stable0=int(stable0.sum()), over_max=float(over.max()),
+                n_points=int(stable0.size), n_switch=int(np.sum(tol.switches > 0)), n_cens=int(tol.censored.sum()),
+                tau_last=float(dmap.tau[i]), switched=100 * switched, tau_top=float(dmap.tau[-1]),
+                n_eval=tol.n_evaluations, xtol=tol.xtol, tau_step=float(np.max(np.diff(dmap.tau))))
+
+
+def matched_noise(leader: Leader, outcomes, chi, **options) -> dict:
+    r"""Separation-preserving ensembles at the gaps of the passive ensembles among ``outcomes``, same ``N``.
+
+    For each passive :class:`NoiseOutcomes` the sign stable at its lattice gap (in phase first,
+    :func:`~flapping_formations.analysis.floquet.chain_stability`) flies the same noise levels with
+    ``options`` (``n_members``, ``t_end``, ``correlation_time``, ... of :func:`noise_outcomes`).
+
+    Returns
+    -------
+    dict of int -> (NoiseOutcomes, NoiseOutcomes)
+        By chain length: the passive ensemble and its separation-preserving twin (lengths whose gap
+        has no stable sign are left out).
+    """
+    from ..analysis.floquet import chain_stability
+    matched = {}
+    for o in [o for o in outcomes if o.kind == "passive"]:
+        sign = next((s for s in ("in-phase", "out-of-phase") if chain_stability(leader, o.d, chi, o.n_flyers, s).chain_stable),
+                    None)
+        if sign is not None:
+            matched[o.n_flyers] = (o, noise_outcomes(sign, o.eta, gamma=o.gamma, chi=chi, d=o.d, n_flyers=o.n_flyers,
+                                                     **options))
+    return matched

@@ -146,8 +146,10 @@ def test_package_import_is_lazy():
     code = ("import sys, flapping_formations as ff; from flapping_formations.plotting import figures; "
             "print(sorted(m for m in sys.modules if m.startswith('flapping_formations')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    # the figure module and only what it imports: its layer's style, the numerics' progress
-    assert eval(out) == ["flapping_formations", "flapping_formations.numerics", "flapping_formations.numerics.progress",
+    # the figure module and only what it imports: its layer's style, the numerics' JSON values,
+    # progress and validation
+    assert eval(out) == ["flapping_formations", "flapping_formations.numerics", "flapping_formations.numerics.jsonable",
+                         "flapping_formations.numerics.progress", "flapping_formations.numerics.validate",
                          "flapping_formations.plotting", "flapping_formations.plotting.figures",
                          "flapping_formations.plotting.style"]
 

@@ -363,6 +363,11 @@ def test_ring_figures_are_drawn_from_ring_results(out):
     p = rp.symmetric_states(fam, solo_speed=1.0, lattice_gap=0.18, show=[0.2, 0.7], n_ring=4)
     _labelled_and_in_the_column(p)
     assert list(p.data) == ["d", "U_over_Usolo", "worst_multiplier", "q", "mu_max_d0.2", "mu_max_d0.7"]
+    fam.stable = fam.worst < 1
+    fam.stable_intervals = lambda: [(0.7, 0.7)]
+    assert rp.stable_gaps_text(fam) == "Stable symmetric states exist at the sampled gaps $0.7$"
+    fam.stable = np.array([False, False])
+    assert rp.stable_gaps_text(fam).startswith("No sampled gap")
     with pytest.raises(ValueError, match="show must name gaps"):
         rp.symmetric_states(fam, solo_speed=1.0, lattice_gap=0.18, show=[0.5], n_ring=4)
     t = np.arange(4) + 0.5

@@ -253,5 +253,10 @@ def test_ring_family_judges_the_translation_out(leader):
         s = fam.spectra[st.gap]
         assert w == max(s[1:, 0].max(), s[0, 1])       # at q = 0 the translation's 1 is not counted
     assert fam.states[fam.nearest(0.31)].gap == 0.3
+    assert fam.state(0.3) is fam.states[fam.nearest(0.3)]
+    other = fam.state(0.35)                            # off the family: solved afresh from the solo orbit
+    assert other.gap == 0.35 and other.n_flyers == N
+    ends = [g for ab in fam.stable_intervals() for g in ab]          # runs of stable sampled gaps, ends included
+    assert set(ends) <= set(fam.gaps[fam.stable]) and (len(ends) > 0) == bool(fam.stable.any())
     with pytest.raises(ValueError, match="q must"):
         rg.ring_family(leader, CHI, N, [0.3], [0.5, 1.0])

@@ -1073,6 +1073,19 @@ class RingFamily:
         """Index of the state whose gap is nearest ``d``."""
         return int(np.argmin(np.abs(self.gaps - float(d))))
 
+    def stable_intervals(self) -> list:
+        """Runs of consecutive stable states as ``(first gap, last gap)`` pairs (the sampled gaps themselves)."""
+        from ..analysis.separation import intervals_where
+        return intervals_where(self.gaps, self.stable, endpoints="samples")
+
+    def state(self, d) -> RingState:
+        """The family's state at the gap ``d`` (to 1e-9; where several states share a gap, the family's), else
+        a new :func:`passive_ring` at ``d`` from the solo orbit."""
+        st = self.states[self.nearest(d)]
+        if abs(st.gap - float(d)) < 1e-9:
+            return st
+        return passive_ring(st.leader, st.chi, st.n_flyers, st.n_flyers * float(d))
+
 
 def ring_family(leader: Leader, chi, n_flyers, gaps, q, *, keep: int = 2, progress=None) -> RingFamily:
     r"""Symmetric states of passive rings of ``n_flyers`` at the mean ``gaps`` and their Bloch spectra at ``q``.

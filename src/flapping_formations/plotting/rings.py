@@ -13,7 +13,7 @@ from .figures import number
 from .style import PAGE_WIDTH_IN, Plot
 from .tables import table
 
-__all__ = ["symmetric_states", "bloch_check", "separation_comparison", "odd_alternating", "margin_table",
+__all__ = ["symmetric_states", "stable_gaps_text", "bloch_check", "separation_comparison", "odd_alternating", "margin_table",
            "bloch_table", "stable_gaps_table", "odd_table"]
 
 
@@ -74,6 +74,14 @@ def symmetric_states(family, *, solo_speed: float, lattice_gap: float, show, n_r
     ax.set_xlim(0, np.pi)
     ax.legend(fontsize=10)
     return Plot(fig, data)
+
+
+def stable_gaps_text(family) -> str:
+    """One sentence (MyST Markdown): the sampled gaps, or ranges of them, where a family's symmetric state is stable."""
+    if not np.any(family.stable):
+        return "No sampled gap gives a stable symmetric state"
+    win = ", ".join(f"${a:.3g}$" if a == b else f"${a:.3g}\\le d\\le{b:.3g}$" for a, b in family.stable_intervals())
+    return f"Stable symmetric states exist at the sampled gaps {win}"
 
 
 def bloch_check(runs) -> Plot:

@@ -108,8 +108,11 @@ def test_heterogeneous_growth_reduces_to_the_equal_chain(leader):
     direct = pv.chain_run(lat, 1e-7, 12.0).growth((3, 7))
     # stacked or alone: the same run, up to the round-off of the positions (1e-16 |X|) over epsilon = 1e-7
     assert np.allclose(hg.growth[0], direct, rtol=1e-7, atol=0)
-    assert np.all(np.isfinite(hg.growth[1])) and np.ptp(hg.growth[1]) > 0
-    assert hg.values.shape == (2, 3, 7) and np.allclose(np.log(hg.values[1]), 0.2 * np.log(hg.values[1]) / 0.2)
+    ok = np.isfinite(hg.growth[1])                         # a member without a lattice is counted, not dropped
+    assert ok.sum() >= 2 and np.ptp(hg.growth[1][ok]) > 0 and hg.lost[1] == (~ok).sum()
+    # member m draws z_n from the generator seeded (seed, m), the same z_n at every spread
+    z = np.array([np.random.default_rng([5, m]).standard_normal(7) for m in range(3)])
+    assert hg.values.shape == (2, 3, 7) and np.all(hg.values[0] == 1) and np.allclose(hg.values[1], np.exp(0.2 * z))
 
 
 def test_mean_interval_against_scipy():

@@ -914,8 +914,10 @@ class BranchSurvey:
 
 def branch_survey(lattices, epsilons, t_end, *, window=(10, 20), n_transfer: int = 15, omega=None) -> BranchSurvey:
     r"""Run every lattice of ``lattices`` (e.g. :func:`passive_branches`) with every widening in
-    ``epsilons`` (one stacked integration, :func:`chain_runs`) and give each its linear theory
-    (:func:`wave_transfer` of follower ``n_transfer``, :func:`linear_peaks` for ``epsilons[0]``).
+    ``epsilons`` (stacked integrations, :func:`chain_runs`: one per distinct horizon) and give each
+    its linear theory (:func:`wave_transfer` of follower ``n_transfer``, :func:`linear_peaks` for
+    ``epsilons[0]``).  ``t_end`` is one horizon, or one per lattice (a slow wave needs longer to
+    cross a chain than a fast one).
     """
     lattices = tuple(lattices)
     if not lattices or not all(isinstance(L, Lattice) for L in lattices):
@@ -925,10 +927,20 @@ def branch_survey(lattices, epsilons, t_end, *, window=(10, 20), n_transfer: int
     N = min(L.n_flyers for L in lattices)
     if not 2 <= a < b <= N:
         raise ValueError(f"window must be two flyers 2 <= a < b <= {N}; got {window!r}")
-    flat = chain_runs([(L, e) for L in lattices for e in eps], t_end)
-    runs = tuple(tuple(flat[i * len(eps):(i + 1) * len(eps)]) for i in range(len(lattices)))
+    T = np.atleast_1d(np.asarray(t_end, dtype=float))
+    if T.size == 1:
+        T = np.full(len(lattices), T[0])
+    if T.shape != (len(lattices),):
+        raise ValueError(f"t_end must be one horizon or one per lattice ({len(lattices)}); got {t_end!r}")
+    runs = [None] * len(lattices)
+    for h in dict.fromkeys(T.tolist()):
+        idx = [i for i in range(len(lattices)) if T[i] == h]
+        flat = chain_runs([(lattices[i], e) for i in idx for e in eps], h)
+        for k, i in enumerate(idx):
+            runs[i] = tuple(flat[k * len(eps):(k + 1) * len(eps)])
+    runs = tuple(runs)
     wts = tuple(wave_transfer(L, min(n_transfer, L.n_flyers), omega) for L in lattices)
-    lin = tuple(linear_peaks(w, eps[0], L.n_flyers, t_end) for w, L in zip(wts, lattices))
+    lin = tuple(linear_peaks(w, eps[0], L.n_flyers, h) for w, L, h in zip(wts, lattices, T))
     return BranchSurvey(lattices=lattices, epsilons=eps, runs=runs, transfers=wts, linear=lin, window=(a, b))
 
 

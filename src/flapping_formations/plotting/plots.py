@@ -16,7 +16,8 @@ from .style import PAGE_WIDTH_IN, Plot
 __all__ = [ 'perturbed_gaps', 'fleet_flapping', 'fleet_cohesion', 'stability_maps', 'delay_regions', 'noise_curves', 'tradeoff_fronts', 'tradeoff_along_gap', 'margin_price', 'gap_margin_fronts',
            'passive_peaks', 'flonon', 'wave_gains', 'longest_chain_map', 'separation_growth', 'separation_peaks',
            'heterogeneous_growth', 'branch_lattice_table', 'chain_outcomes', 'departure_text', 'branch_table',
-           'collision_check', 'separation_regions', 'separation_run_summary', 'heterogeneous_summary']
+           'collision_check', 'separation_regions', 'separation_run_summary', 'heterogeneous_summary',
+           'heterogeneous_verdict']
 
 
 def perturbed_gaps(runs: dict, *, ncols: int = 3) -> Plot:
@@ -866,3 +867,16 @@ def heterogeneous_summary(results):
         parts.append(f"With unequal {name.get(kind, kind)} the mean growth per flyer is {vals}"
                      + (f" ({lost} chains without a lattice or ended early)" if lost else "") + ".")
     return _md(" ".join(parts))
+
+
+def heterogeneous_verdict(lower: dict):
+    """Sentence: whether unequal flyers lowered the growth per flyer (``lower``: kind -> interval below the equal chain)."""
+    name = {"gamma": "unequal masses", "amplitude": "unequal amplitudes"}
+    yes = [name.get(k, k) for k, v in lower.items() if v]
+    if not yes:
+        return _md("**In this model, variability among the flyers does not suppress the amplification of the "
+                   "wave about their own lattice** at the spreads tried (no 95 % interval lies below the equal "
+                   "chain's growth): here the model disagrees with the experiments.")
+    return _md(f"**In this model, {' and '.join(yes)} lower the growth per flyer** (the 95 % interval at the largest "
+               "spread lies below the equal chain's growth), as in the experiments; "
+               + ("the other kind of difference does not." if len(yes) < len(lower) else "both kinds do."))

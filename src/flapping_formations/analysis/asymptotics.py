@@ -16,12 +16,17 @@ __all__ = ["R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_co
            "U_quasi_steady", "X1_first", "X1_inv_first", "t2_first", "transient_free_U0"]
 
 
-def broadcast_numeric(name: str, *args, dtype=float) -> np.ndarray:
+def broadcast_numeric(name: str, *args, dtype=float, **named) -> np.ndarray:
     """The lambdified expression ``name`` (:func:`~flapping_formations.symbolic.numeric`) at ``args``,
-    validated by the caller, as ``dtype``, broadcast to the arguments' common shape.
+    validated by the caller, as ``dtype``, broadcast to the arguments' common shape.  Arguments given
+    by name (in the expression's order) are first checked to broadcast (a ``ValueError`` naming them
+    and their shapes, instead of a broadcast error inside the generated code).
 
     The one evaluation path of this module and of :mod:`flapping_formations.beyond.drag_law`.
     """
+    if named:
+        broadcast_shape(**named)
+        args = args + tuple(named.values())
     return np.asarray(numeric(name)(*args), dtype=dtype) * np.ones(np.broadcast(*args).shape)
 
 

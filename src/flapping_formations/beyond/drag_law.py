@@ -44,27 +44,27 @@ def _b(beta):
 
 def R(gamma, beta):
     r"""First-order amplitude :math:`R(\gamma,\beta)=\gamma/\sqrt{\beta^2\gamma^2+16\pi^2}`."""
-    return broadcast_numeric("drag_R", _g(gamma), _b(beta))
+    return broadcast_numeric("drag_R", gamma=_g(gamma), beta=_b(beta))
 
 
 def phi(gamma, beta):
     r"""First-order phase :math:`\varphi(\gamma,\beta)`."""
-    return broadcast_numeric("drag_phi", _g(gamma), _b(beta))
+    return broadcast_numeric("drag_phi", gamma=_g(gamma), beta=_b(beta))
 
 
 def A0(gamma, beta):
     r"""Complex amplitude of :math:`e^{4\pi it}` in :math:`U_1`."""
-    return broadcast_numeric("drag_A0", _g(gamma), _b(beta), dtype=complex)
+    return broadcast_numeric("drag_A0", gamma=_g(gamma), beta=_b(beta), dtype=complex)
 
 
 def B(gamma, beta):
     r"""Complex amplitude of :math:`e^{8\pi it}` in :math:`U_1` (zero for :math:`\beta=1`)."""
-    return broadcast_numeric("drag_B", _g(gamma), _b(beta), dtype=complex)
+    return broadcast_numeric("drag_B", gamma=_g(gamma), beta=_b(beta), dtype=complex)
 
 
 def C(gamma, beta):
     r"""Mean-speed correction :math:`C(\gamma,\beta)=-(\beta-1)R^2/4` (zero for :math:`\beta=1`)."""
-    return broadcast_numeric("drag_C", _g(gamma), _b(beta))
+    return broadcast_numeric("drag_C", gamma=_g(gamma), beta=_b(beta))
 
 
 def _t(t, name="t"):
@@ -73,32 +73,33 @@ def _t(t, name="t"):
 
 def U_first(t, gamma, beta):
     r""":math:`1+R\cos(4\pi t+\varphi)`."""
-    return broadcast_numeric("drag_U_first", _t(t), _g(gamma), _b(beta))
+    return broadcast_numeric("drag_U_first", t=_t(t), gamma=_g(gamma), beta=_b(beta))
 
 
 def U_first_C(t, gamma, beta):
     r""":math:`1+C+R\cos(4\pi t+\varphi)`."""
-    return broadcast_numeric("drag_U_first_C", _t(t), _g(gamma), _b(beta))
+    return broadcast_numeric("drag_U_first_C", t=_t(t), gamma=_g(gamma), beta=_b(beta))
 
 
 def U_second(t, gamma, beta):
     r"""Second order :math:`1+C+A_0e^{i\omega t}+Be^{2i\omega t}+\text{c.c.}`."""
-    return broadcast_numeric("drag_U_second", _t(t), _g(gamma), _b(beta))
+    return broadcast_numeric("drag_U_second", t=_t(t), gamma=_g(gamma), beta=_b(beta))
 
 
 def U_composite(t, gamma, beta):
     r"""Composite :math:`(1+\beta R\cos(4\pi t+\varphi))^{1/\beta}` (both limits)."""
-    return broadcast_numeric("drag_U_composite", _t(t), _g(gamma), _b(beta))
+    return broadcast_numeric("drag_U_composite", t=_t(t), gamma=_g(gamma), beta=_b(beta))
 
 
 def U_quasi_steady(t, beta):
     r"""Quasi-steady limit :math:`(1+\cos4\pi t)^{1/\beta}` (:math:`\gamma\to\infty`)."""
-    return broadcast_numeric("drag_U_quasi_steady", _t(t), _b(beta))
+    return broadcast_numeric("drag_U_quasi_steady", t=_t(t), beta=_b(beta))
 
 
 def t2_first(t, d, gamma, beta):
     r""":math:`t_2(t)=X_1^{-1}(X_1(t)-d)` to first order in :math:`R`."""
-    return broadcast_numeric("drag_t2_first", _t(t), real_array("d", d, lo=0.0, hi=1e6), _g(gamma), _b(beta))
+    return broadcast_numeric("drag_t2_first", t=_t(t), d=real_array("d", d, lo=0.0, hi=1e6), gamma=_g(gamma),
+                             beta=_b(beta))
 
 
 APPROXIMATIONS = {"first order": U_first, "first order + C": U_first_C, "second order": U_second}

@@ -75,9 +75,9 @@ from ..numerics.validate import positive_int, real_array
 from ..analysis.floquet import finite_result, check_leader, floquet_multipliers
 from ..solvers.fixed_step import monodromy_rk4, rk4_steps
 from ..numerics.neutral import below_one
-from ..model.laws import check_chi, check_gaps, default_samples
+from ..model.laws import check_chi, check_gap, check_gaps, default_samples
 from ..analysis.separation import separation_flapping
-from ..model.signs import sign_string
+from ..model.signs import parse_signs, sign_string
 from ..model.leader import Leader
 
 __all__ = ["ChainTradeoff", "ChainTradeoffs", "chain_tradeoff", "chain_tradeoffs", "pareto_front",
@@ -573,9 +573,12 @@ def sequence_max_abs(leader: Leader, d, chi, signs, *, n_steps: int | None = Non
     from ..model.laws import CHI_RANGE
     check_leader(leader)
     chi = in_range("chi", chi, *CHI_RANGE)
-    sg = np.asarray(signs, dtype=int)
-    if sg.ndim != 1 or sg.size < 2 or not np.all(np.abs(sg) == 1) or sg[0] != 1:
+    d = check_gap("d", d)
+    sg = parse_signs(signs)
+    if sg.size < 2:
         raise ValueError(f"signs must be a 1-D sequence of +1/-1 starting with +1 (the leader), length >= 2; got {signs!r}")
+    if n_steps is not None:
+        n_steps = positive_int("n_steps", n_steps, minimum=8, maximum=10**6)
     m = rk4_steps(leader, n_steps)
     n_cost = default_samples(leader, 8)
     terms = _GapTerms(leader, float(d), chi, sg.size, m, np.arange(n_cost) / n_cost)

@@ -136,3 +136,10 @@ def test_validation(leader):
         pv.heterogeneous_growth(leader, 1.0, 5, [0.1], 2, -1)
     with pytest.raises(ValueError, match="count"):
         pv.passive_branches(leader, 1.0, 3, count=0)
+
+
+def test_survey_validation(branches):
+    with pytest.raises(ValueError, match="t_end"):
+        pv.branch_survey(branches[:2], [1e-7], [10.0, 20.0, 30.0])
+    with pytest.raises(ValueError, match="window"):
+        pv.branch_survey(branches[:1], [1e-7], 10.0, window=(5, 40))

@@ -28,6 +28,7 @@ parts:
       - file: rings
       - file: cost-and-margin
       - file: robustness
+      - file: feedback
   - caption: Numerical methods
     numbered: true
     chapters:

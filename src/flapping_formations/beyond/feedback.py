@@ -231,8 +231,11 @@ class FeedbackRun:
     Attributes
     ----------
     law : FeedbackFlapping
+    epsilon : float
+        The disturbance: the leader's surge or the widening of the first gap.
     chain : ChainRun
-        Deviations of the gaps from the passive lattice, their peaks and the run's outcome.
+        Deviations of the gaps (from the undisturbed twin, or from the passive lattice), their
+        peaks and the run's outcome.
     cost : ndarray, shape (N - 1,)
         Each follower's mean :math:`V_n^2/\overline{V_1^2}` over the last period (1: as costly as
         the passive flyer; NaN behind a failure).
@@ -241,6 +244,7 @@ class FeedbackRun:
     """
 
     law: FeedbackFlapping
+    epsilon: float
     chain: pv.ChainRun
     cost: np.ndarray
     amplitude_range: tuple
@@ -347,6 +351,7 @@ def feedback_runs(cases, law: FeedbackFlapping, t_end, *, n_flyers=None, perturb
         raise ValueError(f"all lattices must have the same steps_per_period; got {sorted(Ms)}")
     surges = None
     n_cases = len(runs)
+    eps_of = [eps for L, eps, N, p in runs]
     if disturbance == "leader":
         surges = [(eps, surge_time) for L, eps, N, p in runs]
         runs = [(L, 0.0, N, p) for L, eps, N, p in runs]
@@ -382,7 +387,7 @@ def feedback_runs(cases, law: FeedbackFlapping, t_end, *, n_flyers=None, perturb
         amp = a[sl][ok]
         rng_a = (float(np.min(amp)), float(np.max(amp))) if amp.size else (1.0, 1.0)
         cost.setflags(write=False)
-        out.append(FeedbackRun(law=law, chain=ch, cost=cost, amplitude_range=rng_a))
+        out.append(FeedbackRun(law=law, epsilon=float(eps_of[q]), chain=ch, cost=cost, amplitude_range=rng_a))
     return out
 
 

@@ -1,0 +1,95 @@
+"""Figures of the feedback chapter: each function takes result objects of
+:mod:`flapping_formations.beyond.feedback` and returns a :class:`~flapping_formations.plotting.style.Plot`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .style import PAGE_WIDTH_IN, Plot
+
+__all__ = ["stability_map", "peaks_along_chain", "cohesion_bars"]
+
+
+def stability_map(smap) -> Plot:
+    r""":math:`\rho_{\max}` over :math:`(k_p,k_d)`, one panel per sensing delay; the string-stable
+    region (:math:`\rho_{\max}<1`) hatched and outlined.  ``smap`` is a ``StabilityMap``."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+    from matplotlib.patches import Rectangle
+
+    nt = smap.tau_s.size
+    fig, axes = plt.subplots(1, nt, figsize=(PAGE_WIDTH_IN * 0.98, 3.6), sharey=True, squeeze=False,
+                             layout="constrained")
+    norm = LogNorm(vmin=0.9, vmax=max(4.0, float(np.max(smap.rho_max))))
+    data = {"k_p": smap.k_p, "k_d": smap.k_d}
+    for a, ax in enumerate(axes[0]):
+        R = smap.rho_max[a]
+        im = ax.pcolormesh(smap.k_p, smap.k_d, R, norm=norm, cmap="magma_r", shading="nearest")
+        xe, ye = _edges(smap.k_p), _edges(smap.k_d)
+        for b, c in zip(*np.nonzero(R < 1.0)):          # string-stable cells: hatched, outlined
+            ax.add_patch(Rectangle((xe[c], ye[b]), xe[c + 1] - xe[c], ye[b + 1] - ye[b], fill=False, hatch="//",
+                                   edgecolor="c", lw=1.2))
+        ax.set_title(f"$\\tau_s={smap.tau_s[a]:g}$ periods", fontsize=11)
+        ax.set_xlabel("$k_p$")
+        data[f"rho_max_tau{a}"] = R.ravel()
+    axes[0, 0].set_ylabel("$k_d$")
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.9).set_label(r"$\rho_{\max}$ (growth per flyer)")
+    return Plot(fig, data)
+
+
+def _edges(v):
+    """Cell edges around the grid values ``v`` (midpoints, the ends mirrored)."""
+    v = np.asarray(v, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
+def peaks_along_chain(runs, labels, predictions=None) -> Plot:
+    r"""Peak gap deviation (per unit initial disturbance) against flyer index, one curve per run,
+    with the linear predictions (dashed, same colour) where given.  ``runs`` are ``FeedbackRun``."""
+    import matplotlib.pyplot as plt
+
+    from .style import COLORS
+
+    if len(runs) != len(labels):
+        raise ValueError(f"labels must name every run: {len(runs)} runs, {len(labels)} labels")
+    colors = [COLORS["out"], COLORS["in"], "0.35", "#7a4bd0"]
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.8, 4.2))
+    data = {}
+    for k, (r, lab) in enumerate(zip(runs, labels)):
+        eps = r.epsilon
+        n = np.arange(2, r.peak.size + 2)
+        y = r.peak / abs(eps)
+        c = colors[k % len(colors)]
+        ax.semilogy(n, y, "o-", ms=2.5, lw=1.2, color=c, label=lab)
+        data[f"n_{k}"], data[f"peak_{k}"] = n, y
+        if predictions is not None and predictions[k] is not None:
+            ax.semilogy(n, predictions[k], "--", lw=1.4, color=c, label=f"{lab}: linear theory")
+            data[f"linear_{k}"] = predictions[k]
+    ax.set_xlabel("flyer $n$")
+    ax.set_ylabel(r"peak $|d_n-d_n^{\rm ref}|\,/\,\epsilon$")
+    ax.legend(fontsize=9.5)
+    return Plot(fig, data)
+
+
+def cohesion_bars(ens, labels) -> Plot:
+    r"""Fraction of noisy chains that stay whole, with 95 % Wilson intervals, per law (``Cohesion``)."""
+    import matplotlib.pyplot as plt
+
+    if len(labels) != len(ens.laws):
+        raise ValueError(f"labels must name every law: {len(ens.laws)} laws, {len(labels)} labels")
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.8, 3.8))
+    x = np.arange(len(labels))
+    err = np.array([ens.cohesive - ens.low, ens.high - ens.cohesive])
+    ax.bar(x, ens.cohesive, color="0.7", edgecolor="k")
+    ax.errorbar(x, ens.cohesive, yerr=err, fmt="none", ecolor="k", capsize=4)
+    ax.set_xticks(x, labels, fontsize=10)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel(f"chains of {ens.n_flyers} whole after {ens.t_end:g} periods")
+    mean_n = ens.n_intact.mean(axis=1)
+    for xi, m in zip(x, mean_n):
+        ax.text(xi, 1.0, f"mean {m:.1f}", ha="center", va="bottom", fontsize=9.5)
+    return Plot(fig, {"law_index": x.astype(float), "cohesive": ens.cohesive, "low": ens.low, "high": ens.high,
+                      "mean_intact": mean_n})

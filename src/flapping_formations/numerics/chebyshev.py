@@ -157,7 +157,7 @@ class PiecewiseChebyshev:
                                 what="the inverse of the antiderivative")
 
     def invert_integral(self, y: np.ndarray) -> np.ndarray:
-        """The ``tau`` in [0, 1] with ``integral(tau) = y``, for :math:`0\le y\le` ``total`` (the function must be > 0).
+        r"""The ``tau`` in [0, 1] with ``integral(tau) = y``, for :math:`0\le y\le` ``total`` (the function must be > 0).
 
         Newton's method on each point's panel, started from the interpolant of the inverse
         (``_inverse_guess``), which is usually so close that one step reaches round-off.

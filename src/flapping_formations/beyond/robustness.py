@@ -1154,7 +1154,8 @@ def operator_checks(leader: Leader, points, chi, *, n_steps: int, rtol_ref, conv
                     taus, tau_as, t_check, n_steps_runs: int) -> OperatorChecks:
     r"""Check the delayed monodromy operator three ways at the points ``(d, sigma)``.
 
-    1. Without delay or lag it has the two-flyer block's multipliers (:func:`two_flyer_stability`,
+    1. Without delay or lag it has the two-flyer block's multipliers
+       (:func:`~flapping_formations.analysis.floquet.two_flyer_stability`,
        tolerance ``rtol_ref``), on ``4 n_steps`` steps per period.
     2. With the delay ``conv_tau`` at the first point, the leading multiplier converges at the
        scheme's order: error on each of ``conv_steps`` against ``conv_ref`` times the finest, order fitted.

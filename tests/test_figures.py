@@ -371,7 +371,10 @@ def test_ring_figures_are_drawn_from_ring_results(out):
     with pytest.raises(ValueError, match="show must name gaps"):
         rp.symmetric_states(fam, solo_speed=1.0, lattice_gap=0.18, show=[0.5], n_ring=4)
     t = np.arange(4) + 0.5
-    runs = [NS(gap=0.3, k=1, t=t, amplitude=1e-7 * 1.1 ** t, multiplier=1.1, growth=1.1, drift=0.0)]
+    runs = [NS(gap=0.3, k=1, t=t, amplitude=1e-7 * 1.1 ** t, multiplier=1.1, growth=1.1, drift=0.0, mean_speed=1.3,
+               difference=0.0)]
+    tab = rp.bloch_table(runs, speeds=True, name="tab-y", caption="Y.")
+    assert "ring speed" in tab.rows[0] and "| 0.3 | 1.30000 | 1 | 1.100000 | 1.100000 | +0.000 % |" == tab.rows[2]
     p = rp.bloch_check(runs)
     _labelled_and_in_the_column(p)
     assert np.allclose(p.data["A_d0.3_k1"], 1.1 ** (t - t[0]))

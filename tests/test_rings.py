@@ -240,6 +240,7 @@ def test_bloch_run_grows_at_the_mode_multiplier(state, bloch):
     """The chapter's check in one call: the passive ring's mode 1 grows at its multiplier, the circumference kept."""
     r = rg.bloch_run(state, 1, 5.0, 1e-7, stability=bloch)
     assert r.multiplier == abs(bloch.of(1)[0]) and r.k == 1 and r.gap == D
+    assert r.mean_speed == state.mean_speed
     assert abs(r.difference) < 1e-2 and r.drift < 1e-12
     assert r.t[0] == 0.5 and r.amplitude.shape == r.t.shape
     with pytest.raises(ValueError, match="RingState or a RingSeparationFlapping"):

@@ -1124,6 +1124,8 @@ class BlochRun:
         Growth of :math:`A_k` over the last whole period (:func:`last_period_growth`).
     drift : float
         Largest change of the circumference over the run.
+    mean_speed : float
+        Mean speed of the ring's flyers on the unperturbed state.
     """
 
     gap: float
@@ -1133,6 +1135,7 @@ class BlochRun:
     multiplier: float
     growth: float
     drift: float
+    mean_speed: float
 
     @property
     def difference(self) -> float:
@@ -1176,4 +1179,6 @@ def bloch_run(ring, k: int, t_end, epsilon, *, stability=None, rtol: float = 1e-
     C = ring.circumference if isinstance(ring, RingState) else N * gap
     drift = float(np.max(np.abs(run.gaps(np.linspace(0, run.t_end, 200)).sum(axis=0) - C)))
     t, A, _ = bloch_growth(run, gap, k, t_fit=np.arange(0, int(math.floor(run.t_end - 0.5)) + 1) + 0.5)
-    return BlochRun(gap, k, t, A, float(abs(stability.of(k)[0])), float(last_period_growth(run, gap, k)), drift)
+    speed = ring.mean_speed if isinstance(ring, RingState) else ring.leader.mean_speed
+    return BlochRun(gap, k, t, A, float(abs(stability.of(k)[0])), float(last_period_growth(run, gap, k)), drift,
+                    float(speed))

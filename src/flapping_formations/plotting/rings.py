@@ -195,17 +195,17 @@ def margin_table(margins, *, name: str, caption: str):
     return table(rows, name=name, caption=caption)
 
 
-def bloch_table(runs, *, name: str, caption: str, speeds=None, signs=None):
+def bloch_table(runs, *, name: str, caption: str, speeds: bool = False, signs=None):
     """Leading multiplier of a Bloch mode against the nonlinear growth over the last period, one row per run.
 
-    ``runs`` are :class:`~flapping_formations.beyond.rings.BlochRun` results; ``speeds`` (one per run)
-    adds the ring speed column, ``signs`` (one per run) the sign pattern column.
+    ``runs`` are :class:`~flapping_formations.beyond.rings.BlochRun` results; ``speeds`` adds the column
+    of the ring's mean speed, ``signs`` (one per run) the sign pattern column.
     """
-    head = "| gap $d$ |" + (" ring speed $\\bar U$ |" if speeds is not None else "") + (" signs |" if signs is not None else "")
+    head = "| gap $d$ |" + (" ring speed $\\bar U$ |" if speeds else "") + (" signs |" if signs is not None else "")
     rows = [head + " mode $k$ | leading $\\lvert\\mu\\rvert$ | nonlinear growth, last period | difference |"]
-    rows.append("|---" * (4 + 1 + (speeds is not None) + (signs is not None)) + "|")
+    rows.append("|---" * (4 + 1 + bool(speeds) + (signs is not None)) + "|")
     for i, r in enumerate(runs):
-        mid = (f" {speeds[i]:.5f} |" if speeds is not None else "") + (f" {signs[i]} |" if signs is not None else "")
+        mid = (f" {r.mean_speed:.5f} |" if speeds else "") + (f" {signs[i]} |" if signs is not None else "")
         rows.append(f"| {r.gap:g} |{mid} {r.k} | {r.multiplier:.6f} | {r.growth:.6f} | {100 * r.difference:+.3f} % |")
     return table(rows, name=name, caption=caption)
 

@@ -128,7 +128,7 @@ CASES = [
     # equilibria
     ("equilibrium_spacings phase", lambda L, S: equilibria.equilibrium_spacings(1.0, 2.0, "sideways"), r"phase must be 'in-phase' or"),
     ("equilibrium_spacings d_max", lambda L, S: equilibria.equilibrium_spacings(1.0, -2.0), r"d_max must be finite and positive"),
-    ("equilibrium_branches chi", lambda L, S: equilibria.equilibrium_branches([], 2.0), r"chi_values must be a non-empty array"),
+    ("equilibrium_branches chi", lambda L, S: equilibria.equilibrium_branches([], 2.0), r"chi_values must be a non-empty 1-D array \(or a scalar\) of values in \[0.01, 10000\]; got shape \(0,\)"),
     ("emergent_orbit d_guess", lambda L, S: equilibria.emergent_orbit(L, 1.0, "in-phase", None), r"d_guess must be a real number in \[1e-06, 10000\], got None"),
     ("emergent_relaxation phase", lambda L, S: equilibria.emergent_relaxation(L, 1.0, 1, 1.2, 2.0), r"phase must be 'in-phase' or"),
     # parameters

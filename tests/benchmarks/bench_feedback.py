@@ -1,7 +1,7 @@
 """The controlled chain on the chain engine: time against chain length, and its error by step halving.
 
 Chains of N = 10, 100, 1000 (and with ``--sizes`` 10000) followers behind the leader, every
-follower under rate feedback (k_d = 1.5, k_p = 0.2, sensing delay 0.1 period), gamma = 1.315,
+follower under rate feedback (k_d = 1.5, k_p = 0.2, no sensing delay: string stable), gamma = 1.315,
 chi = 1, over ``--periods`` (100) periods at ``--steps`` (40) RK4 steps per period, the leader
 surging ahead by 1e-4 over the first period (``feedback_runs(..., relative=False)``: one run,
 no undisturbed twin).  Prints the wall time of each run, the cost per flyer-period (its growth
@@ -46,7 +46,7 @@ def main():
     ap.add_argument("--passive", action="store_true", help="also time the passive chain")
     a = ap.parse_args()
     leader = ff.solve_leader(1.315)
-    law = FeedbackFlapping(k_p=0.2, k_d=1.5, tau_s=0.1)
+    law = FeedbackFlapping(k_p=0.2, k_d=1.5)                # string stable (the chapter's map)
     print(f"law {law}, {a.steps} steps per period, {a.periods:g} periods")
     print(f"{'followers':>10} {'time (s)':>10} {'ms / flyer-period':>18} {'intact':>8}" + ("  passive (s)" if a.passive else ""))
     for N in a.sizes:

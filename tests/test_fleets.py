@@ -140,7 +140,7 @@ def test_wilson_interval_textbook_values():
     (lambda: fleets.fleet_flapping(ff.solve_leader(1.0), 0.3, 1.0), r"n_flyers is required"),
     (lambda: fleets.fleet_flapping("L", 0.3, 1.0, 3), r"leader must be a Leader"),
     (lambda: fleets.fleet_runs(fleets._lattice(1.315, 1.0, 3, 60), [[1.0]], 1.0), r"values must have shape"),
-    (lambda: fleets.fleet_runs(fleets._lattice(1.315, 1.0, 3, 60), [[1.0, -1.0]], 1.0), r"finite and positive"),
+    (lambda: fleets.fleet_runs(fleets._lattice(1.315, 1.0, 3, 60), [[1.0, -1.0]], 1.0), r"values must be finite and in \(0, 1000\]"),
     (lambda: passive.chain_runs([(fleets._lattice(1.315, 1.0, 3, 60), 0.0)], 1.0, gammas=[[1.0, 1e5]]),
      r"gammas\[0\] must lie in \[0.001, 10000\]"),
     (lambda: passive.chain_runs([(fleets._lattice(1.315, 1.0, 3, 60), 0.0)], 1.0, amplitudes=[[1.0, 0.0]]),

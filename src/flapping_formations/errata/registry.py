@@ -175,7 +175,7 @@ def registry(parts=None) -> dict[str, Claim]:
         parts = PARTS
     elif isinstance(parts, (str, bytes)) or not isinstance(parts, (list, tuple)) or \
             not all(isinstance(p, str) and p in PARTS for p in parts):
-        raise ValueError(f"parts must be None or a list of part names from {PARTS}; got {parts!r}")
+        raise ValueError(f"parts must be among {PARTS} (a list of them, or None for all); got {parts!r}")
     parts = tuple(parts or PARTS)
     _load(parts)
     return {k: c for p in parts for k, c in _CLAIMS.items() if c.part == p}

@@ -291,7 +291,8 @@ _CONTAINERS = """EquilibriumSpacings EquilibriumBranches EmergentOrbit Relaxatio
     SignSelection ErrorOrders Lattice ChainRun WaveTransfer RingComparison DelayedStability DelayMap DelayedRuns
     NoiseOutcomes FormulationComparison ConvergenceStudy SweepResult RawRun Engine Check Finding ZeroTest Claim Plot
     PublishedFigure FeedbackRun MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
-    LongestChainMap RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily""".split()
+    LongestChainMap RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
+    SmallGain Cohesion""".split()
 _NO_ARGUMENTS = """revision source_hash output_dir apply_style figure_formats schematic Claims derived linearisation transfer
     expansion quasi_steady composite kinematics averaged follower leading_order first_order geometric_identity
     dimensional hill emergent printed""".split()
@@ -329,7 +330,8 @@ SKIP = {
     # new public names of work in progress in the shared tree while this table was written (another developer's
     # change): each is to get a CALLS entry with that work; until then it is listed, not fuzzed
     **{n: "new (work in progress of another change): to be fuzzed with it" for n in (
-        "feedback_runs", "FeedbackFlapping", "feedback_lattice", "branch_means", "zero_mean_flappings",
+        "feedback_runs", "FeedbackFlapping", "feedback_lattice", "transfer_parts", "TransferParts", "feedback_transfer",
+        "stability_map", "small_gain", "cohesion", "branch_means", "zero_mean_flappings",
         "passive_branches", "separation_scan", "run_gaps", "last_period_growth", "beyond.rings.symmetric_states",
         "ring_margins", "tolerable_delay", "lag_boundary", "gap_margins", "operator_checks", "OperatorChecks",
         # fuzzed once, defects left to that work: NaN bounds from one sample; NaN or 1e308 t and durations

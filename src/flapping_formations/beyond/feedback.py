@@ -42,7 +42,9 @@ from ..numerics.roots import NotConverged, newton_system
 from ..solvers.chain import ChainControl, ChainStack, run_chains
 from . import passive as pv
 
-__all__ = ["FeedbackLattice", "feedback_lattice", "FeedbackRun", "feedback_runs"]
+__all__ = ["FeedbackLattice", "feedback_lattice", "FeedbackRun", "feedback_runs", "TransferParts", "transfer_parts",
+           "FeedbackTransfer", "feedback_transfer", "StabilityMap", "stability_map", "SmallGain", "small_gain",
+           "Cohesion", "cohesion"]
 
 
 def _check_law(law) -> FeedbackFlapping:

@@ -331,7 +331,7 @@ SKIP = {
     # change): each is to get a CALLS entry with that work; until then it is listed, not fuzzed
     **{n: "new (work in progress of another change): to be fuzzed with it" for n in (
         "feedback_runs", "FeedbackFlapping", "feedback_lattice", "transfer_parts", "TransferParts", "feedback_transfer",
-        "stability_map", "small_gain", "cohesion", "branch_means", "zero_mean_flappings",
+        "beyond.feedback.stability_map", "beyond.feedback.small_gain", "cohesion", "branch_means", "zero_mean_flappings",
         "passive_branches", "separation_scan", "run_gaps", "last_period_growth", "beyond.rings.symmetric_states",
         "ring_margins", "tolerable_delay", "lag_boundary", "gap_margins", "operator_checks", "OperatorChecks",
         # fuzzed once, defects left to that work: NaN bounds from one sample; NaN or 1e308 t and durations

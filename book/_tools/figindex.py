@@ -341,6 +341,17 @@ def figure_titles(root: Path = ROOT) -> dict[str, str]:
     return out
 
 
+_UNICODE = {r"\gamma": "γ", r"\chi": "χ", r"\sigma": "σ", r"\infty": "∞", r"\lvert": "|", r"\rvert": "|",
+            "^*": "∗"}
+
+
+def _plain_words(title: str) -> str:
+    """A title with TeX as words a screen reader can say: Greek letters, no dollars, sub- and superscript marks."""
+    for tex, char in _UNICODE.items():
+        title = title.replace(tex, char)
+    return re.sub(r"\\[A-Za-z]+|[$\\{}^_]", "", title)
+
+
 def gallery(root: Path = ROOT) -> str:
     """MyST grid of every figure of the book, in reading order: a thumbnail linking to the figure.
 
@@ -352,7 +363,7 @@ def gallery(root: Path = ROOT) -> str:
     titles = figure_titles(root)
     for label in figure_labels(root):
         title = titles.get(label, label)
-        alt = re.sub(r"[$\\{}^_]", "", title)
+        alt = _plain_words(title)
         cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:link-alt: {alt}\n:img-top: figures/thumbs/{label}.png\n"
                      f":img-alt: thumbnail: {alt}\n:class-body: gallery-caption\n\n"
                      f"{title}\n\n<small>{{numref}}`{label}`</small>\n:::")

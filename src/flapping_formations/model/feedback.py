@@ -47,11 +47,11 @@ class FeedbackFlapping:
     Parameters
     ----------
     k_p, k_d : float
-        Proportional and derivative gains on the sensed gap error, in :data:`GAIN_RANGE`.
+        Proportional and derivative gains on the sensed gap error, in [-100, 100] (``GAIN_RANGE``).
     k_phi : float
-        Phase gain, :math:`\dot\varphi=-k_\varphi e`, in :data:`GAIN_RANGE`.
+        Phase gain, :math:`\dot\varphi=-k_\varphi e`, in [-100, 100] (``GAIN_RANGE``).
     tau_s : float
-        Sensing delay in periods, in :data:`SENSING_DELAY_RANGE` (the engine also needs
+        Sensing delay in periods, in [0, 2] (``SENSING_DELAY_RANGE``; the engine also needs
         :math:`\tau_s=0` or :math:`\tau_s\ge h`, one step).
     u_max : float
         Saturation of the amplitude correction, in (0, 1] (the amplitude stays in

@@ -341,7 +341,7 @@ def figure_titles(root: Path = ROOT) -> dict[str, str]:
     return out
 
 
-_UNICODE = {r"\gamma": "γ", r"\chi": "χ", r"\sigma": "σ", r"\infty": "∞", r"\lvert": "|", r"\rvert": "|",
+_UNICODE = {r"\gamma": "γ", r"\chi": "χ", r"\sigma": "σ", r"\infty": "∞", r"\lvert ": "|", r"\lvert": "|", r"\rvert": "|",
             "^*": "∗"}
 
 
@@ -349,7 +349,7 @@ def _plain_words(title: str) -> str:
     """A title with TeX as words a screen reader can say: Greek letters, no dollars, sub- and superscript marks."""
     for tex, char in _UNICODE.items():
         title = title.replace(tex, char)
-    return re.sub(r"\\[A-Za-z]+|[$\\{}^_]", "", title)
+    return re.sub(r"\\[A-Za-z]+|[$\\{}^_\"]", "", title)
 
 
 def gallery(root: Path = ROOT) -> str:
@@ -364,8 +364,8 @@ def gallery(root: Path = ROOT) -> str:
     for label in figure_labels(root):
         title = titles.get(label, label)
         alt = _plain_words(title)
-        cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:link-alt: {alt}\n:img-top: figures/thumbs/{label}.png\n"
-                     f":img-alt: thumbnail: {alt}\n:class-body: gallery-caption\n\n"
+        cards.append(f":::{{grid-item-card}}\n:link: {label}\n:link-type: ref\n:link-alt: \"{alt}\"\n:img-top: figures/thumbs/{label}.png\n"
+                     f":img-alt: \"thumbnail: {alt}\"\n:class-body: gallery-caption\n\n"
                      f"{title}\n\n<small>{{numref}}`{label}`</small>\n:::")
     # the gallery is a web page's table of figures; the PDF has its numbered figures and no thumbnails
     return ("`````{only} html\n::::{grid} 2 3 4 4\n:gutter: 2\n\n" + "\n\n".join(cards) + "\n::::\n`````\n")

@@ -1,0 +1,62 @@
+"""Chapters read as prose (issue "The book on its libraries", item 3): in every chapter the code lines
+are at most the prose lines and no code cell is longer than 25 lines.
+
+Code lines: non-empty lines of code cells that are neither comments nor cell options (``:tags:``).
+Prose lines: non-empty lines outside code cells and the front matter.  ``NOT_YET`` lists the
+chapters that do not have this form yet; the list may only shrink: a listed chapter that has it
+fails the test until it is taken off.
+"""
+
+from pathlib import Path
+
+import pytest
+
+BOOK = Path(__file__).resolve().parents[1] / "book"
+MAX_CELL = 25
+NOT_YET = {"chains", "drag-law", "equilibria", "errata", "feedback", "formulations", "harmonics", "in-phase",
+           "index", "leader-harmonics", "out-of-phase", "passive-chains", "rings", "robustness", "solo-flyer",
+           "stability", "unequal-flyers"}
+
+
+def form(text: str):
+    """(code lines, prose lines, longest code cell) of a MyST notebook's text."""
+    lines = text.splitlines()
+    start = lines.index("---", 1) + 1 if lines and lines[0] == "---" else 0
+    code = prose = longest = cell = 0
+    in_cell = False
+    for line in lines[start:]:
+        if in_cell:
+            if line.strip() == "```":
+                in_cell, longest = False, max(longest, cell)
+            elif line.strip() and not line.startswith(":") and not line.lstrip().startswith("#"):
+                code, cell = code + 1, cell + 1
+        elif line.startswith("```{code-cell}"):
+            in_cell, cell = True, 0
+        elif line.strip():
+            prose += 1
+    return code, prose, longest
+
+
+def test_the_count_reads_cells_prose_and_front_matter():
+    text = "---\nkernelspec: {}\n---\n\n# Title\n\nTwo lines\nof prose.\n\n```{code-cell} ipython3\n:tags: [x]\n" \
+           "# a comment\na = 1\n\nb = 2\n```\n\n```{code-cell} ipython3\nc = 3\n```\n```python\nnot a cell\n```\n"
+    assert form(text) == (3, 6, 2)      # the plain ```python block is prose (shown, not run)
+
+
+CHAPTERS = sorted(p.stem for p in BOOK.glob("*.md"))
+
+
+@pytest.mark.parametrize("name", CHAPTERS)
+def test_chapter_is_prose_first(name):
+    code, prose, longest = form((BOOK / f"{name}.md").read_text())
+    ok = code <= prose and longest <= MAX_CELL
+    if name in NOT_YET:
+        assert not ok, f"{name} now reads as prose ({code} code lines, {prose} prose lines, longest cell {longest}): " \
+                       "take it off NOT_YET"
+    else:
+        assert ok, f"{name}: {code} code lines against {prose} prose lines, longest code cell {longest} lines " \
+                   f"(at most {MAX_CELL}); move figure code into plotting functions and numbers into glue"
+
+
+def test_not_yet_names_chapters():
+    assert NOT_YET <= set(CHAPTERS)

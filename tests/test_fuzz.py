@@ -44,6 +44,9 @@ from flapping_formations.plotting import figures
 from test_range_edges import PUBLIC, SENTINEL_NAN, SKIP as TOP_SKIP, finite_everywhere, public
 
 NAN, INF = float("nan"), float("inf")
+SENTINEL_NAN = {**SENTINEL_NAN, "gap_margins": ("margin",),       # NaN: an end not root-found (documented)
+                "mean_interval": ("mean", "low", "high"),         # NaN: fewer than 2 finite values (the rest missing)
+                "separation_scan": ("rho",)}                      # NaN: no restoring orbit, no transfer (documented)
 CALL_SECONDS = 5.0    # a valid call of these sizes takes well under a second; a bad one that runs longer is a defect
 
 BAD_NUMBERS = [NAN, INF, -INF, -1.0, 0.0, -0.0, 1e-308, 1e308, -1e308, 2**63, -(2**63), 10**30, -3]
@@ -85,6 +88,37 @@ def _obj(o, x):
 
 def _plain(name):
     return lambda o, *a, **k: public(name)(*a, **k)
+
+
+def _lazy(o, key):
+    """A fixture object built on first use (a fleet, a chain run, a delay map, a ring run ...): the objects only
+    a few entries need are not built for the whole module."""
+    if key not in o:
+        L = o["L"]
+        if key == "fleet":
+            o[key] = ff.fleet_flapping(L, 0.3, 1.0, 3)
+        elif key == "run":
+            o[key] = ff.chain_run(o["lat"], 1e-3, 0.5)
+        elif key == "dmap":
+            o[key] = robustness.delay_map(L, [0.3], [1.0], [0.0, 0.2])
+        elif key == "tol":
+            o[key] = robustness.tolerable_delay(L, _lazy(o, "dmap"))
+        elif key == "tradeoff":
+            o[key] = tradeoff.chain_tradeoff(L, [0.3, 0.6], 1.0, 2)
+        elif key == "ringrun":
+            r = o["ring"]
+            H = r.as_leader()
+            o[key] = ff.simulate(H, r.leader.flapping, r.n_flyers, 2.6, formation="ring", chi=r.chi, U0=H.U0,
+                                 gaps=rings.bloch_gaps(r.gap, 0, r.n_flyers, 1e-6))
+    return o[key]
+
+
+_LAZY = ("fleet", "run", "dmap", "tol", "tradeoff", "ringrun", "ring", "lat", "L")
+
+
+def _o(o, x):
+    """The fixture's object for a placeholder name of ``_LAZY``, else the drawn value itself."""
+    return _lazy(o, x) if isinstance(x, str) and x in _LAZY else x
 
 
 CALLS = {
@@ -256,6 +290,27 @@ CALLS.update({
     "registry": (lambda o, *a: ff.errata.registry(*a), (None,), {}, 10, False),
     "bloch_gaps": (lambda o, *a: ff.beyond.rings.bloch_gaps(*a), (0.5, 1, 4, 1e-3), {}, 25, True),
     "sequence_max_abs": (_f("sequence_max_abs"), (0.3, 1.0, [1, 1, -1]), {"n_steps": 100}, 10, False),
+    "branch_means": (_f("branch_means"), (0.3, 1.0, 3), {"n_samples": 256}, 12, False),
+    "zero_mean_flappings": (lambda o, x, **k: fleets.zero_mean_flappings(_o(o, x), **k), ("fleet",),
+                            {"n_samples": 256}, 12, False),
+    "passive_branches": (_f("passive_branches"), (1.0, 3), {"count": 1, "steps_per_period": 50}, 8, False),
+    "separation_scan": (_f("separation_scan"), ([0.3], 1.0, 3), {"steps_per_period": 50}, 8, False),
+    "run_gaps": (lambda o, a, b: passive.run_gaps(_o(o, a), _o(o, b)), ("lat", "run"), {}, 10, False),
+    "last_period_growth": (lambda o, r, *a: rings.last_period_growth(_o(o, r), *a), ("ringrun", 0.6, 0), {}, 10,
+                           False),
+    "beyond.rings.symmetric_states": (lambda o, *a, **k: rings.symmetric_states(o["L"], *a, **k), (1.0, 2, 1.2), {"step": 0.3}, 6, False),
+    "ring_margins": (lambda o, x, *a, **k: rings.ring_margins(_o(o, x), *a, **k), ("ring", [4]), {"n_steps": 40}, 8,
+                     False),
+    "tolerable_delay": (lambda o, x, **k: robustness.tolerable_delay(o["L"], _o(o, x), **k), ("dmap",),
+                        {"xtol": 1e-3, "max_rounds": 2}, 8, False),
+    "lag_boundary": (_f("lag_boundary"), (0.3, 1.0, 1, [0.1, 1.0]), {"n_steps": 100}, 8, False),
+    "gap_margins": (lambda o, x, **k: tradeoff.gap_margins(o["L"], _o(o, x), **k), ("tradeoff",), {"xtol": 1e-3},
+                    6, False),
+    "mean_interval": (_plain("mean_interval"), ([1.0, 2.0, 4.0],), {"axis": -1, "confidence": 0.95}, 40, True),
+    "bloch_run": (lambda o, x, *a, **k: rings.bloch_run(_o(o, x), *a, **k), ("ring", 0, 2.6, 1e-6), {}, 8, False),
+    "delay_summary": (lambda o, a, b, i: robustness.delay_summary(_o(o, a), _o(o, b), i), ("dmap", "tol", 1), {}, 15,
+                      False),
+    "ring_family": (_f("ring_family"), (1.0, 2, [1.2], [0.0, 1.0]), {}, 6, False),
 })
 
 # public callables covered through another entry (their object is what the entry builds or calls)
@@ -292,7 +347,7 @@ _CONTAINERS = """EquilibriumSpacings EquilibriumBranches EmergentOrbit Relaxatio
     NoiseOutcomes FormulationComparison ConvergenceStudy SweepResult RawRun Engine Check Finding ZeroTest Claim Plot
     PublishedFigure FeedbackRun MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
     LongestChainMap RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
-    SmallGain Cohesion""".split()
+    SmallGain Cohesion OperatorChecks""".split()
 _NO_ARGUMENTS = """revision source_hash output_dir apply_style figure_formats schematic Claims derived linearisation transfer
     expansion quasi_steady composite kinematics averaged follower leading_order first_order geometric_identity
     dimensional hill emergent printed""".split()
@@ -331,12 +386,12 @@ SKIP = {
     # change): each is to get a CALLS entry with that work; until then it is listed, not fuzzed
     **{n: "new (work in progress of another change): to be fuzzed with it" for n in (
         "feedback_runs", "FeedbackFlapping", "feedback_lattice", "transfer_parts", "TransferParts", "feedback_transfer",
-        "beyond.feedback.stability_map", "beyond.feedback.small_gain", "cohesion", "branch_means", "zero_mean_flappings",
-        "passive_branches", "separation_scan", "run_gaps", "last_period_growth", "beyond.rings.symmetric_states",
-        "ring_margins", "tolerable_delay", "lag_boundary", "gap_margins", "operator_checks", "OperatorChecks",
-        # fuzzed once, defects left to that work: NaN bounds from one sample; NaN or 1e308 t and durations
-        "mean_interval", "smooth_step",
-        "bloch_run", "delay_summary", "matched_noise", "ring_family")},
+        "beyond.feedback.stability_map", "beyond.feedback.small_gain", "cohesion",
+        # fuzzed once, defects left to that work: NaN or 1e308 t and durations
+        "smooth_step")},
+    "operator_checks": "three checks of the delayed monodromy operator (reference solves, convergence in tau and in "
+                       "the steps, nonlinear runs); minutes per call",
+    "matched_noise": "ensembles of separation-preserving noisy runs, one per passive ensemble; minutes per call",
 }
 # every callable of the plotting layer draws or tabulates result objects (number() excepted, fuzzed above);
 # a callable without parameters has nothing to refuse

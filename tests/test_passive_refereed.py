@@ -123,6 +123,13 @@ def test_mean_interval_against_scipy():
     assert abs(iv.low - lo) < 1e-12 and abs(iv.high - hi) < 1e-12 and iv.n == 5
     with pytest.raises(ValueError, match="confidence"):
         mean_interval(x, confidence=1.5)
+    with pytest.raises(ValueError, match="at least 2 samples"):
+        mean_interval([1.6])                                     # one sample has no spread
+    with pytest.raises(ValueError, match="axis"):
+        mean_interval(x, axis=3)
+    with pytest.raises(ValueError, match="values must be an array of real numbers"):
+        mean_interval(["x", "y"])
+    assert np.isnan(mean_interval([1.6, np.nan]).low)            # one finite value left: NaN interval (documented)
 
 
 def test_validation(leader):

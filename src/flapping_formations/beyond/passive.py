@@ -54,8 +54,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..numerics.validate import check_steps, duration, in_range, positive, positive_int, real_array
-from ..model.laws import check_gap, check_chi
+from ..numerics.validate import check_steps, duration, grid, in_range, positive, positive_int, real_array
+from ..model.laws import check_gap, check_gaps, check_chi
 from ..model.equations import GAMMA_RANGE
 from ..model.leader import Leader
 from ..numerics.hermite import hermite
@@ -1081,8 +1081,8 @@ def separation_scan(leader: Leader, d_values, chi, n: int = 15, *, steps_per_per
     Follower ``n``'s orbit of :func:`separation_lattice` gives the transfer (:func:`wave_transfer`
     at the frequencies ``omega``, default 80 in :math:`[0.05,\pi]`).
     """
-    d = np.atleast_1d(np.asarray(d_values, dtype=float))
-    om = np.linspace(0.05, np.pi, 80) if omega is None else np.asarray(omega, dtype=float)
+    d = check_gaps("d_values", d_values)
+    om = np.linspace(0.05, np.pi, 80) if omega is None else grid("omega", omega, 0.0, 1e3)
     signs = ("in-phase", "out-of-phase")
     block, rho = np.full((2, d.size), np.nan), np.full((2, d.size), np.nan)
     for i, s in enumerate(signs):

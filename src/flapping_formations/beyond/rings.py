@@ -779,6 +779,9 @@ def last_period_growth(run, gap, k: int) -> float:
 
     :func:`bloch_growth` fitted between the two last half-integer times :math:`T-1` and :math:`T`.
     """
+    from ..solvers.simulation import SimulationResult
+    if not isinstance(run, SimulationResult) or not run.formation.closed:
+        raise ValueError("run must be a SimulationResult of a ring (simulate(..., formation='ring'))")
     T = math.floor(run.t_end - 0.5) + 0.5
     if T < 1.5:
         raise ValueError(f"run must last at least two periods to have a last whole one; got t_end = {run.t_end:g}")

@@ -1206,6 +1206,13 @@ def delay_summary(dmap: DelayMap, tol: TolerableDelay, tau_index: int) -> dict:
         only stable sign has swapped there; ``n_eval``, ``xtol``: monodromies and tolerance of the
         root finding; ``tau_step``: the largest spacing of the lag grid.
     """
+    if not isinstance(dmap, DelayMap):
+        raise ValueError(f"dmap must be a DelayMap from delay_map(); got {type(dmap).__name__}")
+    if not isinstance(tol, TolerableDelay):
+        raise ValueError(f"tol must be a TolerableDelay from tolerable_delay(); got {type(tol).__name__}")
+    if np.shape(tol.tau_max) != np.shape(dmap.tau_max):
+        raise ValueError(f"tol must come from tolerable_delay(leader, dmap) of this dmap; got its largest lags of shape "
+                         f"{np.shape(tol.tau_max)} for a map of shape {np.shape(dmap.tau_max)}")
     i = positive_int("tau_index", tau_index, minimum=0, maximum=dmap.tau.size - 1)
     st0p, st0m = dmap.stable(1, 0), dmap.stable(-1, 0)
     stable0 = st0p | st0m

@@ -71,7 +71,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..numerics.validate import positive_int, real_array
+from ..numerics.validate import in_range, positive_int, real_array
 from ..analysis.floquet import finite_result, check_leader, floquet_multipliers
 from ..solvers.fixed_step import monodromy_rk4, rk4_steps
 from ..numerics.neutral import below_one
@@ -640,6 +640,7 @@ def gap_margins(leader: Leader, result: ChainTradeoff, *, xtol: float = 1e-6, n_
     if not isinstance(result, ChainTradeoff):
         raise ValueError(f"result must be a ChainTradeoff; got {type(result).__name__}")
     check_leader(leader)
+    xtol = in_range("xtol", xtol, 1e-12, 1e-2)
     grid, K = result.d_values, result.cost.size
     gidx = np.searchsorted(grid, result.d)
     runs, run_of = [], np.empty(K, dtype=int)                 # (signs, first, last grid index) of each run

@@ -118,16 +118,29 @@ def mean_interval(values, *, axis: int = -1, confidence: float = 0.95) -> MeanIn
 
     .. math:: \bar x\pm t_{1-\alpha/2,\,n-1}\,\frac{s}{\sqrt n},\qquad s^2=\frac{1}{n-1}\sum(x_i-\bar x)^2
 
-    ``confidence`` lies in (0, 1); a sample with fewer than two finite values has a NaN interval.
+    ``confidence`` lies in (0, 1); ``values`` holds at least two samples along ``axis``; a sample left with
+    fewer than two finite values (the others NaN: missing) has a NaN interval.
     """
     from scipy.stats import t as student
 
-    x = np.asarray(values, dtype=float)
+    try:
+        x = np.asarray(values)
+        if x.dtype.kind not in "fiu":        # strings, booleans, complex numbers and objects are not samples
+            raise TypeError(x.dtype)
+        x = x.astype(float)
+    except (TypeError, ValueError):
+        raise ValueError(f"values must be an array of real numbers (NaN: missing); got {values!r}") from None
     if x.ndim == 0:
         raise ValueError(f"values must be an array of samples; got {values!r}")
-    if np.any(np.isinf(x)):
-        raise ValueError("values must be finite or NaN (a missing value); got an infinite value")
+    if np.any(np.abs(x) > 1e150):            # beyond, the squared deviations overflow
+        raise ValueError("values must be finite and of magnitude at most 1e150, or NaN (a missing value); "
+                         f"got {values!r}")
     c = in_range("confidence", confidence, 1e-9, 1 - 1e-9)
+    if isinstance(axis, (bool, np.bool_)) or not isinstance(axis, (int, np.integer)) or not -x.ndim <= axis < x.ndim:
+        raise ValueError(f"axis must be an integer in [{-x.ndim}, {x.ndim}) for values of shape {x.shape}; got {axis!r}")
+    if x.shape[axis] < 2:
+        raise ValueError(f"values must hold at least 2 samples along axis {axis} (a mean's interval needs a spread); "
+                         f"got shape {x.shape}")
     x = np.moveaxis(x, axis, -1)
     ok = np.isfinite(x)
     n = ok.sum(axis=-1).astype(float)

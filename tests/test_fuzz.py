@@ -36,6 +36,8 @@ from flapping_formations.model import signs
 from flapping_formations.beyond import tradeoff
 from flapping_formations.beyond import rings
 from flapping_formations.beyond import passive
+from flapping_formations.beyond import feedback
+from flapping_formations.model.feedback import FeedbackFlapping, smooth_step
 from flapping_formations.analysis import asymptotics, floquet, separation
 from flapping_formations.beyond import drag_law, fleets
 from flapping_formations.model import laws
@@ -105,6 +107,12 @@ def _lazy(o, key):
             o[key] = robustness.tolerable_delay(L, _lazy(o, "dmap"))
         elif key == "tradeoff":
             o[key] = tradeoff.chain_tradeoff(L, [0.3, 0.6], 1.0, 2)
+        elif key == "plat":
+            o[key] = passive.passive_lattice(L, 1.0, 3, steps_per_period=40)
+        elif key == "parts":
+            o[key] = feedback.transfer_parts(_lazy(o, "plat"), 2, [0.5, 1.0], n_harmonics=2)
+        elif key == "law":
+            o[key] = FeedbackFlapping(k_d=1.0)
         elif key == "ringrun":
             r = o["ring"]
             H = r.as_leader()
@@ -113,7 +121,7 @@ def _lazy(o, key):
     return o[key]
 
 
-_LAZY = ("fleet", "run", "dmap", "tol", "tradeoff", "ringrun", "ring", "lat", "L")
+_LAZY = ("fleet", "run", "dmap", "tol", "tradeoff", "ringrun", "ring", "lat", "L", "plat", "parts", "law")
 
 
 def _o(o, x):
@@ -311,6 +319,24 @@ CALLS.update({
     "delay_summary": (lambda o, a, b, i: robustness.delay_summary(_o(o, a), _o(o, b), i), ("dmap", "tol", 1), {}, 15,
                       False),
     "ring_family": (_f("ring_family"), (1.0, 2, [1.2], [0.0, 1.0]), {}, 6, False),
+    # -- feedback flapping (the law, its runs and its linear theory)
+    "FeedbackFlapping": (lambda o, *a, **k: FeedbackFlapping(*a, **k).amplitude(np.array([0.01]), np.array([0.0])),
+                         (), {"k_p": 1.0, "k_d": 0.5, "k_phi": 0.0, "tau_s": 0.1, "u_max": 0.5}, 40, True),
+    "smooth_step": (lambda o, *a: smooth_step(*a), ([0.0, 0.5, 2.0], 1.0), {}, 40, True),
+    "feedback_runs": (lambda o, law, *a, **k: feedback.feedback_runs([(_o(o, "plat"), 1e-4)], _o(o, law), *a, **k),
+                      ("law", 0.5), {"samples_per_period": 10}, 10, False),
+    "feedback_lattice": (lambda o, lat, law, **k: feedback.feedback_lattice(_o(o, lat), _o(o, law), **k),
+                         ("plat", "law"), {"tol": 1e-10}, 8, False),
+    "transfer_parts": (lambda o, lat, *a, **k: feedback.transfer_parts(_o(o, lat), *a, **k), ("plat", 2, [0.5]),
+                       {"n_harmonics": 2}, 8, False),
+    "feedback_transfer": (lambda o, p, law, *a, **k: feedback.feedback_transfer(_o(o, p), _o(o, law), *a, **k),
+                          ("parts", "law"), {}, 12, False),
+    "beyond.feedback.stability_map": (lambda o, p, *a, **k: feedback.stability_map(_o(o, p), *a, **k),
+                                      ("parts", [0.0, 0.5], [0.0, 1.0], [0.0]), {}, 12, False),
+    "beyond.feedback.small_gain": (lambda o, p, law, **k: feedback.small_gain(_o(o, p), _o(o, law), **k),
+                                   ("parts", "law"), {"step": 1e-4}, 10, False),
+    "cohesion": (lambda o, lat, laws, **k: feedback.cohesion(_o(o, lat), [_o(o, "law")] if laws == "laws" else laws, **k),
+                 ("plat", "laws"), {"n_members": 1, "t_end": 0.5, "noise": 1e-3}, 8, False),
 })
 
 # public callables covered through another entry (their object is what the entry builds or calls)
@@ -347,7 +373,7 @@ _CONTAINERS = """EquilibriumSpacings EquilibriumBranches EmergentOrbit Relaxatio
     NoiseOutcomes FormulationComparison ConvergenceStudy SweepResult RawRun Engine Check Finding ZeroTest Claim Plot
     PublishedFigure FeedbackRun MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
     LongestChainMap RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
-    SmallGain Cohesion OperatorChecks""".split()
+    SmallGain Cohesion OperatorChecks TransferParts""".split()
 _NO_ARGUMENTS = """revision source_hash output_dir apply_style figure_formats schematic Claims derived linearisation transfer
     expansion quasi_steady composite kinematics averaged follower leading_order first_order geometric_identity
     dimensional hill emergent printed""".split()
@@ -382,13 +408,6 @@ SKIP = {
     "cnum": "formats a check's computed complex number for the errata prose",
     **{n: "ensembles of chain runs over branches, fleets or a (gamma, chi) map; minutes per call"
        for n in ("branch_survey", "beyond.passive.heterogeneous_growth", "beyond.passive.longest_chain_map")},
-    # new public names of work in progress in the shared tree while this table was written (another developer's
-    # change): each is to get a CALLS entry with that work; until then it is listed, not fuzzed
-    **{n: "new (work in progress of another change): to be fuzzed with it" for n in (
-        "feedback_runs", "FeedbackFlapping", "feedback_lattice", "transfer_parts", "TransferParts", "feedback_transfer",
-        "beyond.feedback.stability_map", "beyond.feedback.small_gain", "cohesion",
-        # fuzzed once, defects left to that work: NaN or 1e308 t and durations
-        "smooth_step")},
     "operator_checks": "three checks of the delayed monodromy operator (reference solves, convergence in tau and in "
                        "the steps, nonlinear runs); minutes per call",
     "matched_noise": "ensembles of separation-preserving noisy runs, one per passive ensemble; minutes per call",

@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..model.feedback import FeedbackFlapping, smooth_step
-from ..numerics.validate import in_range, positive, positive_int
+from ..numerics.validate import grid, in_range, positive, positive_int
 from ..numerics.roots import NotConverged, newton_system
 from ..solvers.chain import ChainControl, ChainStack, run_chains
 from . import passive as pv
@@ -509,7 +509,7 @@ def transfer_parts(lattice, n: int, omega=None, *, n_harmonics: int = 8) -> Tran
     if not isinstance(lattice, pv.Lattice):
         raise ValueError(f"lattice must be a Lattice; got {type(lattice).__name__}")
     n = positive_int("n", n, minimum=2, maximum=lattice.n_flyers)
-    om = np.linspace(np.pi / 120, np.pi, 120) if omega is None else np.asarray(omega, dtype=float)
+    om = np.linspace(np.pi / 120, np.pi, 120) if omega is None else grid("omega", omega, 0.0, 1e3)
     if om.ndim != 1 or om.size == 0 or not np.all(np.isfinite(om)) or np.any(om <= 0) or np.any(om > np.pi + 1e-12):
         raise ValueError(f"omega must be a non-empty 1-D array in (0, pi] (the Floquet zone); got {omega!r}")
     return TransferParts(lattice, n, om, n_harmonics)
@@ -684,6 +684,10 @@ def cohesion(lattice, laws, *, n_members: int, t_end, noise, n_flyers=None, seed
     members of one law run together (one vectorised engine run), member seeds ``seed + law index``.
     """
     from ..numerics.stats import wilson_interval
+    if not isinstance(lattice, pv.Lattice) or lattice.kind != "passive":
+        raise ValueError(f"lattice must be a passive Lattice; got {type(lattice).__name__}")
+    if isinstance(laws, FeedbackFlapping) or not hasattr(laws, "__iter__") or isinstance(laws, (str, bytes, dict)):
+        raise ValueError(f"laws must be a sequence of FeedbackFlapping; got {laws!r}")
     laws = tuple(_check_law(x) for x in laws)
     if not laws:
         raise ValueError("laws must hold at least one FeedbackFlapping")

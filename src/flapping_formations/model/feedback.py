@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..numerics.validate import in_range
+from ..numerics.validate import duration as _duration, in_range, times
 
 __all__ = ["GAIN_RANGE", "SENSING_DELAY_RANGE", "FeedbackFlapping", "smooth_step"]
 
@@ -32,8 +32,10 @@ SENSING_DELAY_RANGE = (0.0, 2.0)    # periods; the engine's history covers the w
 def smooth_step(t, duration):
     r"""A step from 0 to 1 over ``duration`` whose first three derivatives vanish at both ends,
     :math:`S=x^4(35-84x+70x^2-20x^3)`, :math:`x=t/T` clipped to [0, 1]; returns :math:`S`,
-    :math:`S'` and :math:`S''` (a controller switched on, a leader's surge, without a kink)."""
-    x = np.clip(np.asarray(t, dtype=float) / duration, 0.0, 1.0)
+    :math:`S'` and :math:`S''` (a controller switched on, a leader's surge, without a kink).
+    ``t`` in ``TIME_RANGE``, ``duration`` in ``DURATION_RANGE`` (numerics.validate)."""
+    duration = _duration("duration", duration)
+    x = np.clip(times("t", t) / duration, 0.0, 1.0)
     S = x ** 4 * (35 - 84 * x + 70 * x ** 2 - 20 * x ** 3)
     dS = 140 * x ** 3 * (1 - x) ** 3 / duration
     ddS = 420 * x ** 2 * (1 - x) ** 2 * (1 - 2 * x) / duration ** 2

@@ -45,7 +45,7 @@ def check_chi(name: str, chi) -> float:
 
 
 def check_equal_gamma(leader: Leader) -> None:
-    """Separation-preserving flapping needs one :math:`\gamma` for every flyer and the exponential wake."""
+    r"""Separation-preserving flapping needs one :math:`\gamma` for every flyer and the exponential wake."""
     if not isinstance(leader, Leader):
         raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
     model = leader.model

@@ -372,7 +372,7 @@ _CONTAINERS = """EquilibriumSpacings EquilibriumBranches EmergentOrbit Relaxatio
     SignSelection ErrorOrders Lattice ChainRun WaveTransfer RingComparison DelayedStability DelayMap DelayedRuns
     NoiseOutcomes FormulationComparison ConvergenceStudy SweepResult RawRun Engine Check Finding ZeroTest Claim Plot
     PublishedFigure FeedbackRun MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
-    LongestChainMap RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
+    RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
     SmallGain Cohesion OperatorChecks TransferParts""".split()
 _NO_ARGUMENTS = """revision source_hash output_dir apply_style figure_formats schematic Claims derived linearisation transfer
     expansion quasi_steady composite kinematics averaged follower leading_order first_order geometric_identity
@@ -407,7 +407,7 @@ SKIP = {
     "num": "formats a check's computed number for the errata prose", "nums": "formats computed numbers for the errata prose",
     "cnum": "formats a check's computed complex number for the errata prose",
     **{n: "ensembles of chain runs over branches, fleets or a (gamma, chi) map; minutes per call"
-       for n in ("branch_survey", "beyond.passive.heterogeneous_growth", "beyond.passive.longest_chain_map")},
+       for n in ("branch_survey", "beyond.passive.heterogeneous_growth")},
     "operator_checks": "three checks of the delayed monodromy operator (reference solves, convergence in tau and in "
                        "the steps, nonlinear runs); minutes per call",
     "matched_noise": "ensembles of separation-preserving noisy runs, one per passive ensemble; minutes per call",

@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..numerics.validate import check_steps, duration, grid, in_range, positive, positive_int, real_array
+from ..numerics.validate import check_steps, duration, grid, in_range, positive, positive_int
 from ..model.laws import check_gap, check_gaps, check_chi
 from ..model.equations import GAMMA_RANGE
 from ..model.leader import Leader
@@ -66,7 +66,7 @@ from ..solvers.chain import ChainStack, run_chains
 __all__ = ["Lattice", "passive_lattice", "separation_lattice", "ChainRun", "chain_run", "chain_runs",
            "WaveTransfer", "harmonic_transfer", "wave_transfer", "linear_peaks", "passive_branches", "BranchSurvey",
            "branch_survey", "HeterogeneousGrowth", "heterogeneous_growth", "SeparationScan", "separation_scan",
-           "run_gaps", "LongestChainMap", "longest_chain_map"]
+           "run_gaps"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -1109,49 +1109,3 @@ def run_gaps(lattice: Lattice, run: ChainRun) -> np.ndarray:
     M = lattice.steps_per_period
     k = np.rint(run.t * M).astype(int) % M
     return run.deviation + lattice.gap[1:run.deviation.shape[0] + 1][:, k]
-
-
-@dataclass(frozen=True, repr=False)
-class LongestChainMap:
-    r"""Longest intact passive chain on a :math:`(\gamma,\chi)` grid, tightest lattice (immutable).
-
-    Attributes
-    ----------
-    gammas, chis : ndarray
-    n_intact : ndarray, shape (len(gammas), len(chis))
-        Flyers (leader included) whose runs end ``Outcome.COMPLETED`` (NaN: no lattice, or a wake
-        younger than 5 steps, which this step size cannot integrate accurately).
-    rho : ndarray, same shape
-        Exact largest growth per flyer :math:`\rho_{\max}` of each lattice.
-    """
-
-    gammas: np.ndarray
-    chis: np.ndarray
-    n_intact: np.ndarray
-    rho: np.ndarray
-
-
-def longest_chain_map(gammas, chis, n_flyers, t_end, epsilon, *, steps_per_period: int = 100,
-                      n_transfer: int = 15) -> LongestChainMap:
-    r"""Run the tightest passive lattice of every :math:`(\gamma,\chi)` with the first gap widened by
-    ``epsilon`` (one stacked :func:`chain_runs`) and count its intact flyers after ``t_end``."""
-    from ..analysis.solo import solve_leader
-    gs, cs = np.atleast_1d(np.asarray(gammas, float)), np.atleast_1d(np.asarray(chis, float))
-    lats = []
-    for g in gs:
-        Lg = solve_leader(float(g))
-        for c in cs:
-            try:
-                x = passive_lattice(Lg, c, n_flyers, steps_per_period=steps_per_period)
-            except (RuntimeError, ValueError):      # no restoring spacing, or the shooting failed
-                x = None
-            lats.append(x if x is not None and x.lag[1:].min() > 5.0 / steps_per_period else None)
-    ok = [x for x in lats if x is not None]
-    res = iter(chain_runs([(x, epsilon) for x in ok], t_end)) if ok else iter(())
-    om = np.linspace(0.05, np.pi, 60)
-    N = np.array([np.nan if x is None else next(res).n_intact for x in lats], float).reshape(gs.size, cs.size)
-    R = np.array([np.nan if x is None else wave_transfer(x, min(n_transfer, x.n_flyers), omega=om).rho_max
-                  for x in lats]).reshape(N.shape)
-    for arr in (gs, cs, N, R):
-        arr.setflags(write=False)
-    return LongestChainMap(gammas=gs, chis=cs, n_intact=N, rho=R)

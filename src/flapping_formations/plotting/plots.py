@@ -14,7 +14,7 @@ import numpy as np
 from .style import PAGE_WIDTH_IN, Plot
 
 __all__ = [ 'perturbed_gaps', 'fleet_flapping', 'fleet_cohesion', 'stability_maps', 'delay_regions', 'noise_curves', 'tradeoff_fronts', 'tradeoff_along_gap', 'margin_price', 'gap_margin_fronts',
-           'passive_peaks', 'flonon', 'wave_gains', 'longest_chain_map', 'separation_growth', 'separation_peaks',
+           'passive_peaks', 'flonon', 'wave_gains', 'separation_growth', 'separation_peaks',
            'heterogeneous_growth', 'branch_lattice_table', 'chain_outcomes', 'departure_text', 'branch_table',
            'collision_check', 'separation_regions', 'separation_run_summary', 'heterogeneous_summary',
            'heterogeneous_verdict']
@@ -646,32 +646,6 @@ def wave_gains(transfers, labels) -> Plot:
     ax.set_ylabel("growth per flyer")
     ax.legend(fontsize=9.5, ncol=1)
     return Plot(fig, data)
-
-
-def longest_chain_map(n_intact, rho, gammas, chis, *, n_max: int) -> Plot:
-    r"""Longest intact passive chain on a :math:`(\gamma,\chi)` grid (figure ``passive_chain_longest``).
-
-    ``n_intact`` and ``rho`` have shape (len(gammas), len(chis)) (NaN: not resolved); each cell
-    shows the chain length and the exact growth factor :math:`\rho_{\max}`.
-    """
-    import matplotlib.pyplot as plt
-
-    N, R = np.asarray(n_intact, dtype=float), np.asarray(rho, dtype=float)
-    if N.shape != (len(gammas), len(chis)) or R.shape != N.shape:
-        raise ValueError(f"n_intact and rho must have shape ({len(gammas)}, {len(chis)}); got {N.shape}, {R.shape}")
-    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.7, 4.4))
-    im = ax.imshow(N, origin="lower", cmap="magma", vmin=1, vmax=n_max, aspect="auto")
-    for i in range(N.shape[0]):
-        for j in range(N.shape[1]):
-            txt = "not resolved" if np.isnan(N[i, j]) else f"{int(N[i, j])}\n($\\rho$={R[i, j]:.2f})"
-            ax.text(j, i, txt, ha="center", va="center", fontsize=10.5,
-                    color="w" if not np.isnan(N[i, j]) and N[i, j] < 0.6 * n_max else "k")
-    ax.set_xticks(range(len(chis)), [f"{c:g}" for c in chis])
-    ax.set_yticks(range(len(gammas)), [f"{g:g}" for g in gammas])
-    ax.set_xlabel(r"$\chi$")
-    ax.set_ylabel(r"$\gamma$")
-    fig.colorbar(im, ax=ax, label="longest intact chain")
-    return Plot(fig, {"N_max": N, "rho_max": R})
 
 
 def separation_growth(scan, measured=None) -> Plot:

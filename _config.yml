@@ -38,6 +38,7 @@ latex:
 
 bibtex_bibfiles:
   - references.bib
+  - references-beyond.bib
 
 sphinx:
   extra_extensions:

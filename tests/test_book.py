@@ -329,7 +329,7 @@ def test_index_maps_every_check(book, toc):
     for key, (_, status, chapter, where) in rows.items():
         assert key in errata, key
         assert status in SEVERITIES, (key, status)
-    shown = re.findall(r"`([^`]+)` — ", "\n".join(
+    shown = re.findall(r"Check `([^`]+)`, shown in", "\n".join(
         c.get("text/markdown", "") for cell in nbformat.read(book.site / "errata.ipynb", as_version=4).cells
         for c in [o.get("data", {}) for o in cell.get("outputs", [])]))
     assert shown, "errata page lists no discrepancies"

@@ -1,4 +1,4 @@
-"""Benchmark: solving the solo flyer's periodic orbit for 50 values of gamma in [0.1, 1000].
+"""Benchmark: solving the solo flyer's periodic orbit for 50 values of γ in [0.1, 1000].
 
 Prints the time of the project's path (``solve_leader``: Chebyshev collocation closed by
 Newton) and of the paper's stated method (``solve_ivp`` DOP853, rtol 5e-14, atol 1e-15,

@@ -106,6 +106,9 @@ def report(results_dir: Path = RESULTS) -> str:
     """The recorded results as Markdown: a summary table, then each script's output with its
     command, date, revision, machine and load (the book's Performance page shows this)."""
     results = [json.loads(p.read_text()) for p in sorted(Path(results_dir).glob("*.json"))]
+    for r in results:                   # the script's description as it reads now (its output as recorded)
+        if (HERE / r["script"]).exists():
+            r["doc"] = _docline(HERE / r["script"])
     if not results:
         return "No benchmark has been recorded in this checkout: `make benchmark` records them."
     out = ["| script | what it measures | recorded | revision | run time |", "|---|---|---|---|---|"]

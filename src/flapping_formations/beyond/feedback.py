@@ -168,7 +168,7 @@ def feedback_lattice(lattice, law: FeedbackFlapping, *, tol: float = 1e-12) -> F
     :math:`t_n(0)`, :math:`U_n(0)` and, with :math:`k_\varphi\ne0`, :math:`\varphi_n(0)`;
     Newton by :func:`~flapping_formations.numerics.roots.newton_system`); with a sensing delay the
     follower's own past is its orbit, so the shooting is repeated until the orbit repeats itself
-    (to 1e-12).  Once an orbit repeats the one ahead to round-off, the rest are copies.
+    (to :math:`10^{-12}`).  Once an orbit repeats the one ahead to round-off, the rest are copies.
 
     Parameters
     ----------
@@ -176,7 +176,7 @@ def feedback_lattice(lattice, law: FeedbackFlapping, *, tol: float = 1e-12) -> F
         A passive lattice (:func:`~flapping_formations.beyond.passive.passive_lattice`).
     law : FeedbackFlapping
     tol : float
-        Closing residual of each shooting, in [1e-14, 1e-6].
+        Closing residual of each shooting, in :math:`[10^{-14},10^{-6}]`.
     """
     if not isinstance(lattice, pv.Lattice) or lattice.kind != "passive":
         raise ValueError(f"lattice must be a passive Lattice; got {type(lattice).__name__}")

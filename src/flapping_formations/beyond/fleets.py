@@ -115,8 +115,8 @@ def branch_means(leader: Leader, d, chi, n_flyers=None, *, n_samples: int = 4096
 
     Returns
     -------
-    signs : ndarray of int, shape (2^{N-1}, N)
-    means : ndarray, shape (2^{N-1}, N)
+    signs : ndarray of int, shape (M, N), one row for each of the M sign choices
+    means : ndarray, shape (M, N)
         :math:`\langle V_n\rangle` of each branch (the leader's is 0).
     """
     import itertools

@@ -950,7 +950,7 @@ class HeterogeneousGrowth:
 
     Attributes
     ----------
-    vary : {"gamma", "amplitude"}
+    vary : str
         What differs: :math:`\gamma_n=\gamma e^{\sigma z_n}` or :math:`V_n=e^{\sigma z_n}\cos2\pi t`
         (``distribution`` "lognormal"; "uniform": factor :math:`1+\sqrt3\sigma u_n`).
     sigma : ndarray, shape (S,)
@@ -963,7 +963,7 @@ class HeterogeneousGrowth:
         95 % Student-t interval of the mean growth at each :math:`\sigma`.
     spacing : ndarray, shape (S, B)
         Mean gap of the member's last follower.
-    window, epsilon, seed, distribution
+    window, epsilon, seed, distribution : as given
     """
 
     vary: str

@@ -357,7 +357,7 @@ def passive_ring(leader: Leader, chi, n_flyers, circumference, *, guess: RingSta
     n_flyers : int
         N in [2, 10000].
     circumference : float
-        C > 0 with the mean gap d = C / N in ``GAP_RANGE`` ([1e-6, 1e4]), i.e. C in [N 1e-6, N 1e4].
+        C > 0 with the mean gap d = C / N in ``GAP_RANGE`` (:math:`[10^{-6},10^4]`), i.e. :math:`C\in[10^{-6}N,10^4N]`.
     guess : RingState, optional
         Start Newton from this state's orbit (continuation along a family).
     tol : float
@@ -1082,7 +1082,7 @@ class RingFamily:
         return intervals_where(self.gaps, self.stable, endpoints="samples")
 
     def state(self, d) -> RingState:
-        """The family's state at the gap ``d`` (to 1e-9; where several states share a gap, the family's), else
+        """The family's state at the gap ``d`` (to :math:`10^{-9}`; where several states share a gap, the family's), else
         a new :func:`passive_ring` at ``d`` from the solo orbit."""
         st = self.states[self.nearest(d)]
         if abs(st.gap - float(d)) < 1e-9:

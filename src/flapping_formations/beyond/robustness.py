@@ -465,7 +465,7 @@ def tolerable_delay(leader: Leader, dmap: DelayMap, *, xtol: float = 1e-4, max_r
         The leader ``dmap`` was computed for.
     dmap : DelayMap
     xtol : float
-        Tolerance in :math:`\tau` (periods), in [1e-8, 1e-2].
+        Tolerance in :math:`\tau` (periods), in :math:`[10^{-8},10^{-2}]`.
     max_rounds : int
         Sign switches allowed per point (>= 1).
 
@@ -1114,19 +1114,19 @@ class OperatorChecks:
 
     Attributes
     ----------
-    no_delay : list of (d, sigma, difference)
+    no_delay : list of tuple
         Largest absolute difference between the delayed operator's multipliers without delay or lag
         and the two-flyer block's (adaptive DOP853), at each point.
     n_steps_no_delay : int
         Grid steps per period of that comparison.
-    convergence : (d, sigma, tau)
+    convergence : tuple
         The point of the convergence study.
     conv_steps : tuple of int
         Its grid sizes; ``errors`` the leading multiplier's error at each, against ``conv_ref`` times the finest.
     errors : ndarray, shape (len(conv_steps),)
     order : float
         Fitted order of convergence (NaN with a single grid size).
-    runs : list of (d, sigma, tau, tau_a, growth, log_mu)
+    runs : list of tuple
         Per-period log growth of a nonlinear delayed run started a small distance off the constant
         gap, against :math:`\log\max|\mu|` of the same delayed model.
     """

@@ -81,7 +81,7 @@ GAMMA_RANGE = (1e-3, 1e4)
 BETA_RANGE = (1.0, 4.0)
 SPEED_MAX = 1e3           # largest initial speed U0 (the leader's mean speed is ~1; a faster start is decelerated
                           # by a drag ~U0^beta, an overflow for huge U0)
-CHI_RANGE = (1e-2, 1e4)   # wake persistence; beyond: exp(+-psi/chi) overflows, or the zero mode loses ~chi * eps of accuracy
+CHI_RANGE = (1e-2, 1e8)   # wake persistence; beyond: exp(+-psi/chi) overflows, or the zero mode loses ~chi * eps (2e-8 at 1e8; the chi -> inf limit is tested there)
 _PAPER_BETA = 1.5
 
 

@@ -39,7 +39,7 @@ class Outcome(str, enum.Enum):
     One definition of a collision for every engine: the gap reaches 0.  A gap smaller than an
     engine resolves counts as closed, and the collision time is extrapolated linearly to the
     closing, :math:`t+d_n/(U_n-U_{n-1})`: below ``collision_gap`` (:func:`~flapping_formations.simulate_batch`,
-    1e-9), below ``collision_gap`` plus ten times the position tolerance (the delay formulation), or a
+    :math:`10^{-9}`), below ``collision_gap`` plus ten times the position tolerance (the delay formulation), or a
     wake younger than two steps, :math:`t-t_n<2h` (the fixed-step chain engine,
     :func:`~flapping_formations.solvers.chain.run_chains`; a gap of about :math:`2hU`).  The chain
     engine's break-up gap is twice the flyer's lattice gap.

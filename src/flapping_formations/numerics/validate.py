@@ -129,7 +129,7 @@ def real_array(name: str, value, *, lo: float = -math.inf, hi: float = math.inf,
 
 DURATION_RANGE = (1e-6, 1e4)
 """Allowed length ``t_end`` (periods) of a run or of a table in time: the chapters run at most 1000 periods;
-below 1e-6 a step is at the round-off of the times (a collocation window then never shrinks to its end)."""
+below :math:`10^{-6}` a step is at the round-off of the times (a collocation window then never shrinks to its end)."""
 
 
 def duration(name: str, value) -> float:
@@ -152,7 +152,7 @@ def check_steps(n_steps: float, what: str, *, limit: int = MAX_STEPS) -> None:
 
 TIME_RANGE = (-1e6, 1e6)
 """Allowed times t (periods) at which a solution or a flapping law is evaluated: beyond, the phase
-t - floor(t) keeps fewer than ten digits (at 1e15 none)."""
+t - floor(t) keeps fewer than ten digits (at :math:`10^{15}` none)."""
 
 
 def times(name: str, value) -> np.ndarray:

@@ -757,7 +757,7 @@ def branch_lattice_table(lattices, names):
 
 
 def chain_outcomes(survey, branch: int = 0):
-    """Markdown table: how each run of one branch ended, and its largest peak over epsilon."""
+    r"""Markdown table: how each run of one branch ended, and its largest peak over :math:`\epsilon`."""
     rows = ["| $\\epsilon$ | outcome | largest peak / $\\epsilon$ |", "|---|---|---|"]
     for r, e in zip(survey.runs[branch], survey.epsilons):
         N = r.peak.size + 1

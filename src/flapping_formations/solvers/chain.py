@@ -51,7 +51,7 @@ class ChainControl:
     up_follower : sequence of int
         Index among the followers of the row each follower reads, -1 if that row is prescribed
         (a leader, or an orbit given on the whole grid).
-    state0 : (tau, U, phi) arrays, optional
+    state0 : tuple of arrays, optional
         Initial earlier times, speeds and phases (shooting); default: the earlier times from the
         positions at :math:`t=0`, the speeds and phases of the history there.
     noise : ndarray, shape (n_rows, len(tgrid)), optional

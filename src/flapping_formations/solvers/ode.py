@@ -15,7 +15,7 @@ from ..numerics.validate import real_array
 __all__ = ["IntegrationError", "dop853", "RTOL_RANGE"]
 
 RTOL_RANGE = (1e-15, 1e-2)
-"""Relative tolerances DOP853 is run at (every caller's own range lies inside; SciPy raises 1e-15 to 2.2e-14)."""
+r"""Relative tolerances DOP853 is run at (every caller's own range lies inside; SciPy raises :math:`10^{-15}` to :math:`2.2\times10^{-14}`)."""
 
 
 class IntegrationError(RuntimeError):

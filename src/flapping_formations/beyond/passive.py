@@ -758,7 +758,7 @@ def wave_transfer(lattice: Lattice, n: int, omega=None, *, n_harmonics: int = 12
     n = positive_int("n", n, minimum=2, maximum=lattice.n_flyers)
     k, c, lag = _orbit_coefficients(lattice, n)
     km, cm, dm = float(np.mean(k)), float(np.mean(c)), float(np.mean(lag))
-    om = np.linspace(np.pi / 400, np.pi, 400) if omega is None else np.asarray(omega, dtype=float)
+    om = np.linspace(np.pi / 400, np.pi, 400) if omega is None else grid("omega", omega, 0.0, 1e3)
     if km <= 0:
         raise ValueError(f"follower {n}'s mean stiffness is {km:.3g} <= 0: its orbit is not restoring")
     gain = numeric("chain_gain")(om, km, cm)

@@ -28,7 +28,7 @@ CASES = [
     ("Model per-flyer gamma", lambda L, S: Model(gamma=[1.0, 0.0]), r"gamma\[1\] must lie in"),
     ("Model beta", lambda L, S: Model(beta=5.0), r"beta must lie in \[1, 4\]"),
     ("Model wake", lambda L, S: Model(wake=3), r"wake must be a WakeKernel subclass"),
-    ("kernel chi", lambda L, S: ExponentialWake(0.0), r"chi must be finite and in \[0.01, 10000\]; got 0.0"),
+    ("kernel chi", lambda L, S: ExponentialWake(0.0), r"chi must be finite and in \[0.01, 1e\+08\]; got 0.0"),
     ("gammas length", lambda L, S: Model(gamma=[1.0, 2.0]).gammas(3), r"n_flyers = 3 contradicts"),
     ("gamma_of", lambda L, S: Model(gamma=[1.0, 2.0]).gamma_of(3), r"n must lie in \[1, 2\]"),
     # signs
@@ -52,7 +52,7 @@ CASES = [
     # separation-preserving flapping
     ("separation leader", lambda L, S: ff.separation_flapping("L", 0.3, 1.0, 3), r"leader must be a Leader"),
     ("separation d", lambda L, S: ff.separation_flapping(L, 0.0, 1.0, 3), r"d must lie in \[1e-06, 10000\]; got 0.0"),
-    ("separation chi", lambda L, S: ff.separation_flapping(L, 0.3, NAN, 3), r"chi must lie in \[0.01, 10000\]; got nan"),
+    ("separation chi", lambda L, S: ff.separation_flapping(L, 0.3, NAN, 3), r"chi must lie in \[0.01, 1e\+08\]; got nan"),
     ("separation n_flyers", lambda L, S: ff.separation_flapping(L, 0.3, 1.0, 0), r"n_flyers must lie in \[1, 1000000\]"),
     ("separation heavier follower", lambda L, S: ff.separation_flapping(ff.solve_leader([2.0, 1.0]), 0.3, 1.0, 2),
      r"gamma\[1\] = 1 \(flyer 2\) is below 2, .* heavier than the leader has no real separation-preserving"),
@@ -105,14 +105,14 @@ CASES = [
     ("two_flyer sigma", lambda L, S: floquet.two_flyer_stability(L, 0.3, 1.0, 0.5), r"sigma must be \+1, -1"),
     ("two_flyer rtol", lambda L, S: floquet.two_flyer_stability(L, 0.3, 1.0, 1, rtol=0.1), r"rtol must lie in"),
     ("floquet_map d", lambda L, S: floquet.floquet_map(L, [], [1.0]), r"d_values must be a non-empty 1-D array \(or a scalar\) of values in \[1e-06, 10000\]; got shape \(0,\)"),
-    ("floquet_map chi", lambda L, S: floquet.floquet_map(L, [0.3], [np.inf]), r"chi_values must be finite and in \[0.01, 10000\]; got \[inf\]"),
+    ("floquet_map chi", lambda L, S: floquet.floquet_map(L, [0.3], [np.inf]), r"chi_values must be finite and in \[0.01, 1e\+08\]; got \[inf\]"),
     ("floquet_map signs", lambda L, S: floquet.floquet_map(L, [0.3], [1.0], signs=(2,)), r"signs must be \+1, -1"),
     ("floquet_map n_steps", lambda L, S: floquet.floquet_map(L, [0.3], [1.0], n_steps=2), r"n_steps must lie in \[8, 1000000\]"),
     ("chain_stability n_flyers", lambda L, S: floquet.chain_stability(L, 0.3, 1.0, 1), r"n_flyers must lie in \[2, inf\]"),
     ("chain_stability tol", lambda L, S: floquet.chain_stability(L, 0.3, 1.0, 3, tol=0.0), r"tol must lie in"),
     ("chain_stability signs", lambda L, S: floquet.chain_stability(L, 0.3, 1.0, 3, "+"), r"signs must have length"),
     ("block_sweep n", lambda L, S: floquet.block_sweep(L, [0.3], 1.0, 1), r"n must lie in \[2, inf\]"),
-    ("chain_criterion chi", lambda L, S: floquet.chain_criterion(L, 0.3, -1.0, 3), r"chi must lie in \[0.01, 10000\]; got -1.0"),
+    ("chain_criterion chi", lambda L, S: floquet.chain_criterion(L, 0.3, -1.0, 3), r"chi must lie in \[0.01, 1e\+08\]; got -1.0"),
     ("block_coefficient sigma", lambda L, S: floquet.block_coefficient(L, 0.0, 0.3, 1.0, 3, L.flapping, L.flapping.derivative),
      r"sigma must be"),
     # perturbed runs
@@ -123,12 +123,12 @@ CASES = [
     # strategies
     ("goldilocks d", lambda L, S: strategies.goldilocks_zones(L, [0.0], 1.0), r"d_values must be finite and in \[1e-06, 10000\]; got \[0.0\]"),
     ("goldilocks n", lambda L, S: strategies.goldilocks_zones(L, [0.3], 1.0, 5), r"n must be 2 \(a pair\) or None"),
-    ("goldilocks_map chi", lambda L, S: strategies.goldilocks_map(L, [0.3], [0.0]), r"chi_values must be finite and in \[0.01, 10000\]; got \[0.0\]"),
+    ("goldilocks_map chi", lambda L, S: strategies.goldilocks_map(L, [0.3], [0.0]), r"chi_values must be finite and in \[0.01, 1e\+08\]; got \[0.0\]"),
     ("select_signs n_flyers", lambda L, S: strategies.select_signs(L, 0.3, 1.0, 1.5), r"n_flyers must be an integer"),
     # equilibria
     ("equilibrium_spacings phase", lambda L, S: equilibria.equilibrium_spacings(1.0, 2.0, "sideways"), r"phase must be 'in-phase' or"),
     ("equilibrium_spacings d_max", lambda L, S: equilibria.equilibrium_spacings(1.0, -2.0), r"d_max must be finite and positive"),
-    ("equilibrium_branches chi", lambda L, S: equilibria.equilibrium_branches([], 2.0), r"chi_values must be a non-empty 1-D array \(or a scalar\) of values in \[0.01, 10000\]; got shape \(0,\)"),
+    ("equilibrium_branches chi", lambda L, S: equilibria.equilibrium_branches([], 2.0), r"chi_values must be a non-empty 1-D array \(or a scalar\) of values in \[0.01, 1e\+08\]; got shape \(0,\)"),
     ("emergent_orbit d_guess", lambda L, S: equilibria.emergent_orbit(L, 1.0, "in-phase", None), r"d_guess must be a real number in \[1e-06, 10000\], got None"),
     ("emergent_relaxation phase", lambda L, S: equilibria.emergent_relaxation(L, 1.0, 1, 1.2, 2.0), r"phase must be 'in-phase' or"),
     # parameters

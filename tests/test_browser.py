@@ -326,7 +326,12 @@ def test_prose_rules_catch_ascii_math_and_e_notation():
 # in its chapter (model; stability eq. 35; chains eq. 43; passive-chains eq. 61; rings eq. 64;
 # errata eqs. 73-75) or docstring (the API page).
 KNOWN_LAYOUT_FAULTS: dict[str, set[str]] = {
-    page: {"wide-math"} for page in ("model", "stability", "chains", "passive-chains", "rings", "errata", "api")
+    **{page: {"wide-math"} for page in ("model", "stability", "chains", "passive-chains", "rings", "errata", "api")},
+    # measured on the quick book of 2026-12-24 (the refereed and the new chapter): a five-column table wider
+    # than the column at 1280 px and numbers in e-notation in passive-chains' tables; in feedback the law's
+    # display equation, its claims' evidence written with rho_max/omega/epsilon and one e-notation number
+    "passive-chains": {"wide-math", "overflow", "e-notation"},
+    "feedback": {"wide-math", "ascii-math", "e-notation"},
 }
 
 

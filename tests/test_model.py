@@ -144,7 +144,7 @@ def test_model_validation(kwargs, match):
 
 
 def test_wake_kernel_validation():
-    with pytest.raises(ValueError, match=r"chi must be finite and in \[0.01, 10000\]; got -1.0"):
+    with pytest.raises(ValueError, match=r"chi must be finite and in \[0.01, 1e\+08\]; got -1.0"):
         ExponentialWake(-1.0)
 
 

@@ -127,7 +127,7 @@ def test_function_survives_submodule_import():
     (dict(gaps=[0.3, 0.3]), "gaps must be a scalar or have length n_flyers - 1 = 3"),
     (dict(gaps=-0.1), r"gaps must be finite and in \(0, 10000\]"),
     (dict(U0=0.0), r"U0 must be finite and in \(0, 1000\]"),
-    (dict(chi=0.0), r"chi must lie in \[0.01, 10000\]"),
+    (dict(chi=0.0), r"chi must lie in \[0.01, 1e\+08\]"),
     (dict(rtol=1e-14), "rtol must lie in"),
     (dict(d_break=0.2), "d_break must exceed every initial gap"),
     (dict(flapping=[np.cos]), "one callable per follower, i.e. n_flyers - 1 = 3"),

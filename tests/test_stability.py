@@ -134,7 +134,7 @@ def test_intervals_with_sample_endpoints():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(d=-0.1), "d must be"), (dict(chi=0.0), r"chi must lie in \[0.01, 10000\]"), (dict(sigma=2), "sigma must be"),
+    (dict(d=-0.1), "d must be"), (dict(chi=0.0), r"chi must lie in \[0.01, 1e\+08\]"), (dict(sigma=2), "sigma must be"),
     (dict(sigma=1.7), "sigma must be"), (dict(epsilon=0.0), "epsilon must satisfy"),
     (dict(epsilon=0.5), "epsilon must satisfy"), (dict(t_end=-1.0), r"t_end must lie in \[1e-06, 10000\]"),
     (dict(d_break=0.2), "d_break must exceed"),

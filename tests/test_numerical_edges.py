@@ -31,7 +31,7 @@ def test_fourier_keys_and_values(coefficients, match):
 @pytest.mark.parametrize("call, match", [
     (lambda L: ff.limit_flapping(L, 0.3, 1e16), r"chi must lie in \[0.01, 1e\+08\]"),
     (lambda L: separation.compare_strategies(L, [0.3, 0.6], 1e300), r"chi must lie in"),
-    (lambda L: equilibria.equilibrium_spacings(1e-3, 2.0), r"chi must lie in \[0.01, 1e\+08\]"),
+    (lambda L: equilibria.equilibrium_spacings(1e-3, 2.0), r"chi must lie in \[0.01, 10000\]"),
     (lambda L: equilibria.equilibrium_spacings(0.01, 100.0), r"d_max / chi must be <= 600"),
     (lambda L: equilibria.equilibrium_spacings(100.0, 5e4), r"d_max \* n_grid must be <= 1e7"),
     (lambda L: equilibria.emergent_orbit(L, 1.0, "in-phase", 1.2, tol=0.0), r"tol must lie in"),

@@ -74,7 +74,7 @@ from ..analysis.fleet_flapping import FleetFlapping, gamma_bound  # noqa: F401 (
 __all__ = [ "fleet_flapping", "branch_means", "zero_mean_flappings", "draw", "fleet_runs", "FleetEnsemble",
            "fleet_ensemble", "fleet_ensembles", "DISTRIBUTIONS", "VARY"]
 
-DISTRIBUTIONS = ("lognormal", "uniform")
+from ..numerics.stats import DISTRIBUTIONS, draw  # noqa: E402  (random factors live below both fleets and passive)
 VARY = ("gamma", "amplitude")
 
 
@@ -156,16 +156,6 @@ def zero_mean_flappings(flapping: FleetFlapping, *, n_samples: int = 4096) -> li
 
 
 # -- passive fleets ------------------------------------------------------------------------------
-def draw(distribution: str, sigma, n: int, rng) -> np.ndarray:
-    r"""Relative factors of ``n`` flyers with spread :math:`\sigma`: :math:`e^{\sigma z}` or :math:`1+\sqrt3\sigma u`."""
-    if distribution not in DISTRIBUTIONS:
-        raise ValueError(f"distribution must be one of {DISTRIBUTIONS}; got {distribution!r}")
-    sigma = in_range("sigma", sigma, 0.0, 2.0 if distribution == "lognormal" else 1 / np.sqrt(3) - 1e-9)
-    if distribution == "lognormal":
-        return np.exp(sigma * rng.standard_normal(n))
-    return 1 + np.sqrt(3) * sigma * rng.uniform(-1.0, 1.0, n)
-
-
 def fleet_runs(lattice, values, t_end, *, vary: str = "gamma", steps: int | None = None):
     r"""Passive chains started on ``lattice`` whose followers have factors ``values`` (shape (B, N-1)).
 

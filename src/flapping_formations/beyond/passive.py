@@ -1000,7 +1000,7 @@ def heterogeneous_growth(leader: Leader, chi, n_flyers, sigmas, n_members, seed,
     and each gives :meth:`ChainRun.growth` over ``window``.
     """
     from ..numerics.stats import mean_interval
-    from .fleets import draw
+    from ..numerics.stats import draw
     if vary not in ("gamma", "amplitude"):
         raise ValueError(f"vary must be 'gamma' or 'amplitude'; got {vary!r}")
     _check_leader(leader)

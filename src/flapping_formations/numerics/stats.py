@@ -17,7 +17,9 @@ import numpy as np
 
 from .validate import broadcast_shape, in_range, positive, real_array
 
-__all__ = ["MeanInterval", "WilsonInterval", "mean_interval", "wilson_interval"]
+__all__ = ["DISTRIBUTIONS", "MeanInterval", "WilsonInterval", "draw", "mean_interval", "wilson_interval"]
+
+DISTRIBUTIONS = ("lognormal", "uniform")
 
 
 @dataclass(frozen=True, repr=False)
@@ -153,3 +155,13 @@ def mean_interval(values, *, axis: int = -1, confidence: float = 0.95) -> MeanIn
     for a in out.values():
         a.setflags(write=False)
     return MeanInterval(confidence=c, **out)
+
+
+def draw(distribution: str, sigma, n: int, rng) -> np.ndarray:
+    r"""Relative factors of ``n`` flyers with spread :math:`\sigma`: :math:`e^{\sigma z}` or :math:`1+\sqrt3\sigma u`."""
+    if distribution not in DISTRIBUTIONS:
+        raise ValueError(f"distribution must be one of {DISTRIBUTIONS}; got {distribution!r}")
+    sigma = in_range("sigma", sigma, 0.0, 2.0 if distribution == "lognormal" else 1 / np.sqrt(3) - 1e-9)
+    if distribution == "lognormal":
+        return np.exp(sigma * rng.standard_normal(n))
+    return 1 + np.sqrt(3) * sigma * rng.uniform(-1.0, 1.0, n)

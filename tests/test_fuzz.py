@@ -42,6 +42,7 @@ from flapping_formations.analysis import asymptotics, floquet, separation
 from flapping_formations.beyond import drag_law, fleets
 from flapping_formations.model import laws
 from flapping_formations.model.leader import LagSpline
+from flapping_formations.plotting import animation
 from flapping_formations.plotting import figures
 from test_range_edges import PUBLIC, SENTINEL_NAN, SKIP as TOP_SKIP, finite_everywhere, public
 
@@ -294,6 +295,9 @@ CALLS.update({
     "default_steps": (lambda o, g: ff.solvers.fixed_step.default_steps(g), (1.0,), {}, 25, True),
     "engine": (lambda o, *a: ff.solvers.contract.engine(*a), ("delay", ff.LINE), {}, 25, True),
     "number": (lambda o, *a: figures.number(*a), (0.123456, 3), {}, 25, True),
+    "formation_animation": (lambda o, *a, **k: animation.formation_animation(*a, **k),
+                            ([0.0, 0.5, 1.0], [[1.0, 1.5, 2.0], [0.0, 0.4, 0.9]], [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]], 1.0),
+                            {"max_frames": 3, "decades": 3}, 25, True),
     "numeric": (lambda o, n: ff.symbolic.separation.numeric(n), ("stability_S",), {}, 10, False),
     "registry": (lambda o, *a: ff.errata.registry(*a), (None,), {}, 10, False),
     "bloch_gaps": (lambda o, *a: ff.beyond.rings.bloch_gaps(*a), (0.5, 1, 4, 1e-3), {}, 25, True),

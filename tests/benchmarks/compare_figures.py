@@ -5,7 +5,7 @@ Usage::
 
     python tests/benchmarks/compare_figures.py OLD/figures NEW/figures [--rtol 1e-9] [--ignore-columns REGEX]
 
-Each ``<label>.csv`` (or ``.csv.gz``) of OLD is read next to NEW's; the provenance comment
+Each ``<label>.csv`` (or ``.csv.gz``) of OLD is read next to NEW's (either form); the provenance comment
 lines (``#``) are compared separately and only reported.  Prints one line per figure (equal,
 the largest relative difference, or what differs) and exits 1 when a figure's numbers differ
 beyond ``rtol`` (relative to max(|old|, |new|, atol)) or a figure is missing.  Columns matching
@@ -72,9 +72,13 @@ def main(argv=None):
     ap.add_argument("--ignore-columns", default=r"^wall_", help="regular expression of columns not compared")
     args = ap.parse_args(argv)
     bad = 0
-    for old in sorted(args.old.glob("*.csv*")):
-        new = args.new / old.name
-        if not new.exists():
+
+    def by_label(folder):   # <label>.csv or <label>.csv.gz: a figure's data may ship compressed in one build only
+        return {p.name.split(".csv")[0]: p for p in folder.glob("*.csv*")}
+    olds, news = by_label(args.old), by_label(args.new)
+    for label, old in sorted(olds.items()):
+        new = news.get(label)
+        if new is None:
             print(f"MISSING  {old.name}")
             bad += 1
             continue
@@ -82,9 +86,8 @@ def main(argv=None):
         tag = "equal" if worst == 0 else ("within" if worst <= args.rtol else "DIFFERS")
         bad += tag == "DIFFERS"
         print(f"{tag:8} {old.name:45} max rel {worst:.3g}  {where}" + ("  (provenance differs)" if meta else ""))
-    extra = sorted({p.name for p in args.new.glob("*.csv*")} - {p.name for p in args.old.glob("*.csv*")})
-    for name in extra:
-        print(f"NEW      {name}")
+    for label in sorted(set(news) - set(olds)):
+        print(f"NEW      {news[label].name}")
     print(f"{bad} figure(s) differ beyond rtol {args.rtol:g}")
     return 1 if bad else 0
 

@@ -188,9 +188,9 @@ CALLS = {
     "wave_transfer": (lambda o, *a, **k: ff.wave_transfer(o["lat"], *a, **k), (2,), {}, 10, False),
     "chain_tradeoff": (_f("chain_tradeoff"), ([0.3, 0.6], 1.0, 2), {}, 8, False),
     "beyond.fleets.fleet_flapping": (lambda o, *a: ff.fleet_flapping(o["L"], *a).V(0.2), (0.3, 1.0, 3), {}, 12, False),
-    "delayed_stability": (_f("delayed_stability"), (0.3, 1.0, 1), {"tau": 0.1}, 8, False),
+    "delayed_stability": (_f("delayed_stability"), (0.3, 1.0, 1), {"thrust_delay": 0.1}, 8, False),
     "delay_map": (_f("delay_map"), ([0.3], [1.0], [0.0, 0.2]), {}, 8, False),
-    "delayed_runs": (_f("delayed_runs"), (0.3, 1.0, 1, 1e-3, 2), {"tau": 0.1}, 8, False),
+    "delayed_runs": (_f("delayed_runs"), (0.3, 1.0, 1, 1e-3, 2), {"thrust_delay": 0.1}, 8, False),
     "FlappingNoise": (lambda o, *a, **k: robustness.FlappingNoise(*a, **k)(np.array([[0.1]]), np.array([0]), np.array([0])),
                       (0.1, [0], 1, 1.0), {}, 30, True),
     "passive_ring": (_f("passive_ring"), (1.0, 2, 1.2), {}, 8, False),     # C = 1.0 has no symmetric state at gamma = 1
@@ -412,7 +412,7 @@ SKIP = {
     "cnum": "formats a check's computed complex number for the errata prose",
     **{n: "ensembles of chain runs over branches, fleets or a (gamma, chi) map; minutes per call"
        for n in ("branch_survey", "beyond.passive.heterogeneous_growth")},
-    "operator_checks": "three checks of the delayed monodromy operator (reference solves, convergence in tau and in "
+    "operator_checks": "three checks of the delayed monodromy operator (reference solves, convergence in the delay and in "
                        "the steps, nonlinear runs); minutes per call",
     "matched_noise": "ensembles of separation-preserving noisy runs, one per passive ensemble; minutes per call",
 }

@@ -1,4 +1,4 @@
-"""Response delay, actuator lag and noise (flapping_formations.beyond.robustness)."""
+"""Aerodynamic delay and first-order lag of the thrust, and noise (flapping_formations.beyond.robustness)."""
 
 import numpy as np
 import pytest
@@ -25,27 +25,27 @@ def test_no_delay_is_the_paper_block(leader, d, sigma):
 @pytest.mark.parametrize("d, sigma", [(0.3, 1)])
 def test_small_delay_and_lag_approach_the_paper(leader, d, sigma):
     ref = ff.two_flyer_stability(leader, d, 1.0, sigma).max_abs
-    # the change is first order in tau (tau_a): halving it halves the change
-    e_tau = [abs(rb.delayed_stability(leader, d, 1.0, sigma, tau=t).max_abs - ref) for t in (4e-3, 2e-3)]
-    e_lag = [abs(rb.delayed_stability(leader, d, 1.0, sigma, tau_a=t).max_abs - ref) for t in (4e-3, 2e-3)]
+    # the change is first order in the delay (the lag): halving it halves the change
+    e_tau = [abs(rb.delayed_stability(leader, d, 1.0, sigma, thrust_delay=t).max_abs - ref) for t in (4e-3, 2e-3)]
+    e_lag = [abs(rb.delayed_stability(leader, d, 1.0, sigma, thrust_lag=t).max_abs - ref) for t in (4e-3, 2e-3)]
     for e in (e_tau, e_lag):
         assert 0 < e[1] < e[0] < 0.05
         assert 1.6 < e[0] / e[1] < 2.4
 
 
 def test_discretisation_converges_at_fourth_order(leader):
-    ref = rb.delayed_stability(leader, 0.3, 1.0, 1, tau=0.05, n_steps=1600).multipliers[0]
+    ref = rb.delayed_stability(leader, 0.3, 1.0, 1, thrust_delay=0.05, n_steps=1600).multipliers[0]
     ns = np.array([100, 200, 400])
-    err = [abs(rb.delayed_stability(leader, 0.3, 1.0, 1, tau=0.05, n_steps=int(n)).multipliers[0] - ref) for n in ns]
+    err = [abs(rb.delayed_stability(leader, 0.3, 1.0, 1, thrust_delay=0.05, n_steps=int(n)).multipliers[0] - ref) for n in ns]
     slope = np.polyfit(np.log(ns), np.log(err), 1)[0]
     assert -4.5 < slope < -3.5
     assert err[-1] < 1e-9
 
 
-@pytest.mark.parametrize("d, sigma, tau, tau_a, eps", [(0.3, 1, 0.25, 0.0, 1e-9), (0.7, -1, 0.1, 0.05, 1e-6)])
-def test_nonlinear_growth_matches_leading_multiplier(leader, d, sigma, tau, tau_a, eps):
-    lin = rb.delayed_stability(leader, d, 1.0, sigma, tau=tau, tau_a=tau_a, n_steps=100)
-    runs = rb.delayed_runs(leader, d, 1.0, sigma, [eps], 8, tau=tau, tau_a=tau_a, n_steps=100)
+@pytest.mark.parametrize("d, sigma, delay, lag, eps", [(0.3, 1, 0.25, 0.0, 1e-9), (0.7, -1, 0.1, 0.05, 1e-6)])
+def test_nonlinear_growth_matches_leading_multiplier(leader, d, sigma, delay, lag, eps):
+    lin = rb.delayed_stability(leader, d, 1.0, sigma, thrust_delay=delay, thrust_lag=lag, n_steps=100)
+    runs = rb.delayed_runs(leader, d, 1.0, sigma, [eps], 8, thrust_delay=delay, thrust_lag=lag, n_steps=100)
     assert np.all(np.abs(runs.growth - np.log(lin.max_abs)) < 5e-3)
     assert (runs.growth[0] < 0) == lin.stable
 
@@ -58,8 +58,8 @@ def test_delay_map_at_zero_delay_is_the_floquet_map(leader):
     # the largest delay: where a sign is stable at tau = 0 it is positive, and the sign attaining it
     # is still stable just below it
     stable0 = np.any(ref.max_abs < 1, axis=0)
-    assert np.all((m.tau_max > 0) == stable0)
-    assert np.all(m.tau_max <= 0.2)
+    assert np.all((m.max_delay > 0) == stable0)
+    assert np.all(m.max_delay <= 0.2)
 
 
 def test_noise_process_statistics():
@@ -115,13 +115,13 @@ def test_zero_noise_is_no_noise(leader):
 
 
 @pytest.mark.parametrize("call, match", [
-    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau=-0.1), "tau must be 0 or lie in"),
-    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau=1e-5), "tau must be 0 or lie in"),
-    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau_a=50.0), "tau_a must be 0 or lie in"),
-    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, tau=0.01, n_steps=50), "n_steps must be >= 1/tau"),
+    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, thrust_delay=-0.1), "thrust_delay must be 0 or lie in"),
+    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, thrust_delay=1e-5), "thrust_delay must be 0 or lie in"),
+    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, thrust_lag=50.0), "thrust_lag must be 0 or lie in"),
+    (lambda L: rb.delayed_stability(L, 0.3, 1.0, 1, thrust_delay=0.01, n_steps=50), "n_steps must be >= 1/thrust_delay"),
     (lambda L: rb.delayed_stability(L, -0.3, 1.0, 1), r"d must lie in \[1e-06, 10000\]"),
     (lambda L: rb.delayed_stability(L, 0.3, 1.0, 0), "sigma"),
-    (lambda L: rb.delay_map(L, [0.3], [1.0], [0.1, 0.2]), "tau_values must be increasing, start at 0"),
+    (lambda L: rb.delay_map(L, [0.3], [1.0], [0.1, 0.2]), "delay_values must be increasing, start at 0"),
     (lambda L: rb.delayed_runs(L, 0.3, 1.0, 1, 0.2, 8), "epsilon must be nonzero"),
     (lambda L: rb.noise_outcomes("sideways", [0.1], d=0.3), "kind must be one of"),
     (lambda L: rb.noise_outcomes("in-phase", [-0.1], d=0.3), "eta_values must be"),
@@ -197,7 +197,7 @@ def test_per_member_lags_equal_one_lag_at_a_time(leader):
         [0.2, 0.25, 0.31])
     M = rb._monodromy_operators(leader, d, chi, s, tau, 0.0, 100)
     mx = np.max(np.abs(np.linalg.eigvals(M)), axis=-1)
-    ref = [rb.delayed_stability(leader, *p, tau=t, n_steps=100).max_abs for *p, t in zip(d, chi, s, tau)]
+    ref = [rb.delayed_stability(leader, *p, thrust_delay=t, n_steps=100).max_abs for *p, t in zip(d, chi, s, tau)]
     assert np.allclose(mx, ref, rtol=1e-12, atol=0)
 
 
@@ -210,15 +210,15 @@ def test_tolerable_delay_against_a_dense_scan(leader):
     fine = rb.delay_map(leader, d, chi, scan, n_steps=100)
     lost = np.flatnonzero(np.min(fine.max_abs[:, :, 0, 0], axis=0) >= 1)
     first = scan[lost[0]]
-    assert first - 0.005 <= tol.tau_max[0, 0] <= first + 1e-9
-    assert tol.tau_max[0, 0] < coarse.tau_max[0, 0] - 0.05          # the coarse grid steps over a window
-    assert 0.30 < tol.tau_max[0, 0] < 0.32
+    assert first - 0.005 <= tol.max_delay[0, 0] <= first + 1e-9
+    assert tol.max_delay[0, 0] < coarse.max_delay[0, 0] - 0.05          # the coarse grid steps over a window
+    assert 0.30 < tol.max_delay[0, 0] < 0.32
 
 
 def test_lag_boundary_is_where_the_multiplier_crosses_one(leader):
     ta = rb.lag_boundary(leader, 0.3, 1.0, 1, [0.1, 0.2, 0.4], n_steps=100)
-    below = rb.delayed_stability(leader, 0.3, 1.0, 1, tau_a=ta - 1e-4, n_steps=100).max_abs
-    above = rb.delayed_stability(leader, 0.3, 1.0, 1, tau_a=ta + 1e-4, n_steps=100).max_abs
+    below = rb.delayed_stability(leader, 0.3, 1.0, 1, thrust_lag=ta - 1e-4, n_steps=100).max_abs
+    above = rb.delayed_stability(leader, 0.3, 1.0, 1, thrust_lag=ta + 1e-4, n_steps=100).max_abs
     assert below < 1 < above
     # an independent scheme resolution: the root moves by much less than the tolerance of the claim
     assert abs(rb.lag_boundary(leader, 0.3, 1.0, 1, [0.1, 0.2, 0.4], n_steps=200) - ta) < 1e-4
@@ -231,7 +231,7 @@ def test_tolerable_delay_bad_input(leader):
     dm = rb.delay_map(leader, [0.3], [1.0], [0.0, 0.1], n_steps=100)
     with pytest.raises(ValueError, match="xtol"):
         rb.tolerable_delay(leader, dm, xtol=0.5)
-    with pytest.raises(ValueError, match="lag_values must be increasing"):
+    with pytest.raises(ValueError, match="thrust_lags must be increasing"):
         rb.lag_boundary(leader, 0.3, 1.0, 1, [0.2, 0.1])
 
 
@@ -243,20 +243,20 @@ def test_delay_summary_counts_the_map(leader):
     s = rb.delay_summary(m, tol, 2)
     p, q = m.stable(1, 0), m.stable(-1, 0)
     assert s["one"] == 100 * np.mean(p ^ q) and s["n_points"] == p.size and s["n_stable0"] == int((p | q).sum())
-    assert s["tmin"] == np.min(tol.tau_max[p | q]) and s["tau_last"] == 0.2 and s["tau_top"] == 0.2
+    assert s["tmin"] == np.min(tol.max_delay[p | q]) and s["delay_last"] == 0.2 and s["delay_top"] == 0.2
     assert s["tmed"] <= s["tmed_grid"] + 1e-12 and 0 <= s["switched"] <= 100
-    with pytest.raises(ValueError, match="tau_index"):
+    with pytest.raises(ValueError, match="delay_index"):
         rb.delay_summary(m, tol, 3)
 
 
 def test_operator_checks_agree_with_their_references(leader):
-    oc = rb.operator_checks(leader, [(0.3, 1)], 1.0, n_steps=50, rtol_ref=1e-10, conv_tau=0.1, conv_steps=[50, 100],
-                            conv_ref=4, taus=[0.25], tau_as=[0.0], t_check=6, n_steps_runs=100)
+    oc = rb.operator_checks(leader, [(0.3, 1)], 1.0, n_steps=50, rtol_ref=1e-10, conv_delay=0.1, conv_steps=[50, 100],
+                            conv_ref=4, thrust_delays=[0.25], thrust_lags=[0.0], t_check=6, n_steps_runs=100)
     assert oc.worst_no_delay < 1e-6 and abs(oc.order - 4) < 0.5 and oc.worst_growth < 5e-3
     assert len(oc.no_delay) == 1 and len(oc.runs) == 1 and oc.n_steps_no_delay == 200
     with pytest.raises(ValueError, match="at least one"):
-        rb.operator_checks(leader, [], 1.0, n_steps=50, rtol_ref=1e-10, conv_tau=0.1, conv_steps=[50], conv_ref=4,
-                           taus=[], tau_as=[], t_check=6, n_steps_runs=100)
+        rb.operator_checks(leader, [], 1.0, n_steps=50, rtol_ref=1e-10, conv_delay=0.1, conv_steps=[50], conv_ref=4,
+                           thrust_delays=[], thrust_lags=[], t_check=6, n_steps_runs=100)
 
 
 def test_levels_apart_reads_disjoint_intervals():

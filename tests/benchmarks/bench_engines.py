@@ -67,9 +67,9 @@ CASES = {
     "robustness ensemble (in phase, 2 x 16 members)": (
         "pass",
         "r = ff.noise_outcomes('in-phase', [0.05, 0.2], d=0.3, n_members=16, t_end=10.0); out = r.p_loss"),
-    "delayed stability (tau = 0.1)": (
+    "delayed stability (thrust_delay = 0.1)": (
         "L = ff.solve_leader(1.0)",
-        "r = ff.delayed_stability(L, 0.5, 1.0, 1, tau=0.1); out = np.abs(r.multipliers)"),
+        "r = ff.delayed_stability(L, 0.5, 1.0, 1, thrust_delay=0.1); out = np.abs(r.multipliers)"),
 }
 
 

@@ -15,16 +15,18 @@ cannot move a stability boundary.  Sensing delays matter only in a feedback law 
 chapter).  The loop through which the formation is (de)stabilised is the wake: a displaced
 follower meets another phase of the wake, its *relative flapping* :math:`B=V_2-V_1(s)K(t-s)` (the
 flow it feels, :math:`s=X_1^{-1}(X_2)`) changes, and so does its thrust.  The two lags studied here
-are *aerodynamic lags*: lags in the thrust's response to the wake met, on that loop.  The
-arguments keep the symbols: ``tau`` (pure lag) and ``tau_a`` (first-order lag).
+are *aerodynamic lags*: lags in the thrust's response to the wake met, on that loop, named
+``thrust_delay`` (:math:`\tau`, a pure delay) and ``thrust_lag`` (:math:`\tau_a`, a for aerodynamic:
+the time constant of a first-order lag) in the signatures.  A sensing delay is the feedback
+law's ``tau_s`` (:mod:`flapping_formations.model.feedback`).
 
-Aerodynamic delay :math:`\tau`
+Aerodynamic delay :math:`\tau` (``thrust_delay``)
     The thrust the follower produces at time t is the one set by the relative flow it met at
     :math:`t-\tau`: :math:`\dot U_2=\gamma\,(T(B(t-\tau))-D(U_2(t)))`.  The follower knows
     :math:`\tau` and plans ahead so that the constant-gap state stays exact:
     :math:`V_2(t)=\sigma V_1(t+\tau)+V_1(t_2)K(t-t_2)`, hence :math:`B(t-\tau)=\sigma V_1(t)` on the
     base state and the follower's thrust equals the leader's.
-First-order aerodynamic lag :math:`\tau_a`
+First-order aerodynamic lag :math:`\tau_a` (``thrust_lag``)
     The effective relative flapping that sets the thrust, b, follows the relative flow met through a
     first-order lag (the thrust builds up over a time :math:`\tau_a`), :math:`\tau_a\dot b=B-b`, and the thrust is :math:`T(b)`; the command is pre-compensated,
     :math:`V_2=\sigma(V_1+\tau_aV_1')+V_1(t_2)K(t-t_2)`, so that again :math:`b=\sigma V_1` on the
@@ -96,13 +98,13 @@ from ..solvers.simulation import LeaderTable
 from ..model.leader import Leader
 from ..numerics.stats import wilson_interval
 
-__all__ = ["TAU_RANGE", "TAU_A_RANGE", "ETA_RANGE", "DelayedStability", "delayed_stability", "delay_coefficients",
+__all__ = ["THRUST_DELAY_RANGE", "THRUST_LAG_RANGE", "ETA_RANGE", "DelayedStability", "delayed_stability", "delay_coefficients",
            "DelayMap", "delay_map", "TolerableDelay", "tolerable_delay", "lag_boundary", "DelayedRuns", "delayed_runs", "growth_rate", "FlappingNoise",
            "NoiseOutcomes", "noise_outcomes", "ensemble_point", "OperatorChecks", "operator_checks", "delay_summary",
            "matched_noise"]
 
-TAU_RANGE = (1e-3, 2.0)        # tau = 0 or in this range (tau >= h is needed by the scheme)
-TAU_A_RANGE = (1e-3, 10.0)     # tau_a = 0 or in this range
+THRUST_DELAY_RANGE = (1e-3, 2.0)     # thrust_delay = 0 or in this range (>= one step h is needed by the scheme)
+THRUST_LAG_RANGE = (1e-3, 10.0)      # thrust_lag = 0 or in this range
 ETA_RANGE = (0.0, 100.0)       # RMS noise level (leader amplitude 1); the chapter's levels are in [0, 10]
 
 
@@ -126,12 +128,12 @@ def _delay(name, value, rng):
 # --------------------------------------------------------------------------------------------
 # linearisation
 # --------------------------------------------------------------------------------------------
-def delay_coefficients(leader: Leader, d, chi, sigma, tau, n_steps: int):
+def delay_coefficients(leader: Leader, d, chi, sigma, thrust_delay, n_steps: int):
     r"""Coefficients of the delayed block on the half-step grid :math:`t_j=j/(2n)`, j = 0..2n.
 
     Returns ``(g, k, k_delayed, c)``, each shape (..., 2n+1) broadcasting over ``d``, ``chi``,
     ``sigma`` (arrays allowed): :math:`g=T'(\sigma V_1(t))`, :math:`k(t)=-W_s/U_1(t_2)`,
-    :math:`k(t-\tau)` and :math:`c=D'(U_1(t))` (see the module docstring).
+    :math:`k(t-\tau)` (:math:`\tau` = ``thrust_delay``, a scalar or one per member) and :math:`c=D'(U_1(t))` (see the module docstring).
     """
     check_leader(leader)
     model, f = leader.model, leader.flapping
@@ -142,7 +144,7 @@ def delay_coefficients(leader: Leader, d, chi, sigma, tau, n_steps: int):
     sigma = real_array("sigma", sigma)[..., None]
     if not np.all(np.abs(sigma) == 1):
         raise ValueError(f"sigma must be +1 or -1 (or an array of them); got {sigma.ravel()!r}")
-    tau = real_array("tau", tau, lo=0.0, hi=TAU_RANGE[1])
+    tau = real_array("thrust_delay", thrust_delay, lo=0.0, hi=THRUST_DELAY_RANGE[1])
     tau = float(tau) if tau.ndim == 0 else tau
     kernel = model.kernel(chi)
 
@@ -166,7 +168,8 @@ class DelayedStability:
 
     Attributes
     ----------
-    d, chi, tau, tau_a : float
+    d, chi, thrust_delay, thrust_lag : float
+        ``thrust_delay`` is :math:`\tau`, ``thrust_lag`` :math:`\tau_a` (periods).
     sigma : int
     multipliers : ndarray of complex, shape (n_keep,)
         The largest eigenvalues of the discretised monodromy operator, by decreasing modulus.
@@ -183,8 +186,8 @@ class DelayedStability:
     d: float
     chi: float
     sigma: int
-    tau: float
-    tau_a: float
+    thrust_delay: float
+    thrust_lag: float
     multipliers: np.ndarray
     max_abs: float
     stable: bool
@@ -193,20 +196,20 @@ class DelayedStability:
     size: int
 
     def __repr__(self):
-        return (f"DelayedStability(d={self.d:g}, chi={self.chi:g}, sigma={self.sigma:+d}, tau={self.tau:g}, "
-                f"tau_a={self.tau_a:g}, max_abs={self.max_abs:.6g}, {self.verdict}, n_steps={self.n_steps})")
+        return (f"DelayedStability(d={self.d:g}, chi={self.chi:g}, sigma={self.sigma:+d}, "
+                f"thrust_delay={self.thrust_delay:g}, thrust_lag={self.thrust_lag:g}, max_abs={self.max_abs:.6g}, {self.verdict}, n_steps={self.n_steps})")
 
 
 def _n_steps(leader, tau, n_steps, tau_a=0.0):
     n = rk4_steps(leader, n_steps)
     if tau_a > 0 and tau_a * n < 1:
         if n_steps is not None:
-            raise ValueError(f"n_steps must be >= 1/tau_a = {math.ceil(1 / tau_a)} for tau_a = {tau_a:g} (RK4 resolves "
+            raise ValueError(f"n_steps must be >= 1/thrust_lag = {math.ceil(1 / tau_a)} for thrust_lag = {tau_a:g} (RK4 resolves "
                              f"the lag only with steps h <= tau_a); got {n_steps!r}")
         n = int(math.ceil(1 / tau_a))
     if tau > 0 and tau * n < 1:
         if n_steps is not None:
-            raise ValueError(f"n_steps must be >= 1/tau = {math.ceil(1 / tau)} for tau = {tau:g} (the delayed "
+            raise ValueError(f"n_steps must be >= 1/thrust_delay = {math.ceil(1 / tau)} for thrust_delay = {tau:g} (the delayed "
                              f"times must lie in the stored past); got {n_steps!r}")
         n = int(math.ceil(1 / tau))
     return n
@@ -251,9 +254,9 @@ def _monodromy_operators(leader, d, chi, sigma, tau, tau_a, n):
     return np.moveaxis(M, 0, -2)
 
 
-def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_steps: int | None = None,
+def delayed_stability(leader: Leader, d, chi, sigma, *, thrust_delay=0.0, thrust_lag=0.0, n_steps: int | None = None,
                       n_keep: int = 4) -> DelayedStability:
-    r"""Floquet multipliers of the two-flyer block with aerodynamic delay ``tau`` and first-order lag ``tau_a``.
+    r"""Floquet multipliers of the two-flyer block with an aerodynamic delay and a first-order aerodynamic lag of the thrust.
 
     Parameters
     ----------
@@ -261,13 +264,13 @@ def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_st
     d, chi : float
         Gap and wake persistence, > 0.
     sigma : sign (see :func:`~flapping_formations.model.signs.parse_sigma`)
-    tau : float
-        Aerodynamic delay of the thrust behind the wake met, 0 or in ``TAU_RANGE`` (periods).
-    tau_a : float
-        Time constant of the first-order aerodynamic lag, 0 or in ``TAU_A_RANGE``.
+    thrust_delay : float
+        :math:`\tau`, the delay of the thrust behind the wake met, 0 or in ``THRUST_DELAY_RANGE`` (periods).
+    thrust_lag : float
+        :math:`\tau_a`, the time constant of the first-order aerodynamic lag, 0 or in ``THRUST_LAG_RANGE``.
     n_steps : int, optional
         Grid steps per period (default :func:`~flapping_formations.solvers.fixed_step.default_steps`, raised so
-        that the step does not exceed ``tau``).
+        that the step does not exceed ``thrust_delay`` or ``thrust_lag``).
     n_keep : int
         Number of multipliers returned (>= 1).
 
@@ -278,19 +281,19 @@ def delayed_stability(leader: Leader, d, chi, sigma, *, tau=0.0, tau_a=0.0, n_st
     check_leader(leader)
     d, chi = check_gap("d", d), check_chi("chi", chi)
     sig = parse_sigma(sigma)
-    tau = _delay("tau", tau, TAU_RANGE)
-    tau_a = _delay("tau_a", tau_a, TAU_A_RANGE)
+    tau = _delay("thrust_delay", thrust_delay, THRUST_DELAY_RANGE)
+    tau_a = _delay("thrust_lag", thrust_lag, THRUST_LAG_RANGE)
     n_keep = positive_int("n_keep", n_keep, minimum=1)
     n = _n_steps(leader, tau, n_steps, tau_a)
     M = _monodromy_operators(leader, d, chi, sig, tau, tau_a, n)
     mu = np.linalg.eigvals(M)
     if not np.all(np.isfinite(mu)):
-        raise RuntimeError(f"delayed monodromy not finite (d = {d:g}, chi = {chi:g}, tau = {tau:g}); pass a larger "
+        raise RuntimeError(f"delayed monodromy not finite (d = {d:g}, chi = {chi:g}, thrust_delay = {tau:g}); pass a larger "
                            "n_steps")
     mu = mu[np.argsort(-np.abs(mu))][:n_keep]
     mu.setflags(write=False)
     mx = float(np.abs(mu[0]))
-    return DelayedStability(d=d, chi=chi, sigma=sig, tau=tau, tau_a=tau_a, multipliers=mu, max_abs=mx,
+    return DelayedStability(d=d, chi=chi, sigma=sig, thrust_delay=tau, thrust_lag=tau_a, multipliers=mu, max_abs=mx,
                             stable=below_one(mx, EIGEN_BAND), verdict=verdict(mx, EIGEN_BAND), n_steps=n, size=M.shape[-1])
 
 
@@ -303,40 +306,40 @@ class DelayMap:
 
     Attributes
     ----------
-    d, chi, tau : ndarray, shapes (n_d,), (n_chi,), (n_tau,)
-        ``tau`` increasing, starting at 0.
-    tau_a : float
-    max_abs : ndarray, shape (2, n_tau, n_d, n_chi)
+    d, chi, thrust_delay : ndarray, shapes (n_d,), (n_chi,), (n_delay,)
+        ``thrust_delay`` (the delays :math:`\tau`) increasing, starting at 0.
+    thrust_lag : float
+    max_abs : ndarray, shape (2, n_delay, n_d, n_chi)
         :math:`\max|\mu|` for :math:`\sigma=+1` (row 0) and :math:`-1` (row 1).
-    tau_max : ndarray, shape (n_d, n_chi)
+    max_delay : ndarray, shape (n_d, n_chi)
         Largest delay up to which a stable sign exists: the first delay at which neither sign is
         stable (:math:`\log\min_\sigma\max|\mu_\sigma|` interpolated linearly between grid delays); the
         follower may change its sign with the delay.  0 where no sign is stable at :math:`\tau=0`.
     censored : ndarray of bool, shape (n_d, n_chi)
-        A sign stays stable up to the largest delay scanned (``tau_max`` is then ``tau[-1]``, a
+        A sign stays stable up to the largest delay scanned (``max_delay`` is then ``thrust_delay[-1]``, a
         lower bound).
     best_sign : ndarray of int, shape (n_d, n_chi)
-        The sign that is stable just below ``tau_max`` (0 where none is stable at :math:`\tau=0`).
+        The sign that is stable just below ``max_delay`` (0 where none is stable at :math:`\tau=0`).
     n_steps : int
     """
 
     d: np.ndarray
     chi: np.ndarray
-    tau: np.ndarray
-    tau_a: float
+    thrust_delay: np.ndarray
+    thrust_lag: float
     max_abs: np.ndarray
-    tau_max: np.ndarray
+    max_delay: np.ndarray
     censored: np.ndarray
     best_sign: np.ndarray
     n_steps: int
 
     def __repr__(self):
-        return (f"DelayMap({self.d.size} d x {self.chi.size} chi, tau in [{self.tau[0]:g}, {self.tau[-1]:g}] "
-                f"({self.tau.size}), tau_a={self.tau_a:g}, median tau_max {float(np.median(self.tau_max)):.3g})")
+        return (f"DelayMap({self.d.size} d x {self.chi.size} chi, thrust_delay in [{self.thrust_delay[0]:g}, {self.thrust_delay[-1]:g}] "
+                f"({self.thrust_delay.size}), thrust_lag={self.thrust_lag:g}, median max_delay {float(np.median(self.max_delay)):.3g})")
 
-    def stable(self, sigma, tau_index: int) -> np.ndarray:
-        """Boolean (n_d, n_chi): sign ``sigma`` stable at delay ``tau[tau_index]``."""
-        return self.max_abs[0 if parse_sigma(sigma) > 0 else 1, tau_index] < 1
+    def stable(self, sigma, delay_index: int) -> np.ndarray:
+        """Boolean (n_d, n_chi): sign ``sigma`` stable at the delay ``thrust_delay[delay_index]``."""
+        return self.max_abs[0 if parse_sigma(sigma) > 0 else 1, delay_index] < 1
 
 
 def _first_loss(tau, mx):
@@ -359,11 +362,11 @@ def _first_loss(tau, mx):
     return out, cens
 
 
-def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_steps: int | None = None,
+def delay_map(leader: Leader, d_values, chi_values, delay_values, *, thrust_lag=0.0, n_steps: int | None = None,
               label: str = "delay map") -> DelayMap:
     r"""Stability of :math:`\sigma=\pm1` with delay on a :math:`(d,\chi)` grid, and the largest delay with a stable sign.
 
-    ``tau_values`` must be increasing, start at 0 and lie in ``TAU_RANGE`` otherwise; all
+    ``delay_values`` (thrust delays :math:`\tau`) must be increasing, start at 0 and lie in ``THRUST_DELAY_RANGE`` otherwise (``thrust_lag``: see :func:`delayed_stability`); all
     points :math:`(\sigma,d,\chi)` of one delay are integrated together.  Progress is shown per delay.
 
     Returns
@@ -374,12 +377,12 @@ def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_
     check_leader(leader)
     d = check_gaps("d_values", d_values)
     chi = grid("chi_values", chi_values, *CHI_RANGE)
-    tau = grid("tau_values", tau_values, 0.0, TAU_RANGE[1])
+    tau = grid("delay_values", delay_values, 0.0, THRUST_DELAY_RANGE[1])
     if tau.ndim != 1 or tau.size < 2 or tau[0] != 0 or np.any(np.diff(tau) <= 0):
-        raise ValueError(f"tau_values must be increasing, start at 0 and have >= 2 values; got {tau_values!r}")
+        raise ValueError(f"delay_values must be increasing, start at 0 and have >= 2 values; got {delay_values!r}")
     for t in tau[1:]:
-        _delay("tau_values", t, TAU_RANGE)
-    tau_a = _delay("tau_a", tau_a, TAU_A_RANGE)
+        _delay("delay_values", t, THRUST_DELAY_RANGE)
+    tau_a = _delay("thrust_lag", thrust_lag, THRUST_LAG_RANGE)
     n = _n_steps(leader, float(tau[1]), n_steps, tau_a)
     sig = np.array([1, -1])
 
@@ -395,15 +398,15 @@ def delay_map(leader: Leader, d_values, chi_values, tau_values, *, tau_a=0.0, n_
 
     mx = _cached_array("delay_map", compute, leader, d, chi, tau, tau_a, n)
     # some sign is stable at a delay iff the smaller of the two signs' max|mu| is < 1
-    tau_max, cens = _first_loss(tau, np.min(mx, axis=0))
-    # the sign stable just below tau_max: the better one at the last grid delay before the loss
-    last = np.clip(np.searchsorted(tau, tau_max, side="left") - 1, 0, tau.size - 1)
+    max_delay, cens = _first_loss(tau, np.min(mx, axis=0))
+    # the sign stable just below max_delay: the better one at the last grid delay before the loss
+    last = np.clip(np.searchsorted(tau, max_delay, side="left") - 1, 0, tau.size - 1)
     last = np.where(cens, tau.size - 1, last)
     at_last = np.take_along_axis(mx, np.broadcast_to(last[None, None], (2, 1) + last.shape), 1)[:, 0]
-    best_sign = np.where(tau_max > 0, sig[np.argmin(at_last, axis=0)], 0)
-    for a in (d, chi, tau, mx, tau_max, cens, best_sign):
+    best_sign = np.where(max_delay > 0, sig[np.argmin(at_last, axis=0)], 0)
+    for a in (d, chi, tau, mx, max_delay, cens, best_sign):
         a.setflags(write=False)
-    return DelayMap(d=d, chi=chi, tau=tau, tau_a=tau_a, max_abs=mx, tau_max=tau_max, censored=cens,
+    return DelayMap(d=d, chi=chi, thrust_delay=tau, thrust_lag=tau_a, max_abs=mx, max_delay=max_delay, censored=cens,
                     best_sign=best_sign, n_steps=n)
 
 
@@ -414,18 +417,18 @@ class TolerableDelay:
     Attributes
     ----------
     d, chi : ndarray, shapes (n_d,), (n_chi,)
-    tau_max : ndarray, shape (n_d, n_chi)
+    max_delay : ndarray, shape (n_d, n_chi)
         First lag at which neither sign is stable (0 where none is stable without lag): each sign's
         loss of stability located by regula falsi on :math:`\log\max|\mu_\sigma(\tau)|` to ``xtol``,
         the follower switching to the other sign where that one is stable at the loss.
     censored : ndarray of bool, shape (n_d, n_chi)
-        A sign is still stable at the largest lag of the bracketing grid (``tau_max`` its value).
+        A sign is still stable at the largest lag of the bracketing grid (``max_delay`` its value).
     best_sign : ndarray of int, shape (n_d, n_chi)
         The sign whose loss ends the range (0 where none is stable without lag).
     switches : ndarray of int, shape (n_d, n_chi)
-        How often the follower changes its sign below ``tau_max``.
-    grid_tau_max : ndarray, shape (n_d, n_chi)
-        The estimate interpolated on the bracketing grid (``DelayMap.tau_max``), for comparison.
+        How often the follower changes its sign below ``max_delay``.
+    grid_max_delay : ndarray, shape (n_d, n_chi)
+        The estimate interpolated on the bracketing grid (``DelayMap.max_delay``), for comparison.
     xtol : float
     n_evaluations : int
         Multipliers evaluated by the root finding (each one delayed monodromy).
@@ -433,18 +436,18 @@ class TolerableDelay:
 
     d: np.ndarray
     chi: np.ndarray
-    tau_max: np.ndarray
+    max_delay: np.ndarray
     censored: np.ndarray
     best_sign: np.ndarray
     switches: np.ndarray
-    grid_tau_max: np.ndarray
+    grid_max_delay: np.ndarray
     xtol: float
     n_evaluations: int
 
     def __repr__(self):
-        ok = self.tau_max > 0
-        return (f"TolerableDelay({self.d.size} d x {self.chi.size} chi, median tau_max "
-                f"{float(np.median(self.tau_max[ok])) if ok.any() else 0.0:.4g}, xtol={self.xtol:g})")
+        ok = self.max_delay > 0
+        return (f"TolerableDelay({self.d.size} d x {self.chi.size} chi, median max_delay "
+                f"{float(np.median(self.max_delay[ok])) if ok.any() else 0.0:.4g}, xtol={self.xtol:g})")
 
 
 def tolerable_delay(leader: Leader, dmap: DelayMap, *, xtol: float = 1e-4, max_rounds: int = 8) -> TolerableDelay:
@@ -455,7 +458,7 @@ def tolerable_delay(leader: Leader, dmap: DelayMap, *, xtol: float = 1e-4, max_r
     :math:`\max|\mu_\sigma(\tau)|=1` in that cell is found by
     :func:`~flapping_formations.numerics.roots.bracketed_secant` (every point at its own lag in one
     batched monodromy per iteration).  If the other sign is stable there, the follower switches and
-    the search goes on from that lag; otherwise the crossing is ``tau_max``.  Narrow windows in which
+    the search goes on from that lag; otherwise the crossing is ``max_delay``.  Narrow windows in which
     neither sign is stable are found whenever each sign's own crossing is bracketed by the grid (a
     sign that loses and regains stability inside one grid cell is still missed).
 
@@ -479,7 +482,7 @@ def tolerable_delay(leader: Leader, dmap: DelayMap, *, xtol: float = 1e-4, max_r
         raise ValueError(f"dmap must be a DelayMap from delay_map(); got {type(dmap).__name__}")
     xtol = in_range("xtol", xtol, 1e-8, 1e-2)
     max_rounds = positive_int("max_rounds", max_rounds, minimum=1, maximum=100)
-    n, tau = dmap.n_steps, dmap.tau
+    n, tau = dmap.n_steps, dmap.thrust_delay
     D, C = np.meshgrid(dmap.d, dmap.chi, indexing="ij")
     D, C = D.ravel(), C.ravel()
     lg = np.log(dmap.max_abs.reshape(2, tau.size, -1))              # (sign, lag, point)
@@ -489,7 +492,7 @@ def tolerable_delay(leader: Leader, dmap: DelayMap, *, xtol: float = 1e-4, max_r
 
     def f(t, idx, s_idx):
         count[0] += idx.size
-        M = _monodromy_operators(leader, D[idx], C[idx], sig[s_idx], np.asarray(t, dtype=float), dmap.tau_a, n)
+        M = _monodromy_operators(leader, D[idx], C[idx], sig[s_idx], np.asarray(t, dtype=float), dmap.thrust_lag, n)
         return np.log(np.max(np.abs(np.linalg.eigvals(M)), axis=-1))
 
     h = 1.0 / n
@@ -549,27 +552,27 @@ def tolerable_delay(leader: Leader, dmap: DelayMap, *, xtol: float = 1e-4, max_r
     arrays = [a.reshape(shape) for a in (out, cens, best, switches)]
     for a in arrays + [dmap.d, dmap.chi]:
         a.setflags(write=False)
-    return TolerableDelay(d=dmap.d, chi=dmap.chi, tau_max=arrays[0], censored=arrays[1], best_sign=arrays[2],
-                          switches=arrays[3], grid_tau_max=dmap.tau_max, xtol=xtol, n_evaluations=int(count[0]))
+    return TolerableDelay(d=dmap.d, chi=dmap.chi, max_delay=arrays[0], censored=arrays[1], best_sign=arrays[2],
+                          switches=arrays[3], grid_max_delay=dmap.max_delay, xtol=xtol, n_evaluations=int(count[0]))
 
 
-def lag_boundary(leader: Leader, d, chi, sigma, lag_values, *, n_steps: int | None = None, xtol: float = 1e-5):
+def lag_boundary(leader: Leader, d, chi, sigma, thrust_lags, *, n_steps: int | None = None, xtol: float = 1e-5):
     r"""The first first-order lag :math:`\tau_a` at which sign ``sigma`` loses stability at ``(d, chi)``.
 
-    ``lag_values`` (increasing, positive) bracket the search: the first value at which
+    ``thrust_lags`` (increasing, positive values of :math:`\tau_a`) bracket the search: the first value at which
     :math:`\max|\mu|\ge1` and its predecessor (or the smallest lag the scheme resolves) bracket the
     crossing, which :func:`scipy.optimize.brentq` locates on :math:`\log\max|\mu(\tau_a)|`.
     Returns the crossing, or ``None`` if the sign is stable at every value given.
     """
     from scipy.optimize import brentq
-    lags = np.atleast_1d(np.asarray(lag_values, dtype=float))
+    lags = np.atleast_1d(np.asarray(thrust_lags, dtype=float))
     if lags.ndim != 1 or lags.size < 1 or np.any(np.diff(lags) <= 0) or np.any(lags <= 0):
-        raise ValueError(f"lag_values must be increasing and positive; got {lag_values!r}")
+        raise ValueError(f"thrust_lags must be increasing and positive; got {thrust_lags!r}")
 
     def g(ta):
-        return math.log(delayed_stability(leader, d, chi, sigma, tau_a=float(ta), n_steps=n_steps).max_abs)
+        return math.log(delayed_stability(leader, d, chi, sigma, thrust_lag=float(ta), n_steps=n_steps).max_abs)
 
-    prev = max(TAU_A_RANGE[0], 1.0 / _n_steps(leader, 0.0, n_steps, float(lags[0])))
+    prev = max(THRUST_LAG_RANGE[0], 1.0 / _n_steps(leader, 0.0, n_steps, float(lags[0])))
     g_prev = g(prev)
     if g_prev >= 0:
         return prev
@@ -644,7 +647,7 @@ class DelayedRuns:
         scheme's error in the unperturbed run, and its product with the perturbation must stay small).
     epsilon : ndarray, shape (n_runs,)
         Initial gap errors.
-    d, chi, tau, tau_a : float
+    d, chi, thrust_delay, thrust_lag : float
     sigma : int
     growth : ndarray, shape (n_runs,)
         :math:`\log` of the leading per-period growth factor of the deviation from the unperturbed
@@ -657,13 +660,13 @@ class DelayedRuns:
     d: float
     chi: float
     sigma: int
-    tau: float
-    tau_a: float
+    thrust_delay: float
+    thrust_lag: float
     growth: np.ndarray
 
     def __repr__(self):
         return (f"DelayedRuns({self.epsilon.size} runs, d={self.d:g}, chi={self.chi:g}, sigma={self.sigma:+d}, "
-                f"tau={self.tau:g}, tau_a={self.tau_a:g}, growth per period {np.round(self.growth, 4).tolist()})")
+                f"thrust_delay={self.thrust_delay:g}, thrust_lag={self.thrust_lag:g}, growth per period {np.round(self.growth, 4).tolist()})")
 
 
 def growth_rate(t, deviation, *, skip: float = 0.5) -> np.ndarray:
@@ -707,7 +710,7 @@ def growth_rate(t, deviation, *, skip: float = 0.5) -> np.ndarray:
     return np.where(res1 < 1e-4, np.log(np.abs(mu1)), two)
 
 
-def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=0.0, tau_a=0.0,
+def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, thrust_delay=0.0, thrust_lag=0.0,
                  n_steps: int | None = None) -> DelayedRuns:
     r"""Nonlinear runs of the follower with aerodynamic delay and first-order lag (the module's model).
 
@@ -724,8 +727,8 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
     check_leader(leader)
     d, chi = check_gap("d", d), check_chi("chi", chi)
     sig = parse_sigma(sigma)
-    tau = _delay("tau", tau, TAU_RANGE)
-    tau_a = _delay("tau_a", tau_a, TAU_A_RANGE)
+    tau = _delay("thrust_delay", thrust_delay, THRUST_DELAY_RANGE)
+    tau_a = _delay("thrust_lag", thrust_lag, THRUST_LAG_RANGE)
     n_periods = positive_int("n_periods", n_periods, minimum=4, maximum=10**4)
     eps = np.atleast_1d(np.asarray(epsilon, dtype=float))
     if eps.ndim != 1 or not np.all(np.isfinite(eps)) or np.any(eps == 0) or np.any(np.abs(eps) >= d / 2):
@@ -809,7 +812,7 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, tau=
     eps = eps[1:]
     for a in (t, gap, eps, gr):
         a.setflags(write=False)
-    return DelayedRuns(t=t, gap=gap, epsilon=eps, d=d, chi=chi, sigma=sig, tau=tau, tau_a=tau_a, growth=gr)
+    return DelayedRuns(t=t, gap=gap, epsilon=eps, d=d, chi=chi, sigma=sig, thrust_delay=tau, thrust_lag=tau_a, growth=gr)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1150,17 +1153,17 @@ class OperatorChecks:
         return max(abs(g - m) for *_, g, m in self.runs)
 
 
-def operator_checks(leader: Leader, points, chi, *, n_steps: int, rtol_ref, conv_tau, conv_steps, conv_ref: int,
-                    taus, tau_as, t_check, n_steps_runs: int) -> OperatorChecks:
+def operator_checks(leader: Leader, points, chi, *, n_steps: int, rtol_ref, conv_delay, conv_steps, conv_ref: int,
+                    thrust_delays, thrust_lags, t_check, n_steps_runs: int) -> OperatorChecks:
     r"""Check the delayed monodromy operator three ways at the points ``(d, sigma)``.
 
     1. Without delay or lag it has the two-flyer block's multipliers
        (:func:`~flapping_formations.analysis.floquet.two_flyer_stability`,
        tolerance ``rtol_ref``), on ``4 n_steps`` steps per period.
-    2. With the delay ``conv_tau`` at the first point, the leading multiplier converges at the
+    2. With the thrust delay ``conv_delay`` at the first point, the leading multiplier converges at the
        scheme's order: error on each of ``conv_steps`` against ``conv_ref`` times the finest, order fitted.
-    3. Nonlinear runs of the delayed model (:func:`delayed_runs`, every delay of ``taus`` and lag of
-       ``tau_as``, ``t_check`` periods, started :math:`10^{-9}` off the constant gap when unstable,
+    3. Nonlinear runs of the delayed model (:func:`delayed_runs`, every delay of ``thrust_delays`` and lag of
+       ``thrust_lags``, ``t_check`` periods, started :math:`10^{-9}` off the constant gap when unstable,
        :math:`10^{-6}` when stable, since an unstable run leaves the linear regime sooner) grow at
        the rate of the leading multiplier.
     """
@@ -1174,22 +1177,22 @@ def operator_checks(leader: Leader, points, chi, *, n_steps: int, rtol_ref, conv
         no_delay.append((d, s, float(np.max(np.abs(np.sort_complex(r.multipliers[:2]) - np.sort_complex(ref.multipliers))))))
     d0, s0 = points[0]
     conv_steps = tuple(int(m) for m in conv_steps)
-    ref_mu = delayed_stability(leader, d0, chi, s0, tau=conv_tau, n_steps=conv_ref * conv_steps[-1]).multipliers[0]
-    errs = np.array([abs(delayed_stability(leader, d0, chi, s0, tau=conv_tau, n_steps=m).multipliers[0] - ref_mu)
+    ref_mu = delayed_stability(leader, d0, chi, s0, thrust_delay=conv_delay, n_steps=conv_ref * conv_steps[-1]).multipliers[0]
+    errs = np.array([abs(delayed_stability(leader, d0, chi, s0, thrust_delay=conv_delay, n_steps=m).multipliers[0] - ref_mu)
                      for m in conv_steps])
     order = float(-np.polyfit(np.log(conv_steps), np.log(errs), 1)[0]) if len(conv_steps) > 1 else float("nan")
     runs = []
     for d, s in points:
-        for tau in taus:
-            for tau_a in tau_as:
-                lin = delayed_stability(leader, d, chi, s, tau=tau, tau_a=tau_a, n_steps=n_steps_runs)
+        for tau in thrust_delays:
+            for tau_a in thrust_lags:
+                lin = delayed_stability(leader, d, chi, s, thrust_delay=tau, thrust_lag=tau_a, n_steps=n_steps_runs)
                 eps = 1e-9 if lin.max_abs > 1 else 1e-6
-                run = delayed_runs(leader, d, chi, s, [eps], t_check, tau=tau, tau_a=tau_a, n_steps=n_steps_runs)
+                run = delayed_runs(leader, d, chi, s, [eps], t_check, thrust_delay=tau, thrust_lag=tau_a, n_steps=n_steps_runs)
                 runs.append((d, s, float(tau), float(tau_a), float(run.growth[0]), float(np.log(lin.max_abs))))
-    return OperatorChecks(no_delay, 4 * n_steps, (d0, s0, float(conv_tau)), conv_steps, errs, order, runs)
+    return OperatorChecks(no_delay, 4 * n_steps, (d0, s0, float(conv_delay)), conv_steps, errs, order, runs)
 
 
-def delay_summary(dmap: DelayMap, tol: TolerableDelay, tau_index: int) -> dict:
+def delay_summary(dmap: DelayMap, tol: TolerableDelay, delay_index: int) -> dict:
     r"""What the delay map and its root-found largest lags say, as named numbers (the robustness chapter's prose).
 
     Returns
@@ -1201,33 +1204,33 @@ def delay_summary(dmap: DelayMap, tol: TolerableDelay, tau_index: int) -> dict:
         median read off the lag grid instead; ``n_over``, ``over_max``: points where the grid's value
         exceeds the root-found one by more than 0.05, and the largest excess; ``n_stable0``: points with
         a stable sign; ``n_switch``: points where the follower must change its sign on the way;
-        ``n_cens``: points where a sign is still stable at the largest lag scanned, ``tau_top``;
-        ``tau_last``, ``switched``: the lag ``dmap.tau[tau_index]`` and the per cent of points whose
+        ``n_cens``: points where a sign is still stable at the largest lag scanned, ``delay_top``;
+        ``delay_last``, ``switched``: the lag ``dmap.thrust_delay[delay_index]`` and the per cent of points whose
         only stable sign has swapped there; ``n_eval``, ``xtol``: monodromies and tolerance of the
-        root finding; ``tau_step``: the largest spacing of the lag grid.
+        root finding; ``delay_step``: the largest spacing of the lag grid.
     """
     if not isinstance(dmap, DelayMap):
         raise ValueError(f"dmap must be a DelayMap from delay_map(); got {type(dmap).__name__}")
     if not isinstance(tol, TolerableDelay):
         raise ValueError(f"tol must be a TolerableDelay from tolerable_delay(); got {type(tol).__name__}")
-    if np.shape(tol.tau_max) != np.shape(dmap.tau_max):
+    if np.shape(tol.max_delay) != np.shape(dmap.max_delay):
         raise ValueError(f"tol must come from tolerable_delay(leader, dmap) of this dmap; got its largest lags of shape "
-                         f"{np.shape(tol.tau_max)} for a map of shape {np.shape(dmap.tau_max)}")
-    i = positive_int("tau_index", tau_index, minimum=0, maximum=dmap.tau.size - 1)
+                         f"{np.shape(tol.max_delay)} for a map of shape {np.shape(dmap.max_delay)}")
+    i = positive_int("delay_index", delay_index, minimum=0, maximum=dmap.thrust_delay.size - 1)
     st0p, st0m = dmap.stable(1, 0), dmap.stable(-1, 0)
     stable0 = st0p | st0m
     if not stable0.any():
         raise ValueError("dmap has no grid point with a stable sign without lag; nothing to summarise")
-    over = dmap.tau_max[stable0] - tol.tau_max[stable0]
+    over = dmap.max_delay[stable0] - tol.max_delay[stable0]
     sp_, sm_ = dmap.stable(1, i), dmap.stable(-1, i)
     switched = float(np.mean((st0p & ~st0m & sm_ & ~sp_) | (st0m & ~st0p & sp_ & ~sm_)))
     return dict(one=100 * float(np.mean(st0p ^ st0m)), both=100 * float(np.mean(st0p & st0m)),
-                all_stable=bool(stable0.all()), tmin=float(np.min(tol.tau_max[stable0])),
-                tmed=float(np.median(tol.tau_max[stable0])), tmed_grid=float(np.median(dmap.tau_max[stable0])),
+                all_stable=bool(stable0.all()), tmin=float(np.min(tol.max_delay[stable0])),
+                tmed=float(np.median(tol.max_delay[stable0])), tmed_grid=float(np.median(dmap.max_delay[stable0])),
                 n_over=int(np.sum(over > 0.05)), n_stable0=int(stable0.sum()), over_max=float(over.max()),
                 n_points=int(stable0.size), n_switch=int(np.sum(tol.switches > 0)), n_cens=int(tol.censored.sum()),
-                tau_last=float(dmap.tau[i]), switched=100 * switched, tau_top=float(dmap.tau[-1]),
-                n_eval=tol.n_evaluations, xtol=tol.xtol, tau_step=float(np.max(np.diff(dmap.tau))))
+                delay_last=float(dmap.thrust_delay[i]), switched=100 * switched, delay_top=float(dmap.thrust_delay[-1]),
+                n_eval=tol.n_evaluations, xtol=tol.xtol, delay_step=float(np.max(np.diff(dmap.thrust_delay))))
 
 
 def matched_noise(leader: Leader, outcomes, chi, **options) -> dict:

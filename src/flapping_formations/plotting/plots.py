@@ -249,32 +249,32 @@ def stability_maps(maps: dict) -> Plot:
     return Plot(fig, data)
 
 
-def delay_regions(dmap, tau_indices, tolerable=None) -> Plot:
+def delay_regions(dmap, delay_indices, tolerable=None) -> Plot:
     """Stable signs on the :math:`(d,\\chi)` grid of a :class:`~flapping_formations.beyond.robustness.DelayMap` at a few delays, and the largest delay.
 
     Parameters
     ----------
     dmap : DelayMap
-    tau_indices : sequence of int
-        Indices into ``dmap.tau`` of the delays drawn (one panel each, 1 to 3 of them).
+    delay_indices : sequence of int
+        Indices into ``dmap.thrust_delay`` of the aerodynamic delays drawn (one panel each, 1 to 3 of them).
     tolerable : TolerableDelay, optional
         Root-found largest lags (:func:`~flapping_formations.beyond.robustness.tolerable_delay`) for
-        the last panel; default the grid estimate ``dmap.tau_max``.
+        the last panel; default the grid estimate ``dmap.max_delay``.
 
     Returns
     -------
     Plot
         Panels: blue where only :math:`\\sigma=+1` is stable, red only :math:`-1`, purple both, white
-        neither; last panel ``tau_max`` (hatched where censored: stable up to the largest delay scanned).
+        neither; last panel ``max_delay`` (hatched where censored: stable up to the largest delay scanned).
     """
     import matplotlib.pyplot as plt
     from matplotlib.colors import ListedColormap
 
     from .style import COLORS
 
-    idx = [int(i) for i in tau_indices]
-    if not 1 <= len(idx) <= 3 or any(not 0 <= i < dmap.tau.size for i in idx):
-        raise ValueError(f"tau_indices must hold 1 to 3 indices in [0, {dmap.tau.size - 1}]; got {tau_indices!r}")
+    idx = [int(i) for i in delay_indices]
+    if not 1 <= len(idx) <= 3 or any(not 0 <= i < dmap.thrust_delay.size for i in idx):
+        raise ValueError(f"delay_indices must hold 1 to 3 indices in [0, {dmap.thrust_delay.size - 1}]; got {delay_indices!r}")
     n = len(idx) + 1
     fig, axes = plt.subplots(1, n, figsize=(PAGE_WIDTH_IN * 0.98, 3.4), sharey=True, layout="constrained")
     cmap = ListedColormap(["white", COLORS["in"], COLORS["out"], "#8e5bb5"])
@@ -284,24 +284,24 @@ def delay_regions(dmap, tau_indices, tolerable=None) -> Plot:
         plus, minus = dmap.stable(1, i), dmap.stable(-1, i)
         code = np.where(plus & minus, 3, np.where(plus, 1, np.where(minus, 2, 0)))
         ax.pcolormesh(dmap.d, dmap.chi, code.T, cmap=cmap, vmin=-0.5, vmax=3.5, shading="nearest")
-        ax.set_title(f"$\\tau={dmap.tau[i]:g}$", fontsize=11)
+        ax.set_title(f"$\\tau={dmap.thrust_delay[i]:g}$", fontsize=11)
         ax.set_xlabel("$d$")
-        data[f"stable_plus_tau{dmap.tau[i]:g}"] = plus.ravel()
-        data[f"stable_minus_tau{dmap.tau[i]:g}"] = minus.ravel()
+        data[f"stable_plus_delay{dmap.thrust_delay[i]:g}"] = plus.ravel()
+        data[f"stable_minus_delay{dmap.thrust_delay[i]:g}"] = minus.ravel()
     ax = axes[-1]
     top = dmap if tolerable is None else tolerable
-    pm = ax.pcolormesh(dmap.d, dmap.chi, top.tau_max.T, cmap="viridis", shading="nearest", vmin=0,
-                       vmax=float(dmap.tau[-1]))
+    pm = ax.pcolormesh(dmap.d, dmap.chi, top.max_delay.T, cmap="viridis", shading="nearest", vmin=0,
+                       vmax=float(dmap.thrust_delay[-1]))
     if np.any(top.censored):
         ax.contourf(dmap.d, dmap.chi, top.censored.T.astype(float), levels=[0.5, 1.5], colors="none",
                     hatches=["///"])
     ax.set_title(r"largest lag $\tau_{\max}$", fontsize=11)
     ax.set_xlabel("$d$")
     fig.colorbar(pm, ax=ax, shrink=0.9)
-    data["tau_max"] = top.tau_max.ravel()
+    data["max_delay"] = top.max_delay.ravel()
     data["best_sign"] = top.best_sign.ravel()
     if tolerable is not None:
-        data["tau_max_grid"] = dmap.tau_max.ravel()
+        data["max_delay_grid"] = dmap.max_delay.ravel()
     for a in axes:
         a.set_yscale("log")
     axes[0].set_ylabel(r"$\chi$")

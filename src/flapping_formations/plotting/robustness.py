@@ -18,11 +18,11 @@ def check_table(checks, *, name: str, caption: str):
     for d, s, diff in checks.no_delay:
         rows.append(f"| no delay vs two-flyer block: max abs difference of the multipliers | {d:g} | {s:+d} | 0 | 0 | "
                     f"{number(diff, 2)} |")
-    d0, s0, tau0 = checks.convergence
+    d0, s0, delay0 = checks.convergence
     rows.append(f"| convergence: fitted order of the leading multiplier, $n$ = {', '.join(map(str, checks.conv_steps))} | "
-                f"{d0:g} | {s0:+d} | {tau0:g} | 0 | {checks.order:.2f} |")
-    for d, s, tau, tau_a, growth, log_mu in checks.runs:
-        rows.append(f"| nonlinear growth per period vs $\\log\\max\\lvert\\mu\\rvert$ | {d:g} | {s:+d} | {tau:g} | {tau_a:g} | "
+                f"{d0:g} | {s0:+d} | {delay0:g} | 0 | {checks.order:.2f} |")
+    for d, s, delay, lag, growth, log_mu in checks.runs:
+        rows.append(f"| nonlinear growth per period vs $\\log\\max\\lvert\\mu\\rvert$ | {d:g} | {s:+d} | {delay:g} | {lag:g} | "
                     f"{growth:+.4f} vs {log_mu:+.4f} |")
     return table(rows, name=name, caption=caption)
 

@@ -167,7 +167,8 @@ def formation_animation(t, x, v, gap, *, circumference=None, frame_speed=None, m
     max_frames : int
         At most this many frames, in [2, MAX_FRAMES]: more samples are thinned evenly (first and last kept).
     color_scale : float, optional
-        Deviation at which a gap's colour saturates (> 0); default the largest deviation in the data.
+        Deviation at which a gap's colour saturates (> 0); default the largest deviation in the data,
+        but at least 1 % of the smallest nominal gap.
     decades : int, optional
         Colours on a logarithmic scale over this many decades below ``color_scale``, in [1, 15] (a wave
         that grows by orders of magnitude); default linear.
@@ -235,7 +236,7 @@ def formation_animation(t, x, v, gap, *, circumference=None, frame_speed=None, m
     finite = dev[np.isfinite(dev)]
     if color_scale is None:
         top = float(np.max(np.abs(finite))) if finite.size else 0.0
-        color_scale = top if top > 0 else float(np.min(g))
+        color_scale = max(top, 0.01 * float(np.min(g)))       # round-off deviations stay grey
     else:
         color_scale = positive("color_scale", color_scale)
     vv = v[np.isfinite(v)]
@@ -269,7 +270,7 @@ def _player(uid, payload, title, N, ring, scale, decades):
     legend_w = f"wider by {_number(scale)} or more"
     lscale = (f"; colour on a log scale over {decades} decades" if decades else "")
     vb = "0 0 420 420" if ring else "0 0 800 130"
-    svg_style = "width:100%;max-width:420px;height:auto;display:block;margin:0 auto" if ring else \
+    svg_style = "width:100%;max-width:380px;height:auto;display:block;margin:0 auto" if ring else \
         "width:100%;height:auto;display:block"
     cap = _html.escape(title)
     label = _html.escape(title or "A formation in motion")
@@ -283,7 +284,8 @@ def _player(uid, payload, title, N, ring, scale, decades):
 <figcaption style="font-size:0.85em;margin-top:0.3em">{cap}{' ' if cap else ''}<span style="white-space:nowrap">
 <span style="display:inline-block;width:1.6em;height:0.6em;background:#2166ac;vertical-align:middle"></span> {legend},</span>
 <span style="white-space:nowrap"><span style="display:inline-block;width:1.6em;height:0.6em;background:#b2182b;vertical-align:middle"></span>
-{legend_w}</span>{lscale}; a marker's offset from the {'circle' if ring else 'line'} is its flapping velocity.</figcaption>
+{legend_w}</span>{lscale}; a marker's offset from the {'circle' if ring else 'line'} is its flapping velocity, the
+larger marker is flyer 1{'' if ring else ', the leader'}.</figcaption>
 <script type="application/json" class="ff-data">{payload}</script>
 <script>{_SCRIPT}</script>
 </figure>"""

@@ -20,7 +20,6 @@ import math
 
 import numpy as np
 
-from ..model.feedback import smooth_step
 from ..model.formation import Outcome
 from ..numerics.fourier import FourierRows
 from ..numerics.hermite import hermite
@@ -28,6 +27,13 @@ from ..numerics.roots import newton
 from ..numerics.tables import PeriodicTable
 
 __all__ = ["ChainControl", "ChainStack", "run_chains"]
+
+
+def _switch(t: float, duration: float):
+    """:func:`~flapping_formations.model.feedback.smooth_step` and its rate at one time (plain floats:
+    the switch-on factor of every stage)."""
+    x = min(max(t / duration, 0.0), 1.0)
+    return x ** 4 * (35 - 84 * x + 70 * x ** 2 - 20 * x ** 3), 140 * x ** 3 * (1 - x) ** 3 / duration
 
 
 class ChainControl:
@@ -165,6 +171,10 @@ class ChainStack:
         self.up_fol_safe = np.maximum(C.up_fol, 0)
         if C.noise is not None:
             self.noisef = C.noise.reshape(-1)
+        # no phase gain and every phase zero: the phases stay zero (their rate is -0 e)
+        ph0 = C.state0[2] if C.state0 is not None else None
+        self.phase_free = bool(control.law.k_phi == 0.0 and not np.any(C.phi) and not np.any(C.dphi)
+                               and (ph0 is None or not np.any(ph0)))
 
     def _noise(self, base, s):
         """The sensor noise of rows ``base`` at times ``s`` (linear interpolation of the grid)."""
@@ -242,12 +252,18 @@ class ChainStack:
 
     def feedback_rhs(self, t, U, tau, phi, col, node=False):
         r"""Rates :math:`(\dot U_n,\dot t_n,\dot\varphi_n)` under feedback and the positions :math:`X_n(t)`;
-        at a grid node (``node``) also the correction :math:`u_n` and its rate, to be stored."""
+        at a grid node (``node``) also the correction :math:`u_n` and its rate, to be stored.
+
+        Every stored row is gathered once per call (the Hermite weights shared); with no phase
+        gain and every stored phase zero (``self.phase_free``) the phases stay exactly zero, and
+        :math:`a\cos(2\pi t+0)` is computed as :math:`a\cos2\pi t` (the same floating-point result)."""
         C, law = self.control, self.control.law
         idx, f = self._index(tau, col)
-        w = self._basis(f)
-        Uup = self._eval(self.Uf, self.dUf, idx, idx + 1, w)
-        X = self._eval(self.Xf, self.Uf, idx, idx + 1, w)         # X_n(t) = X_{n-1}(t_n)
+        idx1 = idx + 1
+        w0, w1, w2, w3 = self._basis(f)
+        U0, U1 = self.Uf[idx], self.Uf[idx1]
+        Uup = w0 * U0 + w1 * self.dUf[idx] + w2 * U1 + w3 * self.dUf[idx1]
+        X = w0 * self.Xf[idx] + w1 * U0 + w2 * self.Xf[idx1] + w3 * U1         # X_n(t) = X_{n-1}(t_n)
         if law.tau_s == 0.0:
             Xa, Ua = X[self.up_fol_safe], U[self.up_fol_safe]     # the flyer ahead now: X_{n-1}(t) = X_{n-2}(t_{n-1})
             if self.pres.size:
@@ -266,16 +282,22 @@ class ChainStack:
             ed = self._eval(self.Uf, self.dUf, i0, i0 + 1, ws) - self._eval(self.Uf, self.dUf, i1, i1 + 1, ws)
         if C.noise is not None:
             e = e + self._noise(self.own_rows, np.full(self.R, t - law.tau_s))
-        if C.switch_on:
-            r, dr, _ = smooth_step(t, C.switch_on)
+        switching = C.switch_on and t < C.switch_on        # after it the factor is 1 exactly, its rate 0
+        if switching:
+            r, dr = _switch(t, C.switch_on)
             e, ed, e_raw, ed_raw = r * e, r * ed, e, ed
         a = law.amplitude(e, ed)
-        dphi = law.phase_rate(e)
-        Vo = law.flapping(self._own_base(t), a, phi)
-        cu, su = self._up_base(tau)
-        a_up = 1.0 + self._eval(self.uf, self.duf, idx, idx + 1, w)      # the flapping the wake carries
-        ph_up = self._eval(self.phif, self.dphif, idx, idx + 1, w)
-        Vu = law.flapping((cu, su), a_up, ph_up)
+        a_up = 1.0 + (w0 * self.uf[idx] + w1 * self.duf[idx] + w2 * self.uf[idx1] + w3 * self.duf[idx1])
+        wt = 2 * np.pi * tau
+        if self.phase_free:                 # phases identically zero: a cos(2 pi t + 0) = a cos 2 pi t
+            dphi = law.phase_rate(e)
+            Vo = self.a_own[0] * math.cos(2 * math.pi * t) * a
+            Vu = self.a_up[0] * np.cos(wt) * a_up                        # the flapping the wake carries
+        else:
+            dphi = law.phase_rate(e)
+            Vo = law.flapping(self._own_base(t), a, phi)
+            ph_up = w0 * self.phif[idx] + w1 * self.dphif[idx] + w2 * self.phif[idx1] + w3 * self.dphif[idx1]
+            Vu = law.flapping((self.a_up[0] * np.cos(wt), self.a_up[0] * np.sin(wt)), a_up, ph_up)
         dU = self.model.follower_rhs(self.g, U, Vo, Vu, t - tau, self.kernel)
         if not node:
             return (dU, U / Uup, dphi), X
@@ -288,7 +310,7 @@ class ChainStack:
         else:
             edd = (self._slope(self.Uf, self.dUf, i0, self.h, fs) - self._slope(self.Uf, self.dUf, i1, self.h, fs))
         inside = np.abs(law.k_p * e + law.k_d * ed) < law.u_max
-        if C.switch_on:                    # d/dt of r (k_p e + k_d e')
+        if switching:                      # d/dt of r (k_p e + k_d e')
             du = np.where(inside, dr * (law.k_p * e_raw + law.k_d * ed_raw) + r * (law.k_p * ed_raw + law.k_d * edd), 0.0)
         else:
             du = np.where(inside, law.k_p * ed + law.k_d * edd, 0.0)

@@ -156,10 +156,16 @@ def test_figures_are_numbered_and_link_code_and_data(book, toc):
                 assert a["href"].split("#", 1)[1] in api_ids, (label, a["href"])
                 assert a.get_text(strip=True).startswith("flapping_formations."), (label, a.get_text())
             downloads = {a.get_text(strip=True): a["href"] for a in cap.find_all("a", class_="download")}
-            assert "PNG" in downloads and (label == "modelSchem" or {"CSV", "CSV.GZ"} & set(downloads)), \
+            assert "PNG" not in downloads and (label == "modelSchem" or {"CSV", "CSV.GZ"} & set(downloads)), \
                 (label, downloads)
             for href in downloads.values():
                 assert (book.html / href).exists(), (label, href)
+            # the image opens full size (a phone shows it at the column's width): it links to its own file
+            img = fig.find("img")
+            assert img.parent.name == "a" and img.parent["href"] == img["src"], (label, img.parent)
+            assert (book.html / img["src"]).exists(), (label, img["src"])
+            alt = img.get("alt", "")
+            assert alt.endswith(".") and len(alt.split()) >= 4 and "$" not in alt and "\\" not in alt, (label, alt)
             assert "parameters:" in text and "source revision" in text, (label, text[:200])
             cell = fig.find_parent(class_="cell")
             assert cell is not None and "tag_hide-input" in cell.get("class", []), (name, label)
@@ -248,8 +254,9 @@ def test_figure_files_carry_parameters_and_revision(book, toc):
         assert meta["legend_overflow_px"] < 1.0, f"{label}: a legend sticks out of its panel"
         # the quick book (built here) writes no PDF copies; test_figures checks save_figure's PDFs
         assert not (book.site / "figures" / f"{label}.pdf").exists(), label
-        # the HTML copy sits where the caption says it is
-        assert (book.html / "figures" / f"{label}.png").exists()
+    # one copy of each published file (issue 29, item 10): the images and downloads Sphinx copies, no other
+    assert not (book.html / "figures").exists()
+    assert not list((book.html / "_static").rglob("*.map"))
 
 
 def test_figure_data_saved_as_csv(book, toc):

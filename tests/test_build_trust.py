@@ -51,6 +51,8 @@ def chapter(title, *, sleep=0.0, quick=None, label=None, extra=""):
             out = pathlib.Path(os.environ["FLAPPING_FORMATIONS_OUTPUT"])
             (out / "{label}.csv").write_text(f"t_end,{{t_end}}\\n")
             ```
+
+            The data: {{download}}`CSV <figures/{label}.csv>`.
             """)
     return HEADER + textwrap.dedent(f"""
         # {title}
@@ -286,13 +288,13 @@ def test_missing_or_modified_outputs_rerun_and_html_has_no_stale_figure(tmp_path
     (root / "book" / "a.md").write_text(chapter("A"))
     rc, out, started = html_build(root)
     assert rc == 0 and started == {"a"}, out
-    assert not afig.exists() and not (html / "figures" / "afig.csv").exists()
-    assert (html / "figures" / "bfig.csv").exists()
+    published = lambda name: sorted((html / "_downloads").rglob(name))    # noqa: E731  (one copy, Sphinx's)
+    assert not afig.exists() and not published("afig.csv") and not (html / "figures").exists()
+    assert len(published("bfig.csv")) == 1
     bfig.unlink()                                            # deleted after a complete build: re-run, copied again
-    (html / "figures" / "stale.csv").write_text("old\n")
     rc, out, started = html_build(root)
     assert rc == 0 and started == {"b"}, out
-    assert (html / "figures" / "bfig.csv").exists() and not (html / "figures" / "stale.csv").exists()
+    assert len(published("bfig.csv")) == 1
 
 
 # ---------------------------------------------------------------- item 4: two builds at once

@@ -97,7 +97,9 @@ def test_publish_makes_a_numbered_figure_linking_functions_and_files(out, monkey
                           ("analysis.floquet.block_sweep", "flapping_formations.analysis.floquet.block_sweep"),
                           ("analysis.asymptotics", "flapping_formations.analysis.asymptotics")):
         assert f"{{py:obj}}`flapping_formations.{shown} <{target}>`" in md
-    assert f"{{download}}`PNG <{rel}.png>`, {{download}}`PDF <{rel}.pdf>`, {{download}}`CSV <{rel}.csv>`" in md
+    # the image is the PNG (a width makes it link to its full-size file); the downloads are the other two
+    assert f"Files: {{download}}`PDF <{rel}.pdf>`, {{download}}`CSV <{rel}.csv>`." in md and "`PNG <" not in md
+    assert ":alt: A γ caption.\n:width: 100%\n" in md
     assert "image/png" not in bundle and f'src="{rel}.png"' in bundle["text/html"]
     assert not plt.fignum_exists(fig.number)
     meta = json.loads(Image.open(out / "demo.png").info["Description"])
@@ -111,7 +113,7 @@ def test_publish_png_only_lists_the_files_written(out, monkeypatch):
     fig, _ = _figure()
     md = _published(monkeypatch, fig, "demo", "T.", functions=[ff.simulate], params={"a": 1})["text/markdown"]
     assert (out / "demo.png").exists() and not (out / "demo.pdf").exists()
-    assert "PNG <" in md and "PDF <" not in md and "CSV <" not in md
+    assert "Files:" not in md and "PDF <" not in md and "CSV <" not in md     # the PNG is the image itself
 
 
 @pytest.mark.parametrize("functions", [["solve_leader"], "solve_leader", [np.sin], [print], []])
@@ -188,7 +190,7 @@ def test_saving_freezes_the_layout_without_moving_anything(out):
     figures.save_figure(fig, "one", functions=["f"], params={"a": 1}, formats=("png",))
     assert fig.get_layout_engine() is None
     fig2, _ = _figure()
-    fig2.savefig(out / "two.png")
+    figures._save_png(fig2, out / "two.png", {})      # a plain savefig (the layout engine active), same palette step
     a = np.asarray(Image.open(out / "one.png").convert("RGB"), dtype=int)
     b = np.asarray(Image.open(out / "two.png").convert("RGB"), dtype=int)
     assert a.shape == b.shape and np.array_equal(a, b)
@@ -394,3 +396,36 @@ def test_ring_figures_are_drawn_from_ring_results(out):
     tab = rp.odd_table(odd, [NS(max_abs=np.array([1.5]))], even, NS(max_abs=np.array([0.9, 0.3])), name="tab-x",
                        caption="X.")
     assert len(tab.rows) == 4 and "+−+" in tab.rows[2]
+
+
+def test_png_palette_only_when_faithful(tmp_path, monkeypatch):
+    """A line plot is stored with a palette, every pixel within the tolerance of the full-colour
+    rendering but for the stated fraction (reference: matplotlib's own RGBA PNG of the same figure);
+    an image of thousands of unrelated colours keeps every colour."""
+    from PIL import Image
+    monkeypatch.setenv("FLAPPING_FORMATIONS_OUTPUT", str(tmp_path))
+    t = np.linspace(0, 1, 400)
+    for name, draw, mode in (("lines", lambda ax: [ax.plot(t, np.sin(k * t)) for k in range(1, 6)], "P"),
+                             ("noise", lambda ax: ax.imshow(np.random.default_rng(1).random((80, 80, 3))), "RGBA")):
+        fig, ax = plt.subplots(figsize=(6, 3))
+        draw(ax)
+        figures.save_figure(fig, name, functions=["solve_leader"], params={"n": 1})
+        fig.savefig(tmp_path / f"{name}-ref.png")       # what savefig alone writes (same size, same dpi)
+        got = Image.open(tmp_path / f"{name}.png")
+        assert got.mode == mode, name
+        a = np.asarray(got.convert("RGB"), dtype=int)
+        b = np.asarray(Image.open(tmp_path / f"{name}-ref.png").convert("RGB"), dtype=int)
+        assert a.shape == b.shape
+        off = np.abs(a - b).max(axis=2) > figures.PNG_TOLERANCE
+        assert off.mean() <= figures.PNG_OFF_FRACTION, (name, off.mean())
+        assert json.loads(got.info["Description"])["label"] == name
+
+
+def test_alt_text_is_the_captions_first_sentence_in_plain_text():
+    cap = (r"Separation-preserving flapping in phase ($\sigma_n=+1$) behind a leader with $V_1=\cos 2\pi t$, "
+           r"see {numref}`figA` and {doc}`the model <model>`. Rows: $\gamma=1$, $10$.")
+    alt = figures.alt_text(cap)
+    assert alt == "Separation-preserving flapping in phase (σ_n=+1) behind a leader with V_1=cos 2π t, see figA " \
+                  "and the model."
+    assert "$" not in alt and "\\" not in alt and "{" not in alt
+    assert figures.alt_text("x " * 400).endswith(" ….") and len(figures.alt_text("x " * 400)) < 250

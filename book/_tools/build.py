@@ -1070,6 +1070,24 @@ def record_sphinx_state(record: Path, doctrees: Path, html: Path | None = None) 
     write_stamps(record, data)
 
 
+def prune_published(html: Path) -> list[str]:
+    """One copy of every published file: delete what no page links (an image or download of an earlier
+    build, since Sphinx never removes one) and the theme's source maps (for browser debuggers only)."""
+    refs = re.compile(r"(?:%s)/[^\"'\s()<>#?]+" % "|".join(PUBLISHED))
+    linked = {m for page in html.rglob("*") if page.suffix in (".html", ".js") and page.is_file()   # pages, hover data
+              for m in refs.findall(page.read_text(errors="replace"))}
+    gone = [p for folder in PUBLISHED if (html / folder).is_dir() for p in (html / folder).rglob("*")
+            if p.is_file() and p.relative_to(html).as_posix() not in linked]
+    gone += list((html / "_static").rglob("*.map")) if (html / "_static").is_dir() else []
+    for p in gone:
+        p.unlink()
+    for folder in PUBLISHED:                      # _downloads/<digest>/ folders left empty
+        for d in sorted((html / folder).rglob("*"), reverse=True) if (html / folder).is_dir() else ():
+            if d.is_dir() and not any(d.iterdir()):
+                d.rmdir()
+    return sorted(p.relative_to(html).as_posix() for p in gone)
+
+
 def _jupyter_book(site: Path, out: Path, env: dict, *options) -> int:
     cmd = [str(Path(sys.executable).parent / "jupyter-book"), "build", str(site), "--path-output", str(out), *options]
     return subprocess.run(_with_parent(cmd), env=env).returncode
@@ -1092,9 +1110,8 @@ def _build_html(site: Path, html: Path, stamps: dict, env: dict) -> int:
         shutil.rmtree(html, ignore_errors=True)
         print("BUILD FAILED: jupyter-book reported errors or warnings (see above)", file=sys.stderr)
         return rc
-    # the figure files (PNG, PDF, CSV) beside the pages, where the captions say they are: exactly the current ones
-    shutil.rmtree(html / "figures", ignore_errors=True)
-    shutil.copytree(site / "figures", html / "figures")
+    shutil.rmtree(html / "figures", ignore_errors=True)   # (an older build's copy: the pages link Sphinx's)
+    prune_published(html)
     record_sphinx_state(site / HTML_STAMP, doctrees, html)
     log(f"jupyter-book build {time.perf_counter() - t0:.1f} s -> {html / 'index.html'}")
     return 0

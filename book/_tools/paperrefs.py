@@ -141,9 +141,8 @@ def make_thumbnails(app):
         with Image.open(png) as im:
             im = im.convert("RGB")
             im.thumbnail((THUMB_WIDTH, THUMB_WIDTH * 4))
-            # zlib level 3: smaller files here than optimize=True (1181 against 1198 kB for the
-            # 44 figures) in a sixth of the time (0.11 s against 0.91 s, decoding apart)
-            im.save(thumb, compress_level=3)
+            # a 256-colour palette: a card to recognise the figure by, at about half the bytes
+            im.quantize(colors=256, method=Image.Quantize.MAXCOVERAGE).save(thumb, compress_level=9)
 
 
 def _always_rebuild(app, env, added, changed, removed):

@@ -123,7 +123,10 @@ def _fmt(v):
 
 
 FORMATS_ENV = "FLAPPING_FORMATIONS_FIGURE_FORMATS"
-CSV_GZIP_BYTES = 1_000_000   # a figure's data larger than this is written as <label>.csv.gz
+CSV_GZIP_BYTES = 200_000     # a figure's data larger than this is written as <label>.csv.gz (about 4x smaller)
+PNG_COLORS = 256             # a figure's PNG is stored with a palette of this many colours when that is faithful:
+PNG_TOLERANCE = 8            # no pixel's channel off by more than this (of 255) ...
+PNG_OFF_FRACTION = 0.002     # ... for more than this fraction of the pixels; else it stays full colour
 
 
 def figure_formats() -> tuple[str, ...]:
@@ -218,9 +221,7 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
     # savefig's own switch to "none" and back restores None, not the rcParams' constrained layout.
     with mpl.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
         fig.set_layout_engine(None)
-        # zlib level 3: a few per cent larger files than the default 6, written in about half the time
-        fig.savefig(out / f"{label}.png", pil_kwargs={"compress_level": 3},
-                    metadata={"Title": label, "Description": text, "Software": "flapping_formations"})
+        _save_png(fig, out / f"{label}.png", {"Title": label, "Description": text, "Software": "flapping_formations"})
         if "pdf" in formats:
             fig.savefig(pdf, metadata={"Title": label, "Subject": text, "Creator": "flapping_formations"})
     if "pdf" not in formats:
@@ -245,6 +246,61 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
         else:
             (out / f"{label}.csv").write_bytes(raw)
     return provenance(functions, params)
+
+
+def _save_png(fig, path: Path, metadata: dict) -> None:
+    """Write ``fig`` as PNG with ``metadata`` (tEXt chunks): with a 256-colour palette when every pixel
+    of the palette image is within :data:`PNG_TOLERANCE` of the full-colour one but for a fraction
+    :data:`PNG_OFF_FRACTION` (line plots: a third of the bytes or less), else in full colour."""
+    import io
+
+    from PIL import Image, PngImagePlugin
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    rgba = Image.open(buf)
+    rgba.load()
+    info = PngImagePlugin.PngInfo()
+    for k, v in metadata.items():
+        info.add_text(k, v)
+    rgb = rgba.convert("RGB")          # the book's figures are opaque (white face colour)
+    # maximum coverage: ~90 ms for a page-wide figure, the white and the line colours exact (median cut:
+    # as faithful, three times as slow; the fast octree shifts even the white background by one level)
+    image = rgb.quantize(colors=PNG_COLORS, method=Image.Quantize.MAXCOVERAGE, dither=Image.Dither.NONE)
+    full = np.asarray(rgb, dtype=np.int16)
+    off = np.abs(np.asarray(image.convert("RGB"), dtype=np.int16) - full).max(axis=2) > PNG_TOLERANCE
+    if off.mean() > PNG_OFF_FRACTION or np.asarray(rgba)[..., 3].min() < 255:
+        # a smooth colour map, or transparency: every colour kept; zlib level 3, as fast as it gets
+        rgba.save(path, format="PNG", pnginfo=info, compress_level=3)
+    else:
+        image.save(path, format="PNG", pnginfo=info, compress_level=9)
+
+
+def alt_text(caption: str, limit: int = 240) -> str:
+    """A figure's alt text: the caption's first sentence as plain text (maths spelled without TeX)."""
+    def plain(m):
+        tex = m.group(1)
+        tex = re.sub(r"\\([A-Za-z]+)", lambda c: _SYMBOLS.get(c.group(1), ""), tex)   # \gamma -> γ, \mathrm -> ''
+        tex = re.sub(r"\\[,;! ]", " ", tex)
+        return re.sub(r"\s+", " ", re.sub(r"[{}$\\]", "", tex)).strip()
+    text = re.sub(r"\$\$?([^$]*)\$\$?", plain, " ".join(caption.split()))
+    text = re.sub(r"\{[a-z:]+\}`([^`<]*?)\s*(?:<[^`]*>)?`", r"\1", text)      # {numref}`x`, {doc}`text <x>`
+    text = text.replace("`", "").replace("*", "").strip()
+    first = re.split(r"(?<=[a-z0-9)\]])\.\s+(?=[A-Z(])", text, maxsplit=1)[0].rstrip(".")
+    if len(first) > limit:
+        first = first[:limit].rsplit(" ", 1)[0] + " …"
+    return first + "."
+
+
+_SYMBOLS = {"infty": "∞", "pm": "±", "le": "≤", "leq": "≤", "ge": "≥", "geq": "≥", "times": "×", "cdot": "·",
+            "dots": "…", "ldots": "…", "cdots": "…", "to": "→", "approx": "≈", "ne": "≠", "quad": " ", "qquad": " ",
+            "lvert": "|", "rvert": "|", "lVert": "‖", "rVert": "‖", "partial": "∂", "sqrt": "√"}
+_SYMBOLS.update({f: f + " " for f in ("cos", "sin", "tan", "exp", "log", "ln", "max", "min", "arg", "Re", "Im")})
+_SYMBOLS.update({name: chr(code) for name, code in (
+    ("alpha", 0x3B1), ("beta", 0x3B2), ("gamma", 0x3B3), ("delta", 0x3B4), ("epsilon", 0x3B5), ("varepsilon", 0x3B5),
+    ("zeta", 0x3B6), ("eta", 0x3B7), ("theta", 0x3B8), ("kappa", 0x3BA), ("lambda", 0x3BB), ("mu", 0x3BC),
+    ("nu", 0x3BD), ("xi", 0x3BE), ("pi", 0x3C0), ("rho", 0x3C1), ("sigma", 0x3C3), ("tau", 0x3C4), ("phi", 0x3C6),
+    ("varphi", 0x3C6), ("chi", 0x3C7), ("psi", 0x3C8), ("omega", 0x3C9), ("Gamma", 0x393), ("Delta", 0x394),
+    ("Phi", 0x3A6), ("Omega", 0x3A9), ("Sigma", 0x3A3))})
 
 
 def schematic():
@@ -430,11 +486,17 @@ class PublishedFigure:
     def markdown(self) -> str:
         funcs = ", ".join(f"{{py:obj}}`flapping_formations.{n} <{t}>`" for n, t in zip(self.names, self.targets))
         pars = ", ".join(f"`{k}` = {_fmt(v)}" for k, v in self.params.items())
-        files = ", ".join(f"{{download}}`{p.name.split('.', 1)[1].upper()} <{self._relpath(p)}>`" for p in self.files)
+        # the PNG is the image itself (it links to its full-size file); the downloads are the other files
+        files = ", ".join(f"{{download}}`{p.name.split('.', 1)[1].upper()} <{self._relpath(p)}>`" for p in self.files
+                          if p.suffix != ".png")
         caption = " ".join(self.caption.split())
-        return (f"::::{{figure}} {self._relpath(self.png)}\n:name: {self.label}\n:alt: Figure {self.label}\n\n"
+        # a width makes Sphinx link the image to its full-size copy (html_scaled_image_link): a reader on a
+        # phone opens it by tapping; 100 % is what the page shows anyway (every figure is wider than the column)
+        return (f"::::{{figure}} {self._relpath(self.png)}\n:name: {self.label}\n:alt: {alt_text(self.caption)}\n"
+                f":width: 100%\n\n"
                 f"{caption}\n\n"
-                f"Computed with {funcs}; parameters: {pars}; source revision `{revision()}`. Files: {files}.\n"
+                f"Computed with {funcs}; parameters: {pars}; source revision `{revision()}`."
+                f"{f' Files: {files}.' if files else ''}\n"
                 f"::::\n")
 
     def _repr_mimebundle_(self, include=None, exclude=None):

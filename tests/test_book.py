@@ -241,6 +241,22 @@ def test_hover_preview_data_kept_across_builds_round_trip_and_survive_a_corrupt_
         assert app.env.tippy_data["pages"] == {}, bad
 
 
+def test_site_is_light_and_holds_one_copy_of_each_file(book):
+    """Issue 29, item 10: at most 25 MB, and no file (figure, data, script) stored twice under two names.
+    The quick book has no PDF copies of the figures (the full book adds about 2.3 MB)."""
+    import hashlib
+    from collections import defaultdict
+    files = [p for p in book.html.rglob("*") if p.is_file()]
+    total = sum(p.stat().st_size for p in files)
+    assert total <= 25e6, f"the site weighs {total / 1e6:.1f} MB"
+    by_content = defaultdict(list)
+    for p in files:
+        if p.stat().st_size > 4096:
+            by_content[hashlib.sha256(p.read_bytes()).hexdigest()].append(p.relative_to(book.html).as_posix())
+    twice = [names for names in by_content.values() if len(names) > 1]
+    assert not twice, twice[:5]
+
+
 def test_figure_files_carry_parameters_and_revision(book, toc):
     """PNG tEXt holds label, functions, parameters, revision (the PDF Subject: see test_figures)."""
     from PIL import Image

@@ -20,7 +20,7 @@ from .tables import table
 
 __all__ = ["chain_profiles", "energy_table", "amplitude_table", "strategy_amplitudes", "cheaper_table",
            "crossings_text", "even_modes_table", "convergence_panels", "convergence_table", "limit_harmonics", "harmonic_ratios",
-           "first_order_sums", "two_frequency_table", "mode_amplitudes"]
+           "first_order_sums", "two_frequency_table", "two_frequency_numbers", "mode_amplitudes", "mode_errors_text"]
 
 _LETTERS = "abcdefghijklmnopqrstuvwxyz"
 
@@ -430,6 +430,22 @@ def two_frequency_table(chains: dict, t, leader_rms: float, *, name: str, captio
     return table(rows, name=name, caption=caption)
 
 
+def two_frequency_numbers(chains: dict, leader_rms: float) -> dict:
+    r"""Glue values of the limits behind a leader of RMS ``leader_rms`` (``chains`` as for :func:`chain_profiles`).
+
+    Per :math:`(\gamma, d)`, keyed ``g<gamma>_d<d>``: ``rms_...`` (the limit's RMS over the leader's) and ``a3_...``
+    (:math:`|\hat V_\infty^3|`); ``mean``: the largest :math:`|\hat V_\infty^0|`; all floats.
+    """
+    _grid(chains, "chains")
+    out, means = {}, []
+    for (g, d), (S, lim) in chains.items():
+        c = np.abs(lim.fourier(4))
+        out[f"rms_g{g:g}_d{d:g}"] = float(lim.rms() / leader_rms)
+        out[f"a3_g{g:g}_d{d:g}"] = float(c[3])
+        means.append(c[0])
+    return out | {"mean": float(max(means))}
+
+
 def mode_amplitudes(sweeps: dict, theory: dict, *, ymax: float = 1.6) -> Plot:
     r"""Magnitudes of the limit's Fourier coefficients against the gap, one panel per :math:`\gamma`, with the
     transfer-factor theory.
@@ -463,3 +479,13 @@ def mode_amplitudes(sweeps: dict, theory: dict, *, ymax: float = 1.6) -> Plot:
     axes[0].set_ylabel("Fourier amplitude")
     axes[-1].legend(loc="upper right", fontsize=10.5)
     return Plot(fig, data)
+
+
+def mode_errors_text(sweeps: dict, theory: dict):
+    """Largest difference between numerics and theory, per gamma and mode (as for :func:`mode_amplitudes`), as MyST
+    Markdown (an :class:`IPython.display.Markdown`, for ``{glue:md}``)."""
+    from IPython.display import Markdown
+
+    return Markdown("; ".join(f"$\\gamma={g:g}$, $k={k}$: "
+                              f"{number(np.max(np.abs(np.abs(sweeps[g].coefficients[:, k]) - np.asarray(th))), 3)}"
+                              for g in theory for k, th in theory[g].items()))

@@ -687,6 +687,9 @@ class ConvergenceStudy:
     runs : dict
         ``(formulation, rtol) -> SimulationResult`` of each measured run when the study was
         asked to keep them (``keep_runs=True``), else empty.
+    gaps : dict
+        ``(formulation, rtol) -> ndarray (N-1, M)``: each measured run's gaps at the times
+        ``keep_gaps_at`` the study was given, else empty.
     """
 
     rtols: np.ndarray
@@ -696,6 +699,7 @@ class ConvergenceStudy:
     wall_time: dict
     reference: str
     runs: dict = field(default_factory=dict)
+    gaps: dict = field(default_factory=dict)
 
     def __repr__(self):
         return f"ConvergenceStudy({self.rtols.size} tolerances {self.rtols.max():.0e}..{self.rtols.min():.0e}, vs {self.reference})"
@@ -729,7 +733,8 @@ class ConvergenceStudy:
 
 def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, gaps, rtols, chi=1.0,
                             target_gap=None, n_samples: int = 201, repeat: int = 1,
-                            formulations=FORMULATIONS, keep_runs: bool = False) -> ConvergenceStudy:
+                            formulations=FORMULATIONS, keep_runs: bool = False, keep_gaps_at=None,
+                            cache: bool = False) -> ConvergenceStudy:
     r"""Gap error of each of ``formulations`` for each ``rtol`` (``atol = rtol / 100``).
 
     The reference is the exact gap ``target_gap`` when given (separation-preserving
@@ -739,11 +744,24 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
     iterative one.  Each run is repeated ``repeat`` times and the shortest wall time kept
     (the machine may be shared).  With ``keep_runs`` the study also holds each measured run
     (:attr:`ConvergenceStudy.runs`), for a caller that shows those runs too instead of
-    integrating them again.
+    integrating them again; with ``keep_gaps_at`` (times in :math:`[0, t_{\rm end}]`) it holds
+    the gaps of each measured run at those times (:attr:`ConvergenceStudy.gaps`), which, unlike
+    the runs, can be stored.
+
+    With ``cache`` and the package's disk cache on (:mod:`flapping_formations.numerics.cache`,
+    the book build turns it on), the study is stored, keyed on the package's source, the NumPy and
+    SciPy versions, the leader (its orbit sampled), the flapping (its velocities sampled; only a
+    :class:`~flapping_formations.model.flapping.Flapping` or a ``SeparationFlapping``, other
+    callables are computed afresh) and every argument, and read back instead of integrating
+    again.  Its wall times are then those measured when it was stored.  ``cache`` and
+    ``keep_runs`` exclude each other (runs are not stored).
     """
     repeat = positive_int("repeat", repeat, minimum=1)
-    if not isinstance(keep_runs, (bool, np.bool_)):
-        raise TypeError(f"keep_runs must be True or False; got {keep_runs!r}")
+    for name, flag in (("keep_runs", keep_runs), ("cache", cache)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be True or False; got {flag!r}")
+    if keep_runs and cache:
+        raise ValueError("keep_runs and cache exclude each other (runs are not stored): pass keep_gaps_at instead")
     formulations = tuple(formulations) if isinstance(formulations, (list, tuple)) else (formulations,)
     bad = [f for f in formulations if f not in FORMULATIONS]
     if bad or not formulations:
@@ -753,6 +771,22 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
         raise ValueError(f"rtols must be non-empty values in [1e-12, 1e-3] (the reference runs 10x tighter); "
                          f"got {rtols.tolist()}")
     t = np.linspace(0.0, duration("t_end", t_end), positive_int("n_samples", n_samples, minimum=8))
+    t_keep = None
+    if keep_gaps_at is not None:
+        t_keep = real_array("keep_gaps_at", keep_gaps_at, lo=0.0, hi=float(t[-1]))
+        if t_keep.ndim != 1 or t_keep.size == 0:
+            raise ValueError(f"keep_gaps_at must be a non-empty 1-d array of times in [0, t_end = {t[-1]:g}]; "
+                             f"got {keep_gaps_at!r}")
+    if cache and isinstance(flapping, (Flapping, SeparationFlapping)):
+        return _cached_convergence(leader, flapping, n_flyers, t, gaps, rtols, chi, target_gap, repeat, formulations,
+                                   t_keep)
+    return _convergence(leader, flapping, n_flyers, t, gaps, rtols, chi, target_gap, repeat, formulations,
+                        keep_runs, t_keep)
+
+
+def _convergence(leader, flapping, n_flyers, t, gaps, rtols, chi, target_gap, repeat, formulations, keep_runs,
+                 t_keep) -> ConvergenceStudy:
+    t_end = t[-1]
     ref = {}
     if target_gap is None:
         r_ref = max(min(rtols) / 10, 1e-13)
@@ -765,7 +799,7 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
         ref = {f: np.full((n_flyers - 1, t.size), float(target_gap)) for f in formulations}
         reference = f"the exact gap d = {target_gap:g}"
     err, work, nfev, wall = ({f: np.empty(rtols.size) for f in formulations} for _ in range(4))
-    kept = {}
+    kept, sampled = {}, {}
     for f in formulations:
         for i, rt in enumerate(rtols):
             runs = [simulate(leader, flapping, n_flyers, t_end, gaps=gaps, chi=chi, rtol=rt, atol=rt * 1e-2,
@@ -777,5 +811,73 @@ def formulation_convergence(leader: Leader, flapping, n_flyers: int, t_end, *, g
             work[f][i], nfev[f][i], wall[f][i] = r.flyer_evaluations, r.nfev, min(q.wall_time for q in runs)
             if keep_runs:
                 kept[(f, float(rt))] = r
+            if t_keep is not None:
+                sampled[(f, float(rt))] = r.gaps(t_keep)
     return ConvergenceStudy(rtols=rtols, error=err, flyer_evaluations=work, nfev=nfev, wall_time=wall,
-                            reference=reference, runs=kept)
+                            reference=reference, runs=kept, gaps=sampled)
+
+
+def _cached_convergence(leader, flapping, n_flyers, t, gaps, rtols, chi, target_gap, repeat, formulations,
+                        t_keep) -> ConvergenceStudy:
+    """:func:`_convergence` through the disk cache (see :func:`formulation_convergence`)."""
+    import io
+    import json
+    from pathlib import Path
+
+    import scipy
+
+    from ..numerics import cache as _cache
+    if _cache.folder() is None:
+        return _convergence(leader, flapping, n_flyers, t, gaps, rtols, chi, target_gap, repeat, formulations,
+                            False, t_keep)
+    s = np.linspace(0.0, 1.0, 257)
+    velocities = flapping.V(s) if isinstance(flapping, SeparationFlapping) else flapping(s)
+    args = (repr(leader), repr(leader.model), leader.U(s), repr(flapping), velocities, n_flyers, t, gaps, rtols, chi,
+            target_gap, repeat, formulations, t_keep)
+    files = sorted(Path(__file__).resolve().parents[1].rglob("*.py"))   # the whole package
+    k = _cache.key("formulation_convergence", files, np.__version__, scipy.__version__,
+                   *(np.asarray(a, dtype=float).tobytes().hex() if isinstance(a, np.ndarray) else repr(a) for a in args))
+    fields = ("error", "flyer_evaluations", "nfev", "wall_time")
+
+    def encode(st):
+        arrays = {"rtols": st.rtols}
+        for name in fields:
+            arrays.update({f"{name}|{f}": v for f, v in getattr(st, name).items()})
+        arrays.update({f"gaps|{f}|{r!r}": v for (f, r), v in st.gaps.items()})
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        return json.dumps({"reference": st.reference}).encode() + b"\n" + buf.getvalue()
+
+    def decode(b):
+        head, _, body = b.partition(b"\n")
+        reference = json.loads(head)["reference"]
+        with np.load(io.BytesIO(body), allow_pickle=False) as z:
+            arrays = {name: z[name] for name in z.files}
+        want = rtols.shape
+        out = {name: {} for name in fields + ("gaps",)}
+        for name, v in arrays.items():
+            if v.dtype != np.float64 or not np.all(np.isfinite(v)):
+                raise ValueError(f"{name}: not finite float64 values")
+            if name == "rtols":
+                continue
+            kind, f, *r = name.split("|")
+            if f not in formulations or kind not in out:
+                raise ValueError(f"unexpected entry {name!r}")
+            if kind == "gaps":
+                if v.shape != (n_flyers - 1, t_keep.size):
+                    raise ValueError(f"{name}: shape {v.shape}")
+                out[kind][(f, float(r[0]))] = v
+            elif v.shape != want:
+                raise ValueError(f"{name}: shape {v.shape}, expected {want}")
+            else:
+                out[kind][f] = v
+        if any(set(out[name]) != set(formulations) for name in fields) or not np.array_equal(arrays["rtols"], rtols):
+            raise ValueError("another study's formulations or tolerances")
+        return ConvergenceStudy(rtols=arrays["rtols"], reference=reference, gaps=out["gaps"],
+                                **{name: out[name] for name in fields})
+
+    def compute():
+        return _convergence(leader, flapping, n_flyers, t, gaps, rtols, chi, target_gap, repeat, formulations, False,
+                            t_keep)
+
+    return _cache.cached("formulation_convergence", k, compute, encode, decode)

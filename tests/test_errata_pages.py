@@ -90,3 +90,6 @@ def test_report_links_resolve(pages):
     figs = _table(pages["reproduction"], "figure")
     assert {r[3] for r in figs} <= {"reproduced", "corrected", "differs", "extended"}
     assert any(r[0].startswith("paper Fig. 6") and r[3] == "corrected" for r in figs)   # the phase lag
+    assert all(r[0].startswith("paper Fig.") for r in figs)
+    own = _table(pages["reproduction"], "book figure")     # the book's own figures: what each shows, where
+    assert len(own) > 20 and all(r[0].startswith("Figure") and len(r[1].split()) >= 2 and r[2] for r in own), own[:3]

@@ -371,14 +371,23 @@ def gallery(root: Path = ROOT) -> str:
     return ("`````{only} html\n::::{grid} 2 3 4 4\n:gutter: 2\n\n" + "\n\n".join(cards) + "\n::::\n`````\n")
 
 
-def report_figure_table(checks, root: Path = ROOT) -> str:
-    """Markdown table of the reproduction report: every figure (the paper's, then the book's own) and its word."""
+def report_figure_table(checks, root: Path = ROOT, *, paper: bool = True) -> str:
+    """Markdown table of the reproduction report: the paper's figures and their words (``paper=True``),
+    or the book's own figures, each with the section it answers (their claims are checked in their chapters)."""
     chapters = set(toc_chapters(root))
     by = {c.key: c for c in checks}
+    if not paper:
+        titles = figure_titles(root)
+        lines = ["| book figure | what it shows | chapter |", "|---|---|---|"]
+        lines += [f"| {{numref}}`{r['label']}` | {plain(titles.get(r['label'], '')).replace('|', chr(92) + '|')} "
+                  f"| {_chapter_links(r['chapters'], root)} |" for r in figure_rows(checks, root) if not r["paper"]]
+        return "\n".join(lines)
     lines = ["| figure | what it shows | rebuilt in | status | decided by |", "|---|---|---|---|---|"]
     for r in figure_rows(checks, root):
-        # a link to the figure in the book (its number for the book's own figures): no long code label
-        name = f"{{ref}}`paper Fig. {r['number']} <{r['label']}>`" if r["paper"] else f"{{numref}}`{r['label']}`"
+        if not r["paper"]:
+            continue
+        # a link to the figure in the book: no long code label
+        name = f"{{ref}}`paper Fig. {r['number']} <{r['label']}>`"
         links = ", ".join(errata_link(by[k]) if "errata" in chapters else f"`{k}`" for k in r["checks"]) or "—"
         title = plain(r["title"]).replace("|", chr(92) + "|")
         lines.append(f"| {name} | {title} | {_chapter_links(r['chapters'], root)} | {r['status']} | {links} |")

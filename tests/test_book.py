@@ -268,6 +268,7 @@ def test_figure_files_carry_parameters_and_revision(book, toc):
         assert meta["label"] == label and meta["functions"] and meta["revision"] not in ("", "unknown")
         assert isinstance(meta["parameters"], dict) and meta["parameters"]
         assert meta["legend_overflow_px"] < 1.0, f"{label}: a legend sticks out of its panel"
+        assert meta["tick_overlap_px"] < 1.0, f"{label}: two tick labels run into each other"
         # the quick book (built here) writes no PDF copies; test_figures checks save_figure's PDFs
         assert not (book.site / "figures" / f"{label}.pdf").exists(), label
     # one copy of each published file (issue 29, item 10): the images and downloads Sphinx copies, no other

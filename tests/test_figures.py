@@ -58,12 +58,12 @@ def test_png_and_pdf_carry_the_same_metadata(out):
                                data={"t": t, "V": np.cos(2 * np.pi * t)})
     meta = json.loads(Image.open(out / "demo.png").info["Description"])
     assert meta["min_font_pt"] == pytest.approx(10.5) and meta.pop("width_in") == 4.0  # tick labels, apply_style()
-    assert meta.pop("legend_overflow_px") == 0.0
+    assert meta.pop("legend_overflow_px") == 0.0 and meta.pop("tick_overlap_px") == 0.0
     meta_rest = {k: v for k, v in meta.items() if k != "min_font_pt"}
     assert meta_rest == {"label": "demo", "functions": ["solve_leader"], "revision": "abc1234",
                          "parameters": {"gamma": 1.0, "d": [0.3, 0.6], "note": "a (b) c"}}
     meta["width_in"] = 4.0
-    meta["legend_overflow_px"] = 0.0
+    meta["legend_overflow_px"] = meta["tick_overlap_px"] = 0.0
     subject = _pdf_string((out / "demo.pdf").read_bytes(), b"/Subject")
     assert subject is not None and json.loads(subject) == meta
     assert (out / "demo.csv").read_text().startswith("# " + json.dumps(meta, sort_keys=True))
@@ -429,3 +429,25 @@ def test_alt_text_is_the_captions_first_sentence_in_plain_text():
                   "and the model."
     assert "$" not in alt and "\\" not in alt and "{" not in alt
     assert figures.alt_text("x " * 400).endswith(" ….") and len(figures.alt_text("x " * 400)) < 250
+
+
+def test_colliding_minor_log_labels_are_dropped(tmp_path, monkeypatch):
+    """A log axis spanning less than a decade labels its minor ticks (3x10^-2, 4x10^-2, ...); in a
+    narrow panel they run into each other.  save_figure drops the minor labels of such an axis only,
+    and records the overlap left (none); an axis whose labels fit keeps them."""
+    monkeypatch.setenv("FLAPPING_FORMATIONS_OUTPUT", str(tmp_path))
+    figures.apply_style()
+    fig, (narrow, wide) = plt.subplots(1, 2, figsize=(6, 3), width_ratios=[1, 4])
+    from matplotlib.ticker import LogFormatterSciNotation
+    for ax in (narrow, wide):
+        ax.semilogx([0.02, 0.09], [0, 1])
+        ax.xaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False))   # every minor tick labelled
+    wide.xaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False, minor_thresholds=(2, 0.4)))
+    fig.canvas.draw()
+    assert figures.tick_label_overlap(fig) > 0        # the independent measurement, before saving
+    kept = [t.get_text() for t in wide.xaxis.get_ticklabels(minor=True) if t.get_text()]
+    figures.save_figure(fig, "ticks", functions=["solve_leader"], params={"n": 1})
+    meta = json.loads(Image.open(tmp_path / "ticks.png").info["Description"])
+    assert meta["tick_overlap_px"] == 0.0
+    assert not [t.get_text() for t in narrow.xaxis.get_ticklabels(minor=True) if t.get_text()]
+    assert kept and [t.get_text() for t in wide.xaxis.get_ticklabels(minor=True) if t.get_text()] == kept

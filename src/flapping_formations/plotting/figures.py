@@ -206,14 +206,19 @@ def save_figure(fig, label: str, *, functions, params: dict, data: dict | None =
     if save_dpi != "figure":
         fig.dpi = float(save_dpi)
     try:
-        if engine is not None and not isinstance(engine, PlaceHolderLayoutEngine):
+        laid_out = engine is not None and not isinstance(engine, PlaceHolderLayoutEngine)
+        if laid_out:
+            engine.execute(fig)
+        before = tick_label_overlap(fig)
+        ticks = tick_label_overlap(fig, thin=True) if before > 0 else 0.0
+        if ticks != before and laid_out:          # minor labels were dropped: lay the figure out again
             engine.execute(fig)
         overflow = legend_overflow(fig)
     finally:
         fig.dpi = screen_dpi
     meta = {"label": label, "functions": list(functions), "parameters": jsonable(params, strict=False, array_limit=64),
             "revision": revision(), "min_font_pt": min_font_size(fig), "width_in": float(fig.get_figwidth()),
-            "legend_overflow_px": overflow}
+            "legend_overflow_px": overflow, "tick_overlap_px": ticks}
     text = json.dumps(meta, sort_keys=True)
     pdf = out / f"{label}.pdf"
     # No layout engine at all while saving, not even "none": savefig gives a figure that has one
@@ -414,6 +419,37 @@ def legend_overflow(fig) -> float:
         b, a = leg.get_window_extent(renderer), ax.bbox
         worst = max(worst, a.x0 - b.x0, b.x1 - a.x1, a.y0 - b.y0, b.y1 - a.y1)
     return round(float(worst), 1)
+
+
+def tick_label_overlap(fig, *, thin: bool = False) -> float:
+    """Largest overlap (pixels at the figure's current dpi) of two neighbouring tick labels on one axis.
+
+    With ``thin``, an axis whose labels collide first loses its minor-tick labels (a log axis spanning
+    less than a decade labels ``3×10⁻²`` beside ``4×10⁻²``); the overlap is then measured again.
+    :func:`save_figure` does this for every figure and records what is left in its metadata.
+    """
+    from matplotlib.ticker import NullFormatter
+    renderer = fig.canvas.get_renderer()
+
+    def worst(axis, horizontal):
+        lo, hi = sorted(axis.get_view_interval())
+        ticks = [(loc, t) for locs, labels in ((axis.get_majorticklocs(), axis.get_majorticklabels()),
+                                               (axis.get_minorticklocs(), axis.get_minorticklabels()))
+                 for loc, t in zip(locs, labels)]
+        boxes = sorted((t.get_window_extent(renderer) for loc, t in ticks      # the labels drawn: ticks in view
+                        if lo <= loc <= hi and t.get_visible() and t.get_text().strip()),
+                       key=lambda b: b.x0 if horizontal else b.y0)
+        return max([0.0] + [(a.x1 - b.x0) if horizontal else (a.y1 - b.y0) for a, b in zip(boxes, boxes[1:])])
+
+    most = 0.0
+    for ax in fig.axes:
+        for axis, horizontal in ((ax.xaxis, True), (ax.yaxis, False)):
+            over = worst(axis, horizontal)
+            if over > 0 and thin and any(t.get_text().strip() for t in axis.get_ticklabels(minor=True)):
+                axis.set_minor_formatter(NullFormatter())
+                over = worst(axis, horizontal)
+            most = max(most, over)
+    return round(float(most), 1)
 
 
 def min_font_size(fig) -> float:

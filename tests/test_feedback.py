@@ -87,6 +87,20 @@ def test_step_halving_controlled_run(leader):
     assert np.max(np.abs(devs[0])) > 1e-6                       # the disturbance did travel
 
 
+def test_chains_of_several_lengths_in_one_run(lat60):
+    """Chains of 3 and 6 flyers stacked in one engine run: the short one equals its own separate run,
+    and it is the long one's first flyers (a chain is causal), to round-off."""
+    law = FeedbackFlapping(k_p=0.3, k_d=1.5)
+    both = fb.feedback_runs([(lat60, 1e-3, 3), (lat60, 1e-3, 6)], law, 4.0)
+    alone = fb.feedback_runs([(lat60, 1e-3)], law, 4.0, n_flyers=3)[0]
+    assert both[0].chain.deviation.shape[0] == 2 and both[1].chain.deviation.shape[0] == 5
+    assert np.max(np.abs(both[0].chain.deviation - alone.chain.deviation)) <= 1e-13
+    assert np.max(np.abs(both[1].chain.deviation[:2] - alone.chain.deviation)) <= 1e-13
+    assert np.max(np.abs(alone.chain.deviation)) > 1e-5                 # the surge did arrive
+    with pytest.raises(ValueError, match="cases must hold"):
+        fb.feedback_runs([(lat60, 1e-3, 3, 0)], law, 1.0)
+
+
 def test_saturation_and_wake_carry_control(lat60):
     """The amplitude stays within the saturation; the wake carries the controller: a gain acting
     on flyer 2 only through flyer 3's reading of its wake changes flyer 3's gap."""

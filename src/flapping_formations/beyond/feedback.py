@@ -285,6 +285,17 @@ def _line_control(law, noise_level, seed, surges=None, switch_on=1.0):
     return build
 
 
+def _case(case, n_flyers):
+    """(Lattice, epsilon, n_flyers) of one case of :func:`feedback_runs`."""
+    try:
+        parts = tuple(case)
+    except TypeError:
+        parts = ()
+    if len(parts) not in (2, 3):
+        raise ValueError(f"cases must hold (Lattice, epsilon) or (Lattice, epsilon, n_flyers) tuples; got {case!r}")
+    return parts if len(parts) == 3 else parts + (n_flyers,)
+
+
 def _flapping_on_grid(S, law, noise_level):
     """Times, :math:`a_n` and :math:`V_n` of every follower on the run's grid columns (after the run)."""
     cols = np.arange(S.n_hist, S.total)
@@ -302,10 +313,11 @@ def feedback_runs(cases, law: FeedbackFlapping, t_end, *, n_flyers=None, perturb
 
     Parameters
     ----------
-    cases : sequence of (Lattice, float)
+    cases : sequence of (Lattice, float) or (Lattice, float, int)
         Passive lattices (:func:`~flapping_formations.beyond.passive.passive_lattice`) and the
         initial widening :math:`\epsilon` of gap ``perturbed`` (as in
-        :func:`~flapping_formations.beyond.passive.chain_runs`); all integrated together.
+        :func:`~flapping_formations.beyond.passive.chain_runs`), optionally each with its own
+        number of flyers (else ``n_flyers``); all integrated together.
     law : FeedbackFlapping
         Every follower's law; the targets :math:`d_n^\ast` are the lattice's mean gaps.
     t_end : float
@@ -345,7 +357,7 @@ def feedback_runs(cases, law: FeedbackFlapping, t_end, *, n_flyers=None, perturb
         raise ValueError(f"disturbance must be 'gap' or 'leader'; got {disturbance!r}")
     surge_time = in_range("surge_time", surge_time, 0.05, 100.0)
     switch_on = in_range("switch_on", switch_on, 0.05, 100.0)
-    runs = [pv._check_run(L, e, n_flyers, perturbed) for L, e in cases]
+    runs = [pv._check_run(*_case(c, n_flyers), perturbed) for c in cases]
     if not runs:
         raise ValueError("cases must not be empty")
     Ms = {r[0].steps_per_period for r in runs}

@@ -47,30 +47,47 @@ def _edges(v):
 
 
 def peaks_along_chain(runs, labels, predictions=None) -> Plot:
-    r"""Peak gap deviation (per unit initial disturbance) against flyer index, one curve per run,
-    with the linear predictions (dashed, same colour) where given.  ``runs`` are ``FeedbackRun``."""
+    r"""Peak gap deviation (per unit initial disturbance) against flyer index, one colour per law,
+    with the linear predictions (dashed, same colour) where given.
+
+    ``runs`` holds one ``FeedbackRun`` per law, or per law a list of runs of chains of increasing
+    length: the longest is drawn as a line, the shorter ones as open markers on it (a chain is
+    causal, so a shorter chain is the longer one's first flyers).  ``predictions[k]``, if given,
+    has one value per flyer of law k's longest chain (NaN where no prediction is drawn).  With
+    chains over 100 flyers the flyer axis is logarithmic."""
     import matplotlib.pyplot as plt
 
     from .style import COLORS
 
     if len(runs) != len(labels):
         raise ValueError(f"labels must name every run: {len(runs)} runs, {len(labels)} labels")
+    groups = [list(g) if isinstance(g, (list, tuple)) else [g] for g in runs]
     colors = [COLORS["out"], COLORS["in"], "0.35", "#7a4bd0"]
+    markers = ["s", "^", "D", "v"]
+    longest = max(g[-1].peak.size + 1 for g in groups)
     fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.8, 4.2))
     data = {}
-    for k, (r, lab) in enumerate(zip(runs, labels)):
-        eps = r.epsilon
-        n = np.arange(2, r.peak.size + 2)
-        y = r.peak / abs(eps)
+    for k, (g, lab) in enumerate(zip(groups, labels)):
         c = colors[k % len(colors)]
-        ax.semilogy(n, y, "o-", ms=2.5, lw=1.2, color=c, label=lab)
-        data[f"n_{k}"], data[f"peak_{k}"] = n, y
+        for q, r in enumerate(g):
+            n = np.arange(2, r.peak.size + 2)
+            y = r.peak / abs(r.epsilon)
+            data[f"n_{k}_{q}"], data[f"peak_{k}_{q}"] = n, y
+            if q == len(g) - 1:
+                ax.plot(n, y, "-", lw=1.4, color=c, label=f"{lab}, chain of {n[-1]}")
+            else:
+                ax.plot(n, y, markers[q % len(markers)], ms=5, mfc="none", mew=1.1, color=c,
+                        label=f"{lab}, chain of {n[-1]}")
         if predictions is not None and predictions[k] is not None:
-            ax.semilogy(n, predictions[k], "--", lw=1.4, color=c, label=f"{lab}: linear theory")
-            data[f"linear_{k}"] = predictions[k]
+            n = np.arange(2, g[-1].peak.size + 2)
+            ax.plot(n, predictions[k], "--", lw=1.6, color=c, label=f"{lab}: linear theory")
+            data[f"linear_{k}"] = np.asarray(predictions[k], dtype=float)
+    ax.set_yscale("log")
+    if longest > 100:
+        ax.set_xscale("log")
     ax.set_xlabel("flyer $n$")
     ax.set_ylabel(r"peak $|d_n-d_n^{\rm ref}|\,/\,\epsilon$")
-    ax.legend(fontsize=9.5)
+    ax.legend(fontsize=9, ncol=2 if sum(len(g) for g in groups) > 4 else 1)
     return Plot(fig, data)
 
 

@@ -415,6 +415,8 @@ SKIP = {
     "operator_checks": "three checks of the delayed monodromy operator (reference solves, convergence in the delay and in "
                        "the steps, nonlinear runs); minutes per call",
     "matched_noise": "ensembles of separation-preserving noisy runs, one per passive ensemble; minutes per call",
+    **{n: "writes the errata and index pages' Markdown from Check records (tests/test_errata_page_writer.py)"
+       for n in ("Entries", "counts", "findings", "other_errors")},
 }
 # every callable of the plotting layer draws or tabulates result objects (number() excepted, fuzzed above);
 # a callable without parameters has nothing to refuse

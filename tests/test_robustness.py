@@ -266,3 +266,58 @@ def test_levels_apart_reads_disjoint_intervals():
     assert rb.NoiseOutcomes.levels_apart(a, b) == ([0.4], [0.1])
     with pytest.raises(ValueError, match="same noise levels"):
         rb.NoiseOutcomes.levels_apart(a, NS(eta=a.eta[:2], ci_loss=b.ci_loss[:2]))
+
+
+# -- issue 27, item 10: passive against separation-preserving flapping at equal N and matched gaps ----
+@pytest.mark.slow
+def test_matched_noise_compares_equal_chains_at_the_passive_gap(leader):
+    """The chapter's comparison, on a small seeded ensemble: at equal N and the passive chain's own gap,
+    the passive chain is not lost more often than separation-preserving flapping.
+
+    References from independent routes: the gap is the mean gap of ``passive_lattice`` and the sign one
+    whose chain ``chain_stability`` finds stable; without noise both formations are exact periodic
+    states and no member is lost (an exact special case); and every member's outcome and event time
+    are the same when the integrator's tolerance is tightened a thousandfold.
+    """
+    from flapping_formations.analysis.floquet import chain_stability
+    N, etas, T = 3, [0.0, 0.2], 4.0
+    runs = {}
+    for rtol in (1e-8, 1e-11):
+        kw = dict(n_members=6, t_end=T, rtol=rtol, cache_dir=None, seed=5)
+        pas = rb.noise_outcomes("passive", etas, n_flyers=N, **kw)
+        matched = rb.matched_noise(leader, [pas], 1.0, **kw)
+        assert list(matched) == [N]
+        m_pas, sep = matched[N]
+        assert m_pas is pas and sep.n_flyers == N and sep.kind in ("in-phase", "out-of-phase")
+        runs[rtol] = (pas, sep)
+    pas, sep = runs[1e-8]
+    lat = ff.passive_lattice(leader, 1.0, N)
+    assert sep.d == pas.d and abs(pas.d - float(np.mean(lat.mean_gap[1:]))) < 1e-12
+    assert chain_stability(leader, sep.d, 1.0, N, sep.kind).chain_stable
+    for o in (pas, sep):
+        assert o.collisions[0] == o.breakups[0] == 0 and np.all(o.event_time[0] == T)   # no noise: nothing lost
+        # the separation-preserving state is exact (error at the tolerance); the passive lattice is a shot orbit of
+        # an amplifying chain, whose gaps return to 4e-4 after four periods at either tolerance
+        assert np.all(o.final_error[0] < (1e-3 if o.kind == "passive" else 1e-6))
+    for a, b in zip(runs[1e-8], runs[1e-11]):                                          # a tighter tolerance
+        assert np.array_equal(a.collisions, b.collisions) and np.array_equal(a.breakups, b.breakups)
+        assert np.allclose(a.event_time, b.event_time, rtol=0, atol=1e-4)
+    for p, s in runs.values():                                                         # the comparison itself
+        worse, better = p.levels_apart(s)
+        assert worse == [] and np.all(p.collisions + p.breakups <= s.collisions + s.breakups)
+        assert (p.collisions + p.breakups)[1] < (s.collisions + s.breakups)[1]        # and here strictly fewer
+
+
+def test_the_lag_tables_unstable_entry_is_a_steady_drift(leader):
+    """Issue 29, item 9: the chapter reads max|mu| = 1.19 at thrust_lag = 0.4 (d = 0.3, in phase) as an
+    instability through a real positive multiplier, a drift of the gap rather than an oscillation.
+    Reference: a nonlinear run of the lagged model grows at that rate and keeps one sign period after period."""
+    r = rb.delayed_stability(leader, 0.3, 1.0, 1, thrust_lag=0.4, n_steps=100)
+    mu = r.multipliers[0]
+    assert not r.stable and abs(mu.imag) <= 1e-9 * abs(mu) and 1.15 < mu.real < 1.25
+    assert np.all(np.abs(rb.delayed_stability(leader, 0.3, 1.0, 1, n_steps=100).multipliers.imag) > 0.1)  # no lag: a pair
+    run = rb.delayed_runs(leader, 0.3, 1.0, 1, [1e-9], 12, thrust_lag=0.4, n_steps=100)
+    assert abs(run.growth[0] - np.log(mu.real)) < 5e-3
+    dev = run.gap[0, ::100] - 0.3                          # once per period
+    dev = dev[3:][np.isfinite(dev[3:])]
+    assert dev.size >= 6 and (np.all(dev > 0) or np.all(dev < 0))

@@ -1097,7 +1097,11 @@ def noise_outcomes(kind, eta_values, *, gamma=1.0, chi=1.0, d=None, n_flyers: in
     col = np.sum(st == 1, axis=1)
     brk = np.sum(st == 2, axis=1)
     loss = col + brk
-    d_out = dd if kind != "passive" else float(np.mean(_formation(kind, gamma, chi, 0.0, n_flyers)[2]))
+    if kind == "passive":                                # the lattice's mean gap (over a period and the followers)
+        from .passive import passive_lattice
+        d_out = float(np.mean(passive_lattice(_leader(gamma), chi, n_flyers).mean_gap[1:]))
+    else:
+        d_out = dd
     arrays = dict(collisions=col, breakups=brk, p_collision=col / n_members, p_breakup=brk / n_members,
                   p_loss=loss / n_members, ci_collision=_ci(col, n_members),
                   ci_breakup=_ci(brk, n_members), ci_loss=_ci(loss, n_members),
@@ -1236,7 +1240,7 @@ def delay_summary(dmap: DelayMap, tol: TolerableDelay, delay_index: int) -> dict
 def matched_noise(leader: Leader, outcomes, chi, **options) -> dict:
     r"""Separation-preserving ensembles at the gaps of the passive ensembles among ``outcomes``, same ``N``.
 
-    For each passive :class:`NoiseOutcomes` the sign stable at its lattice gap (in phase first,
+    For each passive :class:`NoiseOutcomes` the sign stable at its lattice's mean gap ``d`` (in phase first,
     :func:`~flapping_formations.analysis.floquet.chain_stability`) flies the same noise levels with
     ``options`` (``n_members``, ``t_end``, ``correlation_time``, ... of :func:`noise_outcomes`).
 

@@ -3,9 +3,9 @@ r"""Feedback flapping: followers that sense their gap, late, and correct their f
 Follower :math:`n` flaps
 
 .. math::
-    V_n(t)=a_n(t)\cos\big(2\pi t+\varphi_n(t)\big),\qquad
-    a_n=1+\operatorname{clip}\big(k_pe_n(t-\tau_s)+k_d\dot e_n(t-\tau_s),\,-u_{\max},\,u_{\max}\big),\qquad
-    \dot\varphi_n=-k_\varphi\,e_n(t-\tau_s),
+    &V_n(t)=a_n(t)\cos\big(2\pi t+\varphi_n(t)\big),\\
+    &a_n=1+\operatorname{clip}\big(k_pe_n(t-\tau_s)+k_d\dot e_n(t-\tau_s),\,-u_{\max},\,u_{\max}\big),\\
+    &\dot\varphi_n=-k_\varphi\,e_n(t-\tau_s),
 
 with :math:`e_n=g_n-d_n^\ast` the error of its own gap :math:`g_n=X_{n-1}-X_n` from its target
 :math:`d_n^\ast`, sensed :math:`\tau_s\ge0` late.  :math:`k_p=k_d=k_\varphi=0` is the passive

@@ -6,8 +6,8 @@ the finished motion of the flyer ahead.  Instead of a Runge--Kutta stepper, foll
 :math:`[a,b]`, fixed by collocation at the window's Chebyshev--Lobatto nodes :math:`t_j`:
 
 .. math::
-    U_j = U(a) + \int_a^{t_j} F\,dt,\qquad X_j = X(a) + \int_a^{t_j} U\,dt,\qquad
-    F_j=\gamma_n\big(T(V_n(t_j)-V_{n-1}(s_j)K(t_j-s_j))-D(U_j)\big),\quad X_{n-1}(s_j)=X_j,
+    &U_j = U(a) + \int_a^{t_j} F\,dt,\qquad X_j = X(a) + \int_a^{t_j} U\,dt,\\
+    &F_j=\gamma_n\big(T(V_n(t_j)-V_{n-1}(s_j)K(t_j-s_j))-D(U_j)\big),\quad X_{n-1}(s_j)=X_j,
 
 the integrals being exact for the interpolating polynomials (the same method that solves the
 leader's periodic orbit, :mod:`flapping_formations.analysis.solo`).  The nonlinear equations of a

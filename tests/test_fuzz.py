@@ -253,11 +253,17 @@ CALLS.update({
                                         cheap=False)
        for n in ("R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_composite", "U_quasi_steady",
                  "t2_first")},
-    "error_orders": (_plain("error_orders"), (2.0, [0.01, 0.02]), {"n_t": 41}, 10, False),
+    "beyond.drag_law.error_orders": (_plain("error_orders"), (2.0, [0.01, 0.02]), {"n_t": 41}, 10, False),
     "riccati_mean_speed": (_plain("riccati_mean_speed"), (1.0,), {"rtol": 1e-10}, 10, False),
     "pair_multiplier_modulus": (lambda o, x, **k: drag_law.pair_multiplier_modulus(_obj(o, x), **k),
                                 ("L",), {"n_samples": 256}, 10, False),
     "unit_amplitude_gaps": (_f("unit_amplitude_gaps"), (1.0, "in-phase", [0.2, 0.8]), {}, 10, False),
+    "unit_amplitude_branches": (_f("unit_amplitude_branches"), ([1.0], "in-phase", [0.2, 0.8]), {}, 8, False),
+    "pair_check": (_f("pair_check"), ([0.3], 1.0), {"epsilon": 1e-4}, 8, False),
+    "criterion_check": (_plain("criterion_check"), ([0.1], 1.0), {"n_grid": 21, "n_steps": 100}, 6, False),
+    "stability_maps_by_law": (_plain("stability_maps_by_law"), ([1.0], [1.5], [0.2, 0.4], [1.0]), {}, 6, False),
+    "formation_comparison": (lambda o, *a, **k: drag_law.formation_comparison({1.5: o["L"]}, *a, **k),
+                             (1.0, [0.2, 0.8], [1.0], [0.2, 0.8]), {}, 6, False),
     "equilibrium_branches": (_plain("equilibrium_branches"), ([0.5, 1.0], 2.0), {"n_grid": 200}, 10, False),
     "emergent_relaxation": (_f("emergent_relaxation"), (1.0, "in-phase", 1.2, 2.0), {"n_out": 4}, 8, False),
     "gamma_bound": (lambda o, x: ff.analysis.fleet_flapping.gamma_bound(_obj(o, x)), ("L",), {}, 10, False),
@@ -377,7 +383,7 @@ _CONTAINERS = """EquilibriumSpacings EquilibriumBranches EmergentOrbit Relaxatio
     NoiseOutcomes FormulationComparison ConvergenceStudy SweepResult RawRun Engine Check Finding ZeroTest Claim Plot
     PublishedFigure FeedbackRun MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
     RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
-    SmallGain Cohesion OperatorChecks TransferParts""".split()
+    SmallGain Cohesion OperatorChecks TransferParts CriterionCheck PairCheck FormationComparison""".split()
 _NO_ARGUMENTS = """revision source_hash output_dir apply_style figure_formats schematic Claims derived linearisation transfer
     expansion quasi_steady composite kinematics averaged follower leading_order first_order geometric_identity
     dimensional hill emergent printed""".split()
@@ -415,6 +421,7 @@ SKIP = {
     "operator_checks": "three checks of the delayed monodromy operator (reference solves, convergence in the delay and in "
                        "the steps, nonlinear runs); minutes per call",
     "matched_noise": "ensembles of separation-preserving noisy runs, one per passive ensemble; minutes per call",
+    "map_differences": "compares the result containers of stability_maps (FloquetMap, GoldilocksMap) with one another",
     **{n: "writes the errata and index pages' Markdown from Check records (tests/test_errata_page_writer.py)"
        for n in ("Entries", "counts", "findings", "other_errors")},
 }

@@ -95,7 +95,7 @@ def test_frames_thinned_and_size_bounded():
     with pytest.raises(ValueError, match="max_bytes"):
         an.formation_animation(t, x, v, 0.5, max_frames=2000, max_bytes=100_000)
     bundle = a._repr_mimebundle_()
-    assert set(bundle) == {"text/html", "text/markdown", "text/plain"} and "script" not in bundle["text/markdown"]
+    assert set(bundle) == {"text/html", "image/png", "text/plain"} and bundle["image/png"][:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_ended_flyers_are_null_and_colours_scale():

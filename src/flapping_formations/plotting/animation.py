@@ -13,7 +13,7 @@ three significant digits), a few hundred kB at most.
 (what :func:`flapping_formations.simulate` returns, line or ring) and :func:`chain_animation` a
 passive or separation-preserving chain run (:func:`flapping_formations.beyond.passive.chain_run`)
 about its lattice.  In a notebook an :class:`Animation` shows itself (``text/html``); where HTML
-cannot be shown (the PDF) it shows a sentence (``text/markdown``) instead.
+cannot be shown (the PDF) four of its frames stand for it (``image/png``).
 """
 
 from __future__ import annotations
@@ -94,9 +94,64 @@ class Animation:
         return self.html
 
     def _repr_mimebundle_(self, include=None, exclude=None):
-        still = (f"*Animation (in the HTML edition): {self.title}*" if self.title else
-                 "*Animation (in the HTML edition).*")
-        return {"text/html": self.html, "text/markdown": still, "text/plain": repr(self)}
+        """The player as ``text/html``; for builders without HTML (the PDF, whose render priority puts
+        ``image/png`` first) four frames of it as ``image/png`` (:meth:`still_png`)."""
+        return {"text/html": self.html, "image/png": self.still_png(), "text/plain": repr(self)}
+
+    def still_png(self, frames: int = 4) -> bytes:
+        """PNG of ``frames`` evenly spaced frames (first and last included), drawn as the player draws them."""
+        import io
+
+        import matplotlib
+        from matplotlib.figure import Figure
+        frames = positive_int("frames", frames, minimum=1, maximum=12)
+        idx = np.unique(np.round(np.linspace(0, self.n_frames - 1, frames)).astype(int))
+        ring = self.circumference is not None
+        fig = Figure(figsize=(10.0, 1.1 * len(idx) + 0.4) if not ring else (2.6 * len(idx), 3.0))
+        axes = fig.subplots(len(idx), 1, squeeze=False)[:, 0] if not ring else fig.subplots(1, len(idx), squeeze=False)[0]
+        cmap = matplotlib.colormaps["RdBu_r"]
+        x_all = self.x[np.isfinite(self.x)]
+        v = self.v[np.isfinite(self.v)]
+        v_max = float(np.max(np.abs(v))) if v.size and np.max(np.abs(v)) > 0 else 1.0
+        lo, hi = (0.0, self.circumference) if ring else (float(x_all.min()), float(x_all.max()))
+        pad = 0.04 * (hi - lo if hi > lo else 1.0)
+        for ax, i in zip(axes, idx):
+            X, V, E = self.x[:, i], self.v[:, i], self.deviation[:, i]
+            a = np.abs(E) / self.color_scale
+            with np.errstate(divide="ignore", invalid="ignore"):
+                level = (np.clip(1 + np.log10(a) / self.decades, 0, 1) if self.decades else np.minimum(a, 1))
+            c = 0.5 + 0.5 * np.sign(E) * np.nan_to_num(level)
+            N = X.size
+            for k in range(E.size):
+                a_, b_ = k, (k + 1) % N
+                if not (np.isfinite(X[a_]) and np.isfinite(X[b_])):
+                    continue
+                if ring:
+                    th1 = 2 * np.pi * X[b_] / self.circumference
+                    th2 = th1 + 2 * np.pi * ((X[a_] - X[b_]) % self.circumference) / self.circumference
+                    th = np.linspace(th1, th2, 30)
+                    ax.plot(np.cos(th), np.sin(th), color=cmap(c[k]), lw=4, solid_capstyle="butt")
+                else:
+                    ax.plot([X[b_], X[a_]], [0, 0], color=cmap(c[k]), lw=4, solid_capstyle="butt")
+            ok = np.isfinite(X)
+            off = 0.25 * V[ok] / v_max
+            if ring:
+                th = 2 * np.pi * X[ok] / self.circumference
+                ax.scatter(np.cos(th) * (1 + off), np.sin(th) * (1 + off), s=14, color="0.15", zorder=3)
+                ax.set_xlim(-1.4, 1.4)
+                ax.set_ylim(-1.4, 1.4)
+                ax.set_aspect("equal")
+                ax.set_title(f"t = {self.t[i]:.2f}", fontsize=11)
+            else:
+                ax.scatter(X[ok], off, s=14, color="0.15", zorder=3)
+                ax.set_xlim(lo - pad, hi + pad)
+                ax.set_ylim(-0.4, 0.4)
+                ax.text(0.005, 0.95, f"t = {self.t[i]:.2f}", transform=ax.transAxes, va="top", fontsize=11)
+            ax.set_axis_off()
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=100)
+        return buf.getvalue()
 
 
 def _number(x: float) -> str:

@@ -46,7 +46,7 @@ def _edges(v):
     return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
 
-def peaks_along_chain(runs, labels, predictions=None) -> Plot:
+def peaks_along_chain(runs, labels, predictions=None, *, y_min=None) -> Plot:
     r"""Peak gap deviation (per unit initial disturbance) against flyer index, one colour per law,
     with the linear predictions (dashed, same colour) where given.
 
@@ -54,7 +54,8 @@ def peaks_along_chain(runs, labels, predictions=None) -> Plot:
     length: the longest is drawn as a line, the shorter ones as open markers on it (a chain is
     causal, so a shorter chain is the longer one's first flyers).  ``predictions[k]``, if given,
     has one value per flyer of law k's longest chain (NaN where no prediction is drawn).  With
-    chains over 100 flyers the flyer axis is logarithmic."""
+    chains over 100 flyers the flyer axis is logarithmic; ``y_min``, if given, is the lower end of
+    the peak axis (the flyers the wave has not reached lie far below it)."""
     import matplotlib.pyplot as plt
 
     from .style import COLORS
@@ -83,6 +84,8 @@ def peaks_along_chain(runs, labels, predictions=None) -> Plot:
             ax.plot(n, predictions[k], "--", lw=1.6, color=c, label=f"{lab}: linear theory")
             data[f"linear_{k}"] = np.asarray(predictions[k], dtype=float)
     ax.set_yscale("log")
+    if y_min is not None:
+        ax.set_ylim(bottom=float(y_min))
     if longest > 100:
         ax.set_xscale("log")
     ax.set_xlabel("flyer $n$")

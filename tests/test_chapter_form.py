@@ -13,7 +13,7 @@ import pytest
 
 BOOK = Path(__file__).resolve().parents[1] / "book"
 MAX_CELL = 25
-NOT_YET = {"chains", "drag-law", "feedback", "passive-chains", "rings", "robustness", "solo-flyer", "stability",
+NOT_YET = {"drag-law", "feedback", "passive-chains", "rings", "robustness", "solo-flyer", "stability",
            "unequal-flyers"}
 
 

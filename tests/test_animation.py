@@ -149,3 +149,22 @@ def test_adapters_refuse_what_they_cannot_animate(L, sep_run):
     lat = pv.separation_lattice(L, 0.3, 1.0, 3, k_max=4)
     with pytest.raises(ValueError, match="run must be a ChainRun"):
         an.chain_animation(lat, run)
+
+
+def test_still_frames_draw_quietly_in_the_book_style():
+    """The PDF's stand-in (image/png) draws without warnings under the book's style (constrained layout):
+    a warning would print in the page under the player."""
+    import warnings
+
+    from flapping_formations.plotting import figures
+    figures.apply_style()
+    t = np.linspace(0, 2, 21)
+    x = 1.3 * t[None] - 0.6 * np.arange(4)[:, None]
+    v = np.cos(2 * np.pi * t)[None] * np.ones((4, 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for C in (None, 2.4):
+            png = an.formation_animation(t, x, v, 0.6, circumference=C).still_png(frames=3)
+            assert png[:4] == b"\x89PNG"
+    with pytest.raises(ValueError, match="frames"):
+        an.formation_animation(t, x, v, 0.6).still_png(frames=0)

@@ -107,7 +107,7 @@ class Animation:
         frames = positive_int("frames", frames, minimum=1, maximum=12)
         idx = np.unique(np.round(np.linspace(0, self.n_frames - 1, frames)).astype(int))
         ring = self.circumference is not None
-        fig = Figure(figsize=(10.0, 1.1 * len(idx) + 0.4) if not ring else (2.6 * len(idx), 3.0))
+        fig = Figure(figsize=(10.0, 1.1 * len(idx) + 0.4) if not ring else (2.6 * len(idx), 3.0), layout="constrained")
         axes = fig.subplots(len(idx), 1, squeeze=False)[:, 0] if not ring else fig.subplots(1, len(idx), squeeze=False)[0]
         cmap = matplotlib.colormaps["RdBu_r"]
         x_all = self.x[np.isfinite(self.x)]
@@ -148,7 +148,6 @@ class Animation:
                 ax.set_ylim(-0.4, 0.4)
                 ax.text(0.005, 0.95, f"t = {self.t[i]:.2f}", transform=ax.transAxes, va="top", fontsize=11)
             ax.set_axis_off()
-        fig.tight_layout()
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=100)
         return buf.getvalue()

@@ -63,8 +63,22 @@ sphinx:
       - sphinxcontrib.bibtex            # the paper's references (book/references.bib, from its source)
       - paperrefs                       # book/_tools/paperrefs.py: the paper's own numbers
       - sphinx_tippy                    # hover previews of references (figures, equations, sections)
+      - pdfbook                         # book/_tools/pdfbook.py: the PDF shows and numbers what the HTML does
     html_show_copyright: false
     latex_use_xindy: false              # make pdf: the index through makeindex (xindy is not in Debian's TeX set used)
+    latex_elements:
+      # Sphinx would title the contents page with the first part's caption
+      tableofcontents: "\\renewcommand{\\contentsname}{Contents}\\sphinxtableofcontents"
+      preamble: |
+        \makeatletter
+        % the bibliography is the body of the References chapter (pdfbook keeps it there), not a chapter of its own
+        \renewenvironment{sphinxthebibliography}[1]{\let\chapter\@gobbletwo\begin{thebibliography}{#1}}{\end{thebibliography}}
+        % tables in a smaller type, so that their columns fit the text width
+        \let\bookattablestart\sphinxattablestart\def\sphinxattablestart{\small\bookattablestart}
+        \let\bookatlongtablestart\sphinxatlongtablestart\def\sphinxatlongtablestart{\small\bookatlongtablestart}
+        % a line may break after an underscore (long names in the text, in table cells, in signatures)
+        \DeclareRobustCommand{\_}{\ifmmode\nfss@text{\textunderscore}\else\textunderscore\allowbreak\fi}
+        \makeatother
     # hover previews, served from _static/vendor (no CDN) and with no lookups on the network
     tippy_js: []                        # book/_static/vendor/popper-tippy.min.js, added by Jupyter Book
     tippy_enable_wikitips: false

@@ -101,6 +101,22 @@ def test_chains_of_several_lengths_in_one_run(lat60):
         fb.feedback_runs([(lat60, 1e-3, 3, 0)], law, 1.0)
 
 
+def test_step_halving_every_gap(leader):
+    """The gaps themselves (not the response to the surge) of a controlled run agree to 1e-8 between
+    200 and 400 steps per period over 20 periods: the lattice the run starts on, its switch-on
+    and the surge together (each run on its own lattice, the gaps as deviation plus reference gap)."""
+    law = FeedbackFlapping(k_p=0.2, k_d=1.5)
+    gaps = []
+    for M in (200, 400):
+        L = pv.passive_lattice(leader, 1.0, 5, steps_per_period=M)
+        ch = fb.feedback_runs([(L, 1e-4)], law, 20.0, relative=False)[0].chain
+        k = np.rint(ch.t * M).astype(int) % M
+        gaps.append(ch.deviation + np.asarray(L.gap)[1:5][:, k])
+    assert np.all(np.isfinite(gaps[0]))
+    assert np.max(np.abs(gaps[0] - gaps[1])) <= 1e-8
+    assert np.ptp(gaps[0][0]) > 1e-3                           # the gaps do move (flapping and surge)
+
+
 def test_saturation_and_wake_carry_control(lat60):
     """The amplitude stays within the saturation; the wake carries the controller: a gain acting
     on flyer 2 only through flyer 3's reading of its wake changes flyer 3's gap."""

@@ -107,10 +107,13 @@ def main():
         lat2, _, _ = _lattice(leader, N, 2 * a.steps)
         fine, wall2, cpu2, _ = _run(lat2, a.periods, law)
         err = float(np.nanmax(np.abs(_gaps(r, lat) - _gaps(fine, lat2))))
+        dev = float(np.nanmax(np.abs(r.chain.deviation - fine.chain.deviation)))
+        lat_err = float(np.max(np.abs(np.asarray(lat.gap)[1:N + 1] - np.asarray(lat2.gap)[1:N + 1, ::2])))
         print(f"step halving, {N} followers over {a.periods:g} periods, every gap at every sample: max difference "
               f"{err:.2e} (M = {a.steps} against {2 * a.steps}; target <= 1e-6: {'met' if err <= 1e-6 else 'NOT met'}); "
-              f"the coarse run took {wall:.1f} s wall, {cpu:.1f} s cpu (target <= 20 s), the fine run "
-              f"{wall2:.1f} s wall, {cpu2:.1f} s cpu", flush=True)
+              f"of it the starting lattices' own gaps differ by up to {lat_err:.2e} (their shooting, flyer by flyer), "
+              f"the deviations from them by {dev:.2e}; the coarse run took {wall:.1f} s wall, {cpu:.1f} s cpu "
+              f"(target <= 20 s), the fine run {wall2:.1f} s wall, {cpu2:.1f} s cpu", flush=True)
     for N in a.response_sizes:
         lat, _, _ = _lattice(leader, N, a.steps)
         lat2, _, _ = _lattice(leader, N, 2 * a.steps)

@@ -66,6 +66,7 @@ sphinx:
       - pdfbook                         # book/_tools/pdfbook.py: the PDF shows and numbers what the HTML does
     html_show_copyright: false
     latex_use_xindy: false              # make pdf: the index through makeindex (xindy is not in Debian's TeX set used)
+    latex_domain_indices: false         # no Python module index in the PDF (the HTML has none in its pages either)
     latex_elements:
       # Sphinx would title the contents page with the first part's caption
       tableofcontents: "\\renewcommand{\\contentsname}{Contents}\\sphinxtableofcontents"

@@ -121,10 +121,18 @@ def test_pdf_bibliography_is_in_the_references_chapter(scratch):
     assert refs < bib and r"\chapter" not in tex[refs + 10:bib]
 
 
-def test_column_widths_follow_the_text_and_are_bounded():
-    pad = pdfbook.COLUMN_PAD   # a column's share of the width includes its two \tabcolsep
-    assert pdfbook.column_widths([["a", "b" * 20], ["cc", "d" * 200]]) == [3 + pad, 60 + pad]
-    assert pdfbook.column_widths([["x  y", "z"], ["holds", ""]]) == [6 + pad, 2 + pad]   # "holds" fits its column
+def test_column_widths_follow_the_text_and_fit_the_line():
+    pad, line = pdfbook.COLUMN_PAD, pdfbook.LINE_CHARS
+    # a table narrower than the line: each column its longest text (at most 60 characters), in tenths
+    assert pdfbook.column_widths([["a", "b" * 20], ["cc", "d b"]]) == [10 * (3 + pad), 10 * (21 + pad)]
+    assert pdfbook.column_widths([["x  y", "z"], ["holds", ""]]) == [10 * (6 + pad), 10 * (2 + pad)]
+    # wider than the line: every column keeps its longest word, the rest shares what is left
+    words = " ".join(["word"] * 40)
+    w = pdfbook.column_widths([["reproduced", words, words], ["corrected", words, "x"]])
+    assert sum(w) == pytest.approx(10 * line, abs=2)
+    assert w[0] == 10 * (11 + pad) and w[1] == w[2] > w[0]
+    # a line too short for the words: the words win (the table is as narrow as it can be)
+    assert pdfbook.column_widths([["a" * 50, "b" * 50, "c" * 50]]) == [10 * (51 + pad)] * 3
 
 
 def test_overfull_boxes_read_from_the_log():

@@ -56,17 +56,22 @@ def _empty(section) -> bool:
         isinstance(x, (nodes.image, nodes.math_block, nodes.table)) for n in body for x in n.findall())
 
 
-COLUMN_PAD = 4   # characters: the two \tabcolsep (6 pt each) of a column, in small type
+COLUMN_PAD = 4     # characters: the two \tabcolsep (6 pt each) of a column, in small type
+LINE_CHARS = 100   # characters of small type in the text width (6.5 in)
 
 
-def column_widths(rows: list[list[str]], cap: int = 60) -> list[int]:
-    """Relative column widths: each column's longest text, at most ``cap`` characters, and never
-    narrower than its longest word (plus one), plus ``COLUMN_PAD`` (Sphinx's ``\\X`` column spends
-    two ``\\tabcolsep`` of its share on padding)."""
+def column_widths(rows: list[list[str]], cap: int = 60, line: int = LINE_CHARS) -> list[int]:
+    """Column widths in tenths of a character, for Sphinx's ``\\X{w}{total}`` columns (each spends
+    two ``\\tabcolsep``, ``COLUMN_PAD``, of its share on padding).  No column is narrower than its
+    longest word; what the line has left goes to the columns by their longest text (at most ``cap``)."""
     ncol = max(len(r) for r in rows)
     cols = [[" ".join(r[j].split()) for r in rows if j < len(r)] for j in range(ncol)]
-    return [COLUMN_PAD + max(min(cap, 1 + max([len(w) for t in c for w in t.split()] + [1])), min(cap, max(map(len, c))))
-            for c in cols]
+    floor = [COLUMN_PAD + min(cap, 1 + max([len(w) for t in c for w in t.split()] + [1])) for c in cols]
+    want = [max(f, COLUMN_PAD + min(cap, max(map(len, c)))) for f, c in zip(floor, cols)]
+    spare, extra = line - sum(floor), sum(want) - sum(floor)
+    if sum(want) <= line or spare <= 0 or extra == 0:
+        return [10 * w for w in (want if sum(want) <= line else floor)]
+    return [round(10 * (f + spare * (w - f) / extra)) for f, w in zip(floor, want)]
 
 
 class PdfAsHtml(SphinxPostTransform):

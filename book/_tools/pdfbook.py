@@ -19,6 +19,7 @@ from docutils import nodes
 from sphinx import addnodes
 from sphinx.builders.latex.nodes import thebibliography
 from sphinx.transforms.post_transforms import SphinxPostTransform
+from sphinx.util.texescape import escape
 
 SECNUMDEPTH = 2   # LaTeX's default for chapters' sections and subsections (report class)
 
@@ -38,7 +39,7 @@ def chapter_numbering(site_map, secnumbers: dict) -> dict:
 
 
 def latex_before(part, number) -> str:
-    tex = rf"\setcounter{{secnumdepth}}{{-2}}\part{{{part}}}" if part else ""
+    tex = rf"\setcounter{{secnumdepth}}{{-2}}\part{{{escape(part)}}}" if part else ""
     if number is None:
         return tex + r"\setcounter{secnumdepth}{-1}"
     return tex + rf"\setcounter{{secnumdepth}}{{{SECNUMDEPTH}}}\setcounter{{chapter}}{{{number - 1}}}"

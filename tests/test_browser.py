@@ -12,7 +12,9 @@ the viewport narrowed under it): no element of the article overflows its box or 
 the column (clipped math, tables, equations spilling over the sidebar), no display equation is
 wider than its box unless that box scrolls, no page scrolls sideways as a whole, and at 1280 px
 no table needs a scroll bar and no display equation is wider than the column (``wide-math``);
-no DOI link has a doubled ``https://doi.org/`` prefix; the prose shows no ASCII math
+no DOI link has a doubled ``https://doi.org/`` prefix; every animation player
+(``plotting.animation``, ``figure.ff-animation``) has drawn its flyers from its embedded data, and
+pressing play advances its frame, offline and without console errors; the prose shows no ASCII math
 (``pi*rho``, ``**``, ``Abs(``) and no e-notation numbers (``1e+03``), and every figure's
 smallest text is at least 9 CSS px as displayed at the column width (its smallest font size
 in points, recorded in the PNG by ``figures.save_figure``, times the PNG's pixels per point,
@@ -320,6 +322,59 @@ def test_prose_rules_catch_ascii_math_and_e_notation():
     assert not E_NOTATION.search("figure 5e, version 3.2, 10^3, 1e") and not E_NOTATION.search("hash a1e3b")
 
 
+# Every animation player on the page: drawn from its data (its script ran, one marker per flyer), and
+# pressing play advances the frame; returns one line per player that fails, with the reason.
+PLAY = r"""
+const done = arguments[arguments.length - 1];
+const players = Array.from(document.querySelectorAll('figure.ff-animation'));
+const faults = [];
+const start = players.map(p => {
+  const n = Number(p.dataset.flyers), dots = p.querySelectorAll('svg circle').length;
+  const btn = p.querySelector('button.ff-play');
+  if (p.dataset.ready !== '1') faults.push(`${p.id}: its script did not run (no data-ready)`);
+  else if (dots < n) faults.push(`${p.id}: ${dots} markers for ${n} flyers`);
+  if (!btn) { faults.push(`${p.id}: no play button`); return null; }
+  const f0 = Number(p.dataset.frame);
+  btn.click();
+  return f0;
+});
+setTimeout(() => {
+  players.forEach((p, i) => {
+    const f1 = Number(p.dataset.frame);
+    if (start[i] !== null && !(f1 > start[i])) faults.push(`${p.id}: frame ${start[i]} -> ${f1} after play`);
+    const btn = p.querySelector('button.ff-play');
+    if (btn && btn.textContent === 'Pause') btn.click();        // leave it paused
+  });
+  done({count: players.length, faults: faults});
+}, 1200);
+"""
+
+
+def test_animation_player_plays_offline(driver, tmp_path):
+    """The player alone (no book needed), from a file with the network cut off: it draws one marker per flyer
+    from its embedded data, play advances the frame, the slider moves it, and the console stays clean."""
+    import numpy as np
+
+    from flapping_formations.plotting import animation
+    t = np.linspace(0, 4, 81)
+    x = 1.3 * t[None] - 0.6 * np.arange(5)[:, None] + 0.01 * np.sin(2 * np.pi * t)[None] * np.arange(5)[:, None]
+    v = np.cos(2 * np.pi * t)[None] * np.ones((5, 1))
+    line = animation.formation_animation(t, x, v, 0.6, title="a test line", play_seconds=2)
+    ring = animation.formation_animation(t, x, v, 0.6, circumference=3.0, title="a test ring")
+    page = tmp_path / "player.html"
+    page.write_text(f"<!DOCTYPE html><html><body><main><article>{line.html}{ring.html}</article></main></body></html>")
+    driver.get_log("browser")
+    driver.get(page.as_uri())
+    found = driver.execute_async_script(PLAY)
+    assert found["count"] == 2 and not found["faults"], found
+    moved = driver.execute_script("""const p = document.querySelector('figure.ff-animation');
+        const s = p.querySelector('input.ff-slider'); s.value = '40'; s.dispatchEvent(new Event('input'));
+        return [p.dataset.frame, p.querySelector('.ff-time').textContent];""")
+    assert moved == ["40", "t = 2.00"]
+    errors = [e["message"] for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert not errors, errors
+
+
 # Layout faults measured on the quick book of 2026-12-16 and not yet mended (see the README).
 # "wide-math": display equations wider than the column at 1280 px (they scroll inside their own
 # box, book.css, instead of spilling over the sidebar); each should be broken over aligned rows
@@ -390,6 +445,12 @@ def test_page_renders_offline(server, driver, quick_book, page):
 
     doubled = [u for u in info["doi_links"] if u.count("doi.org/") > 1 or "doi.org/http" in u]
     assert not doubled, f"{page}: DOI links with a doubled resolver prefix: {doubled[:3]}"
+
+    played = driver.execute_async_script(PLAY)
+    assert not played["faults"], f"{page}: animations that did not load or play: {played['faults'][:3]}"
+    if "animation." in source:      # a chapter that makes a player shows it (its data and script in the page)
+        assert played["count"] >= source.count("animation.chain_animation(") + source.count("animation.run_animation("), \
+            f"{page}: {played['count']} animation players for the chapter's calls"
 
     foreign = [r for r in info["resources"] if not r.startswith(server)]
     assert not foreign, f"{page}: resources from other hosts: {foreign}"

@@ -47,7 +47,7 @@ def test_run_data_are_the_runs_values_at_the_sampled_times(L, sep_run):
     gaps = run.gaps(t)
     np.testing.assert_allclose(_arr(d["e"]), gaps - 0.7, atol=1e-9)
     assert np.max(np.abs(a.deviation)) < 1e-8
-    assert a.nbytes < 60_000 and "http" not in a.html.replace("http://www.w3.org/2000/svg", "")
+    assert a.nbytes < 60_000 and "http" not in a.html and "//" not in a.html     # nothing to fetch, no URL at all
 
 
 def test_chain_data_are_the_chain_runs_deviations(L):

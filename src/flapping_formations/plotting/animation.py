@@ -348,7 +348,7 @@ larger marker is flyer 1{'' if ring else ', the leader'}.</figcaption>
 _SCRIPT = r"""(function () {
 var root = document.currentScript.parentElement;
 var D = JSON.parse(root.querySelector('script.ff-data').textContent);
-var svg = root.querySelector('svg'), NS = 'http://www.w3.org/2000/svg';
+var svg = root.querySelector('svg'), NS = svg.namespaceURI;
 var btn = root.querySelector('.ff-play'), sl = root.querySelector('.ff-slider'), lab = root.querySelector('.ff-time');
 var nF = D.t.length, N = D.x[0].length, G = D.e[0].length;
 sl.max = String(nF - 1);
@@ -368,7 +368,7 @@ function colour(e) {
   var c = e < 0 ? [33, 102, 172] : [178, 24, 43];
   return 'rgb(' + mix(217, c[0], s) + ',' + mix(217, c[1], s) + ',' + mix(217, c[2], s) + ')';
 }
-function at(x, off) {        // (x, y) of a position along the line or around the circle, offset across it
+function at(x, off) {
   if (D.ring) { var th = 2 * Math.PI * x / D.span[1], r = R + off; return [cx + r * Math.cos(th), cy - r * Math.sin(th)]; }
   return [10 + 780 * (x - D.span[0]) / (D.span[1] - D.span[0]), base - off];
 }

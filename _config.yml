@@ -77,6 +77,8 @@ sphinx:
         % tables in a smaller type, so that their columns fit the text width
         \let\bookattablestart\sphinxattablestart\def\sphinxattablestart{\small\bookattablestart}
         \let\bookatlongtablestart\sphinxatlongtablestart\def\sphinxatlongtablestart{\small\bookatlongtablestart}
+        % a paragraph may stretch its spaces a little more rather than run a long name into the margin
+        \setlength{\emergencystretch}{2em}
         % a line may break after an underscore (long names in the text, in table cells, in signatures)
         \DeclareRobustCommand{\_}{\ifmmode\nfss@text{\textunderscore}\else\textunderscore\allowbreak\fi}
         \makeatother
@@ -99,6 +101,7 @@ sphinx:
       - ["py:.*", "(numpy|np|scipy|sympy|sp|matplotlib|mpl|plt|IPython|tqdm)\\..*"]
     autodoc_typehints: none
     autodoc_member_order: bysource
+    autodoc_preserve_defaults: true      # defaults as written (wake=ExponentialWake, not the class's repr)
     napoleon_use_param: false
     napoleon_use_rtype: false
     napoleon_preprocess_types: false

@@ -58,19 +58,19 @@ def _empty(section) -> bool:
 
 
 COLUMN_PAD = 4     # characters: the two \tabcolsep (6 pt each) of a column, in small type
-LINE_CHARS = 100   # characters of small type in the text width (6.5 in)
+LINE_CHARS = 120   # characters of small type in the text width (6.5 in)
 SHORT = 16         # characters: a cell this short is not broken ("paper Fig. 12", "reproduced")
 
 
 def column_widths(rows: list[list[str]], cap: int = 60, line: int = LINE_CHARS) -> list[int]:
     """Column widths in tenths of a character, for Sphinx's ``\\X{w}{total}`` columns (each spends
     two ``\\tabcolsep``, ``COLUMN_PAD``, of its share on padding).  No column is narrower than its
-    longest word or its longest cell of at most ``SHORT`` characters; what the line has left goes to
+    longest word (a line may break after a hyphen) or its longest cell of at most ``SHORT`` characters; what the line has left goes to
     the columns by their longest text (at most ``cap``)."""
     ncol = max(len(r) for r in rows)
     cols = [[" ".join(r[j].split()) for r in rows if j < len(r)] for j in range(ncol)]
-    floor = [COLUMN_PAD + min(cap, 1 + max([len(t) if len(t) <= SHORT else max(map(len, t.split())) for t in c if t]
-                                           + [1])) for c in cols]
+    floor = [COLUMN_PAD + min(cap, 1 + max([len(t) if len(t) <= SHORT else max(map(len, re.split(r"\s+|(?<=-)", t)))
+                                            for t in c if t] + [1])) for c in cols]
     want = [max(f, COLUMN_PAD + min(cap, max(map(len, c)))) for f, c in zip(floor, cols)]
     spare, extra = line - sum(floor), sum(want) - sum(floor)
     if sum(want) <= line or spare <= 0 or extra == 0:

@@ -44,7 +44,7 @@ def expansion_equations(expansion: dict, fourth: dict):
     r"""The solo flyer's expansion for symbolic :math:`\beta` as display equations.
 
     ``expansion`` and ``fourth`` are :func:`flapping_formations.symbolic.drag.expansion` and
-    :func:`~flapping_formations.symbolic.drag.mean_fourth_order`: :math:`A_0, B, C, R, \varphi`, then
+    ``symbolic.drag.mean_fourth_order()``: :math:`A_0, B, C, R, \varphi`, then
     :math:`C` in terms of :math:`R` and the small-:math:`\gamma` form of :math:`C_4`.
     """
     import sympy as sp

@@ -135,6 +135,12 @@ def test_column_widths_follow_the_text_and_fit_the_line():
     assert pdfbook.column_widths([["a" * 50, "b" * 50, "c" * 50]]) == [10 * (51 + pad)] * 3
 
 
+def test_table_cells_count_maths_as_printed():
+    from docutils import nodes
+    entry = nodes.entry("", nodes.paragraph("", "", nodes.Text("gap "), nodes.math("", r"\frac{a}{b}=\sigma_2")))
+    assert pdfbook.cell_text(entry) == "gap xab= x2"   # \frac and \sigma one character each, a break after =
+
+
 def test_overfull_boxes_read_from_the_log():
     log = ("Overfull \\hbox (185.08858pt too wide) in alignment at lines 551--1360\n"
            "Overfull \\hbox (2.5pt too wide) in paragraph at lines 6486--6486\n"

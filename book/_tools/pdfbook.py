@@ -78,6 +78,16 @@ def column_widths(rows: list[list[str]], cap: int = 60, line: int = LINE_CHARS) 
     return [round(10 * (f + spare * (w - f) / extra)) for f, w in zip(floor, want)]
 
 
+def math_text(source: str) -> str:
+    """About as many characters as TeX source of inline maths prints (a command one, braces and
+    scripts none), with a space after each relation, operator or comma where TeX may break the line."""
+    return re.sub(r"([=<>+,])", r"\1 ", re.sub(r"[{}^_]", "", re.sub(r"\\[A-Za-z]+\s*", "x", source)))
+
+
+def cell_text(entry) -> str:
+    return "".join(math_text(str(t)) if isinstance(t.parent, nodes.math) else str(t) for t in entry.findall(nodes.Text))
+
+
 class PdfAsHtml(SphinxPostTransform):
     default_priority = 760      # after Sphinx's BibliographyTransform (750) and the only-directive filter
     formats = ("latex",)
@@ -112,7 +122,7 @@ class PdfAsHtml(SphinxPostTransform):
             if "colwidths-given" in table["classes"]:
                 continue
             for group in table.findall(nodes.tgroup):
-                rows = [[e.astext() for e in row.findall(nodes.entry)] for row in group.findall(nodes.row)]
+                rows = [[cell_text(e) for e in row.findall(nodes.entry)] for row in group.findall(nodes.row)]
                 specs = [c for c in group.children if isinstance(c, nodes.colspec)]
                 if not rows or len(specs) != max(len(r) for r in rows):
                     break

@@ -92,4 +92,5 @@ def test_report_links_resolve(pages):
     assert any(r[0].startswith("paper Fig. 6") and r[3] == "corrected" for r in figs)   # the phase lag
     assert all(r[0].startswith("paper Fig.") for r in figs)
     own = _table(pages["reproduction"], "book figure")     # the book's own figures: what each shows, where
-    assert len(own) > 20 and all(r[0].startswith("Figure") and len(r[1].split()) >= 2 and r[2] for r in own), own[:3]
+    assert len(own) > 20 and all(r[0].startswith("Figure") and r[1] and r[1] != "beyond the paper" and r[2]
+                                 for r in own), own[:3]

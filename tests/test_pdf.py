@@ -141,6 +141,18 @@ def test_table_cells_count_maths_as_printed():
     assert pdfbook.cell_text(entry) == "gap xab= x2"   # \frac and \sigma one character each, a break after =
 
 
+def test_long_dotted_names_may_break_after_their_dots():
+    from docutils import nodes
+    from docutils.utils import new_document
+    doc = new_document("x")
+    doc += nodes.paragraph("", "", nodes.emphasis("", "mapping of int -> flapping_formations.beyond.tradeoff.ChainTradeoff"),
+                           nodes.Text(" e.g. 0.49 stays."))
+    pdfbook.break_dotted_names(doc)
+    breaks = [n.astext() for n in doc.findall(nodes.raw)]
+    assert breaks == [r"\allowbreak{}"] * 3
+    assert doc.astext().replace(r"\allowbreak{}", "") == "mapping of int -> flapping_formations.beyond.tradeoff.ChainTradeoff e.g. 0.49 stays."
+
+
 def test_overfull_boxes_read_from_the_log():
     log = ("Overfull \\hbox (185.08858pt too wide) in alignment at lines 551--1360\n"
            "Overfull \\hbox (2.5pt too wide) in paragraph at lines 6486--6486\n"

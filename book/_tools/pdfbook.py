@@ -58,7 +58,7 @@ def _empty(section) -> bool:
 
 
 COLUMN_PAD = 4     # characters: the two \tabcolsep (6 pt each) of a column, in small type
-LINE_CHARS = 120   # characters of small type in the text width (6.5 in)
+LINE_CHARS = 110   # characters of small type in the text width (6.5 in)
 SHORT = 16         # characters: a cell this short is not broken ("paper Fig. 12", "reproduced")
 
 
@@ -85,7 +85,25 @@ def math_text(source: str) -> str:
 
 
 def cell_text(entry) -> str:
-    return "".join(math_text(str(t)) if isinstance(t.parent, nodes.math) else str(t) for t in entry.findall(nodes.Text))
+    """A cell's text as long as it prints: maths by ``math_text``, code 1.4 times (monospace is wider)."""
+    return "".join(math_text(str(t)) if isinstance(t.parent, nodes.math) else
+                   str(t) + "x" * (len(t) * 2 // 5) if isinstance(t.parent, nodes.literal) else str(t)
+                   for t in entry.findall(nodes.Text))
+
+
+DOTTED = re.compile(r"\b[A-Za-z_]\w*(?:\.[A-Za-z_]\w*){2,}")   # a.b.c: a module path in prose or a type
+
+
+def break_dotted_names(document) -> None:
+    """A long dotted name outside code may break after its dots (``\\allowbreak``), as code does."""
+    for t in list(document.findall(nodes.Text)):
+        if isinstance(t.parent, (nodes.FixedTextElement, nodes.literal, nodes.math, nodes.raw, nodes.title)) or not DOTTED.search(t):
+            continue
+        parts = re.split(r"(?<=\w\.)(?=[A-Za-z_])", str(t))
+        new = [nodes.Text(parts[0])]
+        for p in parts[1:]:
+            new += [nodes.raw("", r"\allowbreak{}", format="latex"), nodes.Text(p)]
+        t.parent.replace(t, new)
 
 
 class PdfAsHtml(SphinxPostTransform):
@@ -106,6 +124,7 @@ class PdfAsHtml(SphinxPostTransform):
             if section.parent is not None and _empty(section):
                 section.parent.remove(section)
         self._tables()
+        break_dotted_names(self.document)
         site_map = getattr(self.env, "external_site_map", None)
         if site_map is None or self.env.docname != site_map.root.docname:
             return

@@ -179,7 +179,7 @@ CALLS = {
     "chain_stability": (_f("chain_stability"), (0.3, 1.0, 3), {}, 12, False),
     "floquet_map": (_f("floquet_map"), ([0.3], [1.0]), {"n_steps": 200}, 15, False),
     "goldilocks_zones": (_f("goldilocks_zones"), ([0.2, 0.5], 1.0), {"n_steps": 200}, 10, False),
-    "goldilocks_map": (_f("goldilocks_map"), ([0.2, 0.8], [1.0]), {"n_steps": 200}, 10, False),
+    "analysis.strategies.goldilocks_map": (_f("goldilocks_map"), ([0.2, 0.8], [1.0]), {"n_steps": 200}, 10, False),
     "select_signs": (_f("select_signs"), (0.3, 1.0, 2), {"n_steps": 200}, 10, False),
     "emergent_orbit": (_f("emergent_orbit"), (1.0, "in-phase", 1.2), {}, 8, False),
     "passive_lattice": (_f("passive_lattice"), (1.0, 2), {}, 8, False),

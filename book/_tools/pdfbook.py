@@ -88,7 +88,7 @@ def cell_text(entry) -> str:
     """A cell's text as long as it prints: maths by ``math_text``, code 1.4 times (monospace is wider)."""
     return "".join(math_text(str(t)) if isinstance(t.parent, nodes.math) else
                    str(t) + "x" * (len(t) * 2 // 5) if isinstance(t.parent, nodes.literal) else str(t)
-                   for t in entry.findall(nodes.Text))
+                   for t in entry.findall(nodes.Text) if not isinstance(t.parent, nodes.raw))   # raw HTML prints nothing
 
 
 DOTTED = re.compile(r"\b[A-Za-z_]\w*(?:\.[A-Za-z_]\w*){2,}")   # a.b.c: a module path in prose or a type

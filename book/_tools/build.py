@@ -1140,6 +1140,11 @@ def _build_pdf(site: Path, stamps: dict, env: dict) -> int:
     if missing:
         print(f"PDF FAILED: {len(missing)} saved figure(s) not in the PDF: {', '.join(missing)}", file=sys.stderr)
         return 1
+    from pdfbook import overfull_boxes
+    wide = overfull_boxes((latex / "book.log").read_text(errors="replace"))
+    if wide:   # a line or table wider than the text by more than 5 pt: reported (tests/test_pdf.py holds the rules)
+        log(f"PDF WARNING: {len(wide)} overfull box(es) over 5 pt in {latex / 'book.log'}, the widest "
+            f"{max(wide)[0]:.1f} pt ({max(wide)[1]})")
     record_sphinx_state(site / PDF_STAMP, out / "_build" / ".doctrees")
     target = site.parent / "book.pdf"
     shutil.copy2(latex / "book.pdf", target)

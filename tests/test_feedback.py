@@ -157,6 +157,51 @@ def test_zero_gain_transfer_is_the_passive_one(lat_deep, parts):
     assert np.max(np.abs(tiny - wt.rho)) <= 1e-8
 
 
+# -- the closed ring under feedback (rings.feedback_bloch: the chain's transfer closed periodically) ----
+@pytest.fixture(scope="module")
+def ring_case(leader):
+    from flapping_formations.beyond import rings as rg
+    lat = pv.passive_lattice(leader, 1.0, 20, steps_per_period=100)
+    return lat, rg.passive_ring(leader, 1.0, 8, 8 * float(lat.mean_gap[-1]))
+
+
+def test_closed_chain_transfer_is_the_passive_ring(ring_case):
+    """k = 0: the harmonic-balance closure of the chain's map against the ring's own Bloch monodromy
+    (its symmetric state by spectral collocation, the delay equation by RK4 at 240 steps): an
+    independent route.  The RK4 error at 60 steps (2-4e-6) sets what 240 steps leave (below 1e-7)."""
+    from flapping_formations.beyond import rings as rg
+    lat, ring = ring_case
+    q = np.array([np.pi / 4, np.pi / 2, 3 * np.pi / 4, np.pi])
+    mu = rg.bloch_spectrum(ring, q, keep=1, n_steps=240)[0][:, 0]
+    assert np.max(np.abs(mu)) > 1.5                       # the passive ring at the chain's spacing is unstable
+    closed = rg.feedback_bloch(lat, 15, FeedbackFlapping(), q, mu * (1 + 1e-3), n_harmonics=8)
+    assert closed.residual < 1e-12
+    assert np.max(np.abs(closed.multipliers - mu)) <= 2e-7
+
+
+def test_ring_neutral_mode_is_the_chains_unit_eigenvalue(ring_case):
+    """Under k_d = 0.5 the ring's leading mode, continued from the RK4 passive multipliers, turns
+    neutral at some q_c (Brent in q); there the open chain's map at the real frequency must have the
+    eigenvalue e^{iq_c} (its own eigen-decomposition at real omega, no root finding)."""
+    from flapping_formations.beyond import rings as rg
+    lat, ring = ring_case
+    nb = rg.neutral_bloch(lat, 15, FeedbackFlapping(k_d=0.5), ring, (np.pi / 2, 3 * np.pi / 4))
+    assert abs(abs(nb.multiplier) - 1) < 1e-9 and np.pi / 2 < nb.q < 3 * np.pi / 4
+    assert nb.mismatch <= 1e-9
+    assert nb.chain_rho > 1.0                              # the wave is not the chain's fastest-growing one
+
+
+def test_feedback_bloch_validates(ring_case):
+    from flapping_formations.beyond import rings as rg
+    lat, ring = ring_case
+    with pytest.raises(ValueError, match="guess must hold one"):
+        rg.feedback_bloch(lat, 15, FeedbackFlapping(), [1.0, 2.0], [1.0])
+    with pytest.raises(ValueError, match="law must be a FeedbackFlapping"):
+        rg.feedback_bloch(lat, 15, None, [1.0], [1.0])
+    with pytest.raises(ValueError, match="bracket must hold a neutral mode"):
+        rg.neutral_bloch(lat, 15, FeedbackFlapping(k_d=1.5), ring, (np.pi / 2, 3 * np.pi / 4))
+
+
 def test_derivative_feedback_stabilises_linearly(parts):
     """Relative-speed feedback without delay removes the passive amplification; a rigid shift stays neutral."""
     r0 = fb.feedback_transfer(parts, FeedbackFlapping())

@@ -345,12 +345,17 @@ CALLS.update({
                                       ("parts", [0.0, 0.5], [0.0, 1.0], [0.0]), {}, 12, False),
     "beyond.feedback.small_gain": (lambda o, p, law, **k: feedback.small_gain(_o(o, p), _o(o, law), **k),
                                    ("parts", "law"), {"step": 1e-4}, 10, False),
+    "feedback_bloch": (lambda o, lat, law, *a, **k: rings.feedback_bloch(_o(o, lat), 3, _o(o, law), *a, **k),
+                       ("plat", "law", [1.0], [0.5 + 0.5j]), {"n_harmonics": 2, "n_continuation": 1}, 8, False),
     "cohesion": (lambda o, lat, laws, **k: feedback.cohesion(_o(o, lat), [_o(o, "law")] if laws == "laws" else laws, **k),
                  ("plat", "laws"), {"n_members": 1, "t_end": 0.5, "noise": 1e-3}, 8, False),
+    "cohesive_size": (lambda o, lat, *a, **k: feedback.cohesive_size(_o(o, lat), *a, **k), ("plat", [0.0, 1.0], [0.0]),
+                      {"n_members": 2, "t_end": 0.5, "noise": 1e-3, "epsilon": 1e-4}, 8, False),
 })
 
 # public callables covered through another entry (their object is what the entry builds or calls)
 COVERED_BY = {
+    "neutral_bloch": "feedback_bloch (a Brent search over q of its multipliers; tests/test_feedback.py)",
     "Leader": "Leader.sample, Leader.earlier_time, Leader.U_fourier (built by solve_leader)",
     "WakeKernel": "ExponentialWake", "Outcome": "enum (SKIP)",
     "LimitFlapping": "limit_flapping (its only constructor, same arguments)",
@@ -381,9 +386,9 @@ _CONTAINERS = """EquilibriumSpacings EquilibriumBranches EmergentOrbit Relaxatio
     BlockSweep ChainCriterion PerturbedRuns FollowerRuns StrategyComparison ConvergenceInN Goldilocks GoldilocksMap
     SignSelection ErrorOrders Lattice ChainRun WaveTransfer RingComparison DelayedStability DelayMap DelayedRuns
     NoiseOutcomes FormulationComparison ConvergenceStudy SweepResult RawRun Engine Check Finding ZeroTest Claim Plot
-    PublishedFigure FeedbackRun MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
+    PublishedFigure FeedbackRun CohesiveSize MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
     RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
-    SmallGain Cohesion OperatorChecks TransferParts CriterionCheck PairCheck FormationComparison""".split()
+    SmallGain Cohesion FeedbackBloch NeutralBloch OperatorChecks TransferParts CriterionCheck PairCheck FormationComparison""".split()
 _NO_ARGUMENTS = """revision source_hash output_dir apply_style figure_formats schematic Claims derived linearisation transfer
     expansion quasi_steady composite kinematics averaged follower leading_order first_order geometric_identity
     dimensional hill emergent printed""".split()

@@ -438,7 +438,7 @@ class TransferParts:
         J = positive_int("n_harmonics", n_harmonics, minimum=1)
         if M < 4 * J + 2:
             raise ValueError(f"n_harmonics must be <= (steps_per_period - 2) / 4 = {(M - 2) // 4}; got {J}")
-        self.omega = np.asarray(omega, dtype=float)
+        self.omega = np.asarray(omega, dtype=complex if np.iscomplexobj(omega) else float)   # complex: a growing mode
         j = np.arange(-J, J + 1)
         self.wj = self.omega[:, None] + 2 * np.pi * j[None, :]
         D = j[:, None] - j[None, :]

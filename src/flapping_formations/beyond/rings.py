@@ -81,7 +81,7 @@ import numpy as np
 from ..numerics.validate import grid, in_range, positive, positive_int
 from ..analysis.floquet import check_leader
 from ..numerics.neutral import EIGEN_BAND, below_one
-from ..numerics.roots import newton
+from ..numerics.roots import NotConverged, newton
 from ..numerics.fourier import FourierRows
 from ..model.laws import CHI_RANGE, GAP_RANGE, SpectralLeader, check_equal_gamma, check_gap
 from ..model.signs import parse_signs, sign_string
@@ -93,7 +93,7 @@ __all__ = ["RingState", "passive_ring", "passive_ring_family", "BlochStability",
            "RingSeparationFlapping", "ring_separation_flapping", "RingComparison",
            "ring_separation_stability", "compare_ring_line", "bloch_growth", "bloch_spectrum",
            "bloch_gaps", "last_period_growth", "RingFamily", "ring_family", "BlochRun", "bloch_run",
-           "symmetric_states", "RingMargins", "ring_margins"]
+           "symmetric_states", "RingMargins", "ring_margins", "FeedbackBloch", "feedback_bloch", "NeutralBloch", "neutral_bloch"]
 
 _M0 = 33                 # first collocation size (odd)
 _M_MAX = 1025
@@ -1185,3 +1185,197 @@ def bloch_run(ring, k: int, t_end, epsilon, *, stability=None, rtol: float = 1e-
     speed = ring.mean_speed if isinstance(ring, RingState) else ring.leader.mean_speed
     return BlochRun(gap, k, t, A, float(abs(stability.of(k)[0])), float(last_period_growth(run, gap, k)), drift,
                     float(speed))
+
+
+# --------------------------------------------------------------------------------------------
+# a closed ring under feedback: the chain's harmonic-balance transfer with the periodic closure
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FeedbackBloch:
+    r"""Bloch multipliers of a closed ring of flyers under feedback (what :func:`feedback_bloch` returns).
+
+    Attributes
+    ----------
+    law : FeedbackFlapping
+    q : ndarray, shape (n_q,)
+        Wavenumbers (rad per flyer).
+    multipliers : ndarray of complex, shape (n_q,)
+        Floquet multiplier per period :math:`\mu=e^{i\omega}` of the mode followed from ``guess``.
+    omega : ndarray of complex, shape (n_q,)
+        Complex Floquet frequencies (:math:`\operatorname{Im}\omega<0`: the mode grows).
+    residual : float
+        Largest distance of the closed transfer's eigenvalue from :math:`e^{iq}` at the solution.
+    n_harmonics : int
+    """
+
+    law: object
+    q: np.ndarray
+    multipliers: np.ndarray
+    omega: np.ndarray
+    residual: float
+    n_harmonics: int
+
+
+def feedback_bloch(lattice, n: int, law, q, guess, *, n_harmonics: int = 8, n_continuation: int = 8,
+                   tol: float = 1e-11) -> FeedbackBloch:
+    r"""Bloch multipliers of a ring whose flyers all move on the deep lattice orbit of follower ``n`` under ``law``.
+
+    The chain's flyer-to-flyer map (:class:`~flapping_formations.beyond.feedback.TransferParts`),
+    :math:`x_n=A(\omega)x_{n-1}+B(\omega)x_{n-2}`, closed periodically: a Bloch mode
+    :math:`x_n=e^{iqn}y` with :math:`y(t+1)=e^{i\omega}y(t)` exists where :math:`e^{iq}` is an
+    eigenvalue of :math:`A(\omega)+e^{-iq}B(\omega)`, for complex :math:`\omega`.  Newton's method
+    in :math:`\omega` (derivative by central differences; the operators are analytic in
+    :math:`\omega`), from the passive multipliers ``guess`` and continued in the gains
+    (:math:`g\cdot(k_p,k_d,k_\varphi)`, :math:`g=0\to1` in ``n_continuation`` steps; the sensing delay fixed).
+
+    Parameters
+    ----------
+    lattice : Lattice
+        A passive lattice (:func:`~flapping_formations.beyond.passive.passive_lattice`).
+    n : int
+        Follower whose orbit gives the coefficients, in [2, N].
+    law : FeedbackFlapping
+    q : array
+        Wavenumbers, finite.
+    guess : array of complex
+        Passive multipliers of the modes to follow, one per ``q``, non-zero (e.g. from :func:`bloch_spectrum`).
+    n_harmonics : int
+        Harmonics each side, in [1, (steps_per_period - 2) / 4].
+    n_continuation : int
+        Continuation steps in the gains, in [0, 200]; 0: ``guess`` already holds the multipliers under ``law``.
+    tol : float
+        Newton stops when the update of :math:`\omega` is below ``tol``, in :math:`[10^{-14},10^{-6}]`.
+    """
+    from . import feedback as fb
+    from . import passive as pv
+    from ..model.feedback import FeedbackFlapping
+    if not isinstance(lattice, pv.Lattice):
+        raise ValueError(f"lattice must be a Lattice; got {type(lattice).__name__}")
+    n = positive_int("n", n, minimum=2, maximum=lattice.n_flyers)
+    if not isinstance(law, FeedbackFlapping):
+        raise ValueError(f"law must be a FeedbackFlapping; got {type(law).__name__}")
+    q = grid("q", q)
+    g0 = np.atleast_1d(np.asarray(guess, dtype=complex))
+    if g0.shape != q.shape or not np.all(np.isfinite(g0)) or np.any(g0 == 0):
+        raise ValueError(f"guess must hold one finite non-zero multiplier per wavenumber ({q.size}); got {guess!r}")
+    J = positive_int("n_harmonics", n_harmonics, minimum=1, maximum=max(1, (lattice.steps_per_period - 2) // 4))
+    steps = positive_int("n_continuation", n_continuation, minimum=0, maximum=200)
+    tol = in_range("tol", tol, 1e-14, 1e-6)
+    m = 2 * J + 1
+    zq = np.exp(1j * q)
+
+    def closed(w, lw):
+        T = fb.TransferParts(lattice, n, w, J).matrices(lw)
+        ev = np.linalg.eigvals(T[:, :m, :m] + np.exp(-1j * q)[:, None, None] * T[:, :m, m:])
+        i = np.argmin(np.abs(ev - zq[:, None]), axis=1)
+        return ev[np.arange(q.size), i] - zq
+
+    w = -1j * np.log(g0)
+    gains = [1.0] if law.passive or steps == 0 else np.linspace(0.0, 1.0, steps + 1)[1:]
+    for g in gains:
+        lw = FeedbackFlapping(k_p=g * law.k_p, k_d=g * law.k_d, k_phi=g * law.k_phi, tau_s=law.tau_s, u_max=law.u_max)
+        for it in range(40):
+            h = 1e-6
+            f = closed(w, lw)
+            df = (closed(w + h, lw) - closed(w - h, lw)) / (2 * h)
+            step = f / df
+            w = w - step
+            if np.max(np.abs(step)) < tol:
+                break
+        else:
+            raise NotConverged("the ring's Bloch frequency", 40, float(np.max(np.abs(step))),
+                               "a smaller continuation step (n_continuation), or another guess")
+    res = float(np.max(np.abs(closed(w, law))))
+    mu = np.exp(1j * w)
+    for a in (q, mu, w):
+        a.setflags(write=False)
+    return FeedbackBloch(law=law, q=q, multipliers=mu, omega=w, residual=res, n_harmonics=J)
+
+
+@dataclass(frozen=True)
+class NeutralBloch:
+    r"""A neutral Bloch mode of a ring under feedback and the open chain's transfer there (what :func:`neutral_bloch` returns).
+
+    Attributes
+    ----------
+    law : FeedbackFlapping
+    q : float
+        Wavenumber where the followed ring mode has :math:`|\mu|=1`.
+    omega : float
+        Its real Floquet frequency, :math:`\mu=e^{i\omega}`.
+    multiplier : complex
+        The ring's :math:`\mu` there.
+    chain_eigenvalue : complex
+        Eigenvalue of the chain's flyer-to-flyer map
+        (:meth:`~flapping_formations.beyond.feedback.TransferParts.matrices`) at the real frequency
+        :math:`|\omega|` nearest :math:`e^{\pm iq}` (the sign of :math:`\omega`): the two must coincide.
+    chain_rho : float
+        The chain's spectral radius at :math:`|\omega|`.
+    """
+
+    law: object
+    q: float
+    omega: float
+    multiplier: complex
+    chain_eigenvalue: complex
+    chain_rho: float
+
+    @property
+    def mismatch(self) -> float:
+        r""":math:`|\lambda_{\rm chain}-e^{\pm iq}|`."""
+        return float(abs(self.chain_eigenvalue - np.exp(1j * np.sign(self.omega) * self.q)))
+
+
+def neutral_bloch(lattice, n: int, law, ring, bracket, *, n_harmonics: int = 8, n_continuation: int = 8,
+                  xtol: float = 1e-12) -> NeutralBloch:
+    r"""Where, between the wavenumbers ``bracket``, the ring's leading Bloch mode under ``law`` is neutral.
+
+    The mode is the largest multiplier of the passive ``ring`` (:func:`bloch_spectrum`, RK4),
+    continued to ``law`` by :func:`feedback_bloch` at both ends of ``bracket``; :math:`|\mu(q)|=1`
+    is then bracketed (Brent, each evaluation started from the last).  There the ring's mode
+    oscillates at a real frequency :math:`\omega`, and the open chain's transfer at :math:`|\omega|`
+    must have the eigenvalue :math:`e^{\pm iq}`: a wave passing every flyer unchanged in size.
+
+    Parameters
+    ----------
+    lattice, n, law, n_harmonics, n_continuation
+        As in :func:`feedback_bloch`.
+    ring : RingState
+        The passive ring at the lattice's deep spacing (its multipliers start the continuation).
+    bracket : (float, float)
+        Wavenumbers :math:`0<q_a<q_b\le\pi` with :math:`|\mu|-1` of opposite signs at the two.
+    xtol : float
+        Brent's tolerance in q, in :math:`[10^{-14},10^{-4}]`.
+    """
+    from scipy.optimize import brentq
+    from . import feedback as fb
+    if not isinstance(ring, RingState):
+        raise ValueError(f"ring must be a RingState from passive_ring; got {type(ring).__name__}")
+    try:
+        a, b = (float(v) for v in bracket)
+    except (TypeError, ValueError):
+        raise ValueError(f"bracket must be two wavenumbers (q_a, q_b); got {bracket!r}") from None
+    if not 0.0 < a < b <= np.pi + 1e-12:
+        raise ValueError(f"bracket must satisfy 0 < q_a < q_b <= pi; got {bracket!r}")
+    xtol = in_range("xtol", xtol, 1e-14, 1e-4)
+    start = bloch_spectrum(ring, [a, b], keep=1)[0][:, 0]
+    ends = feedback_bloch(lattice, n, law, [a, b], start, n_harmonics=n_harmonics, n_continuation=n_continuation)
+    fa, fb_ = (float(abs(m)) - 1.0 for m in ends.multipliers)
+    if fa * fb_ > 0:
+        raise ValueError(f"bracket must hold a neutral mode: |mu| - 1 = {fa:.3g} and {fb_:.3g} at its ends have one sign")
+    last = {"q": a, "mu": complex(ends.multipliers[0])}
+
+    def excess(q):
+        r = feedback_bloch(lattice, n, law, [q], [last["mu"]], n_harmonics=n_harmonics, n_continuation=0)
+        last["q"], last["mu"] = q, complex(r.multipliers[0])
+        return abs(last["mu"]) - 1.0
+
+    qc = float(brentq(excess, a, b, xtol=xtol))
+    excess(qc)
+    mu = last["mu"]
+    w = float(np.angle(mu))
+    parts = fb.transfer_parts(lattice, n, [abs(w)], n_harmonics=n_harmonics)
+    ev = np.linalg.eigvals(parts.matrices(law))[0]
+    target = np.exp(1j * np.sign(w) * qc)
+    lam = complex(ev[int(np.argmin(np.abs(ev - target)))])
+    return NeutralBloch(law=law, q=qc, omega=w, multiplier=mu, chain_eigenvalue=lam, chain_rho=float(np.max(np.abs(ev))))

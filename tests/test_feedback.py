@@ -237,3 +237,41 @@ def test_transfer_validates(lat_deep, kw, match):
     args = {"n": 5, "omega": None, "n_harmonics": 4, **kw}
     with pytest.raises(ValueError, match=match):
         fb.transfer_parts(lat_deep, args["n"], args["omega"], n_harmonics=args["n_harmonics"])
+
+
+# -- the cohesive size of noisy, disturbed chains -------------------------------------------------
+def test_cohesive_size_is_what_the_runs_show(lat60):
+    """A tiny grid: each cell's sizes are the n_intact of a direct feedback_runs call with the same
+    members and seed; the mean and interval are the Student-t ones (scipy); the passive cell's
+    sizes do not depend on the delay or the noise (no sensor is read)."""
+    from scipy import stats
+
+    kw = dict(n_members=3, t_end=4.0, noise=0.01, epsilon=0.05, seed=7)
+    cs = fb.cohesive_size(lat60, [0.0, 1.0], [0.0, 0.1], **kw)
+    assert cs.n_intact.shape == (2, 2, 3)
+    for a, tau in enumerate([0.0, 0.1]):
+        for b, kd in enumerate([0.0, 1.0]):
+            law = FeedbackFlapping(k_d=kd, tau_s=tau)
+            runs = fb.feedback_runs([(lat60, 0.05)] * 3, law, 4.0, noise=0.01, seed=7, relative=False)
+            assert list(cs.n_intact[a, b]) == [r.n_intact for r in runs]
+            x = np.array([r.n_intact for r in runs], float)
+            if np.ptp(x) > 0:
+                lo, hi = stats.t.interval(0.95, 2, loc=x.mean(), scale=stats.sem(x))
+                assert (cs.low[a, b], cs.high[a, b]) == pytest.approx((lo, hi), rel=1e-12)
+            else:
+                assert cs.low[a, b] == cs.high[a, b] == x[0]
+    quiet = fb.feedback_runs([(lat60, 0.05)] * 3, FeedbackFlapping(), 4.0, relative=False)
+    assert list(cs.n_intact[1, 0]) == list(cs.n_intact[0, 0]) == [r.n_intact for r in quiet]
+    assert np.all((cs.n_intact >= 2) & (cs.n_intact <= 6))
+    assert np.all(cs.n_intact[0, 1] == 6)                             # rate feedback keeps it whole
+    assert cs.law(1, 1) == FeedbackFlapping(k_d=1.0, tau_s=0.1)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"n_members": 1}, "n_members must"), ({"noise": -1.0}, "noise must lie in"),
+    ({"epsilon": 0.5}, "epsilon must lie in"), ({"k_d": [1.0, 0.0]}, "k_d must be strictly increasing"),
+    ({"tau_s": [3.0]}, r"tau_s must be finite and in \[0, 2\]"), ({"n_flyers": 7}, "n_flyers must")])
+def test_cohesive_size_validates(lat60, kw, match):
+    args = dict(k_d=[0.0], tau_s=[0.0], n_members=2, t_end=1.0, noise=0.0, epsilon=1e-3) | kw
+    with pytest.raises(ValueError, match=match):
+        fb.cohesive_size(lat60, args.pop("k_d"), args.pop("tau_s"), **args)

@@ -349,7 +349,7 @@ CALLS.update({
                        ("plat", "law", [1.0], [0.5 + 0.5j]), {"n_harmonics": 2, "n_continuation": 1}, 8, False),
     "cohesion": (lambda o, lat, laws, **k: feedback.cohesion(_o(o, lat), [_o(o, "law")] if laws == "laws" else laws, **k),
                  ("plat", "laws"), {"n_members": 1, "t_end": 0.5, "noise": 1e-3}, 8, False),
-    "cohesive_size": (lambda o, lat, *a, **k: feedback.cohesive_size(_o(o, lat), *a, **k), ("plat", [0.0, 1.0], [0.0]),
+    "beyond.feedback.cohesive_size": (lambda o, lat, *a, **k: feedback.cohesive_size(_o(o, lat), *a, **k), ("plat", [0.0, 1.0], [0.0]),
                       {"n_members": 2, "t_end": 0.5, "noise": 1e-3, "epsilon": 1e-4}, 8, False),
 })
 

@@ -44,7 +44,7 @@ from . import passive as pv
 
 __all__ = ["FeedbackLattice", "feedback_lattice", "FeedbackRun", "feedback_runs", "TransferParts", "transfer_parts",
            "FeedbackTransfer", "feedback_transfer", "StabilityMap", "stability_map", "SmallGain", "small_gain",
-           "Cohesion", "cohesion"]
+           "Cohesion", "cohesion", "CohesiveSize", "cohesive_size"]
 
 
 def _check_law(law) -> FeedbackFlapping:
@@ -720,3 +720,105 @@ def cohesion(lattice, laws, *, n_members: int, t_end, noise, n_flyers=None, seed
         A.setflags(write=False)
     return Cohesion(laws=laws, n_flyers=N, n_members=K, noise=noise, t_end=float(t_end), n_intact=n_int,
                     cohesive=np.asarray(ok / K), low=np.asarray(wi.low), high=np.asarray(wi.high), cost=cost)
+
+
+@dataclass(frozen=True)
+class CohesiveSize:
+    r"""The largest cohesive size of disturbed, noisy chains over sensing delay and rate gain (immutable).
+
+    Attributes
+    ----------
+    k_d, tau_s : ndarray, shape (n_d,), (n_tau,)
+        Rate gains and sensing delays of the grid (``k_p`` fixed).
+    k_p, noise, epsilon, t_end : float
+    n_flyers, n_members : int
+    n_intact : ndarray of int, shape (n_tau, n_d, n_members)
+        Flyers (leader included) of the longest prefix still in formation at ``t_end`` (no collision,
+        no gap beyond its limits; :class:`~flapping_formations.beyond.passive.ChainRun`'s ``n_intact``).
+    mean, low, high : ndarray, shape (n_tau, n_d)
+        Mean of ``n_intact`` over the members and its Student-t interval
+        (:func:`~flapping_formations.numerics.stats.mean_interval`; a zero spread gives a zero-width interval).
+    confidence : float
+    cost : ndarray, shape (n_tau, n_d)
+        Mean :math:`V_n^2/\overline{V_1^2}` over the followers of the members kept whole (last period;
+        NaN when none is whole).
+    """
+
+    k_d: np.ndarray
+    tau_s: np.ndarray
+    k_p: float
+    noise: float
+    epsilon: float
+    t_end: float
+    n_flyers: int
+    n_members: int
+    n_intact: np.ndarray
+    mean: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    confidence: float
+    cost: np.ndarray
+
+    def law(self, a: int, b: int) -> FeedbackFlapping:
+        """The law of grid cell (tau index ``a``, k_d index ``b``)."""
+        return FeedbackFlapping(k_p=self.k_p, k_d=float(self.k_d[b]), tau_s=float(self.tau_s[a]))
+
+
+def cohesive_size(lattice, k_d, tau_s, *, n_members: int, t_end, noise, epsilon, n_flyers=None, k_p: float = 0.0,
+                  seed: int = 0, confidence: float = 0.95) -> CohesiveSize:
+    r"""How many flyers a disturbed chain with a noisy gap sensor keeps, over rate gains and sensing delays.
+
+    Every cell :math:`(\tau_s, k_d)` runs ``n_members`` chains of ``n_flyers`` flyers together (one
+    vectorised engine run of :func:`feedback_runs`): each starts on its passive lattice, the leader
+    surges ahead by ``epsilon`` over one period (the first gap widens), the controllers switch on over
+    one period and read the gap with independent normal noise of standard deviation ``noise``.  The
+    noise of every cell is drawn from ``numpy.random.default_rng(seed)`` (the same draws in every cell:
+    common random numbers).  The measured size is each member's longest intact prefix at ``t_end``.
+
+    Parameters
+    ----------
+    lattice : Lattice
+        A passive lattice of at least ``n_flyers`` flyers.
+    k_d, tau_s : sequence of float
+        Increasing rate gains in [-100, 100] and sensing delays in [0, 2] periods (each a multiple of the step).
+    n_members : int
+        Chains per cell, in [2, 10000] (an interval needs a spread).
+    t_end, noise, epsilon, n_flyers
+        As in :func:`feedback_runs` (``epsilon`` the leader's surge).
+    k_p : float
+        The proportional gain of every cell.
+    seed : int
+    confidence : float
+        Of the interval of the mean, in (0, 1).
+    """
+    from ..numerics.stats import mean_interval
+    if not isinstance(lattice, pv.Lattice) or lattice.kind != "passive":
+        raise ValueError(f"lattice must be a passive Lattice; got {type(lattice).__name__}")
+    kd = grid("k_d", k_d, -100.0, 100.0, increasing=True)
+    ts = grid("tau_s", tau_s, 0.0, 2.0, increasing=True)
+    K = positive_int("n_members", n_members, minimum=2, maximum=10000)
+    noise = in_range("noise", noise, 0.0, 1.0)
+    epsilon = in_range("epsilon", epsilon, -0.1, 0.1)
+    confidence = in_range("confidence", confidence, 1e-6, 1 - 1e-6)
+    N = lattice.n_flyers if n_flyers is None else positive_int("n_flyers", n_flyers, minimum=2,
+                                                                maximum=lattice.n_flyers)
+    laws = [[FeedbackFlapping(k_p=k_p, k_d=float(d), tau_s=float(t)) for d in kd] for t in ts]
+    n_int = np.zeros((ts.size, kd.size, K), int)
+    cost = np.full((ts.size, kd.size), np.nan)
+    done = {}
+    for a in range(ts.size):
+        for b in range(kd.size):
+            law = laws[a][b]
+            key = "passive" if law.passive else law        # no gain: no sensor, the delay plays no part
+            if key not in done:
+                runs = feedback_runs([(lattice, epsilon)] * K, law, t_end, n_flyers=N, noise=noise, seed=seed,
+                                     relative=False)
+                whole = [r.cost for r in runs if r.n_intact == N]
+                done[key] = ([r.n_intact for r in runs], float(np.mean(whole)) if whole else np.nan)
+            n_int[a, b], cost[a, b] = done[key]
+    mi = mean_interval(n_int.astype(float), axis=-1, confidence=confidence)
+    for A in (n_int, cost, kd, ts):
+        A.setflags(write=False)
+    return CohesiveSize(k_d=kd, tau_s=ts, k_p=float(k_p), noise=noise, epsilon=float(epsilon), t_end=float(t_end),
+                        n_flyers=N, n_members=K, n_intact=n_int, mean=mi.mean, low=mi.low, high=mi.high,
+                        confidence=confidence, cost=cost)

@@ -7,7 +7,7 @@ import numpy as np
 
 from .style import PAGE_WIDTH_IN, Plot
 
-__all__ = ["stability_map", "peaks_along_chain", "cohesion_bars"]
+__all__ = ["stability_map", "peaks_along_chain", "cohesion_bars", "cohesive_size"]
 
 
 def stability_map(smap) -> Plot:
@@ -113,3 +113,52 @@ def cohesion_bars(ens, labels) -> Plot:
         ax.text(xi, 1.0, f"mean {m:.1f}", ha="center", va="bottom", fontsize=9.5)
     return Plot(fig, {"law_index": x.astype(float), "cohesive": ens.cohesive, "low": ens.low, "high": ens.high,
                       "mean_intact": mean_n})
+
+
+def cohesive_size(cs, rho_max=None, *, passive=None) -> Plot:
+    r"""Flyers that stay in formation against the rate gain, one curve per sensing delay, with the
+    interval of the mean over the members as error bars (``CohesiveSize``).  ``rho_max``, if given
+    (shape ``(n_tau, n_d)``, the linear transfer's growth per flyer of each cell), fills the markers
+    of the string-stable cells (:math:`\rho_{\max}<1`) and leaves the others open.  ``passive``, if
+    given (a ``CohesiveSize`` of the passive law), is drawn as a dotted line at its mean size."""
+    import matplotlib.pyplot as plt
+
+    from .style import COLORS
+
+    colors = [COLORS["in"], "#7a4bd0", COLORS["out"], "0.35"]
+    markers = ["o", "s", "^", "D"]
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.8, 4.0))
+    data = {"k_d": np.asarray(cs.k_d, dtype=float)}
+    n_tau = cs.tau_s.size
+    span = float(np.ptp(cs.k_d)) or 1.0
+    for a in range(n_tau):
+        c, m = colors[a % len(colors)], markers[a % len(markers)]
+        x = cs.k_d + (a - (n_tau - 1) / 2) * 0.012 * span          # side by side, so the bars stay apart
+        y = cs.mean[a]
+        err = np.array([y - cs.low[a], cs.high[a] - y])
+        ax.errorbar(x, y, yerr=err, fmt="-", color=c, lw=1.3, capsize=4, label=f"$\\tau_s={cs.tau_s[a]:g}$ periods")
+        if rho_max is None:
+            ax.plot(x, y, m, color=c, ms=7)
+        else:
+            st = np.asarray(rho_max[a]) < 1.0
+            ax.plot(x[st], y[st], m, color=c, ms=7)
+            ax.plot(x[~st], y[~st], m, color=c, ms=7, mfc="white", mew=1.4)
+            data[f"rho_max_tau{a}"] = np.asarray(rho_max[a], dtype=float)
+        data[f"mean_tau{a}"], data[f"low_tau{a}"], data[f"high_tau{a}"] = y, cs.low[a], cs.high[a]
+    ax.axhline(cs.n_flyers, color="0.5", ls="--", lw=1.0)
+    if passive is not None:
+        pm = float(np.mean(passive.mean))
+        ax.axhline(pm, color="k", ls=":", lw=1.4)
+        ax.text(float(cs.k_d[-1]), pm * 1.08, f"passive chain ({pm:.0f})", fontsize=9.5, ha="right")
+        data["passive_mean"] = np.array([pm])
+    ax.text(float(cs.k_d[0]), cs.n_flyers * 1.08, f"whole chain ({cs.n_flyers} flyers)", fontsize=9.5, color="0.3")
+    ax.set_yscale("log")
+    ax.set_ylim(1.5, cs.n_flyers * 1.6)
+    ticks = [v for v in (2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000) if v <= cs.n_flyers * 1.6]
+    ax.set_yticks(ticks, [str(v) for v in ticks])
+    ax.minorticks_off()
+    ax.set_xlabel(f"rate gain $k_d$ (with $k_p={cs.k_p:g}$)")
+    ax.set_ylabel(f"flyers in formation after {cs.t_end:g} periods")
+    note = "filled: string stable, $\\rho_{\\max}<1$; open: $\\rho_{\\max}>1$" if rho_max is not None else None
+    ax.legend(fontsize=9.5, loc="lower right", title=note, title_fontsize=9)
+    return Plot(fig, data)

@@ -125,7 +125,7 @@ def test_each_chapter_says_how_to_rerun_it(book, toc):
 
 
 def _saved_labels(book, name):
-    return figindex.SAVE_FIGURE.findall((book.root / "book" / f"{name}.md").read_text())
+    return figindex.published_labels((book.root / "book" / f"{name}.md").read_text())
 
 
 def test_figures_are_numbered_and_link_code_and_data(book, toc):
@@ -375,3 +375,16 @@ def test_index_status_rules():
     if "U1velocities" in figindex.figure_labels():
         assert rows["U1velocities"]["status"] == "differs"
     assert rows["modelSchem"]["checks"] == []
+
+
+def test_published_labels_read_the_call_not_the_plots_own_strings():
+    """A publish() call whose plot is built inline with quoted strings of its own (legend labels) is
+    indexed under its label; save_figure(label=...) and a commented-out call are read right."""
+    import figindex
+    text = ('# T\n\n```{code-cell} ipython3\n:tags: [hide-input]\n'
+            'figures.publish(p.peaks([a, b], ["passive", f"$k={k:g}$"],\n    [c]), "the_label",\n    "Caption.", functions=[f])\n'
+            '# figures.publish(x, "commented")\nfigures.save_figure(fig, label="second", functions=[f])\n```\n'
+            '\n```python\nfigures.publish(x, "shown_not_run")\n```\n')
+    assert figindex.published_labels(text) == ["the_label", "second"]
+    pos = dict((label, at) for at, label in figindex.published_figures(text))
+    assert text[pos["the_label"]:].startswith("figures.publish(p.peaks") and text[pos["second"]:].startswith("figures.save")

@@ -440,7 +440,7 @@ def test_page_renders_offline(server, driver, quick_book, page):
 
     broken = [src for src, complete, width in info["images"] if not (complete and width > 0)]
     assert not broken, f"{page}: images that did not load: {broken}"
-    n_fig = len(figindex.SAVE_FIGURE.findall(source))
+    n_fig = len(figindex.published_labels(source))
     assert len(info["images"]) >= n_fig, f"{page}: {len(info['images'])} images for {n_fig} saved figures"
 
     doubled = [u for u in info["doi_links"] if u.count("doi.org/") > 1 or "doi.org/http" in u]

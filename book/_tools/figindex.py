@@ -39,7 +39,42 @@ DEPENDENCIES = ["book/*.md", "book/_tools/paper_figures.yml", "_toc.yml", "src/f
                 "environment.lock"]
 
 # the figure (a name, or a call such as plots.fleet_cohesion(ens, rho=rho)), then its label
-SAVE_FIGURE = re.compile(r"""(?:save_figure|publish)\(\s*[^"'#]*?,\s*(?:label\s*=\s*)?["']([^"']+)["']""")
+CODE_CELL = re.compile(r"^```\{code-cell\}[^\n]*\n(.*?)^```", re.M | re.S)
+
+
+def published_figures(text: str) -> list[tuple[int, str]]:
+    """(offset in ``text``, label) of every figure a chapter source saves, in reading order: the label
+    of each ``publish(plot, "label", ...)`` / ``save_figure(fig, "label", ...)`` call of its code
+    cells, read from the cell's syntax tree (a plot built inline with quoted labels of its own is
+    not mistaken for the figure's label)."""
+    import ast
+    found = []
+    for cell in CODE_CELL.finditer(text):
+        body = cell.group(1)
+        lines = [line for line in body.splitlines()]
+        code = "\n".join("" if line.startswith(":") else line for line in lines)   # cell options (:tags:)
+        try:
+            tree = ast.parse(code)
+        except SyntaxError:
+            continue
+        starts = [0]
+        for line in lines:
+            starts.append(starts[-1] + len(line) + 1)
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.Call):
+                continue
+            name = getattr(node.func, "attr", getattr(node.func, "id", None))
+            if name not in ("publish", "save_figure"):
+                continue
+            arg = node.args[1] if len(node.args) > 1 else next((k.value for k in node.keywords if k.arg == "label"), None)
+            if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+                found.append((cell.start(1) + starts[node.lineno - 1] + node.col_offset, arg.value))
+    return sorted(found)
+
+
+def published_labels(text: str) -> list[str]:
+    """The labels of :func:`published_figures`, in reading order."""
+    return [label for _, label in published_figures(text)]
 from flapping_formations.errata.registry import REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING  # noqa: E402
 
 STATUS_ORDER = ("differs", "corrected", "reproduced")       # worst first: a figure takes its worst check's word
@@ -103,7 +138,7 @@ def figure_labels(root: Path = ROOT) -> dict[str, list[str]]:
         path = root / "book" / f"{name}.md"
         if not path.exists():
             continue
-        for label in SAVE_FIGURE.findall(path.read_text()):
+        for label in published_labels(path.read_text()):
             out.setdefault(label, [])
             if name not in out[label]:
                 out[label].append(name)
@@ -334,9 +369,8 @@ def figure_titles(root: Path = ROOT) -> dict[str, str]:
         cells = [(m.start(), m.end()) for m in re.finditer(r"^```\{code-cell\}.*?^```", text, re.M | re.S)]
         heads = [(m.start(), m.group(1).strip()) for m in re.finditer(r"^#{1,3} (.+)$", text, re.M)
                  if not any(a <= m.start() < b for a, b in cells)]          # not a comment in a code cell
-        for m in SAVE_FIGURE.finditer(text):
-            label = m.group(1)
-            above = [h for pos, h in heads if pos < m.start()]
+        for start, label in published_figures(text):
+            above = [h for pos, h in heads if pos < start]
             out.setdefault(label, titles.get(label) or (above[-1] if above else chapter_title(name, root)))
     return out
 

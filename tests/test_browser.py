@@ -94,8 +94,8 @@ def driver(tmp_path_factory):
         opts.add_argument(flag)
     opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     drv = webdriver.Chrome(options=opts, service=Service(CHROMEDRIVER))
-    drv.set_page_load_timeout(60)
-    drv.set_script_timeout(60)
+    drv.set_page_load_timeout(180)   # the API page (1.8 MB, MathJax) took 60 s on a loaded 2-core machine
+    drv.set_script_timeout(180)
     yield drv
     drv.quit()
 

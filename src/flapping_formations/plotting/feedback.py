@@ -127,7 +127,7 @@ def cohesive_size(cs, rho_max=None, *, passive=None) -> Plot:
 
     colors = [COLORS["in"], "#7a4bd0", COLORS["out"], "0.35"]
     markers = ["o", "s", "^", "D"]
-    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.8, 4.0))
+    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.8, 4.6), layout="constrained")
     data = {"k_d": np.asarray(cs.k_d, dtype=float)}
     n_tau = cs.tau_s.size
     span = float(np.ptp(cs.k_d)) or 1.0
@@ -149,7 +149,8 @@ def cohesive_size(cs, rho_max=None, *, passive=None) -> Plot:
     if passive is not None:
         pm = float(np.mean(passive.mean))
         ax.axhline(pm, color="k", ls=":", lw=1.4)
-        ax.text(float(cs.k_d[-1]), pm * 1.08, f"passive chain ({pm:.0f})", fontsize=9.5, ha="right")
+        ax.text(float(cs.k_d[0]) + 0.83 * span, pm / 1.08, f"passive chain ({pm:.0f})", fontsize=9.5, ha="center",
+                va="top")
         data["passive_mean"] = np.array([pm])
     ax.text(float(cs.k_d[0]), cs.n_flyers * 1.08, f"whole chain ({cs.n_flyers} flyers)", fontsize=9.5, color="0.3")
     ax.set_yscale("log")
@@ -160,5 +161,6 @@ def cohesive_size(cs, rho_max=None, *, passive=None) -> Plot:
     ax.set_xlabel(f"rate gain $k_d$ (with $k_p={cs.k_p:g}$)")
     ax.set_ylabel(f"flyers in formation after {cs.t_end:g} periods")
     note = "filled: string stable, $\\rho_{\\max}<1$; open: $\\rho_{\\max}>1$" if rho_max is not None else None
-    ax.legend(fontsize=9.5, loc="lower right", title=note, title_fontsize=9)
+    ax.legend(fontsize=9.5, loc="lower center", bbox_to_anchor=(0.5, 1.01), ncol=n_tau, title=note,
+              title_fontsize=9.5, frameon=False)            # above the axes: the curves fill the panel
     return Plot(fig, data)

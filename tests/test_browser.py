@@ -378,15 +378,14 @@ def test_animation_player_plays_offline(driver, tmp_path):
 # Layout faults measured on the quick book of 2026-12-16 and not yet mended (see the README).
 # "wide-math": display equations wider than the column at 1280 px (they scroll inside their own
 # box, book.css, instead of spilling over the sidebar); each should be broken over aligned rows
-# in its chapter (model; stability eq. 35; chains eq. 43; passive-chains eq. 61; rings eq. 64;
-# errata eqs. 73-75) or docstring (the API page).
+# (the chapters' are; the errata's printed forms and the API page's docstrings are not yet).
 KNOWN_LAYOUT_FAULTS: dict[str, set[str]] = {
-    **{page: {"wide-math"} for page in ("model", "stability", "chains", "passive-chains", "rings", "errata", "api")},
+    **{page: {"wide-math"} for page in ("errata", "api")},
     # measured on the quick book of 2026-12-24 (the refereed and the new chapter): a five-column table wider
     # than the column at 1280 px and numbers in e-notation in passive-chains' tables; in feedback the law's
     # display equation, its claims' evidence written with rho_max/omega/epsilon and one e-notation number
-    "passive-chains": {"wide-math", "overflow", "e-notation"},
-    "feedback": {"wide-math", "ascii-math", "e-notation"},
+    "passive-chains": {"overflow", "e-notation"},
+    "feedback": {"ascii-math", "e-notation"},
 }
 
 

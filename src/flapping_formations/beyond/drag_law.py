@@ -29,7 +29,7 @@ from ..numerics.validate import in_range, positive_int, real_array, times
 from ..model.laws import check_chi, check_gaps
 from ..model.leader import Leader
 from ..analysis.asymptotics import broadcast_numeric
-from ..model.equations import BETA_RANGE, GAMMA_RANGE
+from ..model.equations import BETA_RANGE, GAMMA_RANGE, ExponentialWake
 from ..symbolic import numeric
 from ..solvers.ode import dop853
 
@@ -307,6 +307,7 @@ def criterion_check(gammas, chi, *, n_grid: int = 161, n_steps: int = 800) -> Cr
     if np.sign(Sf(1, 0.3, chi)) == np.sign(Sf(1, 0.49, chi)):
         raise ValueError(f"chi = {chi:g}: the criterion S changes no sign on (0.3, 0.49); use chi near 1")
     d0 = brentq(lambda dd: Sf(1, dd, chi), 0.3, 0.49)
+    wake = ExponentialWake(chi)           # the paper's kernel e^{-d/chi}, from the model layer
     rows = []
     for g in gs:
         L = solve_leader(float(g))
@@ -316,7 +317,7 @@ def criterion_check(gammas, chi, *, n_grid: int = 161, n_steps: int = 800) -> Cr
             i, _ = _crossing(grid, mx[k] - 1)
             fine = np.linspace(grid[i], grid[i + 1], 21)             # second stage, then linear interpolation
             _, dn = _crossing(fine, floquet.floquet_map(L, fine, [chi], signs=(sg,), n_steps=n_steps).max_abs[0, :, 0] - 1)
-            d1 = brentq(lambda dd: Sf(sg, dd, chi) * 2 * np.exp(-dd / chi) / chi + g * S1(sg, dd, chi), d0 - 0.02, d0 + 0.02)
+            d1 = brentq(lambda dd: Sf(sg, dd, chi) * 2 * wake(dd) / chi + g * S1(sg, dd, chi), d0 - 0.02, d0 + 0.02)
             rows.append((float(g), sg, float(dn), float(d0), float(d1)))
     return CriterionCheck(chi=chi, d0=float(d0), rows=tuple(rows))
 

@@ -243,8 +243,9 @@ def formations(comparison, *, gamma: float, chi: float) -> Plot:
     colors = {"in-phase": COLORS["in"], "out-of-phase": COLORS["out"]}
     styles = dict(zip(betas, ["-", "--", ":"]))
     d = np.asarray(comparison.d, dtype=float)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5.2))
     data = {"d": d}
+    below = {"loc": "upper center", "bbox_to_anchor": (0.5, -0.17), "ncol": 2, "fontsize": 10}   # off the data
     for (b, signs), a in comparison.amplitude.items():
         axes[0].plot(d, a, styles[b], color=colors[signs], lw=1.6, label=f"{signs}, $\\beta={b:g}$")
         data[f"amp_{signs}_beta{b:g}"] = a
@@ -253,7 +254,7 @@ def formations(comparison, *, gamma: float, chi: float) -> Plot:
     axes[0].set_xlabel("$d$")
     axes[0].set_ylabel(r"$2|\hat V_\infty^1|$")
     axes[0].set_title(f"(a) limit amplitude, $\\gamma={gamma:g}$, $\\chi={chi:g}$", fontsize=11)
-    axes[0].legend(ncol=2)
+    axes[0].legend(**below)
     for (b, signs), (rr, cc) in comparison.branches.items():
         if len(rr):
             axes[1].plot(rr, cc, _MARKERS.get(b, "x"), color=colors[signs], ms=4, mfc="none", label=f"{signs}, $\\beta={b:g}$")
@@ -263,5 +264,5 @@ def formations(comparison, *, gamma: float, chi: float) -> Plot:
     axes[1].set_xlabel("$d^*$")
     axes[1].set_ylabel(r"$\chi$")
     axes[1].set_title("(b) gaps where the limit amplitude is 1", fontsize=11)
-    axes[1].legend(ncol=2)
+    axes[1].legend(**below)
     return Plot(fig, data)

@@ -273,7 +273,7 @@ def test_figure_files_carry_parameters_and_revision(book, toc):
         assert not (book.site / "figures" / f"{label}.pdf").exists(), label
     # one copy of each published file (issue 29, item 10): the images and downloads Sphinx copies, no other
     assert not (book.html / "figures").exists()
-    assert not list((book.html / "_static").rglob("*.map"))
+    assert not [p for pattern in ("*.map", "*.mo", "*.po") for p in (book.html / "_static").rglob(pattern)]
 
 
 def test_figure_data_saved_as_csv(book, toc):

@@ -1072,13 +1072,15 @@ def record_sphinx_state(record: Path, doctrees: Path, html: Path | None = None) 
 
 def prune_published(html: Path) -> list[str]:
     """One copy of every published file: delete what no page links (an image or download of an earlier
-    build, since Sphinx never removes one) and the theme's source maps (for browser debuggers only)."""
+    build, since Sphinx never removes one), the theme's source maps and its translation catalogues."""
     refs = re.compile(r"(?:%s)/[^\"'\s()<>#?]+" % "|".join(PUBLISHED))
     linked = {m for page in html.rglob("*") if page.suffix in (".html", ".js") and page.is_file()   # pages, hover data
               for m in refs.findall(page.read_text(errors="replace"))}
     gone = [p for folder in PUBLISHED if (html / folder).is_dir() for p in (html / folder).rglob("*")
             if p.is_file() and p.relative_to(html).as_posix() not in linked]
-    gone += list((html / "_static").rglob("*.map")) if (html / "_static").is_dir() else []
+    # source maps (for browser debuggers) and the theme's translation catalogues (read by Sphinx, not a browser)
+    gone += [p for pattern in ("*.map", "*.mo", "*.po") for p in (html / "_static").rglob(pattern)] \
+        if (html / "_static").is_dir() else []
     for p in gone:
         p.unlink()
     for folder in PUBLISHED:                      # _downloads/<digest>/ folders left empty

@@ -125,7 +125,7 @@ def _fmt(v):
 FORMATS_ENV = "FLAPPING_FORMATIONS_FIGURE_FORMATS"
 CSV_GZIP_BYTES = 200_000     # a figure's data larger than this is written as <label>.csv.gz (about 4x smaller)
 PNG_COLORS = 256             # a figure's PNG is stored with a palette of this many colours when that is faithful:
-PNG_TOLERANCE = 8            # no pixel's channel off by more than this (of 255) ...
+PNG_TOLERANCE = 24           # no pixel's channel off by more than this (of 255; antialiased edges of ten-colour ramps reach 21) ...
 PNG_OFF_FRACTION = 0.002     # ... for more than this fraction of the pixels; else it stays full colour
 
 
@@ -274,8 +274,8 @@ def _save_png(fig, path: Path, metadata: dict) -> None:
     full = np.asarray(rgb, dtype=np.int16)
     off = np.abs(np.asarray(image.convert("RGB"), dtype=np.int16) - full).max(axis=2) > PNG_TOLERANCE
     if off.mean() > PNG_OFF_FRACTION or np.asarray(rgba)[..., 3].min() < 255:
-        # a smooth colour map, or transparency: every colour kept; zlib level 3, as fast as it gets
-        rgba.save(path, format="PNG", pnginfo=info, compress_level=3)
+        # a smooth colour map, or transparency: every colour kept
+        rgba.save(path, format="PNG", pnginfo=info, compress_level=6)
     else:
         image.save(path, format="PNG", pnginfo=info, compress_level=9)
 

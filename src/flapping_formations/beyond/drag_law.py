@@ -253,7 +253,7 @@ class CriterionCheck:
     chi : float
     d0 : float
         Root of the leading criterion :math:`S(+1,d,\chi)=0` near the exchange of stability.
-    rows : tuple of (gamma, sign, boundary, d0, d1)
+    rows : tuple of (:math:`\gamma`, sign, boundary, d0, d1)
         For each leader and sign: the gap where the largest multiplier crosses 1, the leading
         prediction ``d0`` and the root ``d1`` of the first-order criterion :math:`q_0+\gamma q_1=0`.
     """

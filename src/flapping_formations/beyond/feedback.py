@@ -760,7 +760,7 @@ class CohesiveSize:
     cost: np.ndarray
 
     def law(self, a: int, b: int) -> FeedbackFlapping:
-        """The law of grid cell (tau index ``a``, k_d index ``b``)."""
+        r"""The law of grid cell (:math:`\tau_s` index ``a``, :math:`k_d` index ``b``)."""
         return FeedbackFlapping(k_p=self.k_p, k_d=float(self.k_d[b]), tau_s=float(self.tau_s[a]))
 
 

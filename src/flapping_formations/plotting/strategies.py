@@ -200,7 +200,7 @@ def _intervals(iv) -> str:
 
 
 def cheaper_table(comparisons: dict, *, name: str, caption: str):
-    """Per gamma (-> ``StrategyComparison``): where each strategy is the cheaper one, where its amplitude is below 1,
+    r"""Per :math:`\gamma` (a ``StrategyComparison`` each): where each strategy is the cheaper one, where its amplitude is below 1,
     and the largest amplitude of the cheaper strategy."""
     rows = ["| $\\gamma$ | in phase cheaper | out of phase cheaper | in phase amplitude < 1 | out of phase amplitude < 1 | "
             "largest amplitude of the cheaper strategy |", "|---|---|---|---|---|---|"]
@@ -212,7 +212,7 @@ def cheaper_table(comparisons: dict, *, name: str, caption: str):
 
 
 def crossings_text(comparisons: dict) -> str:
-    """The gaps where the strategies exchange, per gamma (-> ``StrategyComparison``), as MyST Markdown."""
+    r"""The gaps where the strategies exchange, per :math:`\gamma` (a ``StrategyComparison`` each), as MyST Markdown."""
     return "; ".join(f"{', '.join(f'{x:.3f}' for x in sc.crossings)} ($\\gamma={g:g}$)" for g, sc in comparisons.items())
 
 
@@ -482,7 +482,7 @@ def mode_amplitudes(sweeps: dict, theory: dict, *, ymax: float = 1.6) -> Plot:
 
 
 def mode_errors_text(sweeps: dict, theory: dict):
-    """Largest difference between numerics and theory, per gamma and mode (as for :func:`mode_amplitudes`), as MyST
+    r"""Largest difference between numerics and theory, per :math:`\gamma` and mode (as for :func:`mode_amplitudes`), as MyST
     Markdown (an :class:`IPython.display.Markdown`, for ``{glue:md}``)."""
     from IPython.display import Markdown
 

@@ -117,3 +117,64 @@ def test_newton_system_passes_on_what_the_residual_raises():
 
     with pytest.raises(Outside):
         newton_system(f, [1.0, 1.0], tol=1e-14)
+
+
+def test_newton_iterates_complex_roots_in_complex_arithmetic():
+    # z^2 + 1 = 0 has no real root; from 0.5 + 0.5i Newton reaches i, and e^{iw} = mu gives w = -i log mu
+    z = newton(lambda z: (z * z + 1.0, 2 * z), np.array([0.5 + 0.5j, -0.3 - 0.8j]), rtol=1e-15, scale=0.0)
+    np.testing.assert_allclose(z, [1j, -1j], rtol=0, atol=1e-15)
+    mu = np.array([1.3 * np.exp(0.7j), 0.6 * np.exp(-2.1j)])
+    w = newton(lambda w: (np.exp(1j * w) - mu, 1j * np.exp(1j * w)), np.array([0.6, -2.0]) + 0j, rtol=1e-15, scale=0.0)
+    np.testing.assert_allclose(w, -1j * np.log(mu), rtol=1e-15)
+    with pytest.raises(NotConverged, match="did not converge in 4 iterations.*another guess"):
+        newton(lambda z: (z * z + 1.0, 2 * z), np.array([0.5 + 0.5j]), max_iter=4, hint="another guess")
+
+
+def test_a_lazy_jacobian_is_evaluated_only_where_an_update_is_taken():
+    calls = {"F": 0, "J": 0}
+
+    def lazy(z):
+        calls["F"] += 1
+        F, J = _circle_line(z)
+
+        def jac():
+            calls["J"] += 1
+            return J
+        return F, jac
+
+    eager = newton_system(_circle_line, [1.0, 1.0], tol=1e-14)
+    z = newton_system(lazy, [1.0, 1.0], tol=1e-14)
+    np.testing.assert_array_equal(z, eager)                 # the same iterates
+    assert calls["J"] == calls["F"] - 1                      # none at the point it stopped at
+
+
+def test_damping_keeps_the_iteration_in_the_domain_and_converges():
+    # log x = log 2 from x = 10: the full Newton step x - x log(x/2) = -6.1 leaves x > 0, where the
+    # residual is undefined; halved steps inside the domain reach 2 (the closed form)
+    def f(x):
+        return np.log(x / 2.0), np.diag(1.0 / x)
+    with pytest.raises(FloatingPointError):
+        with np.errstate(invalid="raise"):
+            newton_system(f, [10.0], step_tol=lambda x: 1e-15 * np.max(np.abs(x)))
+    x = newton_system(f, [10.0], step_tol=lambda x: 1e-15 * np.max(np.abs(x)), min_damping=1e-4,
+                      admissible=lambda x: bool(np.all(x > 0)))
+    assert x[0] == pytest.approx(2.0, rel=1e-15)
+    # arctan from 3: the undamped iteration diverges (|x| grows); the damped one rejects the full first
+    # step (it raises |F|) and converges
+    g = lambda x: (np.arctan(x), np.diag(1 / (1 + x * x)))     # noqa: E731
+    with pytest.raises(NotConverged):
+        newton_system(g, [3.0], tol=1e-15, max_iter=8)
+    seen = []
+    x = newton_system(lambda x: (seen.append(float(abs(np.arctan(x[0])))) or g(x)), [3.0], tol=1e-15, min_damping=1e-4)
+    assert abs(x[0]) < 1e-15 and seen[1] > seen[0]
+
+
+def test_damping_that_accepts_no_step_and_a_singular_jacobian_raise_not_converged():
+    with pytest.raises(NotConverged, match="the test system did not converge in 1 iterations.*no damped step.*a hint"):
+        newton_system(_circle_line, [1.0, 1.0], tol=1e-14, min_damping=1e-4, admissible=lambda x: False,
+                      what="the test system", hint="a hint")
+    flat = lambda z: (np.array([z[0] ** 2 - 1.0, z[0] ** 2 - 1.0]), np.array([[2 * z[0], 0.0], [2 * z[0], 0.0]]))  # noqa: E731
+    with pytest.raises(NotConverged, match="singular Jacobian"):
+        newton_system(flat, [2.0, 0.0], tol=1e-14)
+    with pytest.raises(ValueError, match="min_damping must be in"):
+        newton_system(_circle_line, [1.0, 1.0], tol=1e-14, min_damping=1.0)

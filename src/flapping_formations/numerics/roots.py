@@ -16,9 +16,11 @@ run here, vectorised over points or in plain Python for one point inside a right
     on the unconverged points together, e.g. a batch of Floquet multipliers).
 ``newton(residual, x)``
     Newton without a bracket, elementwise, for functions known to be monotone with a good
-    starting point (e.g. :math:`t(\xi)=\xi+\psi(\xi)` with :math:`1+\psi'>0`).
+    starting point (e.g. :math:`t(\xi)=\xi+\psi(\xi)` with :math:`1+\psi'>0`), real or complex.
 ``newton_system(residual, x)``
-    Newton for a square system with its Jacobian (shooting for a periodic orbit, collocation).
+    Newton for a square system with its Jacobian (shooting for a periodic orbit, collocation),
+    the Jacobian evaluated lazily if wanted (finite differences), with optional damping by step
+    halving inside the equations' domain (a collocated periodic orbit started far away).
 
 Each raises :class:`NotConverged` naming what was solved and how far it got, never returning an
 unconverged value.
@@ -118,17 +120,19 @@ def bracketed_newton_scalar(residual, x: float, lo: float, hi: float, xtol: floa
 
 
 def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, floor: float | None = None,
-           what: str = "a root"):
+           what: str = "a root", hint: str = ""):
     r"""Newton for :math:`g(x)=0` without a bracket, elementwise (``residual(x) -> (g, dg)``).
 
-    For monotone functions started close to the root.  Stops when every update is below
-    ``rtol * (1 + scale)``.  With ``floor``: an iteration whose updates never get below that but stay
-    below ``floor`` for its last step has converged to the round-off of the residual (the
-    derivative given is not exactly the residual's, or ``g`` is not smooth at round-off), and its
-    last iterate is returned.  Otherwise (or when an update is not finite) raises
-    :class:`NotConverged`.
+    For monotone functions started close to the root, real or complex (a complex ``x`` is iterated
+    in complex arithmetic, e.g. a Floquet frequency with a derivative by finite differences).
+    Stops when every update is below ``rtol * (1 + scale)``.  With ``floor``: an iteration whose
+    updates never get below that but stay below ``floor`` for its last step has converged to the
+    round-off of the residual (the derivative given is not exactly the residual's, or ``g`` is not
+    smooth at round-off), and its last iterate is returned.  Otherwise (or when an update is not
+    finite) raises :class:`NotConverged` (with ``hint`` appended).
     """
-    x = np.array(x, dtype=float)
+    x = np.array(x)
+    x = x.astype(np.result_type(x.dtype, float))
     tol = rtol * (1 + scale)
     step = np.inf
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):     # a non-finite step: NotConverged
@@ -143,7 +147,7 @@ def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, f
                 return x
     if floor is not None and step < floor:
         return x
-    raise NotConverged(what, max_iter, float(step))
+    raise NotConverged(what, max_iter, float(step), hint)
 
 
 def bracketed_secant(f, lo, hi, f_lo, f_hi, *, xtol: float, ftol: float = 0.0, max_iter: int = 60,
@@ -204,8 +208,13 @@ def bracketed_secant(f, lo, hi, f_lo, f_hi, *, xtol: float, ftol: float = 0.0, m
 
 
 def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_iter: int = 50,
-                  what: str = "a root", hint: str = ""):
+                  what: str = "a root", hint: str = "", min_damping: float | None = None, admissible=None,
+                  step_floor: float = 0.0):
     r"""Newton for a square system :math:`F(x)=0` (``residual(x) -> (F, J)``, :math:`J=\partial F/\partial x`).
+
+    ``J`` may be an array, or a callable without arguments that returns it: then it is evaluated
+    only where an update is taken (a finite-difference Jacobian costs many residuals; none is spent
+    on the point the iteration stops at, nor on a trial point that the damping rejects).
 
     Two stopping rules, either or both:
 
@@ -214,27 +223,61 @@ def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_i
         evaluated last, so a caller that keeps quantities of that evaluation (a shooting run, its
         monodromy matrix) holds them for the returned point;
     ``step_tol(x)``
-        after an update, once :math:`\max|\Delta x|\le` ``step_tol(x)`` of the updated point.
+        after an update, once :math:`\max|\Delta x|\le` ``step_tol(x)`` of the updated point
+        (with ``min_damping``: the full update :math:`\Delta x` against ``step_tol`` of the point
+        it starts from).
+
+    Safeguards for an iteration started far from the root (``min_damping``, and ``admissible``):
+    the update is taken as :math:`\lambda\Delta x` with :math:`\lambda=1,\frac12,\frac14,\dots`
+    (while :math:`\lambda>` ``min_damping``), the first trial point accepted that is
+    ``admissible(x) -> bool`` (a point outside the equations' domain is never evaluated), has a
+    finite residual, and either lowers :math:`\max|F|` or moves by less than ``step_floor`` (where
+    round-off rules the residual) or completes an update that meets the step rule.
 
     An exception raised by ``residual`` (e.g. a state that left the model's domain) propagates.
     Raises :class:`NotConverged` (with ``hint`` appended) when neither rule is met in ``max_iter``
-    iterations or an update is not finite.
+    iterations, an update is not finite, the Jacobian is singular, or no damped step is accepted.
     """
     if tol is None and step_tol is None:
         raise ValueError("newton_system needs a stopping rule: tol or step_tol")
+    if min_damping is not None and not 0.0 < min_damping < 1.0:
+        raise ValueError(f"min_damping must be in (0, 1) or None; got {min_damping!r}")
     x = np.array(x, dtype=float)
     size = np.inf
-    for _ in range(max_iter):
-        F, J = residual(x)
+    F = J = None                  # the residual at x, once evaluated (a damped step evaluates its point)
+    for it in range(max_iter):
+        if F is None:
+            F, J = residual(x)
         size = float(np.max(np.abs(F), initial=0.0))
         if tol is not None and size < tol:
             return x
-        dx = np.linalg.solve(J, -F)
+        try:
+            dx = np.linalg.solve(J() if callable(J) else J, -F)
+        except np.linalg.LinAlgError:
+            raise NotConverged(what, it + 1, size, "singular Jacobian" + ("; " + hint if hint else "")) from None
         if not np.all(np.isfinite(dx)):
             break
-        x = x + dx
-        if step_tol is not None:
-            size = float(np.max(np.abs(dx), initial=0.0))
-            if size <= step_tol(x):
-                return x
+        if min_damping is None:
+            x, F = x + dx, None
+            if step_tol is not None:
+                size = float(np.max(np.abs(dx), initial=0.0))
+                if size <= step_tol(x):
+                    return x
+            continue
+        small = step_tol is not None and float(np.max(np.abs(dx), initial=0.0)) <= step_tol(x)
+        lam = 1.0
+        while lam > min_damping:
+            trial = x + lam * dx
+            if admissible is None or admissible(trial):
+                Fn, Jn = residual(trial)
+                if np.all(np.isfinite(Fn)) and (small or np.max(np.abs(Fn)) < size
+                                                or np.max(np.abs(lam * dx)) < step_floor):
+                    break
+            lam *= 0.5
+        else:
+            raise NotConverged(what, it + 1, size, "no damped step along the Newton direction was accepted"
+                               + ("; " + hint if hint else ""))
+        x, F, J = trial, Fn, Jn
+        if small:
+            return x
     raise NotConverged(what, max_iter, size, hint)

@@ -81,7 +81,7 @@ import numpy as np
 from ..numerics.validate import grid, in_range, positive, positive_int
 from ..analysis.floquet import check_leader
 from ..numerics.neutral import EIGEN_BAND, below_one
-from ..numerics.roots import NotConverged, newton
+from ..numerics.roots import newton, newton_system
 from ..numerics.fourier import FourierRows
 from ..model.laws import CHI_RANGE, GAP_RANGE, SpectralLeader, check_equal_gamma, check_gap
 from ..model.signs import parse_signs, sign_string
@@ -149,42 +149,29 @@ def _orbit_residual(Z, d, model, gamma, kernel, flap):
 
 
 def _newton(Z, d, model, gamma, kernel, flap, tol=1e-13, max_iter=40):
-    """Newton with a finite-difference Jacobian and step halving; returns (Z, residual, iterations)."""
-    n = Z.size
-    ik = 2j * np.pi * _wavenumbers(n - 1)
+    r"""The orbit's collocation solved by the damped :func:`~flapping_formations.numerics.roots.newton_system`
+    (a finite-difference Jacobian, steps halved inside the domain: a positive mean speed and a
+    monotone :math:`t(\xi)`); returns (Z, residual, iterations)."""
+    ik = 2j * np.pi * _wavenumbers(Z.size - 1)
+    seen = {"r": None, "jacobians": 0}
 
     def admissible(Z):
         return Z[-1] > 0 and np.all(1 + np.real(np.fft.ifft(np.fft.fft(Z[:-1]) * ik)) > 0)
 
-    r = _orbit_residual(Z[None], d, model, gamma, kernel, flap)[0]
-    for it in range(max_iter):
-        h = 1e-7 * np.maximum(1.0, np.abs(Z))
-        P = Z[None] + np.diag(h)
-        J = ((_orbit_residual(P, d, model, gamma, kernel, flap) - r[None]) / h[:, None]).T
-        try:
-            dz = np.linalg.solve(J, -r)
-        except np.linalg.LinAlgError:
-            break
-        if not np.all(np.isfinite(dz)):
-            break
-        small = np.max(np.abs(dz)) < tol * max(1.0, np.max(np.abs(Z)))
-        lam, accepted = 1.0, False
-        while lam > 1e-4:
-            Zn = Z + lam * dz
-            if admissible(Zn):
-                rn = _orbit_residual(Zn[None], d, model, gamma, kernel, flap)[0]
-                if np.all(np.isfinite(rn)) and (small or np.max(np.abs(rn)) < np.max(np.abs(r))
-                                                or np.max(np.abs(lam * dz)) < 1e-10):
-                    accepted = True
-                    break
-            lam *= 0.5
-        if not accepted:
-            break
-        Z, r = Zn, rn
-        if small:
-            return Z, float(np.max(np.abs(r))), it + 1
-    raise RuntimeError(f"symmetric ring state: Newton did not converge (gap d = {d:g}, residual "
-                       f"{np.max(np.abs(r)):.2e}); no symmetric state near the starting orbit")
+    def residual(Z):
+        r = seen["r"] = _orbit_residual(Z[None], d, model, gamma, kernel, flap)[0]
+
+        def jacobian():
+            seen["jacobians"] += 1
+            h = 1e-7 * np.maximum(1.0, np.abs(Z))
+            return ((_orbit_residual(Z[None] + np.diag(h), d, model, gamma, kernel, flap) - r[None]) / h[:, None]).T
+        return r, jacobian
+
+    Z = newton_system(residual, Z, step_tol=lambda Z: tol * max(1.0, np.max(np.abs(Z))), max_iter=max_iter,
+                      min_damping=1e-4, admissible=admissible, step_floor=1e-10,
+                      what=f"the symmetric ring state (gap d = {d:g})",
+                      hint="no symmetric state near the starting orbit")
+    return Z, float(np.max(np.abs(seen["r"]))), seen["jacobians"]
 
 
 def _resample(psi, M_new):
@@ -1274,17 +1261,10 @@ def feedback_bloch(lattice, n: int, law, q, guess, *, n_harmonics: int = 8, n_co
     gains = [1.0] if law.passive or steps == 0 else np.linspace(0.0, 1.0, steps + 1)[1:]
     for g in gains:
         lw = FeedbackFlapping(k_p=g * law.k_p, k_d=g * law.k_d, k_phi=g * law.k_phi, tau_s=law.tau_s, u_max=law.u_max)
-        for it in range(40):
-            h = 1e-6
-            f = closed(w, lw)
-            df = (closed(w + h, lw) - closed(w - h, lw)) / (2 * h)
-            step = f / df
-            w = w - step
-            if np.max(np.abs(step)) < tol:
-                break
-        else:
-            raise NotConverged("the ring's Bloch frequency", 40, float(np.max(np.abs(step))),
-                               "a smaller continuation step (n_continuation), or another guess")
+        def residual(w, lw=lw, h=1e-6):
+            return closed(w, lw), (closed(w + h, lw) - closed(w - h, lw)) / (2 * h)
+        w = newton(residual, w, rtol=tol, scale=0.0, max_iter=40, what="the ring's Bloch frequency",
+                   hint="a smaller continuation step (n_continuation), or another guess")
     res = float(np.max(np.abs(closed(w, law))))
     mu = np.exp(1j * w)
     for a in (q, mu, w):

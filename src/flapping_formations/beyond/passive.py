@@ -59,6 +59,7 @@ from ..model.laws import check_gap, check_gaps, check_chi
 from ..model.equations import GAMMA_RANGE
 from ..model.leader import Leader
 from ..numerics.hermite import hermite
+from ..numerics.roots import newton_system
 from ..solvers.fixed_step import period_rk4
 from ..numerics.fourier import FourierRows
 from ..solvers.chain import ChainStack, run_chains
@@ -252,6 +253,40 @@ def passive_lattice(leader: Leader, chi, n_flyers, *, d_guess=None, amplitudes=N
     return lat
 
 
+def _shoot(accel, M, a_own, a_up, up, guess, tol, flyer):
+    r"""Shooting for one follower's periodic orbit: :math:`(t_n(0), U_n(0))` closing one period of
+    :func:`~flapping_formations.solvers.fixed_step.period_rk4`, by
+    :func:`~flapping_formations.numerics.roots.newton_system` with a finite-difference Jacobian.
+
+    Returns the root, the period run from it, and the last Jacobian evaluated (at the previous
+    iterate; at the root when the guess already closes): ``J + I`` is the monodromy matrix.
+    """
+    eps = 1e-7
+    seen = {"calls": 0, "J": None}
+
+    def residual(z):
+        seen["calls"] += 1
+        try:
+            base = seen["base"] = period_rk4(accel, M, a_own, a_up, up, z[0], z[1])
+        except (ArithmeticError, ValueError):     # Newton left every orbit (e.g. a negative wake age)
+            raise RuntimeError(f"passive lattice: shooting for flyer {flyer} diverged (iteration "
+                               f"{seen['calls'] - 1}); try another d_guess, or flyers closer to their neighbours") from None
+
+        def jacobian():
+            p1 = period_rk4(accel, M, a_own, a_up, up, z[0] + eps, z[1])
+            p2 = period_rk4(accel, M, a_own, a_up, up, z[0], z[1] + eps)
+            seen["J"] = np.array([[p1[0][M] - eps - base[0][M], p2[0][M] - base[0][M]],
+                                  [p1[1][M] - base[1][M], p2[1][M] - eps - base[1][M]]]) / eps
+            return seen["J"]
+        return np.array([base[0][M] - z[0] - 1.0, base[1][M] - z[1]]), jacobian
+
+    z = newton_system(residual, guess, tol=tol, max_iter=30, what=f"passive lattice: shooting for flyer {flyer}",
+                      hint="try another d_guess or more steps_per_period")
+    if seen["J"] is None:                         # the guess closed at once: the Jacobian there
+        residual(z)[1]()
+    return z, seen["base"], seen["J"]
+
+
 def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, gammas, steps_per_period, tol):
     chi = check_chi("chi", chi)
     N = positive_int("n_flyers", n_flyers, minimum=2)
@@ -282,7 +317,6 @@ def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, gammas, steps_p
     P[0], U[0], dU[0] = _leader_rows(leader, M)
     tg = np.arange(M) / M
     guess = np.array([float(leader.X_inv(-d_guess)), leader.U0])
-    eps = 1e-7
     converged_at = None
     for n in range(1, N):
         if converged_at is not None:           # orbit n-1 reproduces orbit n-2 to round-off: so will n
@@ -292,27 +326,8 @@ def _passive_lattice(leader, chi, n_flyers, d_guess, amplitudes, gammas, steps_p
             continue
         up = (P[n - 1].tolist(), U[n - 1].tolist(), dU[n - 1].tolist(), Ub)
         accel = model.scalar_follower(float(gam[n]), kernel)
-        z = guess.copy()
-        J = None
-        for it in range(30):
-            try:
-                base = period_rk4(accel, M, a[n], a[n - 1], up, z[0], z[1])
-            except (ArithmeticError, ValueError):     # Newton left every orbit (e.g. a negative wake age)
-                raise RuntimeError(f"passive lattice: shooting for flyer {n + 1} diverged (iteration {it}); try "
-                                   "another d_guess, or flyers closer to their neighbours") from None
-            r = np.array([base[0][M] - z[0] - 1.0, base[1][M] - z[1]])
-            if np.max(np.abs(r)) < tol and J is not None:
-                break
-            p1 = period_rk4(accel, M, a[n], a[n - 1], up, z[0] + eps, z[1])
-            p2 = period_rk4(accel, M, a[n], a[n - 1], up, z[0], z[1] + eps)
-            J = np.array([[p1[0][M] - eps - base[0][M], p2[0][M] - base[0][M]],
-                          [p1[1][M] - base[1][M], p2[1][M] - eps - base[1][M]]]) / eps
-            if np.max(np.abs(r)) < tol:
-                break
-            z = z - np.linalg.solve(J, r)
-        else:
-            raise RuntimeError(f"passive lattice: shooting for flyer {n + 1} did not converge (residual "
-                               f"{np.max(np.abs(r)):.2e}); try another d_guess or more steps_per_period")
+        z, base, J = _shoot(accel, M, a[n], a[n - 1], up, guess, tol, n + 1)
+        r = np.array([base[0][M] - z[0] - 1.0, base[1][M] - z[1]])
         res[n] = float(np.max(np.abs(r)))
         mult[n] = np.linalg.eigvals(J + np.eye(2))
         tau, Un, dUn = (np.array(v[:M]) for v in base)

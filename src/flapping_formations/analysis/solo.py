@@ -154,17 +154,24 @@ def _solve_leader(model: Model, flapping: Flapping, rtol: float) -> Leader:
     u0 = 1.0 if gamma < 3 else max(float(model.thrust(v0)) ** (1 / model.beta), 0.05)
     n0 = int(min(256, max(8, 4 * np.sqrt(gamma))))
     edges = np.linspace(0, 1, n0 + 1)
-    edges, vals, g = _march(model, gamma, flapping, u0, edges, rtol, adapt=True)
-    for it in range(40):
-        F = vals[-1, -1] - u0
-        du0 = -F / (g - 1)
-        u0 = u0 + du0
-        edges, vals, g = _march(model, gamma, flapping, u0, edges, rtol, adapt=(it < 3))
-        # |F| at round-off means converged; the closing error is then eps/(1 - g), tiny
-        if abs(du0) <= 1e-15 * abs(u0) or abs(F) <= 4 * np.finfo(float).eps * abs(u0):
-            break
-    else:
-        raise RuntimeError(f"periodic orbit of the solo flyer did not close (gamma = {gamma:g})")
+    march = {"edges": edges, "calls": 0}
+
+    def closing(u):
+        """u(1) - u(0) of the march from u(0) = u, and its slope g - 1 (the mesh adapts on the first four)."""
+        march["edges"], march["vals"], g = _march(model, gamma, flapping, float(u[0]), march["edges"], rtol,
+                                                  adapt=march["calls"] < 4)
+        march["calls"] += 1
+        march["F"] = march["vals"][-1, -1] - u[0]
+        return np.array([march["F"]]), np.array([[g - 1.0]])
+
+    def step_tol(u):
+        # |F| at round-off means converged (the closing error is then eps/(1 - g), tiny): the update stops it
+        return np.inf if abs(march["F"]) <= 4 * np.finfo(float).eps * abs(u[0]) else 1e-15 * abs(u[0])
+
+    u0 = float(newton_system(closing, [u0], step_tol=step_tol, max_iter=40,
+                             what=f"the closing of the solo flyer's periodic orbit (gamma = {gamma:g})")[0])
+    closing([u0])                                   # the march from the closed U_1(0)
+    edges, vals = march["edges"], march["vals"]
     # final check of resolution on the converged mesh
     worst = max(_tail_ok(v, rtol)[1] for v in vals)
     if worst > 1:

@@ -275,3 +275,70 @@ def test_cohesive_size_validates(lat60, kw, match):
     args = dict(k_d=[0.0], tau_s=[0.0], n_members=2, t_end=1.0, noise=0.0, epsilon=1e-3) | kw
     with pytest.raises(ValueError, match=match):
         fb.cohesive_size(lat60, args.pop("k_d"), args.pop("tau_s"), **args)
+
+
+def test_cohesive_verdict_judges_each_cell_by_its_own_transfer(parts):
+    """A made-up grid of sizes (known answers): each cell's rho_max is feedback_transfer of its law,
+    computed directly; the whole, mild, worst and widest cells and the rank correlation (scipy) follow."""
+    from scipy.stats import spearmanr
+    n_int = np.array([[[5, 5], [6, 6], [6, 6]], [[4, 2], [6, 6], [3, 3]]])          # (tau, k_d, member)
+    mean = n_int.mean(axis=-1)
+    cs = fb.CohesiveSize(k_d=np.array([0.0, 1.5, 3.0]), tau_s=np.array([0.0, 0.4]), k_p=0.0, noise=0.01,
+                         epsilon=1e-3, t_end=1.0, n_flyers=6, n_members=2, n_intact=n_int, mean=mean,
+                         low=mean - np.ptp(n_int, axis=-1), high=mean + np.ptp(n_int, axis=-1), confidence=0.95,
+                         cost=np.ones((2, 3)))
+    v = fb.cohesive_verdict(cs, parts)
+    for a in range(2):
+        for b in range(3):
+            assert v.rho_max[a, b] == fb.feedback_transfer(parts, cs.law(a, b)).rho_max
+    assert v.cells == ((0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2))
+    assert v.whole.tolist() == [[False, True, True], [False, True, False]]
+    assert (0, 1) in v.stable and (1, 1) in v.unstable                   # k_d = 1.5: stable without delay only
+    assert v.mild == [c for c in v.unstable if c in ((0, 1), (0, 2), (1, 1))]
+    assert v.worst == (1, 2) and v.widest == (1, 0)                      # mean 3 (larger k_d of equal ones); spread 2
+    ref = spearmanr([v.rho_max[c] for c in v.unstable], [mean[c] for c in v.unstable]).statistic
+    assert v.rank == pytest.approx(ref, rel=1e-12)
+    with pytest.raises(ValueError, match="sizes must come from cohesive_size"):
+        fb.cohesive_verdict(None, parts)
+    with pytest.raises(ValueError, match="parts must come from transfer_parts"):
+        fb.cohesive_verdict(cs, None)
+
+
+def test_surge_chains_against_direct_runs_and_its_own_formulas(lat_deep, parts):
+    """The passive runs are feedback_runs' own (relative=False); the controlled prediction is
+    peak(n0) sqrt(n0/n) up to the reach; the passive one grows by the passive transfer's rho_max
+    (numpy, from the pieces); a shorter chain is the longer one's first flyers (causality)."""
+    law = FeedbackFlapping(k_d=1.5)
+    sc = fb.surge_chains(lat_deep, parts, law, 1e-4, [6, 12], 6.0, anchor=3, fit_from=4)
+    direct = fb.feedback_runs([(lat_deep, 1e-4, N) for N in (6, 12)], FeedbackFlapping(), 6.0, relative=False)
+    assert sc.breaks == [r.n_intact for r in direct] == [6, 12]
+    assert np.array_equal(sc.passive_peak, direct[-1].peak / 1e-4, equal_nan=True)
+    pk, n = sc.controlled_peak, np.arange(2, 13)
+    assert sc.controlled_whole and 3 <= sc.reach <= 12
+    reached = n <= sc.reach
+    assert np.allclose(sc.linear_controlled[reached], pk[1] * np.sqrt(3 / n[reached]), rtol=1e-14)
+    assert np.all(np.isnan(sc.linear_controlled[~reached]))
+    rho = float(np.max(np.abs(np.linalg.eigvals(np.linalg.solve(parts.L, parts.R)))))
+    ok = np.isfinite(sc.linear_passive)
+    assert ok[1] and np.allclose(sc.linear_passive[ok], sc.passive_peak[1] * rho ** (n[ok] - 3) * np.sqrt(3 / n[ok]))
+    assert sc.causal_difference <= 1e-12
+    assert np.isfinite(sc.controlled_cost) and sc.passive_rho_max == pytest.approx(rho, rel=1e-12)
+    for kw, match in (({"sizes": [12, 6]}, "sizes must be strictly increasing"), ({"epsilon": 0.0}, "epsilon must"),
+                      ({"sizes": [6, 20]}, r"sizes must be finite and in \[3, 12\]"), ({"anchor": 13}, "anchor must")):
+        args = dict(epsilon=1e-4, sizes=[6], t_end=1.0) | kw
+        with pytest.raises(ValueError, match=match):
+            fb.surge_chains(lat_deep, parts, law, args.pop("epsilon"), args.pop("sizes"), args.pop("t_end"), **args)
+
+
+def test_ring_closure_is_the_passive_ring_without_gains(ring_case):
+    """The closure's passive multipliers against the ring's RK4 ones (the route of
+    test_closed_chain_transfer_is_the_passive_ring), and its neutral mode against the chain's map."""
+    lat, ring = ring_case
+    rc = fb.ring_closure(lat, 15, FeedbackFlapping(k_d=1.5), FeedbackFlapping(k_d=0.5), n_q=4)
+    assert rc.q.tolist() == pytest.approx([np.pi / 4, np.pi / 2, 3 * np.pi / 4, np.pi])
+    assert rc.difference <= 2e-7 and rc.ring_max > 1.5
+    assert rc.ring.gap == pytest.approx(float(lat.mean_gap[14]), rel=1e-12)
+    assert rc.controlled_max < 1.0                                         # the stabilising law holds the ring
+    assert rc.neutral.mismatch <= 1e-9
+    with pytest.raises(ValueError, match="n must"):
+        fb.ring_closure(lat, 30, FeedbackFlapping(), FeedbackFlapping(k_d=0.5))

@@ -114,6 +114,9 @@ def _lazy(o, key):
             o[key] = feedback.transfer_parts(_lazy(o, "plat"), 2, [0.5, 1.0], n_harmonics=2)
         elif key == "law":
             o[key] = FeedbackFlapping(k_d=1.0)
+        elif key == "coh":
+            o[key] = feedback.cohesive_size(_lazy(o, "plat"), [0.0, 1.0], [0.0], n_members=2, t_end=0.5, noise=1e-3,
+                                            epsilon=1e-4)
         elif key == "ringrun":
             r = o["ring"]
             H = r.as_leader()
@@ -122,7 +125,7 @@ def _lazy(o, key):
     return o[key]
 
 
-_LAZY = ("fleet", "run", "dmap", "tol", "tradeoff", "ringrun", "ring", "lat", "L", "plat", "parts", "law")
+_LAZY = ("fleet", "run", "dmap", "tol", "tradeoff", "ringrun", "ring", "lat", "L", "plat", "parts", "law", "coh")
 
 
 def _o(o, x):
@@ -347,8 +350,11 @@ CALLS.update({
                                    ("parts", "law"), {"step": 1e-4}, 10, False),
     "feedback_bloch": (lambda o, lat, law, *a, **k: rings.feedback_bloch(_o(o, lat), 3, _o(o, law), *a, **k),
                        ("plat", "law", [1.0], [0.5 + 0.5j]), {"n_harmonics": 2, "n_continuation": 1}, 8, False),
-    "cohesion": (lambda o, lat, laws, **k: feedback.cohesion(_o(o, lat), [_o(o, "law")] if laws == "laws" else laws, **k),
-                 ("plat", "laws"), {"n_members": 1, "t_end": 0.5, "noise": 1e-3}, 8, False),
+    "surge_chains": (lambda o, lat, p, law, *a, **k: feedback.surge_chains(_o(o, lat), _o(o, p), _o(o, law), *a, **k),
+                     ("plat", "parts", "law", 1e-4, [3], 0.5), {"anchor": 2, "reach_fraction": 0.05, "fit_from": 2},
+                     6, False),
+    "cohesive_verdict": (lambda o, cs, p: feedback.cohesive_verdict(_o(o, cs), _o(o, p)), ("coh", "parts"), {}, 10,
+                         False),
     "beyond.feedback.cohesive_size": (lambda o, lat, *a, **k: feedback.cohesive_size(_o(o, lat), *a, **k), ("plat", [0.0, 1.0], [0.0]),
                       {"n_members": 2, "t_end": 0.5, "noise": 1e-3, "epsilon": 1e-4}, 8, False),
 })
@@ -356,6 +362,8 @@ CALLS.update({
 # public callables covered through another entry (their object is what the entry builds or calls)
 COVERED_BY = {
     "neutral_bloch": "feedback_bloch (a Brent search over q of its multipliers; tests/test_feedback.py)",
+    "ring_closure": "passive_ring, bloch_spectrum, feedback_bloch and neutral_bloch in turn (the entries that fuzz "
+                    "them; seconds per call; tests/test_feedback.py)",
     "Leader": "Leader.sample, Leader.earlier_time, Leader.U_fourier (built by solve_leader)",
     "WakeKernel": "ExponentialWake", "Outcome": "enum (SKIP)",
     "LimitFlapping": "limit_flapping (its only constructor, same arguments)",
@@ -388,7 +396,7 @@ _CONTAINERS = """EquilibriumSpacings EquilibriumBranches EmergentOrbit Relaxatio
     NoiseOutcomes FormulationComparison ConvergenceStudy SweepResult RawRun Engine Check Finding ZeroTest Claim Plot
     PublishedFigure FeedbackRun CohesiveSize MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
     RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
-    SmallGain Cohesion FeedbackBloch NeutralBloch OperatorChecks TransferParts CriterionCheck PairCheck FormationComparison""".split()
+    SmallGain RingClosure SurgeChains CohesiveVerdict FeedbackBloch NeutralBloch OperatorChecks TransferParts CriterionCheck PairCheck FormationComparison""".split()
 _NO_ARGUMENTS = """revision source_hash output_dir apply_style figure_formats schematic Claims derived linearisation transfer
     expansion quasi_steady composite kinematics averaged follower leading_order first_order geometric_identity
     dimensional hill emergent printed""".split()

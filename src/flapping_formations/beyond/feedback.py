@@ -44,7 +44,8 @@ from . import passive as pv
 
 __all__ = ["FeedbackLattice", "feedback_lattice", "FeedbackRun", "feedback_runs", "TransferParts", "transfer_parts",
            "FeedbackTransfer", "feedback_transfer", "StabilityMap", "stability_map", "SmallGain", "small_gain",
-           "Cohesion", "cohesion", "CohesiveSize", "cohesive_size"]
+           "RingClosure", "ring_closure", "SurgeChains", "surge_chains", "CohesiveSize", "cohesive_size",
+           "CohesiveVerdict", "cohesive_verdict"]
 
 
 def _check_law(law) -> FeedbackFlapping:
@@ -656,72 +657,247 @@ def small_gain(parts: TransferParts, direction: FeedbackFlapping, *, step: float
 
 
 # --------------------------------------------------------------------------------------------
-# cohesion of noisy chains
+# the chain's transfer closed into a ring (rings.feedback_bloch), against the passive ring
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Cohesion:
-    r"""Seeded ensembles of noisy controlled chains (immutable).
+class RingClosure:
+    r"""The chain's flyer-to-flyer map closed periodically, checked against the passive ring (immutable).
 
     Attributes
     ----------
-    laws : tuple of FeedbackFlapping
-    n_flyers, n_members : int
-    noise, t_end : float
-    n_intact : ndarray of int, shape (n_laws, n_members)
-        Flyers (leader included) still in formation at ``t_end``.
-    cohesive, low, high : ndarray, shape (n_laws,)
-        Fraction of members with every flyer intact and its 95 % Wilson interval.
-    cost : ndarray, shape (n_laws,)
-        Mean :math:`V_n^2/\overline{V_1^2}` over the followers of the cohesive members (last period;
-        NaN when none is cohesive).
+    ring : RingState
+        The passive ring at the gap of the follower whose orbit gives the coefficients
+        (:func:`~flapping_formations.beyond.rings.passive_ring`).
+    q : ndarray, shape (n_q,)
+        The wavenumbers sampled, in :math:`(0,\pi]`.
+    ring_multipliers : ndarray of complex, shape (n_q,)
+        The passive ring's largest Bloch multipliers (RK4, :func:`~flapping_formations.beyond.rings.bloch_spectrum`).
+    passive, controlled : FeedbackBloch
+        The closed chain's multipliers of those modes without gains and under ``law``.
+    neutral : NeutralBloch
+        Where the leading mode under ``neutral_law`` turns neutral, and the open chain's eigenvalue there.
     """
 
-    laws: tuple
-    n_flyers: int
-    n_members: int
-    noise: float
-    t_end: float
-    n_intact: np.ndarray
-    cohesive: np.ndarray
-    low: np.ndarray
-    high: np.ndarray
-    cost: np.ndarray
+    ring: object
+    q: np.ndarray
+    ring_multipliers: np.ndarray
+    passive: object
+    controlled: object
+    neutral: object
+
+    @property
+    def difference(self) -> float:
+        """Largest distance between the closed chain's passive multipliers and the ring's."""
+        return float(np.max(np.abs(self.passive.multipliers - self.ring_multipliers)))
+
+    @property
+    def ring_max(self) -> float:
+        """Largest modulus of the passive ring's multipliers."""
+        return float(np.max(np.abs(self.ring_multipliers)))
+
+    @property
+    def controlled_max(self) -> float:
+        """Largest modulus of the multipliers under ``law``."""
+        return float(np.max(np.abs(self.controlled.multipliers)))
 
 
-def cohesion(lattice, laws, *, n_members: int, t_end, noise, n_flyers=None, seed: int = 0) -> Cohesion:
-    r"""How many flyers a chain keeps with a noisy gap sensor, per law: ``n_members`` seeded chains each.
+def ring_closure(lattice, n: int, law: FeedbackFlapping, neutral_law: FeedbackFlapping, *, n_q: int = 8,
+                 n_ring: int = 8, n_steps: int = 240, bracket=(np.pi / 2, 3 * np.pi / 4),
+                 n_harmonics: int = 8) -> RingClosure:
+    r"""The flyers of ``lattice`` closed into a ring on the deep orbit of follower ``n``, with and without feedback.
 
-    Every member starts on the passive lattice and its controllers switch on over one period;
-    its sensors read the gap with independent noise of standard deviation ``noise``.  The
-    members of one law run together (one vectorised engine run), member seeds ``seed + law index``.
+    The passive ring of ``n_ring`` flyers at follower ``n``'s mean gap (any size samples the same
+    Bloch curve) gives the largest multipliers at ``n_q`` wavenumbers in :math:`[\pi/n_q,\pi]` by
+    RK4 (``n_steps`` per period); the chain's transfer closed periodically
+    (:func:`~flapping_formations.beyond.rings.feedback_bloch`) must reproduce them without gains,
+    and is continued from them to ``law``; :func:`~flapping_formations.beyond.rings.neutral_bloch`
+    finds where the leading mode under ``neutral_law`` is neutral within ``bracket``.
+
+    Parameters
+    ----------
+    lattice : Lattice
+        A passive lattice.
+    n : int
+        Follower whose orbit gives the coefficients, in [2, N].
+    law, neutral_law : FeedbackFlapping
+    n_q, n_ring : int
+        Wavenumbers sampled, in [1, 200]; flyers of the passive ring, in [2, 200].
+    n_steps : int
+        RK4 steps per period of the passive ring's Bloch equation, in [20, 10000].
+    bracket : (float, float)
+        Wavenumbers between which the neutral mode is sought (:func:`~flapping_formations.beyond.rings.neutral_bloch`).
+    n_harmonics : int
+        As in :func:`~flapping_formations.beyond.rings.feedback_bloch`.
     """
-    from ..numerics.stats import wilson_interval
+    from . import rings as rg
     if not isinstance(lattice, pv.Lattice) or lattice.kind != "passive":
         raise ValueError(f"lattice must be a passive Lattice; got {type(lattice).__name__}")
-    if isinstance(laws, FeedbackFlapping) or not hasattr(laws, "__iter__") or isinstance(laws, (str, bytes, dict)):
-        raise ValueError(f"laws must be a sequence of FeedbackFlapping; got {laws!r}")
-    laws = tuple(_check_law(x) for x in laws)
-    if not laws:
-        raise ValueError("laws must hold at least one FeedbackFlapping")
-    K = positive_int("n_members", n_members, minimum=1, maximum=10000)
-    noise = in_range("noise", noise, 0.0, 1.0)
-    N = lattice.n_flyers if n_flyers is None else positive_int("n_flyers", n_flyers, minimum=2, maximum=lattice.n_flyers)
-    n_int = np.zeros((len(laws), K), int)
-    cost = np.full(len(laws), np.nan)
-    for i, law in enumerate(laws):
-        runs = feedback_runs([(lattice, 0.0)] * K, law, t_end, n_flyers=N, noise=noise, seed=seed + i, relative=False)
-        n_int[i] = [r.n_intact for r in runs]
-        whole = [r.cost for r in runs if r.n_intact == N]
-        if whole:
-            cost[i] = float(np.mean(whole))
-    ok = np.sum(n_int == N, axis=1)
-    wi = wilson_interval(ok, K)
-    for A in (n_int, cost):
+    n = positive_int("n", n, minimum=2, maximum=lattice.n_flyers)
+    law, neutral_law = _check_law(law), _check_law(neutral_law)
+    n_q = positive_int("n_q", n_q, minimum=1, maximum=200)
+    n_ring = positive_int("n_ring", n_ring, minimum=2, maximum=200)
+    n_steps = positive_int("n_steps", n_steps, minimum=20, maximum=10000)
+    ring = rg.passive_ring(lattice.leader, lattice.chi, n_ring, n_ring * float(lattice.mean_gap[n - 1]))
+    q = np.linspace(np.pi / n_q, np.pi, n_q)
+    mu = rg.bloch_spectrum(ring, q, keep=1, n_steps=n_steps)[0][:, 0]
+    passive = rg.feedback_bloch(lattice, n, FeedbackFlapping(), q, mu, n_harmonics=n_harmonics)
+    controlled = rg.feedback_bloch(lattice, n, law, q, mu, n_harmonics=n_harmonics)
+    neutral = rg.neutral_bloch(lattice, n, neutral_law, ring, bracket, n_harmonics=n_harmonics)
+    for A in (q, mu):
         A.setflags(write=False)
-    return Cohesion(laws=laws, n_flyers=N, n_members=K, noise=noise, t_end=float(t_end), n_intact=n_int,
-                    cohesive=np.asarray(ok / K), low=np.asarray(wi.low), high=np.asarray(wi.high), cost=cost)
+    return RingClosure(ring=ring, q=q, ring_multipliers=mu, passive=passive, controlled=controlled, neutral=neutral)
 
 
+# --------------------------------------------------------------------------------------------
+# a surge down chains of several lengths, passive and controlled, against the linear theory
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SurgeChains:
+    r"""The leader's surge down chains of increasing length, passive and under one law (immutable).
+
+    Attributes
+    ----------
+    law : FeedbackFlapping
+    epsilon, t_end : float
+    sizes : tuple of int
+        Flyers of each chain, leader included, increasing.
+    passive, controlled : tuple of FeedbackRun
+        One run per size; the controlled runs' deviations are taken from undisturbed twins.
+    passive_rho_max : float
+        The passive transfer's largest growth per flyer :math:`\rho_{\max}`.
+    anchor : int
+        Flyer at which the linear predictions meet the runs.
+    reach : int
+        Last flyer of the longest controlled chain whose peak exceeds ``reach_fraction`` of flyer 2's:
+        the flyers the wave reached within the run.
+    fit_from : int
+        First flyer of the power-law fit of the controlled peaks (it ends at ``reach``).
+    slope : float
+        Exponent of that fit, :math:`\text{peak}\propto n^{\text{slope}}` (NaN over fewer than three flyers).
+    linear_passive, linear_controlled : ndarray, shape (sizes[-1] - 1,)
+        Per unit :math:`\epsilon`, for flyers 2..N of the longest chain: :math:`\rho_{\max}^{\,n-n_0}\sqrt{n_0/n}`
+        through the passive peak at the anchor :math:`n_0` (NaN where a gap would have closed, and beyond
+        ``reach``), and the diffusive :math:`\sqrt{n_0/n}` through the controlled peak (NaN beyond ``reach``).
+    causal_difference : float
+        Largest difference between the deviations of a shorter chain and the first flyers of the next
+        longer one, over both laws (a chain is causal: zero up to round-off).
+    """
+
+    law: FeedbackFlapping
+    epsilon: float
+    t_end: float
+    sizes: tuple
+    passive: tuple
+    controlled: tuple
+    passive_rho_max: float
+    anchor: int
+    reach: int
+    fit_from: int
+    slope: float
+    linear_passive: np.ndarray
+    linear_controlled: np.ndarray
+    causal_difference: float
+
+    @property
+    def breaks(self) -> list:
+        """Flyers kept by each passive chain (leader included)."""
+        return [r.n_intact for r in self.passive]
+
+    @property
+    def controlled_cost(self) -> float:
+        r"""Mean cost :math:`V_n^2/\overline{V_1^2}` of the followers of the longest controlled chain over the
+        last period (NaN if none is intact)."""
+        cost = self.controlled[-1].cost
+        return float(np.nanmean(cost)) if np.any(np.isfinite(cost)) else math.nan
+
+    @property
+    def controlled_whole(self) -> bool:
+        """Every controlled chain kept all its flyers."""
+        return all(r.n_intact == N for r, N in zip(self.controlled, self.sizes))
+
+    @property
+    def passive_peak(self) -> np.ndarray:
+        r"""Peak deviation per unit :math:`\epsilon` of flyers 2..N of the longest passive chain."""
+        return self.passive[-1].peak / self.epsilon
+
+    @property
+    def controlled_peak(self) -> np.ndarray:
+        r"""Peak deviation per unit :math:`\epsilon` of flyers 2..N of the longest controlled chain."""
+        return self.controlled[-1].peak / self.epsilon
+
+
+def surge_chains(lattice, parts: TransferParts, law: FeedbackFlapping, epsilon, sizes, t_end, *, anchor: int = 4,
+                 reach_fraction: float = 0.05, fit_from: int = 10) -> SurgeChains:
+    r"""Chains of every length in ``sizes`` after the leader's surge ``epsilon``, passive and under ``law``.
+
+    Both laws run every size together (:func:`feedback_runs`, ``disturbance="leader"``); the
+    controlled deviations are taken from undisturbed twins, the passive ones from the lattice.
+    The linear predictions drawn against the runs come from the passive transfer ``parts``
+    (:math:`
+ho_{\max}` per flyer, with the :math:`n^{-1/2}` spreading of a wave packet) and from
+    the diffusive :math:`n^{-1/2}` of a transfer :math:`
+hopprox1-a\omega^2`.
+
+    Parameters
+    ----------
+    lattice : Lattice
+        A passive lattice of at least ``sizes[-1]`` flyers.
+    parts : TransferParts
+        The transfer's pieces about a deep orbit of ``lattice`` (:func:`transfer_parts`).
+    law : FeedbackFlapping
+    epsilon : float
+        The leader's surge, in (0, 0.1].
+    sizes : sequence of int
+        Increasing chain lengths, leader included, each in [3, lattice.n_flyers].
+    t_end : float
+        Periods, > 0.
+    anchor : int
+        Flyer where the predictions meet the runs, in [2, sizes[-1]].
+    reach_fraction : float
+        A flyer counts as reached while its controlled peak exceeds this fraction of flyer 2's, in (0, 1).
+    fit_from : int
+        First flyer of the power-law fit (lowered to ``reach - 1`` when the wave reached fewer), >= 2.
+    """
+    if not isinstance(lattice, pv.Lattice) or lattice.kind != "passive":
+        raise ValueError(f"lattice must be a passive Lattice; got {type(lattice).__name__}")
+    if not isinstance(parts, TransferParts):
+        raise ValueError(f"parts must come from transfer_parts(); got {type(parts).__name__}")
+    law = _check_law(law)
+    epsilon = in_range("epsilon", epsilon, 1e-12, 0.1)
+    Ns = grid("sizes", sizes, 3, lattice.n_flyers, increasing=True)
+    if not np.all(Ns == np.round(Ns)):
+        raise ValueError(f"sizes must be whole numbers of flyers; got {sizes!r}")
+    Ns = tuple(int(v) for v in Ns)
+    anchor = positive_int("anchor", anchor, minimum=2, maximum=Ns[-1])
+    reach_fraction = in_range("reach_fraction", reach_fraction, 1e-9, 1 - 1e-9)
+    fit_from = positive_int("fit_from", fit_from, minimum=2)
+    cases = [(lattice, epsilon, N) for N in Ns]
+    passive = feedback_runs(cases, FeedbackFlapping(), t_end, relative=False)
+    controlled = feedback_runs(cases, law, t_end)
+    pk, pp = controlled[-1].peak / epsilon, passive[-1].peak / epsilon
+    n = np.arange(2, Ns[-1] + 1)
+    above = np.flatnonzero(pk > reach_fraction * pk[0])
+    reach = int(above.max()) + 2 if above.size else 2
+    rho0 = float(np.max(parts.rho(FeedbackFlapping())))
+    lin_p = pp[anchor - 2] * rho0 ** (n - anchor) * np.sqrt(anchor / n)
+    lin_p[(lin_p > float(lattice.mean_gap[-1]) / epsilon) | (n > reach)] = np.nan    # a closed gap; no wave yet
+    lin_c = np.where(n <= reach, pk[anchor - 2] * np.sqrt(anchor / n), np.nan)
+    lo = min(fit_from, reach - 1)
+    fit = slice(lo - 2, reach - 1)
+    ok = reach - lo >= 3 and bool(np.all(np.isfinite(pk[fit]) & (pk[fit] > 0)))
+    slope = float(np.polyfit(np.log(n[fit]), np.log(pk[fit]), 1)[0]) if ok else math.nan
+    causal = max((float(np.nanmax(np.abs(r.chain.deviation - R.chain.deviation[:r.chain.deviation.shape[0]])))
+                  for rs in (passive, controlled) for r, R in zip(rs[:-1], rs[1:])), default=0.0)
+    for A in (lin_p, lin_c):
+        A.setflags(write=False)
+    return SurgeChains(law=law, epsilon=float(epsilon), t_end=float(t_end), sizes=Ns, passive=tuple(passive),
+                       controlled=tuple(controlled), passive_rho_max=rho0, anchor=anchor, reach=reach, fit_from=lo,
+                       slope=slope, linear_passive=lin_p, linear_controlled=lin_c, causal_difference=causal)
+
+
+# --------------------------------------------------------------------------------------------
+# the size of noisy chains
+# --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class CohesiveSize:
     r"""The largest cohesive size of disturbed, noisy chains over sensing delay and rate gain (immutable).
@@ -822,3 +998,89 @@ def cohesive_size(lattice, k_d, tau_s, *, n_members: int, t_end, noise, epsilon,
     return CohesiveSize(k_d=kd, tau_s=ts, k_p=float(k_p), noise=noise, epsilon=float(epsilon), t_end=float(t_end),
                         n_flyers=N, n_members=K, n_intact=n_int, mean=mi.mean, low=mi.low, high=mi.high,
                         confidence=confidence, cost=cost)
+
+
+@dataclass(frozen=True)
+class CohesiveVerdict:
+    r"""The cells of a :class:`CohesiveSize` grid judged by the linear transfer (immutable).
+
+    Attributes
+    ----------
+    sizes : CohesiveSize
+    rho_max : ndarray, shape (n_tau, n_d)
+        The linear transfer's largest growth per flyer under each cell's law.
+    cells : tuple of (int, int)
+        Every cell (:math:`\tau_s` index, :math:`k_d` index), delay by delay.
+    whole : ndarray of bool, shape (n_tau, n_d)
+        Every member of the cell kept all its flyers.
+    rank : float
+        Spearman rank correlation of :math:`\rho_{\max}` and the mean size over the string-unstable cells
+        (NaN over fewer than three).
+    """
+
+    sizes: CohesiveSize
+    rho_max: np.ndarray
+    cells: tuple
+    whole: np.ndarray
+    rank: float
+
+    @property
+    def stable(self) -> list:
+        r"""The string-stable cells, :math:`\rho_{\max}<1`."""
+        return [c for c in self.cells if self.rho_max[c] < 1.0]
+
+    @property
+    def unstable(self) -> list:
+        r"""The string-unstable cells, :math:`\rho_{\max}\ge1`."""
+        return [c for c in self.cells if self.rho_max[c] >= 1.0]
+
+    @property
+    def whole_cells(self) -> list:
+        """The cells in which every member kept all its flyers."""
+        return [c for c in self.cells if self.whole[c]]
+
+    @property
+    def mild(self) -> list:
+        """String-unstable cells that nevertheless kept every member whole."""
+        return [c for c in self.unstable if self.whole[c]]
+
+    @property
+    def stable_keep_whole(self) -> bool:
+        """There is a string-stable cell, and every one of them kept every member whole."""
+        return bool(self.stable) and all(self.whole[c] for c in self.stable)
+
+    @property
+    def worst(self) -> tuple:
+        """The cell with the smallest mean size (of equal ones, the largest rate gain)."""
+        cs = self.sizes
+        return min(self.cells, key=lambda c: (cs.mean[c], -cs.k_d[c[1]]))
+
+    @property
+    def widest(self) -> tuple:
+        """The cell with the widest interval of the mean size."""
+        cs = self.sizes
+        return max(self.cells, key=lambda c: cs.high[c] - cs.low[c])
+
+
+def cohesive_verdict(sizes: CohesiveSize, parts: TransferParts) -> CohesiveVerdict:
+    r"""Each cell of ``sizes`` with the linear transfer's :math:`\rho_{\max}` under its law (from ``parts``),
+    which cells kept every flyer, and how the size ranks against :math:`\rho_{\max}` where the chain is
+    string unstable."""
+    from scipy.stats import spearmanr
+    if not isinstance(sizes, CohesiveSize):
+        raise ValueError(f"sizes must come from cohesive_size(); got {type(sizes).__name__}")
+    if not isinstance(parts, TransferParts):
+        raise ValueError(f"parts must come from transfer_parts(); got {type(parts).__name__}")
+    cells = tuple((a, b) for a in range(sizes.tau_s.size) for b in range(sizes.k_d.size))
+    rho = np.full(sizes.mean.shape, np.nan)
+    for a, b in cells:
+        rho[a, b] = feedback_transfer(parts, sizes.law(a, b)).rho_max
+    whole = np.all(sizes.n_intact == sizes.n_flyers, axis=-1)
+    unstable = [c for c in cells if rho[c] >= 1.0]
+    rank = math.nan
+    x, y = [rho[c] for c in unstable], [sizes.mean[c] for c in unstable]
+    if len(unstable) > 2 and np.ptp(x) > 0 and np.ptp(y) > 0:            # a constant has no rank correlation
+        rank = float(spearmanr(x, y).statistic)
+    for A in (rho, whole):
+        A.setflags(write=False)
+    return CohesiveVerdict(sizes=sizes, rho_max=rho, cells=cells, whole=whole, rank=rank)

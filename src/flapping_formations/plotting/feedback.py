@@ -7,7 +7,7 @@ import numpy as np
 
 from .style import PAGE_WIDTH_IN, Plot
 
-__all__ = ["stability_map", "peaks_along_chain", "cohesion_bars", "cohesive_size"]
+__all__ = ["stability_map", "peaks_along_chain", "surge_peaks", "cohesive_size", "laws_text"]
 
 
 def stability_map(smap) -> Plot:
@@ -94,25 +94,12 @@ def peaks_along_chain(runs, labels, predictions=None, *, y_min=None) -> Plot:
     return Plot(fig, data)
 
 
-def cohesion_bars(ens, labels) -> Plot:
-    r"""Fraction of noisy chains that stay whole, with 95 % Wilson intervals, per law (``Cohesion``)."""
-    import matplotlib.pyplot as plt
-
-    if len(labels) != len(ens.laws):
-        raise ValueError(f"labels must name every law: {len(ens.laws)} laws, {len(labels)} labels")
-    fig, ax = plt.subplots(figsize=(PAGE_WIDTH_IN * 0.8, 3.8))
-    x = np.arange(len(labels))
-    err = np.array([ens.cohesive - ens.low, ens.high - ens.cohesive])
-    ax.bar(x, ens.cohesive, color="0.7", edgecolor="k")
-    ax.errorbar(x, ens.cohesive, yerr=err, fmt="none", ecolor="k", capsize=4)
-    ax.set_xticks(x, labels, fontsize=10)
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel(f"chains of {ens.n_flyers} whole after {ens.t_end:g} periods")
-    mean_n = ens.n_intact.mean(axis=1)
-    for xi, m in zip(x, mean_n):
-        ax.text(xi, 1.0, f"mean {m:.1f}", ha="center", va="bottom", fontsize=9.5)
-    return Plot(fig, {"law_index": x.astype(float), "cohesive": ens.cohesive, "low": ens.low, "high": ens.high,
-                      "mean_intact": mean_n})
+def surge_peaks(study, *, y_min=1e-3) -> Plot:
+    r"""Peak gap deviation along chains after the leader's surge, passive and controlled, with the linear
+    predictions (dashed): :func:`peaks_along_chain` of a ``SurgeChains``
+    (:func:`~flapping_formations.beyond.feedback.surge_chains`)."""
+    return peaks_along_chain([list(study.passive), list(study.controlled)], ["passive", f"$k_d={study.law.k_d:g}$"],
+                             [study.linear_passive, study.linear_controlled], y_min=y_min)
 
 
 def cohesive_size(cs, rho_max=None, *, passive=None) -> Plot:
@@ -164,3 +151,11 @@ def cohesive_size(cs, rho_max=None, *, passive=None) -> Plot:
     ax.legend(fontsize=9.5, loc="lower center", bbox_to_anchor=(0.5, 1.01), ncol=n_tau, title=note,
               title_fontsize=9.5, frameon=False)            # above the axes: the curves fill the panel
     return Plot(fig, data)
+
+
+def laws_text(verdict, cells) -> str:
+    r"""The laws of ``cells`` of a ``CohesiveVerdict`` with their :math:`\rho_{\max}`, as MyST Markdown
+    (``"none"`` for no cell)."""
+    cs = verdict.sizes
+    return ", ".join(f"$k_d={cs.k_d[b]:g}$ at $\\tau_s={cs.tau_s[a]:g}$ ($\\rho_{{\\max}}={verdict.rho_max[a, b]:.2f}$)"
+                     for a, b in cells) or "none"

@@ -22,7 +22,7 @@ from ..numerics.progress import progress, revision   # re-exported: chapters cal
 from .style import COLORS, apply_style              # re-exported: chapters call figures.apply_style
 
 __all__ = ["output_dir", "revision", "apply_style", "progress", "COLORS", "figure_formats", "save_figure", "provenance",
-           "publish", "PublishedFigure", "number", "equation", "public_name", "documented_name", "min_font_size", "legible_fonts", "schematic"]
+           "publish", "PublishedFigure", "number", "listing", "equation", "public_name", "documented_name", "min_font_size", "legible_fonts", "schematic"]
 
 
 def output_dir() -> Path:
@@ -65,6 +65,14 @@ def number(x, digits: int = 3) -> str:
         return text.rstrip("0").rstrip(".") if "." in text else text
     m = f"{mant:.{digits - 1}f}".rstrip("0").rstrip(".")
     return f"${m}\\times10^{{{exp}}}$" if m not in ("1", "-1") else f"${'-' if m == '-1' else ''}10^{{{exp}}}$"
+
+
+def listing(values, fmt: str = "{}") -> str:
+    """``values`` as a list for prose, each formatted by ``fmt``: ``"a"``, ``"a and b"``, ``"a, b and c"``."""
+    items = [fmt.format(v) for v in values]
+    if not items:
+        raise ValueError("values must hold at least one value; got none")
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
 def _visual_length(tex: str) -> int:

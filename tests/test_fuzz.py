@@ -372,6 +372,7 @@ COVERED_BY = {
     "ensemble_point": "FlappingNoise and simulate_batch (the pieces it combines; its ensembles are minutes)",
     "dop853": "leader_transient, perturbed_follower, two_flyer_stability (its callers validate t_span and y0; "
               "dop853 itself refuses rtol/atol outside RTOL_RANGE)",
+    "periodic_collocation": "solve_leader (it validates the model, the flapping and rtol)",
     # the engines and their fixed-step kernels run on the Problem and tables simulate / the analyses build
     # from validated arguments (hot paths: no checks of their own by design)
     "collocation": "simulate", "chain_collocation": "simulate", "method_of_steps": "simulate",

@@ -5,7 +5,7 @@ The leader obeys :math:`\dot X_1 = U_1`, :math:`\dot U_1=\gamma_1(T(V_1)-D(U_1))
 prescribed unit-period flapping :math:`V_1`.  Its periodic orbit is computed by
 spectral-element collocation (Chebyshev-Lobatto panels, adaptively split until the
 Chebyshev tail is below the requested tolerance), marched over one period and closed
-by Newton's method on :math:`U_1(0)`.  The result is stored as a piecewise Chebyshev
+by Newton's method on :math:`U_1(0)` (:func:`~flapping_formations.solvers.ode.periodic_collocation`).  The result is stored as a piecewise Chebyshev
 series whose exact antiderivative gives :math:`X_1`, so that :math:`X_1' = U_1` holds
 identically and :math:`X_1^{-1}` is a safeguarded Newton inversion of a monotone
 polynomial.
@@ -18,87 +18,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..numerics.chebyshev import PiecewiseChebyshev, lobatto
-from ..numerics.roots import NotConverged, newton_system
+from ..numerics.chebyshev import PiecewiseChebyshev
 from ..numerics.validate import duration, in_range, positive
 from ..model.flapping import Flapping, as_flapping
 from ..model.equations import GAMMA_RANGE, SPEED_MAX, Model
 from ..model.leader import Leader
-from ..solvers.ode import dop853
+from ..solvers.ode import dop853, periodic_collocation
 
 __all__ = [ "solve_leader", "leader_transient", "LeaderTransient"]
-
-_P = 20            # Chebyshev degree per panel
-_MIN_PANEL = 1e-7
-
-
-class _LeftDomain(Exception):
-    """A collocation iterate with a speed <= 0 (outside the drag law's domain)."""
-
-
-def _solve_panel(model, gamma, flapping, a, h, ua, guess=None):
-    """Collocation on one panel: node values, d(u_end)/d(u_a), and a success flag."""
-    x, to_coef, S = lobatto(_P)
-    t = a + h * (x + 1) / 2
-    v2 = model.thrust(flapping(t))
-    u = np.full(_P + 1, ua) if guess is None else guess.copy()
-    Sh = (h / 2) * S[1:, :]
-    eye = np.eye(_P)
-
-    def collocation(w):      # the node values after the first, w = u[1:]: residual and Jacobian
-        u = np.concatenate(([ua], w))
-        if np.any(u <= 0):
-            raise _LeftDomain
-        r = u[1:] - ua - Sh @ (gamma * (v2 - model.drag(u)))
-        return r, eye - Sh[:, 1:] * (-gamma * model.drag_slope(u))[1:]
-
-    try:
-        w = newton_system(collocation, u[1:], step_tol=lambda w: 1e-15 * max(abs(ua), np.max(np.abs(w))),
-                          max_iter=30, what="the collocation panel")
-    except (_LeftDomain, NotConverged):
-        return None, None, False             # the caller halves the panel
-    u = np.concatenate(([ua], w))
-    if np.any(u <= 0):
-        return None, None, False
-    fu = -gamma * model.drag_slope(u)
-    J = eye - Sh[:, 1:] * fu[1:]
-    dr_dua = -1 - Sh[:, 0] * fu[0]
-    sens = np.linalg.solve(J, -dr_dua)
-    return u, sens[-1], True
-
-
-def _tail_ok(u, rtol):
-    _, to_coef, _ = lobatto(_P)
-    a = to_coef @ u
-    tail = max(abs(a[-1]), abs(a[-2]), abs(a[-3]))
-    tol = max(rtol * np.min(np.abs(u)), 30 * np.finfo(float).eps * np.max(np.abs(u)))
-    return tail <= tol, tail / max(tol, 1e-300)
-
-
-def _march(model, gamma, flapping, u0, edges, rtol, adapt):
-    """March the collocation over [0, 1]; returns edges, node values, d u(1)/d u(0)."""
-    out_edges = [0.0]
-    vals = []
-    g = 1.0
-    ua = u0
-    queue = list(zip(edges[:-1], np.diff(edges)))[::-1]
-    while queue:
-        a, h = queue.pop()
-        u, s, ok = _solve_panel(model, gamma, flapping, a, h, ua)
-        good = ok and (not adapt or _tail_ok(u, rtol)[0])
-        if not good:
-            if h < _MIN_PANEL:
-                raise RuntimeError(f"solo flyer collocation could not resolve the solution near t = {a:.6g} "
-                                   f"(gamma = {gamma:g}); panel width fell below {_MIN_PANEL:g}")
-            queue.append((a + h / 2, h / 2))
-            queue.append((a, h / 2))
-            continue
-        vals.append(u)
-        out_edges.append(a + h)
-        g *= s
-        ua = u[-1]
-    return np.array(out_edges), np.array(vals), g
-
 
 def _leader_model(gamma, beta) -> Model:
     """The model of ``solve_leader``/``leader_transient``: a Model, or a gamma (scalar or per flyer) and beta."""
@@ -154,28 +81,7 @@ def _solve_leader(model: Model, flapping: Flapping, rtol: float) -> Leader:
     u0 = 1.0 if gamma < 3 else max(float(model.thrust(v0)) ** (1 / model.beta), 0.05)
     n0 = int(min(256, max(8, 4 * np.sqrt(gamma))))
     edges = np.linspace(0, 1, n0 + 1)
-    march = {"edges": edges, "calls": 0}
-
-    def closing(u):
-        """u(1) - u(0) of the march from u(0) = u, and its slope g - 1 (the mesh adapts on the first four)."""
-        march["edges"], march["vals"], g = _march(model, gamma, flapping, float(u[0]), march["edges"], rtol,
-                                                  adapt=march["calls"] < 4)
-        march["calls"] += 1
-        march["F"] = march["vals"][-1, -1] - u[0]
-        return np.array([march["F"]]), np.array([[g - 1.0]])
-
-    def step_tol(u):
-        # |F| at round-off means converged (the closing error is then eps/(1 - g), tiny): the update stops it
-        return np.inf if abs(march["F"]) <= 4 * np.finfo(float).eps * abs(u[0]) else 1e-15 * abs(u[0])
-
-    u0 = float(newton_system(closing, [u0], step_tol=step_tol, max_iter=40,
-                             what=f"the closing of the solo flyer's periodic orbit (gamma = {gamma:g})")[0])
-    closing([u0])                                   # the march from the closed U_1(0)
-    edges, vals = march["edges"], march["vals"]
-    # final check of resolution on the converged mesh
-    worst = max(_tail_ok(v, rtol)[1] for v in vals)
-    if worst > 1:
-        edges, vals, g = _march(model, gamma, flapping, u0, edges, rtol, adapt=True)
+    edges, vals = periodic_collocation(model, gamma, flapping, u0, edges, rtol)
     vals[-1, -1] = vals[0, 0]  # close the orbit exactly (differs from u(1) by < 1e-15)
     return Leader(model, flapping, PiecewiseChebyshev(edges, vals), rtol)
 

@@ -324,11 +324,16 @@ def registry() -> dict[str, Derived]:
 def derived(name: str) -> Derived:
     """The :class:`Derived` record called ``name``.
 
-    Submodules are derived in order until the name is found, so asking for a solo-flyer
+    A submodule that lists its names in ``NAMES`` is asked directly (a chain or feedback
+    formula never pays for the stability and drag derivations ahead of it); otherwise the
+    submodules are derived in order until the name is found, so asking for a solo-flyer
     formula never pays for the (slower) stability derivations.
     """
     if not isinstance(name, str):
         raise UnknownExpression(f"name must be the name (a str) of a derived expression; got {name!r}")
+    for m in _submodules():
+        if name in getattr(m, "NAMES", ()):
+            return m.derived()[name]
     for m in _submodules():
         recs = m.derived()
         if name in recs:

@@ -82,6 +82,11 @@ def transfer() -> dict:
                 D2=D2, Y2=Y2, D3=D3)
 
 
+# the names derived() returns, so that symbolic.derived(name) asks this module without deriving the ones before it
+NAMES = frozenset({"chain_stiffness", "chain_gain", "chain_band_edge", "chain_peak_frequency", "chain_peak_gain",
+                   "chain_H", "chain_D2", "chain_D3"})
+
+
 def derived() -> dict[str, Derived]:
     tr = transfer()
     lin = linearisation()

@@ -48,6 +48,10 @@ def small_gain() -> dict:
     return dict(Q=Q, H=H, passive_root=passive_root, d0=d0, d1=d1, checks=ok0 and ok1)
 
 
+# the names derived() returns, so that symbolic.derived(name) asks this module without deriving the ones before it
+NAMES = frozenset({"feedback_dlambda_db0", "feedback_dlambda_db1"})
+
+
 def derived() -> dict[str, Derived]:
     sg = small_gain()
     recs = [

@@ -1,0 +1,108 @@
+"""plotting.passive: the numbers, sentences and claim families of the passive-chains chapter, read off
+stand-ins of its result objects whose answers are known without the functions under test."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from flapping_formations.model.formation import Outcome
+from flapping_formations.numerics.stats import mean_interval
+from flapping_formations.plotting import passive
+from flapping_formations.plotting.claims import Claims
+
+
+def _survey(growth, predicted, avg, linear, *, window=(3, 5), rho_max=1.8, omega=2.0):
+    """A branch survey of len(growth) branches: two widenings each (1e-7: linear run, 1e-3: departs at flyer 5)."""
+    lin = SimpleNamespace(peak=np.array([1e-7, 2e-7, 4e-7, 8e-7]), event=None)
+    big = SimpleNamespace(peak=np.array([1e-3, 2e-3, 4e-3, 4e-3]), event=None)
+    wt = SimpleNamespace(rho_max=rho_max, rho_max_frequency=omega, peak_gain_averaged=1.6)
+    arr = lambda v: np.asarray(v, dtype=float)       # noqa: E731
+    return SimpleNamespace(
+        runs=[(lin, big)] * len(growth), epsilons=(1e-7, 1e-3), window=window, transfers=[wt] * len(growth),
+        spacing=np.full(len(growth), 0.2), growth=lambda e=0: arr(growth), linear_growth=lambda: arr(linear),
+        predicted=lambda averaged=False: arr(avg if averaged else predicted),
+        periods_per_flyer=lambda e=0: np.full(len(growth), 0.7), longest=lambda e=-1: np.array([12, 40, 56][:len(growth)]))
+
+
+def test_wave_numbers_reads_growth_theories_and_departure():
+    s = _survey([1.6, 1.2, 0.9], [1.616, 1.19, 0.95], [1.536, 1.1, 0.9], [1.5, 1.201, 0.902])
+    w = passive.wave_numbers(s, 0)
+    assert (w["g_nl"], w["g_ex"], w["g_av"], w["g_inv"]) == (1.6, 1.616, 1.536, 1.5)
+    assert w["e_ex"] == pytest.approx(1.0) and w["e_av"] == pytest.approx(-4.0) and w["e_inv"] == pytest.approx(-6.25)
+    assert (w["a"], w["b"], w["eps0"], w["rho1"], w["gav1"]) == (3, 5, 1e-7, 1.8, 1.6)
+    assert w["carrier"] == pytest.approx(np.pi) and w["ppf0"] == 0.7
+    # the 1e-3 run's peak over epsilon leaves the linear one by 50 % at flyer 5; flyer 4 peaks at 4e-3 / 0.2
+    assert w["dep"].data == "for $\\epsilon$ = 1e-03 at flyer 5, where the flyer before peaks at 0.02 of the gap"
+    with pytest.raises(ValueError, match="branch must be an index"):
+        passive.wave_numbers(s, 3)
+
+
+def test_branch_numbers_gives_every_branch():
+    s = _survey([2.0, 1.25], [2.02, 1.2], [1.9, 1.1], [1.8, 1.25])
+    n = passive.branch_numbers(s)
+    assert sorted(n) == sorted(f"{k}{i}" for k in ("gr", "pr", "long", "ex", "inv") for i in (0, 1))
+    assert n["gr1"] == 1.25 and n["pr0"] == 2.02 and n["long1"] == 40
+    assert n["ex0"] == pytest.approx(1.0) and n["ex1"] == pytest.approx(-4.0) and n["inv1"] == pytest.approx(0.0)
+
+
+def test_hit_text_says_how_the_cohesion_test_ended():
+    t = np.linspace(0, 40, 5)
+    assert passive.hit_text(SimpleNamespace(event=None, t=t)).data == "the run ends at $t=40$"
+    hit = SimpleNamespace(event=(11.3627, 13, Outcome.COLLISION), t=t)
+    assert passive.hit_text(hit).data == "flyer 13's gap closes at $t=11.36$"
+    assert "doubles" in passive.hit_text(SimpleNamespace(event=(2.0, 4, Outcome.BREAK_UP), t=t)).data
+
+
+def test_collision_numbers_follow_the_flyer_the_coarse_run_loses():
+    coarse, fine = SimpleNamespace(n_intact=12), SimpleNamespace(n_intact=13)
+    gmin = [np.linspace(0.1, 0.02, 15), np.linspace(0.2, 0.05, 15)]
+    n = passive.collision_numbers([coarse, fine], gmin)
+    assert n == {"who": 13, "who_min": float(gmin[1][11]), "intact_c": 12, "intact_f": 13}
+    with pytest.raises(ValueError, match="loses no flyer"):
+        passive.collision_numbers([SimpleNamespace(n_intact=16), fine], gmin)
+    with pytest.raises(ValueError, match="coarse and a fine run"):
+        passive.collision_numbers([coarse], gmin[:1])
+
+
+def test_separation_numbers_count_the_stable_pairs():
+    scan = SimpleNamespace(d=np.array([0.3, 0.9]), signs=("in-phase", "out-of-phase"),
+                           block=np.array([[0.5, 2.0], [3.0, 0.4]]), rho=np.array([[1.2, np.nan], [np.nan, 0.999]]),
+                           amplifies=np.array([[True, False], [False, False]]),
+                           decays=np.array([[False, False], [False, True]]))
+    runs = [SimpleNamespace(event=None), SimpleNamespace(event=None)]
+    n = passive.separation_numbers(scan, [[0.3, "in-phase"], [0.9, "out-of-phase"]],
+                                   [(0.3, "in-phase", 1.08), (0.9, "out-of-phase", 0.74)], runs)
+    assert (n["sep_stable"], n["sep_amp"], n["sep_dec"]) == (2, 1, 1)
+    assert "in-phase, amplifying at $d$ = 0.3" in n["sep_where"].data
+    assert n["sep_runs"].data == "in-phase at $d=0.3$ grows by 1.080 per flyer; out-of-phase at $d=0.9$ decays by 0.740 per flyer"
+
+
+def _het(growth):
+    g = np.asarray(growth, dtype=float)
+    return SimpleNamespace(sigma=np.array([0.0, 0.2]), growth=g, interval=mean_interval(g, axis=1), lost=np.zeros(2))
+
+
+def test_heterogeneous_verdict_needs_the_whole_interval_below_the_equal_chain():
+    same = _het([[1.5, 1.5, 1.5], [1.45, 1.55, 1.5]])          # the interval at 0.2 straddles 1.5
+    lower = _het([[1.5, 1.5, 1.5], [1.2, 1.21, 1.19]])         # wholly below
+    assert "does not suppress" in passive.heterogeneous_numbers({"gamma": same, "amplitude": same})["het_verdict"].data
+    v = passive.heterogeneous_numbers({"gamma": lower, "amplitude": same})
+    assert "unequal masses lower the growth per flyer" in v["het_verdict"].data
+    assert v["het"].data.startswith("With unequal masses ($\\gamma_n$) the mean growth per flyer is 1.500")
+
+
+def test_theory_claims_check_each_form_where_the_text_applies_it():
+    # L1 grows (n^-1/2 law to 1 %), L2 grows (both forms), L3 decays (inverse transform only, n^-1/2 law misses)
+    s = _survey([1.8, 1.18, 0.78], [1.805, 1.19, 0.966], [1.73, 1.1, 0.9], [1.72, 1.186, 0.781])
+    c = Claims()
+    passive.theory_claims(c, s, ["L1", "L2", "L3"])
+    assert [x.text[:3] for x in c][:4] == ["L1:", "L2:", "L2:", "L3:"] and len(c) == 5
+    assert c.all_hold
+    bad = Claims()
+    passive.theory_claims(bad, _survey([1.8, 1.18, 0.78], [1.9, 1.19, 0.966], [1.7, 1.1, 0.9], [1.8, 1.186, 0.781]),
+                          ["L1", "L2", "L3"])
+    # L1's n^-1/2 law off by 5.6 %, and the averaged inverse transform on L1 now agrees (no miss): two failures
+    assert [x.holds for x in bad] == [False, True, True, True, False]
+    with pytest.raises(ValueError, match="names must name every branch"):
+        passive.theory_claims(Claims(), s, ["L1"])

@@ -76,3 +76,43 @@ def test_pair_multiplier_modulus_matches_floquet(beta):
         assert r.stable and abs(r.multipliers[0].imag) > 1e-6
         assert abs(abs(r.multipliers[0]) - closed) < 1e-9
     assert not ff.two_flyer_stability(L, 0.3, 1.0, -1).stable
+
+
+def test_fourth_order_mean_term_closes_the_mean_speed():
+    """C4 against the periodic orbit (the residual after 1 + C + C4 is far below C4) and its exact zeros."""
+    for beta in (1.5, 2.0):
+        L = ff.solve_leader(0.1, beta=beta)
+        c, c4 = float(dl.C(0.1, beta)), float(dl.C4(0.1, beta))
+        assert abs(L.mean_speed - 1 - c - c4) < 1e-3 * abs(c4)
+    assert float(dl.C4(0.5, 1.0)) == 0.0                          # linear drag: the equation is linear
+    assert abs(float(dl.C4(1e-3, 3.0))) < 1e-6 * abs(float(dl.C4(1e-3, 2.0)))   # beta = 3: no gamma^4 term
+    assert dl.C4([0.1, 0.2], 2.0).shape == (2,)
+    with pytest.raises(ValueError, match="beta"):
+        dl.C4(1.0, 0.5)
+
+
+def test_quadratic_check_is_the_riccati_route_and_the_fourth_order_term():
+    q = dl.quadratic_check(1.0)
+    assert q.mean_speed == ff.solve_leader(1.0, beta=2.0).mean_speed and q.riccati == dl.riccati_mean_speed(1.0)
+    assert q.difference < 1e-10
+    assert q.excess == pytest.approx(q.C4, rel=0.05)              # what 1 + C misses is C_4, to a few per cent
+    assert q.in_R4 * q.R**4 == pytest.approx(q.excess, rel=1e-14)
+    with pytest.raises(ValueError, match="gamma must lie in"):
+        dl.quadratic_check(100.0)
+
+
+def test_error_orders_against_the_predicted_orders():
+    gs = np.geomspace(0.03, 0.3, 5)
+    quad, cubic, lin = (dl.error_orders(b, gs) for b in (2.0, 3.0, 1.0))
+    assert quad.as_predicted(0.1) and quad.predicted == dl.PREDICTED_ORDERS and not quad.exact
+    assert "mean speed" not in cubic.predicted and cubic.as_predicted(0.1)
+    assert cubic.slopes["mean speed"] > 5                         # the gamma^4 term vanishes: faster than predicted
+    assert not dataclass_replace(quad, slopes=dict(quad.slopes, **{"second order": 3.5})).as_predicted(0.1)
+    assert lin.exact and not lin.as_predicted(0.1) and lin.largest_error < 1e-12
+    with pytest.raises(ValueError, match="tol must lie in"):
+        quad.as_predicted(-1.0)
+
+
+def dataclass_replace(obj, **changes):
+    from dataclasses import replace
+    return replace(obj, **changes)

@@ -9,7 +9,8 @@ asymptotic forms are the lambdified derivations of :mod:`flapping_formations.sym
   fitted orders in :math:`\gamma`;
 - :func:`riccati_mean_speed`: the mean speed for :math:`\beta=2` by an independent route, the
   growing Floquet multiplier of :math:`\ddot y=\gamma^2T(V_1)y` (Riccati substitution
-  :math:`U=\dot y/(\gamma y)`, derived in ``flapping_formations.symbolic.drag.riccati``);
+  :math:`U=\dot y/(\gamma y)`, derived in ``flapping_formations.symbolic.drag.riccati``), and
+  :func:`quadratic_check`, the periodic orbit's mean speed against it and against :math:`1+C`;
 - :func:`pair_multiplier_modulus`: the closed form
   :math:`|\mu|=\exp(-\tfrac{\gamma}{2}\langle D'(U_1)\rangle)=\exp(-\tfrac{\beta\gamma}{2}\langle U_1^{\beta-1}\rangle)`
   of a complex pair of Floquet multipliers of the pair (Liouville);
@@ -33,8 +34,9 @@ from ..model.equations import BETA_RANGE, GAMMA_RANGE, ExponentialWake
 from ..symbolic import numeric
 from ..solvers.ode import dop853
 
-__all__ = ["R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_composite", "U_quasi_steady",
-           "t2_first", "ErrorOrders", "error_orders", "riccati_mean_speed", "pair_multiplier_modulus",
+__all__ = ["R", "phi", "A0", "B", "C", "C4", "U_first", "U_first_C", "U_second", "U_composite", "U_quasi_steady",
+           "t2_first", "ErrorOrders", "PREDICTED_ORDERS", "error_orders", "riccati_mean_speed", "QuadraticCheck",
+           "quadratic_check", "pair_multiplier_modulus",
            "APPROXIMATIONS", "unit_amplitude_gaps", "unit_amplitude_branches", "CriterionCheck", "criterion_check",
            "PairCheck", "pair_check", "stability_maps_by_law", "map_differences", "FormationComparison",
            "formation_comparison"]
@@ -71,6 +73,11 @@ def B(gamma, beta):
 def C(gamma, beta):
     r"""Mean-speed correction :math:`C(\gamma,\beta)=-(\beta-1)R^2/4` (zero for :math:`\beta=1`)."""
     return broadcast_numeric("drag_C", gamma=_g(gamma), beta=_b(beta))
+
+
+def C4(gamma, beta):
+    r"""Fourth-order mean-speed term :math:`C_4(\gamma,\beta)`: :math:`\bar U=1+C+C_4+O(a^6)`."""
+    return broadcast_numeric("drag_C4", gamma=_g(gamma), beta=_b(beta))
 
 
 def _t(t, name="t"):
@@ -110,6 +117,9 @@ def t2_first(t, d, gamma, beta):
 
 APPROXIMATIONS = {"first order": U_first, "first order + C": U_first_C, "second order": U_second}
 _ROUND_OFF = 1e-12
+#: Orders in gamma of each approximation's error predicted by counting (first order misses C ~ gamma^2,
+#: first order + C misses B ~ gamma^3, second order and the mean speed err at gamma^4).
+PREDICTED_ORDERS = {"first order": 2, "first order + C": 3, "second order": 4, "mean speed": 4}
 
 
 @dataclass(frozen=True)
@@ -132,6 +142,31 @@ class ErrorOrders:
     gamma: np.ndarray
     errors: dict
     slopes: dict
+
+    @property
+    def exact(self) -> bool:
+        """Whether every approximation is exact (every error at round-off, no order fitted)."""
+        return all(v is None for v in self.slopes.values())
+
+    @property
+    def largest_error(self) -> float:
+        r"""The largest error of any approximation at any :math:`\gamma`."""
+        return float(max(v.max() for v in self.errors.values()))
+
+    @property
+    def predicted(self) -> dict:
+        r"""The orders of :data:`PREDICTED_ORDERS` that apply to this :math:`\beta`.
+
+        For :math:`\beta=3` the small-:math:`\gamma` part of :math:`C_4`, proportional to
+        :math:`\beta(\beta-1)(\beta-3)`, vanishes: the mean speed's error has no :math:`\gamma^4` term
+        and no order is predicted for it.
+        """
+        return {k: p for k, p in PREDICTED_ORDERS.items() if not (self.beta == 3.0 and k == "mean speed")}
+
+    def as_predicted(self, tol: float = 0.1) -> bool:
+        """Whether every fitted order is within ``tol`` of :attr:`predicted` (an exact approximation is not)."""
+        tol = in_range("tol", tol, 1e-12, 10.0)
+        return all(self.slopes[k] is not None and abs(self.slopes[k] - p) < tol for k, p in self.predicted.items())
 
 
 def error_orders(beta, gammas, *, n_t: int = 801) -> ErrorOrders:
@@ -183,6 +218,53 @@ def riccati_mean_speed(gamma, flapping=None, *, rtol: float = 1e-13) -> float:
     tr = M[0, 0] + M[1, 1]
     lam = tr / 2 + np.sqrt(max(tr * tr / 4 - np.linalg.det(M), 0.0))
     return float(np.log(lam) / gamma)
+
+
+@dataclass(frozen=True)
+class QuadraticCheck:
+    r"""The solo flyer with quadratic drag (:math:`\beta=2`): its periodic orbit's mean speed by two routes.
+
+    Attributes
+    ----------
+    gamma : float
+    mean_speed : float
+        :math:`\bar U` of the periodic orbit (:func:`~flapping_formations.solve_leader`, ``beta=2``).
+    riccati : float
+        :math:`\ln\lambda_+/\gamma` of :func:`riccati_mean_speed`.
+    R, C, C4 : float
+        The first-order amplitude and the second- and fourth-order mean-speed terms at :math:`\beta=2`.
+    """
+
+    gamma: float
+    mean_speed: float
+    riccati: float
+    R: float
+    C: float
+    C4: float
+
+    @property
+    def difference(self) -> float:
+        r""":math:`|\bar U-\ln\lambda_+/\gamma|`: the two routes against each other."""
+        return abs(self.mean_speed - self.riccati)
+
+    @property
+    def excess(self) -> float:
+        r""":math:`\bar U-(1+C)`, the error of the second-order mean speed."""
+        return self.mean_speed - 1 - self.C
+
+    @property
+    def in_R4(self) -> float:
+        """:attr:`excess` in units of :math:`R^4`."""
+        return self.excess / self.R**4
+
+
+def quadratic_check(gamma: float = 1.0) -> QuadraticCheck:
+    r"""The periodic orbit of the solo flyer with :math:`\beta=2` against the Riccati route and :math:`1+C`."""
+    from ..analysis.solo import solve_leader
+    gamma = in_range("gamma", gamma, 1e-2, 20.0)
+    L = solve_leader(gamma, beta=2.0)
+    return QuadraticCheck(gamma=gamma, mean_speed=float(L.mean_speed), riccati=riccati_mean_speed(gamma),
+                          R=float(R(gamma, 2.0)), C=float(C(gamma, 2.0)), C4=float(C4(gamma, 2.0)))
 
 
 def pair_multiplier_modulus(leader, *, n_samples: int = 4096) -> float:

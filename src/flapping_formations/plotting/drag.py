@@ -14,8 +14,10 @@ from .figures import number
 from .style import COLORS, Plot
 
 __all__ = ["expansion_equations", "mean_speed_table", "speed_profiles", "error_order_table", "error_orders",
-           "order_summary", "linearisation_equations", "averaging_equations", "boundary_table", "multiplier_table", "pair_table",
-           "map_difference_table", "formations"]
+           "order_summary", "quadratic_values", "linearisation_equations", "averaging_equations", "boundary_table",
+           "criterion_evidence", "multiplier_table", "modulus_evidence", "pair_table", "pair_evidence",
+           "map_difference_table", "largest_differences", "map_difference_values", "map_evidence", "formations",
+           "formation_values", "formation_evidence"]
 
 APPROXIMATIONS = ("first order", "first order + C", "second order", "mean speed")
 _MARKERS = {1.0: "o", 1.5: "s", 2.0: "^"}
@@ -57,12 +59,18 @@ def expansion_equations(expansion: dict, fourth: dict):
     return out
 
 
-def mean_speed_table(leaders: dict, C: dict, C4: dict):
+def mean_speed_table(leaders: dict, C, C4):
     r"""Mean speed of the periodic orbit against :math:`1+C` and :math:`1+C+C_4` (a Markdown table).
 
-    ``leaders``, ``C`` and ``C4`` are keyed by ``(beta, gamma)``: the solved leader and the two corrections.
+    ``leaders`` is keyed by ``(beta, gamma)``: the solved leaders.  ``C`` and ``C4`` are the two
+    corrections, either dicts with the same keys or callables ``(gamma, beta)``
+    (``beyond.drag_law.C`` and ``C4``).
     """
     _keys(leaders, "leaders")
+    if callable(C):
+        C = {(b, g): C(g, b) for b, g in leaders}
+    if callable(C4):
+        C4 = {(b, g): C4(g, b) for b, g in leaders}
     rows = ["| $\\beta$ | $\\gamma$ | $\\bar U$ (periodic orbit) | $1+C$ | $1+C+C_4$ | $\\bar U-(1+C)$ |",
             "|---|---|---|---|---|---|"]
     for (b, g), L in leaders.items():
@@ -149,6 +157,19 @@ def order_summary(fits: dict, skip=(1.0,)) -> str:
                      for b, fit in fits.items() if b not in skip)
 
 
+def quadratic_values(check) -> dict:
+    r"""The numbers the chapter's paragraph on quadratic drag quotes, for ``glue``.
+
+    ``check`` is a :class:`~flapping_formations.beyond.drag_law.QuadraticCheck`: the two mean speeds and the
+    excess over :math:`1+C` in units of :math:`R^4` as floats; :math:`C_4`, the difference of the routes and the
+    excess as Markdown numbers (:func:`~flapping_formations.plotting.figures.number`).
+    """
+    from IPython.display import Markdown
+    return {"orbit": float(check.mean_speed), "riccati": float(check.riccati), "in_R4": float(check.in_R4),
+            "C4": Markdown(number(check.C4, 4)), "difference": Markdown(number(check.difference, 2)),
+            "excess": Markdown(number(check.excess, 4))}
+
+
 def linearisation_equations(lin: dict):
     r"""The pair's linearisation for general :math:`\beta` and Liouville's modulus (two display equations);
     ``lin`` is :func:`flapping_formations.symbolic.drag.linearisation`."""
@@ -184,6 +205,12 @@ def boundary_table(boundaries):
     return _md(rows)
 
 
+def criterion_evidence(check) -> str:
+    r"""The largest boundary error of the leading and of the first-order criterion (a ``CriterionCheck``)."""
+    return (f"largest error: {number(max(check.errors_leading), 2)} with $S=0$, "
+            f"{number(max(check.errors_first), 2)} with $q_0+\\gamma q_1=0$")
+
+
 def multiplier_table(results: dict, closed: float):
     r"""The pair's Floquet multipliers at each ``(d, sign)`` of ``results`` (``TwoFlyerStability``), their
     modulus and, for a complex pair, the closed-form modulus ``closed`` (a Markdown table)."""
@@ -195,6 +222,22 @@ def multiplier_table(results: dict, closed: float):
         rows.append(f"| {dd:g} | {sg:+d} | {shown} | {abs(mu[0]):.10f} | " + (f"{closed:.10f}" if pair else "— (a real pair)")
                     + " |")
     return _md(rows)
+
+
+def modulus_evidence(check, gamma: float) -> str:
+    r"""How far the complex pairs of a ``PairCheck`` are from the closed-form modulus (paper's law, leader ``gamma``)."""
+    dev = check.pair_deviation
+    return (f"largest deviation {number(max(dev), 2) if dev else 'none'} over {len(dev)} complex pairs "
+            f"($\\gamma={gamma:g}$, $\\beta=3/2$)")
+
+
+def pair_evidence(pairs: dict) -> str:
+    r"""Agreement of the nonlinear runs with the Floquet verdicts and of the complex pairs with the closed form,
+    over the ``PairCheck`` of each :math:`\beta` of ``pairs``."""
+    agree = [a for p in pairs.values() for a in p.agree.values()]
+    dev = [x for p in pairs.values() for x in p.pair_deviation]
+    return (f"{sum(agree)} of {len(agree)} ($\\beta$, $d$, sign) cases agree; complex-pair modulus matches the "
+            f"closed form to {number(max(dev), 2) if dev else 'n/a'}")
 
 
 def pair_table(pairs: dict):
@@ -228,6 +271,48 @@ def map_difference_table(diff: dict, neither: dict, reference: float, n_points):
         ds, dg = diff[g, b]
         rows.append(f"| {g:g} | {b:g} | {100 * ds:.1f} % | {100 * dg[0]:.1f} % / {100 * dg[1]:.1f} % | {100 * fn:.1f} % |")
     return _md(rows + [f"\nPercentages of the ${n_points[0]}\\times{n_points[1]}$ grid points."])
+
+
+def largest_differences(diff: dict) -> dict:
+    r"""For each :math:`\gamma` of ``diff`` (as for :func:`map_difference_table`), the largest fraction of grid
+    points at which a law's stable sign or a Goldilocks zone differs from the reference law's."""
+    gammas, _ = _keys(diff, "diff")
+    return {g: max(max(v[0], *v[1]) for (gg, b), v in diff.items() if gg == g) for g in gammas}
+
+
+def map_difference_values(diff: dict, neither: dict) -> dict:
+    r"""The percentages the chapter quotes from the map comparison, for ``glue``, keyed by the index ``i`` of
+    each :math:`\gamma`: ``gamma_map_g{i}``, ``worst_g{i}`` (:func:`largest_differences`) and
+    ``neither_{beta}_g{i}`` for every :math:`\beta` of ``neither``."""
+    gammas, betas = _keys(neither, "neither")
+    worst = largest_differences(diff)
+    out = {}
+    for i, g in enumerate(gammas):
+        out[f"gamma_map_g{i}"] = float(g)
+        out[f"worst_g{i}"] = float(100 * worst[g])
+        out.update({f"neither_{b:g}_g{i}": float(100 * neither[g, b]) for b in betas})
+    return out
+
+
+def map_evidence(diff: dict, neither: dict, gamma: float) -> str:
+    r"""Where linear and quadratic drag change the stable sign at leader ``gamma``, and where neither sign is stable."""
+    return (f"stable sign differs from $\\beta=3/2$ at {100 * diff[gamma, 1.0][0]:.1f} % ($\\beta=1$) and "
+            f"{100 * diff[gamma, 2.0][0]:.1f} % ($\\beta=2$) of the points; neither stable at "
+            f"{100 * neither[gamma, 1.0]:.1f} % ($\\beta=1$), {100 * neither[gamma, 1.5]:.1f} % ($\\beta=3/2$)")
+
+
+def formation_values(comparison) -> dict:
+    r"""The numbers the chapter quotes from a ``FormationComparison``, for ``glue``: the largest amplitude
+    difference (``spread``, Markdown) and the in-phase gaps :math:`d^*` of each :math:`\beta` (``roots_{beta}``)."""
+    from IPython.display import Markdown
+    return {"spread": Markdown(number(comparison.spread)),
+            **{f"roots_{b:g}": ", ".join(f"{r:.5f}" for r in roots) for b, roots in comparison.roots.items()}}
+
+
+def formation_evidence(comparison) -> str:
+    """The evidence of the claim on formations: branches counted alike, largest amplitude and :math:`d^*` shifts."""
+    return (f"same number of $d^*$ branches for every $\\beta$; amplitudes differ by at most "
+            f"{number(comparison.spread, 2)}, $d^*$ by {number(comparison.shift, 2)}")
 
 
 def formations(comparison, *, gamma: float, chi: float) -> Plot:

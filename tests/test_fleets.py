@@ -188,3 +188,40 @@ def test_perturbed_control_is_a_plain_chain_run():
     assert np.unique(np.round(out["peak"], 14), axis=0).shape[0] == 3          # three distinct control chains
     e = fleets.fleet_ensemble([0.0], 3, 5, epsilon=1e-3, n_flyers=4, t_end=2.0, steps=60)
     assert e.parameters["epsilon"] == 1e-3 and np.nanmin(e.peak[0]) > 0
+
+
+def test_mass_bound_refuses_a_heavier_follower_and_admits_a_lighter_one():
+    L = ff.solve_leader(1.0)
+    b = fleets.mass_bound(L, 0.4, 1.0, rel=1e-9)
+    assert b.refused and b.bound == gamma_bound(L) == 1.0 and b.gamma1 == 1.0
+    # independent route: q_n = r V_1^2 + (1 - r) D(U_1)/2 with r = 1/(1 + rel) is smallest where V_1 = 0
+    t = np.linspace(0, 1, 4001)
+    r = 1 / (1 + 1e-9)
+    assert b.q_min == pytest.approx(np.min(r * np.cos(2 * np.pi * t) ** 2 + (1 - r) * L.U(t) ** 1.5 / 2), rel=1e-3)
+    assert fleets.mass_bound(L, 0.4, 1.0, rel=1e-2).q_min > b.q_min
+    with pytest.raises(ValueError, match="one gamma for all flyers"):
+        fleets.mass_bound(ff.solve_leader([1.0, 1.3]), 0.4, 1.0)
+    with pytest.raises(ValueError, match="rel must lie in"):
+        fleets.mass_bound(L, 0.4, 1.0, rel=0.0)
+
+
+def test_steady_parts_are_the_branch_means(unequal):
+    L, F = unequal
+    s = fleets.steady_parts(F, n_samples=1024)
+    signs, means = fleets.branch_means(L, 0.4, 1.0, 3, n_samples=1024)
+    assert np.array_equal(s.signs, signs) and np.array_equal(s.means, means)
+    assert s.lighter.tolist() == [1, 2] and s.floor == np.min(np.abs(means[:, 1:]))
+    assert np.allclose(s.mean, means[0], atol=1e-15)              # the in-phase flapping is the first branch
+    t = np.arange(1024) / 1024
+    assert np.allclose(s.share, F.V(t).mean(axis=1) ** 2 / np.mean(F.V(t) ** 2, axis=1)) and np.all(s.share[1:] < 1)
+    E = fleets.steady_parts(fleets.fleet_flapping(ff.solve_leader(1.0), 0.4, 1.0, 3), n_samples=256)
+    assert E.lighter.size == 0 and np.isnan(E.floor)
+    with pytest.raises(ValueError, match="flapping must be a FleetFlapping"):
+        fleets.steady_parts("F")
+
+
+def test_ensemble_counts_distinct_members_and_estimated_spreads():
+    e = fleets.fleet_ensemble([0.0, 0.3], 4, 7, n_flyers=4, t_end=2.0, steps=60)
+    assert e.distinct(0) == 1                                     # unperturbed control: every member the same chain
+    assert e.distinct(1) == 4
+    assert e.estimated == [i for i in range(2) if np.isfinite(e.growth[i])] and 0 not in e.estimated

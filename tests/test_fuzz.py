@@ -254,10 +254,11 @@ CALLS.update({
                  "X1_first", "X1_inv_first", "t2_first", "transient_free_U0")},
     **{_key(getattr(drag_law, n)): _asy(getattr(drag_law, n), list(inspect.signature(getattr(drag_law, n)).parameters),
                                         cheap=False)
-       for n in ("R", "phi", "A0", "B", "C", "U_first", "U_first_C", "U_second", "U_composite", "U_quasi_steady",
+       for n in ("R", "phi", "A0", "B", "C", "C4", "U_first", "U_first_C", "U_second", "U_composite", "U_quasi_steady",
                  "t2_first")},
     "beyond.drag_law.error_orders": (_plain("error_orders"), (2.0, [0.01, 0.02]), {"n_t": 41}, 10, False),
     "riccati_mean_speed": (_plain("riccati_mean_speed"), (1.0,), {"rtol": 1e-10}, 10, False),
+    "quadratic_check": (lambda o, *a: drag_law.quadratic_check(*a), (1.0,), {}, 6, False),
     "pair_multiplier_modulus": (lambda o, x, **k: drag_law.pair_multiplier_modulus(_obj(o, x), **k),
                                 ("L",), {"n_samples": 256}, 10, False),
     "unit_amplitude_gaps": (_f("unit_amplitude_gaps"), (1.0, "in-phase", [0.2, 0.8]), {}, 10, False),
@@ -312,6 +313,9 @@ CALLS.update({
     "bloch_gaps": (lambda o, *a: ff.beyond.rings.bloch_gaps(*a), (0.5, 1, 4, 1e-3), {}, 25, True),
     "sequence_max_abs": (_f("sequence_max_abs"), (0.3, 1.0, [1, 1, -1]), {"n_steps": 100}, 10, False),
     "branch_means": (_f("branch_means"), (0.3, 1.0, 3), {"n_samples": 256}, 12, False),
+    "mass_bound": (lambda o, x, *a, **k: fleets.mass_bound(_obj(o, x), *a, **k), ("L", 0.4, 1.0), {"rel": 1e-9}, 8,
+                   False),
+    "steady_parts": (lambda o, x, **k: fleets.steady_parts(_o(o, x), **k), ("fleet",), {"n_samples": 256}, 8, False),
     "zero_mean_flappings": (lambda o, x, **k: fleets.zero_mean_flappings(_o(o, x), **k), ("fleet",),
                             {"n_samples": 256}, 12, False),
     "passive_branches": (_f("passive_branches"), (1.0, 3), {"count": 1, "steps_per_period": 50}, 8, False),
@@ -397,7 +401,8 @@ _CONTAINERS = """EquilibriumSpacings EquilibriumBranches EmergentOrbit Relaxatio
     NoiseOutcomes FormulationComparison ConvergenceStudy SweepResult RawRun Engine Check Finding ZeroTest Claim Plot
     PublishedFigure FeedbackRun CohesiveSize MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
     RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
-    SmallGain RingClosure SurgeChains CohesiveVerdict FeedbackBloch NeutralBloch OperatorChecks TransferParts CriterionCheck PairCheck FormationComparison""".split()
+    SmallGain RingClosure SurgeChains CohesiveVerdict FeedbackBloch NeutralBloch OperatorChecks TransferParts CriterionCheck PairCheck FormationComparison
+    QuadraticCheck MassBound SteadyParts""".split()
 _NO_ARGUMENTS = """revision source_hash output_dir apply_style figure_formats schematic Claims derived linearisation transfer
     expansion quasi_steady composite kinematics averaged follower leading_order first_order geometric_identity
     dimensional hill emergent printed""".split()

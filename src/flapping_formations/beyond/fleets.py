@@ -51,7 +51,8 @@ cached by content) and reports the fraction of chains that stay cohesive with Wi
 Names
 -----
 ``FleetFlapping``, ``fleet_flapping(leader, d, chi, n_flyers=None, signs='in-phase')``,
-``gamma_bound(leader)``, ``draw(distribution, sigma, n, rng)``, ``fleet_runs(lattice, values, t_end, vary=...)``,
+``gamma_bound(leader)``, ``mass_bound(leader, d, chi)`` -> ``MassBound``,
+``steady_parts(flapping)`` -> ``SteadyParts``, ``draw(distribution, sigma, n, rng)``, ``fleet_runs(lattice, values, t_end, vary=...)``,
 ``fleet_ensemble(...)`` -> ``FleetEnsemble``, ``DISTRIBUTIONS``, ``VARY``; the intervals come from :func:`~flapping_formations.numerics.stats.wilson_interval`.
 """
 
@@ -71,7 +72,8 @@ from ..model.leader import Leader
 from ..numerics.stats import wilson_interval
 from ..analysis.fleet_flapping import FleetFlapping, gamma_bound  # noqa: F401 (gamma_bound: part of this module's interface)
 
-__all__ = [ "fleet_flapping", "branch_means", "zero_mean_flappings", "draw", "fleet_runs", "FleetEnsemble",
+__all__ = [ "fleet_flapping", "MassBound", "mass_bound", "branch_means", "SteadyParts", "steady_parts",
+           "zero_mean_flappings", "draw", "fleet_runs", "FleetEnsemble",
            "fleet_ensemble", "fleet_ensembles", "DISTRIBUTIONS", "VARY"]
 
 from ..numerics.stats import DISTRIBUTIONS, draw  # noqa: E402  (random factors live below both fleets and passive)
@@ -106,6 +108,52 @@ def fleet_flapping(leader: Leader, d, chi, n_flyers=None, signs="in-phase") -> F
     return FleetFlapping(leader, d, chi, parse_signs(signs, n_flyers))
 
 
+@dataclass(frozen=True)
+class MassBound:
+    r"""The existence bound of separation-preserving flapping, tested on either side of it.
+
+    Attributes
+    ----------
+    gamma1 : float
+        The leader's :math:`\gamma_1`.
+    bound : float
+        :func:`gamma_bound`: the smallest follower :math:`\gamma_n` that has a real flapping.
+    refused : bool
+        Whether a follower with :math:`\gamma_n=\gamma_1(1-\text{rel})` (slightly heavier than the
+        leader) is refused by :func:`~flapping_formations.separation_flapping`.
+    q_min : float
+        :math:`\min_tB_n^2` of a follower with :math:`\gamma_n=\gamma_1(1+\text{rel})` (slightly lighter).
+    rel : float
+    """
+
+    gamma1: float
+    bound: float
+    refused: bool
+    q_min: float
+    rel: float
+
+
+def mass_bound(leader: Leader, d, chi, *, rel: float = 1e-9) -> MassBound:
+    r"""The bound :math:`\gamma_n\ge` :func:`gamma_bound` of ``leader`` (one :math:`\gamma` for all flyers) and
+    two-flyer fleets just across it: a follower heavier than the leader by the factor ``1 - rel`` (refused
+    or not) and one lighter by ``1 + rel`` (its smallest :math:`B_n^2`), both keeping the gap ``d``."""
+    from ..analysis.separation import separation_flapping
+    from ..analysis.solo import solve_leader
+    if not isinstance(leader, Leader):
+        raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
+    if not isinstance(leader.model.gamma, float):
+        raise ValueError(f"leader must have one gamma for all flyers; got the per-flyer gamma {leader.model.gamma!r}")
+    rel = in_range("rel", rel, 1e-15, 0.5)
+    g1 = leader.model.gamma
+    try:
+        separation_flapping(solve_leader([g1, g1 * (1 - rel)]), d, chi, 2)
+        refused = False
+    except ValueError:
+        refused = True
+    light = separation_flapping(solve_leader([g1, g1 * (1 + rel)]), d, chi, 2)
+    return MassBound(gamma1=g1, bound=float(gamma_bound(leader)), refused=refused, q_min=float(light.q_min[1]), rel=rel)
+
+
 def branch_means(leader: Leader, d, chi, n_flyers=None, *, n_samples: int = 4096) -> tuple:
     r"""Period means :math:`\langle V_n\rangle` of every continuous separation-preserving flapping of the fleet.
 
@@ -130,6 +178,47 @@ def branch_means(leader: Leader, d, chi, n_flyers=None, *, n_samples: int = 4096
     for a in (signs, means):
         a.setflags(write=False)
     return signs, means
+
+
+@dataclass(frozen=True)
+class SteadyParts:
+    r"""The steady part of a fleet's separation-preserving flapping, over every continuous sign branch.
+
+    Attributes
+    ----------
+    signs, means : ndarray, shape (M, N)
+        :func:`branch_means`: the :math:`2^{N-1}` sign branches and the period mean :math:`\langle V_n\rangle` of each.
+    lighter : ndarray of int
+        The flyers (0-based) lighter than the leader, whose relative flapping is one-signed.
+    mean, share : ndarray, shape (N,)
+        For the flapping's own branch: :math:`\langle V_n\rangle` and the share
+        :math:`\langle V_n\rangle^2/\langle V_n^2\rangle` of :math:`\lVert V_n\rVert_2^2` that is steady.
+    """
+
+    signs: np.ndarray
+    means: np.ndarray
+    lighter: np.ndarray
+    mean: np.ndarray
+    share: np.ndarray
+
+    @property
+    def floor(self) -> float:
+        r"""The smallest :math:`|\langle V_n\rangle|` of a lighter follower over every branch (NaN if none is lighter)."""
+        return float(np.min(np.abs(self.means[:, self.lighter]))) if self.lighter.size else float("nan")
+
+
+def steady_parts(flapping: FleetFlapping, *, n_samples: int = 4096) -> SteadyParts:
+    r"""The period means of ``flapping`` and of every other sign branch of its fleet (:func:`branch_means`)."""
+    if not isinstance(flapping, FleetFlapping):
+        raise ValueError(f"flapping must be a FleetFlapping from fleet_flapping(); got {type(flapping).__name__}")
+    n_samples = positive_int("n_samples", n_samples, minimum=64)
+    signs, means = branch_means(flapping.leader, flapping.d, flapping.chi, flapping.n_flyers, n_samples=n_samples)
+    V = flapping.V(np.arange(n_samples) / n_samples)
+    mean = V.mean(axis=1)
+    arrays = dict(lighter=np.flatnonzero(flapping.one_signed), mean=mean, share=mean**2 / np.mean(V**2, axis=1))
+    for a in arrays.values():
+        a.setflags(write=False)
+    return SteadyParts(signs=signs, means=means, **arrays)
 
 
 def zero_mean_flappings(flapping: FleetFlapping, *, n_samples: int = 4096) -> list:
@@ -279,6 +368,15 @@ class FleetEnsemble:
     @property
     def n_members(self) -> int:
         return int(self.cohesive.shape[1])
+
+    @property
+    def estimated(self) -> list:
+        """The indices of the spreads whose growth per flyer was estimated (finite)."""
+        return [i for i in range(self.sigma.size) if np.isfinite(self.growth[i])]
+
+    def distinct(self, i: int) -> int:
+        """How many of the members at spread ``i`` differ (by their peak deviations, to 14 decimals)."""
+        return int(np.unique(np.round(np.nan_to_num(self.peak[i]), 14), axis=0).shape[0])
 
 
 def _growth(peak, cohesive):

@@ -13,7 +13,7 @@ import pytest
 
 BOOK = Path(__file__).resolve().parents[1] / "book"
 MAX_CELL = 25
-NOT_YET = {"drag-law", "unequal-flyers"}
+NOT_YET = set()
 
 
 def form(text: str):

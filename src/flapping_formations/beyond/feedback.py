@@ -27,6 +27,12 @@ Linear theory
     harmonic-balance matrix at each Floquet frequency and the largest growth per flyer
     :math:`\rho_{\max}` (:math:`k_p=k_d=k_\varphi=0`: the passive chain's
     :func:`~flapping_formations.beyond.passive.wave_transfer`).
+Studies
+    :func:`ring_closure` closes the transfer into a ring and checks it against the passive ring;
+    :func:`surge_chains` sends the leader's surge down chains of several lengths, passive and
+    controlled, beside the linear predictions; :func:`cohesive_size` counts the flyers that noisy,
+    disturbed chains keep over rate gains and sensing delays, and :func:`cohesive_verdict` judges
+    each of its cells by the linear transfer.
 """
 
 from __future__ import annotations

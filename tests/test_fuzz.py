@@ -391,7 +391,8 @@ COVERED_BY = {
     "PeriodicTable": "simulate (the leader's and the flapping's tables)",
     "bracketed_newton": "equilibrium_spacings, emergent_orbit (root-finder kernels of callables; tests/test_roots.py)",
     "bracketed_newton_scalar": "Leader.earlier_time (the inversion of X_1)", "bracketed_secant": "equilibrium_spacings",
-    "newton": "emergent_orbit, passive_ring", "newton_system": "emergent_orbit",
+    "newton": "emergent_orbit, passive_ring, feedback_bloch",
+    "newton_system": "emergent_orbit, passive_ring, passive_lattice, solve_leader (tests/test_roots.py: damping, lazy Jacobian)",
     "bloch_growth": "bloch_spectrum (the growth of a ring run's Bloch modes; the run comes from simulate)",
 }
 

@@ -10,7 +10,9 @@ a Newton loop back into an analysis module:
   ``x = x + lam * dx`` with ``dx`` a quotient or a linear solve of the same loop.
 
 The same scan must find these in the engines and in numerics/roots.py, and in the loops that were
-moved there (kept here as text), so that the test can fail.
+moved there (kept here as text), so that the test can fail.  Inside the engines, the Newton
+iterations that the collocation formulations still write themselves are listed (ENGINE_NEWTONS): the
+list may shrink as they move to numerics/roots.py, never grow.
 """
 
 import ast
@@ -166,6 +168,35 @@ def _modules(inside):
 def test_no_integrator_or_newton_loop_outside_the_engines_and_numerics():
     found = [h for p in _modules(inside=False) for h in hits(p)]
     assert not found, "\n".join(found)
+
+
+# Newton iterations the collocation engine still writes itself, by module and innermost function: the
+# inversion of the flyer ahead's position (invert), a window's collocation (solve_window, and solve in
+# chain_collocation) and the handover of a window's end onto a breaking point (collocation, chain_collocation)
+ENGINE_NEWTONS = {("solvers/collocation.py", "invert"), ("solvers/collocation.py", "solve_window"),
+                  ("solvers/collocation.py", "collocation"), ("solvers/collocation.py", "solve"),
+                  ("solvers/collocation.py", "chain_collocation")}
+
+
+def _innermost_newtons(path):
+    """(module, innermost enclosing function) of each Newton loop of a module that holds no other one."""
+    tree = ast.parse(path.read_text())
+    where = str(path.relative_to(PKG))
+    loops = [n for n in ast.walk(tree) if isinstance(n, (ast.For, ast.While)) and _newton_loop(n)]
+    inner = [n for n in loops if not any(m is not n and m in ast.walk(n) for m in loops)]
+    out = set()
+    for fn in (f for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))):
+        for loop in inner:
+            if loop in ast.walk(fn) and not any(g is not fn and isinstance(g, (ast.FunctionDef, ast.AsyncFunctionDef))
+                                                and loop in ast.walk(g) for g in ast.walk(fn)):
+                out.add((where, fn.name))
+    return out
+
+
+def test_the_engines_write_no_newton_loop_beyond_the_listed_ones():
+    found = set().union(*(_innermost_newtons(p) for p in sorted((PKG / "solvers").glob("*.py"))))
+    assert found <= ENGINE_NEWTONS, f"a new Newton loop in the engines (call numerics.roots): {sorted(found - ENGINE_NEWTONS)}"
+    assert ENGINE_NEWTONS <= found, f"moved to numerics.roots? take them off ENGINE_NEWTONS: {sorted(ENGINE_NEWTONS - found)}"
 
 
 def test_the_scan_finds_the_engines_and_the_numerics_layer():

@@ -1,3 +1,5 @@
+import os
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -51,6 +53,14 @@ def _book_command():
 
 
 _EARLY_BUILD = None
+
+# One disk cache of derivations for the whole run (numerics/cache.py): the quick book's chapters
+# (build.py keys theirs to _build/test-book/cache) and both test workers derive each SymPy artifact
+# and the errata checks once, whoever comes first, and the others wait for it and read it, verified.
+# On a fresh clone that folder is empty, so every derivation is still computed in this run; that a
+# cached artifact equals a fresh one is tested on its own (tests/test_symbolic_cache.py, cold vs
+# warm processes).  FLAPPING_FORMATIONS_CACHE= (empty) turns the cache off: all in-process.
+os.environ.setdefault("FLAPPING_FORMATIONS_CACHE", str(_book_command()[1] / "cache"))
 
 
 def pytest_configure(config):
@@ -108,3 +118,10 @@ def quick_book():
         log = early.read_text() + "\n--- the fixture's build ---\n" + log
     print(log[-6000:])
     return SimpleNamespace(root=root, site=site, html=base / "_build" / "html", proc=proc, log=log)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The tests that read the quick book run last (stable order otherwise): the workers go through
+    the others while the controller's background build executes the chapters, instead of waiting
+    for it at the first book test they are dealt."""
+    items.sort(key=lambda item: "quick_book" in getattr(item, "fixturenames", ()))

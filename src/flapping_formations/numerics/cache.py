@@ -3,7 +3,8 @@ source, the errata checks), verified before anything read from it is used.
 
 The cache is on only when the environment variable ``FLAPPING_FORMATIONS_CACHE`` names a
 folder (the book build sets it, so that the chapters of one build share their
-derivations); without it every artifact is computed afresh (the test suite does that).
+derivations, and the test suite sets it to its quick book's folder, so that the book and the
+test workers derive each artifact once); without it every artifact is computed afresh.
 
 Layout inside the folder::
 

@@ -839,10 +839,8 @@ def surge_chains(lattice, parts: TransferParts, law: FeedbackFlapping, epsilon, 
     Both laws run every size together (:func:`feedback_runs`, ``disturbance="leader"``); the
     controlled deviations are taken from undisturbed twins, the passive ones from the lattice.
     The linear predictions drawn against the runs come from the passive transfer ``parts``
-    (:math:`
-ho_{\max}` per flyer, with the :math:`n^{-1/2}` spreading of a wave packet) and from
-    the diffusive :math:`n^{-1/2}` of a transfer :math:`
-hopprox1-a\omega^2`.
+    (:math:`\rho_{\max}` per flyer, with the :math:`n^{-1/2}` spreading of a wave packet) and from
+    the diffusive :math:`n^{-1/2}` of a transfer :math:`\rho\approx1-a\omega^2`.
 
     Parameters
     ----------

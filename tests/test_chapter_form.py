@@ -7,6 +7,7 @@ chapters that do not have this form yet; the list may only shrink: a listed chap
 fails the test until it is taken off.
 """
 
+import re
 from pathlib import Path
 
 import pytest
@@ -58,3 +59,23 @@ def test_chapter_is_prose_first(name):
 
 def test_not_yet_names_chapters():
     assert NOT_YET <= set(CHAPTERS)
+
+
+PROSE_IN_CODE = re.compile(r"^[ \t]*(?:display\()?Markdown\(\s*f[\"']", re.M)   # a displayed f-string, not a glued value
+
+
+@pytest.mark.parametrize("name", CHAPTERS)
+def test_no_paragraph_is_built_in_code(name):
+    """Results enter prose through glue; Markdown(...) in a chapter only displays a generated table, list
+    or grid (a function's return value) or is a glued inline value, never a paragraph written as an
+    f-string in a code cell."""
+    hits = [m.group(0).strip() for m in PROSE_IN_CODE.finditer((BOOK / f"{name}.md").read_text())]
+    assert not hits, f"{name}: prose built in code: {hits}; write it as Markdown with {{glue:text}} values"
+
+
+def test_the_prose_rule_catches_an_f_string_paragraph():
+    assert PROSE_IN_CODE.search('display(Markdown(f"With gamma = {g}"))')
+    assert PROSE_IN_CODE.search("Markdown( f'a {b}')")
+    assert PROSE_IN_CODE.search('x = 1\ndisplay(Markdown(\n    f"With these values"))')
+    assert not PROSE_IN_CODE.search('glue("x", Markdown(f"$n^{k}$"), display=False)')   # an inline value
+    assert not PROSE_IN_CODE.search("display(Markdown(figindex.summary(checks)))")

@@ -6,6 +6,7 @@ user does: interrupts it, corrupts its stamps, runs two builds at once, passes a
 through ``make chapter PARAMS=...``, mistypes a parameter, deletes a figure.
 """
 
+import functools
 import json
 import os
 import re
@@ -108,6 +109,34 @@ def build(root, *args, **env):
     return proc.returncode, out, set(re.findall(r"^\[start\]\s+(\S+)", out, re.M))
 
 
+def build_in_process(capsys, root, *args):
+    """build.py's ``main`` with the arguments of ``build``, in this process, for a build that stops before
+    anything runs (no interpreter, jupytext and papermill start: the argument and parameter checks are
+    the same code).  The build's root and signal handlers are restored afterwards."""
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    saved_root = buildpy.ROOT
+    try:
+        rc = buildpy.main(cmd(root, *args)[2:])
+    finally:
+        buildpy.set_root(saved_root)
+        for s, h in handlers.items():
+            signal.signal(s, h)
+    captured = capsys.readouterr()
+    out = captured.out + captured.err
+    return rc, out, set(re.findall(r"^\[start\]\s+(\S+)", out, re.M))
+
+
+def planned_in(root, **args):
+    """``plan`` of the build of ``root`` (the parameters each chapter would run with), in this process."""
+    saved_root = buildpy.ROOT
+    try:
+        buildpy.set_root(root)
+        namespace = dict(only=None, param=[], params=None, params_env=None, fidelity="quick")
+        return buildpy.plan(buildpy.argparse.Namespace(**{**namespace, **args}), buildpy.chapters())
+    finally:
+        buildpy.set_root(saved_root)
+
+
 def site(root):
     return root / "_build" / "site"
 
@@ -190,17 +219,14 @@ def test_interrupt_keeps_the_good_page_and_leaves_no_process(tmp_path):
     assert printed(root, "slow")[0]["t_end"] == 10.0
 
 
-def test_ctrl_c_stops_a_build_started_with_sigint_ignored(tmp_path):
+def test_ctrl_c_stops_a_build_started_with_sigint_ignored_and_a_first_run_leaves_no_page(tmp_path):
     """A shell starts background jobs (``make book &``) with SIGINT ignored; Python then installs no
-    KeyboardInterrupt handler, and Ctrl-C (SIGINT to the group) was ignored until the chapter ended."""
+    KeyboardInterrupt handler, and Ctrl-C (SIGINT to the group) was ignored until the chapter ended.
+    The build was a first run: it leaves no page and no stamp.  (Once the build has installed its
+    handler, Ctrl-C takes the same path however the parent set SIGINT: the interrupts of a plain
+    start are in test_interrupt_keeps_the_good_page_and_leaves_no_process.)"""
     root = make_tree(tmp_path / "tree", {"slow": chapter("Slow", sleep=120)})
     _interrupted_run(root, "ctrl-c", parent_ignores_sigint=True)
-    assert not (site(root) / "slow.ipynb").exists()
-
-
-def test_interrupt_of_a_first_run_leaves_no_page(tmp_path):
-    root = make_tree(tmp_path / "tree", {"slow": chapter("Slow", sleep=120)})
-    _interrupted_run(root, "ctrl-c")
     assert not (site(root) / "slow.ipynb").exists()
     stamps = site(root) / "_hashes.json"
     assert not stamps.exists() or "slow" not in json.loads(stamps.read_text())
@@ -246,14 +272,29 @@ def _no_process_left(root, out):
 
 # ---------------------------------------------------------------- corrupt state, deleted figures
 
-def test_corrupt_stamps_rebuild(tmp_path):
+CORRUPT_STAMPS = {"{not json": "is unreadable (JSONDecodeError)", "\x00\xff": "is unreadable (JSONDecodeError)",
+                  b"\x00\xff": "is unreadable (UnicodeDecodeError)", "[1, 2]": "is not a valid stamp file (not a dict)",
+                  '{"a": {"hash": 1, "outputs": 3}}': "is not a valid stamp file (a: hash 1)"}
+
+
+def test_corrupt_stamps_rebuild(tmp_path, capsys):
+    """A stamps file that cannot be read, or is not a stamps file, means the chapter runs again.
+
+    ``read_stamps`` has two ways of refusing a file (it does not parse; it parses to something off
+    the schema): one real build each; every corrupt content goes through ``read_stamps`` in-process."""
     root = make_tree(tmp_path / "tree", {"a": chapter("A")})
     assert build(root)[0] == 0
-    for content in ("{not json", "[1, 2]", '{"a": {"hash": 1, "outputs": 3}}', "\x00\xff"):
-        (site(root) / "_hashes.json").write_text(content, errors="surrogateescape")
+    stamps_path = site(root) / "_hashes.json"
+    for content, why in CORRUPT_STAMPS.items():
+        stamps_path.write_bytes(content if isinstance(content, bytes) else content.encode())
+        assert buildpy.read_stamps(stamps_path) == {}, content
+        assert why in capsys.readouterr().out, content
+    for content in ("{not json", '{"a": {"hash": 1, "outputs": 3}}'):
+        stamps_path.write_text(content)
         rc, out, started = build(root)
-        assert rc == 0 and started == {"a"}, (content, out)
-        assert json.loads((site(root) / "_hashes.json").read_text())["a"]["outputs"]
+        assert rc == 0 and started == {"a"} and CORRUPT_STAMPS[content] in out, (content, out)
+        assert json.loads(stamps_path.read_text())["a"]["outputs"]
+    assert buildpy.read_stamps(stamps_path)["a"]["outputs"]        # what the build wrote back follows the schema
 
 
 def html_build(root):
@@ -264,37 +305,41 @@ def html_build(root):
 
 
 def test_missing_or_modified_outputs_rerun_and_html_has_no_stale_figure(tmp_path):
+    """A page whose outputs are not what its stamp recorded (a figure or the executed notebook, missing
+    or modified) runs again; a chapter that stops making a figure loses it, in the site and in the HTML.
+
+    Two HTML builds: the first publishes both chapters' figures; then ``afig`` is deleted and
+    ``a.ipynb`` forged (``a`` runs again and both come back, published once), and ``b`` stops making
+    ``bfig`` (gone from the site and from the HTML it was published in).  Which output
+    ``stale_reason`` names for each of the four damages is checked in-process on the first build."""
     root = make_tree(tmp_path / "tree", {"a": chapter("A", label="afig"), "b": chapter("B", label="bfig")})
-    rc, out, started = build(root, "--jobs", "2")
-    assert rc == 0 and started == {"a", "b"}, out
-    afig, bfig = site(root) / "figures" / "afig.csv", site(root) / "figures" / "bfig.csv"
-
-    afig.unlink()                                            # a deleted figure; a modified executed notebook
-    nbfile = site(root) / "b.ipynb"
-    nbfile.write_text(nbfile.read_text().replace("params", "forged"))
-    rc, out, started = build(root, "--jobs", "2")
-    assert rc == 0 and started == {"a", "b"}, out
-    assert "[stale]    a: figures/afig.csv is missing" in out and "[stale]    b: b.ipynb was modified" in out, out
-    assert afig.exists() and "forged" not in nbfile.read_text()
-
-    afig.write_text("edited\n")                              # a modified figure; a missing notebook
-    nbfile.unlink()
-    rc, out, started = build(root, "--jobs", "2")
-    assert rc == 0 and started == {"a", "b"} and "figures/afig.csv was modified" in out, out
-    assert afig.read_text().startswith("t_end") and nbfile.exists()
-
-    # with the HTML: a chapter that stops making a figure loses its file, in the site and in the HTML
     html = root / "_build" / "html"
-    (root / "book" / "a.md").write_text(chapter("A"))
-    rc, out, started = html_build(root)
-    assert rc == 0 and started == {"a"}, out
     published = lambda name: sorted((html / "_downloads").rglob(name))    # noqa: E731  (one copy, Sphinx's)
-    assert not afig.exists() and not published("afig.csv") and not (html / "figures").exists()
-    assert len(published("bfig.csv")) == 1
-    bfig.unlink()                                            # deleted after a complete build: re-run, copied again
     rc, out, started = html_build(root)
-    assert rc == 0 and started == {"b"}, out
-    assert len(published("bfig.csv")) == 1
+    assert rc == 0 and started == {"a", "b"}, out
+    assert len(published("afig.csv")) == 1 and len(published("bfig.csv")) == 1
+    afig, bfig = site(root) / "figures" / "afig.csv", site(root) / "figures" / "bfig.csv"
+    nbfile = site(root) / "a.ipynb"
+
+    stamps = json.loads((site(root) / "_hashes.json").read_text())
+    for path, damage, reason in [(afig, None, "figures/afig.csv is missing"),
+                                 (afig, "edited\n", "figures/afig.csv was modified"),
+                                 (nbfile, None, "a.ipynb is missing"), (nbfile, "forged", "a.ipynb was modified")]:
+        kept = path.read_bytes()
+        path.unlink() if damage is None else path.write_text(damage)
+        assert buildpy.stale_reason(site(root), stamps["a"], stamps["a"]["hash"]) == reason
+        path.write_bytes(kept)
+        assert buildpy.stale_reason(site(root), stamps["a"], stamps["a"]["hash"]) is None
+
+    afig.unlink()                                            # a deleted figure and a modified executed notebook ...
+    nbfile.write_text(nbfile.read_text().replace("params", "forged"))
+    (root / "book" / "b.md").write_text(chapter("B"))        # ... and a chapter that stops making its figure
+    rc, out, started = html_build(root)
+    assert rc == 0 and started == {"a", "b"}, out
+    assert "[stale]    a: a.ipynb was modified" in out, out    # (the first output, in the stamp's sorted order)
+    assert afig.read_text().startswith("t_end") and "forged" not in nbfile.read_text()
+    assert len(published("afig.csv")) == 1                   # deleted after a complete build: re-run, copied again
+    assert not bfig.exists() and not published("bfig.csv") and not (html / "figures").exists()
 
 
 # ---------------------------------------------------------------- item 4: two builds at once
@@ -331,14 +376,17 @@ def param_tree(tmp_path_factory):
     return make_tree(tmp_path_factory.mktemp("params"), {"a": chapter("A", quick={"t_end": 6.0, "n_grid": 16})})
 
 
-def test_unknown_parameter_or_wrong_type_fails_before_running(param_tree):
+def test_unknown_parameter_or_wrong_type_fails_before_running(param_tree, capsys, monkeypatch):
+    """Through make (its PARAMS reach build.py's --params-env), an unknown name; through build.py's
+    main in-process, the same PARAMS route with a wrong type; then one wrong type each."""
     rc, out = make(param_tree, "chapter", "NAME=a", "PARAMS=no_such_param=5", FIDELITY="quick")
     assert rc != 0
     assert "has no parameter 'no_such_param'" in out and "[start]" not in out, out
     for line in ("t_end: float = 10.0", "n_grid: int = 200", "label: str = \"plain\"", "gammas: list of float"):
         assert line in out, out
     assert "quick_parameters" not in out.split("Its parameters")[1]
-    rc, out = make(param_tree, "chapter", "NAME=a", "PARAMS=t_end=6 n_grid=2.5", FIDELITY="quick")
+    monkeypatch.setenv("PARAMS", "t_end=6 n_grid=2.5")
+    rc, out, _ = build_in_process(capsys, param_tree, "--only", "a", "--params-env", "PARAMS")
     assert rc != 0 and "'n_grid'" in out and "expected an int" in out and "[start]" not in out, out
     # the same checks, one wrong type each, without make
     nb = buildpy.read_source_path(param_tree / "book" / "a.md")
@@ -365,17 +413,19 @@ def test_quotes_and_shell_syntax_reach_the_chapter_as_text_and_quick_values_yiel
     assert recorded == {"fidelity": "quick", "t_end": 20.0, "n_grid": 16, "label": nasty, "gammas": [1.0, 2.0, 3.0]}
     rerun = next(c.source for c in nb.cells if c.cell_type == "markdown" and "Re-running" in c.source)
     assert "| `t_end` | `20.0` (set for this build) |" in rerun and "| `n_grid` | `16` (set for this build) |" in rerun
-    # quick alone: the declared quick values; full: the defaults
-    rc, out, _ = build(param_tree, "--only", "a")
-    assert rc == 0 and printed(param_tree, "a")[0]["t_end"] == 6.0, out
-    rc, out, _ = build(param_tree, "--fidelity", "full", "--only", "a")
-    assert rc == 0 and printed(param_tree, "a")[0] == {"t_end": 10.0, "n_grid": 200, "label": "plain",
-                                                      "gammas": [1.0, 10.0]}, out
+    # quick alone: the declared quick values; full: the defaults (what the build hands papermill, in-process:
+    # that papermill runs the chapter with what it is handed is the make run above)
+    nb, params, asked = planned_in(param_tree, only=["a"])["a"]
+    assert asked and params == {"fidelity": "quick", "t_end": 6.0, "n_grid": 16}
+    nb, params, asked = planned_in(param_tree, only=["a"], fidelity="full")["a"]
+    assert asked and params == {"fidelity": "full"}
+    assert {n: v for n, _, v in buildpy.chapter_parameters(nb)} == {
+        "fidelity": "full", "t_end": 10.0, "n_grid": 200, "label": "plain", "sleep": 0.0, "gammas": [1.0, 10.0]}
 
 
-def test_bad_quick_values_are_a_chapter_error(tmp_path):
+def test_bad_quick_values_are_a_chapter_error(tmp_path, capsys):
     root = make_tree(tmp_path / "tree", {"a": chapter("A", quick={"t_ned": 6.0})})
-    rc, out, started = build(root)
+    rc, out, started = build_in_process(capsys, root)
     assert rc == 2 and not started and "quick_parameters of book/a.md" in out and "'t_ned'" in out, out
 
 
@@ -452,8 +502,10 @@ def range_tree(tmp_path_factory):
     ("cases=[[0.3, 'in-step']]", ["'cases'", "in-step", '{"in-phase", "out-of-phase"}']),
     ("k_max=5 k_max=6", ["'k_max'", "given twice"]),
 ])
-def test_values_outside_the_declared_range_are_refused_before_anything_runs(range_tree, params, expected):
-    rc, out, started = build(range_tree, "--only", "a", "--params", params)
+def test_values_outside_the_declared_range_are_refused_before_anything_runs(range_tree, params, expected, capsys):
+    """build.py's main in-process (the checks all run before anything starts); the first case, a real build."""
+    run = build if params == "k_max=-5" else functools.partial(build_in_process, capsys)
+    rc, out, started = run(range_tree, "--only", "a", "--params", params)
     assert rc == 2 and not started and "BUILD STOPPED before running anything" in out, out
     for text in expected:
         assert text in out, (text, out)
@@ -462,10 +514,10 @@ def test_values_outside_the_declared_range_are_refused_before_anything_runs(rang
     assert not (site(range_tree) / "a.ipynb").exists()
 
 
-def test_a_parameter_given_twice_across_options_is_refused(range_tree):
+def test_a_parameter_given_twice_across_options_is_refused(range_tree, capsys):
     rc, out, started = build(range_tree, "--only", "a", "-p", "k_max=5", "--params", "k_max=6")
     assert rc == 2 and not started and "'k_max' is given twice" in out, out
-    rc, out, started = build(range_tree, "--only", "a", "-p", "k_max=5", "-p", "k_max=6")
+    rc, out, started = build_in_process(capsys, range_tree, "--only", "a", "-p", "k_max=5", "-p", "k_max=6")
     assert rc == 2 and not started and "'k_max' is given twice" in out, out
 
 
@@ -474,7 +526,7 @@ def test_values_inside_the_declared_range_run(range_tree):
     assert rc == 0 and started == {"a"}, out
 
 
-def test_params_with_quick_book_or_a_page_without_parameters_are_refused(range_tree):
+def test_params_with_quick_book_or_a_page_without_parameters_are_refused(range_tree, capsys):
     if not (ROOT / ".venv" / ".installed").exists():
         pytest.skip("make needs the project's .venv")
     for target in ("quick-book", "book"):
@@ -484,8 +536,8 @@ def test_params_with_quick_book_or_a_page_without_parameters_are_refused(range_t
     rc, out = make(range_tree, "chapter", "NAME=api", "PARAMS=k_max=5", FIDELITY="quick")
     assert rc != 0 and "[start]" not in out, out
     assert "api" in out and "no parameters cell" in out, out
-    # the same without make
-    rc, out, started = build(range_tree, "--only", "api", "-p", "k_max=5")
+    # the same without make (build.py's main, in-process)
+    rc, out, started = build_in_process(capsys, range_tree, "--only", "api", "-p", "k_max=5")
     assert rc == 2 and not started and "api have no parameters cell" in out, out
 
 
@@ -561,9 +613,15 @@ class _Forged:
         return (open, (self.marker, "w"))
 
 
-def test_forged_sphinx_state_is_discarded_and_published_images_are_verified(tmp_path):
-    """Items 1 and 4: a forged _build/.doctrees/environment.pickle (and doctree) is never unpickled; a
-    deleted or altered _build/html/_images file is published again by the next no-change build."""
+def test_forged_sphinx_state_is_discarded_and_published_images_are_verified(tmp_path, capsys):
+    """Items 1 and 4: a forged _build/.doctrees/environment.pickle (or doctree) is never unpickled; a
+    deleted or altered _build/html/_images file is published again by the next no-change build.
+
+    Four HTML builds: the first; one after forging environment.pickle (the doctrees go, Sphinx reads
+    every page again); one after deleting the published image (its one ``[html]`` line, about the
+    image, also shows that the state recorded by the repairing build is trusted); a last no-change
+    build, which re-reads nothing.  A forged ``a.doctree`` and an altered image take the same two
+    branches of ``verify_sphinx_state``: they are checked in-process on a copy of the first build."""
     import pickle
     root = make_tree(tmp_path / "tree", {"a": chapter("A", extra=PNG_CELL)})
     rc, out, started = html_build(root)
@@ -573,34 +631,50 @@ def test_forged_sphinx_state_is_discarded_and_published_images_are_verified(tmp_
     assert image.exists() and (doctrees / "environment.pickle").exists(), out
     assert (site(root) / buildpy.HTML_STAMP).exists()
     good = image.read_bytes()
+    marker = tmp_path / "executed"
+
+    def copy_of_the_build():
+        state = tmp_path / "state"
+        shutil.rmtree(state, ignore_errors=True)
+        shutil.copytree(root / "_build", state, ignore=shutil.ignore_patterns("*.lock"))
+        return state / "site" / buildpy.HTML_STAMP, state / ".doctrees", state / "html"
+
+    record, doctrees_copy, html_copy = copy_of_the_build()
+    (doctrees_copy / "a.doctree").write_bytes(pickle.dumps(_Forged(str(marker))))
+    buildpy.verify_sphinx_state(record, doctrees_copy, html_copy)
+    assert re.search(r"^\[html\] .*\.doctrees is not what this build recorded", capsys.readouterr().out, re.M)
+    assert not doctrees_copy.exists() and html_copy.exists() and not record.exists() and not marker.exists()
+    record, doctrees_copy, html_copy = copy_of_the_build()
+    (html_copy / "_images" / "afig.png").write_bytes(b"altered")
+    buildpy.verify_sphinx_state(record, doctrees_copy, html_copy)
+    assert "_images/afig.png is not the file published" in capsys.readouterr().out
+    assert not html_copy.exists() and not doctrees_copy.exists()     # the HTML is written again from scratch
+
+    (doctrees / "environment.pickle").write_bytes(pickle.dumps(_Forged(str(marker))))
+    rc, out, started = html_build(root)
+    assert rc == 0 and not started, out
+    assert not marker.exists(), "Sphinx unpickled a forged environment.pickle"
+    assert re.search(r"^\[html\] .*\.doctrees is not what this build recorded", out, re.M), out
+    assert (html / "a.html").exists() and image.read_bytes() == good
+
+    image.unlink()                                   # item 4: a published image deleted
+    rc, out, started = html_build(root)
+    assert rc == 0 and not started and "_images/afig.png is missing" in out, out
+    assert len(re.findall(r"^\[html\]", out, re.M)) == 1, out
+    assert image.read_bytes() == good
     # a no-change build trusts what it recorded: nothing re-read
     rc, out, started = html_build(root)
     assert rc == 0 and not started and "[html]" not in out, out
 
-    marker = tmp_path / "executed"
-    for victim in ("environment.pickle", "a.doctree"):
-        (doctrees / victim).write_bytes(pickle.dumps(_Forged(str(marker))))
-        rc, out, started = html_build(root)
-        assert rc == 0 and not started, out
-        assert not marker.exists(), f"Sphinx unpickled a forged {victim}"
-        assert re.search(r"^\[html\] .*\.doctrees is not what this build recorded", out, re.M), out
-        assert (html / "a.html").exists() and image.read_bytes() == good
 
-    image.unlink()                                   # item 4: a published image deleted ...
-    rc, out, started = html_build(root)
-    assert rc == 0 and not started and "_images/afig.png is missing" in out, out
-    assert image.read_bytes() == good
-    image.write_bytes(b"altered")                    # ... or altered
-    rc, out, started = html_build(root)
-    assert rc == 0 and "_images/afig.png is not the file published" in out, out
-    assert image.read_bytes() == good
-    rc, out, started = html_build(root)
-    assert rc == 0 and "[html]" not in out, out
+def test_stamps_follow_a_schema_and_never_reach_outside_the_build(tmp_path, capsys):
+    """Item 3: an output path that leaves the build folder (``..``, a link, an absolute path) is never
+    deleted; an entry off the schema (``"seconds": "slow"``) means every chapter runs again, not a crash.
 
-
-def test_stamps_follow_a_schema_and_never_reach_outside_the_build(tmp_path):
-    """Item 3: an output path that leaves the build folder (``..``, a link) is never deleted; an entry
-    off the schema (``"seconds": "slow"``) means every chapter runs again, not a crash."""
+    Every forged stamp file is refused by ``read_stamps`` in-process (the only way stamps enter a
+    build); one real build, on the stamps with the link (the path only ``resolve`` sees leaving),
+    shows what a refused file means: both chapters run (one of them no longer makes the figure
+    its stamp lists), no traceback, and the file behind the link is kept."""
     root = make_tree(tmp_path / "tree", {"a": chapter("A", label="afig"), "b": chapter("B")})
     assert build(root, "--jobs", "2")[0] == 0
     stamps_path = site(root) / "_hashes.json"
@@ -613,15 +687,23 @@ def test_stamps_follow_a_schema_and_never_reach_outside_the_build(tmp_path):
     attacks = [("outputs", {**good["a"]["outputs"], "../../../x/victim.txt": sha}),
                ("outputs", {**good["a"]["outputs"], "figures/link/victim.txt": sha}),
                ("outputs", {**good["a"]["outputs"], str(victim): sha}), ("seconds", "slow")]
-    (root / "book" / "a.md").write_text(chapter("A"))        # a chapter that no longer makes afig: its old outputs go
-    for field, value in attacks:
+
+    def forge(field, value):
         forged = json.loads(json.dumps(good))
         forged["a"][field] = value
         stamps_path.write_text(json.dumps(forged))
-        rc, out, started = build(root, "--jobs", "2")
-        assert rc == 0 and started == {"a", "b"}, (field, value, out)
-        assert "is not a valid stamp file" in out and "Traceback" not in out, out
-        assert victim.read_text() == "keep me\n", (field, value)
+
+    for field, value in attacks:
+        forge(field, value)
+        assert buildpy.read_stamps(stamps_path) == {}, (field, value)
+        why = "output path" if field == "outputs" else "is not a number of seconds"
+        assert re.search(f"is not a valid stamp file .*{why}", capsys.readouterr().out), (field, value)
+    (root / "book" / "a.md").write_text(chapter("A"))        # a chapter that no longer makes afig: its old outputs go
+    forge(*attacks[1])
+    rc, out, started = build(root, "--jobs", "2")
+    assert rc == 0 and started == {"a", "b"}, out
+    assert "is not a valid stamp file" in out and "Traceback" not in out, out
+    assert victim.read_text() == "keep me\n"
     good = json.loads(stamps_path.read_text())
     for field, value in [("seconds", float("nan")), ("hash", "not-a-sha"), ("deps", {"files": ["../../x/victim.txt"]}),
                          ("params", [1]), ("extra", 1)]:
@@ -644,11 +726,12 @@ def _one_clear_line(out):
     return lines[0]
 
 
-def test_unwritable_build_folder_is_one_line(tmp_path):
-    """Item 6: a build folder that cannot be written: one BUILD FAILED line, no traceback, nothing left."""
+def test_unwritable_build_folder_is_one_line(tmp_path, capsys):
+    """Item 6: a build folder that cannot be written: one BUILD FAILED line, no traceback, nothing left.
+    (A file where the build folder goes: build.py's main in-process; a read-only folder: a real build.)"""
     root = make_tree(tmp_path / "tree", {"a": chapter("A")})
     (root / "_build").write_text("a file where the build folder goes\n")
-    rc, out, started = build(root)
+    rc, out, started = build_in_process(capsys, root)
     assert rc == 1 and not started and "cannot write the build folder" in _one_clear_line(out), out
     (root / "_build").unlink()
     if os.geteuid() != 0 or not shutil.which("setpriv"):

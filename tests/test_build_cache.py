@@ -119,26 +119,25 @@ def test_incremental_build(tree):
     assert rc == 0 and started == {"alpha"} and cached == {"beta"}, out
     assert printed_value(tree, "alpha") == 22
 
-    # the lock: every chapter
-    (tree / "environment.lock").write_text("numpy==0.0.2\n")
-    started, cached, out, rc = build(tree)
-    assert rc == 0 and started == {"alpha", "beta"} and not cached, out
-
-    # a failing chapter fails the build, names itself, and keeps its previous good page and stamp
+    # the lock: every chapter; in the same build, a failing chapter fails the build, names itself, and
+    # keeps its previous good page and stamp, while the other chapter's new run is kept
     before = (tree / "_build" / "site" / "beta.ipynb").read_bytes()
-    stamp_before = json.loads((tree / "_build" / "site" / "_hashes.json").read_text())["beta"]
+    stamps_before = json.loads((tree / "_build" / "site" / "_hashes.json").read_text())
+    (tree / "environment.lock").write_text("numpy==0.0.2\n")
     (tree / "src" / "flapping_formations" / "b.py").write_text("VALUE = 1 / 0\n")
     started, cached, out, rc = build(tree)
-    assert rc != 0 and started == {"beta"}, out
+    assert rc != 0 and started == {"alpha", "beta"} and not cached, out
     assert "chapter 'beta' failed" in out and "ZeroDivisionError" in out
+    assert "chapter 'alpha' failed" not in out and re.search(r"^\[finished\] alpha ", out, re.M), out
     stamps = json.loads((tree / "_build" / "site" / "_hashes.json").read_text())
-    assert stamps["beta"] == stamp_before and "alpha" in stamps
+    assert stamps["beta"] == stamps_before["beta"] and stamps["alpha"]["hash"] != stamps_before["alpha"]["hash"]
     assert (tree / "_build" / "site" / "beta.ipynb").read_bytes() == before
     assert (tree / "_build" / "failed" / "beta.ipynb").exists()      # the failed run, for reading the error
-    # ... and runs again once fixed (to a new value; back to the old one, the kept page is current)
+    # ... and runs again once fixed (to a new value; back to the old one, the kept page is current); the
+    # other chapter ran with the new lock already
     (tree / "src" / "flapping_formations" / "b.py").write_text("VALUE = 101\n")
     started, cached, out, rc = build(tree)
-    assert rc == 0 and started == {"beta"} and printed_value(tree, "beta") == 303, out
+    assert rc == 0 and started == {"beta"} and cached == {"alpha"} and printed_value(tree, "beta") == 303, out
 
 
 def test_package_import_is_lazy():
@@ -199,7 +198,8 @@ def test_progress_bar_goes_to_the_build_log_not_the_book(tmp_path):
 
 
 def test_each_chapter_runs_in_a_fresh_kernel_in_its_own_staging_folder(tmp_path):
-    """A fresh kernel process per chapter; working directory, figure folder and progress file its own."""
+    """A fresh kernel process per chapter; working directory, figure folder and progress file its own.
+    Two chapters on one worker (``--jobs 1``): the second runs after the first, in a new process."""
     root = tmp_path
     (root / "book").mkdir()
     (root / "src" / "flapping_formations").mkdir(parents=True)
@@ -221,18 +221,18 @@ def test_each_chapter_runs_in_a_fresh_kernel_in_its_own_staging_folder(tmp_path)
                                    "progress": os.environ.get("FLAPPING_FORMATIONS_PROGRESS")}))
         ```
         """)
-    names = ["one", "two", "three"]
+    names = ["one", "two"]      # one worker: the second chapter starts where a reused kernel would be
     (root / "_toc.yml").write_text("format: jb-book\nroot: index\nchapters:\n" + "".join(f"  - file: {n}\n" for n in names))
     for n in names:
         (root / "book" / f"{n}.md").write_text(probe.replace("# Probe", f"# Probe {n}"))
-    started, _, out, rc = build(root, "--force")
+    started, _, out, rc = build(root, "--force", "--jobs", "1")
     assert rc == 0 and started == set(names), out
     found = {}
     for n in names:
         nb = nbformat.read(root / "_build" / "site" / f"{n}.ipynb", as_version=4)
         text = "".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", []))
         found[n] = json.loads(re.search(r"probe (\{.*\})", text).group(1))
-    assert len({v["pid"] for v in found.values()}) == 3                      # a fresh process per chapter
+    assert len({v["pid"] for v in found.values()}) == 2                      # a fresh process per chapter
     staging = (root / "_build" / "site-staging").resolve()
     for n, v in found.items():
         assert v["cwd"] == str(staging / n)

@@ -8,10 +8,37 @@ from flapping_formations.analysis import separation
 from flapping_formations.analysis import equilibria, floquet
 
 
-def test_floquet_map_at_gamma_1e4_is_finite():
-    """The default RK4 step keeps h gamma max D'(U) <= 1/2 (it gave NaN at gamma = 1e4); too few steps raise."""
-    L = ff.solve_leader(1e4)
-    fm = floquet.floquet_map(L, [0.3], [1.0])
+# Grids of the default-step maps below: d = 0.3, chi = 1 is among them, so that the gamma = 1e4
+# finiteness check and the block_sweep comparison read the map the accuracy test computes (at
+# gamma = 1e4 a floquet_map costs ~10 s of CPU whatever the grid: the 37798 RK4 steps dominate).
+_D, _CHI = [0.05, 0.5, 1.3], [0.01, 1.0, 100.0]
+_D_LARGE, _CHI_LARGE = [0.05, 0.3, 1.3], [0.01, 1.0, 100.0]
+
+
+@pytest.fixture(scope="module")
+def default_map(leaders):
+    """floquet_map with its default steps on the grid above, one per gamma, computed once per module."""
+    cache = {}
+
+    def get(gamma):
+        if gamma not in cache:
+            d, chi = (_D, _CHI) if gamma < 1e3 else (_D_LARGE, _CHI_LARGE)
+            cache[gamma] = floquet.floquet_map(leaders(gamma), d, chi)
+        return cache[gamma]
+    return get
+
+
+def _at(fm, sigma, d, chi):
+    """max|mu| of one (sigma, d, chi) cell of a FloquetMap."""
+    return fm.max_abs[list(fm.sigma).index(sigma), list(fm.d).index(d), list(fm.chi).index(chi)]
+
+
+def test_floquet_map_at_gamma_1e4_is_finite(leaders, default_map):
+    """The default RK4 step keeps h gamma max D'(U) <= 1/2 (it gave NaN at gamma = 1e4, here at
+    d = 0.3, chi = 1 among the grid's gaps and ranges, both signs); too few steps raise."""
+    L = leaders(1e4)
+    fm = default_map(1e4)
+    assert 0.3 in fm.d and 1.0 in fm.chi and sorted(fm.sigma) == [-1, 1]
     assert np.all(np.isfinite(fm.max_abs)) and fm.n_steps >= 2 * 1e4
     with pytest.raises(ValueError, match=r"n_steps must be >= "):
         floquet.floquet_map(L, [0.3], [1.0], n_steps=4000)
@@ -85,25 +112,30 @@ def test_a_right_user_derivative_is_accepted_and_used():
 
 # --- promised accuracies at the edges of the gamma range (issue 10) ----------------------------
 @pytest.mark.parametrize("gamma", [1e-3, 1.0, 1e3, 1e4])
-def test_floquet_map_default_steps_meet_the_promised_1e_6(leaders, gamma):
-    """floquet_map promises a relative error < 1e-6 in max|mu| with its default step count;
-    reference: 8x the steps (the error falls as n^-4 on lag_grid; the former uniform grid was
-    off by 11 % at gamma = 1e4 and changed by 2 % more between 2x and 4x)."""
-    L = leaders(gamma)
-    d, chi = ([0.05, 0.5, 1.3], [0.01, 1.0, 100.0]) if gamma < 1e3 else ([0.05, 1.3], [0.01, 100.0])
-    fm = floquet.floquet_map(L, d, chi)
-    ref = floquet.floquet_map(L, d, chi, n_steps=(8 if gamma < 1e4 else 4) * fm.n_steps)
-    assert np.all(np.abs(fm.max_abs - ref.max_abs) <= 1e-6 * ref.max_abs)
+def test_floquet_map_default_steps_meet_the_promised_1e_6(leaders, default_map, gamma):
+    """floquet_map promises a relative error < 1e-6 in max|mu| with its default step count n.
+    Reference: Richardson extrapolation from 2n steps, f_2n + (f_2n - f_n)/15, since the error
+    falls as n^-4 on lag_grid (measured on these grids: (f_n - f_2n)/(f_2n - f_4n) = 15.5 to
+    16.9 at all four gamma, and the extrapolation agreed with the one from 2n and 4n steps to a
+    relative 2e-10 or better).  The order-free bound also holds: for any order p >= 1 the error
+    of f_n is at most 2|f_n - f_2n|.  (The former uniform grid was off by 11 % at gamma = 1e4
+    and changed by 2 % more between 2x and 4x.)"""
+    fm = default_map(gamma)
+    f2 = floquet.floquet_map(leaders(gamma), fm.d, fm.chi, n_steps=2 * fm.n_steps)
+    ref = f2.max_abs + (f2.max_abs - fm.max_abs) / 15
+    assert np.all(np.abs(fm.max_abs - ref) <= 1e-6 * ref)
+    assert np.all(2 * np.abs(fm.max_abs - f2.max_abs) <= 1e-6 * f2.max_abs)
 
 
 @pytest.mark.parametrize("gamma", [1e3, 1e4])
-def test_block_sweep_and_chain_match_floquet_map_at_large_gamma(leaders, gamma):
-    """Three routes to the two-flyer block agree at large gamma: floquet_map, block_sweep (n = 2)
-    and chain_stability (its own step doubling, to tol = 1e-6 by default).  Independent check, run
-    once (minutes): DOP853 with the exact t_2 (two_flyer_stability(rtol=1e-10, exact_t2=True))
-    agreed with floquet_map to 3e-8 and 7e-10 at gamma = 1e3, 3e-10 and 5e-12 at 1e4."""
+def test_block_sweep_and_chain_match_floquet_map_at_large_gamma(leaders, default_map, gamma):
+    """Three routes to the two-flyer block agree at large gamma: floquet_map (the in-phase cell
+    d = 0.3, chi = 1 of the default-step map above), block_sweep (n = 2) and chain_stability (its
+    own step doubling, to tol = 1e-6 by default).  Independent check, run once (minutes): DOP853
+    with the exact t_2 (two_flyer_stability(rtol=1e-10, exact_t2=True)) agreed with floquet_map
+    to 3e-8 and 7e-10 at gamma = 1e3, 3e-10 and 5e-12 at 1e4."""
     L = leaders(gamma)
-    m = floquet.floquet_map(L, [0.3], [1.0], signs=(1,)).max_abs[0, 0, 0]
+    m = _at(default_map(gamma), 1, 0.3, 1.0)
     assert floquet.block_sweep(L, [0.3], 1.0, 2).max_abs[0] == pytest.approx(m, rel=1e-6)
     if gamma < 1e4:       # (at 1e4 test_range_edges runs chain_stability; its step doubling costs ~15 s)
         assert floquet.chain_stability(L, 0.3, 1.0, 2).max_abs[0] == pytest.approx(m, rel=2e-6)

@@ -234,7 +234,8 @@ def test_ctrl_c_stops_a_build_started_with_sigint_ignored_and_a_first_run_leaves
 
 def test_html_step_leaves_no_process_after_success_failure_or_interrupt(tmp_path):
     """The HTML step (jupyter-book, started when the chapters are done) builds the book; no process of
-    the build is left after a success, a failed chapter, or Ctrl-C while a chapter runs."""
+    the build is left after a success, a failed chapter (one BUILD FAILED line, no staging folder), or
+    Ctrl-C while a chapter runs."""
     root = make_tree(tmp_path / "tree", {"a": chapter("A")})
     rc, out, started = html_build(root)
     assert rc == 0 and started == {"a"}, out
@@ -243,8 +244,9 @@ def test_html_step_leaves_no_process_after_success_failure_or_interrupt(tmp_path
     assert processes_of(root) == [], out
     (root / "book" / "a.md").write_text(chapter("A", extra="```{code-cell} ipython3\nraise ValueError('boom')\n```\n"))
     rc, out, _ = html_build(root)
-    assert rc == 1 and "BUILD FAILED" in out and "jupyter-book build" not in out, out
+    assert rc == 1 and "chapter(s) failed: a" in _one_clear_line(out) and "jupyter-book build" not in out, out
     assert not (root / "_build" / "html").exists()       # never a half-built book looking complete
+    assert not (root / "_build" / "site-staging").exists()
     _no_process_left(root, out)
     (root / "book" / "a.md").write_text(chapter("A", sleep=120))
     proc = subprocess.Popen([sys.executable, str(BUILD), "--root", str(root), "--fidelity", "quick", "--jobs", "1"],
@@ -752,33 +754,21 @@ def test_unwritable_build_folder_is_one_line(tmp_path, capsys):
 
 
 ENOSPC_RUN = textwrap.dedent("""
-    import errno, shutil, sys
+    import errno, sys
     sys.path.insert(0, {tools!r})
     import build
-    where = {where!r}
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device", str(args[-1] if args else "?"))
-    if where == "failed":
-        copy2 = shutil.copy2
-        def copy(src, dst, *a, **k):
-            if "failed" in str(dst):
-                open(dst, "wb").write(b"partial")
-                full(dst)
-            return copy2(src, dst, *a, **k)
-        build.shutil.copy2 = copy
-    else:
-        build.write_stamps = full
+    build.write_stamps = full
     sys.exit(build.main(sys.argv[1:]))
 """)
 
 
-@pytest.mark.parametrize("where", ["failed", "stamps"])
-def test_full_disk_is_one_line_and_a_clean_tree(tmp_path, where):
-    """Item 6: ENOSPC while keeping a failed notebook, or while writing the stamps: one BUILD FAILED
-    line, no traceback, no staging folder, no partial file."""
-    boom = "```{code-cell} ipython3\nraise ValueError('boom')\n```\n" if where == "failed" else ""
-    root = make_tree(tmp_path / "tree", {"a": chapter("A", extra=boom)})
-    code = ENOSPC_RUN.format(tools=str(BUILD.parent), where=where)
+def test_full_disk_is_one_line_and_a_clean_tree(tmp_path):
+    """Item 6: ENOSPC while writing the stamps: one BUILD FAILED line, no traceback, no staging folder,
+    no partial file.  (ENOSPC while keeping a failed notebook: the next test.)"""
+    root = make_tree(tmp_path / "tree", {"a": chapter("A")})
+    code = ENOSPC_RUN.format(tools=str(BUILD.parent))
     proc = subprocess.run([sys.executable, "-c", code, *cmd(root)[2:]], capture_output=True, text=True, timeout=300,
                           env=env_for(root))
     out = proc.stdout + proc.stderr
@@ -788,6 +778,27 @@ def test_full_disk_is_one_line_and_a_clean_tree(tmp_path, where):
     assert not (root / "_build" / "site-staging").exists()
     assert not (root / "_build" / "failed" / "a.ipynb").exists()
     _no_process_left(root, out)
+
+
+def test_full_disk_while_keeping_a_failed_notebook_leaves_no_partial_file(tmp_path, capsys, monkeypatch):
+    """Item 6: ENOSPC while a failed chapter's notebook is kept: no partial copy, the reason in the log, and
+    no exception (the build then ends as after any failed chapter: one BUILD FAILED line, no traceback,
+    no staging folder, no process left, checked on a real failed build in
+    test_html_step_leaves_no_process_after_success_failure_or_interrupt)."""
+    import errno
+    src, dest = tmp_path / "staging" / "a.ipynb", tmp_path / "failed" / "a.ipynb"
+    src.parent.mkdir()
+    src.write_text("{}")
+
+    def copy(s, d, *args, **kwargs):
+        with open(d, "wb") as fh:
+            fh.write(b"partial")
+        raise OSError(errno.ENOSPC, "No space left on device", str(d))
+    monkeypatch.setattr(buildpy.shutil, "copy2", copy)
+    buildpy._keep_failed(src, dest)
+    assert not dest.exists()
+    line = capsys.readouterr().out
+    assert line.startswith("[FAILED]   a: its failed notebook could not be kept") and "No space left on device" in line
 
 
 def test_make_never_expands_fidelity_or_jobs(param_tree, tmp_path):

@@ -3,7 +3,10 @@
 Each test builds a tiny scratch book (``book/_tools/build.py --root <scratch>``) whose
 chapters sleep, print their parameters and save a figure, and then does what a careless
 user does: interrupts it, corrupts its stamps, runs two builds at once, passes a quote
-through ``make chapter PARAMS=...``, mistypes a parameter, deletes a figure.
+through ``make chapter PARAMS=...``, mistypes a parameter, deletes a figure.  One real build per
+code path; the other inputs of that path go through build.py's own functions in-process
+(``read_stamps``, ``stale_reason``, ``verify_sphinx_state``, ``plan``, and ``main`` itself for builds
+that stop before anything runs), which costs no interpreter, kernel or jupyter-book start.
 """
 
 import functools

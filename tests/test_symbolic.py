@@ -12,17 +12,23 @@ def _names():
 
 @pytest.mark.parametrize("name", _names())
 def test_lambdified_matches_subs(name, rng):
-    """Every lambdified expression equals expr.subs(...) at seeded random points."""
+    """Every lambdified expression equals the expression evaluated by SymPy at seeded random
+    points: expr.evalf(30, subs=point), which carries the point's exact binary values and aims
+    at 30 correct digits, raising its working precision where terms cancel (the former reference,
+    expr.subs(point).evalf(30), did the substitution's arithmetic in 15-digit Floats and cost
+    2.6x the CPU time; the two agreed to 4e-15 at five points of every expression).  Arguments
+    declared integer (the flyer index n and the Fourier mode k) are sampled as integers 1..8,
+    values they take; the others uniformly in [0.1, 2]."""
     rec = symbolic.derived(name)
     f = symbolic.numeric(name)
     for _ in range(5):
         for _try in range(200):     # a point inside the expression's domain of real values
-            vals = {a: rng.uniform(0.1, 2.0) for a in rec.args}
+            vals = {a: int(rng.integers(1, 9)) if a.is_integer else rng.uniform(0.1, 2.0) for a in rec.args}
             if rec.domain is None or bool(rec.domain.subs(vals)):
                 break
         else:
             raise AssertionError(f"{name}: no sample point inside its domain {rec.domain}")
-        ref = complex(rec.expr.subs(vals).evalf(30))
+        ref = complex(rec.expr.evalf(30, subs=vals))
         got = complex(f(*[vals[a] for a in rec.args]))
         assert abs(got - ref) <= 1e-12 * max(1.0, abs(ref)), (name, vals)
 

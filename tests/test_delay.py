@@ -57,10 +57,14 @@ def test_five_flyers_agree_over_20_periods(leaders, d_star):
     assert np.max(c.difference) < 1e-9
 
 
-def test_twenty_flyers_separation_preserving_agree_over_20_periods(leaders):
+def test_twenty_flyers_separation_preserving_agree_over_10_periods(leaders):
+    """The closed loop of the book's chains (20 flyers, in phase, d = 0.3): both formulations
+    keep the gap and agree.  10 periods, not 20: the difference is flat along the chain (6e-12
+    at the first follower, 8e-12 at the last) and grows slowly in time (3.3e-12 over the first
+    10 periods, 7.9e-12 over 20), 100x below the bound either way; half the CPU time (9 s)."""
     L = leaders(1.0)
     S = ff.separation_flapping(L, 0.3, 1.0, 20, "in-phase")
-    c = ff.compare_formulations(L, S, 20, 20.0, gaps=0.3, target_gap=0.3, rtol=1e-12, n_samples=201)
+    c = ff.compare_formulations(L, S, 20, 10.0, gaps=0.3, target_gap=0.3, rtol=1e-12, n_samples=101)
     assert np.max(c.difference) < 1e-9
     assert np.max(c.deviation) < 1e-9               # and both keep the gap (closed loop, both routes)
     assert np.max(np.abs(c.delay.gaps(c.t) - 0.3)) < 1e-9

@@ -117,8 +117,9 @@ def t2_first(t, d, gamma, beta):
 
 APPROXIMATIONS = {"first order": U_first, "first order + C": U_first_C, "second order": U_second}
 _ROUND_OFF = 1e-12
-#: Orders in gamma of each approximation's error predicted by counting (first order misses C ~ gamma^2,
-#: first order + C misses B ~ gamma^3, second order and the mean speed err at gamma^4).
+#: Orders in :math:`\gamma` of each approximation's error predicted by counting: first order misses
+#: :math:`C\sim\gamma^2`, first order + C misses :math:`B\sim\gamma^3`, second order and the mean
+#: speed err at :math:`\gamma^4`.
 PREDICTED_ORDERS = {"first order": 2, "first order + C": 3, "second order": 4, "mean speed": 4}
 
 

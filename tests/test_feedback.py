@@ -76,14 +76,12 @@ def test_zero_gains_are_the_passive_chain(lat60):
 
 
 def test_step_halving_controlled_run(leader):
-    """A controlled run (P, D, delay, phase) at half the step agrees to 1e-8 in every gap over 10
-    periods (the switch-on and the surge take the first period; over 20 periods the largest
-    difference, 1.7e-9, and the largest deviation were both reached before t = 5)."""
+    """A controlled run (P, D, delay, phase) at half the step agrees to 1e-8 in every gap over 20 periods."""
     law = FeedbackFlapping(k_p=1.0, k_d=0.2, k_phi=0.3, tau_s=0.1)
     devs = []
     for M in (60, 120):
         L = pv.passive_lattice(leader, 1.0, 5, steps_per_period=M)
-        devs.append(fb.feedback_runs([(L, 1e-4)], law, 10.0, samples_per_period=10)[0].chain.deviation)
+        devs.append(fb.feedback_runs([(L, 1e-4)], law, 20.0, samples_per_period=10)[0].chain.deviation)
     assert np.all(np.isfinite(devs[0]))
     assert np.max(np.abs(devs[0] - devs[1])) <= 1e-8
     assert np.max(np.abs(devs[0])) > 1e-6                       # the disturbance did travel
@@ -105,15 +103,13 @@ def test_chains_of_several_lengths_in_one_run(lat60):
 
 def test_step_halving_every_gap(leader):
     """The gaps themselves (not the response to the surge) of a controlled run agree to 1e-8 between
-    200 and 400 steps per period over 10 periods: the lattice the run starts on, its switch-on
-    and the surge together (each run on its own lattice, the gaps as deviation plus reference gap).
-    Over 20 periods the largest difference (1.1e-9) was reached before t = 5; at 100 and 200
-    steps it is 2.2e-8 and fails the bound."""
+    200 and 400 steps per period over 20 periods: the lattice the run starts on, its switch-on
+    and the surge together (each run on its own lattice, the gaps as deviation plus reference gap)."""
     law = FeedbackFlapping(k_p=0.2, k_d=1.5)
     gaps = []
     for M in (200, 400):
         L = pv.passive_lattice(leader, 1.0, 5, steps_per_period=M)
-        ch = fb.feedback_runs([(L, 1e-4)], law, 10.0, relative=False)[0].chain
+        ch = fb.feedback_runs([(L, 1e-4)], law, 20.0, relative=False)[0].chain
         k = np.rint(ch.t * M).astype(int) % M
         gaps.append(ch.deviation + np.asarray(L.gap)[1:5][:, k])
     assert np.all(np.isfinite(gaps[0]))

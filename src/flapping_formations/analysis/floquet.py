@@ -328,8 +328,9 @@ def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps:
 
     Accuracy: with the default ``n_steps`` (``rk4_steps``) the relative error of ``max_abs``
     is below :math:`10^{-6}` for :math:`\gamma\in[10^{-3},10^4]` (tested at :math:`\gamma=10^{-3}`,
-    1, :math:`10^3`, :math:`10^4` and :math:`\chi` from 0.01 to 100 against 8x the steps; the
-    error falls as :math:`n^{-4}`).
+    1, :math:`10^3`, :math:`10^4` and :math:`\chi` from 0.01 to 100 against the Richardson
+    extrapolation from twice the steps, and against the order-free bound :math:`2|f_n-f_{2n}|`;
+    the error falls as :math:`n^{-4}`, step-doubling ratios 15.5 to 16.9).
 
     Returns
     -------

@@ -127,13 +127,18 @@ class _Payload:
         return (open, (self.marker, "w"))
 
 
-def _forge(root: Path, kind: str, payload_for) -> int:
-    """Replace every entry of ``kind`` by ``payload_for(old payload)``, with the checksum and name a
-    forger recomputes (so that the entry verifies); returns how many were forged."""
+def _forge(root: Path, kind: str, payload_for, *, only=None, changed=False) -> int:
+    """Replace every entry of ``kind`` (or the one named ``only``) by ``payload_for(old payload)``, with
+    the checksum and name a forger recomputes (so that the entry verifies); returns how many were
+    forged (``changed``: counting, and rewriting, only entries whose payload the attack alters)."""
     n = 0
     for ref in (root / "refs" / kind).iterdir():
+        if only is not None and ref.name != only:
+            continue
         obj = root / "objects" / ref.read_text().strip()
         head, payload = obj.read_bytes().split(b"\n", 1)
+        if changed and payload_for(payload) == payload:
+            continue
         data = head + b"\n" + payload_for(payload)
         digest = hashlib.sha256(data).hexdigest()
         (root / "objects" / digest).write_bytes(data)
@@ -160,10 +165,14 @@ def test_forged_entries_never_run_code_and_are_derived_again(tmp_path):
                lambda p: p.replace(b'["Symbol", "', b'["Symbol", "__import__(\'os\').system(\'touch x\')', 1),
                lambda p: p.replace(b'"Add"', b'"sympify"', 1),
                lambda p: b'{"format": 2, "value": {"sympy": ["Add", "open(\'%s\', \'w\')"]}}' % str(marker).encode()]
+    # each attack on an entry of its own (one it changes), all refused in one process
+    free = sorted(ref.name for ref in (tmp_path / "refs" / "symbolic").iterdir())
     for attack in attacks:
-        _forge(tmp_path, "symbolic", attack)
-        again = _run(tmp_path, SMALL)
-        assert not marker.exists() and again["forms"] == cold["forms"] and again["value"] == cold["value"]
+        name = next(n for n in free if _forge(tmp_path, "symbolic", attack, only=n, changed=True))
+        free.remove(name)
+    again = _run(tmp_path, SMALL)
+    assert not marker.exists() and again["forms"] == cold["forms"] and again["value"] == cold["value"]
+    assert len(again["computed"]) >= len(attacks), "a forged entry was used instead of being derived again"
 
 
 def test_data_form_round_trip_and_rejections():

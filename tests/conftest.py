@@ -97,11 +97,13 @@ def quick_book():
     Built incrementally into ``_build/test-book`` (chapters whose inputs did not change
     since the last test run are not re-executed; see tests/test_build_cache.py), from
     the source tree ``$FLAPPING_BOOK_ROOT`` if set, else this repository.  Under xdist the
-    controller has already started that build (``pytest_configure``); this call waits for it
-    and re-executes nothing.  Returns a namespace with ``root``, ``site`` (executed notebooks,
+    controller has already started that build (``pytest_configure``); the first worker's call waits
+    for it and re-executes nothing, the other worker's reads that call's record (one build per run, so
+    that no build rewrites pages another worker is reading).  Returns a namespace with ``root``, ``site`` (executed notebooks,
     ``figures/``), ``html`` (the built pages), ``proc`` (the finished build process) and ``log``.
     """
     import fcntl
+    import json
     import os
     import subprocess
     from types import SimpleNamespace
@@ -109,9 +111,21 @@ def quick_book():
     root, base, cmd = _book_command()
     base.mkdir(parents=True, exist_ok=True)
     site = base / "site"
+    # Under xdist every worker asks for this fixture; only the first of this run builds (each build
+    # rewrites the execution report, and so its page, while the other worker may be reading the HTML).
+    run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+    done = base / f"built-{run}.json" if run else None
     with open(base / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # one build at a time in this tree
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if done is not None and done.exists():
+            proc = subprocess.CompletedProcess(cmd, **json.loads(done.read_text()))
+        else:
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            if done is not None:
+                for old in base.glob("built-*.json"):       # earlier runs' records
+                    old.unlink()
+                done.write_text(json.dumps({"returncode": proc.returncode, "stdout": proc.stdout,
+                                            "stderr": proc.stderr}))
     log = proc.stdout + proc.stderr
     early = base / "early-build.log"
     if os.environ.get("PYTEST_XDIST_WORKER") and early.exists():   # this run's background build

@@ -9,6 +9,7 @@ import pytest
 import flapping_formations as ff
 from flapping_formations.beyond import feedback as fb
 from flapping_formations.beyond import passive as pv
+from flapping_formations.beyond import rings
 from flapping_formations.model.feedback import FeedbackFlapping, smooth_step
 
 
@@ -334,11 +335,11 @@ def test_ring_closure_is_the_passive_ring_without_gains(ring_case):
     """The closure's passive multipliers against the ring's RK4 ones (the route of
     test_closed_chain_transfer_is_the_passive_ring), and its neutral mode against the chain's map."""
     lat, ring = ring_case
-    rc = fb.ring_closure(lat, 15, FeedbackFlapping(k_d=1.5), FeedbackFlapping(k_d=0.5), n_q=4)
+    rc = rings.ring_closure(lat, 15, FeedbackFlapping(k_d=1.5), FeedbackFlapping(k_d=0.5), n_q=4)
     assert rc.q.tolist() == pytest.approx([np.pi / 4, np.pi / 2, 3 * np.pi / 4, np.pi])
     assert rc.difference <= 2e-7 and rc.ring_max > 1.5
     assert rc.ring.gap == pytest.approx(float(lat.mean_gap[14]), rel=1e-12)
     assert rc.controlled_max < 1.0                                         # the stabilising law holds the ring
     assert rc.neutral.mismatch <= 1e-9
     with pytest.raises(ValueError, match="n must"):
-        fb.ring_closure(lat, 30, FeedbackFlapping(), FeedbackFlapping(k_d=0.5))
+        rings.ring_closure(lat, 30, FeedbackFlapping(), FeedbackFlapping(k_d=0.5))

@@ -28,7 +28,7 @@ Linear theory
     :math:`\rho_{\max}` (:math:`k_p=k_d=k_\varphi=0`: the passive chain's
     :func:`~flapping_formations.beyond.passive.wave_transfer`).
 Studies
-    :func:`ring_closure` closes the transfer into a ring and checks it against the passive ring;
+    :func:`~flapping_formations.beyond.rings.ring_closure` closes the transfer into a ring and checks it against the passive ring;
     :func:`surge_chains` sends the leader's surge down chains of several lengths, passive and
     controlled, beside the linear predictions; :func:`cohesive_size` counts the flyers that noisy,
     disturbed chains keep over rate gains and sensing delays, and :func:`cohesive_verdict` judges
@@ -50,7 +50,7 @@ from . import passive as pv
 
 __all__ = ["FeedbackLattice", "feedback_lattice", "FeedbackRun", "feedback_runs", "TransferParts", "transfer_parts",
            "FeedbackTransfer", "feedback_transfer", "StabilityMap", "stability_map", "SmallGain", "small_gain",
-           "RingClosure", "ring_closure", "SurgeChains", "surge_chains", "CohesiveSize", "cohesive_size",
+           "SurgeChains", "surge_chains", "CohesiveSize", "cohesive_size",
            "CohesiveVerdict", "cohesive_verdict"]
 
 
@@ -660,98 +660,6 @@ def small_gain(parts: TransferParts, direction: FeedbackFlapping, *, step: float
     r0 = float(np.max(parts.rho(FeedbackFlapping())))
     exact = (float(np.max(parts.rho(scaled))) - r0) / step
     return SmallGain(direction=direction, averaged=averaged, exact=exact, averaged_peak=abs(H), exact_peak=r0)
-
-
-# --------------------------------------------------------------------------------------------
-# the chain's transfer closed into a ring (rings.feedback_bloch), against the passive ring
-# --------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class RingClosure:
-    r"""The chain's flyer-to-flyer map closed periodically, checked against the passive ring (immutable).
-
-    Attributes
-    ----------
-    ring : RingState
-        The passive ring at the gap of the follower whose orbit gives the coefficients
-        (:func:`~flapping_formations.beyond.rings.passive_ring`).
-    q : ndarray, shape (n_q,)
-        The wavenumbers sampled, in :math:`(0,\pi]`.
-    ring_multipliers : ndarray of complex, shape (n_q,)
-        The passive ring's largest Bloch multipliers (RK4, :func:`~flapping_formations.beyond.rings.bloch_spectrum`).
-    passive, controlled : FeedbackBloch
-        The closed chain's multipliers of those modes without gains and under ``law``.
-    neutral : NeutralBloch
-        Where the leading mode under ``neutral_law`` turns neutral, and the open chain's eigenvalue there.
-    """
-
-    ring: object
-    q: np.ndarray
-    ring_multipliers: np.ndarray
-    passive: object
-    controlled: object
-    neutral: object
-
-    @property
-    def difference(self) -> float:
-        """Largest distance between the closed chain's passive multipliers and the ring's."""
-        return float(np.max(np.abs(self.passive.multipliers - self.ring_multipliers)))
-
-    @property
-    def ring_max(self) -> float:
-        """Largest modulus of the passive ring's multipliers."""
-        return float(np.max(np.abs(self.ring_multipliers)))
-
-    @property
-    def controlled_max(self) -> float:
-        """Largest modulus of the multipliers under ``law``."""
-        return float(np.max(np.abs(self.controlled.multipliers)))
-
-
-def ring_closure(lattice, n: int, law: FeedbackFlapping, neutral_law: FeedbackFlapping, *, n_q: int = 8,
-                 n_ring: int = 8, n_steps: int = 240, bracket=(np.pi / 2, 3 * np.pi / 4),
-                 n_harmonics: int = 8) -> RingClosure:
-    r"""The flyers of ``lattice`` closed into a ring on the deep orbit of follower ``n``, with and without feedback.
-
-    The passive ring of ``n_ring`` flyers at follower ``n``'s mean gap (any size samples the same
-    Bloch curve) gives the largest multipliers at ``n_q`` wavenumbers in :math:`[\pi/n_q,\pi]` by
-    RK4 (``n_steps`` per period); the chain's transfer closed periodically
-    (:func:`~flapping_formations.beyond.rings.feedback_bloch`) must reproduce them without gains,
-    and is continued from them to ``law``; :func:`~flapping_formations.beyond.rings.neutral_bloch`
-    finds where the leading mode under ``neutral_law`` is neutral within ``bracket``.
-
-    Parameters
-    ----------
-    lattice : Lattice
-        A passive lattice.
-    n : int
-        Follower whose orbit gives the coefficients, in [2, N].
-    law, neutral_law : FeedbackFlapping
-    n_q, n_ring : int
-        Wavenumbers sampled, in [1, 200]; flyers of the passive ring, in [2, 200].
-    n_steps : int
-        RK4 steps per period of the passive ring's Bloch equation, in [20, 10000].
-    bracket : (float, float)
-        Wavenumbers between which the neutral mode is sought (:func:`~flapping_formations.beyond.rings.neutral_bloch`).
-    n_harmonics : int
-        As in :func:`~flapping_formations.beyond.rings.feedback_bloch`.
-    """
-    from . import rings as rg
-    if not isinstance(lattice, pv.Lattice) or lattice.kind != "passive":
-        raise ValueError(f"lattice must be a passive Lattice; got {type(lattice).__name__}")
-    n = positive_int("n", n, minimum=2, maximum=lattice.n_flyers)
-    law, neutral_law = _check_law(law), _check_law(neutral_law)
-    n_q = positive_int("n_q", n_q, minimum=1, maximum=200)
-    n_ring = positive_int("n_ring", n_ring, minimum=2, maximum=200)
-    n_steps = positive_int("n_steps", n_steps, minimum=20, maximum=10000)
-    ring = rg.passive_ring(lattice.leader, lattice.chi, n_ring, n_ring * float(lattice.mean_gap[n - 1]))
-    q = np.linspace(np.pi / n_q, np.pi, n_q)
-    mu = rg.bloch_spectrum(ring, q, keep=1, n_steps=n_steps)[0][:, 0]
-    passive = rg.feedback_bloch(lattice, n, FeedbackFlapping(), q, mu, n_harmonics=n_harmonics)
-    controlled = rg.feedback_bloch(lattice, n, law, q, mu, n_harmonics=n_harmonics)
-    neutral = rg.neutral_bloch(lattice, n, neutral_law, ring, bracket, n_harmonics=n_harmonics)
-    for A in (q, mu):
-        A.setflags(write=False)
-    return RingClosure(ring=ring, q=q, ring_multipliers=mu, passive=passive, controlled=controlled, neutral=neutral)
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,8 +1,9 @@
 """Chapters read as prose (issue "The book on its libraries", item 3): in every chapter the code lines
 are at most the prose lines and no code cell is longer than 25 lines.
 
-Code lines: non-empty lines of code cells that are neither comments nor cell options (``:tags:``).
-Prose lines: non-empty lines outside code cells and the front matter.  ``NOT_YET`` lists the
+Code lines: every non-empty line of a code cell, its comments and cell options (``:tags:``) included:
+they are what a reader of the source meets between two paragraphs.  Prose lines: non-empty lines
+outside code cells and the front matter.  ``NOT_YET`` lists the
 chapters that do not have this form yet; the list may only shrink: a listed chapter that has it
 fails the test until it is taken off.
 """
@@ -14,7 +15,22 @@ import pytest
 
 BOOK = Path(__file__).resolve().parents[1] / "book"
 MAX_CELL = 25
-NOT_YET = set()
+NOT_YET = {
+    "chains",
+    "cost-and-margin",
+    "drag-law",
+    "equilibria",
+    "errata",
+    "feedback",
+    "harmonics",
+    "leader-harmonics",
+    "out-of-phase",
+    "passive-chains",
+    "rings",
+    "robustness",
+    "solo-flyer",
+    "stability",
+}
 
 
 def form(text: str):
@@ -27,7 +43,7 @@ def form(text: str):
         if in_cell:
             if line.strip() == "```":
                 in_cell, longest = False, max(longest, cell)
-            elif line.strip() and not line.startswith(":") and not line.lstrip().startswith("#"):
+            elif line.strip():
                 code, cell = code + 1, cell + 1
         elif line.startswith("```{code-cell}"):
             in_cell, cell = True, 0
@@ -39,7 +55,7 @@ def form(text: str):
 def test_the_count_reads_cells_prose_and_front_matter():
     text = "---\nkernelspec: {}\n---\n\n# Title\n\nTwo lines\nof prose.\n\n```{code-cell} ipython3\n:tags: [x]\n" \
            "# a comment\na = 1\n\nb = 2\n```\n\n```{code-cell} ipython3\nc = 3\n```\n```python\nnot a cell\n```\n"
-    assert form(text) == (3, 6, 2)      # the plain ```python block is prose (shown, not run)
+    assert form(text) == (5, 6, 4)      # options and comments count; a plain ```python block is prose (shown, not run)
 
 
 CHAPTERS = sorted(p.stem for p in BOOK.glob("*.md"))

@@ -18,7 +18,6 @@ MAX_CELL = 25
 NOT_YET = {
     "chains",
     "cost-and-margin",
-    "drag-law",
     "equilibria",
     "errata",
     "feedback",

@@ -5,6 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+UV = UV_PYTHON=$(PY) $(VENV)/bin/uv pip
 FIDELITY ?= full
 # JOBS: chapters executed at once; empty: build.py's default (cores + 1)
 JOBS ?=
@@ -33,10 +34,13 @@ $(STAMP): environment.lock pyproject.toml
 	@echo "== creating $(VENV) from environment.lock"
 	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --requirement environment.lock
-	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --editable .
+	# uv (its version pinned in the lock) installs the lock's wheels in parallel and compiles no
+	# bytecode up front: ~20 s where pip took 80-150 s on this machine; pip only bootstraps it
+	$(PY) -m pip install --quiet --disable-pip-version-check "$$(grep -E '^uv==' environment.lock)"
+	$(UV) install --quiet --no-deps --requirement environment.lock
+	$(UV) install --quiet --no-deps --no-build-isolation --editable .
 	$(PY) -m ipykernel install --sys-prefix --name python3 --display-name "Python 3" >/dev/null
-	$(PY) -m pip check
+	$(UV) check --quiet
 	touch $(STAMP)
 
 book: $(STAMP)
@@ -86,7 +90,7 @@ benchmark: $(STAMP)
 # Regenerate the lock from the declared dependencies (pyproject.toml), in a scratch venv.
 lock:
 	rm -rf /tmp/ff-lock-venv && $(PYTHON) -m venv /tmp/ff-lock-venv
-	/tmp/ff-lock-venv/bin/pip install --quiet ".[book,test]" setuptools wheel
+	/tmp/ff-lock-venv/bin/pip install --quiet ".[book,test]" setuptools wheel uv
 	{ echo "# Exact pins for the flapping-formations environment (Python 3.11)."; \
 	  echo "# Regenerate: make lock (see README.md)."; \
 	  /tmp/ff-lock-venv/bin/pip freeze --all --exclude-editable | grep -v -i -E '^(pip|flapping-formations)=='; } > environment.lock

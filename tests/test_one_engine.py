@@ -10,9 +10,10 @@ a Newton loop back into an analysis module:
   ``x = x + lam * dx`` with ``dx`` a quotient or a linear solve of the same loop.
 
 The same scan must find these in the engines and in numerics/roots.py, and in the loops that were
-moved there (kept here as text), so that the test can fail.  Inside the engines, the Newton
-iterations that the collocation formulations still write themselves are listed (ENGINE_NEWTONS): the
-list may shrink as they move to numerics/roots.py, never grow.
+moved there (kept here as text), so that the test can fail.  Inside the engines and the numerics
+layer, Newton loops are written only in numerics/roots.py (the collocation engine's window
+iterations, inversions and breaking-point handovers call it); a loop's body is read without the
+functions defined in it (a residual handed to numerics.roots is iterated there).
 """
 
 import ast
@@ -92,9 +93,26 @@ def _explicit_step(node):
     return False
 
 
+def _quotient(node):
+    """``a / b`` with ``b`` not a number (a slope; ``(b - a) / 2`` is a midpoint, no Newton update)."""
+    return isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div) and not isinstance(node.right, ast.Constant)
+
+
+def _loop_body(loop):
+    """Every node the loop's body runs, not descending into functions defined there (a residual
+    handed to numerics.roots is iterated there, not by this loop)."""
+    todo, out = list(loop.body), []
+    while todo:
+        n = todo.pop()
+        out.append(n)
+        if not isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef)):
+            todo.extend(ast.iter_child_nodes(n))
+    return out
+
+
 def _is_update(node, updates):
     """A Newton update: a quotient, a linear solve, a name assigned one, or a damping factor times one."""
-    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Div):
+    if _quotient(node):
         return True
     if isinstance(node, ast.Call) and _name(node) in SOLVES:
         return True
@@ -106,12 +124,11 @@ def _is_update(node, updates):
 
 def _newton_loop(loop):
     """A ``for``/``while`` loop that can stop early and updates a variable by a Newton step."""
-    body = [n for stmt in loop.body for n in ast.walk(stmt)]
+    body = _loop_body(loop)
     if not any(isinstance(n, (ast.Break, ast.Return)) for n in body):
         return False
     updates = {t.id for n in body if isinstance(n, ast.Assign) for t in n.targets if isinstance(t, ast.Name)
-               and (isinstance(n.value, ast.Call) and _name(n.value) in SOLVES
-                    or isinstance(n.value, ast.BinOp) and isinstance(n.value.op, ast.Div))}
+               and (isinstance(n.value, ast.Call) and _name(n.value) in SOLVES or _quotient(n.value))}
     for n in body:
         if isinstance(n, ast.AugAssign) and isinstance(n.op, ast.Sub) and _is_update(n.value, updates):
             return True
@@ -170,14 +187,6 @@ def test_no_integrator_or_newton_loop_outside_the_engines_and_numerics():
     assert not found, "\n".join(found)
 
 
-# Newton iterations the collocation engine still writes itself, by module and innermost function: the
-# inversion of the flyer ahead's position (invert), a window's collocation (solve_window, and solve in
-# chain_collocation) and the handover of a window's end onto a breaking point (collocation, chain_collocation)
-ENGINE_NEWTONS = {("solvers/collocation.py", "invert"), ("solvers/collocation.py", "solve_window"),
-                  ("solvers/collocation.py", "collocation"), ("solvers/collocation.py", "solve"),
-                  ("solvers/collocation.py", "chain_collocation")}
-
-
 def _innermost_newtons(path):
     """(module, innermost enclosing function) of each Newton loop of a module that holds no other one."""
     tree = ast.parse(path.read_text())
@@ -193,10 +202,11 @@ def _innermost_newtons(path):
     return out
 
 
-def test_the_engines_write_no_newton_loop_beyond_the_listed_ones():
-    found = set().union(*(_innermost_newtons(p) for p in sorted((PKG / "solvers").glob("*.py"))))
-    assert found <= ENGINE_NEWTONS, f"a new Newton loop in the engines (call numerics.roots): {sorted(found - ENGINE_NEWTONS)}"
-    assert ENGINE_NEWTONS <= found, f"moved to numerics.roots? take them off ENGINE_NEWTONS: {sorted(ENGINE_NEWTONS - found)}"
+def test_the_engines_write_no_newton_loop():
+    # every Newton iteration of the engines (the collocation windows, the inversion of the flyer
+    # ahead's position, the handover of a window's end onto a breaking point) runs in numerics/roots.py
+    found = set().union(*(_innermost_newtons(p) for p in _modules(inside=True) if p != PKG / "numerics" / "roots.py"))
+    assert not found, f"a Newton loop in the engines or the numerics layer (call numerics.roots): {sorted(found)}"
 
 
 def test_the_scan_finds_the_engines_and_the_numerics_layer():
@@ -258,6 +268,33 @@ MOVED = {
         for j in range(n):
             x = x + dt * f(x)
     """,
+    "a collocation window's Newton (collocation.solve_window)": """
+        for it in range(30):
+            X_up, U_up, V_up, dV_up = up.full(s)
+            g = X_up - x
+            ds = -g / U_up
+            s = s + ds
+            du = lu_solve(lu, ua + Sh @ f - u[1:], check_finite=False)
+            u[1:] += du
+            if step <= 1e-3 * tol:
+                break
+    """,
+    "the inversion of the flyer ahead (collocation._Upstream.invert)": """
+        for _ in range(12):
+            X, U = self.state(s)
+            g = X - x
+            if np.abs(g).max() <= tol:
+                return s, U
+            s = s - g / U
+    """,
+    "a window's end onto its breaking point (collocation)": """
+        for _ in range(6):
+            got2 = solve(t, bb, xa, ua, sa)
+            miss = x[-1] - px
+            if abs(miss) <= 4 * _EPS * (1 + abs(px)):
+                break
+            bb -= miss / u[-1]
+    """,
     "scipy's integrator": """
         from scipy.integrate import solve_ivp
     """,
@@ -275,6 +312,8 @@ def test_the_scan_recognises_a_moved_loop(what):
     "while True:\n    psi = t - xi\n    xi = a / M\n    if ok:\n        break\n",      # a difference, no update
     "while hi - lo > tol:\n    mid = (lo + hi) / 2\n    if f(mid) > 0:\n        hi = mid\n    else:\n        lo = mid\n",
     "y = a / 6 * (b + c)\n",
+    "while t < t_end:\n    tf = t + (b - t) * (z + 1) / 2\n    if hit:\n        break\n",   # a midpoint, no update
+    "for k in range(n):\n    def residual(s):\n        s = s - g / U\n        return s\n    x = newton(residual, x)\n",
 ])
 def test_the_scan_passes_over_what_is_no_integrator(code):
     assert scan(ast.parse(code)) == []

@@ -178,3 +178,90 @@ def test_damping_that_accepts_no_step_and_a_singular_jacobian_raise_not_converge
         newton_system(flat, [2.0, 0.0], tol=1e-14)
     with pytest.raises(ValueError, match="min_damping must be in"):
         newton_system(_circle_line, [1.0, 1.0], tol=1e-14, min_damping=1.0)
+
+
+# -- the rules the collocation engine's iterations need (a residual stop, stacks, stalls, chords) --
+
+def test_a_residual_stop_returns_the_point_evaluated_last_within_gtol():
+    # sqrt(c) by g = x^2 - c from 1: stop before an update once |g| <= 1e-12
+    c = np.array([2.0, 3.0, 0.5])
+    seen = []
+
+    def g(x):
+        seen.append(x.copy())
+        return x * x - c, 2 * x
+    x = newton(g, np.ones(3), rtol=None, gtol=1e-12)
+    np.testing.assert_array_equal(x, seen[-1])             # no update after the last evaluation
+    assert np.max(np.abs(x * x - c)) <= 1e-12
+    np.testing.assert_allclose(x, np.sqrt(c), rtol=1e-12)
+    # the Babylonian recurrence x <- (x + c / x) / 2 from 1: the first iterate with every |x^2 - c| <= 1e-12
+    z, n = [1.0, 1.0, 1.0], 1
+    while max(abs(v * v - ci) for v, ci in zip(z, c)) > 1e-12:
+        z, n = [(v + ci / v) / 2 for v, ci in zip(z, c)], n + 1
+    assert len(seen) == n
+    with pytest.raises(ValueError, match="stopping rule"):
+        newton(g, np.ones(3), rtol=None)
+
+
+def test_a_nan_residual_marks_a_point_the_iteration_cannot_continue_from():
+    with pytest.raises(NotConverged, match="the marked root"):
+        newton(lambda x: (np.where(x > 0.5, x - 1.0, np.nan), np.ones_like(x)), np.array([0.2, 2.0]), rtol=None,
+               gtol=1e-14, what="the marked root")
+
+
+def test_a_stack_of_systems_is_solved_together():
+    # circles x^2 + y^2 = r^2 cut by y = x/2: each root (2r/sqrt5, r/sqrt5)
+    r = np.array([1.0, 2.0, 5.0])
+
+    def f(z):
+        x, y = z[:, 0], z[:, 1]
+        J = np.zeros((3, 2, 2))
+        J[:, 0, 0], J[:, 0, 1], J[:, 1, 0], J[:, 1, 1] = 2 * x, 2 * y, -0.5, 1.0
+        return np.stack([x * x + y * y - r * r, y - 0.5 * x], axis=1), J
+    z = newton_system(f, np.ones((3, 2)), step_tol=lambda z: 1e-15 * np.max(np.abs(z)))
+    np.testing.assert_allclose(z, np.stack([2 * r, r], axis=1) / math.sqrt(5), rtol=1e-15)
+
+
+def test_a_stall_rule_stops_a_linearly_converging_iteration_where_it_says():
+    # F = x - 0.3 with a slope 3 times the true one: every update is 2/3 of the one before (x_k - 0.3 =
+    # 0.7 (2/3)^k); stall_tol 1e-6 stops at the first update below it, k with 0.7/3 (2/3)^(k-1) <= 1e-6
+    seen = []
+
+    def f(x):
+        seen.append(x.copy())
+        return x - 0.3, np.array([[3.0]])
+    x = newton_system(f, [1.0], stall_tol=lambda x: 1e-6, max_iter=100)
+    k = math.ceil(1 + math.log(1e-6 * 3 / 0.7) / math.log(2 / 3))
+    assert len(seen) == k                                   # k updates, the last not evaluated
+    assert x[0] == pytest.approx(0.3 + 0.7 * (2 / 3) ** k, rel=1e-12)
+    # quadratic convergence never stalls: each update is far below half the one before
+    z = newton_system(_circle_line, [1.0, 1.0], stall_tol=lambda z: 1e-3, step_tol=lambda z: 1e-15)
+    np.testing.assert_allclose(z, [4 / math.sqrt(5), 2 / math.sqrt(5)], rtol=4e-16)
+    with pytest.raises(ValueError, match="stall_tol applies"):
+        newton_system(f, [1.0], stall_tol=lambda x: 1e-6, min_damping=0.1)
+
+
+def test_a_chord_iteration_keeps_the_jacobian_once_the_updates_are_small():
+    from scipy.linalg import lu_factor, lu_solve
+    calls = {"J": 0}
+
+    def f(z):
+        F, J = _circle_line(z)
+
+        def jac():
+            calls["J"] += 1
+            return lu_factor(J)
+        return F, jac
+    z = newton_system(f, [1.0, 1.0], step_tol=lambda z: 1e-15, reuse_jacobian_below=1e-3,
+                      linear_solve=lambda lu, b: lu_solve(lu, b))
+    np.testing.assert_allclose(z, [4 / math.sqrt(5), 2 / math.sqrt(5)], rtol=4e-16)
+    newton_steps = calls["J"]
+    calls["J"] = 0
+    z = newton_system(f, [1.0, 1.0], step_tol=lambda z: 1e-15, linear_solve=lambda lu, b: lu_solve(lu, b))
+    assert calls["J"] > newton_steps >= 2          # fewer Jacobians, the same root
+    # a Jacobian kept from the start (a chord from 1.0): the root still, linearly
+    calls["J"] = 0
+    z = newton_system(f, [1.7, 0.9], step_tol=lambda z: 1e-15, reuse_jacobian_below=np.inf, max_iter=200,
+                      linear_solve=lambda lu, b: lu_solve(lu, b))
+    np.testing.assert_allclose(z, [4 / math.sqrt(5), 2 / math.sqrt(5)], rtol=1e-15)
+    assert calls["J"] == 1

@@ -19,8 +19,10 @@ run here, vectorised over points or in plain Python for one point inside a right
     starting point (e.g. :math:`t(\xi)=\xi+\psi(\xi)` with :math:`1+\psi'>0`), real or complex.
 ``newton_system(residual, x)``
     Newton for a square system with its Jacobian (shooting for a periodic orbit, collocation),
-    the Jacobian evaluated lazily if wanted (finite differences), with optional damping by step
-    halving inside the equations' domain (a collocated periodic orbit started far away).
+    or a stack of independent ones, the Jacobian evaluated lazily if wanted (finite differences)
+    or kept once the updates are small (a chord iteration, on a factorisation), with optional
+    damping by step halving inside the equations' domain (a collocated periodic orbit started
+    far away).
 
 Each raises :class:`NotConverged` naming what was solved and how far it got, never returning an
 unconverged value.
@@ -119,31 +121,45 @@ def bracketed_newton_scalar(residual, x: float, lo: float, hi: float, xtol: floa
     raise NotConverged(what, max_iter, hi - lo)
 
 
-def newton(residual, x, *, rtol: float = 1e-15, scale=1.0, max_iter: int = 50, floor: float | None = None,
-           what: str = "a root", hint: str = ""):
+def newton(residual, x, *, rtol: float | None = 1e-15, scale=1.0, max_iter: int = 50, floor: float | None = None,
+           gtol: float | None = None, what: str = "a root", hint: str = ""):
     r"""Newton for :math:`g(x)=0` without a bracket, elementwise (``residual(x) -> (g, dg)``).
 
     For monotone functions started close to the root, real or complex (a complex ``x`` is iterated
     in complex arithmetic, e.g. a Floquet frequency with a derivative by finite differences).
-    Stops when every update is below ``rtol * (1 + scale)``.  With ``floor``: an iteration whose
-    updates never get below that but stay below ``floor`` for its last step has converged to the
-    round-off of the residual (the derivative given is not exactly the residual's, or ``g`` is not
-    smooth at round-off), and its last iterate is returned.  Otherwise (or when an update is not
-    finite) raises :class:`NotConverged` (with ``hint`` appended).
+    Two stopping rules, either or both:
+
+    ``rtol``
+        after an update, once every update is below ``rtol * (1 + scale)``;
+    ``gtol``
+        before an update, once every :math:`|g|\le` ``gtol``: the returned ``x`` is the point
+        evaluated last (a caller that keeps quantities of that evaluation holds them for the
+        returned point).  A residual that marks a point it cannot continue from with a NaN
+        ``g`` (or ``dg``) ends the iteration with :class:`NotConverged`.
+
+    With ``floor``: an iteration whose updates never get below ``rtol`` but stay below ``floor``
+    for its last step has converged to the round-off of the residual (the derivative given is not
+    exactly the residual's, or ``g`` is not smooth at round-off), and its last iterate is
+    returned.  Otherwise (or when an update is not finite) raises :class:`NotConverged` (with
+    ``hint`` appended).
     """
+    if rtol is None and gtol is None:
+        raise ValueError("newton needs a stopping rule: rtol or gtol")
     x = np.array(x)
     x = x.astype(np.result_type(x.dtype, float))
-    tol = rtol * (1 + scale)
+    tol = None if rtol is None else rtol * (1 + scale)
     step = np.inf
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):     # a non-finite step: NotConverged
         for _ in range(max_iter):
             g, dg = residual(x)
+            if gtol is not None and np.max(np.abs(g), initial=0.0) <= gtol:
+                return x
             dx = g / dg
             step = np.max(np.abs(dx), initial=0.0)
             if not np.isfinite(step):
                 break
             x = x - dx
-            if step < tol:
+            if tol is not None and step < tol:
                 return x
     if floor is not None and step < floor:
         return x
@@ -207,16 +223,24 @@ def bracketed_secant(f, lo, hi, f_lo, f_hi, *, xtol: float, ftol: float = 0.0, m
     raise NotConverged(what, max_iter, float(np.max(hi[todo] - lo[todo], initial=0.0)))
 
 
+def _linear_solve(J, b):
+    """``J dx = b``; a stack of independent systems when ``b`` has more than one axis (J: (..., m, m))."""
+    return np.linalg.solve(J, b) if b.ndim == 1 else np.linalg.solve(J, b[..., None])[..., 0]
+
+
 def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_iter: int = 50,
                   what: str = "a root", hint: str = "", min_damping: float | None = None, admissible=None,
-                  step_floor: float = 0.0):
+                  step_floor: float = 0.0, stall_tol=None, reuse_jacobian_below: float | None = None,
+                  linear_solve=None):
     r"""Newton for a square system :math:`F(x)=0` (``residual(x) -> (F, J)``, :math:`J=\partial F/\partial x`).
 
     ``J`` may be an array, or a callable without arguments that returns it: then it is evaluated
     only where an update is taken (a finite-difference Jacobian costs many residuals; none is spent
-    on the point the iteration stops at, nor on a trial point that the damping rejects).
+    on the point the iteration stops at, nor on a trial point that the damping rejects).  ``x``
+    may hold a stack of independent systems, shape (..., m) with ``J`` of shape (..., m, m)
+    (solved together; the rules below apply to the largest value over all of them).
 
-    Two stopping rules, either or both:
+    Stopping rules, any of them:
 
     ``tol``
         before an update, once :math:`\max|F|<` ``tol``: the returned ``x`` is then the point
@@ -225,7 +249,17 @@ def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_i
     ``step_tol(x)``
         after an update, once :math:`\max|\Delta x|\le` ``step_tol(x)`` of the updated point
         (with ``min_damping``: the full update :math:`\Delta x` against ``step_tol`` of the point
-        it starts from).
+        it starts from);
+    ``stall_tol(x)`` (without damping)
+        after an update, once :math:`\max|\Delta x|\le` ``stall_tol(x)`` and the update is more
+        than half the one before: the iteration has stalled at the round-off of the residual
+        (converging, Newton would shrink it far more).
+
+    A chord iteration (``reuse_jacobian_below``): once an update is below that, the next one reuses
+    the Jacobian last obtained (``J`` is then not evaluated); it is evaluated afresh on the first
+    iteration and after every larger update.  ``linear_solve(J, b)`` solves :math:`J\Delta x=b`
+    (default :func:`numpy.linalg.solve`); ``J`` may then be anything it accepts (e.g. an LU
+    factorisation, which the chord iteration keeps).
 
     Safeguards for an iteration started far from the root (``min_damping``, and ``admissible``):
     the update is taken as :math:`\lambda\Delta x` with :math:`\lambda=1,\frac12,\frac14,\dots`
@@ -235,15 +269,22 @@ def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_i
     round-off rules the residual) or completes an update that meets the step rule.
 
     An exception raised by ``residual`` (e.g. a state that left the model's domain) propagates.
-    Raises :class:`NotConverged` (with ``hint`` appended) when neither rule is met in ``max_iter``
+    Raises :class:`NotConverged` (with ``hint`` appended) when no rule is met in ``max_iter``
     iterations, an update is not finite, the Jacobian is singular, or no damped step is accepted.
     """
-    if tol is None and step_tol is None:
-        raise ValueError("newton_system needs a stopping rule: tol or step_tol")
+    if tol is None and step_tol is None and stall_tol is None:
+        raise ValueError("newton_system needs a stopping rule: tol, step_tol or stall_tol")
     if min_damping is not None and not 0.0 < min_damping < 1.0:
         raise ValueError(f"min_damping must be in (0, 1) or None; got {min_damping!r}")
+    if min_damping is not None and stall_tol is not None:
+        raise ValueError("stall_tol applies to the undamped iteration; give min_damping=None")
+    if reuse_jacobian_below is not None and not reuse_jacobian_below >= 0:
+        raise ValueError(f"reuse_jacobian_below must be >= 0 or None; got {reuse_jacobian_below!r}")
+    solve = _linear_solve if linear_solve is None else linear_solve
     x = np.array(x, dtype=float)
     size = np.inf
+    last = np.inf                 # the previous update's largest component
+    kept = None                   # the Jacobian last obtained (chord iteration)
     F = J = None                  # the residual at x, once evaluated (a damped step evaluates its point)
     for it in range(max_iter):
         if F is None:
@@ -251,18 +292,23 @@ def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_i
         size = float(np.max(np.abs(F), initial=0.0))
         if tol is not None and size < tol:
             return x
+        if kept is None or reuse_jacobian_below is None or last > reuse_jacobian_below:
+            kept = J() if callable(J) else J
         try:
-            dx = np.linalg.solve(J() if callable(J) else J, -F)
+            dx = solve(kept, -F)
         except np.linalg.LinAlgError:
             raise NotConverged(what, it + 1, size, "singular Jacobian" + ("; " + hint if hint else "")) from None
         if not np.all(np.isfinite(dx)):
             break
         if min_damping is None:
             x, F = x + dx, None
-            if step_tol is not None:
-                size = float(np.max(np.abs(dx), initial=0.0))
-                if size <= step_tol(x):
+            if step_tol is not None or stall_tol is not None or reuse_jacobian_below is not None:
+                step = float(np.max(np.abs(dx), initial=0.0))
+                if step_tol is not None and step <= step_tol(x):
                     return x
+                if stall_tol is not None and step <= stall_tol(x) and step > 0.5 * last:
+                    return x
+                last = size = step
             continue
         small = step_tol is not None and float(np.max(np.abs(dx), initial=0.0)) <= step_tol(x)
         lam = 1.0
@@ -277,6 +323,7 @@ def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_i
         else:
             raise NotConverged(what, it + 1, size, "no damped step along the Newton direction was accepted"
                                + ("; " + hint if hint else ""))
+        last = float(np.max(np.abs(lam * dx), initial=0.0))
         x, F, J = trial, Fn, Jn
         if small:
             return x

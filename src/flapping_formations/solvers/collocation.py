@@ -31,7 +31,7 @@ from scipy.linalg import lu_factor, lu_solve
 from scipy.optimize import brentq
 
 from ..numerics.chebyshev import lobatto, trig_vander
-from ..numerics.roots import bracketed_newton
+from ..numerics.roots import NotConverged, bracketed_newton, newton, newton_system
 from ..numerics.tables import PeriodicTable
 from ..model.formation import Outcome
 from .contract import Problem, RawRun
@@ -42,6 +42,14 @@ DEGREE = 32          # Chebyshev degree of the speed on each window
 _MIN_WINDOW = 1e-9
 _CHAIN_MIN_DELAY = 1e-3    # common windows stop being worth it below this delay (periods)
 _EPS = np.finfo(float).eps
+
+
+class _Unresolved(Exception):
+    """A window's Newton iteration met a value it cannot continue from (the window is retried shorter)."""
+
+
+class _Long(Exception):
+    """A common window longer than a follower's wake delay (a follower would read the window itself)."""
 
 
 def _time_derivative(coef, M: int):
@@ -197,6 +205,7 @@ class _Upstream:
         self.leader_state, self.leader_invert = leader_state, leader_invert
         self.leader_full = leader_full if track is None else None
         self.track, self.offset, self.V = track, offset, V
+        self.slopeless = self.leader_full is None and V.table is None      # no slope of its flapping (V' None)
 
     def full(self, s):
         """``(X, U, V, V')`` of the flyer ahead at ``s`` (``V'`` None for a plain callable)."""
@@ -221,16 +230,18 @@ class _Upstream:
 
     def invert(self, x, s):
         """:math:`X_{up}(s)=x`: Newton from the guess ``s`` (a window's previous iterate), else bracketed."""
-        tol = 16 * _EPS * (1.0 + float(np.abs(x).max()))
-        with np.errstate(all="ignore"):
-            for _ in range(12):
-                X, U = self.state(s)
-                g = X - x
-                if not np.isfinite(g).all() or (U <= 0).any():
-                    break
-                if np.abs(g).max() <= tol:
-                    return s, U
-                s = s - g / U
+        last = [None]
+
+        def residual(s):
+            X, U = self.state(s)
+            last[0] = U
+            return np.where(U > 0, X - x, np.nan), U     # a stalling flyer ahead: the safeguarded route
+        try:
+            s = newton(residual, s, rtol=None, gtol=16 * _EPS * (1.0 + float(np.abs(x).max())), max_iter=12,
+                       what="inversion of the flyer ahead's position")
+            return s, last[0]
+        except NotConverged:
+            pass
         s = self.robust_invert(x)          # the flyer ahead nearly stops (stiff flyers): safeguarded
         return s, self.state(s)[1]
 
@@ -326,6 +337,7 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
             hh = b - a
             tt = a + hh * (nodes + 1) / 2
             Sh = (hh / 2) * Sm
+            Xmat = np.vstack([np.zeros(p + 1), Sh])
             vn = Vn(tt)[0]
             periodic = track.K and a >= 1.0 and hh <= 1.0
             if periodic:           # the motion one period earlier (unit-period flapping), shifted to fit
@@ -340,11 +352,19 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
             if not periodic:
                 s, _ = up.invert(x, tt - (a - sa))
             tol = atol + rtol * max(abs(ua), 1.0)
-            lu = None
-            last = np.inf
-            gmax = 0.0
             xtol = 64 * _EPS * (1.0 + abs(xa))
-            for it in range(30):
+            # the unknowns are u at the nodes after the first; each evaluation also takes one Newton
+            # step of the earlier times s (X_up(s) = x), so that u and s converge together
+            it = dict(s=s, f=None, gmax=0.0)
+
+            def residual(v):
+                nonlocal nfev
+                u[1:] = v
+                if not np.isfinite(u).all():
+                    raise _Unresolved
+                x[0] = xa
+                x[1:] = xa + Sh @ u
+                s = it["s"]
                 X_up, U_up, V_up, dV_up = up.full(s)
                 g = X_up - x
                 gmax = float(np.abs(g).max())
@@ -363,38 +383,47 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
                 V_up = V_up + (0.0 if dV_up is None else dV_up * ds)
                 lag = tt - s
                 f = acc(u, vn, V_up, lag)
-                nfev += p + 1
-                if lu is None or (dV_up is not None and last > 1e-7):   # Newton: a fresh Jacobian while far
+                nfev += p + 1                           # (a non-finite f: a non-finite update, NotConverged)
+                it.update(s=s, f=f, gmax=gmax)
+
+                def jacobian():
+                    nonlocal nfev
                     if dV_up is None:                   # a plain callable: its slope by a difference
                         eps = 1e-7
                         fX = (acc(u, vn, up.V(s + eps)[0], lag - eps) - f) / (eps * U_up)
                         nfev += p + 1
                     else:
-                        fX = gamma * model.block_coefficient(model.relative_flapping(vn, V_up, kernel(lag)), V_up, dV_up, lag, U_up, kernel)
+                        fX = gamma * model.block_coefficient(model.relative_flapping(vn, V_up, kernel(lag)), V_up,
+                                                             dV_up, lag, U_up, kernel)
                     fU = -gamma * model.drag_slope(u)
-                    A = Sh * fU[None, :] + (Sh * fX[None, :]) @ np.vstack([np.zeros(p + 1), Sh])
+                    A = Sh * fU[None, :] + (Sh * fX[None, :]) @ Xmat
                     if not np.isfinite(A).all():
-                        return None
-                    lu = lu_factor(eye - A[:, 1:], check_finite=False)
-                if not np.isfinite(f).all():
-                    return None
-                du = lu_solve(lu, ua + Sh @ f - u[1:], check_finite=False)
-                u[1:] += du
-                if not np.isfinite(u).all():
-                    return None
-                x[0] = xa
-                x[1:] = xa + Sh @ u
-                step = float(np.abs(du).max())
-                if gmax <= xtol and (step <= 1e-3 * tol or (step <= 1e3 * _EPS * np.abs(u).max()
-                                                            and step > 0.5 * last)):
-                    break           # converged, or stalled at the round-off of the residual
-                last = step
-            else:
+                        raise _Unresolved
+                    return lu_factor(eye - A[:, 1:], check_finite=False)
+                return u[1:] - (ua + Sh @ f), jacobian
+
+            def converged(scale):
+                return lambda v: scale(v) if it["gmax"] <= xtol else -1.0
+            try:
+                # Newton on a fresh Jacobian while the updates are large, a chord iteration after
+                # (a plain callable's slope is a difference: kept from the first)
+                v = newton_system(residual, u[1:], step_tol=converged(lambda v: 1e-3 * tol),
+                                  stall_tol=converged(lambda v: 1e3 * _EPS * max(abs(ua), float(np.abs(v).max()))),
+                                  reuse_jacobian_below=np.inf if up.slopeless else 1e-7, max_iter=30,
+                                  linear_solve=lambda lu, r: lu_solve(lu, r, check_finite=False),
+                                  what="a collocation window")
+            except (NotConverged, _Unresolved):
                 return None
+            u[1:] = v
+            if not np.isfinite(u).all():
+                return None
+            x[0] = xa
+            x[1:] = xa + Sh @ u
+            s, f = it["s"], it["f"]
             c = to_coef @ u
             tail = float(np.max(np.abs(c[-3:])))
-            tol = max(atol + rtol * float(np.max(np.abs(u))), 30 * _EPS * float(np.max(np.abs(u))))
-            return u, x, s, f, tail / tol
+            tail_tol = max(atol + rtol * float(np.max(np.abs(u))), 30 * _EPS * float(np.max(np.abs(u))))
+            return u, x, s, f, tail / tail_tol
 
         while t < h_end:
             b = min(t + h, h_end)
@@ -414,22 +443,21 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
                 cx[0] += xa
                 z = brentq(lambda z: C.chebval(z, cx) - px, -1.0, 1.0, xtol=1e-15)
                 bb = t + (b - t) * (z + 1) / 2
-                b_sol = b
-                for _ in range(6):             # the window's end onto the breaking point
+                got2 = [None]
+
+                def miss(bb):                  # the window's end onto the breaking point
+                    bb = float(bb)
                     if bb - t <= 1e-14 * (1 + abs(t)):
-                        b_sol = bb
-                        break
-                    got2 = solve(t, bb, xa, ua, sa)
-                    if got2 is None:
+                        return 0.0, 1.0        # the breaking point is the window's start: no window left
+                    got2[0] = solve(t, bb, xa, ua, sa)
+                    if got2[0] is None:
                         raise RuntimeError(f"collocation: follower {n} failed on the window ending at its breaking "
                                            f"point t = {bb:.6g}")
-                    u, x, s, f, err = got2
-                    b_sol = bb
-                    miss = x[-1] - px
-                    if abs(miss) <= 4 * _EPS * (1 + abs(px)):
-                        break
-                    bb -= miss / u[-1]
-                b = b_sol
+                    return got2[0][1][-1] - px, got2[0][0][-1]
+                b = float(newton(miss, bb, rtol=None, gtol=4 * _EPS * (1 + abs(px)), max_iter=6,
+                                 what=f"collocation: follower {n}'s window end onto its breaking point"))
+                if got2[0] is not None and b - t > 1e-14 * (1 + abs(t)):
+                    u, x, s, f, err = got2[0]
                 level = targets.pop(0)[1] + 1
                 if b - t <= 1e-14 * (1 + abs(t)):      # the breaking point is the window's start
                     my_breaks.append(t)
@@ -599,43 +627,68 @@ def chain_collocation(problem: Problem, *, degree: int = DEGREE, max_break_level
         x[:, 1:] = xa[:, None] + u @ Sh.T
         tol = atol + rtol * np.maximum(np.abs(ua), 1.0)
         xtol = 64 * _EPS * (1.0 + np.max(np.abs(xa)))
-        last = np.inf
-        for it in range(40):
+        # the unknowns are every follower's u at the nodes after the first (one small system each);
+        # each evaluation also takes Newton steps of the earlier times s (X_up(s) = x): while the
+        # positions are far off, those alone (at most 31 evaluations), then one per sweep
+        it = dict(s=s, n=0, last=None)
+
+        def upstream_residual(s):
+            it["n"] += 1
+            if it["n"] > 40:
+                raise _Unresolved
             X_up, U_up = upstream(s)
             g = X_up - x
-            gmax = float(np.abs(g).max())
             if (U_up <= 0).any() or not np.isfinite(g).all():
-                return None
-            s = s - g / U_up
-            if gmax > 1e-3:                        # far from the earlier times: refine them first
-                if it > 30:
-                    return None
-                continue
+                raise _Unresolved
+            it["last"] = (s, g, U_up)
+            if it["n"] > 31 and float(np.abs(g).max()) > 1e-3:
+                raise _Unresolved
+            return g, U_up
+
+        def residual(v):
+            u[:, 1:] = v
+            x[:, 1:] = xa[:, None] + u @ Sh.T
+            s = newton(upstream_residual, it["s"], rtol=None, gtol=1e-3, max_iter=40,
+                       what="the earlier times of a window")
+            s0, g, U_up = it["last"]
+            it["gmax"] = float(np.abs(g).max())
+            s = s0 - g / U_up
+            it["s"] = s
             if (s[1:] >= a).any():                 # a follower would read the current window
-                return "long"
+                raise _Long
             V_up, dV_up = upv(s)
             lag = tt[None, :] - s
             f = model.follower_rhs(gam, u, vn, V_up, lag, kernel)
             work[0] += R * (p + 1)
-            if last > 1e-7 or it == 0:
-                fX = gam * model.block_coefficient(model.relative_flapping(vn, V_up, kernel(lag)), V_up, dV_up, lag, U_up, kernel)
+
+            def jacobian():
+                fX = gam * model.block_coefficient(model.relative_flapping(vn, V_up, kernel(lag)), V_up, dV_up, lag,
+                                                   U_up, kernel)
                 fU = -gam * model.drag_slope(u)
                 A = Sh[None] * fU[:, None, :] + np.matmul(Sh[None] * fX[:, None, :], Xmat[None])
                 J = eye[None] - A[:, :, 1:]
                 if not np.isfinite(J).all():
-                    return None
+                    raise _Unresolved
+                return J
             res = ua[:, None] + f @ Sh.T - u[:, 1:]
             if not np.isfinite(res).all():
-                return None
-            du = np.linalg.solve(J, res[..., None])[..., 0]
-            u[:, 1:] += du
-            x[:, 1:] = xa[:, None] + u @ Sh.T
-            step = float(np.abs(du).max())
-            if gmax <= xtol and (step <= 1e-3 * tol.min() or (step <= 1e3 * _EPS * np.abs(u).max() and step > 0.5 * last)):
-                break
-            last = step
-        else:
+                raise _Unresolved
+            return -res, jacobian
+
+        def converged(scale):
+            return lambda v: scale(v) if it["gmax"] <= xtol else -1.0
+        try:
+            v = newton_system(residual, u[:, 1:], step_tol=converged(lambda v: 1e-3 * tol.min()),
+                              stall_tol=converged(lambda v: 1e3 * _EPS * max(float(np.abs(ua).max()),
+                                                                             float(np.abs(v).max()))),
+                              reuse_jacobian_below=1e-7, max_iter=40, what="a common collocation window")
+        except _Long:
+            return "long"
+        except (NotConverged, _Unresolved):
             return None
+        u[:, 1:] = v
+        x[:, 1:] = xa[:, None] + u @ Sh.T
+        s = it["s"]
         c = u @ to_coef.T
         tail = np.max(np.abs(c[:, -3:]), axis=1)
         tolr = np.maximum(atol + rtol * np.max(np.abs(u), axis=1), 30 * _EPS * np.max(np.abs(u), axis=1))
@@ -692,20 +745,26 @@ def chain_collocation(problem: Problem, *, degree: int = DEGREE, max_break_level
                     hit_break = (tb, r, px)
         if hit_break is not None:
             bb, q, px = hit_break
-            for _ in range(6):
+            got2 = [None]
+
+            def miss(bb):                            # the window's end onto follower q's breaking point
+                bb = float(bb)
                 if bb - t <= 1e-14 * (1 + abs(t)):
-                    b = t                           # the breaking point is the window's start
-                    x = np.broadcast_to(xa[:, None], x.shape)
-                    break
-                got2 = solve(t, bb, xa, ua, sa, periodic)
-                if got2 is None or isinstance(got2, str):
-                    return None
-                u, x, s, c, err = got2
-                b = bb
-                miss = x[q, -1] - px
-                if abs(miss) <= 4 * _EPS * (1 + abs(px)):
-                    break
-                bb -= miss / u[q, -1]
+                    return 0.0, 1.0                  # the breaking point is the window's start: no window left
+                got2[0] = solve(t, bb, xa, ua, sa, periodic)
+                if got2[0] is None or isinstance(got2[0], str):
+                    raise _Unresolved
+                return got2[0][1][q, -1] - px, got2[0][0][q, -1]
+            try:
+                b = float(newton(miss, bb, rtol=None, gtol=4 * _EPS * (1 + abs(px)), max_iter=6,
+                                 what="a common window's end onto a breaking point"))
+            except (NotConverged, _Unresolved):
+                return None                         # leave it to the flyer-by-flyer route
+            if b - t <= 1e-14 * (1 + abs(t)):
+                b = t                               # the breaking point is the window's start
+                x = np.broadcast_to(xa[:, None], x.shape)
+            else:
+                u, x, s, c, err = got2[0]
             cx = C.chebint(c, lbnd=-1, axis=1) * ((b - t) / 2)
             cx[:, 0] += xa
         if b - t <= 1e-14 * (1 + abs(t)):           # a breaking point at the window's start

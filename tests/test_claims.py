@@ -66,3 +66,18 @@ def test_the_notebook_shows_the_table():
     assert "| a | holds | e |" in c.table()
     c("b", 0, "e")
     assert "| b | **fails** | e |" in c.table()
+
+
+def test_numbers_are_written_without_e_notation():
+    """Values, references and tolerances read as the book writes numbers (no ``1e-06``), and read back."""
+    import re
+    c = Claims()
+    c.close("tiny", 3.91377632e-06, 0.0, atol=2e-05)
+    c.close("plain", 0.1728081785, 0.1728080316, rtol=1e-6)
+    tiny, plain = (x.evidence for x in c)
+    assert not re.search(r"\d[eE][-+]?\d", tiny + plain), (tiny, plain)
+    m = re.fullmatch(r"\$(\S+)\\times10\^\{(-?\d+)\}\$ against 0 \(tolerance \$(\S+)\\times10\^\{(-?\d+)\}\$\)", tiny)
+    assert m, tiny
+    assert float(m[1]) * 10.0 ** int(m[2]) == pytest.approx(3.91377632e-06, rel=1e-9)
+    assert float(m[3]) * 10.0 ** int(m[4]) == pytest.approx(2e-05, rel=1e-12)
+    assert plain == "0.1728081785 against 0.1728080316 (tolerance $10^{-6}$·|ref|)"

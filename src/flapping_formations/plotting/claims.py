@@ -2,7 +2,8 @@
 
 Every chapter ends with such a list.  A claim is either a statement checked by a boolean test
 (``holds``) or a number compared with a reference from a second route (``close``: value,
-reference, tolerance).  The list renders itself as a Markdown table (a notebook shows it when it
+reference, tolerance; the numbers written as :func:`.figures.number` writes them, never in
+e-notation).  The list renders itself as a Markdown table (a notebook shows it when it
 is the last expression of a cell), with every ``|`` of a cell escaped so that maths such as
 ``$|\\mu|$`` stays inside its cell.  A claim whose value or reference is not finite never holds.
 """
@@ -34,8 +35,10 @@ def _cell(text: str) -> str:
     return " ".join(str(text).split()).replace("|", r"\|")
 
 
-def _number(x: float) -> str:
-    return f"{x:.10g}"
+def _number(x: float, digits: int = 10) -> str:
+    """``x`` for a cell: ``digits`` significant digits, small or large numbers as ``$1.2\\times10^{-7}$``."""
+    from .figures import number
+    return number(x, digits) if math.isfinite(x) else str(x)
 
 
 class Claims:
@@ -74,7 +77,7 @@ class Claims:
             raise ValueError("close needs a tolerance: rtol > 0 or atol > 0")
         v, r = float(value), float(reference)
         ok = math.isfinite(v) and math.isfinite(r) and abs(v - r) <= atol + rtol * abs(r)
-        tol = " + ".join(s for s in (f"{atol:g}" if atol else "", f"{rtol:g}·|ref|" if rtol else "") if s)
+        tol = " + ".join(s for s in (_number(atol, 3) if atol else "", f"{_number(rtol, 3)}·|ref|" if rtol else "") if s)
         shown = f"{_number(v)} against {_number(r)} (tolerance {tol})"
         if evidence:
             shown = f"{evidence}: {shown}"

@@ -33,7 +33,7 @@ def test_wave_numbers_reads_growth_theories_and_departure():
     assert (w["a"], w["b"], w["eps0"], w["rho1"], w["gav1"]) == (3, 5, 1e-7, 1.8, 1.6)
     assert w["carrier"] == pytest.approx(np.pi) and w["ppf0"] == 0.7
     # the 1e-3 run's peak over epsilon leaves the linear one by 50 % at flyer 5; flyer 4 peaks at 4e-3 / 0.2
-    assert w["dep"].data == "for $\\epsilon$ = 1e-03 at flyer 5, where the flyer before peaks at 0.02 of the gap"
+    assert w["dep"].data == "for $\\epsilon$ = 0.001 at flyer 5, where the flyer before peaks at 0.02 of the gap"
     with pytest.raises(ValueError, match="branch must be an index"):
         passive.wave_numbers(s, 3)
 
@@ -106,3 +106,37 @@ def test_theory_claims_check_each_form_where_the_text_applies_it():
     assert [x.holds for x in bad] == [False, True, True, True, False]
     with pytest.raises(ValueError, match="names must name every branch"):
         passive.theory_claims(Claims(), s, ["L1"])
+
+
+def _rows(md):
+    """The cells of each body row of a Markdown table."""
+    return [[c.strip() for c in r.strip().strip("|").split("|")] for r in md.splitlines()[2:]]
+
+
+def test_branch_table_has_a_column_per_branch_and_the_theories_differences():
+    from flapping_formations.plotting import plots
+    s = _survey([2.0, 1.25, 0.9], [2.02, 1.2, 0.95], [1.9, 1.1, 0.9], [1.8, 1.25, 0.99])
+    md = plots.branch_table(s, ["L1", "L2", "L3"]).data
+    assert md.splitlines()[0] == "| lattice | L1 | L2 | L3 |"
+    rows = {r[0]: r[1:] for r in _rows(md)}
+    assert all(len(v) == 3 for v in rows.values()) and len(rows) == 7
+    assert rows["growth per flyer, measured"] == ["**2.0000**", "**1.2500**", "**0.9000**"]
+    # 2.02 / 2.0 - 1 = +1 %, 1.1 / 1.25 - 1 = -12 %, 0.99 / 0.9 - 1 = +10 %
+    assert rows["exact $\\rho_{\\max}$ + spreading"][0] == "2.0200 (+1.0 %)"
+    assert rows["averaged + spreading"][1] == "1.1000 (-12.0 %)"
+    assert rows["averaged, inverse transform"][2] == "0.9900 (+10.0 %)"
+    assert rows["longest cohesive chain"] == ["12", "40", "56"]
+
+
+def test_chain_outcomes_writes_epsilon_and_peaks_as_the_book_writes_numbers():
+    import re
+    from flapping_formations.plotting import plots
+    s = _survey([1.6], [1.6], [1.6], [1.6])
+    for r in s.runs[0]:
+        r.t_end = 25.0
+    md = plots.chain_outcomes(s, 0).data
+    assert not re.search(r"\d[eE][-+]?\d", md), md
+    (eps1, out1, peak1), (eps2, _, peak2) = _rows(md)
+    assert (eps1, eps2) == ("$10^{-7}$", "0.001")
+    assert out1 == "all 5 flyers intact after 25 periods"
+    assert (peak1, peak2) == ("8", "4")     # largest peak over epsilon: 8e-7 / 1e-7 and 4e-3 / 1e-3

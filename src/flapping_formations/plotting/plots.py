@@ -758,15 +758,17 @@ def branch_lattice_table(lattices, names):
 
 def chain_outcomes(survey, branch: int = 0):
     r"""Markdown table: how each run of one branch ended, and its largest peak over :math:`\epsilon`."""
+    from .figures import number
     rows = ["| $\\epsilon$ | outcome | largest peak / $\\epsilon$ |", "|---|---|---|"]
     for r, e in zip(survey.runs[branch], survey.epsilons):
         N = r.peak.size + 1
-        rows.append(f"| {e:.0e} | {_outcome_text(r, N, r.t_end)} | {np.nanmax(r.peak) / e:.3g} |")
+        rows.append(f"| {number(e, 2)} | {_outcome_text(r, N, r.t_end)} | {number(np.nanmax(r.peak) / e, 3)} |")
     return _md("\n".join(rows))
 
 
 def departure_text(survey, branch: int = 0, tolerance: float = 0.1):
     """Sentence: at which flyer each larger widening leaves the linear run by more than ``tolerance``."""
+    from .figures import number
     runs, eps = survey.runs[branch], survey.epsilons
     gap = float(survey.spacing[branch])
     parts = []
@@ -775,24 +777,36 @@ def departure_text(survey, branch: int = 0, tolerance: float = 0.1):
         bad = np.flatnonzero(~(rel < tolerance))
         if bad.size:
             f = int(bad[0]) + 2
-            parts.append(f"for $\\epsilon$ = {e:.0e} at flyer {f}, where the flyer before peaks at "
+            parts.append(f"for $\\epsilon$ = {number(e, 2)} at flyer {f}, where the flyer before peaks at "
                          f"{r.peak[f - 3] / gap:.2f} of the gap")
     return _md("; ".join(parts) if parts else "no run leaves the linear one")
 
 
 def branch_table(survey, names):
-    """Markdown table of every branch: spacing, measured and predicted growth, wave speed, longest chain."""
+    """Markdown table of every branch, one column each: spacing, measured and predicted growth, wave speed, longest chain.
+
+    The branches are the columns (the quantities the rows), so that the table keeps to the page column
+    however many theories it compares; a theory's cell gives its growth per flyer and its difference from
+    the measured one in per cent.
+    """
     g, ex, av, inv = survey.growth(), survey.predicted(), survey.predicted(averaged=True), survey.linear_growth()
     ppf, lg = survey.periods_per_flyer(), survey.longest()
-    rows = ["| lattice | spacing | growth per flyer, measured | exact $\\rho_{\\max}$ + spreading | averaged + spreading "
-            "| averaged, inverse transform | periods per flyer | longest cohesive chain |",
-            "|---|---|---|---|---|---|---|---|"]
-    for k, nm in enumerate(names):
+    k_all = range(len(names))
+
+    def theory(p):
+        return [f"{p[k]:.4f} ({100 * (p[k] / g[k] - 1):+.1f} %)" for k in k_all]
+
+    def longest(k):
         r = survey.runs[k][-1]
-        end = "" if r.event is None else f" (flyer {r.event[1]}: {r.event[2]})"
-        rows.append(f"| {nm} | {survey.spacing[k]:.4f} | **{g[k]:.4f}** | {ex[k]:.4f} ({100 * (ex[k] / g[k] - 1):+.1f} %) "
-                    f"| {av[k]:.4f} ({100 * (av[k] / g[k] - 1):+.1f} %) | {inv[k]:.4f} ({100 * (inv[k] / g[k] - 1):+.1f} %) "
-                    f"| {ppf[k]:.3f} | {lg[k]}{end} |")
+        return f"{lg[k]}" + ("" if r.event is None else f" (flyer {r.event[1]}: {r.event[2]})")
+
+    body = [("spacing", [f"{survey.spacing[k]:.4f}" for k in k_all]),
+            ("growth per flyer, measured", [f"**{g[k]:.4f}**" for k in k_all]),
+            ("exact $\\rho_{\\max}$ + spreading", theory(ex)), ("averaged + spreading", theory(av)),
+            ("averaged, inverse transform", theory(inv)), ("periods per flyer", [f"{ppf[k]:.3f}" for k in k_all]),
+            ("longest cohesive chain", [longest(k) for k in k_all])]
+    rows = ["| lattice | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+    rows += [f"| {what} | " + " | ".join(cells) + " |" for what, cells in body]
     return _md("\n".join(rows))
 
 

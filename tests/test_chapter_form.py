@@ -27,7 +27,6 @@ NOT_YET = {
     "passive-chains",
     "rings",
     "robustness",
-    "solo-flyer",
 }
 
 

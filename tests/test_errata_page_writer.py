@@ -55,3 +55,49 @@ def test_counts_and_the_headline_erratum():
     assert "**The stability rule is printed with the wrong sign.**" in text and "[entry](#criterion-S)" in text
     assert "1 of the paper's 2 figures are rebuilt" in text and "1 of the 4 checked formulas" in text
     assert "The remaining 1 typo change no result of the paper" in text
+
+
+LONG = (r"\frac1\gamma\dot U_2^{(1)}=-\sigma\frac4\chi e^{-d/\chi}\cos(2\pi t)[2\pi\chi\sin(2\pi(t-d))"
+        r"+\cos(2\pi(t-d))]X_2^{(1)}-\frac32U_2^{(1)}")
+PRODUCT = (r"V_n^{(1)}=-\frac{1}{2\pi(1+C)}\sum_{j=0}^{n-1}\sigma_{n-j}\sin(2\pi j\tilde d)"
+           r"\cos(4\pi t+\varphi-2\pi j\tilde d)\sin(2\pi(t-j\tilde d))")
+
+
+def _rows(aligned):
+    """The rows of a broken formula, and the formula they spell out again without the layout marks."""
+    import re
+    m = re.fullmatch(r"\\begin\{aligned\}(.*)\\end\{aligned\}", aligned)
+    assert m, aligned
+    rows = m[1].split(r"\\&\quad")
+    lhs, first = rows[0].split("&=", 1)
+    rows = [first] + rows[1:]
+    return lhs, rows, lhs + "=" + "".join(r.removeprefix(r"\times") for r in rows)
+
+
+@pytest.mark.parametrize("tex, n_rows", [(LONG, 2), (PRODUCT, 2)])
+def test_a_wide_formula_is_broken_over_aligned_rows_that_spell_it_again(tex, n_rows):
+    from flapping_formations.errata.prose import broken, visible_length
+    lhs, rows, again = _rows(broken(tex, 44))
+    assert again == tex and len(rows) == n_rows
+    assert visible_length(lhs + rows[0]) <= 44 and all(visible_length(r) <= 44 for r in rows[1:])
+    # a break inside the product continues with a times sign; one at a sum with the sign itself
+    assert rows[1].startswith(r"\times\cos") if tex is PRODUCT else rows[1].startswith("+")
+    # brackets and parentheses are balanced over the rows, and no row breaks inside a brace or parenthesis
+    for r in rows:
+        assert r.count("{") == r.count("}") and r.count("(") == r.count(")")
+
+
+def test_short_unbreakable_and_left_right_formulas_are_left_alone():
+    from flapping_formations.errata.prose import broken
+    assert broken("x=1", 44) == "x=1"
+    assert broken("a" * 80, 44) == "a" * 80                              # nowhere to break
+    lr = r"y=\left(" + "+".join("x_{%d}" % k for k in range(30)) + r"\right)"
+    assert broken(lr, 44) == lr                                        # \left...\right cannot span rows
+    with pytest.raises(ValueError, match="width"):
+        broken("y=a+b", 0)
+
+
+def test_the_errata_entries_display_a_wide_formula_broken():
+    from flapping_formations.errata.prose import broken
+    text = _entries().prose(f"printed ${LONG}$ as such")
+    assert text == f"printed \n\n$${broken(LONG)}$$\n\n as such" and r"\begin{aligned}" in text

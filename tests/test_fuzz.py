@@ -171,7 +171,10 @@ CALLS = {
     "limit_fourier_sweep": (_f("limit_fourier_sweep"), ([0.2, 0.4], 1.0), {"k_max": 2}, 30, True),
     "compare_strategies": (_f("compare_strategies"), ([0.2, 0.4, 0.6], 1.0), {}, 25, True),
     "convergence_in_n": (_f("convergence_in_n"), (0.3, 1.0), {"n_max": 4, "k_max": 1}, 15, False),
+    "harmonics_in_gamma": (lambda o, *a, **k: separation.harmonics_in_gamma([o["L"]], *a, **k), ([0.3], 1.0),
+                           {"k_max": 3}, 15, False),
     "margin_cap": (lambda o, x: tradeoff.margin_cap(_obj(o, x)), ("L",), {}, 8, False),
+    "tree_check": (lambda o, x, *a: tradeoff.tree_check(_obj(o, x), *a), ("L", [0.3, 0.6], 1.0, 3), {}, 8, False),
     "simulate": (lambda o, *a, **k: ff.simulate(o["L"], o["S"], *a, **k), (3, 0.5), {"gaps": 0.3}, 15, False),
     "simulate_batch": (lambda o, *a, **k: ff.simulate_batch(o["L"], o["S"], *a, **k), (3, 0.5),
                        {"gaps": 0.3, "n_members": 2}, 12, False),
@@ -403,7 +406,7 @@ _CONTAINERS = """EquilibriumSpacings EquilibriumBranches EmergentOrbit Relaxatio
     PublishedFigure FeedbackRun CohesiveSize MeanInterval FeedbackLattice BranchSurvey HeterogeneousGrowth SeparationScan
     RingMargins TolerableDelay GapMargins NumberedTable BlochRun RingFamily FeedbackTransfer StabilityMap
     SmallGain RingClosure SurgeChains CohesiveVerdict FeedbackBloch NeutralBloch OperatorChecks TransferParts CriterionCheck PairCheck FormationComparison
-    QuadraticCheck MassBound SteadyParts""".split()
+    QuadraticCheck MassBound SteadyParts HarmonicsInGamma TreeCheck""".split()
 _NO_ARGUMENTS = """revision source_hash output_dir apply_style figure_formats schematic Claims derived linearisation transfer
     expansion quasi_steady composite kinematics averaged follower leading_order first_order geometric_identity
     dimensional hill emergent printed""".split()
@@ -436,6 +439,8 @@ SKIP = {
     "headline": "the errata page's headline from the checks' records", "tex": "typesets a SymPy expression for the errata",
     "num": "formats a check's computed number for the errata prose", "nums": "formats computed numbers for the errata prose",
     "cnum": "formats a check's computed complex number for the errata prose",
+    **{n: "breaks the errata's long TeX formulas over aligned rows (tests/test_errata_page_writer.py)"
+       for n in ("broken", "visible_length")},
     **{n: "ensembles of chain runs over branches, fleets or a (gamma, chi) map; minutes per call"
        for n in ("branch_survey", "beyond.passive.heterogeneous_growth")},
     "operator_checks": "three checks of the delayed monodromy operator (reference solves, convergence in the delay and in "

@@ -75,6 +75,7 @@ def published_figures(text: str) -> list[tuple[int, str]]:
 def published_labels(text: str) -> list[str]:
     """The labels of :func:`published_figures`, in reading order."""
     return [label for _, label in published_figures(text)]
+from flapping_formations.errata.prose import broken  # noqa: E402
 from flapping_formations.errata.registry import REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING  # noqa: E402
 
 STATUS_ORDER = ("differs", "corrected", "reproduced")       # worst first: a figure takes its worst check's word
@@ -240,7 +241,7 @@ def _inline_or_display(tex: str) -> str:
     visible = re.sub(r"\\[A-Za-z]+", "x", tex)          # a command prints about one glyph
     visible = re.sub(r"[{}^_\s]", "", visible)
     if len(visible) > LONG_INLINE and "|" not in tex:
-        return f"\n\n$${tex}$$\n\n"
+        return f"\n\n$${broken(tex)}$$\n\n"          # broken over aligned rows where it is wider than the column
     return f"${tex}$"
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
+from .prose import broken
 from .registry import SEVERITIES, SEVERITY_MEANING
 
 __all__ = ["Entries", "LONG_INLINE", "severity_list", "counts", "other_errors", "findings"]
@@ -49,11 +50,12 @@ class Entries:
     chapters: frozenset = field(default_factory=frozenset)
 
     def prose(self, text: str) -> str:
-        """A check's text (Markdown with ``$TeX$``) with the paper's numbers; a formula too long for a line is displayed."""
+        """A check's text (Markdown with ``$TeX$``) with the paper's numbers; a formula too long for a line is
+        displayed, broken over aligned rows where it is wider than the column (:func:`.prose.broken`)."""
         parts = self.cite(text).split("$")
         for i in range(1, len(parts), 2):
             visible = re.sub(r"[{}^_\s]", "", re.sub(r"\\[A-Za-z]+", "x", parts[i]))
-            parts[i] = f"\n\n$${parts[i]}$$\n\n" if len(visible) > LONG_INLINE else f"${parts[i]}$"
+            parts[i] = f"\n\n$${broken(parts[i])}$$\n\n" if len(visible) > LONG_INLINE else f"${parts[i]}$"
         return "".join(parts)
 
     def formula(self, tex: str) -> str:

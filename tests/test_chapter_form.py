@@ -17,11 +17,9 @@ BOOK = Path(__file__).resolve().parents[1] / "book"
 MAX_CELL = 25
 NOT_YET = {
     "chains",
-    "cost-and-margin",
     "equilibria",
     "errata",
     "feedback",
-    "harmonics",
     "leader-harmonics",
     "out-of-phase",
     "passive-chains",

@@ -128,3 +128,28 @@ def test_fourier_sweep_record_against_ffts_of_the_explicit_sum(leaders):
         lim.k_max = 3
     with pytest.raises(ValueError, match="n must lie in"):
         ff.limit_fourier_sweep(L, gaps, 0.8, "in-phase", 1, n=0)
+
+
+def test_harmonics_in_gamma_against_ffts_and_the_small_gamma_orders(leaders):
+    """The coefficients are those of the sampled limit (an FFT, another route), the theory covers only the leaders
+    below ``theory_below``, and the theory's errors have the orders of the expansion: O(R) for the first harmonic
+    (leading order), O(R^2) for the third (first order in R)."""
+    from flapping_formations.analysis import asymptotics as asy
+    gs = [0.01, 0.02, 0.04, 0.08]
+    h = separation.harmonics_in_gamma([leaders(g) for g in gs], [0.3, 0.9], 1.0, 3)
+    assert np.array_equal(h.gammas, gs) and set(h.coefficients) == set(h.theory) == {0.3, 0.9}
+    c_fft = np.fft.rfft(ff.limit_flapping(leaders(0.04), 0.9, 1.0).V(T)) / T.size
+    assert np.max(np.abs(h.coefficients[0.9][2] - c_fft[:4])) < 1e-13
+    for d in (0.3, 0.9):
+        c, (g, first, third) = h.coefficients[d], h.theory[d]
+        e1, e3 = np.abs(np.abs(c[:, 1]) - first), np.abs(np.abs(c[:, 3]) - third)
+        assert np.polyfit(np.log(asy.R(g)), np.log(e1), 1)[0] == pytest.approx(1.0, abs=0.1)
+        assert np.polyfit(np.log(asy.R(g)), np.log(e3), 1)[0] == pytest.approx(2.0, abs=0.1)
+        assert np.all(e3 < 0.01 * np.abs(c[:, 3]))
+    low = separation.harmonics_in_gamma([leaders(g) for g in gs], [0.3], 1.0, 3, theory_below=0.03)
+    assert list(low.theory[0.3][0]) == [0.01, 0.02]
+    for bad, match in (({"leaders": []}, "leaders"), ({"leaders": leaders(1.0)}, "leaders"), ({"k_max": 0}, "k_max"),
+                       ({"theory_below": -1.0}, "theory_below"), ({"chi": 0.0}, "chi"), ({"d_values": [-0.3]}, "d_values")):
+        kw = {"leaders": [leaders(0.1)], "d_values": [0.3], "chi": 1.0, "k_max": 3, **bad}
+        with pytest.raises(ValueError, match=match):
+            separation.harmonics_in_gamma(**kw)

@@ -292,3 +292,34 @@ def test_tradeoff_tables_have_one_row_per_chain_length(leaders, tree6):
     assert "unreachable" in tables[2].rows[-1] and "unreachable" in tables[3].rows[-1]   # margin 0.99, delta 5
     with pytest.raises(ValueError, match="name must be"):
         tt.search_table(tree6, name="Bad name", caption="A.")
+
+
+def test_tree_check_reports_the_comparison_it_makes(leaders, tree6):
+    """tree_check's verdict and differences are those of comparing the two methods directly (as above); a check whose
+    stable sets differ (a tree result of other gaps substituted) reports inf, never a small number."""
+    L = leaders(1.0)
+    chk = tr.tree_check(L, GAPS, CHI, 4)
+    direct = tr.chain_tradeoff(L, GAPS, CHI, 4, method="enumerate")
+    assert chk.same_set and np.array_equal(chk.enumerated.signs, direct.signs)
+    assert chk.max_abs_difference == float(np.max(np.abs(chk.tree.block_max_abs - direct.block_max_abs)))
+    assert chk.max_abs_difference < 1e-12 and chk.cost_difference < 1e-12
+    assert chk.tree.n_blocks < chk.enumerated.n_blocks == GAPS.size * 3 * 2**3
+    with pytest.raises(ValueError, match="n_flyers"):
+        tr.tree_check(L, GAPS, CHI, 1.5)
+
+
+def test_ceiling_premium_and_right_edge_against_the_grid(leaders, tree6):
+    """ceiling_premium is the front's relative cost spread; at_right_edge reads the next grid gap: the cheapest pair
+    (in phase at 0.47, where 0.6 is out of phase only) is at an edge, a candidate at the grid's last gap is not."""
+    r = tree6[2]
+    lo, hi = r.cheapest(), int(r.front[-1])
+    assert r.ceiling_premium() == pytest.approx((r.cost[hi] - r.cost[lo]) / r.cost[lo], rel=1e-14)
+    assert r.ceiling_premium() >= 0
+    assert r.d[lo] == 0.47 and r.at_right_edge(lo)
+    last = int(np.flatnonzero(r.d == GAPS[-1])[0])
+    assert not r.at_right_edge(last)
+    inside = int(np.flatnonzero((r.d == 0.2) & (r.signs[:, 1] == 1))[0])    # in phase at 0.2 and at 0.3465 too
+    assert not r.at_right_edge(inside)
+    for bad in (-1, r.cost.size, 0.5, True):
+        with pytest.raises(ValueError, match="index"):
+            r.at_right_edge(bad)

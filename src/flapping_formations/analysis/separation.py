@@ -40,7 +40,7 @@ from ..model.laws import SeparationFlapping, SpectralLeader, check_chi, check_eq
 
 __all__ = [ "LimitFlapping", "separation_flapping", "limit_flapping",
            "limit_fourier_sweep", "FourierSweep", "StrategyComparison", "compare_strategies",
-           "ConvergenceInN", "convergence_in_n", "intervals_where"]
+           "ConvergenceInN", "convergence_in_n", "HarmonicsInGamma", "harmonics_in_gamma", "intervals_where"]
 
 
 def _chi(chi) -> float:
@@ -194,6 +194,60 @@ def limit_fourier_sweep(leader: Leader, d_values, chi, signs="in-phase", k_max: 
         a.setflags(write=False)
     return FourierSweep(d=d, chi=chi, signs=signs if named else tuple(int(v) for v in parse_signs(signs, n)),
                         n=n, k_max=k_max, coefficients=c)
+
+
+@dataclass(frozen=True, repr=False)
+class HarmonicsInGamma:
+    r"""Fourier coefficients of the in-phase limit :math:`V_\infty` for a range of leaders, beside their
+    small-:math:`\gamma` forms.
+
+    Attributes
+    ----------
+    gammas : ndarray, shape (m,)
+        The leaders' :math:`\gamma`, in the order given.
+    coefficients : dict
+        Gap ``d`` -> complex array of shape (m, k_max + 1): :math:`\hat V_\infty^k` of each leader.
+    theory : dict
+        Gap ``d`` -> ``(gammas_small, first, third)``: for the leaders with :math:`\gamma\le` ``theory_below``,
+        :math:`|J_\infty(\tilde d)|/2` and :math:`R\,|\hat V_\infty^{3,(1)}|` (first order in :math:`R`),
+        :math:`\tilde d=d/(1+C)`.
+    """
+
+    gammas: np.ndarray
+    coefficients: dict
+    theory: dict
+
+    def __repr__(self):
+        return (f"HarmonicsInGamma({self.gammas.size} leaders, gamma in [{self.gammas.min():g}, {self.gammas.max():g}], "
+                f"d = {list(self.coefficients)})")
+
+
+def harmonics_in_gamma(leaders, d_values, chi, k_max: int = 5, *, theory_below: float = 1.0) -> HarmonicsInGamma:
+    r"""The in-phase limit's Fourier coefficients :math:`\hat V_\infty^k`, k = 0..``k_max``, of each leader at
+    each gap, and the small-:math:`\gamma` theory of the first and third harmonics (:class:`HarmonicsInGamma`).
+
+    The theory is the leading order :math:`\hat V_\infty^1=J_\infty(\tilde d)/2` and the first-order third
+    harmonic :math:`R\,\hat V_\infty^{3,(1)}` of ``symbolic.separation.first_order``, evaluated with the
+    small-:math:`\gamma` :math:`C`, :math:`R`, :math:`\varphi` of each leader with :math:`\gamma\le` ``theory_below``.
+    """
+    from ..symbolic import numeric
+
+    if isinstance(leaders, Leader) or not hasattr(leaders, "__len__") or len(leaders) == 0 \
+            or not all(isinstance(L, Leader) for L in leaders):
+        raise ValueError(f"leaders must be a non-empty sequence of Leader objects; got {leaders!r}")
+    d = check_gaps("d_values", d_values)
+    chi = _chi(chi)
+    k_max = positive_int("k_max", k_max, minimum=1, maximum=4096)
+    if not (isinstance(theory_below, (int, float)) and np.isfinite(theory_below) and theory_below > 0):
+        raise ValueError(f"theory_below must be a finite number > 0; got {theory_below!r}")
+    gammas = np.array([float(L.gamma) for L in leaders])
+    coefs = {float(gap): np.array([limit_fourier_sweep(L, [gap], chi, "in-phase", k_max).coefficients[0]
+                                   for L in leaders]) for gap in d}
+    gs = gammas[gammas <= theory_below]
+    Cg, Rg, pg = (numeric(name)(gs) for name in ("C", "R", "phi"))
+    theory = {gap: (gs, np.abs(numeric("J_inf")(gap / (1 + Cg), chi)) / 2,
+                    Rg * np.abs(numeric("V1_inf_coef_3")(gap / (1 + Cg), chi, pg, Cg))) for gap in coefs}
+    return HarmonicsInGamma(gammas=gammas, coefficients=coefs, theory=theory)
 
 
 def intervals_where(x, mask, *, endpoints: str = "midpoints"):

@@ -81,7 +81,8 @@ from ..model.signs import parse_signs, sign_string
 from ..model.leader import Leader
 
 __all__ = ["ChainTradeoff", "ChainTradeoffs", "chain_tradeoff", "chain_tradeoffs", "pareto_front",
-           "margin_cap", "METHODS", "MARGIN_RESOLUTION", "sequence_max_abs", "GapMargins", "gap_margins"]
+           "margin_cap", "METHODS", "MARGIN_RESOLUTION", "sequence_max_abs", "GapMargins", "gap_margins",
+           "TreeCheck", "tree_check"]
 
 METHODS = ("tree", "enumerate")
 MAX_ENUMERATE = 14           # 2^13 sequences x 13 blocks per gap
@@ -348,6 +349,21 @@ class ChainTradeoff:
         c0 = self.cost[self.cheapest()]
         return np.array([self.min_cost(m) - c0 for m in np.atleast_1d(margins)])
 
+    def ceiling_premium(self) -> float:
+        r"""Extra cost of the most stable front candidate over the cheapest, as a fraction of the cheapest's cost."""
+        return float(self.premium([self.margin[int(self.front[-1])]])[0] / self.cost[self.cheapest()])
+
+    def at_right_edge(self, index) -> bool:
+        r"""Whether candidate ``index`` sits at the right end, on the grid, of the range of gaps where its sign
+        sequence is stable: the next larger grid gap exists and has no stable candidate with the same signs."""
+        self._need()
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < self.cost.size:
+            raise ValueError(f"index must be an integer in [0, {self.cost.size - 1}] (a stable candidate); "
+                             f"got {index!r}")
+        nxt = int(np.searchsorted(self.d_values, self.d[index])) + 1
+        return bool(nxt < self.d_values.size
+                    and not any((self.signs[self.at(self.d_values[nxt])] == self.signs[index]).all(axis=1)))
+
     def best_margin(self, cost) -> float:
         r"""Largest margin of a stable candidate costing at most ``cost``."""
         self._need()
@@ -558,6 +574,38 @@ def chain_tradeoff(leader: Leader, d_values, chi, n_flyers: int, **options) -> C
     if isinstance(n_flyers, bool) or not isinstance(n_flyers, (int, np.integer)):
         raise ValueError(f"n_flyers must be an integer >= 2; got {n_flyers!r}")
     return chain_tradeoffs(leader, d_values, chi, [n_flyers], **options)[int(n_flyers)]
+
+
+@dataclass(frozen=True)
+class TreeCheck:
+    r"""The pruned prefix tree against the enumeration of every sign sequence, on the same gaps.
+
+    Attributes
+    ----------
+    tree, enumerated : ChainTradeoff
+        The two results (``method='tree'`` and ``'enumerate'``).
+    same_set : bool
+        Both list the same stable (gap, signs) candidates in the same order.
+    max_abs_difference, cost_difference : float
+        Largest differences of the blocks' :math:`\max|\mu_n|` and costs (``inf`` unless ``same_set``).
+    """
+
+    tree: ChainTradeoff
+    enumerated: ChainTradeoff
+    same_set: bool
+    max_abs_difference: float
+    cost_difference: float
+
+
+def tree_check(leader: Leader, d_values, chi, n_flyers: int) -> TreeCheck:
+    r"""Compute the stable set of an ``n_flyers`` chain (at most ``MAX_ENUMERATE``) on the gaps ``d_values`` twice,
+    by the pruned prefix tree and by enumerating all :math:`2^{N-1}` sequences, and compare (:class:`TreeCheck`)."""
+    brute = chain_tradeoff(leader, d_values, chi, n_flyers, method="enumerate")
+    tree = chain_tradeoffs(leader, d_values, chi, [n_flyers])[int(n_flyers)]
+    same = bool(np.array_equal(tree.signs, brute.signs) and np.array_equal(tree.d, brute.d))
+    dmu = float(np.max(np.abs(tree.block_max_abs - brute.block_max_abs), initial=0.0)) if same else math.inf
+    dc = float(np.max(np.abs(tree.block_cost - brute.block_cost), initial=0.0)) if same else math.inf
+    return TreeCheck(tree=tree, enumerated=brute, same_set=same, max_abs_difference=dmu, cost_difference=dc)
 
 
 _ARRAYS = ("d_values", "d", "signs", "cost", "margin", "block_max_abs", "block_cost", "n_stable")

@@ -23,7 +23,6 @@ NOT_YET = {
     "leader-harmonics",
     "out-of-phase",
     "passive-chains",
-    "robustness",
 }
 
 

@@ -19,7 +19,6 @@ NOT_YET = {
     "equilibria",
     "errata",
     "feedback",
-    "out-of-phase",
     "passive-chains",
 }
 

@@ -16,7 +16,6 @@ import pytest
 BOOK = Path(__file__).resolve().parents[1] / "book"
 MAX_CELL = 25
 NOT_YET = {
-    "equilibria",
     "errata",
     "feedback",
     "passive-chains",

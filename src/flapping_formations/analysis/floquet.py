@@ -6,9 +6,8 @@ Follower :math:`n` flaps with its separation-preserving :math:`V_n` and is displ
 :math:`x` from the constant-gap state :math:`X_n=X_1-(n-1)d` (upstream flyers unperturbed).
 The model (:class:`~flapping_formations.model.equations.Model`) gives the block
 
-.. math::  &\dot x=u,\qquad \dot u=\gamma\big(F_n(t)\,x-c(t)\,u\big),\\
+.. math::  &\dot x=u,\qquad \dot u=\gamma\big(F_n(t)\,x-c(t)\,u\big),\qquad c=D'(U_1(t)),\\
            &F_n=-T'(\sigma_nV_1(t))\,\frac{V_{n-1}'(t_2)K(t-t_2)-V_{n-1}(t_2)K'(t-t_2)}{U_1(t_2)},
-           \quad c=D'(U_1(t)),
 
 which for the paper's laws is :math:`F_n=-\frac{4\sigma_nV_1(t)}{U_1(t_2)}[V_{n-1}'(t_2)+V_{n-1}(t_2)/\chi]e^{-(t-t_2)/\chi}`,
 :math:`c=\tfrac32\sqrt{U_1}` (derived in :mod:`flapping_formations.symbolic.stability`).  The

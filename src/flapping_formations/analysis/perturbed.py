@@ -177,7 +177,8 @@ def perturbed_follower(leader: Leader, d, chi, sigma, epsilon, t_end, *, d_break
                        rtol: float = 1e-10) -> PerturbedRuns:
     r"""Nonlinear two-flyer runs: the follower flaps with its separation-preserving :math:`V_2` but starts at gap :math:`d+\epsilon`.
 
-    .. math::  V_2(t)=\sigma_2V_1(t)+V_1(t_2)K(t-t_2),\qquad X_2(0)=-(d+\epsilon),\quad U_2(0)=U_1(0).
+    .. math::  V_2(t)&=\sigma_2V_1(t)+V_1(t_2)K(t-t_2),\\
+               X_2(0)&=-(d+\epsilon),\qquad U_2(0)=U_1(0).
 
     ``d``, ``sigma`` and ``epsilon`` broadcast against each other (one run per element); all runs
     are integrated in one stacked system (see the module docstring).

@@ -4,8 +4,9 @@ Every follower of a passive chain flaps :math:`\cos2\pi t`; here follower :math:
 law of :class:`~flapping_formations.model.feedback.FeedbackFlapping`,
 
 .. math::
-    V_n=a_n\cos(2\pi t+\varphi_n),\quad a_n=1+\operatorname{clip}(k_pe_n+k_d\dot e_n)(t-\tau_s),\quad
-    \dot\varphi_n=-k_\varphi e_n(t-\tau_s),\quad e_n=X_{n-1}-X_n-d_n^\ast,
+    V_n&=a_n\cos(2\pi t+\varphi_n),\qquad \dot\varphi_n=-k_\varphi e_n(t-\tau_s),\\
+    a_n&=1+\operatorname{clip}(k_pe_n+k_d\dot e_n)(t-\tau_s),\\
+    e_n&=X_{n-1}-X_n-d_n^\ast,
 
 and the chain runs on the same engine as the passive chains
 (:func:`~flapping_formations.solvers.chain.run_chains`, with a
@@ -18,8 +19,8 @@ Linear theory
     About the deep lattice (every follower on the same orbit, its gap constant, so
     :math:`e_n=0`, :math:`a_n=1`), a position perturbation obeys
 
-    .. math:: \ddot x_n+c\dot x_n+kx_n=k\,x_{n-1}(t-\Delta)+G\,\delta V_n(t)
-              -GK(\Delta)\,\delta V_{n-1}(t-\Delta),\qquad G=\gamma T'(B),
+    .. math:: \ddot x_n+c\dot x_n+kx_n&=k\,x_{n-1}(t-\Delta)+G\,\delta V_n(t)\\
+              &\quad-GK(\Delta)\,\delta V_{n-1}(t-\Delta),\qquad G=\gamma T'(B),
 
     with :math:`\delta V_n=\cos2\pi t\,\delta a_n-\sin2\pi t\,\delta\varphi_n` driven by the gap
     :math:`x_{n-1}-x_n`.  The flyer two ahead enters through the wake of the flyer ahead, so the

@@ -5,10 +5,8 @@ experiments' set-up), so its gap is not imposed but emerges.  Flyer :math:`n` ob
 delay form of the model (the paper's eq. for :math:`(X_n,U_n,t_n)`),
 
 .. math::
-    \dot X_n=U_n,\qquad
-    \dot U_n=\gamma_n\big(T(B_n)-D(U_n)\big),\quad
-    B_n=V_n(t)-V_{n-1}(t_n)e^{-(t-t_n)/\chi},\qquad
-    \dot t_n=\frac{U_n(t)}{U_{n-1}(t_n)},
+    \dot X_n&=U_n,\qquad \dot t_n=\frac{U_n(t)}{U_{n-1}(t_n)},\\
+    \dot U_n&=\gamma_n\big(T(B_n)-D(U_n)\big),\qquad B_n=V_n(t)-V_{n-1}(t_n)e^{-(t-t_n)/\chi},
 
 which needs the upstream flyer only at the earlier time :math:`t_n`.
 

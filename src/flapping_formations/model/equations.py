@@ -11,9 +11,9 @@ time :math:`s` (where that neighbour was where flyer n is now), a distance-free 
 :math:`t-s` ago, and
 
 .. math::
-    \dot U_n=\gamma_n\Big(T\big(B_n\big)-D(U_n)\Big),\qquad
-    B_n=V_n(t)-V_{n-1}(s)\,K(t-s),\qquad
-    T(B)=2B^2,\qquad D(U)=|U|^{\beta-1}U,
+    \dot U_n&=\gamma_n\Big(T\big(B_n\big)-D(U_n)\Big),\\
+    B_n&=V_n(t)-V_{n-1}(s)\,K(t-s),\\
+    T(B)&=2B^2,\qquad D(U)=|U|^{\beta-1}U,
 
 with the wake kernel :math:`K(\text{lag})=e^{-\text{lag}/\chi}` (:class:`ExponentialWake`).  The
 leader has no wake ahead: :math:`\dot U_1=\gamma_1(T(V_1(t))-D(U_1))`.  The paper is

@@ -6,8 +6,8 @@ decay :math:`\chi` and break-up bound.  Each member obeys the delay-differential
 :mod:`flapping_formations.solvers.delay` for its followers n = 2..N,
 
 .. math::
-    \dot X_n=U_n,\qquad \dot U_n=\text{Model.follower\_rhs}\big(U_n,V_n(t),V_{n-1}(t_n),t-t_n\big),
-    \qquad \dot t_n=\frac{U_n(t)}{U_{n-1}(t_n(t))},
+    \dot X_n&=U_n,\qquad \dot t_n=\frac{U_n(t)}{U_{n-1}(t_n(t))},\\
+    \dot U_n&=\text{Model.follower\_rhs}\big(U_n,V_n(t),V_{n-1}(t_n),t-t_n\big),
 
 with the leader's periodic orbit as flyer 1 (not integrated: it is known exactly) and the
 rigid-translation history of :func:`~flapping_formations.simulate` for :math:`t\le0`.  The

@@ -3,9 +3,8 @@ r"""The delay-differential formulation, solved by the method of steps, and its d
 The state of a formation of N flyers is :math:`(X_1..X_N,\,U_1..U_N,\,t_2..t_N)` with
 
 .. math::
-    \dot X_n=U_n,\quad
-    \dot U_n=\gamma\Big(2\big[V_n(t)-V_{n-1}(t_n)e^{-(t-t_n)/\chi}\big]^2-U_n^{3/2}\Big),\quad
-    \dot t_n=\frac{U_n(t)}{U_{n-1}(t_n(t))},
+    \dot X_n&=U_n,\qquad \dot t_n=\frac{U_n(t)}{U_{n-1}(t_n(t))},\\
+    \dot U_n&=\gamma\Big(2\big[V_n(t)-V_{n-1}(t_n)e^{-(t-t_n)/\chi}\big]^2-U_n^{3/2}\Big),
 
 a system with a state-dependent delay :math:`t-t_n(t)`.  While the gap is positive the
 delay is bounded below, :math:`t-t_n\ge d_n/\max U_{n-1}>0`: the wake flyer n meets was

@@ -3,9 +3,8 @@ r"""Time-dependent simulation of a formation of N flyers with prescribed flappin
 Flyer :math:`n\ge2` obeys, in the paper's dimensionless variables,
 
 .. math::
-    \dot X_n=U_n,\qquad
-    \dot U_n=\gamma\Big(2\big[V_n(t)-V_{n-1}(t_n)\,e^{-(t-t_n)/\chi}\big]^2-U_n^{3/2}\Big),
-    \qquad X_{n-1}(t_n(t))=X_n(t),
+    \dot X_n&=U_n,\qquad X_{n-1}(t_n(t))=X_n(t),\\
+    \dot U_n&=\gamma\Big(2\big[V_n(t)-V_{n-1}(t_n)\,e^{-(t-t_n)/\chi}\big]^2-U_n^{3/2}\Big),
 
 and the leader is the periodic orbit of :func:`~flapping_formations.solve_leader`.  Three
 formulations of the same model are implemented and return the same

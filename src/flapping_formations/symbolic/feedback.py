@@ -4,8 +4,8 @@ Averaged over a period, a follower's position perturbation obeys (see
 :mod:`flapping_formations.beyond.feedback`)
 
 .. math::
-    P(s)x_n=\bar ke^{-s\Delta}x_{n-1}+b_0(x_{n-1}-x_n)-b_1e^{-s\Delta}(x_{n-2}-x_{n-1}),
-    \qquad P=s^2+\bar cs+\bar k,
+    P(s)x_n&=\bar ke^{-s\Delta}x_{n-1}+b_0(x_{n-1}-x_n)\\
+    &\quad-b_1e^{-s\Delta}(x_{n-2}-x_{n-1}),\qquad P=s^2+\bar cs+\bar k,
 
 where :math:`b_0` and :math:`b_1` are the controller's transfer weighted by the period means of
 the thrust slope (own flapping, and the flapping carried by the wake ahead).  A wave

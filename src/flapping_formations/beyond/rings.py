@@ -13,7 +13,8 @@ the gap: :math:`X_n(t)=X(t)-(n-1)d`.  The flyer ahead then passed flyer n's posi
 earlier time :math:`s(t)` with :math:`X(s)=X(t)-d`, on the *same* orbit, so the orbit reads
 itself:
 
-.. math::  \dot U=\gamma\big(T(B)-D(U)\big),\qquad B(t)=V(t)-V(s)K(t-s),\qquad X(s(t))=X(t)-d.
+.. math::  \dot U&=\gamma\big(T(B)-D(U)\big),\qquad B(t)=V(t)-V(s)K(t-s),\\
+           X(s(t))&=X(t)-d.
 
 In the uniformised time :math:`\xi=X/\bar U` (which advances by one per period) the earlier
 time is a pure shift, :math:`\xi(s)=\xi(t)-\delta`, :math:`\delta=d/\bar U`.  Writing

@@ -717,8 +717,8 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, thru
     The follower starts rigidly at gap :math:`d+\epsilon` (for every :math:`t\le0`) and is
     integrated in :math:`s=X_1^{-1}(X_2)` by the method of steps of :func:`delayed_stability`:
 
-    .. math::  \dot s=\frac{U_2}{U_1(s)},\qquad \tau_a\dot b=B(t,s)-b,\qquad
-               \dot U_2=\gamma\big(T(b(t-\tau))-D(U_2)\big),
+    .. math::  \dot s&=\frac{U_2}{U_1(s)},\qquad \tau_a\dot b=B(t,s)-b,\\
+               \dot U_2&=\gamma\big(T(b(t-\tau))-D(U_2)\big),
 
     with :math:`B(t,s)=V_2(t)-V_1(s)K(t-s)` and the compensated :math:`V_2` of the module
     docstring (:math:`b=B` when :math:`\tau_a=0`).  ``epsilon`` is a float or array (one run each),

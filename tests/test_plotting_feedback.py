@@ -54,3 +54,68 @@ def test_listing_joins_values_for_prose():
     assert figures.listing([10, 100, 1000], "{:,}") == "10, 100 and 1,000"
     with pytest.raises(ValueError, match="values must hold at least one value"):
         figures.listing([])
+
+
+# -- the chapter's claims, recorded from stand-ins of the result objects whose verdicts are known ----------
+from types import SimpleNamespace  # noqa: E402
+
+import re  # noqa: E402
+
+from flapping_formations.plotting.claims import Claims  # noqa: E402
+
+# computer notation the book's prose must not show (the browser test's ASCII_MATH and E_NOTATION, outside $...$)
+_PROGRAM = re.compile(r"(?<![\w-])(?:rho|mu|omega|epsilon|lambda|tau)(?![\w-])|\w\^\(|(?<![\w.])\d+(?:\.\d+)?e[-+]?\d+")
+
+
+def _prose_of(claims):
+    text = " ".join(f"{c.text} {c.evidence}" for c in claims)
+    return re.sub(r"\$[^$]*\$", " ", text)
+
+
+def test_map_claims_read_the_map_the_law_and_the_passive_route():
+    stable = np.zeros((2, 2, 2), bool)
+    stable[0] = True                                    # every cell stable without delay, none at the longest
+    smap = SimpleNamespace(stable=stable, passive_rho_max=1.8668, tau_s=np.array([0.0, 0.25]))
+    law = SimpleNamespace(string_stable=True, rho_max=1 - 5.22e-8, rho_max_frequency=1e-3)
+    c = Claims()
+    fplots.map_claims(c, smap, law, [1.85, 1.8665])
+    assert [x.holds for x in c] == [True, True, True] and not _PROGRAM.search(_prose_of(c)), _prose_of(c)
+    assert r"$5.22\times10^{-8}$" in c.items[1].evidence and "100 % at $\\tau_s=0$, 0 % at $\\tau_s=0.25$" in c.items[2].evidence
+    c = Claims()
+    fplots.map_claims(c, SimpleNamespace(stable=stable[::-1], passive_rho_max=1.9, tau_s=smap.tau_s), law, [1.8665])
+    assert [x.holds for x in c] == [False, True, False]      # 1.9 is 0.03 off the passive route; the delay helps
+
+
+def test_ring_and_surge_claims():
+    closure = SimpleNamespace(difference=3.9e-6, q=np.linspace(0.4, np.pi, 8),
+                              neutral=SimpleNamespace(mismatch=3.1e-15, q=2.1359))
+    c = Claims()
+    fplots.ring_claims(c, closure, 0.5)
+    assert [x.holds for x in c] == [True, True] and "over 8 wavenumbers" in c.items[0].evidence
+    chains = SimpleNamespace(controlled_peak=np.array([0.7, 0.5, 0.3, 0.2, 0.1]), passive_peak=np.array([0.86, 1, 2, 3, 4.0]),
+                             reach=6, breaks=[5, 10, 11], sizes=(5, 10, 16), controlled=[SimpleNamespace(n_intact=16)],
+                             controlled_whole=True, slope=-0.55, fit_from=3, causal_difference=0.0)
+    fplots.surge_claims(c, chains, 1.8668)
+    assert [x.holds for x in c][2:] == [True, True, True, True, True]
+    assert not _PROGRAM.search(_prose_of(c)), _prose_of(c)
+    chains.breaks, chains.slope, chains.causal_difference = [5, 9, 11], -0.2, 1e-9
+    c = Claims()
+    fplots.surge_claims(c, chains, 0.99)
+    assert [x.holds for x in c] == [False, True, False, False, False]
+
+
+def test_cohesive_claims():
+    sizes = SimpleNamespace(k_d=np.array([0.0, 1.5]), tau_s=np.array([0.0, 0.25]), mean=np.array([[9.0, 12.0], [4.0, 3.0]]),
+                            n_intact=np.array([[[9, 9], [12, 12]], [[4, 4], [3, 3]]]))
+    verdict = SimpleNamespace(sizes=sizes, stable=[(0, 1)], unstable=[(0, 0), (1, 0), (1, 1)], stable_keep_whole=True,
+                              rank=-0.5, rho_max=np.array([[1.8, 0.99], [2.0, 3.0]]))
+    passive = SimpleNamespace(n_intact=np.array([[[9, 9]]]))
+    c = Claims()
+    fplots.cohesive_claims(c, verdict, passive, SimpleNamespace(n_intact=9), SimpleNamespace(n_intact=np.array([[[3, 3]]])),
+                           (1, 1))
+    assert [x.holds for x in c] == [True, True, True, True] and not _PROGRAM.search(_prose_of(c)), _prose_of(c)
+    assert "$k_d=1.5$, $\\tau_s=0$: 12" in c.items[1].evidence
+    c = Claims()
+    fplots.cohesive_claims(c, verdict, passive, SimpleNamespace(n_intact=8), SimpleNamespace(n_intact=np.array([[[3, 4]]])),
+                           (1, 1))
+    assert [x.holds for x in c] == [False, True, True, False]

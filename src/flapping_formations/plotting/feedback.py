@@ -1,5 +1,7 @@
-"""Figures of the feedback chapter: each function takes result objects of
-:mod:`flapping_formations.beyond.feedback` and returns a :class:`~flapping_formations.plotting.style.Plot`."""
+"""Figures and checked claims of the feedback chapter: each figure function takes result objects of
+:mod:`flapping_formations.beyond.feedback` and returns a :class:`~flapping_formations.plotting.style.Plot`;
+each ``*_claims`` function records a section's claims, their evidence in rendered maths, in a
+:class:`~flapping_formations.plotting.claims.Claims`."""
 
 from __future__ import annotations
 
@@ -7,7 +9,8 @@ import numpy as np
 
 from .style import PAGE_WIDTH_IN, Plot
 
-__all__ = ["stability_map", "peaks_along_chain", "surge_peaks", "cohesive_size", "laws_text"]
+__all__ = ["stability_map", "peaks_along_chain", "surge_peaks", "cohesive_size", "laws_text", "map_claims",
+           "ring_claims", "surge_claims", "cohesive_claims"]
 
 
 def stability_map(smap) -> Plot:
@@ -159,3 +162,92 @@ def laws_text(verdict, cells) -> str:
     cs = verdict.sizes
     return ", ".join(f"$k_d={cs.k_d[b]:g}$ at $\\tau_s={cs.tau_s[a]:g}$ ($\\rho_{{\\max}}={verdict.rho_max[a, b]:.2f}$)"
                      for a, b in cells) or "none"
+
+
+def _num(x, digits: int = 3) -> str:
+    from .figures import number
+    return number(x, digits)
+
+
+def map_claims(claims, smap, controlled, passive_rho) -> None:
+    r"""Record the stability map's claims: at zero gain the feedback transfer is the passive one (its
+    :math:`\rho_{\max}` against the largest ``passive_rho`` of the passive chains' own transfer at the
+    same frequencies), the ``controlled`` law (a ``FeedbackTransfer``) is string stable, and the longest
+    sensing delay of ``smap`` (a ``StabilityMap``) leaves a string-stable fraction no larger than none."""
+    frac = 100 * np.asarray(smap.stable, dtype=float).mean(axis=(1, 2))
+    claims.close("With every gain zero the feedback transfer equals the passive transfer", smap.passive_rho_max,
+                 float(np.max(passive_rho)), atol=2e-3,
+                 evidence="$\\rho_{\\max}$ of the map at $k=0$ against the largest $\\rho$ of `passive.wave_transfer` "
+                          "at the same frequencies")
+    claims.holds("Rate feedback without delay makes the chain string stable (linear)", controlled.string_stable,
+                 f"$1-\\rho_{{\\max}}=$ {_num(1 - controlled.rho_max)} $>0$, the maximum at $\\omega=$ "
+                 f"{_num(controlled.rho_max_frequency)} ($\\rho\\to1$ as $\\omega\\to0$; harmonic balance)")
+    claims.holds("A sensing delay shrinks the string-stable region", frac[-1] <= frac[0],
+                 f"stable fraction {frac[0]:.0f} % at $\\tau_s=0$, {frac[-1]:.0f} % at "
+                 f"$\\tau_s={float(smap.tau_s[-1]):g}$")
+
+
+def ring_claims(claims, closure, k_d: float) -> None:
+    r"""Record the ring's claims from a ``RingClosure``: at zero gain the closed chain's Bloch multipliers
+    are the passive ring's (to :math:`2\times10^{-5}`), and under rate gain ``k_d`` its neutral mode is a
+    wave the open chain passes on unchanged (an eigenvalue :math:`e^{iq_c}` to :math:`10^{-9}`)."""
+    neutral = closure.neutral
+    claims.close("Closed periodically, the chain's transfer at zero gain gives the passive ring's Bloch multipliers",
+                 closure.difference, 0.0, atol=2e-5,
+                 evidence="harmonic balance on the chain's lattice orbit against `rings.bloch_spectrum` (RK4 at 240 "
+                          f"steps): largest difference of $|\\mu|$ over {np.size(closure.q)} wavenumbers")
+    claims.close("Under feedback, the ring's neutral Bloch mode is a wave the open chain passes on unchanged",
+                 neutral.mismatch, 0.0, atol=1e-9,
+                 evidence=f"$|\\lambda-e^{{iq_c}}|$ of the chain's map at $\\omega_c$ ($k_d={k_d:g}$, "
+                          f"$q_c={neutral.q:.4f}$)")
+
+
+def surge_claims(claims, chains, passive_rho_max: float) -> None:
+    r"""Record the claims of the leader's surge from a ``SurgeChains``: the passive chain amplifies (its
+    ``passive_rho_max`` above 1 and the nonlinear peak growing from flyer 2 to flyer 6), the controlled
+    chains stay whole with falling peaks, their peak decays like :math:`n^{-1/2}` (fitted exponent within
+    0.15), and the chains are causal (a shorter chain is a longer one's first flyers, in its deviations
+    to :math:`10^{-12}` and in the flyers a passive chain keeps)."""
+    pk, pp, reach, breaks, sizes = chains.controlled_peak, chains.passive_peak, chains.reach, chains.breaks, chains.sizes
+    claims.holds("The passive chain amplifies gap waves ($\\rho_{\\max}>1$), as in the passive-chains chapter",
+                 passive_rho_max > 1 and pp[4] > pp[0],
+                 f"exact transfer {passive_rho_max:.4f}; nonlinear peak over $\\epsilon$ {pp[0]:.3g} at flyer 2, "
+                 f"{pp[4]:.3g} at flyer 6; {breaks[-1]} of {sizes[-1]} intact")
+    claims.holds("and the nonlinear chains confirm it: every flyer intact, peaks falling along the chain",
+                 chains.controlled_whole and pk[reach - 2] < pk[0],
+                 f"{chains.controlled[-1].n_intact} of {sizes[-1]} intact; peak over $\\epsilon$ {pk[0]:.3f} at "
+                 f"flyer 2, {pk[reach - 2]:.3f} at flyer {reach}")
+    claims.close("The peak under rate feedback decays like the diffusive $n^{-1/2}$ of the linear transfer",
+                 chains.slope, -0.5, atol=0.15,
+                 evidence=f"log-log fit over flyers {chains.fit_from}–{reach} of the nonlinear chain")
+    claims.holds("Chains are causal: a shorter chain is the longer one's first flyers, to round-off",
+                 chains.causal_difference <= 1e-12,
+                 f"largest difference {_num(chains.causal_difference, 2)} between chains of "
+                 f"{', '.join(map(str, sizes))} flyers run as separate rows")
+    claims.holds("A passive chain keeps the same flyers whatever its length beyond them (causality)",
+                 list(breaks) == [min(N, breaks[-1]) for N in sizes],
+                 f"flyers intact {', '.join(map(str, breaks))} in chains of {', '.join(map(str, sizes))}")
+
+
+def cohesive_claims(claims, verdict, passive, direct, rerun, widest) -> None:
+    r"""Record the claims of the noisy chains from a ``CohesiveVerdict``: the ``passive`` grid (no gains,
+    a ``CohesiveSize``) keeps the flyers of the ``direct`` noiseless run (a ``FeedbackRun``), every
+    string-stable cell keeps every flyer, among the string-unstable cells the sizes fall as
+    :math:`\rho_{\max}` rises (negative rank correlation), and ``rerun`` (the cell ``widest`` computed
+    again, a one-cell ``CohesiveSize``) gives every chain's size again."""
+    coh = verdict.sizes
+    claims.holds("Without gains a noisy chain is the noiseless passive chain (no sensor is read)",
+                 bool(np.all(passive.n_intact == direct.n_intact)),
+                 f"{', '.join(map(str, np.ravel(passive.n_intact)))} flyers kept in the noisy ensemble; "
+                 f"{direct.n_intact} in a direct noiseless run")
+    claims.holds("Every cell the linear transfer calls string stable keeps every flyer of every noisy chain",
+                 verdict.stable_keep_whole, f"{len(verdict.stable)} cells with $\\rho_{{\\max}}<1$, sizes " + "; ".join(
+                     f"$k_d={coh.k_d[b]:g}$, $\\tau_s={coh.tau_s[a]:g}$: {coh.mean[a, b]:.0f}" for a, b in verdict.stable))
+    claims.holds("Among the string-unstable cells, the more a law amplifies per flyer, the fewer flyers it keeps",
+                 verdict.rank < 0, f"Spearman rank correlation of $\\rho_{{\\max}}$ and mean size {verdict.rank:.2f} "
+                 f"over {len(verdict.unstable)} cells ($\\rho_{{\\max}}$, mean size: "
+                 + "; ".join(f"{verdict.rho_max[c]:.3f}, {coh.mean[c]:.1f}" for c in verdict.unstable) + ")")
+    claims.holds("A seeded re-run of the cell with the widest interval gives every chain's size again",
+                 np.array_equal(rerun.n_intact[0, 0], coh.n_intact[widest]),
+                 f"sizes {', '.join(map(str, rerun.n_intact[0, 0]))} against "
+                 f"{', '.join(map(str, coh.n_intact[widest]))}")

@@ -140,3 +140,28 @@ def test_chain_outcomes_writes_epsilon_and_peaks_as_the_book_writes_numbers():
     assert (eps1, eps2) == ("$10^{-7}$", "0.001")
     assert out1 == "all 5 flyers intact after 25 periods"
     assert (peak1, peak2) == ("8", "4")     # largest peak over epsilon: 8e-7 / 1e-7 and 4e-3 / 1e-3
+
+
+def test_separation_claims_compare_each_run_with_the_scan():
+    scan = SimpleNamespace(d=np.array([0.3, 0.9]), signs=("in-phase", "out-of-phase"),
+                           block=np.array([[0.5, 2.0], [3.0, 0.4]]), rho=np.array([[1.2, np.nan], [np.nan, 0.999]]))
+    c = Claims()
+    passive.separation_claims(c, scan, [(0.3, "in-phase", 1.08), (0.9, "out-of-phase", 0.74)])
+    assert [x.holds for x in c] == [True, True]
+    assert c.items[1].evidence == "in-phase $d=0.3$: 1.080 (linear 1.200); out-of-phase $d=0.9$: 0.740 (linear 0.999)"
+    c = Claims()             # the out-of-phase run grows where the scan says it decays; no stable gap damps
+    passive.separation_claims(c, SimpleNamespace(**{**vars(scan), "rho": np.array([[1.2, np.nan], [np.nan, 1.1]])}),
+                              [(0.3, "in-phase", 1.08), (0.9, "out-of-phase", 0.74)])
+    assert [x.holds for x in c] == [False, False]
+
+
+def test_heterogeneous_claims_read_each_ensembles_interval():
+    same = _het([[1.5, 1.5, 1.5], [1.45, 1.55, 1.5]])          # straddles the equal growth, wholly above 1
+    lower = _het([[1.5, 1.5, 1.5], [0.9, 0.91, 0.89]])         # wholly below it, and below 1
+    c = Claims()
+    passive.heterogeneous_claims(c, {"gamma": same, "amplitude": same})
+    assert [x.holds for x in c] == [True, True, True] and c.items[0].text.startswith("Unequal masses")
+    assert "$\\sigma=0.2$" in c.items[1].evidence
+    c = Claims()
+    passive.heterogeneous_claims(c, {"gamma": same, "amplitude": lower})
+    assert [x.holds for x in c] == [True, False, False] and "amplitudes: lowest lower bound 0.8" in c.items[2].evidence

@@ -15,7 +15,7 @@ import numpy as np
 from . import plots
 
 __all__ = ["wave_numbers", "branch_numbers", "hit_text", "collision_numbers", "separation_numbers",
-           "heterogeneous_numbers", "theory_claims"]
+           "heterogeneous_numbers", "theory_claims", "separation_claims", "heterogeneous_claims"]
 
 
 def _markdown(text: str):
@@ -163,3 +163,42 @@ def theory_claims(claims, survey, names) -> None:
     claims.holds("Where the text says a form of the theory does not apply, it misses by more than 1 %: the averaged "
                  "inverse transform on L1, the $n^{-1/2}$ law on a branch where the wave decays",
                  all(m > 0.01 for m in miss), "misses " + ", ".join(f"{100 * m:.1f} %" for m in miss))
+
+
+def separation_claims(claims, scan, measured) -> None:
+    r"""Record the separation-preserving chains' claims: with stable blocks they amplify at some gaps and
+    damp at others (over ``scan``, a :class:`~flapping_formations.beyond.passive.SeparationScan`), and each
+    nonlinear run of ``measured`` (``(d, sign, growth per flyer)``) grows exactly where the linear
+    :math:`\rho_{\max}` of the scan at its (sign, gap) exceeds 1 (NaN, not sampled or no stable block,
+    counts as not exceeding it)."""
+    rho_at = {(s, float(d)): scan.rho[i, j] for i, s in enumerate(scan.signs) for j, d in enumerate(scan.d)}
+    stable_rho = scan.rho[scan.block < 1]
+    claims.holds("Contrary to the paper's conclusions (arbitrarily long arrays insensitive to a perturbation of the "
+                 "first gap), separation-preserving flapping with stable blocks amplifies the perturbation down the "
+                 "chain at some gaps and damps it at others",
+                 bool(stable_rho.size and np.nanmax(stable_rho) > 1 and np.nanmin(stable_rho) < 1),
+                 f"growth per flyer {np.nanmin(stable_rho):.3f}–{np.nanmax(stable_rho):.3f} over the stable gaps scanned"
+                 if stable_rho.size else "no stable gap scanned")
+    linear = [rho_at.get((s, float(d)), np.nan) for d, s, _ in measured]
+    claims.holds("Every nonlinear separation-preserving run grows where the linear $\\rho_{\\max}>1$ and decays where "
+                 "it is $\\le1$", all((g > 1) == (r > 1) for (_, _, g), r in zip(measured, linear)),
+                 "; ".join(f"{s} $d={d:g}$: {g:.3f} (linear {r:.3f})" for (d, s, g), r in zip(measured, linear)))
+
+
+def heterogeneous_claims(claims, results: dict) -> None:
+    r"""Record the unequal-flyer claims (``results``: kind ``"gamma"`` or ``"amplitude"`` -> HeterogeneousGrowth
+    whose first spread is :math:`\sigma=0`): per kind, the 95 % interval at the largest spread reaches the
+    equal chain's growth (no significant lowering), and at every spread but the first the whole interval
+    lies above 1 (the wave still amplifies)."""
+    what = {"gamma": "masses", "amplitude": "amplitudes"}
+    for kind, hg in results.items():
+        g0, iv = hg.growth[0, 0], hg.interval
+        claims.holds(f"Unequal {what[kind]} do not significantly lower the growth per flyer {{cite}}`newbolt2024flow`: "
+                     f"the 95 % interval at $\\sigma={hg.sigma[-1]:g}$ reaches the equal chain's growth",
+                     bool(hg.sigma[0] == 0 and iv.high[-1] >= g0),
+                     f"equal {g0:.4f}; $\\sigma={hg.sigma[-1]:g}$: {iv.mean[-1]:.4f} [{iv.low[-1]:.4f}, {iv.high[-1]:.4f}]")
+    low = {kind: float(np.nanmin(hg.interval.low[1:])) for kind, hg in results.items()}
+    claims.holds("The wave still amplifies down chains of unequal flyers: at every spread tried the whole 95 % "
+                 "interval of the growth per flyer lies above 1 (the suppression the experiments report is not "
+                 "reproduced here)", all(v > 1 for v in low.values()),
+                 "; ".join(f"{what[k]}: lowest lower bound {v:.4f}" for k, v in low.items()))

@@ -17,7 +17,6 @@ BOOK = Path(__file__).resolve().parents[1] / "book"
 MAX_CELL = 25
 NOT_YET = {
     "errata",
-    "passive-chains",
 }
 
 

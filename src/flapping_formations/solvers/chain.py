@@ -25,6 +25,7 @@ from ..numerics.fourier import FourierRows
 from ..numerics.hermite import hermite
 from ..numerics.roots import newton
 from ..numerics.tables import PeriodicTable
+from .fixed_step import Components, rk4_step
 
 __all__ = ["ChainControl", "ChainStack", "run_chains"]
 
@@ -458,23 +459,22 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
             if C.tau is not None:
                 C.tau[S.fol, nh + k] = y[1]
 
+    y = Components(y)
     d1, X = node(0.0, y, nh)
     record_node(0, y, d1, X)
+    stage_t = (0.0, h / 2, h / 2, h)
     for k in range(S.n_steps):
         if not active.any():
             break
         t = k * h
         col = nh + k
-        k2 = stage(t + h / 2, [a + h / 2 * b for a, b in zip(y, d1)], col)
-        k3 = stage(t + h / 2, [a + h / 2 * b for a, b in zip(y, k2)], col)
-        k4 = stage(t + h, [a + h * b for a, b in zip(y, k3)], col)
-        y = [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(y, d1, k2, k3, k4)]
+        y = rk4_step(lambda i, ys: Components(stage(t + stage_t[i], ys, col)), y, h, Components(d1))
         # finished rows are frozen harmlessly (no active row reads them)
         if not state["all"]:
             y[0] = np.where(active, y[0], 1.0)
             y[1] = np.where(active, y[1], t + h - lag0)
         d1, X = node(t + h, y, col)
         record_node(k + 1, y, d1, X)
-    S.final_state = y
+    S.final_state = list(y)
     t_s = np.arange(n_samp) * every * h
     return t_s, dev, peak, peak_t, events

@@ -9,14 +9,19 @@ an engine like the adaptive ones, and the analyses hand it their coefficients:
     (the Floquet maps, chains, goldilocks zones, the cost/margin trade-off).
 ``rk4_steps`` / ``default_steps``
     The step count of those monodromies (raised until :math:`h\gamma\max D'(U_1)\le1/2`).
-``delay_march`` (with ``delay_stencils`` and ``delay_lookback``)
+``delay_march`` (with ``history_points``, ``delay_stencils`` and ``delay_lookback``)
     RK4 for :math:`y'=f(t,y,y(t-\tau))` on the grid :math:`t_j=j/n`, the delayed values read by
-    Lagrange stencils from a ring buffer (the robustness chapter's lags, linear and nonlinear).
+    Lagrange stencils from a ring buffer (the robustness chapter's lags, linear and nonlinear);
+    ``history_points`` is the history it needs.
 ``delay_monodromy``
     The period map of delayed linear blocks around a loop with a Bloch twist (rings).
 ``period_rk4``
     One period of a follower behind a periodic upstream table in plain floats (shooting for the
     passive lattice).
+
+Each of them, and the chain engine (:func:`~flapping_formations.solvers.chain.run_chains`), takes
+its steps with the one classical RK4 stepper ``rk4_step``; they differ only in how a stage reads
+its delayed or tabulated values.
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ from ..numerics.validate import in_range, positive_int
 
 __all__ = ["monodromy_rk4", "default_steps", "rk4_steps", "delay_stencils", "delay_lookback", "delay_march",
            "delay_monodromy", "period_rk4"]
+# rk4_step (with STAGE_HALF_STEPS and Components) and history_points: the engines' internal API (plain
+# names, not exported)
 
 
 def monodromy_rk4(gamma, c_damp, F_at, n_steps, batch_shape, h=None):
@@ -113,6 +120,58 @@ def rk4_steps(leader, n_steps):
 
 
 
+# the half-step index of each RK4 stage within its step: start, midpoint (twice), end
+STAGE_HALF_STEPS = (0, 1, 1, 2)
+
+
+def rk4_step(f, y, h, k1=None):
+    r"""One step of classical RK4 for :math:`y'=f`: :math:`y+\frac h6(k_1+2k_2+2k_3+k_4)`.
+
+    ``y`` is anything with ``+`` and multiplication by a number: an array, a float, a complex
+    number packing two real components, or :class:`Components` (several arrays stepped together).
+    ``f(i, y)`` gets the stage ``i`` = 0, 1, 2, 3 (at the step's start, its midpoint twice, its end:
+    :data:`STAGE_HALF_STEPS`) and that stage's state :math:`y`, :math:`y+\frac h2k_1`,
+    :math:`y+\frac h2k_2`, :math:`y+hk_3`, and returns the derivative in the same form; it reads
+    whatever delayed or tabulated values the stage needs itself.  ``k1`` is ``f(0, y)`` when the
+    caller has it already (it evaluated the step's start to record it).  Every fixed-step engine of
+    the package steps with it.
+    """
+    if k1 is None:
+        k1 = f(0, y)
+    k2 = f(1, y + h / 2 * k1)
+    k3 = f(2, y + h / 2 * k2)
+    k4 = f(3, y + h * k3)
+    return y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+class Components:
+    """Several arrays stepped as one state by :func:`rk4_step`: ``+`` and multiplication by a number
+    act on each (the same arithmetic as on each array alone); indexing reads and replaces one."""
+
+    __slots__ = ("parts",)
+
+    def __init__(self, parts):
+        self.parts = list(parts)
+
+    def __add__(self, other):
+        return Components([a + b for a, b in zip(self.parts, other.parts)])
+
+    def __rmul__(self, c):
+        return Components([c * a for a in self.parts])
+
+    def __getitem__(self, i):
+        return self.parts[i]
+
+    def __setitem__(self, i, value):
+        self.parts[i] = value
+
+    def __iter__(self):
+        return iter(self.parts)
+
+    def __len__(self):
+        return len(self.parts)
+
+
 def delay_stencils(r: float):
     """For a delay of r >= 1 grid steps: per RK4 stage c in (0, 1/2, 1), the 4 offsets (<= 0) and Lagrange weights."""
     out = []
@@ -129,6 +188,14 @@ def delay_stencils(r: float):
 def delay_lookback(r: float) -> int:
     """Grid points behind the current one that the stencils read."""
     return int(-min(int(s[0][0]) for s in delay_stencils(r)))
+
+
+def history_points(tau, n: int) -> int:
+    r"""Rows of history, at grid times :math:`-(L-1)h,\dots,0`, that :func:`delay_march` reads for the
+    delay ``tau`` (periods: a scalar, or one per member of a batch, the longest counting) with
+    ``n`` steps per period: 1 (the initial state) without delay."""
+    t = float(np.max(tau)) if np.ndim(tau) > 0 else float(tau)
+    return delay_lookback(t * n) + 1 if t > 0 else 1
 
 
 def _stencil_arrays(r):
@@ -189,18 +256,20 @@ def delay_march(rhs, hist, tau, n, n_periods, delayed, record=None):
                 + w[3] * buf[i3, delayed])
 
     y = buf[head].copy()
+    ydm = None
+
+    def f(i, ys):
+        nonlocal ydm
+        if i == 2 and delayed_any:         # with a delay the stencil reads only the stored past:
+            yd = ydm                       # stages 2 and 3 share their delayed value
+        else:
+            yd = yd_at(STAGE_HALF_STEPS[i], ys)
+            ydm = yd if i == 1 else ydm
+        return rhs(j + STAGE_HALF_STEPS[i], ys, yd)
+
     for k in range(n * n_periods):
         j = 2 * k
-        k1 = rhs(j, y, yd_at(0, y))
-        y2 = y + 0.5 * h * k1
-        ydm = yd_at(1, y2)
-        k2 = rhs(j + 1, y2, ydm)
-        y3 = y + 0.5 * h * k2
-        # with a delay the stencil reads only the stored past: stages 2 and 3 share their delayed value
-        k3 = rhs(j + 1, y3, ydm if delayed_any else yd_at(1, y3))
-        y4 = y + h * k3
-        k4 = rhs(j + 2, y4, yd_at(2, y4))
-        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        y = rk4_step(f, y, h)
         head = (head + 1) % L
         buf[head] = y
         if record is not None:
@@ -277,19 +346,15 @@ def delay_monodromy(gamma, F, c, lag, n_steps: int, twist):
     for kstep in range(n):
         i = L + kstep
         k0 = 2 * kstep
-        y, u = Y[i], V[i]
-        g0, gm, g1 = delayed(k0), delayed(k0 + 1), delayed(k0 + 2)
-        F0, Fm, F1 = (F[:, k][None, :, None] for k in (k0, k0 + 1, k0 + 2))
-        c0, cm, c1 = c[k0], c[k0 + 1], c[k0 + 2]
-        a1y, a1u = u, gamma * (F0 * (y - g0) - c0 * u)
-        y2, u2 = y + 0.5 * h * a1y, u + 0.5 * h * a1u
-        a2y, a2u = u2, gamma * (Fm * (y2 - gm) - cm * u2)
-        y3, u3 = y + 0.5 * h * a2y, u + 0.5 * h * a2u
-        a3y, a3u = u3, gamma * (Fm * (y3 - gm) - cm * u3)
-        y4, u4 = y + h * a3y, u + h * a3u
-        a4y, a4u = u4, gamma * (F1 * (y4 - g1) - c1 * u4)
-        Y[i + 1] = y + h / 6 * (a1y + 2 * a2y + 2 * a3y + a4y)
-        V[i + 1] = u + h / 6 * (a1u + 2 * a2u + 2 * a3u + a4u)
+        g = (delayed(k0), delayed(k0 + 1), delayed(k0 + 2))
+        Fk = tuple(F[:, k][None, :, None] for k in (k0, k0 + 1, k0 + 2))
+        ck = (c[k0], c[k0 + 1], c[k0 + 2])
+
+        def f(stage, state):
+            y, u = state
+            m = STAGE_HALF_STEPS[stage]
+            return Components([u, gamma * (Fk[m] * (y - g[m]) - ck[m] * u)])
+        Y[i + 1], V[i + 1] = rk4_step(f, Components([Y[i], V[i]]), h)
     # the new window: nodes n .. n + L, laid out like the initial one
     Mo = np.empty((nq, D, D), complex)
     for b in range(nb):
@@ -312,31 +377,37 @@ def period_rk4(accel, M, a_own, a_up, up, tau0, U0):
     twopi = 2 * math.pi
     cos, floor = math.cos, math.floor
 
-    def rhs(t, tau, U):
+    # the state (t_n, U_n) as one complex number z = t_n + i U_n: the stepper's arithmetic on both in one operation
+    stage_t = (0.0, h / 2, h / 2, h)
+    t = 0.0
+
+    def f(i, z):
+        """The derivative of z at stage i of the step from t."""
+        ts = t + stage_t[i]
+        tau = z.real
+        U = z.imag
         x = (tau - floor(tau)) * M
         j = int(x)
         if j >= M:
             j = M - 1
-        f = x - j
+        r = x - j
         j1 = j + 1 if j + 1 < M else 0
-        f2 = f * f
-        f3 = f2 * f
-        Uup = ((2 * f3 - 3 * f2 + 1) * Ul[j] + (f3 - 2 * f2 + f) * h * dUl[j] + (3 * f2 - 2 * f3) * Ul[j1]
-               + (f3 - f2) * h * dUl[j1])
-        return U / Uup, accel(U, a_own * cos(twopi * t), a_up * cos(twopi * tau), t - tau)
+        r2 = r * r
+        r3 = r2 * r
+        Uup = ((2 * r3 - 3 * r2 + 1) * Ul[j] + (r3 - 2 * r2 + r) * h * dUl[j] + (3 * r2 - 2 * r3) * Ul[j1]
+               + (r3 - r2) * h * dUl[j1])
+        return complex(U / Uup, accel(U, a_own * cos(twopi * ts), a_up * cos(twopi * tau), ts - tau))
 
-    tau, U = float(tau0), float(U0)
+    z = complex(float(tau0), float(U0))
     T, Us, dUs = [0.0] * (M + 1), [0.0] * (M + 1), [0.0] * (M + 1)
     for k in range(M):
         t = k * h
-        a1, b1 = rhs(t, tau, U)
-        T[k], Us[k], dUs[k] = tau, U, b1
-        a2, b2 = rhs(t + h / 2, tau + h / 2 * a1, U + h / 2 * b1)
-        a3, b3 = rhs(t + h / 2, tau + h / 2 * a2, U + h / 2 * b2)
-        a4, b4 = rhs(t + h, tau + h * a3, U + h * b3)
-        tau += h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        U += h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+        k1 = f(0, z)
+        T[k], Us[k], dUs[k] = z.real, z.imag, k1.imag
+        z = rk4_step(f, z, h, k1)
+    tau, U = z.real, z.imag
     T[M], Us[M] = tau, U
-    dUs[M] = rhs(1.0, tau, U)[1]
+    t = 1.0
+    dUs[M] = f(0, z).imag
     return T, Us, dUs
 

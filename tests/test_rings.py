@@ -5,6 +5,7 @@ import pytest
 
 import flapping_formations as ff
 from flapping_formations.beyond import passive as pv, rings as rg
+from flapping_formations.solvers.fixed_step import delay_monodromy
 
 CHI = 1.0
 N, D = 4, 0.3
@@ -91,7 +92,7 @@ def test_bloch_decomposition_equals_the_full_ring(state, bloch):
     n = bloch.n_steps
     tg = np.arange(2 * n + 1) / (2 * n)
     F, c, lag = state.coefficients(tg)
-    full = np.linalg.eigvals(rg.delay_monodromy(state.leader.gamma, np.tile(F, (N, 1)), c, lag, n, 1.0)[0])
+    full = np.linalg.eigvals(delay_monodromy(state.leader.gamma, np.tile(F, (N, 1)), c, lag, n, 1.0)[0])
     lead = np.sort(np.abs(full))[::-1][:6]
     union = np.sort(np.abs(np.concatenate([bloch.of(k) for k in range(N)])))[::-1][:6]
     assert np.allclose(lead, union, rtol=1e-8)
@@ -104,7 +105,7 @@ def test_alternating_bloch_reduction_equals_the_full_ring(leader):
     n = bl.n_steps
     tg = np.arange(2 * n + 1) / (2 * n)
     F, c, lag = rg._separation_coefficients(sep)(tg)
-    full = np.linalg.eigvals(rg.delay_monodromy(leader.gamma, F, c, lag, n, 1.0)[0])
+    full = np.linalg.eigvals(delay_monodromy(leader.gamma, F, c, lag, n, 1.0)[0])
     lead = np.sort(np.abs(full))[::-1][:5]
     union = np.sort(np.abs(np.concatenate([bl.of(k) for k in range(4)])))[::-1][:5]
     assert np.allclose(lead, union, rtol=1e-8)
@@ -168,8 +169,8 @@ def test_comparison_with_the_open_line(leader):
     (lambda L: rg.ring_separation_flapping(L, 0.3, 1.0, 4, [1, 2, 1, 1]), "sig"),
     (lambda L: rg.ring_separation_stability("sep"), "sep"),
     (lambda L: rg.passive_ring_family(L, 1.0, 4, []), "circumferences"),
-    (lambda L: rg.delay_monodromy(1.0, np.ones((1, 9)), np.ones(9), np.full(9, 0.1), 4, 1.0), "n_steps"),
-    (lambda L: rg.delay_monodromy(1.0, np.ones((1, 17)), np.ones(17), np.full(17, 0.05), 8, 1.0), "wake age"),
+    (lambda L: delay_monodromy(1.0, np.ones((1, 9)), np.ones(9), np.full(9, 0.1), 4, 1.0), "n_steps"),
+    (lambda L: delay_monodromy(1.0, np.ones((1, 17)), np.ones(17), np.full(17, 0.05), 8, 1.0), "wake age"),
 ])
 def test_bad_input(leader, call, match):
     with pytest.raises(ValueError, match=match):
@@ -214,7 +215,7 @@ def test_large_ring_margin_vanishes_like_n_to_the_minus_two(states07):
     n = rg.bloch_spectrum(fast, [0.0])[1]
     tg = np.arange(2 * n + 1) / (2 * n)
     F, c, lag = fast.coefficients(tg)
-    full = np.abs(np.linalg.eigvals(rg.delay_monodromy(fast.leader.gamma, np.tile(F, (6, 1)), c, lag, n, 1.0)[0]))
+    full = np.abs(np.linalg.eigvals(delay_monodromy(fast.leader.gamma, np.tile(F, (6, 1)), c, lag, n, 1.0)[0]))
     full = np.sort(full[np.abs(full - 1) > 1e-9])[::-1]                # the translation's 1 removed
     assert abs(full[0] - m6.worst[0]) < 1e-8
 

@@ -46,10 +46,11 @@ modes :math:`x_n=e^{iqn}y`, :math:`q=2\pi k/N`, decouple into
 .. math::  \ddot y=\gamma\Big(F(t)\big[y(t)-e^{-iq}y(s(t))\big]-c(t)\dot y\Big),
 
 one delay equation per mode.  Its period map acts on the history of :math:`(y,\dot y)` over the
-longest wake age; :func:`ring_stability` discretises it with classical RK4 on a fixed grid,
-the delayed values read from the stored grid by cubic Hermite interpolation (the delay
-exceeds one step, so they are never in the current step), and integrates all history basis
-vectors of all modes at once (:func:`~flapping_formations.solvers.fixed_step.delay_monodromy`).  The multipliers of mode k are the
+longest wake age; :func:`ring_stability` hands the coefficients of every mode to the
+fixed-step engine :func:`~flapping_formations.solvers.fixed_step.delay_monodromy`, which
+discretises the map with classical RK4 on a fixed grid, the delayed values read from the stored
+grid by cubic Hermite interpolation (the delay exceeds one step, so they are never in the
+current step), and steps all history basis vectors of all modes at once.  The multipliers of mode k are the
 eigenvalues of that matrix; k = 0 contains the rigid translation (multiplier 1 exactly).
 
 Separation-preserving rings
@@ -88,7 +89,7 @@ from ..model.laws import CHI_RANGE, GAP_RANGE, SpectralLeader, check_equal_gamma
 from ..model.signs import parse_signs, sign_string
 from ..model.leader import Leader
 from ..analysis.solo import solve_leader
-from ..solvers.fixed_step import delay_monodromy  # noqa: F401 (also part of this module's interface)
+from ..solvers.fixed_step import delay_monodromy
 
 __all__ = ["RingState", "passive_ring", "passive_ring_family", "BlochStability", "ring_stability",
            "RingSeparationFlapping", "ring_separation_flapping", "RingComparison",
@@ -476,7 +477,7 @@ class BlochStability:
         Every ``max_abs`` < 1.
     n_steps : int
     rk4_error : float
-        Largest change of ``max_abs`` between n_steps / 2 and n_steps.
+        Largest change of ``max_abs`` between n_steps / 2 and n_steps (the fixed-step engine's RK4 error).
     """
 
     n_flyers: int
@@ -555,7 +556,8 @@ def ring_stability(state: RingState, *, modes=None, n_steps: int | None = None, 
         Mode numbers k in [0, N - 1] (default all).  Modes k and N - k have complex-conjugate
         multipliers.
     n_steps : int, optional
-        RK4 steps per period (default: enough for a wake age of 2.5 steps and RK4 stability).
+        RK4 steps per period of the fixed-step engine (default: enough for a wake age of 2.5 steps and RK4
+        stability).
     keep : int
         Multipliers kept per mode, >= 1.
 
@@ -677,7 +679,8 @@ def ring_margins(state: RingState, sizes, *, n_steps: int | None = None) -> Ring
     r"""Margins :math:`1-\max|\mu|` of rings of ``sizes`` flyers on the symmetric ``state``.
 
     Every ring size samples the Bloch curve of ``state`` (:func:`bloch_spectrum`) at its own
-    wavenumbers; the unique wavenumbers of all sizes are integrated together.
+    wavenumbers; the monodromies of the unique wavenumbers of all sizes are computed together (one call
+    of the fixed-step engine).
     """
     if not isinstance(state, RingState):
         raise ValueError(f"state must be a RingState from passive_ring(); got {type(state).__name__}")
@@ -1146,7 +1149,8 @@ def bloch_run(ring, k: int, t_end, epsilon, *, stability=None, rtol: float = 1e-
     k : int
         The mode, :math:`0\le k<N`.
     t_end : float
-        Periods of the run (``simulate(..., formation="ring")``, DOP853 at ``rtol``, ``atol``).
+        Periods of the run (``simulate(..., formation="ring")``: the delay engine, the method of steps
+        with DOP853 steps at ``rtol``, ``atol``).
     epsilon : float
         Size of the perturbation of the gaps (:func:`bloch_gaps`).
     stability : BlochStability, optional
@@ -1312,7 +1316,7 @@ def neutral_bloch(lattice, n: int, law, ring, bracket, *, n_harmonics: int = 8, 
                   xtol: float = 1e-12) -> NeutralBloch:
     r"""Where, between the wavenumbers ``bracket``, the ring's leading Bloch mode under ``law`` is neutral.
 
-    The mode is the largest multiplier of the passive ``ring`` (:func:`bloch_spectrum`, RK4),
+    The mode is the largest multiplier of the passive ``ring`` (:func:`bloch_spectrum`, on the fixed-step engine),
     continued to ``law`` by :func:`feedback_bloch` at both ends of ``bracket``; :math:`|\mu(q)|=1`
     is then bracketed (Brent, each evaluation started from the last).  There the ring's mode
     oscillates at a real frequency :math:`\omega`, and the open chain's transfer at :math:`|\omega|`
@@ -1378,7 +1382,8 @@ class RingClosure:
     q : ndarray, shape (n_q,)
         The wavenumbers sampled, in :math:`(0,\pi]`.
     ring_multipliers : ndarray of complex, shape (n_q,)
-        The passive ring's largest Bloch multipliers (RK4, :func:`~flapping_formations.beyond.rings.bloch_spectrum`).
+        The passive ring's largest Bloch multipliers (:func:`~flapping_formations.beyond.rings.bloch_spectrum`,
+        on the fixed-step engine).
     passive, controlled : FeedbackBloch
         The closed chain's multipliers of those modes without gains and under ``law``.
     neutral : NeutralBloch
@@ -1414,8 +1419,8 @@ def ring_closure(lattice, n: int, law, neutral_law, *, n_q: int = 8,
     r"""The flyers of ``lattice`` closed into a ring on the deep orbit of follower ``n``, with and without feedback.
 
     The passive ring of ``n_ring`` flyers at follower ``n``'s mean gap (any size samples the same
-    Bloch curve) gives the largest multipliers at ``n_q`` wavenumbers in :math:`[\pi/n_q,\pi]` by
-    RK4 (``n_steps`` per period); the chain's transfer closed periodically
+    Bloch curve) gives the largest multipliers at ``n_q`` wavenumbers in :math:`[\pi/n_q,\pi]` (the
+    fixed-step engine, ``n_steps`` RK4 steps per period); the chain's transfer closed periodically
     (:func:`~flapping_formations.beyond.rings.feedback_bloch`) must reproduce them without gains,
     and is continued from them to ``law``; :func:`~flapping_formations.beyond.rings.neutral_bloch`
     finds where the leading mode under ``neutral_law`` is neutral within ``bracket``.

@@ -53,16 +53,17 @@ operator that maps the segment on :math:`[-\tau,0]` to the one on :math:`[1-\tau
 Discretised monodromy operator
 ------------------------------
 :func:`delayed_stability` represents the segment by its values on the uniform grid
-:math:`t_j=j/n` and advances it by classical RK4 with the delayed values read by 4-point
-Lagrange interpolation on the grid (for :math:`\tau\ge h` every delayed time lies in the
+:math:`t_j=j/n` and hands it to the fixed-step engine
+:func:`~flapping_formations.solvers.fixed_step.delay_march`, which advances it by classical RK4
+with the delayed values read by 4-point Lagrange interpolation on the grid (for :math:`\tau\ge h` every delayed time lies in the
 stored past; the stencil and weights are the same at every step because the grid is
 uniform).  One period is n steps, so the segment maps onto the same grid and the discrete
 operator is a square matrix, built by propagating every unit segment.  This is a
 fourth-order method of steps: its eigenvalues converge to the exact multipliers like
 :math:`h^4` (the eigenfunctions are smooth although the unit segments are not; Breda, Maset &
 Vermiglio's analysis of discretised monodromy operators), and ``tests/test_robustness.py``
-fits the order.  Nonlinear runs of the same model (:func:`delayed_runs`, the same scheme
-applied to the full equations) grow or decay at the rate of the leading multiplier.
+fits the order.  Nonlinear runs of the same model (:func:`delayed_runs`: the full equations
+on the same engine) grow or decay at the rate of the leading multiplier.
 
 Noise
 -----
@@ -71,11 +72,11 @@ Noise
 :math:`\tau_c` on knots spaced :math:`\Delta`, smoothed by a cubic B-spline and scaled to unit
 variance at the knots (so :math:`\eta` is the RMS perturbation, in units of the leader's
 flapping amplitude); :math:`\xi_n=0` before t = 0.  The process is smooth (C²), so the batched
-adaptive integrator (:func:`~flapping_formations.solvers.batch.simulate_batch`, which takes it as
+adaptive engine (:func:`~flapping_formations.solvers.batch.simulate_batch`, which takes it as
 ``noise``) stays accurate, and is evaluated at any time, including the earlier times at
-which a follower meets the noisy wake of the flyer ahead.  :func:`noise_outcomes` integrates
-a seeded ensemble for each noise level (through :func:`~flapping_formations.solvers.sweep.sweep`,
-cached by content) and reports the probability of collision (gap to 0) or break-up (a gap
+which a follower meets the noisy wake of the flyer ahead.  :func:`noise_outcomes` runs
+a seeded ensemble for each noise level on that engine (through
+:func:`~flapping_formations.solvers.sweep.sweep`, cached by content) and reports the probability of collision (gap to 0) or break-up (a gap
 doubles) within the horizon, with Wilson score intervals.
 """
 
@@ -91,7 +92,7 @@ from ..numerics.validate import MAX_STEPS, check_work, duration, grid, in_range,
 from ..model.equations import CHI_RANGE
 from ..model.laws import GAP_RANGE, check_chi, check_gap, check_gaps
 from ..analysis.floquet import check_leader, two_flyer_stability
-from ..solvers.fixed_step import delay_lookback, delay_march, rk4_steps
+from ..solvers.fixed_step import delay_march, history_points, rk4_steps
 from ..numerics.neutral import EIGEN_BAND, below_one, verdict
 from ..model.signs import parse_sigma
 from ..solvers.simulation import LeaderTable
@@ -226,10 +227,7 @@ def _monodromy_operators(leader, d, chi, sigma, tau, tau_a, n):
     dl = 2 if lag else 0                                 # the delayed component: beta or x
     if np.ndim(tau) > 0:
         tau = np.broadcast_to(np.asarray(tau, dtype=float), batch)
-        back = delay_lookback(float(np.max(tau)) * n)
-    else:
-        back = delay_lookback(tau * n) if tau > 0 else 0
-    L = back + 1
+    L = history_points(tau, n)
     m = L + p - 1                                         # unknowns: delayed component on L points, others at 0
     hist = np.zeros((L, p) + batch + (m,))
     for i in range(L):
@@ -367,7 +365,7 @@ def delay_map(leader: Leader, d_values, chi_values, delay_values, *, thrust_lag=
     r"""Stability of :math:`\sigma=\pm1` with delay on a :math:`(d,\chi)` grid, and the largest delay with a stable sign.
 
     ``delay_values`` (thrust delays :math:`\tau`) must be increasing, start at 0 and lie in ``THRUST_DELAY_RANGE`` otherwise (``thrust_lag``: see :func:`delayed_stability`); all
-    points :math:`(\sigma,d,\chi)` of one delay are integrated together.  Progress is shown per delay.
+    points :math:`(\sigma,d,\chi)` of one delay are marched together (one batch of the fixed-step engine).  Progress is shown per delay.
 
     Returns
     -------
@@ -642,7 +640,7 @@ class DelayedRuns:
         Grid times (every step).
     gap : ndarray, shape (n_runs, n_t)
         :math:`X_1(t)-X_2(t)`; NaN after the period at which a deviation from the unperturbed run
-        (integrated alongside by the same scheme) first exceeded :math:`10^{-3}`, or that run's own
+        (marched alongside on the same engine) first exceeded :math:`10^{-3}`, or that run's own
         deviation from d exceeded :math:`10^{-5}` (the runs stop there; an unstable state amplifies the
         scheme's error in the unperturbed run, and its product with the perturbation must stay small).
     epsilon : ndarray, shape (n_runs,)
@@ -714,8 +712,9 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, thru
                  n_steps: int | None = None) -> DelayedRuns:
     r"""Nonlinear runs of the follower with aerodynamic delay and first-order lag (the module's model).
 
-    The follower starts rigidly at gap :math:`d+\epsilon` (for every :math:`t\le0`) and is
-    integrated in :math:`s=X_1^{-1}(X_2)` by the method of steps of :func:`delayed_stability`:
+    The follower starts rigidly at gap :math:`d+\epsilon` (for every :math:`t\le0`); its state, in
+    :math:`s=X_1^{-1}(X_2)`, is advanced by the fixed-step engine of :func:`delayed_stability`
+    (:func:`~flapping_formations.solvers.fixed_step.delay_march`):
 
     .. math::  \dot s&=\frac{U_2}{U_1(s)},\qquad \tau_a\dot b=B(t,s)-b,\\
                \dot U_2&=\gamma\big(T(b(t-\tau))-D(U_2)\big),
@@ -747,8 +746,8 @@ def delayed_runs(leader: Leader, d, chi, sigma, epsilon, n_periods: int, *, thru
     V2 = sig * (f(tg + tau) + tau_a * f.derivative(tg + tau)) + f(s2) * kernel(tg - s2)   # periodic, period 1
     lag = tau_a > 0
     # state rows: s, U, (b); delayed: b, or s (B(t - tau, s(t - tau)) is then formed from it)
-    back = delay_lookback(tau * n) if tau > 0 else 0
-    L = back + 1
+    L = history_points(tau, n)
+    back = L - 1
     th = (np.arange(L) - back) * h                        # history times, last = 0
     s_hist = leader.earlier_time(np.repeat(th[:, None], eps.size, 1), np.broadcast_to(d + eps, (L, eps.size)))
 
@@ -943,8 +942,8 @@ def _formation(kind, gamma, chi, d, n_flyers):
 def ensemble_point(eta, seed, *, kind, gamma, chi, d, n_flyers, t_end, correlation_time, rtol):
     r"""One chunk of :func:`noise_outcomes` (a batched point function of :func:`~flapping_formations.solvers.sweep.sweep`).
 
-    ``eta`` and ``seed`` are arrays over the chunk's members; all are integrated together by
-    :func:`~flapping_formations.solvers.batch.simulate_batch` with :class:`FlappingNoise`.  Returns the
+    ``eta`` and ``seed`` are arrays over the chunk's members; all run together on the batched engine
+    (:func:`~flapping_formations.solvers.batch.simulate_batch`) with :class:`FlappingNoise`.  Returns the
     members' outcome codes (``batch.OUTCOMES``), event times (``t_end`` if none) and mean final gap
     error :math:`|d_n(t_{end})/d_n(0)-1|` (over the followers; 1 for a run that ended).
     """
@@ -1054,7 +1053,7 @@ def noise_outcomes(kind, eta_values, *, gamma=1.0, chi=1.0, d=None, n_flyers: in
     seed : int
     correlation_time : float
     rtol : float
-        Tolerance of the batched integrator, in :math:`[10^{-12},10^{-4}]`.
+        Tolerance of the batched engine, in :math:`[10^{-12},10^{-4}]`.
     cache_dir : path, optional
         Where the sweep is cached; default the package's cache folder (``sweeps/``) when it is on.
     workers : int
@@ -1123,7 +1122,7 @@ class OperatorChecks:
     ----------
     no_delay : list of tuple
         Largest absolute difference between the delayed operator's multipliers without delay or lag
-        and the two-flyer block's (adaptive DOP853), at each point.
+        and the two-flyer block's (:func:`~flapping_formations.analysis.floquet.two_flyer_stability`), at each point.
     n_steps_no_delay : int
         Grid steps per period of that comparison.
     convergence : tuple

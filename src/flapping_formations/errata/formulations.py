@@ -13,8 +13,8 @@ from ..analysis.solo import solve_leader
 
 CH = "formulations"
 _AGREE = 1e-9      # both formulations at rtol 1e-12 must agree in every gap to this
-ROUTE = "both formulations integrated independently (method of steps for the delays; Newton inversion of dense " \
-        "output for the iterative ODEs), DOP853 at relative tolerance $10^{-12}$"
+ROUTE = "both formulations run independently on their engines (the delay engine: the method of steps; the iterative " \
+        "engine: DOP853 flyer by flyer with Newton inversion of the dense output), at relative tolerance $10^{-12}$"
 
 
 @claim("formulations_equivalent", where="§2.1–2.2 (eqs. for $(X_n,U_n,t_n)$ and the iterative ODEs)", chapter=CH,
@@ -47,9 +47,10 @@ def tn_equation() -> Finding:
     dt = float(np.max(np.abs(runs["delay"].earlier_times(tt) - runs["iterative"].earlier_times(tt))))
     ok = dt < _AGREE
     return Finding("agrees" if ok else "substantive error",
-                   why="$t_n$ integrated from this equation equals $t_n$ found by inversion" if ok else
+                   why="$t_n$ integrated from this equation (delay engine) equals $t_n$ found by inversion "
+                       "(iterative engine)" if ok else
                    "the integrated $t_n$ drifts from the inverted one",
-                   evidence=(f"$t_n$ integrated from this equation (delay formulation) and $t_n$ found by inverting "
-                             f"$X_{{n-1}}$ (iterative formulation) differ by at most {num(dt, '.1e')} over $t\\in[0,{T:.3g}]$ "
+                   evidence=(f"$t_n$ integrated from this equation (the delay engine) and $t_n$ found by inverting "
+                             f"$X_{{n-1}}$ (the iterative engine) differ by at most {num(dt, '.1e')} over $t\\in[0,{T:.3g}]$ "
                              f"for three flyers started 3% faster than the leader."),
                    numbers={"max_tn_difference": dt})

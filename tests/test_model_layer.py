@@ -6,26 +6,16 @@ never match, and a reformatted expression still does); the same scan applied to 
 """
 
 import ast
-from pathlib import Path
 
 import pytest
 
-import flapping_formations
+from _walk import PKG, finding, modules, name as _name, tree, where
 
-PKG = Path(flapping_formations.__file__).parent
 MODEL = PKG / "model" / "equations.py"
+
 
 # What writes the model by hand, recognised in the syntax tree of each module (so strings, comments
 # and docstrings never match, and a reformatted expression still does).
-def _name(node):
-    """The last name of a Name, Attribute or Call's function (``np.exp`` -> ``exp``), else ''."""
-    if isinstance(node, ast.Call):
-        node = node.func
-    if isinstance(node, ast.Attribute):
-        return node.attr
-    return node.id if isinstance(node, ast.Name) else ""
-
-
 def _const(node, value):
     return isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and node.value == value
 
@@ -112,17 +102,17 @@ NUMERIC_ONLY = {"wake kernel", "wake coupling B"}
 def hits(path):
     found = []
     symbolic = {"symbolic", "errata"} & set(path.relative_to(PKG).parts)
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(tree(path)):
         for what, detect in DETECTORS.items():
             if symbolic and what in NUMERIC_ONLY:
                 continue
             if detect(node):
-                found.append(f"{path.relative_to(PKG)}:{node.lineno}: {what}: {ast.unparse(node)[:80]}")
+                found.append(finding(where(path), node, what))
     return found
 
 
 def test_model_is_written_in_one_module():
-    offenders = [h for p in sorted(PKG.rglob("*.py")) if p != MODEL for h in hits(p)]
+    offenders = [h for p in modules() if p != MODEL for h in hits(p)]
     assert offenders == [], "\n".join(offenders)
 
 
@@ -155,9 +145,8 @@ def _private_imports(path, source=None):
     """Names with a leading underscore that ``path`` imports from another module of the package
     (private modules such as ``_cache`` and renamings ``x as _x`` are allowed: only the imported
     name counts)."""
-    import ast
     out = []
-    for node in ast.walk(ast.parse(path.read_text() if source is None else source)):
+    for node in ast.walk(tree(path, source)):
         if isinstance(node, ast.ImportFrom) and node.level > 0:
             out += [f"{path.relative_to(PKG)}: from {'.' * node.level}{node.module or ''} import {a.name}"
                     for a in node.names if a.name.startswith("_") and not a.name.startswith("__")
@@ -168,7 +157,7 @@ def _private_imports(path, source=None):
 def test_no_private_helper_is_imported_across_modules():
     """One owner per idea: a helper two modules share is part of its owner's internal API
     (a plain name, not exported), never an underscore name reached into from outside."""
-    offenders = [h for p in sorted(PKG.rglob("*.py")) for h in _private_imports(p)]
+    offenders = [h for p in modules() for h in _private_imports(p)]
     assert offenders == [], "\n".join(offenders)
     # the scan sees such an import when there is one (a source text, nothing written into the package)
     probe = PKG / "analysis" / "_probe.py"

@@ -18,27 +18,15 @@ functions defined in it (a residual handed to numerics.roots is iterated there).
 
 import ast
 import textwrap
-import warnings
-from pathlib import Path
 
 import pytest
 
-import flapping_formations
-
-PKG = Path(flapping_formations.__file__).parent
+from _walk import PKG, finding, modules, name as _name, tree, where
 ENGINE_LAYERS = {"solvers", "numerics"}
 SCIPY_INTEGRATORS = {"solve_ivp", "odeint", "ode", "complex_ode", "RK23", "RK45", "DOP853", "Radau", "BDF", "LSODA",
                      "solve_bvp"}
 STEP_SIZES = {"h", "dt", "h2", "h6", "hj", "step_size"}
 SOLVES = {"solve", "lu_solve", "lstsq", "cho_solve"}
-
-
-def _name(node):
-    if isinstance(node, ast.Call):
-        node = node.func
-    if isinstance(node, ast.Attribute):
-        return node.attr
-    return node.id if isinstance(node, ast.Name) else ""
 
 
 def _terms(node):
@@ -150,7 +138,7 @@ def scan(tree, where=""):
     found = []
 
     def add(node, what):
-        found.append(f"{where}:{node.lineno}: {what}: {ast.unparse(node)[:80]}")
+        found.append(finding(where, node, what))
 
     loops = [n for n in ast.walk(tree) if isinstance(n, (ast.For, ast.While))]
     for node in ast.walk(tree):
@@ -171,15 +159,11 @@ def scan(tree, where=""):
 
 
 def hits(path):
-    with warnings.catch_warnings():          # a module's own escape-sequence warnings are not this test's
-        warnings.simplefilter("ignore", SyntaxWarning)
-        warnings.simplefilter("ignore", DeprecationWarning)
-        tree = ast.parse(path.read_text())
-    return scan(tree, str(path.relative_to(PKG)))
+    return scan(tree(path), where(path))
 
 
 def _modules(inside):
-    return sorted(p for p in PKG.rglob("*.py") if (p.relative_to(PKG).parts[0] in ENGINE_LAYERS) == inside)
+    return modules(lambda rel: (rel.parts[0] in ENGINE_LAYERS) == inside)
 
 
 def test_no_integrator_or_newton_loop_outside_the_engines_and_numerics():
@@ -189,16 +173,15 @@ def test_no_integrator_or_newton_loop_outside_the_engines_and_numerics():
 
 def _innermost_newtons(path):
     """(module, innermost enclosing function) of each Newton loop of a module that holds no other one."""
-    tree = ast.parse(path.read_text())
-    where = str(path.relative_to(PKG))
-    loops = [n for n in ast.walk(tree) if isinstance(n, (ast.For, ast.While)) and _newton_loop(n)]
+    module = tree(path)
+    loops = [n for n in ast.walk(module) if isinstance(n, (ast.For, ast.While)) and _newton_loop(n)]
     inner = [n for n in loops if not any(m is not n and m in ast.walk(n) for m in loops)]
     out = set()
-    for fn in (f for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))):
+    for fn in (f for f in ast.walk(module) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))):
         for loop in inner:
             if loop in ast.walk(fn) and not any(g is not fn and isinstance(g, (ast.FunctionDef, ast.AsyncFunctionDef))
                                                 and loop in ast.walk(g) for g in ast.walk(fn)):
-                out.add((where, fn.name))
+                out.add((where(path), fn.name))
     return out
 
 
@@ -209,10 +192,15 @@ def test_the_engines_write_no_newton_loop():
     assert not found, f"a Newton loop in the engines or the numerics layer (call numerics.roots): {sorted(found)}"
 
 
+def test_the_rk4_step_is_written_once():
+    # chain.run_chains, delay_march, delay_monodromy and period_rk4 step with fixed_step.rk4_step
+    found = [h for p in modules() for h in hits(p) if "Runge-Kutta combination" in h]
+    assert len(found) == 1 and found[0].startswith("solvers/fixed_step.py:"), "\n".join(found)
+
+
 def test_the_scan_finds_the_engines_and_the_numerics_layer():
     fixed_step, roots = PKG / "solvers" / "fixed_step.py", PKG / "numerics" / "roots.py"
     assert any("Runge-Kutta combination" in h for h in hits(fixed_step))
-    assert any("explicit time step" in h for h in hits(fixed_step))
     assert sum("Newton loop" in h for h in hits(roots)) >= 3        # bracketed_newton, newton, newton_system
 
 

@@ -15,9 +15,7 @@ import pytest
 
 BOOK = Path(__file__).resolve().parents[1] / "book"
 MAX_CELL = 25
-NOT_YET = {
-    "errata",
-}
+NOT_YET: set[str] = set()
 
 
 def form(text: str):

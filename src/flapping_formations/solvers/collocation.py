@@ -11,13 +11,15 @@ the finished motion of the flyer ahead.  Instead of a Runge--Kutta stepper, foll
 
 the integrals being exact for the interpolating polynomials (the same method that solves the
 leader's periodic orbit, :mod:`flapping_formations.analysis.solo`).  The nonlinear equations of a
-window are solved by Newton's method with the exact coupling through :math:`X` (the
+window are solved by Newton's method (:func:`~flapping_formations.numerics.roots.newton_system`,
+a chord iteration once the updates are small) with the exact coupling through :math:`X` (the
 derivative :math:`\partial F/\partial X=(\partial F/\partial s)/U_{n-1}(s)`), all node
 values at once in NumPy, so the cost is a few dozen array operations per window, not a
 Python call per stage.  The window length adapts so that the Chebyshev tail of the speed
 stays below ``atol + rtol max|U|``.  Windows end at the breaking points (where the follower
 reaches the place where the flyer ahead was at one of its own breaking points), located
-exactly on the polynomial and iterated until the window's end lies on it; collisions and
+exactly on the polynomial and iterated until the window's end lies on it (Newton,
+:func:`~flapping_formations.numerics.roots.newton`); collisions and
 separations are found on the polynomials of the gap.  The result is the same
 :class:`~flapping_formations.solvers.contract.RawRun` as the other formulations'.
 """
@@ -333,7 +335,6 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
             return got
 
         def solve_window(a, b, xa, ua, sa):
-            nonlocal nfev
             hh = b - a
             tt = a + hh * (nodes + 1) / 2
             Sh = (hh / 2) * Sm

@@ -16,8 +16,8 @@ an engine like the adaptive ones, and the analyses hand it their coefficients:
 ``delay_monodromy``
     The period map of delayed linear blocks around a loop with a Bloch twist (rings).
 ``period_rk4``
-    One period of a follower behind a periodic upstream table in plain floats (shooting for the
-    passive lattice).
+    One period of a follower behind a periodic upstream table in plain Python numbers (shooting for
+    the passive lattice).
 
 Each of them, and the chain engine (:func:`~flapping_formations.solvers.chain.run_chains`), takes
 its steps with the one classical RK4 stepper ``rk4_step``; they differ only in how a stage reads
@@ -366,11 +366,13 @@ def delay_monodromy(gamma, F, c, lag, n_steps: int, twist):
 
 
 def period_rk4(accel, M, a_own, a_up, up, tau0, U0):
-    r"""One period of a follower in :math:`(t_n, U_n)` behind the periodic upstream table ``up``, in plain floats.
+    r"""One period of a follower in :math:`(t_n, U_n)` behind the periodic upstream table ``up``, in plain Python numbers.
 
     ``accel(U, V_n, V_up, lag)`` is the model's scalar follower acceleration
     (:meth:`flapping_formations.model.equations.Model.scalar_follower`); ``up = (P, U, dU, Ubar)`` as
     Python lists on the grid k/M.  Returns node lists of the earlier time, U and dU (length M + 1).
+    The state is stepped by :func:`rk4_step` as one complex number :math:`t_n+iU_n` (both
+    components in one operation, no array call per stage).
     """
     h = 1.0 / M
     Pl, Ul, dUl, Ub = up

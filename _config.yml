@@ -67,9 +67,14 @@ sphinx:
     html_show_copyright: false
     latex_use_xindy: false              # make pdf: the index through makeindex (xindy is not in Debian's TeX set used)
     latex_domain_indices: false         # no Python module index in the PDF (the HTML has none in its pages either)
+    # a signature longer than this is written one parameter a line (a long one would not break on paper)
+    maximum_signature_line_length: 96
     latex_elements:
       # Sphinx would title the contents page with the first part's caption
       tableofcontents: "\\renewcommand{\\contentsname}{Contents}\\sphinxtableofcontents"
+      # no general index on paper: its entries are the API's dotted names, which cannot break in its two
+      # columns (about 400 overfull lines); the HTML keeps the searchable index
+      printindex: ""
       preamble: |
         \makeatletter
         % the bibliography is the body of the References chapter (pdfbook keeps it there), not a chapter of its own
@@ -88,6 +93,9 @@ sphinx:
     tippy_enable_doitips: false
     tippy_enable_mathjax: true
     tippy_skip_anchor_classes: ["headerlink", "sd-stretched-link", "reference external"]
+    # no previews for the API page's links to its own entries (every type in every signature: 1.2 MB of
+    # script for targets on the page being read); chapters' links to the API keep theirs
+    tippy_skip_urls: ["^#flapping_formations\\."]
     # Figures (Figure 1, 2, ...) and display equations numbered through the whole book
     numfig: true
     numfig_secnum_depth: 0

@@ -375,18 +375,12 @@ def test_animation_player_plays_offline(driver, tmp_path):
     assert not errors, errors
 
 
-# Layout faults measured on the quick book of 2026-12-16 and not yet mended (see the README).
-# "wide-math": display equations wider than the column at 1280 px (they scroll inside their own
-# box, book.css, instead of spilling over the sidebar); each should be broken over aligned rows
-# (the chapters' are; the errata's printed forms and the API page's docstrings are not yet).
-KNOWN_LAYOUT_FAULTS: dict[str, set[str]] = {
-    **{page: {"wide-math"} for page in ("errata", "api")},
-    # measured on the quick book of 2026-12-24 (the refereed and the new chapter): a five-column table wider
-    # than the column at 1280 px and numbers in e-notation in passive-chains' tables; in feedback the law's
-    # display equation, its claims' evidence written with rho_max/omega/epsilon and one e-notation number
-    "passive-chains": {"overflow", "e-notation"},
-    "feedback": {"ascii-math", "e-notation"},
-}
+# Layout faults measured on the quick book and not yet mended, page -> rules (none since 2026-12-24:
+# the errata's printed forms are broken over aligned rows by errata.prose.broken, the API page's
+# docstring equations by hand, passive-chains' branch table has a column per lattice, and numbers
+# and claims' evidence go through figures.number and rendered maths).  A fault found later is
+# recorded here with the date it was measured, and mended at its cause.
+KNOWN_LAYOUT_FAULTS: dict[str, set[str]] = {}
 
 
 @pytest.mark.parametrize("page", PAGES)

@@ -96,6 +96,9 @@ def driver(tmp_path_factory):
     drv = webdriver.Chrome(options=opts, service=Service(CHROMEDRIVER))
     drv.set_page_load_timeout(180)   # the API page (1.8 MB, MathJax) took 60 s on a loaded 2-core machine
     drv.set_script_timeout(180)
+    # the client waits longer for chromedriver's answer than the page may take (Selenium's own default is
+    # 120 s, less than the page-load allowance: a loaded machine timed the API page out in the client)
+    drv.command_executor.client_config.timeout = 240
     yield drv
     drv.quit()
 

@@ -145,17 +145,17 @@ def newton(residual, x, *, rtol: float | None = 1e-15, scale=1.0, max_iter: int 
     """
     if rtol is None and gtol is None:
         raise ValueError("newton needs a stopping rule: rtol or gtol")
-    x = np.array(x)
-    x = x.astype(np.result_type(x.dtype, float))
+    x = np.asarray(x)
+    x = x.astype(np.result_type(x.dtype, float))          # a copy: the caller's array is not iterated
     tol = None if rtol is None else rtol * (1 + scale)
     step = np.inf
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):     # a non-finite step: NotConverged
         for _ in range(max_iter):
             g, dg = residual(x)
-            if gtol is not None and np.max(np.abs(g), initial=0.0) <= gtol:
+            if gtol is not None and np.abs(g).max(initial=0.0) <= gtol:
                 return x
             dx = g / dg
-            step = np.max(np.abs(dx), initial=0.0)
+            step = np.abs(dx).max(initial=0.0)
             if not np.isfinite(step):
                 break
             x = x - dx
@@ -286,24 +286,28 @@ def newton_system(residual, x, *, tol: float | None = None, step_tol=None, max_i
     last = np.inf                 # the previous update's largest component
     kept = None                   # the Jacobian last obtained (chord iteration)
     F = J = None                  # the residual at x, once evaluated (a damped step evaluates its point)
+    measure = tol is not None or min_damping is not None      # else max|F| only for the error message
     for it in range(max_iter):
         if F is None:
             F, J = residual(x)
-        size = float(np.max(np.abs(F), initial=0.0))
-        if tol is not None and size < tol:
-            return x
+        if measure:
+            size = float(np.max(np.abs(F), initial=0.0))
+            if tol is not None and size < tol:
+                return x
         if kept is None or reuse_jacobian_below is None or last > reuse_jacobian_below:
             kept = J() if callable(J) else J
         try:
             dx = solve(kept, -F)
         except np.linalg.LinAlgError:
-            raise NotConverged(what, it + 1, size, "singular Jacobian" + ("; " + hint if hint else "")) from None
-        if not np.all(np.isfinite(dx)):
+            raise NotConverged(what, it + 1, float(np.max(np.abs(F), initial=0.0)),
+                               "singular Jacobian" + ("; " + hint if hint else "")) from None
+        if not np.isfinite(dx).all():
+            size = float(np.max(np.abs(F), initial=0.0))
             break
         if min_damping is None:
             x, F = x + dx, None
             if step_tol is not None or stall_tol is not None or reuse_jacobian_below is not None:
-                step = float(np.max(np.abs(dx), initial=0.0))
+                step = float(np.abs(dx).max(initial=0.0))
                 if step_tol is not None and step <= step_tol(x):
                     return x
                 if stall_tol is not None and step <= stall_tol(x) and step > 0.5 * last:

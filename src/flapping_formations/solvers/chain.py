@@ -428,27 +428,29 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
         return Uup, S._eval(S.Xf, S.Uf, idx, idx + 1, w)
 
     C = S.control
+    # the state for rk4_step: (U, t_n) as the rows of one array (half the array operations of two);
+    # under control (U, t_n, phi) as Components (a phase rate may be a number)
     if C is None:
-        y = [U, tau]
+        y = np.array([U, tau])
 
         def stage(t, y, col):
-            return S.rhs(t, y[0], y[1], col)
+            return np.array(S.rhs(t, y[0], y[1], col))
 
         def node(t, y, col):
             Uup, X = lookups(y[1], col, col + 1)      # column col + 1 is written by record()
-            return S._rhs(t, y[0], y[1], Uup), X
+            return np.array(S._rhs(t, y[0], y[1], Uup)), X
     else:
-        y = [U, tau, S.control.phi[S.fol, nh].astype(float)]
+        y = Components([U, tau, S.control.phi[S.fol, nh].astype(float)])
         if given:
-            y = [np.array(C.state0[1], float), tau, np.array(C.state0[2], float)]
+            y = Components([np.array(C.state0[1], float), tau, np.array(C.state0[2], float)])
 
         def stage(t, y, col):
-            return S.feedback_rhs(t, y[0], y[1], y[2], col)[0]
+            return Components(S.feedback_rhs(t, y[0], y[1], y[2], col)[0])
 
         def node(t, y, col):
             d, X, u, du = S.feedback_rhs(t, y[0], y[1], y[2], col, node=True)
             nodal[:] = u, du
-            return d, X
+            return Components(d), X
     nodal = [None, None]
 
     def record_node(k, y, d1, X):
@@ -459,7 +461,6 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
             if C.tau is not None:
                 C.tau[S.fol, nh + k] = y[1]
 
-    y = Components(y)
     d1, X = node(0.0, y, nh)
     record_node(0, y, d1, X)
     stage_t = (0.0, h / 2, h / 2, h)
@@ -468,7 +469,7 @@ def run_chains(S: ChainStack, lag0, n_runs: int, samples_per_period: int, gap_li
             break
         t = k * h
         col = nh + k
-        y = rk4_step(lambda i, ys: Components(stage(t + stage_t[i], ys, col)), y, h, Components(d1))
+        y = rk4_step(lambda i, ys: stage(t + stage_t[i], ys, col), y, h, d1)
         # finished rows are frozen harmlessly (no active row reads them)
         if not state["all"]:
             y[0] = np.where(active, y[0], 1.0)

@@ -361,8 +361,6 @@ def collocation(problem: Problem, *, degree: int = DEGREE, max_break_level: int 
             def residual(v):
                 nonlocal nfev
                 u[1:] = v
-                if not np.isfinite(u).all():
-                    raise _Unresolved
                 x[0] = xa
                 x[1:] = xa + Sh @ u
                 s = it["s"]
@@ -649,11 +647,15 @@ def chain_collocation(problem: Problem, *, degree: int = DEGREE, max_break_level
         def residual(v):
             u[:, 1:] = v
             x[:, 1:] = xa[:, None] + u @ Sh.T
-            s = newton(upstream_residual, it["s"], rtol=None, gtol=1e-3, max_iter=40,
-                       what="the earlier times of a window")
-            s0, g, U_up = it["last"]
-            it["gmax"] = float(np.abs(g).max())
-            s = s0 - g / U_up
+            g, U_up = upstream_residual(it["s"])
+            gmax = float(np.abs(g).max())
+            if gmax > 1e-3:                        # far from the earlier times: refine them alone first,
+                newton(upstream_residual, it["s"] - g / U_up, rtol=None, gtol=1e-3, max_iter=40,
+                       what="the earlier times of a window")     # from this evaluation's step
+                _, g, U_up = it["last"]
+                gmax = float(np.abs(g).max())
+            it["gmax"] = gmax
+            s = it["last"][0] - g / U_up
             it["s"] = s
             if (s[1:] >= a).any():                 # a follower would read the current window
                 raise _Long

@@ -145,7 +145,7 @@ def rk4_step(f, y, h, k1=None):
 
 
 class Components:
-    """Several arrays stepped as one state by :func:`rk4_step`: ``+`` and multiplication by a number
+    """Several arrays stepped as one state by ``rk4_step``: ``+`` and multiplication by a number
     act on each (the same arithmetic as on each array alone); indexing reads and replaces one."""
 
     __slots__ = ("parts",)
@@ -371,7 +371,7 @@ def period_rk4(accel, M, a_own, a_up, up, tau0, U0):
     ``accel(U, V_n, V_up, lag)`` is the model's scalar follower acceleration
     (:meth:`flapping_formations.model.equations.Model.scalar_follower`); ``up = (P, U, dU, Ubar)`` as
     Python lists on the grid k/M.  Returns node lists of the earlier time, U and dU (length M + 1).
-    The state is stepped by :func:`rk4_step` as one complex number :math:`t_n+iU_n` (both
+    The state is stepped by ``rk4_step`` as one complex number :math:`t_n+iU_n` (both
     components in one operation, no array call per stage).
     """
     h = 1.0 / M

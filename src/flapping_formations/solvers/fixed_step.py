@@ -128,9 +128,9 @@ def rk4_step(f, y, h, k1=None):
     r"""One step of classical RK4 for :math:`y'=f`: :math:`y+\frac h6(k_1+2k_2+2k_3+k_4)`.
 
     ``y`` is anything with ``+`` and multiplication by a number: an array, a float, a complex
-    number packing two real components, or :class:`Components` (several arrays stepped together).
+    number packing two real components, or ``Components`` (several arrays stepped together).
     ``f(i, y)`` gets the stage ``i`` = 0, 1, 2, 3 (at the step's start, its midpoint twice, its end:
-    :data:`STAGE_HALF_STEPS`) and that stage's state :math:`y`, :math:`y+\frac h2k_1`,
+    ``STAGE_HALF_STEPS``) and that stage's state :math:`y`, :math:`y+\frac h2k_1`,
     :math:`y+\frac h2k_2`, :math:`y+hk_3`, and returns the derivative in the same form; it reads
     whatever delayed or tabulated values the stage needs itself.  ``k1`` is ``f(0, y)`` when the
     caller has it already (it evaluated the step's start to record it).  Every fixed-step engine of

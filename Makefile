@@ -34,10 +34,11 @@ $(STAMP): environment.lock pyproject.toml
 	@echo "== creating $(VENV) from environment.lock"
 	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	# uv (its version pinned in the lock) installs the lock's wheels in parallel and compiles no
-	# bytecode up front: ~20 s where pip took 80-150 s on this machine; pip only bootstraps it
+	# uv (its version pinned in the lock) installs the lock's wheels in parallel: ~30 s where pip took
+	# 80-150 s on this machine; pip only bootstraps it. Bytecode is compiled at install, as pip does:
+	# where PYTHONDONTWRITEBYTECODE is set, every process would otherwise compile every module it imports
 	$(PY) -m pip install --quiet --disable-pip-version-check "$$(grep -E '^uv==' environment.lock)"
-	$(UV) install --quiet --no-deps --requirement environment.lock
+	$(UV) install --quiet --no-deps --compile-bytecode --requirement environment.lock
 	$(UV) install --quiet --no-deps --no-build-isolation --editable .
 	$(PY) -m ipykernel install --sys-prefix --name python3 --display-name "Python 3" >/dev/null
 	$(UV) check --quiet

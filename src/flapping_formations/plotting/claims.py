@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .figures import number
+
 __all__ = ["Claim", "Claims"]
 
 
@@ -37,7 +39,6 @@ def _cell(text: str) -> str:
 
 def _number(x: float, digits: int = 10) -> str:
     """``x`` for a cell: ``digits`` significant digits, small or large numbers as ``$1.2\\times10^{-7}$``."""
-    from .figures import number
     return number(x, digits) if math.isfinite(x) else str(x)
 
 

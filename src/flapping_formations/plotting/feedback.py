@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .figures import number
 from .style import PAGE_WIDTH_IN, Plot
 
 __all__ = ["stability_map", "peaks_along_chain", "surge_peaks", "cohesive_size", "laws_text", "map_claims",
@@ -164,11 +165,6 @@ def laws_text(verdict, cells) -> str:
                      for a, b in cells) or "none"
 
 
-def _num(x, digits: int = 3) -> str:
-    from .figures import number
-    return number(x, digits)
-
-
 def map_claims(claims, smap, controlled, passive_rho) -> None:
     r"""Record the stability map's claims: at zero gain the feedback transfer is the passive one (its
     :math:`\rho_{\max}` against the largest ``passive_rho`` of the passive chains' own transfer at the
@@ -180,8 +176,8 @@ def map_claims(claims, smap, controlled, passive_rho) -> None:
                  evidence="$\\rho_{\\max}$ of the map at $k=0$ against the largest $\\rho$ of `passive.wave_transfer` "
                           "at the same frequencies")
     claims.holds("Rate feedback without delay makes the chain string stable (linear)", controlled.string_stable,
-                 f"$1-\\rho_{{\\max}}=$ {_num(1 - controlled.rho_max)} $>0$, the maximum at $\\omega=$ "
-                 f"{_num(controlled.rho_max_frequency)} ($\\rho\\to1$ as $\\omega\\to0$; harmonic balance)")
+                 f"$1-\\rho_{{\\max}}=$ {number(1 - controlled.rho_max)} $>0$, the maximum at $\\omega=$ "
+                 f"{number(controlled.rho_max_frequency)} ($\\rho\\to1$ as $\\omega\\to0$; harmonic balance)")
     claims.holds("A sensing delay shrinks the string-stable region", frac[-1] <= frac[0],
                  f"stable fraction {frac[0]:.0f} % at $\\tau_s=0$, {frac[-1]:.0f} % at "
                  f"$\\tau_s={float(smap.tau_s[-1]):g}$")
@@ -222,7 +218,7 @@ def surge_claims(claims, chains, passive_rho_max: float) -> None:
                  evidence=f"log-log fit over flyers {chains.fit_from}–{reach} of the nonlinear chain")
     claims.holds("Chains are causal: a shorter chain is the longer one's first flyers, to round-off",
                  chains.causal_difference <= 1e-12,
-                 f"largest difference {_num(chains.causal_difference, 2)} between chains of "
+                 f"largest difference {number(chains.causal_difference, 2)} between chains of "
                  f"{', '.join(map(str, sizes))} flyers run as separate rows")
     claims.holds("A passive chain keeps the same flyers whatever its length beyond them (causality)",
                  list(breaks) == [min(N, breaks[-1]) for N in sizes],

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 
 import numpy as np
+from .figures import number
 from .style import PAGE_WIDTH_IN, Plot
 
 __all__ = [ 'perturbed_gaps', 'fleet_flapping', 'fleet_cohesion', 'stability_maps', 'delay_regions', 'noise_curves', 'tradeoff_fronts', 'tradeoff_along_gap', 'margin_price', 'gap_margin_fronts',
@@ -746,7 +747,6 @@ def _outcome_text(r, n_flyers: int, t_end: float) -> str:
 
 def branch_lattice_table(lattices, names):
     """Markdown table of lattice branches: spacing, flyer 2's gap, change down the chain, block stability."""
-    from .figures import number
     rows = ["| lattice | flyer 2's mean gap | flyer 3 − flyer 2 | flyer 6 − flyer 5 | spacing (last flyer) "
             "| largest block $\\lvert\\mu\\rvert$ |", "|---|---|---|---|---|---|"]
     for x, nm in zip(lattices, names):
@@ -758,7 +758,6 @@ def branch_lattice_table(lattices, names):
 
 def chain_outcomes(survey, branch: int = 0):
     r"""Markdown table: how each run of one branch ended, and its largest peak over :math:`\epsilon`."""
-    from .figures import number
     rows = ["| $\\epsilon$ | outcome | largest peak / $\\epsilon$ |", "|---|---|---|"]
     for r, e in zip(survey.runs[branch], survey.epsilons):
         N = r.peak.size + 1
@@ -768,7 +767,6 @@ def chain_outcomes(survey, branch: int = 0):
 
 def departure_text(survey, branch: int = 0, tolerance: float = 0.1):
     """Sentence: at which flyer each larger widening leaves the linear run by more than ``tolerance``."""
-    from .figures import number
     runs, eps = survey.runs[branch], survey.epsilons
     gap = float(survey.spacing[branch])
     parts = []

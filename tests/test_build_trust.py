@@ -25,6 +25,8 @@ from pathlib import Path
 import nbformat
 import pytest
 
+from _users import as_user, unavailable
+
 ROOT = Path(__file__).resolve().parents[1]
 BUILD = ROOT / "book" / "_tools" / "build.py"
 sys.path.insert(0, str(BUILD.parent))
@@ -718,12 +720,6 @@ def test_stamps_follow_a_schema_and_never_reach_outside_the_build(tmp_path, caps
     assert buildpy.stamp_problem(site(root), "../a", good["a"])
 
 
-def _as_user(argv, user="nobody"):
-    import pwd
-    pw = pwd.getpwnam(user)
-    return ["setpriv", f"--reuid={pw.pw_uid}", f"--regid={pw.pw_gid}", "--clear-groups", *argv]
-
-
 def _one_clear_line(out):
     assert not re.search(r"Traceback \(most recent call last\):\n\s+File", out), out   # none of the build's own
     lines = [ln for ln in out.splitlines() if ln.startswith("BUILD FAILED")]
@@ -739,7 +735,7 @@ def test_unwritable_build_folder_is_one_line(tmp_path, capsys):
     rc, out, started = build_in_process(capsys, root)
     assert rc == 1 and not started and "cannot write the build folder" in _one_clear_line(out), out
     (root / "_build").unlink()
-    if os.geteuid() != 0 or not shutil.which("setpriv"):
+    if unavailable():       # the read-only part needs another user who can read this checkout
         return
     # a read-only _build (root's, 755) as another user, the real thing
     ro = Path(tempfile.mkdtemp(prefix="ff-ro-build-"))
@@ -748,7 +744,7 @@ def test_unwritable_build_folder_is_one_line(tmp_path, capsys):
         (tree / "_build").mkdir()
         for p in [ro, *ro.rglob("*")]:
             os.chmod(p, 0o755 if p.is_dir() else 0o644)
-        proc = subprocess.run(_as_user(cmd(tree)), capture_output=True, text=True, timeout=300, env=env_for(tree))
+        proc = subprocess.run(as_user(cmd(tree)), capture_output=True, text=True, timeout=300, env=env_for(tree))
         out = proc.stdout + proc.stderr
         assert proc.returncode == 1 and "Permission denied" in _one_clear_line(out), out
         assert list((tree / "_build").iterdir()) == []

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import pytest
 
+from _users import as_user, unavailable
+
 # counts the derivations a process computed (the others came from the cache)
 COUNT = textwrap.dedent("""
     from flapping_formations.numerics import cache as _C
@@ -75,9 +77,7 @@ def _run(cache, code=None, *, user=None, stderr=False):
     env = dict(os.environ, FLAPPING_FORMATIONS_CACHE=str(cache))
     argv = [sys.executable, "-c", DUMP if code is None else code]
     if user:
-        import pwd
-        pw = pwd.getpwnam(user)
-        argv = ["setpriv", f"--reuid={pw.pw_uid}", f"--regid={pw.pw_gid}", "--clear-groups", *argv]
+        argv = as_user(argv, user)
     proc = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout) if proc.stdout.strip() else None
@@ -215,7 +215,7 @@ def test_unwritable_cache_costs_only_time(tmp_path, monkeypatch):
     assert len(lines) == 1 and "cannot be written" in lines[0] and str(tmp_path) in lines[0], lines
 
 
-@pytest.mark.skipif(os.geteuid() != 0 or not shutil.which("setpriv"), reason="needs root and setpriv")
+@pytest.mark.skipif(bool(unavailable()), reason=unavailable() or "")
 def test_read_only_cache_as_another_user():
     """Item 6: a cache another user owns (read-only for this one): the derivations are read from it,
     nothing is written, no PermissionError; one warning line."""

@@ -117,11 +117,8 @@ def test_formulations_numbers(checks):
 
 
 def test_counts_sentence_matches_a_direct_count(checks):
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "book" / "_tools"))
-    import figindex
-    text = figindex.verdict_counts(list(checks.values()))
+    from flapping_formations.errata import pages
+    text = pages.verdict_counts(list(checks.values()))
     for s in er.SEVERITIES:
         assert f"{sum(c.verdict == s for c in checks.values())} {s}" in text
     n_corr = sum(er.REPORT[c.verdict] == "corrected" for c in checks.values())

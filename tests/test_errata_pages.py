@@ -6,17 +6,13 @@ check table, the report's claim table.
 """
 
 import re
-import sys
 from collections import Counter
-from pathlib import Path
 
 import pytest
 from bs4 import BeautifulSoup
 
 from flapping_formations.errata import REPORT, SEVERITIES
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "book" / "_tools"))
-import figindex  # noqa: E402
+from flapping_formations.errata.pages import ERRATA_SECTION
 
 COUNTS = re.compile(r"(\d+) checks: (\d+) agrees, (\d+) substantive error, (\d+) typo, (\d+) imprecise wording, "
                     r"(\d+) notation; reproduction report: (\d+) reproduced, (\d+) corrected, "
@@ -67,7 +63,7 @@ def test_counts_match_each_pages_own_listing(pages):
     rep = dict(zip(("reproduced", "corrected", "differs"), nums[5:]))
     # errata: entries (anchored) in each section
     errata = {}
-    for s, sec in figindex.ERRATA_SECTION.items():
+    for s, sec in ERRATA_SECTION.items():
         node = pages["errata"].find(id=sec)
         assert node is not None, sec
         errata[s] = len(node.select('[id^="check-"]'))

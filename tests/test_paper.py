@@ -7,6 +7,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from flapping_formations.errata import prose
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "book" / "_tools"))
 import paper  # noqa: E402
@@ -107,10 +109,9 @@ def test_label_names_in_prose_become_the_papers_numbers():
     ("a long $" + "x+" * 40 + "y$ formula", None),                     # too long to stay inline
 ])
 def test_plain_typesets_ascii_mathematics(text, tex):
-    """figindex.plain: ASCII mathematics of the errata evidence as TeX; MathJax (and LaTeX) parse
+    """errata.prose.plain: ASCII mathematics of the errata evidence as TeX; MathJax (and LaTeX) parse
     each span, so every span must be balanced, and a long formula becomes a display."""
-    import figindex
-    out = figindex.plain(text)
+    out = prose.plain(text)
     if tex is None:
         assert "\n\n$$" in out and out.count("$$") == 2
     else:
@@ -122,11 +123,10 @@ def test_plain_typesets_ascii_mathematics(text, tex):
 
 def test_prose_math_keeps_a_long_formula_a_display():
     r"""A long formula of a \text{...} statement becomes a display: its blank lines survive."""
-    import figindex
-    out = figindex.prose_math("+".join(f"x_{{{i}}}" for i in range(1, 25)) + "=0"
+    out = prose.prose_math("+".join(f"x_{{{i}}}" for i in range(1, 25)) + "=0"
                               r"\text{ for all }t")
     assert out.startswith("\n\n$$") and out.count("$$") == 2 and "$$\n\n for all $t$" in out
-    assert figindex.prose_math(r"a<b\text{ for }d>0") == "$a<b$ for $d>0$"
+    assert prose.prose_math(r"a<b\text{ for }d>0") == "$a<b$ for $d>0$"
 
 
 @pytest.mark.parametrize("field", ["10.1098/rstb.2005.1733", "https://doi.org/10.1098/rstb.2005.1733",

@@ -17,7 +17,7 @@ carries its severity (``agrees``, ``substantive error``, ``typo``, ``imprecise w
 it, else the report word of the worst check that names the figure's label in its
 ``where``, ``key`` or ``numbers["figure"]`` (``differs`` before ``corrected`` before
 ``reproduced``), else ``reproduced``; a figure beyond the paper is ``extended``.
-:func:`verdict_counts` is the one sentence of counts that the index, the errata and the
+:func:`flapping_formations.errata.pages.verdict_counts` is the one sentence of counts that the index, the errata and the
 reproduction report print.
 """
 
@@ -28,6 +28,10 @@ import re
 from pathlib import Path
 
 import yaml
+# the errata layer writes the vocabulary, the links to its entries and the prose; these tables use them
+from flapping_formations.errata.pages import ERRATA_SECTION, STATUS_ORDER, errata_link, verdict_counts
+from flapping_formations.errata.prose import plain
+from flapping_formations.errata.registry import REPORT, REPORT_STATUSES
 
 TOOLS = Path(__file__).resolve().parent
 BOOK = TOOLS.parent
@@ -75,19 +79,7 @@ def published_figures(text: str) -> list[tuple[int, str]]:
 def published_labels(text: str) -> list[str]:
     """The labels of :func:`published_figures`, in reading order."""
     return [label for _, label in published_figures(text)]
-from flapping_formations.errata.prose import broken  # noqa: E402
-from flapping_formations.errata.registry import REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING  # noqa: E402
 
-STATUS_ORDER = ("differs", "corrected", "reproduced")       # worst first: a figure takes its worst check's word
-# the errata page's section (heading id) for each severity, in the order of the page
-ERRATA_SECTION = {"substantive error": "substantive-errors", "typo": "typos-that-do-not-propagate",
-                  "imprecise wording": "imprecise-wording", "notation": "notation-slips", "agrees": "claims-that-agree"}
-REPORT_MEANING = {
-    "reproduced": "the book gets what the paper prints",
-    "corrected": "the paper's result stands; the book states the right form of a slip in its text",
-    "differs": "the book's result differs from the printed one",
-    "extended": "a figure beyond the paper",
-}
 
 
 def paper_cite(text: str) -> str:
@@ -156,121 +148,9 @@ def report_status(check) -> str:
     return REPORT[check.verdict]
 
 
-def anchor(check) -> str:
-    """HTML id of the check's entry on the errata page."""
-    return "check-" + re.sub(r"[^A-Za-z0-9_-]", "-", check.key)
 
 
-_GREEK = "Delta|gamma|sigma|epsilon|varphi|omega|theta|zeta|iota|beta|rho|chi|tau|phi|mu|pi"
-_GREEK_RE = re.compile(rf"(?<![A-Za-z\\])({_GREEK})(?![A-Za-z])")
-_FUNC_RE = re.compile(r"(?<![A-Za-z\\])(exp|cosh|sinh|tanh|cos|sin|cot|log|arg|sqrt|Abs)\(")
-_E_NUM = re.compile(r"(?<![\w.])([-+]?\d+(?:\.\d+)?)[eE]([-+]?\d+)\b")
-_CODE = re.compile(r"[a-z][a-z0-9]*(?:_[a-z0-9]+)+(?:\(\))?")
-_MATHY = re.compile(rf"[*^~|]|(?<![A-Za-z\\])(?:{_GREEK})(?![A-Za-z])|(?<![A-Za-z])(?:exp|cosh|sinh|tanh|cos|sin|cot|log|"
-                    rf"sqrt|Abs)\(|(?<![\w.])\d+(?:\.\d+)?[eE][-+]?\d+\b|[A-Za-z]_\w|\boo\b")
 
-
-def _to_tex(tok: str) -> str:
-    """One token of ASCII mathematics (SymPy's sstr, or the evidence's shorthand) as TeX."""
-    t = tok.replace("**", "^")
-    t = re.sub(r"\^\(([^()]*)\)", r"^{(\1)}", t)
-    t = re.sub(r"(?<![\w*])([dU])\*(?=\()", r"\1^*", t)   # d*(chi): the paper's starred d*, U* as a function
-    t = re.sub(r"(\w)\*(?![\w(*])", r"\1^*", t)          # d*, U*: a starred symbol
-    t = re.sub(r"(?<!\^)\*", r"\\,", t)                 # a product (not the star of d^*)
-    t = _E_NUM.sub(lambda m: rf"{m.group(1)}\times10^{{{int(m.group(2))}}}", t)
-    t = re.sub(r"(\w)~", r"\\tilde{\1}", t)
-    t = re.sub(r"_inf\b", r"_\\infty", t)
-    t = re.sub(r"\boo\b", r"\\infty", t)
-    t = _FUNC_RE.sub(lambda m: (r"\operatorname{%s}(" % m.group(1)) if m.group(1) in ("sqrt", "Abs")
-                     else "\\" + m.group(1) + "(", t)
-    t = _GREEK_RE.sub(lambda m: "\\" + ("varphi" if m.group(1) == "phi" else m.group(1)) + " ", t)
-    t = re.sub(r"_([A-Za-z]{2,})", r"_{\\mathrm{\1}}", t)
-    return t.replace("|", r"\vert ").replace("%", r"\%").replace("#", r"\#")
-
-
-def _mathy(core: str) -> bool:
-    if _CODE.fullmatch(core) and not _GREEK_RE.match(core) and max(map(len, core.split("_"))) >= 4:
-        return False
-    return bool(_MATHY.search(core))
-
-
-def _prose_part(text: str) -> str:
-    """Text without $math$: tokens of ASCII mathematics become inline math, code names become code."""
-    out, pieces = [], re.split(r"(\s+)", text)
-    i = 0
-    while i < len(pieces):
-        tok = pieces[i]
-        m = re.fullmatch(r"([(\"']*)(.*?)([),.;:\"']*)", tok, re.S)
-        lead, core, trail = m.groups() if m else ("", tok, "")
-        if core and _CODE.fullmatch(core) and not _GREEK_RE.match(core) and max(map(len, core.split("_"))) >= 4:
-            out.append(f"{lead}`{core}`{trail}")
-        elif core and _mathy(core):
-            span = core
-            # keep braces balanced inside one math span: absorb the following tokens until they close
-            while span.count("{") > span.count("}") and i + 2 < len(pieces):
-                span += pieces[i + 1] + pieces[i + 2]
-                i += 2
-                m2 = re.fullmatch(r"(.*?)([),.;:\"']*)", span, re.S)
-                span, trail = m2.groups()
-            # closing parentheses the span opened belong to it, not to the prose: cos(4*pi*d*)
-            while trail.startswith(")") and span.count("(") > span.count(")"):
-                span, trail = span + ")", trail[1:]
-            while lead.endswith("(") and lead.count("(") and span.count(")") > span.count("("):
-                span, lead = "(" + span, lead[:-1]
-            out.append(f"{lead}${_to_tex(span)}${trail}")
-        else:
-            out.append(tok.replace("*", r"\*").replace("_", r"\_"))
-        i += 1
-    return "".join(out)
-
-
-def plain(text: str) -> str:
-    """Plain text with optional $math$ for Markdown, its ASCII mathematics typeset (the prose shows no ``pi*rho``,
-    no ``gamma``, no ``1e-03``): Greek names, products, powers, functions and e-notation become inline math,
-    package names become code."""
-    parts = text.split("$")
-    return "".join(_inline_or_display(p) if i % 2 else _prose_part(p) for i, p in enumerate(parts))
-
-
-LONG_INLINE = 60   # visible characters of an inline formula beyond which it is set on its own line
-
-
-def _inline_or_display(tex: str) -> str:
-    """``$tex$``, or a display formula when it is too long for a line (MathJax does not break
-    inline math, so a long ``$...$`` would run out of the column)."""
-    visible = re.sub(r"\\[A-Za-z]+", "x", tex)          # a command prints about one glyph
-    visible = re.sub(r"[{}^_\s]", "", visible)
-    if len(visible) > LONG_INLINE and "|" not in tex:
-        return f"\n\n$${broken(tex)}$$\n\n"          # broken over aligned rows where it is wider than the column
-    return f"${tex}$"
-
-
-def errata_link(check, text=None) -> str:
-    return f'<a href="errata.html#{anchor(check)}">{text or check.key}</a>'
-
-
-def severity_legend() -> str:
-    """Markdown list: each severity, its meaning and the report word it maps to."""
-    return "\n".join(f"- **{s}** ({SEVERITY_MEANING[s]}): *{REPORT[s]}* in the reproduction report"
-                      for s in SEVERITIES)
-
-
-def report_legend() -> str:
-    """Markdown list: each report word, its meaning and the severities it collects."""
-    out = []
-    for r in REPORT_STATUSES:
-        sev = [s for s in SEVERITIES if REPORT[s] == r]
-        out.append(f"- **{r}**: {REPORT_MEANING[r]}" + (f" (checks: {', '.join(sev)})" if sev else
-                                                         " (figures only)"))
-    return "\n".join(out)
-
-
-def verdict_counts(checks) -> str:
-    """The one sentence of counts printed by the index, the errata and the reproduction report."""
-    sev = {s: sum(c.verdict == s for c in checks) for s in SEVERITIES}
-    rep = {r: sum(report_status(c) == r for c in checks) for r in STATUS_ORDER[::-1]}
-    return (f"{len(checks)} checks: " + ", ".join(f"{sev[s]} {s}" for s in SEVERITIES)
-            + "; reproduction report: " + ", ".join(f"{rep[r]} {r}" for r in rep) + ".")
 
 
 def _mentions(check, label: str) -> bool:
@@ -440,42 +320,3 @@ def report_claim_table(checks, root: Path = ROOT) -> str:
         why = plain(c.why).replace("|", chr(92) + "|")
         lines.append(f"| {key} | {report_status(c)} | {c.verdict} | {why} | {ch} |")
     return "\n".join(lines)
-
-
-def prose_math(tex: str) -> str:
-    r"""MyST prose for a TeX statement that mixes formulas and words (``\text{...}``).
-
-    MathJax cannot break a formula across lines, so one long ``$...$`` would run out of the
-    column; the statement is split at its top-level ``\text{...}`` pieces into formulas and
-    plain words: ``a<b\text{ for }d>0`` becomes ``$a<b$ for $d>0$``.
-    """
-    out, math, i, depth = [], [], 0, 0
-
-    def flush():
-        chunk = re.sub(r"^(?:\\[ ,;:!]|\\q?quad\b|\s)+|(?:\\[ ,;:!]|\\q?quad\b|\s)+$", "", "".join(math))
-        math.clear()
-        if chunk:
-            out.append(_inline_or_display(chunk))
-
-    while i < len(tex):
-        if depth == 0 and tex.startswith("\\text{", i):
-            j, d = i + len("\\text{"), 1
-            while j < len(tex) and d:
-                d += {"{": 1, "}": -1}.get(tex[j], 0)
-                j += 1
-            flush()
-            out.append(tex[i + len("\\text{"):j - 1])
-            i = j
-            continue
-        ch = tex[i]
-        if ch == "\\" and i + 1 < len(tex):
-            math.append(tex[i:i + 2])
-            i += 2
-            continue
-        depth += {"{": 1, "}": -1}.get(ch, 0)
-        math.append(ch)
-        i += 1
-    flush()
-    # words on one line; a display formula keeps the blank lines that make it a display
-    return " ".join(piece if piece.startswith("\n\n$$") else " ".join(piece.split())
-                    for piece in out if piece.strip())

@@ -11,12 +11,55 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-from .prose import broken
-from .registry import SEVERITIES, SEVERITY_MEANING
+from .prose import LONG_INLINE, inline_or_display, prose_math
+from .registry import REPORT, REPORT_STATUSES, SEVERITIES, SEVERITY_MEANING
 
-__all__ = ["Entries", "LONG_INLINE", "severity_list", "counts", "other_errors", "findings"]
+__all__ = ["Entries", "LONG_INLINE", "severity_list", "counts", "other_errors", "findings", "anchor", "errata_link",
+           "severity_legend", "report_legend", "verdict_counts", "STATUS_ORDER", "ERRATA_SECTION", "REPORT_MEANING"]
 
-LONG_INLINE = 60   # visible characters of an inline formula beyond which it is set on its own line
+STATUS_ORDER = ("differs", "corrected", "reproduced")       # worst first: a figure takes its worst check's word
+# the errata page's section (heading id) for each severity, in the order of the page
+ERRATA_SECTION = {"substantive error": "substantive-errors", "typo": "typos-that-do-not-propagate",
+                  "imprecise wording": "imprecise-wording", "notation": "notation-slips", "agrees": "claims-that-agree"}
+REPORT_MEANING = {
+    "reproduced": "the book gets what the paper prints",
+    "corrected": "the paper's result stands; the book states the right form of a slip in its text",
+    "differs": "the book's result differs from the printed one",
+    "extended": "a figure beyond the paper",
+}
+
+
+def anchor(check) -> str:
+    """HTML id of the check's entry on the errata page."""
+    return "check-" + re.sub(r"[^A-Za-z0-9_-]", "-", check.key)
+
+
+def errata_link(check, text=None) -> str:
+    """A link to the check's entry on the errata page (``text``, else the check's key)."""
+    return f'<a href="errata.html#{anchor(check)}">{text or check.key}</a>'
+
+
+def severity_legend() -> str:
+    """Markdown list: each severity, its meaning and the report word it maps to."""
+    return "\n".join(f"- **{s}** ({SEVERITY_MEANING[s]}): *{REPORT[s]}* in the reproduction report"
+                     for s in SEVERITIES)
+
+
+def report_legend() -> str:
+    """Markdown list: each report word, its meaning and the severities it collects."""
+    out = []
+    for r in REPORT_STATUSES:
+        sev = [s for s in SEVERITIES if REPORT[s] == r]
+        out.append(f"- **{r}**: {REPORT_MEANING[r]}" + (f" (checks: {', '.join(sev)})" if sev else " (figures only)"))
+    return "\n".join(out)
+
+
+def verdict_counts(checks) -> str:
+    """The one sentence of counts printed by the index, the errata and the reproduction report."""
+    sev = {s: sum(c.verdict == s for c in checks) for s in SEVERITIES}
+    rep = {r: sum(REPORT[c.verdict] == r for c in checks) for r in STATUS_ORDER[::-1]}
+    return (f"{len(checks)} checks: " + ", ".join(f"{sev[s]} {s}" for s in SEVERITIES)
+            + "; reproduction report: " + ", ".join(f"{rep[r]} {r}" for r in rep) + ".")
 
 
 def _upper(text: str) -> str:
@@ -37,26 +80,28 @@ class Entries:
     cite : callable
         Text -> text with the paper's label names replaced by the paper's numbers.
     math : callable
-        A TeX corrected form (words in ``\\text{...}``) -> Markdown.
+        A TeX corrected form (words in ``\\text{...}``) -> Markdown (default :func:`.prose.prose_math`).
     anchor : callable
-        Check -> the id of its entry.
+        Check -> the id of its entry (default :func:`anchor`).
     chapters : frozenset of str
         The book's pages: a check's chapter among them is linked, any other is named.
     """
 
     cite: object
-    math: object
-    anchor: object
+    math: object = None
+    anchor: object = None
     chapters: frozenset = field(default_factory=frozenset)
+
+    def __post_init__(self):
+        for name, default in (("math", prose_math), ("anchor", anchor)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
 
     def prose(self, text: str) -> str:
         """A check's text (Markdown with ``$TeX$``) with the paper's numbers; a formula too long for a line is
         displayed, broken over aligned rows where it is wider than the column (:func:`.prose.broken`)."""
         parts = self.cite(text).split("$")
-        for i in range(1, len(parts), 2):
-            visible = re.sub(r"[{}^_\s]", "", re.sub(r"\\[A-Za-z]+", "x", parts[i]))
-            parts[i] = f"\n\n$${broken(parts[i])}$$\n\n" if len(visible) > LONG_INLINE else f"${parts[i]}$"
-        return "".join(parts)
+        return "".join(inline_or_display(p) if i % 2 else p for i, p in enumerate(parts))
 
     def formula(self, tex: str) -> str:
         """A corrected form: TeX (words in ``\\text{...}``) or Markdown with ``$TeX$``."""

@@ -21,7 +21,10 @@ import re
 
 import sympy as sp
 
-__all__ = ["tex", "num", "cnum", "nums", "broken", "visible_length"]
+__all__ = ["tex", "num", "cnum", "nums", "broken", "visible_length", "inline_or_display", "plain", "prose_math",
+           "LONG_INLINE"]
+
+LONG_INLINE = 60   # visible characters of an inline formula beyond which it is set on its own line
 
 _E = re.compile(r"^([-+]?\d+(?:\.\d+)?)e([-+]\d+)$")
 
@@ -131,3 +134,126 @@ def broken(tex: str, width: int = 44) -> str:
                 budget = width
             rows.append(signs[k] + piece)
     return r"\begin{aligned}" + lhs + "&=" + r"\\&\quad".join(rows) + r"\end{aligned}"
+
+
+# ------------------------------------------------------------------ ASCII mathematics and words as Markdown
+
+_GREEK = "Delta|gamma|sigma|epsilon|varphi|omega|theta|zeta|iota|beta|rho|chi|tau|phi|mu|pi"
+_GREEK_RE = re.compile(rf"(?<![A-Za-z\\])({_GREEK})(?![A-Za-z])")
+_FUNC_RE = re.compile(r"(?<![A-Za-z\\])(exp|cosh|sinh|tanh|cos|sin|cot|log|arg|sqrt|Abs)\(")
+_E_NUM = re.compile(r"(?<![\w.])([-+]?\d+(?:\.\d+)?)[eE]([-+]?\d+)\b")
+_CODE = re.compile(r"[a-z][a-z0-9]*(?:_[a-z0-9]+)+(?:\(\))?")
+_MATHY = re.compile(rf"[*^~|]|(?<![A-Za-z\\])(?:{_GREEK})(?![A-Za-z])|(?<![A-Za-z])(?:exp|cosh|sinh|tanh|cos|sin|cot|log|"
+                    rf"sqrt|Abs)\(|(?<![\w.])\d+(?:\.\d+)?[eE][-+]?\d+\b|[A-Za-z]_\w|\boo\b")
+
+
+def _to_tex(tok: str) -> str:
+    """One token of ASCII mathematics (SymPy's sstr, or the evidence's shorthand) as TeX."""
+    t = tok.replace("**", "^")
+    t = re.sub(r"\^\(([^()]*)\)", r"^{(\1)}", t)
+    t = re.sub(r"(?<![\w*])([dU])\*(?=\()", r"\1^*", t)   # d*(chi): the paper's starred d*, U* as a function
+    t = re.sub(r"(\w)\*(?![\w(*])", r"\1^*", t)          # d*, U*: a starred symbol
+    t = re.sub(r"(?<!\^)\*", r"\\,", t)                 # a product (not the star of d^*)
+    t = _E_NUM.sub(lambda m: rf"{m.group(1)}\times10^{{{int(m.group(2))}}}", t)
+    t = re.sub(r"(\w)~", r"\\tilde{\1}", t)
+    t = re.sub(r"_inf\b", r"_\\infty", t)
+    t = re.sub(r"\boo\b", r"\\infty", t)
+    t = _FUNC_RE.sub(lambda m: (r"\operatorname{%s}(" % m.group(1)) if m.group(1) in ("sqrt", "Abs")
+                     else "\\" + m.group(1) + "(", t)
+    t = _GREEK_RE.sub(lambda m: "\\" + ("varphi" if m.group(1) == "phi" else m.group(1)) + " ", t)
+    t = re.sub(r"_([A-Za-z]{2,})", r"_{\\mathrm{\1}}", t)
+    return t.replace("|", r"\vert ").replace("%", r"\%").replace("#", r"\#")
+
+
+def _mathy(core: str) -> bool:
+    if _CODE.fullmatch(core) and not _GREEK_RE.match(core) and max(map(len, core.split("_"))) >= 4:
+        return False
+    return bool(_MATHY.search(core))
+
+
+def _prose_part(text: str) -> str:
+    """Text without $math$: tokens of ASCII mathematics become inline math, code names become code."""
+    out, pieces = [], re.split(r"(\s+)", text)
+    i = 0
+    while i < len(pieces):
+        tok = pieces[i]
+        m = re.fullmatch(r"([(\"']*)(.*?)([),.;:\"']*)", tok, re.S)
+        lead, core, trail = m.groups() if m else ("", tok, "")
+        if core and _CODE.fullmatch(core) and not _GREEK_RE.match(core) and max(map(len, core.split("_"))) >= 4:
+            out.append(f"{lead}`{core}`{trail}")
+        elif core and _mathy(core):
+            span = core
+            # keep braces balanced inside one math span: absorb the following tokens until they close
+            while span.count("{") > span.count("}") and i + 2 < len(pieces):
+                span += pieces[i + 1] + pieces[i + 2]
+                i += 2
+                m2 = re.fullmatch(r"(.*?)([),.;:\"']*)", span, re.S)
+                span, trail = m2.groups()
+            # closing parentheses the span opened belong to it, not to the prose: cos(4*pi*d*)
+            while trail.startswith(")") and span.count("(") > span.count(")"):
+                span, trail = span + ")", trail[1:]
+            while lead.endswith("(") and lead.count("(") and span.count(")") > span.count("("):
+                span, lead = "(" + span, lead[:-1]
+            out.append(f"{lead}${_to_tex(span)}${trail}")
+        else:
+            out.append(tok.replace("*", r"\*").replace("_", r"\_"))
+        i += 1
+    return "".join(out)
+
+
+def plain(text: str) -> str:
+    """Plain text with optional $math$ for Markdown, its ASCII mathematics typeset (the prose shows no ``pi*rho``,
+    no ``gamma``, no ``1e-03``): Greek names, products, powers, functions and e-notation become inline math,
+    package names become code."""
+    parts = text.split("$")
+    return "".join(_inline_or_display(p) if i % 2 else _prose_part(p) for i, p in enumerate(parts))
+
+
+def inline_or_display(tex: str) -> str:
+    """``$tex$``, or a display formula (:func:`broken` over aligned rows) when it is too long for a line:
+    MathJax does not break inline maths, so a long ``$...$`` would run out of the column."""
+    return f"\n\n$${broken(tex)}$$\n\n" if visible_length(tex) > LONG_INLINE else f"${tex}$"
+
+
+def _inline_or_display(tex: str) -> str:
+    # a formula with a bar |x| stays inline: a table cell (where these texts go) escapes its bars
+    return f"${tex}$" if "|" in tex else inline_or_display(tex)
+
+
+def prose_math(tex: str) -> str:
+    r"""MyST prose for a TeX statement that mixes formulas and words (``\text{...}``).
+
+    MathJax cannot break a formula across lines, so one long ``$...$`` would run out of the
+    column; the statement is split at its top-level ``\text{...}`` pieces into formulas and
+    plain words: ``a<b\text{ for }d>0`` becomes ``$a<b$ for $d>0$``.
+    """
+    out, math, i, depth = [], [], 0, 0
+
+    def flush():
+        chunk = re.sub(r"^(?:\\[ ,;:!]|\\q?quad\b|\s)+|(?:\\[ ,;:!]|\\q?quad\b|\s)+$", "", "".join(math))
+        math.clear()
+        if chunk:
+            out.append(_inline_or_display(chunk))
+
+    while i < len(tex):
+        if depth == 0 and tex.startswith("\\text{", i):
+            j, d = i + len("\\text{"), 1
+            while j < len(tex) and d:
+                d += {"{": 1, "}": -1}.get(tex[j], 0)
+                j += 1
+            flush()
+            out.append(tex[i + len("\\text{"):j - 1])
+            i = j
+            continue
+        ch = tex[i]
+        if ch == "\\" and i + 1 < len(tex):
+            math.append(tex[i:i + 2])
+            i += 2
+            continue
+        depth += {"{": 1, "}": -1}.get(ch, 0)
+        math.append(ch)
+        i += 1
+    flush()
+    # words on one line; a display formula keeps the blank lines that make it a display
+    return " ".join(piece if piece.startswith("\n\n$$") else " ".join(piece.split())
+                    for piece in out if piece.strip())

@@ -67,10 +67,19 @@ def pytest_configure(config):
     """Under pytest-xdist (``make test``: ``-n 2``) the controller starts the quick book's build
     at once, in the background, so that it runs while the workers go through the other tests;
     the ``quick_book`` fixture then finds it (build.py's lock makes the fixture's own build wait
-    for it, and that second build re-executes nothing)."""
+    for it, and that second build re-executes nothing).
+
+    That build is the run's critical path (the book's tests wait for it, and its HTML step is one
+    process), so the workers yield the processor to it: they run at a lower priority (``nice``
+    +5), which leaves the book about four fifths of the machine while both compete, and all of
+    it to the workers as soon as the book is done."""
     global _EARLY_BUILD
     import subprocess
-    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
+    if hasattr(config, "workerinput"):
+        if os.environ.get("FLAPPING_TEST_NICE", "5") != "0":
+            os.nice(int(os.environ.get("FLAPPING_TEST_NICE", "5")))
+        return
+    if not getattr(config.option, "numprocesses", None):
         return
     root, base, cmd = _book_command()
     base.mkdir(parents=True, exist_ok=True)

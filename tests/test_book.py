@@ -4,6 +4,7 @@ Uses the shared quick build (``quick_book`` in conftest.py): executed notebooks,
 figure files and the HTML pages.
 """
 
+import functools
 import json
 import re
 import sys
@@ -45,7 +46,19 @@ def _notebook_pages(book, toc):
 
 
 def _soup(book, name):
-    return BeautifulSoup((book.html / f"{name}.html").read_text(), "html.parser")
+    return _parsed(book.html / f"{name}.html")
+
+
+def _parsed(page):
+    """The parsed page, once per worker and version of the file: the tests only read the trees, and
+    html.parser takes seconds for the API page (2 MB)."""
+    st = page.stat()
+    return _parse(page, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=None)
+def _parse(page, _mtime, _size):
+    return BeautifulSoup(page.read_text(), "html.parser")
 
 
 def test_every_page_built(book, toc):
@@ -59,7 +72,7 @@ def test_no_script_or_stylesheet_from_another_host(book):
     pages = sorted(book.html.glob("*.html"))
     assert pages
     for page in pages:
-        soup = BeautifulSoup(page.read_text(), "html.parser")
+        soup = _parsed(page)
         for tag, attr in (("script", "src"), ("link", "href"), ("img", "src"), ("iframe", "src"),
                           ("source", "src"), ("embed", "src"), ("object", "data")):
             for el in soup.find_all(tag):
@@ -184,7 +197,7 @@ def test_numbered_references_name_their_targets_number(book, toc):
             page, _, anchor = link.partition("#")
             page = page or f"{name}.html"
             if page not in captions:
-                target_soup = BeautifulSoup((book.html / page).read_text(), "html.parser")
+                target_soup = _parsed(book.html / page)
                 captions[page] = {el["id"]: el.find(class_="caption-number").get_text(strip=True)
                                   for el in target_soup.find_all(["figure", "table"], id=True)
                                   if el.find(class_="caption-number")}

@@ -448,7 +448,9 @@ SKIP = {
     "matched_noise": "ensembles of separation-preserving noisy runs, one per passive ensemble; minutes per call",
     "map_differences": "compares the result containers of stability_maps (FloquetMap, GoldilocksMap) with one another",
     **{n: "writes the errata and index pages' Markdown from Check records (tests/test_errata_page_writer.py)"
-       for n in ("Entries", "counts", "findings", "other_errors")},
+       for n in ("Entries", "counts", "findings", "other_errors", "anchor", "errata_link", "verdict_counts")},
+    **{n: "typesets the errata's ASCII mathematics and TeX statements as Markdown (tests/test_paper.py)"
+       for n in ("plain", "prose_math", "inline_or_display")},
 }
 # every callable of the plotting layer draws or tabulates result objects (number() excepted, fuzzed above);
 # a callable without parameters has nothing to refuse

@@ -202,7 +202,7 @@ def _prose_part(text: str) -> str:
 
 
 def plain(text: str) -> str:
-    """Plain text with optional $math$ for Markdown, its ASCII mathematics typeset (the prose shows no ``pi*rho``,
+    """Plain text (with optional TeX between dollar signs) as Markdown, its ASCII mathematics typeset (the prose shows no ``pi*rho``,
     no ``gamma``, no ``1e-03``): Greek names, products, powers, functions and e-notation become inline math,
     package names become code."""
     parts = text.split("$")

@@ -69,22 +69,17 @@ def pytest_configure(config):
     the ``quick_book`` fixture then finds it (build.py's lock makes the fixture's own build wait
     for it, and that second build re-executes nothing).
 
-    That build is the run's critical path (the book's tests wait for it, and its HTML step is one
-    process), so the workers yield the processor to it: they run at a lower priority (``nice``
-    +5), which leaves the book about four fifths of the machine while both compete, and all of
-    it to the workers as soon as the book is done."""
+    It executes two chapters at a time, not build.py's default of cores + 1: beside the two test
+    workers a third kernel only adds switching between processes (the book is done long before
+    the workers reach the tests that read it)."""
     global _EARLY_BUILD
     import subprocess
-    if hasattr(config, "workerinput"):
-        if os.environ.get("FLAPPING_TEST_NICE", "5") != "0":
-            os.nice(int(os.environ.get("FLAPPING_TEST_NICE", "5")))
-        return
-    if not getattr(config.option, "numprocesses", None):
+    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
         return
     root, base, cmd = _book_command()
     base.mkdir(parents=True, exist_ok=True)
     log = open(base / "early-build.log", "w")
-    _EARLY_BUILD = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    _EARLY_BUILD = subprocess.Popen(cmd + ["--jobs", "2"], stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
 
 def pytest_unconfigure(config):

@@ -105,9 +105,19 @@ def test_incremental_build(tree):
     assert rc == 0 and started == {"alpha"} and cached == {"beta"}, out
     assert printed_value(tree, "alpha") == 22
 
-    # a chapter's source (prose only)
+    # a chapter's prose only: the executed page takes the new text and keeps its outputs, nothing runs,
+    # and the next build trusts the page so written (its stamp records it)
     src = tree / "book" / "beta.md"
     src.write_text(src.read_text() + "\nOne more sentence.\n")
+    started, cached, out, rc = build(tree)
+    assert rc == 0 and not started and cached == {"alpha"} and re.search(r"^\[prose\]\s+beta\b", out, re.M), out
+    page = nbformat.read(tree / "_build" / "site" / "beta.ipynb", as_version=4)
+    assert any("One more sentence." in c.source for c in page.cells if c.cell_type == "markdown")
+    assert printed_value(tree, "beta") == 300
+    started, cached, out, rc = build(tree)
+    assert rc == 0 and not started and cached == {"alpha", "beta"}, out
+    # a code cell's source (however slight the change): the chapter runs
+    src.write_text(src.read_text().replace('print("value"', 'print( "value"'))
     started, cached, out, rc = build(tree)
     assert rc == 0 and started == {"beta"} and cached == {"alpha"}, out
 

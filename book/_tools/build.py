@@ -4,9 +4,10 @@
 Each source ``book/<name>.md`` (a jupytext MyST notebook) is converted into
 ``_build/site-notebooks``, executed by papermill in ``_build/site-staging/<name>`` (its own
 working directory and figure folder), and only a chapter that finished is moved into
-``_build/site`` with its stamp: the hash of what it ran (the converted notebook, its
+``_build/site`` with its stamp: the hash of what it ran (the converted notebook's code cells, its
 parameters, the lock, and the package modules it imported, recorded by a hidden last cell)
-and the SHA-256 of every file it wrote.  A chapter runs again when any of that changed.
+and the SHA-256 of every file it wrote.  A chapter runs again when any of that changed; when only
+its Markdown changed, the executed page takes the new prose and keeps its outputs.
 Parameters (``-p``, ``--params``, ``--params-env``) are checked against the chapter's
 parameters cell (read with ``papermill.inspect_notebook``) and the range each declares at the
 start of its comment, before anything runs.  One build per build folder (a lock); Ctrl-C ends
@@ -135,9 +136,13 @@ def dependency_files(deps) -> list[Path]:
 
 
 def chapter_hash(nb_bytes: bytes, params: dict, deps) -> str:
-    """Content hash of one chapter run: notebook as converted, parameters, lock, dependencies."""
+    """Content hash of one chapter run: what executes of the notebook as converted (its metadata and code
+    cells; the Markdown cells are prose, see ``new_prose``), parameters, lock, dependencies."""
+    nb = json.loads(nb_bytes)
+    code = [[c["source"], c.get("metadata", {}).get("tags", [])] for c in nb["cells"] if c["cell_type"] == "code"]
     h = hashlib.sha256()
-    for part in (nb_bytes, json.dumps(params, sort_keys=True).encode(), LOCK.read_bytes(),
+    for part in (json.dumps([nb.get("metadata"), code], sort_keys=True).encode(),
+                 json.dumps(params, sort_keys=True).encode(), LOCK.read_bytes(),
                  json.dumps(EXECUTION, sort_keys=True).encode()):
         h.update(_sha(part).encode())
     for f in dependency_files(deps):
@@ -565,6 +570,34 @@ def convert(name: str, dest: Path, params: dict, nb) -> Path:
     return out
 
 
+def new_prose(page: Path, converted: Path):
+    """The executed ``page`` with the Markdown cells of ``converted`` (a source whose code, parameters and
+    dependencies are those the page ran: the stamp's hash says so), or None when its prose is unchanged
+    or the two do not line up cell for cell (then the chapter runs again)."""
+    import nbformat
+    new, old = nbformat.read(converted, as_version=4), nbformat.read(page, as_version=4)
+    ran = [c for c in old.cells if c.cell_type == "code"]
+    cells, k = [], 0
+    for c in new.cells:
+        if c.cell_type != "code":
+            cells.append(c)
+            continue
+        if k >= len(ran) or ran[k].source != c.source:
+            return None
+        cells.append(ran[k])
+        k += 1
+        if k < len(ran) and "injected-parameters" in ran[k].metadata.get("tags", []):   # papermill's, after it
+            cells.append(ran[k])
+            k += 1
+    prose = [c.source for c in cells if c.cell_type != "code"]
+    if k != len(ran) or prose == [c.source for c in old.cells if c.cell_type != "code"]:
+        return None
+    for i, c in enumerate(cells):
+        c["id"] = f"cell-{i}"
+    old.cells = cells
+    return old
+
+
 def _finish_notebook(path: Path):
     """Hide papermill's injected-parameters cell (papermill does not copy the tags); returns the
     dependencies the last cell recorded and a note on the slowest cell."""
@@ -898,6 +931,16 @@ def _run_locked(args, names, planned, site: Path, staging: Path, html: Path, tod
         nb_bytes = convert(name, nbdir, params, nb).read_bytes()
         prev = stamps.get(name) or {}
         reason = "forced" if args.force else stale_reason(site, prev, chapter_hash(nb_bytes, params, prev.get("deps")))
+        page = None if reason else new_prose(site / f"{name}.ipynb", nbdir / f"{name}.ipynb")
+        if page is not None:   # only the prose changed: the page takes it, nothing runs
+            import nbformat
+            with deferred_signals():
+                nbformat.write(page, site / f".{name}.ipynb.tmp")
+                os.replace(site / f".{name}.ipynb.tmp", site / f"{name}.ipynb")
+                prev["outputs"][f"{name}.ipynb"] = _file_sha(site / f"{name}.ipynb")
+                write_stamps(stamps_path, stamps)
+            log(f"[prose]    {name}: only its Markdown changed; the executed page takes the new text, nothing runs")
+            continue
         if reason is None:
             log(f"[cached]   {name}")
             continue

@@ -266,3 +266,32 @@ def test_chapter_kernels_get_one_blas_thread(tmp_path):
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         assert env[var] == "1", var
     assert mod.EXECUTION["BLAS_THREADS"] == "1"      # part of every chapter's hash
+
+
+def test_pages_reading_other_sources_see_their_code_and_headings_not_their_prose(tmp_path):
+    """A page that depends on chapter sources (the index, errata and reproduction pages glob ``book/*.md``
+    for figure labels, titles and the headings above figures) runs again when a source's front matter,
+    code or headings change, not when its prose does; any other file counts byte for byte."""
+    sys.path.insert(0, str(BUILD.parent))
+    import build as buildpy
+    saved = buildpy.ROOT
+    try:
+        buildpy.set_root(tmp_path)
+        (tmp_path / "book").mkdir()
+        src = tmp_path / "book" / "x.md"
+        base = HEADER + "# Title\n\nSome prose.\n\n```{code-cell} ipython3\n# a comment\nprint(1)\n```\n\n## Part\n\nMore.\n"
+        src.write_text(base)
+        ref = buildpy._dependency_sha(src)
+        src.write_text(base.replace("Some prose.", "Other words, more of them.").replace("More.", "Less."))
+        assert buildpy._dependency_sha(src) == ref
+        for edit in ("print(1)", "print(2)"), ("# a comment", "# another"), ("## Part", "## Other part"), \
+                    ("# Title", "# New title"), ("name: python3", "name: python2"):
+            src.write_text(base.replace(*edit))
+            assert buildpy._dependency_sha(src) != ref, edit
+        notes = tmp_path / "notes.md"                  # not a chapter source
+        notes.write_text(base)
+        first = buildpy._dependency_sha(notes)
+        notes.write_text(base.replace("More.", "Less."))
+        assert buildpy._dependency_sha(notes) != first
+    finally:
+        buildpy.set_root(saved)

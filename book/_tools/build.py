@@ -147,8 +147,24 @@ def chapter_hash(nb_bytes: bytes, params: dict, deps) -> str:
         h.update(_sha(part).encode())
     for f in dependency_files(deps):
         h.update(str(f.relative_to(ROOT) if f.is_relative_to(ROOT) else f).encode())
-        h.update((_file_sha(f) or "missing").encode())
+        h.update((_dependency_sha(f) or "missing").encode())
     return h.hexdigest()
+
+
+_READ_OF_A_CHAPTER = re.compile(r"\A---\n(?s:.*?)^---$|^```\{code-cell\}(?s:.*?)^```|^#{1,6} [^\n]*$", re.M)
+
+
+def _dependency_sha(f: Path) -> str | None:
+    """SHA-256 of a dependency; of a chapter source (``book/*.md``, which the pages generated from all
+    sources read: figindex) only what other pages read of it, its front matter, code cells and headings,
+    so that an edit of its prose re-runs no other page."""
+    if f.suffix != ".md" or f.parent != BOOK:
+        return _file_sha(f)
+    try:
+        text = f.read_text()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return _sha("\n".join(m.group(0) for m in _READ_OF_A_CHAPTER.finditer(text)).encode())
 
 
 DEPENDENCY_CELL = """\

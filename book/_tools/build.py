@@ -580,10 +580,16 @@ def convert(name: str, dest: Path, params: dict, nb) -> Path:
     nb.metadata.setdefault("kernelspec", {"display_name": "Python 3", "language": "python"})["name"] = "python3"
     for i, c in enumerate(nb.cells):  # deterministic ids: an unchanged source gives an unchanged hash
         c["id"] = f"cell-{i}"
-    out, tmp = dest / f"{name}.ipynb", dest / f".{name}.ipynb.tmp"
+    return write_notebook(nb, dest / f"{name}.ipynb")
+
+
+def write_notebook(nb, path: Path) -> Path:
+    """Write ``nb`` to ``path`` atomically (a temporary file beside it, then a rename)."""
+    import nbformat
+    tmp = path.with_name(f".{path.name}.tmp")
     nbformat.write(nb, tmp)
-    tmp.replace(out)
-    return out
+    tmp.replace(path)
+    return path
 
 
 def new_prose(page: Path, converted: Path):
@@ -949,10 +955,8 @@ def _run_locked(args, names, planned, site: Path, staging: Path, html: Path, tod
         reason = "forced" if args.force else stale_reason(site, prev, chapter_hash(nb_bytes, params, prev.get("deps")))
         page = None if reason else new_prose(site / f"{name}.ipynb", nbdir / f"{name}.ipynb")
         if page is not None:   # only the prose changed: the page takes it, nothing runs
-            import nbformat
             with deferred_signals():
-                nbformat.write(page, site / f".{name}.ipynb.tmp")
-                os.replace(site / f".{name}.ipynb.tmp", site / f"{name}.ipynb")
+                write_notebook(page, site / f"{name}.ipynb")
                 prev["outputs"][f"{name}.ipynb"] = _file_sha(site / f"{name}.ipynb")
                 write_stamps(stamps_path, stamps)
             log(f"[prose]    {name}: only its Markdown changed; the executed page takes the new text, nothing runs")

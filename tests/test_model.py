@@ -213,3 +213,25 @@ def test_beta_two_end_to_end():
     fm = floquet.floquet_map(L, [d], [1.0])
     assert fm.of(s)[0, 0] == pytest.approx(mu.max_abs, rel=1e-6)
     assert abs(floquet.floquet_map(ff.solve_leader(1.0), [d], [1.0]).of(s)[0, 0] - mu.max_abs) > 1e-3
+
+
+def test_unchecked_kernel_equals_the_checked_one_and_only_the_checked_one_refuses(rng):
+    """``checked=False`` (the engines' kernels, whose lags are t - s >= 0 by construction) skips the
+    check, not the arithmetic: the same floats as the checked kernel, each within one rounding of
+    ``math.exp`` element by element; only the checked kernel names a bad lag."""
+    chi = rng.uniform(0.05, 5.0, 17)
+    lag = rng.uniform(0.0, 30.0, 17)
+    for c, x in ((chi, lag), (0.8, lag), (chi[:, None], lag[None, :])):
+        fast, slow = Model().kernel(c, checked=False), Model().kernel(c)
+        assert not fast.checked and slow.checked
+        np.testing.assert_array_equal(fast(x), slow(x))
+        ref = np.vectorize(lambda a, b: math.exp(-a / b))(x, c)
+        np.testing.assert_allclose(fast(x), ref, rtol=4e-16, atol=0)
+        K, dK = fast.with_derivative(x)
+        np.testing.assert_array_equal(dK, slow.derivative(x))
+    for bad in (np.array([0.5, np.nan]), -800.0, "x"):
+        with pytest.raises(ValueError, match=r"lag must be real times >= -700 chi"):
+            Model().kernel(1.0)(bad)
+    with pytest.raises(ValueError, match=r"lag, chi must broadcast against each other; got shapes lag \(4,\), chi \(3,\)"):
+        Model().kernel(np.ones(3))(np.ones(4))
+    assert GaussianWake(0.7, checked=False).checked is False     # a new kernel class inherits the flag

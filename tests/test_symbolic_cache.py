@@ -26,9 +26,10 @@ from _users import as_user, unavailable
 # counts the derivations a process computed (the others came from the cache)
 COUNT = textwrap.dedent("""
     from flapping_formations.numerics import cache as _C
-    _computed = []
+    _computed, _requested = [], []
     _orig_cached = _C.cached
     def _counting(kind, k, compute, encode, decode):
+        _requested.append(k)
         def c():
             _computed.append(kind)
             return compute()
@@ -108,12 +109,13 @@ SMALL = COUNT + textwrap.dedent("""
     import sympy as sp
     from flapping_formations import symbolic
     from flapping_formations.symbolic import solo
-    forms = sp.srepr(solo.kinematics()["t2"])
+    forms = [sp.srepr(solo.kinematics()["t2"]), sp.srepr(solo.expansion())]
     name = sorted(solo.derived())[0]
     rec = symbolic.derived(name)
     f = symbolic.numeric(name)
     x = [2 if a.is_integer else 0.7 for a in rec.args]
-    json.dump({"forms": forms, "value": complex(f(*x)).real, "computed": _computed}, sys.stdout)
+    json.dump({"forms": forms, "value": complex(f(*x)).real, "computed": _computed, "requested": _requested},
+              sys.stdout)
 """)
 
 
@@ -165,8 +167,11 @@ def test_forged_entries_never_run_code_and_are_derived_again(tmp_path):
                lambda p: p.replace(b'["Symbol", "', b'["Symbol", "__import__(\'os\').system(\'touch x\')', 1),
                lambda p: p.replace(b'"Add"', b'"sympify"', 1),
                lambda p: b'{"format": 2, "value": {"sympy": ["Add", "open(\'%s\', \'w\')"]}}' % str(marker).encode()]
-    # each attack on an entry of its own (one it changes), all refused in one process
-    free = sorted(ref.name for ref in (tmp_path / "refs" / "symbolic").iterdir())
+    # each attack on an entry of its own (one it changes), all refused in one process; the entries
+    # attacked are ones the process asks the cache for (an entry that only fed another one's
+    # derivation is never read once that one is stored, so forging it would prove nothing)
+    free = sorted(set(warm["requested"]) & {ref.name for ref in (tmp_path / "refs" / "symbolic").iterdir()})
+    assert len(free) >= len(attacks), free
     for attack in attacks:
         name = next(n for n in free if _forge(tmp_path, "symbolic", attack, only=n, changed=True))
         free.remove(name)

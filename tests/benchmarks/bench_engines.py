@@ -6,8 +6,13 @@
 ``OLD_SRC`` is the ``src`` folder of another checkout (e.g. ``git worktree add /tmp/old <rev>``).
 Every case runs in a fresh interpreter for each tree (``PYTHONPATH`` set to that tree), the two
 trees alternating, ``--repeat`` times; the case times only its call (the leader and other
-set-up are built before the clock starts) and prints the result's checksum, so the two trees are
-seen to compute the same thing.  Printed: the median time of each tree, their ratio new/old and
+set-up are built before the clock starts) in processor seconds of its own process (BLAS at
+one thread: other processes on a shared machine then slow it less than they slow the wall
+clock).  Every module of the package (but its symbolic, errata and plotting layers) and of SciPy
+that a run may need is imported before the clock starts: ``import flapping_formations`` leaves
+them to the first run that needs them, and a timed first call would count their import as the
+engine's speed.  Each prints the result's checksum, so the two trees are seen to compute the
+same thing.  Printed: the median time of each tree, their ratio new/old and
 whether the checksums agree (to 1e-9 relative).  A ratio above 1.10 is flagged.
 """
 
@@ -36,6 +41,14 @@ def _imp(*names):
         except ImportError:
             pass
     raise ImportError(names)
+import pkgutil
+for _m in pkgutil.walk_packages(ff.__path__, "flapping_formations."):   # imported before any clock
+    if not any(k in _m.name for k in (".symbolic", ".errata", ".plotting", ".figures", ".plots")):
+        importlib.import_module(_m.name)
+import scipy.integrate, scipy.interpolate, scipy.linalg, scipy.optimize, scipy.special
+def _kw(f, new, old, value):     # a keyword renamed between the trees (issue 24's vocabulary)
+    import inspect
+    return {new if new in inspect.signature(f).parameters else old: value}
 """
 
 CASES = {
@@ -69,24 +82,41 @@ CASES = {
         "r = ff.noise_outcomes('in-phase', [0.05, 0.2], d=0.3, n_members=16, t_end=10.0); out = r.p_loss"),
     "delayed stability (thrust_delay = 0.1)": (
         "L = ff.solve_leader(1.0)",
-        "r = ff.delayed_stability(L, 0.5, 1.0, 1, thrust_delay=0.1); out = np.abs(r.multipliers)"),
+        "r = ff.delayed_stability(L, 0.5, 1.0, 1, **_kw(ff.delayed_stability, 'thrust_delay', 'tau', 0.1));"
+        " out = np.abs(r.multipliers)"),
 }
 
 
+# results that differ from the older trees' on purpose: the commit that changed them, and why
+NAMED = {"passive chain of 40 (20 periods)":
+         "9136c40: a collision is the gap closing, not a gap below 4hU; the colliding flyer's peak grows"}
+
+
 def _script(setup, timed):
-    return (PRELUDE + setup + "\n" + "t0 = time.perf_counter()\n" + timed + "\n"
-            + "dt = time.perf_counter() - t0\n"
+    return (PRELUDE + setup + "\n" + "t0 = time.process_time()\n" + timed + "\n"
+            + "dt = time.process_time() - t0\n"
             + "a = np.asarray(out, dtype=float).ravel(); a = a[np.isfinite(a)]\n"
             + "print(json.dumps({'seconds': dt, 'sum': float(np.sum(np.abs(a))), 'n': int(a.size)}))\n")
 
 
 def run(src: Path, code: str) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(src), FLAPPING_FORMATIONS_CACHE="", MPLBACKEND="Agg")
+    env = dict(os.environ, PYTHONPATH=str(src), FLAPPING_FORMATIONS_CACHE="", MPLBACKEND="Agg",
+               OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     env.pop("FLAPPING_FORMATIONS_CACHE")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=900)
     if out.returncode:
         raise RuntimeError(f"case failed with PYTHONPATH={src}:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _revision(src: Path) -> str:
+    """The commit a tree is checked out at (``+changes`` when its tracked files differ), if it is a checkout."""
+    def git(*a):
+        return subprocess.run(["git", "-C", str(src), *a], capture_output=True, text=True).stdout.strip()
+    rev = git("rev-parse", "--short", "HEAD")
+    if not rev:
+        return "not a git checkout"
+    return rev + ("+changes" if git("status", "--porcelain", "--untracked-files=no", "--", ".") else "")
 
 
 def main(argv=None):
@@ -97,8 +127,8 @@ def main(argv=None):
     ap.add_argument("--json", type=Path, help="write the measurements here")
     args = ap.parse_args(argv)
     rows = []
-    print(f"new: {NEW_SRC}\nold: {args.vs}\n")
-    print(f"{'case':52} {'old s':>8} {'new s':>8} {'new/old':>8}  same result")
+    print(f"new: {NEW_SRC} ({_revision(NEW_SRC)})\nold: {args.vs} ({_revision(args.vs)})\n")
+    print(f"{'case':52} {'old CPU s':>10} {'new CPU s':>10} {'new/old':>8}  same result")
     for name, (setup, timed) in CASES.items():
         if args.only and args.only not in name:
             continue
@@ -112,7 +142,8 @@ def main(argv=None):
         so, sn = old[0]["sum"], new[0]["sum"]
         same = old[0]["n"] == new[0]["n"] and abs(so - sn) <= 1e-9 * max(abs(so), abs(sn), 1e-300)
         flag = "  SLOWER" if tn / to > 1.10 else ""
-        print(f"{name:52} {to:8.3f} {tn:8.3f} {tn / to:8.2f}  {'yes' if same else 'NO'}{flag}", flush=True)
+        verdict = "yes" if same else (f"no, named ({NAMED[name]})" if name in NAMED else "NO")
+        print(f"{name:52} {to:10.3f} {tn:10.3f} {tn / to:8.2f}  {verdict}{flag}", flush=True)
         rows.append(dict(case=name, old=[r["seconds"] for r in old], new=[r["seconds"] for r in new],
                          ratio=tn / to, same_result=same))
     if args.json:

@@ -72,7 +72,7 @@ class FleetFlapping(SeparationFlapping):
             raise ValueError(f"leader must be a Leader from solve_leader(); got {type(leader).__name__}")
         self.leader = leader
         self.d, self.chi = check_gap("d", d), check_chi("chi", chi)
-        self.kernel = leader.model.kernel(self.chi)
+        self.kernel = leader.model.kernel(self.chi, checked=False)
         self.signs = parse_signs(signs)
         self.signs.setflags(write=False)
         self.n_flyers = N = len(self.signs)

@@ -72,7 +72,7 @@ def _grid_block(leader, t, d, chi, sigma, V_up, dV_up):
     T, f, _, U = leader_at(leader, t, d, 2)          # [t, t_2(t)] and V_1, U_1 there, kept for the next block
     s = T[1]
     model = leader.model
-    return model.block_coefficient(sigma * f[0], V_up(s), dV_up(s), t - s, U[1], model.kernel(chi))
+    return model.block_coefficient(sigma * f[0], V_up(s), dV_up(s), t - s, U[1], model.kernel(chi, checked=False))
 
 
 def block_coefficient(leader: Leader, t, d, chi, sigma, V_up, dV_up):
@@ -267,7 +267,7 @@ def two_flyer_stability(leader: Leader, d, chi, sigma, *, rtol: float = 1e-12, e
     sigma = parse_sigma(sigma)
     rtol = in_range("rtol", rtol, 1e-14, 1e-4)
     g, f, model = leader.gamma, leader.flapping, leader.model
-    kernel = model.kernel(chi)
+    kernel = model.kernel(chi, checked=False)
     lag = None if exact_t2 else LagSpline(leader, [d])
 
     def rhs(t, y):            # one time: the scalar evaluations (no array overhead)
@@ -347,7 +347,7 @@ def floquet_map(leader: Leader, d_values, chi_values, *, signs=(1, -1), n_steps:
     f = leader.flapping
     gain = model.block_gain(sig[:, None, None] * f(tg)[None], leader.U(s)[None])   # (n_sig, n_d, 2n+1)
     V, dV, lag = f(s), f.derivative(s), tg - s
-    kernel = model.kernel(chi[None, :])
+    kernel = model.kernel(chi[None, :], checked=False)
 
     def F_at(k):
         w = model.wake_slope(V[:, k, None], dV[:, k, None], lag[:, k, None], kernel)       # (n_d, n_chi)

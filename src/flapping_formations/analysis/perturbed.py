@@ -63,7 +63,7 @@ def follower_runs(leader: Leader, V2, s0, U0, t_end, *, chi, d_break, t_eval, rt
     f, model = leader.flapping, leader.model
     U1 = leader.U_small
     g = model.gamma_of(2)
-    kernel = model.kernel(chi)
+    kernel = model.kernel(chi, checked=False)
     n_runs = len(s0)
     S = np.full((n_runs, len(t_eval)), np.nan)
     U = np.full((n_runs, len(t_eval)), np.nan)

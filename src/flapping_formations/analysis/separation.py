@@ -64,7 +64,7 @@ class LimitFlapping:
             raise ValueError(f"limit_flapping needs signs 'in-phase' or 'out-of-phase'; got {signs!r}")
         self.signs = signs
         check_equal_gamma(leader)
-        self._kernel = leader.model.kernel(self.chi)
+        self._kernel = leader.model.kernel(self.chi, checked=False)
         self._spec = SpectralLeader.get(leader, self.chi)
         self._G = self._spec.transfer(self.d, None, signs)[0]
 

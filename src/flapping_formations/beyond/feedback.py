@@ -453,7 +453,7 @@ class TransferParts:
         tg = np.arange(M) / M
         i = n - 1
         model = lattice.leader.model
-        kernel = model.kernel(lattice.chi)
+        kernel = model.kernel(lattice.chi, checked=False)
         Vn = lattice.flapping(np.full(M, i), tg)
         Vu = lattice.flapping(np.full(M, i - 1), tg - lag)
         B = model.relative_flapping(Vn, Vu, kernel(lag))

@@ -276,7 +276,7 @@ class RingState:
         Us = self.mean_speed / (1 + _evaluate(self._coef, xi - self.delta, 1))
         Ut = self.mean_speed / (1 + _evaluate(self._coef, xi, 1))
         model, f = self.leader.model, self.leader.flapping
-        kernel = model.kernel(self.chi)
+        kernel = model.kernel(self.chi, checked=False)
         B = model.relative_flapping(f(t), f(s), kernel(t - s))
         F = model.block_coefficient(B, f(s), f.derivative(s), t - s, Us, kernel)
         return F, model.damping(Ut), t - s
@@ -909,7 +909,7 @@ def ring_separation_flapping(leader: Leader, d, chi, n_flyers, signs="in-phase")
 def _separation_coefficients(sep: RingSeparationFlapping):
     leader, d = sep.leader, sep.d
     model = leader.model
-    kernel = model.kernel(sep.chi)
+    kernel = model.kernel(sep.chi, checked=False)
 
     def coef(tg):
         s = leader.earlier_time(tg, d)

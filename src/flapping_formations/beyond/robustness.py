@@ -147,7 +147,7 @@ def delay_coefficients(leader: Leader, d, chi, sigma, thrust_delay, n_steps: int
         raise ValueError(f"sigma must be +1 or -1 (or an array of them); got {sigma.ravel()!r}")
     tau = real_array("thrust_delay", thrust_delay, lo=0.0, hi=THRUST_DELAY_RANGE[1])
     tau = float(tau) if tau.ndim == 0 else tau
-    kernel = model.kernel(chi)
+    kernel = model.kernel(chi, checked=False)
 
     def k_of(t):
         s = leader.earlier_time(np.broadcast_to(t, np.broadcast(t, d).shape), np.broadcast_to(d, np.broadcast(t, d).shape))

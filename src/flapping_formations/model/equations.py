@@ -91,13 +91,18 @@ class WakeKernel:
 
     Subclasses implement ``__call__``, ``derivative`` and ``scalar``.  ``chi`` is
     the kernel's time scale (a float in ``CHI_RANGE``, or an array of them that broadcasts against ``lag``).
+    ``checked`` (default): every call checks its lags and names what is wrong.  An engine or analysis
+    whose lags are ``t - s`` with ``s`` an earlier time (so ``>= 0`` by construction, in arrays whose
+    shapes it built) makes its kernel with ``checked=False``: its right-hand side evaluates the kernel
+    at every stage, where the check cost a passive chain of 40 flyers about a tenth of its time.
     """
 
-    __slots__ = ("chi",)
+    __slots__ = ("chi", "checked")
 
-    def __init__(self, chi):
+    def __init__(self, chi, *, checked: bool = True):
         a = real_array("chi", chi, lo=CHI_RANGE[0], hi=CHI_RANGE[1])
         self.chi = float(a) if a.ndim == 0 else a
+        self.checked = bool(checked)
 
     def __call__(self, lag):           # pragma: no cover - abstract
         raise NotImplementedError
@@ -127,17 +132,29 @@ class ExponentialWake(WakeKernel):
     __slots__ = ()
 
     def __call__(self, lag):
-        return np.exp(-self._lag(lag) / self.chi)
+        if not self.checked:
+            return np.exp(-np.asarray(lag, dtype=float) / self.chi)
+        a = self._lag(lag)
+        try:
+            return np.exp(-a / self.chi)
+        except ValueError:   # shapes that do not broadcast: the error names both (raises)
+            broadcast_shape(lag=a, chi=self.chi)
+            raise
 
     def _lag(self, lag):
-        """``lag`` as floats with K <= e^700 (lag >= -700 chi, NaN refused), else ``ValueError``."""
+        """``lag`` as floats with K <= e^700 (lag >= -700 chi, NaN refused), else ``ValueError``.
+
+        On an engine's hot path (every right-hand side of a chain): one comparison, no copy of
+        a float array; the shapes are checked by the arithmetic that uses them.
+        """
         try:
             a = np.asarray(lag, dtype=float)
+            ok = bool((a >= -700.0 * self.chi).all())
         except (TypeError, ValueError):
-            a = None
-        if a is not None and not isinstance(self.chi, float):
-            broadcast_shape(lag=a, chi=self.chi)
-        if a is None or not np.all(a >= -700.0 * self.chi):
+            a, ok = None, False
+            if np.ndim(self.chi) and np.ndim(lag):   # a shape mismatch: name both shapes
+                broadcast_shape(lag=lag, chi=self.chi)
+        if not ok:
             raise ValueError(f"lag must be real times >= -700 chi (K = exp(-lag/chi) <= e^700; a wake is felt at "
                              f"lag >= 0), chi = {self.chi!r}; got {lag!r}")
         return a
@@ -248,9 +265,9 @@ class Model:
             raise ValueError(f"n must lie in [1, {len(self.gamma)}] (flyers of this model); got {n!r}")
         return self.gamma[n - 1]
 
-    def kernel(self, chi) -> WakeKernel:
-        r"""The wake kernel with time scale ``chi`` (float or array)."""
-        return self.wake(chi)
+    def kernel(self, chi, *, checked: bool = True) -> WakeKernel:
+        r"""The wake kernel with time scale ``chi`` (float or array); ``checked``: see :class:`WakeKernel`."""
+        return self.wake(chi, checked=checked)
 
     # -- laws -----------------------------------------------------------------------------------
     @staticmethod

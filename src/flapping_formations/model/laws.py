@@ -127,7 +127,7 @@ class SeparationFlapping:
         check_equal_gamma(leader)
         self.leader = leader
         self.d, self.chi = check_gap("d", d), check_chi("chi", chi)
-        self.kernel = leader.model.kernel(self.chi)
+        self.kernel = leader.model.kernel(self.chi, checked=False)
         self.signs = parse_signs(signs)
         self.signs.setflags(write=False)
         self.n_flyers = len(self.signs)

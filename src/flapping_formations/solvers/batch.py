@@ -466,7 +466,7 @@ def simulate_batch(leader: Leader, flapping, n_flyers: int, t_end, *, gaps=1.0, 
 
     def kernel(mem):
         if kern["mem"] is not mem:
-            kern["mem"], kern["k"] = mem, mdl.kernel(chi_b[mem][:, None])
+            kern["mem"], kern["k"] = mem, mdl.kernel(chi_b[mem][:, None], checked=False)
         return kern["k"]
 
     def rhs(t, Y, mem):

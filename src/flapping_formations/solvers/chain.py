@@ -125,7 +125,7 @@ class ChainStack:
         self.fol, self.up = np.array(fol), np.array(up)
         self.g, self.chi = np.array(g), np.array(chi)
         self.model = model
-        self.kernel = self.model.kernel(self.chi)
+        self.kernel = self.model.kernel(self.chi, checked=False)
         self.own = FourierRows.__new__(FourierRows)
         self.own.c, self.own.k = np.array(c_own), np.arange(kmax)
         self.upf = FourierRows.__new__(FourierRows)

@@ -565,7 +565,7 @@ def simulate(leader: Leader, flapping, n_flyers: int | None = None, t_end=None, 
     for a in (g0, u0, offsets):
         a.setflags(write=False)
     problem = Problem(leader=leader, leader_table=LT, flapping=flap, formation=geo, n_flyers=N, gammas=gam,
-                      kernel=model.kernel(chi), offsets=offsets, gaps=g0, circumference=C, U0=u0, t_end=t_end,
+                      kernel=model.kernel(chi, checked=False), offsets=offsets, gaps=g0, circumference=C, U0=u0, t_end=t_end,
                       rtol=rtol, atol=atol, d_break=d_break)
     start = time.perf_counter()
     run = eng.run(problem)

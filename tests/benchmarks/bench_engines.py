@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark: each run type of the package, this source tree against another one, side by side.
 
-    python tests/benchmarks/bench_engines.py --vs OLD_SRC [--repeat 3] [--json FILE]
+    python tests/benchmarks/bench_engines.py --vs OLD_SRC [--repeat 5] [--json FILE]
 
 ``OLD_SRC`` is the ``src`` folder of another checkout (e.g. ``git worktree add /tmp/old <rev>``).
 Every case runs in a fresh interpreter for each tree (``PYTHONPATH`` set to that tree), the two
@@ -92,9 +92,16 @@ NAMED = {"passive chain of 40 (20 periods)":
          "9136c40: a collision is the gap closing, not a gap below 4hU; the colliding flyer's peak grows"}
 
 
-def _script(setup, timed):
-    return (PRELUDE + setup + "\n" + "t0 = time.process_time()\n" + timed + "\n"
-            + "dt = time.process_time() - t0\n"
+# cases of a tenth of a second: one call is at the mercy of a shared machine's jitter, so each
+# process times the call this many times and keeps its fastest (none of them caches its result)
+INNER = {"ring Floquet (6 flyers, Bloch modes)": 7, "Floquet map (2 signs x 40 gaps x 5 chi)": 7,
+         "delayed stability (thrust_delay = 0.1)": 7}
+
+
+def _script(setup, timed, inner=1):
+    return (PRELUDE + setup + "\n" + "dt = float('inf')\n" + f"for _ in range({inner}):\n"
+            + "    t0 = time.process_time()\n" + "".join(f"    {line}\n" for line in timed.splitlines())
+            + "    dt = min(dt, time.process_time() - t0)\n"
             + "a = np.asarray(out, dtype=float).ravel(); a = a[np.isfinite(a)]\n"
             + "print(json.dumps({'seconds': dt, 'sum': float(np.sum(np.abs(a))), 'n': int(a.size)}))\n")
 
@@ -122,7 +129,7 @@ def _revision(src: Path) -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--vs", type=Path, required=True, help="the other tree's src folder")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--only", help="run the cases whose name contains this text")
     ap.add_argument("--json", type=Path, help="write the measurements here")
     args = ap.parse_args(argv)
@@ -132,7 +139,7 @@ def main(argv=None):
     for name, (setup, timed) in CASES.items():
         if args.only and args.only not in name:
             continue
-        code = _script(setup, timed)
+        code = _script(setup, timed, INNER.get(name, 1))
         old, new = [], []
         for i in range(args.repeat):          # alternate: a drift of the machine hits both alike
             first, second = ((args.vs, old), (NEW_SRC, new)) if i % 2 == 0 else ((NEW_SRC, new), (args.vs, old))

@@ -144,3 +144,25 @@ def test_bad_input_names_the_argument(L, sep, call, match):
 
 def test_table_is_large():
     assert len(CASES) >= 40
+
+
+def _time_methods(L):
+    """Public methods that take times ``t`` on objects whose wake kernel is unchecked (their lags are
+    ``t - s`` with ``s`` an earlier time): the times themselves are checked at the method's door."""
+    from flapping_formations.analysis.fleet_flapping import FleetFlapping
+    S = ff.separation_flapping(L, 0.3, 1.0, 3)
+    F = FleetFlapping(ff.solve_leader(Model(gamma=[1.0, 1.5, 2.0])), 0.35, 1.0, [1, 1, 1])
+    lim = separation.limit_flapping(L, 0.3, 1.0, "in-phase")
+    ring = ff.passive_ring(L, 1.0, 6, 6 * 0.7)
+    return {"SeparationFlapping.V": S.V, "SeparationFlapping.V_recursive": S.V_recursive,
+            "SeparationFlapping.derivative": S.derivative, "FleetFlapping.V": F.V,
+            "FleetFlapping.V_recursive": F.V_recursive, "FleetFlapping.derivative": F.derivative,
+            "LimitFlapping.residual": lim.residual, "RingState.coefficients": ring.coefficients}
+
+
+@pytest.mark.parametrize("t", [NAN, [0.1, float("inf")], -1e9, "a"], ids=["nan", "inf", "-1e9", "text"])
+def test_times_reaching_an_unchecked_kernel_are_refused_by_name(L, t):
+    for name, method in _time_methods(L).items():
+        with pytest.raises(ValueError, match=r"t must be (finite and in|real numbers in) \[-1e\+06, 1e\+06\]"):
+            method(t)
+        assert np.all(np.isfinite(method(np.linspace(0.0, 1.0, 5)))), name   # and good times work

@@ -50,7 +50,7 @@ NAN, INF = float("nan"), float("inf")
 SENTINEL_NAN = {**SENTINEL_NAN, "gap_margins": ("margin",),       # NaN: an end not root-found (documented)
                 "mean_interval": ("mean", "low", "high"),         # NaN: fewer than 2 finite values (the rest missing)
                 "separation_scan": ("rho",)}                      # NaN: no restoring orbit, no transfer (documented)
-CALL_SECONDS = 5.0    # a valid call of these sizes takes well under a second; a bad one that runs longer is a defect
+CALL_SECONDS = 5.0    # processor seconds: a valid call of these sizes takes well under one; a bad one that runs longer is a defect
 
 BAD_NUMBERS = [NAN, INF, -INF, -1.0, 0.0, -0.0, 1e-308, 1e308, -1e308, 2**63, -(2**63), 10**30, -3]
 BAD_TYPES = ["x", None, b"1", {}, 1j, True, (1, 2), object()]
@@ -504,12 +504,14 @@ def test_every_public_callable_is_fuzzed():
 
 
 def _check(name, call, objs, args, kwargs, label):
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, CALL_SECONDS)
+    # the limit is on this process's processor time (ITIMER_PROF), not the wall clock: a loaded
+    # machine (the book building beside two test workers) slows a call's wall time, not its work
+    old = signal.signal(signal.SIGPROF, _alarm)
+    signal.setitimer(signal.ITIMER_PROF, CALL_SECONDS)
     try:
         result = call(objs, *args, **kwargs)
     except _TooSlow:
-        pytest.fail(f"{name}{label}: took more than {CALL_SECONDS:g} s")
+        pytest.fail(f"{name}{label}: took more than {CALL_SECONDS:g} s of processor time")
     except ValueError as e:
         msg = str(e)
         assert not any(m in msg for m in FORBIDDEN_MESSAGES), f"{name}{label}: unclear ValueError: {msg}"
@@ -525,8 +527,8 @@ def _check(name, call, objs, args, kwargs, label):
             f"{name}{label}: TypeError naming no argument: {msg}"
         return
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old)
     bad = finite_everywhere(result, allow=SENTINEL_NAN.get(name, ()))
     assert not bad, f"{name}{label} returned non-finite values at {bad[:5]}"
 

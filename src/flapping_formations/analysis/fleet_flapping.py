@@ -6,7 +6,7 @@ from __future__ import annotations
 from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
-from ..numerics.validate import positive_int
+from ..numerics.validate import positive_int, times
 from ..model.equations import GAMMA_RANGE
 from ..model.signs import parse_signs
 from ..model.laws import SeparationFlapping, check_chi, check_gap
@@ -125,7 +125,7 @@ class FleetFlapping(SeparationFlapping):
         return self.signs[m] * dq / (2 * np.sqrt(self._q(m, T)))
 
     def _times(self, t):
-        t = np.asarray(t, dtype=float)
+        t = times("t", t)
         j = np.arange(self.n_flyers).reshape((-1,) + (1,) * t.ndim)
         T = self.leader.X_inv(self.leader.X(t)[None] - j * self.d)
         T[0] = t
@@ -146,7 +146,7 @@ class FleetFlapping(SeparationFlapping):
 
     def V_recursive(self, t):
         r"""The same velocities from :math:`V_n=B_n(t)+V_{n-1}(t_2)K(t-t_2)` with iterated earlier times (for tests)."""
-        t = np.asarray(t, dtype=float)
+        t = times("t", t)
         L = self.leader
 
         def rec(n, times):

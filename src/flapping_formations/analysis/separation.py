@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..numerics.validate import positive_int, real_array
+from ..numerics.validate import positive_int, real_array, times
 from ..numerics.neutral import below_one
 from ..model.signs import parse_signs, sign_string
 from ..model.leader import Leader
@@ -87,7 +87,7 @@ class LimitFlapping:
 
     def residual(self, t):
         r"""Fixed-point residual :math:`W(t)-V_1(t)\mp W(t_2)e^{-(t-t_2)/\chi}` (a check; ~round-off)."""
-        t = np.asarray(t, dtype=float)
+        t = times("t", t)
         s = self.leader.earlier_time(t, self.d)
         sgn = 1 if self.signs == "in-phase" else -1
         return self.leader.model.relative_flapping(self.V(t), sgn * self.V(s), self._kernel(t - s)) - self.leader.flapping(t)

@@ -80,7 +80,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..numerics.validate import grid, in_range, positive, positive_int
+from ..numerics.validate import grid, in_range, positive, positive_int, times
 from ..analysis.floquet import check_leader
 from ..numerics.neutral import EIGEN_BAND, below_one
 from ..numerics.roots import newton, newton_system
@@ -270,7 +270,7 @@ class RingState:
 
     def coefficients(self, t):
         r"""Linearisation on the times ``t``: ``(F, c, lag)``, with :math:`F` of :meth:`Model.block_coefficient`."""
-        t = np.asarray(t, dtype=float)
+        t = times("t", t)
         xi = self.xi_of(t)
         s = self.time_of(xi - self.delta)
         Us = self.mean_speed / (1 + _evaluate(self._coef, xi - self.delta, 1))

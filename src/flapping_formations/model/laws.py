@@ -187,7 +187,7 @@ class SeparationFlapping:
         An independent route (iterated :func:`Leader.earlier_time` instead of
         :math:`X_1^{-1}(X_1(t)-jd)`), for tests; cost grows like ``n_flyers**2``.
         """
-        t = np.asarray(t, dtype=float)
+        t = times("t", t)
         L, V1 = self.leader, self.leader.flapping
 
         def rec(n, times):

@@ -132,9 +132,7 @@ class ExponentialWake(WakeKernel):
     __slots__ = ()
 
     def __call__(self, lag):
-        if not self.checked:
-            return np.exp(-np.asarray(lag, dtype=float) / self.chi)
-        a = self._lag(lag)
+        a = self._lag(lag) if self.checked else np.asarray(lag, dtype=float)
         try:
             return np.exp(-a / self.chi)
         except ValueError:   # shapes that do not broadcast: the error names both (raises)
